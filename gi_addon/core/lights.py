@@ -1,0 +1,265 @@
+"""Blender's lights as the shaders see them: emitted quantities, emitter shapes, shadow samples.
+
+Each Blender light becomes an *emitter* (`Emitter`) in SI units that Cycles uses internally
+(read from Cycles' `scene/light.cpp` and `kernel/light/*.h`, Blender 4.x/5.0):
+- point/spot, radius 0: radiant intensity I = P / (4π) W/sr;
+- point/spot, radius r > 0: a Lambertian emitter of radiance L = P / (4π² r²): with Blender's
+  default *soft falloff* a disc of radius r facing the shaded point, without it a sphere (whose
+  silhouette, a disc, gives the same irradiance);
+- spot cone: attenuation smoothstep((cos γ − cos(size/2)) / ((1 − cos(size/2)) · blend));
+- area: one-sided Lambertian radiance L = P / (π A), A = size_x · size_y (× π/4 for disk and
+  ellipse), the object's scale included;
+- sun of angular diameter θ: radiance S / (π sin²(θ/2)), so the irradiance at normal incidence is
+  S · 2 / (1 + cos(θ/2)) (= S for θ = 0).
+The unoccluded irradiance of every extended emitter is computed exactly as that of a polygon
+(Lambert's formula, clipped at the receiver's horizon); discs and ellipses become equal-area
+polygons. Shadows come from shadow maps rendered at a few fixed sample points on the emitter;
+the fraction of the emitter that is visible is estimated as the weighted mean of their tests
+(Heitz et al. 2018, "Combining analytic direct illumination and stochastic shadows"), so a fully
+lit or fully shadowed point is exact and only penumbrae are approximate.
+
+`shaders/lights.glsl` holds the same formulas under the same names.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..export.scene import Light
+
+# Emitter kinds, shared with shaders/lights.glsl.
+KIND_POINT = 0      # intensity, radius 0
+KIND_DISC = 1       # disc of radius r facing the receiver (point/spot with radius)
+KIND_POLYGON = 2    # area light: rectangle or equal-area polygon for discs and ellipses
+KIND_DISTANT = 3    # sun
+
+POLYGON_VERTICES = 16  # vertices of the equal-area polygon standing in for a disc or ellipse
+
+
+@dataclass
+class Emitter:
+    """One light in the units and frame the shaders use (world space, float64)."""
+    name: str
+    kind: int
+    emission: np.ndarray          # (3,) I in W/sr (POINT), L in W/(m² sr) (DISC, POLYGON),
+                                  # E at normal incidence in W/m² (DISTANT)
+    position: np.ndarray          # (3,) centre
+    direction: np.ndarray         # (3,) unit, the way the light shines (its -Z)
+    axis_u: np.ndarray = field(default_factory=lambda: np.zeros(3))  # half extents (POLYGON)
+    axis_v: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    radius: float = 0.0           # DISC radius; DISTANT: angular radius (radians)
+    ellipse: bool = False
+    spot_cos_half: float = -2.0   # spot cone; -2 = no cone
+    spot_smooth_inv: float = 0.0  # 1 / ((1 − cos_half) · blend), 0 = hard edge
+    cast_shadow: bool = True
+
+
+def emitter_from_light(light: Light) -> Emitter | None:
+    """Convert a Blender light (Blender's units) to an Emitter, or None if it emits nothing."""
+    m = np.asarray(light.world_from_light, dtype=np.float64)
+    position = m[:3, 3].copy()
+    direction = _unit(-m[:3, 2])
+    color = np.asarray(light.color, dtype=np.float64)
+    if not np.any(color > 0.0):
+        return None
+    if light.type in ('POINT', 'SPOT'):
+        r = float(max(light.radius, 0.0))
+        if r > 0.0:
+            kind, emission = KIND_DISC, color / (4.0 * np.pi ** 2 * r * r)
+        else:
+            kind, emission = KIND_POINT, color / (4.0 * np.pi)
+        e = Emitter(light.name, kind, emission, position, direction, radius=r,
+                    cast_shadow=light.cast_shadow)
+        if light.type == 'SPOT':
+            cos_half = float(np.cos(0.5 * light.spot_size))
+            e.spot_cos_half = cos_half
+            blend = float(light.spot_blend)
+            e.spot_smooth_inv = 1.0 / ((1.0 - cos_half) * blend) if blend > 0.0 else 0.0
+        return e
+    if light.type == 'SUN':
+        half = 0.5 * float(max(light.angle, 0.0))
+        irradiance = color * (2.0 / (1.0 + np.cos(half)))
+        return Emitter(light.name, KIND_DISTANT, irradiance, position, direction, radius=half,
+                       cast_shadow=light.cast_shadow)
+    if light.type == 'AREA':
+        sx = float(light.size_x)
+        sy = float(light.size_x if light.shape in ('SQUARE', 'DISK') else light.size_y)
+        axis_u = m[:3, 0] * (0.5 * sx)
+        axis_v = m[:3, 1] * (0.5 * sy)
+        ellipse = light.shape in ('DISK', 'ELLIPSE')
+        area = 4.0 * np.linalg.norm(axis_u) * np.linalg.norm(axis_v) * (np.pi / 4 if ellipse else 1)
+        if area <= 0.0:
+            return None
+        direction = _unit(np.cross(axis_u, axis_v))  # -Z of the light in its own frame
+        direction = -direction if np.dot(direction, -m[:3, 2]) < 0 else direction
+        return Emitter(light.name, KIND_POLYGON, color / (np.pi * area), position, direction,
+                       axis_u=axis_u, axis_v=axis_v, ellipse=ellipse, cast_shadow=light.cast_shadow)
+    raise ValueError(f"unknown light type {light.type!r} of light {light.name!r}")
+
+
+def spot_attenuation(emitter: Emitter, to_receiver: np.ndarray) -> np.ndarray:
+    """Cycles' spot cone factor for unit directions from the light to the receiver (..., 3)."""
+    if emitter.spot_cos_half < -1.0:
+        return np.ones(to_receiver.shape[:-1])
+    cos_g = to_receiver @ emitter.direction
+    if emitter.spot_smooth_inv == 0.0:
+        return (cos_g > emitter.spot_cos_half).astype(np.float64)
+    t = np.clip((cos_g - emitter.spot_cos_half) * emitter.spot_smooth_inv, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def polygon_irradiance(x: np.ndarray, n: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Irradiance at x (normal n) from a unit-radiance polygon, clipped at the horizon.
+
+    Lambert (1760): E = ½ Σ_i acos(v̂_i · v̂_{i+1}) · n · normalize(v̂_i × v̂_{i+1}) with v̂_i
+    the unit directions from x to the vertices, for a polygon wound so that it is seen from
+    its front; the part below the receiver's tangent plane is clipped away first.
+    x, n: (P, 3); vertices: (P, V, 3) world positions. Returns (P,), in units of the radiance.
+    """
+    rel = vertices - x[:, None, :]
+    h = np.einsum('pvc,pc->pv', rel, n)
+    out = np.zeros(x.shape[0])
+    for p in range(x.shape[0]):  # twin of the shader's loop; tests use a handful of points
+        poly = _clip_polygon(rel[p], h[p])
+        if len(poly) < 3:
+            continue
+        d = poly / np.maximum(np.linalg.norm(poly, axis=1, keepdims=True), 1e-30)
+        e = 0.0
+        for i in range(len(d)):
+            a, b = d[i], d[(i + 1) % len(d)]
+            c = np.cross(a, b)
+            s = np.linalg.norm(c)
+            if s < 1e-12:
+                continue
+            theta = np.arccos(np.clip(np.dot(a, b), -1.0, 1.0))
+            e += theta * np.dot(c / s, n[p])
+        out[p] = abs(0.5 * e)
+    return out
+
+
+def _clip_polygon(rel: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Sutherland–Hodgman clip of a polygon (V, 3) to the half space h >= 0."""
+    out = []
+    v = len(rel)
+    for i in range(v):
+        a, b, ha, hb = rel[i], rel[(i + 1) % v], h[i], h[(i + 1) % v]
+        if ha >= 0.0:
+            out.append(a)
+        if (ha >= 0.0) != (hb >= 0.0):
+            out.append(a + (b - a) * (ha / (ha - hb)))
+    return np.array(out) if out else np.zeros((0, 3))
+
+
+def emitter_polygon(emitter: Emitter, x: np.ndarray, segments: int = POLYGON_VERTICES) -> np.ndarray:
+    """World-space vertices (P, V, 3) of the emitter's shape as seen from each receiver x (P, 3).
+
+    Rectangles are exact. Discs and ellipses become regular polygons with the same area
+    (vertex radius r·sqrt(2π / (V sin(2π/V)))), so the far-field irradiance stays exact.
+    A DISC faces each receiver, as Cycles' soft-falloff point light does.
+    """
+    p = x.shape[0]
+    if emitter.kind == KIND_POLYGON and not emitter.ellipse:
+        u, v = emitter.axis_u, emitter.axis_v
+        corners = np.array([-u - v, u - v, u + v, -u + v]) + emitter.position
+        return np.broadcast_to(corners, (p, 4, 3)).copy()
+    angles = 2.0 * np.pi * np.arange(segments) / segments
+    scale = np.sqrt(2.0 * np.pi / (segments * np.sin(2.0 * np.pi / segments)))
+    cs, sn = np.cos(angles) * scale, np.sin(angles) * scale
+    if emitter.kind == KIND_POLYGON:
+        ring = cs[:, None] * emitter.axis_u + sn[:, None] * emitter.axis_v
+        return np.broadcast_to(ring + emitter.position, (p, segments, 3)).copy()
+    w = _unit_rows(x - emitter.position)
+    t, b = _basis(w)
+    r = emitter.radius
+    return (emitter.position + r * (cs[None, :, None] * t[:, None, :] + sn[None, :, None] * b[:, None, :]))
+
+
+def unoccluded_irradiance(emitter: Emitter, x: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Irradiance (P, 3) in W/m² at receivers x (P, 3) with unit normals n (P, 3), no shadows."""
+    to_light = emitter.position - x
+    dist = np.linalg.norm(to_light, axis=1)
+    w = to_light / np.maximum(dist, 1e-30)[:, None]
+    if emitter.kind == KIND_DISTANT:
+        cos_r = np.clip(n @ (-emitter.direction), 0.0, None)
+        return cos_r[:, None] * emitter.emission
+    if emitter.kind == KIND_POINT:
+        cos_r = np.clip(np.einsum('pc,pc->p', n, w), 0.0, None)
+        e = cos_r / np.maximum(dist * dist, 1e-30)
+    else:
+        e = polygon_irradiance(x, n, emitter_polygon(emitter, x))
+        if emitter.kind == KIND_POLYGON:  # one-sided: nothing behind the light's plane
+            e = e * (np.einsum('pc,c->p', -to_light, emitter.direction) > 0.0)
+    e = e * spot_attenuation(emitter, -w)
+    return e[:, None] * emitter.emission
+
+
+def shadow_sample_points(emitter: Emitter, count: int) -> np.ndarray:
+    """Fixed points (K, 3) on the emitter from which shadow maps are rendered.
+
+    Rectangles: the centres of a √K × √K grid; ellipses: the same grid through Shirley's
+    concentric map; discs of point lights: a Fibonacci sphere of the light's radius (the disc turns
+    with the receiver, the sphere's points spread over every such disc); points: the centre.
+    """
+    if emitter.kind == KIND_POINT or (emitter.kind == KIND_DISC and emitter.radius == 0.0) or count <= 1:
+        return emitter.position[None, :].copy()
+    if emitter.kind == KIND_DISC:
+        return emitter.position + emitter.radius * fibonacci_sphere(count)
+    side = max(int(round(np.sqrt(count))), 1)
+    g = (np.arange(side) + 0.5) / side * 2.0 - 1.0
+    a, b = np.meshgrid(g, g, indexing='ij')
+    a, b = a.ravel(), b.ravel()
+    if emitter.ellipse:
+        a, b = _concentric(a, b)
+    return emitter.position + a[:, None] * emitter.axis_u + b[:, None] * emitter.axis_v
+
+
+def sun_sample_directions(emitter: Emitter, count: int) -> np.ndarray:
+    """Unit directions (K, 3) the sun's light travels along, spread over its disc."""
+    if emitter.radius <= 0.0 or count <= 1:
+        return emitter.direction[None, :].copy()
+    side = max(int(round(np.sqrt(count))), 1)
+    g = (np.arange(side) + 0.5) / side * 2.0 - 1.0
+    a, b = np.meshgrid(g, g, indexing='ij')
+    a, b = _concentric(a.ravel(), b.ravel())
+    t, bt = _basis(emitter.direction[None, :])
+    s = np.tan(emitter.radius)
+    d = emitter.direction + s * (a[:, None] * t[0] + b[:, None] * bt[0])
+    return _unit_rows(d)
+
+
+def fibonacci_sphere(count: int) -> np.ndarray:
+    """Nearly uniform unit vectors (count, 3) on the sphere (spherical Fibonacci lattice)."""
+    i = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * i / count
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    r = np.sqrt(np.clip(1.0 - z * z, 0.0, 1.0))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def _concentric(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shirley–Chiu concentric map of the square [-1, 1]² onto the unit disc."""
+    r = np.where(np.abs(a) > np.abs(b), a, b)
+    phi = np.where(np.abs(a) > np.abs(b), (np.pi / 4) * b / np.where(a == 0, 1, a),
+                   np.pi / 2 - (np.pi / 4) * a / np.where(b == 0, 1, b))
+    phi = np.where((a == 0) & (b == 0), 0.0, phi)
+    return r * np.cos(phi), r * np.sin(phi)
+
+
+def _basis(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (P, 3) orthogonal to each unit row of w (Frisvad / Duff et al. 2017)."""
+    sign = np.where(w[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (sign + w[:, 2])
+    b = w[:, 0] * w[:, 1] * a
+    t = np.stack([1.0 + sign * w[:, 0] ** 2 * a, sign * b, -sign * w[:, 0]], axis=1)
+    bt = np.stack([b, sign + w[:, 1] ** 2 * a, -w[:, 1]], axis=1)
+    return t, bt
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else np.array([0.0, 0.0, -1.0])
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-30)

@@ -1,0 +1,141 @@
+"""The world as the shaders see it: radiance by direction, irradiance, prefiltered glossy maps.
+
+Blender's equirectangular convention (Cycles `direction_to_equirectangular`):
+u = (atan2(y, −x) − π) / (−2π), v = 1 − acos(z) / π, image row 0 at the bottom (v = 0 looks
+down). Irradiance uses order-2 spherical harmonics convolved with the clamped cosine
+(Ramamoorthi & Hanrahan 2001, "An efficient representation for irradiance environment maps"),
+exact for a uniform world. Glossy reflections of the world read prefiltered maps: the radiance
+convolved with a von Mises–Fisher lobe of concentration κ = 1 / (2α²) around the reflected
+direction (α = roughness²), a named approximation of the GGX lobe. `shaders/textures.glsl` is
+the GPU side.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..export.scene import World
+
+ROUGH_LEVELS = 4           # prefiltered levels for roughness 0.25, 0.5, 0.75, 1.0
+ROUGH_SIZE = (64, 32)      # width, height of each prefiltered level
+SH_BAND_SCALE = np.array([np.pi, 2.0 * np.pi / 3.0, np.pi / 4.0])  # Â_l of the clamped cosine
+
+
+def equirect_uv(d: np.ndarray) -> np.ndarray:
+    """Directions (..., 3) to Blender's equirectangular (u, v) in [0, 1]² (..., 2)."""
+    d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-30)
+    u = (np.arctan2(d[..., 1], -d[..., 0]) - np.pi) / (-2.0 * np.pi)
+    v = 1.0 - np.arccos(np.clip(d[..., 2], -1.0, 1.0)) / np.pi
+    return np.stack([u, v], axis=-1)
+
+
+def equirect_directions(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Texel-centre directions (h, w, 3) of an equirectangular map and their solid angles (h, w)."""
+    u = (np.arange(width) + 0.5) / width
+    v = (np.arange(height) + 0.5) / height
+    phi = np.pi - 2.0 * np.pi * u          # inverse of u = (atan2(y, -x) - π) / (-2π)
+    theta = np.pi * (1.0 - v)              # polar angle from +Z
+    th, ph = np.meshgrid(theta, phi, indexing='ij')
+    d = np.stack([-np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], axis=-1)
+    solid_angle = np.sin(th) * (np.pi / height) * (2.0 * np.pi / width)
+    return d, solid_angle
+
+
+def world_radiance(world: World, images, d: np.ndarray) -> np.ndarray:
+    """World radiance (..., 3) seen along directions d (..., 3), nearest-texel lookup."""
+    if world.texture < 0:
+        return np.broadcast_to(world.color, d.shape).astype(np.float64)
+    img = images[world.texture].pixels
+    h, w = img.shape[:2]
+    uv = equirect_uv(d @ np.asarray(world.world_from_texture))  # d_map = R^T d
+    x = np.clip((uv[..., 0] % 1.0 * w).astype(int), 0, w - 1)
+    y = np.clip((uv[..., 1] * h).astype(int), 0, h - 1)
+    return img[y, x, :3].astype(np.float64) * world.strength
+
+
+def _sh_basis(d: np.ndarray) -> np.ndarray:
+    x, y, z = d[..., 0], d[..., 1], d[..., 2]
+    return np.stack([np.full_like(x, 0.282095), 0.488603 * y, 0.488603 * z, 0.488603 * x,
+                     1.092548 * x * y, 1.092548 * y * z, 0.315392 * (3 * z * z - 1),
+                     1.092548 * x * z, 0.546274 * (x * x - y * y)], axis=-1)
+
+
+def irradiance_sh(world: World, images) -> np.ndarray:
+    """Nine RGB coefficients (9, 3), in map space, of the world's irradiance E(n) = Σ c_i Y_i(n)."""
+    if world.texture < 0:
+        c = np.zeros((9, 3))
+        c[0] = world.color * np.pi / 0.282095   # E = π L for a uniform world
+        return c
+    img = images[world.texture].pixels[..., :3].astype(np.float64) * world.strength
+    img = _downsample_equirect(img, 128)
+    h, w = img.shape[:2]
+    d, sa = equirect_directions(w, h)
+    basis = _sh_basis(d)
+    coeff = np.einsum('hwi,hwc,hw->ic', basis, img, sa)
+    band = np.array([0, 1, 1, 1, 2, 2, 2, 2, 2])
+    return coeff * SH_BAND_SCALE[band][:, None]
+
+
+def irradiance(world: World, images, n: np.ndarray) -> np.ndarray:
+    """Irradiance (..., 3) of an unoccluded receiver with world normals n (..., 3)."""
+    coeff = irradiance_sh(world, images)
+    m = n @ np.asarray(world.world_from_texture)
+    return np.maximum(_sh_basis(m) @ coeff, 0.0)
+
+
+def prefiltered_levels(world: World, images) -> np.ndarray:
+    """Prefiltered glossy maps stacked vertically: (ROUGH_LEVELS · h, w, 4) float32.
+
+    Level l (1..ROUGH_LEVELS) holds the radiance convolved with a vMF lobe for roughness
+    l / ROUGH_LEVELS; row 0 at the bottom, level 1 first.
+    """
+    w, h = ROUGH_SIZE
+    out = np.zeros((ROUGH_LEVELS * h, w, 4), dtype=np.float32)
+    if world.texture < 0:
+        out[..., :3] = 1.0
+        out[..., 3] = 1.0
+        return out
+    src = images[world.texture].pixels[..., :3].astype(np.float64)
+    src = _downsample_equirect(src, 128)
+    sd, ssa = equirect_directions(src.shape[1], src.shape[0])
+    sd, ssa, src = sd.reshape(-1, 3), ssa.ravel(), src.reshape(-1, 3)
+    dd, _ = equirect_directions(w, h)
+    dd = dd.reshape(-1, 3)
+    for level in range(1, ROUGH_LEVELS + 1):
+        alpha = (level / ROUGH_LEVELS) ** 2
+        kappa = 1.0 / (2.0 * alpha * alpha)
+        cosines = dd @ sd.T
+        weights = np.exp(kappa * (cosines - 1.0)) * ssa
+        rad = (weights @ src) / weights.sum(axis=1, keepdims=True)
+        out[(level - 1) * h:level * h, :, :3] = rad.reshape(h, w, 3)
+        out[(level - 1) * h:level * h, :, 3] = 1.0
+    return out
+
+
+def shadow_directions(world: World, images, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Directions (K, 3) towards the world for its shadow maps and their luminance weights (K,).
+
+    A spherical Fibonacci set, weighted by the world's luminance in each direction, so a uniform
+    world weighs them equally and a sky with a bright spot weighs the spot.
+    """
+    from .lights import fibonacci_sphere
+    d = fibonacci_sphere(count)
+    rad = world_radiance(world, images, d)
+    lum = rad @ np.array([0.2126, 0.7152, 0.0722])
+    return d, np.maximum(lum, 0.0)
+
+
+def is_black(world: World) -> bool:
+    if world.texture >= 0:
+        return world.strength <= 0.0
+    return not np.any(np.asarray(world.color) > 0.0)
+
+
+def _downsample_equirect(img: np.ndarray, max_width: int) -> np.ndarray:
+    """Box-downsample an equirect image (h, w, c) by an integer factor to at most max_width."""
+    h, w = img.shape[:2]
+    f = max(1, int(np.ceil(w / max_width)))
+    while (h % f or w % f) and f > 1:
+        f -= 1
+    if f == 1:
+        return img
+    return img.reshape(h // f, f, w // f, f, -1).mean(axis=(1, 3))

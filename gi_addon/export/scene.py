@@ -1,0 +1,127 @@
+"""The exported scene: what the renderer needs from Blender, as plain numpy arrays.
+
+Everything here is world space, metres, Blender's scene-linear Rec.709 colours and Blender's light
+units, so the GPU passes, the CPU rays and the tests read one description and never touch `bpy`.
+The exporter (`gi_addon.export.depsgraph`) fills it from an evaluated depsgraph.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Fresnel modes of a specular lobe.
+FRESNEL_NONE = 0        # Glossy BSDF: the lobe colour is the reflectance at every angle.
+FRESNEL_DIELECTRIC = 1  # Principled specular layer: param_a[0] is the IOR, weight the tint.
+FRESNEL_CONDUCTOR = 2   # Metallic BSDF, Physical Conductor: param_a = n (RGB), param_b = k (RGB).
+FRESNEL_F82 = 3         # Principled metallic / Metallic BSDF F82: param_a = F0, param_b = edge tint.
+
+
+@dataclass
+class SpecularLobe:
+    """One GGX microfacet reflection lobe with its Fresnel."""
+    weight: np.ndarray            # (3,) multiplies the lobe (mix factors, specular tint)
+    roughness: float              # Blender's roughness; GGX alpha = roughness**2
+    fresnel_mode: int = FRESNEL_NONE
+    param_a: np.ndarray = field(default_factory=lambda: np.ones(3))   # see FRESNEL_* above
+    param_b: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    texture: int = -1             # image index multiplying param_a (F0/base colour) or weight, -1 none
+
+
+@dataclass
+class Material:
+    """A Blender material reduced to Lambert + up to two GGX lobes + emission."""
+    name: str
+    diffuse_color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))  # albedo (3,)
+    diffuse_texture: int = -1     # image index multiplying diffuse_color, -1 none
+    lobes: list[SpecularLobe] = field(default_factory=list)   # at most 2
+    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))  # radiance, W/(m² sr) (3,)
+    warnings: list[str] = field(default_factory=list)  # named approximations made while reading it
+
+    @property
+    def is_metal(self) -> bool:
+        return any(l.fresnel_mode in (FRESNEL_CONDUCTOR, FRESNEL_F82) for l in self.lobes)
+
+
+@dataclass
+class Image:
+    name: str
+    pixels: np.ndarray            # (h, w, 4) float32, scene-linear, row 0 at the bottom (Blender)
+
+
+@dataclass
+class Light:
+    """A Blender light in Blender's units (Watts for point/spot/area, W/m² for sun)."""
+    name: str
+    type: str                     # 'POINT' | 'SPOT' | 'SUN' | 'AREA'
+    color: np.ndarray             # (3,) colour × energy (W or W/m²)
+    world_from_light: np.ndarray  # (4, 4); the light shines along its -Z axis
+    radius: float = 0.0           # point/spot: sphere radius (shadow_soft_size)
+    spot_size: float = np.pi / 4  # full cone angle, radians
+    spot_blend: float = 0.15
+    angle: float = 0.0            # sun: angular diameter, radians
+    shape: str = 'SQUARE'         # area: 'SQUARE' | 'RECTANGLE' | 'DISK' | 'ELLIPSE'
+    size_x: float = 1.0           # area size in light space (before the object's scale)
+    size_y: float = 1.0
+    spread: float = np.pi         # area: spread angle, radians (π = Lambertian)
+    soft_falloff: bool = True     # point/spot: Blender 4's soft falloff near the sphere
+    cast_shadow: bool = True
+    normalize: bool = True        # Light.normalize: False = power not divided by emitter area
+
+
+@dataclass
+class World:
+    color: np.ndarray = field(default_factory=lambda: np.zeros(3))  # radiance of a uniform world
+    texture: int = -1             # equirectangular Environment Texture image index, -1 none
+    strength: float = 1.0         # multiplies the texture (colour already includes it)
+    world_from_texture: np.ndarray = field(default_factory=lambda: np.eye(3))  # mapping rotation
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Camera:
+    world_from_camera: np.ndarray  # (4, 4), camera looks along its -Z
+    projection: np.ndarray         # (4, 4) OpenGL clip-from-camera, from calc_matrix_camera
+    width: int                     # pixels, after resolution_percentage
+    height: int
+    clip_start: float
+    clip_end: float
+    ortho: bool = False
+
+
+@dataclass
+class ObjectInfo:
+    name: str
+    first_triangle: int            # triangles [first_triangle, first_triangle + triangle_count)
+    triangle_count: int
+    bbox_min: np.ndarray           # (3,) world
+    bbox_max: np.ndarray
+    pass_index: int = 0
+    reference_point: np.ndarray | None = None  # cube-map centre override (world), None = bbox centre
+
+
+@dataclass
+class Scene:
+    positions: np.ndarray          # (T, 3, 3) float32, world
+    normals: np.ndarray            # (T, 3, 3) float32, world, Blender's corner normals (unit)
+    uvs: np.ndarray                # (T, 3, 2) float32, active UV map (zeros where none)
+    material_index: np.ndarray     # (T,) int32 into materials
+    object_index: np.ndarray       # (T,) int32 into objects
+    materials: list[Material]
+    objects: list[ObjectInfo]
+    lights: list[Light]
+    world: World
+    camera: Camera | None
+    images: list[Image] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def triangle_count(self) -> int:
+        return int(self.positions.shape[0])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounds of all triangles (zeros for an empty scene)."""
+        if self.triangle_count == 0:
+            return np.zeros(3), np.zeros(3)
+        p = self.positions.reshape(-1, 3)
+        return p.min(axis=0).astype(np.float64), p.max(axis=0).astype(np.float64)

@@ -1,0 +1,61 @@
+/* Shared constants and the cube-atlas addressing (twin: gi_addon/core/cubemap.py).
+ * A cube map is stored as an atlas of six square faces side by side, in the order
+ * +X, -X, +Y, -Y, +Z, -Z, each oriented as OpenGL orients cube-map faces. */
+#define PI 3.14159265358979
+#define INV_PI 0.318309886183791
+
+int cube_face_uv(vec3 d, out vec2 uv)
+{
+  vec3 a = abs(d);
+  int face;
+  float sc, tc, ma;
+  if (a.x >= a.y && a.x >= a.z) {
+    ma = a.x;
+    if (d.x > 0.0) { face = 0; sc = -d.z; tc = -d.y; }
+    else { face = 1; sc = d.z; tc = -d.y; }
+  }
+  else if (a.y >= a.z) {
+    ma = a.y;
+    if (d.y > 0.0) { face = 2; sc = d.x; tc = d.z; }
+    else { face = 3; sc = d.x; tc = -d.z; }
+  }
+  else {
+    ma = a.z;
+    if (d.z > 0.0) { face = 4; sc = d.x; tc = -d.y; }
+    else { face = 5; sc = -d.x; tc = -d.y; }
+  }
+  uv = 0.5 * (vec2(sc, tc) / max(ma, 1e-30) + 1.0);
+  return face;
+}
+
+/* Texel of a cube atlas of face size `size` holding direction d. */
+ivec2 cube_atlas_texel(vec3 d, int size)
+{
+  vec2 uv;
+  int face = cube_face_uv(d, uv);
+  ivec2 t = clamp(ivec2(floor(uv * float(size))), ivec2(0), ivec2(size - 1));
+  return ivec2(face * size + t.x, t.y);
+}
+
+/* Two unit vectors orthogonal to unit w (Duff et al. 2017). */
+void orthonormal_basis(vec3 w, out vec3 t, out vec3 b)
+{
+  float s = w.z >= 0.0 ? 1.0 : -1.0;
+  float a = -1.0 / (s + w.z);
+  float c = w.x * w.y * a;
+  t = vec3(1.0 + s * w.x * w.x * a, s * c, -s * w.x);
+  b = vec3(c, s + w.y * w.y * a, -w.y);
+}
+
+/* Equirectangular lookup direction -> uv, Blender's convention (twin: core/world.py). */
+vec2 equirect_uv(vec3 d)
+{
+  float u = (atan(d.y, -d.x) - PI) / (-2.0 * PI);
+  float v = 1.0 - acos(clamp(d.z / max(length(d), 1e-30), -1.0, 1.0)) / PI;
+  return vec2(u, v);
+}
+
+float luminance(vec3 c)
+{
+  return dot(c, vec3(0.2126, 0.7152, 0.0722));
+}

@@ -1,0 +1,98 @@
+/* Direct light of one emitter at every pixel of a view: unoccluded irradiance (lights.glsl)
+ * times the light's visible fraction from its shadow samples (visibility.glsl).
+ * out_diffuse: irradiance / π (Cycles' Diffuse Direct, no colour); out_glossy: glossy radiance
+ * with the lobes' colour, from the GGX lobes evaluated at a representative point on the light
+ * with the lobe widened by the light's size (Karis 2013, named approximation). */
+
+/* Point on the emitter closest to the reflected ray x + t·r, and the light's angular radius. */
+vec3 representative_direction(Emitter e, vec3 x, vec3 r, out float size_over_dist)
+{
+  if (e.kind == KIND_DISTANT) {
+    /* Turn the sun's centre towards r by at most its angular radius. */
+    vec3 c = -e.direction;
+    vec3 d = r - c * dot(r, c);
+    float cos_rc = dot(r, c);
+    size_over_dist = tan(e.radius);
+    if (cos_rc >= cos(e.radius) || length(d) < 1e-8) {
+      return cos_rc >= cos(e.radius) ? r : c;
+    }
+    return normalize(c * cos(e.radius) + normalize(d) * sin(e.radius));
+  }
+  vec3 c = e.position - x;
+  float dist = length(c);
+  if (e.kind == KIND_POINT) {
+    size_over_dist = 0.0;
+    return c / max(dist, 1e-30);
+  }
+  if (e.kind == KIND_POLYGON) {
+    vec3 nl = e.direction;
+    float denom = dot(r, nl);
+    vec3 p = e.position;
+    float lu = length(e.axis_u), lv = length(e.axis_v);
+    if (denom < -1e-6) {
+      float t = dot(e.position - x, nl) / denom;
+      vec3 hit = x + r * max(t, 0.0) - e.position;
+      vec2 ab = vec2(dot(hit, e.axis_u) / (lu * lu), dot(hit, e.axis_v) / (lv * lv));
+      if (e.ellipse) {
+        float m = length(ab);
+        ab = m > 1.0 ? ab / m : ab;
+      }
+      else {
+        ab = clamp(ab, vec2(-1.0), vec2(1.0));
+      }
+      p = e.position + ab.x * e.axis_u + ab.y * e.axis_v;
+    }
+    size_over_dist = sqrt(4.0 * lu * lv * (e.ellipse ? 0.25 * PI : 1.0) / PI) / max(dist, 1e-30);
+    return normalize(p - x);
+  }
+  /* Disc facing the receiver. */
+  vec3 w = c / max(dist, 1e-30);
+  vec3 closest = r * max(dot(c, r), 0.0) - c;
+  vec3 in_plane = closest - w * dot(closest, w);
+  float m = length(in_plane);
+  vec3 p = c + (m > e.radius ? in_plane * (e.radius / m) : in_plane);
+  size_over_dist = e.radius / max(dist, 1e-30);
+  return normalize(p);
+}
+
+void main()
+{
+  ivec2 pixel = ivec2(gl_FragCoord.xy);
+  vec4 gn = texelFetch(g_normal, pixel, 0);
+  if (gn.w < 0.5) {
+    discard;
+  }
+  vec3 x = texelFetch(g_position, pixel, 0).xyz;
+  vec3 n = gn.xyz;
+  int material = int(gn.w - 0.5);
+  Emitter e = emitter_fetch(light_table, light_index);
+  vec3 irradiance = unoccluded_irradiance(e, x, n);
+  vec2 acc = texelFetch(visibility, pixel, 0).rg;
+  float visible = acc.y > 0.0 ? acc.x / acc.y : (use_shadows != 0 ? 0.0 : 1.0);
+  if (use_shadows == 0) {
+    visible = 1.0;
+  }
+  irradiance *= visible;
+  out_diffuse = vec4(irradiance * INV_PI, 0.0);
+
+  vec3 v = eye.w > 0.5 ? -eye_forward.xyz : normalize(eye.xyz - x);
+  vec3 r = reflect(-v, n);
+  int lobe_count = int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
+  vec3 glossy = vec3(0.0);
+  if (lobe_count > 0 && any(greaterThan(irradiance, vec3(0.0)))) {
+    float size_over_dist;
+    vec3 l = representative_direction(e, x, r, size_over_dist);
+    vec2 uv = texelFetch(g_uv, pixel, 0).xy;
+    for (int i = 0; i < lobe_count; i++) {
+      Lobe lobe = lobe_fetch(material_table, material, i);
+      lobe_apply_texture(lobe, uv);
+      float alpha = max(lobe.roughness * lobe.roughness, MIN_ALPHA);
+      float widened = min(alpha + 0.5 * size_over_dist, 1.0);
+      float norm = (alpha / widened) * (alpha / widened);
+      float nl = max(dot(n, l), 1e-4);
+      /* ggx_eval_cos holds cos(l); the irradiance holds it already. */
+      glossy += ggx_eval_cos(lobe, widened, n, v, l) / nl * norm * irradiance;
+    }
+  }
+  out_glossy = vec4(glossy, 0.0);
+}

@@ -1,0 +1,28 @@
+/* G-buffer of one view: world position and view depth, shading and geometric normals turned
+ * to face the viewer (Blender shades both sides), material and object indices, UV. */
+#ifdef VERTEX
+void main()
+{
+  world_position = position;
+  shading_normal = normal;
+  geometric_normal = face_normal;
+  texcoord = uv;
+  ids = index;
+  gl_Position = clip_from_world * vec4(position, 1.0);
+}
+#else
+void main()
+{
+  vec3 to_eye = eye.w > 0.5 ? -eye_forward.xyz : normalize(eye.xyz - world_position);
+  vec3 ng = normalize(geometric_normal);
+  float facing = dot(ng, to_eye) < 0.0 ? -1.0 : 1.0;
+  vec3 ns = normalize(shading_normal) * facing;
+  ng *= facing;
+  float view_depth = eye.w > 0.5 ? dot(world_position - eye.xyz, eye_forward.xyz) :
+                                   dot(world_position - eye.xyz, eye_forward.xyz);
+  out_position = vec4(world_position, view_depth);
+  out_normal = vec4(ns, ids.x + 1.0);
+  out_geometric = vec4(ng, ids.y + 1.0);
+  out_uv = vec4(texcoord, 1.0, 0.0);
+}
+#endif
