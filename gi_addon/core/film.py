@@ -19,25 +19,42 @@ def blackman_harris(x: np.ndarray, width: float) -> np.ndarray:
     return np.where(np.abs(x) < width, w, 0.0)
 
 
-def filter_matrix(pixels: int, ss: int, width: float) -> np.ndarray:
-    """(pixels, pixels·ss) matrix whose rows are the normalised 1-D filter weights."""
-    sample_x = (np.arange(pixels * ss) + 0.5) / ss          # in output-pixel units
-    centre = np.arange(pixels) + 0.5
-    w = blackman_harris(sample_x[None, :] - centre[:, None], width)
-    if width <= 0.5 / ss:  # narrower than a sample: take the nearest one
-        w = (np.abs(sample_x[None, :] - centre[:, None]) <= 0.5 / ss + 1e-9).astype(np.float64)
-    return w / np.maximum(w.sum(axis=1, keepdims=True), 1e-30)
+def filter_taps(ss: int, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets t (in samples, from the pixel's first sample) and weights of the 1-D filter.
+
+    Sample y·ss + t lies (t + 0.5 − ss/2) / ss pixels from the centre of pixel y.
+    """
+    reach = int(np.ceil(width * ss)) + ss
+    t = np.arange(-reach, reach + ss)
+    dist = (t + 0.5 - 0.5 * ss) / ss
+    w = blackman_harris(dist, width)
+    if not np.any(w > 0):  # narrower than a sample: the nearest one(s)
+        w = (np.abs(dist) <= np.abs(dist).min() + 1e-9).astype(np.float64)
+    keep = w > 0
+    return t[keep], w[keep]
+
+
+def _filter_axis(a: np.ndarray, axis: int, ss: int, width: float) -> np.ndarray:
+    """Filter along one axis and keep one value per pixel; borders renormalised."""
+    a = np.moveaxis(a, axis, 0)
+    n = a.shape[0] // ss
+    t, w = filter_taps(ss, width)
+    out = np.zeros((n,) + a.shape[1:])
+    norm = np.zeros(n)
+    base = np.arange(n) * ss
+    for ti, wi in zip(t, w):
+        idx = base + ti
+        ok = (idx >= 0) & (idx < a.shape[0])
+        out[ok] += wi * a[idx[ok]]
+        norm[ok] += wi
+    out /= norm.reshape((n,) + (1,) * (a.ndim - 1))
+    return np.moveaxis(out, 0, axis)
 
 
 def resolve(samples: np.ndarray, ss: int, width: float = 1.5) -> np.ndarray:
-    """Filter supersampled (H·ss, W·ss, C) samples to (H, W, C) pixels."""
-    if ss == 1 and width <= 0.5:
-        return samples.astype(np.float32)
-    hs, ws = samples.shape[:2]
-    fy = filter_matrix(hs // ss, ss, width)
-    fx = filter_matrix(ws // ss, ss, width)
-    out = np.einsum('yi,ijc->yjc', fy, samples.astype(np.float64))
-    out = np.einsum('xj,yjc->yxc', fx, out)
+    """Filter supersampled (H·ss, W·ss, C) samples to (H, W, C) pixels (separable)."""
+    out = _filter_axis(samples.astype(np.float64), 0, ss, width)
+    out = _filter_axis(out, 1, ss, width)
     return out.astype(np.float32)
 
 

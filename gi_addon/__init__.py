@@ -1,0 +1,20 @@
+"""Localized GI: a Blender render engine of four GPU global-illumination methods, measured
+against Cycles. `register()`/`unregister()` are the extension's entry points."""
+from __future__ import annotations
+
+_MODULES = None
+
+
+def _modules():
+    from . import properties, engine, ui
+    return (properties, engine, ui)
+
+
+def register():
+    for module in _modules():
+        module.register()
+
+
+def unregister():
+    for module in reversed(_modules()):
+        module.unregister()

@@ -1,0 +1,157 @@
+"""The render engine Blender calls: F12, `blender -b -E LOCALIZED_GI`, and our CLI.
+
+render() runs the frame pipeline inside Blender's GPU context and writes Cycles-named passes
+into the render result. It fails fast, before allocating anything, on what cannot succeed (no
+camera, a frame too large for memory), checks for cancellation between stages, and turns every
+error into a report and a cancelled result, so a failed render never looks like a success.
+"""
+from __future__ import annotations
+
+import os
+import traceback
+
+import bpy
+import numpy as np
+
+from . import pipeline
+from .export.camera import render_size
+from .export.depsgraph import export_scene
+from .export.mesh import MeshCache
+
+ENGINE_ID = "LOCALIZED_GI"
+
+# Meshes survive between renders (animation frames, re-renders): the cache re-reads only
+# what changed. One per Blender session is enough: it is keyed by object and mesh names.
+_MESH_CACHE = MeshCache()
+
+# The outcome of the last render() call, for the CLI and tests:
+# {"status": "FINISHED" | "CANCELLED" | "FAILED", "message": str, "timings": {...}, "plan": {...}}
+last_render: dict = {}
+
+
+def memory_limit() -> int:
+    """Bytes a frame may use: what the machine has, with room for Blender itself."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        total = 8 * 2**30
+    return int(total * 0.6)
+
+
+class LocalizedGIEngine(bpy.types.RenderEngine):
+    bl_idname = ENGINE_ID
+    bl_label = "Localized GI"
+    bl_use_gpu_context = True
+    bl_use_shading_nodes_custom = False
+    bl_use_preview = False
+    bl_use_eevee_viewport = True
+
+    def update_render_passes(self, scene=None, renderlayer=None):
+        if scene is None or renderlayer is None:
+            return
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
+        for name, enabled in _enabled_passes(renderlayer).items():
+            if enabled:
+                count, chans = pipeline.PASS_CHANNELS[name]
+                kind = 'VALUE' if count == 1 else ('VECTOR' if name == "Normal" else 'COLOR')
+                self.register_pass(scene, renderlayer, name, count, chans, kind)
+
+    def render(self, depsgraph):
+        global last_render
+        scene = depsgraph.scene
+        width, height = render_size(scene.render)
+        last_render = {"status": "FAILED", "message": "", "timings": {}, "plan": {}}
+        try:
+            settings = pipeline.RenderSettings(width, height, float(scene.render.filter_size),
+                                               bool(scene.render.film_transparent))
+            quality = scene.gi_addon.quality()
+            pipeline.check_renderable(None, settings, quality, memory_limit())
+            self.update_stats("Localized GI", "Exporting scene")
+            exported = export_scene(depsgraph, _MESH_CACHE)
+            pipeline.check_renderable(exported, settings, quality, memory_limit())
+            for message in exported.warnings:
+                self.report({'WARNING'}, message)
+            if self.test_break():
+                return self._cancel(width, height)
+            if not exported.lights and pipeline.plan_frame(exported, quality)["world_light"] is False:
+                self.report({'WARNING'}, "The scene has no lights and a black world: only emission shows")
+
+            def progress(fraction, stage):
+                self.update_progress(fraction)
+                self.update_stats("Localized GI", stage)
+
+            frame = pipeline.render_frame(exported, quality, settings, self.test_break, progress)
+            if frame is None:
+                return self._cancel(width, height)
+            self._write_result(frame, width, height, scene)
+            last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
+                           "plan": frame.plan, "warnings": frame.warnings}
+            self.update_progress(1.0)
+        except Exception as exc:  # render() would swallow it and save an empty image
+            message = str(exc) if isinstance(exc, pipeline.RenderError) else \
+                f"Localized GI failed: {type(exc).__name__}: {exc}"
+            if not isinstance(exc, pipeline.RenderError):
+                traceback.print_exc()
+            last_render = {"status": "FAILED", "message": message, "timings": {}, "plan": {}}
+            self.report({'ERROR'}, message)
+            self.error_set(message)
+            try:
+                result = self.begin_result(0, 0, 1, 1)
+                self.end_result(result, cancel=True)
+            except Exception:
+                pass
+
+    def _cancel(self, width, height):
+        global last_render
+        last_render = {"status": "CANCELLED", "message": "cancelled", "timings": {}, "plan": {}}
+        result = self.begin_result(0, 0, 1, 1)
+        self.end_result(result, cancel=True)
+
+    def _write_result(self, frame, width, height, scene):
+        result = self.begin_result(0, 0, width, height)
+        layer = result.layers[0]
+        for rpass in layer.passes:
+            data = frame.passes.get(rpass.name)
+            if data is None:
+                continue
+            data = np.ascontiguousarray(data[..., :rpass.channels], dtype=np.float32)
+            rpass.rect.foreach_set(data.reshape(-1))
+        self.end_result(result)
+
+
+def _enabled_passes(view_layer) -> dict[str, bool]:
+    return {
+        "Depth": view_layer.use_pass_z,
+        "Normal": view_layer.use_pass_normal,
+        "Diffuse Direct": view_layer.use_pass_diffuse_direct,
+        "Diffuse Color": view_layer.use_pass_diffuse_color,
+        "Glossy Direct": view_layer.use_pass_glossy_direct,
+        "Glossy Color": view_layer.use_pass_glossy_color,
+        "Emission": view_layer.use_pass_emit,
+        "Environment": view_layer.use_pass_environment,
+    }
+
+
+def enable_all_passes(view_layer) -> None:
+    """Turn on every pass this engine writes (the CLI does this in memory, never saved)."""
+    view_layer.use_pass_z = True
+    view_layer.use_pass_normal = True
+    view_layer.use_pass_diffuse_direct = True
+    view_layer.use_pass_diffuse_color = True
+    view_layer.use_pass_glossy_direct = True
+    view_layer.use_pass_glossy_color = True
+    view_layer.use_pass_emit = True
+    view_layer.use_pass_environment = True
+
+
+classes = (LocalizedGIEngine,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,175 @@
+"""One frame from an exported Scene to Cycles-named render passes (no bpy here).
+
+export ─► plan ─► FrameRenderer (GPU: shadows, views) ─► film (filter) ─► passes.
+The passes follow Cycles' names and meanings: light passes hold light without the surface
+colour, Color passes hold the colour, and Combined = Diffuse Direct × Diffuse Color +
+Glossy Direct × Glossy Color + Emission + Environment (no indirect light yet).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .core import film
+from .core.quality import Quality
+from .export.scene import Scene
+
+PASS_CHANNELS = {  # Blender pass name: (channel count, channel ids)
+    "Combined": (4, "RGBA"),
+    "Depth": (1, "Z"),
+    "Normal": (3, "XYZ"),
+    "Diffuse Direct": (3, "RGB"),
+    "Diffuse Color": (3, "RGB"),
+    "Glossy Direct": (3, "RGB"),
+    "Glossy Color": (3, "RGB"),
+    "Emission": (3, "RGB"),
+    "Environment": (3, "RGB"),
+}
+BACKGROUND_DEPTH = 1.0e10        # what Cycles writes to Depth where a pixel sees the world
+BYTES_PER_SAMPLE = 16 * 16       # GPU buffers per shading sample (RGBA32F targets + read-back)
+BYTES_PER_PIXEL = 4 * 32 * 2     # film buffers and render result per output pixel
+
+
+class RenderError(RuntimeError):
+    """A render that cannot succeed; its message is meant for the user."""
+
+
+@dataclass
+class RenderSettings:
+    width: int
+    height: int
+    filter_width: float = 1.5
+    film_transparent: bool = False
+
+
+@dataclass
+class FrameResult:
+    passes: dict[str, np.ndarray]          # (height, width, channels) float32, row 0 at bottom
+    timings: dict[str, float] = field(default_factory=dict)
+    plan: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def memory_estimate(settings: RenderSettings, quality: Quality) -> int:
+    """Bytes the frame will need at least, to refuse a render before allocating anything."""
+    samples = settings.width * settings.height * quality.supersampling ** 2
+    shadows = quality.shadow_resolution ** 2 * 4 * 6 * max(quality.light_samples, quality.world_samples)
+    return samples * BYTES_PER_SAMPLE + settings.width * settings.height * BYTES_PER_PIXEL + shadows
+
+
+def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Quality,
+                     memory_limit: int) -> None:
+    """Raise RenderError with a clear message for a frame that cannot be rendered."""
+    if settings.width < 1 or settings.height < 1:
+        raise RenderError(f"render size {settings.width}×{settings.height} has no pixels")
+    need = memory_estimate(settings, quality)
+    if need > memory_limit:
+        raise RenderError(
+            f"a {settings.width}×{settings.height} render at {quality.supersampling}× "
+            f"supersampling needs about {need / 2**30:.1f} GiB, more than the {memory_limit / 2**30:.1f} "
+            f"GiB available to it; lower the resolution or the supersampling (quality preset)")
+    if scene is not None and scene.camera is None:
+        raise RenderError("the scene has no camera: set one as the scene's active camera")
+
+
+def plan_frame(scene: Scene, quality: Quality) -> dict:
+    """What this frame needs: printed and kept with the result."""
+    from .core import lights as lightmath, world as worldmath
+    emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+    shadow_maps = 0
+    for e in emitters:
+        if not (quality.shadows and e.cast_shadow):
+            continue
+        if e.kind == lightmath.KIND_DISTANT:
+            shadow_maps += 1 if e.radius <= 0 else quality.sun_samples
+        elif e.kind == lightmath.KIND_POINT:
+            shadow_maps += 1
+        else:
+            shadow_maps += quality.light_samples
+    world_light = not worldmath.is_black(scene.world)
+    return {"triangles": scene.triangle_count, "objects": len(scene.objects),
+            "materials": len(scene.materials), "lights": len(emitters),
+            "shadow_maps": shadow_maps,
+            "world_light": world_light,
+            "world_shadow_maps": quality.world_samples if (world_light and quality.shadows) else 0,
+            "quality": quality.as_dict()}
+
+
+def camera_view(scene: Scene, ss: int):
+    from .gpu.renderer import View
+    cam = scene.camera
+    world_from_camera = np.asarray(cam.world_from_camera, dtype=np.float64)
+    view_from_world = np.linalg.inv(world_from_camera)
+    forward = -world_from_camera[:3, 2]
+    forward = forward / np.linalg.norm(forward)
+    return View(np.asarray(cam.projection, np.float64) @ view_from_world, world_from_camera[:3, 3].copy(),
+                forward, cam.width * ss, cam.height * ss, cam.ortho)
+
+
+def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
+                 test_break=None, progress=None) -> FrameResult | None:
+    """Render one frame; must run inside a GPU context. None if cancelled."""
+    from .gpu.renderer import FrameRenderer
+    test_break = test_break or (lambda: False)
+    progress = progress or (lambda fraction, stage: None)
+    timings = {}
+    t0 = time.perf_counter()
+    plan = plan_frame(scene, quality)
+    renderer = FrameRenderer(scene, quality, test_break)
+    timings["upload"] = time.perf_counter() - t0
+    progress(0.1, "Shadow maps")
+    t = time.perf_counter()
+    renderer.build_shadows()
+    timings["shadows"] = time.perf_counter() - t
+    if test_break():
+        return None
+    progress(0.4, "Shading")
+    t = time.perf_counter()
+    ss = quality.supersampling
+    samples = renderer.render_view(camera_view(scene, ss))
+    timings["shading"] = time.perf_counter() - t
+    if test_break():
+        return None
+    progress(0.8, "Film")
+    t = time.perf_counter()
+    passes = compose_passes(samples, ss, settings)
+    timings["film"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    return FrameResult(passes, timings, plan, list(scene.warnings))
+
+
+def compose_passes(samples: dict[str, np.ndarray], ss: int, settings: RenderSettings) -> dict[str, np.ndarray]:
+    """Per-sample buffers to filtered pixel passes with Cycles' names and meanings."""
+    covered = samples["normal"][..., 3:4] > 0.5
+    diffuse_light = samples["diffuse_light"][..., :3]
+    diffuse_color = samples["diffuse_color"][..., :3]
+    glossy_radiance = samples["glossy_radiance"][..., :3]
+    glossy_color = samples["glossy_color"][..., :3]
+    emission = samples["emission"][..., :3]
+    environment = samples["environment"][..., :3]
+    glossy_light = np.divide(glossy_radiance, glossy_color, out=np.zeros_like(glossy_radiance),
+                             where=glossy_color > 1e-8)
+    combined = diffuse_light * diffuse_color + glossy_radiance + emission + environment
+    alpha = covered.astype(np.float32) if settings.film_transparent else np.ones_like(covered, np.float32)
+    if settings.film_transparent:
+        combined = combined - environment
+    normal = np.where(covered, samples["normal"][..., :3], 0.0)
+    width = settings.filter_width
+    stack = np.concatenate([combined, alpha, normal, diffuse_light, diffuse_color, glossy_light,
+                            glossy_color, emission, environment], axis=-1)
+    f = film.resolve(stack, ss, width)
+    depth = np.where(covered[..., 0], samples["position"][..., 3], BACKGROUND_DEPTH)
+    passes = {
+        "Combined": f[..., 0:4],
+        "Normal": f[..., 4:7],
+        "Diffuse Direct": f[..., 7:10],
+        "Diffuse Color": f[..., 10:13],
+        "Glossy Direct": f[..., 13:16],
+        "Glossy Color": f[..., 16:19],
+        "Emission": f[..., 19:22],
+        "Environment": f[..., 22:25],
+        "Depth": film.nearest_sample(depth[..., None], ss),
+    }
+    return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in passes.items()}

@@ -1,0 +1,68 @@
+"""Settings stored in .blend files: the render quality on the scene, reference points on objects."""
+from __future__ import annotations
+
+import bpy
+from bpy.props import (BoolProperty, EnumProperty, FloatVectorProperty, IntProperty,
+                       PointerProperty)
+
+from .core import quality as q
+
+_PRESET_ITEMS = [(name.upper(), name.title(), f"The '{name}' point of the quality description")
+                 for name in q.PRESETS] + [('CUSTOM', "Custom", "Use the settings below")]
+_FRESNEL_ITEMS = [
+    ('exact', "Exact", "Unpolarised conductor Fresnel from n + ik"),
+    ('schlick', "Schlick", "Schlick's approximation from the normal-incidence reflectance"),
+    ('lazanyi', "Lazányi", "Schlick rescaled for metals (Lazányi & Szirmay-Kalos 2005)"),
+    ('lazanyi_compensated', "Lazányi compensated", "With its error-compensation term (α = 6)"),
+    ('fitted', "Fitted", "Our per-material minimax fit"),
+]
+
+
+class GIAddonSceneSettings(bpy.types.PropertyGroup):
+    preset: EnumProperty(name="Quality", items=_PRESET_ITEMS, default='DEFAULT',
+                         description="Named quality preset; Custom uses the settings below")
+    supersampling: IntProperty(name="Supersampling", default=q.Quality.supersampling, min=1, max=8,
+                               description="Shading samples per pixel along each axis")
+    shadow_resolution: IntProperty(name="Shadow Resolution", default=q.Quality.shadow_resolution,
+                                   min=16, max=4096, description="Texels per side of a shadow map face")
+    light_samples: IntProperty(name="Light Samples", default=q.Quality.light_samples, min=1, max=256,
+                               description="Shadow sample points on each area or sized light")
+    sun_samples: IntProperty(name="Sun Samples", default=q.Quality.sun_samples, min=1, max=64)
+    world_samples: IntProperty(name="World Samples", default=q.Quality.world_samples, min=1, max=1024,
+                               description="Shadow directions towards the world")
+    shadows: BoolProperty(name="Shadows", default=True)
+    fresnel_model: EnumProperty(name="Metal Fresnel", items=_FRESNEL_ITEMS, default='exact',
+                                description="How the reflectance of conductors is evaluated")
+
+    def quality(self) -> q.Quality:
+        if self.preset != 'CUSTOM':
+            return q.preset(self.preset.lower()).with_(fresnel_model=self.fresnel_model)
+        return q.Quality(supersampling=self.supersampling, shadow_resolution=self.shadow_resolution,
+                         light_samples=self.light_samples, sun_samples=self.sun_samples,
+                         world_samples=self.world_samples, shadows=self.shadows,
+                         fresnel_model=self.fresnel_model)
+
+
+class GIAddonObjectSettings(bpy.types.PropertyGroup):
+    use_reference_point: BoolProperty(
+        name="Custom Reference Point", default=False,
+        description="Capture this object's cube map from the point below instead of its bounding-box centre")
+    reference_point: FloatVectorProperty(name="Reference Point", subtype='XYZ', size=3,
+                                         description="Cube-map centre in object space")
+
+
+classes = (GIAddonSceneSettings, GIAddonObjectSettings)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.gi_addon = PointerProperty(type=GIAddonSceneSettings)
+    bpy.types.Object.gi_addon = PointerProperty(type=GIAddonObjectSettings)
+
+
+def unregister():
+    del bpy.types.Object.gi_addon
+    del bpy.types.Scene.gi_addon
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
