@@ -1,0 +1,46 @@
+"""Render a scene with Localized GI in-process and read its passes back (for tests and bench)."""
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from gi_addon import engine
+from gi_addon.io_exr import read_multilayer_exr
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE_SCENES = ROOT / "sample_scenes"
+REFERENCES = ROOT / "tests" / "references"
+
+
+def open_sample(name: str):
+    bpy.ops.wm.open_mainfile(filepath=str(SAMPLE_SCENES / f"{name}.blend"), load_ui=False)
+    return bpy.context.scene
+
+
+def render_passes(scene, width=None, height=None, percentage=100, preset=None) -> dict[str, np.ndarray]:
+    """Render `scene` with our engine; {pass: (h, w, c) float32, row 0 at the top}."""
+    scene.render.engine = engine.ENGINE_ID
+    if width is not None:
+        scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = percentage
+    if preset:
+        scene.gi_addon.preset = preset
+    engine.enable_all_passes(scene.view_layers[0])
+    bpy.ops.render.render(write_still=False, scene=scene.name)
+    status = engine.last_render.get("status")
+    assert status == "FINISHED", engine.last_render.get("message")
+    settings = scene.render.image_settings
+    settings.media_type = 'MULTI_LAYER_IMAGE'
+    settings.file_format = 'OPEN_EXR_MULTILAYER'
+    settings.color_depth = '32'
+    with tempfile.TemporaryDirectory() as tmp:
+        path = str(Path(tmp) / "render.exr")
+        bpy.data.images["Render Result"].save_render(filepath=path, scene=scene)
+        return read_multilayer_exr(path)
+
+
+def reference(name: str) -> dict[str, np.ndarray]:
+    return read_multilayer_exr(str(REFERENCES / f"{name}.exr"))

@@ -1,0 +1,199 @@
+"""The direct-light GLSL (lights.glsl, common.glsl) held to its numpy twins (core/lights.py,
+core/cubemap.py, core/world.py), and the twins held to brute-force integrals."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gi_addon.core import cubemap, lights, world as worldmath
+from gi_addon.export.scene import Image, Light, World
+from gi_addon.gpu.context import run_in_gpu_context
+from gi_addon.gpu.evaluate import evaluate_glsl_in_context
+from gi_addon.gpu.shaders import load_glsl
+
+RNG = np.random.default_rng(7)
+
+
+def light_matrix(position, rotation_deg=(0.0, 0.0, 0.0)):
+    from math import cos, radians, sin
+    rx, ry, rz = (radians(a) for a in rotation_deg)
+    x = np.array([[1, 0, 0], [0, cos(rx), -sin(rx)], [0, sin(rx), cos(rx)]])
+    y = np.array([[cos(ry), 0, sin(ry)], [0, 1, 0], [-sin(ry), 0, cos(ry)]])
+    z = np.array([[cos(rz), -sin(rz), 0], [sin(rz), cos(rz), 0], [0, 0, 1]])
+    m = np.eye(4)
+    m[:3, :3] = z @ y @ x
+    m[:3, 3] = position
+    return m
+
+
+LIGHTS = {
+    "point": Light("point", 'POINT', np.array([50.0, 40, 30]), light_matrix((0.2, -0.1, 2.0))),
+    "point_sized": Light("sized", 'POINT', np.array([50.0, 50, 50]), light_matrix((0.0, 0.3, 1.5)), radius=0.4),
+    "spot": Light("spot", 'SPOT', np.full(3, 80.0), light_matrix((0.0, 0.0, 2.0), (20, 0, 0)),
+                  spot_size=np.radians(60), spot_blend=0.4),
+    "sun": Light("sun", 'SUN', np.full(3, 3.0), light_matrix((0, 0, 5), (30, 10, 0)), angle=np.radians(4)),
+    "area_rectangle": Light("rect", 'AREA', np.full(3, 40.0), light_matrix((0.1, 0, 1.2), (15, -10, 30)),
+                            shape='RECTANGLE', size_x=1.2, size_y=0.4),
+    "area_ellipse": Light("ellipse", 'AREA', np.full(3, 40.0), light_matrix((0, 0.2, 1.0), (-20, 0, 0)),
+                          shape='ELLIPSE', size_x=0.8, size_y=0.5),
+}
+
+
+def receivers(count=400):
+    x = RNG.uniform(-1.5, 1.5, (count, 3))
+    x[:, 2] = RNG.uniform(-0.5, 0.6, count)
+    n = RNG.normal(size=(count, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return x, n
+
+
+def _emitter_inputs(e, count):
+    rep = lambda v: np.broadcast_to(np.asarray(v, np.float64), (count, np.size(v))).copy()
+    return {"e_kind": np.full(count, float(e.kind)), "e_position": rep(e.position),
+            "e_direction": rep(e.direction), "e_axis_u": rep(e.axis_u), "e_axis_v": rep(e.axis_v),
+            "e_emission": rep(e.emission),
+            "e_extra": rep([e.radius, e.spot_cos_half, e.spot_smooth_inv, float(e.ellipse)])}
+
+
+EMITTER_BODY = """
+  Emitter e;
+  e.kind = int(e_kind + 0.5); e.position = e_position; e.direction = e_direction;
+  e.axis_u = e_axis_u; e.axis_v = e_axis_v; e.emission = e_emission;
+  e.radius = e_extra.x; e.spot_cos_half = e_extra.y; e.spot_smooth_inv = e_extra.z;
+  e.ellipse = e_extra.w > 0.5;
+"""
+
+
+@pytest.fixture(scope="module")
+def glsl_irradiance():
+    library = load_glsl("common.glsl") + load_glsl("lights.glsl")
+    x, n = receivers()
+
+    def run():
+        out = {}
+        for name, light in LIGHTS.items():
+            e = lights.emitter_from_light(light)
+            inputs = {"x": x, "n": n, **_emitter_inputs(e, len(x))}
+            body = EMITTER_BODY + "  return vec4(unoccluded_irradiance(e, x, n), 0.0);"
+            out[name] = evaluate_glsl_in_context(library, body, inputs)[:, :3]
+        face = evaluate_glsl_in_context(library, "vec4(vec2(0.0), 0.0, 0.0)", {"x": x})  # warm-up
+        d = RNG.normal(size=(500, 3))
+        uvf = evaluate_glsl_in_context(
+            library, "vec2 uv; int f = cube_face_uv(d, uv); return vec4(uv, float(f), 0.0);", {"d": d})
+        eq = evaluate_glsl_in_context(library, "vec4(equirect_uv(d), 0.0, 0.0)", {"d": d})
+        del face
+        return out, (d, uvf, eq)
+
+    result, extra = run_in_gpu_context(run)
+    return x, n, result, extra
+
+
+@pytest.mark.parametrize("name", list(LIGHTS))
+def test_glsl_irradiance_matches_numpy_twin(glsl_irradiance, name):
+    x, n, result, _ = glsl_irradiance
+    expected = lights.unoccluded_irradiance(lights.emitter_from_light(LIGHTS[name]), x, n)
+    scale = max(np.abs(expected).max(), 1e-6)
+    np.testing.assert_allclose(result[name], expected, atol=2e-5 * scale, rtol=2e-4)
+    assert np.all(np.isfinite(result[name]))
+    assert (expected > 0).mean() > 0.1, "the receivers must see the light"
+
+
+def test_glsl_cube_and_equirect_addressing_match_numpy(glsl_irradiance):
+    d, uvf, eq = glsl_irradiance[3]
+    face, uv = cubemap.cube_face_uv(d)
+    np.testing.assert_array_equal(uvf[:, 2].astype(int), face)
+    np.testing.assert_allclose(uvf[:, :2], uv, atol=1e-5)
+    e = worldmath.equirect_uv(d)
+    # u wraps at the seam: compare on the circle
+    du = np.abs(eq[:, 0] - e[:, 0])
+    assert np.all(np.minimum(du, 1 - du) < 1e-4)
+    np.testing.assert_allclose(eq[:, 1], e[:, 1], atol=1e-4)
+
+
+@pytest.mark.parametrize("name", ["area_rectangle", "area_ellipse", "point_sized"])
+def test_polygon_irradiance_equals_brute_force_integral(name):
+    """Lambert's formula (with horizon clipping) against a dense sum over the emitter."""
+    e = lights.emitter_from_light(LIGHTS[name])
+    x, n = receivers(6)
+    got = lights.unoccluded_irradiance(e, x, n)[:, 0]
+    g = (np.arange(300) + 0.5) / 300 * 2 - 1
+    a, b = np.meshgrid(g, g)
+    a, b = a.ravel(), b.ravel()
+    for i in range(len(x)):
+        if e.kind == lights.KIND_POLYGON:
+            inside = (a * a + b * b <= 1.0) if e.ellipse else np.ones_like(a, bool)
+            p = e.position + a[inside, None] * e.axis_u + b[inside, None] * e.axis_v
+            area = 4 * np.linalg.norm(e.axis_u) * np.linalg.norm(e.axis_v) * inside.mean()
+            normal = e.direction
+        else:
+            inside = a * a + b * b <= 1.0
+            w = (x[i] - e.position) / np.linalg.norm(x[i] - e.position)
+            t, bt = lights._basis(w[None])
+            p = e.position + e.radius * (a[inside, None] * t[0] + b[inside, None] * bt[0])
+            area = np.pi * e.radius ** 2
+            normal = w
+        d = p - x[i]
+        dist = np.linalg.norm(d, axis=1)
+        w = d / dist[:, None]
+        cos_r = np.clip(w @ n[i], 0, None)
+        cos_l = np.clip(-(w @ normal), 0, None)
+        expect = (cos_r * cos_l / dist ** 2).mean() * area * e.emission[0]
+        assert got[i] == pytest.approx(expect, rel=0.02, abs=1e-4 * e.emission[0])
+
+
+def test_point_light_of_p_watts_gives_p_over_4pi_d2():
+    e = lights.emitter_from_light(Light("p", 'POINT', np.full(3, 100.0), light_matrix((0, 0, 3.0))))
+    got = lights.unoccluded_irradiance(e, np.zeros((1, 3)), np.array([[0, 0, 1.0]]))
+    assert got[0, 0] == pytest.approx(100.0 / (4 * np.pi * 9.0))
+
+
+def test_sun_irradiance_at_normal_incidence_follows_cycles_disc_radiance():
+    e = lights.emitter_from_light(Light("s", 'SUN', np.full(3, 2.0), np.eye(4), angle=np.radians(10)))
+    got = lights.unoccluded_irradiance(e, np.zeros((1, 3)), np.array([[0, 0, 1.0]]))
+    half = np.radians(5)
+    radiance = 2.0 / (np.pi * np.sin(half) ** 2)          # Cycles: strength / disc area
+    assert got[0, 0] == pytest.approx(radiance * 2 * np.pi * (1 - np.cos(half)), rel=1e-9)
+
+
+def test_spot_cone_follows_cycles_smoothstep():
+    e = lights.emitter_from_light(LIGHTS["spot"])
+    axis = e.direction
+    cos_half = np.cos(np.radians(30))
+    assert lights.spot_attenuation(e, axis[None])[0] == 1.0
+    t, _ = lights._basis(axis[None])
+    outside = np.cos(np.radians(31)) * axis + np.sin(np.radians(31)) * t[0]
+    assert lights.spot_attenuation(e, outside[None])[0] == 0.0
+    edge = np.cos(np.radians(29)) * axis + np.sin(np.radians(29)) * t[0]
+    s = (np.cos(np.radians(29)) - cos_half) / ((1 - cos_half) * 0.4)
+    assert lights.spot_attenuation(e, edge[None])[0] == pytest.approx(s * s * (3 - 2 * s))
+
+
+def test_cube_face_directions_round_trip():
+    for face in range(6):
+        uv = RNG.uniform(0.01, 0.99, (50, 2))
+        d = cubemap.face_direction(face, uv)
+        f, back = cubemap.cube_face_uv(d)
+        assert np.all(f == face)
+        np.testing.assert_allclose(back, uv, atol=1e-12)
+
+
+def test_world_irradiance_of_an_environment_map_matches_brute_force():
+    h, w = 32, 64
+    d, sa = worldmath.equirect_directions(w, h)
+    pixels = np.zeros((h, w, 4), np.float32)
+    pixels[..., :3] = (0.5 + 0.5 * np.clip(d[..., 2:3], 0, 1)) * np.array([1.0, 0.8, 0.6])
+    world = World(texture=0, strength=2.0)
+    images = [Image("sky", pixels)]
+    normals = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 0, -1.0]])
+    got = worldmath.irradiance(world, images, normals)
+    rad = pixels[..., :3].reshape(-1, 3) * 2.0
+    dd = d.reshape(-1, 3)
+    for i, nn in enumerate(normals):
+        expect = (rad * (np.clip(dd @ nn, 0, None) * sa.ravel())[:, None]).sum(axis=0)
+        np.testing.assert_allclose(got[i], expect, rtol=0.03)
+
+
+def test_uniform_world_irradiance_is_pi_times_radiance():
+    world = World(color=np.array([0.2, 0.5, 1.0]))
+    got = worldmath.irradiance(world, [], np.array([[0.3, -0.4, 0.866]]))
+    np.testing.assert_allclose(got[0], np.pi * world.color, rtol=1e-5)
