@@ -2,12 +2,9 @@
 against Cycles. `register()`/`unregister()` are the extension's entry points."""
 from __future__ import annotations
 
-_MODULES = None
-
-
 def _modules():
-    from . import properties, engine, ui
-    return (properties, engine, ui)
+    from . import properties, engine, ui, operators
+    return (properties, engine, ui, operators)
 
 
 def register():

@@ -1,7 +1,7 @@
 """Command line: render .blend files with Localized GI through the bpy module.
 
-    python -m gi_addon render SCENE.blend -o OUT.exr [--preset NAME] [--frames A-B]
-                                                     [--resolution PERCENT] [--fresnel MODEL]
+    python -m gi_addon render SCENE.blend -o OUT.exr [-o OUT.png] [--preset NAME]
+                              [--frames A-B] [--resolution PERCENT] [--fresnel MODEL]
 
 OUT.exr is a multilayer EXR with every pass in Blender's own layout for Cycles (one part per
 pass, channels such as ViewLayer.Diffuse Direct.R); .png/.jpg write the Combined pass. With
@@ -54,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a .blend file")
     r.add_argument("scene", type=Path, help="the .blend file")
-    r.add_argument("-o", "--output", type=Path, required=True, help="OUT.exr, OUT.png or OUT.jpg")
+    r.add_argument("-o", "--output", type=Path, required=True, action="append",
+                   help="OUT.exr, OUT.png or OUT.jpg (repeat for several files of one render)")
     r.add_argument("--preset", choices=sorted(PRESETS), default=None, help="quality preset")
     r.add_argument("--frames", type=parse_frames, default=None, help="A or A-B (default: current frame)")
     r.add_argument("--resolution", type=int, default=None, metavar="PERCENT",
@@ -65,10 +66,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    suffix = args.output.suffix.lower()
-    if suffix not in FORMATS:
-        print(f"error: unknown output format {suffix!r}; use .exr, .png or .jpg", file=sys.stderr)
-        return 2
+    for output in args.output:
+        suffix = output.suffix.lower()
+        if suffix not in FORMATS:
+            print(f"error: unknown output format {suffix!r}; use .exr, .png or .jpg", file=sys.stderr)
+            return 2
     if not args.scene.is_file():
         print(f"error: no such .blend file: {args.scene}", file=sys.stderr)
         return 2
@@ -79,10 +81,10 @@ def main(argv=None) -> int:
 
 
 def _ensure_registered():
-    import bpy
     from . import engine
-    if not hasattr(bpy.types, engine.LocalizedGIEngine.__name__) or \
-            engine.ENGINE_ID not in {e.bl_idname for e in bpy.types.RenderEngine.__subclasses__()}:
+    # Registered RNA classes never show up as bpy.types attributes, and __subclasses__() holds
+    # classes without a bl_idname (HydraRenderEngine): ask the class itself.
+    if not engine.LocalizedGIEngine.is_registered:
         from . import register
         register()
 
@@ -106,21 +108,12 @@ def render(args) -> int:
         scene.render.resolution_percentage = args.resolution
     for layer in scene.view_layers:
         engine.enable_all_passes(layer)
-    fmt = FORMATS[args.output.suffix.lower()]
-    settings = scene.render.image_settings
-    if fmt == "OPEN_EXR_MULTILAYER":
-        settings.media_type = 'MULTI_LAYER_IMAGE'
-    else:
-        settings.media_type = 'IMAGE'
-    settings.file_format = fmt
-    if fmt == "OPEN_EXR_MULTILAYER":
-        settings.color_depth = '32'
     frames = args.frames or [scene.frame_current]
-    args.output.parent.mkdir(parents=True, exist_ok=True)
+    for output in args.output:
+        output.parent.mkdir(parents=True, exist_ok=True)
     written = []
     for frame in frames:
         scene.frame_set(frame)
-        target = frame_path(args.output, frame, len(frames) > 1)
         start = time.perf_counter()
         try:
             bpy.ops.render.render(write_still=False, scene=scene.name)
@@ -133,21 +126,39 @@ def render(args) -> int:
             print(f"wrote nothing for frame {frame}" + (f"; earlier frames: {', '.join(map(str, written))}" if written else ""),
                   file=sys.stderr)
             return 1
-        image = bpy.data.images["Render Result"]
-        tmp = target.with_name(target.name + ".part" + target.suffix)
-        image.save_render(filepath=str(tmp), scene=scene)
-        os.replace(tmp, target)
+        targets = [frame_path(output, frame, len(frames) > 1) for output in args.output]
+        for target in targets:
+            _save(scene, target)
         seconds = time.perf_counter() - start
         w = scene.render.resolution_x * scene.render.resolution_percentage // 100
         h = scene.render.resolution_y * scene.render.resolution_percentage // 100
         plan = engine.last_render.get("plan", {})
         print(f"frame {frame}: {w}×{h}, {plan.get('triangles', 0)} triangles, "
               f"{plan.get('lights', 0)} lights, {plan.get('shadow_maps', 0)} shadow maps, "
-              f"world light {'on' if plan.get('world_light') else 'off'} → {target} ({seconds:.2f} s)")
+              f"world light {'on' if plan.get('world_light') else 'off'} → "
+              f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
         for warning in engine.last_render.get("warnings", []):
             print(f"  warning: {warning}")
-        written.append(str(target))
+        written.extend(map(str, targets))
     return 0
+
+
+def _save(scene, target: Path) -> None:
+    """Write the Render Result to target in the format its extension names, atomically."""
+    import bpy
+    fmt = FORMATS[target.suffix.lower()]
+    settings = scene.render.image_settings
+    settings.media_type = 'MULTI_LAYER_IMAGE' if fmt == "OPEN_EXR_MULTILAYER" else 'IMAGE'
+    settings.file_format = fmt
+    if fmt == "OPEN_EXR_MULTILAYER":
+        settings.color_depth = '32'
+    tmp = target.with_name(target.name + ".part" + target.suffix)
+    try:
+        bpy.data.images["Render Result"].save_render(filepath=str(tmp), scene=scene)
+        os.replace(tmp, target)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 if __name__ == "__main__":

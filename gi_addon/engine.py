@@ -73,8 +73,10 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self.report({'WARNING'}, message)
             if self.test_break():
                 return self._cancel(width, height)
+            engine_warnings = []
             if not exported.lights and pipeline.plan_frame(exported, quality)["world_light"] is False:
-                self.report({'WARNING'}, "The scene has no lights and a black world: only emission shows")
+                engine_warnings.append("The scene has no lights and a black world: only emission shows")
+                self.report({'WARNING'}, engine_warnings[-1])
 
             def progress(fraction, stage):
                 self.update_progress(fraction)
@@ -85,7 +87,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 return self._cancel(width, height)
             self._write_result(frame, width, height, scene)
             last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
-                           "plan": frame.plan, "warnings": frame.warnings}
+                           "plan": frame.plan, "warnings": frame.warnings + engine_warnings}
             self.update_progress(1.0)
         except Exception as exc:  # render() would swallow it and save an empty image
             message = str(exc) if isinstance(exc, pipeline.RenderError) else \

@@ -55,6 +55,37 @@ vec3 representative_direction(Emitter e, vec3 x, vec3 r, out float size_over_dis
   return normalize(p);
 }
 
+/* Cycles treats a GGX lobe this sharp as a perfect mirror (bsdf_microfacet: α² ≤ 1e-7). */
+#define SINGULAR_ALPHA 3.2e-4
+
+/* Radiance seen along the ray x + t·r if it hits the emitter, else 0 (mirror lobes). */
+vec3 emitter_radiance_along(Emitter e, vec3 x, vec3 r)
+{
+  if (e.kind == KIND_POINT) {
+    return vec3(0.0);
+  }
+  if (e.kind == KIND_DISTANT) {
+    float h = max(e.radius, 1e-6);
+    return dot(r, -e.direction) >= cos(h) ?
+               e.emission * (1.0 + cos(h)) / (2.0 * PI * sin(h) * sin(h)) : vec3(0.0);
+  }
+  vec3 c = e.position - x;
+  if (e.kind == KIND_DISC) {
+    float t = dot(c, r);
+    return (t > 0.0 && length(c - r * t) <= e.radius) ? e.emission : vec3(0.0);
+  }
+  float denom = dot(r, e.direction);
+  if (denom >= -1e-8) {
+    return vec3(0.0);  /* parallel, or seeing the light's back */
+  }
+  float t = dot(c, e.direction) / denom;
+  vec3 hit = x + r * t - e.position;
+  float lu = length(e.axis_u), lv = length(e.axis_v);
+  vec2 ab = vec2(dot(hit, e.axis_u) / (lu * lu), dot(hit, e.axis_v) / (lv * lv));
+  bool inside = e.ellipse ? dot(ab, ab) <= 1.0 : all(lessThanEqual(abs(ab), vec2(1.0)));
+  return (t > 0.0 && inside) ? e.emission : vec3(0.0);
+}
+
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
@@ -79,14 +110,20 @@ void main()
   vec3 r = reflect(-v, n);
   int lobe_count = int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
   vec3 glossy = vec3(0.0);
-  if (lobe_count > 0 && any(greaterThan(irradiance, vec3(0.0)))) {
+  if (lobe_count > 0 && (any(greaterThan(irradiance, vec3(0.0))) || visible > 0.0)) {
     float size_over_dist;
     vec3 l = representative_direction(e, x, r, size_over_dist);
     vec2 uv = texelFetch(g_uv, pixel, 0).xy;
     for (int i = 0; i < lobe_count; i++) {
       Lobe lobe = lobe_fetch(material_table, material, i);
       lobe_apply_texture(lobe, uv);
-      float alpha = max(lobe.roughness * lobe.roughness, MIN_ALPHA);
+      float alpha = lobe.roughness * lobe.roughness;
+      if (alpha <= SINGULAR_ALPHA) {
+        glossy += lobe.weight * lobe_fresnel(lobe, max(dot(n, v), 0.0)) *
+                  emitter_radiance_along(e, x, r) * visible;
+        continue;
+      }
+      alpha = max(alpha, MIN_ALPHA);
       float widened = min(alpha + 0.5 * size_over_dist, 1.0);
       float norm = (alpha / widened) * (alpha / widened);
       float nl = max(dot(n, l), 1e-4);

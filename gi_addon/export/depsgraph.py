@@ -1,0 +1,183 @@
+"""Export an evaluated depsgraph into the renderer's numpy `Scene`.
+
+Walks `depsgraph.object_instances` once (real objects, collection, geometry-nodes and particle
+instances alike), takes object-space triangles from a `MeshCache` and puts them in world space
+with each instance's matrix, maps material slots to one scene-wide material list, and gathers
+lights, the camera and the world. Everything the exporter approximates or drops ends up, once, in
+`Scene.warnings`.
+"""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from .camera import read_camera
+from .lights import read_light
+from .materials import ImageTable, MaterialTable
+from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, to_world
+from .scene import ObjectInfo, Scene
+from .world import read_world
+
+# Custom property holding a cube-map reference point override (world space, metres).
+REFERENCE_POINT_PROPERTY = "gi_reference_point"
+# persistent_id entries past the instancing depth hold this filler.
+_UNUSED_PERSISTENT_ID = 2147483647
+
+
+def _instance_name(instance, obj) -> str:
+    if not instance.is_instance:
+        return obj.name
+    path = "-".join(str(i) for i in instance.persistent_id if i != _UNUSED_PERSISTENT_ID)
+    parent = instance.parent.name if instance.parent is not None else "?"
+    return f"{parent}/{obj.name}[{path}]"
+
+
+def _slot_materials(obj, materials: MaterialTable) -> np.ndarray:
+    """Scene material index per material slot of the object (empty slot → default)."""
+    # material_slots already resolves each slot's link (OBJECT or DATA).
+    slots = [slot.material for slot in obj.material_slots]
+    if not slots and isinstance(obj.data, bpy.types.Mesh):
+        slots = list(obj.data.materials)  # generated instance geometry carries its own
+    if not slots:
+        return np.zeros(1, np.int32)
+    return np.array([materials.index_of(m) for m in slots], np.int32)
+
+
+def _reference_point(obj, world_from_instance: np.ndarray) -> np.ndarray | None:
+    # From the original: setting a custom property does not tag the depsgraph, so the evaluated
+    # copy can lag behind.
+    original = obj.original if obj.original is not None else obj
+    value = original.get(REFERENCE_POINT_PROPERTY)
+    if value is None:
+        return None
+    try:
+        point = np.array([float(v) for v in value], np.float64)
+    except (TypeError, ValueError):
+        return None
+    if point.shape != (3,) or not np.all(np.isfinite(point)):
+        return None
+    # The property is a world position of the object itself; an instance carries it along.
+    world_from_object = np.array(obj.matrix_world, np.float64)
+    try:
+        instance_from_object = world_from_instance @ np.linalg.inv(world_from_object)
+    except np.linalg.LinAlgError:
+        return point
+    return (instance_from_object @ np.append(point, 1.0))[:3]
+
+
+class _Builder:
+    def __init__(self, cache: MeshCache, materials: MaterialTable):
+        self.cache = cache
+        self.materials = materials
+        self.positions: list[np.ndarray] = []
+        self.normals: list[np.ndarray] = []
+        self.uvs: list[np.ndarray] = []
+        self.material_index: list[np.ndarray] = []
+        self.objects: list[ObjectInfo] = []
+        self.triangle_total = 0
+        self.warnings: list[str] = []
+        self.zero_area: dict[str, int] = {}
+
+    def add(self, instance, obj, mesh: ObjectMesh | None) -> None:
+        name = _instance_name(instance, obj)
+        if mesh is None:
+            return
+        if mesh.zero_area_dropped:
+            self.zero_area[obj.name] = mesh.zero_area_dropped
+        if mesh.triangle_count == 0:
+            return  # an empty mesh (or only degenerate faces): nothing to draw or to capture
+        world_from_object = np.array(instance.matrix_world, np.float64)
+        if abs(np.linalg.det(world_from_object[:3, :3])) < 1e-30:
+            self.warnings.append(f"Object '{name}' has a zero scale: skipped")
+            return
+        positions, normals = to_world(mesh, world_from_object)
+        slot_materials = _slot_materials(obj, self.materials)
+        # Blender clamps a face's material index to the last slot.
+        tri_material = slot_materials[np.clip(mesh.slot_index, 0, len(slot_materials) - 1)]
+        flat = positions.reshape(-1, 3)
+        self.objects.append(ObjectInfo(
+            name=name,
+            first_triangle=self.triangle_total,
+            triangle_count=mesh.triangle_count,
+            bbox_min=flat.min(axis=0).astype(np.float64),
+            bbox_max=flat.max(axis=0).astype(np.float64),
+            pass_index=int(obj.pass_index),
+            reference_point=_reference_point(obj, world_from_object),
+        ))
+        self.positions.append(positions)
+        self.normals.append(normals)
+        self.uvs.append(mesh.uvs)
+        self.material_index.append(tri_material.astype(np.int32))
+        self.triangle_total += mesh.triangle_count
+
+    def arrays(self):
+        if not self.positions:
+            return (np.zeros((0, 3, 3), np.float32), np.zeros((0, 3, 3), np.float32),
+                    np.zeros((0, 3, 2), np.float32), np.zeros(0, np.int32), np.zeros(0, np.int32))
+        object_index = np.concatenate([
+            np.full(info.triangle_count, i, np.int32) for i, info in enumerate(self.objects)])
+        return (np.concatenate(self.positions), np.concatenate(self.normals),
+                np.concatenate(self.uvs), np.concatenate(self.material_index), object_index)
+
+
+def _dedupe(messages: list[str]) -> list[str]:
+    return list(dict.fromkeys(messages))
+
+
+def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = None) -> Scene:
+    """The renderer's `Scene` for an evaluated depsgraph.
+
+    Pass the same `mesh_cache` for every frame of an animation (or every viewport update) so
+    that meshes whose geometry did not change are not read again.
+    """
+    cache = mesh_cache if mesh_cache is not None else MeshCache()
+    cache.begin_export(depsgraph)
+    images = ImageTable(cache.images)
+    materials = MaterialTable(images)
+    builder = _Builder(cache, materials)
+    lights = []
+    curve_like: set[str] = set()
+    meshed_parents: set[str] = set()
+
+    # Instance objects are only valid while the iterator is on them: use them right away.
+    for instance in depsgraph.object_instances:
+        obj = instance.object
+        if not instance.show_self:
+            continue  # an emitter or instancer hidden behind what it instances
+        if obj.type == 'LIGHT':
+            lights.append(read_light(_instance_name(instance, obj), obj.data,
+                                     instance.matrix_world))
+        elif isinstance(obj.data, bpy.types.Mesh):
+            if instance.is_instance and instance.parent is not None:
+                meshed_parents.add(instance.parent.original.name)
+            builder.add(instance, obj, cache.get(obj))
+        elif obj.type in CURVE_LIKE_TYPES and not instance.is_instance:
+            curve_like.add(obj.original.name)
+
+    # Blender 5 hands out the mesh of curves, text, surfaces and metaballs as a MESH instance;
+    # only objects that got none are converted with to_mesh().
+    missing = curve_like - meshed_parents
+    if missing:
+        for instance in depsgraph.object_instances:
+            obj = instance.object
+            if not instance.is_instance and obj.original.name in missing:
+                builder.add(instance, obj, cache.get_via_to_mesh(obj))
+    cache.end_export()
+
+    positions, normals, uvs, material_index, object_index = builder.arrays()
+    world = read_world(depsgraph.scene.world, images)
+    camera = read_camera(depsgraph)
+
+    warnings = list(builder.warnings)
+    if builder.zero_area:
+        total = sum(builder.zero_area.values())
+        listed = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.zero_area.items()))
+        warnings.append(f"{total} zero-area triangles dropped ({listed})")
+    warnings += materials.warnings()
+    warnings += world.warnings
+    return Scene(
+        positions=positions, normals=normals, uvs=uvs,
+        material_index=material_index, object_index=object_index,
+        materials=materials.materials, objects=builder.objects, lights=lights,
+        world=world, camera=camera, images=images.images, warnings=_dedupe(warnings),
+    )

@@ -1,0 +1,215 @@
+"""Triangles of evaluated Blender meshes as numpy arrays, cached across frames.
+
+`MeshCache` reads an evaluated object's mesh once into object-space triangle arrays (positions,
+Blender's corner normals, the render UV map, material slot per triangle) with `foreach_get` only,
+and keeps them until the geometry changes, so that an animation re-triangulates only what deforms;
+a moved object is re-transformed by `to_world` without being read again. Geometry counts as
+changed when `depsgraph.updates` reports it (`is_updated_geometry`) or when its fingerprint
+(evaluated mesh pointer, element counts, vertex positions) differs, because a depsgraph obtained
+outside an update handler (`evaluated_depsgraph_get()` after `frame_set`) reports no updates.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+# A triangle whose doubled area is below this fraction of its longest edge squared has no
+# usable normal or area: a sliver the renderer would only turn into NaNs. Float32 rounding alone
+# leaves exactly collinear corners about 6e-8 of that, hence not a smaller bound.
+ZERO_AREA_RELATIVE = 1e-7
+
+# Object types whose geometry the depsgraph also hands out as a MESH instance (Blender 5 turns
+# curves, text, surfaces and metaballs into a mesh component); `to_mesh()` is the fallback.
+CURVE_LIKE_TYPES = {'CURVE', 'FONT', 'SURFACE', 'META'}
+
+
+@dataclass
+class ObjectMesh:
+    """One evaluated mesh in object space, triangulated as Blender shades it."""
+    positions_object: np.ndarray     # (T, 3, 3) float32
+    normals_object: np.ndarray       # (T, 3, 3) float32, unit corner normals
+    uvs: np.ndarray                  # (T, 3, 2) float32, zeros where the mesh has no UV map
+    slot_index: np.ndarray           # (T,) int32 material slot per triangle
+    zero_area_dropped: int           # degenerate triangles left out
+    fingerprint: tuple = ()
+    vertex_positions: np.ndarray | None = None  # (V*3,) float32, to notice missed updates
+
+    @property
+    def triangle_count(self) -> int:
+        return int(self.positions_object.shape[0])
+
+
+def _foreach(collection, attr: str, count: int, dtype) -> np.ndarray:
+    values = np.empty(count, dtype=dtype)
+    if count:
+        collection.foreach_get(attr, values)
+    return values
+
+
+def mesh_fingerprint(mesh: bpy.types.Mesh) -> tuple:
+    return (mesh.as_pointer(), len(mesh.vertices), len(mesh.loops), len(mesh.polygons))
+
+
+def vertex_positions(mesh: bpy.types.Mesh) -> np.ndarray:
+    return _foreach(mesh.vertices, "co", len(mesh.vertices) * 3, np.float32)
+
+
+def read_mesh(mesh: bpy.types.Mesh) -> ObjectMesh:
+    """Triangulate an (evaluated) mesh into object-space arrays, without Python loops."""
+    co = vertex_positions(mesh)
+    triangles = mesh.loop_triangles
+    tri_count = len(triangles)
+    tri_vertices = _foreach(triangles, "vertices", tri_count * 3, np.int32)
+    tri_loops = _foreach(triangles, "loops", tri_count * 3, np.int32)
+    tri_polygon = _foreach(mesh.loop_triangle_polygons, "value", tri_count, np.int32)
+
+    positions = co.reshape(-1, 3)[tri_vertices].reshape(-1, 3, 3)
+    # corner_normals covers flat, smooth, auto-smooth and custom normals alike (Blender 4.1+).
+    corner_normals = _foreach(mesh.corner_normals, "vector", len(mesh.loops) * 3, np.float32)
+    normals = corner_normals.reshape(-1, 3)[tri_loops].reshape(-1, 3, 3)
+
+    # Cycles maps image textures without a UV Map node with the render-active UV map.
+    uv_layer = None
+    for layer in mesh.uv_layers:
+        if layer.active_render:
+            uv_layer = layer
+            break
+    uv_layer = uv_layer or mesh.uv_layers.active
+    if uv_layer is not None and tri_count:
+        corner_uvs = _foreach(uv_layer.uv, "vector", len(mesh.loops) * 2, np.float32)
+        uvs = corner_uvs.reshape(-1, 2)[tri_loops].reshape(-1, 3, 2)
+    else:
+        uvs = np.zeros((tri_count, 3, 2), np.float32)
+
+    polygon_material = _foreach(mesh.polygons, "material_index", len(mesh.polygons), np.int32)
+    slot_index = polygon_material[tri_polygon] if tri_count else np.zeros(0, np.int32)
+
+    keep = _nonzero_area(positions)
+    dropped = int(tri_count - np.count_nonzero(keep))
+    if dropped:
+        positions, normals, uvs, slot_index = (
+            positions[keep], normals[keep], uvs[keep], slot_index[keep])
+    return ObjectMesh(
+        positions_object=np.ascontiguousarray(positions, np.float32),
+        normals_object=np.ascontiguousarray(_normalized(normals), np.float32),
+        uvs=np.ascontiguousarray(uvs, np.float32),
+        slot_index=np.ascontiguousarray(slot_index, np.int32),
+        zero_area_dropped=dropped,
+        fingerprint=mesh_fingerprint(mesh),
+        vertex_positions=co,
+    )
+
+
+def _nonzero_area(positions: np.ndarray) -> np.ndarray:
+    e1 = positions[:, 1] - positions[:, 0]
+    e2 = positions[:, 2] - positions[:, 0]
+    e3 = e2 - e1
+    twice_area = np.linalg.norm(np.cross(e1, e2), axis=1)
+    longest_sq = np.maximum(np.maximum(np.einsum('ij,ij->i', e1, e1),
+                                       np.einsum('ij,ij->i', e2, e2)),
+                            np.einsum('ij,ij->i', e3, e3))
+    return twice_area > ZERO_AREA_RELATIVE * longest_sq + 1e-30
+
+
+def _normalized(vectors: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    # A zero corner normal (possible with broken custom normals) stays zero instead of NaN.
+    return np.divide(vectors, length, out=np.zeros_like(vectors), where=length > 0)
+
+
+def to_world(mesh: ObjectMesh, world_from_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World-space positions and unit normals of a cached mesh under a 4×4 object matrix."""
+    m = np.asarray(world_from_object, np.float64)
+    linear = m[:3, :3]
+    positions = mesh.positions_object.reshape(-1, 3) @ linear.T + m[:3, 3]
+    # Normals go by the inverse transpose; as row vectors n_world = n @ inverse(linear).
+    normals = mesh.normals_object.reshape(-1, 3) @ np.linalg.inv(linear)
+    return (positions.reshape(-1, 3, 3).astype(np.float32),
+            _normalized(normals.reshape(-1, 3, 3)).astype(np.float32))
+
+
+def mesh_key(obj: bpy.types.Object) -> tuple[str, str]:
+    """Cache key: the original object's name and the evaluated data's name.
+
+    Collection instances of one object share its key; geometry-nodes instances of generated
+    geometry are keyed under the object that generated them.
+    """
+    data_name = obj.data.name if obj.data is not None else ""
+    return (obj.original.name, data_name)
+
+
+class MeshCache:
+    """Object-space meshes kept across frames; `evaluations` counts the meshes actually read."""
+
+    def __init__(self):
+        self._entries: dict[tuple[str, str], ObjectMesh] = {}
+        self._touched: set[tuple[str, str]] = set()
+        self._frame_memo: dict[int, ObjectMesh] = {}
+        self.evaluations = 0
+        self.images: dict = {}  # pixel arrays kept across frames by the image table
+
+    def begin_export(self, depsgraph: bpy.types.Depsgraph) -> None:
+        """Forget what `depsgraph.updates` says has new geometry; start a new export pass."""
+        self._touched = set()
+        self._frame_memo = {}
+        changed_names = set()
+        changed_images = set()
+        for update in depsgraph.updates:
+            original = update.id.original if update.id is not None else None
+            if original is None:
+                continue
+            if isinstance(original, bpy.types.Image):
+                changed_images.add(original.name)
+            if update.is_updated_geometry:
+                changed_names.add(original.name)
+        if changed_names:
+            self._entries = {key: entry for key, entry in self._entries.items()
+                             if key[0] not in changed_names and key[1] not in changed_names}
+        if changed_images:
+            self.images = {key: value for key, value in self.images.items()
+                           if key[0] not in changed_images}
+
+    def end_export(self) -> None:
+        """Drop meshes of objects that were not exported this time (deleted or hidden)."""
+        self._entries = {k: v for k, v in self._entries.items() if k in self._touched}
+        self._frame_memo = {}
+
+    def get(self, obj: bpy.types.Object) -> ObjectMesh | None:
+        """The object-space mesh of an evaluated object whose data is a Mesh, read if needed."""
+        mesh = obj.data
+        if not isinstance(mesh, bpy.types.Mesh):
+            return None
+        # Thousands of instances of one geometry share one evaluated mesh: read it once.
+        pointer = mesh.as_pointer()
+        memo = self._frame_memo.get(pointer)
+        if memo is not None:
+            return memo
+        key = mesh_key(obj)
+        self._touched.add(key)
+        entry = self._entries.get(key)
+        if entry is not None and entry.fingerprint == mesh_fingerprint(mesh) \
+                and np.array_equal(entry.vertex_positions, vertex_positions(mesh)):
+            self._frame_memo[pointer] = entry
+            return entry
+        entry = read_mesh(mesh)
+        self.evaluations += 1
+        self._entries[key] = entry
+        self._frame_memo[pointer] = entry
+        return entry
+
+    def get_via_to_mesh(self, obj: bpy.types.Object) -> ObjectMesh | None:
+        """Curves, text, surfaces, metaballs without a mesh instance: `to_mesh()`, never cached
+        (the temporary mesh is freed again right away)."""
+        try:
+            mesh = obj.to_mesh()
+        except RuntimeError:
+            return None
+        try:
+            if mesh is None:
+                return None
+            self.evaluations += 1
+            return read_mesh(mesh)
+        finally:
+            obj.to_mesh_clear()
