@@ -739,8 +739,7 @@ def test_environment_texture_with_mapping_rotation(empty_scene):
     scene = export()
     assert scene.world.texture == 0 and scene.world.strength == pytest.approx(3.0)
     np.testing.assert_allclose(scene.world.color, 1.5, atol=1e-6)
-    # The texture looks up d_texture = Rz(90°)·d_world: world +Y is texture -X... so the
-    # texture's +X axis is world -Y.
+    # The lookup is d_texture = Rz(90°)·d_world, so the texture's +X axis is world -Y.
     np.testing.assert_allclose(scene.world.world_from_texture @ [1.0, 0.0, 0.0], [0, -1, 0],
                                atol=1e-6)
     assert scene.warnings == []

@@ -36,13 +36,13 @@ SCALAR_CASES = {
 def gpu_results():
     """Every GLSL case, evaluated in one GPU context render (one start-up for the module)."""
     library = load_glsl("fresnel.glsl")
-    params = fresnel.fit(n_grid, k_grid, iterations=30).astype(np.float32)
+    params = fresnel.fit(n_grid, k_grid, iterations=5).astype(np.float32)
     inputs = {"c": c_grid, "n": n_grid, "k": k_grid, "f0": f0_grid, "tint": tint_grid, "p": params}
     rgb = {"c": c_grid, "n3": np.stack([n_grid, np.roll(n_grid, 1), np.roll(n_grid, 2)], 1),
            "k3": np.stack([k_grid, np.roll(k_grid, 1), np.roll(k_grid, 2)], 1)}
     rgb["f03"] = fresnel.f0_from_nk(rgb["n3"], rgb["k3"])
     rgb["t3"] = np.stack([tint_grid, np.roll(tint_grid, 1), np.roll(tint_grid, 3)], 1)
-    rgb_params = fresnel.fit(rgb["n3"], rgb["k3"], iterations=30).astype(np.float32)  # (M, 3, 4)
+    rgb_params = fresnel.fit(rgb["n3"], rgb["k3"], iterations=5).astype(np.float32)  # (M, 3, 4)
     for j, name in enumerate(("p0", "p1", "p2", "p3")):
         rgb[name] = rgb_params[:, :, j]
     rgb_cases = {

@@ -293,9 +293,6 @@ class MaterialReader(NodeReader):
             return self._unknown_shader(node)
         return read(node, depth)
 
-    def _ShaderNodeBsdfGlossy(self, node, depth) -> Closure:
-        return self._ShaderNodeBsdfAnisotropic(node, depth)
-
     def _ShaderNodeMixShader(self, node, depth) -> Closure:
         fac = float(np.clip(self.scalar(node.inputs[0]), 0.0, 1.0))
         first = self.shader(node.inputs[1], depth + 1).scaled(1.0 - fac)
@@ -318,7 +315,7 @@ class MaterialReader(NodeReader):
         return Closure(emission=[(rgb * self.scalar(node.inputs['Strength']), tex)])
 
     def _ShaderNodeBsdfAnisotropic(self, node, depth) -> Closure:
-        # The Glossy BSDF node's identifier since Blender 4.0 (it absorbed Anisotropic BSDF).
+        # Glossy BSDF: its identifier since Blender 4.0, when it absorbed Anisotropic BSDF.
         rgb, tex = self.color(node.inputs['Color'])
         self._distribution(node)
         self._anisotropy_ignored(node, 'Anisotropy')

@@ -123,11 +123,12 @@ def to_world(mesh: ObjectMesh, world_from_object: np.ndarray) -> tuple[np.ndarra
     """World-space positions and unit normals of a cached mesh under a 4×4 object matrix."""
     m = np.asarray(world_from_object, np.float64)
     linear = m[:3, :3]
-    positions = mesh.positions_object.reshape(-1, 3) @ linear.T + m[:3, 3]
+    # float32 products: the arrays are float32 anyway, and float64 temporaries double the cost.
+    positions = mesh.positions_object.reshape(-1, 3) @ linear.T.astype(np.float32)
+    positions += m[:3, 3].astype(np.float32)
     # Normals go by the inverse transpose; as row vectors n_world = n @ inverse(linear).
-    normals = mesh.normals_object.reshape(-1, 3) @ np.linalg.inv(linear)
-    return (positions.reshape(-1, 3, 3).astype(np.float32),
-            _normalized(normals.reshape(-1, 3, 3)).astype(np.float32))
+    normals = mesh.normals_object.reshape(-1, 3) @ np.linalg.inv(linear).astype(np.float32)
+    return positions.reshape(-1, 3, 3), _normalized(normals).reshape(-1, 3, 3)
 
 
 def mesh_key(obj: bpy.types.Object) -> tuple[str, str]:

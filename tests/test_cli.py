@@ -1,0 +1,258 @@
+"""`python -m gi_addon render`, run as a user runs it (a subprocess in the repository root): what
+it writes on success (Cycles' multilayer EXR layout, PNG, frame ranges, resolution percentage),
+and that every failure exits non-zero, says why, and writes no file. The .blend is never saved."""
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, SAMPLE_SCENES, file_state, run_python, without_egl_noise
+
+PASSES = ["Combined", "Depth", "Normal", "Diffuse Direct", "Diffuse Color", "Glossy Direct",
+          "Glossy Color", "Emission", "Environment"]
+CHANNELS = {"Combined": "RGBA", "Depth": "Z", "Normal": "XYZ"}
+LIGHTS_POINT = os.path.join(SAMPLE_SCENES, "lights_point.blend")   # 320×240: 10 % is 32×24
+
+# Scenes made for the failure cases and the size checks, from the lights_point sample scene.
+_MAKE_BLENDS = r'''
+import importlib.util, sys
+import bpy
+spec = importlib.util.spec_from_file_location("build", sys.argv[1])
+build = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(build)
+out = sys.argv[2]
+
+def save(name, edit):
+    scene = build.build_lights_point()
+    scene.render.resolution_x, scene.render.resolution_y = 64, 48
+    edit(scene)
+    bpy.ops.wm.save_as_mainfile(filepath=f"{out}/{name}.blend", compress=True)
+
+save("small", lambda s: None)
+save("no_camera", lambda s: setattr(s, "camera", None))
+save("panoramic", lambda s: setattr(s.camera.data, "type", "PANO"))
+def huge(s):
+    s.render.resolution_x = s.render.resolution_y = 16000
+save("huge", huge)
+'''
+
+# Cycles' own multilayer EXR of the same file with the same passes, to compare layouts with.
+_CYCLES_EXR = r'''
+import sys
+import bpy
+sys.path.insert(0, sys.argv[3])
+from gi_addon import engine
+bpy.ops.wm.open_mainfile(filepath=sys.argv[1], load_ui=False)
+scene = bpy.context.scene
+scene.render.engine = "CYCLES"
+scene.cycles.device = "CPU"
+scene.cycles.samples = 1
+scene.cycles.use_denoising = False
+scene.render.resolution_percentage = 10
+for layer in scene.view_layers:
+    for name in ("diffuse_indirect", "glossy_indirect", "object_index"):
+        setattr(layer, "use_pass_" + name, False)
+    engine.enable_all_passes(layer)
+settings = scene.render.image_settings
+settings.media_type = "MULTI_LAYER_IMAGE"
+settings.file_format = "OPEN_EXR_MULTILAYER"
+settings.color_depth = "32"
+bpy.ops.render.render()
+bpy.data.images["Render Result"].save_render(filepath=sys.argv[2], scene=scene)
+'''
+
+
+@pytest.fixture(scope="module")
+def blends(tmp_path_factory) -> dict[str, str]:
+    folder = tmp_path_factory.mktemp("blends")
+    script = folder / "make_blends.py"
+    script.write_text(_MAKE_BLENDS)
+    proc, _ = run_python([str(script), os.path.join(SAMPLE_SCENES, "build.py"), str(folder)],
+                         cwd=str(folder))
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
+    names = ("small", "no_camera", "panoramic", "huge")
+    paths = {n: str(folder / f"{n}.blend") for n in names}
+    assert all(os.path.isfile(p) for p in paths.values())
+    return paths
+
+
+def cli_render(blend, output, *options):
+    """Run the CLI; assert the .blend was not touched; (process, seconds)."""
+    before = file_state(blend) if os.path.isfile(blend) else None
+    proc, seconds = run_python(["-m", "gi_addon", "render", str(blend), "-o", str(output), *options])
+    if before is not None:
+        assert file_state(blend) == before, f"{blend} was modified by the CLI"
+    return proc, seconds
+
+
+def exr_parts(path) -> list[tuple[str, tuple[str, ...], str, int, int]]:
+    """(part name, channel names, pixel type, width, height) of every part of an EXR."""
+    import OpenImageIO as oiio
+    inp = oiio.ImageInput.open(str(path))
+    assert inp is not None, oiio.geterror()
+    parts = []
+    try:
+        index = 0
+        while inp.seek_subimage(index, 0):
+            spec = inp.spec()
+            parts.append((spec.getattribute("name"), tuple(spec.channelnames), str(spec.format),
+                          spec.width, spec.height))
+            index += 1
+    finally:
+        inp.close()
+    return parts
+
+
+def image_size(path) -> tuple[int, int]:
+    import OpenImageIO as oiio
+    inp = oiio.ImageInput.open(str(path))
+    assert inp is not None, oiio.geterror()
+    try:
+        return inp.spec().width, inp.spec().height
+    finally:
+        inp.close()
+
+
+@pytest.fixture(scope="module")
+def exr_render(tmp_path_factory):
+    out = tmp_path_factory.mktemp("exr") / "lights_point.exr"
+    proc, seconds = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10")
+    return proc, out
+
+
+# --- success --------------------------------------------------------------------------------
+
+def test_exr_render_exits_zero_and_prints_output_path_and_seconds(exr_render):
+    proc, out = exr_render
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
+    lines = [l for l in proc.stdout.splitlines() if str(out) in l]
+    assert len(lines) == 1, proc.stdout
+    assert re.search(r"\((\d+\.\d+) s\)", lines[0]), lines[0]
+    assert "32×24" in lines[0]
+    assert out.is_file()
+    assert sorted(os.listdir(out.parent)) == [out.name], "a temporary file was left behind"
+
+
+def test_exr_holds_every_pass_with_cycles_names_and_channels(exr_render):
+    from gi_addon.io_exr import read_multilayer_exr
+    _, out = exr_render
+    passes = read_multilayer_exr(str(out))
+    assert sorted(passes) == sorted(PASSES)
+    for name, image in passes.items():
+        assert image.shape == (24, 32, len(CHANNELS.get(name, "RGB"))), name
+        assert np.all(np.isfinite(image)), name
+    # lights_point: white (0.8) diffuse everywhere the camera looks, lit by the point light.
+    assert np.allclose(passes["Diffuse Color"], 0.8, atol=1e-4)
+    assert passes["Diffuse Direct"].max() > 0.3
+    assert np.allclose(passes["Combined"][..., 3], 1.0)
+    # Unit normals, except where the pixel filter blends the floor's and the wall's.
+    normal_length = np.linalg.norm(passes["Normal"], axis=-1)
+    assert np.all(normal_length <= 1.0 + 1e-4)
+    assert np.mean(np.abs(normal_length - 1.0) < 1e-3) > 0.8
+    assert 1.0 < passes["Depth"].min() < passes["Depth"].max() < 20.0
+
+
+def test_exr_channel_names_are_viewlayer_pass_channel(exr_render):
+    _, out = exr_render
+    parts = exr_parts(out)
+    channels = [c for _, names, _, _, _ in parts for c in names]
+    assert "ViewLayer.Diffuse Direct.R" in channels
+    assert "ViewLayer.Combined.A" in channels
+    assert "ViewLayer.Depth.Z" in channels
+    assert "ViewLayer.Normal.X" in channels
+    assert all(re.fullmatch(r"ViewLayer\.[A-Z][A-Za-z ]+\.[RGBAXYZ]", c) for c in channels), channels
+
+
+def test_exr_layout_matches_what_blender_writes_for_cycles(exr_render, tmp_path):
+    _, out = exr_render
+    script = tmp_path / "cycles_exr.py"
+    script.write_text(_CYCLES_EXR)
+    cycles_exr = tmp_path / "cycles.exr"
+    proc, _ = run_python([str(script), LIGHTS_POINT, str(cycles_exr), ROOT], cwd=str(tmp_path))
+    assert proc.returncode == 0 and cycles_exr.is_file(), without_egl_noise(proc.stderr)[-3000:]
+    ours, theirs = exr_parts(out), exr_parts(cycles_exr)
+    assert [p[0] for p in theirs] == ["ViewLayer." + name for name in PASSES]
+    assert ours == theirs
+
+
+def test_png_output_is_32_by_24_and_lit(tmp_path):
+    out = tmp_path / "frame.png"
+    proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10")
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
+    with open(out, "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+    assert image_size(out) == (32, 24)
+    import OpenImageIO as oiio
+    pixels = oiio.ImageBuf(str(out)).get_pixels(oiio.FLOAT)
+    assert pixels.max() > 0.3
+
+
+def test_frame_range_writes_one_numbered_file_per_frame(tmp_path):
+    out = tmp_path / "frame_####.png"
+    proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10",
+                         "--frames", "1-2")
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
+    assert sorted(os.listdir(tmp_path)) == ["frame_0001.png", "frame_0002.png"]
+    assert proc.stdout.count("(") >= 2 and "frame 1" in proc.stdout and "frame 2" in proc.stdout
+    for name in ("frame_0001.png", "frame_0002.png"):
+        assert image_size(tmp_path / name) == (32, 24)
+
+
+def test_resolution_50_percent_halves_the_image(blends, tmp_path):
+    full, half = tmp_path / "full.png", tmp_path / "half.png"
+    proc_full, _ = cli_render(blends["small"], full, "--preset", "preview")
+    proc_half, _ = cli_render(blends["small"], half, "--preset", "preview", "--resolution", "50")
+    assert proc_full.returncode == 0 and proc_half.returncode == 0, \
+        without_egl_noise(proc_full.stderr + proc_half.stderr)[-3000:]
+    assert image_size(full) == (64, 48)
+    assert image_size(half) == (32, 24)
+
+
+# --- failures: non-zero exit, a reason, no file ---------------------------------------------
+
+def assert_failed_without_output(proc, folder, *words):
+    assert proc.returncode != 0
+    assert os.listdir(folder) == [], f"files written on failure: {os.listdir(folder)}"
+    message = proc.stderr.lower()
+    for word in words:
+        assert word.lower() in message, f"{word!r} not in:\n{without_egl_noise(proc.stderr)[-2000:]}"
+
+
+def test_missing_blend_file_fails_with_no_such_file(tmp_path):
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    proc, _ = cli_render(tmp_path / "nowhere.blend", out_dir / "x.exr")
+    assert_failed_without_output(proc, out_dir, "no such", "nowhere.blend")
+
+
+def test_unknown_output_extension_fails_before_rendering(tmp_path):
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    proc, seconds = cli_render(LIGHTS_POINT, out_dir / "x.tif")
+    assert_failed_without_output(proc, out_dir, "unknown output format", ".tif")
+
+
+def test_scene_without_camera_fails_naming_the_camera(blends, tmp_path):
+    proc, _ = cli_render(blends["no_camera"], tmp_path / "x.exr", "--preset", "preview")
+    assert_failed_without_output(proc, tmp_path, "camera", "wrote nothing")
+
+
+def test_panoramic_camera_refused_by_exporter_fails_without_output(blends, tmp_path):
+    proc, _ = cli_render(blends["panoramic"], tmp_path / "x.exr", "--preset", "preview")
+    assert_failed_without_output(proc, tmp_path, "panoramic", "wrote nothing")
+
+
+def test_render_too_large_for_memory_fails_fast_with_gib_message(blends, tmp_path):
+    from gi_addon import engine, pipeline
+    from gi_addon.core.quality import preset
+    need = pipeline.memory_estimate(pipeline.RenderSettings(16000, 16000), preset("default"))
+    if need <= engine.memory_limit():
+        pytest.skip("this machine has memory enough for a 16000×16000 frame")
+    proc, seconds = cli_render(blends["huge"], tmp_path / "x.exr")
+    assert_failed_without_output(proc, tmp_path, "16000×16000", "GiB", "lower the resolution")
+    # The process starts bpy and opens the file (about a second); nothing of the frame is
+    # allocated, so it never gets near the minutes a 16000² frame would take.
+    assert seconds < 15.0
