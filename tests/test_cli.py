@@ -256,3 +256,18 @@ def test_render_too_large_for_memory_fails_fast_with_gib_message(blends, tmp_pat
     # The process starts bpy and opens the file (about a second); nothing of the frame is
     # allocated, so it never gets near the minutes a 16000² frame would take.
     assert seconds < 15.0
+
+
+def test_cli_registration_check_leaves_an_already_registered_engine_alone():
+    # In-process use (a test or script that registered the add-on first, then calls main()):
+    # registering a second time would raise "already registered".
+    import gi_addon
+    from gi_addon import __main__ as cli, engine
+    from helpers import ensure_engine_registered
+    registered_here = ensure_engine_registered()
+    try:
+        cli._ensure_registered()
+        assert engine.LocalizedGIEngine.is_registered
+    finally:
+        if registered_here:
+            gi_addon.unregister()

@@ -63,12 +63,14 @@ def emitter_from_light(light: Light) -> Emitter | None:
     color = np.asarray(light.color, dtype=np.float64)
     if not np.any(color > 0.0):
         return None
+    # Cycles divides by the emitter's area only when the light is normalized (the default).
+    normalize = getattr(light, "normalize", True)
     if light.type in ('POINT', 'SPOT'):
         r = float(max(light.radius, 0.0))
         if r > 0.0:
-            kind, emission = KIND_DISC, color / (4.0 * np.pi ** 2 * r * r)
+            kind, emission = KIND_DISC, color / (np.pi * (4.0 * np.pi * r * r if normalize else 1.0))
         else:
-            kind, emission = KIND_POINT, color / (4.0 * np.pi)
+            kind, emission = KIND_POINT, color / (np.pi * (4.0 if normalize else 1.0))
         e = Emitter(light.name, kind, emission, position, direction, radius=r,
                     cast_shadow=light.cast_shadow)
         if light.type == 'SPOT':
@@ -80,6 +82,8 @@ def emitter_from_light(light: Light) -> Emitter | None:
     if light.type == 'SUN':
         half = 0.5 * float(max(light.angle, 0.0))
         irradiance = color * (2.0 / (1.0 + np.cos(half)))
+        if not normalize and half > 0.0:  # radiance = strength instead of strength / disc area
+            irradiance = irradiance * np.pi * np.sin(half) ** 2
         return Emitter(light.name, KIND_DISTANT, irradiance, position, direction, radius=half,
                        cast_shadow=light.cast_shadow)
     if light.type == 'AREA':
@@ -93,7 +97,7 @@ def emitter_from_light(light: Light) -> Emitter | None:
             return None
         direction = _unit(np.cross(axis_u, axis_v))  # -Z of the light in its own frame
         direction = -direction if np.dot(direction, -m[:3, 2]) < 0 else direction
-        return Emitter(light.name, KIND_POLYGON, color / (np.pi * area), position, direction,
+        return Emitter(light.name, KIND_POLYGON, color / (np.pi * (area if normalize else 1.0)), position, direction,
                        axis_u=axis_u, axis_v=axis_v, ellipse=ellipse, cast_shadow=light.cast_shadow)
     raise ValueError(f"unknown light type {light.type!r} of light {light.name!r}")
 

@@ -9,7 +9,9 @@ possible over all angles: for channel c, (n_c, k_c) minimises the sum over theta
 spectral F(lambda, theta). The fit is least squares in (log n, log k) by damped Gauss-Newton,
 started from the point samples at 650/550/450 nm. Point samples alone give curves that miss the
 spectral result by up to a few hundredths at some angles; the fitted values are what an RGB
-renderer should be fed. Numpy only, no `bpy`.
+renderer should be fed. Gold's red lies outside Rec.709 (its spectral R channel exceeds 1 at
+normal incidence), so no (n, k) reaches it and the fit drives red k up (about 15) to stay near
+F = 1; its per-channel curves miss the spectral ones by 0.016. Numpy only, no `bpy`.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Blender shader node trees reduced to the renderer's `Material`: Lambert + ≤2 GGX lobes + emission.
+"""Blender shader node trees reduced to the renderer's `Material`: Lambert, GGX lobes, emission.
 
 Reads what Cycles would render from the active Material Output: Principled BSDF (its metallic
 F82-tint lobe, its dielectric specular layer with the Specular IOR Level rescaling Cycles applies,
@@ -183,7 +183,7 @@ class NodeReader:
 
     @staticmethod
     def source(socket) -> bpy.types.NodeSocket | None:
-        """The output socket feeding `socket`, through reroutes and muted nodes; None if unlinked."""
+        """The output socket feeding `socket`, through reroutes and muted nodes (None: unlinked)."""
         for _ in range(256):  # a cycle-proof bound on chains of reroutes
             if not socket.is_linked:
                 return None
@@ -439,7 +439,7 @@ class MaterialReader(NodeReader):
         return material
 
     def _merge_terms(self, terms, what: str) -> tuple[np.ndarray, int]:
-        """Sum of rgb × texture terms as one rgb × texture, keeping the average if textures mix."""
+        """Sum of rgb × texture terms as one rgb × texture (the average kept if textures mix)."""
         if not terms:
             return np.zeros(3), -1
         textures = {tex for _, tex in terms if tex >= 0}
@@ -452,7 +452,8 @@ class MaterialReader(NodeReader):
                            for rgb, tex in terms if tex == t) for t in textures}
         kept = max(strength, key=strength.get)
         mean_kept = np.maximum(self.images.mean_color(kept), 1e-6)
-        average = sum(rgb * (self.images.mean_color(tex) if tex >= 0 else 1.0) for rgb, tex in terms)
+        average = sum(rgb * (self.images.mean_color(tex) if tex >= 0 else 1.0)
+                      for rgb, tex in terms)
         self.note(f"{what}: constant and textured (or two textured) terms summed; image "
                   f"'{self.images.images[kept].name}' kept, scaled to the average colour")
         return average / mean_kept, kept

@@ -1,0 +1,210 @@
+"""Bad input through `bpy.ops.render.render()` in-process: every case ends with a clear message
+(a warning in `engine.last_render['warnings']`, or a FAILED status naming the cause) and an image
+that is still what Cycles would show where it can be: never a crash, never NaNs."""
+from __future__ import annotations
+
+import bpy  # first: bpy makes bmesh importable
+import bmesh
+import numpy as np
+import pytest
+
+from helpers import (ensure_engine_registered, load_build_module, prepare_scene,
+                     render_in_process, render_result_passes)
+
+from gi_addon import engine, pipeline
+from gi_addon.export.depsgraph import export_scene
+
+build = load_build_module()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def registered():
+    registered_here = ensure_engine_registered()
+    yield
+    if registered_here:
+        import gi_addon
+        gi_addon.unregister()
+
+
+@pytest.fixture(autouse=True)
+def empty_file():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    yield
+
+
+def lights_point_scene(width=32, height=24, percentage=100, preset='PREVIEW'):
+    """The point-light sample scene (Floor, BackWall, Box: 16 triangles of white 0.8 diffuse)."""
+    return prepare_scene(build.build_lights_point(), width, height, percentage, preset)
+
+
+def assert_finished(result, error):
+    assert error is None, error
+    assert result["status"] == "FINISHED", result
+
+
+def rgb_close_to(image, rgb, atol=1e-3) -> np.ndarray:
+    return np.all(np.abs(image[..., :3] - np.asarray(rgb)) < atol, axis=-1)
+
+
+def test_no_camera_fails_naming_the_camera_and_next_render_works(tmp_path):
+    scene = lights_point_scene()
+    camera = scene.camera
+    scene.camera = None
+    result, error, _ = render_in_process()
+    # Blender refuses before it calls the engine ("Cannot render, no camera"); should it ever
+    # call render(), the engine's own fail-fast check must say the same.
+    assert error is not None and "camera" in error.lower()
+    assert result["status"] in ("NOT RUN", "FAILED")
+    if result["status"] == "FAILED":
+        assert "camera" in result["message"].lower()
+    with pytest.raises(pipeline.RenderError, match="no camera"):
+        exported = export_scene(bpy.context.evaluated_depsgraph_get())
+        assert exported.camera is None
+        pipeline.check_renderable(exported, pipeline.RenderSettings(32, 24),
+                                  scene.gi_addon.quality(), engine.memory_limit())
+    scene.camera = camera    # nothing was lost: the same scene renders once it has a camera
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+
+
+def _emission_material(name, color, strength):
+    material = bpy.data.materials.new(name)
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    nodes.clear()
+    emission = nodes.new("ShaderNodeEmission")
+    emission.inputs["Color"].default_value = (*color, 1.0)
+    emission.inputs["Strength"].default_value = strength
+    output = nodes.new("ShaderNodeOutputMaterial")
+    links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    return material
+
+
+def test_no_lights_and_black_world_warns_and_shows_only_emission(tmp_path):
+    scene = prepare_scene(bpy.context.scene)
+    build.add_camera((0.0, -4.0, 1.0), (0.0, 0.0, 0.5))
+    build.add_box("Glow", (0.9, 0.9, 0.9), _emission_material("Glow", (1.0, 0.5, 0.25), 2.0),
+                  (0.6, 0.0, 0.5))
+    build.add_box("Dull", (0.9, 0.9, 0.9), build.diffuse_material("White", (0.8, 0.8, 0.8)),
+                  (-0.6, 0.0, 0.5))
+    build.set_world_color((0.0, 0.0, 0.0))
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    assert any("no lights" in w and "black world" in w for w in result["warnings"]), result["warnings"]
+    passes = render_result_passes(tmp_path / "out.exr")
+    combined, emission = passes["Combined"], passes["Emission"]
+    assert np.abs(combined[..., :3] - emission).max() < 1e-5
+    assert np.abs(passes["Diffuse Direct"]).max() == 0.0
+    assert rgb_close_to(emission, (2.0, 1.0, 0.5)).sum() > 10        # the glowing box
+    dull = rgb_close_to(passes["Diffuse Color"], (0.8, 0.8, 0.8))     # the white box: black
+    assert dull.sum() > 10
+    assert np.abs(combined[dull][:, :3]).max() == 0.0
+
+
+def test_empty_mesh_object_is_skipped_and_render_finishes(tmp_path):
+    lights_point_scene()
+    empty = bpy.data.objects.new("EmptyMesh", bpy.data.meshes.new("NoGeometry"))
+    bpy.context.scene.collection.objects.link(empty)
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    assert result["plan"]["objects"] == 3 and result["plan"]["triangles"] == 16
+    passes = render_result_passes(tmp_path / "out.exr")
+    assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"][..., :3].max() > 0.3
+
+
+def test_material_without_output_node_warns_by_name_and_renders_viewport_colour(tmp_path):
+    lights_point_scene()
+    material = bpy.data.materials.new("NoOutput")
+    material.node_tree.nodes.clear()
+    material.diffuse_color = (0.2, 0.9, 0.2, 1.0)
+    bpy.data.objects["Box"].data.materials[0] = material
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    warnings = [w for w in result["warnings"] if "'NoOutput'" in w]
+    assert len(warnings) == 1 and "no Material Output" in warnings[0], result["warnings"]
+    passes = render_result_passes(tmp_path / "out.exr")
+    assert rgb_close_to(passes["Diffuse Color"], (0.2, 0.9, 0.2)).sum() > 4
+
+
+def test_missing_image_file_warns_naming_the_file_and_renders_magenta(tmp_path):
+    lights_point_scene()
+    missing = tmp_path / "missing_wood_texture.png"
+    image = bpy.data.images.new("WoodTexture", 4, 4)
+    image.source = 'FILE'
+    image.filepath = str(missing)
+    material = bpy.data.materials.new("Textured")
+    tree = material.node_tree
+    texture = tree.nodes.new("ShaderNodeTexImage")
+    texture.image = image
+    tree.links.new(texture.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    bpy.data.objects["Box"].data.materials[0] = material
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    warnings = [w for w in result["warnings"] if "missing_wood_texture.png" in w]
+    assert len(warnings) == 1 and "magenta" in warnings[0], result["warnings"]
+    passes = render_result_passes(tmp_path / "out.exr")
+    assert rgb_close_to(passes["Diffuse Color"], (1.0, 0.0, 1.0)).sum() > 4
+
+
+def test_zero_area_and_non_manifold_mesh_drops_degenerate_triangles_with_warning(tmp_path):
+    lights_point_scene()
+    bm = bmesh.new()
+    collinear = [bm.verts.new(c) for c in ((-0.5, -1.0, 1.0), (0.0, -1.0, 1.0), (0.5, -1.0, 1.0))]
+    bm.faces.new(collinear)                                              # zero area
+    good = [bm.verts.new(c) for c in ((-0.5, -1.0, 1.2), (0.5, -1.0, 1.2), (0.0, -1.0, 1.6))]
+    bm.faces.new(good)                                                   # open, non-manifold
+    bm.faces.new([good[0], good[1], bm.verts.new((0.0, -0.5, 1.2))])     # edge with 2 faces...
+    bm.faces.new([good[0], good[1], bm.verts.new((0.0, -1.5, 1.2))])     # ...and a third
+    bm.edges.new((collinear[0], good[2]))                               # a loose edge
+    bm.verts.new((2.0, 2.0, 2.0))                                        # a loose vertex
+    mesh = bpy.data.meshes.new("Broken")
+    bm.to_mesh(mesh)
+    bm.free()
+    bpy.context.scene.collection.objects.link(bpy.data.objects.new("Broken", mesh))
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    assert "1 zero-area triangles dropped ('Broken' 1)" in result["warnings"], result["warnings"]
+    assert result["plan"]["triangles"] == 16 + 3
+    passes = render_result_passes(tmp_path / "out.exr")
+    for name, image in passes.items():
+        assert np.all(np.isfinite(image)), name
+
+
+def test_one_pixel_render_finishes_with_one_finite_pixel(tmp_path):
+    # Blender's resolution_x/y stop at 4: 4×4 at 25 % is a 1×1 frame.
+    lights_point_scene(4, 4, percentage=25)
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    passes = render_result_passes(tmp_path / "out.exr")
+    for name, image in passes.items():
+        assert image.shape[:2] == (1, 1), name
+        assert np.all(np.isfinite(image)), name
+    assert passes["Combined"][0, 0, 3] == 1.0
+    assert 0.0 < passes["Combined"][0, 0, 0] < 1.0
+
+
+def test_16000_square_render_fails_fast_on_memory_and_next_render_works(tmp_path):
+    scene = lights_point_scene(16000, 16000, preset='DEFAULT')
+    need = pipeline.memory_estimate(pipeline.RenderSettings(16000, 16000), scene.gi_addon.quality())
+    if need <= engine.memory_limit():
+        pytest.skip("this machine has memory enough for a 16000×16000 frame")
+    result, error, seconds = render_in_process()
+    assert result["status"] == "FAILED"
+    assert "GiB" in result["message"] and "16000×16000" in result["message"]
+    assert error is not None and "GiB" in error
+    assert seconds < 3.0, f"took {seconds:.1f} s: something was allocated or exported"
+    scene.render.resolution_x, scene.render.resolution_y = 32, 24
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+
+
+def test_scene_with_only_a_camera_finishes_with_world_colour(tmp_path):
+    prepare_scene(bpy.context.scene)
+    build.add_camera((0.0, -4.0, 1.0), (0.0, 0.0, 0.5))
+    build.set_world_color((0.2, 0.3, 0.4))
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    assert result["plan"]["triangles"] == 0 and result["plan"]["lights"] == 0
+    passes = render_result_passes(tmp_path / "out.exr")
+    assert np.abs(passes["Combined"] - np.array([0.2, 0.3, 0.4, 1.0])).max() < 1e-5
+    assert np.abs(passes["Environment"] - np.array([0.2, 0.3, 0.4])).max() < 1e-5
+    assert np.all(passes["Depth"] == pipeline.BACKGROUND_DEPTH)
