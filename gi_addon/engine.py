@@ -44,7 +44,6 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
     bl_use_gpu_context = True
     bl_use_shading_nodes_custom = False
     bl_use_preview = False
-    bl_use_eevee_viewport = True
 
     def update_render_passes(self, scene=None, renderlayer=None):
         if scene is None or renderlayer is None:
@@ -102,6 +101,56 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self.end_result(result, cancel=True)
             except Exception:
                 pass
+
+    # --- viewport (Rendered shading) ---------------------------------------------------------
+    def view_update(self, context, depsgraph):
+        """Re-export the scene when the depsgraph changed; the next draw re-renders."""
+        try:
+            self._view_scene = export_scene(depsgraph, _MESH_CACHE)
+            self._view_renderer = None
+        except Exception as exc:
+            self._view_scene = None
+            self.report({'ERROR'}, f"Localized GI viewport: {exc}")
+
+    def view_draw(self, context, depsgraph):
+        """Render the viewport with the 'preview' preset and draw it in display space."""
+        import gpu
+        from gpu_extras.presets import draw_texture_2d
+        from .core.quality import preset
+        from .gpu.renderer import FrameRenderer, View
+        exported = getattr(self, "_view_scene", None)
+        if exported is None:
+            return
+        region, rv3d = context.region, context.region_data
+        width, height = region.width, region.height
+        if width < 1 or height < 1:
+            return
+        try:
+            renderer = getattr(self, "_view_renderer", None)
+            if renderer is None:
+                quality = preset('preview').with_(fresnel_model=depsgraph.scene.gi_addon.fresnel_model)
+                renderer = FrameRenderer(exported, quality)
+                renderer.build_shadows()
+                self._view_renderer = renderer
+            view_from_world = np.array(rv3d.view_matrix, np.float64)
+            world_from_view = np.linalg.inv(view_from_world)
+            view = View(np.array(rv3d.window_matrix, np.float64) @ view_from_world,
+                        world_from_view[:3, 3].copy(), -world_from_view[:3, 2],
+                        width, height, not rv3d.is_perspective)
+            samples = renderer.render_view(view)
+            passes = pipeline.compose_passes(samples, 1, pipeline.RenderSettings(width, height, 0.5))
+            rgba = np.ascontiguousarray(passes["Combined"], np.float32)
+            texture = gpu.types.GPUTexture((width, height), format='RGBA16F',
+                                           data=gpu.types.Buffer('FLOAT', rgba.size, rgba.ravel()))
+        except Exception as exc:
+            self.report({'ERROR'}, f"Localized GI viewport: {exc}")
+            return
+        # As Blender's RenderEngine template draws: scene-linear texture, display transform bound.
+        gpu.state.blend_set('ALPHA_PREMULT')
+        self.bind_display_space_shader(depsgraph.scene)
+        draw_texture_2d(texture, (0, 0), width, height)
+        self.unbind_display_space_shader()
+        gpu.state.blend_set('NONE')
 
     def _cancel(self, width, height):
         global last_render
