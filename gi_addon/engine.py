@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from . import pipeline
-from .export.camera import render_size
+from .export.camera import UnsupportedCameraError, render_size
 from .export.depsgraph import export_scene
 from .export.mesh import MeshCache
 
@@ -89,9 +89,9 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                            "plan": frame.plan, "warnings": frame.warnings + engine_warnings}
             self.update_progress(1.0)
         except Exception as exc:  # render() would swallow it and save an empty image
-            message = str(exc) if isinstance(exc, pipeline.RenderError) else \
-                f"Localized GI failed: {type(exc).__name__}: {exc}"
-            if not isinstance(exc, pipeline.RenderError):
+            user_error = isinstance(exc, (pipeline.RenderError, UnsupportedCameraError))
+            message = str(exc) if user_error else f"Localized GI failed: {type(exc).__name__}: {exc}"
+            if not user_error:
                 traceback.print_exc()
             last_render = {"status": "FAILED", "message": message, "timings": {}, "plan": {}}
             self.report({'ERROR'}, message)
