@@ -1,0 +1,38 @@
+"""GGX microfacet reflection as the shaders evaluate it (twin of shaders/brdf.glsl, same names).
+
+Trowbridge–Reitz (GGX) distribution D(h) = α² / (π ((n·h)² (α² − 1) + 1)²), α = roughness²
+(Walter et al. 2007), height-correlated Smith masking G2 = 1 / (1 + Λ(v) + Λ(l)) with
+Λ(θ) = (−1 + sqrt(1 + α² tan²θ)) / 2 (Heitz 2014). `ggx_eval_cos` is the BRDF times cos(l):
+weight · F(v·h) · D · G2 / (4 cos v). Lobes sharper than α² ≤ 1e-7 are perfect mirrors, as in
+Cycles, and see only extended lights (direct.glsl).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import fresnel
+
+
+def ggx_d(cos_h, alpha):
+    a2 = np.asarray(alpha, np.float64) ** 2
+    d = np.asarray(cos_h, np.float64) ** 2 * (a2 - 1.0) + 1.0
+    return a2 / (np.pi * d * d)
+
+
+def ggx_lambda(cos_theta, alpha):
+    c2 = np.maximum(np.asarray(cos_theta, np.float64) ** 2, 1e-12)
+    t2 = (1.0 - c2) / c2
+    return 0.5 * (-1.0 + np.sqrt(1.0 + np.asarray(alpha, np.float64) ** 2 * t2))
+
+
+def ggx_eval_cos(weight, n_ior, k_ior, alpha, n, v, l):
+    """BRDF × cos(l) (..., 3) of a conductor lobe (exact Fresnel) for unit vectors (..., 3)."""
+    nl = np.sum(n * l, axis=-1)
+    nv = np.sum(n * v, axis=-1)
+    h = v + l
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-30)
+    g2 = 1.0 / (1.0 + ggx_lambda(nv, alpha) + ggx_lambda(nl, alpha))
+    f = fresnel.exact(np.clip(np.sum(v * h, axis=-1), 0.0, None)[..., None], n_ior, k_ior)
+    value = weight * f * (ggx_d(np.clip(np.sum(n * h, axis=-1), 0.0, None), alpha) * g2
+                          / (4.0 * np.maximum(nv, 1e-30)))[..., None]
+    return np.where(((nl > 0) & (nv > 0))[..., None], value, 0.0)
