@@ -99,10 +99,8 @@ void main()
   Emitter e = emitter_fetch(light_table, light_index);
   vec3 irradiance = unoccluded_irradiance(e, x, n);
   vec2 acc = texelFetch(visibility, pixel, 0).rg;
-  float visible = acc.y > 0.0 ? acc.x / acc.y : (use_shadows != 0 ? 0.0 : 1.0);
-  if (use_shadows == 0) {
-    visible = 1.0;
-  }
+  /* No shadow samples (shadows off): fully visible; no weight at all: below every sample's horizon. */
+  float visible = use_shadows == 0 ? 1.0 : (acc.y > 0.0 ? acc.x / acc.y : 0.0);
   irradiance *= visible;
   out_diffuse = vec4(irradiance * INV_PI, 0.0);
 

@@ -18,8 +18,8 @@ void main()
   float facing = dot(ng, to_eye) < 0.0 ? -1.0 : 1.0;
   vec3 ns = normalize(shading_normal) * facing;
   ng *= facing;
-  float view_depth = eye.w > 0.5 ? dot(world_position - eye.xyz, eye_forward.xyz) :
-                                   dot(world_position - eye.xyz, eye_forward.xyz);
+  /* Cycles' Depth: distance along the camera axis, for perspective and orthographic alike. */
+  float view_depth = dot(world_position - eye.xyz, eye_forward.xyz);
   out_position = vec4(world_position, view_depth);
   out_normal = vec4(ns, ids.x + 1.0);
   out_geometric = vec4(ng, ids.y + 1.0);

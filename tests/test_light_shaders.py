@@ -76,12 +76,10 @@ def glsl_irradiance():
             inputs = {"x": x, "n": n, **_emitter_inputs(e, len(x))}
             body = EMITTER_BODY + "  return vec4(unoccluded_irradiance(e, x, n), 0.0);"
             out[name] = evaluate_glsl_in_context(library, body, inputs)[:, :3]
-        face = evaluate_glsl_in_context(library, "vec4(vec2(0.0), 0.0, 0.0)", {"x": x})  # warm-up
         d = RNG.normal(size=(500, 3))
         uvf = evaluate_glsl_in_context(
             library, "vec2 uv; int f = cube_face_uv(d, uv); return vec4(uv, float(f), 0.0);", {"d": d})
         eq = evaluate_glsl_in_context(library, "vec4(equirect_uv(d), 0.0, 0.0)", {"d": d})
-        del face
         return out, (d, uvf, eq)
 
     result, extra = run_in_gpu_context(run)

@@ -15,7 +15,6 @@ def cube_face_uv(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a = np.abs(d)
     x_major = (a[..., 0] >= a[..., 1]) & (a[..., 0] >= a[..., 2])
     y_major = ~x_major & (a[..., 1] >= a[..., 2])
-    z_major = ~x_major & ~y_major
     face = np.where(x_major, np.where(d[..., 0] > 0, 0, 1),
                     np.where(y_major, np.where(d[..., 1] > 0, 2, 3), np.where(d[..., 2] > 0, 4, 5)))
     sc = np.select([face == 0, face == 1, face == 2, face == 3, face == 4, face == 5],
@@ -25,7 +24,6 @@ def cube_face_uv(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ma = np.where(x_major, a[..., 0], np.where(y_major, a[..., 1], a[..., 2]))
     ma = np.maximum(ma, 1e-30)
     uv = 0.5 * (np.stack([sc, tc], axis=-1) / ma[..., None] + 1.0)
-    del z_major
     return face, uv
 
 
