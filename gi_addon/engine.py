@@ -23,6 +23,8 @@ ENGINE_ID = "LOCALIZED_GI"
 # Meshes survive between renders (animation frames, re-renders): the cache re-reads only
 # what changed. One per Blender session is enough: it is keyed by object and mesh names.
 _MESH_CACHE = MeshCache()
+# Distance cube maps of the last frame, reused by the next one while nothing they see changed.
+_CAPTURE_CACHE = pipeline.CaptureCache()
 
 # The outcome of the last render() call, for the CLI and tests:
 # {"status": "FINISHED" | "CANCELLED" | "FAILED", "message": str, "timings": {...}, "plan": {...}}
@@ -81,7 +83,8 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self.update_progress(fraction)
                 self.update_stats("Localized GI", stage)
 
-            frame = pipeline.render_frame(exported, quality, settings, self.test_break, progress)
+            frame = pipeline.render_frame(exported, quality, settings, self.test_break, progress,
+                                         _CAPTURE_CACHE)
             if frame is None:
                 return self._cancel(width, height)
             self._write_result(frame, width, height, scene)
@@ -116,6 +119,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         """Render the viewport with the 'preview' preset and draw it in display space."""
         import gpu
         from gpu_extras.presets import draw_texture_2d
+        from .core.planner import plan_captures
         from .core.quality import preset
         from .gpu.renderer import FrameRenderer, View
         exported = getattr(self, "_view_scene", None)
@@ -131,6 +135,10 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 quality = preset('preview').with_(fresnel_model=depsgraph.scene.gi_addon.fresnel_model)
                 renderer = FrameRenderer(exported, quality)
                 renderer.build_shadows()
+                targets = plan_captures(exported, quality)
+                if targets:
+                    rounds = pipeline.capture_rounds(renderer, targets, quality.reflection_bounces)
+                    renderer.set_captures(rounds[-1])
                 self._view_renderer = renderer
             view_from_world = np.array(rv3d.view_matrix, np.float64)
             world_from_view = np.linalg.inv(view_from_world)

@@ -1,6 +1,8 @@
 """One frame from an exported Scene to Cycles-named render passes (no bpy here).
 
-export ─► plan ─► FrameRenderer (GPU: shadows, views) ─► film (filter) ─► passes.
+export ─► plan ─► FrameRenderer (GPU: shadows, cube captures in rounds, camera view) ─► film
+(filter) ─► passes. Captures are kept between frames and reused while nothing they depend on
+changed (core/planner.capture_key).
 The passes follow Cycles' names and meanings: light passes hold light without the surface
 colour, Color passes hold the colour, and Combined = Diffuse Direct × Diffuse Color +
 Glossy Direct × Glossy Color + Emission + Environment (no indirect light yet).
@@ -13,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .core import film
+from .core.planner import capture_key, plan_captures
 from .core.quality import Quality
 from .export.scene import Scene
 
@@ -30,6 +33,17 @@ PASS_CHANNELS = {  # Blender pass name: (channel count, channel ids)
 BACKGROUND_DEPTH = 1.0e10        # what Cycles writes to Depth where a pixel sees the world
 BYTES_PER_SAMPLE = 16 * 16       # GPU buffers per shading sample (RGBA32F targets + read-back)
 BYTES_PER_PIXEL = 4 * 32 * 2     # film buffers and render result per output pixel
+
+
+class CaptureCache:
+    """The cube maps of the last frame rendered, by the key of what they depend on."""
+
+    def __init__(self):
+        self.key: str | None = None
+        self.rounds: list[dict] = []
+
+    def clear(self):
+        self.key, self.rounds = None, []
 
 
 class RenderError(RuntimeError):
@@ -89,11 +103,14 @@ def plan_frame(scene: Scene, quality: Quality) -> dict:
         else:
             shadow_maps += quality.light_samples
     world_light = not worldmath.is_black(scene.world)
+    targets = plan_captures(scene, quality)
     return {"triangles": scene.triangle_count, "objects": len(scene.objects),
             "materials": len(scene.materials), "lights": len(emitters),
             "shadow_maps": shadow_maps,
             "world_light": world_light,
             "world_shadow_maps": quality.world_samples if (world_light and quality.shadows) else 0,
+            "reflections": [{"object": t.name, "reference_point": list(t.origin),
+                             "resolution": t.resolution} for t in targets],
             "quality": quality.as_dict()}
 
 
@@ -108,9 +125,32 @@ def camera_view(scene: Scene, ss: int):
                 forward, cam.width * ss, cam.height * ss, cam.ortho)
 
 
+def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dict] | None:
+    """Distance cube maps in rounds: round k is captured seeing round k−1's mirrors. Rounds stop
+    early once no capture shows another captured object (more would change nothing).
+    Returns the rounds (object index -> CubeCapture), None if cancelled."""
+    test_break = test_break or (lambda: False)
+    rounds, current = [], {}
+    indices = {t.object_index for t in targets}
+    for k in range(bounces):
+        renderer.set_captures(current)
+        current = {}
+        for t in targets:
+            current[t.object_index] = renderer.capture(t.object_index, np.array(t.origin), t.resolution)
+            if test_break():
+                return None
+        rounds.append(current)
+        if not any(c.seen & (indices - {obj}) for obj, c in current.items()):
+            break
+    return rounds
+
+
 def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
-                 test_break=None, progress=None) -> FrameResult | None:
-    """Render one frame; must run inside a GPU context. None if cancelled."""
+                 test_break=None, progress=None, captures: CaptureCache | None = None,
+                 ) -> FrameResult | None:
+    """Render one frame; must run inside a GPU context. None if cancelled.
+
+    captures: a cache kept between frames (animation), so unchanged cube maps are reused."""
     from .gpu.renderer import FrameRenderer
     test_break = test_break or (lambda: False)
     progress = progress or (lambda fraction, stage: None)
@@ -125,6 +165,26 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     timings["shadows"] = time.perf_counter() - t
     if test_break():
         return None
+    targets = plan_captures(scene, quality)
+    if targets:
+        progress(0.3, "Reflection captures")
+        t = time.perf_counter()
+        key = capture_key(scene, quality, targets)
+        if captures is not None and captures.key == key:
+            rounds = captures.rounds
+            plan["captures_reused"] = True
+        else:
+            rounds = capture_rounds(renderer, targets, quality.reflection_bounces, test_break)
+            if rounds is None:
+                return None
+            if captures is not None:
+                captures.key, captures.rounds = key, rounds
+            plan["captures_reused"] = False
+        plan["capture_rounds"] = len(rounds)
+        renderer.set_captures(rounds[-1])
+        timings["captures"] = time.perf_counter() - t
+        if test_break():
+            return None
     progress(0.4, "Shading")
     t = time.perf_counter()
     ss = quality.supersampling

@@ -248,6 +248,53 @@ def build_cornell_metals() -> bpy.types.Scene:
     return configure_render(scene, max_bounces=8)
 
 
+def mirror_material(name: str, roughness: float = 0.0, color=(1.0, 1.0, 1.0)) -> bpy.types.Material:
+    """Glossy BSDF (GGX): reflectance `color` at every angle, so a mirror shows radiance as is."""
+    mat = bpy.data.materials.new(name)
+    nodes = mat.node_tree.nodes
+    nodes.clear()
+    bsdf = nodes.new("ShaderNodeBsdfAnisotropic")
+    bsdf.distribution = "GGX"
+    bsdf.inputs["Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    out = nodes.new("ShaderNodeOutputMaterial")
+    mat.node_tree.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat
+
+
+MIRROR_BOX_WALLS = {"Floor": (0.8, 0.8, 0.8), "Ceiling": (0.9, 0.85, 0.3),
+                    "BackWall": (0.2, 0.3, 0.8), "FrontWall": (0.8, 0.4, 0.1),
+                    "LeftWall": RED, "RightWall": GREEN}
+
+
+def build_mirror_box(open_room: bool = False) -> bpy.types.Scene:
+    """A mirror sphere at the centre of a 2 m box room whose six planar walls differ in colour.
+
+    Closed: lit by an area light under the ceiling. Open (no ceiling, no front wall): lit by a sun
+    and a sky, so reflection rays leave to the sky and the image does not depend on scale."""
+    scene = reset()
+    scene.name = "mirror_box_open" if open_room else "mirror_box"
+    walls = {name: diffuse_material(name, color) for name, color in MIRROR_BOX_WALLS.items()}
+    rooms = add_room(2.0, 2.0, 2.0, walls, open_front=open_room)
+    if open_room:
+        ceiling = rooms.pop("Ceiling")
+        bpy.data.objects.remove(ceiling)
+    add_sphere("MirrorSphere", 0.4, mirror_material("Mirror"), (0.0, 0.0, 1.0), pass_index=1)
+    if open_room:
+        add_light("Sun", "SUN", 3.0, (1.0, -2.0, 4.0), target=(0, 0, 0), angle=math.radians(1.0))
+        set_world_color((0.4, 0.6, 1.0), strength=1.0)
+        add_camera((0.5, -2.6, 2.2), (0.0, 0.0, 0.9), lens=35.0)
+    else:
+        add_light("AreaLight", "AREA", 40.0, (0.0, 0.0, 1.95), shape="SQUARE", size=0.4)
+        set_world_color((0.0, 0.0, 0.0))
+        add_camera((0.35, -0.95, 1.35), (0.0, 0.0, 1.0), lens=24.0)
+    return configure_render(scene, max_bounces=8)
+
+
+def build_mirror_box_open() -> bpy.types.Scene:
+    return build_mirror_box(open_room=True)
+
+
 def build_metal_sun_sky() -> bpy.types.Scene:
     """Metals on a large diffuse floor under a sun and a plain light-blue sky."""
     scene = reset()
@@ -387,7 +434,7 @@ def _register_variants():
 
 _register_variants()
 
-SCENES = ["cornell_metals", "metal_sun_sky", "diffuse_room"] + \
+SCENES = ["cornell_metals", "metal_sun_sky", "diffuse_room", "mirror_box", "mirror_box_open"] + \
          ["lights_" + k for k in LIGHT_KINDS] + ["camera_" + k for k in CAMERA_KINDS]
 
 

@@ -55,6 +55,28 @@ vec2 equirect_uv(vec3 d)
   return vec2(u, v);
 }
 
+/* Octahedral encoding of unit vectors (Cigolle et al. 2014; twin: core/cubemap.py). The G-buffer
+ * keeps each sample's direction towards the viewer this way, so any set of samples, camera or
+ * CPU-traced hits, can be shaded with its own view direction. */
+vec2 oct_encode(vec3 d)
+{
+  vec3 a = abs(d);
+  vec2 p = d.xy / max(a.x + a.y + a.z, 1e-30);
+  if (d.z < 0.0) {
+    p = (1.0 - abs(p.yx)) * vec2(p.x >= 0.0 ? 1.0 : -1.0, p.y >= 0.0 ? 1.0 : -1.0);
+  }
+  return p;
+}
+
+vec3 oct_decode(vec2 p)
+{
+  vec3 d = vec3(p, 1.0 - abs(p.x) - abs(p.y));
+  if (d.z < 0.0) {
+    d.xy = (1.0 - abs(d.yx)) * vec2(d.x >= 0.0 ? 1.0 : -1.0, d.y >= 0.0 ? 1.0 : -1.0);
+  }
+  return normalize(d);
+}
+
 float luminance(vec3 c)
 {
   return dot(c, vec3(0.2126, 0.7152, 0.0722));

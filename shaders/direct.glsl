@@ -104,7 +104,7 @@ void main()
   irradiance *= visible;
   out_diffuse = vec4(irradiance * INV_PI, 0.0);
 
-  vec3 v = eye.w > 0.5 ? -eye_forward.xyz : normalize(eye.xyz - x);
+  vec3 v = gbuffer_view(pixel);
   vec3 r = reflect(-v, n);
   int lobe_count = int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
   vec3 glossy = vec3(0.0);

@@ -1,5 +1,6 @@
 /* G-buffer of one view: world position and view depth, shading and geometric normals turned
- * to face the viewer (Blender shades both sides), material and object indices, UV. */
+ * to face the viewer (Blender shades both sides), material and object indices, UV and the
+ * direction towards the viewer (octahedral). A capture leaves out its own object. */
 #ifdef VERTEX
 void main()
 {
@@ -13,6 +14,9 @@ void main()
 #else
 void main()
 {
+  if (abs(ids.y - exclude_object) < 0.5) {
+    discard;
+  }
   vec3 to_eye = eye.w > 0.5 ? -eye_forward.xyz : normalize(eye.xyz - world_position);
   vec3 ng = normalize(geometric_normal);
   float facing = dot(ng, to_eye) < 0.0 ? -1.0 : 1.0;
@@ -23,6 +27,6 @@ void main()
   out_position = vec4(world_position, view_depth);
   out_normal = vec4(ns, ids.x + 1.0);
   out_geometric = vec4(ng, ids.y + 1.0);
-  out_uv = vec4(texcoord, 1.0, 0.0);
+  out_uv = vec4(texcoord, oct_encode(to_eye));
 }
 #endif

@@ -20,7 +20,7 @@ void main()
   vec4 m0 = texelFetch(material_table, ivec2(0, material), 0);
   vec4 m1 = texelFetch(material_table, ivec2(1, material), 0);
   vec3 albedo = m0.rgb * image_rgb(int(floor(m0.w + 0.5)), uv);
-  vec3 v = eye.w > 0.5 ? -eye_forward.xyz : normalize(eye.xyz - x);
+  vec3 v = gbuffer_view(pixel);
   float nv = max(dot(n, v), 0.0);
   vec3 glossy_color = vec3(0.0);
   int lobe_count = int(m1.w + 0.5);

@@ -79,3 +79,17 @@ vec3 world_radiance_rough(vec3 r, float roughness)
   vec3 b = world_rough_level(uv, min(lo + 1, ROUGH_LEVELS)) * world_color.rgb;
   return mix(a, b, f);
 }
+
+/* Direction from a G-buffer sample towards its viewer (gbuffer.glsl). */
+vec3 gbuffer_view(ivec2 pixel)
+{
+  return oct_decode(texelFetch(g_uv, pixel, 0).zw);
+}
+
+/* The roughness up to which an object's lobes reflect its distance cube map (mirror.glsl), or
+ * -1 where the object has no capture: one texel per object in object_table. */
+float capture_roughness(int object)
+{
+  vec4 o = texelFetch(object_table, ivec2(0, object), 0);
+  return o.x > 0.5 ? o.y : -1.0;
+}

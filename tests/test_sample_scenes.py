@@ -27,6 +27,10 @@ EXPECTED_OBJECTS = {
                       "Camera"},
     "diffuse_room": {"Floor", "Ceiling", "FrontWall", "BackWall", "LeftWall", "RightWall",
                      "TallBox", "ShortBox", "Bench", "CeilingLight", "Camera"},
+    "mirror_box": {"Floor", "Ceiling", "FrontWall", "BackWall", "LeftWall", "RightWall",
+                   "MirrorSphere", "AreaLight", "Camera"},
+    "mirror_box_open": {"Floor", "BackWall", "LeftWall", "RightWall", "MirrorSphere", "Sun",
+                        "Camera"},
     **{"lights_" + k: LIGHT_SCENE_OBJECTS for k in build.LIGHT_KINDS},
     **{"camera_" + k: CAMERA_SCENE_OBJECTS for k in build.CAMERA_KINDS},
 }
@@ -60,7 +64,7 @@ def _triangles(obj):
 
 def test_every_scene_has_a_builder_and_expected_contents():
     assert set(build.SCENES) == set(EXPECTED_OBJECTS)
-    assert len(build.SCENES) == 15
+    assert len(build.SCENES) == 17
 
 
 @pytest.mark.parametrize("name", build.SCENES)

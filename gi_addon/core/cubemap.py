@@ -36,3 +36,21 @@ def face_direction(face: int, uv: np.ndarray) -> np.ndarray:
          3: (s, -one, -t), 4: (s, -t, one), 5: (-s, -t, -one)}[face]
     d = np.stack(d, axis=-1)
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def oct_encode(d: np.ndarray) -> np.ndarray:
+    """Octahedral coordinates (..., 2) in [-1, 1]² of unit vectors (twin of common.glsl)."""
+    d = np.asarray(d, dtype=np.float64)
+    p = d[..., :2] / np.maximum(np.abs(d).sum(axis=-1, keepdims=True), 1e-30)
+    sign = np.where(p >= 0.0, 1.0, -1.0)
+    folded = (1.0 - np.abs(p[..., ::-1])) * sign
+    return np.where(d[..., 2:3] < 0.0, folded, p)
+
+
+def oct_decode(p: np.ndarray) -> np.ndarray:
+    p = np.asarray(p, dtype=np.float64)
+    z = 1.0 - np.abs(p).sum(axis=-1, keepdims=True)
+    sign = np.where(p >= 0.0, 1.0, -1.0)
+    xy = np.where(z < 0.0, (1.0 - np.abs(p[..., ::-1])) * sign, p)
+    d = np.concatenate([xy, z], axis=-1)
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace, asdict
 
 FRESNEL_MODELS = ('exact', 'schlick', 'lazanyi', 'lazanyi_compensated', 'fitted')
+REFLECTION_METHODS = ('classic', 'parallax', 'iteration', 'linear_secant')  # core/reflections.py
 
 
 @dataclass(frozen=True)
@@ -19,15 +20,29 @@ class Quality:
     world_samples: int = 64         # shadow directions towards the world
     shadows: bool = True
     fresnel_model: str = 'exact'    # how conductors' Fresnel is evaluated (core/fresnel.py)
+    # Mirrors (core/reflections.py): distance cube maps of objects with sharp reflective lobes.
+    reflection_bounces: int = 2     # capture rounds; 0: mirrors reflect only the world
+    cube_resolution: int = 128      # texels per side of a capture face
+    cube_resolution_from_screen: bool = False  # smaller captures for objects small on screen
+    reflection_method: str = 'linear_secant'
+    search_steps: int = 24          # iteration steps, or MAX linear steps (MIN = ⌈MAX/3⌉)
+    secant_steps: int = 4           # secant steps after the linear search brackets the hit
+    mirror_roughness: float = 0.1   # lobes up to this roughness reflect the capture
 
     def __post_init__(self):
         if self.fresnel_model not in FRESNEL_MODELS:
             raise ValueError(f"unknown Fresnel model {self.fresnel_model!r}; "
                              f"choose one of {', '.join(FRESNEL_MODELS)}")
+        if self.reflection_method not in REFLECTION_METHODS:
+            raise ValueError(f"unknown reflection method {self.reflection_method!r}; "
+                             f"choose one of {', '.join(REFLECTION_METHODS)}")
         for name in ('supersampling', 'shadow_resolution', 'light_samples', 'sun_samples',
-                     'world_samples'):
+                     'world_samples', 'cube_resolution'):
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")
+        for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness'):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"quality setting {name} must not be negative")
 
     def with_(self, **changes) -> 'Quality':
         return replace(self, **changes)
@@ -38,10 +53,12 @@ class Quality:
 
 PRESETS = {
     'preview': Quality(supersampling=1, shadow_resolution=256, light_samples=4, sun_samples=1,
-                       world_samples=16),
+                       world_samples=16, reflection_bounces=1, cube_resolution=64,
+                       search_steps=12, secant_steps=2),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
-                    world_samples=144),
+                    world_samples=144, reflection_bounces=3, cube_resolution=256,
+                    search_steps=36, secant_steps=6),
 }
 
 

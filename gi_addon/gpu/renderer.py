@@ -1,8 +1,11 @@
-"""The GPU side of a frame: G-buffer, shadow maps, direct light, world light, surface passes.
+"""The GPU side of a frame: G-buffer, shadow maps, direct light, world light, mirrors, surface.
 
 `FrameRenderer` uploads an exported `Scene` once per frame (geometry, material and light tables,
 images, world maps), renders each light's shadow maps once, and then renders any number of views
-with the same shading routine (`render_view`): the camera, and later the faces of cube captures.
+with the same shading routine (`render_view`): the camera, and the six faces of each reflective
+object's distance cube map (`capture`). `set_captures` chooses the cube maps the mirror pass
+reads, so captures can be made in rounds that see the previous round's reflections.
+`shade_samples` shades G-buffer samples made elsewhere (the CPU's exact reflection hits).
 Every pass is a full-screen fragment shader reading the G-buffer; light passes accumulate with
 additive blending. Results are read back to numpy at the shading resolution; the film
 (core/film.py) filters them to pixels. Runs only inside a GPU context (engine render()).
@@ -15,7 +18,8 @@ import numpy as np
 
 from ..core import lights as lightmath
 from ..core import world as worldmath
-from ..core.quality import Quality
+from ..core.quality import Quality, REFLECTION_METHODS
+from ..core.reflections import CubeCapture, capture_from_faces
 from ..export.scene import Scene, SpecularLobe, FRESNEL_CONDUCTOR
 from .shaders import load_glsl
 
@@ -27,9 +31,10 @@ LIGHT_TEXELS = 5
 # Frame data shared by all full-screen passes: a std140 block of vec4/mat4 only.
 _FRAME_FIELDS = (("world_rotation", 16), ("world_from_clip", 16), ("shadow_from_world", 16),
                  ("eye", 4), ("eye_forward", 4), ("world_color", 4), ("sample_point", 4),
-                 ("travel", 4), ("params", 4), ("viewport", 4), ("flags", 4))
+                 ("travel", 4), ("params", 4), ("viewport", 4), ("flags", 4), ("search", 4))
+_INT_FIELDS = ("flags", "search")
 _FRAME_STRUCT = "struct FrameData {\n" + "".join(
-    f"  {'mat4' if n == 16 else ('ivec4' if name == 'flags' else 'vec4')} {name};\n"
+    f"  {'mat4' if n == 16 else ('ivec4' if name in _INT_FIELDS else 'vec4')} {name};\n"
     for name, n in _FRAME_FIELDS) + "};\n"
 _FRAME_DEFINES = """
 #define world_rotation frame.world_rotation
@@ -45,11 +50,16 @@ _FRAME_DEFINES = """
 #define light_index frame.flags.x
 #define use_shadows frame.flags.y
 #define fresnel_model frame.flags.z
+#define search_params frame.search
 """
 _SAMPLERS = ("g_position", "g_normal", "g_geometric", "g_uv", "material_table", "light_table",
-             "visibility", "shadow_map", "world_map", "world_sh", "world_rough") + tuple(
+             "visibility", "shadow_map", "world_map", "world_sh", "world_rough", "object_table",
+             "cube_map") + tuple(
                  f"image{i}" for i in range(MAX_IMAGES))
 _FRESNEL_IDS = {'exact': 0, 'schlick': 1, 'lazanyi': 2, 'lazanyi_compensated': 3, 'fitted': 4}
+
+
+SHADING_PASSES = frozenset(("lights", "world", "mirrors", "surface"))
 
 
 @dataclass
@@ -125,6 +135,7 @@ class FrameRenderer:
         self._upload_world()
         self.shadows: list[list[ShadowSample]] = []
         self.world_shadows: list[ShadowSample] = []
+        self.set_captures({})
         self._frame_ubo = gpu.types.GPUUniformBuf(self._frame_bytes({}))
         fmt = gpu.types.GPUVertFormat()
         fmt.attr_add(id="pos", comp_type='F32', len=2, fetch_mode='FLOAT')
@@ -249,6 +260,7 @@ class FrameRenderer:
         if name == "gbuffer.glsl":
             info.push_constant('VEC4', "eye")
             info.push_constant('VEC4', "eye_forward")
+            info.push_constant('FLOAT', "exclude_object")
             for slot, (attr, kind) in enumerate((("position", 'VEC3'), ("normal", 'VEC3'),
                                                 ("face_normal", 'VEC3'), ("uv", 'VEC2'),
                                                 ("index", 'VEC2'))):
@@ -265,7 +277,7 @@ class FrameRenderer:
             info.vertex_in(0, 'VEC3', "position")
             info.fragment_out(0, 'VEC4', "out_depth")
         info.vertex_out(iface)
-        src = load_glsl(name)
+        src = (load_glsl("common.glsl") if name == "gbuffer.glsl" else "") + load_glsl(name)
         info.vertex_source("#define VERTEX\n" + src)
         info.fragment_source(src)
         program = gpu.shader.create_from_info(info)
@@ -280,7 +292,7 @@ class FrameRenderer:
             if v is None:
                 v = np.eye(4) if n == 16 else np.zeros(4)
             v = np.asarray(v)
-            if name == "flags":
+            if name in _INT_FIELDS:
                 parts.append(np.asarray(v, np.int32).ravel()[:4].tobytes())
             elif n == 16:
                 parts.append(np.asarray(v, np.float32).T.ravel().tobytes())  # column-major
@@ -381,15 +393,35 @@ class FrameRenderer:
         return ShadowSample(tex, True, self.centre.copy(), travel, m, weight, r)
 
     # --- views ---------------------------------------------------------------------------
-    def render_view(self, view: View) -> dict[str, np.ndarray]:
-        """Shade one view; returns float32 arrays (height, width, 4) per buffer."""
-        gpu = self.gpu
+    def render_view(self, view: View, exclude_object: int = -1,
+                    passes=SHADING_PASSES) -> dict[str, np.ndarray]:
+        """Shade one view; returns float32 arrays (height, width, 4) per buffer.
+
+        exclude_object: an object index left out of the view (a capture's own object);
+        passes: which of SHADING_PASSES run (the benchmark times and compares them apart)."""
         w, h = view.width, view.height
-        tex = lambda: gpu.types.GPUTexture((w, h), format='RGBA32F')
-        g = {k: tex() for k in ("g_position", "g_normal", "g_geometric", "g_uv")}
-        depth = gpu.types.GPUTexture((w, h), format='DEPTH_COMPONENT32F')
         eye = (*view.eye, 1.0 if view.ortho else 0.0)
         fwd = (*(view.forward / np.linalg.norm(view.forward)), 0.0)
+        g = self._rasterize(view, eye, fwd, exclude_object)
+        frame = {"eye": eye, "eye_forward": fwd,
+                 "world_from_clip": np.linalg.inv(view.clip_from_world)}
+        return self._shade(g, w, h, frame, passes)
+
+    def shade_samples(self, gbuffer: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Shade G-buffer samples made elsewhere: arrays (h, w, 4) named like gbuffer.glsl's
+        targets (g_position, g_normal, g_geometric, g_uv with the octahedral view direction)."""
+        h, w = gbuffer["g_normal"].shape[:2]
+        g = {k: self._texture(gbuffer[k]) for k in ("g_position", "g_normal", "g_geometric", "g_uv")}
+        return self._shade(g, w, h, {})
+
+    def _target(self, w, h):
+        return self.gpu.types.GPUTexture((w, h), format='RGBA32F')
+
+    def _rasterize(self, view: View, eye, fwd, exclude_object: int) -> dict:
+        gpu = self.gpu
+        w, h = view.width, view.height
+        g = {k: self._target(w, h) for k in ("g_position", "g_normal", "g_geometric", "g_uv")}
+        depth = gpu.types.GPUTexture((w, h), format='DEPTH_COMPONENT32F')
         fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=tuple(g.values()))
         with fb.bind():
             fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
@@ -403,59 +435,101 @@ class FrameRenderer:
                 program.uniform_float("clip_from_world", _mat(view.clip_from_world))
                 program.uniform_float("eye", eye)
                 program.uniform_float("eye_forward", fwd)
+                program.uniform_float("exclude_object", float(exclude_object))
                 self.geometry.draw(program)
                 gpu.state.depth_test_set('NONE')
+        return g
 
-        frame = {"eye": eye, "eye_forward": fwd, "world_color": self.world_color,
-                 "world_rotation": self.world_rotation,
-                 "world_from_clip": np.linalg.inv(view.clip_from_world),
+    def _shade(self, g: dict, w: int, h: int, frame: dict,
+               passes=SHADING_PASSES) -> dict[str, np.ndarray]:
+        """Every light pass, the world, the mirrors and the surface colours over a G-buffer."""
+        gpu, q = self.gpu, self.quality
+        frame = {"world_color": self.world_color, "world_rotation": self.world_rotation,
                  "viewport": (w, h, 0, 0),
-                 "flags": (0, int(self.quality.shadows), _FRESNEL_IDS[self.quality.fresnel_model], 0)}
-        out = {k: tex() for k in ("diffuse_light", "glossy_radiance", "diffuse_color",
-                                  "glossy_color", "emission", "environment")}
-        vis = tex()
+                 "flags": (0, int(q.shadows), _FRESNEL_IDS[q.fresnel_model], 0),
+                 "search": self._search_params(), **frame}
+        out = {k: self._target(w, h) for k in ("diffuse_light", "glossy_radiance", "diffuse_color",
+                                               "glossy_color", "emission", "environment")}
+        vis = self._target(w, h)
         vis_fb = gpu.types.GPUFrameBuffer(color_slots=(vis,))
         light_fb = gpu.types.GPUFrameBuffer(color_slots=(out["diffuse_light"], out["glossy_radiance"]))
         with light_fb.bind():
             light_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-        if self.has_geometry:
+        textures = {**g, "object_table": self.object_table}
+
+        def add_light(program, values, extra):
+            with light_fb.bind():
+                gpu.state.viewport_set(0, 0, w, h)
+                gpu.state.blend_set('ADDITIVE_PREMULT')
+                self._bind_fullscreen(program, values, {**textures, **extra})
+                self._fullscreen.draw(program)
+                gpu.state.blend_set('NONE')
+
+        if self.has_geometry and "lights" in passes:
             visibility_program = self._fullscreen_program("visibility.glsl", ("out_accum",))
             direct_program = self._fullscreen_program("direct.glsl", ("out_diffuse", "out_glossy"))
             for index, emitter in enumerate(self.emitters):
                 samples = self.shadows[index] if index < len(self.shadows) else []
                 self._accumulate_visibility(vis_fb, visibility_program, frame, g, samples, index)
-                with light_fb.bind():
-                    gpu.state.viewport_set(0, 0, w, h)
-                    gpu.state.blend_set('ADDITIVE_PREMULT')
-                    self._bind_fullscreen(direct_program, {**frame, "flags": (index, int(bool(samples)), *frame["flags"][2:])},
-                                          {**g, "visibility": vis})
-                    self._fullscreen.draw(direct_program)
-                    gpu.state.blend_set('NONE')
+                add_light(direct_program, {**frame, "flags": (index, int(bool(samples)), *frame["flags"][2:])},
+                          {"visibility": vis})
                 if self.test_break():
                     break
-            if not self.world_black:
-                world_program = self._fullscreen_program("world.glsl", ("out_diffuse", "out_glossy"))
-                self._accumulate_visibility(vis_fb, visibility_program, frame, g, self.world_shadows, 0)
-                with light_fb.bind():
-                    gpu.state.viewport_set(0, 0, w, h)
-                    gpu.state.blend_set('ADDITIVE_PREMULT')
-                    self._bind_fullscreen(world_program, {**frame, "flags": (0, int(bool(self.world_shadows)), *frame["flags"][2:])},
-                                          {**g, "visibility": vis})
-                    self._fullscreen.draw(world_program)
-                    gpu.state.blend_set('NONE')
+        if self.has_geometry and "world" in passes and not self.world_black:
+            visibility_program = self._fullscreen_program("visibility.glsl", ("out_accum",))
+            world_program = self._fullscreen_program("world.glsl", ("out_diffuse", "out_glossy"))
+            self._accumulate_visibility(vis_fb, visibility_program, frame, g, self.world_shadows, 0)
+            add_light(world_program, {**frame, "flags": (0, int(bool(self.world_shadows)), *frame["flags"][2:])},
+                      {"visibility": vis})
+        if self.has_geometry and "mirrors" in passes and self.captures:
+            mirror_program = self._fullscreen_program("mirror.glsl", ("out_diffuse", "out_glossy"))
+            for obj, (texture, capture) in self.captures.items():
+                add_light(mirror_program, {**frame, "sample_point": (*capture.origin, 0.0),
+                                           "params": (capture.size, capture.max_distance, obj,
+                                                      q.mirror_roughness)},
+                          {"cube_map": texture})
         surface_program = self._fullscreen_program(
             "surface.glsl", ("out_diffuse_color", "out_glossy_color", "out_emission", "out_environment"))
         surf_fb = gpu.types.GPUFrameBuffer(color_slots=(out["diffuse_color"], out["glossy_color"],
                                                         out["emission"], out["environment"]))
         with surf_fb.bind():
-            gpu.state.viewport_set(0, 0, w, h)
-            self._bind_fullscreen(surface_program, frame, g)
-            self._fullscreen.draw(surface_program)
+            surf_fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+            if "surface" in passes:
+                gpu.state.viewport_set(0, 0, w, h)
+                self._bind_fullscreen(surface_program, frame, textures)
+                self._fullscreen.draw(surface_program)
         result = {k: self._read(t, w, h) for k, t in out.items()}
         result["position"] = self._read(g["g_position"], w, h)
         result["normal"] = self._read(g["g_normal"], w, h)
         result["ids"] = self._read(g["g_geometric"], w, h)
+        result["uv"] = self._read(g["g_uv"], w, h)
         return result
+
+    # --- distance cube maps ------------------------------------------------------------------
+    def _search_params(self) -> tuple[int, int, int, int]:
+        q = self.quality
+        method = REFLECTION_METHODS.index(q.reflection_method)
+        return (method, -(-q.search_steps // 3), q.search_steps, q.secant_steps)
+
+    def capture(self, object_index: int, origin: np.ndarray, size: int) -> CubeCapture:
+        """The distance cube map of one object: its surroundings from `origin`, without itself,
+        shaded by the same routine as the camera (with the cube maps set by set_captures)."""
+        origin = np.asarray(origin, np.float64)
+        far = float(np.linalg.norm(origin - self.centre) + self.radius) * 1.01 + 1e-30
+        proj = perspective(0.5 * np.pi, 1.0, far * 1e-6, far)
+        faces = []
+        for f, up in CUBE_FACES:
+            view = View(proj @ look_at(origin, f, up), origin, f, size, size)
+            faces.append(self.render_view(view, exclude_object=object_index))
+        return capture_from_faces(faces, origin, object_index)
+
+    def set_captures(self, captures: dict[int, CubeCapture]):
+        """The cube maps the mirror pass reads from now on (object index -> capture)."""
+        self.captures = {obj: (self._texture(c.atlas), c) for obj, c in captures.items()}
+        table = np.zeros((max(len(self.scene.objects), 1), 1, 4), np.float32)
+        for obj in captures:
+            table[obj, 0] = (1.0, self.quality.mirror_roughness, 0.0, 0.0)
+        self.object_table = self._texture(table)
 
     def _accumulate_visibility(self, fb, program, frame, g, samples, emitter_index):
         gpu = self.gpu

@@ -1,0 +1,101 @@
+"""What a frame needs for its mirrors: which objects get distance cube maps, where, how large.
+
+An object gets a capture when one of its materials has a sharp reflective lobe (a metal, or a
+Glossy BSDF, up to the quality's mirror roughness) and something can see it mirrored: it is in
+the camera's view, or, with two or more bounces, in another capture. Dielectric specular layers
+(a clear coat, Principled specular) are not reason enough: their few percent of reflection keep
+the world's prefiltered light unless their object has a capture anyway.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..export.scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Scene
+from .quality import Quality
+
+MIN_CUBE_RESOLUTION = 16
+
+
+@dataclass(frozen=True)
+class CaptureTarget:
+    object_index: int
+    name: str
+    origin: tuple                 # reference point (world)
+    resolution: int               # face size
+
+
+def is_mirror_material(material, mirror_roughness: float) -> bool:
+    return any(l.roughness <= mirror_roughness and float(np.max(l.weight)) > 0.0 and
+               l.fresnel_mode in (FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE)
+               for l in material.lobes)
+
+
+def _screen_box(scene: Scene, lo: np.ndarray, hi: np.ndarray):
+    """Pixel extent (width, height) of a box on screen, and whether any of it is in view."""
+    cam = scene.camera
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    clip_from_world = np.asarray(cam.projection) @ np.linalg.inv(np.asarray(cam.world_from_camera))
+    clip = corners @ clip_from_world.T
+    if np.any(clip[:, 3] <= 0.0) and not cam.ortho:
+        # A corner behind the camera: the box surrounds or straddles it; treat it as filling it.
+        in_view = not np.all(clip[:, 3] <= 0.0)
+        return (2.0 * cam.width, 2.0 * cam.height), in_view
+    ndc = clip[:, :2] / clip[:, 3:4]
+    nlo, nhi = ndc.min(axis=0), ndc.max(axis=0)
+    in_view = bool(np.all(nhi >= -1.0) and np.all(nlo <= 1.0))
+    size = (np.minimum(nhi, 1.0) - np.maximum(nlo, -1.0)).clip(0.0) * 0.5 * np.array([cam.width, cam.height])
+    return tuple(size), in_view
+
+
+def cube_resolution_for(diameter_px: float, limit: int) -> int:
+    """Face size for a mirror `diameter_px` pixels wide: its outline (π·D pixels) shows four
+    faces' worth of directions, so a face needs about π·D/4 texels; the next power of two."""
+    want = max(math.pi * max(diameter_px, 1.0) / 4.0, MIN_CUBE_RESOLUTION)
+    return int(min(limit, 2 ** math.ceil(math.log2(want))))
+
+
+def plan_captures(scene: Scene, quality: Quality) -> list[CaptureTarget]:
+    """The objects that need a distance cube map this frame, in object order."""
+    if quality.reflection_bounces < 1 or scene.triangle_count == 0:
+        return []
+    mirror = np.array([is_mirror_material(m, quality.mirror_roughness) for m in scene.materials], bool)
+    if not mirror.any():
+        return []
+    has_mirror = np.zeros(len(scene.objects), bool)
+    has_mirror[scene.object_index[mirror[scene.material_index]]] = True
+    targets = []
+    for index in np.flatnonzero(has_mirror):
+        info = scene.objects[index]
+        lo, hi = np.asarray(info.bbox_min, float), np.asarray(info.bbox_max, float)
+        origin = info.reference_point if info.reference_point is not None else 0.5 * (lo + hi)
+        size, in_view = (_screen_box(scene, lo, hi) if scene.camera is not None
+                         else ((0.0, 0.0), False))
+        if not in_view and quality.reflection_bounces < 2:
+            continue   # nobody sees this mirror: the camera does not, and no capture shows mirrors
+        resolution = quality.cube_resolution
+        if quality.cube_resolution_from_screen:
+            resolution = cube_resolution_for(max(size), quality.cube_resolution)
+        targets.append(CaptureTarget(int(index), info.name,
+                                     tuple(float(v) for v in np.asarray(origin, float)), resolution))
+    return targets
+
+
+def capture_key(scene: Scene, quality: Quality, targets: list[CaptureTarget]) -> str:
+    """A digest of everything the captures depend on: the scene without its camera, the capture
+    knobs and the targets. Equal keys in two frames mean the captures can be reused."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (scene.positions, scene.normals, scene.uvs, scene.material_index, scene.object_index):
+        h.update(np.ascontiguousarray(a).tobytes())
+    for image in scene.images:
+        h.update(np.ascontiguousarray(image.pixels).tobytes())
+    h.update(repr((scene.materials, scene.lights, scene.world)).encode())
+    q = quality
+    h.update(repr((q.shadow_resolution, q.light_samples, q.sun_samples, q.world_samples, q.shadows,
+                   q.fresnel_model, q.reflection_bounces, q.reflection_method, q.search_steps,
+                   q.secant_steps, q.mirror_roughness, targets)).encode())
+    return h.hexdigest()

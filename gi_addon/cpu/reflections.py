@@ -1,0 +1,114 @@
+"""The exact reflection, for measuring the cube-map searches: trace each reflection ray with
+Blender's BVHTree against the scene and shade the true hit with the same GPU routine that shaded
+the capture (FrameRenderer.shade_samples), seen from the direction the ray arrives from.
+
+So a search method's error against this reference is the error of the search alone: both sides
+use the same shading, lights, shadows and capture round; only where the ray is found differs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.cubemap import oct_encode
+from ..core.world import world_radiance
+from ..export.scene import Scene
+
+
+@dataclass
+class Hits:
+    hit: np.ndarray          # (N,) bool
+    position: np.ndarray     # (N, 3) world, where hit
+    triangle: np.ndarray     # (N,) scene triangle index, -1 for a miss
+    distance: np.ndarray     # (N,) ray parameter, inf for a miss
+
+
+def scene_bvh(scene: Scene, exclude_object: int = -1):
+    """A BVHTree of the scene's triangles without one object, and the scene index of each."""
+    from mathutils.bvhtree import BVHTree
+    keep = np.flatnonzero(scene.object_index != exclude_object)
+    vertices = scene.positions[keep].reshape(-1, 3).astype(np.float64)
+    polygons = np.arange(vertices.shape[0]).reshape(-1, 3)
+    tree = BVHTree.FromPolygons(vertices.tolist(), polygons.tolist(), all_triangles=True, epsilon=0.0)
+    return tree, keep
+
+
+def trace(scene: Scene, origins: np.ndarray, directions: np.ndarray, exclude_object: int = -1) -> Hits:
+    """Nearest hits of rays (origins and unit directions (N, 3), world) with the scene."""
+    from mathutils import Vector
+    tree, keep = scene_bvh(scene, exclude_object)
+    n = len(origins)
+    hit = np.zeros(n, bool)
+    position = np.zeros((n, 3))
+    triangle = np.full(n, -1, np.int64)
+    distance = np.full(n, np.inf)
+    for i, (o, d) in enumerate(zip(origins.tolist(), directions.tolist())):
+        location, _, index, t = tree.ray_cast(Vector(o), Vector(d))
+        if location is not None:
+            hit[i], position[i], triangle[i], distance[i] = True, location, keep[index], t
+    return Hits(hit, position, triangle, distance)
+
+
+def _barycentric(tri: np.ndarray, p: np.ndarray) -> np.ndarray:
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    v0, v1, v2 = b - a, c - a, p - a
+    d00 = np.sum(v0 * v0, -1)
+    d01 = np.sum(v0 * v1, -1)
+    d11 = np.sum(v1 * v1, -1)
+    d20 = np.sum(v2 * v0, -1)
+    d21 = np.sum(v2 * v1, -1)
+    denom = np.where(np.abs(d00 * d11 - d01 * d01) > 0, d00 * d11 - d01 * d01, 1.0)
+    v = (d11 * d20 - d01 * d21) / denom
+    w = (d00 * d21 - d01 * d20) / denom
+    return np.stack([1.0 - v - w, v, w], axis=-1)
+
+
+def hit_gbuffer(scene: Scene, hits: Hits, directions: np.ndarray, width: int = 512) -> dict:
+    """G-buffer arrays (h, width, 4) of the hits, laid out row by row, seen from −direction."""
+    n = len(directions)
+    height = max(1, -(-n // width))
+    g = {k: np.zeros((height * width, 4), np.float32)
+         for k in ("g_position", "g_normal", "g_geometric", "g_uv")}
+    idx = np.flatnonzero(hits.hit)
+    if idx.size:
+        tri = hits.triangle[idx]
+        corners = scene.positions[tri].astype(np.float64)
+        bary = _barycentric(corners, hits.position[idx])
+        shading = np.einsum('nk,nkj->nj', bary, scene.normals[tri].astype(np.float64))
+        shading /= np.maximum(np.linalg.norm(shading, axis=1, keepdims=True), 1e-30)
+        geometric = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        geometric /= np.maximum(np.linalg.norm(geometric, axis=1, keepdims=True), 1e-30)
+        to_viewer = -directions[idx]
+        # Like gbuffer.glsl: both normals turned to face the viewer by the geometric normal.
+        facing = np.where(np.sum(geometric * to_viewer, axis=1) < 0.0, -1.0, 1.0)[:, None]
+        uv = np.einsum('nk,nkj->nj', bary, scene.uvs[tri].astype(np.float64))
+        g["g_position"][idx, :3] = hits.position[idx]
+        g["g_position"][idx, 3] = hits.distance[idx]
+        g["g_normal"][idx, :3] = shading * facing
+        g["g_normal"][idx, 3] = scene.material_index[tri] + 1.0
+        g["g_geometric"][idx, :3] = geometric * facing
+        g["g_geometric"][idx, 3] = scene.object_index[tri] + 1.0
+        g["g_uv"][idx, :2] = uv
+        g["g_uv"][idx, 2:] = oct_encode(to_viewer)
+    return {k: v.reshape(height, width, 4) for k, v in g.items()}
+
+
+def shaded_radiance(samples: dict) -> np.ndarray:
+    """Outgoing radiance (h, w, 3) of shaded samples, as a capture stores it."""
+    return (samples["diffuse_light"][..., :3] * samples["diffuse_color"][..., :3] +
+            samples["glossy_radiance"][..., :3] + samples["emission"][..., :3] +
+            samples["environment"][..., :3])
+
+
+def exact_radiance(renderer, scene: Scene, origins: np.ndarray, directions: np.ndarray,
+                   exclude_object: int = -1) -> np.ndarray:
+    """Radiance (N, 3) arriving along each ray: its true hit shaded by `renderer` (with the
+    cube maps it has set: those the capture being measured saw), or the world for a miss."""
+    origins = np.asarray(origins, np.float64)
+    directions = np.asarray(directions, np.float64)
+    hits = trace(scene, origins, directions, exclude_object)
+    g = hit_gbuffer(scene, hits, directions)
+    shaded = shaded_radiance(renderer.shade_samples(g)).reshape(-1, 3)[:len(directions)]
+    sky = world_radiance(scene.world, scene.images, directions)[..., :3]
+    return np.where(hits.hit[:, None], shaded, sky)

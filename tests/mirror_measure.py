@@ -1,0 +1,135 @@
+"""Measure the mirror searches on one exported scene (shared by tests and bench/reflections.py).
+
+Inside one GPU context: shadows, the distance cube maps in rounds, the camera's G-buffer, then
+for each search setting the mirror pass alone (GLSL, timed) and its numpy twin on the same cube
+maps, and the exact reflection of the same samples (BVHTree rays, hits shaded by the same GPU
+routine with the cube maps the last capture round saw). Mirror terms are Fresnel × radiance.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+from gi_addon import pipeline
+from gi_addon.core import reflections as refl
+from gi_addon.core.cubemap import oct_decode
+from gi_addon.core.planner import plan_captures
+from gi_addon.core.quality import Quality
+from gi_addon.core.world import world_radiance
+from gi_addon.cpu.reflections import exact_radiance
+from gi_addon.export.depsgraph import export_scene
+from gi_addon.gpu.context import run_in_gpu_context
+
+
+@dataclass
+class Setting:
+    method: str
+    steps: int = 0
+    secant_steps: int = 0
+
+    @property
+    def label(self) -> str:
+        if self.method in ("classic", "parallax"):
+            return self.method
+        if self.method == "iteration":
+            return f"iteration {self.steps}"
+        return f"linear_secant {self.steps}/{self.secant_steps}"
+
+
+@dataclass
+class Measurement:
+    samples: dict                     # the camera view, fully shaded (final captures)
+    mask: np.ndarray                  # (h, w) samples on captured objects with a sharp lobe
+    reflectance: np.ndarray           # (h, w, 3) Σ weight·F of the sharp lobes
+    exact: np.ndarray                 # (h, w, 3) reflectance × exact radiance
+    gpu: dict = field(default_factory=dict)      # label -> (h, w, 3) mirror pass
+    twin: dict = field(default_factory=dict)     # label -> (h, w, 3) numpy twin
+    pass_ms: dict = field(default_factory=dict)  # label -> ms of the mirror pass
+    capture_ms: float = 0.0           # per cube map (six faces), mean over the captures
+    captures: list = field(default_factory=list)  # the final round's CubeCaptures
+    rounds: int = 0
+
+
+def export_sample(name: str, width: int | None = None, height: int | None = None):
+    from engine_render import open_sample
+    scene = open_sample(name)
+    if width is not None:
+        scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return export_scene(bpy.context.evaluated_depsgraph_get())
+
+
+def _unit_capture(c: refl.CubeCapture) -> refl.CubeCapture:
+    atlas = np.ones_like(c.atlas)
+    return refl.CubeCapture(atlas, c.origin, c.object_index, 1.0)
+
+
+def measure(scene, quality: Quality, settings: list[Setting], exact: bool = True,
+            capture_settings: Setting | None = None, repeats: int = 3) -> Measurement:
+    """capture_settings: the search the capture rounds use (default: the quality's)."""
+    return run_in_gpu_context(_measure, scene, quality, settings, exact, capture_settings, repeats)
+
+
+def _with(quality: Quality, s: Setting) -> Quality:
+    return quality.with_(reflection_method=s.method, search_steps=s.steps, secant_steps=s.secant_steps)
+
+
+def _measure(scene, quality, settings, exact, capture_settings, repeats):
+    from gi_addon.gpu.renderer import FrameRenderer
+    q1 = quality.with_(supersampling=1)
+    if capture_settings is not None:
+        q1 = _with(q1, capture_settings)
+    renderer = FrameRenderer(scene, q1)
+    renderer.build_shadows()
+    targets = plan_captures(scene, q1)
+    t = time.perf_counter()
+    rounds = pipeline.capture_rounds(renderer, targets, q1.reflection_bounces) or [{}]
+    count = sum(len(r) for r in rounds)
+    capture_ms = 1e3 * (time.perf_counter() - t) / max(count, 1)
+    final = rounds[-1]
+    renderer.set_captures(final)
+    view = pipeline.camera_view(scene, 1)
+    samples = renderer.render_view(view)
+    ids = np.rint(samples["ids"][..., 3]).astype(int) - 1
+    covered = samples["normal"][..., 3] > 0.5
+
+    renderer.set_captures({obj: _unit_capture(c) for obj, c in final.items()})
+    renderer.quality = _with(q1, Setting("classic"))
+    reflectance = renderer.render_view(view, passes={"mirrors"})["glossy_radiance"][..., :3]
+    mask = covered & np.isin(ids, list(final)) & (reflectance.max(axis=-1) > 0)
+
+    m = Measurement(samples, mask, reflectance, np.zeros_like(reflectance), capture_ms=capture_ms,
+                    captures=list(final.values()), rounds=len(rounds))
+    renderer.set_captures(final)
+    x = samples["position"][..., :3].astype(np.float64)
+    v = oct_decode(samples["uv"][..., 2:4])
+    n = samples["normal"][..., :3].astype(np.float64)
+    r = 2.0 * np.sum(n * v, axis=-1, keepdims=True) * n - v
+    r /= np.linalg.norm(r, axis=-1, keepdims=True)
+    sky = lambda d: world_radiance(scene.world, scene.images, d)[..., :3]
+    for s in settings:
+        renderer.quality = _with(q1, s)
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            out = renderer.render_view(view, passes={"mirrors"})
+            times.append(time.perf_counter() - t)
+        m.gpu[s.label] = out["glossy_radiance"][..., :3]
+        m.pass_ms[s.label] = 1e3 * min(times)
+        twin = np.zeros_like(reflectance, dtype=np.float64)
+        for obj, c in final.items():
+            sel = mask & (ids == obj)
+            twin[sel] = reflectance[sel] * refl.reflected_radiance(
+                c, x[sel] - c.origin, r[sel], s.method, sky, s.steps, s.secant_steps)
+        m.twin[s.label] = twin
+    renderer.quality = q1
+    if exact:
+        renderer.set_captures(rounds[-2] if len(rounds) > 1 else {})
+        for obj in final:
+            sel = mask & (ids == obj)
+            m.exact[sel] = reflectance[sel] * exact_radiance(renderer, scene, x[sel], r[sel], obj)
+        renderer.set_captures(final)
+    return m
