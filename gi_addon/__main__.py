@@ -49,7 +49,7 @@ def frame_path(out: Path, frame: int, many: bool) -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .core.quality import PRESETS, FRESNEL_MODELS
+    from .core.quality import PRESETS, FRESNEL_MODELS, REFLECTION_METHODS
     parser = argparse.ArgumentParser(prog="python -m gi_addon", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a .blend file")
@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resolution", type=int, default=None, metavar="PERCENT",
                    help="resolution percentage (default: the file's)")
     r.add_argument("--fresnel", choices=FRESNEL_MODELS, default=None, help="metal Fresnel model")
+    r.add_argument("--mirror-search", choices=REFLECTION_METHODS, default=None,
+                   help="how mirrors search their distance cube maps")
     return parser
 
 
@@ -104,6 +106,8 @@ def render(args) -> int:
         scene.gi_addon.preset = args.preset.upper()
     if args.fresnel:
         scene.gi_addon.fresnel_model = args.fresnel
+    if args.mirror_search:
+        scene.gi_addon.reflection_method = args.mirror_search
     if args.resolution is not None:
         scene.render.resolution_percentage = args.resolution
     for layer in scene.view_layers:
@@ -135,7 +139,9 @@ def render(args) -> int:
         plan = engine.last_render.get("plan", {})
         print(f"frame {frame}: {w}×{h}, {plan.get('triangles', 0)} triangles, "
               f"{plan.get('lights', 0)} lights, {plan.get('shadow_maps', 0)} shadow maps, "
-              f"world light {'on' if plan.get('world_light') else 'off'} → "
+              f"world light {'on' if plan.get('world_light') else 'off'}, "
+              f"{len(plan.get('reflections', []))} mirror cube maps"
+              f"{' (reused)' if plan.get('captures_reused') else ''} → "
               f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
         for warning in engine.last_render.get("warnings", []):
             print(f"  warning: {warning}")

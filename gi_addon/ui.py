@@ -59,6 +59,12 @@ class GI_PT_quality(bpy.types.Panel):
                      "world_samples", "shadows"):
             col.prop(settings, name)
         layout.prop(settings, "fresnel_model")
+        layout.prop(settings, "reflection_method")
+        col = layout.column(heading="Mirrors")
+        col.enabled = settings.preset == 'CUSTOM'
+        for name in ("reflection_bounces", "cube_resolution", "cube_resolution_from_screen",
+                     "search_steps", "secant_steps", "mirror_roughness"):
+            col.prop(settings, name)
 
 
 class GI_PT_object(bpy.types.Panel):

@@ -70,8 +70,10 @@ bool search_iteration(vec3 x, vec3 r, float rl, int steps, out vec3 dir)
 }
 
 /* Secant steps inside a bracket; false when its end is still far from the stored surface (the
- * bracket straddles a depth edge: the ray passes behind what the map shows). */
-bool refine(vec3 x, vec3 r, float lo_d, float lo_r, float hi_d, float hi_r, int steps, out float d)
+ * bracket straddles a depth edge: the ray passes behind what the map shows). sky_edge: the
+ * bracket's near end is sky (never a hit; other rejected brackets stand in if nothing better). */
+bool refine(vec3 x, vec3 r, float lo_d, float lo_r, float hi_d, float hi_r, int steps, out float d,
+            out bool sky_edge)
 {
   for (int i = 0; i < steps; i++) {
     /* rho of a sky texel says nothing about where the surface is: halve such a bracket. */
@@ -81,6 +83,7 @@ bool refine(vec3 x, vec3 r, float lo_d, float lo_r, float hi_d, float hi_r, int 
     else { hi_d = s; hi_r = p; }
   }
   d = secant(lo_d, lo_r, hi_d, hi_r);
+  sky_edge = lo_r < SKY_RHO;
   return abs(rho(x + r * d) - 1.0) <= HIT_TOLERANCE;
 }
 
@@ -97,17 +100,28 @@ bool search_linear_secant(vec3 x, vec3 r, int min_steps, int max_steps, int seca
     dir = x;  /* x is behind the stored surface already (an object through a wall) */
     return stored_distance(dir) >= SKY_TEST;
   }
+  float fallback = -1.0;
   for (int i = 1; i <= count; i++) {
     float t = float(i) / float(max(count, 1));
     float d = a * t / (1.0 - t * (1.0 - a / max(d_end, 1e-30)));
     float p = rho(x + r * d);
-    float hit;
-    if (prev_r < 1.0 && p >= 1.0 && refine(x, r, prev_d, prev_r, d, p, secant_steps, hit)) {
-      dir = x + r * hit;
-      return stored_distance(dir) >= SKY_TEST;
+    if (prev_r < 1.0 && p >= 1.0) {
+      float hit;
+      bool sky_edge;
+      if (refine(x, r, prev_d, prev_r, d, p, secant_steps, hit, sky_edge)) {
+        dir = x + r * hit;
+        return stored_distance(dir) >= SKY_TEST;
+      }
+      if (!sky_edge && fallback < 0.0) {
+        fallback = hit;
+      }
     }
     prev_d = d;
     prev_r = p;
+  }
+  if (fallback >= 0.0) {
+    dir = x + r * fallback;
+    return stored_distance(dir) >= SKY_TEST;
   }
   dir = r;
   return true;

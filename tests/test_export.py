@@ -225,6 +225,18 @@ def test_reference_point_property_overrides_the_centre():
     assert export().objects[0].reference_point is None
 
 
+def test_object_panel_reference_point_is_in_object_space():
+    cube = add_cube()
+    cube.location = (1.0, 2.0, 3.0)
+    cube.scale = (2.0, 2.0, 2.0)
+    cube.gi_addon.use_reference_point = True
+    cube.gi_addon.reference_point = (0.5, 0.0, -0.25)
+    bpy.context.view_layer.update()
+    np.testing.assert_allclose(export().objects[0].reference_point, [2.0, 2.0, 2.5], atol=1e-6)
+    cube.gi_addon.use_reference_point = False
+    assert export().objects[0].reference_point is None
+
+
 def test_pass_index_is_exported():
     add_cube().pass_index = 7
     assert export().objects[0].pass_index == 7

@@ -17,7 +17,8 @@ ch. 17), each returning the ray parameter d of the hit and whether the ray escap
   surface), N between MIN and MAX by the angle between x and R, until ρ crosses 1; then
   `secant_steps` secant steps (exact for a plane in one step, since ρ is linear in d on a plane).
   A bracket that ends far from the stored surface (|ρ − 1| > HIT_TOLERANCE) straddles a depth
-  edge, the ray passing behind something the map shows: the search goes on past it.
+  edge, the ray passing behind something the map shows: the search goes on past it, and comes
+  back to the first such bracket if it finds nothing else, unless that bracket began on sky.
 
 Every quantity the searches compare is a ratio (ρ, t, a/d_end), so an image does not depend on
 the scene's scale. Lookups are nearest-texel for distances and bilinear within a face for
@@ -158,6 +159,7 @@ def _linear_secant(atlas, max_distance, x, r, min_steps, max_steps, secant_steps
     inside = prev_r < 1.0    # else x is already behind the stored surface: the hit is x itself
     found = ~inside
     hit_d = np.zeros_like(length)
+    fallback = np.full_like(length, -1.0)   # the first rejected hit not at a sky edge
     for i in range(1, int(count.max(initial=0)) + 1):
         active = ~found & (i <= count)
         if not active.any():
@@ -167,19 +169,26 @@ def _linear_secant(atlas, max_distance, x, r, min_steps, max_steps, secant_steps
         rho = _rho(atlas, x + r * d[..., None])
         cross = np.flatnonzero(active & (prev_r < 1.0) & (rho >= 1.0))
         if cross.size:
-            refined, ok = _refine(atlas, x[cross], r[cross], prev_d[cross], prev_r[cross],
-                                  d[cross], rho[cross], secant_steps)
+            refined, ok, sky_edge = _refine(atlas, x[cross], r[cross], prev_d[cross],
+                                            prev_r[cross], d[cross], rho[cross], secant_steps)
             hit_d[cross[ok]] = refined[ok]
             found[cross[ok]] = True
+            keep = ~ok & ~sky_edge & (fallback[cross] < 0.0)
+            fallback[cross[keep]] = refined[keep]
         prev_d, prev_r = np.where(active, d, prev_d), np.where(active, rho, prev_r)
+    use_fallback = ~found & (fallback >= 0.0)
+    hit_d = np.where(use_fallback, fallback, hit_d)
+    found |= use_fallback
     p = x + r * hit_d[..., None]
     sky = ~found | (fetch_nearest(atlas, p)[..., 3] >= SKY_TEST)
     return np.where(sky[..., None], r, p), sky
 
 
 def _refine(atlas, x, r, lo_d, lo_r, hi_d, hi_r, secant_steps):
-    """Secant steps inside a bracket; a bracket whose end point is still far from the stored
-    surface (|ρ − 1| > HIT_TOLERANCE) spans a depth edge, a false hit: the search goes on."""
+    """Secant steps inside a bracket. Returns the hit, whether it is on the stored surface
+    (|ρ − 1| ≤ HIT_TOLERANCE; if not, the bracket spans a depth edge and the search goes on), and
+    whether the bracket's near end is sky (the ray passed behind an edge against the sky: never
+    a hit, while other rejected brackets stand in if the search finds nothing better)."""
     for _ in range(secant_steps):
         # ρ of a sky texel says nothing about where the surface is: halve such a bracket.
         d = np.where(lo_r < SKY_RHO, 0.5 * (lo_d + hi_d), _secant(lo_d, lo_r, hi_d, hi_r))
@@ -189,7 +198,7 @@ def _refine(atlas, x, r, lo_d, lo_r, hi_d, hi_r, secant_steps):
         hi_d, hi_r = np.where(under, hi_d, d), np.where(under, hi_r, rho)
     d = _secant(lo_d, lo_r, hi_d, hi_r)
     ok = np.abs(_rho(atlas, x + r * d[..., None]) - 1.0) <= HIT_TOLERANCE
-    return d, ok
+    return d, ok, lo_r < SKY_RHO
 
 
 def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, method: str,

@@ -44,9 +44,16 @@ def _slot_materials(obj, materials: MaterialTable) -> np.ndarray:
 
 
 def _reference_point(obj, world_from_instance: np.ndarray) -> np.ndarray | None:
-    # From the original: setting a custom property does not tag the depsgraph, so the evaluated
-    # copy can lag behind.
+    """The object's cube-map reference point (world), or None for its bounding-box centre.
+
+    The object panel's Custom Reference Point (object space) comes first; a custom property
+    `gi_reference_point` (world space, for scripts) second. Both are read from the original:
+    setting them does not tag the depsgraph, so the evaluated copy can lag behind."""
     original = obj.original if obj.original is not None else obj
+    settings = getattr(original, "gi_addon", None)
+    if settings is not None and settings.use_reference_point:
+        local = np.append(np.array(settings.reference_point, np.float64), 1.0)
+        return (world_from_instance @ local)[:3]
     value = original.get(REFERENCE_POINT_PROPERTY)
     if value is None:
         return None
