@@ -33,6 +33,7 @@ PASS_CHANNELS = {  # Blender pass name: (channel count, channel ids)
 BACKGROUND_DEPTH = 1.0e10        # what Cycles writes to Depth where a pixel sees the world
 BYTES_PER_SAMPLE = 16 * 16       # GPU buffers per shading sample (RGBA32F targets + read-back)
 BYTES_PER_PIXEL = 4 * 32 * 2     # film buffers and render result per output pixel
+MAX_ATLAS_WIDTH = 16384          # widest texture OpenGL 4.5 drivers commonly allow (llvmpipe's limit)
 
 
 class CaptureCache:
@@ -70,7 +71,10 @@ def memory_estimate(settings: RenderSettings, quality: Quality) -> int:
     """Bytes the frame will need at least, to refuse a render before allocating anything."""
     samples = settings.width * settings.height * quality.supersampling ** 2
     shadows = quality.shadow_resolution ** 2 * 4 * 6 * max(quality.light_samples, quality.world_samples)
-    return samples * BYTES_PER_SAMPLE + settings.width * settings.height * BYTES_PER_PIXEL + shadows
+    # A capture renders one face at a time and keeps each round's atlases (RGBA32F).
+    faces = quality.cube_resolution ** 2
+    captures = (faces * BYTES_PER_SAMPLE + 2 * 6 * faces * 16) if quality.reflection_bounces else 0
+    return samples * BYTES_PER_SAMPLE + settings.width * settings.height * BYTES_PER_PIXEL + shadows + captures
 
 
 def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Quality,
@@ -83,7 +87,11 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
         raise RenderError(
             f"a {settings.width}×{settings.height} render at {quality.supersampling}× "
             f"supersampling needs about {need / 2**30:.1f} GiB, more than the {memory_limit / 2**30:.1f} "
-            f"GiB available to it; lower the resolution or the supersampling (quality preset)")
+            f"GiB available to it; lower the resolution, the supersampling or the cube "
+            f"resolution (quality preset)")
+    if quality.reflection_bounces and 6 * quality.cube_resolution > MAX_ATLAS_WIDTH:
+        raise RenderError(f"a cube resolution of {quality.cube_resolution} is more than the "
+                          f"{MAX_ATLAS_WIDTH // 6} a cube-map atlas can hold; lower it")
     if scene is not None and scene.camera is None:
         raise RenderError("the scene has no camera: set one as the scene's active camera")
 

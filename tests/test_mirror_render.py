@@ -273,3 +273,35 @@ def test_small_mirrors_get_smaller_maps_when_sized_from_the_screen():
     assert all(16 <= s <= 32 for s in sizes.values()), sizes
     scene.gi_addon.cube_resolution_from_screen = False
     assert {r["resolution"] for r in _render(scene)["reflections"]} == {256}
+
+
+def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing():
+    from gi_addon import pipeline
+    from gi_addon.gpu.context import run_in_gpu_context
+    scene = export_sample("cornell_metals", 64, 48)
+    calls = []
+
+    def test_break():
+        calls.append(1)
+        return len(calls) > 20          # past the shadow maps, inside the first captures
+
+    cache = pipeline.CaptureCache()
+    settings = pipeline.RenderSettings(64, 48)
+    result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, test_break,
+                                None, cache)
+    assert result is None and cache.key is None and cache.rounds == []
+    # The same cache then fills on a render that is not cancelled.
+    result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, None, None, cache)
+    assert result is not None and cache.key is not None and len(cache.rounds) == 2
+    assert all(np.all(np.isfinite(v)) for v in result.passes.values())
+
+
+def test_a_huge_cube_resolution_is_refused_before_anything_is_allocated():
+    from gi_addon import pipeline
+    settings = pipeline.RenderSettings(64, 48)
+    with pytest.raises(pipeline.RenderError, match="cube resolution"):
+        pipeline.check_renderable(None, settings, Quality(cube_resolution=40000), 8 * 2**30)
+    with pytest.raises(pipeline.RenderError, match="more than the 2730"):
+        pipeline.check_renderable(None, settings, Quality(cube_resolution=4096), 64 * 2**30)
+    pipeline.check_renderable(None, settings, Quality(cube_resolution=40000, reflection_bounces=0),
+                              8 * 2**30)
