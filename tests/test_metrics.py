@@ -178,3 +178,20 @@ def test_edge_mismatch_reports_unexplained_pixels_as_infinitely_far():
     test[5, 5] = 3.0                        # an object the reference has nowhere
     result = metrics.edge_mismatch(test, ref, max_radius=4)
     assert result.count == 1 and np.isinf(result.max_distance_px)
+
+
+def test_flip_mask_averages_the_error_map_over_the_masked_pixels():
+    ref = _const(0.5, 32, 32)
+    test = ref.copy()
+    test[:, 16:] = 0.0                      # the right half differs
+    mask = np.zeros((32, 32), dtype=bool)
+    assert metrics.flip_ldr(test, ref, mask=np.ones((32, 32), bool)) == pytest.approx(
+        metrics.flip_ldr(test, ref), abs=1e-5)   # float32 vs float64 sums
+    mask[:, :8] = True                      # far from the difference: no error there
+    assert metrics.flip_ldr(test, ref, mask=mask) == pytest.approx(0.0, abs=1e-6)
+    mask[:] = False
+    mask[:, 24:] = True                     # inside it: more than the whole image's mean
+    assert metrics.flip_ldr(test, ref, mask=mask) > metrics.flip_ldr(test, ref) > 0.0
+    assert np.isnan(metrics.flip_ldr(test, ref, mask=np.zeros((32, 32), bool)))
+    with pytest.raises(ValueError):
+        metrics.flip_ldr(test, ref, mask=np.ones((8, 8), bool))

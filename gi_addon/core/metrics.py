@@ -52,23 +52,36 @@ def srgb_encode(linear) -> np.ndarray:
                     1.055 * np.power(linear, 1.0 / 2.4) - 0.055)
 
 
-def flip_ldr(x, ref) -> float:
+def flip_ldr(x, ref, mask=None) -> float:
     """Mean LDR-FLIP error of image `x` against `ref`, both linear, clipped to [0, 1], sRGB-encoded.
 
     flip_evaluator.evaluate(reference, test, "LDR") takes (h, w, 3) float32 arrays in [0, 1]
     which it assumes sRGB-encoded (inputsRGB=True), at 67 pixels per degree by default, and
-    returns (error map, mean error, parameters).
+    returns (error map, mean error, parameters). With `mask` (h, w) bool the error map of the
+    whole images is averaged over the masked pixels only (FLIP's filters still see their
+    neighbours); an empty mask gives nan.
     """
     import flip_evaluator as flip
 
     x, ref = _rgb(x), _rgb(ref)
     if x.shape != ref.shape:
         raise ValueError(f"shapes differ: {x.shape} vs {ref.shape}")
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != x.shape[:2]:
+            raise ValueError(f"mask is {mask.shape}, image {x.shape[:2]}")
+        if not mask.any():
+            return float("nan")
     test_srgb = np.ascontiguousarray(srgb_encode(np.clip(x, 0.0, 1.0)), dtype=np.float32)
     ref_srgb = np.ascontiguousarray(srgb_encode(np.clip(ref, 0.0, 1.0)), dtype=np.float32)
-    _, mean_error, _ = flip.evaluate(ref_srgb, test_srgb, "LDR", inputsRGB=True,
-                                     applyMagma=False, computeMeanError=True)
-    return float(mean_error)
+    error_map, mean_error, _ = flip.evaluate(ref_srgb, test_srgb, "LDR", inputsRGB=True,
+                                             applyMagma=False, computeMeanError=True)
+    if mask is None:
+        return float(mean_error)
+    error_map = np.asarray(error_map, dtype=np.float64)
+    if error_map.ndim == 3:
+        error_map = error_map[..., 0]
+    return float(error_map[mask].mean())
 
 
 def _pass(passes, name, shape):

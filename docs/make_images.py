@@ -1,0 +1,55 @@
+"""The README's pictures: sample scenes rendered with the CLI's engine path, and the mirror
+comparison (classic environment mapping, our default search, Cycles) on the mirror box.
+Run: .venv/bin/python docs/make_images.py  (writes docs/images/*.png)"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+import numpy as np  # noqa: E402
+
+from helpers import ensure_engine_registered  # noqa: E402
+
+ensure_engine_registered()
+
+from engine_render import open_sample, reference, render_passes  # noqa: E402
+from gi_addon.core.metrics import srgb_encode  # noqa: E402
+
+IMAGES = ROOT / "docs" / "images"
+
+
+def save_png(rgb: np.ndarray, path: Path) -> None:
+    """Linear RGB (h, w, 3), row 0 at the top, as an sRGB PNG (the Standard view transform)."""
+    import OpenImageIO as oiio
+    pixels = np.ascontiguousarray(np.round(255 * srgb_encode(np.clip(rgb, 0, 1))), np.uint8)
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, "uint8"))
+    out.write_image(pixels)
+    out.close()
+    print(path)
+
+
+def ours(name: str, size=None, **settings) -> np.ndarray:
+    scene = open_sample(name)
+    for key, value in settings.items():
+        setattr(scene.gi_addon, key, value)
+    width, height = size or (scene.render.resolution_x, scene.render.resolution_y)
+    return render_passes(scene, width, height)["Combined"][..., :3]
+
+
+def main():
+    IMAGES.mkdir(parents=True, exist_ok=True)
+    for name in ("cornell_metals", "metal_sun_sky", "diffuse_room"):
+        save_png(ours(name), IMAGES / f"{name}.png")
+    for name in ("mirror_box", "mirror_box_open"):
+        save_png(ours(name, (160, 120), reflection_method="classic"), IMAGES / f"{name}_classic.png")
+        save_png(ours(name, (160, 120)), IMAGES / f"{name}_linear_secant.png")
+        save_png(reference(name)["Combined"][..., :3], IMAGES / f"{name}_cycles.png")
+
+
+if __name__ == "__main__":
+    main()
