@@ -89,44 +89,39 @@ vec3 emitter_radiance_along(Emitter e, vec3 x, vec3 r)
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
-  vec4 gn = texelFetch(g_normal, pixel, 0);
-  if (gn.w < 0.5) {
+  Sample g = gbuffer_fetch(pixel);
+  if (!g.covered) {
     discard;
   }
-  vec3 x = texelFetch(g_position, pixel, 0).xyz;
-  vec3 n = gn.xyz;
-  int material = int(gn.w - 0.5);
   Emitter e = emitter_fetch(light_table, light_index);
-  vec3 irradiance = unoccluded_irradiance(e, x, n);
+  vec3 irradiance = unoccluded_irradiance(e, g.x, g.n);
   vec2 acc = texelFetch(visibility, pixel, 0).rg;
   /* No shadow samples (shadows off): fully visible; no weight at all: below every sample's horizon. */
   float visible = use_shadows == 0 ? 1.0 : (acc.y > 0.0 ? acc.x / acc.y : 0.0);
   irradiance *= visible;
   out_diffuse = vec4(irradiance * INV_PI, 0.0);
 
-  vec3 v = gbuffer_view(pixel);
-  vec3 r = reflect(-v, n);
-  int lobe_count = int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
+  vec3 r = reflect(-g.v, g.n);
+  int count = lobe_count(g.material);
   vec3 glossy = vec3(0.0);
-  if (lobe_count > 0 && (any(greaterThan(irradiance, vec3(0.0))) || visible > 0.0)) {
+  if (count > 0 && (any(greaterThan(irradiance, vec3(0.0))) || visible > 0.0)) {
     float size_over_dist;
-    vec3 l = representative_direction(e, x, r, size_over_dist);
-    vec2 uv = texelFetch(g_uv, pixel, 0).xy;
-    for (int i = 0; i < lobe_count; i++) {
-      Lobe lobe = lobe_fetch(material_table, material, i);
-      lobe_apply_texture(lobe, uv);
+    vec3 l = representative_direction(e, g.x, r, size_over_dist);
+    for (int i = 0; i < count; i++) {
+      Lobe lobe = lobe_fetch(material_table, g.material, i);
+      lobe_apply_texture(lobe, g.uv);
       float alpha = lobe.roughness * lobe.roughness;
       if (alpha <= SINGULAR_ALPHA) {
-        glossy += lobe.weight * lobe_fresnel(lobe, max(dot(n, v), 0.0)) *
-                  emitter_radiance_along(e, x, r) * visible;
+        glossy += lobe.weight * lobe_fresnel(lobe, max(dot(g.n, g.v), 0.0)) *
+                  emitter_radiance_along(e, g.x, r) * visible;
         continue;
       }
       alpha = max(alpha, MIN_ALPHA);
       float widened = min(alpha + 0.5 * size_over_dist, 1.0);
       float norm = (alpha / widened) * (alpha / widened);
-      float nl = max(dot(n, l), 1e-4);
+      float nl = max(dot(g.n, l), 1e-4);
       /* ggx_eval_cos holds cos(l); the irradiance holds it already. */
-      glossy += ggx_eval_cos(lobe, widened, n, v, l) / nl * norm * irradiance;
+      glossy += ggx_eval_cos(lobe, widened, g.n, g.v, l) / nl * norm * irradiance;
     }
   }
   out_glossy = vec4(glossy, 0.0);

@@ -150,38 +150,30 @@ bool mirror_search(vec3 x, vec3 r, out vec3 dir)
   return search_linear_secant(x, r, search_params.y, search_params.z, search_params.w, dir);
 }
 
-#ifndef MIRROR_LIBRARY
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
-  vec4 gn = texelFetch(g_normal, pixel, 0);
-  int object = int(texelFetch(g_geometric, pixel, 0).w - 0.5);
-  if (gn.w < 0.5 || object != int(sample_params.z + 0.5)) {
+  Sample g = gbuffer_fetch(pixel);
+  if (!g.covered || g.object != int(sample_params.z + 0.5)) {
     discard;
   }
-  vec3 x = texelFetch(g_position, pixel, 0).xyz;
-  vec3 n = gn.xyz;
-  int material = int(gn.w - 0.5);
-  vec3 v = gbuffer_view(pixel);
-  float nv = max(dot(n, v), 0.0);
-  vec2 uv = texelFetch(g_uv, pixel, 0).xy;
-  int lobe_count = int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
+  float nv = max(dot(g.n, g.v), 0.0);
+  int count = lobe_count(g.material);
   vec3 reflectance = vec3(0.0);
-  for (int i = 0; i < lobe_count; i++) {
-    Lobe lobe = lobe_fetch(material_table, material, i);
+  for (int i = 0; i < count; i++) {
+    Lobe lobe = lobe_fetch(material_table, g.material, i);
     if (lobe.roughness <= sample_params.w) {
-      lobe_apply_texture(lobe, uv);
+      lobe_apply_texture(lobe, g.uv);
       reflectance += lobe.weight * lobe_fresnel(lobe, nv);
     }
   }
   if (all(equal(reflectance, vec3(0.0)))) {
     discard;
   }
-  vec3 r = reflect(-v, n);
+  vec3 r = reflect(-g.v, g.n);
   vec3 dir;
-  bool sky = mirror_search(x - sample_point.xyz, r, dir);
+  bool sky = mirror_search(g.x - sample_point.xyz, r, dir);
   vec3 radiance = sky ? world_radiance(r) : cube_radiance(dir);
   out_diffuse = vec4(0.0);
   out_glossy = vec4(reflectance * radiance, 0.0);
 }
-#endif

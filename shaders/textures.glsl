@@ -80,10 +80,35 @@ vec3 world_radiance_rough(vec3 r, float roughness)
   return mix(a, b, f);
 }
 
-/* Direction from a G-buffer sample towards its viewer (gbuffer.glsl). */
-vec3 gbuffer_view(ivec2 pixel)
+/* One G-buffer sample (gbuffer.glsl, or CPU-made hits): position, normals facing the viewer,
+ * direction to the viewer, material, object and UV. covered is false where the world shows. */
+struct Sample {
+  bool covered;
+  vec3 x, n, ng, v;
+  int material, object;
+  vec2 uv;
+};
+
+Sample gbuffer_fetch(ivec2 pixel)
 {
-  return oct_decode(texelFetch(g_uv, pixel, 0).zw);
+  Sample s;
+  vec4 gn = texelFetch(g_normal, pixel, 0);
+  vec4 gg = texelFetch(g_geometric, pixel, 0);
+  vec4 guv = texelFetch(g_uv, pixel, 0);
+  s.covered = gn.w > 0.5;
+  s.x = texelFetch(g_position, pixel, 0).xyz;
+  s.n = gn.xyz;
+  s.ng = gg.xyz;
+  s.v = oct_decode(guv.zw);
+  s.material = int(gn.w - 0.5);
+  s.object = int(gg.w - 0.5);
+  s.uv = guv.xy;
+  return s;
+}
+
+int lobe_count(int material)
+{
+  return int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
 }
 
 /* The roughness up to which an object's lobes reflect its distance cube map (mirror.glsl), or

@@ -21,15 +21,11 @@ float shadow_compare(vec2 uv, ivec2 tile_origin, int size, float receiver, float
 
 void main()
 {
-  ivec2 pixel = ivec2(gl_FragCoord.xy);
-  vec4 gp = texelFetch(g_position, pixel, 0);
-  vec4 gn = texelFetch(g_normal, pixel, 0);
-  if (gn.w < 0.5) {
+  Sample g = gbuffer_fetch(ivec2(gl_FragCoord.xy));
+  if (!g.covered) {
     discard;
   }
-  vec3 x = gp.xyz;
-  vec3 n = gn.xyz;
-  vec3 ng = texelFetch(g_geometric, pixel, 0).xyz;
+  vec3 x = g.x, n = g.n, ng = g.ng;
   int size = int(sample_params.x + 0.5);
   float weight, vis;
   if (sample_point.w < 0.5) {
