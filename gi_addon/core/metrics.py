@@ -25,20 +25,28 @@ def _rgb(image) -> np.ndarray:
     return image[:, :, :3]
 
 
+def _pair(x, ref, mask):
+    """RGB views of two images of one shape, and their (h, w) bool mask or None;
+    a mask of the wrong shape raises."""
+    x, ref = _rgb(x), _rgb(ref)
+    if x.shape != ref.shape:
+        raise ValueError(f"shapes differ: {x.shape} vs {ref.shape}")
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != x.shape[:2]:
+            raise ValueError(f"mask is {mask.shape}, image {x.shape[:2]}")
+    return x, ref, mask
+
+
 def rel_mse(x, ref, mask=None) -> float:
     """Relative MSE: mean over pixels and RGB channels of (x − r)² / (r² + 0.01).
 
     Linear scene values. `mask` (h, w) bool selects the pixels that count; an empty mask
     gives nan.
     """
-    x, ref = _rgb(x), _rgb(ref)
-    if x.shape != ref.shape:
-        raise ValueError(f"shapes differ: {x.shape} vs {ref.shape}")
+    x, ref, mask = _pair(x, ref, mask)
     err = (x - ref) ** 2 / (ref ** 2 + 0.01)
     if mask is not None:
-        mask = np.asarray(mask, dtype=bool)
-        if mask.shape != x.shape[:2]:
-            raise ValueError(f"mask is {mask.shape}, image {x.shape[:2]}")
         if not mask.any():
             return float("nan")
         err = err[mask]
@@ -63,15 +71,9 @@ def flip_ldr(x, ref, mask=None) -> float:
     """
     import flip_evaluator as flip
 
-    x, ref = _rgb(x), _rgb(ref)
-    if x.shape != ref.shape:
-        raise ValueError(f"shapes differ: {x.shape} vs {ref.shape}")
-    if mask is not None:
-        mask = np.asarray(mask, dtype=bool)
-        if mask.shape != x.shape[:2]:
-            raise ValueError(f"mask is {mask.shape}, image {x.shape[:2]}")
-        if not mask.any():
-            return float("nan")
+    x, ref, mask = _pair(x, ref, mask)
+    if mask is not None and not mask.any():
+        return float("nan")
     test_srgb = np.ascontiguousarray(srgb_encode(np.clip(x, 0.0, 1.0)), dtype=np.float32)
     ref_srgb = np.ascontiguousarray(srgb_encode(np.clip(ref, 0.0, 1.0)), dtype=np.float32)
     error_map, mean_error, _ = flip.evaluate(ref_srgb, test_srgb, "LDR", inputsRGB=True,
