@@ -5,12 +5,11 @@ void main()
   ivec2 pixel = ivec2(gl_FragCoord.xy);
   Sample g = gbuffer_fetch(pixel);
   if (!g.covered) {
-    vec4 p = world_from_clip * vec4((gl_FragCoord.xy / viewport_size) * 2.0 - 1.0, 1.0, 1.0);
-    vec3 dir = eye.w > 0.5 ? eye_forward.xyz : normalize(p.xyz / p.w - eye.xyz);
+    /* sky.glsl left the direction the sample looks along in its view direction. */
     out_diffuse_color = vec4(0.0);
     out_glossy_color = vec4(0.0);
     out_emission = vec4(0.0);
-    out_environment = vec4(world_radiance(dir), 1.0);
+    out_environment = vec4(world_radiance(-g.v), 1.0);
     return;
   }
   vec4 m0 = texelFetch(material_table, ivec2(0, g.material), 0);

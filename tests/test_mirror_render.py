@@ -279,16 +279,20 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
     from gi_addon import pipeline
     from gi_addon.gpu.context import run_in_gpu_context
     scene = export_sample("cornell_metals", 64, 48)
-    calls = []
+    stage = {}
 
-    def test_break():
-        calls.append(1)
-        return len(calls) > 20          # past the shadow maps, inside the first captures
+    def progress(fraction, name):
+        stage["name"] = name
+
+    def test_break():               # Esc pressed as soon as the captures begin
+        stage["breaks"] = stage.get("breaks", 0) + (stage.get("name") == "Reflection captures")
+        return stage.get("name") == "Reflection captures"
 
     cache = pipeline.CaptureCache()
     settings = pipeline.RenderSettings(64, 48)
     result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, test_break,
-                                None, cache)
+                                progress, cache)
+    assert stage["breaks"] >= 1
     assert result is None and cache.key is None and cache.rounds == []
     # The same cache then fills on a render that is not cancelled.
     result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, None, None, cache)

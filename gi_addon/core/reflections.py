@@ -213,22 +213,18 @@ def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, metho
     return np.where(sky[..., None], sky_radiance(np.asarray(r, np.float64)), found)
 
 
-def capture_from_faces(faces: list[dict], origin: np.ndarray, object_index: int) -> CubeCapture:
-    """Assemble six rendered faces (render_view results, +X … −Z) into a capture."""
-    tiles, ids = [], []
-    for f in faces:
-        covered = f["normal"][..., 3] > 0.5
-        radiance = (f["diffuse_light"][..., :3] * f["diffuse_color"][..., :3] +
-                    f["glossy_radiance"][..., :3] + f["emission"][..., :3] + f["environment"][..., :3])
-        dist = np.linalg.norm(f["position"][..., :3].astype(np.float64) - origin, axis=-1)
-        tile = np.empty(covered.shape + (4,), np.float32)
-        tile[..., :3] = radiance
-        tile[..., 3] = np.where(covered, dist, SKY_DISTANCE)
-        tiles.append(tile)
-        ids.append(np.where(covered, np.rint(f["ids"][..., 3]), 0).astype(np.int32))
-    atlas = np.concatenate(tiles, axis=1)
-    ids = np.concatenate(ids, axis=1)
-    finite = atlas[..., 3][atlas[..., 3] < SKY_TEST]
+def capture_from_samples(f: dict, origin: np.ndarray, object_index: int) -> CubeCapture:
+    """A capture from the shaded atlas of six faces (+X … −Z side by side, render_view's
+    buffers): radiance as the faces saw it, distance from o, object ids."""
+    covered = f["normal"][..., 3] > 0.5
+    atlas = np.empty(covered.shape + (4,), np.float32)
+    atlas[..., :3] = (f["diffuse_light"][..., :3] * f["diffuse_color"][..., :3] +
+                      f["glossy_radiance"][..., :3] + f["emission"][..., :3] +
+                      f["environment"][..., :3])
+    dist = np.linalg.norm(f["position"][..., :3].astype(np.float64) - origin, axis=-1)
+    atlas[..., 3] = np.where(covered, dist, SKY_DISTANCE)
+    ids = np.where(covered, np.rint(f["ids"][..., 3]), 0).astype(np.int32)
+    finite = atlas[..., 3][covered]
     seen = frozenset(int(i) - 1 for i in np.unique(ids) if i > 0)
     return CubeCapture(atlas, np.asarray(origin, np.float64), object_index,
                        float(finite.max()) if finite.size else 0.0, ids, seen)

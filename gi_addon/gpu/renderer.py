@@ -19,7 +19,7 @@ import numpy as np
 from ..core import lights as lightmath
 from ..core import world as worldmath
 from ..core.quality import Quality, REFLECTION_METHODS
-from ..core.reflections import CubeCapture, capture_from_faces
+from ..core.reflections import CubeCapture, capture_from_samples
 from ..export.scene import Scene, SpecularLobe, FRESNEL_CONDUCTOR
 from .shaders import load_glsl
 
@@ -47,6 +47,7 @@ _FRAME_DEFINES = """
 #define travel frame.travel
 #define sample_params frame.params
 #define viewport_size frame.viewport.xy
+#define viewport_origin frame.viewport.zw
 #define light_index frame.flags.x
 #define use_shadows frame.flags.y
 #define fresnel_model frame.flags.z
@@ -399,13 +400,8 @@ class FrameRenderer:
 
         exclude_object: an object index left out of the view (a capture's own object);
         passes: which of SHADING_PASSES run (the benchmark times and compares them apart)."""
-        w, h = view.width, view.height
-        eye = (*view.eye, 1.0 if view.ortho else 0.0)
-        fwd = (*(view.forward / np.linalg.norm(view.forward)), 0.0)
-        g = self._rasterize(view, eye, fwd, exclude_object)
-        frame = {"eye": eye, "eye_forward": fwd,
-                 "world_from_clip": np.linalg.inv(view.clip_from_world)}
-        return self._shade(g, w, h, frame, passes)
+        g = self._rasterize([view], exclude_object)
+        return self._shade(g, view.width, view.height, {}, passes)
 
     def shade_samples(self, gbuffer: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Shade G-buffer samples made elsewhere: arrays (h, w, 4) named like gbuffer.glsl's
@@ -417,27 +413,40 @@ class FrameRenderer:
     def _target(self, w, h):
         return self.gpu.types.GPUTexture((w, h), format='RGBA32F')
 
-    def _rasterize(self, view: View, eye, fwd, exclude_object: int) -> dict:
+    def _rasterize(self, views: list[View], exclude_object: int) -> dict:
+        """One G-buffer holding the views side by side (a cube map's six faces: its atlas)."""
         gpu = self.gpu
-        w, h = view.width, view.height
+        w, h = sum(v.width for v in views), views[0].height
         g = {k: self._target(w, h) for k in ("g_position", "g_normal", "g_geometric", "g_uv")}
         depth = gpu.types.GPUTexture((w, h), format='DEPTH_COMPONENT32F')
         fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=tuple(g.values()))
+        sky = self._fullscreen_program("sky.glsl", ("out_position", "out_normal", "out_geometric", "out_uv"))
+        geometry = self._geometry_program("gbuffer.glsl") if self.has_geometry else None
         with fb.bind():
             fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
-            if self.has_geometry:
-                gpu.state.viewport_set(0, 0, w, h)
-                gpu.state.depth_test_set('LESS')
-                gpu.state.depth_mask_set(True)
-                gpu.state.face_culling_set('NONE')
-                program = self._geometry_program("gbuffer.glsl")
-                program.bind()
-                program.uniform_float("clip_from_world", _mat(view.clip_from_world))
-                program.uniform_float("eye", eye)
-                program.uniform_float("eye_forward", fwd)
-                program.uniform_float("exclude_object", float(exclude_object))
-                self.geometry.draw(program)
+            x0 = 0
+            for view in views:
+                eye = (*view.eye, 1.0 if view.ortho else 0.0)
+                fwd = (*(view.forward / np.linalg.norm(view.forward)), 0.0)
+                gpu.state.viewport_set(x0, 0, view.width, view.height)
                 gpu.state.depth_test_set('NONE')
+                gpu.state.depth_mask_set(False)
+                self._bind_fullscreen(sky, {"eye": eye, "eye_forward": fwd,
+                                            "world_from_clip": np.linalg.inv(view.clip_from_world),
+                                            "viewport": (view.width, view.height, x0, 0)}, {})
+                self._fullscreen.draw(sky)
+                if geometry is not None:
+                    gpu.state.depth_test_set('LESS')
+                    gpu.state.depth_mask_set(True)
+                    gpu.state.face_culling_set('NONE')
+                    geometry.bind()
+                    geometry.uniform_float("clip_from_world", _mat(view.clip_from_world))
+                    geometry.uniform_float("eye", eye)
+                    geometry.uniform_float("eye_forward", fwd)
+                    geometry.uniform_float("exclude_object", float(exclude_object))
+                    self.geometry.draw(geometry)
+                x0 += view.width
+            gpu.state.depth_test_set('NONE')
         return g
 
     def _shade(self, g: dict, w: int, h: int, frame: dict,
@@ -517,11 +526,9 @@ class FrameRenderer:
         origin = np.asarray(origin, np.float64)
         far = float(np.linalg.norm(origin - self.centre) + self.radius) * 1.01 + 1e-30
         proj = perspective(0.5 * np.pi, 1.0, far * 1e-6, far)
-        faces = []
-        for f, up in CUBE_FACES:
-            view = View(proj @ look_at(origin, f, up), origin, f, size, size)
-            faces.append(self.render_view(view, exclude_object=object_index))
-        return capture_from_faces(faces, origin, object_index)
+        views = [View(proj @ look_at(origin, f, up), origin, f, size, size) for f, up in CUBE_FACES]
+        g = self._rasterize(views, object_index)
+        return capture_from_samples(self._shade(g, 6 * size, size, {}), origin, object_index)
 
     def set_captures(self, captures: dict[int, CubeCapture]):
         """The cube maps the mirror pass reads from now on (object index -> capture)."""
