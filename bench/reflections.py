@@ -87,6 +87,17 @@ def vs_exact(m, image) -> tuple[float, float]:
     return rel_mse(a, b, m.mask), flip_ldr(a, b, mask=m.mask)
 
 
+HIGHLIGHT = 5.0   # radiance of a light seen in a mirror (the area light's is 38)
+
+
+def vs_exact_without_highlights(m, image) -> tuple[float, int]:
+    """relMSE against exact on the reflective samples where neither shows a light's highlight:
+    one sub-texel highlight found or missed swings relMSE by 1e5 and hides the rest. Also the
+    number of samples left out."""
+    keep = m.mask & (np.max(image, axis=-1) < HIGHLIGHT) & (np.max(m.exact, axis=-1) < HIGHLIGHT)
+    return rel_mse(image, m.exact, keep), int(m.mask.sum() - keep.sum())
+
+
 def by_object(scene, m, image) -> dict:
     ids = np.rint(m.samples["ids"][..., 3]).astype(int) - 1
     out = {}
@@ -163,6 +174,44 @@ def render_frames(reference, direct_diffuse, mask):
     return frames
 
 
+CUBE_RESOLUTIONS = (32, 64, 128, 256, 512)
+BOUNCES = (1, 2, 3, 4)
+
+
+def knob_sweep(exported, direct_diffuse, mask) -> dict:
+    """The default search's other knobs: the cube resolution (against exact: what the map's
+    texels cost) and the mirror bounces (against Cycles without diffuse bounces, whose glossy
+    paths go on: what a round adds), with their capture and frame times."""
+    resolutions = []
+    for size in CUBE_RESOLUTIONS:
+        q = Quality(cube_resolution=size)
+        runs = [measure(exported, q, [DEFAULT], exact=(i == 0)) for i in range(2)]
+        rel, flip = vs_exact(runs[0], runs[0].gpu[DEFAULT.label])
+        robust, left_out = vs_exact_without_highlights(runs[0], runs[0].gpu[DEFAULT.label])
+        resolutions.append({"cube_resolution": size, "rel_mse_vs_exact": rel, "flip_vs_exact": flip,
+                            "rel_mse_vs_exact_without_highlights": robust,
+                            "highlight_samples_left_out": left_out,
+                            "ms_per_capture": min(r.capture_ms for r in runs)})
+        print("cube", resolutions[-1], flush=True)
+    scene = open_sample(SCENE)
+    _configure(scene, DEFAULT)
+    ref = direct_diffuse["Combined"][..., :3]
+    bounces = []
+    for b in BOUNCES:
+        scene.gi_addon.reflection_bounces = b
+        best = math.inf
+        for _ in range(2):
+            engine._CAPTURE_CACHE.clear()
+            ours = render_passes(scene, *SIZE)["Combined"][..., :3]
+            best = min(best, engine.last_render["timings"]["total"])
+        bounces.append({"reflection_bounces": b, "capture_rounds": engine.last_render["plan"]["capture_rounds"],
+                        "rel_mse_vs_cycles_no_indirect_diffuse": rel_mse(ours, ref, mask),
+                        "flip_vs_cycles_no_indirect_diffuse": flip_ldr(ours, ref, mask=mask),
+                        "ms_per_frame": 1e3 * best})
+        print("bounces", bounces[-1], flush=True)
+    return {"cube_resolution": resolutions, "reflection_bounces": bounces}
+
+
 def main():
     started = time.perf_counter()
     ensure_engine_registered()
@@ -196,6 +245,7 @@ def main():
                         "rel_mse": vs_exact(runs[0], runs[0].gpu[s.label])[0]}
 
     frames = render_frames(reference, refs["direct_diffuse"], cycles_mask)
+    knobs = knob_sweep(exported, refs["direct_diffuse"], cycles_mask)
 
     methods = []
     for s in SETTINGS:
@@ -216,6 +266,8 @@ def main():
             "rel_mse_vs_exact_own_captures": own[s.label]["rel_mse"],
             "rel_mse_vs_exact_by_object": by_object(exported, shared, shared.gpu[s.label]),
             "rel_mse_gpu_vs_numpy_twin": rel_mse(shared.gpu[s.label], shared.twin[s.label], shared.mask),
+            "rel_mse_vs_exact_without_highlights": vs_exact_without_highlights(shared, shared.gpu[s.label])[0],
+            "highlight_samples_left_out": vs_exact_without_highlights(shared, shared.gpu[s.label])[1],
         }
         if s.method == "linear_secant":
             entry["secant_steps"] = s.secant_steps
@@ -240,6 +292,7 @@ def main():
         "scene": SCENE,
         "methods": methods,
         "no_cube_maps": no_cube_maps,
+        "knobs": knobs,
         "resolution": list(SIZE),
         "shading_samples_per_pixel_vs_exact": 1,
         "reflective_samples": int(shared.mask.sum()),
@@ -257,11 +310,12 @@ def main():
         "claims": claims,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
+    result["wall_seconds"] = time.perf_counter() - started
     (RESULTS / "reflections.json").write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
     svg = plot(methods, no_cube_maps)
     ET.fromstring(svg)                               # valid XML, or this raises
     (RESULTS / "reflections.svg").write_text(svg, encoding="utf-8")
-    md = markdown(result, time.perf_counter() - started)
+    md = markdown(result, result["wall_seconds"])
     (RESULTS / "reflections.md").write_text(md, encoding="utf-8")
     print(md)
     failed = [c for c in claims if not c["holds"]]
@@ -410,20 +464,21 @@ def markdown(result, wall_s) -> str:
         "  capture time (six faces, captured with that search), the mirror pass alone as timed by",
         "  `measure` (it includes the G-buffer raster and read-back at this size, so it hides the search).",
         "",
-        "| setting | relMSE vs exact | FLIP vs exact | relMSE vs Cycles | FLIP vs Cycles | frame ms | "
-        "capture ms | mirror pass ms | speed-up vs Cycles |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| setting | relMSE vs exact | relMSE vs exact, no highlights | FLIP vs exact | relMSE vs Cycles | "
+        "FLIP vs Cycles | frame ms | capture ms | mirror pass ms | speed-up vs Cycles |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in result["methods"]:
         name = f"**{m['label']}** (default)" if m["default"] else m["label"]
         if m["method"] == "parallax":
             name += " (one guess)"
         lines.append(
-            f"| {name} | {m['rel_mse_vs_exact']:.4f} | {m['flip_vs_exact']:.4f} | "
+            f"| {name} | {m['rel_mse_vs_exact']:.4f} | {m['rel_mse_vs_exact_without_highlights']:.4f} | "
+            f"{m['flip_vs_exact']:.4f} | "
             f"{m['rel_mse_vs_cycles']:.4f} | {m['flip_vs_cycles']:.4f} | {m['ms_per_frame']:.0f} | "
             f"{m['ms_per_capture']:.0f} | {m['mirror_pass_ms']:.1f} | {m['speedup_vs_cycles']:.0f}× |")
     n = result["no_cube_maps"]
-    lines.append(f"| no cube maps (bounces 0) | {n['rel_mse_vs_exact']:.4f} | {n['flip_vs_exact']:.4f} | "
+    lines.append(f"| no cube maps (bounces 0) | {n['rel_mse_vs_exact']:.4f} | – | {n['flip_vs_exact']:.4f} | "
                  f"{n['rel_mse_vs_cycles']:.4f} | {n['flip_vs_cycles']:.4f} | {n['ms_per_frame']:.0f} | – | – | "
                  f"{n['speedup_vs_cycles']:.0f}× |")
     objects = list(result["methods"][0]["rel_mse_vs_exact_by_object"])
@@ -441,6 +496,27 @@ def markdown(result, wall_s) -> str:
                      f"{m['rel_mse_vs_cycles_no_indirect_diffuse']:.4f} | {m['flip_vs_cycles_no_indirect_diffuse']:.4f} |")
     lines.append(f"| no cube maps | " + " | ".join("–" for _ in objects) + " | – | – | "
                  f"{n['rel_mse_vs_cycles_no_indirect_diffuse']:.4f} | {n['flip_vs_cycles_no_indirect_diffuse']:.4f} |")
+    k = result["knobs"]
+    lines += ["", "## The other knobs, with the default search", "",
+              "Cube resolution (texels per face side), against exact; capture time per cube map:", "",
+              "| cube resolution | relMSE vs exact | relMSE, highlights left out (samples) | FLIP vs exact | capture ms |",
+              "|---|---|---|---|---|"]
+    lines += [f"| {r['cube_resolution']} | {r['rel_mse_vs_exact']:.4f} | "
+              f"{r['rel_mse_vs_exact_without_highlights']:.4f} ({r['highlight_samples_left_out']}) | "
+              f"{r['flip_vs_exact']:.4f} | {r['ms_per_capture']:.0f} |" for r in k["cube_resolution"]]
+    lines += ["", "A light's highlight seen in a mirror seen in a mirror (the area light in silver, in gold)",
+              "covers a texel or two: whether a search lands on it swings relMSE by orders of magnitude",
+              "(radiance 38 against 0.5), so relMSE is also given without the samples where either side",
+              f"exceeds {HIGHLIGHT:g}; FLIP, which clips at 1, needs no such care. From 128 texels on, relMSE",
+              "is set by a handful of silhouette samples (one ray, exactly at the edge of a sphere's reflection",
+              "or of the open front, against a texel's worth of surface: the six worst samples hold 60–80 % of",
+              "the sum), so it no longer falls; FLIP goes on falling with the resolution."]
+    lines += ["", "Mirror bounces (capture rounds), against Cycles without diffuse bounces (its glossy",
+              "paths continue, so mirrors in mirrors are there), on gold and silver; frame time:", "",
+              "| bounces | rounds | relMSE vs Cycles, no ind. diffuse | FLIP | frame ms |", "|---|---|---|---|---|"]
+    lines += [f"| {b['reflection_bounces']} | {b['capture_rounds']} | "
+              f"{b['rel_mse_vs_cycles_no_indirect_diffuse']:.4f} | {b['flip_vs_cycles_no_indirect_diffuse']:.4f} | "
+              f"{b['ms_per_frame']:.0f} |" for b in k["reflection_bounces"]]
     default = next(m for m in result["methods"] if m["default"])
     frame_ms = [m["ms_per_frame"] for m in result["methods"]]
     lines += ["", "## Claims (issue #4)", ""]
@@ -471,4 +547,9 @@ def markdown(result, wall_s) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    if "--markdown" in sys.argv:     # rewrite the .md from the .json, no measuring
+        saved = json.loads((RESULTS / "reflections.json").read_text(encoding="utf-8"))
+        (RESULTS / "reflections.md").write_text(markdown(saved, saved.get("wall_seconds", 0.0)),
+                                                encoding="utf-8")
+    else:
+        main()
