@@ -182,6 +182,7 @@ def _enabled_passes(view_layer) -> dict[str, bool]:
     return {
         "Depth": view_layer.use_pass_z,
         "Normal": view_layer.use_pass_normal,
+        "Object Index": view_layer.use_pass_object_index,
         "Diffuse Direct": view_layer.use_pass_diffuse_direct,
         "Diffuse Color": view_layer.use_pass_diffuse_color,
         "Glossy Direct": view_layer.use_pass_glossy_direct,
@@ -195,6 +196,7 @@ def enable_all_passes(view_layer) -> None:
     """Turn on every pass this engine writes (the CLI does this in memory, never saved)."""
     view_layer.use_pass_z = True
     view_layer.use_pass_normal = True
+    view_layer.use_pass_object_index = True
     view_layer.use_pass_diffuse_direct = True
     view_layer.use_pass_diffuse_color = True
     view_layer.use_pass_glossy_direct = True

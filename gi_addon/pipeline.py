@@ -22,6 +22,7 @@ from .export.scene import Scene
 PASS_CHANNELS = {  # Blender pass name: (channel count, channel ids)
     "Combined": (4, "RGBA"),
     "Depth": (1, "Z"),
+    "Object Index": (1, "X"),
     "Normal": (3, "XYZ"),
     "Diffuse Direct": (3, "RGB"),
     "Diffuse Color": (3, "RGB"),
@@ -202,14 +203,18 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
         return None
     progress(0.8, "Film")
     t = time.perf_counter()
-    passes = compose_passes(samples, ss, settings)
+    pass_indices = np.array([o.pass_index for o in scene.objects] or [0], np.float32)
+    passes = compose_passes(samples, ss, settings, pass_indices)
     timings["film"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return FrameResult(passes, timings, plan, list(scene.warnings))
 
 
-def compose_passes(samples: dict[str, np.ndarray], ss: int, settings: RenderSettings) -> dict[str, np.ndarray]:
-    """Per-sample buffers to filtered pixel passes with Cycles' names and meanings."""
+def compose_passes(samples: dict[str, np.ndarray], ss: int, settings: RenderSettings,
+                   pass_indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Per-sample buffers to filtered pixel passes with Cycles' names and meanings.
+
+    pass_indices: each object's pass index, for Object Index (0 where none is given)."""
     covered = samples["normal"][..., 3:4] > 0.5
     diffuse_light = samples["diffuse_light"][..., :3]
     diffuse_color = samples["diffuse_color"][..., :3]
@@ -240,4 +245,12 @@ def compose_passes(samples: dict[str, np.ndarray], ss: int, settings: RenderSett
         "Environment": f[..., 22:25],
         "Depth": film.nearest_sample(depth[..., None], ss),
     }
+    # Object Index: the pass index of the object at the pixel centre, 0 for the world (Cycles
+    # writes it from the first sample, unfiltered).
+    objects = np.rint(samples["ids"][..., 3]).astype(np.int64) - 1
+    if pass_indices is None:
+        pass_indices = np.zeros(max(int(objects.max(initial=-1)) + 1, 1), np.float32)
+    index = np.where(covered[..., 0] & (objects >= 0),
+                     pass_indices[np.clip(objects, 0, len(pass_indices) - 1)], 0.0)
+    passes["Object Index"] = film.nearest_sample(index[..., None], ss)
     return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in passes.items()}

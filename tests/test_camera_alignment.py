@@ -24,3 +24,17 @@ def test_depth_and_silhouettes_match_cycles_within_one_pixel(kind):
     both = (ours < 1e9) & (ref < 1e9) & ~result.mismatch
     assert both.sum() > 0.9 * (ref < 1e9).sum()
     assert np.max(np.abs(ours[both] - ref[both]) / ref[both]) < 1e-3
+
+
+@pytest.mark.parametrize("kind", CAMERAS)
+def test_object_index_matches_cycles_away_from_edges(kind):
+    ref = reference(f"camera_{kind}")
+    h, w = ref["Depth"].shape[:2]
+    ours = render_passes(open_sample(f"camera_{kind}"), w, h, preset='PREVIEW')
+    index, ref_index = ours["Object Index"][..., 0], ref["Object Index"][..., 0]
+    assert set(np.unique(ref_index)) >= {0.0, 1.0, 2.0}
+    # Same rays through the same pixel centres: the same object, except where a silhouette
+    # passes within a pixel (the Depth test bounds those).
+    edges = edge_mismatch(ours["Depth"][..., 0], ref["Depth"][..., 0], rel_tol=0.01).mismatch
+    agree = (index == ref_index) | edges
+    assert agree.mean() > 0.995, agree.mean()

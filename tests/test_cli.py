@@ -11,9 +11,9 @@ import pytest
 
 from helpers import ROOT, SAMPLE_SCENES, file_state, run_python, without_egl_noise
 
-PASSES = ["Combined", "Depth", "Normal", "Diffuse Direct", "Diffuse Color", "Glossy Direct",
+PASSES = ["Combined", "Depth", "Normal", "Object Index", "Diffuse Direct", "Diffuse Color", "Glossy Direct",
           "Glossy Color", "Emission", "Environment"]
-CHANNELS = {"Combined": "RGBA", "Depth": "Z", "Normal": "XYZ"}
+CHANNELS = {"Combined": "RGBA", "Depth": "Z", "Normal": "XYZ", "Object Index": "X"}
 LIGHTS_POINT = os.path.join(SAMPLE_SCENES, "lights_point.blend")   # 320×240: 10 % is 32×24
 
 # Scenes made for the failure cases and the size checks, from the lights_point sample scene.
