@@ -45,9 +45,11 @@ from cycles_render import render_cycles  # noqa: E402
 from engine_render import open_sample, render_passes  # noqa: E402
 from gi_addon import engine  # noqa: E402
 from gi_addon.core.metrics import flip_ldr, rel_mse  # noqa: E402
+from gi_addon.core import reflections as refl  # noqa: E402
 from gi_addon.core.quality import Quality  # noqa: E402
 from helpers import ensure_engine_registered  # noqa: E402
-from mirror_measure import Setting, export_sample, measure  # noqa: E402
+from mirror_measure import (HIGHLIGHT, Setting, export_sample, measure,  # noqa: E402
+                            rel_mse_without_highlights)
 
 SCENE = "cornell_metals"
 SIZE = (160, 120)
@@ -85,17 +87,6 @@ def vs_exact(m, image) -> tuple[float, float]:
     """relMSE and FLIP of a mirror term against the exact one, on the reflective samples."""
     a, b = _masked(image, m.mask), _masked(m.exact, m.mask)
     return rel_mse(a, b, m.mask), flip_ldr(a, b, mask=m.mask)
-
-
-HIGHLIGHT = 5.0   # radiance of a light seen in a mirror (the area light's is 38)
-
-
-def vs_exact_without_highlights(m, image) -> tuple[float, int]:
-    """relMSE against exact on the reflective samples where neither shows a light's highlight:
-    one sub-texel highlight found or missed swings relMSE by 1e5 and hides the rest. Also the
-    number of samples left out."""
-    keep = m.mask & (np.max(image, axis=-1) < HIGHLIGHT) & (np.max(m.exact, axis=-1) < HIGHLIGHT)
-    return rel_mse(image, m.exact, keep), int(m.mask.sum() - keep.sum())
 
 
 def by_object(scene, m, image) -> dict:
@@ -187,7 +178,7 @@ def knob_sweep(exported, direct_diffuse, mask) -> dict:
         q = Quality(cube_resolution=size)
         runs = [measure(exported, q, [DEFAULT], exact=(i == 0)) for i in range(2)]
         rel, flip = vs_exact(runs[0], runs[0].gpu[DEFAULT.label])
-        robust, left_out = vs_exact_without_highlights(runs[0], runs[0].gpu[DEFAULT.label])
+        robust, left_out = rel_mse_without_highlights(runs[0], runs[0].gpu[DEFAULT.label])
         resolutions.append({"cube_resolution": size, "rel_mse_vs_exact": rel, "flip_vs_exact": flip,
                             "rel_mse_vs_exact_without_highlights": robust,
                             "highlight_samples_left_out": left_out,
@@ -250,6 +241,7 @@ def main():
     methods = []
     for s in SETTINGS:
         rel, flip = vs_exact(shared, shared.gpu[s.label])
+        robust, left_out = rel_mse_without_highlights(shared, shared.gpu[s.label])
         f = frames[s.label]
         entry = {
             "method": s.method, "steps": s.steps, "default": s == DEFAULT,
@@ -266,12 +258,12 @@ def main():
             "rel_mse_vs_exact_own_captures": own[s.label]["rel_mse"],
             "rel_mse_vs_exact_by_object": by_object(exported, shared, shared.gpu[s.label]),
             "rel_mse_gpu_vs_numpy_twin": rel_mse(shared.gpu[s.label], shared.twin[s.label], shared.mask),
-            "rel_mse_vs_exact_without_highlights": vs_exact_without_highlights(shared, shared.gpu[s.label])[0],
-            "highlight_samples_left_out": vs_exact_without_highlights(shared, shared.gpu[s.label])[1],
+            "rel_mse_vs_exact_without_highlights": robust,
+            "highlight_samples_left_out": left_out,
         }
         if s.method == "linear_secant":
             entry["secant_steps"] = s.secant_steps
-            entry["min_steps"] = math.ceil(s.steps / 3)
+            entry["min_steps"] = refl.min_linear_steps(s.steps)
         if s.method == "parallax":
             entry["note"] = "one guess (steps not used)"
         methods.append(entry)

@@ -207,12 +207,4 @@ def enable_all_passes(view_layer) -> None:
 
 classes = (LocalizedGIEngine,)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

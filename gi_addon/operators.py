@@ -75,12 +75,4 @@ class GI_PT_material_metal(bpy.types.Panel):
 
 classes = (GI_OT_metal_preset, GI_MT_metal_presets, GI_PT_material_metal)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -97,8 +97,9 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
         raise RenderError("the scene has no camera: set one as the scene's active camera")
 
 
-def plan_frame(scene: Scene, quality: Quality) -> dict:
-    """What this frame needs: printed and kept with the result."""
+def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
+    """What this frame needs: printed and kept with the result. targets: the frame's capture
+    targets if already planned (core/planner.plan_captures)."""
     from .core import lights as lightmath, world as worldmath
     emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
     shadow_maps = 0
@@ -112,7 +113,8 @@ def plan_frame(scene: Scene, quality: Quality) -> dict:
         else:
             shadow_maps += quality.light_samples
     world_light = not worldmath.is_black(scene.world)
-    targets = plan_captures(scene, quality)
+    if targets is None:
+        targets = plan_captures(scene, quality)
     return {"triangles": scene.triangle_count, "objects": len(scene.objects),
             "materials": len(scene.materials), "lights": len(emitters),
             "shadow_maps": shadow_maps,
@@ -165,7 +167,8 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     progress = progress or (lambda fraction, stage: None)
     timings = {}
     t0 = time.perf_counter()
-    plan = plan_frame(scene, quality)
+    targets = plan_captures(scene, quality)
+    plan = plan_frame(scene, quality, targets)
     renderer = FrameRenderer(scene, quality, test_break)
     timings["upload"] = time.perf_counter() - t0
     progress(0.1, "Shadow maps")
@@ -174,7 +177,6 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     timings["shadows"] = time.perf_counter() - t
     if test_break():
         return None
-    targets = plan_captures(scene, quality)
     if targets:
         progress(0.3, "Reflection captures")
         t = time.perf_counter()

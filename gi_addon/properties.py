@@ -86,9 +86,11 @@ class GIAddonObjectSettings(bpy.types.PropertyGroup):
 classes = (GIAddonSceneSettings, GIAddonObjectSettings)
 
 
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
 def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
+    _register_classes()
     bpy.types.Scene.gi_addon = PointerProperty(type=GIAddonSceneSettings)
     bpy.types.Object.gi_addon = PointerProperty(type=GIAddonObjectSettings)
 
@@ -96,5 +98,4 @@ def register():
 def unregister():
     del bpy.types.Object.gi_addon
     del bpy.types.Scene.gi_addon
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

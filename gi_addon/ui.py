@@ -37,16 +37,20 @@ def _compat_panels():
             yield panel
 
 
-class GI_PT_quality(bpy.types.Panel):
+class _EnginePanel:
+    """A Properties-editor panel of ours, shown while Localized GI is the render engine."""
     bl_label = "Localized GI"
     bl_space_type = 'PROPERTIES'
     bl_region_type = 'WINDOW'
-    bl_context = "render"
     COMPAT_ENGINES = {ENGINE_ID}
 
     @classmethod
     def poll(cls, context):
         return context.engine in cls.COMPAT_ENGINES
+
+
+class GI_PT_quality(_EnginePanel, bpy.types.Panel):
+    bl_context = "render"
 
     def draw(self, context):
         settings = context.scene.gi_addon
@@ -67,16 +71,12 @@ class GI_PT_quality(bpy.types.Panel):
             col.prop(settings, name)
 
 
-class GI_PT_object(bpy.types.Panel):
-    bl_label = "Localized GI"
-    bl_space_type = 'PROPERTIES'
-    bl_region_type = 'WINDOW'
+class GI_PT_object(_EnginePanel, bpy.types.Panel):
     bl_context = "object"
-    COMPAT_ENGINES = {ENGINE_ID}
 
     @classmethod
     def poll(cls, context):
-        return context.engine in cls.COMPAT_ENGINES and context.object is not None
+        return super().poll(context) and context.object is not None
 
     def draw(self, context):
         settings = context.object.gi_addon
@@ -92,9 +92,11 @@ classes = (GI_PT_quality, GI_PT_object)
 _added_to: list = []
 
 
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
 def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
+    _register_classes()
     for panel in _compat_panels():
         if ENGINE_ID not in panel.COMPAT_ENGINES:
             panel.COMPAT_ENGINES.add(ENGINE_ID)
@@ -105,5 +107,4 @@ def unregister():
     for panel in _added_to:
         panel.COMPAT_ENGINES.discard(ENGINE_ID)
     _added_to.clear()
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

@@ -418,18 +418,15 @@ def _build_camera(kind: str) -> bpy.types.Scene:
 def _register_variants():
     # globals(), not sys.modules[__name__]: the file is also loaded by path (importlib) in tests.
     namespace = globals()
-    for kind in LIGHT_KINDS:
-        def build(kind=kind):
-            return _build_lights(kind)
-        build.__name__ = build.__qualname__ = "build_lights_" + kind
-        build.__doc__ = f"Direct-light test scene lit by one {kind.replace('_', ' ')} light."
-        namespace[build.__name__] = build
-    for kind in CAMERA_KINDS:
-        def build(kind=kind):
-            return _build_camera(kind)
-        build.__name__ = build.__qualname__ = "build_camera_" + kind
-        build.__doc__ = f"Silhouette/depth test scene seen by a {kind} camera."
-        namespace[build.__name__] = build
+    families = (("lights", LIGHT_KINDS, _build_lights, "Direct-light test scene lit by one {} light."),
+                ("camera", CAMERA_KINDS, _build_camera, "Silhouette/depth test scene seen by a {} camera."))
+    for prefix, kinds, make, doc in families:
+        for kind in kinds:
+            def build(kind=kind, make=make):
+                return make(kind)
+            build.__name__ = build.__qualname__ = f"build_{prefix}_{kind}"
+            build.__doc__ = doc.format(kind.replace('_', ' '))
+            namespace[build.__name__] = build
 
 
 _register_variants()

@@ -16,6 +16,7 @@ import numpy as np
 from gi_addon import pipeline
 from gi_addon.core import reflections as refl
 from gi_addon.core.cubemap import oct_decode
+from gi_addon.core.metrics import rel_mse
 from gi_addon.core.planner import plan_captures
 from gi_addon.core.quality import Quality
 from gi_addon.core.world import world_radiance
@@ -51,6 +52,18 @@ class Measurement:
     capture_ms: float = 0.0           # per cube map (six faces), mean over the captures
     captures: list = field(default_factory=list)  # the final round's CubeCaptures
     rounds: int = 0
+
+
+# Radiance of a light seen in a mirror (the Cornell area light's is 38, walls about 0.5): one
+# sub-texel highlight found or missed swings relMSE by 1e5 and hides everything else.
+HIGHLIGHT = 5.0
+
+
+def rel_mse_without_highlights(m: Measurement, image: np.ndarray) -> tuple[float, int]:
+    """relMSE of a mirror term against the exact one on the reflective samples where neither
+    shows a light's highlight, and how many samples that leaves out."""
+    keep = m.mask & (np.max(image, axis=-1) < HIGHLIGHT) & (np.max(m.exact, axis=-1) < HIGHLIGHT)
+    return rel_mse(image, m.exact, keep), int(m.mask.sum() - keep.sum())
 
 
 def export_sample(name: str, width: int | None = None, height: int | None = None):

@@ -111,17 +111,22 @@ def test_empty_mesh_object_is_skipped_and_render_finishes(tmp_path):
     assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"][..., :3].max() > 0.3
 
 
+def _render_box_with(material, tmp_path, naming: str):
+    """Render lights_point with `material` on its box: the warnings naming `naming`, the passes."""
+    bpy.data.objects["Box"].data.materials[0] = material
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    warnings = [w for w in result["warnings"] if naming in w]
+    return warnings, result["warnings"], render_result_passes(tmp_path / "out.exr")
+
+
 def test_material_without_output_node_warns_by_name_and_renders_viewport_colour(tmp_path):
     lights_point_scene()
     material = bpy.data.materials.new("NoOutput")
     material.node_tree.nodes.clear()
     material.diffuse_color = (0.2, 0.9, 0.2, 1.0)
-    bpy.data.objects["Box"].data.materials[0] = material
-    result, error, _ = render_in_process()
-    assert_finished(result, error)
-    warnings = [w for w in result["warnings"] if "'NoOutput'" in w]
-    assert len(warnings) == 1 and "no Material Output" in warnings[0], result["warnings"]
-    passes = render_result_passes(tmp_path / "out.exr")
+    warnings, every, passes = _render_box_with(material, tmp_path, "'NoOutput'")
+    assert len(warnings) == 1 and "no Material Output" in warnings[0], every
     assert rgb_close_to(passes["Diffuse Color"], (0.2, 0.9, 0.2)).sum() > 4
 
 
@@ -136,12 +141,8 @@ def test_missing_image_file_warns_naming_the_file_and_renders_magenta(tmp_path):
     texture = tree.nodes.new("ShaderNodeTexImage")
     texture.image = image
     tree.links.new(texture.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
-    bpy.data.objects["Box"].data.materials[0] = material
-    result, error, _ = render_in_process()
-    assert_finished(result, error)
-    warnings = [w for w in result["warnings"] if "missing_wood_texture.png" in w]
-    assert len(warnings) == 1 and "magenta" in warnings[0], result["warnings"]
-    passes = render_result_passes(tmp_path / "out.exr")
+    warnings, every, passes = _render_box_with(material, tmp_path, "missing_wood_texture.png")
+    assert len(warnings) == 1 and "magenta" in warnings[0], every
     assert rgb_close_to(passes["Diffuse Color"], (1.0, 0.0, 1.0)).sum() > 4
 
 

@@ -17,23 +17,19 @@ from gi_addon import engine
 from gi_addon.core.metrics import rel_mse
 from gi_addon.core.quality import Quality
 from gi_addon.export.depsgraph import export_scene
-from mirror_measure import Setting, export_sample, measure
+from mirror_measure import HIGHLIGHT, Setting, export_sample, measure, rel_mse_without_highlights
 
 DEFAULT = Setting("linear_secant", Quality.search_steps, Quality.secant_steps)
 ALL = [Setting("classic"), Setting("parallax"), Setting("iteration", 2), Setting("iteration", 8),
        Setting("linear_secant", 6, 1), DEFAULT]
 
 
-HIGHLIGHT = 5.0   # radiance of lights seen in mirrors: a texel more or less swings relMSE by 1e5
-
-
-def mirror_error(m, label, mask=None):
+def mirror_error(m, label):
     """relMSE of a method's mirror term against the exact one on reflective samples, less the
     few where either shows a light's highlight (a lone sub-texel feature, found or missed)."""
-    mask = m.mask if mask is None else mask
-    keep = mask & (m.gpu[label].max(axis=-1) < HIGHLIGHT) & (m.exact.max(axis=-1) < HIGHLIGHT)
-    assert keep.sum() > 0.98 * mask.sum()
-    return rel_mse(m.gpu[label], m.exact, keep)
+    error, left_out = rel_mse_without_highlights(m, m.gpu[label])
+    assert left_out < 0.02 * m.mask.sum()
+    return error
 
 
 def _exported():
@@ -92,7 +88,7 @@ def test_mirror_sphere_against_cycles(name):
         ours = render_passes(scene, 160, 120)
         c, c_ref = ours["Combined"][..., :3], ref["Combined"][..., :3]
         assert np.all(np.isfinite(c))
-        keep = mask & (c.max(axis=-1) < 5.0) & (c_ref.max(axis=-1) < 5.0)
+        keep = mask & (c.max(axis=-1) < HIGHLIGHT) & (c_ref.max(axis=-1) < HIGHLIGHT)
         assert keep.sum() > 0.9 * mask.sum() > 1000
         errors[method] = rel_mse(c, c_ref, keep)
         if method == "linear_secant":

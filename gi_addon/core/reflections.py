@@ -95,6 +95,11 @@ def _secant(lo_d, lo_r, hi_d, hi_r):
     return np.clip(d, np.minimum(lo_d, hi_d), np.maximum(lo_d, hi_d))
 
 
+def min_linear_steps(max_steps: int) -> int:
+    """MIN of the linear search for a given MAX: a third of it (GPU Gems 3 used 10 and 30)."""
+    return -(-max_steps // 3)
+
+
 def linear_step_count(x: np.ndarray, r: np.ndarray, min_steps: int, max_steps: int) -> np.ndarray:
     """MAX steps for rays across the map, MIN for rays along x (the ray's image is short)."""
     length = np.linalg.norm(x, axis=-1)
@@ -110,7 +115,7 @@ def search(capture: CubeCapture, x: np.ndarray, r: np.ndarray, method: str, step
     x: ray origins relative to the reference point; r: unit directions. For 'linear_secant',
     `steps` is MAX and `min_steps` MIN (default ⌈MAX/3⌉).
     """
-    atlas = capture.atlas.astype(np.float64)
+    atlas = capture.atlas
     x = np.asarray(x, np.float64)
     r = np.asarray(r, np.float64)
     rl = fetch_nearest(atlas, r)[..., 3]
@@ -125,7 +130,7 @@ def search(capture: CubeCapture, x: np.ndarray, r: np.ndarray, method: str, step
     if method == 'iteration':
         return _iteration(atlas, capture.max_distance, x, r, rl, steps)
     if method == 'linear_secant':
-        lo_steps = min_steps if min_steps is not None else -(-steps // 3)
+        lo_steps = min_steps if min_steps is not None else min_linear_steps(steps)
         return _linear_secant(atlas, capture.max_distance, x, r, lo_steps, steps, secant_steps)
     raise ValueError(f"unknown reflection method {method!r}; choose one of {', '.join(METHODS)}")
 
@@ -209,8 +214,16 @@ def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, metho
     sky_radiance(directions (..., 3)) -> (..., 3) is the world's radiance.
     """
     direction, sky = search(capture, x, r, method, steps, secant_steps, min_steps)
-    found = fetch_bilinear(capture.atlas.astype(np.float64), direction)
+    found = fetch_bilinear(capture.atlas, direction)
     return np.where(sky[..., None], sky_radiance(np.asarray(r, np.float64)), found)
+
+
+def shaded_radiance(samples: dict) -> np.ndarray:
+    """Outgoing radiance (h, w, 3) of shaded samples (render_view's buffers): what a capture
+    stores, and what the exact reference shades its hits to."""
+    return (samples["diffuse_light"][..., :3] * samples["diffuse_color"][..., :3] +
+            samples["glossy_radiance"][..., :3] + samples["emission"][..., :3] +
+            samples["environment"][..., :3])
 
 
 def capture_from_samples(f: dict, origin: np.ndarray, object_index: int) -> CubeCapture:
@@ -218,9 +231,7 @@ def capture_from_samples(f: dict, origin: np.ndarray, object_index: int) -> Cube
     buffers): radiance as the faces saw it, distance from o, object ids."""
     covered = f["normal"][..., 3] > 0.5
     atlas = np.empty(covered.shape + (4,), np.float32)
-    atlas[..., :3] = (f["diffuse_light"][..., :3] * f["diffuse_color"][..., :3] +
-                      f["glossy_radiance"][..., :3] + f["emission"][..., :3] +
-                      f["environment"][..., :3])
+    atlas[..., :3] = shaded_radiance(f)
     dist = np.linalg.norm(f["position"][..., :3].astype(np.float64) - origin, axis=-1)
     atlas[..., 3] = np.where(covered, dist, SKY_DISTANCE)
     ids = np.where(covered, np.rint(f["ids"][..., 3]), 0).astype(np.int32)

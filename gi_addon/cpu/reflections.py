@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.cubemap import oct_encode
+from ..core.reflections import shaded_radiance
 from ..core.world import world_radiance
 from ..export.scene import Scene
 
@@ -92,13 +93,6 @@ def hit_gbuffer(scene: Scene, hits: Hits, directions: np.ndarray, width: int = 5
         g["g_uv"][idx, :2] = uv
         g["g_uv"][idx, 2:] = oct_encode(to_viewer)
     return {k: v.reshape(height, width, 4) for k, v in g.items()}
-
-
-def shaded_radiance(samples: dict) -> np.ndarray:
-    """Outgoing radiance (h, w, 3) of shaded samples, as a capture stores it."""
-    return (samples["diffuse_light"][..., :3] * samples["diffuse_color"][..., :3] +
-            samples["glossy_radiance"][..., :3] + samples["emission"][..., :3] +
-            samples["environment"][..., :3])
 
 
 def exact_radiance(renderer, scene: Scene, origins: np.ndarray, directions: np.ndarray,

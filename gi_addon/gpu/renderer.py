@@ -19,8 +19,8 @@ import numpy as np
 from ..core import lights as lightmath
 from ..core import world as worldmath
 from ..core.quality import Quality, REFLECTION_METHODS
-from ..core.reflections import CubeCapture, capture_from_samples
-from ..export.scene import Scene, SpecularLobe, FRESNEL_CONDUCTOR
+from ..core.reflections import CubeCapture, capture_from_samples, min_linear_steps
+from ..export.scene import Scene, FRESNEL_CONDUCTOR
 from .shaders import load_glsl
 
 MAX_IMAGES = 8
@@ -401,14 +401,14 @@ class FrameRenderer:
         exclude_object: an object index left out of the view (a capture's own object);
         passes: which of SHADING_PASSES run (the benchmark times and compares them apart)."""
         g = self._rasterize([view], exclude_object)
-        return self._shade(g, view.width, view.height, {}, passes)
+        return self._shade(g, view.width, view.height, passes)
 
     def shade_samples(self, gbuffer: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Shade G-buffer samples made elsewhere: arrays (h, w, 4) named like gbuffer.glsl's
         targets (g_position, g_normal, g_geometric, g_uv with the octahedral view direction)."""
         h, w = gbuffer["g_normal"].shape[:2]
         g = {k: self._texture(gbuffer[k]) for k in ("g_position", "g_normal", "g_geometric", "g_uv")}
-        return self._shade(g, w, h, {})
+        return self._shade(g, w, h)
 
     def _target(self, w, h):
         return self.gpu.types.GPUTexture((w, h), format='RGBA32F')
@@ -449,14 +449,13 @@ class FrameRenderer:
             gpu.state.depth_test_set('NONE')
         return g
 
-    def _shade(self, g: dict, w: int, h: int, frame: dict,
-               passes=SHADING_PASSES) -> dict[str, np.ndarray]:
+    def _shade(self, g: dict, w: int, h: int, passes=SHADING_PASSES) -> dict[str, np.ndarray]:
         """Every light pass, the world, the mirrors and the surface colours over a G-buffer."""
         gpu, q = self.gpu, self.quality
         frame = {"world_color": self.world_color, "world_rotation": self.world_rotation,
                  "viewport": (w, h, 0, 0),
                  "flags": (0, int(q.shadows), _FRESNEL_IDS[q.fresnel_model], 0),
-                 "search": self._search_params(), **frame}
+                 "search": self._search_params()}
         out = {k: self._target(w, h) for k in ("diffuse_light", "glossy_radiance", "diffuse_color",
                                                "glossy_color", "emission", "environment")}
         vis = self._target(w, h)
@@ -518,7 +517,7 @@ class FrameRenderer:
     def _search_params(self) -> tuple[int, int, int, int]:
         q = self.quality
         method = REFLECTION_METHODS.index(q.reflection_method)
-        return (method, -(-q.search_steps // 3), q.search_steps, q.secant_steps)
+        return (method, min_linear_steps(q.search_steps), q.search_steps, q.secant_steps)
 
     def capture(self, object_index: int, origin: np.ndarray, size: int) -> CubeCapture:
         """The distance cube map of one object: its surroundings from `origin`, without itself,
@@ -528,7 +527,7 @@ class FrameRenderer:
         proj = perspective(0.5 * np.pi, 1.0, far * 1e-6, far)
         views = [View(proj @ look_at(origin, f, up), origin, f, size, size) for f, up in CUBE_FACES]
         g = self._rasterize(views, object_index)
-        return capture_from_samples(self._shade(g, 6 * size, size, {}), origin, object_index)
+        return capture_from_samples(self._shade(g, 6 * size, size), origin, object_index)
 
     def set_captures(self, captures: dict[int, CubeCapture]):
         """The cube maps the mirror pass reads from now on (object index -> capture)."""
