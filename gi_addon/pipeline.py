@@ -17,7 +17,7 @@ import numpy as np
 from .core import film
 from .core.planner import capture_key, plan_captures
 from .core.quality import Quality
-from .export.scene import Scene
+from .scene import Scene
 
 PASS_CHANNELS = {  # Blender pass name: (channel count, channel ids)
     "Combined": (4, "RGBA"),

@@ -1,4 +1,4 @@
-/* Materials as the exporter reduces them (export/scene.py): Lambert + up to two GGX lobes +
+/* Materials as the exporter reduces them (gi_addon/scene.py): Lambert + up to two GGX lobes +
  * emission (twin: gi_addon/core/brdf.py, same names).
  * Material table rows (RGBA32F, 16 texels a material; lobe l starts at texel 2 + 7l):
  *   0: diffuse.rgb, diffuse texture      1: emission.rgb, lobe count

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gi_addon.core import cubemap, lights, world as worldmath
-from gi_addon.export.scene import Image, Light, World
+from gi_addon.scene import Image, Light, World
 from gi_addon.gpu.context import run_in_gpu_context
 from gi_addon.gpu.evaluate import evaluate_glsl_in_context
 from gi_addon.gpu.shaders import load_glsl

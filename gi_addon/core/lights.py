@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..export.scene import Light
+from ..scene import Light
 
 # Emitter kinds, shared with shaders/lights.glsl.
 KIND_POINT = 0      # intensity, radius 0

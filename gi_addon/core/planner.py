@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..export.scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Scene
+from ..scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Scene
 from .quality import Quality
 
 MIN_CUBE_RESOLUTION = 16

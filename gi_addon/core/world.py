@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..export.scene import World
+from ..scene import World
 
 ROUGH_LEVELS = 4           # prefiltered levels for roughness 0.25, 0.5, 0.75, 1.0
 ROUGH_SIZE = (64, 32)      # width, height of each prefiltered level

@@ -14,7 +14,7 @@ import numpy as np
 from ..core.cubemap import oct_encode
 from ..core.reflections import shaded_radiance
 from ..core.world import world_radiance
-from ..export.scene import Scene
+from ..scene import Scene
 
 
 @dataclass

@@ -9,7 +9,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from .scene import Camera
+from ..scene import Camera
 
 
 class UnsupportedCameraError(ValueError):

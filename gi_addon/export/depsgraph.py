@@ -15,7 +15,7 @@ from .camera import read_camera
 from .lights import read_light
 from .materials import ImageTable, MaterialTable
 from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, to_world
-from .scene import ObjectInfo, Scene
+from ..scene import ObjectInfo, Scene
 from .world import read_world
 
 # Custom property holding a cube-map reference point override (world space, metres).

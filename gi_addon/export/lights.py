@@ -10,7 +10,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from .scene import Light
+from ..scene import Light
 
 
 def light_color(light: bpy.types.Light) -> np.ndarray:

@@ -11,7 +11,7 @@ import mathutils
 import numpy as np
 
 from .materials import ImageTable, NodeReader, _active_output, _node_label, _rgb, _uses_nodes
-from .scene import World
+from ..scene import World
 
 
 def _texture_rotation(reader: NodeReader, env_node) -> np.ndarray:

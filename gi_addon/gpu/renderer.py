@@ -20,7 +20,7 @@ from ..core import lights as lightmath
 from ..core import world as worldmath
 from ..core.quality import Quality, REFLECTION_METHODS
 from ..core.reflections import CubeCapture, capture_from_samples, min_linear_steps
-from ..export.scene import Scene, FRESNEL_CONDUCTOR
+from ..scene import Scene, FRESNEL_CONDUCTOR
 from .shaders import load_glsl
 
 MAX_IMAGES = 8

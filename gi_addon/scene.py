@@ -1,4 +1,4 @@
-"""The exported scene: what the renderer needs from Blender, as plain numpy arrays.
+"""The scene model: what the renderer needs from Blender, as plain numpy arrays (no bpy here).
 
 Everything here is world space, metres, Blender's scene-linear Rec.709 colours and Blender's light
 units, so the GPU passes, the CPU rays and the tests read one description and never touch `bpy`.
