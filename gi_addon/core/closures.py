@@ -1,0 +1,248 @@
+"""Shader closures once their inputs are numbers, and how they become the renderer's `Material`.
+
+The bpy-free half of material export (`gi_addon.export.materials` reads the sockets and images):
+Cycles' rule for inputs that are not finite; the dielectric Fresnel helpers and the Principled
+BSDF's lobes from its evaluated inputs (Cycles `svm_node_closure_bsdf`); the `Closure` arithmetic
+of Mix and Add Shader; and the packing of a closure into Lambert + at most `MAX_LOBES` GGX lobes +
+emission, with the approximations that packing makes returned as notes.
+
+Texture convention for `SpecularLobe.texture`: with FRESNEL_F82 the image multiplies `param_a`
+(F0, the base colour); with every other Fresnel mode it multiplies `weight`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from ..scene import FRESNEL_DIELECTRIC, FRESNEL_F82, Material, SpecularLobe
+from .color import luminance
+
+MAX_LOBES = 2
+# The float32 limit. Blender stores an infinity typed into a field (or set from Python) as
+# ±FLT_MAX (checked in bpy 5.0.1), so a socket holding it is read as the infinity it stands for.
+FLT_MAX = float(np.finfo(np.float32).max)
+
+
+# --- inputs that are not finite -----------------------------------------------------------------
+# Cycles renders finite pixels from NaN and infinite inputs: its film replaces every non-finite
+# component of a sample's contribution by 0 (`ensure_finite` in `film_clamp_light`), and its
+# clamps of factors send NaN to 0. Measured in Cycles 5.0.1: a NaN red channel of an emission,
+# background or base colour renders red 0 with green and blue kept; a NaN strength, or a strength
+# of FLT_MAX, renders black; a NaN mix factor renders the first shader, a NaN roughness
+# roughness 0. So a non-finite component reads as 0, and a factor clamps as Cycles clamps it.
+
+def finite(values) -> tuple[np.ndarray, bool]:
+    """`values` (float64) with every NaN, ±inf and ±FLT_MAX component set to 0, and whether any
+    was (see the rule above)."""
+    values = np.array(values, np.float64)
+    bad = ~np.isfinite(values) | (np.abs(values) >= FLT_MAX)
+    if np.any(bad):
+        values[bad] = 0.0
+        return values, True
+    return values, False
+
+
+def saturate(value: float) -> tuple[float, bool]:
+    """`value` clamped into [0, 1] as Cycles' `saturatef` clamps a factor (NaN → 0, +inf → 1),
+    and whether it was not finite."""
+    value = float(value)
+    if np.isnan(value):
+        return 0.0, True
+    return float(np.clip(value, 0.0, 1.0)), not np.isfinite(value)
+
+
+# --- dielectric Fresnel -------------------------------------------------------------------------
+
+def f0_from_ior(ior: float) -> float:
+    """Normal-incidence reflectance of a dielectric (Cycles `F0_from_ior`)."""
+    return ((ior - 1.0) / (ior + 1.0)) ** 2
+
+
+def ior_from_f0(f0: float) -> float:
+    """Inverse of `f0_from_ior`, with Cycles' clamp of F0 to [0, 0.99] (`ior_from_F0`)."""
+    sqrt_f0 = np.sqrt(np.clip(f0, 0.0, 0.99))
+    return float((1.0 + sqrt_f0) / (1.0 - sqrt_f0))
+
+
+def principled_specular_ior(ior: float, specular_ior_level: float) -> float:
+    """The IOR the Principled BSDF's dielectric layer really uses.
+
+    Cycles (svm_node_closure_bsdf, "Apply IOR adjustment"): F0 = F0_from_ior(ior) scaled by
+    2·level, turned back into an IOR; level 0.5 leaves the IOR input untouched, level 0 turns the
+    specular layer off (IOR 1), level 1 doubles F0. An IOR below 1 stays below 1.
+    """
+    ior = max(float(ior), 1e-5)
+    level = max(float(specular_ior_level), 0.0)
+    if level == 0.5:
+        return ior
+    eta = ior_from_f0(f0_from_ior(ior) * 2.0 * level)
+    if ior < 1.0:
+        eta = 1.0 / eta
+    return eta
+
+
+# --- closures -----------------------------------------------------------------------------------
+
+@dataclass
+class Closure:
+    """A shader's reflectance before it is packed into a `Material` (sums of weighted terms)."""
+    diffuse: list[tuple[np.ndarray, int]] = field(default_factory=list)   # (rgb, texture)
+    lobes: list[SpecularLobe] = field(default_factory=list)
+    emission: list[tuple[np.ndarray, int]] = field(default_factory=list)  # (radiance rgb, texture)
+
+    def scaled(self, factor: float) -> Closure:
+        return Closure(
+            diffuse=[(rgb * factor, tex) for rgb, tex in self.diffuse],
+            lobes=[SpecularLobe(weight=l.weight * factor, roughness=l.roughness,
+                                fresnel_mode=l.fresnel_mode, param_a=l.param_a.copy(),
+                                param_b=l.param_b.copy(), texture=l.texture) for l in self.lobes],
+            emission=[(rgb * factor, tex) for rgb, tex in self.emission],
+        )
+
+    def plus(self, other: Closure) -> Closure:
+        return Closure(self.diffuse + other.diffuse, self.lobes + other.lobes,
+                       self.emission + other.emission)
+
+
+@dataclass
+class PrincipledInputs:
+    """The Principled BSDF inputs that shape its lobes, evaluated to finite numbers (colours RGB,
+    textures as image indices, -1 none)."""
+    base_color: np.ndarray
+    metallic: float = 0.0
+    roughness: float = 0.5
+    ior: float = 1.5
+    specular_ior_level: float = 0.5
+    specular_tint: np.ndarray = field(default_factory=lambda: np.ones(3))
+    transmission: float = 0.0
+    emission_color: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    emission_strength: float = 0.0
+    base_texture: int = -1
+    emission_texture: int = -1
+
+
+def principled_closure(inputs: PrincipledInputs) -> Closure:
+    """Emission, metallic F82-tint lobe, dielectric specular lobe and diffuse base of a Principled
+    BSDF, weighted as Cycles weights them (metallic, then transmission, take their share first)."""
+    base = np.maximum(inputs.base_color, 0.0)
+    metallic = float(np.clip(inputs.metallic, 0.0, 1.0))
+    roughness = float(np.clip(inputs.roughness, 0.0, 1.0))
+    tint = np.maximum(inputs.specular_tint, 0.0)
+    transmission = float(np.clip(inputs.transmission, 0.0, 1.0))
+    closure = Closure()
+    if inputs.emission_strength != 0.0 and np.any(inputs.emission_color != 0.0):
+        closure.emission.append((inputs.emission_color * inputs.emission_strength,
+                                 inputs.emission_texture))
+    if metallic > 0.0:
+        # Cycles: F82-tint lobe, F0 = clamped base colour, F82 tint = min(specular tint, 1).
+        closure.lobes.append(SpecularLobe(
+            weight=np.full(3, metallic), roughness=roughness, fresnel_mode=FRESNEL_F82,
+            param_a=np.minimum(base, 1.0), param_b=np.minimum(tint, 1.0),
+            texture=inputs.base_texture))
+    dielectric = (1.0 - metallic) * (1.0 - transmission)
+    eta = principled_specular_ior(inputs.ior, inputs.specular_ior_level)
+    if dielectric > 0.0 and eta != 1.0:
+        # Cycles scales F0 (not F90) by the tint; as a lobe weight the tint scales both.
+        closure.lobes.append(SpecularLobe(
+            weight=tint * dielectric, roughness=roughness, fresnel_mode=FRESNEL_DIELECTRIC,
+            param_a=np.full(3, eta), param_b=np.zeros(3)))
+    if dielectric > 0.0:
+        closure.diffuse.append((base * dielectric, inputs.base_texture))
+    return closure
+
+
+# --- packing into a Material --------------------------------------------------------------------
+
+class ImageMeans(Protocol):
+    """What packing needs to know of the exported images."""
+
+    def mean_color(self, index: int) -> np.ndarray: ...
+
+    def name(self, index: int) -> str: ...
+
+
+def merge_terms(terms, images: ImageMeans, what: str) -> tuple[np.ndarray, int, str | None]:
+    """Sum of rgb × texture terms as one rgb × texture, and a note if that was approximate.
+
+    Terms on one image (or none) sum exactly. Otherwise the strongest image is kept and the sum
+    scaled so that the average colour is right.
+    """
+    if not terms:
+        return np.zeros(3), -1, None
+    textures = {tex for _, tex in terms if tex >= 0}
+    if not textures:
+        return sum(rgb for rgb, _ in terms), -1, None
+    if len(textures) == 1 and all(tex >= 0 for _, tex in terms):
+        return sum(rgb for rgb, _ in terms), textures.pop(), None
+    strength = {t: sum(luminance(rgb * images.mean_color(t)) for rgb, tex in terms if tex == t)
+                for t in textures}
+    kept = max(strength, key=strength.get)
+    mean_kept = np.maximum(images.mean_color(kept), 1e-6)
+    average = sum(rgb * (images.mean_color(tex) if tex >= 0 else 1.0) for rgb, tex in terms)
+    note = (f"{what}: constant and textured (or two textured) terms summed; image "
+            f"'{images.name(kept)}' kept, scaled to the average colour")
+    return average / mean_kept, kept, note
+
+
+def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | None]:
+    """At most MAX_LOBES lobes: equal lobes summed, then the weakest folded into the kept lobe
+    most like them (same Fresnel first, roughness averaged by weight); a note if any were."""
+    merged: list[SpecularLobe] = []
+    for lobe in lobes:
+        if not np.any(lobe.weight > 0.0):
+            continue
+        for other in merged:
+            if (other.fresnel_mode == lobe.fresnel_mode and other.texture == lobe.texture
+                    and np.allclose(other.param_a, lobe.param_a)
+                    and np.allclose(other.param_b, lobe.param_b)
+                    and abs(other.roughness - lobe.roughness) < 1e-6):
+                other.weight = other.weight + lobe.weight
+                break
+        else:
+            merged.append(lobe)
+    if len(merged) <= MAX_LOBES:
+        return merged, None
+    merged.sort(key=lambda l: -luminance(l.weight))
+    kept, dropped = merged[:MAX_LOBES], merged[MAX_LOBES:]
+    for lobe in dropped:
+        target = next((k for k in kept if k.fresnel_mode == lobe.fresnel_mode), kept[-1])
+        total = luminance(target.weight) + luminance(lobe.weight)
+        if total > 0:
+            target.roughness = float((target.roughness * luminance(target.weight) +
+                                      lobe.roughness * luminance(lobe.weight)) / total)
+        target.weight = target.weight + lobe.weight
+    return kept, f"{len(merged)} specular lobes merged into {MAX_LOBES}"
+
+
+def material_from_closure(name: str, closure: Closure,
+                          images: ImageMeans) -> tuple[Material, list[str]]:
+    """The `Material` a closure packs into, and the notes on what packing approximated."""
+    notes: list[str] = []
+    material = Material(name=name)
+    material.diffuse_color, material.diffuse_texture, note = merge_terms(
+        closure.diffuse, images, "diffuse")
+    notes += [note] if note else []
+    emission, emission_tex, note = merge_terms(closure.emission, images, "emission")
+    notes += [note] if note else []
+    if emission_tex >= 0:
+        notes.append("textured emission replaced by its average colour")
+        emission = emission * images.mean_color(emission_tex)
+    material.emission = emission
+    material.lobes, note = merge_lobes(closure.lobes)
+    notes += [note] if note else []
+    # Finite inputs can still multiply past the float32 range (colour × strength); Cycles' film
+    # drops such components, and so does this.
+    overflowed = []
+    material.diffuse_color, bad = finite(material.diffuse_color)
+    overflowed += ["diffuse colour"] if bad else []
+    material.emission, bad = finite(material.emission)
+    overflowed += ["emission"] if bad else []
+    for lobe in material.lobes:
+        lobe.weight, bad = finite(lobe.weight)
+        overflowed += ["specular weight"] if bad else []
+    if overflowed:
+        notes.append(f"{', '.join(sorted(set(overflowed)))} past the float range: read as 0 "
+                     "where it overflows, as Cycles renders it")
+    return material, notes
