@@ -9,9 +9,10 @@ import bpy
 import numpy as np
 import pytest
 
+from gi_addon.core.closures import principled_specular_ior
+from gi_addon.core.color import srgb_to_linear
 from gi_addon.export.camera import UnsupportedCameraError
 from gi_addon.export.depsgraph import export_scene
-from gi_addon.export.materials import principled_specular_ior, srgb_to_linear
 from gi_addon.export.mesh import MeshCache
 from gi_addon.scene import (FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82,
                                    FRESNEL_NONE)
