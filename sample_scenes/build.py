@@ -337,6 +337,80 @@ def build_diffuse_room() -> bpy.types.Scene:
     return configure_render(scene, max_bounces=8)
 
 
+def principled_material(name: str, color, roughness: float, ior: float = 1.5) -> bpy.types.Material:
+    """Principled BSDF dielectric (metallic 0): diffuse base under a GGX specular layer."""
+    mat = bpy.data.materials.new(name)
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Metallic"].default_value = 0.0
+    bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["IOR"].default_value = ior
+    mat.diffuse_color = (*color, 1.0)
+    return mat
+
+
+# Poly Haven's "Portland Landing Pad" as Blender ships it (studiolights/world/city.exr, CC0; see
+# hdri/README.md): a clear sky with the sun 48 degrees up, off the image centre and the seam.
+HDRI_PATH = os.path.join(HERE, "hdri", "city.exr")
+HDRI_ROTATION_Z = math.radians(40.0)
+
+
+def set_world_hdri(path: str, rotation_z: float, strength: float = 1.0):
+    """World = equirectangular image looked up in the direction turned by `rotation_z` about Z.
+
+    The Mapping node (Point) turns the lookup vector: the world direction d shows the image's
+    direction Rz(rotation_z)·d, so what the image holds at azimuth a appears at a − rotation_z.
+    The image is loaded by absolute path, so a scene built in memory renders; saving the .blend
+    makes the path relative to it ('//hdri/...'), so the saved file works on any machine.
+    """
+    world = bpy.data.worlds.new("World")
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    background = nodes["Background"]
+    background.inputs["Strength"].default_value = strength
+    coords = nodes.new("ShaderNodeTexCoord")
+    mapping = nodes.new("ShaderNodeMapping")
+    mapping.vector_type = "POINT"
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, rotation_z)
+    texture = nodes.new("ShaderNodeTexEnvironment")
+    texture.projection = "EQUIRECTANGULAR"
+    texture.interpolation = "Linear"
+    texture.image = bpy.data.images.load(path, check_existing=True)
+    links.new(coords.outputs["Generated"], mapping.inputs["Vector"])
+    links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
+    links.new(texture.outputs["Color"], background.inputs["Color"])
+    world.color = (0.5, 0.5, 0.5)
+    bpy.context.scene.world = world
+    return world
+
+
+def build_world_hdri() -> bpy.types.Scene:
+    """Metals, a plastic box and a diffuse Suzanne on a grey floor, lit by a real HDRI with an
+    off-centre sun (rotated 40 degrees about Z) and a small point light from the other side.
+
+    The camera looks along +x with the horizon in frame, so the sky shows above the objects
+    (the Environment pass) and the mirror sphere reflects the sky and the floor. After the
+    rotation the image's sun lies at azimuth -76 degrees, elevation 48 degrees: to the right of
+    the view and a little ahead, so shadows fall to the left and towards the camera; the point
+    light lights the left sides.
+    """
+    scene = reset()
+    scene.name = "world_hdri"
+    add_quad("Floor", [(-20, -20, 0), (20, -20, 0), (20, 20, 0), (-20, 20, 0)],
+             diffuse_material("FloorGrey", (0.3, 0.3, 0.3)))
+    add_sphere("SilverSphere", 0.5, conductor_material("PolishedSilver", "silver", 0.0),
+               (0.2, 0.35, 0.5), pass_index=1)
+    add_sphere("GoldSphere", 0.4, conductor_material("RoughGold", "gold", 0.3),
+               (0.4, -1.05, 0.4), pass_index=2)
+    add_box("PlasticBox", (0.5, 0.5, 0.5), principled_material("RedPlastic", (0.7, 0.05, 0.04), 0.25),
+            (-1.0, -0.35, 0.25), rotation=(0, 0, math.radians(30)))
+    add_suzanne("Suzanne", 0.45, diffuse_material("PaleBlue", (0.35, 0.5, 0.7)),
+                (1.0, 1.45, 0.45), rotation=(math.radians(-20), 0, math.radians(-110)))
+    add_light("PointLight", "POINT", 150.0, (-0.6, 3.0, 1.4), shadow_soft_size=0.1)
+    set_world_hdri(HDRI_PATH, HDRI_ROTATION_Z, strength=1.0)
+    add_camera((-4.6, -0.25, 1.35), (0.2, 0.1, 0.55), lens=35.0)
+    return configure_render(scene, max_bounces=8)
+
+
 # Light test scenes: one light of each kind over the same floor, wall and shadow-casting box.
 # Energies (W, or W/m² for the sun) give lit floor and wall values of about 0.1–0.8.
 LIGHT_KINDS = {
@@ -431,7 +505,8 @@ def _register_variants():
 
 _register_variants()
 
-SCENES = ["cornell_metals", "metal_sun_sky", "diffuse_room", "mirror_box", "mirror_box_open"] + \
+SCENES = ["cornell_metals", "metal_sun_sky", "diffuse_room", "mirror_box", "mirror_box_open",
+          "world_hdri"] + \
          ["lights_" + k for k in LIGHT_KINDS] + ["camera_" + k for k in CAMERA_KINDS]
 
 

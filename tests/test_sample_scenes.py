@@ -31,10 +31,13 @@ EXPECTED_OBJECTS = {
                    "MirrorSphere", "AreaLight", "Camera"},
     "mirror_box_open": {"Floor", "BackWall", "LeftWall", "RightWall", "MirrorSphere", "Sun",
                         "Camera"},
+    "world_hdri": {"Floor", "SilverSphere", "GoldSphere", "PlasticBox", "Suzanne", "PointLight",
+                   "Camera"},
     **{"lights_" + k: LIGHT_SCENE_OBJECTS for k in build.LIGHT_KINDS},
     **{"camera_" + k: CAMERA_SCENE_OBJECTS for k in build.CAMERA_KINDS},
 }
-METAL_SCENES = ("cornell_metals", "metal_sun_sky")
+METAL_COUNT = {"cornell_metals": 3, "metal_sun_sky": 3, "world_hdri": 2}
+METAL_SCENES = tuple(METAL_COUNT)
 EXPECTED_LIGHT = {   # scene -> (light type, shape or None)
     "lights_point": ("POINT", None), "lights_point_sized": ("POINT", None),
     "lights_spot": ("SPOT", None), "lights_sun": ("SUN", None),
@@ -64,7 +67,7 @@ def _triangles(obj):
 
 def test_every_scene_has_a_builder_and_expected_contents():
     assert set(build.SCENES) == set(EXPECTED_OBJECTS)
-    assert len(build.SCENES) == 17
+    assert len(build.SCENES) == 18
 
 
 @pytest.mark.parametrize("name", build.SCENES)
@@ -89,7 +92,7 @@ def test_built_scene_has_expected_objects_camera_and_render_settings(name):
 def test_metals_are_physical_conductors_with_distinct_pass_indices(name):
     scene = build.builder(name)()
     metals = {o.name: _metallic_node(o) for o in scene.objects if _metallic_node(o)}
-    assert len(metals) == 3
+    assert len(metals) == METAL_COUNT[name]
     indices = [scene.objects[n].pass_index for n in metals]
     assert min(indices) > 0 and len(set(indices)) == len(indices)
     for obj in scene.objects:
@@ -129,6 +132,43 @@ def test_metal_sun_sky_has_a_sun_and_a_light_blue_sky():
     background = scene.world.node_tree.nodes["Background"]
     r, g, b, _ = background.inputs["Color"].default_value
     assert b > g > r and background.inputs["Strength"].default_value == pytest.approx(1.0)
+
+
+def _world_hdri_nodes(world):
+    nodes = {n.bl_idname: n for n in world.node_tree.nodes}
+    return nodes["ShaderNodeTexEnvironment"], nodes["ShaderNodeMapping"], nodes["ShaderNodeBackground"]
+
+
+def test_world_hdri_is_an_image_rotated_about_z_with_a_side_point_light_and_a_plastic():
+    scene = build.build_world_hdri()
+    texture, mapping, background = _world_hdri_nodes(scene.world)
+    assert texture.projection == "EQUIRECTANGULAR" and tuple(texture.image.size) == (1024, 512)
+    assert texture.inputs["Vector"].links[0].from_node == mapping
+    assert mapping.inputs["Vector"].links[0].from_socket.name == "Generated"
+    rotation = tuple(mapping.inputs["Rotation"].default_value)
+    assert rotation == pytest.approx((0.0, 0.0, math.radians(40.0)))
+    assert background.inputs["Color"].links[0].from_node == texture
+    assert background.inputs["Strength"].default_value == pytest.approx(1.0)
+    light = scene.objects["PointLight"].data
+    assert light.type == "POINT" and light.shadow_soft_size == pytest.approx(0.1)
+    plastic = scene.objects["PlasticBox"].material_slots[0].material.node_tree.nodes["Principled BSDF"]
+    assert plastic.inputs["Metallic"].default_value == 0.0
+    assert plastic.inputs["Roughness"].default_value == pytest.approx(0.25)
+    silver = _metallic_node(scene.objects["SilverSphere"])
+    gold = _metallic_node(scene.objects["GoldSphere"])
+    assert silver.inputs["Roughness"].default_value == 0.0
+    assert gold.inputs["Roughness"].default_value == pytest.approx(0.3)
+
+
+def test_committed_world_hdri_finds_its_image_by_a_path_relative_to_the_blend(tmp_path,
+                                                                               monkeypatch):
+    monkeypatch.chdir(tmp_path)     # a relative path must not depend on the working directory
+    bpy.ops.wm.open_mainfile(filepath=build.blend_path("world_hdri"))
+    texture, _, _ = _world_hdri_nodes(bpy.context.scene.world)
+    assert texture.image.filepath == "//hdri/city.exr"
+    resolved = bpy.path.abspath(texture.image.filepath)
+    assert os.path.samefile(resolved, os.path.join(ROOT, "sample_scenes", "hdri", "city.exr"))
+    assert tuple(texture.image.size) == (1024, 512)
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED_LIGHT))
@@ -179,7 +219,7 @@ def test_committed_blend_opens_with_the_same_objects(name):
     assert {o.name for o in scene.objects} == EXPECTED_OBJECTS[name]
     metal_indices = sorted(o.pass_index for o in scene.objects if _metallic_node(o))
     if name in METAL_SCENES:
-        assert metal_indices == [1, 2, 3]
+        assert metal_indices == list(range(1, METAL_COUNT[name] + 1))
     assert scene.camera.name == "Camera"
 
 

@@ -1,0 +1,69 @@
+"""Cycles references of every light and colour pass, for the per-pass tests: the cornell_metals,
+metal_sun_sky, mirror_box_open and world_hdri sample scenes (the committed .blend files) at
+128×96, 1024 samples, seed 0, adaptive sampling and denoising off, Blender's default pixel filter
+(Blackman-Harris 1.5 px), max bounces 1 (Diffuse Indirect is one diffuse bounce, and Glossy
+Indirect holds what a mirror shows of surfaces lit directly), Cycles on the CPU with one thread
+(the machine's cores are shared). Passes: Combined (RGB), Diffuse and Glossy
+Direct/Indirect/Color, Emission, Environment, Depth, Normal, Object Index, stored with
+gi_addon.io_exr.write_small_exr as tests/references/passes_<scene>.exr. Prints each render's time.
+Run: .venv/bin/python tests/references/make_pass_references.py [scene ...]"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+import bpy  # noqa: E402
+
+from cycles_render import PASS_SWITCHES, render_cycles  # noqa: E402
+from gi_addon.io_exr import write_small_exr  # noqa: E402
+
+SCENES = ("cornell_metals", "metal_sun_sky", "mirror_box_open", "world_hdri")
+SIZE = (128, 96)
+SAMPLES = 1024
+MAX_BOUNCES = 1
+THREADS = 1
+PASSES = ["Combined", "Diffuse Direct", "Diffuse Indirect", "Diffuse Color", "Glossy Direct",
+          "Glossy Indirect", "Glossy Color", "Emission", "Environment", "Depth", "Normal",
+          "Object Index"]
+assert set(PASSES) - {"Combined"} == set(PASS_SWITCHES)
+
+
+def render_pass_reference(name: str, tmp_dir: str) -> dict:
+    # The committed file, not a fresh build: world_hdri's image path is relative to it.
+    bpy.ops.wm.open_mainfile(filepath=str(ROOT / "sample_scenes" / f"{name}.blend"),
+                             load_ui=False)
+    scene = bpy.context.scene
+    scene.render.threads_mode = "FIXED"
+    scene.render.threads = THREADS
+    passes = render_cycles(scene, SAMPLES, os.path.join(tmp_dir, name + ".exr"), passes=PASSES,
+                           seed=0, max_bounces=MAX_BOUNCES, resolution=SIZE,
+                           resolution_percentage=100)
+    seconds = passes.pop("_render_seconds")
+    keep = {p: passes[p] for p in PASSES}
+    keep["Combined"] = keep["Combined"][:, :, :3]   # opaque film: alpha is 1 everywhere
+    path = ROOT / "tests" / "references" / f"passes_{name}.exr"
+    write_small_exr(str(path), keep)
+    return dict(name=name, seconds=seconds, kib=path.stat().st_size / 1024)
+
+
+def main(argv):
+    names = argv or SCENES
+    unknown = sorted(set(names) - set(SCENES))
+    if unknown:
+        raise SystemExit(f"unknown scenes {unknown}; known: {list(SCENES)}")
+    with tempfile.TemporaryDirectory() as tmp_dir:
+        for name in names:
+            row = render_pass_reference(name, tmp_dir)
+            print(f"{name}: {SIZE[0]}x{SIZE[1]} {SAMPLES} spp, {THREADS} thread, "
+                  f"{row['seconds']:.1f} s render, {row['kib']:.0f} KiB", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
