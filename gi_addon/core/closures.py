@@ -1,19 +1,15 @@
-"""Shader closures once their inputs are numbers, and how they become the renderer's `Material`.
-
-The bpy-free half of material export (`gi_addon.export.materials` reads the sockets and images):
+"""Shader closures once their inputs are numbers, and how they become the renderer's `Material`:
+the bpy-free half of material export (`gi_addon.export.materials` reads the sockets and images).
 Cycles' rule for inputs that are not finite; the dielectric Fresnel helpers and the Principled
 BSDF's lobes from its evaluated inputs (Cycles `svm_node_closure_bsdf`); the `Closure` arithmetic
 of Mix and Add Shader; and the packing of a closure into Lambert + at most `MAX_LOBES` GGX lobes +
-emission, with the approximations that packing makes returned as notes.
-
-Texture convention for `SpecularLobe.texture`: with FRESNEL_F82 the image multiplies `param_a`
-(F0, the base colour); with every other Fresnel mode it multiplies `weight`.
+emission, the approximations it makes returned as notes. Texture convention for
+`SpecularLobe.texture`: with FRESNEL_F82 the image multiplies `param_a` (F0, the base colour);
+with every other Fresnel mode it multiplies `weight`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
-
 import numpy as np
 
 from ..scene import FRESNEL_DIELECTRIC, FRESNEL_F82, Material, SpecularLobe
@@ -155,19 +151,12 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
 
 # --- packing into a Material --------------------------------------------------------------------
 
-class ImageMeans(Protocol):
-    """What packing needs to know of the exported images."""
-
-    def mean_color(self, index: int) -> np.ndarray: ...
-
-    def name(self, index: int) -> str: ...
-
-
-def merge_terms(terms, images: ImageMeans, what: str) -> tuple[np.ndarray, int, str | None]:
+def merge_terms(terms, images, what: str) -> tuple[np.ndarray, int, str | None]:
     """Sum of rgb × texture terms as one rgb × texture, and a note if that was approximate.
 
     Terms on one image (or none) sum exactly. Otherwise the strongest image is kept and the sum
-    scaled so that the average colour is right.
+    scaled so that the average colour is right. `images` gives `mean_color(index)` (RGB) and
+    `name(index)` of the exported images (the exporter's image table).
     """
     if not terms:
         return np.zeros(3), -1, None
@@ -216,9 +205,9 @@ def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | No
     return kept, f"{len(merged)} specular lobes merged into {MAX_LOBES}"
 
 
-def material_from_closure(name: str, closure: Closure,
-                          images: ImageMeans) -> tuple[Material, list[str]]:
-    """The `Material` a closure packs into, and the notes on what packing approximated."""
+def material_from_closure(name: str, closure: Closure, images) -> tuple[Material, list[str]]:
+    """The `Material` a closure packs into, and the notes on what packing approximated
+    (`images` as for `merge_terms`)."""
     notes: list[str] = []
     material = Material(name=name)
     material.diffuse_color, material.diffuse_texture, note = merge_terms(

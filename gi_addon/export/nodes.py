@@ -1,21 +1,8 @@
-"""Navigation of Blender shader node trees: where the value of an input socket comes from, found
-the way Cycles finds it, apart from the readers that turn nodes into numbers (`materials`,
-`world`).
-
-`follow` walks a link back through reroutes and muted nodes (their internal links), skips links
-that are muted, invalid or from/to unavailable sockets, and enters and leaves node groups: a Group
-node's output leads to the matching input of the active Group Output inside its tree, and a Group
-Input there leads back to the matching input of that Group node outside, which goes on along its
-own link or gives its own default value. The group nodes passed on the way in are kept as a stack
-(`groups`, outermost first), so nested groups of any depth resolve their Group Inputs to the right
-Group node, and the readers carry that stack on with every socket of a node they read.
-
-What an unlinked chain is worth follows Cycles 5.0.1 (each case rendered and checked there): a
-chain that ends without a usable link (at the socket itself, or at a reroute or muted node with
-nothing linked into its passthrough) gives the default value of the last socket on the way that
-holds one: the socket it started from, or the Group Output or Group node input it passed last; a
-group without a tree or without an active Group Output gives 0 (no closure for shaders). Values cross group sockets unconverted (a colour through a Float group socket
-stays a colour in Cycles 5.0, which inlines groups before it converts types).
+"""Navigation of Blender shader node trees apart from the readers that turn nodes into numbers
+(`materials`, `world`): `follow` finds where the value of an input socket comes from the way
+Cycles finds it, through reroutes, muted nodes, muted or invalid links and node groups nested to
+any depth, and hands back the source node's output with the stack of Group nodes it lies in, so a
+reader reads that node's own inputs in the same group context.
 """
 from __future__ import annotations
 
@@ -77,7 +64,19 @@ class Source:
 
 
 def follow(start: Socket) -> Source:
-    """The source of `start`'s value (see the module docstring for the rules)."""
+    """The source of `start`'s value, found as Cycles 5.0.1 finds it (each rule rendered there).
+
+    A link is used only if it is valid, not muted and joins available sockets. Reroutes and muted
+    nodes pass on along their internal link. A Group node's output leads to the matching input of
+    the active Group Output in its tree, and the Group node is pushed on `groups`; a Group Input
+    there pops it and leads back to the matching input of that Group node, which goes on along
+    its own link. A chain that ends without a usable link (at `start`, or at a reroute or muted
+    node with nothing linked into its passthrough) is worth the default value of the last socket
+    on the way that holds one: `start`, or the Group Output or Group node input it passed last.
+    A group without a tree or without an active Group Output gives 0 (no closure for shaders).
+    Values cross group sockets unconverted: Cycles 5.0 inlines groups before it converts types,
+    so a colour through a Float group socket stays a colour.
+    """
     socket, groups, holder = start.socket, start.groups, start.socket
     for _ in range(MAX_HOPS):
         link = _usable_link(socket)
@@ -93,12 +92,11 @@ def follow(start: Socket) -> Source:
                 return Source(None, groups, holder)
         elif is_group(node):
             if len(groups) >= MAX_GROUP_DEPTH:
-                return Source(None, groups, None, f"groups nested deeper than {MAX_GROUP_DEPTH}")
+                return Source(None, groups, None,
+                              f"groups nested deeper than {MAX_GROUP_DEPTH}: 0 used")
             inner = _group_output_socket(node, output)
             if inner is None:
-                return Source(None, groups, None,
-                              f"{node_label(node)} has no node tree or no active Group Output "
-                              f"for '{output.name}': 0 used, as Cycles does")
+                return Source(None, groups, None, _empty_group_reason(node, output))
             groups = groups + (node,)
             socket = holder = inner
         elif node.bl_idname == _GROUP_INPUT:
@@ -107,11 +105,12 @@ def follow(start: Socket) -> Source:
             outer = _by_identifier(groups[-1].inputs, output.identifier)
             groups = groups[:-1]
             if outer is None:
-                return Source(None, groups, None, f"group input '{output.name}' not found")
+                return Source(None, groups, None,
+                              f"group input '{output.name}' not found: 0 used")
             socket = holder = outer
         else:
             return Source(output, groups)
-    return Source(None, groups, holder)
+    return Source(None, groups, holder)  # only a cycle runs this long: read it as unlinked
 
 
 def is_group(node: bpy.types.Node) -> bool:
@@ -169,6 +168,15 @@ def _group_output_socket(group_node, output) -> bpy.types.NodeSocket | None:
     if group_output is None:
         return None
     return _by_identifier(group_output.inputs, output.identifier)
+
+
+def _empty_group_reason(group_node, output) -> str:
+    tree = group_node.node_tree
+    where = (f"{node_label(group_node)} has no node tree" if tree is None else
+             f"{node_label(group_node)}: group '{tree.name}' has no active Group Output" if
+             active_group_output(tree) is None else
+             f"{node_label(group_node)}: group '{tree.name}' has no output '{output.name}'")
+    return f"{where}: '{output.name}' read as 0, as Cycles reads it"
 
 
 def _by_identifier(sockets, identifier: str) -> bpy.types.NodeSocket | None:
