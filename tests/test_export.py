@@ -1,6 +1,7 @@
 """The depsgraph exporter, held against scenes built with bpy in-process (a fresh empty file per
 test): triangle counts, world-space geometry, Blender's normals, material slots, lights, the
-camera's projection, material and world node trees, images, warnings and the mesh cache."""
+camera's projection, material and world node trees, images, NaN and infinite inputs, warnings
+and the mesh cache; and the bpy-free colour and closure arithmetic they rest on."""
 from __future__ import annotations
 
 import math
@@ -9,13 +10,15 @@ import bpy
 import numpy as np
 import pytest
 
-from gi_addon.core.closures import principled_specular_ior
-from gi_addon.core.color import srgb_to_linear
+from gi_addon.core.closures import (FLT_MAX, Closure, PrincipledInputs, finite,
+                                    material_from_closure, merge_lobes, merge_terms,
+                                    principled_closure, principled_specular_ior, saturate)
+from gi_addon.core.color import decode_byte_rgb, srgb_to_linear, zero_nonfinite_pixels
 from gi_addon.export.camera import UnsupportedCameraError
 from gi_addon.export.depsgraph import export_scene
 from gi_addon.export.mesh import MeshCache
 from gi_addon.scene import (FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82,
-                                   FRESNEL_NONE)
+                                   FRESNEL_NONE, SpecularLobe)
 
 
 @pytest.fixture(autouse=True)
@@ -714,6 +717,208 @@ def test_active_cycles_output_is_chosen_over_an_eevee_one():
     material = only_material(export())
     np.testing.assert_allclose(material.emission, 1.0)
     np.testing.assert_allclose(material.diffuse_color, 0.0)
+
+
+# --- NaN and infinite inputs --------------------------------------------------------------------
+
+NAN = float("nan")
+
+
+def test_nan_principled_inputs_read_as_cycles_renders_them_with_one_warning():
+    principled_cube(**{"Base Color": (NAN, 0.5, 0.25, 1.0), "Roughness": NAN,
+                       "Emission Color": (1.0, 1.0, 1.0, 1.0), "Emission Strength": NAN})
+    scene = export()
+    material = only_material(scene)
+    # Cycles: the NaN channel renders 0, the others stay; NaN roughness is roughness 0; a NaN
+    # strength emits nothing.
+    np.testing.assert_allclose(material.diffuse_color, [0.0, 0.5, 0.25])
+    (lobe,) = material.lobes
+    assert lobe.fresnel_mode == FRESNEL_DIELECTRIC and lobe.roughness == 0.0
+    np.testing.assert_allclose(material.emission, 0.0)
+    assert len(scene.warnings) == 1
+    for name in ("Material 'Principled'", "'Base Color'", "'Roughness'", "'Emission Strength'"):
+        assert name in scene.warnings[0]
+
+
+def test_nan_mix_factor_renders_the_first_shader():
+    cube = add_cube()
+    material, tree = new_material("NanMix")
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    mix = tree.nodes.new('ShaderNodeMixShader')
+    mix.inputs[0].default_value = NAN
+    for slot, rgb in ((1, (0.3, 0.5, 0.25)), (2, (0.0, 0.0, 1.0))):
+        diffuse = tree.nodes.new('ShaderNodeBsdfDiffuse')
+        diffuse.inputs["Color"].default_value = (*rgb, 1.0)
+        tree.links.new(diffuse.outputs[0], mix.inputs[slot])
+    tree.links.new(mix.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    assign(cube, material)
+    scene = export()
+    np.testing.assert_allclose(only_material(scene).diffuse_color, [0.3, 0.5, 0.25], atol=1e-6)
+    assert len(scene.warnings) == 1 and "Mix Shader node: 'Factor'" in scene.warnings[0]
+
+
+def test_infinite_emission_strength_is_stored_as_flt_max_and_emits_nothing():
+    cube = add_cube()
+    material, tree = new_material("Blinding")
+    tree.nodes.remove(tree.nodes["Principled BSDF"])
+    emission = tree.nodes.new('ShaderNodeEmission')
+    emission.inputs["Strength"].default_value = float("inf")
+    assert emission.inputs["Strength"].default_value == pytest.approx(FLT_MAX)
+    tree.links.new(emission.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    assign(cube, material)
+    scene = export()
+    np.testing.assert_allclose(only_material(scene).emission, 0.0)  # Cycles renders it black
+    assert len(scene.warnings) == 1 and "'Strength'" in scene.warnings[0]
+
+
+def test_nan_in_an_rgb_node_inside_a_group_zeroes_that_channel():
+    group = bpy.data.node_groups.new("Paint", 'ShaderNodeTree')
+    group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
+    rgb = group.nodes.new('ShaderNodeRGB')
+    rgb.outputs[0].default_value = (0.2, NAN, 0.4, 1.0)
+    group.links.new(rgb.outputs[0], group.nodes.new('NodeGroupOutput').inputs[0])
+    _, tree, node = principled_cube()
+    group_node = tree.nodes.new('ShaderNodeGroup')
+    group_node.node_tree = group
+    tree.links.new(group_node.outputs[0], node.inputs["Base Color"])
+    scene = export()
+    np.testing.assert_allclose(only_material(scene).diffuse_color, [0.2, 0.0, 0.4], atol=1e-6)
+    assert len(scene.warnings) == 1 and "Color node: 'Color'" in scene.warnings[0]  # RGB node
+
+
+def test_nan_world_colour_and_strength_give_a_finite_world(empty_scene):
+    world = bpy.data.worlds.new("Broken")
+    background = world.node_tree.nodes["Background"]
+    background.inputs["Color"].default_value = (NAN, 0.4, 0.8, 1.0)
+    background.inputs["Strength"].default_value = 2.0
+    empty_scene.world = world
+    scene = export()
+    np.testing.assert_allclose(scene.world.color, [0.0, 0.8, 1.6], atol=1e-6)
+    assert len(scene.warnings) == 1 and "Broken" in scene.warnings[0]
+    background.inputs["Strength"].default_value = NAN
+    np.testing.assert_allclose(export().world.color, 0.0)
+
+
+def test_nan_image_pixels_are_black_in_all_channels():
+    image = bpy.data.images.new("holes", 2, 1, float_buffer=True)
+    image.pixels.foreach_set(np.array([0.5, NAN, 0.5, 1.0, 0.25, 0.5, 0.75, 1.0], np.float32))
+    textured_cube(image)
+    scene = export()
+    np.testing.assert_allclose(scene.images[0].pixels[0], [[0, 0, 0, 0], [0.25, 0.5, 0.75, 1]])
+    assert len(scene.warnings) == 1 and "holes" in scene.warnings[0]
+
+
+# --- bpy-free colour and closure arithmetic -----------------------------------------------------
+
+def test_finite_zeroes_nan_infinity_and_flt_max_only():
+    values, bad = finite([NAN, np.inf, -np.inf, FLT_MAX, -FLT_MAX, 1.5, -2.0, 1e30])
+    np.testing.assert_array_equal(values, [0, 0, 0, 0, 0, 1.5, -2.0, 1e30])
+    assert bad
+    values, bad = finite([0.25, 3.0])
+    np.testing.assert_array_equal(values, [0.25, 3.0])
+    assert not bad
+
+
+def test_saturate_clamps_factors_as_cycles_does():
+    assert saturate(NAN) == (0.0, True)
+    assert saturate(np.inf) == (1.0, True)
+    assert saturate(-np.inf) == (0.0, True)
+    assert saturate(2.0) == (1.0, False)
+    assert saturate(0.4) == (0.4, False)
+
+
+def test_byte_pixels_decode_by_colour_space():
+    encoded = np.array([[0.5, 0.04, 1.0]], np.float32)
+    linear, assumed = decode_byte_rgb(encoded, 'sRGB')
+    np.testing.assert_allclose(linear, [[0.21404114, 0.04 / 12.92, 1.0]], rtol=1e-5)
+    assert not assumed
+    kept, assumed = decode_byte_rgb(encoded, 'Non-Color')
+    np.testing.assert_array_equal(kept, encoded)
+    assert not assumed
+    guessed, assumed = decode_byte_rgb(encoded, 'AgX Log')
+    np.testing.assert_allclose(guessed, linear)
+    assert assumed
+
+
+def test_nonfinite_pixels_become_black_in_all_four_channels():
+    pixels = np.array([[[0.5, 0.5, 0.5, NAN], [0.1, 0.2, 0.3, 1.0]]], np.float32)
+    cleaned, count = zero_nonfinite_pixels(pixels)
+    assert count == 1
+    np.testing.assert_allclose(cleaned, [[[0, 0, 0, 0], [0.1, 0.2, 0.3, 1.0]]], rtol=1e-6)
+    assert np.isnan(pixels[0, 0, 3])  # the input is left as it was
+
+
+def test_principled_closure_shares_metallic_then_transmission():
+    closure = principled_closure(PrincipledInputs(
+        base_color=np.array([0.8, 0.4, 0.2]), metallic=0.5, roughness=0.2, ior=1.5,
+        transmission=0.5, specular_tint=np.array([1.0, 0.5, 0.5])))
+    ((diffuse, texture),) = closure.diffuse
+    np.testing.assert_allclose(diffuse, [0.2, 0.1, 0.05])  # (1 - 0.5)(1 - 0.5) of the base
+    assert texture == -1
+    metal, dielectric = closure.lobes
+    assert (metal.fresnel_mode, dielectric.fresnel_mode) == (FRESNEL_F82, FRESNEL_DIELECTRIC)
+    np.testing.assert_allclose(metal.weight, 0.5)
+    np.testing.assert_allclose(metal.param_a, [0.8, 0.4, 0.2])
+    np.testing.assert_allclose(metal.param_b, [1.0, 0.5, 0.5])
+    np.testing.assert_allclose(dielectric.weight, [0.25, 0.125, 0.125])
+    assert dielectric.param_a[0] == pytest.approx(1.5) and dielectric.roughness == 0.2
+    assert closure.emission == []
+
+
+def test_closure_scaling_and_sums_keep_every_term():
+    lobe = SpecularLobe(weight=np.ones(3), roughness=0.1)
+    mixed = Closure(diffuse=[(np.full(3, 0.8), 2)], lobes=[lobe]).scaled(0.25).plus(
+        Closure(emission=[(np.full(3, 4.0), -1)]))
+    np.testing.assert_allclose(mixed.diffuse[0][0], 0.2)
+    assert mixed.diffuse[0][1] == 2
+    np.testing.assert_allclose(mixed.lobes[0].weight, 0.25)
+    np.testing.assert_allclose(lobe.weight, 1.0)  # scaling copies
+    np.testing.assert_allclose(mixed.emission[0][0], 4.0)
+
+
+class _ImageMeans:
+    """Stand-in for the exporter's image table: mean colours and names by index."""
+
+    def __init__(self, means):
+        self.means = [np.asarray(m, np.float64) for m in means]
+
+    def mean_color(self, index):
+        return self.means[index]
+
+    def name(self, index):
+        return f"image{index}"
+
+
+def test_merge_terms_keeps_the_average_colour_when_constant_and_texture_mix():
+    images = _ImageMeans([[0.5, 0.5, 0.5]])
+    terms = [(np.full(3, 0.4), 0), (np.array([0.1, 0.0, 0.0]), -1)]
+    rgb, texture, note = merge_terms(terms, images, "diffuse")
+    assert texture == 0 and "image0" in note
+    # rgb × mean(image) equals the terms' average colour 0.4·0.5 + (0.1, 0, 0).
+    np.testing.assert_allclose(rgb * 0.5, [0.3, 0.2, 0.2])
+    assert merge_terms([(np.full(3, 0.2), 0), (np.full(3, 0.3), 0)], images, "diffuse")[1:] \
+        == (0, None)
+
+
+def test_merge_lobes_folds_the_weakest_into_the_same_fresnel():
+    lobes = [SpecularLobe(weight=np.full(3, w), roughness=r) for w, r in
+             ((0.6, 0.1), (0.3, 0.5), (0.1, 0.9))]
+    merged, note = merge_lobes(lobes)
+    assert len(merged) == 2 and "3 specular lobes merged into 2" in note
+    np.testing.assert_allclose(sum(l.weight for l in merged), 1.0)
+    # The 0.1-weight lobe joins the strongest kept lobe of its Fresnel mode, roughness averaged
+    # by weight; the other kept lobe is untouched.
+    assert merged[0].roughness == pytest.approx((0.1 * 0.6 + 0.9 * 0.1) / 0.7)
+    assert merged[1].roughness == pytest.approx(0.5)
+
+
+def test_material_from_closure_drops_what_overflows_the_float_range():
+    closure = Closure(diffuse=[(np.full(3, 0.5), -1)], emission=[(np.full(3, 1e30 * 1e30), -1)])
+    material, notes = material_from_closure("Sun", closure, _ImageMeans([]))
+    np.testing.assert_allclose(material.emission, 0.0)
+    np.testing.assert_allclose(material.diffuse_color, 0.5)
+    assert len(notes) == 1 and "emission" in notes[0]
+
 
 
 # --- world --------------------------------------------------------------------------------------
