@@ -1,0 +1,396 @@
+"""Batches of rays against the scene's triangles on the CPU, with Blender's `mathutils.bvhtree`:
+nearest hits (the exact reference for the mirror searches, light paths) and shadow rays (the
+visibility of the virtual point lights that matter), spread over worker processes. A `RayTracer`
+is built once a frame from a `Scene`; each call takes numpy arrays of rays and returns numpy
+arrays, the same whatever the number of workers and the chunking.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import weakref
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from itertools import chain
+from operator import itemgetter
+from typing import Callable
+
+import numpy as np
+
+from ..scene import Scene
+
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+# Rays a worker traces per task: small enough that test_break is checked every few milliseconds
+# and the workers stay evenly loaded, large enough that pickling and queueing a task (about
+# 0.2 ms) stays a few percent of tracing it. Measured in bench/raytrace.py.
+CHUNK_RAYS = 8192
+
+# Below this many rays a call traces in-process: handing rays to the pool and back costs more
+# than the second core gains. The break-even batch measured by bench/raytrace.py on 2 cores.
+MIN_POOL_BATCH = 16384
+
+# occluded_between: the segment is shortened at each end by SEGMENT_EPSILON × its length (so a
+# surface an endpoint lies on is not hit; a ratio, so the answer does not depend on the scene's
+# scale) plus COORDINATE_SLACK × the endpoints' largest coordinate (the BVH works in float32: a
+# point stored on a triangle is off it by a few ulps of its coordinates, whatever the segment's
+# length).
+SEGMENT_EPSILON = 1e-4
+COORDINATE_SLACK = 2.0 ** -17      # 64 float32 ulps
+
+# How often (seconds) a call waiting on the pool checks test_break while chunks are in flight.
+CANCEL_POLL_S = 0.05
+
+FORK_AVAILABLE = sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
+@dataclass
+class Hits:
+    hit: np.ndarray          # (N,) bool
+    position: np.ndarray     # (N, 3) float64 world, origin + distance · unit direction; 0 on a miss
+    triangle: np.ndarray     # (N,) int64 scene triangle index, -1 on a miss
+    distance: np.ndarray     # (N,) float64 world distance along the unit direction, inf on a miss
+
+
+def build_tree(positions: np.ndarray, object_index: np.ndarray, exclude_object: int = -1):
+    """A BVHTree of the triangles (T, 3, 3) whose object is not `exclude_object` and whose
+    corners are finite, and the scene triangle index (K,) of each tree polygon."""
+    from mathutils.bvhtree import BVHTree
+    positions = np.asarray(positions, np.float32).reshape(-1, 3, 3)
+    finite = np.isfinite(positions).all(axis=(1, 2))
+    keep = np.flatnonzero(finite & (np.asarray(object_index) != exclude_object))
+    # Python lists: FromPolygons reads a numpy array element by element, about 2x slower.
+    vertices = positions[keep].reshape(-1, 3).tolist()
+    polygons = np.arange(3 * keep.size).reshape(-1, 3).tolist()
+    tree = BVHTree.FromPolygons(vertices, polygons, all_triangles=True, epsilon=0.0)
+    return tree, keep
+
+
+class _Trees:
+    """The scene's trees, built on first use for each excluded object and kept."""
+
+    def __init__(self, positions: np.ndarray, object_index: np.ndarray):
+        self.positions = np.asarray(positions, np.float32).reshape(-1, 3, 3)
+        self.object_index = np.asarray(object_index).reshape(-1)
+        self.objects = set(np.unique(self.object_index).tolist())
+        self._trees: dict[int, tuple] = {}
+
+    def key(self, exclude_object: int) -> int:
+        """Excluding an object that has no triangles gives the full tree: one cache entry."""
+        return int(exclude_object) if int(exclude_object) in self.objects else -1
+
+    def get(self, exclude_object: int):
+        key = self.key(exclude_object)
+        if key not in self._trees:
+            self._trees[key] = build_tree(self.positions, self.object_index, key)
+        return self._trees[key]
+
+    def cast(self, exclude_object: int, origins: np.ndarray, directions: np.ndarray,
+             max_distance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest hits of float32 rays (unit directions): scene triangle (-1 miss), distance
+        (inf miss). The one routine of both the in-process path and the workers."""
+        tree, keep = self.get(exclude_object)
+        count = len(origins)
+        pairs = np.fromiter(chain.from_iterable(map(_INDEX_DISTANCE, _ray_casts(
+            tree, origins, directions, max_distance))), np.float64, 2 * count).reshape(count, 2)
+        hit = ~np.isnan(pairs[:, 0])
+        triangle = np.full(count, -1, np.int64)
+        triangle[hit] = keep[pairs[hit, 0].astype(np.int64)]
+        distance = np.where(hit, pairs[:, 1], np.inf)
+        return triangle, distance
+
+    def blocked(self, exclude_object: int, origins: np.ndarray, directions: np.ndarray,
+                max_distance: np.ndarray) -> np.ndarray:
+        """Whether each float32 ray hits anything closer than its max_distance."""
+        tree, _ = self.get(exclude_object)
+        distance = np.fromiter(map(_DISTANCE, _ray_casts(tree, origins, directions, max_distance)),
+                               np.float64, len(origins))
+        return ~np.isnan(distance)
+
+
+# What is read of ray_cast's (location, normal, index, distance). A miss is four Nones, which
+# numpy stores as NaN in a float array.
+_INDEX_DISTANCE = itemgetter(2, 3)
+_DISTANCE = itemgetter(3)
+
+
+def _ray_casts(tree, origins, directions, max_distance):
+    """BVHTree.ray_cast over the rays, lazily. It takes one ray a call; map() over plain float
+    lists keeps the Python work to the call itself (no bytecode a ray, each result dropped as
+    soon as it is read, so nothing piles up for the garbage collector), and the distance
+    argument lets the tree prune everything beyond it. bench/raytrace.py measures the loop with
+    Vector arguments against this."""
+    return map(tree.ray_cast, origins.tolist(), directions.tolist(), max_distance.tolist())
+
+
+# The worker process's trees, from the triangles inherited through fork (the pool's initargs are
+# not pickled under fork); each built when the first chunk asks for it.
+_worker_trees: _Trees | None = None
+
+
+def _worker_start(positions: np.ndarray, object_index: np.ndarray) -> None:
+    global _worker_trees
+    _worker_trees = _Trees(positions, object_index)
+
+
+def _worker_cast(exclude_object, origins, directions, max_distance):
+    return _worker_trees.cast(exclude_object, origins, directions, max_distance)
+
+
+def _worker_blocked(exclude_object, origins, directions, max_distance):
+    return _worker_trees.blocked(exclude_object, origins, directions, max_distance)
+
+
+class RayTracer:
+    """Rays against one scene's triangles; build once a frame, close (or use `with`) after.
+
+    Rays: directions need not be unit (they are normalized here); distances are world units along
+    the unit direction. A ray hits any triangle, from either side, at a ray parameter t with
+    0 <= t < max_distance (strictly less). Rays with a non-finite or zero direction, a non-finite
+    origin (or one beyond float32's range) or a max_distance that is not positive (or NaN) hit
+    nothing: misses, never occluded. Triangles with non-finite corners are left out.
+
+    Processes: a call of at least `min_pool_batch` rays is split into chunks traced by worker
+    processes started with the 'fork' method: `concurrent.futures.ProcessPoolExecutor` over a
+    `multiprocessing` fork context, so a worker that dies raises BrokenProcessPool here instead
+    of leaving the call waiting forever. Each worker builds its own BVHTrees from the triangles
+    it inherited through fork, and leaves with `os._exit` (multiprocessing's fork start does
+    that), so Blender's atexit handlers run in Blender only. Fork is used on Linux only: Windows
+    has none, on macOS forking a process that holds Blender's system frameworks is unsafe (Python
+    defaults to spawn there), and spawn would import Blender again in every worker. There, and
+    whenever the pool cannot start or breaks, the rays are traced in-process with the same
+    results, and the reason is kept in `warnings`.
+
+    workers: processes of the pool (default os.cpu_count(), 0 on one core; 0 traces in-process). The pool starts
+    on the first call of at least `min_pool_batch` rays and lives until close(); after close()
+    calls still work, in-process. chunk_rays: rays per task (and between test_break checks).
+
+    Every call takes optional `test_break()` (checked between chunks, and every CANCEL_POLL_S
+    while waiting on workers; True cancels: the call returns None, as the pipeline's stages do)
+    and `progress(fraction)` (after each chunk, fraction of the rays done).
+    """
+
+    def __init__(self, scene: Scene, workers: int | None = None, chunk_rays: int = CHUNK_RAYS,
+                 min_pool_batch: int = MIN_POOL_BATCH):
+        self.positions = np.ascontiguousarray(scene.positions, np.float32).reshape(-1, 3, 3)
+        self.object_index = np.ascontiguousarray(scene.object_index, np.int64).reshape(-1)
+        if workers is None:
+            # One core: a pool would only add the hand-over to the same core's work.
+            cores = os.cpu_count() or 1
+            workers = cores if cores > 1 else 0
+        self.workers = max(0, int(workers))
+        self.chunk_rays = max(1, int(chunk_rays))
+        self.min_pool_batch = max(1, int(min_pool_batch))
+        self.warnings: list[str] = []
+        # Trees are built on first use: a tracer asked only for rays without one object never
+        # builds the full tree.
+        self._trees = _Trees(self.positions, self.object_index)
+        self._pool: ProcessPoolExecutor | None = None
+        self._finalizer = None
+        self._closed = False
+        if self.workers and not FORK_AVAILABLE:
+            self.warnings.append(f"no 'fork' start method on {sys.platform}: rays traced in-process")
+            self.workers = 0
+
+    @property
+    def triangle_count(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def pool_running(self) -> bool:
+        """Whether worker processes are started (they start with the first large call)."""
+        return self._pool is not None
+
+    # --- pool -----------------------------------------------------------------------------------
+
+    def _pool_for(self, ray_count: int) -> ProcessPoolExecutor | None:
+        if self.workers == 0 or self._closed or ray_count < self.min_pool_batch:
+            return None
+        if self._pool is None:
+            try:
+                context = multiprocessing.get_context("fork")
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=context,
+                                                 initializer=_worker_start,
+                                                 initargs=(self.positions, self.object_index))
+            except (OSError, ValueError) as exc:
+                self._pool_failed(f"worker pool did not start ({exc}): rays traced in-process")
+                return None
+            self._finalizer = weakref.finalize(self, self._pool.shutdown, wait=False,
+                                               cancel_futures=True)
+        return self._pool
+
+    def _pool_failed(self, reason: str) -> None:
+        self.warnings.append(reason)
+        self.workers = 0
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+    def close(self) -> None:
+        """Stop the worker processes (the trees in this process stay usable)."""
+        self._closed = True
+        if self._finalizer is not None:
+            self._finalizer.detach()
+            self._finalizer = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> RayTracer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- rays ------------------------------------------------------------------------------------
+
+    def closest_hits(self, origins, directions, max_distance=np.inf, exclude_object: int = -1,
+                     test_break: Callable[[], bool] | None = None,
+                     progress: Callable[[float], None] | None = None) -> Hits | None:
+        """The nearest hit of each ray (origins, directions (N, 3) world) closer than
+        max_distance (scalar or (N,)), ignoring the triangles of `exclude_object`."""
+        origins, unit, limit, valid = _prepare_rays(origins, directions, max_distance)
+        n = len(origins)
+        triangle = np.full(n, -1, np.int64)
+        distance = np.full(n, np.inf)
+        traced = self._trace(True, valid, origins, unit, limit, exclude_object, test_break, progress)
+        if traced is None:
+            return None
+        triangle[valid], distance[valid] = traced
+        hit = triangle >= 0
+        position = np.zeros((n, 3))
+        position[hit] = origins[hit] + distance[hit, None] * unit[hit]
+        return Hits(hit, position, triangle, distance)
+
+    def occluded(self, origins, directions, max_distance, exclude_object: int = -1,
+                 test_break: Callable[[], bool] | None = None,
+                 progress: Callable[[float], None] | None = None) -> np.ndarray | None:
+        """Shadow rays: (N,) True where a triangle lies at 0 <= t < max_distance along the ray.
+
+        For the segment from a point to a light, pass its length minus a small epsilon, and
+        start it a little off the surface it leaves: a surface at either end is otherwise hit.
+        occluded_between does both with an epsilon relative to the scene's scale."""
+        origins, unit, limit, valid = _prepare_rays(origins, directions, max_distance)
+        blocked = np.zeros(len(origins), bool)
+        traced = self._trace(False, valid, origins, unit, limit, exclude_object, test_break, progress)
+        if traced is None:
+            return None
+        blocked[valid] = traced[0]
+        return blocked
+
+    def occluded_between(self, points_from, points_to, relative_epsilon: float = SEGMENT_EPSILON,
+                         exclude_object: int = -1, test_break: Callable[[], bool] | None = None,
+                         progress: Callable[[float], None] | None = None) -> np.ndarray | None:
+        """(N,) True where a triangle blocks the segment between two points (N, 3), such as a
+        virtual point light on a wall and a shaded point on the floor.
+
+        Each end is cut by relative_epsilon × the segment's length plus COORDINATE_SLACK × the
+        largest endpoint coordinate, so surfaces through the endpoints are not hit and the same
+        scene at any scale gives the same answers. Points closer than the two cuts together are
+        visible. A ray leaving a surface at a grazing angle stays within float error of it for
+        longer than the cut and may still hit it: such pairs carry a tiny cosine weight."""
+        a = np.asarray(points_from, np.float64).reshape(-1, 3)
+        b = np.asarray(points_to, np.float64).reshape(-1, 3)
+        if a.shape != b.shape:
+            raise ValueError(f"points_from {a.shape} and points_to {b.shape} differ")
+        with np.errstate(invalid="ignore", over="ignore"):
+            segment = b - a
+            length = _norm(segment)
+            magnitude = np.maximum(np.abs(a).max(axis=1, initial=0.0), np.abs(b).max(axis=1, initial=0.0))
+            cut = relative_epsilon * length + COORDINATE_SLACK * magnitude
+            unit = segment / np.where(length > 0, length, 1.0)[:, None]
+            start = a + cut[:, None] * unit
+            limit = length - 2.0 * cut
+        return self.occluded(start, unit, limit, exclude_object, test_break, progress)
+
+    def _trace(self, nearest: bool, valid, origins, unit, limit, exclude_object, test_break,
+               progress) -> tuple | None:
+        """Trace the valid rays in chunks: (scene triangle, distance) if nearest, else (blocked,);
+        None if cancelled."""
+        test_break = test_break or (lambda: False)
+        progress = progress or (lambda fraction: None)
+        # float32 is what the BVH computes in: converting here rounds exactly as BVHTree would,
+        # and halves what travels to the workers.
+        o32 = np.ascontiguousarray(origins[valid], np.float32)
+        d32 = np.ascontiguousarray(unit[valid], np.float32)
+        m32 = np.ascontiguousarray(np.minimum(limit[valid], FLOAT32_MAX), np.float32)
+        count = len(o32)
+        if nearest:
+            outputs = (np.full(count, -1, np.int64), np.full(count, np.inf))
+            local, remote = self._trees.cast, _worker_cast
+        else:
+            outputs = (np.zeros(count, bool),)
+            local, remote = self._trees.blocked, _worker_blocked
+
+        def store(s, e, result):
+            for out, part in zip(outputs, result if nearest else (result,)):
+                out[s:e] = part
+
+        if test_break():
+            return None
+        if count == 0 or self.triangle_count == 0:
+            progress(1.0)
+            return outputs
+        exclude = self._trees.key(exclude_object)
+        chunks = deque((s, min(s + self.chunk_rays, count)) for s in range(0, count, self.chunk_rays))
+        done = 0
+        pool = self._pool_for(count)
+        if pool is not None:
+            pending = {}
+            # Two tasks a worker: one to trace while the next is queued.
+            window = 2 * self.workers
+            try:
+                while chunks or pending:
+                    while chunks and len(pending) < window:
+                        s, e = chunks.popleft()
+                        pending[pool.submit(remote, exclude, o32[s:e], d32[s:e], m32[s:e])] = (s, e)
+                    finished, _ = wait(pending, timeout=CANCEL_POLL_S, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        s, e = pending.pop(future)
+                        store(s, e, future.result())
+                        done += e - s
+                    if finished:
+                        progress(done / count)
+                    if test_break():
+                        # Queued tasks are dropped; the ones running finish in the background
+                        # (one chunk each) and their results are discarded.
+                        for future in pending:
+                            future.cancel()
+                        return None
+            except (BrokenProcessPool, OSError) as exc:   # OSError: fork itself failed
+                self._pool_failed(f"worker pool broke ({exc}): rays traced in-process")
+                chunks.extend(pending.values())
+        while chunks:
+            s, e = chunks.popleft()
+            store(s, e, local(exclude, o32[s:e], d32[s:e], m32[s:e]))
+            done += e - s
+            progress(done / count)
+            if chunks and test_break():
+                return None
+        return outputs
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Row lengths without overflow for huge components (inf or NaN rows give inf or NaN)."""
+    scale = np.abs(v).max(axis=1, initial=0.0)
+    safe = np.where((scale > 0) & np.isfinite(scale), scale, 1.0)
+    return scale * np.sqrt(np.sum((v / safe[:, None]) ** 2, axis=1))
+
+
+def _prepare_rays(origins, directions, max_distance):
+    """float64 origins, unit directions, max distances and which rays can hit anything."""
+    origins = np.asarray(origins, np.float64).reshape(-1, 3)
+    directions = np.asarray(directions, np.float64).reshape(-1, 3)
+    if origins.shape != directions.shape:
+        raise ValueError(f"origins {origins.shape} and directions {directions.shape} differ")
+    n = len(origins)
+    limit = np.broadcast_to(np.asarray(max_distance, np.float64), (n,)) if n else np.zeros(0)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        length = _norm(directions)
+        unit = directions / np.where(length > 0, length, 1.0)[:, None]
+        valid = (np.isfinite(origins).all(axis=1) & (np.abs(origins).max(axis=1, initial=0.0) < FLOAT32_MAX)
+                 & (length > 0) & np.isfinite(unit).all(axis=1) & (limit > 0))
+    return origins, unit, limit, valid
