@@ -7,48 +7,24 @@ use the same shading, lights, shadows and capture round; only where the ray is f
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..core.cubemap import oct_encode
 from ..core.reflections import shaded_radiance
 from ..core.world import world_radiance
 from ..scene import Scene
-
-
-@dataclass
-class Hits:
-    hit: np.ndarray          # (N,) bool
-    position: np.ndarray     # (N, 3) world, where hit
-    triangle: np.ndarray     # (N,) scene triangle index, -1 for a miss
-    distance: np.ndarray     # (N,) ray parameter, inf for a miss
+from .raytrace import Hits, RayTracer, build_tree
 
 
 def scene_bvh(scene: Scene, exclude_object: int = -1):
     """A BVHTree of the scene's triangles without one object, and the scene index of each."""
-    from mathutils.bvhtree import BVHTree
-    keep = np.flatnonzero(scene.object_index != exclude_object)
-    vertices = scene.positions[keep].reshape(-1, 3).astype(np.float64)
-    polygons = np.arange(vertices.shape[0]).reshape(-1, 3)
-    tree = BVHTree.FromPolygons(vertices.tolist(), polygons.tolist(), all_triangles=True, epsilon=0.0)
-    return tree, keep
+    return build_tree(scene.positions, scene.object_index, exclude_object)
 
 
 def trace(scene: Scene, origins: np.ndarray, directions: np.ndarray, exclude_object: int = -1) -> Hits:
     """Nearest hits of rays (origins and unit directions (N, 3), world) with the scene."""
-    from mathutils import Vector
-    tree, keep = scene_bvh(scene, exclude_object)
-    n = len(origins)
-    hit = np.zeros(n, bool)
-    position = np.zeros((n, 3))
-    triangle = np.full(n, -1, np.int64)
-    distance = np.full(n, np.inf)
-    for i, (o, d) in enumerate(zip(origins.tolist(), directions.tolist())):
-        location, _, index, t = tree.ray_cast(Vector(o), Vector(d))
-        if location is not None:
-            hit[i], position[i], triangle[i], distance[i] = True, location, keep[index], t
-    return Hits(hit, position, triangle, distance)
+    with RayTracer(scene) as tracer:
+        return tracer.closest_hits(origins, directions, exclude_object=exclude_object)
 
 
 def _barycentric(tri: np.ndarray, p: np.ndarray) -> np.ndarray:
