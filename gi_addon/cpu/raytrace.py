@@ -69,6 +69,95 @@ def build_tree(positions: np.ndarray, object_index: np.ndarray, exclude_object: 
     return tree, keep
 
 
+# --- rays, a chunk at a time -----------------------------------------------------------------------
+# Whoever traces a chunk (this process or a worker) also prepares its rays from the caller's
+# float64 arrays: numpy is elementwise, so the answers do not depend on where chunks begin, and
+# the preparation runs in parallel too.
+
+def _lengths(v: np.ndarray) -> np.ndarray:
+    """Lengths of the rows of (N, 3): NaN where a component is NaN, inf where one is inf."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    squared = x * x + y * y + z * z
+    length = np.sqrt(squared)
+    # Squares overflow above 1e154 and underflow below 1e-154: those few rows are scaled first.
+    # (Component by component: numpy's row reductions over 3 columns cost several times more.)
+    rescale = ~((squared > 1e-300) & (squared < 1e300))
+    if rescale.any():
+        w = v[rescale]
+        scale = np.abs(w).max(axis=1)
+        safe = np.where((scale > 0) & np.isfinite(scale), scale, 1.0)
+        length[rescale] = scale * np.sqrt(np.sum((w / safe[:, None]) ** 2, axis=1))
+    return length
+
+
+def _in_float32_range(p: np.ndarray) -> np.ndarray:
+    """(N,) whether every component of the rows of (N, 3) is finite in float32 (NaN is not)."""
+    inside = np.abs(p) < FLOAT32_MAX
+    return inside[:, 0] & inside[:, 1] & inside[:, 2]
+
+
+def _prepare_rays(origins, directions, max_distance):
+    """Unit directions, max distances and which rays can hit anything (see RayTracer)."""
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        length = _lengths(directions)
+        unit = directions / length[:, None]
+        limit = np.broadcast_to(np.asarray(max_distance, np.float64), (len(origins),))
+        valid = _in_float32_range(origins) & (length > 0) & (length < np.inf) & (limit > 0)
+    return unit, limit, valid
+
+
+def _segment_rays(points_from, points_to, relative_epsilon):
+    """The rays occluded_between traces: start, unit direction, max distance, and validity."""
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        segment = points_to - points_from
+        length = _lengths(segment)
+        largest = np.maximum(np.abs(points_from), np.abs(points_to))
+        magnitude = np.maximum(np.maximum(largest[:, 0], largest[:, 1]), largest[:, 2])
+        cut = relative_epsilon * length + COORDINATE_SLACK * magnitude
+        unit = segment / length[:, None]
+        start = points_from + cut[:, None] * unit
+        limit = length - 2.0 * cut
+        valid = _in_float32_range(start) & (length < np.inf) & (limit > 0)
+    return start, unit, limit, valid
+
+
+def _float32_rays(valid, origins, unit, limit):
+    """The valid rays as contiguous float32, what the BVH computes in: converting here rounds
+    exactly as BVHTree would."""
+    if not valid.all():
+        origins, unit, limit = origins[valid], unit[valid], limit[valid]
+    return (origins.astype(np.float32), unit.astype(np.float32),
+            np.minimum(limit, FLOAT32_MAX).astype(np.float32))
+
+
+def _nearest_chunk(trees, exclude_object, origins, directions, max_distance):
+    unit, limit, valid = _prepare_rays(origins, directions, max_distance)
+    triangle = np.full(len(origins), -1, np.int64)
+    distance = np.full(len(origins), np.inf)
+    triangle[valid], distance[valid] = trees.cast(exclude_object, *_float32_rays(valid, origins, unit, limit))
+    hit = triangle >= 0
+    with np.errstate(invalid="ignore"):       # unit is NaN on rays that were not traced
+        position = np.where(hit[:, None], origins + np.where(hit, distance, 0.0)[:, None] * unit, 0.0)
+    return triangle, distance, position
+
+
+def _occluded_chunk(trees, exclude_object, origins, directions, max_distance):
+    unit, limit, valid = _prepare_rays(origins, directions, max_distance)
+    blocked = np.zeros(len(origins), bool)
+    blocked[valid] = trees.blocked(exclude_object, *_float32_rays(valid, origins, unit, limit))
+    return (blocked,)
+
+
+def _between_chunk(trees, exclude_object, points_from, points_to, relative_epsilon):
+    start, unit, limit, valid = _segment_rays(points_from, points_to, relative_epsilon)
+    blocked = np.zeros(len(start), bool)
+    blocked[valid] = trees.blocked(exclude_object, *_float32_rays(valid, start, unit, limit))
+    return (blocked,)
+
+
+_CHUNK_TASKS = {"nearest": _nearest_chunk, "occluded": _occluded_chunk, "between": _between_chunk}
+
+
 class _Trees:
     """The scene's trees, built on first use for each excluded object and kept."""
 
@@ -138,12 +227,8 @@ def _worker_start(positions: np.ndarray, object_index: np.ndarray) -> None:
     _worker_trees = _Trees(positions, object_index)
 
 
-def _worker_cast(exclude_object, origins, directions, max_distance):
-    return _worker_trees.cast(exclude_object, origins, directions, max_distance)
-
-
-def _worker_blocked(exclude_object, origins, directions, max_distance):
-    return _worker_trees.blocked(exclude_object, origins, directions, max_distance)
+def _worker_chunk(task: str, exclude_object: int, *args):
+    return _CHUNK_TASKS[task](_worker_trees, exclude_object, *args)
 
 
 class RayTracer:
@@ -254,18 +339,14 @@ class RayTracer:
                      progress: Callable[[float], None] | None = None) -> Hits | None:
         """The nearest hit of each ray (origins, directions (N, 3) world) closer than
         max_distance (scalar or (N,)), ignoring the triangles of `exclude_object`."""
-        origins, unit, limit, valid = _prepare_rays(origins, directions, max_distance)
+        origins, directions, max_distance = _rays_in(origins, directions, max_distance)
         n = len(origins)
-        triangle = np.full(n, -1, np.int64)
-        distance = np.full(n, np.inf)
-        traced = self._trace(True, valid, origins, unit, limit, exclude_object, test_break, progress)
-        if traced is None:
+        outputs = (np.full(n, -1, np.int64), np.full(n, np.inf), np.zeros((n, 3)))
+        if self._run("nearest", outputs, exclude_object, (origins, directions, max_distance),
+                     test_break, progress) is None:
             return None
-        triangle[valid], distance[valid] = traced
-        hit = triangle >= 0
-        position = np.zeros((n, 3))
-        position[hit] = origins[hit] + distance[hit, None] * unit[hit]
-        return Hits(hit, position, triangle, distance)
+        triangle, distance, position = outputs
+        return Hits(triangle >= 0, position, triangle, distance)
 
     def occluded(self, origins, directions, max_distance, exclude_object: int = -1,
                  test_break: Callable[[], bool] | None = None,
@@ -275,13 +356,12 @@ class RayTracer:
         For the segment from a point to a light, pass its length minus a small epsilon, and
         start it a little off the surface it leaves: a surface at either end is otherwise hit.
         occluded_between does both with an epsilon relative to the scene's scale."""
-        origins, unit, limit, valid = _prepare_rays(origins, directions, max_distance)
-        blocked = np.zeros(len(origins), bool)
-        traced = self._trace(False, valid, origins, unit, limit, exclude_object, test_break, progress)
-        if traced is None:
+        origins, directions, max_distance = _rays_in(origins, directions, max_distance)
+        outputs = (np.zeros(len(origins), bool),)
+        if self._run("occluded", outputs, exclude_object, (origins, directions, max_distance),
+                     test_break, progress) is None:
             return None
-        blocked[valid] = traced[0]
-        return blocked
+        return outputs[0]
 
     def occluded_between(self, points_from, points_to, relative_epsilon: float = SEGMENT_EPSILON,
                          exclude_object: int = -1, test_break: Callable[[], bool] | None = None,
@@ -298,45 +378,33 @@ class RayTracer:
         b = np.asarray(points_to, np.float64).reshape(-1, 3)
         if a.shape != b.shape:
             raise ValueError(f"points_from {a.shape} and points_to {b.shape} differ")
-        with np.errstate(invalid="ignore", over="ignore"):
-            segment = b - a
-            length = _norm(segment)
-            magnitude = np.maximum(np.abs(a).max(axis=1, initial=0.0), np.abs(b).max(axis=1, initial=0.0))
-            cut = relative_epsilon * length + COORDINATE_SLACK * magnitude
-            unit = segment / np.where(length > 0, length, 1.0)[:, None]
-            start = a + cut[:, None] * unit
-            limit = length - 2.0 * cut
-        return self.occluded(start, unit, limit, exclude_object, test_break, progress)
+        outputs = (np.zeros(len(a), bool),)
+        if self._run("between", outputs, exclude_object, (a, b, float(relative_epsilon)),
+                     test_break, progress) is None:
+            return None
+        return outputs[0]
 
-    def _trace(self, nearest: bool, valid, origins, unit, limit, exclude_object, test_break,
-               progress) -> tuple | None:
-        """Trace the valid rays in chunks: (scene triangle, distance) if nearest, else (blocked,);
-        None if cancelled."""
+    def _run(self, task: str, outputs: tuple, exclude_object: int, args: tuple, test_break,
+             progress) -> tuple | None:
+        """Trace a call's rays in chunks into `outputs` (filled with the answers for misses);
+        args: per-ray arrays, sliced per chunk, and scalars, passed whole. None if cancelled."""
         test_break = test_break or (lambda: False)
         progress = progress or (lambda fraction: None)
-        # float32 is what the BVH computes in: converting here rounds exactly as BVHTree would,
-        # and halves what travels to the workers.
-        o32 = np.ascontiguousarray(origins[valid], np.float32)
-        d32 = np.ascontiguousarray(unit[valid], np.float32)
-        m32 = np.ascontiguousarray(np.minimum(limit[valid], FLOAT32_MAX), np.float32)
-        count = len(o32)
-        if nearest:
-            outputs = (np.full(count, -1, np.int64), np.full(count, np.inf))
-            local, remote = self._trees.cast, _worker_cast
-        else:
-            outputs = (np.zeros(count, bool),)
-            local, remote = self._trees.blocked, _worker_blocked
-
-        def store(s, e, result):
-            for out, part in zip(outputs, result if nearest else (result,)):
-                out[s:e] = part
-
+        count = len(outputs[0])
         if test_break():
             return None
         if count == 0 or self.triangle_count == 0:
             progress(1.0)
             return outputs
         exclude = self._trees.key(exclude_object)
+
+        def chunk_args(s, e):
+            return tuple(a[s:e] if isinstance(a, np.ndarray) and a.ndim else a for a in args)
+
+        def store(s, e, result):
+            for out, part in zip(outputs, result):
+                out[s:e] = part
+
         chunks = deque((s, min(s + self.chunk_rays, count)) for s in range(0, count, self.chunk_rays))
         done = 0
         pool = self._pool_for(count)
@@ -348,7 +416,7 @@ class RayTracer:
                 while chunks or pending:
                     while chunks and len(pending) < window:
                         s, e = chunks.popleft()
-                        pending[pool.submit(remote, exclude, o32[s:e], d32[s:e], m32[s:e])] = (s, e)
+                        pending[pool.submit(_worker_chunk, task, exclude, *chunk_args(s, e))] = (s, e)
                     finished, _ = wait(pending, timeout=CANCEL_POLL_S, return_when=FIRST_COMPLETED)
                     for future in finished:
                         s, e = pending.pop(future)
@@ -365,9 +433,10 @@ class RayTracer:
             except (BrokenProcessPool, OSError) as exc:   # OSError: fork itself failed
                 self._pool_failed(f"worker pool broke ({exc}): rays traced in-process")
                 chunks.extend(pending.values())
+        run_chunk = _CHUNK_TASKS[task]
         while chunks:
             s, e = chunks.popleft()
-            store(s, e, local(exclude, o32[s:e], d32[s:e], m32[s:e]))
+            store(s, e, run_chunk(self._trees, exclude, *chunk_args(s, e)))
             done += e - s
             progress(done / count)
             if chunks and test_break():
@@ -375,24 +444,15 @@ class RayTracer:
         return outputs
 
 
-def _norm(v: np.ndarray) -> np.ndarray:
-    """Row lengths without overflow for huge components (inf or NaN rows give inf or NaN)."""
-    scale = np.abs(v).max(axis=1, initial=0.0)
-    safe = np.where((scale > 0) & np.isfinite(scale), scale, 1.0)
-    return scale * np.sqrt(np.sum((v / safe[:, None]) ** 2, axis=1))
-
-
-def _prepare_rays(origins, directions, max_distance):
-    """float64 origins, unit directions, max distances and which rays can hit anything."""
+def _rays_in(origins, directions, max_distance):
+    """The caller's rays as float64 (N, 3) arrays, and max_distance as a float or an (N,) array."""
     origins = np.asarray(origins, np.float64).reshape(-1, 3)
     directions = np.asarray(directions, np.float64).reshape(-1, 3)
     if origins.shape != directions.shape:
         raise ValueError(f"origins {origins.shape} and directions {directions.shape} differ")
-    n = len(origins)
-    limit = np.broadcast_to(np.asarray(max_distance, np.float64), (n,)) if n else np.zeros(0)
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        length = _norm(directions)
-        unit = directions / np.where(length > 0, length, 1.0)[:, None]
-        valid = (np.isfinite(origins).all(axis=1) & (np.abs(origins).max(axis=1, initial=0.0) < FLOAT32_MAX)
-                 & (length > 0) & np.isfinite(unit).all(axis=1) & (limit > 0))
-    return origins, unit, limit, valid
+    if np.ndim(max_distance) == 0:
+        return origins, directions, float(max_distance)
+    max_distance = np.asarray(max_distance, np.float64).reshape(-1)
+    if max_distance.shape != (len(origins),):
+        raise ValueError(f"max_distance {max_distance.shape} does not match {len(origins)} rays")
+    return origins, directions, max_distance
