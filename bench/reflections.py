@@ -90,7 +90,7 @@ def vs_exact(m, image) -> tuple[float, float]:
 
 
 def by_object(scene, m, image) -> dict:
-    ids = np.rint(m.samples["ids"][..., 3]).astype(int) - 1
+    ids = np.rint(m.samples["g_geometric"][..., 3]).astype(int) - 1
     out = {}
     for i, obj in enumerate(scene.objects):
         sel = m.mask & (ids == i)

@@ -8,6 +8,7 @@ error into a report and a cancelled result, so a failed render never looks like 
 from __future__ import annotations
 
 import os
+import time
 import traceback
 
 import bpy
@@ -15,6 +16,7 @@ import numpy as np
 
 from . import pipeline
 from .export.camera import UnsupportedCameraError, render_size
+from .render_passes import RENDER_PASSES
 from .export.depsgraph import export_scene
 from .export.mesh import MeshCache
 
@@ -50,12 +52,9 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
     def update_render_passes(self, scene=None, renderlayer=None):
         if scene is None or renderlayer is None:
             return
-        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
-        for name, enabled in _enabled_passes(renderlayer).items():
-            if enabled:
-                count, chans = pipeline.PASS_CHANNELS[name]
-                kind = 'VALUE' if count == 1 else ('VECTOR' if name == "Normal" else 'COLOR')
-                self.register_pass(scene, renderlayer, name, count, chans, kind)
+        for p in RENDER_PASSES:
+            if p.view_layer_property is None or getattr(renderlayer, p.view_layer_property):
+                self.register_pass(scene, renderlayer, p.name, len(p.channels), p.channels, p.kind)
 
     def render(self, depsgraph):
         global last_render
@@ -87,9 +86,12 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                                          _CAPTURE_CACHE)
             if frame is None:
                 return self._cancel(width, height)
+            start = time.perf_counter()
             self._write_result(frame, width, height, scene)
+            frame.timings["write"] = time.perf_counter() - start
             last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
                            "plan": frame.plan, "warnings": frame.warnings + engine_warnings}
+            self.update_stats("Localized GI", stage_summary(frame.timings))
             self.update_progress(1.0)
         except Exception as exc:  # render() would swallow it and save an empty image
             user_error = isinstance(exc, (pipeline.RenderError, UnsupportedCameraError))
@@ -121,7 +123,8 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         from gpu_extras.presets import draw_texture_2d
         from .core.planner import plan_captures
         from .core.quality import preset
-        from .gpu.renderer import FrameRenderer, View
+        from .gpu.gbuffer import View
+        from .gpu.renderer import FrameRenderer
         exported = getattr(self, "_view_scene", None)
         if exported is None:
             return
@@ -134,22 +137,19 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             if renderer is None:
                 quality = preset('preview').with_(fresnel_model=depsgraph.scene.gi_addon.fresnel_model)
                 renderer = FrameRenderer(exported, quality)
-                renderer.build_shadows()
                 targets = plan_captures(exported, quality)
-                if targets:
-                    rounds = pipeline.capture_rounds(renderer, targets, quality.reflection_bounces)
-                    renderer.set_captures(rounds[-1])
+                plan = pipeline.plan_frame(exported, quality, targets)
+                if not hasattr(self, "_view_captures"):
+                    self._view_captures = pipeline.CaptureCache()
+                pipeline.prepare_frame(renderer, exported, quality, plan, targets, self._view_captures)
                 self._view_renderer = renderer
             view_from_world = np.array(rv3d.view_matrix, np.float64)
             world_from_view = np.linalg.inv(view_from_world)
             view = View(np.array(rv3d.window_matrix, np.float64) @ view_from_world,
                         world_from_view[:3, 3].copy(), -world_from_view[:3, 2],
                         width, height, not rv3d.is_perspective)
-            samples = renderer.render_view(view)
-            passes = pipeline.compose_passes(samples, 1, pipeline.RenderSettings(width, height, 0.5))
-            rgba = np.ascontiguousarray(passes["Combined"], np.float32)
-            texture = gpu.types.GPUTexture((width, height), format='RGBA16F',
-                                           data=gpu.types.Buffer('FLOAT', rgba.size, rgba.ravel()))
+            # One sample a pixel: the composed radiance is the image (no filter to apply).
+            texture = renderer.render_view(view).textures["combined"]
         except Exception as exc:
             self.report({'ERROR'}, f"Localized GI viewport: {exc}")
             return
@@ -178,31 +178,19 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         self.end_result(result)
 
 
-def _enabled_passes(view_layer) -> dict[str, bool]:
-    return {
-        "Depth": view_layer.use_pass_z,
-        "Normal": view_layer.use_pass_normal,
-        "Object Index": view_layer.use_pass_object_index,
-        "Diffuse Direct": view_layer.use_pass_diffuse_direct,
-        "Diffuse Color": view_layer.use_pass_diffuse_color,
-        "Glossy Direct": view_layer.use_pass_glossy_direct,
-        "Glossy Color": view_layer.use_pass_glossy_color,
-        "Emission": view_layer.use_pass_emit,
-        "Environment": view_layer.use_pass_environment,
-    }
-
-
 def enable_all_passes(view_layer) -> None:
     """Turn on every pass this engine writes (the CLI does this in memory, never saved)."""
-    view_layer.use_pass_z = True
-    view_layer.use_pass_normal = True
-    view_layer.use_pass_object_index = True
-    view_layer.use_pass_diffuse_direct = True
-    view_layer.use_pass_diffuse_color = True
-    view_layer.use_pass_glossy_direct = True
-    view_layer.use_pass_glossy_color = True
-    view_layer.use_pass_emit = True
-    view_layer.use_pass_environment = True
+    for p in RENDER_PASSES:
+        if p.view_layer_property is not None:
+            setattr(view_layer, p.view_layer_property, True)
+
+
+STAGES = ("upload", "shadows", "captures", "shading", "film", "write")
+
+
+def stage_summary(timings: dict) -> str:
+    """'upload 0.01 s · shadows 0.20 s · …' for the stages a frame ran, in order."""
+    return " · ".join(f"{name} {timings[name]:.2f} s" for name in STAGES if name in timings)
 
 
 classes = (LocalizedGIEngine,)

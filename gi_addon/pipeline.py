@@ -1,11 +1,10 @@
 """One frame from an exported Scene to Cycles-named render passes (no bpy here).
 
-export ─► plan ─► FrameRenderer (GPU: shadows, cube captures in rounds, camera view) ─► film
-(filter) ─► passes. Captures are kept between frames and reused while nothing they depend on
-changed (core/planner.capture_key).
-The passes follow Cycles' names and meanings: light passes hold light without the surface
-colour, Color passes hold the colour, and Combined = Diffuse Direct × Diffuse Color +
-Glossy Direct × Glossy Color + Emission + Environment (no indirect light yet).
+export ─► plan ─► FrameRenderer steps (GPU): shadows ─► capture rounds ─► set captures ─►
+camera view ─► film ─► passes (the pass table, gi_addon/render_passes.py). `prepare_frame` runs
+the steps every view of a frame needs (shadows, captures) once, for the final render, the
+viewport, the tests and the benchmarks alike; captures are kept between frames and reused while
+nothing they depend on changed (core/planner.capture_key).
 """
 from __future__ import annotations
 
@@ -14,26 +13,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .core import film
-from .core.planner import capture_key, plan_captures
+from .core.planner import capture_key, plan_captures, world_light_share, world_shadow_samples
 from .core.quality import Quality
+from .render_passes import BACKGROUND_DEPTH, RENDER_PASSES  # noqa: F401  (re-exported)
 from .scene import Scene
 
-PASS_CHANNELS = {  # Blender pass name: (channel count, channel ids)
-    "Combined": (4, "RGBA"),
-    "Depth": (1, "Z"),
-    "Object Index": (1, "X"),
-    "Normal": (3, "XYZ"),
-    "Diffuse Direct": (3, "RGB"),
-    "Diffuse Color": (3, "RGB"),
-    "Glossy Direct": (3, "RGB"),
-    "Glossy Color": (3, "RGB"),
-    "Emission": (3, "RGB"),
-    "Environment": (3, "RGB"),
-}
-BACKGROUND_DEPTH = 1.0e10        # what Cycles writes to Depth where a pixel sees the world
-BYTES_PER_SAMPLE = 16 * 16       # GPU buffers per shading sample (RGBA32F targets + read-back)
-BYTES_PER_PIXEL = 4 * 32 * 2     # film buffers and render result per output pixel
+# GPU memory per shading sample: 4 G-buffer targets, 12 shading buffers (RGBA32F).
+BYTES_PER_SAMPLE = 16 * 16
+# Per output pixel: the film's filtered textures and read-backs, and Blender's render result.
+BYTES_PER_PIXEL = 4 * 32 * 2
 MAX_ATLAS_WIDTH = 16384          # widest texture OpenGL 4.5 drivers commonly allow (llvmpipe's limit)
 
 
@@ -72,9 +60,9 @@ def memory_estimate(settings: RenderSettings, quality: Quality) -> int:
     """Bytes the frame will need at least, to refuse a render before allocating anything."""
     samples = settings.width * settings.height * quality.supersampling ** 2
     shadows = quality.shadow_resolution ** 2 * 4 * 6 * max(quality.light_samples, quality.world_samples)
-    # A capture renders one face at a time and keeps each round's atlases (RGBA32F).
-    faces = quality.cube_resolution ** 2
-    captures = (faces * BYTES_PER_SAMPLE + 2 * 6 * faces * 16) if quality.reflection_bounces else 0
+    # A capture shades its six faces at once and keeps each round's atlases (RGBA32F).
+    faces = 6 * quality.cube_resolution ** 2
+    captures = (faces * BYTES_PER_SAMPLE + 2 * faces * 16) if quality.reflection_bounces else 0
     return samples * BYTES_PER_SAMPLE + settings.width * settings.height * BYTES_PER_PIXEL + shadows + captures
 
 
@@ -119,14 +107,17 @@ def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
             "materials": len(scene.materials), "lights": len(emitters),
             "shadow_maps": shadow_maps,
             "world_light": world_light,
-            "world_shadow_maps": quality.world_samples if (world_light and quality.shadows) else 0,
+            "world_share": round(world_light_share(scene), 4) if world_light else 0.0,
+            "world_shadow_maps": world_shadow_samples(scene, quality),
             "reflections": [{"object": t.name, "reference_point": list(t.origin),
                              "resolution": t.resolution} for t in targets],
+            "capture_shadows": {"light_samples": quality.capture_light_samples or quality.light_samples,
+                                "world_samples": quality.capture_world_samples or quality.world_samples},
             "quality": quality.as_dict()}
 
 
 def camera_view(scene: Scene, ss: int):
-    from .gpu.renderer import View
+    from .gpu.gbuffer import View
     cam = scene.camera
     world_from_camera = np.asarray(cam.world_from_camera, dtype=np.float64)
     view_from_world = np.linalg.inv(world_from_camera)
@@ -139,7 +130,7 @@ def camera_view(scene: Scene, ss: int):
 def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dict] | None:
     """Distance cube maps in rounds: round k is captured seeing round k−1's mirrors. Rounds stop
     early once no capture shows another captured object (more would change nothing).
-    Returns the rounds (object index -> CubeCapture), None if cancelled."""
+    Returns the rounds (object index -> GPUCapture), None if cancelled."""
     test_break = test_break or (lambda: False)
     rounds, current = [], {}
     indices = {t.object_index for t in targets}
@@ -156,27 +147,22 @@ def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dic
     return rounds
 
 
-def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
-                 test_break=None, progress=None, captures: CaptureCache | None = None,
-                 ) -> FrameResult | None:
-    """Render one frame; must run inside a GPU context. None if cancelled.
-
-    captures: a cache kept between frames (animation), so unchanged cube maps are reused."""
-    from .gpu.renderer import FrameRenderer
+def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
+                  captures: CaptureCache | None = None, test_break=None, progress=None,
+                  timings: dict | None = None) -> list[dict] | None:
+    """The steps every view of a frame needs, in order: shadow maps, then the capture rounds (or
+    the cached ones), then the last round set for the mirror pass. Returns the rounds ([] without
+    mirrors), None if cancelled. Fills `timings` (seconds) and the plan's capture entries."""
     test_break = test_break or (lambda: False)
     progress = progress or (lambda fraction, stage: None)
-    timings = {}
-    t0 = time.perf_counter()
-    targets = plan_captures(scene, quality)
-    plan = plan_frame(scene, quality, targets)
-    renderer = FrameRenderer(scene, quality, test_break)
-    timings["upload"] = time.perf_counter() - t0
+    timings = timings if timings is not None else {}
     progress(0.1, "Shadow maps")
     t = time.perf_counter()
-    renderer.build_shadows()
+    renderer.build_shadows(plan["world_shadow_maps"])
     timings["shadows"] = time.perf_counter() - t
     if test_break():
         return None
+    rounds: list[dict] = []
     if targets:
         progress(0.3, "Reflection captures")
         t = time.perf_counter()
@@ -196,63 +182,38 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
         timings["captures"] = time.perf_counter() - t
         if test_break():
             return None
+    return rounds
+
+
+def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
+                 test_break=None, progress=None, captures: CaptureCache | None = None,
+                 ) -> FrameResult | None:
+    """Render one frame; must run inside a GPU context. None if cancelled.
+
+    captures: a cache kept between frames (animation), so unchanged cube maps are reused."""
+    from .gpu.renderer import FrameRenderer
+    test_break = test_break or (lambda: False)
+    progress = progress or (lambda fraction, stage: None)
+    timings = {}
+    t0 = time.perf_counter()
+    targets = plan_captures(scene, quality)
+    plan = plan_frame(scene, quality, targets)
+    renderer = FrameRenderer(scene, quality, test_break)
+    timings["upload"] = time.perf_counter() - t0
+    if prepare_frame(renderer, scene, quality, plan, targets, captures, test_break, progress,
+                     timings) is None:
+        return None
     progress(0.4, "Shading")
     t = time.perf_counter()
     ss = quality.supersampling
-    samples = renderer.render_view(camera_view(scene, ss))
+    shaded = renderer.render_view(camera_view(scene, ss), transparent=settings.film_transparent)
     timings["shading"] = time.perf_counter() - t
     if test_break():
         return None
     progress(0.8, "Film")
     t = time.perf_counter()
     pass_indices = np.array([o.pass_index for o in scene.objects] or [0], np.float32)
-    passes = compose_passes(samples, ss, settings, pass_indices)
+    passes = renderer.film(shaded, ss, settings.filter_width, pass_indices=pass_indices)
     timings["film"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return FrameResult(passes, timings, plan, list(scene.warnings))
-
-
-def compose_passes(samples: dict[str, np.ndarray], ss: int, settings: RenderSettings,
-                   pass_indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """Per-sample buffers to filtered pixel passes with Cycles' names and meanings.
-
-    pass_indices: each object's pass index, for Object Index (0 where none is given)."""
-    covered = samples["normal"][..., 3:4] > 0.5
-    diffuse_light = samples["diffuse_light"][..., :3]
-    diffuse_color = samples["diffuse_color"][..., :3]
-    glossy_radiance = samples["glossy_radiance"][..., :3]
-    glossy_color = samples["glossy_color"][..., :3]
-    emission = samples["emission"][..., :3]
-    environment = samples["environment"][..., :3]
-    glossy_light = np.divide(glossy_radiance, glossy_color, out=np.zeros_like(glossy_radiance),
-                             where=glossy_color > 1e-8)
-    combined = diffuse_light * diffuse_color + glossy_radiance + emission + environment
-    alpha = covered.astype(np.float32) if settings.film_transparent else np.ones_like(covered, np.float32)
-    if settings.film_transparent:
-        combined = combined - environment
-    normal = np.where(covered, samples["normal"][..., :3], 0.0)
-    width = settings.filter_width
-    stack = np.concatenate([combined, alpha, normal, diffuse_light, diffuse_color, glossy_light,
-                            glossy_color, emission, environment], axis=-1)
-    f = film.resolve(stack, ss, width)
-    depth = np.where(covered[..., 0], samples["position"][..., 3], BACKGROUND_DEPTH)
-    passes = {
-        "Combined": f[..., 0:4],
-        "Normal": f[..., 4:7],
-        "Diffuse Direct": f[..., 7:10],
-        "Diffuse Color": f[..., 10:13],
-        "Glossy Direct": f[..., 13:16],
-        "Glossy Color": f[..., 16:19],
-        "Emission": f[..., 19:22],
-        "Environment": f[..., 22:25],
-        "Depth": film.nearest_sample(depth[..., None], ss),
-    }
-    # Object Index: the pass index of the object at the pixel centre, 0 for the world (Cycles
-    # writes it from the first sample, unfiltered).
-    objects = np.rint(samples["ids"][..., 3]).astype(np.int64) - 1
-    if pass_indices is None:
-        pass_indices = np.zeros(max(int(objects.max(initial=-1)) + 1, 1), np.float32)
-    index = np.where(covered[..., 0] & (objects >= 0),
-                     pass_indices[np.clip(objects, 0, len(pass_indices) - 1)], 0.0)
-    passes["Object Index"] = film.nearest_sample(index[..., None], ss)
-    return {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in passes.items()}

@@ -16,6 +16,8 @@ FRESNEL_DIELECTRIC = 1  # Principled specular layer: param_a[0] is the IOR, weig
 FRESNEL_CONDUCTOR = 2   # Metallic BSDF, Physical Conductor: param_a = n (RGB), param_b = k (RGB).
 FRESNEL_F82 = 3         # Principled metallic / Metallic BSDF F82: param_a = F0, param_b = edge tint.
 
+MAX_LOBES = 2           # specular lobes a Material keeps (more are merged into these)
+
 
 @dataclass
 class SpecularLobe:
@@ -34,7 +36,7 @@ class Material:
     name: str
     diffuse_color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))  # albedo (3,)
     diffuse_texture: int = -1     # image index multiplying diffuse_color, -1 none
-    lobes: list[SpecularLobe] = field(default_factory=list)   # at most 2
+    lobes: list[SpecularLobe] = field(default_factory=list)   # at most MAX_LOBES
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))  # radiance, W/(m² sr) (3,)
     warnings: list[str] = field(default_factory=list)  # named approximations made while reading it
 

@@ -1,6 +1,7 @@
-/* Shared constants and the cube-atlas addressing (twin: gi_addon/core/cubemap.py).
+/* Maths every program shares, and the cube-atlas addressing (twin: gi_addon/core/cubemap.py).
  * A cube map is stored as an atlas of six square faces side by side, in the order
- * +X, -X, +Y, -Y, +Z, -Z, each oriented as OpenGL orients cube-map faces. */
+ * +X, -X, +Y, -Y, +Z, -Z, each oriented as OpenGL orients cube-map faces. Constants shared with
+ * Python come from the generated header in front of every program (gi_addon/gpu/shaders.py). */
 #define PI 3.14159265358979
 #define INV_PI 0.318309886183791
 
@@ -47,10 +48,11 @@ void orthonormal_basis(vec3 w, out vec3 t, out vec3 b)
   b = vec3(c, s + w.y * w.y * a, -w.y);
 }
 
-/* Equirectangular lookup direction -> uv, Blender's convention (twin: core/world.py). */
+/* Equirectangular lookup direction -> uv, Cycles' direction_to_equirectangular: +X looks at the
+ * image's centre, +Y a quarter to its left (twin: core/world.py). */
 vec2 equirect_uv(vec3 d)
 {
-  float u = (atan(d.y, -d.x) - PI) / (-2.0 * PI);
+  float u = (atan(d.y, d.x) - PI) / (-2.0 * PI);
   float v = 1.0 - acos(clamp(d.z / max(length(d), 1e-30), -1.0, 1.0)) / PI;
   return vec2(u, v);
 }
@@ -80,4 +82,10 @@ vec3 oct_decode(vec2 p)
 float luminance(vec3 c)
 {
   return dot(c, vec3(0.2126, 0.7152, 0.0722));
+}
+
+/* Texel of a one-texel-per-row table laid out TABLE_WIDTH wide (gpu/resources.py table_rows). */
+ivec2 table_texel(int index)
+{
+  return ivec2(index % TABLE_WIDTH, index / TABLE_WIDTH);
 }

@@ -1,8 +1,9 @@
-/* Direct light of one emitter at every pixel of a view: unoccluded irradiance (lights.glsl)
- * times the light's visible fraction from its shadow samples (visibility.glsl).
- * out_diffuse: irradiance / π (Cycles' Diffuse Direct, no colour); out_glossy: glossy radiance
- * with the lobes' colour, from the GGX lobes evaluated at a representative point on the light
- * with the lobe widened by the light's size (Karis 2013, named approximation). */
+/* Direct light of one emitter (pass_params.emitter) at every sample of a view: unoccluded irradiance
+ * (lights.glsl) times the light's visible fraction from its shadow samples (visibility.glsl).
+ * out_diffuse: irradiance / π (the light of Cycles' Diffuse Direct, before its colour);
+ * out_glossy: glossy radiance with the lobes' colour, from the GGX lobes evaluated at a
+ * representative point on the light with the lobe widened by the light's size (Karis 2013, a
+ * named approximation; twin: gi_addon/core/lights.py representative_direction). */
 
 /* Point on the emitter closest to the reflected ray x + t·r, and the light's angular radius. */
 vec3 representative_direction(Emitter e, vec3 x, vec3 r, out float size_over_dist)
@@ -55,9 +56,6 @@ vec3 representative_direction(Emitter e, vec3 x, vec3 r, out float size_over_dis
   return normalize(p);
 }
 
-/* Cycles treats a GGX lobe this sharp as a perfect mirror (bsdf_microfacet: α² ≤ 1e-7). */
-#define SINGULAR_ALPHA 3.2e-4
-
 /* Radiance seen along the ray x + t·r if it hits the emitter, else 0 (mirror lobes). */
 vec3 emitter_radiance_along(Emitter e, vec3 x, vec3 r)
 {
@@ -93,11 +91,11 @@ void main()
   if (!g.covered) {
     discard;
   }
-  Emitter e = emitter_fetch(light_table, light_index);
+  Emitter e = emitter_fetch(light_table, pass_params.emitter);
   vec3 irradiance = unoccluded_irradiance(e, g.x, g.n);
   vec2 acc = texelFetch(visibility, pixel, 0).rg;
   /* No shadow samples (shadows off): fully visible; no weight at all: below every sample's horizon. */
-  float visible = use_shadows == 0 ? 1.0 : (acc.y > 0.0 ? acc.x / acc.y : 0.0);
+  float visible = pass_params.use_shadows == 0 ? 1.0 : (acc.y > 0.0 ? acc.x / acc.y : 0.0);
   irradiance *= visible;
   out_diffuse = vec4(irradiance * INV_PI, 0.0);
 
@@ -108,7 +106,7 @@ void main()
     float size_over_dist;
     vec3 l = representative_direction(e, g.x, r, size_over_dist);
     for (int i = 0; i < count; i++) {
-      Lobe lobe = lobe_fetch(material_table, g.material, i);
+      Lobe lobe = lobe_fetch(g.material, i);
       lobe_apply_texture(lobe, g.uv);
       float alpha = lobe.roughness * lobe.roughness;
       if (alpha <= SINGULAR_ALPHA) {

@@ -1,20 +1,13 @@
 /* Mirror reflections of one captured object (twin: gi_addon/core/reflections.py).
  * The object's distance cube map (cube_map: radiance RGB, distance from the reference point in
  * A, SKY_DISTANCE where the world shows) is searched for the true hit of each pixel's reflection
- * ray x + R·d; the lobes sharp enough to see it (roughness up to the capture's threshold) add
- * their Fresnel-weighted radiance from it. Frame data: sample_point.xyz = reference point o;
- * sample_params = (face size, farthest stored distance, object, roughness threshold);
- * search = (method, MIN linear steps, MAX linear or iteration steps, secant steps). */
-#define METHOD_CLASSIC 0
-#define METHOD_PARALLAX 1
-#define METHOD_ITERATION 2
-#define METHOD_LINEAR_SECANT 3
-#define SKY_TEST 1.0e29
-#define MIN_START 1.0e-4
-#define HIT_TOLERANCE 0.1
-#define SKY_RHO 1.0e-20
+ * ray x + R·d; the lobes sharp enough to see it (roughness up to pass_params.roughness_limit) add
+ * their Fresnel-weighted radiance from it. What they find on a surface is light that scattered
+ * there first: Cycles' Glossy Indirect (out_indirect); the sky they see is Glossy Direct
+ * (out_direct). pass_params.origin = reference point o; pass_params.search = (method, MIN linear steps,
+ * MAX linear or iteration steps, secant steps). */
 
-int cube_size() { return int(sample_params.x + 0.5); }
+int cube_size() { return int(pass_params.face_size + 0.5); }
 
 float stored_distance(vec3 d)
 {
@@ -55,7 +48,7 @@ float secant(float lo_d, float lo_r, float hi_d, float hi_r)
 bool search_iteration(vec3 x, vec3 r, float rl, int steps, out vec3 dir)
 {
   if (rl >= SKY_TEST) {
-    rl = max(sample_params.y, 1e-30);
+    rl = max(pass_params.max_distance, 1e-30);
   }
   float d = max(rl - dot(x, r), 0.0);
   float lo_d = 0.0, lo_r = -1.0, hi_d = 0.0, hi_r = -1.0;
@@ -91,7 +84,7 @@ bool refine(vec3 x, vec3 r, float lo_d, float lo_r, float hi_d, float hi_r, int 
 bool search_linear_secant(vec3 x, vec3 r, int min_steps, int max_steps, int secant_steps, out vec3 dir)
 {
   float len = length(x);
-  float d_end = len + sample_params.y;
+  float d_end = len + pass_params.max_distance;
   float a = max(len, MIN_START * d_end);
   float along = len > 0.0 ? abs(dot(x, r)) / len : 1.0;
   int count = int(floor(float(max_steps) + float(min_steps - max_steps) * along + 0.5));
@@ -130,7 +123,7 @@ bool search_linear_secant(vec3 x, vec3 r, int min_steps, int max_steps, int seca
 /* Direction from o to look up the hit of the ray x + R·d (x relative to o); true for the sky. */
 bool mirror_search(vec3 x, vec3 r, out vec3 dir)
 {
-  int method = search_params.x;
+  int method = pass_params.search.x;
   float rl = stored_distance(r);
   if (method == METHOD_CLASSIC) {
     dir = r;
@@ -145,24 +138,24 @@ bool mirror_search(vec3 x, vec3 r, out vec3 dir)
     return stored_distance(dir) >= SKY_TEST;
   }
   if (method == METHOD_ITERATION) {
-    return search_iteration(x, r, rl, search_params.z, dir);
+    return search_iteration(x, r, rl, pass_params.search.z, dir);
   }
-  return search_linear_secant(x, r, search_params.y, search_params.z, search_params.w, dir);
+  return search_linear_secant(x, r, pass_params.search.y, pass_params.search.z, pass_params.search.w, dir);
 }
 
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
   Sample g = gbuffer_fetch(pixel);
-  if (!g.covered || g.object != int(sample_params.z + 0.5)) {
+  if (!g.covered || g.object != pass_params.object) {
     discard;
   }
   float nv = max(dot(g.n, g.v), 0.0);
   int count = lobe_count(g.material);
   vec3 reflectance = vec3(0.0);
   for (int i = 0; i < count; i++) {
-    Lobe lobe = lobe_fetch(material_table, g.material, i);
-    if (lobe.roughness <= sample_params.w) {
+    Lobe lobe = lobe_fetch(g.material, i);
+    if (lobe.roughness <= pass_params.roughness_limit) {
       lobe_apply_texture(lobe, g.uv);
       reflectance += lobe.weight * lobe_fresnel(lobe, nv);
     }
@@ -172,8 +165,7 @@ void main()
   }
   vec3 r = reflect(-g.v, g.n);
   vec3 dir;
-  bool sky = mirror_search(g.x - sample_point.xyz, r, dir);
-  vec3 radiance = sky ? world_radiance(r) : cube_radiance(dir);
-  out_diffuse = vec4(0.0);
-  out_glossy = vec4(reflectance * radiance, 0.0);
+  bool sky = mirror_search(g.x - pass_params.origin.xyz, r, dir);
+  out_direct = vec4(sky ? reflectance * world_radiance(r) : vec3(0.0), 0.0);
+  out_indirect = vec4(sky ? vec3(0.0) : reflectance * cube_radiance(dir), 0.0);
 }

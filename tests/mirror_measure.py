@@ -1,9 +1,10 @@
 """Measure the mirror searches on one exported scene (shared by tests and bench/reflections.py).
 
-Inside one GPU context: shadows, the distance cube maps in rounds, the camera's G-buffer, then
-for each search setting the mirror pass alone (GLSL, timed) and its numpy twin on the same cube
-maps, and the exact reflection of the same samples (BVHTree rays, hits shaded by the same GPU
-routine with the cube maps the last capture round saw). Mirror terms are Fresnel × radiance.
+Inside one GPU context: the frame's steps (pipeline.prepare_frame: shadows, the distance cube maps
+in rounds), the camera's G-buffer, then for each search setting the mirror pass alone (GLSL,
+timed) and its numpy twin on the same cube maps, and the exact reflection of the same samples
+(BVHTree rays, hits shaded by the same GPU routine with the cube maps the last capture round
+saw). Mirror terms are Fresnel × radiance (the mirror pass's Glossy Direct + Indirect).
 """
 from __future__ import annotations
 
@@ -75,9 +76,15 @@ def export_sample(name: str, width: int | None = None, height: int | None = None
     return export_scene(bpy.context.evaluated_depsgraph_get())
 
 
-def _unit_capture(c: refl.CubeCapture) -> refl.CubeCapture:
-    atlas = np.ones_like(c.atlas)
+def _unit_capture(c) -> refl.CubeCapture:
+    atlas = np.ones((c.size, 6 * c.size, 4), np.float32)
     return refl.CubeCapture(atlas, c.origin, c.object_index, 1.0)
+
+
+def mirror_term(buffers) -> np.ndarray:
+    """(h, w, 3) what the mirror pass added: the sky it found (Glossy Direct) and the surfaces
+    (Glossy Indirect), when it ran alone."""
+    return (buffers.read("glossy_direct") + buffers.read("glossy_indirect"))[..., :3]
 
 
 def measure(scene, quality: Quality, settings: list[Setting], exact: bool = True,
@@ -96,30 +103,31 @@ def _measure(scene, quality, settings, exact, capture_settings, repeats):
     if capture_settings is not None:
         q1 = _with(q1, capture_settings)
     renderer = FrameRenderer(scene, q1)
-    renderer.build_shadows()
     targets = plan_captures(scene, q1)
-    t = time.perf_counter()
-    rounds = pipeline.capture_rounds(renderer, targets, q1.reflection_bounces) or [{}]
+    plan = pipeline.plan_frame(scene, q1, targets)
+    timings = {}
+    rounds = pipeline.prepare_frame(renderer, scene, q1, plan, targets, timings=timings) or [{}]
     count = sum(len(r) for r in rounds)
-    capture_ms = 1e3 * (time.perf_counter() - t) / max(count, 1)
+    capture_ms = 1e3 * timings.get("captures", 0.0) / max(count, 1)
     final = rounds[-1]
-    renderer.set_captures(final)
     view = pipeline.camera_view(scene, 1)
-    samples = renderer.render_view(view)
-    ids = np.rint(samples["ids"][..., 3]).astype(int) - 1
-    covered = samples["normal"][..., 3] > 0.5
+    shaded = renderer.render_view(view)
+    samples = shaded.numpy()
+    ids = np.rint(samples["g_geometric"][..., 3]).astype(int) - 1
+    covered = samples["g_normal"][..., 3] > 0.5
 
     renderer.set_captures({obj: _unit_capture(c) for obj, c in final.items()})
     renderer.quality = _with(q1, Setting("classic"))
-    reflectance = renderer.render_view(view, passes={"mirrors"})["glossy_radiance"][..., :3]
+    reflectance = mirror_term(renderer.render_view(view, passes={"mirrors"}))
     mask = covered & np.isin(ids, list(final)) & (reflectance.max(axis=-1) > 0)
 
+    numpy_final = {obj: c.numpy() for obj, c in final.items()}
     m = Measurement(samples, mask, reflectance, np.zeros_like(reflectance), capture_ms=capture_ms,
-                    captures=list(final.values()), rounds=len(rounds))
+                    captures=list(numpy_final.values()), rounds=len(rounds))
     renderer.set_captures(final)
-    x = samples["position"][..., :3].astype(np.float64)
-    v = oct_decode(samples["uv"][..., 2:4])
-    n = samples["normal"][..., :3].astype(np.float64)
+    x = samples["g_position"][..., :3].astype(np.float64)
+    v = oct_decode(samples["g_uv"][..., 2:4])
+    n = samples["g_normal"][..., :3].astype(np.float64)
     r = 2.0 * np.sum(n * v, axis=-1, keepdims=True) * n - v
     r /= np.linalg.norm(r, axis=-1, keepdims=True)
     sky = lambda d: world_radiance(scene.world, scene.images, d)[..., :3]
@@ -128,12 +136,12 @@ def _measure(scene, quality, settings, exact, capture_settings, repeats):
         times = []
         for _ in range(repeats):
             t = time.perf_counter()
-            out = renderer.render_view(view, passes={"mirrors"})
+            out = mirror_term(renderer.render_view(view, passes={"mirrors"}))
             times.append(time.perf_counter() - t)
-        m.gpu[s.label] = out["glossy_radiance"][..., :3]
+        m.gpu[s.label] = out
         m.pass_ms[s.label] = 1e3 * min(times)
         twin = np.zeros_like(reflectance, dtype=np.float64)
-        for obj, c in final.items():
+        for obj, c in numpy_final.items():
             sel = mask & (ids == obj)
             twin[sel] = reflectance[sel] * refl.reflected_radiance(
                 c, x[sel] - c.origin, r[sel], s.method, sky, s.steps, s.secant_steps)

@@ -6,11 +6,10 @@ import pytest
 
 from gi_addon.core import brdf
 from gi_addon.gpu.evaluate import evaluate_glsl
-from gi_addon.gpu.shaders import load_glsl
+from gi_addon.gpu.shaders import library
 
 RNG = np.random.default_rng(3)
-LIBRARY = ("#define FRESNEL_MODEL 0\n" + load_glsl("common.glsl") + load_glsl("fresnel.glsl") +
-           load_glsl("brdf.glsl"))
+LIBRARY = library("common.glsl", "fresnel.glsl", "brdf.glsl", defines={"FRESNEL_MODEL": 0})
 
 
 def unit(v):

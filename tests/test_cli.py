@@ -11,8 +11,8 @@ import pytest
 
 from helpers import ROOT, SAMPLE_SCENES, file_state, run_python, without_egl_noise
 
-PASSES = ["Combined", "Depth", "Normal", "Object Index", "Diffuse Direct", "Diffuse Color", "Glossy Direct",
-          "Glossy Color", "Emission", "Environment"]
+PASSES = ["Combined", "Depth", "Normal", "Object Index", "Diffuse Direct", "Diffuse Indirect", "Diffuse Color",
+          "Glossy Direct", "Glossy Indirect", "Glossy Color", "Emission", "Environment"]
 CHANNELS = {"Combined": "RGBA", "Depth": "Z", "Normal": "XYZ", "Object Index": "X"}
 LIGHTS_POINT = os.path.join(SAMPLE_SCENES, "lights_point.blend")   # 320×240: 10 % is 32×24
 
@@ -53,8 +53,6 @@ scene.cycles.samples = 1
 scene.cycles.use_denoising = False
 scene.render.resolution_percentage = 10
 for layer in scene.view_layers:
-    for name in ("diffuse_indirect", "glossy_indirect", "object_index"):
-        setattr(layer, "use_pass_" + name, False)
     engine.enable_all_passes(layer)
 settings = scene.render.image_settings
 settings.media_type = "MULTI_LAYER_IMAGE"

@@ -7,10 +7,10 @@ import numpy as np
 from gi_addon.core import cubemap
 from gi_addon.core.reflections import atlas_texel
 from gi_addon.gpu.evaluate import evaluate_glsl
-from gi_addon.gpu.shaders import load_glsl
+from gi_addon.gpu.shaders import library
 
 RNG = np.random.default_rng(11)
-LIBRARY = load_glsl("common.glsl")
+LIBRARY = library("common.glsl")
 
 
 def directions(count=4000):

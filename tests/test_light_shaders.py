@@ -9,7 +9,7 @@ from gi_addon.core import cubemap, lights, world as worldmath
 from gi_addon.scene import Image, Light, World
 from gi_addon.gpu.context import run_in_gpu_context
 from gi_addon.gpu.evaluate import evaluate_glsl_in_context
-from gi_addon.gpu.shaders import load_glsl
+from gi_addon.gpu.shaders import library
 
 RNG = np.random.default_rng(7)
 
@@ -66,7 +66,7 @@ EMITTER_BODY = """
 
 @pytest.fixture(scope="module")
 def glsl_irradiance():
-    library = load_glsl("common.glsl") + load_glsl("lights.glsl")
+    source = library("common.glsl", "lights.glsl")
     x, n = receivers()
 
     def run():
@@ -75,11 +75,11 @@ def glsl_irradiance():
             e = lights.emitter_from_light(light)
             inputs = {"x": x, "n": n, **_emitter_inputs(e, len(x))}
             body = EMITTER_BODY + "  return vec4(unoccluded_irradiance(e, x, n), 0.0);"
-            out[name] = evaluate_glsl_in_context(library, body, inputs)[:, :3]
+            out[name] = evaluate_glsl_in_context(source, body, inputs)[:, :3]
         d = RNG.normal(size=(500, 3))
         uvf = evaluate_glsl_in_context(
-            library, "vec2 uv; int f = cube_face_uv(d, uv); return vec4(uv, float(f), 0.0);", {"d": d})
-        eq = evaluate_glsl_in_context(library, "vec4(equirect_uv(d), 0.0, 0.0)", {"d": d})
+            source, "vec2 uv; int f = cube_face_uv(d, uv); return vec4(uv, float(f), 0.0);", {"d": d})
+        eq = evaluate_glsl_in_context(source, "vec4(equirect_uv(d), 0.0, 0.0)", {"d": d})
         return out, (d, uvf, eq)
 
     result, extra = run_in_gpu_context(run)

@@ -12,6 +12,11 @@ import numpy as np
 
 from . import fresnel
 
+# Cycles treats a GGX lobe this sharp as a perfect mirror (bsdf_microfacet: α² ≤ 1e-7).
+SINGULAR_ALPHA = 3.2e-4
+# Rougher lobes are evaluated with at least this α, so D and G stay finite in float32.
+MIN_ALPHA = 1e-3
+
 
 def ggx_d(cos_h, alpha):
     a2 = np.asarray(alpha, np.float64) ** 2

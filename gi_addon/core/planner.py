@@ -94,8 +94,56 @@ def capture_key(scene: Scene, quality: Quality, targets: list[CaptureTarget]) ->
     for image in scene.images:
         h.update(np.ascontiguousarray(image.pixels).tobytes())
     h.update(repr((scene.materials, scene.lights, scene.world)).encode())
-    q = quality
-    h.update(repr((q.shadow_resolution, q.light_samples, q.sun_samples, q.world_samples, q.shadows,
-                   q.fresnel_model, q.reflection_bounces, q.reflection_method, q.search_steps,
-                   q.secant_steps, q.mirror_roughness, targets)).encode())
+    # Every knob but the camera's own sampling shapes what a capture holds.
+    knobs = {k: v for k, v in quality.as_dict().items() if k != "supersampling"}
+    h.update(repr((sorted(knobs.items()), targets)).encode())
     return h.hexdigest()
+
+
+MIN_WORLD_SAMPLES = 8   # world shadow directions however little light the world gives
+
+
+def world_light_share(scene: Scene) -> float:
+    """The world's share of the light at the scene's centre: E_world / (E_world + E_lights).
+
+    E_world = π × the world's mean luminance (exact for a uniform world); E_lights sums each
+    light's unoccluded irradiance luminance at the centre of the scene's bounds on a receiver
+    facing it. A rough measure of how much the world's shadows can matter in the image."""
+    from . import lights as lightmath, world as worldmath
+    if worldmath.is_black(scene.world):
+        return 0.0
+    luminance = np.array([0.2126, 0.7152, 0.0722])
+    dirs = lightmath.fibonacci_sphere(512)
+    e_world = np.pi * float(np.mean(worldmath.world_radiance(scene.world, scene.images, dirs) @ luminance))
+    lo, hi = scene.bounds()
+    centre = 0.5 * (lo + hi)[None, :]
+    e_lights = 0.0
+    for e in (lightmath.emitter_from_light(l) for l in scene.lights):
+        if e is None:
+            continue
+        facing = -e.direction if e.kind == lightmath.KIND_DISTANT else e.position - centre[0]
+        norm = np.linalg.norm(facing)
+        if norm <= 0:
+            continue
+        irradiance = lightmath.unoccluded_irradiance(e, centre, (facing / norm)[None, :])
+        e_lights += float(irradiance[0] @ luminance)
+    total = e_world + e_lights
+    return e_world / total if total > 0 else 0.0
+
+
+def world_shadow_samples(scene: Scene, quality: Quality) -> int:
+    """World shadow directions for this frame: the quality's, scaled by the square root of the
+    world's share of the light when Quality.world_samples_by_share (never below
+    MIN_WORLD_SAMPLES). The square root, not the share itself: where a lamp's shadow falls, the
+    world is all the light there is, so its shadows must stay smooth however small its share of
+    the whole (bench/frame.py measures what each choice costs)."""
+    if not quality.shadows or scene.triangle_count == 0:
+        return 0
+    from . import world as worldmath
+    if worldmath.is_black(scene.world):
+        return 0
+    if not quality.world_samples_by_share:
+        return quality.world_samples
+    share = world_light_share(scene)
+    wanted = math.ceil(quality.world_samples * math.sqrt(share))
+    return int(min(quality.world_samples, max(MIN_WORLD_SAMPLES, wanted)))

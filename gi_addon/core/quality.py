@@ -28,6 +28,11 @@ class Quality:
     search_steps: int = 24          # iteration steps, or MAX linear steps (MIN = ⌈MAX/3⌉)
     secant_steps: int = 4           # secant steps after the linear search brackets the hit
     mirror_roughness: float = 0.1   # lobes up to this roughness reflect the capture
+    # What captures shade with: a face seen only in a mirror needs fewer shadow samples than the
+    # camera's view (0: the camera's).
+    capture_light_samples: int = 9  # shadow samples per area or sized light, at most
+    capture_world_samples: int = 32  # world shadow directions, at most
+    world_samples_by_share: bool = True  # world shadow directions scaled by the world's share
 
     def __post_init__(self):
         if self.fresnel_model not in FRESNEL_MODELS:
@@ -40,7 +45,8 @@ class Quality:
                      'world_samples', 'cube_resolution'):
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")
-        for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness'):
+        for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness',
+                     'capture_light_samples', 'capture_world_samples'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"quality setting {name} must not be negative")
 
@@ -54,11 +60,13 @@ class Quality:
 PRESETS = {
     'preview': Quality(supersampling=1, shadow_resolution=256, light_samples=4, sun_samples=1,
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
-                       search_steps=12, secant_steps=2),
+                       search_steps=12, secant_steps=2, capture_light_samples=4,
+                       capture_world_samples=8),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
                     world_samples=144, reflection_bounces=3, cube_resolution=256,
-                    search_steps=36, secant_steps=6),
+                    search_steps=36, secant_steps=6, capture_light_samples=16,
+                    capture_world_samples=64),
 }
 
 

@@ -219,22 +219,26 @@ def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, metho
 
 
 def shaded_radiance(samples: dict) -> np.ndarray:
-    """Outgoing radiance (h, w, 3) of shaded samples (render_view's buffers): what a capture
-    stores, and what the exact reference shades its hits to."""
-    return (samples["diffuse_light"][..., :3] * samples["diffuse_color"][..., :3] +
-            samples["glossy_radiance"][..., :3] + samples["emission"][..., :3] +
+    """Outgoing radiance (h, w, 3) of shaded samples (a view's buffers, gpu/renderer.py), as
+    compose.glsl makes it: (Diffuse Direct + Indirect) light × Diffuse Color + Glossy Direct +
+    Glossy Indirect + Emission + Environment. What a capture stores, and what the exact
+    reference shades its hits to."""
+    diffuse = samples["diffuse_direct"][..., :3] + samples["diffuse_indirect"][..., :3]
+    return (diffuse * samples["diffuse_color"][..., :3] + samples["glossy_direct"][..., :3] +
+            samples["glossy_indirect"][..., :3] + samples["emission"][..., :3] +
             samples["environment"][..., :3])
 
 
 def capture_from_samples(f: dict, origin: np.ndarray, object_index: int) -> CubeCapture:
-    """A capture from the shaded atlas of six faces (+X … −Z side by side, render_view's
-    buffers): radiance as the faces saw it, distance from o, object ids."""
-    covered = f["normal"][..., 3] > 0.5
+    """A capture from the shaded atlas of six faces (+X … −Z side by side; a view's buffers and
+    G-buffer targets): radiance as the faces saw it, distance from o, object ids. The twin of
+    capture.glsl."""
+    covered = f["g_normal"][..., 3] > 0.5
     atlas = np.empty(covered.shape + (4,), np.float32)
     atlas[..., :3] = shaded_radiance(f)
-    dist = np.linalg.norm(f["position"][..., :3].astype(np.float64) - origin, axis=-1)
+    dist = np.linalg.norm(f["g_position"][..., :3].astype(np.float64) - origin, axis=-1)
     atlas[..., 3] = np.where(covered, dist, SKY_DISTANCE)
-    ids = np.where(covered, np.rint(f["ids"][..., 3]), 0).astype(np.int32)
+    ids = np.where(covered, np.rint(f["g_geometric"][..., 3]), 0).astype(np.int32)
     finite = atlas[..., 3][covered]
     seen = frozenset(int(i) - 1 for i in np.unique(ids) if i > 0)
     return CubeCapture(atlas, np.asarray(origin, np.float64), object_index,

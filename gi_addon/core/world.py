@@ -1,8 +1,9 @@
 """The world as the shaders see it: radiance by direction, irradiance, prefiltered glossy maps.
 
-Blender's equirectangular convention (Cycles `direction_to_equirectangular`):
-u = (atan2(y, −x) − π) / (−2π), v = 1 − acos(z) / π, image row 0 at the bottom (v = 0 looks
-down). Irradiance uses order-2 spherical harmonics convolved with the clamped cosine
+Blender's equirectangular convention (Cycles `direction_to_equirectangular` in
+kernel/camera/projection.h): u = (atan2(y, x) − π) / (−2π), v = 1 − acos(z) / π, image row 0 at
+the bottom (v = 0 looks down). So +X looks at the image's centre (u = ½) and +Y at u = ¼: seen
+from inside the sphere the image is not mirrored. Irradiance uses order-2 spherical harmonics convolved with the clamped cosine
 (Ramamoorthi & Hanrahan 2001, "An efficient representation for irradiance environment maps"),
 exact for a uniform world. Glossy reflections of the world read prefiltered maps: the radiance
 convolved with a von Mises–Fisher lobe of concentration κ = 1 / (2α²) around the reflected
@@ -23,7 +24,7 @@ SH_BAND_SCALE = np.array([np.pi, 2.0 * np.pi / 3.0, np.pi / 4.0])  # Â_l of the
 def equirect_uv(d: np.ndarray) -> np.ndarray:
     """Directions (..., 3) to Blender's equirectangular (u, v) in [0, 1]² (..., 2)."""
     d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-30)
-    u = (np.arctan2(d[..., 1], -d[..., 0]) - np.pi) / (-2.0 * np.pi)
+    u = (np.arctan2(d[..., 1], d[..., 0]) - np.pi) / (-2.0 * np.pi)
     v = 1.0 - np.arccos(np.clip(d[..., 2], -1.0, 1.0)) / np.pi
     return np.stack([u, v], axis=-1)
 
@@ -32,10 +33,10 @@ def equirect_directions(width: int, height: int) -> tuple[np.ndarray, np.ndarray
     """Texel-centre directions (h, w, 3) of an equirectangular map and their solid angles (h, w)."""
     u = (np.arange(width) + 0.5) / width
     v = (np.arange(height) + 0.5) / height
-    phi = np.pi - 2.0 * np.pi * u          # inverse of u = (atan2(y, -x) - π) / (-2π)
+    phi = np.pi - 2.0 * np.pi * u          # inverse of u = (atan2(y, x) - π) / (-2π)
     theta = np.pi * (1.0 - v)              # polar angle from +Z
     th, ph = np.meshgrid(theta, phi, indexing='ij')
-    d = np.stack([-np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], axis=-1)
+    d = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], axis=-1)
     solid_angle = np.sin(th) * (np.pi / height) * (2.0 * np.pi / width)
     return d, solid_angle
 

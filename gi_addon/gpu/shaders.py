@@ -1,8 +1,11 @@
-"""Load the add-on's GLSL sources from the `shaders/` folder beside the `gi_addon` package.
+"""GLSL sources: the files in `shaders/` beside the `gi_addon` package, and the constants header.
 
-Shader files are plain GLSL libraries of functions (no `main`, no `#version`); passes and tests
-prepend them to their own fragment or compute source. This module only reads text, so it works
-without a GPU context.
+Shader files are plain GLSL (no `#version`): libraries of functions, and one file per pass with
+its `main`. Every constant that Python and GLSL must agree on (lobe modes, table layouts, emitter
+kinds, Fresnel model and search method ids, sky and hit sentinels) is defined once in Python and
+reaches the shaders through `constants_header()`, which every program starts with; no shader file
+defines them itself (tests/test_shader_constants.py holds that). This module only reads text, so
+it works without a GPU context.
 """
 from __future__ import annotations
 
@@ -19,3 +22,64 @@ def load_glsl(name: str) -> str:
     if not path.is_file():
         raise FileNotFoundError(f"no shader {name!r} in {SHADER_DIR}")
     return path.read_text(encoding="utf-8")
+
+
+def shared_constants() -> dict[str, int | float]:
+    """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
+    from .. import render_passes, scene
+    from ..core import brdf, lights, quality, reflections, world
+    from . import resources
+    values: dict[str, int | float] = {
+        "FRESNEL_NONE": scene.FRESNEL_NONE,
+        "FRESNEL_DIELECTRIC": scene.FRESNEL_DIELECTRIC,
+        "FRESNEL_CONDUCTOR": scene.FRESNEL_CONDUCTOR,
+        "FRESNEL_F82": scene.FRESNEL_F82,
+        "MAX_LOBES": scene.MAX_LOBES,
+        "MATERIAL_TEXELS": resources.MATERIAL_TEXELS,
+        "LOBE_OFFSET": resources.LOBE_OFFSET,
+        "LOBE_STRIDE": resources.LOBE_STRIDE,
+        "LIGHT_TEXELS": resources.LIGHT_TEXELS,
+        "TABLE_WIDTH": resources.TABLE_WIDTH,
+        "KIND_POINT": lights.KIND_POINT,
+        "KIND_DISC": lights.KIND_DISC,
+        "KIND_POLYGON": lights.KIND_POLYGON,
+        "KIND_DISTANT": lights.KIND_DISTANT,
+        "POLYGON_VERTICES": lights.POLYGON_VERTICES,
+        "SINGULAR_ALPHA": brdf.SINGULAR_ALPHA,
+        "MIN_ALPHA": brdf.MIN_ALPHA,
+        "ROUGH_LEVELS": world.ROUGH_LEVELS,
+        "SKY_DISTANCE": reflections.SKY_DISTANCE,
+        "SKY_TEST": reflections.SKY_TEST,
+        "SKY_RHO": reflections.SKY_RHO,
+        "MIN_START": reflections.MIN_START,
+        "HIT_TOLERANCE": reflections.HIT_TOLERANCE,
+        "BACKGROUND_DEPTH": render_passes.BACKGROUND_DEPTH,
+    }
+    for i, name in enumerate(quality.FRESNEL_MODELS):
+        values[f"FRESNEL_MODEL_{name.upper()}"] = i
+    for name, i in reflections.METHOD_IDS.items():
+        values[f"METHOD_{name.upper()}"] = i
+    return values
+
+
+def _glsl_literal(value) -> str:
+    if isinstance(value, (bool, int)) and not isinstance(value, float):
+        return str(int(value))
+    text = f"{float(value):.9g}"
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+@functools.lru_cache(maxsize=None)
+def constants_header() -> str:
+    """`#define NAME value` for every shared constant (see shared_constants)."""
+    lines = ["/* Generated from the Python constants (gi_addon/gpu/shaders.py): do not define these"
+             " in shader files. */"]
+    lines += [f"#define {name} {_glsl_literal(value)}" for name, value in shared_constants().items()]
+    return "\n".join(lines) + "\n"
+
+
+def library(*names: str, defines: dict | None = None) -> str:
+    """The constants header, `defines` and the named shader files, in order: the source a test or
+    a pass compiles (e.g. library('common.glsl', 'fresnel.glsl', 'brdf.glsl'))."""
+    head = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
+    return head + constants_header() + "".join(load_glsl(n) for n in names)

@@ -1,7 +1,8 @@
 /* Light from the world on surfaces: diffuse from its irradiance (order-2 spherical harmonics,
  * exact for a uniform world) and glossy from the world radiance around the reflected direction,
- * both times the world's visible fraction from the world shadow directions. Lobes that reflect
- * the object's distance cube map (mirror.glsl) get the world from there instead. */
+ * both times the world's visible fraction from the world shadow directions: Cycles' Diffuse
+ * and Glossy Direct. Lobes that reflect the object's distance cube map (mirror.glsl) get the
+ * world from there instead. */
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
@@ -11,7 +12,7 @@ void main()
   }
   float captured = capture_roughness(g.object);
   vec2 acc = texelFetch(visibility, pixel, 0).rg;
-  float visible = use_shadows != 0 ? (acc.y > 0.0 ? acc.x / acc.y : 1.0) : 1.0;
+  float visible = pass_params.use_shadows != 0 ? (acc.y > 0.0 ? acc.x / acc.y : 1.0) : 1.0;
   out_diffuse = vec4(world_irradiance(g.n) * INV_PI * visible, 0.0);
 
   vec3 r = reflect(-g.v, g.n);
@@ -19,7 +20,7 @@ void main()
   int count = lobe_count(g.material);
   vec3 glossy = vec3(0.0);
   for (int i = 0; i < count; i++) {
-    Lobe lobe = lobe_fetch(material_table, g.material, i);
+    Lobe lobe = lobe_fetch(g.material, i);
     if (lobe.roughness <= captured) {
       continue;
     }

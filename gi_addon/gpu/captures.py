@@ -1,0 +1,73 @@
+"""Distance cube maps of reflective objects, captured and kept on the GPU.
+
+`capture` renders an object's surroundings from its reference point into one atlas G-buffer of
+six faces (without the object itself), shades it with the frame's passes (and the shadow samples
+the plan gives captures), and packs the outgoing radiance and the distance from the reference
+point into the atlas the mirror pass searches (capture.glsl). Only the object ids and distances
+come back to the CPU, to plan the next round (which captured objects this map shows) and for the
+search's farthest distance; `GPUCapture.numpy()` reads the whole atlas for tests and the CPU twin.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.reflections import CubeCapture
+from .gbuffer import cube_views
+from .programs import ParamBlock, PassProgram
+from .resources import read_texture, texture
+
+CAPTURE = PassProgram("capture.glsl", (), ("out_atlas", "out_ids"),
+                      ParamBlock("CaptureParams", (("origin", "vec4"),)))
+
+
+@dataclass
+class GPUCapture:
+    """One object's distance cube map on the GPU: atlas (6S × S, RGBA32F: radiance, distance)."""
+    texture: object
+    origin: np.ndarray                 # (3,) reference point, world
+    object_index: int
+    size: int                          # face size S
+    max_distance: float                # farthest finite stored distance (0 if only sky)
+    ids: np.ndarray | None = None      # (S, 6S) object index + 1 seen per texel, 0 for sky
+    seen: frozenset = field(default_factory=frozenset)
+    _atlas: np.ndarray | None = None
+
+    def numpy(self) -> CubeCapture:
+        """The capture as the numpy twin reads it (the atlas read back once)."""
+        if self._atlas is None:
+            self._atlas = read_texture(self.texture, 6 * self.size, self.size)
+        return CubeCapture(self._atlas, self.origin, self.object_index, self.max_distance,
+                           self.ids, self.seen)
+
+    @classmethod
+    def upload(cls, c: CubeCapture) -> GPUCapture:
+        """A numpy capture (made or edited on the CPU) on the GPU."""
+        return cls(texture(c.atlas), np.asarray(c.origin, np.float64), c.object_index, c.size,
+                   c.max_distance, c.ids, c.seen, np.asarray(c.atlas, np.float32))
+
+
+def capture(renderer, object_index: int, origin: np.ndarray, size: int, shadows) -> GPUCapture:
+    """The distance cube map of one object, shaded by the same passes as the camera with the
+    captures set by renderer.set_captures and the given shadow samples."""
+    import gpu
+    res = renderer.resources
+    origin = np.asarray(origin, np.float64)
+    far = float(np.linalg.norm(origin - res.centre) + res.radius) * 1.01 + 1e-30
+    gbuffer = renderer.rasterize(cube_views(origin, size, far), object_index)
+    shaded = renderer.shade(gbuffer, shadows=shadows)
+    w, h = 6 * size, size
+    atlas = gpu.types.GPUTexture((w, h), format='RGBA32F')
+    ids = gpu.types.GPUTexture((w, h), format='RGBA32F')
+    fb = gpu.types.GPUFrameBuffer(color_slots=(atlas, ids))
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, w, h)
+        renderer.programs.draw(CAPTURE, {**gbuffer.textures, "shaded_combined": shaded.textures["combined"]},
+                               {"origin": (*origin, 0.0)})
+    back = read_texture(ids, w, h)
+    object_ids = np.rint(back[..., 0]).astype(np.int32)
+    covered = object_ids > 0
+    seen = frozenset(int(i) - 1 for i in np.unique(object_ids[covered]))
+    max_distance = float(back[..., 1][covered].max()) if covered.any() else 0.0
+    return GPUCapture(atlas, origin, object_index, size, max_distance, object_ids, seen)

@@ -1,0 +1,5 @@
+"""One module per shading pass. Each holds its program (`PassProgram`: shader file, libraries,
+outputs and its own parameter block) and a `run` that draws it over a G-buffer into the view's
+buffers (`gpu/renderer.py ViewBuffers`). Light passes add into their targets."""
+
+MATERIAL_LIBRARIES = ("fresnel.glsl", "brdf.glsl", "images.glsl", "materials.glsl", "samples.glsl")

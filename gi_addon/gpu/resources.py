@@ -1,0 +1,200 @@
+"""A frame's scene on the GPU: geometry, the material, light and object tables, images, the world.
+
+`SceneResources` uploads an exported `Scene` once per frame and never changes it afterwards
+(except the object table, which says which objects have a distance cube map). Table layouts
+(`MATERIAL_TEXELS`, `LOBE_STRIDE`, `LIGHT_TEXELS`, `TABLE_WIDTH`) reach the shaders through the
+generated constants header. Material images share one atlas (`image_atlas`, read with manual
+bilinear filtering and repeat wrapping like Cycles' Image Texture, so there is no limit on their
+number), each image's rectangle in `image_table`. The world map is padded with one wrapped column
+on either side so hardware bilinear filtering is seamless across its u = 0/1 seam.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core import lights as lightmath
+from ..core import world as worldmath
+from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
+
+MATERIAL_TEXELS = 16      # texels per material row: 0 diffuse, 1 emission + lobe count, lobes
+LOBE_OFFSET = 2           # first lobe texel
+LOBE_STRIDE = 7           # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
+LIGHT_TEXELS = 5          # texels per emitter row (lights.glsl emitter_fetch)
+TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_table)
+MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
+
+
+def texture(array: np.ndarray, fmt: str = 'RGBA32F'):
+    """A GPU texture of a (h, w, 4) float array, row 0 at the bottom."""
+    import gpu
+    a = np.ascontiguousarray(array, dtype=np.float32)
+    h, w = a.shape[:2]
+    return gpu.types.GPUTexture((w, h), format=fmt, data=gpu.types.Buffer('FLOAT', a.size, a.ravel()))
+
+
+def read_texture(tex, width: int, height: int, channels: int = 4) -> np.ndarray:
+    """A float texture read back as (height, width, channels) float32."""
+    buf = tex.read()
+    buf.dimensions = width * height * channels
+    return np.asarray(buf, dtype=np.float32).reshape(height, width, channels).copy()
+
+
+def table_rows(rows: np.ndarray) -> np.ndarray:
+    """A table of one RGBA texel per row, laid out TABLE_WIDTH wide (texel i at (i % W, i / W))."""
+    count = max(len(rows), 1)
+    width = min(count, TABLE_WIDTH)
+    out = np.zeros((-(-count // width) * width, 4), np.float32)
+    out[:len(rows)] = rows
+    return out.reshape(-1, width, 4)
+
+
+def pack_atlas(sizes: list[tuple[int, int]]) -> tuple[tuple[int, int], list[tuple[int, int]]]:
+    """Shelf packing of (width, height) rectangles: the atlas size and each one's corner.
+
+    Tallest first, left to right, a new shelf when a row is full; the atlas is at most
+    MAX_TEXTURE_SIZE on either side (ValueError with the sizes otherwise)."""
+    if not sizes:
+        return (1, 1), []
+    widest = max(w for w, _ in sizes)
+    area = sum(w * h for w, h in sizes)
+    width = int(min(MAX_TEXTURE_SIZE, max(widest, int(np.ceil(np.sqrt(area))))))
+    if widest > MAX_TEXTURE_SIZE:
+        raise ValueError(f"an image {widest} pixels wide is wider than the {MAX_TEXTURE_SIZE} a GPU "
+                         "texture may be: scale it down")
+    order = sorted(range(len(sizes)), key=lambda i: -sizes[i][1])
+    corners = [(0, 0)] * len(sizes)
+    x = y = shelf = 0
+    for i in order:
+        w, h = sizes[i]
+        if x + w > width:
+            x, y, shelf = 0, y + shelf, 0
+        corners[i] = (x, y)
+        x += w
+        shelf = max(shelf, h)
+    height = y + shelf
+    if height > MAX_TEXTURE_SIZE:
+        raise ValueError(f"the scene's {len(sizes)} images ({area / 1e6:.0f} Mpixels) do not fit "
+                         f"one {MAX_TEXTURE_SIZE}² texture atlas: scale some down")
+    return (width, max(height, 1)), corners
+
+
+class SceneResources:
+    """GPU textures and buffers of one exported scene, for one quality setting."""
+
+    def __init__(self, scene: Scene, quality):
+        import gpu
+        self.gpu = gpu
+        self.scene = scene
+        self.quality = quality
+        lo, hi = scene.bounds()
+        self.centre = 0.5 * (lo + hi)
+        self.radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
+        self.emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+        self._upload_geometry()
+        self.material_table = texture(self.material_rows())
+        self.light_table = texture(self.light_rows())
+        self._upload_images()
+        self._upload_world()
+        self.set_object_captures({})
+
+    # --- geometry ---------------------------------------------------------------------------
+    def _upload_geometry(self):
+        gpu, s = self.gpu, self.scene
+        count = s.triangle_count * 3
+        self.has_geometry = count > 0
+        self.geometry = None
+        if not self.has_geometry:
+            return
+        e1 = s.positions[:, 1] - s.positions[:, 0]
+        e2 = s.positions[:, 2] - s.positions[:, 0]
+        fn = np.cross(e1, e2)
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
+        ids = np.stack([s.material_index, s.object_index], axis=1).astype(np.float32)
+        fmt = gpu.types.GPUVertFormat()
+        for name, n in (("position", 3), ("normal", 3), ("face_normal", 3), ("uv", 2), ("index", 2)):
+            fmt.attr_add(id=name, comp_type='F32', len=n, fetch_mode='FLOAT')
+        vbo = gpu.types.GPUVertBuf(fmt, count)
+        vbo.attr_fill("position", s.positions.reshape(-1, 3).astype(np.float32))
+        vbo.attr_fill("normal", s.normals.reshape(-1, 3).astype(np.float32))
+        vbo.attr_fill("face_normal", np.repeat(fn, 3, axis=0).astype(np.float32))
+        vbo.attr_fill("uv", s.uvs.reshape(-1, 2).astype(np.float32))
+        vbo.attr_fill("index", np.repeat(ids, 3, axis=0))
+        self.geometry = gpu.types.GPUBatch(type='TRIS', buf=vbo)
+
+    # --- tables -----------------------------------------------------------------------------
+    def material_rows(self) -> np.ndarray:
+        """(materials, MATERIAL_TEXELS, 4): the layout brdf.glsl's lobe_fetch reads."""
+        from ..core import fresnel
+        s, q = self.scene, self.quality
+        mats = np.zeros((max(len(s.materials), 1), MATERIAL_TEXELS, 4), np.float32)
+        for i, m in enumerate(s.materials):
+            mats[i, 0, :3], mats[i, 0, 3] = m.diffuse_color, m.diffuse_texture
+            mats[i, 1, :3], mats[i, 1, 3] = m.emission, len(m.lobes[:MAX_LOBES])
+            for l, lobe in enumerate(m.lobes[:MAX_LOBES]):
+                o = LOBE_OFFSET + LOBE_STRIDE * l
+                mats[i, o, :3], mats[i, o, 3] = lobe.weight, lobe.roughness
+                mats[i, o + 1, :3], mats[i, o + 1, 3] = lobe.param_a, lobe.fresnel_mode
+                mats[i, o + 2, :3], mats[i, o + 2, 3] = lobe.param_b, lobe.texture
+                if lobe.fresnel_mode == FRESNEL_CONDUCTOR and q.fresnel_model == 'fitted':
+                    params = np.asarray(fresnel.fit(lobe.param_a, lobe.param_b))  # (3, P)
+                    mats[i, o + 3:o + 3 + params.shape[1], :3] = params.T
+        return mats
+
+    def light_rows(self) -> np.ndarray:
+        """(emitters, LIGHT_TEXELS, 4): the layout lights.glsl's emitter_fetch reads."""
+        rows = np.zeros((max(len(self.emitters), 1), LIGHT_TEXELS, 4), np.float32)
+        for i, e in enumerate(self.emitters):
+            rows[i, 0, :3], rows[i, 0, 3] = e.position, e.kind
+            rows[i, 1, :3], rows[i, 1, 3] = e.direction, e.radius
+            rows[i, 2, :3], rows[i, 2, 3] = e.axis_u, float(e.ellipse)
+            rows[i, 3, :3], rows[i, 3, 3] = e.axis_v, e.spot_cos_half
+            rows[i, 4, :3], rows[i, 4, 3] = e.emission, e.spot_smooth_inv
+        return rows
+
+    def set_object_captures(self, roughness_by_object: dict[int, float]):
+        """Which objects reflect a distance cube map, and up to which lobe roughness (objects.glsl)."""
+        rows = np.zeros((max(len(self.scene.objects), 1), 4), np.float32)
+        for obj, roughness in roughness_by_object.items():
+            rows[obj] = (1.0, roughness, 0.0, 0.0)
+        self.object_table = texture(table_rows(rows))
+
+    # --- images -----------------------------------------------------------------------------
+    def _upload_images(self):
+        images = self.scene.images
+        sizes = [(img.pixels.shape[1], img.pixels.shape[0]) for img in images]
+        (width, height), corners = pack_atlas(sizes)
+        atlas = np.zeros((height, width, 4), np.float32)
+        rows = np.zeros((max(len(images), 1), 4), np.float32)
+        for i, (img, (x, y)) in enumerate(zip(images, corners)):
+            h, w = img.pixels.shape[:2]
+            atlas[y:y + h, x:x + w] = img.pixels
+            rows[i] = (x, y, w, h)
+        self.image_atlas = texture(atlas)
+        self.image_table = texture(table_rows(rows))
+
+    # --- world ------------------------------------------------------------------------------
+    def _upload_world(self):
+        s = self.scene
+        w = s.world
+        self.world_black = worldmath.is_black(w)
+        sh = np.zeros((1, 9, 4), np.float32)
+        sh[0, :, :3] = worldmath.irradiance_sh(w, s.images)
+        self.world_sh = texture(sh)
+        self.world_rough = texture(worldmath.prefiltered_levels(w, s.images))
+        if w.texture >= 0:
+            pixels = s.images[w.texture].pixels
+            self.world_map = texture(np.concatenate([pixels[:, -1:], pixels, pixels[:, :1]], axis=1))
+            color = (w.strength, w.strength, w.strength, 1.0)
+        else:
+            self.world_map = texture(np.zeros((1, 3, 4)))
+            color = (*np.asarray(w.color, float), 0.0)
+        rotation = np.eye(4)
+        rotation[:3, :3] = np.asarray(w.world_from_texture)
+        self.world_params = {"rotation": rotation, "color": color}
+
+    def textures(self) -> dict:
+        """The scene's textures by the sampler names the shaders use."""
+        return {"material_table": self.material_table, "image_table": self.image_table,
+                "image_atlas": self.image_atlas, "light_table": self.light_table,
+                "world_map": self.world_map, "world_sh": self.world_sh,
+                "world_rough": self.world_rough, "object_table": self.object_table}

@@ -1,0 +1,163 @@
+"""Shadow maps of a frame's lights and world, rendered once and shared by every view.
+
+Each light gets shadow maps at a few fixed sample points on it (cube atlases of distances) or,
+for a sun and for the world, along a few directions (orthographic depth maps); a receiver's
+visible fraction of the light is the weighted mean of their tests (Heitz et al. 2018's ratio
+estimator). A light's maps are the layers of one array texture, with each sample's point,
+direction and frame in a small table, so one draw of visibility.glsl tests them all. A frame may
+hold two sets: the camera's, and fewer samples for the cube captures, whose faces are seen only
+in mirrors (the plan chooses: Quality.capture_light_samples, capture_world_samples).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import lights as lightmath
+from ..core import world as worldmath
+from .gbuffer import CUBE_FACES, _mat, look_at, perspective
+from .programs import ParamBlock, PassProgram
+from .resources import texture
+
+VISIBILITY = PassProgram(
+    "visibility.glsl", ("lights.glsl", "samples.glsl"), ("out_visible",),
+    ParamBlock("VisibilityParams", (("emitter", "int"), ("count", "int"), ("resolution", "int"),
+                                    ("directional", "int"))))
+SHADOW_TABLE_TEXELS = 5   # per sample: point, travel + weight, frame rows x and y, radius
+
+
+@dataclass
+class ShadowSet:
+    """The shadow samples of one light (or the world): `count` maps, one array layer each
+    (cube atlases 6S × S, or S × S orthographic maps when directional), and their table."""
+    maps: object                  # GPUTexture array (R32F), None without samples
+    table: object                 # GPUTexture (SHADOW_TABLE_TEXELS × count, RGBA32F)
+    count: int
+    directional: bool
+    resolution: int
+
+
+@dataclass
+class ShadowMaps:
+    """The shadow sets of each emitter (in SceneResources.emitters order) and of the world."""
+    lights: list[ShadowSet] = field(default_factory=list)
+    world: ShadowSet | None = None
+    resolution: int = 1
+    counts: tuple = (0, 0, 0)     # (light_samples, sun_samples, world_samples) asked for
+
+    def build(self, resources, programs, quality, light_samples: int, sun_samples: int,
+              world_samples: int, test_break=lambda: False):
+        """Render each light's maps at `light_samples` points (`sun_samples` directions for a
+        sun; one point for a point light) and `world_samples` world directions."""
+        self.resolution = size = quality.shadow_resolution
+        self.counts = (light_samples, sun_samples, world_samples)
+        self.lights = []
+        renderer = _ShadowRenderer(resources, programs, size)
+        for e in resources.emitters:
+            shadows = quality.shadows and e.cast_shadow and resources.has_geometry
+            if shadows and e.kind == lightmath.KIND_DISTANT:
+                dirs = lightmath.sun_sample_directions(e, sun_samples)
+                self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs))))
+            elif shadows:
+                count = 1 if e.kind == lightmath.KIND_POINT else light_samples
+                self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count)))
+            else:
+                self.lights.append(ShadowSet(None, None, 0, False, size))
+            if test_break():
+                return
+        self.world = None
+        if not resources.world_black and quality.shadows and resources.has_geometry and world_samples:
+            dirs, weights = worldmath.shadow_directions(resources.scene.world, resources.scene.images,
+                                                        world_samples)
+            keep = weights > 0.0
+            if keep.any():
+                self.world = renderer.ortho_set(-dirs[keep], weights[keep])
+
+    def count(self) -> int:
+        """Shadow maps held."""
+        return sum(s.count for s in self.lights) + (self.world.count if self.world else 0)
+
+
+class _ShadowRenderer:
+    def __init__(self, resources, programs, size: int):
+        import gpu
+        self.gpu, self.resources, self.size = gpu, resources, size
+        self.program = programs.geometry("shadow.glsl")
+        self._depth = {}
+
+    def _target(self, w, h, layers):
+        if (w, h) not in self._depth:
+            self._depth[(w, h)] = self.gpu.types.GPUTexture((w, h), format='DEPTH_COMPONENT32F')
+        return self.gpu.types.GPUTexture((w, h), layers=layers, format='R32F'), self._depth[(w, h)]
+
+    def _begin(self, fb):
+        gpu = self.gpu
+        fb.clear(color=(3.0e38, 0.0, 0.0, 0.0), depth=1.0)
+        gpu.state.depth_test_set('LESS')
+        gpu.state.depth_mask_set(True)
+        gpu.state.face_culling_set('NONE')
+        self.program.bind()
+
+    def cube_set(self, points: np.ndarray) -> ShadowSet:
+        """Cube atlases of distances from each point (6 faces of 90°, OpenGL's face order)."""
+        gpu, size, res = self.gpu, self.size, self.resources
+        maps, depth = self._target(6 * size, size, len(points))
+        table = np.zeros((len(points), SHADOW_TABLE_TEXELS, 4), np.float32)
+        for layer, point in enumerate(points):
+            fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=({"texture": maps, "layer": layer},))
+            far = float(np.linalg.norm(point - res.centre) + res.radius) * 1.01 + 1e-6
+            proj = perspective(0.5 * np.pi, 1.0, far * 1e-5, far)
+            with fb.bind():
+                self._begin(fb)
+                self.program.uniform_float("origin", (*point, 0.0))
+                self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
+                for face, (f, up) in enumerate(CUBE_FACES):
+                    gpu.state.viewport_set(face * size, 0, size, size)
+                    self.program.uniform_float("clip_from_world", _mat(proj @ look_at(point, f, up)))
+                    res.geometry.draw(self.program)
+                gpu.state.depth_test_set('NONE')
+            table[layer, 0, :3] = point
+            table[layer, 1, 3] = 1.0
+        return ShadowSet(maps, texture(table), len(points), False, size)
+
+    def ortho_set(self, travels: np.ndarray, weights: np.ndarray) -> ShadowSet:
+        """Orthographic depth maps along each direction light travels, framing the scene."""
+        gpu, size, res = self.gpu, self.size, self.resources
+        maps, depth = self._target(size, size, len(travels))
+        table = np.zeros((len(travels), SHADOW_TABLE_TEXELS, 4), np.float32)
+        r = res.radius * 1.01
+        for layer, (travel, weight) in enumerate(zip(travels, weights)):
+            travel = travel / np.linalg.norm(travel)
+            t, b = lightmath._basis(travel[None, :])
+            m = np.eye(4)
+            m[0, :3], m[1, :3], m[2, :3] = t[0] / r, b[0] / r, travel / r
+            m[:3, 3] = -m[:3, :3] @ res.centre
+            fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=({"texture": maps, "layer": layer},))
+            with fb.bind():
+                self._begin(fb)
+                gpu.state.viewport_set(0, 0, size, size)
+                self.program.uniform_float("origin", (*res.centre, 1.0))
+                self.program.uniform_float("travel", (*travel, 0.0))
+                self.program.uniform_float("clip_from_world", _mat(m))
+                res.geometry.draw(self.program)
+                gpu.state.depth_test_set('NONE')
+            table[layer, 0, :3] = res.centre
+            table[layer, 1] = (*travel, weight)
+            table[layer, 2], table[layer, 3] = m[0], m[1]
+            table[layer, 4, 0] = r
+        return ShadowSet(maps, texture(table), len(travels), True, size)
+
+
+def accumulate_visibility(programs, fb, width: int, height: int, textures: dict,
+                          shadows: ShadowSet | None, emitter_index: int):
+    """(Σ w·v, Σ w) over a light's shadow samples into fb's target, in one draw."""
+    import gpu
+    with fb.bind():
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+        if shadows is None or shadows.count == 0:
+            return
+        gpu.state.viewport_set(0, 0, width, height)
+        programs.draw(VISIBILITY, {**textures, "shadow_maps": shadows.maps, "shadow_table": shadows.table},
+                      {"emitter": emitter_index, "count": shadows.count,
+                       "resolution": shadows.resolution, "directional": int(shadows.directional)})

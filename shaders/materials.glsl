@@ -1,0 +1,52 @@
+/* The material table (gpu/resources.py material_rows), one row of MATERIAL_TEXELS texels a
+ * material:
+ *   0: diffuse.rgb, diffuse texture      1: emission.rgb, lobe count
+ *   LOBE_OFFSET + LOBE_STRIDE·l + 0: weight.rgb, roughness   +1: param_a.rgb, Fresnel mode
+ *                                 + 2: param_b.rgb, texture    +3..+6: fitted-Fresnel parameters */
+
+Lobe lobe_fetch(int material, int l)
+{
+  Lobe lobe;
+  int o = LOBE_OFFSET + LOBE_STRIDE * l;
+  vec4 a = texelFetch(material_table, ivec2(o, material), 0);
+  vec4 b = texelFetch(material_table, ivec2(o + 1, material), 0);
+  vec4 c = texelFetch(material_table, ivec2(o + 2, material), 0);
+  lobe.fit_f0 = texelFetch(material_table, ivec2(o + 3, material), 0).rgb;
+  lobe.fit_q1 = texelFetch(material_table, ivec2(o + 4, material), 0).rgb;
+  lobe.fit_q2 = texelFetch(material_table, ivec2(o + 5, material), 0).rgb;
+  lobe.fit_q3 = texelFetch(material_table, ivec2(o + 6, material), 0).rgb;
+  lobe.weight = a.rgb; lobe.roughness = a.w;
+  lobe.param_a = b.rgb; lobe.mode = int(b.w + 0.5);
+  lobe.param_b = c.rgb; lobe.texture = int(floor(c.w + 0.5));
+  return lobe;
+}
+
+int lobe_count(int material)
+{
+  return int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
+}
+
+/* Albedo (diffuse colour × texture) and emission of a material at uv. */
+vec3 material_diffuse(int material, vec2 uv)
+{
+  vec4 m0 = texelFetch(material_table, ivec2(0, material), 0);
+  return m0.rgb * image_rgb(int(floor(m0.w + 0.5)), uv);
+}
+
+vec3 material_emission(int material)
+{
+  return texelFetch(material_table, ivec2(1, material), 0).rgb;
+}
+
+/* Σ weight · F(n·v) of a material's lobes, textures applied: Cycles' Glossy Color. */
+vec3 glossy_reflectance(int material, vec2 uv, float nv)
+{
+  vec3 sum = vec3(0.0);
+  int count = lobe_count(material);
+  for (int i = 0; i < count; i++) {
+    Lobe lobe = lobe_fetch(material, i);
+    lobe_apply_texture(lobe, uv);
+    sum += lobe.weight * lobe_fresnel(lobe, nv);
+  }
+  return sum;
+}

@@ -1,0 +1,25 @@
+/* One G-buffer sample (gbuffer.glsl, or CPU-made hits): position, normals facing the viewer,
+ * direction to the viewer, material, object and UV. covered is false where the world shows. */
+struct Sample {
+  bool covered;
+  vec3 x, n, ng, v;
+  int material, object;
+  vec2 uv;
+};
+
+Sample gbuffer_fetch(ivec2 pixel)
+{
+  Sample s;
+  vec4 gn = texelFetch(g_normal, pixel, 0);
+  vec4 gg = texelFetch(g_geometric, pixel, 0);
+  vec4 guv = texelFetch(g_uv, pixel, 0);
+  s.covered = gn.w > 0.5;
+  s.x = texelFetch(g_position, pixel, 0).xyz;
+  s.n = gn.xyz;
+  s.ng = gg.xyz;
+  s.v = oct_decode(guv.zw);
+  s.material = int(gn.w - 0.5);
+  s.object = int(gg.w - 0.5);
+  s.uv = guv.xy;
+  return s;
+}

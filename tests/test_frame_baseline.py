@@ -1,0 +1,95 @@
+"""Every sample scene at every preset renders as it did before the frame was rebuilt (issue 8).
+
+tests/references/frame_baseline holds each scene's passes at 32×24 from commit b0b81f5, made by
+tests/references/make_frame_baseline.py. Rendered with the sampling that commit used (captures
+shade with the camera's shadow samples, all world shadow directions), every pass must agree to
+relMSE < 1e-6, except the passes changed on purpose, which are held where the change cannot
+reach:
+- Diffuse Direct now follows Cycles' rule: the film divides the filtered light × colour by the
+  filtered colour, and a pixel without a diffuse closure gets 0 (it held the irradiance). Where
+  the diffuse colour is constant over a pixel's filter footprint, it is unchanged; where that
+  colour is 0 throughout, it is now 0.
+- Light a mirror finds on a surface is Glossy Indirect (it was Glossy Direct). Where the glossy
+  colour is constant over the footprint, Glossy Direct + Glossy Indirect is the old Glossy Direct.
+- Diffuse Indirect is new and 0 (no method fills it yet).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+from gi_addon import pipeline
+from gi_addon.core.metrics import rel_mse
+from gi_addon.core.quality import preset
+from gi_addon.export.depsgraph import export_scene
+from gi_addon.gpu.context import run_in_gpu_context
+
+BASELINE = Path(__file__).resolve().parent / "references" / "frame_baseline"
+SCENES = Path(__file__).resolve().parents[1] / "sample_scenes"
+FILES = sorted(BASELINE.glob("*.npz"))
+UNCHANGED = ("Combined", "Depth", "Normal", "Object Index", "Diffuse Color", "Glossy Color",
+             "Emission", "Environment")
+FOOTPRINT = 2        # pixels: the 1.5 px Blackman–Harris filter's reach, rounded up
+
+
+def _render(name: str, preset_name: str) -> dict:
+    bpy.ops.wm.open_mainfile(filepath=str(SCENES / f"{name}.blend"), load_ui=False)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 32, 24
+    scene.render.resolution_percentage = 100
+    exported = export_scene(bpy.context.evaluated_depsgraph_get())
+    quality = preset(preset_name).with_(capture_light_samples=0, capture_world_samples=0,
+                                        world_samples_by_share=False)
+    settings = pipeline.RenderSettings(32, 24, float(scene.render.filter_size),
+                                       bool(scene.render.film_transparent))
+    frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
+    return {k: np.flipud(v) for k, v in frame.passes.items()}   # rows top first, like the EXR
+
+
+def _constant_over_footprint(image: np.ndarray) -> np.ndarray:
+    """(h, w) pixels whose colour equals every pixel's within FOOTPRINT (edge pixels: False)."""
+    h, w = image.shape[:2]
+    out = np.zeros((h, w), bool)
+    r = FOOTPRINT
+    for y in range(r, h - r):
+        for x in range(r, w - r):
+            window = image[y - r:y + r + 1, x - r:x + r + 1, :3]
+            out[y, x] = np.abs(window - image[y, x, :3]).max() <= 1e-6
+    return out
+
+
+@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+def test_renders_as_before_the_frame_was_rebuilt(path):
+    name, preset_name = path.stem.rsplit("-", 1)
+    old = dict(np.load(path))
+    new = _render(name, preset_name)
+    for p in UNCHANGED:
+        a, b = new[p], old[p]
+        if p == "Depth":   # 1e10 on the background: compare what a pixel sees, not its square
+            a, b = np.minimum(a, 1e5), np.minimum(b, 1e5)
+        assert rel_mse(a, b) < 1e-6, p
+
+    diffuse_color = old["Diffuse Color"]
+    constant = _constant_over_footprint(diffuse_color)
+    lit = constant & (diffuse_color[..., :3].max(axis=-1) > 0.0)
+    none = constant & (diffuse_color[..., :3].max(axis=-1) == 0.0)
+    if lit.any():
+        assert rel_mse(new["Diffuse Direct"], old["Diffuse Direct"], lit) < 1e-6
+    assert np.all(new["Diffuse Direct"][none] == 0.0)
+
+    glossy_constant = _constant_over_footprint(old["Glossy Color"])
+    if glossy_constant.any():
+        glossy = new["Glossy Direct"] + new["Glossy Indirect"]
+        assert rel_mse(glossy, old["Glossy Direct"], glossy_constant) < 1e-6
+    assert np.all(new["Diffuse Indirect"] == 0.0)
+
+
+def test_the_baseline_covers_every_scene_of_that_commit_at_every_preset():
+    stems = {p.stem for p in FILES}
+    assert len(stems) == 17 * 3
+    assert {s.rsplit("-", 1)[1] for s in stems} == {"preview", "default", "high"}
+    commits = {str(np.load(p)["commit"]) for p in FILES}
+    assert commits == {"b0b81f54eaf3d08efe4a48221fe2d6e07e2e976d"}
