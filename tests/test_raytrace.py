@@ -361,6 +361,23 @@ def test_occlusion_does_not_depend_on_scale(scale):
     assert not answers[scale]["along the floor"].any()
 
 
+def test_a_killed_worker_falls_back_to_tracing_in_process():
+    import os
+    import signal
+    scene = cluttered_scene()
+    origins, directions = random_rays(30000, seed=14, lo=-1.9, hi=1.9)
+    with RayTracer(scene, workers=0) as tracer:
+        want = tracer.closest_hits(origins, directions)
+    with RayTracer(scene, workers=2, chunk_rays=2048, min_pool_batch=1) as tracer:
+        tracer.occluded(origins, directions, 1.0)
+        os.kill(tracer.worker_pids[1], signal.SIGKILL)
+        got = tracer.closest_hits(origins, directions)
+        assert not tracer.pool_running and tracer.workers == 0
+        assert len(tracer.warnings) == 1 and "worker process failed" in tracer.warnings[0]
+    np.testing.assert_array_equal(got.triangle, want.triangle)
+    np.testing.assert_array_equal(got.distance, want.distance)
+
+
 def test_workers_leave_without_running_atexit(tmp_path):
     marks = tmp_path / "atexit"
     script = textwrap.dedent(f"""

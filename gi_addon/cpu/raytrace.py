@@ -7,12 +7,12 @@ arrays, the same whatever the number of workers and the chunking.
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.connection
 import os
+import signal
 import sys
 import weakref
 from collections import deque
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from itertools import chain
 from operator import itemgetter
@@ -25,9 +25,13 @@ from ..scene import Scene
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 # Rays a worker traces per task: small enough that test_break is checked every few milliseconds
-# and the workers stay evenly loaded, large enough that pickling and queueing a task (about
-# 0.2 ms) stays a few percent of tracing it. Measured in bench/raytrace.py.
+# and the workers stay evenly loaded, large enough that handing a task over (a few tenths of a
+# millisecond) stays a few percent of tracing it. Measured in bench/raytrace.py. A call of fewer
+# than POOL_CHUNKS_PER_WORKER tasks a worker gets smaller ones, down to MIN_POOL_CHUNK_RAYS, so
+# that every worker has work.
 CHUNK_RAYS = 8192
+POOL_CHUNKS_PER_WORKER = 4
+MIN_POOL_CHUNK_RAYS = 1024
 
 # Below this many rays a call traces in-process: handing rays to the pool and back costs more
 # than the second core gains. The break-even batch measured by bench/raytrace.py on 2 cores.
@@ -217,18 +221,74 @@ def _ray_casts(tree, origins, directions, max_distance):
     return map(tree.ray_cast, zip(o, o, o), zip(d, d, d), memoryview(max_distance.reshape(-1)))
 
 
-# The worker process's trees, from the triangles inherited through fork (the pool's initargs are
-# not pickled under fork); each built when the first chunk asks for it.
-_worker_trees: _Trees | None = None
+def _worker_main(connection, inherited, positions: np.ndarray, object_index: np.ndarray) -> None:
+    """A forked worker: trace each (task, exclude_object, args) chunk it is sent, send the
+    answer back, until it is sent None or the tracer's end of the pipe closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is Blender's to handle
+    for other in inherited:                         # so each pipe closes when its tracer does
+        other.close()
+    # The triangles came through fork (a Process's arguments are not pickled under fork);
+    # each tree is built when the first chunk asks for it.
+    trees = _Trees(positions, object_index)
+    try:
+        while (message := connection.recv()) is not None:
+            task, exclude_object, args = message
+            connection.send(_CHUNK_TASKS[task](trees, exclude_object, *args))
+    except (EOFError, OSError):
+        pass
+    # Returning ends the process with os._exit (multiprocessing's fork start): Blender's atexit
+    # handlers, inherited with everything else, do not run here.
 
 
-def _worker_start(positions: np.ndarray, object_index: np.ndarray) -> None:
-    global _worker_trees
-    _worker_trees = _Trees(positions, object_index)
+class _Workers:
+    """Worker processes forked from this one, one pipe each: a chunk goes straight to an idle
+    worker and its answer straight back. (ProcessPoolExecutor's queue threads take about ten
+    times as long to hand over a chunk of rays, measured: several milliseconds per chunk on
+    these shared cores.) Each worker has one chunk at most: the next is sent once its answer is
+    read, so neither end ever waits on a full pipe while the other does."""
 
+    def __init__(self, count: int, positions: np.ndarray, object_index: np.ndarray):
+        context = multiprocessing.get_context("fork")
+        self.connections, self.processes = [], []
+        # Answers still to come from chunks of a cancelled call, per worker (0 or 1).
+        self.stale = [0] * count
+        try:
+            for _ in range(count):
+                ours, theirs = context.Pipe()
+                process = context.Process(target=_worker_main, name="gi_addon ray tracer", daemon=True,
+                                          args=(theirs, self.connections + [ours], positions, object_index))
+                process.start()
+                theirs.close()
+                self.connections.append(ours)
+                self.processes.append(process)
+        except BaseException:
+            self.close()
+            raise
 
-def _worker_chunk(task: str, exclude_object: int, *args):
-    return _CHUNK_TASKS[task](_worker_trees, exclude_object, *args)
+    def drain(self) -> None:
+        """Read and drop the answers of a cancelled call's chunks (one chunk's time at most)."""
+        for i, connection in enumerate(self.connections):
+            while self.stale[i]:
+                connection.recv()
+                self.stale[i] -= 1
+
+    def close(self) -> None:
+        for i, connection in enumerate(self.connections):
+            try:
+                # A worker still sending a cancelled chunk's answer reads None only after.
+                while self.stale[i] and connection.poll(10.0):
+                    connection.recv()
+                    self.stale[i] -= 1
+                connection.send(None)
+            except (EOFError, OSError):
+                pass
+            connection.close()
+        for process in self.processes:
+            process.join(timeout=5.0)
+            if process.is_alive():
+                process.terminate()
+                process.join()
+        self.connections, self.processes = [], []
 
 
 class RayTracer:
@@ -241,19 +301,19 @@ class RayTracer:
     nothing: misses, never occluded. Triangles with non-finite corners are left out.
 
     Processes: a call of at least `min_pool_batch` rays is split into chunks traced by worker
-    processes started with the 'fork' method: `concurrent.futures.ProcessPoolExecutor` over a
-    `multiprocessing` fork context, so a worker that dies raises BrokenProcessPool here instead
-    of leaving the call waiting forever. Each worker builds its own BVHTrees from the triangles
-    it inherited through fork, and leaves with `os._exit` (multiprocessing's fork start does
+    processes (`multiprocessing`, 'fork' start method, a pipe to each; a worker that dies is
+    noticed, not waited on forever). Each worker builds its own BVHTrees from the triangles it
+    inherited through fork, and leaves with `os._exit` (multiprocessing's fork start does
     that), so Blender's atexit handlers run in Blender only. Fork is used on Linux only: Windows
     has none, on macOS forking a process that holds Blender's system frameworks is unsafe (Python
     defaults to spawn there), and spawn would import Blender again in every worker. There, and
     whenever the pool cannot start or breaks, the rays are traced in-process with the same
     results, and the reason is kept in `warnings`.
 
-    workers: processes of the pool (default os.cpu_count(), 0 on one core; 0 traces in-process). The pool starts
-    on the first call of at least `min_pool_batch` rays and lives until close(); after close()
-    calls still work, in-process. chunk_rays: rays per task (and between test_break checks).
+    workers: processes of the pool (default os.cpu_count(), none on one core; 0 traces
+    in-process). The pool starts on the first call of at least `min_pool_batch` rays and lives
+    until close(); after close() calls still work, in-process. chunk_rays: rays per task (and
+    between test_break checks).
 
     Every call takes optional `test_break()` (checked between chunks, and every CANCEL_POLL_S
     while waiting on workers; True cancels: the call returns None, as the pipeline's stages do)
@@ -275,7 +335,7 @@ class RayTracer:
         # Trees are built on first use: a tracer asked only for rays without one object never
         # builds the full tree.
         self._trees = _Trees(self.positions, self.object_index)
-        self._pool: ProcessPoolExecutor | None = None
+        self._pool: _Workers | None = None
         self._finalizer = None
         self._closed = False
         if self.workers and not FORK_AVAILABLE:
@@ -291,40 +351,42 @@ class RayTracer:
         """Whether worker processes are started (they start with the first large call)."""
         return self._pool is not None
 
+    @property
+    def worker_pids(self) -> list[int]:
+        """Process ids of the running workers (bench/raytrace.py reads their CPU time)."""
+        return [p.pid for p in self._pool.processes] if self._pool is not None else []
+
     # --- pool -----------------------------------------------------------------------------------
 
-    def _pool_for(self, ray_count: int) -> ProcessPoolExecutor | None:
+    def _pool_for(self, ray_count: int) -> _Workers | None:
         if self.workers == 0 or self._closed or ray_count < self.min_pool_batch:
             return None
         if self._pool is None:
             try:
-                context = multiprocessing.get_context("fork")
-                self._pool = ProcessPoolExecutor(self.workers, mp_context=context,
-                                                 initializer=_worker_start,
-                                                 initargs=(self.positions, self.object_index))
-            except (OSError, ValueError) as exc:
-                self._pool_failed(f"worker pool did not start ({exc}): rays traced in-process")
+                self._pool = _Workers(self.workers, self.positions, self.object_index)
+            except OSError as exc:
+                self._pool_failed(f"worker processes did not start ({exc}): rays traced in-process")
                 return None
-            self._finalizer = weakref.finalize(self, self._pool.shutdown, wait=False,
-                                               cancel_futures=True)
+            self._finalizer = weakref.finalize(self, self._pool.close)
         return self._pool
 
     def _pool_failed(self, reason: str) -> None:
         self.warnings.append(reason)
         self.workers = 0
+        if self._finalizer is not None:
+            self._finalizer.detach()
+            self._finalizer = None
         if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool.close()
             self._pool = None
 
     def close(self) -> None:
         """Stop the worker processes (the trees in this process stay usable)."""
         self._closed = True
         if self._finalizer is not None:
-            self._finalizer.detach()
+            self._finalizer()          # closes the pool, once
             self._finalizer = None
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        self._pool = None
 
     def __enter__(self) -> RayTracer:
         return self
@@ -405,34 +467,42 @@ class RayTracer:
             for out, part in zip(outputs, result):
                 out[s:e] = part
 
-        chunks = deque((s, min(s + self.chunk_rays, count)) for s in range(0, count, self.chunk_rays))
-        done = 0
         pool = self._pool_for(count)
+        size = self.chunk_rays
         if pool is not None:
-            pending = {}
-            # Two tasks a worker: one to trace while the next is queued.
-            window = 2 * self.workers
+            share = -(-count // (POOL_CHUNKS_PER_WORKER * self.workers))
+            size = min(size, max(MIN_POOL_CHUNK_RAYS, share))
+        chunks = deque((s, min(s + size, count)) for s in range(0, count, size))
+        done = 0
+        if pool is not None:
+            busy: dict[int, tuple[int, int]] = {}     # worker -> its chunk
             try:
-                while chunks or pending:
-                    while chunks and len(pending) < window:
-                        s, e = chunks.popleft()
-                        pending[pool.submit(_worker_chunk, task, exclude, *chunk_args(s, e))] = (s, e)
-                    finished, _ = wait(pending, timeout=CANCEL_POLL_S, return_when=FIRST_COMPLETED)
-                    for future in finished:
-                        s, e = pending.pop(future)
-                        store(s, e, future.result())
+                pool.drain()
+                while chunks or busy:
+                    for i, connection in enumerate(pool.connections):
+                        if chunks and i not in busy:
+                            s, e = chunks.popleft()
+                            connection.send((task, exclude, chunk_args(s, e)))
+                            busy[i] = (s, e)
+                    ready = multiprocessing.connection.wait([pool.connections[i] for i in busy],
+                                                            timeout=CANCEL_POLL_S)
+                    for connection in ready:
+                        i = pool.connections.index(connection)
+                        result = connection.recv()
+                        s, e = busy.pop(i)
+                        store(s, e, result)
                         done += e - s
-                    if finished:
+                    if ready:
                         progress(done / count)
                     if test_break():
-                        # Queued tasks are dropped; the ones running finish in the background
-                        # (one chunk each) and their results are discarded.
-                        for future in pending:
-                            future.cancel()
+                        # The chunks being traced finish in the workers; their answers are
+                        # dropped before the next call's.
+                        for i in busy:
+                            pool.stale[i] += 1
                         return None
-            except (BrokenProcessPool, OSError) as exc:   # OSError: fork itself failed
-                self._pool_failed(f"worker pool broke ({exc}): rays traced in-process")
-                chunks.extend(pending.values())
+            except (EOFError, OSError) as exc:     # a worker died, or fork failed
+                self._pool_failed(f"a worker process failed ({exc!r}): rays traced in-process")
+                chunks.extend(busy.values())
         run_chunk = _CHUNK_TASKS[task]
         while chunks:
             s, e = chunks.popleft()
