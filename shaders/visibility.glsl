@@ -1,6 +1,10 @@
-/* The visible fraction of one light from all its shadow samples, in one pass: out = (Σ w·v, Σ w)
+/* The visible fraction of one light from all its shadow samples, in one pass: out.xy = (Σ w·v, Σ w)
  * with w a sample's unoccluded weight and v its shadow-map test, so the light's visible fraction
- * is their ratio (core/lights.py; twin of shadow_compare: core/lights.py shadow_compare).
+ * is their ratio (core/lights.py; twin of shadow_compare: core/lights.py shadow_compare). For
+ * the world (pass_params.glossy), out.zw holds the same sums weighted by the first lobe's
+ * reflection lobe instead of the cosine, so a glossy reflection of the floor is not lit by the
+ * sky above it: exp(κ (r·d − 1)), κ = 1 / (2α²) as the prefiltered world maps use
+ * (core/world.py), at most WORLD_LOBE_DENSITY × count so some directions always fall inside.
  * shadow_maps holds one map per layer, shadow_table one row per sample (gpu/shadows.py): its
  * point, the direction its light travels and its weight, and for a direction the rows x, y of
  * its orthographic frame and that frame's half size. */
@@ -32,7 +36,14 @@ void main()
   vec3 x = g.x, n = g.n, ng = g.ng;
   int size = pass_params.resolution;
   float texel = 2.0 / float(size);
-  vec2 acc = vec2(0.0);
+  vec2 acc = vec2(0.0), lobe_acc = vec2(0.0);
+  vec3 r = reflect(-g.v, n);
+  float kappa = 0.0;
+  if (pass_params.glossy != 0 && lobe_count(g.material) > 0) {
+    float alpha = max(lobe_fetch(g.material, 0).roughness * lobe_fetch(g.material, 0).roughness,
+                      MIN_ALPHA);
+    kappa = min(1.0 / (2.0 * alpha * alpha), WORLD_LOBE_DENSITY * float(pass_params.count));
+  }
   if (pass_params.directional == 0) {
     /* Point samples on a light: cube atlases of distances. */
     Emitter e = emitter_fetch(light_table, pass_params.emitter);
@@ -65,6 +76,7 @@ void main()
       float radius = texelFetch(shadow_table, ivec2(4, s), 0).x;
       vec3 from_light = -travel.xyz;
       float weight = max(dot(n, from_light), 0.0) * travel.w;
+      float lobe_weight = pass_params.glossy != 0 ? exp(kappa * (dot(r, from_light) - 1.0)) * travel.w : 0.0;
       float ortho_texel = texel * radius;
       vec3 offset_normal = dot(ng, from_light) >= 0.0 ? ng : -ng;
       vec4 xo = vec4(x + offset_normal * (1.5 * ortho_texel), 1.0);
@@ -73,7 +85,8 @@ void main()
       float vis = (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) ? 1.0 :
                   shadow_compare(uv, ivec2(0), s, size, receiver, ortho_texel);
       acc += weight * vec2(vis, 1.0);
+      lobe_acc += lobe_weight * vec2(vis, 1.0);
     }
   }
-  out_visible = vec4(acc, 0.0, 0.0);
+  out_visible = vec4(acc, lobe_acc);
 }

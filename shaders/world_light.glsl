@@ -1,7 +1,7 @@
 /* Light from the world on surfaces: diffuse from its irradiance (order-2 spherical harmonics,
  * exact for a uniform world) and glossy from the world radiance around the reflected direction,
- * both times the world's visible fraction from the world shadow directions: Cycles' Diffuse
- * and Glossy Direct. Lobes that reflect the object's distance cube map (mirror.glsl) get the
+ * times the world's visible fraction from the world shadow directions (for glossy lobes, the
+ * fraction seen around the reflected direction): Cycles' Diffuse and Glossy Direct. Lobes that reflect the object's distance cube map (mirror.glsl) get the
  * world from there instead. */
 void main()
 {
@@ -11,8 +11,12 @@ void main()
     discard;
   }
   float captured = capture_roughness(g.object);
-  vec2 acc = texelFetch(visibility, pixel, 0).rg;
+  vec4 acc = texelFetch(visibility, pixel, 0);
   float visible = pass_params.use_shadows != 0 ? (acc.y > 0.0 ? acc.x / acc.y : 1.0) : 1.0;
+  /* The reflection lobe's own visible fraction (visibility.glsl), the cosine's where no world
+   * direction falls in the lobe. */
+  float glossy_visible = pass_params.use_shadows != 0 && acc.w > 0.0 ? acc.z / acc.w : visible;
+  /* Without it (Quality.glossy_world_occlusion off) the lobes see the cosine's fraction. */
   out_diffuse = vec4(world_irradiance(g.n) * INV_PI * visible, 0.0);
 
   vec3 r = reflect(-g.v, g.n);
@@ -27,5 +31,5 @@ void main()
     lobe_apply_texture(lobe, g.uv);
     glossy += lobe.weight * lobe_fresnel(lobe, nv) * world_radiance_rough(r, lobe.roughness);
   }
-  out_glossy = vec4(glossy * visible, 0.0);
+  out_glossy = vec4(glossy * glossy_visible, 0.0);
 }

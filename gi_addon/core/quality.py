@@ -33,6 +33,7 @@ class Quality:
     capture_light_samples: int = 9  # shadow samples per area or sized light, at most
     capture_world_samples: int = 32  # world shadow directions, at most
     world_samples_by_share: bool = True  # world shadow directions scaled by the world's share
+    glossy_world_occlusion: bool = True  # the world's glossy light occluded around the reflection
 
     def __post_init__(self):
         if self.fresnel_model not in FRESNEL_MODELS:

@@ -112,17 +112,88 @@ def prefiltered_levels(world: World, images) -> np.ndarray:
     return out
 
 
-def shadow_directions(world: World, images, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Directions (K, 3) towards the world for its shadow maps and their luminance weights (K,).
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+# The widest a glossy lobe's weighting of the world shadow directions may be, as κ per direction:
+# κ ≤ WORLD_LOBE_DENSITY · K keeps a few of K directions inside the lobe (visibility.glsl).
+WORLD_LOBE_DENSITY = 0.15
+SHADOW_MAP_WIDTH = 256     # luminance map the world's shadow directions are drawn from
 
-    A spherical Fibonacci set, weighted by the world's luminance in each direction, so a uniform
-    world weighs them equally and a sky with a bright spot weighs the spot.
+
+def radical_inverse_2(i: np.ndarray) -> np.ndarray:
+    """Van der Corput radical inverse in base 2 of non-negative integers (Hammersley's 2nd axis)."""
+    i = np.asarray(i, np.uint64)
+    out = np.zeros(i.shape, np.float64)
+    scale = 0.5
+    while np.any(i):
+        out += (i & np.uint64(1)) * scale
+        i = i >> np.uint64(1)
+        scale *= 0.5
+    return out
+
+
+def luminance_distribution(world: World, images, max_width: int = SHADOW_MAP_WIDTH):
+    """The world map's luminance per texel (h, w), texel directions (h, w, 3) and solid angles
+    (h, w), box-downsampled to at most max_width so energy is kept, in world space."""
+    img = images[world.texture].pixels[..., :3].astype(np.float64) * world.strength
+    img = _downsample_equirect(img, max_width)
+    h, w = img.shape[:2]
+    d, sa = equirect_directions(w, h)
+    d = d @ np.asarray(world.world_from_texture).T       # map directions to world
+    return np.maximum(img @ LUMINANCE, 0.0), d, sa
+
+
+def shadow_directions(world: World, images, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Directions (K, 3) towards the world for its shadow maps and their weights (K,): a
+    receiver's visible fraction of the world is Σ w·cos·v / Σ w·cos over them (visibility.glsl).
+
+    A uniform world: a spherical Fibonacci set, equal weights. An image: half a Fibonacci set and
+    half drawn from the map's luminance × solid angle (stratified: Hammersley points through the
+    marginal and conditional inverse CDFs), each weighted L(d) / pdf(d) with pdf the mixture of
+    both strategies (the balance heuristic, Veach 1997), so a small sun that a uniform set would
+    miss still casts its shadow with the weight of its share of the light.
     """
     from .lights import fibonacci_sphere
-    d = fibonacci_sphere(count)
-    rad = world_radiance(world, images, d)
-    lum = rad @ np.array([0.2126, 0.7152, 0.0722])
-    return d, np.maximum(lum, 0.0)
+    if world.texture < 0:
+        d = fibonacci_sphere(count)
+        lum = world_radiance(world, images, d) @ LUMINANCE
+        return d, np.maximum(lum, 0.0)
+    lum, dirs, sa = luminance_distribution(world, images)
+    h, w = lum.shape
+    energy = lum * sa
+    total = energy.sum()
+    if total <= 0.0:
+        return fibonacci_sphere(count), np.zeros(count)
+    uniform_count = count // 2
+    drawn_count = count - uniform_count
+    u = fibonacci_sphere(uniform_count) if uniform_count else np.zeros((0, 3))
+    # Drawn: row by the marginal CDF, column by that row's conditional CDF; the fraction left
+    # inside the CDF step places the direction inside its texel.
+    i = np.arange(drawn_count)
+    u1, u2 = (i + 0.5) / max(drawn_count, 1), radical_inverse_2(i)
+    row_cdf = np.cumsum(energy.sum(axis=1)) / total
+    rows = np.minimum(np.searchsorted(row_cdf, u1, side='right'), h - 1)
+    drawn = np.zeros((drawn_count, 3))
+    for k, (r, v) in enumerate(zip(rows, u2)):
+        row = energy[r]
+        cdf = np.cumsum(row) / max(row.sum(), 1e-300)
+        c = int(min(np.searchsorted(cdf, v, side='right'), w - 1))
+        lo = cdf[c - 1] if c > 0 else 0.0
+        frac = (v - lo) / max(cdf[c] - lo, 1e-300)
+        below = row_cdf[r - 1] if r > 0 else 0.0
+        vfrac = (u1[k] - below) / max(row_cdf[r] - below, 1e-300)
+        # Texel (r, c) spans u ∈ [c, c+1)/w, v ∈ [r, r+1)/h; its direction by the map's own formula.
+        uu, vv = (c + np.clip(frac, 0, 1)) / w, (r + np.clip(vfrac, 0, 1)) / h
+        phi, theta = np.pi - 2.0 * np.pi * uu, np.pi * (1.0 - vv)
+        local = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        drawn[k] = np.asarray(world.world_from_texture) @ local
+    d = np.concatenate([u, drawn])
+    # Texel of each direction, for its luminance and its density under the drawn strategy.
+    uv = equirect_uv(d @ np.asarray(world.world_from_texture))
+    tc = np.clip((uv[:, 0] % 1.0 * w).astype(int), 0, w - 1)
+    tr = np.clip((uv[:, 1] * h).astype(int), 0, h - 1)
+    pdf_drawn = energy[tr, tc] / total / sa[tr, tc]
+    pdf = (uniform_count / count) / (4.0 * np.pi) + (drawn_count / count) * pdf_drawn
+    return d, lum[tr, tc] / pdf
 
 
 def is_black(world: World) -> bool:

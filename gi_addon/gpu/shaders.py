@@ -54,6 +54,7 @@ def shared_constants() -> dict[str, int | float]:
         "MIN_START": reflections.MIN_START,
         "HIT_TOLERANCE": reflections.HIT_TOLERANCE,
         "BACKGROUND_DEPTH": render_passes.BACKGROUND_DEPTH,
+        "WORLD_LOBE_DENSITY": world.WORLD_LOBE_DENSITY,
     }
     for i, name in enumerate(quality.FRESNEL_MODELS):
         values[f"FRESNEL_MODEL_{name.upper()}"] = i

@@ -18,12 +18,13 @@ from ..core import lights as lightmath
 from ..core import world as worldmath
 from .gbuffer import CUBE_FACES, _mat, look_at, perspective
 from .programs import ParamBlock, PassProgram
+from .passes import MATERIAL_LIBRARIES
 from .resources import texture
 
 VISIBILITY = PassProgram(
-    "visibility.glsl", ("lights.glsl", "samples.glsl"), ("out_visible",),
+    "visibility.glsl", ("lights.glsl",) + MATERIAL_LIBRARIES, ("out_visible",),
     ParamBlock("VisibilityParams", (("emitter", "int"), ("count", "int"), ("resolution", "int"),
-                                    ("directional", "int"))))
+                                    ("directional", "int"), ("glossy", "int"))))
 SHADOW_TABLE_TEXELS = 5   # per sample: point, travel + weight, frame rows x and y, radius
 
 
@@ -150,8 +151,9 @@ class _ShadowRenderer:
 
 
 def accumulate_visibility(programs, fb, width: int, height: int, textures: dict,
-                          shadows: ShadowSet | None, emitter_index: int):
-    """(Σ w·v, Σ w) over a light's shadow samples into fb's target, in one draw."""
+                          shadows: ShadowSet | None, emitter_index: int, glossy: bool = False):
+    """(Σ w·v, Σ w) over a light's shadow samples into fb's target, in one draw; with `glossy`
+    (the world) also the same weighted by the glossy lobe around the reflected direction."""
     import gpu
     with fb.bind():
         fb.clear(color=(0.0, 0.0, 0.0, 0.0))
@@ -160,4 +162,5 @@ def accumulate_visibility(programs, fb, width: int, height: int, textures: dict,
         gpu.state.viewport_set(0, 0, width, height)
         programs.draw(VISIBILITY, {**textures, "shadow_maps": shadows.maps, "shadow_table": shadows.table},
                       {"emitter": emitter_index, "count": shadows.count,
-                       "resolution": shadows.resolution, "directional": int(shadows.directional)})
+                       "resolution": shadows.resolution, "directional": int(shadows.directional),
+                       "glossy": int(glossy)})

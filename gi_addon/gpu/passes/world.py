@@ -15,7 +15,7 @@ def run(renderer, buffers, shadows):
     res, programs = renderer.resources, renderer.programs
     textures = {**res.textures(), **buffers.gbuffer.textures, "visibility": buffers.visibility}
     accumulate_visibility(programs, buffers.visibility_fb, buffers.width, buffers.height, textures,
-                          shadows.world, 0)
+                          shadows.world, 0, glossy=renderer.quality.glossy_world_occlusion)
     with buffers.direct_light(programs):
         programs.draw(WORLD_LIGHT, textures, {"use_shadows": int(shadows.world is not None)},
                       world=res.world_params)

@@ -1,0 +1,120 @@
+"""Each light and colour pass against Cycles, on its own (issue 8), on the scenes with metals,
+world images and lamps: cornell_metals (area light, three metals), metal_sun_sky (sun and sky),
+mirror_box_open (sun and sky, a mirror) and world_hdri (a real HDRI rotated 40°, a point light).
+
+References: tests/references/passes_<scene>.exr, Cycles 1024 samples at 128×96, max bounces 1.
+Each pass is compared where it is defined: light passes where the matching colour is not
+negligible in either image (Cycles divides light by colour, so a sliver of colour at a
+silhouette makes its light pass anything), and without the sub-pixel highlights of lamps and
+suns seen in mirrors (found or missed by one sample; tests/mirror_measure.py HIGHLIGHT).
+Not compared yet: Diffuse Indirect (no method fills it until the virtual point lights), and
+Glossy Indirect of rough lobes (the glossy clusters); these are zero here and not in Cycles.
+The bounds are what the engine reaches now, with a margin for Cycles' noise.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine_render import open_sample, render_passes
+from gi_addon.core.metrics import rel_mse
+from gi_addon.io_exr import read_multilayer_exr
+from mirror_measure import HIGHLIGHT
+
+from pathlib import Path
+
+REFERENCES = Path(__file__).resolve().parent / "references"
+SCENES = ("cornell_metals", "metal_sun_sky", "mirror_box_open", "world_hdri")
+# Objects whose lobes are mirror-sharp (roughness ≤ 0.1), by pass index, per scene.
+MIRRORS = {"cornell_metals": (1, 2), "metal_sun_sky": (1, 2), "mirror_box_open": (1,),
+           "world_hdri": (1,)}
+# relMSE bounds per scene: (Diffuse Direct on diffuse pixels, Glossy Direct on glossy pixels,
+# Glossy Indirect on mirror pixels).
+# Measured (2026-12-13): cornell 3.3e-4 / 7.6e-3 / 0.19 (mirror-in-mirror: our second capture
+# round shows it, Cycles' one bounce does not); metal_sun_sky 8.4e-3 / 0.42 (its reference is
+# noisy on the near-mirror gold, 1024 samples of a 2° sun) / 0.19; mirror_box_open 9.4e-3 /
+# 2.5e-3 / 3.2e-3; world_hdri 0.012 (the HDRI sun's shadows: world shadow maps span the 40 m
+# floor) / 0.28 (rough gold: the prefiltered world, issue 9's work) / 0.030.
+BOUNDS = {
+    "cornell_metals": (6e-4, 0.015, 0.3),
+    "metal_sun_sky": (0.015, 0.6, 0.3),
+    "mirror_box_open": (0.015, 5e-3, 6e-3),
+    "world_hdri": (0.02, 0.4, 0.05),
+}
+
+
+@pytest.fixture(scope="module", params=SCENES)
+def pair(request):
+    name = request.param
+    ours = render_passes(open_sample(name), 128, 96)
+    ref = read_multilayer_exr(str(REFERENCES / f"passes_{name}.exr"))
+    return name, {k: v[..., :3] for k, v in ours.items()}, {k: v[..., :3] for k, v in ref.items()}
+
+
+def _no_highlight(ours, ref, *passes):
+    keep = np.ones(ours["Combined"].shape[:2], bool)
+    for p in passes:
+        keep &= (ours[p].max(axis=-1) < HIGHLIGHT) & (ref[p].max(axis=-1) < HIGHLIGHT)
+    return keep
+
+
+def test_colour_passes_match_cycles(pair):
+    name, ours, ref = pair
+    assert rel_mse(ours["Diffuse Color"], ref["Diffuse Color"]) < 2e-3
+    assert rel_mse(ours["Glossy Color"], ref["Glossy Color"]) < 5e-3
+    assert np.all(ours["Emission"] == 0.0) and np.abs(ref["Emission"]).max() < 1e-6
+
+
+def test_environment_matches_cycles_including_a_rotated_hdri(pair):
+    """A mirrored or shifted world lookup fails here on world_hdri (u = ½ must look along +X)."""
+    name, ours, ref = pair
+    assert rel_mse(ours["Environment"], ref["Environment"]) < 1e-3
+    sky = ref["Environment"].max(axis=-1) > 0
+    if sky.any():
+        assert ours["Environment"][sky].mean() / ref["Environment"][sky].mean() == pytest.approx(1.0, abs=0.01)
+
+
+def test_diffuse_direct_matches_cycles_where_surfaces_are_diffuse(pair):
+    name, ours, ref = pair
+    diffuse = (ours["Diffuse Color"].max(axis=-1) > 0.05) & (ref["Diffuse Color"].max(axis=-1) > 0.05)
+    assert diffuse.sum() > 3000
+    assert rel_mse(ours["Diffuse Direct"], ref["Diffuse Direct"], diffuse) < BOUNDS[name][0]
+    ratio = ours["Diffuse Direct"][diffuse].mean() / ref["Diffuse Direct"][diffuse].mean()
+    assert ratio == pytest.approx(1.0, abs=0.03)
+
+
+def test_diffuse_direct_is_zero_where_a_surface_has_no_diffuse_closure(pair):
+    """Cycles' rule: no diffuse closure, no Diffuse Direct (a pure metal's irradiance is not it)."""
+    name, ours, ref = pair
+    none = ours["Diffuse Color"].max(axis=-1) == 0.0
+    metal_interior = none & (ref["Diffuse Color"].max(axis=-1) == 0.0) & (ref["Depth"][..., 0] < 1e9)
+    assert metal_interior.sum() > 100
+    assert np.all(ours["Diffuse Direct"][none] == 0.0)
+    assert np.all(ref["Diffuse Direct"][metal_interior] == 0.0)
+
+
+def test_glossy_direct_matches_cycles_on_glossy_surfaces(pair):
+    name, ours, ref = pair
+    glossy = ((ours["Glossy Color"].max(axis=-1) > 0.3) & (ref["Glossy Color"].max(axis=-1) > 0.3)
+              & _no_highlight(ours, ref, "Glossy Direct"))
+    assert glossy.sum() > 300
+    assert rel_mse(ours["Glossy Direct"], ref["Glossy Direct"], glossy) < BOUNDS[name][1]
+
+
+def test_glossy_indirect_matches_cycles_on_mirrors(pair):
+    """What a mirror shows of the surfaces around it (lit directly: one bounce) is Glossy
+    Indirect, in Cycles and here."""
+    name, ours, ref = pair
+    index = np.rint(ref["Object Index"][..., 0])
+    mirror = (np.isin(index, MIRRORS[name]) & (ref["Glossy Color"].max(axis=-1) > 0.3)
+              & (ours["Glossy Color"].max(axis=-1) > 0.3) & _no_highlight(ours, ref, "Glossy Indirect"))
+    assert mirror.sum() > 200
+    assert ours["Glossy Indirect"][mirror].max() > 0.05
+    assert rel_mse(ours["Glossy Indirect"], ref["Glossy Indirect"], mirror) < BOUNDS[name][2]
+
+
+def test_combined_is_composed_from_the_passes_as_in_cycles(pair):
+    from gi_addon.core.metrics import combined_from_passes
+    name, ours, ref = pair
+    for passes in (ours, ref):
+        assert rel_mse(combined_from_passes(passes), passes["Combined"]) < 1e-4
