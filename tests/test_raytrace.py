@@ -1,9 +1,12 @@
 """The CPU ray tracer (gi_addon/cpu/raytrace.py) on scenes built in numpy: known hits on a quad,
 max distance, shadow rays and point-to-point visibility, excluded objects, the same answers with
-any worker count and chunking, degenerate input, cancellation and scale independence."""
+any worker count and chunking, degenerate input, cancellation, scale independence, and worker
+processes that die or exit."""
 from __future__ import annotations
 
 import math
+import os
+import signal
 import textwrap
 import time
 
@@ -179,7 +182,8 @@ def test_answers_do_not_depend_on_workers_or_chunking():
             got = _all_answers(tracer, origins, directions, limits, a, b)
             assert tracer.pool_running == (workers > 0) and not tracer.warnings
         for key in want:
-            np.testing.assert_array_equal(got[key], want[key], err_msg=f"{key}, {workers} workers, chunks of {chunk}")
+            np.testing.assert_array_equal(got[key], want[key],
+                                          err_msg=f"{key}, {workers} workers, chunks of {chunk}")
 
 
 def test_batched_hits_equal_one_ray_cast_per_ray():
@@ -362,8 +366,6 @@ def test_occlusion_does_not_depend_on_scale(scale):
 
 
 def test_a_killed_worker_falls_back_to_tracing_in_process():
-    import os
-    import signal
     scene = cluttered_scene()
     origins, directions = random_rays(30000, seed=14, lo=-1.9, hi=1.9)
     with RayTracer(scene, workers=0) as tracer:

@@ -33,9 +33,12 @@ CHUNK_RAYS = 8192
 POOL_CHUNKS_PER_WORKER = 4
 MIN_POOL_CHUNK_RAYS = 1024
 
-# Below this many rays a call traces in-process: handing rays to the pool and back costs more
-# than the second core gains. The break-even batch measured by bench/raytrace.py on 2 cores.
-MIN_POOL_BATCH = 16384
+# Below this many rays a call traces in-process: handing rays to the workers and back costs more
+# than they gain. bench/raytrace.py measured the break-even at about 1300 rays on 2 cores when
+# each process has a core of its own (both scenes, nearest and shadow rays); rounded up to two
+# of the smallest chunks. On a machine whose other sessions keep the cores busy, Linux gives this
+# session's processes together one session's share of the CPU, and the workers gain nothing.
+MIN_POOL_BATCH = 2048
 
 # occluded_between: the segment is shortened at each end by SEGMENT_EPSILON × its length (so a
 # surface an endpoint lies on is not hit; a ratio, so the answer does not depend on the scene's
