@@ -128,17 +128,25 @@ def camera_view(scene: Scene, ss: int):
 
 
 def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dict] | None:
-    """Distance cube maps in rounds: round k is captured seeing round k−1's mirrors. Rounds stop
+    """Distance cube maps in rounds: round k is captured seeing round k−1's mirrors (its faces
+    shaded once, in the first round; later rounds redo only their mirror pass). Rounds stop
     early once no capture shows another captured object (more would change nothing).
     Returns the rounds (object index -> GPUCapture), None if cancelled."""
     test_break = test_break or (lambda: False)
-    rounds, current = [], {}
+    rounds, states = [], {}
     indices = {t.object_index for t in targets}
     for k in range(bounces):
-        renderer.set_captures(current)
         current = {}
+        if k == 0:
+            renderer.set_captures({}, pending=indices)
+        else:
+            renderer.set_captures(rounds[-1])
         for t in targets:
-            current[t.object_index] = renderer.capture(t.object_index, np.array(t.origin), t.resolution)
+            if k == 0:
+                current[t.object_index], states[t.object_index] = renderer.capture(
+                    t.object_index, np.array(t.origin), t.resolution)
+            else:
+                current[t.object_index] = renderer.recapture(states[t.object_index])
             if test_break():
                 return None
         rounds.append(current)

@@ -1,8 +1,10 @@
 /* Light from the world on surfaces: diffuse from its irradiance (order-2 spherical harmonics,
  * exact for a uniform world) and glossy from the world radiance around the reflected direction,
  * times the world's visible fraction from the world shadow directions (for glossy lobes, the
- * fraction seen around the reflected direction): Cycles' Diffuse and Glossy Direct. Lobes that reflect the object's distance cube map (mirror.glsl) get the
- * world from there instead. */
+ * fraction seen around the reflected direction): Cycles' Diffuse and Glossy Direct. Lobes that
+ * reflect the object's distance cube map (mirror.glsl) get the world from there instead; while
+ * that map is still being made (CAPTURE_PENDING, objects.glsl), they get it here, into the mirror
+ * pass's buffer (out_mirror), which the next capture round replaces. */
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
@@ -11,6 +13,7 @@ void main()
     discard;
   }
   float captured = capture_roughness(g.object);
+  bool pending = capture_state(g.object) == CAPTURE_PENDING;
   vec4 acc = texelFetch(visibility, pixel, 0);
   float visible = pass_params.use_shadows != 0 ? (acc.y > 0.0 ? acc.x / acc.y : 1.0) : 1.0;
   /* The reflection lobe's own visible fraction (visibility.glsl), the cosine's where no world
@@ -22,14 +25,18 @@ void main()
   vec3 r = reflect(-g.v, g.n);
   float nv = max(dot(g.n, g.v), 0.0);
   int count = lobe_count(g.material);
-  vec3 glossy = vec3(0.0);
+  vec3 glossy = vec3(0.0), mirror = vec3(0.0);
   for (int i = 0; i < count; i++) {
     Lobe lobe = lobe_fetch(g.material, i);
-    if (lobe.roughness <= captured) {
+    bool reflects_map = lobe.roughness <= captured;
+    if (reflects_map && !pending) {
       continue;
     }
     lobe_apply_texture(lobe, g.uv);
-    glossy += lobe.weight * lobe_fresnel(lobe, nv) * world_radiance_rough(r, lobe.roughness);
+    vec3 light = lobe.weight * lobe_fresnel(lobe, nv) * world_radiance_rough(r, lobe.roughness);
+    if (reflects_map) { mirror += light; }
+    else { glossy += light; }
   }
   out_glossy = vec4(glossy * glossy_visible, 0.0);
+  out_mirror = vec4(mirror * glossy_visible, 0.0);
 }

@@ -84,7 +84,7 @@ def _unit_capture(c) -> refl.CubeCapture:
 def mirror_term(buffers) -> np.ndarray:
     """(h, w, 3) what the mirror pass added: the sky it found (Glossy Direct) and the surfaces
     (Glossy Indirect), when it ran alone."""
-    return (buffers.read("glossy_direct") + buffers.read("glossy_indirect"))[..., :3]
+    return (buffers.read("mirror_direct") + buffers.read("mirror_indirect"))[..., :3]
 
 
 def measure(scene, quality: Quality, settings: list[Setting], exact: bool = True,

@@ -221,11 +221,12 @@ def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, metho
 def shaded_radiance(samples: dict) -> np.ndarray:
     """Outgoing radiance (h, w, 3) of shaded samples (a view's buffers, gpu/renderer.py), as
     compose.glsl makes it: (Diffuse Direct + Indirect) light × Diffuse Color + Glossy Direct +
-    Glossy Indirect + Emission + Environment. What a capture stores, and what the exact
+    Glossy Indirect (with what the mirror pass found) + Emission + Environment. What a capture stores, and what the exact
     reference shades its hits to."""
     diffuse = samples["diffuse_direct"][..., :3] + samples["diffuse_indirect"][..., :3]
-    return (diffuse * samples["diffuse_color"][..., :3] + samples["glossy_direct"][..., :3] +
-            samples["glossy_indirect"][..., :3] + samples["emission"][..., :3] +
+    glossy = sum(samples[k][..., :3] for k in ("glossy_direct", "glossy_indirect",
+                                               "mirror_direct", "mirror_indirect"))
+    return (diffuse * samples["diffuse_color"][..., :3] + glossy + samples["emission"][..., :3] +
             samples["environment"][..., :3])
 
 

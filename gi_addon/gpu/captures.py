@@ -48,15 +48,40 @@ class GPUCapture:
                    c.max_distance, c.ids, c.seen, np.asarray(c.atlas, np.float32))
 
 
-def capture(renderer, object_index: int, origin: np.ndarray, size: int, shadows) -> GPUCapture:
+@dataclass
+class CaptureState:
+    """A capture's six faces, shaded: what a later round redoes only the mirror pass on."""
+    object_index: int
+    origin: np.ndarray
+    size: int
+    shaded: object                     # ViewBuffers
+
+
+def capture(renderer, object_index: int, origin: np.ndarray, size: int,
+            shadows) -> tuple[GPUCapture, CaptureState]:
     """The distance cube map of one object, shaded by the same passes as the camera with the
-    captures set by renderer.set_captures and the given shadow samples."""
-    import gpu
+    captures set by renderer.set_captures and the given shadow samples, and its state."""
     res = renderer.resources
     origin = np.asarray(origin, np.float64)
     far = float(np.linalg.norm(origin - res.centre) + res.radius) * 1.01 + 1e-30
     gbuffer = renderer.rasterize(cube_views(origin, size, far), object_index)
-    shaded = renderer.shade(gbuffer, shadows=shadows)
+    state = CaptureState(object_index, origin, size, renderer.shade(gbuffer, shadows=shadows))
+    return _pack(renderer, state), state
+
+
+def recapture(renderer, state: CaptureState) -> GPUCapture:
+    """The capture again with the cube maps set now: a round sees the previous round's mirrors,
+    and only what its mirror pass finds changes (lights, world and colours are as before)."""
+    from .passes import compose, mirror
+    state.shaded.clear_mirrors()
+    mirror.run(renderer, state.shaded, renderer.captures)
+    compose.run(renderer, state.shaded)
+    return _pack(renderer, state)
+
+
+def _pack(renderer, state: CaptureState) -> GPUCapture:
+    import gpu
+    gbuffer, shaded, size, origin = state.shaded.gbuffer, state.shaded, state.size, state.origin
     w, h = 6 * size, size
     atlas = gpu.types.GPUTexture((w, h), format='RGBA32F')
     ids = gpu.types.GPUTexture((w, h), format='RGBA32F')
@@ -70,4 +95,4 @@ def capture(renderer, object_index: int, origin: np.ndarray, size: int, shadows)
     covered = object_ids > 0
     seen = frozenset(int(i) - 1 for i in np.unique(object_ids[covered]))
     max_distance = float(back[..., 1][covered].max()) if covered.any() else 0.0
-    return GPUCapture(atlas, origin, object_index, size, max_distance, object_ids, seen)
+    return GPUCapture(atlas, origin, state.object_index, size, max_distance, object_ids, seen)

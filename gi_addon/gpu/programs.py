@@ -28,6 +28,7 @@ SAMPLERS = (
     "object_table", "cube_map",                                # captures (objects.glsl, mirror.glsl)
     "shaded_diffuse_direct", "shaded_diffuse_indirect",        # a view's buffers (compose.glsl)
     "shaded_diffuse_color", "shaded_glossy_direct", "shaded_glossy_indirect",
+    "shaded_mirror_direct", "shaded_mirror_indirect",
     "shaded_emission", "shaded_environment", "shaded_combined",
     "film_input", "film_taps",                                 # the film
 )

@@ -26,11 +26,16 @@ from .resources import SceneResources, read_texture
 from .shadows import ShadowMaps
 
 SHADING_PASSES = frozenset(("lights", "world", "mirrors", "surface"))
-# Per-sample buffers of a shaded view (RGBA32F): light without colour (diffuse), radiance with
-# colour (glossy), colours, emission, the world seen, and what compose.glsl makes of them.
-BUFFERS = ("diffuse_direct", "diffuse_indirect", "diffuse_color", "glossy_direct",
-           "glossy_indirect", "glossy_color", "emission", "environment", "combined",
-           "diffuse_direct_weighted", "diffuse_indirect_weighted")
+# Per-sample buffers of a shaded view (RGBA32F): light without colour (diffuse) and radiance with
+# colour (glossy) as the light passes add them, what the mirror pass adds (kept apart, so a
+# capture round can redo it alone), colours, emission, the world seen, and what compose.glsl
+# makes of them all.
+ACCUMULATED = ("diffuse_direct", "diffuse_indirect", "glossy_direct", "glossy_indirect",
+               "mirror_direct", "mirror_indirect")
+SURFACE = ("diffuse_color", "glossy_color", "emission", "environment")
+COMPOSED = ("combined", "diffuse_direct_weighted", "diffuse_indirect_weighted",
+            "glossy_direct_total", "glossy_indirect_total")
+BUFFERS = ACCUMULATED + SURFACE + COMPOSED
 
 
 class ViewBuffers:
@@ -46,15 +51,23 @@ class ViewBuffers:
         self.visibility = gpu.types.GPUTexture((w, h), format='RGBA32F')
         self.visibility_fb = gpu.types.GPUFrameBuffer(color_slots=(self.visibility,))
         self._direct_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"]))
-        self._mirror_fb = gpu.types.GPUFrameBuffer(color_slots=(t["glossy_direct"], t["glossy_indirect"]))
-        self._indirect_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_indirect"],))
-        self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=(
-            t["diffuse_color"], t["glossy_color"], t["emission"], t["environment"]))
-        self.compose_fb = gpu.types.GPUFrameBuffer(color_slots=(
-            t["combined"], t["diffuse_direct_weighted"], t["diffuse_indirect_weighted"]))
-        for fb in (self._direct_fb, self._mirror_fb, self._indirect_fb, self.surface_fb):
-            with fb.bind():
-                fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+        self._indirect_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_indirect"], t["glossy_indirect"]))
+        self._mirror_fb = gpu.types.GPUFrameBuffer(color_slots=(t["mirror_direct"], t["mirror_indirect"]))
+        self._world_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"],
+                                                               t["mirror_direct"]))
+        self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in SURFACE))
+        self.compose_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in COMPOSED))
+        for fb in (self._direct_fb, self._indirect_fb, self._mirror_fb, self.surface_fb):
+            self._clear(fb)
+
+    @staticmethod
+    def _clear(fb):
+        with fb.bind():
+            fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+
+    def clear_mirrors(self):
+        """Forget what the mirror pass added (a capture round redoing only that)."""
+        self._clear(self._mirror_fb)
 
     @contextmanager
     def _adding(self, fb):
@@ -70,8 +83,13 @@ class ViewBuffers:
         """Draws inside add into (Diffuse Direct light, Glossy Direct radiance)."""
         return self._adding(self._direct_fb)
 
+    def world_light(self, programs):
+        """Draws inside add into (Diffuse Direct light, Glossy Direct radiance, the mirror
+        pass's direct radiance: the world a pending capture's lobes see meanwhile)."""
+        return self._adding(self._world_fb)
+
     def mirror_light(self, programs):
-        """Draws inside add into (Glossy Direct, Glossy Indirect) radiance."""
+        """Draws inside add into the mirror pass's (direct, indirect) radiance."""
         return self._adding(self._mirror_fb)
 
     def read(self, name: str) -> np.ndarray:
@@ -151,16 +169,24 @@ class FrameRenderer:
         return self.shade(self.rasterize([view]), passes, transparent=transparent)
 
     def capture(self, object_index: int, origin: np.ndarray, size: int):
-        """The distance cube map of one object (gpu/captures.py), with the captures' shadows."""
+        """The distance cube map of one object and the state a later round redoes it from
+        (gpu/captures.py), shaded with the captures' shadow samples."""
         return capture_module.capture(self, object_index, origin, size, self.capture_shadow_maps)
 
-    def set_captures(self, captures: dict):
+    def recapture(self, state):
+        """A capture again, seeing the cube maps set now: only its mirror pass is redone."""
+        return capture_module.recapture(self, state)
+
+    def set_captures(self, captures: dict, pending=()):
         """The cube maps the mirror pass reads from now on (object index -> GPUCapture, or a
-        numpy CubeCapture, which is uploaded)."""
+        numpy CubeCapture, which is uploaded); `pending`: objects whose first map is being made,
+        whose sharp lobes see the world meanwhile."""
         self.captures = {obj: (c if isinstance(c, capture_module.GPUCapture)
                                else capture_module.GPUCapture.upload(c))
                          for obj, c in captures.items()}
-        self.resources.set_object_captures({obj: self.quality.mirror_roughness for obj in captures})
+        limit = self.quality.mirror_roughness
+        self.resources.set_object_captures({obj: limit for obj in captures},
+                                           {obj: limit for obj in pending if obj not in captures})
 
     def film(self, buffers: ViewBuffers, ss: int, filter_width: float, names=None,
              pass_indices: np.ndarray | None = None) -> dict[str, np.ndarray]:

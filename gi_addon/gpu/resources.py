@@ -22,6 +22,8 @@ LOBE_STRIDE = 7           # weight/roughness, param_a/mode, param_b/texture, 4 f
 LIGHT_TEXELS = 5          # texels per emitter row (lights.glsl emitter_fetch)
 TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_table)
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
+# An object's distance cube map, as objects.glsl reads the object table.
+CAPTURE_NONE, CAPTURE_READY, CAPTURE_PENDING = 0, 1, 2
 
 
 def texture(array: np.ndarray, fmt: str = 'RGBA32F'):
@@ -151,11 +153,13 @@ class SceneResources:
             rows[i, 4, :3], rows[i, 4, 3] = e.emission, e.spot_smooth_inv
         return rows
 
-    def set_object_captures(self, roughness_by_object: dict[int, float]):
-        """Which objects reflect a distance cube map, and up to which lobe roughness (objects.glsl)."""
+    def set_object_captures(self, ready: dict[int, float], pending: dict[int, float] | None = None):
+        """Which objects reflect a distance cube map (ready), or will (pending: a first round is
+        being captured), and up to which lobe roughness (objects.glsl)."""
         rows = np.zeros((max(len(self.scene.objects), 1), 4), np.float32)
-        for obj, roughness in roughness_by_object.items():
-            rows[obj] = (1.0, roughness, 0.0, 0.0)
+        for state, objects in ((CAPTURE_PENDING, pending or {}), (CAPTURE_READY, ready)):
+            for obj, roughness in objects.items():
+                rows[obj] = (state, roughness, 0.0, 0.0)
         self.object_table = texture(table_rows(rows))
 
     # --- images -----------------------------------------------------------------------------

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from ..programs import ParamBlock, PassProgram
 
-COMPOSE = PassProgram("compose.glsl", (), ("out_combined", "out_diffuse_direct", "out_diffuse_indirect"),
+COMPOSE = PassProgram("compose.glsl", (), ("out_combined", "out_diffuse_direct", "out_diffuse_indirect",
+                                           "out_glossy_direct", "out_glossy_indirect"),
                       ParamBlock("ComposeParams", (("transparent", "int"),)))
 
 
