@@ -305,6 +305,28 @@ def test_cancellation_returns_promptly(workers):
     np.testing.assert_array_equal(again, small)
 
 
+def test_an_exception_from_test_break_leaves_the_workers_answering_right():
+    scene = cluttered_scene()
+    origins, directions = random_rays(200_000, seed=15, lo=-1.9, hi=1.9)
+    with RayTracer(scene, workers=0) as tracer:
+        want = tracer.closest_hits(origins[:20000], directions[:20000])
+    calls = [0]
+
+    def escape():                   # raises once chunks are in the workers
+        calls[0] += 1
+        if calls[0] > 1:
+            raise KeyboardInterrupt
+
+    with RayTracer(scene, workers=2, chunk_rays=2048, min_pool_batch=1) as tracer:
+        with pytest.raises(KeyboardInterrupt):
+            tracer.closest_hits(origins, directions, test_break=escape)
+        # The interrupted call's chunks still answer in the workers; those answers are dropped.
+        got = tracer.closest_hits(origins[:20000], directions[:20000])
+        assert tracer.pool_running and not tracer.warnings
+    np.testing.assert_array_equal(got.triangle, want.triangle)
+    np.testing.assert_array_equal(got.distance, want.distance)
+
+
 def test_progress_reaches_one_in_order():
     scene = cluttered_scene()
     origins, directions = random_rays(30000, seed=11)

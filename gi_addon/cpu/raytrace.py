@@ -268,6 +268,12 @@ class _Workers:
             self.close()
             raise
 
+    def stale_answers(self, busy) -> None:
+        """The chunks these workers are tracing belong to a call that ended without them: their
+        answers are to be dropped before the next call's."""
+        for i in busy:
+            self.stale[i] += 1
+
     def drain(self) -> None:
         """Read and drop the answers of a cancelled call's chunks (one chunk's time at most)."""
         for i, connection in enumerate(self.connections):
@@ -318,9 +324,10 @@ class RayTracer:
     until close(); after close() calls still work, in-process. chunk_rays: rays per task (and
     between test_break checks).
 
-    Every call takes optional `test_break()` (checked between chunks, and every CANCEL_POLL_S
-    while waiting on workers; True cancels: the call returns None, as the pipeline's stages do)
-    and `progress(fraction)` (after each chunk, fraction of the rays done).
+    One call at a time: a tracer is not to be shared between threads. Every call takes optional
+    `test_break()` (checked between chunks, and every CANCEL_POLL_S while waiting on workers;
+    True cancels: the call returns None, as the pipeline's stages do) and `progress(fraction)`
+    (after each chunk, fraction of the rays done).
     """
 
     def __init__(self, scene: Scene, workers: int | None = None, chunk_rays: int = CHUNK_RAYS,
@@ -367,8 +374,8 @@ class RayTracer:
         if self._pool is None:
             try:
                 self._pool = _Workers(self.workers, self.positions, self.object_index)
-            except OSError as exc:
-                self._pool_failed(f"worker processes did not start ({exc}): rays traced in-process")
+            except Exception as exc:     # OSError; AssertionError inside a daemonic process
+                self._pool_failed(f"worker processes did not start ({exc!r}): rays traced in-process")
                 return None
             self._finalizer = weakref.finalize(self, self._pool.close)
         return self._pool
@@ -498,14 +505,14 @@ class RayTracer:
                     if ready:
                         progress(done / count)
                     if test_break():
-                        # The chunks being traced finish in the workers; their answers are
-                        # dropped before the next call's.
-                        for i in busy:
-                            pool.stale[i] += 1
+                        pool.stale_answers(busy)
                         return None
             except (EOFError, OSError) as exc:     # a worker died, or fork failed
                 self._pool_failed(f"a worker process failed ({exc!r}): rays traced in-process")
                 chunks.extend(busy.values())
+            except BaseException:                   # from test_break or progress, or Ctrl-C
+                pool.stale_answers(busy)
+                raise
         run_chunk = _CHUNK_TASKS[task]
         while chunks:
             s, e = chunks.popleft()
