@@ -245,10 +245,10 @@ def _worker_main(connection, inherited, positions: np.ndarray, object_index: np.
 
 class _Workers:
     """Worker processes forked from this one, one pipe each: a chunk goes straight to an idle
-    worker and its answer straight back. (ProcessPoolExecutor's queue threads take about ten
-    times as long to hand over a chunk of rays, measured: several milliseconds per chunk on
-    these shared cores.) Each worker has one chunk at most: the next is sent once its answer is
-    read, so neither end ever waits on a full pipe while the other does."""
+    worker and its answer straight back. (Through a ProcessPoolExecutor's queue threads a chunk
+    of 8192 rays and its answer took 2-4 ms on these shared cores, through a pipe 0.35 ms.)
+    Each worker has one chunk at most: the next is sent once its answer is read, so neither end
+    ever waits on a full pipe while the other does."""
 
     def __init__(self, count: int, positions: np.ndarray, object_index: np.ndarray):
         context = multiprocessing.get_context("fork")
