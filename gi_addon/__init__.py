@@ -13,5 +13,7 @@ def register():
 
 
 def unregister():
+    from .gpu.programs import clear_compiled
+    clear_compiled()
     for module in reversed(_modules()):
         module.unregister()

@@ -47,6 +47,8 @@ void main()
   if (pass_params.directional == 0) {
     /* Point samples on a light: cube atlases of distances. */
     Emitter e = emitter_fetch(light_table, pass_params.emitter);
+    /* The spot cone is one factor for all samples: it does not change their ratio. */
+    float spot = spot_attenuation(e, normalize(x - e.position));
     for (int s = 0; s < pass_params.count; s++) {
       vec3 point = texelFetch(shadow_table, ivec2(0, s), 0).xyz;
       vec3 to_light = point - x;
@@ -56,7 +58,10 @@ void main()
       if (e.kind == KIND_POLYGON) {
         weight *= max(dot(-w, e.direction), 0.0);
       }
-      weight *= spot_attenuation(e, normalize(x - e.position));
+      weight *= spot;
+      if (weight <= 0.0) {
+        continue;  /* a sample behind the receiver or the light adds nothing: skip its test */
+      }
       vec3 offset_normal = dot(ng, w) >= 0.0 ? ng : -ng;
       vec3 d = x + offset_normal * (1.5 * texel * dist) - point;
       vec2 uv;

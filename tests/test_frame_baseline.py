@@ -43,7 +43,8 @@ def _render(name: str, preset_name: str) -> dict:
     scene.render.resolution_percentage = 100
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     quality = preset(preset_name).with_(capture_light_samples=0, capture_world_samples=0,
-                                        world_samples_by_share=False, glossy_world_occlusion=False)
+                                        capture_shadow_resolution=0, world_samples_by_share=False,
+                                        glossy_world_occlusion=False)
     settings = pipeline.RenderSettings(32, 24, float(scene.render.filter_size),
                                        bool(scene.render.film_transparent))
     frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)

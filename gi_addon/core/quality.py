@@ -32,6 +32,7 @@ class Quality:
     # camera's view (0: the camera's).
     capture_light_samples: int = 9  # shadow samples per area or sized light, at most
     capture_world_samples: int = 32  # world shadow directions, at most
+    capture_shadow_resolution: int = 256  # texels a side of their shadow maps, at most
     world_samples_by_share: bool = True  # world shadow directions scaled by the world's share
     glossy_world_occlusion: bool = True  # the world's glossy light occluded around the reflection
 
@@ -47,7 +48,7 @@ class Quality:
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")
         for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness',
-                     'capture_light_samples', 'capture_world_samples'):
+                     'capture_light_samples', 'capture_world_samples', 'capture_shadow_resolution'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"quality setting {name} must not be negative")
 
@@ -62,12 +63,12 @@ PRESETS = {
     'preview': Quality(supersampling=1, shadow_resolution=256, light_samples=4, sun_samples=1,
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
-                       capture_world_samples=8),
+                       capture_world_samples=8, capture_shadow_resolution=128),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
                     world_samples=144, reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
-                    capture_world_samples=64),
+                    capture_world_samples=64, capture_shadow_resolution=512),
 }
 
 

@@ -83,30 +83,58 @@ def irradiance(world: World, images, n: np.ndarray) -> np.ndarray:
     return np.maximum(_sh_basis(m) @ coeff, 0.0)
 
 
+_MAP_CACHE: dict = {}      # per world image: what is derived from its pixels, across frames
+_MAP_CACHE_SIZE = 8
+
+
+def _map_key(world: World, images) -> bytes:
+    """A digest of the world image's pixels (10 ms for a 1K HDRI, against the 0.3 s its
+    prefiltering takes): renders and animation frames of one world derive it once."""
+    import hashlib
+    h = hashlib.blake2b(np.ascontiguousarray(images[world.texture].pixels).view(np.uint8), digest_size=16)
+    return h.digest()
+
+
+def _cached(kind: str, world: World, images, compute, *args):
+    key = (kind, _map_key(world, images), *args)
+    if key not in _MAP_CACHE:
+        if len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
+            _MAP_CACHE.pop(next(iter(_MAP_CACHE)))
+        _MAP_CACHE[key] = compute()
+    return _MAP_CACHE[key]
+
+
 def prefiltered_levels(world: World, images) -> np.ndarray:
     """Prefiltered glossy maps stacked vertically: (ROUGH_LEVELS · h, w, 4) float32.
 
     Level l (1..ROUGH_LEVELS) holds the radiance convolved with a vMF lobe for roughness
-    l / ROUGH_LEVELS; row 0 at the bottom, level 1 first.
+    l / ROUGH_LEVELS; row 0 at the bottom, level 1 first. Each level sums a source map only as
+    fine as its lobe needs (texels at most half the lobe's angular width 1/√κ, at most 128 wide),
+    in float32: the wide lobes of the rough levels need a few hundred source texels, not 8192.
     """
     w, h = ROUGH_SIZE
-    out = np.zeros((ROUGH_LEVELS * h, w, 4), dtype=np.float32)
     if world.texture < 0:
-        out[..., :3] = 1.0
-        out[..., 3] = 1.0
+        out = np.ones((ROUGH_LEVELS * h, w, 4), dtype=np.float32)
         return out
-    src = images[world.texture].pixels[..., :3].astype(np.float64)
-    src = _downsample_equirect(src, 128)
-    sd, ssa = equirect_directions(src.shape[1], src.shape[0])
-    sd, ssa, src = sd.reshape(-1, 3), ssa.ravel(), src.reshape(-1, 3)
+    # Strength multiplies the levels in the shader: cached on the pixels alone.
+    return _cached("levels", world, images, lambda: _prefilter(images[world.texture].pixels))
+
+
+def _prefilter(pixels: np.ndarray) -> np.ndarray:
+    w, h = ROUGH_SIZE
+    out = np.zeros((ROUGH_LEVELS * h, w, 4), dtype=np.float32)
+    full = pixels[..., :3].astype(np.float64)
     dd, _ = equirect_directions(w, h)
-    dd = dd.reshape(-1, 3)
+    dd = dd.reshape(-1, 3).astype(np.float32)
     for level in range(1, ROUGH_LEVELS + 1):
         alpha = (level / ROUGH_LEVELS) ** 2
         kappa = 1.0 / (2.0 * alpha * alpha)
-        cosines = dd @ sd.T
-        weights = np.exp(kappa * (cosines - 1.0)) * ssa
-        rad = (weights @ src) / weights.sum(axis=1, keepdims=True)
+        width = int(min(128, max(32, 2 ** np.ceil(np.log2(4.0 * np.pi * np.sqrt(kappa))))))
+        src = _downsample_equirect(full, width)
+        sd, ssa = equirect_directions(src.shape[1], src.shape[0])
+        sd = sd.reshape(-1, 3).astype(np.float32)
+        weights = np.exp(np.float32(kappa) * (dd @ sd.T - np.float32(1.0))) * ssa.ravel().astype(np.float32)
+        rad = (weights @ src.reshape(-1, 3).astype(np.float32)) / weights.sum(axis=1, keepdims=True)
         out[(level - 1) * h:level * h, :, :3] = rad.reshape(h, w, 3)
         out[(level - 1) * h:level * h, :, 3] = 1.0
     return out

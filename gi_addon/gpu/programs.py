@@ -6,10 +6,14 @@ mean one thing only, read in GLSL as `pass_params.<field>`). The samplers a prog
 actually uses, so no pass binds more than it reads; more than `MAX_SAMPLERS` (the 16 every
 OpenGL implementation must support) is refused. Passes that look up the world share the
 `WorldParams` block (`world_params.rotation`, `world_params.color`). Geometry programs (the
-G-buffer and shadow rasterizers) take push constants. `Programs` caches them for a frame renderer.
+G-buffer and shadow rasterizers) take push constants. Compiled programs are kept for the whole
+Blender session (`_COMPILED`, keyed by everything that makes them: source, defines, interface),
+so only the first frame pays for compiling; Blender's GPU contexts share shader objects
+(unregister drops them).
 """
 from __future__ import annotations
 
+import atexit
 import re
 from dataclasses import dataclass
 
@@ -35,6 +39,19 @@ SAMPLERS = (
 
 # Samplers that are not plain 2D textures.
 SAMPLER_TYPES = {"shadow_maps": 'FLOAT_2D_ARRAY'}
+
+# Compiled shaders of this session, by (kind, name, defines); see the module docstring.
+_COMPILED: dict = {}
+
+
+def clear_compiled():
+    """Drop the session's compiled shaders (add-on unregister, and at exit, before Blender's own
+    exit handler, registered earlier, tears the GPU down)."""
+    _COMPILED.clear()
+
+
+atexit.register(clear_compiled)
+
 
 _GLSL_TYPES = {"float": ("float", 4, 4), "int": ("int", 4, 4), "vec4": ("vec4", 16, 16),
                "ivec4": ("ivec4", 16, 16), "mat4": ("mat4", 16, 64)}
@@ -112,7 +129,7 @@ class Programs:
         import gpu
         self.gpu = gpu
         self.defines = dict(defines or {})
-        self._cache: dict = {}
+        self._cache = _COMPILED
         self._blocks: dict = {}
         fmt = gpu.types.GPUVertFormat()
         fmt.attr_add(id="pos", comp_type='F32', len=2, fetch_mode='FLOAT')
@@ -123,7 +140,7 @@ class Programs:
     def fullscreen(self, spec: PassProgram, defines: dict | None = None):
         """The compiled program of a pass and the samplers it declares."""
         all_defines = {**self.defines, **(defines or {})}
-        key = (spec, tuple(sorted(all_defines.items())))
+        key = ("pass", spec, tuple(sorted(all_defines.items())))
         if key in self._cache:
             return self._cache[key]
         gpu = self.gpu
@@ -181,8 +198,9 @@ class Programs:
 
     def geometry(self, name: str):
         """The G-buffer (gbuffer.glsl) or shadow (shadow.glsl) rasterizer."""
-        if name in self._cache:
-            return self._cache[name]
+        key = ("geometry", name)
+        if key in self._cache:
+            return self._cache[key]
         gpu = self.gpu
         info = gpu.types.GPUShaderCreateInfo()
         info.push_constant('MAT4', "clip_from_world")
@@ -212,5 +230,5 @@ class Programs:
         info.vertex_source("#define VERTEX\n" + src)
         info.fragment_source(src)
         program = gpu.shader.create_from_info(info)
-        self._cache[name] = program
+        self._cache[key] = program
         return program

@@ -125,13 +125,14 @@ class FrameRenderer:
     def build_shadows(self, world_samples: int | None = None):
         """Render every light's shadow maps and `world_samples` world directions (default the
         quality's), once per frame; every view reuses them. Captures get their own, fewer,
-        samples (Quality.capture_light_samples, capture_world_samples; 0: the camera's)."""
+        samples and resolution (Quality.capture_*; 0: the camera's)."""
         q = self.quality
         world_samples = q.world_samples if world_samples is None else world_samples
-        camera = (q.light_samples, q.sun_samples, world_samples)
+        camera = (q.light_samples, q.sun_samples, world_samples, q.shadow_resolution)
         capture = (min(q.capture_light_samples or q.light_samples, q.light_samples),
                    min(q.capture_light_samples or q.sun_samples, q.sun_samples),
-                   min(q.capture_world_samples or world_samples, world_samples))
+                   min(q.capture_world_samples or world_samples, world_samples),
+                   min(q.capture_shadow_resolution or q.shadow_resolution, q.shadow_resolution))
         self.shadows.build(self.resources, self.programs, q, *camera, test_break=self.test_break)
         if capture == camera:
             self.capture_shadow_maps = self.shadows

@@ -48,10 +48,11 @@ class ShadowMaps:
     counts: tuple = (0, 0, 0)     # (light_samples, sun_samples, world_samples) asked for
 
     def build(self, resources, programs, quality, light_samples: int, sun_samples: int,
-              world_samples: int, test_break=lambda: False):
+              world_samples: int, resolution: int, test_break=lambda: False):
         """Render each light's maps at `light_samples` points (`sun_samples` directions for a
-        sun; one point for a point light) and `world_samples` world directions."""
-        self.resolution = size = quality.shadow_resolution
+        sun; one point for a point light) and `world_samples` world directions, each map
+        `resolution` texels a side (a face, for cube atlases)."""
+        self.resolution = size = resolution
         self.counts = (light_samples, sun_samples, world_samples)
         self.lights = []
         renderer = _ShadowRenderer(resources, programs, size)
