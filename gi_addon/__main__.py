@@ -131,8 +131,11 @@ def render(args) -> int:
                   file=sys.stderr)
             return 1
         targets = [frame_path(output, frame, len(frames) > 1) for output in args.output]
+        timings = dict(engine.last_render.get("timings", {}))
+        saving = time.perf_counter()
         for target in targets:
             _save(scene, target)
+        timings["write"] = timings.get("write", 0.0) + time.perf_counter() - saving
         seconds = time.perf_counter() - start
         w = scene.render.resolution_x * scene.render.resolution_percentage // 100
         h = scene.render.resolution_y * scene.render.resolution_percentage // 100
@@ -143,6 +146,7 @@ def render(args) -> int:
               f"{len(plan.get('reflections', []))} mirror cube maps"
               f"{' (reused)' if plan.get('captures_reused') else ''} → "
               f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
+        print(f"  stages: {engine.stage_summary(timings)}")
         for warning in engine.last_render.get("warnings", []):
             print(f"  warning: {warning}")
         written.extend(map(str, targets))

@@ -215,6 +215,7 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     t = time.perf_counter()
     ss = quality.supersampling
     shaded = renderer.render_view(camera_view(scene, ss), transparent=settings.film_transparent)
+    shaded.wait()
     timings["shading"] = time.perf_counter() - t
     if test_break():
         return None

@@ -1,14 +1,11 @@
 /* Unoccluded irradiance from Blender's lights (twin: gi_addon/core/lights.py, same names).
+ * Emitter kinds KIND_* and POLYGON_VERTICES come from the generated header.
  * Light table: a RGBA32F texture, one row per emitter:
  *   0: position.xyz, kind      1: direction.xyz, radius
  *   2: axis_u.xyz, ellipse     3: axis_v.xyz, spot_cos_half
  *   4: emission.rgb, spot_smooth_inv */
-#define KIND_POINT 0
-#define KIND_DISC 1
-#define KIND_POLYGON 2
-#define KIND_DISTANT 3
-#define POLYGON_VERTICES 16
-#define MAX_CLIPPED 20
+/* A polygon clipped at a horizon gains at most one vertex per crossing: room to spare. */
+#define MAX_CLIPPED (POLYGON_VERTICES + 4)
 
 struct Emitter {
   int kind;

@@ -22,7 +22,7 @@ from .gbuffer import GBuffer, View, rasterize
 from .passes import compose, direct, mirror, surface, world
 from .passes.film import Film
 from .programs import Programs
-from .resources import SceneResources, read_texture
+from .resources import SceneResources, read_texture, wait_for
 from .shadows import ShadowMaps
 
 SHADING_PASSES = frozenset(("lights", "world", "mirrors", "surface"))
@@ -92,6 +92,10 @@ class ViewBuffers:
         """Draws inside add into the mirror pass's (direct, indirect) radiance."""
         return self._adding(self._mirror_fb)
 
+    def wait(self):
+        """Block until the shading is done (stage timings)."""
+        wait_for(self.textures["combined"])
+
     def read(self, name: str) -> np.ndarray:
         """One buffer (or G-buffer target) as (h, w, 4) float32."""
         if name in self.gbuffer.textures:
@@ -140,6 +144,10 @@ class FrameRenderer:
             self.capture_shadow_maps = ShadowMaps()
             self.capture_shadow_maps.build(self.resources, self.programs, q, *capture,
                                            test_break=self.test_break)
+        for maps in (self.shadows, self.capture_shadow_maps):
+            for s in [*maps.lights, maps.world]:
+                if s is not None and s.count:
+                    wait_for(s.maps, s.count - 1)
 
     def rasterize(self, views: list[View], exclude_object: int = -1) -> GBuffer:
         return rasterize(self.resources, self.programs, views, exclude_object)

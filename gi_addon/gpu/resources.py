@@ -41,6 +41,15 @@ def read_texture(tex, width: int, height: int, channels: int = 4) -> np.ndarray:
     return np.asarray(buf, dtype=np.float32).reshape(height, width, channels).copy()
 
 
+def wait_for(tex, layer: int | None = None) -> None:
+    """Block until the GPU has finished drawing into `tex` (reads one texel back; `layer` of an
+    array texture), so a stage's timing holds its own work and not the next stage's wait."""
+    import gpu
+    fb = gpu.types.GPUFrameBuffer(color_slots=(tex if layer is None else {"texture": tex, "layer": layer},))
+    with fb.bind():
+        fb.read_color(0, 0, 1, 1, 4, 0, 'FLOAT')
+
+
 def table_rows(rows: np.ndarray) -> np.ndarray:
     """A table of one RGBA texel per row, laid out TABLE_WIDTH wide (texel i at (i % W, i / W))."""
     count = max(len(rows), 1)
