@@ -8,7 +8,9 @@ FLIP of Diffuse Direct, and the time ratio Cycles / ours. Run: .venv/bin/python 
 from __future__ import annotations
 
 import json
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -34,7 +36,7 @@ def main():
     rows = []
     for kind in SCENES:
         scene = open_sample(f"lights_{kind}")
-        ref = render_cycles(scene, 1024, "/tmp/bench_ref.exr", passes=["Diffuse Direct"],
+        ref = render_cycles(scene, 1024, os.path.join(tempfile.gettempdir(), "bench_ref.exr"), passes=["Diffuse Direct"],
                             max_bounces=0, resolution=SIZE)
         cycles_s = ref.pop("_render_seconds")
         for preset in PRESETS:

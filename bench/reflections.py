@@ -29,7 +29,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
+import tempfile
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -109,7 +111,7 @@ def cycles_reference():
         scene = open_sample(SCENE)
         if diffuse_bounces is not None:
             scene.cycles.diffuse_bounces = diffuse_bounces
-        ref = render_cycles(scene, samples, f"/tmp/bench_reflections_{key}.exr",
+        ref = render_cycles(scene, samples, os.path.join(tempfile.gettempdir(), f"bench_reflections_{key}.exr"),
                             passes=["Object Index"], resolution=SIZE, resolution_percentage=100)
         print(f"Cycles {key}, {samples} spp: {ref['_render_seconds']:.1f} s", flush=True)
         refs[key] = ref

@@ -1,5 +1,6 @@
-"""The README's pictures: sample scenes rendered with the CLI's engine path, and the mirror
-comparison (classic environment mapping, our default search, Cycles) on the mirror box.
+"""The README's pictures: sample scenes rendered with the CLI's engine path, the mirror
+comparison (classic environment mapping, our default search, Cycles) on the mirror box, and the
+frame's passes beside Cycles' on the HDRI-lit scene.
 Run: .venv/bin/python docs/make_images.py  (writes docs/images/*.png)"""
 from __future__ import annotations
 
@@ -41,6 +42,36 @@ def ours(name: str, size=None, **settings) -> np.ndarray:
     return render_passes(scene, width, height)["Combined"][..., :3]
 
 
+FRAME_PASSES = ("Diffuse Direct", "Diffuse Color", "Glossy Direct", "Glossy Indirect",
+                "Glossy Color", "Environment", "Combined")
+
+
+def labelled(rgb: np.ndarray, text: str) -> np.ndarray:
+    """rgb (h, w, 3) linear with a caption strip above it (white text on black)."""
+    import OpenImageIO as oiio
+    h, w = rgb.shape[:2]
+    strip = oiio.ImageBuf(oiio.ImageSpec(w, 18, 3, oiio.FLOAT))
+    oiio.ImageBufAlgo.render_text(strip, 3, 13, text, 10)
+    return np.concatenate([strip.get_pixels(oiio.FLOAT)[..., :3], rgb], axis=0)
+
+
+def frame_passes() -> np.ndarray:
+    """Each light and colour pass of world_hdri, ours above Cycles' (1024 spp, one bounce)."""
+    from gi_addon.io_exr import read_multilayer_exr
+    mine = render_passes(open_sample("world_hdri"), 128, 96)
+    theirs = read_multilayer_exr(str(ROOT / "tests" / "references" / "passes_world_hdri.exr"))
+    rows = []
+    for who, passes in (("Localized GI", mine), ("Cycles", theirs)):
+        tiles = []
+        for name in FRAME_PASSES:
+            image = passes[name][..., :3]
+            if name in ("Diffuse Direct", "Glossy Direct", "Glossy Indirect"):
+                image = image * 0.4   # light passes run above 1: shown scaled
+            tiles.append(labelled(image, name if who == "Localized GI" else f"Cycles, {name.lower()}"))
+        rows.append(np.concatenate(tiles, axis=1))
+    return np.concatenate(rows, axis=0)
+
+
 def main():
     IMAGES.mkdir(parents=True, exist_ok=True)
     for name in ("cornell_metals", "metal_sun_sky", "diffuse_room"):
@@ -49,6 +80,7 @@ def main():
         save_png(ours(name, (160, 120), reflection_method="classic"), IMAGES / f"{name}_classic.png")
         save_png(ours(name, (160, 120)), IMAGES / f"{name}_linear_secant.png")
         save_png(reference(name)["Combined"][..., :3], IMAGES / f"{name}_cycles.png")
+    save_png(frame_passes(), IMAGES / "frame_passes.png")
 
 
 if __name__ == "__main__":

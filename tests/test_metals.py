@@ -8,7 +8,7 @@ import pytest
 
 from gi_addon.core import fresnel, metals, spectral
 
-# /work/shared/data/metals/README.md: point samples at 650 / 550 / 450 nm (brass is not listed).
+# The project brief's table of metals (gi_addon/data/metals/README.md): point samples at 650 / 550 / 450 nm (brass is not listed).
 README_POINT_SAMPLES = {
     "gold": ((0.156, 0.424, 1.383), (3.602, 2.472, 1.915)),
     "silver": ((0.052, 0.060, 0.040), (4.409, 3.597, 2.648)),

@@ -3,7 +3,9 @@
 tests/references/metal_<name>.exr. Run: .venv/bin/python tests/references/make_metal_references.py"""
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,7 +24,7 @@ def main():
         n, k = metals.preset(name)
         scene = build_metal_sphere(n, k)
         start = time.perf_counter()
-        passes = render_cycles(scene, 1024, f"/tmp/metal_{name}.exr",
+        passes = render_cycles(scene, 1024, os.path.join(tempfile.gettempdir(), f"metal_{name}.exr"),
                                passes=["Glossy Direct", "Glossy Indirect", "Glossy Color", "Environment"],
                                max_bounces=4)
         seconds = time.perf_counter() - start

@@ -5,7 +5,9 @@ Diffuse, Object Index and Environment passes, stored as tests/references/<scene>
 Run: .venv/bin/python tests/references/make_mirror_references.py"""
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,7 +28,7 @@ def main():
     for name in SCENES:
         scene = open_sample(name)
         start = time.perf_counter()
-        passes = render_cycles(scene, SAMPLES, f"/tmp/mirror_{name}.exr",
+        passes = render_cycles(scene, SAMPLES, os.path.join(tempfile.gettempdir(), f"mirror_{name}.exr"),
                                passes=["Glossy Direct", "Glossy Indirect", "Glossy Color",
                                        "Diffuse Direct", "Diffuse Color", "Environment",
                                        "Object Index"],
