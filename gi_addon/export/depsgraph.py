@@ -94,18 +94,20 @@ class _Builder:
         if mesh.triangle_count == 0:
             return  # an empty mesh (or only degenerate faces): nothing to draw or to capture
         world_from_object = np.array(instance.matrix_world, np.float64)
-        if abs(np.linalg.det(world_from_object[:3, :3])) < 1e-30:
-            self.warnings.append(f"Object '{name}' has a zero scale: skipped")
+        placed = to_world(mesh, world_from_object)
+        if len(placed.positions) == 0:
+            self.warnings.append(f"Object '{name}' is scaled to nothing (a zero scale on two or "
+                                 "more axes): it has no area to render")
             return
-        positions, normals = to_world(mesh, world_from_object)
+        positions, normals = placed.positions, placed.normals
         slot_materials = _slot_materials(obj, self.materials)
         # Blender clamps a face's material index to the last slot.
-        tri_material = slot_materials[np.clip(mesh.slot_index, 0, len(slot_materials) - 1)]
+        tri_material = slot_materials[np.clip(placed.slot_index, 0, len(slot_materials) - 1)]
         flat = positions.reshape(-1, 3)
         self.objects.append(ObjectInfo(
             name=name,
             first_triangle=self.triangle_total,
-            triangle_count=mesh.triangle_count,
+            triangle_count=len(positions),
             bbox_min=flat.min(axis=0).astype(np.float64),
             bbox_max=flat.max(axis=0).astype(np.float64),
             pass_index=int(obj.pass_index),
@@ -113,9 +115,9 @@ class _Builder:
         ))
         self.positions.append(positions)
         self.normals.append(normals)
-        self.uvs.append(mesh.uvs)
+        self.uvs.append(placed.uvs)
         self.material_index.append(tri_material.astype(np.int32))
-        self.triangle_total += mesh.triangle_count
+        self.triangle_total += len(positions)
 
     def arrays(self):
         if not self.positions:

@@ -119,16 +119,49 @@ def _normalized(vectors: np.ndarray) -> np.ndarray:
     return np.divide(vectors, length, out=np.zeros_like(vectors), where=length > 0)
 
 
-def to_world(mesh: ObjectMesh, world_from_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World-space positions and unit normals of a cached mesh under a 4×4 object matrix."""
+@dataclass
+class WorldTriangles:
+    """A cached mesh placed in the world by one instance matrix."""
+    positions: np.ndarray        # (T, 3, 3) float32
+    normals: np.ndarray          # (T, 3, 3) float32, unit
+    uvs: np.ndarray              # (T, 3, 2) float32
+    slot_index: np.ndarray       # (T,) int32
+    flattened_dropped: int       # triangles the matrix flattened to no area
+
+
+def normal_matrix(linear: np.ndarray) -> np.ndarray:
+    """The matrix that carries normals (as columns) under `linear` (3, 3), up to length:
+    the cofactor matrix det(M)·M⁻ᵀ, whose columns are cross products of M's columns, made to
+    keep outward normals outward when M mirrors (det < 0). Unlike M⁻ᵀ it exists for a singular M:
+    an object scaled flat keeps the normals of the faces that keep an area."""
+    c0, c1, c2 = linear[:, 0], linear[:, 1], linear[:, 2]
+    cofactor = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=1)
+    return -cofactor if np.linalg.det(linear) < 0.0 else cofactor
+
+
+def to_world(mesh: ObjectMesh, world_from_object: np.ndarray) -> WorldTriangles:
+    """World-space triangles of a cached mesh under a 4×4 object matrix.
+
+    A mirroring matrix (negative scale) reverses each triangle's winding, so the corners are
+    swapped back to keep the geometric normal on the side the shading normals point to, as
+    Cycles does. Triangles a flattening matrix (a zero scale) leaves without area are dropped."""
     m = np.asarray(world_from_object, np.float64)
     linear = m[:3, :3]
     # float32 products: the arrays are float32 anyway, and float64 temporaries double the cost.
     positions = mesh.positions_object.reshape(-1, 3) @ linear.T.astype(np.float32)
     positions += m[:3, 3].astype(np.float32)
-    # Normals go by the inverse transpose; as row vectors n_world = n @ inverse(linear).
-    normals = mesh.normals_object.reshape(-1, 3) @ np.linalg.inv(linear).astype(np.float32)
-    return positions.reshape(-1, 3, 3), _normalized(normals).reshape(-1, 3, 3)
+    normals = mesh.normals_object.reshape(-1, 3) @ normal_matrix(linear).T.astype(np.float32)
+    positions, normals = positions.reshape(-1, 3, 3), _normalized(normals).reshape(-1, 3, 3)
+    uvs, slots = mesh.uvs, mesh.slot_index
+    if np.linalg.det(linear) < 0.0:
+        order = [0, 2, 1]
+        positions, normals, uvs = positions[:, order], normals[:, order], uvs[:, order]
+    keep = _nonzero_area(positions)
+    dropped = int(len(keep) - np.count_nonzero(keep))
+    if dropped:
+        positions, normals, uvs, slots = positions[keep], normals[keep], uvs[keep], slots[keep]
+    return WorldTriangles(np.ascontiguousarray(positions), np.ascontiguousarray(normals),
+                          np.ascontiguousarray(uvs), slots, dropped)
 
 
 def mesh_key(obj: bpy.types.Object) -> tuple[str, str]:
