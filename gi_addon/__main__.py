@@ -4,15 +4,19 @@
                               [--frames A-B] [--resolution PERCENT] [--fresnel MODEL]
 
 OUT.exr is a multilayer EXR with every pass in Blender's own layout for Cycles (one part per
-pass, channels such as ViewLayer.Diffuse Direct.R); .png/.jpg write the Combined pass. With
-several frames, '#' in OUT is replaced by the frame number (else the number is appended).
-Prints what it did; exits non-zero on failure and then writes no file. The .blend is never
-saved: pass and quality settings are changed in memory only.
+pass, channels such as ViewLayer.Diffuse Direct.R); .png/.jpg write the Combined pass. As in
+Blender, '#'s in OUT become the zero-padded frame number (with several frames and no '#', the
+number is appended), and OUT starting with '//' is relative to the .blend's folder. Frames may
+be negative (--frames -10--1). Every output is checked before anything renders, and a frame's
+files are written all or none. Prints what it did, each message once; exits non-zero on failure
+and then writes no file for that frame. The .blend is never saved: pass and quality settings
+are changed in memory only.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -20,32 +24,61 @@ from pathlib import Path
 FORMATS = {".exr": "OPEN_EXR_MULTILAYER", ".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
 
 
-def parse_frames(text: str | None) -> list[int] | None:
+_FRAMES = re.compile(r"^\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*)?$")
+
+
+def parse_frames(text: str | None) -> range | None:
+    """'A' or 'A-B' as a range of frames, kept lazy (a range of 10¹⁰ frames costs nothing until
+    rendered); frames may be negative, as in Blender ('-5--1', '-2-3')."""
     if text is None:
         return None
-    try:
-        if "-" in text.strip("-"):
-            a, b = text.split("-", 1)
-            first, last = int(a), int(b)
-        else:
-            first = last = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--frames takes A or A-B, got {text!r}") from None
+    match = _FRAMES.match(text)
+    if match is None:
+        raise argparse.ArgumentTypeError(f"--frames takes A or A-B (integers, may be negative), got {text!r}")
+    first = int(match.group(1))
+    last = int(match.group(2)) if match.group(2) is not None else first
     if last < first:
         raise argparse.ArgumentTypeError(f"--frames {text}: the last frame comes before the first")
-    return list(range(first, last + 1))
+    return range(first, last + 1)
 
 
 def frame_path(out: Path, frame: int, many: bool) -> Path:
-    if not many:
-        return out
+    """OUT for one frame: its first run of '#'s becomes the frame number, zero-padded to their
+    count (later '#'s are dropped), as Blender does; several frames and no '#': _NNNN appended."""
     name = out.name
     if "#" in name:
-        digits = name.count("#")
         start = name.index("#")
-        name = name[:start] + f"{frame:0{digits}d}" + name[start + digits:].replace("#", "")
-        return out.with_name(name)
-    return out.with_name(f"{out.stem}_{frame:04d}{out.suffix}")
+        digits = len(name[start:]) - len(name[start:].lstrip("#"))
+        number = f"{frame:0{digits}d}" if frame >= 0 else f"-{-frame:0{digits}d}"
+        return out.with_name(name[:start] + number + name[start + digits:].replace("#", ""))
+    if many:
+        return out.with_name(f"{out.stem}_{frame:04d}{out.suffix}")
+    return out
+
+
+def resolve_output(output: Path, blend: Path) -> Path:
+    """An output path as Blender resolves it: '//' is the .blend's own folder."""
+    text = str(output)
+    if text.startswith("//"):
+        return blend.resolve().parent / text[2:]
+    return output
+
+
+def unwritable(target: Path) -> str | None:
+    """Why `target` cannot be written, or None."""
+    if target.is_dir():
+        return f"{target} is a folder"
+    folder = target.parent
+    existing = folder
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        return f"{existing} is not a folder"
+    if not os.access(existing, os.W_OK | os.X_OK):
+        return f"no permission to write in {existing}"
+    if target.exists() and not os.access(target, os.W_OK):
+        return f"{target} is read-only"
+    return None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", type=Path, required=True, action="append",
                    help="OUT.exr, OUT.png or OUT.jpg (repeat for several files of one render)")
     r.add_argument("--preset", choices=sorted(PRESETS), default=None, help="quality preset")
-    r.add_argument("--frames", type=parse_frames, default=None, help="A or A-B (default: current frame)")
+    r.add_argument("--frames", type=parse_frames, default=None, help="A or A-B, negative frames as --frames=-10--1 (default: the current frame)")
     r.add_argument("--resolution", type=int, default=None, metavar="PERCENT",
                    help="resolution percentage (default: the file's)")
     r.add_argument("--fresnel", choices=FRESNEL_MODELS, default=None, help="metal Fresnel model")
@@ -100,6 +133,7 @@ def render(args) -> int:
         print(f"error: could not open {args.scene}: {exc}", file=sys.stderr)
         return 1
     _ensure_registered()
+    engine.caller_prints_reports = True
     scene = bpy.context.scene
     scene.render.engine = engine.ENGINE_ID
     if args.preset:
@@ -112,8 +146,21 @@ def render(args) -> int:
         scene.render.resolution_percentage = args.resolution
     for layer in scene.view_layers:
         engine.enable_all_passes(layer)
-    frames = args.frames or [scene.frame_current]
-    for output in args.output:
+    if not any(layer.use for layer in scene.view_layers):
+        print(f"error: every view layer of {args.scene.name} is turned off (View Layer Properties "
+              "› Use for Rendering): nothing to render", file=sys.stderr)
+        return 1
+    frames = args.frames or range(scene.frame_current, scene.frame_current + 1)
+    many = len(frames) > 1
+    outputs = [resolve_output(o, args.scene) for o in args.output]
+    # The folder and name of every frame's files, checked before anything renders (the first
+    # frame's stand for all: only the number differs).
+    for output in outputs:
+        problem = unwritable(frame_path(output, frames[0], many))
+        if problem:
+            print(f"error: cannot write {output}: {problem}; nothing rendered", file=sys.stderr)
+            return 1
+    for output in outputs:
         output.parent.mkdir(parents=True, exist_ok=True)
     written = []
     for frame in frames:
@@ -122,7 +169,8 @@ def render(args) -> int:
         try:
             bpy.ops.render.render(write_still=False, scene=scene.name)
         except RuntimeError as exc:
-            engine.last_render = {"status": "FAILED", "message": str(exc)}
+            if engine.last_render.get("status") != "FAILED":
+                engine.last_render = {"status": "FAILED", "message": str(exc)}
         status = engine.last_render.get("status")
         if status != "FINISHED":
             message = engine.last_render.get("message") or "the render did not finish"
@@ -130,11 +178,15 @@ def render(args) -> int:
             print(f"wrote nothing for frame {frame}" + (f"; earlier frames: {', '.join(map(str, written))}" if written else ""),
                   file=sys.stderr)
             return 1
-        targets = [frame_path(output, frame, len(frames) > 1) for output in args.output]
+        targets = [frame_path(output, frame, many) for output in outputs]
         timings = dict(engine.last_render.get("timings", {}))
         saving = time.perf_counter()
-        for target in targets:
-            _save(scene, target)
+        try:
+            _save_all(scene, targets)
+        except (OSError, RuntimeError) as exc:
+            print(f"error: frame {frame}: could not write its files ({exc}); wrote none of them",
+                  file=sys.stderr)
+            return 1
         timings["write"] = timings.get("write", 0.0) + time.perf_counter() - saving
         seconds = time.perf_counter() - start
         w = scene.render.resolution_x * scene.render.resolution_percentage // 100
@@ -153,22 +205,31 @@ def render(args) -> int:
     return 0
 
 
-def _save(scene, target: Path) -> None:
-    """Write the Render Result to target in the format its extension names, atomically."""
+def _save_all(scene, targets: list[Path]) -> None:
+    """Write the Render Result to every target in the format its extension names: all of them,
+    or none (each goes to a temporary file first; they replace the targets only when all are
+    written)."""
     import bpy
-    fmt = FORMATS[target.suffix.lower()]
-    settings = scene.render.image_settings
-    settings.media_type = 'MULTI_LAYER_IMAGE' if fmt == "OPEN_EXR_MULTILAYER" else 'IMAGE'
-    settings.file_format = fmt
-    if fmt == "OPEN_EXR_MULTILAYER":
-        settings.color_depth = '32'
-    tmp = target.with_name(target.name + ".part" + target.suffix)
+    parts = []
     try:
-        bpy.data.images["Render Result"].save_render(filepath=str(tmp), scene=scene)
-        os.replace(tmp, target)
+        for target in targets:
+            fmt = FORMATS[target.suffix.lower()]
+            settings = scene.render.image_settings
+            settings.media_type = 'MULTI_LAYER_IMAGE' if fmt == "OPEN_EXR_MULTILAYER" else 'IMAGE'
+            settings.file_format = fmt
+            if fmt == "OPEN_EXR_MULTILAYER":
+                settings.color_depth = '32'
+            part = target.with_name(target.name + ".part" + target.suffix)
+            parts.append(part)
+            bpy.data.images["Render Result"].save_render(filepath=str(part), scene=scene)
+            if not part.is_file():
+                raise OSError(f"Blender wrote no {part.name}")
+        for part, target in zip(parts, targets):
+            os.replace(part, target)
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        for part in parts:
+            if part.exists():
+                part.unlink()
 
 
 if __name__ == "__main__":

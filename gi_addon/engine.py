@@ -28,6 +28,10 @@ _MESH_CACHE = MeshCache()
 # Distance cube maps of the last frame, reused by the next one while nothing they see changed.
 _CAPTURE_CACHE = pipeline.CaptureCache()
 
+# Set by a caller that prints each render's outcome itself (our CLI): the engine then reports
+# nothing to the console, so every message is printed once.
+caller_prints_reports = False
+
 # The outcome of the last render() call, for the CLI and tests:
 # {"status": "FINISHED" | "CANCELLED" | "FAILED", "message": str, "timings": {...}, "plan": {...}}
 last_render: dict = {}
@@ -70,13 +74,13 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             exported = export_scene(depsgraph, _MESH_CACHE)
             pipeline.check_renderable(exported, settings, quality, memory_limit())
             for message in exported.warnings:
-                self.report({'WARNING'}, message)
+                self._report({'WARNING'}, message)
             if self.test_break():
                 return self._cancel(width, height)
             engine_warnings = []
             if not exported.lights and pipeline.plan_frame(exported, quality)["world_light"] is False:
                 engine_warnings.append("The scene has no lights and a black world: only emission shows")
-                self.report({'WARNING'}, engine_warnings[-1])
+                self._report({'WARNING'}, engine_warnings[-1])
 
             def progress(fraction, stage):
                 self.update_progress(fraction)
@@ -99,8 +103,9 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             if not user_error:
                 traceback.print_exc()
             last_render = {"status": "FAILED", "message": message, "timings": {}, "plan": {}}
-            self.report({'ERROR'}, message)
-            self.error_set(message)
+            self._report({'ERROR'}, message)
+            if not bpy.app.background:   # the render window shows it; in background it prints twice
+                self.error_set(message)
             try:
                 result = self.begin_result(0, 0, 1, 1)
                 self.end_result(result, cancel=True)
@@ -159,6 +164,10 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         draw_texture_2d(texture, (0, 0), width, height)
         self.unbind_display_space_shader()
         gpu.state.blend_set('NONE')
+
+    def _report(self, kind, message):
+        if not (caller_prints_reports and bpy.app.background):
+            self.report(kind, message)
 
     def _cancel(self, width, height):
         global last_render

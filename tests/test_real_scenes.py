@@ -76,3 +76,112 @@ def test_an_object_scaled_to_nothing_is_left_out_with_a_warning(tmp_path):
     ours, result = _ours(scene, tmp_path)
     assert any("Box" in w and "scaled to nothing" in w for w in result["warnings"])
     assert np.all(np.isfinite(ours["Combined"]))
+
+
+# --- errors that should be clear ------------------------------------------------------------
+
+def test_a_zero_scale_camera_is_refused_with_a_message_naming_the_scale(tmp_path):
+    scene = build.build_lights_point()
+    scene.camera.scale = (0.0, 0.0, 0.0)
+    prepare_scene(scene, W, H)
+    result, error, _ = render_in_process()
+    assert result["status"] == "FAILED"
+    assert "zero scale" in result["message"] and "LinAlgError" not in result["message"]
+
+
+# --- the CLI's paths, frames and messages ----------------------------------------------------
+
+import shutil  # noqa: E402
+
+from helpers import SAMPLE_SCENES, run_python, without_egl_noise  # noqa: E402
+
+
+@pytest.fixture
+def blend_copy(tmp_path):
+    """lights_point at 10 % (32×24), copied into a folder of its own."""
+    folder = tmp_path / "project"
+    folder.mkdir()
+    target = folder / "scene.blend"
+    shutil.copy(f"{SAMPLE_SCENES}/lights_point.blend", target)
+    return target
+
+
+def _cli(blend, *args, cwd=None):
+    from helpers import ROOT
+    proc, _ = run_python(["-m", "gi_addon", "render", str(blend), "--preset", "preview",
+                          "--resolution", "10", *args], cwd=cwd or ROOT, env={"PYTHONPATH": ROOT})
+    return proc
+
+
+def test_hashes_in_a_single_frame_name_become_the_frame_number(blend_copy):
+    proc = _cli(blend_copy, "-o", str(blend_copy.parent / "shot_###.png"), "--frames", "7")
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-2000:]
+    assert (blend_copy.parent / "shot_007.png").is_file()
+    assert not list(blend_copy.parent.glob("*#*"))
+
+
+def test_a_double_slash_output_is_relative_to_the_blend_file(blend_copy, tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    proc = _cli(blend_copy, "-o", "//renders/out.png", cwd=str(elsewhere))
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-2000:]
+    assert (blend_copy.parent / "renders" / "out.png").is_file()
+    assert not list(elsewhere.iterdir())
+
+
+def test_negative_frames_render_and_a_huge_range_is_not_built_up_front(blend_copy):
+    proc = _cli(blend_copy, "-o", str(blend_copy.parent / "f_####.png"), "--frames=-2--1")
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-2000:]
+    assert sorted(p.name for p in blend_copy.parent.glob("f_*.png")) == ["f_-0001.png", "f_-0002.png"]
+    from gi_addon.__main__ import parse_frames
+    frames = parse_frames("1-10000000000")      # was a MemoryError
+    assert len(frames) == 10 ** 10 and frames[0] == 1 and frames[-1] == 10 ** 10
+    assert list(parse_frames("-3-1")) == [-3, -2, -1, 0, 1]
+
+
+def test_an_unwritable_output_is_found_before_rendering_and_nothing_is_written(blend_copy, tmp_path):
+    """The second output's folder is a file (a permission test would not fail as root)."""
+    not_a_folder = tmp_path / "notes.txt"
+    not_a_folder.write_text("x")
+    good = blend_copy.parent / "good.exr"
+    proc = _cli(blend_copy, "-o", str(good), "-o", str(not_a_folder / "bad.png"))
+    assert proc.returncode == 1
+    err = without_egl_noise(proc.stderr)
+    assert "cannot write" in err and "nothing rendered" in err and "Traceback" not in err
+    assert not good.exists() and not list(blend_copy.parent.glob("*.part*"))
+
+
+def test_an_error_is_printed_once(blend_copy):
+    proc = _cli(blend_copy, "-o", str(blend_copy.parent / "x.png"), "--resolution", "1000",
+                "--preset", "high")
+    out = without_egl_noise(proc.stdout + proc.stderr)
+    assert proc.returncode == 1
+    assert out.count("needs about") == 1, out
+
+
+def test_every_view_layer_off_says_so(tmp_path):
+    scene = build.build_lights_point()
+    scene.view_layers[0].use = False
+    path = tmp_path / "no_layers.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    proc = _cli(path, "-o", str(tmp_path / "x.png"))
+    assert proc.returncode == 1
+    assert "view layer" in proc.stderr and "Use for Rendering" in proc.stderr
+
+
+def test_nan_and_huge_vertices_are_reported_as_such_not_as_zero_area(tmp_path):
+    import bmesh
+    scene = build.build_lights_point()
+    bm = bmesh.new()
+    for corners in (((0, 0, 0), (1, 0, 0), (0, 1, float("nan"))), ((0, 0, 0), (1e30, 0, 0), (0, 1, 0)),
+                    ((0, 0, 0), (1, 0, 0), (2, 0, 0))):
+        bm.faces.new([bm.verts.new(c) for c in corners])
+    mesh = bpy.data.meshes.new("Broken")
+    bm.to_mesh(mesh)
+    bm.free()
+    scene.collection.objects.link(bpy.data.objects.new("Broken", mesh))
+    ours, result = _ours(scene, tmp_path)
+    assert any(w.startswith("2 triangles with NaN, infinite or huge") and "'Broken' 2" in w
+               for w in result["warnings"]), result["warnings"]
+    assert any(w.startswith("1 zero-area triangles dropped") for w in result["warnings"])
+    assert np.all(np.isfinite(ours["Combined"]))

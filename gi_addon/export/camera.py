@@ -36,12 +36,17 @@ def read_camera(depsgraph: bpy.types.Depsgraph) -> Camera | None:
         raise UnsupportedCameraError(
             f"Camera '{camera_obj.name}' is panoramic: Localized GI renders only perspective "
             "and orthographic cameras")
+    world_from_camera = np.array(camera_obj.matrix_world.normalized(), np.float64)
+    if not np.all(np.isfinite(world_from_camera)) or abs(np.linalg.det(world_from_camera[:3, :3])) < 1e-6:
+        raise UnsupportedCameraError(
+            f"Camera '{camera_obj.name}' has a zero scale, so it has no viewing direction: give "
+            "it a scale other than 0 (Object Properties › Transform)")
     width, height = render_size(scene.render)
     projection = camera_obj.calc_matrix_camera(
         depsgraph, x=width, y=height,
         scale_x=scene.render.pixel_aspect_x, scale_y=scene.render.pixel_aspect_y)
     return Camera(
-        world_from_camera=np.array(camera_obj.matrix_world.normalized(), np.float64),
+        world_from_camera=world_from_camera,
         projection=np.array(projection, np.float64),
         width=width,
         height=height,

@@ -84,6 +84,7 @@ class _Builder:
         self.triangle_total = 0
         self.warnings: list[str] = []
         self.zero_area: dict[str, int] = {}
+        self.invalid: dict[str, int] = {}
 
     def add(self, instance, obj, mesh: ObjectMesh | None) -> None:
         name = _instance_name(instance, obj)
@@ -91,6 +92,8 @@ class _Builder:
             return
         if mesh.zero_area_dropped:
             self.zero_area[obj.name] = mesh.zero_area_dropped
+        if mesh.invalid_dropped:
+            self.invalid[obj.name] = mesh.invalid_dropped
         if mesh.triangle_count == 0:
             return  # an empty mesh (or only degenerate faces): nothing to draw or to capture
         world_from_object = np.array(instance.matrix_world, np.float64)
@@ -178,6 +181,11 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     camera = read_camera(depsgraph)
 
     warnings = list(builder.warnings)
+    if builder.invalid:
+        total = sum(builder.invalid.values())
+        listed = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.invalid.items()))
+        warnings.append(f"{total} triangles with NaN, infinite or huge (beyond ±1e18) vertex "
+                        f"coordinates dropped ({listed})")
     if builder.zero_area:
         total = sum(builder.zero_area.values())
         listed = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.zero_area.items()))

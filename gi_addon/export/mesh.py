@@ -33,6 +33,7 @@ class ObjectMesh:
     uvs: np.ndarray                  # (T, 3, 2) float32, zeros where the mesh has no UV map
     slot_index: np.ndarray           # (T,) int32 material slot per triangle
     zero_area_dropped: int           # degenerate triangles left out
+    invalid_dropped: int = 0         # triangles with NaN, infinite or out-of-range corners
     fingerprint: tuple = ()
     vertex_positions: np.ndarray | None = None  # (V*3,) float32, to notice missed updates
 
@@ -86,9 +87,11 @@ def read_mesh(mesh: bpy.types.Mesh) -> ObjectMesh:
     polygon_material = _foreach(mesh.polygons, "material_index", len(mesh.polygons), np.int32)
     slot_index = polygon_material[tri_polygon] if tri_count else np.zeros(0, np.int32)
 
-    keep = _nonzero_area(positions)
-    dropped = int(tri_count - np.count_nonzero(keep))
-    if dropped:
+    valid = _valid_corners(positions)
+    keep = valid & _nonzero_area(positions)
+    invalid = int(tri_count - np.count_nonzero(valid))
+    dropped = int(tri_count - np.count_nonzero(keep)) - invalid
+    if dropped or invalid:
         positions, normals, uvs, slot_index = (
             positions[keep], normals[keep], uvs[keep], slot_index[keep])
     return ObjectMesh(
@@ -97,9 +100,22 @@ def read_mesh(mesh: bpy.types.Mesh) -> ObjectMesh:
         uvs=np.ascontiguousarray(uvs, np.float32),
         slot_index=np.ascontiguousarray(slot_index, np.int32),
         zero_area_dropped=dropped,
+        invalid_dropped=invalid,
         fingerprint=mesh_fingerprint(mesh),
         vertex_positions=co,
     )
+
+
+# Coordinates beyond this overflow float32 once squared (edge lengths, areas): such a corner is
+# as unusable as a NaN one.
+MAX_COORDINATE = 1e18
+
+
+def _valid_corners(positions: np.ndarray) -> np.ndarray:
+    """(T,) triangles whose corners are finite and within ±MAX_COORDINATE."""
+    with np.errstate(invalid="ignore"):
+        return np.all(np.isfinite(positions), axis=(1, 2)) & \
+            np.all(np.abs(np.nan_to_num(positions, nan=np.inf)) < MAX_COORDINATE, axis=(1, 2))
 
 
 def _nonzero_area(positions: np.ndarray) -> np.ndarray:
@@ -156,7 +172,7 @@ def to_world(mesh: ObjectMesh, world_from_object: np.ndarray) -> WorldTriangles:
     if np.linalg.det(linear) < 0.0:
         order = [0, 2, 1]
         positions, normals, uvs = positions[:, order], normals[:, order], uvs[:, order]
-    keep = _nonzero_area(positions)
+    keep = _valid_corners(positions) & _nonzero_area(positions)
     dropped = int(len(keep) - np.count_nonzero(keep))
     if dropped:
         positions, normals, uvs, slots = positions[keep], normals[keep], uvs[keep], slots[keep]
