@@ -91,7 +91,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             if frame is None:
                 return self._cancel(width, height)
             start = time.perf_counter()
-            self._write_result(frame, width, height, scene)
+            self._write_result(frame, width, height, depsgraph.view_layer.name)
             frame.timings["write"] = time.perf_counter() - start
             last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
                            "plan": frame.plan, "warnings": frame.warnings + engine_warnings}
@@ -175,8 +175,10 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         result = self.begin_result(0, 0, 1, 1)
         self.end_result(result, cancel=True)
 
-    def _write_result(self, frame, width, height, scene):
-        result = self.begin_result(0, 0, width, height)
+    def _write_result(self, frame, width, height, layer_name):
+        # Blender calls render() once per view layer, each with its own depsgraph: the result
+        # goes into that layer (result.layers[0] is the first layer's, whichever is rendering).
+        result = self.begin_result(0, 0, width, height, layer=layer_name)
         layer = result.layers[0]
         for rpass in layer.passes:
             data = frame.passes.get(rpass.name)

@@ -185,3 +185,33 @@ def test_nan_and_huge_vertices_are_reported_as_such_not_as_zero_area(tmp_path):
                for w in result["warnings"]), result["warnings"]
     assert any(w.startswith("1 zero-area triangles dropped") for w in result["warnings"])
     assert np.all(np.isfinite(ours["Combined"]))
+
+
+# --- wrong images reported as success -------------------------------------------------------
+
+def test_each_view_layer_renders_its_own_collections_as_in_cycles(tmp_path):
+    from gi_addon.io_exr import read_multilayer_exr
+    scene = build.build_lights_point()
+    props = bpy.data.collections.new("Props")
+    scene.collection.children.link(props)
+    box = bpy.data.objects["Box"]
+    scene.collection.objects.unlink(box)
+    props.objects.link(box)
+    scene.view_layers[0].name = "WithBox"
+    no_box = scene.view_layers.new("NoBox")
+    no_box.layer_collection.children["Props"].exclude = True
+    prepare_scene(scene, W, H, preset="DEFAULT")
+    result, error, _ = render_in_process()
+    assert error is None and result["status"] == "FINISHED", (error, result)
+    ours = render_result_passes(tmp_path / "layers.exr")
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.max_bounces = "CPU", 16, 0
+    bpy.ops.render.render()
+    ref = render_result_passes(tmp_path / "cycles.exr")
+    scene.render.engine = engine.ENGINE_ID
+    for layer in ("WithBox", "NoBox"):
+        a, b = ours[f"{layer}.Diffuse Color"], ref[f"{layer}.Diffuse Color"]
+        assert np.abs(a - b).mean() < 0.01, layer
+        assert ours[f"{layer}.Combined"][..., :3].max() > 0.1, f"{layer} is empty"
+    # The box shows (its darker shadow side) only in the layer that has it.
+    assert np.abs(ours["WithBox.Combined"] - ours["NoBox.Combined"]).max() > 0.1
