@@ -215,3 +215,111 @@ def test_each_view_layer_renders_its_own_collections_as_in_cycles(tmp_path):
         assert ours[f"{layer}.Combined"][..., :3].max() > 0.1, f"{layer} is empty"
     # The box shows (its darker shadow side) only in the layer that has it.
     assert np.abs(ours["WithBox.Combined"] - ours["NoBox.Combined"]).max() > 0.1
+
+
+def _image_file(path, rgb):
+    """A 4×4 PNG of one sRGB colour, saved to path; the datablock removed again."""
+    image = bpy.data.images.new("tmp_" + path.stem, 4, 4)
+    image.pixels.foreach_set(np.tile(np.array([*rgb, 1.0], np.float32), 16))
+    image.filepath_raw = str(path)
+    image.file_format = 'PNG'
+    image.save()
+    bpy.data.images.remove(image)
+
+
+def _textured_material(name, image):
+    mat = bpy.data.materials.new(name)
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    bsdf = nodes.new("ShaderNodeBsdfDiffuse")
+    out = nodes.new("ShaderNodeOutputMaterial")
+    links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+    links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return mat, tex
+
+
+def _strips(scene, materials):
+    """One vertical strip a material in front of the back wall, left to right."""
+    count = len(materials)
+    for i, mat in enumerate(materials):
+        x0 = -2.0 + 4.0 * i / count
+        build.add_quad(f"Strip{i}", [(x0, 0.9, 0.1), (x0 + 3.6 / count, 0.9, 0.1),
+                                     (x0 + 3.6 / count, 0.9, 2.4), (x0, 0.9, 2.4)], mat)
+
+
+def test_more_than_eight_image_textures_each_show_their_own_image(tmp_path):
+    scene = build.build_lights_point()
+    colours = [(0.1 * i, 1.0 - 0.1 * i, 0.5) for i in range(10)]
+    materials = []
+    for i, rgb in enumerate(colours):
+        _image_file(tmp_path / f"tex{i}.png", rgb)
+        materials.append(_textured_material(f"Tex{i}", bpy.data.images.load(str(tmp_path / f"tex{i}.png")))[0])
+    _strips(scene, materials)
+    scene.render.resolution_x, scene.render.resolution_y = 160, 60
+    prepare_scene(scene, 160, 60, preset="PREVIEW")
+    scene.camera.location = (0.0, -3.6, 1.25)
+    scene.camera.rotation_euler = (math.radians(90), 0.0, 0.0)
+    result, error, _ = render_in_process()
+    assert result["status"] == "FINISHED", (error, result)
+    ours = render_result_passes(tmp_path / "ours.exr")["Diffuse Color"][..., :3]
+    from gi_addon.core.color import srgb_to_linear
+    row = ours[30]
+    for i, rgb in enumerate(colours):
+        expected = srgb_to_linear(np.array(rgb))
+        assert np.min(np.abs(row - expected).max(axis=-1)) < 0.01, f"texture {i} not shown"
+
+
+def test_the_same_relative_image_path_in_two_files_shows_each_files_image(tmp_path):
+    """Textures were cached by name and relative path across files rendered in one process."""
+    from gi_addon.core.color import srgb_to_linear
+    shown = []
+    for folder, rgb in (("a", (0.9, 0.1, 0.1)), ("b", (0.1, 0.1, 0.9))):
+        (tmp_path / folder).mkdir()
+        _image_file(tmp_path / folder / "wall.png", rgb)
+        scene = build.build_lights_point()
+        blend = tmp_path / folder / "scene.blend"
+        bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+        image = bpy.data.images.load("//wall.png")
+        mat, _ = _textured_material("Wall", image)
+        bpy.data.objects["BackWall"].data.materials[0] = mat
+        bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        scene = prepare_scene(bpy.context.scene, W, H)
+        result, error, _ = render_in_process()
+        assert result["status"] == "FINISHED", (error, result)
+        colour = render_result_passes(tmp_path / folder / "out.exr")["Diffuse Color"][..., :3]
+        shown.append((colour, srgb_to_linear(np.array(rgb))))
+    for colour, expected in shown:
+        assert np.abs(colour - expected).max(axis=-1).min() < 0.01
+
+
+def test_an_image_sequence_shows_each_frames_image_as_in_cycles(tmp_path):
+    from gi_addon.core.color import srgb_to_linear
+    colours = {1: (0.8, 0.2, 0.1), 2: (0.1, 0.7, 0.2), 3: (0.2, 0.3, 0.9)}
+    for frame, rgb in colours.items():
+        _image_file(tmp_path / f"seq_{frame:04d}.png", rgb)
+    scene = build.build_lights_point()
+    image = bpy.data.images.load(str(tmp_path / "seq_0001.png"))
+    image.source = 'SEQUENCE'
+    mat, tex = _textured_material("Seq", image)
+    tex.image_user.frame_duration = 3
+    tex.image_user.frame_start = 1
+    bpy.data.objects["BackWall"].data.materials[0] = mat
+    prepare_scene(scene, W, H)
+    for frame, rgb in colours.items():
+        scene.frame_set(frame)
+        result, error, _ = render_in_process()
+        assert result["status"] == "FINISHED", (error, result)
+        assert not any("missing" in w for w in result["warnings"]), result["warnings"]
+        ours = render_result_passes(tmp_path / f"ours{frame}.exr")["Diffuse Color"][..., :3]
+        scene.render.engine = "CYCLES"
+        scene.cycles.device, scene.cycles.samples, scene.cycles.max_bounces = "CPU", 4, 0
+        bpy.ops.render.render()
+        ref = render_result_passes(tmp_path / f"cycles{frame}.exr")["Diffuse Color"][..., :3]
+        scene.render.engine = engine.ENGINE_ID
+        wall = np.abs(ref - srgb_to_linear(np.array(rgb))).max(axis=-1) < 0.02
+        assert wall.sum() > 100, f"Cycles does not show frame {frame}'s image either"
+        diff = np.abs(ours[wall] - ref[wall]).max(axis=-1)   # edges: Cycles' 4 samples blur them
+        assert np.median(diff) < 0.002 and np.mean(diff < 0.02) > 0.95, frame

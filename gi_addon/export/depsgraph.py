@@ -144,7 +144,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     """
     cache = mesh_cache if mesh_cache is not None else MeshCache()
     cache.begin_export(depsgraph)
-    images = ImageTable(cache.images)
+    images = ImageTable(cache.images, depsgraph.scene.frame_current)
     materials = MaterialTable(images)
     builder = _Builder(cache, materials)
     lights = []
@@ -178,6 +178,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
 
     positions, normals, uvs, material_index, object_index = builder.arrays()
     world = read_world(depsgraph.scene.world, images)
+    images.prune()
     camera = read_camera(depsgraph)
 
     warnings = list(builder.warnings)

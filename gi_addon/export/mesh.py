@@ -218,8 +218,7 @@ class MeshCache:
             self._entries = {key: entry for key, entry in self._entries.items()
                              if key[0] not in changed_names and key[1] not in changed_names}
         if changed_images:
-            self.images = {key: value for key, value in self.images.items()
-                           if key[0] not in changed_images}
+            self.images.clear()   # an image edited in Blender: read them all again
 
     def end_export(self) -> None:
         """Drop meshes of objects that were not exported this time (deleted or hidden)."""
