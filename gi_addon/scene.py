@@ -38,6 +38,7 @@ class Material:
     diffuse_texture: int = -1     # image index multiplying diffuse_color, -1 none
     lobes: list[SpecularLobe] = field(default_factory=list)   # at most MAX_LOBES
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))  # radiance, W/(m² sr) (3,)
+    holdout: float = 0.0          # Holdout shader weight: the pixel's alpha is 1 − this
     warnings: list[str] = field(default_factory=list)  # named approximations made while reading it
 
     @property

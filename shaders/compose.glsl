@@ -19,8 +19,9 @@ void main()
   vec3 radiance = direct + indirect + glossy_direct + glossy_indirect + texelFetch(shaded_emission, p, 0).rgb;
   vec3 world = texelFetch(shaded_environment, p, 0).rgb;
   bool transparent = pass_params.transparent != 0;
-  out_combined = vec4(radiance + (transparent ? vec3(0.0) : world),
-                      transparent ? (covered ? 1.0 : 0.0) : 1.0);
+  float holdout = covered ? texelFetch(shaded_emission, p, 0).w : 0.0;
+  float coverage = covered || !transparent ? 1.0 : 0.0;
+  out_combined = vec4(radiance + (transparent ? vec3(0.0) : world), coverage * (1.0 - holdout));
   out_diffuse_direct = vec4(direct, 0.0);
   out_diffuse_indirect = vec4(indirect, 0.0);
   out_glossy_direct = vec4(glossy_direct, 0.0);

@@ -2,7 +2,8 @@
  * material:
  *   0: diffuse.rgb, diffuse texture      1: emission.rgb, lobe count
  *   LOBE_OFFSET + LOBE_STRIDE·l + 0: weight.rgb, roughness   +1: param_a.rgb, Fresnel mode
- *                                 + 2: param_b.rgb, texture    +3..+6: fitted-Fresnel parameters */
+ *                                 + 2: param_b.rgb, texture    +3..+6: fitted-Fresnel parameters
+ *   HOLDOUT_TEXEL: x = the Holdout shader's weight */
 
 Lobe lobe_fetch(int material, int l)
 {
@@ -36,6 +37,11 @@ vec3 material_diffuse(int material, vec2 uv)
 vec3 material_emission(int material)
 {
   return texelFetch(material_table, ivec2(1, material), 0).rgb;
+}
+
+float material_holdout(int material)
+{
+  return texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).x;
 }
 
 /* Σ weight · F(n·v) of a material's lobes, textures applied: Cycles' Glossy Color. */

@@ -1,5 +1,6 @@
 /* Per-pixel surface colours and what needs no light: Diffuse Color, Glossy Color (the lobes'
- * reflectance at the viewing angle), Emission, and Environment for pixels that see the world. */
+ * reflectance at the viewing angle), Emission (w: the Holdout weight, which compose.glsl takes
+ * out of the alpha), and Environment for pixels that see the world. */
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
@@ -14,6 +15,6 @@ void main()
   }
   out_diffuse_color = vec4(material_diffuse(g.material, g.uv), 1.0);
   out_glossy_color = vec4(glossy_reflectance(g.material, g.uv, max(dot(g.n, g.v), 0.0)), 1.0);
-  out_emission = vec4(material_emission(g.material), 1.0);
+  out_emission = vec4(material_emission(g.material), material_holdout(g.material));
   out_environment = vec4(0.0);
 }

@@ -323,3 +323,35 @@ def test_an_image_sequence_shows_each_frames_image_as_in_cycles(tmp_path):
         assert wall.sum() > 100, f"Cycles does not show frame {frame}'s image either"
         diff = np.abs(ours[wall] - ref[wall]).max(axis=-1)   # edges: Cycles' 4 samples blur them
         assert np.median(diff) < 0.002 and np.mean(diff < 0.02) > 0.95, frame
+
+
+@pytest.mark.parametrize("transparent", [False, True])
+def test_a_holdout_makes_its_share_of_the_pixel_a_hole_as_in_cycles(transparent, tmp_path):
+    scene = build.build_lights_point()
+    mat = bpy.data.materials.new("PartHole")
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    mix = nodes.new("ShaderNodeMixShader")
+    mix.inputs["Fac"].default_value = 0.63          # 37 % holdout, 63 % white diffuse
+    hold = nodes.new("ShaderNodeHoldout")
+    diffuse = nodes.new("ShaderNodeBsdfDiffuse")
+    diffuse.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    out = nodes.new("ShaderNodeOutputMaterial")
+    links.new(hold.outputs[0], mix.inputs[1])
+    links.new(diffuse.outputs[0], mix.inputs[2])
+    links.new(mix.outputs[0], out.inputs["Surface"])
+    bpy.data.objects["BackWall"].data.materials[0] = mat
+    scene.render.film_transparent = transparent
+    ours, _ = _ours(scene, tmp_path)
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.max_bounces = "CPU", 32, 0
+    bpy.ops.render.render()
+    ref = render_result_passes(tmp_path / "cycles.exr")
+    wall = np.abs(ref["Combined"][..., 3] - 0.63) < 0.01
+    assert wall.sum() > 200
+    alpha = ours["Combined"][..., 3][wall]
+    assert np.median(alpha) == pytest.approx(0.63, abs=0.002) and np.mean(np.abs(alpha - 0.63) < 0.01) > 0.99
+    assert np.abs(ours["Combined"][..., 3] - ref["Combined"][..., 3]).mean() < 0.02
+    lit = _lit(ref).max(axis=-1) > 0.05
+    ratio = ours["Combined"][..., :3][wall & lit].mean() / ref["Combined"][..., :3][wall & lit].mean()
+    assert ratio == pytest.approx(1.0, abs=0.05)

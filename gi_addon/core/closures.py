@@ -87,6 +87,7 @@ class Closure:
     diffuse: list[tuple[np.ndarray, int]] = field(default_factory=list)   # (rgb, texture)
     lobes: list[SpecularLobe] = field(default_factory=list)
     emission: list[tuple[np.ndarray, int]] = field(default_factory=list)  # (radiance rgb, texture)
+    holdout: float = 0.0          # weight of Holdout closures: that much of the pixel is a hole
 
     def scaled(self, factor: float) -> Closure:
         return Closure(
@@ -95,11 +96,12 @@ class Closure:
                                 fresnel_mode=l.fresnel_mode, param_a=l.param_a.copy(),
                                 param_b=l.param_b.copy(), texture=l.texture) for l in self.lobes],
             emission=[(rgb * factor, tex) for rgb, tex in self.emission],
+            holdout=self.holdout * factor,
         )
 
     def plus(self, other: Closure) -> Closure:
         return Closure(self.diffuse + other.diffuse, self.lobes + other.lobes,
-                       self.emission + other.emission)
+                       self.emission + other.emission, self.holdout + other.holdout)
 
 
 @dataclass
@@ -219,6 +221,8 @@ def material_from_closure(name: str, closure: Closure, images) -> tuple[Material
         notes.append("textured emission replaced by its average colour")
         emission = emission * images.mean_color(emission_tex)
     material.emission = emission
+    # Cycles clamps the holdout weight to [0, 1] (a pixel is at most all hole).
+    material.holdout = float(np.clip(closure.holdout, 0.0, 1.0))
     material.lobes, note = merge_lobes(closure.lobes)
     notes += [note] if note else []
     # Finite inputs can still multiply past the float32 range (colour × strength); Cycles' film

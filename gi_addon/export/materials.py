@@ -331,6 +331,9 @@ class MaterialReader(NodeReader):
             return self._unknown_shader(src)
         return read(src, depth)
 
+    def _ShaderNodeHoldout(self, src: Source, depth) -> Closure:
+        return Closure(holdout=1.0)
+
     def _ShaderNodeMixShader(self, src: Source, depth) -> Closure:
         fac = self.factor(src.input(0))
         first = self.shader(src.input(1), depth + 1).scaled(1.0 - fac)

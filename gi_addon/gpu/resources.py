@@ -16,9 +16,11 @@ from ..core import lights as lightmath
 from ..core import world as worldmath
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
-MATERIAL_TEXELS = 16      # texels per material row: 0 diffuse, 1 emission + lobe count, lobes
+MATERIAL_TEXELS = 17      # texels per material row: 0 diffuse, 1 emission + lobe count, lobes,
+                          # HOLDOUT_TEXEL
 LOBE_OFFSET = 2           # first lobe texel
 LOBE_STRIDE = 7           # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
+HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
 LIGHT_TEXELS = 5          # texels per emitter row (lights.glsl emitter_fetch)
 TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_table)
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
@@ -141,6 +143,7 @@ class SceneResources:
         for i, m in enumerate(s.materials):
             mats[i, 0, :3], mats[i, 0, 3] = m.diffuse_color, m.diffuse_texture
             mats[i, 1, :3], mats[i, 1, 3] = m.emission, len(m.lobes[:MAX_LOBES])
+            mats[i, HOLDOUT_TEXEL, 0] = m.holdout
             for l, lobe in enumerate(m.lobes[:MAX_LOBES]):
                 o = LOBE_OFFSET + LOBE_STRIDE * l
                 mats[i, o, :3], mats[i, o, 3] = lobe.weight, lobe.roughness

@@ -39,6 +39,7 @@ def shared_constants() -> dict[str, int | float]:
         "LOBE_OFFSET": resources.LOBE_OFFSET,
         "LOBE_STRIDE": resources.LOBE_STRIDE,
         "LIGHT_TEXELS": resources.LIGHT_TEXELS,
+        "HOLDOUT_TEXEL": resources.HOLDOUT_TEXEL,
         "TABLE_WIDTH": resources.TABLE_WIDTH,
         "CAPTURE_NONE": resources.CAPTURE_NONE,
         "CAPTURE_READY": resources.CAPTURE_READY,
