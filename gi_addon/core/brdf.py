@@ -4,12 +4,14 @@ Trowbridge–Reitz (GGX) distribution D(h) = α² / (π ((n·h)² (α² − 1) +
 (Walter et al. 2007), height-correlated Smith masking G2 = 1 / (1 + Λ(v) + Λ(l)) with
 Λ(θ) = (−1 + sqrt(1 + α² tan²θ)) / 2 (Heitz 2014). `ggx_eval_cos` is the BRDF times cos(l):
 weight · F(v·h) · D · G2 / (4 cos v). Lobes sharper than α² ≤ 1e-7 are perfect mirrors, as in
-Cycles, and see only extended lights (direct.glsl).
+Cycles, and see only extended lights (direct.glsl). `lobe_fresnel` is each lobe's Fresnel by its
+mode and the render's Fresnel model.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from ..scene import FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82, FRESNEL_NONE
 from . import fresnel
 
 # Cycles treats a GGX lobe this sharp as a perfect mirror (bsdf_microfacet: α² ≤ 1e-7).
@@ -41,3 +43,44 @@ def ggx_eval_cos(weight, n_ior, k_ior, alpha, n, v, l):
     value = weight * f * (ggx_d(np.clip(np.sum(n * h, axis=-1), 0.0, None), alpha) * g2
                           / (4.0 * np.maximum(nv, 1e-30)))[..., None]
     return np.where(((nl > 0) & (nv > 0))[..., None], value, 0.0)
+
+
+def lobe_fresnel(mode, param_a, param_b, cos_theta, model='exact', fit_params=None):
+    """Fresnel (..., 3) of a lobe at cos_theta (...) as brdf.glsl lobe_fresnel computes it.
+
+    mode (gi_addon.scene FRESNEL_*) and the lobe's parameters param_a, param_b (..., 3):
+    - FRESNEL_NONE (Glossy BSDF): 1;
+    - FRESNEL_DIELECTRIC (Principled specular): fresnel.exact with n = param_a[0] on every
+      channel, k = 0;
+    - FRESNEL_CONDUCTOR, n = param_a, k = param_b, by the render's Fresnel `model`
+      (quality.FRESNEL_MODELS, fixed when the program is built): 'exact'; 'schlick' with
+      F0 = exact(1, n, k); 'lazanyi'; 'lazanyi_compensated' with α = 6; 'fitted' with
+      `fit_params` (..., 3, P) from fresnel.fit(n, k) (computed here when not given);
+    - FRESNEL_F82 (Principled metallic, Metallic BSDF F82): fresnel.f82_tint with F0 = param_a and
+      edge tint = param_b.
+    The formulas and their sources are in core/fresnel.py.
+    """
+    a = np.asarray(param_a, np.float64)
+    b = np.asarray(param_b, np.float64)
+    c = np.asarray(cos_theta, np.float64)[..., None]
+    shape = np.broadcast_shapes(a.shape, b.shape, c.shape)
+    if mode == FRESNEL_NONE:
+        return np.ones(shape)
+    if mode == FRESNEL_DIELECTRIC:
+        return np.broadcast_to(fresnel.exact(c, a[..., :1], 0.0), shape).copy()
+    if mode == FRESNEL_F82:
+        return fresnel.f82_tint(c, a, b)
+    if mode != FRESNEL_CONDUCTOR:
+        raise ValueError(f"unknown Fresnel mode {mode!r}")
+    if model == 'exact':
+        return fresnel.exact(c, a, b)
+    if model == 'schlick':
+        return fresnel.schlick(c, fresnel.exact(1.0, a, b))
+    if model == 'lazanyi':
+        return fresnel.lazanyi(c, a, b)
+    if model == 'lazanyi_compensated':
+        return fresnel.lazanyi_compensated(c, a, b, 6.0)
+    if model == 'fitted':
+        params = fresnel.fit(a, b) if fit_params is None else np.asarray(fit_params, np.float64)
+        return fresnel.fitted(c, params)
+    raise ValueError(f"unknown Fresnel model {model!r}")

@@ -18,7 +18,9 @@ the fraction of the emitter that is visible is estimated as the weighted mean of
 (Heitz et al. 2018, "Combining analytic direct illumination and stochastic shadows"), so a fully
 lit or fully shadowed point is exact and only penumbrae are approximate.
 
-`shaders/lights.glsl` holds the same formulas under the same names.
+`shaders/lights.glsl` holds the same formulas under the same names; `representative_direction`
+and `emitter_radiance_along` (the glossy and mirror view of a light) are those of
+`shaders/direct.glsl`, `shadow_compare` (one shadow-map test) that of `shaders/visibility.glsl`.
 """
 from __future__ import annotations
 
@@ -196,6 +198,134 @@ def unoccluded_irradiance(emitter: Emitter, x: np.ndarray, n: np.ndarray) -> np.
             e = e * (np.einsum('pc,c->p', -to_light, emitter.direction) > 0.0)
     e = e * spot_attenuation(emitter, -w)
     return e[:, None] * emitter.emission
+
+
+def representative_direction(emitter: Emitter, x: np.ndarray,
+                             r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The direction (P, 3) from each receiver x (P, 3) to the point of the emitter closest to its
+    reflected ray x + t·r (r unit, (P, 3)), and the light's size over its distance (P,).
+
+    Karis 2013 ("Real Shading in Unreal Engine 4", representative point for area lights), a named
+    approximation: a glossy lobe sees an extended light mostly where the reflected ray passes
+    nearest it, so the lobe is evaluated there once, widened by the light's size (direct.glsl).
+    - sun (angular radius h): r itself if it lies within h of the sun's centre c, else c turned
+      towards r by h: c cos h + d̂ sin h, d = r − c (r·c) (c if r is parallel to c); size tan h;
+    - point: the centre, size 0;
+    - area (rectangle or ellipse, half axes u, v, facing n): where r meets the light's plane
+      (t = (p − x)·n / (r·n), only when r·n < −1e-6, t ≥ 0), its plane coordinates
+      (a, b) = (hit·u / |u|², hit·v / |v|²) clamped into [−1, 1]² (a rectangle) or the unit disc
+      (an ellipse), else the centre; size sqrt(A / π) / |p − x|, A = 4|u||v| (× π/4 for an ellipse);
+    - disc of radius ρ facing the receiver (a sized point or spot light): the point of the ray
+      nearest the centre (t = max(c·r, 0)), projected into the disc's plane and clamped to ρ;
+      size ρ / |c|.
+    """
+    x = np.asarray(x, np.float64)
+    r = np.asarray(r, np.float64)
+    count = x.shape[0]
+    if emitter.kind == KIND_DISTANT:
+        c = -np.asarray(emitter.direction, np.float64)
+        h = float(emitter.radius)
+        cos_rc = r @ c
+        d = r - cos_rc[:, None] * c
+        d_len = np.linalg.norm(d, axis=1)
+        turned = c * np.cos(h) + d / np.maximum(d_len, 1e-30)[:, None] * np.sin(h)
+        inside = cos_rc >= np.cos(h)
+        out = np.where(inside[:, None], r, np.where((d_len < 1e-8)[:, None], c, _unit_rows(turned)))
+        return out, np.full(count, np.tan(h))
+    c = emitter.position - x
+    dist = np.linalg.norm(c, axis=1)
+    if emitter.kind == KIND_POINT:
+        return c / np.maximum(dist, 1e-30)[:, None], np.zeros(count)
+    if emitter.kind == KIND_POLYGON:
+        u, v, nl = emitter.axis_u, emitter.axis_v, emitter.direction
+        lu, lv = np.linalg.norm(u), np.linalg.norm(v)
+        denom = r @ nl
+        facing = denom < -1e-6
+        t = np.where(facing, (c @ nl) / np.where(facing, denom, -1.0), 0.0)
+        hit = x + r * np.maximum(t, 0.0)[:, None] - emitter.position
+        ab = np.stack([hit @ u / (lu * lu), hit @ v / (lv * lv)], axis=1)
+        if emitter.ellipse:
+            m = np.linalg.norm(ab, axis=1, keepdims=True)
+            ab = np.where(m > 1.0, ab / np.maximum(m, 1e-30), ab)
+        else:
+            ab = np.clip(ab, -1.0, 1.0)
+        p = emitter.position + np.where(facing[:, None], ab[:, :1] * u + ab[:, 1:] * v, 0.0)
+        area = 4.0 * lu * lv * (0.25 * np.pi if emitter.ellipse else 1.0)
+        return _unit_rows(p - x), np.sqrt(area / np.pi) / np.maximum(dist, 1e-30)
+    w = c / np.maximum(dist, 1e-30)[:, None]
+    closest = r * np.maximum(np.sum(c * r, axis=1), 0.0)[:, None] - c
+    in_plane = closest - w * np.sum(closest * w, axis=1, keepdims=True)
+    m = np.linalg.norm(in_plane, axis=1, keepdims=True)
+    radius = float(emitter.radius)
+    p = c + np.where(m > radius, in_plane * (radius / np.maximum(m, 1e-30)), in_plane)
+    return _unit_rows(p), radius / np.maximum(dist, 1e-30)
+
+
+def emitter_radiance_along(emitter: Emitter, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Radiance (P, 3) arriving at x (P, 3) along unit directions r (P, 3) if the ray x + t·r,
+    t > 0, hits the emitter, else 0: what a perfect mirror reflects of it (direct.glsl).
+
+    Points: 0 (no extent). Sun of angular radius h (at least 1e-6): E / Ω inside the cone
+    r·(−direction) ≥ cos h, Ω = 2π(1 − cos h), written (1 + cos h) / (2π sin² h), E the emission
+    (the irradiance Ω·L the emitter stands for). Disc of radius ρ facing the receiver: L where the
+    ray passes within ρ of the centre in front of x. Area lights: L where the ray meets the
+    light's front (r·n < −1e-8) at t > 0 inside the rectangle |a|, |b| ≤ 1 or the ellipse
+    a² + b² ≤ 1, (a, b) the plane coordinates along the half axes.
+    """
+    x = np.asarray(x, np.float64)
+    r = np.asarray(r, np.float64)
+    zero = np.zeros((x.shape[0], 3))
+    if emitter.kind == KIND_POINT:
+        return zero
+    if emitter.kind == KIND_DISTANT:
+        h = max(float(emitter.radius), 1e-6)
+        radiance = emitter.emission * (1.0 + np.cos(h)) / (2.0 * np.pi * np.sin(h) ** 2)
+        return np.where((r @ -emitter.direction >= np.cos(h))[:, None], radiance, zero)
+    c = emitter.position - x
+    if emitter.kind == KIND_DISC:
+        t = np.sum(c * r, axis=1)
+        miss = np.linalg.norm(c - r * t[:, None], axis=1)
+        return np.where(((t > 0.0) & (miss <= emitter.radius))[:, None], emitter.emission, zero)
+    u, v, nl = emitter.axis_u, emitter.axis_v, emitter.direction
+    lu, lv = np.linalg.norm(u), np.linalg.norm(v)
+    denom = r @ nl
+    front = denom < -1e-8
+    t = np.where(front, (c @ nl) / np.where(front, denom, -1.0), 0.0)
+    hit = x + r * t[:, None] - emitter.position
+    a, b = hit @ u / (lu * lu), hit @ v / (lv * lv)
+    inside = (a * a + b * b <= 1.0) if emitter.ellipse else ((np.abs(a) <= 1.0) & (np.abs(b) <= 1.0))
+    return np.where((front & (t > 0.0) & inside)[:, None], emitter.emission, zero)
+
+
+def shadow_compare(maps: np.ndarray, uv: np.ndarray, layer: np.ndarray, size: int,
+                   receiver: np.ndarray, bias: np.ndarray,
+                   tile_origin: np.ndarray | None = None) -> np.ndarray:
+    """Lit fraction (P,) of a bilinear percentage-closer test (Reeves et al. 1987, with the
+    bilinear weights of the four nearest texels) in one size × size shadow map.
+
+    maps: (layers, H, W) stored distances, row 0 at the bottom as the GPU texture; receiver p reads
+    layer `layer[p]` at map coordinates uv (P, 2) in [0, 1]², in the map whose first texel is
+    tile_origin[p] (x, y; default (0, 0), the whole layer). With q = uv·size − ½, i0 = ⌊q⌋ and
+    f = q − i0, texel i0 + (i, j) (clamped into the map) is lit where receiver ≤ stored + bias and
+    weighs (i ? f_x : 1 − f_x)(j ? f_y : 1 − f_y): visibility.glsl shadow_compare, which puts
+    shadow edges between texels instead of on them.
+    """
+    q = np.asarray(uv, np.float64) * size - 0.5
+    i0 = np.floor(q)
+    f = q - i0
+    i0 = i0.astype(np.int64)
+    origin = np.zeros_like(i0) if tile_origin is None else np.asarray(tile_origin, np.int64)
+    layer = np.asarray(layer, np.int64)
+    receiver, bias = np.asarray(receiver, np.float64), np.asarray(bias, np.float64)
+    lit = np.zeros(q.shape[0])
+    for j in (0, 1):
+        for i in (0, 1):
+            tx = np.clip(i0[:, 0] + i, 0, size - 1) + origin[:, 0]
+            ty = np.clip(i0[:, 1] + j, 0, size - 1) + origin[:, 1]
+            stored = maps[layer, ty, tx]
+            w = (f[:, 0] if i else 1.0 - f[:, 0]) * (f[:, 1] if j else 1.0 - f[:, 1])
+            lit += np.where(receiver <= stored + bias, w, 0.0)
+    return lit
 
 
 def shadow_sample_points(emitter: Emitter, count: int) -> np.ndarray:

@@ -7,8 +7,10 @@ from inside the sphere the image is not mirrored. Irradiance uses order-2 spheri
 (Ramamoorthi & Hanrahan 2001, "An efficient representation for irradiance environment maps"),
 exact for a uniform world. Glossy reflections of the world read prefiltered maps: the radiance
 convolved with a von Mises–Fisher lobe of concentration κ = 1 / (2α²) around the reflected
-direction (α = roughness²), a named approximation of the GGX lobe. `shaders/textures.glsl` is
-the GPU side.
+direction (α = roughness²), a named approximation of the GGX lobe. The GPU side, under the
+same names: `shaders/environment.glsl` (world_map_uv, world_radiance) and
+`shaders/world_filtered.glsl` (world_rough_level, world_radiance_rough; its world_irradiance is
+`irradiance` here).
 """
 from __future__ import annotations
 
@@ -41,16 +43,85 @@ def equirect_directions(width: int, height: int) -> tuple[np.ndarray, np.ndarray
     return d, solid_angle
 
 
+def world_map_uv(world: World, d: np.ndarray, width: int) -> np.ndarray:
+    """Texture coordinates (..., 2) of world directions d (..., 3) in the world map as the GPU
+    holds it: `width` texels plus one wrapped column on either side (gpu/resources.py), so
+    u' = (fract(u)·width + 1) / (width + 2) and v as equirect_uv gives them, (u, v) those of the
+    map direction R^T d (R = world_from_texture). Twin of environment.glsl world_map_uv."""
+    uv = equirect_uv(np.asarray(d, np.float64) @ np.asarray(world.world_from_texture))  # R^T d
+    return np.stack([(uv[..., 0] % 1.0 * width + 1.0) / (width + 2.0), uv[..., 1]], axis=-1)
+
+
+def bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray, wrap_x: bool = False) -> np.ndarray:
+    """Bilinear samples (..., C) of img (h, w, C) at continuous texel coordinates x, y (texel i's
+    centre at i + ½, so x = u·w, y = v·h), as GPU texture filtering computes them: the four
+    texels around (x − ½, y − ½), weighted by the fractions; outside the image clamped to its edge
+    texels (clamp-to-edge), or wrapped around in x with `wrap_x` (repeat)."""
+    h, w = img.shape[:2]
+    px, py = np.asarray(x, np.float64) - 0.5, np.asarray(y, np.float64) - 0.5
+    x0, y0 = np.floor(px), np.floor(py)
+    fx, fy = (px - x0)[..., None], (py - y0)[..., None]
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    if wrap_x:
+        x0, x1 = x0 % w, (x0 + 1) % w
+    else:
+        x0, x1 = np.clip(x0, 0, w - 1), np.clip(x0 + 1, 0, w - 1)
+    y0, y1 = np.clip(y0, 0, h - 1), np.clip(y0 + 1, 0, h - 1)
+    texel = lambda row, col: img[row, col].astype(np.float64)
+    bottom = texel(y0, x0) * (1.0 - fx) + texel(y0, x1) * fx
+    top = texel(y1, x0) * (1.0 - fx) + texel(y1, x1) * fx
+    return bottom * (1.0 - fy) + top * fy
+
+
 def world_radiance(world: World, images, d: np.ndarray) -> np.ndarray:
-    """World radiance (..., 3) seen along directions d (..., 3), nearest-texel lookup."""
+    """World radiance (..., 3) seen along directions d (..., 3), exactly as environment.glsl
+    world_radiance samples it: the uniform colour, or the equirectangular map (times the
+    strength) at the map direction R^T d (R = world_from_texture), filtered bilinearly with
+    texel centres at ((i + ½)/w, (j + ½)/h), wrapping around in u (the GPU's padding columns of
+    world_map_uv) and clamped to the edge rows in v (clamp-to-edge filtering)."""
     if world.texture < 0:
         return np.broadcast_to(world.color, d.shape).astype(np.float64)
-    img = images[world.texture].pixels
+    img = images[world.texture].pixels[..., :3]
     h, w = img.shape[:2]
-    uv = equirect_uv(d @ np.asarray(world.world_from_texture))  # d_map = R^T d
-    x = np.clip((uv[..., 0] % 1.0 * w).astype(int), 0, w - 1)
-    y = np.clip((uv[..., 1] * h).astype(int), 0, h - 1)
-    return img[y, x, :3].astype(np.float64) * world.strength
+    uv = equirect_uv(np.asarray(d, np.float64) @ np.asarray(world.world_from_texture))  # R^T d
+    return bilinear(img, uv[..., 0] % 1.0 * w, uv[..., 1] * h, wrap_x=True) * world.strength
+
+
+def world_rough_level(levels: np.ndarray, uv: np.ndarray, level: int) -> np.ndarray:
+    """Prefiltered level `level` (1..ROUGH_LEVELS) of the stacked maps `levels`
+    (prefiltered_levels) at equirectangular uv (..., 2), as world_filtered.glsl reads it: level l
+    holds rows [(l − 1)/L, l/L) of the stack, v is kept half a texel inside that band so no two
+    levels mix, and the lookup is bilinear with clamp-to-edge in both u and v (the stack has no
+    wrapped columns: near the u = 0/1 seam the edge column is used, not the other side)."""
+    rows, width = levels.shape[:2]
+    band = 1.0 / ROUGH_LEVELS
+    half_texel = 0.5 / rows
+    v = np.clip(uv[..., 1] * band, half_texel, band - half_texel) + (level - 1) * band
+    return bilinear(levels[..., :3], uv[..., 0] * width, v * rows)
+
+
+def world_radiance_rough(world: World, images, r: np.ndarray, roughness) -> np.ndarray:
+    """The world (..., 3) a glossy lobe of Blender `roughness` (...) sees around its reflected
+    direction r (..., 3), as world_filtered.glsl world_radiance_rough makes it: with
+    level = clamp(roughness, 0, 1)·L (L = ROUGH_LEVELS), lo = ⌊level⌋ and f = level − lo,
+    mix(a, b, f) with a the map itself (world_radiance) for lo = 0 or prefiltered level lo, and
+    b level min(lo + 1, L), levels times the strength (prefiltered_levels: the map convolved with
+    a von Mises–Fisher lobe of κ = 1/(2α²), a named approximation of GGX). A uniform world is its
+    colour at every roughness."""
+    r = np.asarray(r, np.float64)
+    if world.texture < 0:
+        return np.broadcast_to(world.color, r.shape).astype(np.float64)
+    levels = prefiltered_levels(world, images)
+    level = np.clip(np.asarray(roughness, np.float64), 0.0, 1.0) * ROUGH_LEVELS
+    level = np.broadcast_to(level, r.shape[:-1])
+    lo = np.floor(level).astype(np.int64)
+    f = (level - lo)[..., None]
+    uv = equirect_uv(r @ np.asarray(world.world_from_texture))
+    by_level = [world_radiance(world, images, r)] + [
+        world_rough_level(levels, uv, l) * world.strength for l in range(1, ROUGH_LEVELS + 1)]
+    stack = np.stack(by_level)                                        # (L + 1, ..., 3)
+    pick = lambda index: np.take_along_axis(stack, index[None, ..., None], axis=0)[0]
+    return pick(lo) * (1.0 - f) + pick(np.minimum(lo + 1, ROUGH_LEVELS)) * f
 
 
 def _sh_basis(d: np.ndarray) -> np.ndarray:

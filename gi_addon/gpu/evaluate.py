@@ -10,7 +10,12 @@ column 0, a vec3 in columns 0..2). The expression is either a GLSL expression
 over a large target, each time with the (chosen) inputs nudged by the loop counter and the results
 summed, so the compiler can neither hoist nor drop the work, and reports seconds per frame. Both need Blender's
 `gpu`: they call `run_in_gpu_context` themselves; the `*_in_context` variants are for code that is
-already inside one (to batch many evaluations into a single throw-away render).
+already inside one (to batch many evaluations into a single throw-away render). A formula that
+reads the scene's own textures or parameter blocks (the world map, the image atlas, a shadow-map
+array) gets them as `textures` (sampler name -> GPUTexture, or (sampler type, GPUTexture) for
+another type than 'FLOAT_2D', e.g. 'FLOAT_2D_ARRAY') and `blocks` (instance name -> (ParamBlock,
+values), a uniform block as gpu/programs.py declares it, e.g. {'world_params': (WORLD_PARAMS,
+resources.world_params)}), bound under the names the shaders use.
 """
 from __future__ import annotations
 
@@ -60,13 +65,25 @@ def _function_source(library_source, expression, columns):
     return f"{library_source}\n{_TO_VEC4}\nvec4 _gi_evaluate({params})\n{{\n{body}\n}}\n"
 
 
-def _make_shader(function_source, columns, fragment_main, push_constants=()):
+def _sampler_type_and_texture(value):
+    return value if isinstance(value, tuple) else ("FLOAT_2D", value)
+
+
+def _make_shader(function_source, columns, fragment_main, push_constants=(), textures=None,
+                 blocks=None):
     import gpu
 
     info = gpu.types.GPUShaderCreateInfo()
     info.vertex_in(0, "VEC2", "pos")
     for slot, name in enumerate(columns):
         info.sampler(slot, "FLOAT_2D", f"_gi_in_{name}")
+    for slot, (name, value) in enumerate((textures or {}).items(), start=len(columns)):
+        info.sampler(slot, _sampler_type_and_texture(value)[0], name)
+    if blocks:
+        types = {block.type_name: block for block, _ in blocks.values()}
+        info.typedef_source("".join(block.struct() for block in types.values()))
+        for slot, (name, (block, _)) in enumerate(blocks.items()):
+            info.uniform_buf(slot, block.type_name, name)
     for kind, name in push_constants:
         info.push_constant(kind, name)
     info.fragment_out(0, "VEC4", "_gi_result")
@@ -90,7 +107,7 @@ def _texture(array, width, height):
     return gpu.types.GPUTexture((width, height), format="RGBA32F", data=data)
 
 
-def _draw(shader, textures, width, height, uniforms=None):
+def _draw(shader, textures, width, height, uniforms=None, extra_textures=None, blocks=None):
     """Draw a full-screen triangle into a fresh RGBA32F target; return it as (height, width, 4)."""
     import gpu
     from gpu_extras.batch import batch_for_shader
@@ -106,6 +123,10 @@ def _draw(shader, textures, width, height, uniforms=None):
         shader.bind()
         for name, texture in textures.items():
             shader.uniform_sampler(f"_gi_in_{name}", texture)
+        for name, value in (extra_textures or {}).items():
+            shader.uniform_sampler(name, _sampler_type_and_texture(value)[1])
+        for name, ubo in (blocks or {}).items():
+            shader.uniform_block(name, ubo)
         for name, value in (uniforms or {}).items():
             shader.uniform_int(name, value)
         batch.draw(shader)
@@ -119,16 +140,28 @@ def _layout(count):
     return width, max(1, math.ceil(count / width))
 
 
-def evaluate_glsl_in_context(library_source: str, expression: str, inputs: dict) -> np.ndarray:
-    """evaluate_glsl for callers already inside run_in_gpu_context."""
+def _uniform_buffers(blocks):
+    import gpu
+
+    return {name: gpu.types.GPUUniformBuf(block.pack(values))
+            for name, (block, values) in (blocks or {}).items()}
+
+
+def evaluate_glsl_in_context(library_source: str, expression: str, inputs: dict,
+                             textures: dict | None = None, blocks: dict | None = None) -> np.ndarray:
+    """evaluate_glsl for callers already inside run_in_gpu_context, with optional `textures`
+    (sampler name -> GPUTexture, or (sampler type, GPUTexture)) and `blocks` (instance name ->
+    (ParamBlock, values)) that the library reads under those names (see the module docstring)."""
     columns, count = _prepare_inputs(inputs)
     width, height = _layout(count)
     args = ", ".join(f"_gi_v_{name}" for name in columns)
     fragment_main = (f"void main()\n{{\n  ivec2 p = ivec2(gl_FragCoord.xy);\n{_fetches(columns)}\n"
                      f"  _gi_result = _gi_evaluate({args});\n}}\n")
-    shader = _make_shader(_function_source(library_source, expression, columns), columns, fragment_main)
-    textures = {name: _texture(a, width, height) for name, a in columns.items()}
-    image = _draw(shader, textures, width, height)
+    shader = _make_shader(_function_source(library_source, expression, columns), columns, fragment_main,
+                          textures=textures, blocks=blocks)
+    input_textures = {name: _texture(a, width, height) for name, a in columns.items()}
+    image = _draw(shader, input_textures, width, height, extra_textures=textures,
+                  blocks=_uniform_buffers(blocks))
     return image.reshape(-1, 4)[:count].copy()
 
 
@@ -138,6 +171,8 @@ def evaluate_glsl(library_source: str, expression: str, inputs: dict) -> np.ndar
     library_source: GLSL functions the expression calls (e.g. load_glsl('fresnel.glsl')).
     expression: a GLSL expression of float/vec2/vec3/vec4 type, or a body returning vec4.
     inputs: name -> array of shape (N,) (a `float` in GLSL) or (N, C), C in 1..4 (a `vecC`).
+    Formulas that read textures or parameter blocks need evaluate_glsl_in_context, inside the
+    GPU context the textures were made in.
     """
     from .context import run_in_gpu_context
 
