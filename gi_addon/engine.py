@@ -86,13 +86,20 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self.update_progress(fraction)
                 self.update_stats("Localized GI", stage)
 
+            region = render_region(scene.render, width, height)
+            layer_name = depsgraph.view_layer.name
+            writing = {"seconds": 0.0}
+
+            def write_tile(tile, passes):
+                start = time.perf_counter()
+                self._write_tile(tile, passes, region, layer_name)
+                writing["seconds"] += time.perf_counter() - start
+
             frame = pipeline.render_frame(exported, quality, settings, self.test_break, progress,
-                                         _CAPTURE_CACHE)
+                                         _CAPTURE_CACHE, on_tile=write_tile, region=region)
             if frame is None:
                 return self._cancel(width, height)
-            start = time.perf_counter()
-            self._write_result(frame, width, height, depsgraph.view_layer.name)
-            frame.timings["write"] = time.perf_counter() - start
+            frame.timings["write"] = writing["seconds"]
             last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
                            "plan": frame.plan, "warnings": frame.warnings + engine_warnings}
             self.update_stats("Localized GI", stage_summary(frame.timings))
@@ -175,18 +182,34 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         result = self.begin_result(0, 0, 1, 1)
         self.end_result(result, cancel=True)
 
-    def _write_result(self, frame, width, height, layer_name):
-        # Blender calls render() once per view layer, each with its own depsgraph: the result
-        # goes into that layer (result.layers[0] is the first layer's, whichever is rendering).
-        result = self.begin_result(0, 0, width, height, layer=layer_name)
-        layer = result.layers[0]
-        for rpass in layer.passes:
-            data = frame.passes.get(rpass.name)
+    def _write_tile(self, tile, passes, region, layer_name):
+        """One tile's passes into the render result. Blender calls render() once per view layer,
+        each with its own depsgraph: the tile goes into that layer (result.layers[0] is the one
+        rendering). With a Render Region the result holds the region only: its coordinates
+        start at the region's corner."""
+        x0, y0 = region[0], region[1]
+        result = self.begin_result(tile.x0 - x0, tile.y0 - y0, tile.x1 - tile.x0, tile.y1 - tile.y0,
+                                   layer=layer_name)
+        for rpass in result.layers[0].passes:
+            data = passes.get(rpass.name)
             if data is None:
                 continue
             data = np.ascontiguousarray(data[..., :rpass.channels], dtype=np.float32)
             rpass.rect.foreach_set(data.reshape(-1))
         self.end_result(result)
+
+
+def render_region(render, width: int, height: int) -> tuple[int, int, int, int]:
+    """The pixels (x0, y0, x1, y1) to render, row 0 at the bottom: the Render Region when it is
+    on, truncated to pixels as Blender truncates it (render_init_from_main), else all."""
+    if not render.use_border:
+        return (0, 0, width, height)
+    x0, x1 = int(render.border_min_x * width), int(render.border_max_x * width)
+    y0, y1 = int(render.border_min_y * height), int(render.border_max_y * height)
+    if x1 <= x0 or y1 <= y0:
+        raise pipeline.RenderError("the Render Region has no pixels: widen it, or turn it off "
+                                   "(Output Properties › Format › Render Region)")
+    return (x0, y0, x1, y1)
 
 
 def enable_all_passes(view_layer) -> None:

@@ -18,11 +18,14 @@ from .core.quality import Quality
 from .render_passes import BACKGROUND_DEPTH, RENDER_PASSES  # noqa: F401  (re-exported)
 from .scene import Scene
 
-# GPU memory per shading sample: 4 G-buffer targets, 12 shading buffers (RGBA32F).
-BYTES_PER_SAMPLE = 16 * 16
-# Per output pixel: the film's filtered textures and read-backs, and Blender's render result.
-BYTES_PER_PIXEL = 4 * 32 * 2
+# What a frame holds, in bytes, measured on Mesa llvmpipe (GPU memory is host memory there) with
+# bench/memory.py against each term alone:
+BYTES_PER_SAMPLE = 20 * 16       # a shaded sample: 4 G-buffer, 15 shading, 1 visibility RGBA32F
+BYTES_PER_PIXEL = 320            # the film's read-backs, Blender's render result, EXR writing
+BYTES_PER_TRIANGLE = 600         # scene arrays, the mesh cache's copies, the vertex buffer
+BYTES_PER_IMAGE_TEXEL = 40       # Blender's image buffer, our pixels, the GPU atlas (RGBA32F)
 MAX_ATLAS_WIDTH = 16384          # widest texture OpenGL 4.5 drivers commonly allow (llvmpipe's limit)
+TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, with its border
 
 
 class CaptureCache:
@@ -56,31 +59,94 @@ class FrameResult:
     warnings: list[str] = field(default_factory=list)
 
 
-def memory_estimate(settings: RenderSettings, quality: Quality) -> int:
-    """Bytes the frame will need at least, to refuse a render before allocating anything."""
-    samples = settings.width * settings.height * quality.supersampling ** 2
-    shadows = quality.shadow_resolution ** 2 * 4 * 6 * max(quality.light_samples, quality.world_samples)
-    # A capture shades its six faces at once and keeps each round's atlases (RGBA32F).
-    faces = 6 * quality.cube_resolution ** 2
-    captures = (faces * BYTES_PER_SAMPLE + 2 * faces * 16) if quality.reflection_bounces else 0
-    return samples * BYTES_PER_SAMPLE + settings.width * settings.height * BYTES_PER_PIXEL + shadows + captures
+def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None = None,
+                 targets=None) -> dict[str, int]:
+    """Bytes a frame needs, by what holds them: the camera's tile, the film and render result,
+    shadow maps, captures, and, once the scene is exported, its geometry and images. Without a
+    scene (before export), lights count as one area light and captures as two mirrors."""
+    q = quality
+    pixels = settings.width * settings.height
+    tile = min(pixels * q.supersampling ** 2, TILE_SAMPLES)
+    parts = {"camera tile": tile * BYTES_PER_SAMPLE, "film and result": pixels * BYTES_PER_PIXEL}
+    if scene is not None:
+        from .core import lights as lightmath
+        emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+    else:
+        emitters = None
+    parts["shadow maps"] = shadow_map_bytes(q, emitters, scene)
+    capture_count = 2 if targets is None else len(targets)
+    faces = 6 * q.cube_resolution ** 2
+    parts["captures"] = (capture_count * faces * (BYTES_PER_SAMPLE + 32)
+                         if q.reflection_bounces else 0)
+    if scene is not None:
+        parts["geometry"] = scene.triangle_count * BYTES_PER_TRIANGLE
+        parts["images"] = sum(img.pixels.shape[0] * img.pixels.shape[1] for img in scene.images) \
+            * BYTES_PER_IMAGE_TEXEL
+    return parts
+
+
+def shadow_map_bytes(quality: Quality, emitters=None, scene: Scene | None = None) -> int:
+    """Bytes of the camera's and the captures' shadow maps (R32F) and their depth targets."""
+    from .core import lights as lightmath, world as worldmath
+    q = quality
+    if not q.shadows:
+        return 0
+
+    def maps(light_samples, sun_samples, world_samples, res):
+        total = 0
+        kinds = [e.kind for e in emitters if e.cast_shadow] if emitters is not None else [lightmath.KIND_POLYGON]
+        for kind in kinds:
+            if kind == lightmath.KIND_DISTANT:
+                total += sun_samples * res * res * 4
+            else:
+                total += (1 if kind == lightmath.KIND_POINT else light_samples) * 6 * res * res * 4
+        world = scene is None or not worldmath.is_black(scene.world)
+        total += (world_samples if world else 0) * res * res * 4
+        return total + 2 * res * res * 4      # depth targets
+
+    camera = maps(q.light_samples, q.sun_samples, q.world_samples, q.shadow_resolution)
+    capture = maps(min(q.capture_light_samples or q.light_samples, q.light_samples),
+                   min(q.capture_light_samples or q.sun_samples, q.sun_samples),
+                   min(q.capture_world_samples or q.world_samples, q.world_samples),
+                   min(q.capture_shadow_resolution or q.shadow_resolution, q.shadow_resolution))
+    return camera + (capture if q.reflection_bounces else 0)
+
+
+def memory_estimate(settings: RenderSettings, quality: Quality, scene: Scene | None = None,
+                    targets=None) -> int:
+    """Bytes the frame will need (memory_parts' total), to refuse a render before allocating."""
+    return sum(memory_parts(settings, quality, scene, targets).values())
 
 
 def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Quality,
                      memory_limit: int) -> None:
-    """Raise RenderError with a clear message for a frame that cannot be rendered."""
+    """Raise RenderError with a clear message for a frame that cannot be rendered: no pixels, too
+    much memory (naming what takes it and what to lower), a texture past the GPU's limits, no
+    camera."""
     if settings.width < 1 or settings.height < 1:
         raise RenderError(f"render size {settings.width}×{settings.height} has no pixels")
-    need = memory_estimate(settings, quality)
-    if need > memory_limit:
-        raise RenderError(
-            f"a {settings.width}×{settings.height} render at {quality.supersampling}× "
-            f"supersampling needs about {need / 2**30:.1f} GiB, more than the {memory_limit / 2**30:.1f} "
-            f"GiB available to it; lower the resolution, the supersampling or the cube "
-            f"resolution (quality preset)")
     if quality.reflection_bounces and 6 * quality.cube_resolution > MAX_ATLAS_WIDTH:
-        raise RenderError(f"a cube resolution of {quality.cube_resolution} is more than the "
+        raise RenderError(f"a Cube Resolution of {quality.cube_resolution} is more than the "
                           f"{MAX_ATLAS_WIDTH // 6} a cube-map atlas can hold; lower it")
+    if quality.shadow_resolution > MAX_ATLAS_WIDTH:
+        raise RenderError(f"a Shadow Resolution of {quality.shadow_resolution} is more than the "
+                          f"{MAX_ATLAS_WIDTH} texels a GPU texture may have; lower it")
+    targets = plan_captures(scene, quality) if scene is not None and scene.camera is not None else None
+    parts = memory_parts(settings, quality, scene, targets)
+    need = sum(parts.values())
+    if need > memory_limit:
+        largest = sorted(parts.items(), key=lambda kv: -kv[1])[:2]
+        advice = {"film and result": "lower the resolution",
+                  "camera tile": "lower the supersampling",
+                  "shadow maps": "lower Shadow Resolution or Light Samples",
+                  "captures": "lower Cube Resolution or Mirror Bounces",
+                  "geometry": "simplify the scene (fewer triangles: modifiers, particles)",
+                  "images": "use smaller image textures"}
+        raise RenderError(
+            f"a {settings.width}×{settings.height} render at {quality.supersampling}× supersampling "
+            f"needs about {need / 2**30:.1f} GiB, more than the {memory_limit / 2**30:.1f} GiB "
+            f"available to it (most for " + " and ".join(f"{k}: {v / 2**30:.1f} GiB" for k, v in largest) +
+            "); " + "; ".join(advice[k] for k, _ in largest) + " (quality preset or Custom settings)")
     if scene is not None and scene.camera is None:
         raise RenderError("the scene has no camera: set one as the scene's active camera")
 
@@ -116,15 +182,68 @@ def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
             "quality": quality.as_dict()}
 
 
-def camera_view(scene: Scene, ss: int):
+@dataclass(frozen=True)
+class Tile:
+    """A rectangle of image pixels [x0, x1) × [y0, y1) (row 0 at the bottom) and the image
+    samples rendered for it: its own and a border as wide as the pixel filter reaches (clipped
+    at the image), so tiles filter seamlessly."""
+    x0: int
+    y0: int
+    x1: int
+    y1: int
+    samples: tuple      # (sx0, sy0, sx1, sy1) image samples
+
+    @property
+    def pixels(self) -> tuple:
+        return (self.x0, self.y0, self.x1, self.y1)
+
+
+def filter_reach(ss: int, filter_width: float) -> int:
+    """Samples beyond a pixel's own that its filter reads (core/film.filter_taps)."""
+    return int(np.ceil(filter_width * ss)) + ss
+
+
+def plan_tiles(region: tuple, width: int, height: int, ss: int, filter_width: float,
+               max_samples: int | None = None) -> list[Tile]:
+    """Tiles covering the pixel region (x0, y0, x1, y1) of a width × height image, each at most
+    max_samples (default TILE_SAMPLES) shading samples with its border, in rows from the bottom
+    (Blender's order)."""
+    max_samples = max_samples or TILE_SAMPLES
+    reach = filter_reach(ss, filter_width)
+    side = max(int(np.sqrt(max_samples)) - 2 * reach, ss) // ss     # pixels a tile side
+    x0, y0, x1, y1 = region
+    tiles = []
+    for ty in range(y0, y1, side):
+        for tx in range(x0, x1, side):
+            px = (tx, ty, min(tx + side, x1), min(ty + side, y1))
+            tiles.append(Tile(*px, (max(0, px[0] * ss - reach), max(0, px[1] * ss - reach),
+                                    min(width * ss, px[2] * ss + reach),
+                                    min(height * ss, px[3] * ss + reach))))
+    return tiles
+
+
+def camera_view(scene: Scene, ss: int, samples: tuple | None = None):
+    """The camera's view of the image samples (sx0, sy0, sx1, sy1) (default: all of them): the
+    camera's projection narrowed to that rectangle, so a tile sees exactly what it would see as
+    part of the whole image."""
     from .gpu.gbuffer import View
     cam = scene.camera
     world_from_camera = np.asarray(cam.world_from_camera, dtype=np.float64)
     view_from_world = np.linalg.inv(world_from_camera)
     forward = -world_from_camera[:3, 2]
     forward = forward / np.linalg.norm(forward)
-    return View(np.asarray(cam.projection, np.float64) @ view_from_world, world_from_camera[:3, 3].copy(),
-                forward, cam.width * ss, cam.height * ss, cam.ortho)
+    w, h = cam.width * ss, cam.height * ss
+    sx0, sy0, sx1, sy1 = samples or (0, 0, w, h)
+    # NDC of the rectangle's edges, mapped onto [-1, 1] (in clip space, so for perspective and
+    # orthographic projections alike).
+    lo = np.array([2.0 * sx0 / w - 1.0, 2.0 * sy0 / h - 1.0])
+    hi = np.array([2.0 * sx1 / w - 1.0, 2.0 * sy1 / h - 1.0])
+    narrow = np.eye(4)
+    narrow[0, 0], narrow[1, 1] = 2.0 / (hi - lo)
+    narrow[0, 3], narrow[1, 3] = -(hi + lo) / (hi - lo)
+    clip_from_world = narrow @ np.asarray(cam.projection, np.float64) @ view_from_world
+    return View(clip_from_world, world_from_camera[:3, 3].copy(), forward, sx1 - sx0, sy1 - sy0,
+                cam.ortho)
 
 
 def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dict] | None:
@@ -195,10 +314,15 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
 
 def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
                  test_break=None, progress=None, captures: CaptureCache | None = None,
-                 ) -> FrameResult | None:
+                 on_tile=None, region: tuple | None = None) -> FrameResult | None:
     """Render one frame; must run inside a GPU context. None if cancelled.
 
-    captures: a cache kept between frames (animation), so unchanged cube maps are reused."""
+    The camera's image is rendered in tiles (at most TILE_SAMPLES samples each), so memory does
+    not grow with the resolution. on_tile(tile, passes): each tile's pixel passes (h, w, c) as
+    it is done; without it the passes are gathered into FrameResult.passes. region: the pixels
+    (x0, y0, x1, y1) to render (Render Region), default all; gathered passes then hold the
+    region only. captures: a cache kept between frames (animation), so unchanged cube maps are
+    reused."""
     from .gpu.renderer import FrameRenderer
     test_break = test_break or (lambda: False)
     progress = progress or (lambda fraction, stage: None)
@@ -211,18 +335,39 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     if prepare_frame(renderer, scene, quality, plan, targets, captures, test_break, progress,
                      timings) is None:
         return None
-    progress(0.4, "Shading")
-    t = time.perf_counter()
     ss = quality.supersampling
-    shaded = renderer.render_view(camera_view(scene, ss), transparent=settings.film_transparent)
-    shaded.wait()
-    timings["shading"] = time.perf_counter() - t
-    if test_break():
-        return None
-    progress(0.8, "Film")
-    t = time.perf_counter()
+    width, height = scene.camera.width, scene.camera.height
+    region = region or (0, 0, width, height)
+    tiles = plan_tiles(region, width, height, ss, settings.filter_width)
+    plan["tiles"] = len(tiles)
     pass_indices = np.array([o.pass_index for o in scene.objects] or [0], np.float32)
-    passes = renderer.film(shaded, ss, settings.filter_width, pass_indices=pass_indices)
-    timings["film"] = time.perf_counter() - t
+    gathered = {} if on_tile is None else None
+    timings["shading"] = timings["film"] = 0.0
+    for i, tile in enumerate(tiles):
+        progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}")
+        t = time.perf_counter()
+        shaded = renderer.render_view(camera_view(scene, ss, tile.samples),
+                                      transparent=settings.film_transparent)
+        shaded.wait()
+        timings["shading"] += time.perf_counter() - t
+        if test_break():
+            return None
+        t = time.perf_counter()
+        passes = renderer.film(shaded, ss, settings.filter_width, pass_indices=pass_indices,
+                               pixels=tile.pixels, sample_origin=tile.samples[:2])
+        timings["film"] += time.perf_counter() - t
+        del shaded
+        if gathered is not None:
+            _gather(gathered, passes, tile, region)
+        else:
+            on_tile(tile, passes)
     timings["total"] = time.perf_counter() - t0
-    return FrameResult(passes, timings, plan, list(scene.warnings))
+    return FrameResult(gathered or {}, timings, plan, list(scene.warnings))
+
+
+def _gather(gathered: dict, passes: dict, tile: Tile, region: tuple) -> None:
+    rx0, ry0, rx1, ry1 = region
+    for name, data in passes.items():
+        if name not in gathered:
+            gathered[name] = np.zeros((ry1 - ry0, rx1 - rx0, data.shape[-1]), np.float32)
+        gathered[name][tile.y0 - ry0:tile.y1 - ry0, tile.x0 - rx0:tile.x1 - rx0] = data

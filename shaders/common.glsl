@@ -53,7 +53,8 @@ void orthonormal_basis(vec3 w, out vec3 t, out vec3 b)
 vec2 equirect_uv(vec3 d)
 {
   float u = (atan(d.y, d.x) - PI) / (-2.0 * PI);
-  float v = 1.0 - acos(clamp(d.z / max(length(d), 1e-30), -1.0, 1.0)) / PI;
+  /* The polar angle from atan rather than acos: llvmpipe's acos is good to 1.6e-4 rad only. */
+  float v = 1.0 - atan(length(d.xy), d.z) / PI;
   return vec2(u, v);
 }
 

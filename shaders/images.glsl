@@ -13,8 +13,10 @@ vec3 image_rgb(int index, vec2 uv)
   vec2 p = fract(uv) * vec2(size) - 0.5;
   vec2 i0 = floor(p);
   vec2 f = p - i0;
+  /* i0 is at least -1 (fract(uv) ≥ 0): wrap it without %, whose result for negative operands
+   * GLSL leaves undefined (llvmpipe gives -1 % 5 = 0). */
   ivec2 a = ivec2(i0);
-  ivec2 t0 = (a % size + size) % size;
+  ivec2 t0 = a + size * ivec2(lessThan(a, ivec2(0)));
   ivec2 t1 = (t0 + 1) % size;
   vec3 c00 = texelFetch(image_atlas, origin + ivec2(t0.x, t0.y), 0).rgb;
   vec3 c10 = texelFetch(image_atlas, origin + ivec2(t1.x, t0.y), 0).rgb;

@@ -5,12 +5,13 @@
  * reflection lobe instead of the cosine, so a glossy reflection of the floor is not lit by the
  * sky above it: exp(κ (r·d − 1)), κ = 1 / (2α²) as the prefiltered world maps use
  * (core/world.py), at most WORLD_LOBE_DENSITY × count so some directions always fall inside.
- * shadow_maps holds one map per layer, shadow_table one row per sample (gpu/shadows.py): its
+ * shadow_maps holds one map per layer (a point sample's cube map: six, in OpenGL's face order),
+ * shadow_table one row per sample (gpu/shadows.py): its
  * point, the direction its light travels and its weight, and for a direction the rows x, y of
  * its orthographic frame and that frame's half size. */
 
 /* Bilinear percentage-closer test inside one face, so edges land between texels. */
-float shadow_compare(vec2 uv, ivec2 tile_origin, int layer, int size, float receiver, float bias)
+float shadow_compare(vec2 uv, int layer, int size, float receiver, float bias)
 {
   vec2 p = uv * float(size) - 0.5;
   ivec2 i0 = ivec2(floor(p));
@@ -19,7 +20,7 @@ float shadow_compare(vec2 uv, ivec2 tile_origin, int layer, int size, float rece
   for (int j = 0; j < 2; j++) {
     for (int i = 0; i < 2; i++) {
       ivec2 t = clamp(i0 + ivec2(i, j), ivec2(0), ivec2(size - 1));
-      float stored = texelFetch(shadow_maps, ivec3(tile_origin + t, layer), 0).r;
+      float stored = texelFetch(shadow_maps, ivec3(t, layer), 0).r;
       float w = (i == 0 ? 1.0 - f.x : f.x) * (j == 0 ? 1.0 - f.y : f.y);
       lit += receiver <= stored + bias ? w : 0.0;
     }
@@ -67,8 +68,7 @@ void main()
       vec2 uv;
       int face = cube_face_uv(d, uv);
       float receiver = length(d);
-      acc += weight * vec2(shadow_compare(uv, ivec2(face * size, 0), s, size, receiver,
-                                          texel * receiver), 1.0);
+      acc += weight * vec2(shadow_compare(uv, 6 * s + face, size, receiver, texel * receiver), 1.0);
     }
   }
   else {
@@ -88,7 +88,7 @@ void main()
       vec2 uv = vec2(dot(row_x, xo), dot(row_y, xo)) * 0.5 + 0.5;
       float receiver = dot(xo.xyz - centre, travel.xyz);
       float vis = (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) ? 1.0 :
-                  shadow_compare(uv, ivec2(0), s, size, receiver, ortho_texel);
+                  shadow_compare(uv, s, size, receiver, ortho_texel);
       acc += weight * vec2(vis, 1.0);
       lobe_acc += lobe_weight * vec2(vis, 1.0);
     }

@@ -25,11 +25,13 @@ vec3 world_rough_level(vec2 uv, int level)
   float band = 1.0 / float(ROUGH_LEVELS);
   float half_texel = 0.5 / size.y;
   float v = clamp(uv.y * band, half_texel, band - half_texel) + float(level - 1) * band;
-  return texture(world_rough, vec2(uv.x, v)).rgb;
+  /* Past the wrapped column on either side (gpu/resources.py), as world_map_uv does. */
+  float inner = size.x - 2.0;
+  return texture(world_rough, vec2((fract(uv.x) * inner + 1.0) / (inner + 2.0), v)).rgb;
 }
 
 /* The world seen by a lobe of `roughness` around r: the map itself at 0, the prefiltered levels
- * linearly interpolated above (twin: core/world.py radiance_rough). */
+ * linearly interpolated above (twin: core/world.py world_radiance_rough). */
 vec3 world_radiance_rough(vec3 r, float roughness)
 {
   if (world_params.color.w < 0.5) {

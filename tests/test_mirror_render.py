@@ -299,7 +299,7 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
 def test_a_huge_cube_resolution_is_refused_before_anything_is_allocated():
     from gi_addon import pipeline
     settings = pipeline.RenderSettings(64, 48)
-    with pytest.raises(pipeline.RenderError, match="cube resolution"):
+    with pytest.raises(pipeline.RenderError, match="(?i)cube resolution"):
         pipeline.check_renderable(None, settings, Quality(cube_resolution=40000), 8 * 2**30)
     with pytest.raises(pipeline.RenderError, match="more than the 2730"):
         pipeline.check_renderable(None, settings, Quality(cube_resolution=4096), 64 * 2**30)

@@ -151,9 +151,12 @@ def test_an_unwritable_output_is_found_before_rendering_and_nothing_is_written(b
     assert not good.exists() and not list(blend_copy.parent.glob("*.part*"))
 
 
-def test_an_error_is_printed_once(blend_copy):
-    proc = _cli(blend_copy, "-o", str(blend_copy.parent / "x.png"), "--resolution", "1000",
-                "--preset", "high")
+def test_an_error_is_printed_once(tmp_path):
+    scene = build.build_lights_point()
+    scene.render.resolution_x = scene.render.resolution_y = 16000   # far past memory
+    path = tmp_path / "huge.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    proc, _ = run_python(["-m", "gi_addon", "render", str(path), "-o", str(tmp_path / "x.png")])
     out = without_egl_noise(proc.stdout + proc.stderr)
     assert proc.returncode == 1
     assert out.count("needs about") == 1, out
@@ -355,3 +358,68 @@ def test_a_holdout_makes_its_share_of_the_pixel_a_hole_as_in_cycles(transparent,
     lit = _lit(ref).max(axis=-1) > 0.05
     ratio = ours["Combined"][..., :3][wall & lit].mean() / ref["Combined"][..., :3][wall & lit].mean()
     assert ratio == pytest.approx(1.0, abs=0.05)
+
+
+# --- memory and size --------------------------------------------------------------------------
+
+def _frame(name, size, tile_samples=None, region=None, preset_name="default"):
+    from gi_addon import pipeline
+    from gi_addon.core.quality import preset
+    from gi_addon.export.depsgraph import export_scene
+    from gi_addon.gpu.context import run_in_gpu_context
+    bpy.ops.wm.open_mainfile(filepath=f"{SAMPLE_SCENES}/{name}.blend", load_ui=False)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    exported = export_scene(bpy.context.evaluated_depsgraph_get())
+    settings = pipeline.RenderSettings(*size, 1.5)
+    old = pipeline.TILE_SAMPLES
+    pipeline.TILE_SAMPLES = tile_samples or old
+    try:
+        return run_in_gpu_context(pipeline.render_frame, exported, preset(preset_name), settings,
+                                  region=region)
+    finally:
+        pipeline.TILE_SAMPLES = old
+
+
+def test_tiles_filter_seamlessly_every_pass_as_one_image():
+    """Tiled and whole agree everywhere but at a few samples lying exactly on a triangle edge,
+    which a narrowed frustum's rounding may give to the neighbour triangle; none of them along a
+    tile's border."""
+    from gi_addon import pipeline
+    from gi_addon.core.metrics import rel_mse
+    whole = _frame("cornell_metals", (96, 72))
+    tiled = _frame("cornell_metals", (96, 72), tile_samples=60 * 60)
+    assert whole.plan["tiles"] == 1 and tiled.plan["tiles"] >= 30
+    tiles = pipeline.plan_tiles((0, 0, 96, 72), 96, 72, 3, 1.5, 60 * 60)
+    borders_x = {t.x0 for t in tiles} - {0}
+    borders_y = {t.y0 for t in tiles} - {0}
+    for name, image in whole.passes.items():
+        differs = np.abs(tiled.passes[name] - image).max(axis=-1) > 1e-4
+        assert differs.mean() < 0.005, name
+        ys, xs = np.nonzero(differs)
+        near_border = [(x, y) for x, y in zip(xs, ys)
+                       if any(abs(x - b) <= 1 or abs(x + 1 - b) <= 1 for b in borders_x)
+                       or any(abs(y - b) <= 1 or abs(y + 1 - b) <= 1 for b in borders_y)]
+        assert not near_border, (name, near_border)
+        assert rel_mse(tiled.passes[name], image) < 1e-5, name
+
+
+@pytest.mark.parametrize("crop", [True, False])
+def test_a_render_region_renders_its_pixels_as_cycles_does(crop, tmp_path):
+    """It failed with 'expected sequence size 4800, got 19200'."""
+    scene = build.build_lights_point()
+    render = scene.render
+    render.use_border, render.use_crop_to_border = True, crop
+    render.border_min_x, render.border_max_x = 0.2, 0.7
+    render.border_min_y, render.border_max_y = 0.1, 0.55
+    ours, _ = _ours(scene, tmp_path)
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.max_bounces = "CPU", 16, 0
+    bpy.ops.render.render()
+    ref = render_result_passes(tmp_path / "cycles.exr")
+    assert ours["Combined"].shape == ref["Combined"].shape
+    inside = ref["Combined"][..., 3] > 0
+    assert np.array_equal(ours["Combined"][..., 3] > 0, inside)
+    lit = inside & (_lit(ref).max(axis=-1) > 0.05)
+    assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.05)

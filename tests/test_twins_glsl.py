@@ -687,20 +687,19 @@ def test_world_radiance_rough_glsl_matches_numpy_twin(gpu_results):
     assert (np.abs(got - wrong) > tol).mean() > 0.3
 
 
-def test_world_rough_levels_clamp_at_the_u_seam_as_the_shader_reads_them():
-    """world_rough has no wrapped columns: just after u = 0 a level reads its first column alone
-    and just before u = 1 its last column alone (clamp to edge), where the sharp map blends the
-    two. The twin reads as the shader does (the GPU parity above includes the seam directions)."""
+def test_world_rough_levels_are_seamless_at_the_u_seam():
+    """The levels carry a wrapped column on either side on the GPU (gpu/resources.py), so just
+    after u = 0 and just before u = 1 a level reads the same blend of its first and last
+    columns; clamped to the edge instead, the two would differ (city.exr: by up to 63 % at
+    level 1, before the padding)."""
     levels = worldmath.prefiltered_levels(CITY_WORLD, CITY)
     rows, width = levels.shape[:2]
     uv = np.array([[1e-6, 0.6], [1.0 - 1e-6, 0.6]])
     y = np.full(2, 0.6 / worldmath.ROUGH_LEVELS * rows)           # level 1's band
     got = worldmath.world_rough_level(levels, uv, 1)
-    edge_columns = worldmath.bilinear(levels[..., :3], np.array([0.5, width - 0.5]), y)
-    np.testing.assert_allclose(got, edge_columns, rtol=1e-4)
-    wrapped = worldmath.bilinear(levels[..., :3], uv[:, 0] * width, y, wrap_x=True)
-    np.testing.assert_allclose(wrapped[0], wrapped[1], rtol=1e-4)
-    assert np.abs(got[0] - got[1]).max() > 1e-4 * np.abs(got).max()
+    np.testing.assert_allclose(got[0], got[1], rtol=1e-4)
+    clamped = worldmath.bilinear(levels[..., :3], np.array([0.5, width - 0.5]), y)
+    assert np.abs(clamped[0] - clamped[1]).max() > 1e-3 * np.abs(clamped).max()
 
 
 def test_uniform_world_glsl_matches_numpy_at_every_roughness(gpu_results):
@@ -755,11 +754,9 @@ def test_image_rgb_glsl_matches_numpy_twin_across_the_atlas(gpu_results):
     assert np.abs(got[seam] - clamped).max() > 0.5
 
 
-@pytest.mark.xfail(reason="images.glsl wraps a texel index with (a % size + size) % size, and GLSL "
-                          "leaves % undefined for a negative operand: llvmpipe computes it unsigned "
-                          "(-1 % 5 = 0), so lookups within half a texel of an image's left or bottom "
-                          "edge read texels 0 and 1 instead of the last and the first", strict=False)
 def test_image_rgb_glsl_wraps_below_the_first_texel_centre(gpu_results):
+    """Within half a texel of an image's left or bottom edge the lookup wraps to its last texel
+    (images.glsl once did it with %, which GLSL leaves undefined for negative operands)."""
     wrap = _below_first_texel_centre() & (IMAGE_INDEX >= 0)
     assert wrap.sum() > 300
     expect = textures.image_rgb(IMAGES, IMAGE_INDEX[wrap], IMAGE_UV[wrap])

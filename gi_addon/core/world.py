@@ -27,7 +27,7 @@ def equirect_uv(d: np.ndarray) -> np.ndarray:
     """Directions (..., 3) to Blender's equirectangular (u, v) in [0, 1]² (..., 2)."""
     d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-30)
     u = (np.arctan2(d[..., 1], d[..., 0]) - np.pi) / (-2.0 * np.pi)
-    v = 1.0 - np.arccos(np.clip(d[..., 2], -1.0, 1.0)) / np.pi
+    v = 1.0 - np.arctan2(np.hypot(d[..., 0], d[..., 1]), d[..., 2]) / np.pi
     return np.stack([u, v], axis=-1)
 
 
@@ -91,13 +91,13 @@ def world_rough_level(levels: np.ndarray, uv: np.ndarray, level: int) -> np.ndar
     """Prefiltered level `level` (1..ROUGH_LEVELS) of the stacked maps `levels`
     (prefiltered_levels) at equirectangular uv (..., 2), as world_filtered.glsl reads it: level l
     holds rows [(l − 1)/L, l/L) of the stack, v is kept half a texel inside that band so no two
-    levels mix, and the lookup is bilinear with clamp-to-edge in both u and v (the stack has no
-    wrapped columns: near the u = 0/1 seam the edge column is used, not the other side)."""
+    levels mix, and the lookup is bilinear, wrapping around in u (the GPU's stack carries one
+    wrapped column on either side, gpu/resources.py) and clamped to the edge in v."""
     rows, width = levels.shape[:2]
     band = 1.0 / ROUGH_LEVELS
     half_texel = 0.5 / rows
     v = np.clip(uv[..., 1] * band, half_texel, band - half_texel) + (level - 1) * band
-    return bilinear(levels[..., :3], uv[..., 0] * width, v * rows)
+    return bilinear(levels[..., :3], uv[..., 0] % 1.0 * width, v * rows, wrap_x=True)
 
 
 def world_radiance_rough(world: World, images, r: np.ndarray, roughness) -> np.ndarray:

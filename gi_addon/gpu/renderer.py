@@ -147,7 +147,7 @@ class FrameRenderer:
         for maps in (self.shadows, self.capture_shadow_maps):
             for s in [*maps.lights, maps.world]:
                 if s is not None and s.count:
-                    wait_for(s.maps, s.count - 1)
+                    wait_for(s.maps, (s.count if s.directional else 6 * s.count) - 1)
 
     def rasterize(self, views: list[View], exclude_object: int = -1) -> GBuffer:
         return rasterize(self.resources, self.programs, views, exclude_object)
@@ -198,10 +198,17 @@ class FrameRenderer:
                                            {obj: limit for obj in pending if obj not in captures})
 
     def film(self, buffers: ViewBuffers, ss: int, filter_width: float, names=None,
-             pass_indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """The pixel passes (h, w, c) of a shaded view, by the pass table; `names` (default all)."""
-        width, height = buffers.width // ss, buffers.height // ss
-        f = Film(self.programs, width, height, ss, filter_width)
+             pass_indices: np.ndarray | None = None, pixels: tuple | None = None,
+             sample_origin: tuple = (0, 0)) -> dict[str, np.ndarray]:
+        """The pixel passes (h, w, c) of a shaded view, by the pass table; `names` (default all).
+
+        pixels: (x0, y0, x1, y1), the image pixels this view is to make (a tile; default the
+        whole view's), its first sample being image sample `sample_origin`."""
+        if pixels is None:
+            pixels = (0, 0, buffers.width // ss, buffers.height // ss)
+        x0, y0, x1, y1 = pixels
+        f = Film(self.programs, x1 - x0, y1 - y0, ss, filter_width, (buffers.width, buffers.height),
+                 (x0, y0), sample_origin)
         sources = {**buffers.textures, "normal": buffers.gbuffer.textures["g_normal"]}
         filtered = {s: f.read(f.filter(sources[s])) for s in render_passes.filtered_sources(names)}
         nearest = f.read(f.nearest(buffers.gbuffer))

@@ -5,8 +5,9 @@
 (`MATERIAL_TEXELS`, `LOBE_STRIDE`, `LIGHT_TEXELS`, `TABLE_WIDTH`) reach the shaders through the
 generated constants header. Material images share one atlas (`image_atlas`, read with manual
 bilinear filtering and repeat wrapping like Cycles' Image Texture, so there is no limit on their
-number), each image's rectangle in `image_table`. The world map is padded with one wrapped column
-on either side so hardware bilinear filtering is seamless across its u = 0/1 seam.
+number), each image's rectangle in `image_table`. The world map and its prefiltered levels are
+padded with one wrapped column on either side so hardware bilinear filtering is seamless across
+their u = 0/1 seam.
 """
 from __future__ import annotations
 
@@ -196,7 +197,9 @@ class SceneResources:
         sh = np.zeros((1, 9, 4), np.float32)
         sh[0, :, :3] = worldmath.irradiance_sh(w, s.images)
         self.world_sh = texture(sh)
-        self.world_rough = texture(worldmath.prefiltered_levels(w, s.images))
+        levels = worldmath.prefiltered_levels(w, s.images)
+        # One wrapped column on either side, as the world map has, for a seamless u.
+        self.world_rough = texture(np.concatenate([levels[:, -1:], levels, levels[:, :1]], axis=1))
         if w.texture >= 0:
             pixels = s.images[w.texture].pixels
             self.world_map = texture(np.concatenate([pixels[:, -1:], pixels, pixels[:, :1]], axis=1))

@@ -4,7 +4,7 @@ Shader files are plain GLSL (no `#version`): libraries of functions, and one fil
 its `main`. Every constant that Python and GLSL must agree on (lobe modes, table layouts, emitter
 kinds, Fresnel model and search method ids, sky and hit sentinels) is defined once in Python and
 reaches the shaders through `constants_header()`, which every program starts with; no shader file
-defines them itself (tests/test_shader_constants.py holds that). This module only reads text, so
+defines them itself (tests/test_frame_structure.py holds that). This module only reads text, so
 it works without a GPU context.
 """
 from __future__ import annotations

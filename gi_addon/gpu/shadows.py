@@ -30,8 +30,8 @@ SHADOW_TABLE_TEXELS = 5   # per sample: point, travel + weight, frame rows x and
 
 @dataclass
 class ShadowSet:
-    """The shadow samples of one light (or the world): `count` maps, one array layer each
-    (cube atlases 6S × S, or S × S orthographic maps when directional), and their table."""
+    """The shadow samples of one light (or the world): `count` maps in one array texture of
+    S × S layers (a cube map's six faces are six layers, orthographic maps one), and their table."""
     maps: object                  # GPUTexture array (R32F), None without samples
     table: object                 # GPUTexture (SHADOW_TABLE_TEXELS × count, RGBA32F)
     count: int
@@ -102,25 +102,27 @@ class _ShadowRenderer:
         self.program.bind()
 
     def cube_set(self, points: np.ndarray) -> ShadowSet:
-        """Cube atlases of distances from each point (6 faces of 90°, OpenGL's face order)."""
+        """Cube maps of distances from each point: six layers a point (OpenGL's face order), so a
+        face may be as large as a texture (a 6-face atlas would cap it at a sixth of that)."""
         gpu, size, res = self.gpu, self.size, self.resources
-        maps, depth = self._target(6 * size, size, len(points))
+        maps, depth = self._target(size, size, 6 * len(points))
         table = np.zeros((len(points), SHADOW_TABLE_TEXELS, 4), np.float32)
-        for layer, point in enumerate(points):
-            fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=({"texture": maps, "layer": layer},))
+        for index, point in enumerate(points):
             far = float(np.linalg.norm(point - res.centre) + res.radius) * 1.01 + 1e-6
             proj = perspective(0.5 * np.pi, 1.0, far * 1e-5, far)
-            with fb.bind():
-                self._begin(fb)
-                self.program.uniform_float("origin", (*point, 0.0))
-                self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
-                for face, (f, up) in enumerate(CUBE_FACES):
-                    gpu.state.viewport_set(face * size, 0, size, size)
+            for face, (f, up) in enumerate(CUBE_FACES):
+                fb = gpu.types.GPUFrameBuffer(depth_slot=depth,
+                                              color_slots=({"texture": maps, "layer": 6 * index + face},))
+                with fb.bind():
+                    self._begin(fb)
+                    gpu.state.viewport_set(0, 0, size, size)
+                    self.program.uniform_float("origin", (*point, 0.0))
+                    self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
                     self.program.uniform_float("clip_from_world", _mat(proj @ look_at(point, f, up)))
                     res.geometry.draw(self.program)
-                gpu.state.depth_test_set('NONE')
-            table[layer, 0, :3] = point
-            table[layer, 1, 3] = 1.0
+                    gpu.state.depth_test_set('NONE')
+            table[index, 0, :3] = point
+            table[index, 1, 3] = 1.0
         return ShadowSet(maps, texture(table), len(points), False, size)
 
     def ortho_set(self, travels: np.ndarray, weights: np.ndarray) -> ShadowSet:

@@ -1,6 +1,9 @@
 """The film on the GPU: supersampled buffers filtered to pixels with Cycles' Blackman–Harris
 pixel filter, separably (film.glsl, twin gi_addon/core/film.py), and the centre sample of each
-pixel for Depth and Object Index (film_nearest.glsl). Only pixel-sized results are read back."""
+pixel for Depth and Object Index (film_nearest.glsl). A view may be one tile of the image: its
+samples then start at `sample_origin` and its pixels at `pixel_origin` (image coordinates), and
+it holds a border of samples around its pixels as wide as the filter reaches, so tiles filter
+seamlessly. Only pixel-sized results are read back."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,24 +14,30 @@ from ..resources import read_texture, texture
 
 FILM = PassProgram("film.glsl", (), ("out_filtered",),
                    ParamBlock("FilmParams", (("axis", "int"), ("ss", "int"), ("taps", "int"),
-                                             ("extent", "int"))))
+                                             ("extent", "int"), ("pixel_origin", "int"),
+                                             ("sample_origin", "int"))))
 NEAREST = PassProgram("film_nearest.glsl", (), ("out_nearest",),
-                      ParamBlock("NearestParams", (("ss", "int"),)))
+                      ParamBlock("NearestParams", (("ss", "int"), ("pixel_origin", "ivec4"),
+                                                   ("sample_origin", "ivec4"))))
 
 
 class Film:
-    """Filters w·ss × h·ss sample textures to w × h pixels with one filter width."""
+    """Filters a view's samples to `width` × `height` pixels starting at image pixel
+    `pixel_origin`, the view's first sample being image sample `sample_origin`."""
 
-    def __init__(self, programs, width: int, height: int, ss: int, filter_width: float):
+    def __init__(self, programs, width: int, height: int, ss: int, filter_width: float,
+                 samples: tuple[int, int], pixel_origin=(0, 0), sample_origin=(0, 0)):
         import gpu
         self.gpu, self.programs = gpu, programs
         self.width, self.height, self.ss = width, height, ss
+        self.samples = samples                      # the view's (width, height) in samples
+        self.pixel_origin, self.sample_origin = tuple(pixel_origin), tuple(sample_origin)
         t, w = film.filter_taps(ss, filter_width)
         taps = np.zeros((1, len(t), 4), np.float32)
         taps[0, :, 0], taps[0, :, 1] = t, w
         self.taps, self.tap_count = texture(taps), len(t)
-        # Filtering along x first leaves w × h·ss; then along y, w × h.
-        self._half = gpu.types.GPUTexture((width, height * ss), format='RGBA32F')
+        # Filtering along x first leaves width × the view's sample rows; then along y.
+        self._half = gpu.types.GPUTexture((width, samples[1]), format='RGBA32F')
         self._half_fb = gpu.types.GPUFrameBuffer(color_slots=(self._half,))
 
     def _draw(self, fb, spec, textures, params, w, h):
@@ -37,24 +46,26 @@ class Film:
             self.programs.draw(spec, textures, params)
 
     def filter(self, source):
-        """The pixel texture (w × h) of one supersampled texture."""
+        """The pixel texture (width × height) of one supersampled texture of the view."""
         gpu, ss = self.gpu, self.ss
         out = gpu.types.GPUTexture((self.width, self.height), format='RGBA32F')
         fb = gpu.types.GPUFrameBuffer(color_slots=(out,))
-        self._draw(self._half_fb, FILM, {"film_input": source, "film_taps": self.taps},
-                   {"axis": 0, "ss": ss, "taps": self.tap_count, "extent": self.width * ss},
-                   self.width, self.height * ss)
-        self._draw(fb, FILM, {"film_input": self._half, "film_taps": self.taps},
-                   {"axis": 1, "ss": ss, "taps": self.tap_count, "extent": self.height * ss},
-                   self.width, self.height)
+        for axis, fbo, src, w, h in ((0, self._half_fb, source, self.width, self.samples[1]),
+                                     (1, fb, self._half, self.width, self.height)):
+            self._draw(fbo, FILM, {"film_input": src, "film_taps": self.taps},
+                       {"axis": axis, "ss": ss, "taps": self.tap_count, "extent": self.samples[axis],
+                        "pixel_origin": self.pixel_origin[axis],
+                        "sample_origin": self.sample_origin[axis]}, w, h)
         return out
 
     def nearest(self, gbuffer):
-        """(w × h) texture of (depth, object index + 1) at each pixel's centre sample."""
+        """(width × height) texture of (depth, object index + 1) at each pixel's centre sample."""
         gpu = self.gpu
         out = gpu.types.GPUTexture((self.width, self.height), format='RGBA32F')
         fb = gpu.types.GPUFrameBuffer(color_slots=(out,))
-        self._draw(fb, NEAREST, gbuffer.textures, {"ss": self.ss}, self.width, self.height)
+        self._draw(fb, NEAREST, gbuffer.textures,
+                   {"ss": self.ss, "pixel_origin": (*self.pixel_origin, 0, 0),
+                    "sample_origin": (*self.sample_origin, 0, 0)}, self.width, self.height)
         return out
 
     def read(self, tex) -> np.ndarray:
