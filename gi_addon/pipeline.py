@@ -161,7 +161,7 @@ def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
         if not (quality.shadows and e.cast_shadow):
             continue
         if e.kind == lightmath.KIND_DISTANT:
-            shadow_maps += 1 if e.radius <= 0 else quality.sun_samples
+            shadow_maps += lightmath.sun_shadow_samples(e, quality.sun_samples, quality.world_samples)
         elif e.kind == lightmath.KIND_POINT:
             shadow_maps += 1
         else:

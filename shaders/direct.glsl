@@ -64,8 +64,8 @@ vec3 emitter_radiance_along(Emitter e, vec3 x, vec3 r)
   }
   if (e.kind == KIND_DISTANT) {
     float h = max(e.radius, 1e-6);
-    return dot(r, -e.direction) >= cos(h) ?
-               e.emission * (1.0 + cos(h)) / (2.0 * PI * sin(h) * sin(h)) : vec3(0.0);
+    float s = sin(min(h, 0.5 * PI));
+    return dot(r, -e.direction) >= cos(h) ? e.emission / (PI * s * s) : vec3(0.0);
   }
   vec3 c = e.position - x;
   if (e.kind == KIND_DISC) {

@@ -97,10 +97,48 @@ int emitter_polygon(Emitter e, vec3 x, out vec3 rel[POLYGON_VERTICES])
   return POLYGON_VERTICES;
 }
 
+/* Irradiance from a spherical cap of unit radiance, angular radius σ (sin²σ given), its centre θ
+ * from the normal (Snyder 1996; twin: core/lights.py cap_irradiance). */
+float cap_irradiance(float cos_theta, float sin2_sigma)
+{
+  float c = clamp(cos_theta, -1.0, 1.0);
+  float s2 = clamp(sin2_sigma, 1e-12, 1.0);
+  if (s2 < SMALL_CAP) {
+    /* A small cap as a flat disc across the horizon: stable in float32 (see the twin). */
+    float s = sqrt(s2);
+    if (c <= -s) {
+      return 0.0;
+    }
+    float u0 = clamp(-c, -s, s);
+    float rest = sqrt(max(s2 - u0 * u0, 0.0));
+    return max(c * (s2 * acos(clamp(u0 / s, -1.0, 1.0)) - u0 * rest) + (2.0 / 3.0) * rest * rest * rest, 0.0);
+  }
+  if (c * c >= s2) {
+    return PI * s2 * max(c, 0.0);   /* wholly above (or below) the horizon */
+  }
+  float sin_t = sqrt(max(1.0 - c * c, 0.0));
+  float x = sqrt(max(1.0 / s2 - 1.0, 0.0));
+  float y = clamp(-x * c / max(sin_t, 1e-12), -1.0, 1.0);
+  float root = sin_t * sqrt(1.0 - y * y);
+  return max((c * acos(y) - x * root) * s2 + atan(root, x), 0.0);
+}
+
+/* A sun's irradiance: its emission (at normal incidence) × the cap's irradiance / (π sin²σ). */
+vec3 sun_irradiance(Emitter e, vec3 n)
+{
+  float c = dot(n, -e.direction);
+  if (e.radius <= 1e-6) {
+    return max(c, 0.0) * e.emission;
+  }
+  float s2 = sin(min(e.radius, 0.5 * PI));
+  s2 *= s2;
+  return cap_irradiance(c, s2) / (PI * s2) * e.emission;
+}
+
 vec3 unoccluded_irradiance(Emitter e, vec3 x, vec3 n)
 {
   if (e.kind == KIND_DISTANT) {
-    return max(dot(n, -e.direction), 0.0) * e.emission;
+    return sun_irradiance(e, n);
   }
   vec3 to_light = e.position - x;
   float dist = length(to_light);

@@ -32,6 +32,10 @@ LIGHTS = {
     "spot": Light("spot", 'SPOT', np.full(3, 80.0), light_matrix((0.0, 0.0, 2.0), (20, 0, 0)),
                   spot_size=np.radians(60), spot_blend=0.4),
     "sun": Light("sun", 'SUN', np.full(3, 3.0), light_matrix((0, 0, 5), (30, 10, 0)), angle=np.radians(4)),
+    "sun_wide": Light("wide", 'SUN', np.full(3, 3.0), light_matrix((0, 0, 5), (50, 10, 0)),
+                      angle=np.radians(120)),
+    "sun_sky": Light("hemisphere", 'SUN', np.full(3, 3.0), light_matrix((0, 0, 5), (70, 0, 0)),
+                     angle=np.radians(180)),
     "area_rectangle": Light("rect", 'AREA', np.full(3, 40.0), light_matrix((0.1, 0, 1.2), (15, -10, 30)),
                             shape='RECTANGLE', size_x=1.2, size_y=0.4),
     "area_ellipse": Light("ellipse", 'AREA', np.full(3, 40.0), light_matrix((0, 0.2, 1.0), (-20, 0, 0)),
@@ -145,12 +149,20 @@ def test_point_light_of_p_watts_gives_p_over_4pi_d2():
     assert got[0, 0] == pytest.approx(100.0 / (4 * np.pi * 9.0))
 
 
-def test_sun_irradiance_at_normal_incidence_follows_cycles_disc_radiance():
-    e = lights.emitter_from_light(Light("s", 'SUN', np.full(3, 2.0), np.eye(4), angle=np.radians(10)))
+@pytest.mark.parametrize("angle, tilt, measured", [(10.0, 0.0, 1.0), (120.0, 0.0, 0.9999),
+                                                   (180.0, 0.0, 1.0), (120.0, 60.0, 0.5597),
+                                                   (180.0, 60.0, 0.7502)])
+def test_sun_irradiance_follows_what_cycles_renders_at_any_angle(angle, tilt, measured):
+    """E / S on a floor under a sun of angular diameter `angle` tilted `tilt` from the zenith,
+    as Cycles 5.0 rendered it (256 spp, Diffuse Direct × π): S at normal incidence whatever the
+    angle, and the cap's exact irradiance when it dips below the horizon."""
+    world_from_light = np.eye(4)
+    t = np.radians(tilt)
+    world_from_light[:3, :3] = [[1, 0, 0], [0, np.cos(t), -np.sin(t)], [0, np.sin(t), np.cos(t)]]
+    e = lights.emitter_from_light(Light("s", 'SUN', np.full(3, 2.0), world_from_light,
+                                        angle=np.radians(angle)))
     got = lights.unoccluded_irradiance(e, np.zeros((1, 3)), np.array([[0, 0, 1.0]]))
-    half = np.radians(5)
-    radiance = 2.0 / (np.pi * np.sin(half) ** 2)          # Cycles: strength / disc area
-    assert got[0, 0] == pytest.approx(radiance * 2 * np.pi * (1 - np.cos(half)), rel=1e-9)
+    assert got[0, 0] / 2.0 == pytest.approx(measured, abs=2e-3)
 
 
 def test_spot_cone_follows_cycles_smoothstep():

@@ -423,3 +423,15 @@ def test_a_render_region_renders_its_pixels_as_cycles_does(crop, tmp_path):
     assert np.array_equal(ours["Combined"][..., 3] > 0, inside)
     lit = inside & (_lit(ref).max(axis=-1) > 0.05)
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.05)
+
+
+@pytest.mark.parametrize("angle", [60.0, 90.0, 180.0])
+def test_a_wide_sun_lights_as_in_cycles(angle, tmp_path):
+    """A sun of angular diameter θ lit ×2/(1 + cos(θ/2)) too bright: ×1.07 at 60°, ×2 at 180°."""
+    scene = build.build_lights_sun()
+    bpy.data.objects["Light"].data.angle = math.radians(angle)
+    ours, _ = _ours(scene, tmp_path)
+    ref = _cycles(scene, tmp_path, samples=128)
+    lit = _lit(ref).max(axis=-1) > 0.02
+    assert lit.sum() > 500
+    assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)

@@ -9,8 +9,10 @@ Each Blender light becomes an *emitter* (`Emitter`) in SI units that Cycles uses
 - spot cone: attenuation smoothstep((cos γ − cos(size/2)) / ((1 − cos(size/2)) · blend));
 - area: one-sided Lambertian radiance L = P / (π A), A = size_x · size_y (× π/4 for disk and
   ellipse), the object's scale included;
-- sun of angular diameter θ: radiance S / (π sin²(θ/2)), so the irradiance at normal incidence is
-  S · 2 / (1 + cos(θ/2)) (= S for θ = 0).
+- sun of angular diameter θ: a cap of the sky of angular radius σ = θ/2 and radiance
+  S / (π sin²σ), so the irradiance at normal incidence is S whatever the angle (as Cycles
+  renders it); on a tilted receiver, the cap's exact irradiance (`cap_irradiance`), which
+  differs from S·cos once the cap dips below the horizon.
 The unoccluded irradiance of every extended emitter is computed exactly as that of a polygon
 (Lambert's formula, clipped at the receiver's horizon); discs and ellipses become equal-area
 polygons. Shadows come from shadow maps rendered at a few fixed sample points on the emitter;
@@ -83,7 +85,7 @@ def emitter_from_light(light: Light) -> Emitter | None:
         return e
     if light.type == 'SUN':
         half = 0.5 * float(max(light.angle, 0.0))
-        irradiance = color * (2.0 / (1.0 + np.cos(half)))
+        irradiance = color                  # at normal incidence
         if not normalize and half > 0.0:  # radiance = strength instead of strength / disc area
             irradiance = irradiance * np.pi * np.sin(half) ** 2
         return Emitter(light.name, KIND_DISTANT, irradiance, position, direction, radius=half,
@@ -181,14 +183,59 @@ def emitter_polygon(emitter: Emitter, x: np.ndarray, segments: int = POLYGON_VER
     return (emitter.position + r * (cs[None, :, None] * t[:, None, :] + sn[None, :, None] * b[:, None, :]))
 
 
+SMALL_CAP = 1e-2   # sin²σ below which cap_irradiance treats the cap as a flat disc
+
+
+def cap_irradiance(cos_theta, sin2_sigma):
+    """Irradiance on a plane from a spherical cap of the sky of unit radiance and angular radius
+    σ (sin²σ given) whose centre is θ from the plane's normal: π sin²σ cos θ while the cap is
+    wholly above the horizon (cos²θ > sin²σ, cos θ > 0), 0 wholly below, and where it straddles
+    the horizon Snyder's closed form (J. Snyder, "Area light sources for real-time graphics",
+    Microsoft Research 1996; as written in Lagarde & de Rousiers, "Moving Frostbite to PBR",
+    2014, eq. 21): with x = sqrt(1/sin²σ − 1) and y = −x cos θ / sin θ,
+        E = (cos θ · acos y − x sin θ sqrt(1 − y²)) sin²σ + atan(sin θ sqrt(1 − y²) / x).
+    A hemisphere (σ = 90°) gives π (1 + cos θ) / 2. Below SMALL_CAP (sin²σ, σ < 5.7°) that form
+    cancels catastrophically in float32 near the horizon, so the cap is taken as a flat disc of
+    radius s = sin σ across the horizon instead: with u₀ = max(−cos θ, −s),
+        E = cos θ (s² acos(u₀/s) − u₀ sqrt(s² − u₀²)) + (2/3)(s² − u₀²)^{3/2},
+    exact for the disc and within σ² of the cap."""
+    c = np.clip(np.asarray(cos_theta, np.float64), -1.0, 1.0)
+    s2 = np.clip(np.asarray(sin2_sigma, np.float64), 1e-12, 1.0)
+    s = np.sqrt(s2)
+    u0 = np.clip(-c, -s, s)
+    rest = np.sqrt(np.maximum(s2 - u0 * u0, 0.0))
+    disc = c * (s2 * np.arccos(np.clip(u0 / s, -1.0, 1.0)) - u0 * rest) + (2.0 / 3.0) * rest ** 3
+    small = np.where(c <= -s, 0.0, np.maximum(disc, 0.0))
+    sin_t = np.sqrt(np.maximum(1.0 - c * c, 0.0))
+    x = np.sqrt(np.maximum(1.0 / s2 - 1.0, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.clip(-x * c / np.maximum(sin_t, 1e-12), -1.0, 1.0)
+    root = sin_t * np.sqrt(1.0 - y * y)
+    straddling = c * c < s2
+    partial = (c * np.arccos(y) - x * root) * s2 + np.arctan2(root, x)
+    whole = np.pi * s2 * np.maximum(c, 0.0)
+    snyder = np.maximum(np.where(straddling, partial, whole), 0.0)
+    return np.where(s2 < SMALL_CAP, small, snyder)
+
+
+def sun_irradiance(emitter: Emitter, n: np.ndarray) -> np.ndarray:
+    """Irradiance (P, 3) of a sun emitter on receivers with unit normals n (P, 3): its emission
+    (the irradiance at normal incidence) times cap_irradiance / (π sin²σ), σ its angular radius;
+    cos θ for a point-like sun."""
+    cos_r = n @ (-emitter.direction)
+    if emitter.radius <= 1e-6:
+        return np.clip(cos_r, 0.0, None)[:, None] * emitter.emission
+    s2 = np.sin(min(emitter.radius, 0.5 * np.pi)) ** 2
+    return (cap_irradiance(cos_r, s2) / (np.pi * s2))[:, None] * emitter.emission
+
+
 def unoccluded_irradiance(emitter: Emitter, x: np.ndarray, n: np.ndarray) -> np.ndarray:
     """Irradiance (P, 3) in W/m² at receivers x (P, 3) with unit normals n (P, 3), no shadows."""
     to_light = emitter.position - x
     dist = np.linalg.norm(to_light, axis=1)
     w = to_light / np.maximum(dist, 1e-30)[:, None]
     if emitter.kind == KIND_DISTANT:
-        cos_r = np.clip(n @ (-emitter.direction), 0.0, None)
-        return cos_r[:, None] * emitter.emission
+        return sun_irradiance(emitter, n)
     if emitter.kind == KIND_POINT:
         cos_r = np.clip(np.einsum('pc,pc->p', n, w), 0.0, None)
         e = cos_r / np.maximum(dist * dist, 1e-30)
@@ -265,9 +312,8 @@ def emitter_radiance_along(emitter: Emitter, x: np.ndarray, r: np.ndarray) -> np
     """Radiance (P, 3) arriving at x (P, 3) along unit directions r (P, 3) if the ray x + t·r,
     t > 0, hits the emitter, else 0: what a perfect mirror reflects of it (direct.glsl).
 
-    Points: 0 (no extent). Sun of angular radius h (at least 1e-6): E / Ω inside the cone
-    r·(−direction) ≥ cos h, Ω = 2π(1 − cos h), written (1 + cos h) / (2π sin² h), E the emission
-    (the irradiance Ω·L the emitter stands for). Disc of radius ρ facing the receiver: L where the
+    Points: 0 (no extent). Sun of angular radius h (at least 1e-6): its radiance E / (π sin² h)
+    inside the cone r·(−direction) ≥ cos h, E the emission (the irradiance at normal incidence). Disc of radius ρ facing the receiver: L where the
     ray passes within ρ of the centre in front of x. Area lights: L where the ray meets the
     light's front (r·n < −1e-8) at t > 0 inside the rectangle |a|, |b| ≤ 1 or the ellipse
     a² + b² ≤ 1, (a, b) the plane coordinates along the half axes.
@@ -279,7 +325,7 @@ def emitter_radiance_along(emitter: Emitter, x: np.ndarray, r: np.ndarray) -> np
         return zero
     if emitter.kind == KIND_DISTANT:
         h = max(float(emitter.radius), 1e-6)
-        radiance = emitter.emission * (1.0 + np.cos(h)) / (2.0 * np.pi * np.sin(h) ** 2)
+        radiance = emitter.emission / (np.pi * np.sin(min(h, 0.5 * np.pi)) ** 2)
         return np.where((r @ -emitter.direction >= np.cos(h))[:, None], radiance, zero)
     c = emitter.position - x
     if emitter.kind == KIND_DISC:
@@ -348,17 +394,33 @@ def shadow_sample_points(emitter: Emitter, count: int) -> np.ndarray:
     return emitter.position + a[:, None] * emitter.axis_u + b[:, None] * emitter.axis_v
 
 
+def sun_shadow_samples(emitter: Emitter, sun_samples: int, world_samples: int) -> int:
+    """Shadow directions for a sun: the quality's sun samples, or, for a wide sun, as many as the
+    world's directions would put on its cap (world_samples × its share of the sphere,
+    (1 − cos σ) / 2), whichever is more: a 180° sun is half the sky and needs the sky's care."""
+    if emitter.radius <= 0.0:
+        return 1
+    share = 0.5 * (1.0 - np.cos(min(emitter.radius, 0.5 * np.pi)))
+    return int(max(sun_samples, np.ceil(world_samples * share)))
+
+
 def sun_sample_directions(emitter: Emitter, count: int) -> np.ndarray:
-    """Unit directions (K, 3) the sun's light travels along, spread over its disc."""
+    """Unit directions (K, 3) the sun's light travels along, spread over its cap of the sky: a
+    √K × √K grid through Shirley's concentric map onto the unit disc, then onto the cap by area
+    (a point at radius ρ is cos θ = 1 − ρ²(1 − cos σ) from the centre), so even a sun of 180°
+    (a hemisphere) is sampled evenly."""
     if emitter.radius <= 0.0 or count <= 1:
         return emitter.direction[None, :].copy()
     side = max(int(round(np.sqrt(count))), 1)
     g = (np.arange(side) + 0.5) / side * 2.0 - 1.0
     a, b = np.meshgrid(g, g, indexing='ij')
     a, b = _concentric(a.ravel(), b.ravel())
+    rho = np.hypot(a, b)
+    cos_t = 1.0 - rho * rho * (1.0 - np.cos(min(emitter.radius, 0.5 * np.pi)))
+    sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
+    ca, cb = np.divide(a, rho, out=np.zeros_like(a), where=rho > 0), np.divide(b, rho, out=np.zeros_like(b), where=rho > 0)
     t, bt = _basis(emitter.direction[None, :])
-    s = np.tan(emitter.radius)
-    d = emitter.direction + s * (a[:, None] * t[0] + b[:, None] * bt[0])
+    d = cos_t[:, None] * emitter.direction + sin_t[:, None] * (ca[:, None] * t[0] + cb[:, None] * bt[0])
     return _unit_rows(d)
 
 

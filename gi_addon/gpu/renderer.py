@@ -137,12 +137,14 @@ class FrameRenderer:
                    min(q.capture_light_samples or q.sun_samples, q.sun_samples),
                    min(q.capture_world_samples or world_samples, world_samples),
                    min(q.capture_shadow_resolution or q.shadow_resolution, q.shadow_resolution))
-        self.shadows.build(self.resources, self.programs, q, *camera, test_break=self.test_break)
+        self.shadows.build(self.resources, self.programs, q, *camera, q.world_samples,
+                           test_break=self.test_break)
         if capture == camera:
             self.capture_shadow_maps = self.shadows
         else:
             self.capture_shadow_maps = ShadowMaps()
             self.capture_shadow_maps.build(self.resources, self.programs, q, *capture,
+                                           min(q.capture_world_samples or q.world_samples, q.world_samples),
                                            test_break=self.test_break)
         for maps in (self.shadows, self.capture_shadow_maps):
             for s in [*maps.lights, maps.world]:

@@ -49,6 +49,7 @@ def shared_constants() -> dict[str, int | float]:
         "KIND_POLYGON": lights.KIND_POLYGON,
         "KIND_DISTANT": lights.KIND_DISTANT,
         "POLYGON_VERTICES": lights.POLYGON_VERTICES,
+        "SMALL_CAP": lights.SMALL_CAP,
         "SINGULAR_ALPHA": brdf.SINGULAR_ALPHA,
         "MIN_ALPHA": brdf.MIN_ALPHA,
         "ROUGH_LEVELS": world.ROUGH_LEVELS,

@@ -48,10 +48,12 @@ class ShadowMaps:
     counts: tuple = (0, 0, 0)     # (light_samples, sun_samples, world_samples) asked for
 
     def build(self, resources, programs, quality, light_samples: int, sun_samples: int,
-              world_samples: int, resolution: int, test_break=lambda: False):
+              world_samples: int, resolution: int, sky_samples: int | None = None,
+              test_break=lambda: False):
         """Render each light's maps at `light_samples` points (`sun_samples` directions for a
-        sun; one point for a point light) and `world_samples` world directions, each map
-        `resolution` texels a side (a face, for cube atlases)."""
+        sun, more for a wide one: as many as `sky_samples` spread over the sphere would put on
+        it; one point for a point light) and `world_samples` world directions, each map
+        `resolution` texels a side (a face, for cube maps)."""
         self.resolution = size = resolution
         self.counts = (light_samples, sun_samples, world_samples)
         self.lights = []
@@ -59,7 +61,8 @@ class ShadowMaps:
         for e in resources.emitters:
             shadows = quality.shadows and e.cast_shadow and resources.has_geometry
             if shadows and e.kind == lightmath.KIND_DISTANT:
-                dirs = lightmath.sun_sample_directions(e, sun_samples)
+                count = lightmath.sun_shadow_samples(e, sun_samples, sky_samples or quality.world_samples)
+                dirs = lightmath.sun_sample_directions(e, count)
                 self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs))))
             elif shadows:
                 count = 1 if e.kind == lightmath.KIND_POINT else light_samples
