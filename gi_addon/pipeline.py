@@ -246,6 +246,17 @@ def camera_view(scene: Scene, ss: int, samples: tuple | None = None):
                 cam.ortho)
 
 
+SHADOW_FIT_SIDE = 192   # the coarse camera view shadow cascades are fitted to, its longer side
+
+
+def coarse_camera_view(scene: Scene):
+    """The camera's view at most SHADOW_FIT_SIDE samples a side (its projection unchanged)."""
+    view = camera_view(scene, 1)
+    scale = min(1.0, SHADOW_FIT_SIDE / max(view.width, view.height))
+    view.width, view.height = max(1, round(view.width * scale)), max(1, round(view.height * scale))
+    return view
+
+
 def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dict] | None:
     """Distance cube maps in rounds: round k is captured seeing round k−1's mirrors (its faces
     shaded once, in the first round; later rounds redo only their mirror pass). Rounds stop
@@ -285,7 +296,8 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
     timings = timings if timings is not None else {}
     progress(0.1, "Shadow maps")
     t = time.perf_counter()
-    renderer.build_shadows(plan["world_shadow_maps"])
+    fit = coarse_camera_view(scene) if scene.camera is not None else None
+    renderer.build_shadows(plan["world_shadow_maps"], fit)
     timings["shadows"] = time.perf_counter() - t
     if test_break():
         return None

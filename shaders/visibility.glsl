@@ -6,9 +6,9 @@
  * sky above it: exp(κ (r·d − 1)), κ = 1 / (2α²) as the prefiltered world maps use
  * (core/world.py), at most WORLD_LOBE_DENSITY × count so some directions always fall inside.
  * shadow_maps holds one map per layer (a point sample's cube map: six, in OpenGL's face order),
- * shadow_table one row per sample (gpu/shadows.py): its
- * point, the direction its light travels and its weight, and for a direction the rows x, y of
- * its orthographic frame and that frame's half size. */
+ * shadow_table one row per map (gpu/shadows.py): its point, the direction its light travels
+ * and its weight, and for a direction the rows x, y of its orthographic frame, that frame's
+ * half size and whether it is the direction's last (scene-wide) cascade. */
 
 /* Bilinear percentage-closer test inside one face, so edges land between texels. */
 float shadow_compare(vec2 uv, int layer, int size, float receiver, float bias)
@@ -72,25 +72,40 @@ void main()
     }
   }
   else {
-    /* Directions: orthographic maps; travel = the direction the light moves along. */
+    /* Directions: orthographic maps, each direction's cascades finest first (the last spans
+     * the scene: row 4.y = 1); travel = the direction the light moves along. A receiver is
+     * tested in the finest of its direction's frames that holds it, off the frame's edges. */
+    bool tested = false;
     for (int s = 0; s < pass_params.count; s++) {
+      vec4 frame = texelFetch(shadow_table, ivec2(4, s), 0);
+      bool last = frame.y > 0.5;
+      if (tested) {
+        tested = !last;   /* skip this direction's coarser frames */
+        continue;
+      }
       vec3 centre = texelFetch(shadow_table, ivec2(0, s), 0).xyz;
       vec4 travel = texelFetch(shadow_table, ivec2(1, s), 0);
       vec4 row_x = texelFetch(shadow_table, ivec2(2, s), 0);
       vec4 row_y = texelFetch(shadow_table, ivec2(3, s), 0);
-      float radius = texelFetch(shadow_table, ivec2(4, s), 0).x;
+      float radius = frame.x;
       vec3 from_light = -travel.xyz;
-      float weight = max(dot(n, from_light), 0.0) * travel.w;
-      float lobe_weight = pass_params.glossy != 0 ? exp(kappa * (dot(r, from_light) - 1.0)) * travel.w : 0.0;
       float ortho_texel = texel * radius;
       vec3 offset_normal = dot(ng, from_light) >= 0.0 ? ng : -ng;
       vec4 xo = vec4(x + offset_normal * (1.5 * ortho_texel), 1.0);
       vec2 uv = vec2(dot(row_x, xo), dot(row_y, xo)) * 0.5 + 0.5;
+      float margin = CASCADE_MARGIN / float(size);
+      bool inside = all(greaterThan(uv, vec2(margin))) && all(lessThan(uv, vec2(1.0 - margin)));
+      if (!inside && !last) {
+        continue;   /* a finer frame that does not hold this receiver: try the next */
+      }
+      float weight = max(dot(n, from_light), 0.0) * travel.w;
+      float lobe_weight = pass_params.glossy != 0 ? exp(kappa * (dot(r, from_light) - 1.0)) * travel.w : 0.0;
       float receiver = dot(xo.xyz - centre, travel.xyz);
       float vis = (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) ? 1.0 :
                   shadow_compare(uv, s, size, receiver, ortho_texel);
       acc += weight * vec2(vis, 1.0);
       lobe_acc += lobe_weight * vec2(vis, 1.0);
+      tested = !last;
     }
   }
   out_visible = vec4(acc, lobe_acc);

@@ -435,3 +435,41 @@ def test_a_wide_sun_lights_as_in_cycles(angle, tmp_path):
     lit = _lit(ref).max(axis=-1) > 0.02
     assert lit.sum() > 500
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)
+
+
+# --- shadows fit what the camera sees ---------------------------------------------------------
+
+def _ground_scene(light_kind, distant_object=False):
+    """A 1 m box on a 1000 m ground plane, lit from the side, seen from 4 m."""
+    build.reset()
+    scene = bpy.context.scene
+    grey = build.diffuse_material("Grey", (0.6, 0.6, 0.6))
+    build.add_quad("Ground", [(-500, -500, 0), (500, -500, 0), (500, 500, 0), (-500, 500, 0)], grey)
+    build.add_box("Box", (1.0, 1.0, 1.0), build.diffuse_material("White", (0.8, 0.8, 0.8)),
+                  (0.0, 0.0, 0.5), rotation=(0, 0, math.radians(20)))
+    if light_kind == "SUN":
+        build.add_light("Light", "SUN", 3.0, (3.0, -1.0, 3.0), target=(0, 0, 0), angle=math.radians(1.0))
+    else:
+        build.add_light("Light", "POINT", 300.0, (2.5, -1.5, 3.0), shadow_soft_size=0.05)
+    if distant_object:
+        build.add_quad("Far", [(1e6, 1e6, 1e6), (1e6 + 1, 1e6, 1e6), (1e6, 1e6 + 1, 1e6)], grey)
+    build.add_camera((-1.0, -4.0, 2.5), (0.3, 0.5, 0.2), lens=30.0)
+    build.set_world_color((0.0, 0.0, 0.0))
+    build.configure_render(scene, resolution=(W, H), samples=64, max_bounces=0)
+    return scene
+
+
+@pytest.mark.parametrize("light, distant", [("SUN", False), ("POINT", False), ("POINT", True),
+                                            ("SUN", True)])
+def test_shadows_under_a_large_ground_plane_and_a_distant_object_match_cycles(light, distant, tmp_path):
+    """A 1000 m plane blurred or removed sun shadows (the maps spanned the scene); one triangle
+    at (1e6, 1e6, 1e6) removed every point-light shadow (the depth range spanned the scene)."""
+    scene = _ground_scene(light, distant)
+    ours, _ = _ours(scene, tmp_path)
+    ref = _cycles(scene, tmp_path, samples=128)
+    a, b = _lit(ours), _lit(ref)
+    shadow = (b.max(axis=-1) < 0.25 * np.percentile(b.max(axis=-1), 90)) & (ref["Diffuse Color"].max(axis=-1) > 0.1)
+    assert shadow.sum() > 50, "the box casts a shadow in Cycles"
+    assert a[shadow].mean() < 0.3 * np.percentile(a.max(axis=-1), 90), "our shadow is missing"
+    from gi_addon.core.metrics import rel_mse
+    assert rel_mse(a, b) < 0.02

@@ -19,6 +19,9 @@ class Quality:
     sun_samples: int = 4            # shadow directions across a sun's disc
     world_samples: int = 64         # shadow directions towards the world
     shadows: bool = True
+    shadow_cascades: int = 3        # a sun's orthographic maps fitted to what the camera sees
+    world_cascades: int = 2         # the same for the world's (the last spans the scene)
+    fit_shadow_range: bool = True   # lights' cube maps reach what the camera sees, not the scene
     fresnel_model: str = 'exact'    # how conductors' Fresnel is evaluated (core/fresnel.py)
     # Mirrors (core/reflections.py): distance cube maps of objects with sharp reflective lobes.
     reflection_bounces: int = 2     # capture rounds; 0: mirrors reflect only the world
@@ -48,7 +51,8 @@ class Quality:
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")
         for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness',
-                     'capture_light_samples', 'capture_world_samples', 'capture_shadow_resolution'):
+                     'capture_light_samples', 'capture_world_samples', 'capture_shadow_resolution',
+                     'shadow_cascades', 'world_cascades'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"quality setting {name} must not be negative")
 
@@ -61,6 +65,7 @@ class Quality:
 
 PRESETS = {
     'preview': Quality(supersampling=1, shadow_resolution=256, light_samples=4, sun_samples=1,
+                       shadow_cascades=2, world_cascades=1,
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
                        capture_world_samples=8, capture_shadow_resolution=128),

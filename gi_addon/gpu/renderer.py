@@ -23,7 +23,7 @@ from .passes import compose, direct, mirror, surface, world
 from .passes.film import Film
 from .programs import Programs
 from .resources import SceneResources, read_texture, wait_for
-from .shadows import ShadowMaps
+from .shadows import ShadowFit, ShadowMaps
 
 SHADING_PASSES = frozenset(("lights", "world", "mirrors", "surface"))
 # Per-sample buffers of a shaded view (RGBA32F): light without colour (diffuse) and radiance with
@@ -126,20 +126,38 @@ class FrameRenderer:
         return self.resources.emitters
 
     # --- steps --------------------------------------------------------------------------------
-    def build_shadows(self, world_samples: int | None = None):
+    def seen_points(self, view: View) -> np.ndarray:
+        """World positions (N, 3) of the surfaces a (coarse) view sees: what shadow cascades fit."""
+        gbuffer = self.rasterize([view])
+        covered = gbuffer.read("g_normal")[..., 3] > 0.5
+        return gbuffer.read("g_position")[..., :3][covered].astype(np.float64)
+
+    def build_shadows(self, world_samples: int | None = None, camera: View | None = None):
         """Render every light's shadow maps and `world_samples` world directions (default the
-        quality's), once per frame; every view reuses them. Captures get their own, fewer,
-        samples and resolution (Quality.capture_*; 0: the camera's)."""
+        quality's), once per frame; every view reuses them. `camera`: a coarse view of what the
+        camera sees, to fit the orthographic maps' cascades to (Quality.shadow_cascades,
+        world_cascades). Captures get their own, fewer samples, their maps spanning the scene
+        (Quality.capture_*; 0: the camera's)."""
         q = self.quality
         world_samples = q.world_samples if world_samples is None else world_samples
-        camera = (q.light_samples, q.sun_samples, world_samples, q.shadow_resolution)
+        fits = {}
+        if camera is not None and self.resources.has_geometry:
+            points = self.seen_points(camera)
+            res = self.resources
+            fits = {key: ShadowFit(points, np.asarray(camera.eye, np.float64), count, res.centre,
+                                   res.radius * 1.01)
+                    for key, count in (("seen", 0), ("sun", q.shadow_cascades),
+                                       ("world", q.world_cascades)) if count or key == "seen"}
+        camera_counts = (q.light_samples, q.sun_samples, world_samples, q.shadow_resolution)
         capture = (min(q.capture_light_samples or q.light_samples, q.light_samples),
                    min(q.capture_light_samples or q.sun_samples, q.sun_samples),
                    min(q.capture_world_samples or world_samples, world_samples),
                    min(q.capture_shadow_resolution or q.shadow_resolution, q.shadow_resolution))
-        self.shadows.build(self.resources, self.programs, q, *camera, q.world_samples,
+        self.shadows.build(self.resources, self.programs, q, *camera_counts, q.world_samples,
+                           sun_fit=fits.get("sun"), world_fit=fits.get("world"),
+                           seen=fits.get("seen") if q.fit_shadow_range else None,
                            test_break=self.test_break)
-        if capture == camera:
+        if capture == camera_counts and not fits:
             self.capture_shadow_maps = self.shadows
         else:
             self.capture_shadow_maps = ShadowMaps()

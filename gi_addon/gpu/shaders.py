@@ -27,7 +27,7 @@ def load_glsl(name: str) -> str:
 def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
-    from ..core import brdf, lights, quality, reflections, world
+    from ..core import brdf, lights, quality, reflections, shadow_fit, world
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -60,6 +60,7 @@ def shared_constants() -> dict[str, int | float]:
         "HIT_TOLERANCE": reflections.HIT_TOLERANCE,
         "BACKGROUND_DEPTH": render_passes.BACKGROUND_DEPTH,
         "WORLD_LOBE_DENSITY": world.WORLD_LOBE_DENSITY,
+        "CASCADE_MARGIN": shadow_fit.CASCADE_MARGIN,
     }
     for i, name in enumerate(quality.FRESNEL_MODELS):
         values[f"FRESNEL_MODEL_{name.upper()}"] = i

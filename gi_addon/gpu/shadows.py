@@ -1,5 +1,8 @@
 """Shadow maps of a frame's lights and world, rendered once and shared by every view.
 
+Orthographic maps (a sun's, the world's) come in cascades fitted to what the camera sees
+(core/shadow_fit.py), the last one spanning the scene.
+
 Each light gets shadow maps at a few fixed sample points on it (cube atlases of distances) or,
 for a sun and for the world, along a few directions (orthographic depth maps); a receiver's
 visible fraction of the light is the weighted mean of their tests (Heitz et al. 2018's ratio
@@ -15,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import lights as lightmath
+from ..core import shadow_fit
 from ..core import world as worldmath
 from .gbuffer import CUBE_FACES, _mat, look_at, perspective
 from .programs import ParamBlock, PassProgram
@@ -49,11 +53,14 @@ class ShadowMaps:
 
     def build(self, resources, programs, quality, light_samples: int, sun_samples: int,
               world_samples: int, resolution: int, sky_samples: int | None = None,
-              test_break=lambda: False):
+              sun_fit: ShadowFit | None = None, world_fit: ShadowFit | None = None,
+              seen: ShadowFit | None = None, test_break=lambda: False):
         """Render each light's maps at `light_samples` points (`sun_samples` directions for a
         sun, more for a wide one: as many as `sky_samples` spread over the sphere would put on
         it; one point for a point light) and `world_samples` world directions, each map
-        `resolution` texels a side (a face, for cube maps)."""
+        `resolution` texels a side (a face, for cube maps). sun_fit, world_fit: cascades for
+        the orthographic maps, fitted to what the camera sees (default: one frame, the scene);
+        seen: what the camera sees, for the cube maps' depth range (default: the scene's)."""
         self.resolution = size = resolution
         self.counts = (light_samples, sun_samples, world_samples)
         self.lights = []
@@ -63,10 +70,10 @@ class ShadowMaps:
             if shadows and e.kind == lightmath.KIND_DISTANT:
                 count = lightmath.sun_shadow_samples(e, sun_samples, sky_samples or quality.world_samples)
                 dirs = lightmath.sun_sample_directions(e, count)
-                self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs))))
+                self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs)), sun_fit))
             elif shadows:
                 count = 1 if e.kind == lightmath.KIND_POINT else light_samples
-                self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count)))
+                self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count), seen))
             else:
                 self.lights.append(ShadowSet(None, None, 0, False, size))
             if test_break():
@@ -77,7 +84,7 @@ class ShadowMaps:
                                                         world_samples)
             keep = weights > 0.0
             if keep.any():
-                self.world = renderer.ortho_set(-dirs[keep], weights[keep])
+                self.world = renderer.ortho_set(-dirs[keep], weights[keep], world_fit)
 
     def count(self) -> int:
         """Shadow maps held."""
@@ -104,7 +111,7 @@ class _ShadowRenderer:
         gpu.state.face_culling_set('NONE')
         self.program.bind()
 
-    def cube_set(self, points: np.ndarray) -> ShadowSet:
+    def cube_set(self, points: np.ndarray, fit=None) -> ShadowSet:
         """Cube maps of distances from each point: six layers a point (OpenGL's face order), so a
         face may be as large as a texture (a 6-face atlas would cap it at a sixth of that)."""
         gpu, size, res = self.gpu, self.size, self.resources
@@ -112,6 +119,11 @@ class _ShadowRenderer:
         table = np.zeros((len(points), SHADOW_TABLE_TEXELS, 4), np.float32)
         for index, point in enumerate(points):
             far = float(np.linalg.norm(point - res.centre) + res.radius) * 1.01 + 1e-6
+            if fit is not None and len(fit.points):
+                # The surfaces the camera sees are all the receivers these maps serve: reaching
+                # only them keeps a distant stray object from pushing the near plane (1e-5 of
+                # the far one, for the depth buffer's precision) past the geometry by the light.
+                far = float(np.linalg.norm(fit.points - point, axis=1).max()) * 1.02 + 1e-6
             proj = perspective(0.5 * np.pi, 1.0, far * 1e-5, far)
             for face, (f, up) in enumerate(CUBE_FACES):
                 fb = gpu.types.GPUFrameBuffer(depth_slot=depth,
@@ -128,32 +140,50 @@ class _ShadowRenderer:
             table[index, 1, 3] = 1.0
         return ShadowSet(maps, texture(table), len(points), False, size)
 
-    def ortho_set(self, travels: np.ndarray, weights: np.ndarray) -> ShadowSet:
-        """Orthographic depth maps along each direction light travels, framing the scene."""
+    def ortho_set(self, travels: np.ndarray, weights: np.ndarray, fit=None) -> ShadowSet:
+        """Orthographic depth maps along each direction light travels: the frames `fit` gives
+        for a direction (ShadowFit: cascades fitted to what the camera sees, then the scene),
+        or one frame framing the scene. The table marks each direction's last frame."""
         gpu, size, res = self.gpu, self.size, self.resources
-        maps, depth = self._target(size, size, len(travels))
-        table = np.zeros((len(travels), SHADOW_TABLE_TEXELS, 4), np.float32)
-        r = res.radius * 1.01
-        for layer, (travel, weight) in enumerate(zip(travels, weights)):
+        radius = res.radius * 1.01
+        frames = []
+        for travel, weight in zip(travels, weights):
             travel = travel / np.linalg.norm(travel)
-            t, b = lightmath._basis(travel[None, :])
-            m = np.eye(4)
-            m[0, :3], m[1, :3], m[2, :3] = t[0] / r, b[0] / r, travel / r
-            m[:3, 3] = -m[:3, :3] @ res.centre
+            per = (fit.frames(travel, size) if fit is not None
+                   else [shadow_fit.scene_frame(travel, res.centre, radius)])
+            frames += [(travel, weight, f, i == len(per) - 1) for i, f in enumerate(per)]
+        maps, depth = self._target(size, size, len(frames))
+        table = np.zeros((len(frames), SHADOW_TABLE_TEXELS, 4), np.float32)
+        for layer, (travel, weight, frame, last) in enumerate(frames):
             fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=({"texture": maps, "layer": layer},))
             with fb.bind():
                 self._begin(fb)
                 gpu.state.viewport_set(0, 0, size, size)
                 self.program.uniform_float("origin", (*res.centre, 1.0))
                 self.program.uniform_float("travel", (*travel, 0.0))
-                self.program.uniform_float("clip_from_world", _mat(m))
+                self.program.uniform_float("clip_from_world", _mat(frame.shadow_from_world))
                 res.geometry.draw(self.program)
                 gpu.state.depth_test_set('NONE')
             table[layer, 0, :3] = res.centre
             table[layer, 1] = (*travel, weight)
-            table[layer, 2], table[layer, 3] = m[0], m[1]
-            table[layer, 4, 0] = r
-        return ShadowSet(maps, texture(table), len(travels), True, size)
+            table[layer, 2], table[layer, 3] = frame.shadow_from_world[0], frame.shadow_from_world[1]
+            table[layer, 4, :2] = frame.half_size, float(last)
+        return ShadowSet(maps, texture(table), len(frames), True, size)
+
+
+@dataclass
+class ShadowFit:
+    """What the camera sees, to fit orthographic shadow frames to (core/shadow_fit.py): surface
+    points of a coarse camera view, the eye, and how many cascades a sun and the world get."""
+    points: np.ndarray
+    eye: np.ndarray
+    cascades: int
+    scene_centre: np.ndarray
+    scene_radius: float
+
+    def frames(self, travel: np.ndarray, resolution: int):
+        return shadow_fit.fit_frames(travel, self.points, self.eye, self.cascades, resolution,
+                                     self.scene_centre, self.scene_radius)
 
 
 def accumulate_visibility(programs, fb, width: int, height: int, textures: dict,
