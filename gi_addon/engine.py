@@ -70,8 +70,18 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                                                bool(scene.render.film_transparent))
             quality = scene.gi_addon.quality()
             pipeline.check_renderable(None, settings, quality, memory_limit())
+            triangles = count_triangles(depsgraph)
+            geometry = triangles * pipeline.BYTES_PER_TRIANGLE
+            if geometry > memory_limit():
+                raise pipeline.RenderError(
+                    f"the scene has {triangles / 1e6:.1f} million triangles, which need about "
+                    f"{geometry / 2**30:.1f} GiB, more than the {memory_limit() / 2**30:.1f} GiB "
+                    "available: simplify it (fewer subdivisions, particles or instances)")
             self.update_stats("Localized GI", "Exporting scene")
             exported = export_scene(depsgraph, _MESH_CACHE)
+            quality, shadow_note = pipeline.fit_shadow_memory(exported, quality, memory_limit())
+            if shadow_note:
+                exported.warnings.append(shadow_note)
             pipeline.check_renderable(exported, settings, quality, memory_limit())
             for message in exported.warnings:
                 self._report({'WARNING'}, message)
@@ -197,6 +207,17 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             data = np.ascontiguousarray(data[..., :rpass.channels], dtype=np.float32)
             rpass.rect.foreach_set(data.reshape(-1))
         self.end_result(result)
+
+
+def count_triangles(depsgraph) -> int:
+    """Triangles the scene will export, counted before anything is read: each mesh instance's
+    loops minus twice its faces (a face of n corners makes n − 2 triangles)."""
+    total = 0
+    for instance in depsgraph.object_instances:
+        data = instance.object.data
+        if isinstance(data, bpy.types.Mesh) and instance.show_self:
+            total += max(len(data.loops) - 2 * len(data.polygons), 0)
+    return total
 
 
 def render_region(render, width: int, height: int) -> tuple[int, int, int, int]:

@@ -74,7 +74,7 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
     else:
         emitters = None
     parts["shadow maps"] = shadow_map_bytes(q, emitters, scene)
-    capture_count = 2 if targets is None else len(targets)
+    capture_count = 0 if targets is None else len(targets)
     faces = 6 * q.cube_resolution ** 2
     parts["captures"] = (capture_count * faces * (BYTES_PER_SAMPLE + 32)
                          if q.reflection_bounces else 0)
@@ -112,6 +112,33 @@ def shadow_map_bytes(quality: Quality, emitters=None, scene: Scene | None = None
     return camera + (capture if q.reflection_bounces else 0)
 
 
+SHADOW_SHARE = 0.5   # of the memory a frame may use, what shadow maps may take at most
+
+
+def fit_shadow_memory(scene: Scene, quality: Quality, memory_limit: int) -> tuple[Quality, str | None]:
+    """The quality with shadow maps that fit SHADOW_SHARE of `memory_limit`: halving the shadow
+    resolution (down to 128) first, then the light samples (down to 4); and a note of what was
+    lowered, None when nothing had to be."""
+    from .core import lights as lightmath
+    emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+    budget = SHADOW_SHARE * memory_limit
+    fitted = quality
+    while shadow_map_bytes(fitted, emitters, scene) > budget:
+        if fitted.shadow_resolution > 128:
+            fitted = fitted.with_(shadow_resolution=fitted.shadow_resolution // 2)
+        elif fitted.light_samples > 4:
+            fitted = fitted.with_(light_samples=max(4, fitted.light_samples // 2))
+        else:
+            break
+    if fitted == quality:
+        return quality, None
+    before = shadow_map_bytes(quality, emitters, scene) / 2**30
+    after = shadow_map_bytes(fitted, emitters, scene) / 2**30
+    return fitted, (f"the shadow maps of {len(emitters)} lights at {quality.light_samples} samples and "
+                    f"{quality.shadow_resolution}² would take {before:.1f} GiB: rendered at "
+                    f"{fitted.light_samples} samples and {fitted.shadow_resolution}² ({after:.1f} GiB)")
+
+
 def memory_estimate(settings: RenderSettings, quality: Quality, scene: Scene | None = None,
                     targets=None) -> int:
     """Bytes the frame will need (memory_parts' total), to refuse a render before allocating."""
@@ -144,11 +171,15 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
                   "images": "use smaller image textures"}
         raise RenderError(
             f"a {settings.width}×{settings.height} render at {quality.supersampling}× supersampling "
-            f"needs about {need / 2**30:.1f} GiB, more than the {memory_limit / 2**30:.1f} GiB "
-            f"available to it (most for " + " and ".join(f"{k}: {v / 2**30:.1f} GiB" for k, v in largest) +
-            "); " + "; ".join(advice[k] for k, _ in largest) + " (quality preset or Custom settings)")
+            f"needs about {_size(need)}, more than the {_size(memory_limit)} available to it (most "
+            f"for " + " and ".join(f"{k}: {_size(v)}" for k, v in largest) + "); " +
+            "; ".join(advice[k] for k, _ in largest) + " (quality preset or Custom settings)")
     if scene is not None and scene.camera is None:
         raise RenderError("the scene has no camera: set one as the scene's active camera")
+
+
+def _size(nbytes: float) -> str:
+    return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
 
 
 def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:

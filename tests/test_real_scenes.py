@@ -473,3 +473,82 @@ def test_shadows_under_a_large_ground_plane_and_a_distant_object_match_cycles(li
     assert a[shadow].mean() < 0.3 * np.percentile(a.max(axis=-1), 90), "our shadow is missing"
     from gi_addon.core.metrics import rel_mse
     assert rel_mse(a, b) < 0.02
+
+
+def test_shadow_maps_past_their_memory_share_are_rendered_smaller_and_the_plan_says_so():
+    from gi_addon import pipeline
+    from gi_addon.core.quality import preset
+    from gi_addon.scene import Light
+    scene = _export(build.build_lights_area_square())
+    base = scene.lights[0]
+    scene.lights = [Light(f"L{i}", 'AREA', base.color, base.world_from_light, size_x=0.5, size_y=0.5)
+                    for i in range(20)]
+    high = preset("high")
+    need = pipeline.shadow_map_bytes(high, None, None)
+    limit = 2 * 2**30
+    fitted, note = pipeline.fit_shadow_memory(scene, high, limit)
+    from gi_addon.core import lights as lightmath
+    emitters = [lightmath.emitter_from_light(l) for l in scene.lights]
+    assert pipeline.shadow_map_bytes(high, emitters, scene) > 18 * 2**30     # what it was
+    assert pipeline.shadow_map_bytes(fitted, emitters, scene) <= pipeline.SHADOW_SHARE * limit
+    assert fitted.shadow_resolution < high.shadow_resolution
+    assert note and "20 lights" in note and "GiB" in note
+    assert need > 0
+
+
+def _export(scene):
+    from gi_addon.export.depsgraph import export_scene
+    bpy.context.view_layer.update()
+    return export_scene(bpy.context.evaluated_depsgraph_get())
+
+
+def test_a_scene_with_too_many_triangles_is_refused_before_it_is_read(tmp_path):
+    from gi_addon import engine as eng
+    scene = build.build_lights_point()
+    floor = bpy.data.objects["Floor"]
+    modifier = floor.modifiers.new("Sub", 'SUBSURF')
+    modifier.levels = modifier.render_levels = 7          # 16384 faces: 32768 triangles, 19 MB
+    prepare_scene(scene, W, H)
+    old = eng.memory_limit
+    eng.memory_limit = lambda: 15 * 2**20                  # a 15 MB machine: the frame fits, not them
+    try:
+        result, error, seconds = render_in_process()
+    finally:
+        eng.memory_limit = old
+    assert result["status"] == "FAILED"
+    assert "million triangles" in result["message"] and "simplify" in result["message"]
+
+
+def test_more_than_16384_instances_all_render_as_in_cycles(tmp_path):
+    """Past 16384 objects or instances the object table outgrew a texture's height."""
+    scene = build.build_lights_point()
+    tree = bpy.data.node_groups.new("Scatter", 'GeometryNodeTree')
+    tree.interface.new_socket(name="Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    nodes, links = tree.nodes, tree.links
+    grid = nodes.new("GeometryNodeMeshGrid")
+    grid.inputs["Size X"].default_value, grid.inputs["Size Y"].default_value = 3.0, 2.0
+    grid.inputs["Vertices X"].default_value, grid.inputs["Vertices Y"].default_value = 150, 120
+    cube = nodes.new("GeometryNodeMeshCube")
+    cube.inputs["Size"].default_value = (0.015, 0.015, 0.015)
+    scatter = nodes.new("GeometryNodeInstanceOnPoints")
+    out = nodes.new("NodeGroupOutput")
+    links.new(grid.outputs["Mesh"], scatter.inputs["Points"])
+    links.new(cube.outputs["Mesh"], scatter.inputs["Instance"])
+    links.new(scatter.outputs["Instances"], out.inputs["Geometry"])
+    holder = bpy.data.objects.new("Scatter", bpy.data.meshes.new("Scatter"))
+    holder.location = (0.0, -1.0, 0.6)
+    holder.rotation_euler = (math.radians(70), 0.0, 0.0)   # a screen of cubes facing the camera
+    scene.collection.objects.link(holder)
+    holder.modifiers.new("Scatter", 'NODES').node_group = tree
+    ours, result = _ours(scene, tmp_path, preset="PREVIEW")
+    assert result["plan"]["objects"] > 18000
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.max_bounces = "CPU", 1, 0
+    bpy.ops.render.render()
+    ref = render_result_passes(tmp_path / "cycles.exr")
+    holder.hide_render = True
+    bare = render_result_passes(tmp_path / "bare.exr") if bpy.ops.render.render() else None
+    in_front = lambda depth: depth[..., 0] < bare["Depth"][..., 0] - 0.05
+    covered_ours, covered_ref = in_front(ours["Depth"]), in_front(ref["Depth"])
+    assert covered_ref.mean() > 0.1, "the cubes hide a good part of the view in Cycles"
+    assert abs(covered_ours.mean() - covered_ref.mean()) < 0.02
