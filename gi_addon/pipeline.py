@@ -22,8 +22,8 @@ from .scene import Scene
 # bench/memory.py against each term alone:
 BYTES_PER_SAMPLE = 20 * 16       # a shaded sample: 4 G-buffer, 15 shading, 1 visibility RGBA32F
 BYTES_PER_PIXEL = 320            # the film's read-backs, Blender's render result, EXR writing
-BYTES_PER_TRIANGLE = 600         # scene arrays, the mesh cache's copies, the vertex buffer
-BYTES_PER_IMAGE_TEXEL = 40       # Blender's image buffer, our pixels, the GPU atlas (RGBA32F)
+BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
+BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
 MAX_ATLAS_WIDTH = 16384          # widest texture OpenGL 4.5 drivers commonly allow (llvmpipe's limit)
 TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, with its border
 
@@ -73,7 +73,7 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
         emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
     else:
         emitters = None
-    parts["shadow maps"] = shadow_map_bytes(q, emitters, scene)
+    parts["shadow maps"] = shadow_map_bytes(q, emitters, scene, captures=targets is None or bool(targets))
     capture_count = 0 if targets is None else len(targets)
     faces = 6 * q.cube_resolution ** 2
     parts["captures"] = (capture_count * faces * (BYTES_PER_SAMPLE + 32)
@@ -85,8 +85,10 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
     return parts
 
 
-def shadow_map_bytes(quality: Quality, emitters=None, scene: Scene | None = None) -> int:
-    """Bytes of the camera's and the captures' shadow maps (R32F) and their depth targets."""
+def shadow_map_bytes(quality: Quality, emitters=None, scene: Scene | None = None,
+                     captures: bool = True) -> int:
+    """Bytes of the camera's and (with `captures`) the captures' shadow maps (R32F) and their
+    depth targets."""
     from .core import lights as lightmath, world as worldmath
     q = quality
     if not q.shadows:
@@ -109,7 +111,7 @@ def shadow_map_bytes(quality: Quality, emitters=None, scene: Scene | None = None
                    min(q.capture_light_samples or q.sun_samples, q.sun_samples),
                    min(q.capture_world_samples or q.world_samples, q.world_samples),
                    min(q.capture_shadow_resolution or q.shadow_resolution, q.shadow_resolution))
-    return camera + (capture if q.reflection_bounces else 0)
+    return camera + (capture if q.reflection_bounces and captures else 0)
 
 
 SHADOW_SHARE = 0.5   # of the memory a frame may use, what shadow maps may take at most
@@ -210,6 +212,9 @@ def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
                              "resolution": t.resolution} for t in targets],
             "capture_shadows": {"light_samples": quality.capture_light_samples or quality.light_samples,
                                 "world_samples": quality.capture_world_samples or quality.world_samples},
+            "memory": memory_parts(RenderSettings(scene.camera.width, scene.camera.height)
+                                   if scene.camera is not None else RenderSettings(1, 1),
+                                   quality, scene, targets),
             "quality": quality.as_dict()}
 
 
@@ -328,7 +333,7 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
     progress(0.1, "Shadow maps")
     t = time.perf_counter()
     fit = coarse_camera_view(scene) if scene.camera is not None else None
-    renderer.build_shadows(plan["world_shadow_maps"], fit)
+    renderer.build_shadows(plan["world_shadow_maps"], fit, captures=bool(targets))
     timings["shadows"] = time.perf_counter() - t
     if test_break():
         return None

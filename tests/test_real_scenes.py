@@ -552,3 +552,100 @@ def test_more_than_16384_instances_all_render_as_in_cycles(tmp_path):
     covered_ours, covered_ref = in_front(ours["Depth"]), in_front(ref["Depth"])
     assert covered_ref.mean() > 0.1, "the cubes hide a good part of the view in Cycles"
     assert abs(covered_ours.mean() - covered_ref.mean()) < 0.02
+
+
+_MEMORY_SCENES = r'''
+import sys, math
+import bpy, bmesh
+sys.path.insert(0, sys.argv[2])
+import gi_addon
+gi_addon.register()
+import importlib.util
+spec = importlib.util.spec_from_file_location("build", sys.argv[2] + "/sample_scenes/build.py")
+build = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(build)
+out = sys.argv[1]
+
+def save(name, scene):
+    bpy.ops.wm.save_as_mainfile(filepath=f"{out}/{name}.blend", compress=True)
+
+# Many lights: shadow maps dominate.
+scene = build.build_lights_area_square()
+light = bpy.data.objects["Light"]
+for i in range(11):
+    copy = light.copy()
+    copy.data = light.data.copy()
+    copy.location.x += 0.3 * (i + 1)
+    scene.collection.objects.link(copy)
+save("lights", scene)
+
+# A dense mesh: geometry dominates.
+scene = build.build_lights_point()
+bm = bmesh.new()
+bmesh.ops.create_uvsphere(bm, u_segments=700, v_segments=350, radius=0.4)
+mesh = bpy.data.meshes.new("Dense")
+bm.to_mesh(mesh)
+bm.free()
+obj = bpy.data.objects.new("Dense", mesh)
+obj.location = (0.6, 0.0, 0.5)
+scene.collection.objects.link(obj)
+save("geometry", scene)
+
+# A 4096² float texture: images dominate.
+scene = build.build_lights_point()
+image = bpy.data.images.new("Big", 4096, 4096, float_buffer=True)
+image.pixels.foreach_set(__import__("numpy").random.default_rng(0).random(4096 * 4096 * 4, dtype="float32"))
+image.pack()
+mat = bpy.data.materials.new("Big")
+nodes = mat.node_tree.nodes
+nodes.clear()
+tex = nodes.new("ShaderNodeTexImage")
+tex.image = image
+bsdf = nodes.new("ShaderNodeBsdfDiffuse")
+outn = nodes.new("ShaderNodeOutputMaterial")
+mat.node_tree.links.new(tex.outputs["Color"], bsdf.inputs["Color"])
+mat.node_tree.links.new(bsdf.outputs["BSDF"], outn.inputs["Surface"])
+bpy.data.objects["BackWall"].data.materials[0] = mat
+save("images", scene)
+
+# A mirror with large cube maps: captures dominate.
+scene = build.build_mirror_box()
+scene.gi_addon.preset = 'CUSTOM'
+scene.gi_addon.cube_resolution = 512
+save("captures", scene)
+'''
+
+
+@pytest.fixture(scope="module")
+def memory_scenes(tmp_path_factory):
+    from helpers import ROOT
+    folder = tmp_path_factory.mktemp("memory")
+    script = folder / "make.py"
+    script.write_text(_MEMORY_SCENES)
+    proc, _ = run_python([str(script), str(folder), ROOT])
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-2000:]
+    return folder
+
+
+@pytest.mark.parametrize("name, preset, size, dominant", [
+    ("film", "preview", (1600, 1200), "film and result"),
+    ("lights", "default", (64, 48), "shadow maps"),
+    ("geometry", "preview", (64, 48), "geometry"),
+    ("images", "preview", (64, 48), "images"),
+    ("captures", "custom", (64, 48), "captures"),
+])
+def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
+        name, preset, size, dominant, memory_scenes):
+    import json
+    from helpers import ROOT
+    blend = (f"{SAMPLE_SCENES}/cornell_metals.blend" if name == "film"
+             else str(memory_scenes / f"{name}.blend"))
+    proc, _ = run_python([f"{ROOT}/tests/memory_probe.py", blend, preset, str(size[0]), str(size[1])])
+    lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
+    assert lines, without_egl_noise(proc.stderr)[-2000:]
+    r = json.loads(lines[-1][len("RESULT "):])
+    assert r["status"] == "FINISHED", r
+    estimate = sum(r["estimate"].values())
+    measured = r["peak"] - r["before"]
+    assert max(r["estimate"], key=r["estimate"].get) == dominant, r["estimate"]
+    assert 1 / 1.5 <= measured / estimate <= 1.5, (measured / 2**20, r["estimate"])

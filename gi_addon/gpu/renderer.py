@@ -132,12 +132,13 @@ class FrameRenderer:
         covered = gbuffer.read("g_normal")[..., 3] > 0.5
         return gbuffer.read("g_position")[..., :3][covered].astype(np.float64)
 
-    def build_shadows(self, world_samples: int | None = None, camera: View | None = None):
+    def build_shadows(self, world_samples: int | None = None, camera: View | None = None,
+                      captures: bool = True):
         """Render every light's shadow maps and `world_samples` world directions (default the
         quality's), once per frame; every view reuses them. `camera`: a coarse view of what the
         camera sees, to fit the orthographic maps' cascades to (Quality.shadow_cascades,
-        world_cascades). Captures get their own, fewer samples, their maps spanning the scene
-        (Quality.capture_*; 0: the camera's)."""
+        world_cascades). Captures (when the frame has any) get their own, fewer samples, their
+        maps spanning the scene (Quality.capture_*; 0: the camera's)."""
         q = self.quality
         world_samples = q.world_samples if world_samples is None else world_samples
         fits = {}
@@ -157,7 +158,7 @@ class FrameRenderer:
                            sun_fit=fits.get("sun"), world_fit=fits.get("world"),
                            seen=fits.get("seen") if q.fit_shadow_range else None,
                            test_break=self.test_break)
-        if capture == camera_counts and not fits:
+        if not captures or (capture == camera_counts and not fits):
             self.capture_shadow_maps = self.shadows
         else:
             self.capture_shadow_maps = ShadowMaps()
