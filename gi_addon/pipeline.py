@@ -18,10 +18,10 @@ from .core.quality import Quality
 from .render_passes import BACKGROUND_DEPTH, RENDER_PASSES  # noqa: F401  (re-exported)
 from .scene import Scene
 
-# What a frame holds, in bytes, measured on Mesa llvmpipe (GPU memory is host memory there) with
-# bench/memory.py against each term alone:
+# What a frame holds, in bytes, measured on Mesa llvmpipe (GPU memory is host memory there) by
+# tests/memory_probe.py on scenes where each term dominates (tests/test_real_scenes.py):
 BYTES_PER_SAMPLE = 20 * 16       # a shaded sample: 4 G-buffer, 15 shading, 1 visibility RGBA32F
-BYTES_PER_PIXEL = 320            # the film's read-backs, Blender's render result, EXR writing
+BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render result (33 floats)
 BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
 MAX_ATLAS_WIDTH = 16384          # widest texture OpenGL 4.5 drivers commonly allow (llvmpipe's limit)
