@@ -146,10 +146,12 @@ bool mirror_search(vec3 x, vec3 r, out vec3 dir)
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
-  Sample g = gbuffer_fetch(pixel);
-  if (!g.covered || g.object != pass_params.object) {
+  /* Most samples show another object: tell from the object id alone, before the whole fetch
+   * (the id is 0 where the world shows). */
+  if (int(texelFetch(g_geometric, pixel, 0).w + 0.5) != pass_params.object + 1) {
     discard;
   }
+  Sample g = gbuffer_fetch(pixel);
   float nv = max(dot(g.n, g.v), 0.0);
   int count = lobe_count(g.material);
   vec3 reflectance = vec3(0.0);

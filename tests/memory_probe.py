@@ -1,13 +1,16 @@
 """Render one .blend in this process and print its peak memory against the engine's estimate:
 `python tests/memory_probe.py SCENE.blend PRESET WIDTH HEIGHT` prints one JSON line,
-RESULT {...}: status, wall seconds, resident memory before the render and at its peak (bytes),
-the stage timings and the plan's memory estimate by part. Used by tests/test_real_scenes.py and
-bench/memory.py, each probe in a fresh process so the peak is the render's own."""
+RESULT {...}: status, wall seconds, the process's anonymous resident memory before the render
+and at its peak (bytes; sampled every few milliseconds: on llvmpipe the GPU's memory is
+anonymous host memory too), the stage timings and the plan's memory estimate by part. Used by
+tests/test_real_scenes.py and bench/memory.py, each probe in a fresh process so the peak is the
+render's own. Anonymous memory, not all of it: file-backed pages of the bpy library come and go
+with the machine's page cache (the kernel maps cached neighbours in on each fault), which made the
+same render measure anywhere from 1× to 2×."""
 from __future__ import annotations
 
 import json
 import os
-import resource
 import sys
 import time
 
@@ -15,14 +18,50 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def resident() -> int:
+    """Anonymous resident bytes of this process (RssAnon)."""
     with open("/proc/self/status") as f:
         for line in f:
-            if line.startswith("VmRSS"):
+            if line.startswith("RssAnon"):
                 return int(line.split()[1]) * 1024
     return 0
 
 
+class PeakSampler:
+    """The largest `resident()` seen while it runs, sampled on a thread every 5 ms."""
+
+    def __init__(self):
+        import threading
+        self.peak = resident()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while not self._stop.wait(0.005):
+            self.peak = max(self.peak, resident())
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+        self.peak = max(self.peak, resident())
+
+
+def _no_huge_pages() -> None:
+    """Transparent huge pages make resident memory grow in 2 MB steps, by as much as the
+    machine's recent history allows: the same render measured anywhere from 1× to 2×. Off for
+    this process (prctl PR_SET_THP_DISABLE), memory is counted page by page."""
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(41, 1, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 def main(argv):
+    _no_huge_pages()
     blend, preset, width, height = argv[:4]
     repo = argv[4] if len(argv) > 4 else ROOT
     sys.path.insert(0, repo)
@@ -40,12 +79,13 @@ def main(argv):
         engine.enable_all_passes(layer)
     before = resident()
     start = time.perf_counter()
-    try:
-        bpy.ops.render.render()
-    except RuntimeError:
-        pass
+    with PeakSampler() as sampler:
+        try:
+            bpy.ops.render.render()
+        except RuntimeError:
+            pass
     wall = time.perf_counter() - start
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = sampler.peak
     result = engine.last_render
     print("RESULT " + json.dumps({"status": result.get("status"), "message": result.get("message"),
                                   "wall": wall, "before": before, "peak": peak,
