@@ -72,13 +72,14 @@ void main()
     }
   }
   else {
-    /* Directions: orthographic maps, each direction's cascades finest first (the last spans
-     * the scene: row 4.y = 1); travel = the direction the light moves along. A receiver is
-     * tested in the finest of its direction's frames that holds it, off the frame's edges. */
+    /* Directions: orthographic maps, each direction's cascades finest first (row 4.y = 1 marks
+     * its last); travel = the direction the light moves along. A receiver is tested in the
+     * finest of its direction's frames that holds it, off the frame's edges; outside them all
+     * (the camera sees no such receiver) it is lit. */
     bool tested = false;
     for (int s = 0; s < pass_params.count; s++) {
       vec4 frame = texelFetch(shadow_table, ivec2(4, s), 0);
-      bool last = frame.y > 0.5;
+      bool last = frame.y > 0.5;   /* the direction's coarsest frame */
       if (tested) {
         tested = !last;   /* skip this direction's coarser frames */
         continue;

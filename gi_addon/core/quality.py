@@ -20,7 +20,7 @@ class Quality:
     world_samples: int = 64         # shadow directions towards the world
     shadows: bool = True
     shadow_cascades: int = 3        # a sun's orthographic maps fitted to what the camera sees
-    world_cascades: int = 2         # the same for the world's (the last spans the scene)
+    world_cascades: int = 2         # the same for each of the world's directions
     fit_shadow_range: bool = True   # lights' cube maps reach what the camera sees, not the scene
     fresnel_model: str = 'exact'    # how conductors' Fresnel is evaluated (core/fresnel.py)
     # Mirrors (core/reflections.py): distance cube maps of objects with sharp reflective lobes.
@@ -71,7 +71,8 @@ PRESETS = {
                        capture_world_samples=8, capture_shadow_resolution=128),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
-                    world_samples=144, reflection_bounces=3, cube_resolution=256,
+                    world_samples=144, world_cascades=1, shadow_cascades=4,
+                    reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
                     capture_world_samples=64, capture_shadow_resolution=512),
 }

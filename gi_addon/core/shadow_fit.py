@@ -5,8 +5,9 @@ plane a 1 m object's shadow gets a texel or less. Instead, for each direction li
 few nested frames are fitted to the surface points the camera sees (sample distribution shadow
 maps, Lauritzen et al. 2010, with cascades nested by distance from the eye as in parallel-split
 shadow maps, Zhang et al. 2006): frame k holds the points nearer than d_k, d_k spaced
-logarithmically from the nearest to the farthest seen, and a last frame spans the scene for
-everything else. visibility.glsl tests each receiver in the finest frame that holds it. No bpy.
+logarithmically from the nearest to the farthest seen, the last holding them all (or the
+scene's frame, where they are as wide as the scene). visibility.glsl tests each receiver in the
+finest frame that holds it. No bpy.
 """
 from __future__ import annotations
 
@@ -46,20 +47,23 @@ def scene_frame(travel: np.ndarray, scene_centre: np.ndarray, scene_radius: floa
 
 def cascade_distances(points: np.ndarray, eye: np.ndarray, cascades: int) -> np.ndarray:
     """The distances d_1 … d_K from the eye that cascades 1 … K reach: logarithmic from the
-    nearest seen point to the farthest (0.5 and 99.5 percentiles, so a stray sample does not
-    set them)."""
+    nearest seen point (its 0.5 percentile, so a stray sample does not set it) to the farthest,
+    which the last cascade reaches, so every seen point is in one."""
     dist = np.linalg.norm(points - eye, axis=1)
-    near, far = np.percentile(dist, 0.5), np.percentile(dist, 99.5)
-    near = max(near, far * 1e-4, 1e-12)
+    far = float(dist.max())
+    near = max(np.percentile(dist, 0.5), far * 1e-4, 1e-12)
     far = max(far, near)
-    return near * (far / near) ** (np.arange(1, cascades + 1) / cascades)
+    reach = near * (far / near) ** (np.arange(1, cascades + 1) / cascades)
+    reach[-1] = far
+    return reach
 
 
 def fit_frames(travel: np.ndarray, points: np.ndarray, eye: np.ndarray, cascades: int,
                resolution: int, scene_centre: np.ndarray, scene_radius: float) -> list[Frame]:
-    """Frames for one direction, finest first: up to `cascades` nested ones fitted to the seen
-    points (one no larger than the last kept, or as large as the scene's, is left out), then
-    the whole scene's."""
+    """Frames for one direction, finest first: `cascades` nested ones fitted to the seen
+    points, the last holding all of them (one no larger than the one before it, or larger than
+    the scene's, is left out); the scene's frame alone without seen points or cascades.
+    A receiver outside every frame (none that the camera sees) is taken as lit."""
     travel = travel / np.linalg.norm(travel)
     whole = scene_frame(travel, scene_centre, scene_radius)
     if cascades < 1 or len(points) == 0:
@@ -75,7 +79,11 @@ def fit_frames(travel: np.ndarray, points: np.ndarray, eye: np.ndarray, cascades
             continue
         lo, hi = held.min(axis=0), held.max(axis=0)
         half = 0.5 * float(np.max(hi - lo)) * pad + scene_radius * 1e-6
-        if half >= whole.half_size or (frames and half <= frames[-1].half_size * 1.001):
+        if half >= whole.half_size:
+            break
+        if frames and half <= frames[-1].half_size * 1.001:
             continue
         frames.append(frame_for(travel, 0.5 * (lo + hi), half, scene_centre, scene_radius))
-    return frames + [whole]
+    if not frames or frames[-1].half_size < 0.5 * float(np.max(uv.max(axis=0) - uv.min(axis=0))):
+        frames.append(whole)   # the seen points are as wide as the scene: its frame holds them
+    return frames

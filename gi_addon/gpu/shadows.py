@@ -73,7 +73,8 @@ class ShadowMaps:
                 self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs)), sun_fit))
             elif shadows:
                 count = 1 if e.kind == lightmath.KIND_POINT else light_samples
-                self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count), seen))
+                facing = e.direction if e.kind == lightmath.KIND_POLYGON else None
+                self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count), seen, facing))
             else:
                 self.lights.append(ShadowSet(None, None, 0, False, size))
             if test_break():
@@ -111,7 +112,7 @@ class _ShadowRenderer:
         gpu.state.face_culling_set('NONE')
         self.program.bind()
 
-    def cube_set(self, points: np.ndarray, fit=None) -> ShadowSet:
+    def cube_set(self, points: np.ndarray, fit=None, facing: np.ndarray | None = None) -> ShadowSet:
         """Cube maps of distances from each point: six layers a point (OpenGL's face order), so a
         face may be as large as a texture (a 6-face atlas would cap it at a sixth of that)."""
         gpu, size, res = self.gpu, self.size, self.resources
@@ -130,6 +131,9 @@ class _ShadowRenderer:
                                               color_slots=({"texture": maps, "layer": 6 * index + face},))
                 with fb.bind():
                     self._begin(fb)
+                    if facing is not None and _face_behind(f, up, facing):
+                        gpu.state.depth_test_set('NONE')
+                        continue   # a one-sided light lights nothing this face could show
                     gpu.state.viewport_set(0, 0, size, size)
                     self.program.uniform_float("origin", (*point, 0.0))
                     self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
@@ -169,6 +173,14 @@ class _ShadowRenderer:
             table[layer, 2], table[layer, 3] = frame.shadow_from_world[0], frame.shadow_from_world[1]
             table[layer, 4, :2] = frame.half_size, float(last)
         return ShadowSet(maps, texture(table), len(frames), True, size)
+
+
+def _face_behind(forward: np.ndarray, up: np.ndarray, facing: np.ndarray) -> bool:
+    """Whether every direction a 90° cube face sees lies behind a one-sided light (area lights
+    shine along `facing` only): its four corner directions do, and the face is convex."""
+    right = np.cross(forward, up)
+    corners = [forward + a * right + b * up for a in (-1, 1) for b in (-1, 1)]
+    return all(float(np.dot(c, facing)) <= 0.0 for c in corners)
 
 
 @dataclass
