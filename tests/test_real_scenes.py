@@ -649,3 +649,29 @@ def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
     measured = r["peak"] - r["before"]
     assert max(r["estimate"], key=r["estimate"].get) == dominant, r["estimate"]
     assert 1 / 1.5 <= measured / estimate <= 1.5, (measured / 2**20, r["estimate"])
+
+
+def test_an_image_wider_than_a_texture_renders_in_tiles(tmp_path):
+    """6000×8 at 3× supersampling is 18000 samples wide: it failed with 'unknown error'."""
+    scene = build.build_lights_point()
+    prepare_scene(scene, 6000, 8, preset="DEFAULT")
+    result, error, _ = render_in_process()
+    assert result["status"] == "FINISHED", (error, result)
+    assert result["plan"]["tiles"] > 1
+    passes = render_result_passes(tmp_path / "wide.exr")
+    assert passes["Combined"].shape == (8, 6000, 4)
+    assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"][..., :3].max() > 0.1
+
+
+def test_a_shadow_resolution_of_4096_renders_as_the_ui_allows(tmp_path):
+    """Above 2730 a six-face atlas outgrew a texture: 'unknown error. See console'."""
+    scene = build.build_lights_point()
+    prepare_scene(scene, W, H, preset="CUSTOM")
+    settings = scene.gi_addon
+    settings.shadow_resolution, settings.light_samples, settings.supersampling = 4096, 1, 1
+    result, error, _ = render_in_process()
+    assert result["status"] == "FINISHED", (error, result)
+    ours = render_result_passes(tmp_path / "sharp.exr")
+    ref = _cycles(scene, tmp_path)
+    lit = _lit(ref).max(axis=-1) > 0.02
+    assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.05)
