@@ -15,7 +15,8 @@ import numpy as np
 
 from .core.planner import capture_key, plan_captures, world_light_share, world_shadow_samples
 from .core.quality import Quality
-from .render_passes import BACKGROUND_DEPTH, RENDER_PASSES  # noqa: F401  (re-exported)
+from .gpu.resources import MAX_TEXTURE_SIZE
+from .render_passes import BACKGROUND_DEPTH  # noqa: F401  (re-exported for callers of the frame)
 from .scene import Scene
 
 # What a frame holds, in bytes, measured on Mesa llvmpipe (GPU memory is host memory there) by
@@ -24,7 +25,6 @@ BYTES_PER_SAMPLE = 20 * 16       # a shaded sample: 4 G-buffer, 15 shading, 1 vi
 BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render result (33 floats)
 BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
-MAX_ATLAS_WIDTH = 16384          # widest texture OpenGL 4.5 drivers commonly allow (llvmpipe's limit)
 TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, with its border
 
 
@@ -154,12 +154,12 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
     camera."""
     if settings.width < 1 or settings.height < 1:
         raise RenderError(f"render size {settings.width}×{settings.height} has no pixels")
-    if quality.reflection_bounces and 6 * quality.cube_resolution > MAX_ATLAS_WIDTH:
+    if quality.reflection_bounces and 6 * quality.cube_resolution > MAX_TEXTURE_SIZE:
         raise RenderError(f"a Cube Resolution of {quality.cube_resolution} is more than the "
-                          f"{MAX_ATLAS_WIDTH // 6} a cube-map atlas can hold; lower it")
-    if quality.shadow_resolution > MAX_ATLAS_WIDTH:
+                          f"{MAX_TEXTURE_SIZE // 6} a cube-map atlas can hold; lower it")
+    if quality.shadow_resolution > MAX_TEXTURE_SIZE:
         raise RenderError(f"a Shadow Resolution of {quality.shadow_resolution} is more than the "
-                          f"{MAX_ATLAS_WIDTH} texels a GPU texture may have; lower it")
+                          f"{MAX_TEXTURE_SIZE} texels a GPU texture may have; lower it")
     targets = plan_captures(scene, quality) if scene is not None and scene.camera is not None else None
     parts = memory_parts(settings, quality, scene, targets)
     need = sum(parts.values())

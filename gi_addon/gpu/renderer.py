@@ -79,16 +79,16 @@ class ViewBuffers:
             finally:
                 self.gpu.state.blend_set('NONE')
 
-    def direct_light(self, programs):
+    def direct_light(self):
         """Draws inside add into (Diffuse Direct light, Glossy Direct radiance)."""
         return self._adding(self._direct_fb)
 
-    def world_light(self, programs):
+    def world_light(self):
         """Draws inside add into (Diffuse Direct light, Glossy Direct radiance, the mirror
         pass's direct radiance: the world a pending capture's lobes see meanwhile)."""
         return self._adding(self._world_fb)
 
-    def mirror_light(self, programs):
+    def mirror_light(self):
         """Draws inside add into the mirror pass's (direct, indirect) radiance."""
         return self._adding(self._mirror_fb)
 
@@ -120,10 +120,6 @@ class FrameRenderer:
         self.shadows = ShadowMaps()
         self.capture_shadow_maps = self.shadows
         self.captures: dict = {}
-
-    @property
-    def emitters(self):
-        return self.resources.emitters
 
     # --- steps --------------------------------------------------------------------------------
     def seen_points(self, view: View) -> np.ndarray:

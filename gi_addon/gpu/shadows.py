@@ -49,7 +49,6 @@ class ShadowMaps:
     lights: list[ShadowSet] = field(default_factory=list)
     world: ShadowSet | None = None
     resolution: int = 1
-    counts: tuple = (0, 0, 0)     # (light_samples, sun_samples, world_samples) asked for
 
     def build(self, resources, programs, quality, light_samples: int, sun_samples: int,
               world_samples: int, resolution: int, sky_samples: int | None = None,
@@ -62,7 +61,6 @@ class ShadowMaps:
         the orthographic maps, fitted to what the camera sees (default: one frame, the scene);
         seen: what the camera sees, for the cube maps' depth range (default: the scene's)."""
         self.resolution = size = resolution
-        self.counts = (light_samples, sun_samples, world_samples)
         self.lights = []
         renderer = _ShadowRenderer(resources, programs, size)
         for e in resources.emitters:
@@ -86,10 +84,6 @@ class ShadowMaps:
             keep = weights > 0.0
             if keep.any():
                 self.world = renderer.ortho_set(-dirs[keep], weights[keep], world_fit)
-
-    def count(self) -> int:
-        """Shadow maps held."""
-        return sum(s.count for s in self.lights) + (self.world.count if self.world else 0)
 
 
 class _ShadowRenderer:

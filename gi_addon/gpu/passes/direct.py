@@ -19,7 +19,7 @@ def run(renderer, buffers, shadows, test_break=lambda: False) -> bool:
         light_shadows = shadows.lights[index] if index < len(shadows.lights) else None
         accumulate_visibility(programs, buffers.visibility_fb, buffers.width, buffers.height,
                               textures, light_shadows, index)
-        with buffers.direct_light(programs):
+        with buffers.direct_light():
             programs.draw(DIRECT, textures, {"emitter": index,
                                              "use_shadows": int(bool(light_shadows and light_shadows.count))})
         if test_break():

@@ -23,7 +23,7 @@ def search_params(quality) -> tuple[int, int, int, int]:
 def run(renderer, buffers, captures: dict):
     res, programs, q = renderer.resources, renderer.programs, renderer.quality
     textures = {**res.textures(), **buffers.gbuffer.textures}
-    with buffers.mirror_light(programs):
+    with buffers.mirror_light():
         for obj, capture in captures.items():
             programs.draw(MIRROR, {**textures, "cube_map": capture.texture}, {
                 "origin": (*capture.origin, 0.0), "face_size": capture.size,

@@ -18,6 +18,6 @@ def run(renderer, buffers, shadows):
     textures = {**res.textures(), **buffers.gbuffer.textures, "visibility": buffers.visibility}
     accumulate_visibility(programs, buffers.visibility_fb, buffers.width, buffers.height, textures,
                           shadows.world, 0, glossy=renderer.quality.glossy_world_occlusion)
-    with buffers.world_light(programs):
+    with buffers.world_light():
         programs.draw(WORLD_LIGHT, textures, {"use_shadows": int(shadows.world is not None)},
                       world=res.world_params)
