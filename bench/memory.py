@@ -3,8 +3,8 @@ room), before and after the frame was tiled (issue 11), in one run; and the memo
 terms against what each one alone measures.
 
 Each render runs in a fresh process of this Python (tests/memory_probe.py), so its peak
-resident memory (on Mesa llvmpipe the GPU's memory is the process's) is its own; "frame
-memory" is that peak less the process's memory just before the render. "Before" is an older
+anonymous resident memory (on Mesa llvmpipe the GPU's memory is the process's) is its own;
+"frame memory" is that peak less the process's memory just before the render. "Before" is an older
 commit (default b0b81f5, the last before the tiles) checked out into a temporary git worktree.
 
     .venv/bin/python bench/memory.py [--old COMMIT] [--skip-old]
@@ -89,8 +89,10 @@ def _seconds(value) -> str:
 def markdown(result: dict) -> str:
     lines = [f"# Frame memory and time by resolution ({result['scene']}, {result['preset']} preset; "
              f"{result['machine']})", "",
-             "Frame memory: peak resident memory less the process's before the render (llvmpipe: GPU "
-             "memory is host memory). Estimate: the engine's own (pipeline.memory_parts).", "",
+             "Frame memory: the process's peak anonymous resident memory during the render less its "
+             "memory before it (tests/memory_probe.py; llvmpipe: GPU memory is host memory). "
+             "Estimate: the engine's own (pipeline.memory_parts). A FAILED row was refused by that "
+             "commit's own memory check before rendering.", "",
              "| size | commit | status | frame memory (GiB) | estimate (GiB) | wall (s) | shading (s) | film (s) |",
              "|---|---|---|---|---|---|---|---|"]
     for r in result["runs"]:
