@@ -675,3 +675,34 @@ def test_a_shadow_resolution_of_4096_renders_as_the_ui_allows(tmp_path):
     ref = _cycles(scene, tmp_path)
     lit = _lit(ref).max(axis=-1) > 0.02
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_tiled_render_reports_progress_per_tile_and_stops_at_the_tile_it_is_cancelled_in():
+    from gi_addon import pipeline
+    from gi_addon.core.quality import preset
+    from gi_addon.export.depsgraph import export_scene
+    from gi_addon.gpu.context import run_in_gpu_context
+    bpy.ops.wm.open_mainfile(filepath=f"{SAMPLE_SCENES}/lights_point.blend", load_ui=False)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 96, 72
+    exported = export_scene(bpy.context.evaluated_depsgraph_get())
+    stages, written = [], []
+    state = {"cancel": False}
+
+    def progress(fraction, stage):
+        stages.append(stage)
+        if stage.startswith("Shading tile 3 "):
+            state["cancel"] = True
+
+    old = pipeline.TILE_SAMPLES
+    pipeline.TILE_SAMPLES = 80 * 80
+    try:
+        result = run_in_gpu_context(pipeline.render_frame, exported, preset("default"),
+                                    pipeline.RenderSettings(96, 72), lambda: state["cancel"],
+                                    progress, None, lambda tile, passes: written.append(tile))
+    finally:
+        pipeline.TILE_SAMPLES = old
+    tiles = [s for s in stages if s.startswith("Shading tile")]
+    assert result is None
+    assert tiles[:3] == [f"Shading tile {i} of {tiles[0].split()[-1]}" for i in (1, 2, 3)]
+    assert int(tiles[0].split()[-1]) > 3 and len(written) == 2
