@@ -6,18 +6,55 @@ Trowbridge–Reitz (GGX) distribution D(h) = α² / (π ((n·h)² (α² − 1) +
 weight · F(v·h) · D · G2 / (4 cos v). Lobes sharper than α² ≤ 1e-7 are perfect mirrors, as in
 Cycles, and see only extended lights (direct.glsl). `lobe_fresnel` is each lobe's Fresnel by its
 mode and the render's Fresnel model.
+
+`ggx_cap_integral` is a lobe integrated over a spherical cap of the sky (a glossy cluster, the
+disc of a light): ∫_cap D G2 / (4 cos v) dl, without Fresnel. With h the half vector,
+dl = 4 (v·h) dh turns it into ∫ D(h) (n·h) · B(h) dh with B = G2 (v·h) / ((n·v)(n·h)), and
+ - the GGX mass P = ∫_region D(h)(n·h) dh of the half vectors that reflect v into the cap is
+   exact up to a polygon: GGX is the cosine distribution stretched by α in slope space (Walter
+   et al. 2007; the linear-transform view of Heitz et al. 2016), and a stretch maps great circles
+   to great circles, so the cap's polygon (CAP_VERTICES, area-preserving, clipped at the
+   horizon, each edge cut in CAP_SUBDIVISIONS so its image stays close to a great circle),
+   mapped to half vectors and stretched to (h_t/α, h_b/α, h_n), has P = its projected solid
+   angle / π (Lambert's formula);
+ - B, which varies slowly, is its mean over the lobe's mass in the cap, estimated from two
+   sets of points: LOBE_SAMPLES fixed samples of the lobe itself (Hammersley half vectors drawn
+   from D(h)(n·h), the same for every cap of a shaded point, so a cap holding much of the lobe
+   gets the lobe's own mean), and, counting as POINTS_WEIGHT of them, the lobe-weighted mean
+   over a few points of the cap: the point nearest the reflected direction, the centre, the
+   point nearest the normal (so a cap mostly below the horizon still has one above it), and
+   CAP_RING points at CAP_RING_RADIUS·σ (what a cap too small to hold any sample relies on).
+A lobe narrower than the cap is thus integrated over it, not point-sampled: its whole mass
+counts where the cap holds it. 'point' integration (the comparison) evaluates the lobe at the
+cap's centre times the cap's irradiance (exact for a cap much smaller than the lobe).
 """
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
 from ..scene import FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82, FRESNEL_NONE
 from . import fresnel
+from .cubemap import orthonormal_basis
 
 # Cycles treats a GGX lobe this sharp as a perfect mirror (bsdf_microfacet: α² ≤ 1e-7).
 SINGULAR_ALPHA = 3.2e-4
 # Rougher lobes are evaluated with at least this α, so D and G stay finite in float32.
 MIN_ALPHA = 1e-3
+# A spherical cap as the lobe integral sees it (ggx_cap_integral).
+CAP_VERTICES = 8
+CAP_SUBDIVISIONS = 3
+CAP_RING = 6
+CAP_RING_RADIUS = 0.6
+CAP_INTEGRATIONS = ("lobe", "point")
+HORIZON_EPS = 1e-6
+LOBE_SAMPLES = 16
+POINTS_WEIGHT = 1.0
+# The directional albedo table (ggx_albedo): ALBEDO_SIZE² cells over (α, cos v), each integrated
+# over ALBEDO_GRID² midpoints of the lobe's samples.
+ALBEDO_SIZE = 32
+ALBEDO_GRID = 96
 
 
 def ggx_d(cos_h, alpha):
@@ -84,3 +121,222 @@ def lobe_fresnel(mode, param_a, param_b, cos_theta, model='exact', fit_params=No
         params = fresnel.fit(a, b) if fit_params is None else np.asarray(fit_params, np.float64)
         return fresnel.fitted(c, params)
     raise ValueError(f"unknown Fresnel model {model!r}")
+
+
+def _dot(a, b):
+    return np.sum(a * b, axis=-1)
+
+
+def _unit(a):
+    return a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-30)
+
+
+def ggx_bracket(alpha, n, v, l):
+    """B = G2 (v·h) / ((n·v)(n·h)) (...) for directions l (..., 3): the factor of the lobe
+    integral over half vectors; 0 where l or v is below the horizon."""
+    nl, nv = _dot(n, l), _dot(n, v)
+    h = _unit(v + l)
+    g2 = 1.0 / (1.0 + ggx_lambda(nv, alpha) + ggx_lambda(nl, alpha))
+    value = g2 * _dot(v, h) / (np.maximum(nv, 1e-4) * np.maximum(_dot(n, h), 1e-4))
+    return np.where((nl > 0.0) & (nv > 0.0), value, 0.0)
+
+
+def ggx_lobe_density(alpha, n, v, l):
+    """D(h) (n·h) / (4 v·h) (...): the density over l of the directions the lobe reflects v to."""
+    h = _unit(v + l)
+    d = ggx_d(np.clip(_dot(n, h), 0.0, None), alpha) * np.clip(_dot(n, h), 0.0, None)
+    return np.where(_dot(n, l) > 0.0, d / (4.0 * np.maximum(np.abs(_dot(v, h)), 1e-4)), 0.0)
+
+
+def cap_nearest(c, cos_s, sin_s, r):
+    """The point (..., 3) of a cap (centre c, angular radius σ) nearest the direction r."""
+    cos_rc = _dot(r, c)
+    side = r - c * cos_rc[..., None]
+    side_len = np.linalg.norm(side, axis=-1)
+    inside = cos_rc >= cos_s
+    edge = cos_s[..., None] * c + sin_s[..., None] * side / np.maximum(side_len, 1e-30)[..., None]
+    return np.where(inside[..., None], r, np.where((side_len > 1e-12)[..., None], edge, c))
+
+
+def cap_polygon(c, cos_s, sin_s):
+    """(..., CAP_VERTICES, 3) unit vertices of the polygon standing in for a cap: on a circle
+    about c whose tangent-plane radius is scaled so the polygon keeps the disc's area."""
+    k = CAP_VERTICES
+    scale = np.sqrt(2.0 * np.pi / (k * np.sin(2.0 * np.pi / k)))
+    norm = 1.0 / np.sqrt(np.maximum(cos_s * cos_s + scale * scale * sin_s * sin_s, 1e-30))
+    cos_sp, sin_sp = cos_s * norm, scale * sin_s * norm
+    u, w = orthonormal_basis(c)
+    phi = 2.0 * np.pi * np.arange(k) / k
+    ring = np.cos(phi)[:, None] * u[..., None, :] + np.sin(phi)[:, None] * w[..., None, :]
+    return cos_sp[..., None, None] * c[..., None, :] + sin_sp[..., None, None] * ring
+
+
+def _clip_horizon(poly, n, middle):
+    """A polygon (..., k, 3) clipped at the plane ⟂ n: (..., 3k, 3) slots and which hold a
+    vertex. Where the polygon leaves the upper side, the point `middle` (..., 3) of the horizon
+    follows the crossing, so the horizon edge that closes the clipped polygon runs through it in
+    two arcs of less than 180° each. Empty slots are filled with the vertex before them
+    (cyclically), so every edge between slots is an edge of the clipped polygon or has length 0."""
+    a = poly
+    b = np.roll(poly, -1, axis=-2)
+    # A vertex on the horizon up to rounding (a hemisphere's) counts as above it.
+    ha, hb = _dot(a, n[..., None, :]) + HORIZON_EPS, _dot(b, n[..., None, :]) + HORIZON_EPS
+    keep = ha >= 0.0
+    cross = keep != (hb >= 0.0)
+    t = (ha / np.where(cross, ha - hb, 1.0))[..., None]
+    crossing = a + (b - a) * t
+    mid = np.broadcast_to(middle[..., None, :], a.shape)
+    k = poly.shape[-2]
+    slots = np.stack([a, crossing, mid], axis=-2).reshape(poly.shape[:-2] + (3 * k, 3))
+    valid = np.stack([keep, cross, cross & keep], axis=-1).reshape(poly.shape[:-2] + (3 * k,))
+    index = np.where(valid, np.arange(valid.shape[-1]), -1)
+    filled = np.maximum.accumulate(index, axis=-1)
+    filled = np.maximum(np.where(filled < 0, filled[..., -1:], filled), 0)
+    return np.take_along_axis(slots, filled[..., None], axis=-2), valid
+
+
+def horizon_middle(n, c):
+    """The point of the horizon of n nearest the direction c (any horizon point if c = ±n)."""
+    m = c - n * _dot(c, n)[..., None]
+    t, _ = orthonormal_basis(n)
+    return np.where((np.linalg.norm(m, axis=-1) > 1e-9)[..., None], _unit(m), t)
+
+
+def ggx_cap_mass(alpha, n, v, c, cos_s, sin_s):
+    """P (...): the GGX mass of the half vectors reflecting v into the cap, n·l > 0 (module
+    docstring)."""
+    slots, valid = _clip_horizon(cap_polygon(c, cos_s, sin_s), n, horizon_middle(n, c))
+    a = slots
+    b = np.roll(slots, -1, axis=-2)
+    f = (np.arange(CAP_SUBDIVISIONS) / CAP_SUBDIVISIONS)[:, None]
+    pts = _unit(a[..., :, None, :] * (1.0 - f) + b[..., :, None, :] * f)
+    pts = pts.reshape(slots.shape[:-2] + (-1, 3))
+    h = _unit(v[..., None, :] + pts)
+    t, bt = orthonormal_basis(n)
+    al = np.asarray(alpha, np.float64)[..., None]
+    stretched = _unit(np.stack([_dot(h, t[..., None, :]) / al, _dot(h, bt[..., None, :]) / al,
+                                _dot(h, n[..., None, :])], axis=-1))
+    p, q = stretched, np.roll(stretched, -1, axis=-2)
+    cr = np.cross(p, q)
+    s = np.linalg.norm(cr, axis=-1)
+    theta = np.arctan2(s, _dot(p, q))
+    e = np.where(s > 1e-12, theta * cr[..., 2] / np.maximum(s, 1e-30), 0.0).sum(axis=-1)
+    mass = np.abs(0.5 * e) / np.pi
+    return np.where(valid[..., 0::3].any(axis=-1), np.clip(mass, 0.0, 1.0), 0.0)
+
+
+def hammersley(count: int) -> np.ndarray:
+    """(count, 2) Hammersley points ((i + ½)/N, the radical inverse of i in base 2)."""
+    i = np.arange(count, dtype=np.uint32)
+    r = i.copy()
+    r = ((r << 16) | (r >> 16)) & 0xFFFFFFFF
+    r = ((r & 0x55555555) << 1) | ((r & 0xAAAAAAAA) >> 1)
+    r = ((r & 0x33333333) << 2) | ((r & 0xCCCCCCCC) >> 2)
+    r = ((r & 0x0F0F0F0F) << 4) | ((r & 0xF0F0F0F0) >> 4)
+    r = ((r & 0x00FF00FF) << 8) | ((r & 0xFF00FF00) >> 8)
+    return np.stack([(i + 0.5) / count, r.astype(np.float64) * 2.3283064365386963e-10], axis=-1)
+
+
+def ggx_sample_half(alpha, xi):
+    """Half vectors (..., 3) in the normal's frame (z = n) drawn from D(h)(n·h) at points xi
+    (..., 2) of the unit square."""
+    a2 = np.asarray(alpha, np.float64) ** 2
+    x1, x2 = xi[..., 0], xi[..., 1]
+    cos_h = np.sqrt((1.0 - x1) / (1.0 + (a2 - 1.0) * x1))
+    sin_h = np.sqrt(np.maximum(1.0 - cos_h * cos_h, 0.0))
+    phi = 2.0 * np.pi * x2
+    return np.stack([sin_h * np.cos(phi), sin_h * np.sin(phi), cos_h], axis=-1)
+
+
+def lobe_samples(alpha, n, v):
+    """The lobe's LOBE_SAMPLES fixed samples at a shaded point: directions l (..., M, 3) and
+    their B (..., M), 0 below the horizon."""
+    n, v = np.asarray(n, np.float64), np.asarray(v, np.float64)
+    t, b = orthonormal_basis(n)
+    h_local = ggx_sample_half(np.asarray(alpha, np.float64)[..., None], hammersley(LOBE_SAMPLES))
+    h = (t[..., None, :] * h_local[..., 0:1] + b[..., None, :] * h_local[..., 1:2]
+         + n[..., None, :] * h_local[..., 2:3])
+    l = 2.0 * _dot(v[..., None, :], h)[..., None] * h - v[..., None, :]
+    return l, ggx_bracket(np.asarray(alpha, np.float64)[..., None], n[..., None, :], v[..., None, :], l)
+
+
+@functools.lru_cache(maxsize=None)
+def albedo_table() -> np.ndarray:
+    """(ALBEDO_SIZE, ALBEDO_SIZE) float32: the GGX lobe's directional albedo without Fresnel,
+    ∫ D G2 / (4 n·v) dl over the upper hemisphere, at α = i/(N − 1) (rows, at least MIN_ALPHA)
+    and cos v = (j + ½)/N (columns): the mean of B over half vectors drawn from D(h)(n·h) at a grid of midpoints
+    (below the horizon B is 0). The shaders read it as a texture (ggx_albedo_lut)."""
+    size, grid = ALBEDO_SIZE, ALBEDO_GRID
+    centres = (np.arange(size) + 0.5) / size
+    alphas = np.arange(size) / (size - 1.0)
+    g = (np.arange(grid) + 0.5) / grid
+    xi = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    n = np.array([0.0, 0.0, 1.0])
+    v = np.stack([np.sqrt(1.0 - centres ** 2), np.zeros(size), centres], axis=-1)[:, None, :]
+    table = np.zeros((size, size))
+    for i, alpha in enumerate(np.maximum(alphas, MIN_ALPHA)):
+        h = ggx_sample_half(alpha, xi)[None]
+        l = 2.0 * _dot(h, v)[..., None] * h - v
+        table[i] = ggx_bracket(alpha, n, v, l).mean(axis=-1)
+    return table.astype(np.float32)
+
+
+def ggx_albedo(alpha, cos_v):
+    """The directional albedo without Fresnel (...): albedo_table read bilinearly, clamped to
+    its rows and cell centres (twin of ggx_albedo in caps.glsl)."""
+    table = albedo_table().astype(np.float64)
+    size = table.shape[0]
+    a = np.clip(np.asarray(alpha, np.float64) * (size - 1.0), 0.0, size - 1.0)
+    m = np.clip(np.asarray(cos_v, np.float64) * size - 0.5, 0.0, size - 1.0)
+    a0, m0 = np.minimum(np.floor(a).astype(int), size - 2), np.minimum(np.floor(m).astype(int), size - 2)
+    fa, fm = a - a0, m - m0
+    top = table[a0, m0] * (1 - fm) + table[a0, m0 + 1] * fm
+    bottom = table[a0 + 1, m0] * (1 - fm) + table[a0 + 1, m0 + 1] * fm
+    return top * (1 - fa) + bottom * fa
+
+
+def ggx_cap_integral(alpha, n, v, c, sin2_s, integration="lobe", samples=None):
+    """∫_cap D G2 / (4 n·v) dl (...) of a GGX lobe over caps (centre c (..., 3), sin²σ (...),
+    σ ≤ 90°), without Fresnel, and the direction (..., 3) to take the Fresnel at (module
+    docstring). integration 'lobe' or 'point'. samples: lobe_samples(alpha, n, v) if already
+    made (they depend on the shaded point only, not on the cap)."""
+    n, v, c = (np.asarray(a, np.float64) for a in (n, v, c))
+    alpha = np.asarray(alpha, np.float64)
+    s2 = np.clip(np.asarray(sin2_s, np.float64), 0.0, 1.0)
+    sin_s, cos_s = np.sqrt(s2), np.sqrt(1.0 - s2)
+    shape = np.broadcast_shapes(n.shape, v.shape, c.shape, s2.shape + (3,), alpha.shape + (3,))
+    n, v, c = (np.broadcast_to(a, shape) for a in (n, v, c))
+    sin_s, cos_s = (np.broadcast_to(a, shape[:-1]) for a in (sin_s, cos_s))
+    alpha = np.broadcast_to(alpha, shape[:-1])
+    r = 2.0 * _dot(n, v)[..., None] * n - v
+    if integration == "point":
+        from .lights import cap_irradiance
+        nc = _dot(n, c)
+        # density × B = D G2 / (4 n·v): the lobe at the centre, per unit of cos(l).
+        value = ggx_lobe_density(alpha, n, v, c) * ggx_bracket(alpha, n, v, c)
+        return value / np.maximum(nc, 1e-4) * cap_irradiance(nc, s2), c
+    if integration != "lobe":
+        raise ValueError(f"unknown cap integration {integration!r}; choose one of {', '.join(CAP_INTEGRATIONS)}")
+    rep = cap_nearest(c, cos_s, sin_s, r)
+    u, w = orthonormal_basis(c)
+    ring_angle = CAP_RING_RADIUS * np.arctan2(sin_s, cos_s)
+    points = [rep, c, cap_nearest(c, cos_s, sin_s, n)]
+    for i in range(CAP_RING):
+        phi = 2.0 * np.pi * i / CAP_RING
+        points.append(np.cos(ring_angle)[..., None] * c + np.sin(ring_angle)[..., None]
+                      * (np.cos(phi) * u + np.sin(phi) * w))
+    pts = np.stack(points, axis=-2)
+    nb, vb = n[..., None, :], v[..., None, :]
+    weight = ggx_lobe_density(alpha[..., None], nb, vb, pts)
+    bracket = ggx_bracket(alpha[..., None], nb, vb, pts)
+    total = weight.sum(axis=-1)
+    near = np.where(total > 0.0, (weight * bracket).sum(axis=-1) / np.maximum(total, 1e-300), 0.0)
+    l, b = samples if samples is not None else lobe_samples(alpha, n, v)
+    l, b = np.broadcast_to(l, shape[:-1] + l.shape[-2:]), np.broadcast_to(b, shape[:-1] + b.shape[-1:])
+    inside = (_dot(l, c[..., None, :]) >= cos_s[..., None]) & (b > 0.0)
+    held = inside.sum(axis=-1)
+    weight_near = np.where(total > 0.0, POINTS_WEIGHT, 0.0)
+    mean = np.where(held + weight_near > 0.0,
+                    (np.where(inside, b, 0.0).sum(axis=-1) + weight_near * near)
+                    / np.maximum(held + weight_near, 1e-30), 0.0)
+    return ggx_cap_mass(alpha, n, v, c, cos_s, sin_s) * mean, rep

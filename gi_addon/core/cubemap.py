@@ -54,3 +54,16 @@ def oct_decode(p: np.ndarray) -> np.ndarray:
     xy = np.where(z < 0.0, (1.0 - np.abs(p[..., ::-1])) * sign, p)
     d = np.concatenate([xy, z], axis=-1)
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def orthonormal_basis(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (..., 3) orthogonal to unit w (..., 3) and each other (Duff et al. 2017,
+    "Building an orthonormal basis, revisited"; twin of common.glsl)."""
+    w = np.asarray(w, np.float64)
+    x, y, z = w[..., 0], w[..., 1], w[..., 2]
+    s = np.where(z >= 0.0, 1.0, -1.0)
+    a = -1.0 / (s + z)
+    c = x * y * a
+    t = np.stack([1.0 + s * x * x * a, s * c, -s * x], axis=-1)
+    b = np.stack([c, s + y * y * a, -y], axis=-1)
+    return t, b
