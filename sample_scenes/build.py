@@ -411,6 +411,44 @@ def build_world_hdri() -> bpy.types.Scene:
     return configure_render(scene, max_bounces=8)
 
 
+def build_rough_metals(world_lit: bool = False) -> bpy.types.Scene:
+    """Rough metals near coloured walls (method III): a copper sphere of roughness 0.2 beside a
+    red wall, a silver Suzanne of roughness 0.4 before a blue back wall, a gold box of roughness
+    0.7 beside a green wall, in a 2.4 m room with a white floor and an open front.
+
+    Lit by a rectangular area light from the left and above, tilted towards the objects, under
+    a white ceiling and a black world. The world-lit variant (rough_metals_hdri) has no ceiling
+    and no area light: the city HDRI, rotated 40 degrees, lights the room from above, so the
+    metals show sky, walls and floor at once.
+    """
+    scene = reset()
+    scene.name = "rough_metals_hdri" if world_lit else "rough_metals"
+    walls = {"Floor": diffuse_material("White", WHITE), "Ceiling": diffuse_material("Ceiling", WHITE),
+             "BackWall": diffuse_material("Blue", (0.1, 0.18, 0.6)),
+             "LeftWall": diffuse_material("Red", RED), "RightWall": diffuse_material("Green", GREEN)}
+    rooms = add_room(2.4, 2.4, 2.0, walls, open_front=True)
+    add_sphere("CopperSphere", 0.33, conductor_material("CopperRough02", "copper", 0.2),
+               (-0.72, 0.05, 0.33), pass_index=1)
+    add_suzanne("SilverSuzanne", 0.36, conductor_material("SilverRough04", "silver", 0.4),
+                (0.05, 0.75, 0.42), rotation=(math.radians(-15), 0, math.radians(20)), pass_index=2)
+    add_box("GoldBox", (0.45, 0.45, 0.6), conductor_material("GoldRough07", "gold", 0.7),
+            (0.78, -0.05, 0.3), rotation=(0, 0, math.radians(-30)), pass_index=3)
+    if world_lit:
+        bpy.data.objects.remove(rooms.pop("Ceiling"))
+        set_world_hdri(HDRI_PATH, HDRI_ROTATION_Z, strength=1.0)
+        add_camera((0.0, -3.6, 2.1), (0.0, 0.2, 0.45), lens=32.0)
+    else:
+        add_light("AreaLight", "AREA", 90.0, (-0.7, -0.5, 1.7), target=(0.2, 0.4, 0.2),
+                  shape="RECTANGLE", size=0.6, size_y=0.35)
+        set_world_color((0.0, 0.0, 0.0))
+        add_camera((0.0, -3.6, 1.4), (0.0, 0.2, 0.45), lens=32.0)
+    return configure_render(scene, max_bounces=8)
+
+
+def build_rough_metals_hdri() -> bpy.types.Scene:
+    return build_rough_metals(world_lit=True)
+
+
 # Light test scenes: one light of each kind over the same floor, wall and shadow-casting box.
 # Energies (W, or W/m² for the sun) give lit floor and wall values of about 0.1–0.8.
 LIGHT_KINDS = {
@@ -506,7 +544,7 @@ def _register_variants():
 _register_variants()
 
 SCENES = ["cornell_metals", "metal_sun_sky", "diffuse_room", "mirror_box", "mirror_box_open",
-          "world_hdri"] + \
+          "world_hdri", "rough_metals", "rough_metals_hdri"] + \
          ["lights_" + k for k in LIGHT_KINDS] + ["camera_" + k for k in CAMERA_KINDS]
 
 

@@ -33,10 +33,16 @@ EXPECTED_OBJECTS = {
                         "Camera"},
     "world_hdri": {"Floor", "SilverSphere", "GoldSphere", "PlasticBox", "Suzanne", "PointLight",
                    "Camera"},
+    "rough_metals": {"Floor", "Ceiling", "BackWall", "LeftWall", "RightWall", "CopperSphere",
+                     "SilverSuzanne", "GoldBox", "AreaLight", "Camera"},
+    "rough_metals_hdri": {"Floor", "BackWall", "LeftWall", "RightWall", "CopperSphere",
+                          "SilverSuzanne", "GoldBox", "Camera"},
     **{"lights_" + k: LIGHT_SCENE_OBJECTS for k in build.LIGHT_KINDS},
     **{"camera_" + k: CAMERA_SCENE_OBJECTS for k in build.CAMERA_KINDS},
 }
-METAL_COUNT = {"cornell_metals": 3, "metal_sun_sky": 3, "world_hdri": 2}
+METAL_COUNT = {"cornell_metals": 3, "metal_sun_sky": 3, "world_hdri": 2, "rough_metals": 3,
+               "rough_metals_hdri": 3}
+WORLD_LIT = {"rough_metals_hdri"}   # lit by the HDRI alone
 METAL_SCENES = tuple(METAL_COUNT)
 EXPECTED_LIGHT = {   # scene -> (light type, shape or None)
     "lights_point": ("POINT", None), "lights_point_sized": ("POINT", None),
@@ -67,7 +73,7 @@ def _triangles(obj):
 
 def test_every_scene_has_a_builder_and_expected_contents():
     assert set(build.SCENES) == set(EXPECTED_OBJECTS)
-    assert len(build.SCENES) == 18
+    assert len(build.SCENES) == 20
 
 
 @pytest.mark.parametrize("name", build.SCENES)
@@ -85,7 +91,10 @@ def test_built_scene_has_expected_objects_camera_and_render_settings(name):
     assert (scene.render.resolution_x, scene.render.resolution_y) == expected_size
     assert sum(_triangles(o) for o in scene.objects if o.type == "MESH") <= 5000
     lights = [o for o in scene.objects if o.type == "LIGHT"]
-    assert len(lights) == 1 and lights[0].data.energy > 0
+    if name in WORLD_LIT:
+        assert not lights and scene.world.node_tree.nodes.get("Environment Texture") is not None
+    else:
+        assert len(lights) == 1 and lights[0].data.energy > 0
 
 
 @pytest.mark.parametrize("name", METAL_SCENES)
@@ -105,8 +114,12 @@ def test_metals_are_physical_conductors_with_distinct_pass_indices(name):
         nk = tuple(node.inputs["IOR"].default_value) + tuple(node.inputs["Extinction"].default_value)
         assert tuple(round(v, 3) for v in nk) in known_nk
         roughness.append(node.inputs["Roughness"].default_value)
-    assert min(roughness) <= 0.05
-    assert any(0.3 <= r <= 0.5 for r in roughness)
+    if name.startswith("rough_metals"):
+        # The glossy scenes: the roughnesses 0.2, 0.4 and 0.7.
+        assert sorted(round(r, 3) for r in roughness) == [0.2, 0.4, 0.7]
+    else:
+        assert min(roughness) <= 0.05
+        assert any(0.3 <= r <= 0.5 for r in roughness)
 
 
 def test_cornell_box_is_open_towards_the_camera_with_red_left_and_green_right():
