@@ -82,7 +82,7 @@ def unwritable(target: Path) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .core.quality import PRESETS, FRESNEL_MODELS, REFLECTION_METHODS
+    from .core.quality import GLOSSY_METHODS, PRESETS, FRESNEL_MODELS, REFLECTION_METHODS
     parser = argparse.ArgumentParser(prog="python -m gi_addon", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a .blend file")
@@ -96,6 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--fresnel", choices=FRESNEL_MODELS, default=None, help="metal Fresnel model")
     r.add_argument("--mirror-search", choices=REFLECTION_METHODS, default=None,
                    help="how mirrors search their distance cube maps")
+    r.add_argument("--glossy", choices=GLOSSY_METHODS, default=None,
+                   help="how rough glossy lobes see their surroundings (default: clusters)")
     return parser
 
 
@@ -142,6 +144,8 @@ def render(args) -> int:
         scene.gi_addon.fresnel_model = args.fresnel
     if args.mirror_search:
         scene.gi_addon.reflection_method = args.mirror_search
+    if args.glossy:
+        scene.gi_addon.glossy_method = args.glossy
     if args.resolution is not None:
         scene.render.resolution_percentage = args.resolution
     for layer in scene.view_layers:

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .core.planner import capture_key, plan_captures, world_light_share, world_shadow_samples
+from .core.planner import (capture_key, capture_plan, plan_captures, world_light_share,
+                           world_shadow_samples)
 from .core.quality import Quality
 from .gpu.resources import MAX_TEXTURE_SIZE
 from .render_passes import BACKGROUND_DEPTH  # noqa: F401  (re-exported for callers of the frame)
@@ -21,7 +22,10 @@ from .scene import Scene
 
 # What a frame holds, in bytes, measured on Mesa llvmpipe (GPU memory is host memory there) by
 # tests/memory_probe.py on scenes where each term dominates (tests/test_real_scenes.py):
-BYTES_PER_SAMPLE = 20 * 16       # a shaded sample: 4 G-buffer, 15 shading, 1 visibility RGBA32F
+BYTES_PER_SAMPLE = 21 * 16       # a shaded sample: 4 G-buffer, 16 shading, 1 visibility RGBA32F
+BYTES_PER_CLUSTER_SAMPLE = 3 * 16  # and its cluster sums, in views of clustered objects
+BYTES_PER_CAPTURE_TEXEL = 32     # a capture's atlas and ids (RGBA32F each)
+BYTES_PER_LEVEL_TEXEL = 64       # its box pyramid and GGX levels (two RGBA32F texels per texel)
 BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render result (33 floats)
 BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
@@ -67,17 +71,19 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
     q = quality
     pixels = settings.width * settings.height
     tile = min(pixels * q.supersampling ** 2, TILE_SAMPLES)
-    parts = {"camera tile": tile * BYTES_PER_SAMPLE, "film and result": pixels * BYTES_PER_PIXEL}
+    clustered = targets is not None and any(t.clusters for t in targets)
+    parts = {"camera tile": tile * (BYTES_PER_SAMPLE + (BYTES_PER_CLUSTER_SAMPLE if clustered else 0)),
+             "film and result": pixels * BYTES_PER_PIXEL}
     if scene is not None:
         from .core import lights as lightmath
         emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
     else:
         emitters = None
     parts["shadow maps"] = shadow_map_bytes(q, emitters, scene, captures=targets is None or bool(targets))
-    capture_count = 0 if targets is None else len(targets)
-    faces = 6 * q.cube_resolution ** 2
-    parts["captures"] = (capture_count * faces * (BYTES_PER_SAMPLE + 32)
-                         if q.reflection_bounces else 0)
+    per_texel = BYTES_PER_SAMPLE + BYTES_PER_CAPTURE_TEXEL
+    parts["captures"] = (sum(6 * t.resolution ** 2 * (per_texel + (BYTES_PER_CLUSTER_SAMPLE if t.clusters else 0)
+                                                      + (BYTES_PER_LEVEL_TEXEL if t.levels else 0))
+                             for t in (targets or ())) if q.reflection_bounces else 0)
     if scene is not None:
         parts["geometry"] = scene.triangle_count * BYTES_PER_TRIANGLE
         parts["images"] = sum(img.pixels.shape[0] * img.pixels.shape[1] for img in scene.images) \
@@ -209,7 +215,9 @@ def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
             "world_share": round(world_light_share(scene), 4) if world_light else 0.0,
             "world_shadow_maps": world_shadow_samples(scene, quality),
             "reflections": [{"object": t.name, "reference_point": list(t.origin),
-                             "resolution": t.resolution} for t in targets],
+                             "resolution": t.resolution, "reasons": list(t.reasons),
+                             "clusters": t.clusters} for t in targets],
+            "no_reflections": capture_plan(scene, quality)[1],
             "capture_shadows": {"light_samples": quality.capture_light_samples or quality.light_samples,
                                 "world_samples": quality.capture_world_samples or quality.world_samples},
             "memory": memory_parts(RenderSettings(scene.camera.width, scene.camera.height)
@@ -310,7 +318,7 @@ def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dic
         for t in targets:
             if k == 0:
                 current[t.object_index], states[t.object_index] = renderer.capture(
-                    t.object_index, np.array(t.origin), t.resolution)
+                    t.object_index, np.array(t.origin), t.resolution, t.clusters, t.levels)
             else:
                 current[t.object_index] = renderer.recapture(states[t.object_index])
             if test_break():

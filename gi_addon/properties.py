@@ -25,6 +25,27 @@ _REFLECTION_ITEMS = [
 ]
 
 
+_GLOSSY_ITEMS = [
+    ('clusters', "Clusters", "Localized clusters of the object's cube map as small area lights (method III)"),
+    ('world', "World Only", "Rough lobes see only the world (no cube map for them)"),
+    ('prefiltered', "Prefiltered", "The cube map filtered for the lobe, as if infinitely far (classic probes)"),
+    ('parallax', "Parallax Box", "The filtered cube map, its direction corrected against the room's box"),
+    ('monte_carlo', "Monte Carlo", "Reference: many lobe samples a pixel, each found in the cube map (slow)"),
+]
+_CLUSTERING_ITEMS = [
+    ('uniform', "Uniform", "m × m clusters a cube face"),
+    ('adaptive', "Adaptive", "Median cut of the cube map's light (more clusters where it is bright)"),
+]
+_SOLID_ANGLE_ITEMS = [
+    ('disc', "Disc", "Solid angle of a disc facing the point: bounded however close"),
+    ('point', "Point", "Solid angle × distance² / distance from the point²"),
+]
+_INTEGRATION_ITEMS = [
+    ('lobe', "Lobe", "The lobe integrated over each cluster's disc"),
+    ('point', "Point", "The lobe sampled at each cluster's centre"),
+]
+
+
 class GIAddonSceneSettings(bpy.types.PropertyGroup):
     preset: EnumProperty(name="Quality", items=_PRESET_ITEMS, default='DEFAULT',
                          description="Named quality preset; Custom uses the settings below")
@@ -57,12 +78,40 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
     mirror_roughness: FloatProperty(name="Mirror Roughness", default=q.Quality.mirror_roughness,
                                     min=0.0, max=1.0,
                                     description="Lobes up to this roughness reflect their object's cube map")
+    glossy_method: EnumProperty(name="Glossy Method", items=_GLOSSY_ITEMS, default=q.Quality.glossy_method,
+                                description="How lobes rougher than Mirror Roughness see their surroundings")
+    clusters: IntProperty(name="Clusters", default=q.Quality.clusters, min=1, max=4096,
+                          description="Clusters a cube map (6, 24, 96, 384 or 1536 for Uniform)")
+    clustering: EnumProperty(name="Clustering", items=_CLUSTERING_ITEMS, default=q.Quality.clustering)
+    cluster_solid_angle: EnumProperty(name="Solid Angle", items=_SOLID_ANGLE_ITEMS,
+                                      default=q.Quality.cluster_solid_angle,
+                                      description="How a cluster's solid angle is localized to the shaded point")
+    cluster_localized: BoolProperty(name="Localized", default=q.Quality.cluster_localized,
+                                    description="Clusters at their stored distances (off: infinitely far)")
+    cluster_oriented: BoolProperty(name="Oriented", default=q.Quality.cluster_oriented,
+                                   description="A cluster's surface seen at its angle, not facing the point")
+    clusters_from_roughness: BoolProperty(name="More for Narrow Lobes", default=q.Quality.clusters_from_roughness,
+                                          description="Give captures whose lobes are narrow more clusters than the count above, so a cluster spans a few lobe widths")
+    cluster_normalized: BoolProperty(name="Normalized", default=q.Quality.cluster_normalized,
+                                     description="Rescale the clusters' light so that overlapping caps or gaps between them neither add nor lose light")
+    cluster_integration: EnumProperty(name="Integration", items=_INTEGRATION_ITEMS,
+                                      default=q.Quality.cluster_integration)
+    cluster_diffuse: BoolProperty(name="Diffuse from Clusters", default=q.Quality.cluster_diffuse,
+                                  description="Captured objects' diffuse lobes take the clusters' light too")
+    glossy_cube_resolution: IntProperty(name="Glossy Cube Resolution", default=q.Quality.glossy_cube_resolution,
+                                        min=8, max=2048,
+                                        description="Texels per side of a cube-map face made for glossy lobes only")
+    glossy_blend_roughness: FloatProperty(name="Blend Roughness", default=q.Quality.glossy_blend_roughness,
+                                          min=0.0, max=1.0,
+                                          description="From Mirror Roughness up to this, the mirror search hands over to the clusters")
 
     def quality(self) -> q.Quality:
-        """The preset, or the settings below for Custom; Fresnel and mirror search apply to all."""
+        """The preset, or the settings below for Custom; Fresnel, mirror search and glossy method
+        apply to all."""
         if self.preset != 'CUSTOM':
             return q.preset(self.preset.lower()).with_(fresnel_model=self.fresnel_model,
-                                                       reflection_method=self.reflection_method)
+                                                       reflection_method=self.reflection_method,
+                                                       glossy_method=self.glossy_method)
         return q.Quality(supersampling=self.supersampling, shadow_resolution=self.shadow_resolution,
                          light_samples=self.light_samples, sun_samples=self.sun_samples,
                          world_samples=self.world_samples, shadows=self.shadows,
@@ -72,7 +121,17 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                          cube_resolution_from_screen=self.cube_resolution_from_screen,
                          reflection_method=self.reflection_method,
                          search_steps=self.search_steps, secant_steps=self.secant_steps,
-                         mirror_roughness=self.mirror_roughness)
+                         mirror_roughness=self.mirror_roughness, glossy_method=self.glossy_method,
+                         clusters=self.clusters, clustering=self.clustering,
+                         cluster_solid_angle=self.cluster_solid_angle,
+                         cluster_localized=self.cluster_localized,
+                         cluster_oriented=self.cluster_oriented,
+                         cluster_normalized=self.cluster_normalized,
+                         clusters_from_roughness=self.clusters_from_roughness,
+                         cluster_integration=self.cluster_integration,
+                         cluster_diffuse=self.cluster_diffuse,
+                         glossy_cube_resolution=self.glossy_cube_resolution,
+                         glossy_blend_roughness=self.glossy_blend_roughness)
 
 
 class GIAddonObjectSettings(bpy.types.PropertyGroup):

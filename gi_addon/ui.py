@@ -69,6 +69,13 @@ class GI_PT_quality(_EnginePanel, bpy.types.Panel):
         for name in ("reflection_bounces", "cube_resolution", "cube_resolution_from_screen",
                      "search_steps", "secant_steps", "mirror_roughness"):
             col.prop(settings, name)
+        layout.prop(settings, "glossy_method")
+        col = layout.column(heading="Glossy")
+        col.enabled = settings.preset == 'CUSTOM' and settings.glossy_method != 'world'
+        for name in ("glossy_cube_resolution", "glossy_blend_roughness", "clusters", "clustering",
+                     "clusters_from_roughness", "cluster_solid_angle", "cluster_localized", "cluster_oriented", "cluster_normalized",
+                     "cluster_integration", "cluster_diffuse"):
+            col.prop(settings, name)
 
 
 class GI_PT_object(_EnginePanel, bpy.types.Panel):

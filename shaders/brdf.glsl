@@ -43,6 +43,23 @@ float ggx_d(float cos_h, float alpha)
   return a2 / (PI * d * d);
 }
 
+/* Hammersley point i of count: ((i + 1/2) / count, the radical inverse of i in base 2). */
+vec2 hammersley(int i, int count)
+{
+  return vec2((float(i) + 0.5) / float(count), float(bitfieldReverse(uint(i))) * 2.3283064365386963e-10);
+}
+
+/* A half vector in the normal's frame (z = n) drawn from D(h)(n.h) at the point xi of the
+ * unit square. */
+vec3 ggx_sample_half(float alpha, vec2 xi)
+{
+  float a2 = alpha * alpha;
+  float cos_h = sqrt((1.0 - xi.x) / (1.0 + (a2 - 1.0) * xi.x));
+  float sin_h = sqrt(max(1.0 - cos_h * cos_h, 0.0));
+  float phi = 2.0 * PI * xi.y;
+  return vec3(sin_h * cos(phi), sin_h * sin(phi), cos_h);
+}
+
 /* Smith Λ for GGX. */
 float ggx_lambda(float cos_theta, float alpha)
 {

@@ -38,6 +38,36 @@ ivec2 cube_atlas_texel(vec3 d, int size)
   return ivec2(face * size + t.x, t.y);
 }
 
+/* Unit direction through face coordinates uv in [0, 1]^2 of a face (cube_face_uv inverted). */
+vec3 cube_face_direction(int face, vec2 uv)
+{
+  float s = 2.0 * uv.x - 1.0, t = 2.0 * uv.y - 1.0;
+  vec3 d;
+  if (face == 0) { d = vec3(1.0, -t, -s); }
+  else if (face == 1) { d = vec3(-1.0, -t, s); }
+  else if (face == 2) { d = vec3(s, 1.0, t); }
+  else if (face == 3) { d = vec3(s, -1.0, -t); }
+  else if (face == 4) { d = vec3(s, -t, 1.0); }
+  else { d = vec3(-s, -t, -1.0); }
+  return normalize(d);
+}
+
+/* Exact solid angle of texel (i, j) of a face of `size` texels a side: the corner integral
+ * atan(xy / sqrt(x^2 + y^2 + 1)) over the texel's square on the unit cube. */
+float cube_corner_angle(float x, float y)
+{
+  return atan(x * y, sqrt(x * x + y * y + 1.0));
+}
+
+float cube_texel_solid_angle(ivec2 texel, int size)
+{
+  float step = 2.0 / float(size);
+  vec2 lo = vec2(texel) * step - 1.0;
+  vec2 hi = lo + step;
+  return cube_corner_angle(hi.x, hi.y) - cube_corner_angle(lo.x, hi.y) -
+         cube_corner_angle(hi.x, lo.y) + cube_corner_angle(lo.x, lo.y);
+}
+
 /* Two unit vectors orthogonal to unit w (Duff et al. 2017). */
 void orthonormal_basis(vec3 w, out vec3 t, out vec3 b)
 {

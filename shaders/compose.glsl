@@ -2,7 +2,8 @@
  * Cycles composes its passes (twin: gi_addon/core/reflections.py shaded_radiance):
  *   combined = (DiffDir + DiffInd) · DiffCol + GlossDir + GlossInd + Emission + Environment
  * (the glossy buffers already hold their colour; what the mirror pass found adds to them, the
- * sky to Glossy Direct, surfaces to Glossy Indirect). Diffuse light is kept multiplied by the
+ * sky to Glossy Direct, surfaces to Glossy Indirect; the clusters' diffuse light adds to Diffuse
+ * Indirect). Diffuse light is kept multiplied by the
  * diffuse colour, so after filtering, Diffuse Direct = filtered(light · colour) / filtered(colour)
  * as in Cycles, and zero where no diffuse closure is. pass_params.transparent: Film > Transparent,
  * alpha = coverage and no world in Combined. */
@@ -12,7 +13,7 @@ void main()
   bool covered = texelFetch(g_normal, p, 0).w > 0.5;
   vec3 color = texelFetch(shaded_diffuse_color, p, 0).rgb;
   vec3 direct = texelFetch(shaded_diffuse_direct, p, 0).rgb * color;
-  vec3 indirect = texelFetch(shaded_diffuse_indirect, p, 0).rgb * color;
+  vec3 indirect = (texelFetch(shaded_diffuse_indirect, p, 0).rgb + texelFetch(shaded_capture_diffuse, p, 0).rgb) * color;
   vec3 glossy_direct = texelFetch(shaded_glossy_direct, p, 0).rgb + texelFetch(shaded_mirror_direct, p, 0).rgb;
   vec3 glossy_indirect = texelFetch(shaded_glossy_indirect, p, 0).rgb +
                          texelFetch(shaded_mirror_indirect, p, 0).rgb;

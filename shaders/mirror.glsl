@@ -1,147 +1,14 @@
 /* Mirror reflections of one captured object (twin: gi_addon/core/reflections.py).
  * The object's distance cube map (cube_map: radiance RGB, distance from the reference point in
  * A, SKY_DISTANCE where the world shows) is searched for the true hit of each pixel's reflection
- * ray x + R·d; the lobes sharp enough to see it (roughness up to pass_params.roughness_limit) add
- * their Fresnel-weighted radiance from it. What they find on a surface is light that scattered
+ * ray x + R·d; the lobes sharp enough to see it add their mirror share (objects.glsl) of their
+ * Fresnel-weighted radiance from it. What they find on a surface is light that scattered
  * there first: Cycles' Glossy Indirect (out_indirect); the sky they see is Glossy Direct
- * (out_direct). pass_params.origin = reference point o; pass_params.search = (method, MIN linear steps,
- * MAX linear or iteration steps, secant steps). */
-
-int cube_size() { return int(pass_params.face_size + 0.5); }
-
-float stored_distance(vec3 d)
-{
-  return texelFetch(cube_map, cube_atlas_texel(d, cube_size()), 0).a;
-}
-
-float rho(vec3 p)
-{
-  return length(p) / max(stored_distance(p), 1e-30);
-}
-
-/* Radiance of direction d, bilinear within its face, clamped at the face's edges. */
-vec3 cube_radiance(vec3 d)
-{
-  int size = cube_size();
-  vec2 uv;
-  int face = cube_face_uv(d, uv);
-  vec2 f = uv * float(size) - 0.5;
-  vec2 i0 = floor(f);
-  vec2 w = f - i0;
-  ivec2 a = clamp(ivec2(i0), ivec2(0), ivec2(size - 1));
-  ivec2 b = clamp(ivec2(i0) + 1, ivec2(0), ivec2(size - 1));
-  int base = face * size;
-  vec3 c00 = texelFetch(cube_map, ivec2(base + a.x, a.y), 0).rgb;
-  vec3 c10 = texelFetch(cube_map, ivec2(base + b.x, a.y), 0).rgb;
-  vec3 c01 = texelFetch(cube_map, ivec2(base + a.x, b.y), 0).rgb;
-  vec3 c11 = texelFetch(cube_map, ivec2(base + b.x, b.y), 0).rgb;
-  return mix(mix(c00, c10, w.x), mix(c01, c11, w.x), w.y);
-}
-
-float secant(float lo_d, float lo_r, float hi_d, float hi_r)
-{
-  float d = lo_d + (hi_d - lo_d) * (1.0 - lo_r) / max(hi_r - lo_r, 1e-6);
-  return clamp(d, min(lo_d, hi_d), max(lo_d, hi_d));
-}
-
-/* The 2005 iteration from the parallax guess, with secant steps once bracketed. */
-bool search_iteration(vec3 x, vec3 r, float rl, int steps, out vec3 dir)
-{
-  if (rl >= SKY_TEST) {
-    rl = max(pass_params.max_distance, 1e-30);
-  }
-  float d = max(rl - dot(x, r), 0.0);
-  float lo_d = 0.0, lo_r = -1.0, hi_d = 0.0, hi_r = -1.0;
-  for (int i = 0; i < steps; i++) {
-    float p = rho(x + r * d);
-    if (p < 1.0) { lo_d = d; lo_r = p; }
-    else { hi_d = d; hi_r = p; }
-    d = (lo_r >= 0.0 && hi_r >= 0.0) ? secant(lo_d, lo_r, hi_d, hi_r) : max(d + rl * (1.0 - p), 0.0);
-  }
-  dir = x + r * d;
-  return stored_distance(dir) >= SKY_TEST;
-}
-
-/* Secant steps inside a bracket; false when its end is still far from the stored surface (the
- * bracket straddles a depth edge: the ray passes behind what the map shows). sky_edge: the
- * bracket's near end is sky (never a hit; other rejected brackets stand in if nothing better). */
-bool refine(vec3 x, vec3 r, float lo_d, float lo_r, float hi_d, float hi_r, int steps, out float d,
-            out bool sky_edge)
-{
-  for (int i = 0; i < steps; i++) {
-    /* rho of a sky texel says nothing about where the surface is: halve such a bracket. */
-    float s = lo_r < SKY_RHO ? 0.5 * (lo_d + hi_d) : secant(lo_d, lo_r, hi_d, hi_r);
-    float p = rho(x + r * s);
-    if (p < 1.0) { lo_d = s; lo_r = p; }
-    else { hi_d = s; hi_r = p; }
-  }
-  d = secant(lo_d, lo_r, hi_d, hi_r);
-  sky_edge = lo_r < SKY_RHO;
-  return abs(rho(x + r * d) - 1.0) <= HIT_TOLERANCE;
-}
-
-/* Linear search along d(t) = a·t / (1 - t·(1 - a/d_end)), then secant steps (GPU Gems 3, 17). */
-bool search_linear_secant(vec3 x, vec3 r, int min_steps, int max_steps, int secant_steps, out vec3 dir)
-{
-  float len = length(x);
-  float d_end = len + pass_params.max_distance;
-  float a = max(len, MIN_START * d_end);
-  float along = len > 0.0 ? abs(dot(x, r)) / len : 1.0;
-  int count = int(floor(float(max_steps) + float(min_steps - max_steps) * along + 0.5));
-  float prev_d = 0.0, prev_r = rho(x);
-  if (prev_r >= 1.0) {
-    dir = x;  /* x is behind the stored surface already (an object through a wall) */
-    return stored_distance(dir) >= SKY_TEST;
-  }
-  float fallback = -1.0;
-  for (int i = 1; i <= count; i++) {
-    float t = float(i) / float(max(count, 1));
-    float d = a * t / (1.0 - t * (1.0 - a / max(d_end, 1e-30)));
-    float p = rho(x + r * d);
-    if (prev_r < 1.0 && p >= 1.0) {
-      float hit;
-      bool sky_edge;
-      if (refine(x, r, prev_d, prev_r, d, p, secant_steps, hit, sky_edge)) {
-        dir = x + r * hit;
-        return stored_distance(dir) >= SKY_TEST;
-      }
-      if (!sky_edge && fallback < 0.0) {
-        fallback = hit;
-      }
-    }
-    prev_d = d;
-    prev_r = p;
-  }
-  if (fallback >= 0.0) {
-    dir = x + r * fallback;
-    return stored_distance(dir) >= SKY_TEST;
-  }
-  dir = r;
-  return true;
-}
-
-/* Direction from o to look up the hit of the ray x + R·d (x relative to o); true for the sky. */
-bool mirror_search(vec3 x, vec3 r, out vec3 dir)
-{
-  int method = pass_params.search.x;
-  float rl = stored_distance(r);
-  if (method == METHOD_CLASSIC) {
-    dir = r;
-    return rl >= SKY_TEST;
-  }
-  if (method == METHOD_PARALLAX) {
-    if (rl >= SKY_TEST) {
-      dir = r;
-      return true;
-    }
-    dir = x + r * max(rl - dot(x, r), 0.0);
-    return stored_distance(dir) >= SKY_TEST;
-  }
-  if (method == METHOD_ITERATION) {
-    return search_iteration(x, r, rl, pass_params.search.z, dir);
-  }
-  return search_linear_secant(x, r, pass_params.search.y, pass_params.search.z, pass_params.search.w, dir);
-}
+ * (out_direct). Lobes between the mirror roughness and Glossy Blend Roughness read the map's
+ * filtered levels (capture_levels.glsl) about the hit, for their mirror share: the search's hit
+ * moves smoothly into the clusters' light as the roughness grows. pass_params.origin = reference
+ * point o; the search's parameters: mirror_search.glsl; levels: whether capture_levels holds the
+ * map's levels. */
 
 void main()
 {
@@ -154,20 +21,47 @@ void main()
   Sample g = gbuffer_fetch(pixel);
   float nv = max(dot(g.n, g.v), 0.0);
   int count = lobe_count(g.material);
+  /* Lobes up to the mirror roughness see the map sharp; rougher ones with a mirror share (up to
+   * Glossy Blend Roughness) read its filtered levels at what the search finds. */
   vec3 reflectance = vec3(0.0);
+  vec3 blend_weight[MAX_LOBES];
+  float blend_roughness[MAX_LOBES];
+  int blended = 0;
   for (int i = 0; i < count; i++) {
     Lobe lobe = lobe_fetch(g.material, i);
-    if (lobe.roughness <= pass_params.roughness_limit) {
+    float share = capture_mirror_share(g.object, lobe.roughness);
+    if (share > 0.0) {
       lobe_apply_texture(lobe, g.uv);
-      reflectance += lobe.weight * lobe_fresnel(lobe, nv);
+      vec3 w = share * lobe.weight * lobe_fresnel(lobe, nv);
+      if (lobe.roughness <= pass_params.mirror_roughness || pass_params.levels == 0) {
+        reflectance += w;
+      }
+      else if (blended < MAX_LOBES) {
+        blend_weight[blended] = w;
+        blend_roughness[blended] = lobe.roughness;
+        blended++;
+      }
     }
   }
-  if (all(equal(reflectance, vec3(0.0)))) {
+  if (all(equal(reflectance, vec3(0.0))) && blended == 0) {
     discard;
   }
   vec3 r = reflect(-g.v, g.n);
   vec3 dir;
   bool sky = mirror_search(g.x - pass_params.origin.xyz, r, dir);
-  out_direct = vec4(sky ? reflectance * world_radiance(r) : vec3(0.0), 0.0);
-  out_indirect = vec4(sky ? vec3(0.0) : reflectance * cube_radiance(dir), 0.0);
+  vec3 direct = sky ? reflectance * world_radiance(r) : vec3(0.0);
+  vec3 indirect = sky ? vec3(0.0) : reflectance * cube_radiance(dir);
+  /* What the search found, as a level lookup sees it: radiance and surface coverage. */
+  vec4 sharp = sky ? vec4(0.0) : vec4(cube_radiance(dir), 1.0);
+  for (int i = 0; i < blended; i++) {
+    /* What the lobe sees about the hit: surfaces (indirect) and, for the rest, the world; from
+     * the sharp hit at the mirror roughness to the first filtered level, so nothing jumps there. */
+    vec4 seen = capture_level_lookup(capture_levels, cube_size(), dir, blend_roughness[i],
+                                     pass_params.mirror_roughness);
+    seen = mix(sharp, seen, clamp(capture_level_of(blend_roughness[i], pass_params.mirror_roughness), 0.0, 1.0));
+    indirect += blend_weight[i] * seen.rgb;
+    direct += blend_weight[i] * (1.0 - seen.a) * world_radiance_rough(r, blend_roughness[i]);
+  }
+  out_direct = vec4(direct, 0.0);
+  out_indirect = vec4(indirect, 0.0);
 }

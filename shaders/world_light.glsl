@@ -1,10 +1,10 @@
 /* Light from the world on surfaces: diffuse from its irradiance (order-2 spherical harmonics,
  * exact for a uniform world) and glossy from the world radiance around the reflected direction,
  * times the world's visible fraction from the world shadow directions (for glossy lobes, the
- * fraction seen around the reflected direction): Cycles' Diffuse and Glossy Direct. Lobes that
- * reflect the object's distance cube map (mirror.glsl) get the world from there instead; while
- * that map is still being made (CAPTURE_PENDING, objects.glsl), they get it here, into the mirror
- * pass's buffer (out_mirror), which the next capture round replaces. */
+ * fraction seen around the reflected direction): Cycles' Diffuse and Glossy Direct. The share of
+ * a lobe that reflects the object's distance cube map (mirror.glsl; objects.glsl) gets the world
+ * from there instead; while that map is still being made (CAPTURE_PENDING), it gets it here,
+ * into the mirror pass's buffer (out_mirror), which the next capture round replaces. */
 void main()
 {
   ivec2 pixel = ivec2(gl_FragCoord.xy);
@@ -12,7 +12,6 @@ void main()
   if (!g.covered) {
     discard;
   }
-  float captured = capture_roughness(g.object);
   bool pending = capture_state(g.object) == CAPTURE_PENDING;
   vec4 acc = texelFetch(visibility, pixel, 0);
   float visible = pass_params.use_shadows != 0 ? (acc.y > 0.0 ? acc.x / acc.y : 1.0) : 1.0;
@@ -28,14 +27,14 @@ void main()
   vec3 glossy = vec3(0.0), mirror = vec3(0.0);
   for (int i = 0; i < count; i++) {
     Lobe lobe = lobe_fetch(g.material, i);
-    bool reflects_map = lobe.roughness <= captured;
-    if (reflects_map && !pending) {
+    float share = capture_mirror_share(g.object, lobe.roughness);
+    if (share >= 1.0 && !pending) {
       continue;
     }
     lobe_apply_texture(lobe, g.uv);
     vec3 light = lobe.weight * lobe_fresnel(lobe, nv) * world_radiance_rough(r, lobe.roughness);
-    if (reflects_map) { mirror += light; }
-    else { glossy += light; }
+    glossy += (1.0 - share) * light;
+    if (pending) { mirror += share * light; }
   }
   out_glossy = vec4(glossy * glossy_visible, 0.0);
   out_mirror = vec4(mirror * glossy_visible, 0.0);

@@ -3,7 +3,8 @@
 tests/references/frame_baseline holds each scene's passes at 32×24 from commit b0b81f5, made by
 tests/references/make_frame_baseline.py. Rendered with the sampling that commit used (captures
 shade with the camera's shadow samples, all world shadow directions, glossy lobes occluded from
-the world like the diffuse one, shadow maps spanning the scene), every pass must agree to
+the world like the diffuse one, shadow maps spanning the scene, rough lobes seeing the world
+only), every pass must agree to
 relMSE < 1e-6, except the passes changed on purpose, which are held where the change cannot
 reach:
 - Diffuse Direct now follows Cycles' rule: the film divides the filtered light × colour by the
@@ -45,7 +46,8 @@ def _render(name: str, preset_name: str) -> dict:
     quality = preset(preset_name).with_(capture_light_samples=0, capture_world_samples=0,
                                         capture_shadow_resolution=0, world_samples_by_share=False,
                                         glossy_world_occlusion=False, shadow_cascades=0,
-                                        world_cascades=0, fit_shadow_range=False)
+                                        world_cascades=0, fit_shadow_range=False,
+                                        glossy_method="world")
     settings = pipeline.RenderSettings(32, 24, float(scene.render.filter_size),
                                        bool(scene.render.film_transparent))
     frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)

@@ -142,10 +142,11 @@ def test_parameter_blocks_follow_std140_alignment():
 
 def test_no_uniform_field_means_two_things():
     """Each pass has its own named block: a field name is only ever read through its own pass's
-    struct (pass_params.<field>), and the shared world block has its own fields."""
+    struct (pass_params.<field>), and the shared world block has its own fields. A library may
+    read its pass's fields too (mirror_search.glsl): they count for the passes built on it."""
     specs = _pass_programs()
     for name, spec in specs.items():
-        source = (SHADER_DIR / name).read_text()
+        source = "".join((SHADER_DIR / n).read_text() for n in (name, *spec.libraries))
         used = set(re.findall(r"pass_params\.(\w+)", source))
         declared = {f for f, _ in spec.params.fields} if spec.params else set()
         assert used <= declared, (name, used - declared)

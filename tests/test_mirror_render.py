@@ -203,9 +203,18 @@ def test_bounces_decide_the_rounds():
     assert plan["reflections"] == [] and "capture_rounds" not in plan
     scene.gi_addon.reflection_bounces = 1
     plan = _render(scene)
-    # Gold and silver get maps; the copper cube (roughness 0.4) is not a mirror.
+    # Gold and silver get maps as mirrors; the copper cube (roughness 0.4) for its glossy lobe,
+    # clustered, at the glossy resolution.
+    assert [(r["object"], r["reasons"], r["clusters"]) for r in plan["reflections"]] == [
+        ("GoldSphere", ["mirror"], 0), ("SilverSphere", ["mirror"], 0), ("CopperCube", ["glossy"], 96)]
+    assert [r["resolution"] for r in plan["reflections"]] == [128, 128, 64]
+    assert plan["capture_rounds"] == 1 and plan["no_reflections"] == []
+    scene.gi_addon.glossy_method = 'world'
+    plan = _render(scene)
     assert [r["object"] for r in plan["reflections"]] == ["GoldSphere", "SilverSphere"]
-    assert plan["capture_rounds"] == 1
+    assert [r["object"] for r in plan["no_reflections"]] == ["CopperCube"]
+    assert "world only" in plan["no_reflections"][0]["why"]
+    scene.gi_addon.glossy_method = 'clusters'
     scene.gi_addon.reflection_bounces = 5
     assert _render(scene)["capture_rounds"] == 5   # they keep seeing each other
     box = open_sample("mirror_box")
@@ -265,10 +274,15 @@ def test_small_mirrors_get_smaller_maps_when_sized_from_the_screen():
     scene.gi_addon.cube_resolution = 256
     scene.gi_addon.cube_resolution_from_screen = True
     plan = _render(scene)              # 64×48: the spheres are about 12 px wide
-    sizes = {r["object"]: r["resolution"] for r in plan["reflections"]}
+    sizes = {r["object"]: r["resolution"] for r in plan["reflections"] if "mirror" in r["reasons"]}
+    assert set(sizes) == {"GoldSphere", "SilverSphere"}
     assert all(16 <= s <= 32 for s in sizes.values()), sizes
+    # The rough copper's map is what its clusters need, whatever the screen.
+    glossy = {r["object"]: r["resolution"] for r in plan["reflections"] if "glossy" in r["reasons"]}
+    assert glossy == {"CopperCube": scene.gi_addon.glossy_cube_resolution}
     scene.gi_addon.cube_resolution_from_screen = False
-    assert {r["resolution"] for r in _render(scene)["reflections"]} == {256}
+    plan = _render(scene)
+    assert {r["resolution"] for r in plan["reflections"] if "mirror" in r["reasons"]} == {256}
 
 
 def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing():

@@ -628,7 +628,7 @@ def memory_scenes(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name, preset, size, dominant", [
-    ("film", "preview", (1600, 1200), "film and result"),
+    ("film", "preview", (1800, 1350), "film and result"),
     ("lights", "default", (64, 48), "shadow maps"),
     ("geometry", "preview", (64, 48), "geometry"),
     ("images", "preview", (64, 48), "images"),

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gi_addon.core import brdf, fresnel, lights, reflections, textures, world as worldmath
+from gi_addon.core import brdf, cubemap, fresnel, lights, reflections, textures, world as worldmath
 from gi_addon.core import film as filmmath
 from gi_addon.core.quality import FRESNEL_MODELS, Quality
 from gi_addon.gpu.context import run_in_gpu_context
@@ -376,8 +376,8 @@ ORIGIN = np.array([0.3, -0.2, 0.5])
 
 def _view_samples():
     names = ("diffuse_direct", "diffuse_indirect", "glossy_direct", "glossy_indirect",
-             "mirror_direct", "mirror_indirect", "diffuse_color", "glossy_color", "emission",
-             "environment")
+             "mirror_direct", "mirror_indirect", "capture_diffuse", "diffuse_color", "glossy_color",
+             "emission", "environment")
     s = {k: RNG.uniform(0.0, 2.0, (PASS_H, PASS_W, 4)).astype(np.float32) for k in names}
     for v in s.values():
         v[..., 3] = 0.0   # what the passes leave there (compose reads emission's alpha as holdout)
@@ -836,7 +836,7 @@ def _samples(**zeroed):
 
 
 ALL = ("diffuse_direct", "diffuse_indirect", "glossy_direct", "glossy_indirect", "mirror_direct",
-       "mirror_indirect", "emission", "environment")
+       "mirror_indirect", "capture_diffuse", "emission", "environment")
 
 
 def _only(*keep):
@@ -854,7 +854,8 @@ def test_compose_glsl_matches_shaded_radiance(gpu_results):
     close(combined, _samples())
     np.testing.assert_array_equal(combined[..., 3], 1.0)
     close(dd, _only("diffuse_direct"))
-    close(di, _only("diffuse_indirect"))
+    close(di, _only("diffuse_indirect", "capture_diffuse"))
+    assert np.abs(di[..., :3] - reflections.shaded_radiance(_only("diffuse_indirect"))).max() > 0.1
     close(gd, _only("glossy_direct", "mirror_direct"))
     close(gi, _only("glossy_indirect", "mirror_indirect"))
     # Film > Transparent: no world in Combined, alpha = coverage.
@@ -877,6 +878,11 @@ def test_capture_glsl_matches_capture_from_samples(gpu_results):
     assert np.all(atlas[..., 3][~covered] == reflections.SKY_DISTANCE) and (~covered).any()
     np.testing.assert_array_equal(np.rint(ids[..., 0]).astype(int), twin.ids)
     np.testing.assert_allclose(ids[..., 1], np.where(covered, twin.atlas[..., 3], 0.0), rtol=2e-6)
+    # The surfaces' normals, octahedral in .zw (what the clusters' areas are made from).
+    normals = np.where(covered[..., None], cubemap.oct_decode(ids[..., 2:4].astype(np.float64)), 0.0)
+    np.testing.assert_allclose(normals, twin.normals, atol=2e-6)
+    np.testing.assert_allclose(twin.normals[covered], unit(VIEW["g_normal"][..., :3][covered]), atol=1e-6)
+    assert np.all(ids[..., 2:4][~covered] == 0.0)
     assert len(twin.seen) >= 3
     wrong = reflections.capture_from_samples(_samples(), ORIGIN + 0.1, 0)
     assert np.abs(atlas[..., 3] - wrong.atlas[..., 3])[covered].max() > 0.05

@@ -1,10 +1,17 @@
-"""What a frame needs for its mirrors: which objects get distance cube maps, where, how large.
+"""What a frame needs for its reflections: which objects get distance cube maps, where, how large.
 
-An object gets a capture when one of its materials has a sharp reflective lobe (a metal, or a
-Glossy BSDF, up to the quality's mirror roughness) and something can see it mirrored: it is in
-the camera's view, or, with two or more bounces, in another capture. Dielectric specular layers
-(a clear coat, Principled specular) are not reason enough: their few percent of reflection keep
-the world's prefiltered light unless their object has a capture anyway.
+An object gets a capture for one of two reasons, both recorded:
+- 'mirror': one of its materials has a sharp reflective lobe (a metal, or a Glossy BSDF, up to
+  the quality's mirror roughness), which the mirror pass searches the map for;
+- 'glossy': one has a rougher one (method III: the map's clusters light it; Quality.glossy_method
+  'clusters', or a comparison method that reads the map).
+and something can see it: it is in the camera's view, or, with two or more bounces, in another
+capture. Dielectric specular layers (a clear coat, Principled specular) are not reason enough:
+their few percent of reflection keep the world's prefiltered light unless their object has a
+capture anyway. A mirror's map is Cube Resolution a side; a map only for glossy lobes is Glossy
+Cube Resolution, at least what its clusters need (`cluster_resolution`). A clustered map has
+Quality.clusters clusters, or more where its narrowest lobe needs them (`cluster_count`). The plan
+also says why each reflective object got no map (`skipped_captures`).
 """
 from __future__ import annotations
 
@@ -15,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Scene
+from .capture_levels import needs_levels
 from .quality import Quality
 
 MIN_CUBE_RESOLUTION = 16
@@ -26,12 +34,66 @@ class CaptureTarget:
     name: str
     origin: tuple                 # reference point (world)
     resolution: int               # face size
+    reasons: tuple = ("mirror",)  # 'mirror' and/or 'glossy'
+    clusters: int = 0             # K, its map's clusters (core/clusters.py); 0: not clustered
+    levels: bool = False          # whether its map is filtered for rough lobes (capture_levels)
+
+
+REFLECTIVE_MODES = (FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE)
+# Glossy methods that read an object's capture for its rough lobes (quality.GLOSSY_METHODS).
+CAPTURE_GLOSSY_METHODS = ("clusters", "prefiltered", "parallax", "monte_carlo")
 
 
 def is_mirror_material(material, mirror_roughness: float) -> bool:
     return any(l.roughness <= mirror_roughness and float(np.max(l.weight)) > 0.0 and
-               l.fresnel_mode in (FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE)
-               for l in material.lobes)
+               l.fresnel_mode in REFLECTIVE_MODES for l in material.lobes)
+
+
+def is_glossy_material(material, mirror_roughness: float) -> bool:
+    """A material with a reflective lobe rougher than the mirror roughness."""
+    return any(l.roughness > mirror_roughness and float(np.max(l.weight)) > 0.0 and
+               l.fresnel_mode in REFLECTIVE_MODES for l in material.lobes)
+
+
+# A cluster spans at most this many lobe widths (2α) of the narrowest lobe it shades, when the
+# clusters are counted from the roughness (Quality.clusters_from_roughness).
+CLUSTER_LOBE_WIDTHS = 3.0
+MAX_CLUSTERS_A_SIDE = 16
+
+
+def glossy_roughness(material, mirror_roughness: float) -> float:
+    """The smallest roughness of a material's reflective lobes rougher than the mirror
+    roughness (inf if none)."""
+    return min((l.roughness for l in material.lobes if l.roughness > mirror_roughness
+                and float(np.max(l.weight)) > 0.0 and l.fresnel_mode in REFLECTIVE_MODES),
+               default=math.inf)
+
+
+def cluster_count(quality: Quality, roughness: float) -> int:
+    """K for a capture whose narrowest clustered lobe has `roughness`: Quality.clusters, or, with
+    clusters_from_roughness, at least 6 m² with m a power of two (at most MAX_CLUSTERS_A_SIDE)
+    such that a face's 90° over m is at most CLUSTER_LOBE_WIDTHS lobe widths (2α): a narrow
+    lobe (copper at 0.2) would otherwise see its clusters as blotches (bench/glossy.py)."""
+    k = quality.clusters
+    if not quality.clusters_from_roughness or not math.isfinite(roughness):
+        return k
+    alpha = max(roughness * roughness, 1e-6)
+    m = (math.pi / 2.0) / (CLUSTER_LOBE_WIDTHS * 2.0 * alpha)
+    m = min(MAX_CLUSTERS_A_SIDE, 2 ** max(0, math.ceil(math.log2(max(m, 1.0)))))
+    return max(k, 6 * m * m)
+
+
+def cluster_resolution(quality: Quality, count: int | None = None) -> int:
+    """The least face size `count` clusters (default Quality.clusters) need: two texels a side
+    per uniform cluster, or, for an adaptive clustering of K, a face of at least 4·K/6 texels
+    (room for the median cut); a power of two, at least MIN_CUBE_RESOLUTION."""
+    from .clusters import uniform_side
+    count = quality.clusters if count is None else count
+    if quality.clustering == "uniform":
+        want = 2 * uniform_side(count)
+    else:
+        want = 2.0 * math.sqrt(count / 6.0)
+    return int(max(MIN_CUBE_RESOLUTION, 2 ** math.ceil(math.log2(max(want, 1.0)))))
 
 
 def _screen_box(scene: Scene, lo: np.ndarray, hi: np.ndarray):
@@ -61,28 +123,64 @@ def cube_resolution_for(diameter_px: float, limit: int) -> int:
 
 def plan_captures(scene: Scene, quality: Quality) -> list[CaptureTarget]:
     """The objects that need a distance cube map this frame, in object order."""
-    if quality.reflection_bounces < 1 or scene.triangle_count == 0:
-        return []
+    return capture_plan(scene, quality)[0]
+
+
+def capture_plan(scene: Scene, quality: Quality) -> tuple[list[CaptureTarget], list[dict]]:
+    """(the capture targets, and each reflective object left without one: {'object', 'why'})."""
+    if scene.triangle_count == 0:
+        return [], []
+    glossy_on = quality.glossy_method in CAPTURE_GLOSSY_METHODS
     mirror = np.array([is_mirror_material(m, quality.mirror_roughness) for m in scene.materials], bool)
-    if not mirror.any():
-        return []
-    has_mirror = np.zeros(len(scene.objects), bool)
-    has_mirror[scene.object_index[mirror[scene.material_index]]] = True
-    targets = []
-    for index in np.flatnonzero(has_mirror):
+    glossy = np.array([is_glossy_material(m, quality.mirror_roughness) for m in scene.materials], bool)
+    if not (mirror.any() or glossy.any()):
+        return [], []
+    diffuse = np.array([float(np.max(m.diffuse_color)) > 0.0 for m in scene.materials], bool)
+    roughest = np.array([glossy_roughness(m, quality.mirror_roughness) for m in scene.materials])
+    narrowest = np.full(len(scene.objects), math.inf)
+    np.minimum.at(narrowest, scene.object_index, roughest[scene.material_index])
+    has = {}
+    for reason, flags in (("mirror", mirror), ("glossy", glossy), ("diffuse", diffuse)):
+        objects = np.zeros(len(scene.objects), bool)
+        objects[scene.object_index[flags[scene.material_index]]] = True
+        has[reason] = objects
+    targets, skipped = [], []
+    for index in np.flatnonzero(has["mirror"] | has["glossy"]):
         info = scene.objects[index]
+        reasons = tuple(r for r in ("mirror", "glossy") if has[r][index])
+        if quality.reflection_bounces < 1:
+            skipped.append({"object": info.name, "why": "Mirror Bounces is 0: reflections show only the world"})
+            continue
+        if reasons == ("glossy",) and not glossy_on:
+            skipped.append({"object": info.name,
+                            "why": f"its glossy lobes see the world only (Glossy Method '{quality.glossy_method}')"})
+            continue
         lo, hi = np.asarray(info.bbox_min, float), np.asarray(info.bbox_max, float)
         origin = info.reference_point if info.reference_point is not None else 0.5 * (lo + hi)
         size, in_view = (_screen_box(scene, lo, hi) if scene.camera is not None
                          else ((0.0, 0.0), False))
         if not in_view and quality.reflection_bounces < 2:
-            continue   # nobody sees this mirror: the camera does not, and no capture shows mirrors
-        resolution = quality.cube_resolution
-        if quality.cube_resolution_from_screen:
-            resolution = cube_resolution_for(max(size), quality.cube_resolution)
+            # Nobody sees it: the camera does not, and no capture shows reflective objects.
+            skipped.append({"object": info.name, "why": "not in the camera's view (and Mirror Bounces < 2)"})
+            continue
+        resolution = 0
+        if "mirror" in reasons:
+            resolution = quality.cube_resolution
+            if quality.cube_resolution_from_screen:
+                resolution = cube_resolution_for(max(size), quality.cube_resolution)
+        # Clustered for its glossy lobes, or for its diffuse one (Quality.cluster_diffuse).
+        clustered = quality.glossy_method == "clusters" and (
+            "glossy" in reasons or (quality.cluster_diffuse and bool(has["diffuse"][index])))
+        if "glossy" in reasons and glossy_on:
+            resolution = max(resolution, quality.glossy_cube_resolution, MIN_CUBE_RESOLUTION)
+        count = cluster_count(quality, float(narrowest[index])) if clustered else 0
+        if clustered:
+            resolution = max(resolution, cluster_resolution(quality, count))
         targets.append(CaptureTarget(int(index), info.name,
-                                     tuple(float(v) for v in np.asarray(origin, float)), resolution))
-    return targets
+                                     tuple(float(v) for v in np.asarray(origin, float)), resolution,
+                                     reasons if glossy_on else ("mirror",), count,
+                                     "glossy" in reasons and glossy_on and needs_levels(quality)))
+    return targets, skipped
 
 
 def capture_key(scene: Scene, quality: Quality, targets: list[CaptureTarget]) -> str:

@@ -9,6 +9,15 @@ from dataclasses import dataclass, replace, asdict
 
 FRESNEL_MODELS = ('exact', 'schlick', 'lazanyi', 'lazanyi_compensated', 'fitted')
 REFLECTION_METHODS = ('classic', 'parallax', 'iteration', 'linear_secant')  # core/reflections.py
+# How lobes rougher than the mirror roughness see their surroundings: 'world' only the world (no
+# capture for them); 'clusters' method III (core/clusters.py); and the comparisons, which read
+# the same capture: 'prefiltered' (the capture filtered for the lobe and looked up as if
+# infinitely far), 'parallax' (the same, its direction corrected against a proxy box),
+# 'monte_carlo' (many GGX samples a pixel, each found in the full capture by the mirror search).
+GLOSSY_METHODS = ('world', 'clusters', 'prefiltered', 'parallax', 'monte_carlo')
+CLUSTERINGS = ('uniform', 'adaptive')          # core/clusters.py
+CLUSTER_SOLID_ANGLES = ('point', 'disc')
+CLUSTER_INTEGRATIONS = ('lobe', 'point')       # core/brdf.py ggx_cap_integral
 
 
 @dataclass(frozen=True)
@@ -38,21 +47,45 @@ class Quality:
     capture_shadow_resolution: int = 256  # texels a side of their shadow maps, at most
     world_samples_by_share: bool = True  # world shadow directions scaled by the world's share
     glossy_world_occlusion: bool = True  # the world's glossy light occluded around the reflection
+    # Rough glossy lobes (method III): the capture's clusters as localized area lights.
+    glossy_method: str = 'clusters'
+    clusters: int = 96              # K a capture: 6·m² for uniform (m × m a face), any for adaptive
+    clustering: str = 'uniform'
+    cluster_solid_angle: str = 'disc'  # the localized solid angle's form (core/clusters.py)
+    cluster_localized: bool = True  # False: the clusters as infinitely far, seen from o
+    cluster_oriented: bool = True   # the clusters' surfaces seen at their angle (not facing x)
+    cluster_normalized: bool = True  # caps rescaled to hold the lobe's albedo (no gaps, no overlaps)
+    clusters_from_roughness: bool = True  # more clusters for narrow lobes (core/planner.py cluster_count)
+    cluster_integration: str = 'lobe'  # the lobe integrated over each cluster, or point-sampled
+    cluster_diffuse: bool = True    # captured objects' diffuse lobes take the clusters' light too
+    glossy_cube_resolution: int = 64  # face size of a capture made for glossy lobes only
+    glossy_blend_roughness: float = 0.3  # the mirror search hands over to the clusters up to here
+    monte_carlo_samples: int = 256  # GGX samples a pixel and lobe of the 'monte_carlo' reference
 
     def __post_init__(self):
         if self.fresnel_model not in FRESNEL_MODELS:
             raise ValueError(f"unknown Fresnel model {self.fresnel_model!r}; "
                              f"choose one of {', '.join(FRESNEL_MODELS)}")
-        if self.reflection_method not in REFLECTION_METHODS:
-            raise ValueError(f"unknown reflection method {self.reflection_method!r}; "
-                             f"choose one of {', '.join(REFLECTION_METHODS)}")
+        for name, allowed in (('reflection_method', REFLECTION_METHODS),
+                              ('glossy_method', GLOSSY_METHODS), ('clustering', CLUSTERINGS),
+                              ('cluster_solid_angle', CLUSTER_SOLID_ANGLES),
+                              ('cluster_integration', CLUSTER_INTEGRATIONS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"unknown {name.replace('_', ' ')} {getattr(self, name)!r}; "
+                                 f"choose one of {', '.join(allowed)}")
+        if self.clustering == 'uniform':
+            m = round((self.clusters / 6) ** 0.5)
+            if m < 1 or 6 * m * m != self.clusters:
+                raise ValueError(f"a uniform clustering has 6·m² clusters (6, 24, 96, 384, 1536), "
+                                 f"not {self.clusters}")
         for name in ('supersampling', 'shadow_resolution', 'light_samples', 'sun_samples',
-                     'world_samples', 'cube_resolution'):
+                     'world_samples', 'cube_resolution', 'clusters', 'glossy_cube_resolution',
+                     'monte_carlo_samples'):
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")
         for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness',
                      'capture_light_samples', 'capture_world_samples', 'capture_shadow_resolution',
-                     'shadow_cascades', 'world_cascades'):
+                     'shadow_cascades', 'world_cascades', 'glossy_blend_roughness'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"quality setting {name} must not be negative")
 
@@ -68,13 +101,15 @@ PRESETS = {
                        shadow_cascades=2, world_cascades=1,
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
-                       capture_world_samples=8, capture_shadow_resolution=128),
+                       capture_world_samples=8, capture_shadow_resolution=128,
+                       clusters=24, glossy_cube_resolution=32),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
                     reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
-                    capture_world_samples=64, capture_shadow_resolution=512),
+                    capture_world_samples=64, capture_shadow_resolution=512,
+                    clusters=384, glossy_cube_resolution=128),
 }
 
 

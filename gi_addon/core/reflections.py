@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cubemap import cube_face_uv
+from .cubemap import cube_face_uv, oct_decode, oct_encode
 from .quality import REFLECTION_METHODS as METHODS
 
 METHOD_IDS = {name: i for i, name in enumerate(METHODS)}
@@ -50,6 +50,7 @@ class CubeCapture:
     max_distance: float                # farthest finite stored distance (0 if only sky)
     ids: np.ndarray | None = None      # (S, 6S) object index + 1 seen per texel, 0 for sky
     seen: frozenset = field(default_factory=frozenset)   # object indices visible in it
+    normals: np.ndarray | None = None  # (S, 6S, 3) unit normals of the surfaces seen (0 for sky)
 
     @property
     def size(self) -> int:
@@ -220,10 +221,12 @@ def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, metho
 
 def shaded_radiance(samples: dict) -> np.ndarray:
     """Outgoing radiance (h, w, 3) of shaded samples (a view's buffers, gpu/renderer.py), as
-    compose.glsl makes it: (Diffuse Direct + Indirect) light × Diffuse Color + Glossy Direct +
+    compose.glsl makes it: (Diffuse Direct + Indirect + the clusters') light × Diffuse Color + Glossy Direct +
     Glossy Indirect (with what the mirror pass found) + Emission + Environment. What a capture stores, and what the exact
     reference shades its hits to."""
     diffuse = samples["diffuse_direct"][..., :3] + samples["diffuse_indirect"][..., :3]
+    if "capture_diffuse" in samples:
+        diffuse = diffuse + samples["capture_diffuse"][..., :3]
     glossy = sum(samples[k][..., :3] for k in ("glossy_direct", "glossy_indirect",
                                                "mirror_direct", "mirror_indirect"))
     return (diffuse * samples["diffuse_color"][..., :3] + glossy + samples["emission"][..., :3] +
@@ -232,8 +235,8 @@ def shaded_radiance(samples: dict) -> np.ndarray:
 
 def capture_from_samples(f: dict, origin: np.ndarray, object_index: int) -> CubeCapture:
     """A capture from the shaded atlas of six faces (+X … −Z side by side; a view's buffers and
-    G-buffer targets): radiance as the faces saw it, distance from o, object ids. The twin of
-    capture.glsl."""
+    G-buffer targets): radiance as the faces saw it, distance from o, object ids, the surfaces'
+    normals (as their octahedral code keeps them). The twin of capture.glsl."""
     covered = f["g_normal"][..., 3] > 0.5
     atlas = np.empty(covered.shape + (4,), np.float32)
     atlas[..., :3] = shaded_radiance(f)
@@ -242,5 +245,17 @@ def capture_from_samples(f: dict, origin: np.ndarray, object_index: int) -> Cube
     ids = np.where(covered, np.rint(f["g_geometric"][..., 3]), 0).astype(np.int32)
     finite = atlas[..., 3][covered]
     seen = frozenset(int(i) - 1 for i in np.unique(ids) if i > 0)
+    normals = np.where(covered[..., None], oct_decode(oct_encode(f["g_normal"][..., :3])), 0.0)
     return CubeCapture(atlas, np.asarray(origin, np.float64), object_index,
-                       float(finite.max()) if finite.size else 0.0, ids, seen)
+                       float(finite.max()) if finite.size else 0.0, ids, seen, normals)
+
+
+def mirror_share(roughness, limit: float, end: float):
+    """The share of a lobe of `roughness` the mirror pass gives a captured object (objects.glsl):
+    1 up to the mirror roughness `limit`, 0 from `end`, smoothstep between; the clusters (or the
+    world, for objects without clusters) give the rest."""
+    r = np.asarray(roughness, np.float64)
+    if end <= limit:
+        return np.where(r <= limit, 1.0, 0.0)
+    t = np.clip((r - limit) / (end - limit), 0.0, 1.0)
+    return np.where(r <= limit, 1.0, 1.0 - t * t * (3.0 - 2.0 * t))

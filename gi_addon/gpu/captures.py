@@ -13,7 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.reflections import CubeCapture
+from ..core import capture_levels as levelmath
+from ..core.clusters import texel_directions
+from ..core.cubemap import oct_decode, oct_encode
+from ..core.reflections import SKY_TEST, CubeCapture
 from .gbuffer import cube_views
 from .programs import ParamBlock, PassProgram
 from .resources import read_texture, texture
@@ -32,6 +35,11 @@ class GPUCapture:
     max_distance: float                # farthest finite stored distance (0 if only sky)
     ids: np.ndarray | None = None      # (S, 6S) object index + 1 seen per texel, 0 for sky
     seen: frozenset = field(default_factory=frozenset)
+    ids_texture: object = None         # (6S × S) object id + 1, distance, octahedral normal
+    normals: np.ndarray | None = None  # (S, 6S, 3) the surfaces' normals (0 for sky)
+    clusters: object = None            # its glossy clusters on the GPU (gpu/clusters.py), if made
+    levels: object = None              # its filtered levels (gpu/capture_levels.py), if made
+    proxy: tuple | None = None         # (lo, hi) the box of what it shows, for 'parallax' 
     _atlas: np.ndarray | None = None
 
     def numpy(self) -> CubeCapture:
@@ -39,13 +47,22 @@ class GPUCapture:
         if self._atlas is None:
             self._atlas = read_texture(self.texture, 6 * self.size, self.size)
         return CubeCapture(self._atlas, self.origin, self.object_index, self.max_distance,
-                           self.ids, self.seen)
+                           self.ids, self.seen, self.normals)
 
     @classmethod
     def upload(cls, c: CubeCapture) -> GPUCapture:
         """A numpy capture (made or edited on the CPU) on the GPU."""
+        ids = np.zeros(c.atlas.shape, np.float32)
+        if c.ids is not None:
+            ids[..., 0] = c.ids
+        ids[..., 1] = np.where(c.atlas[..., 3] < SKY_TEST, c.atlas[..., 3], 0.0)
+        # Without normals, surfaces face o (as core/clusters.py assumes then).
+        normals = c.normals if c.normals is not None else -texel_directions(c.size)
+        ids[..., 2:] = np.where(np.linalg.norm(normals, axis=-1, keepdims=True) > 0,
+                                oct_encode(normals), 0.0)
         return cls(texture(c.atlas), np.asarray(c.origin, np.float64), c.object_index, c.size,
-                   c.max_distance, c.ids, c.seen, np.asarray(c.atlas, np.float32))
+                   c.max_distance, c.ids, c.seen, texture(ids), c.normals,
+                   _atlas=np.asarray(c.atlas, np.float32))
 
 
 @dataclass
@@ -55,26 +72,31 @@ class CaptureState:
     origin: np.ndarray
     size: int
     shaded: object                     # ViewBuffers
+    clusters: int = 0                  # K, its clusters (Quality.clustering); 0: not clustered
+    levels: bool = False               # whether it is filtered for rough lobes
 
 
 def capture(renderer, object_index: int, origin: np.ndarray, size: int,
-            shadows) -> tuple[GPUCapture, CaptureState]:
+            shadows, clusters: int = 0, levels: bool = False) -> tuple[GPUCapture, CaptureState]:
     """The distance cube map of one object, shaded by the same passes as the camera with the
-    captures set by renderer.set_captures and the given shadow samples, and its state."""
+    captures set by renderer.set_captures and the given shadow samples, and its state; with
+    `clusters`, clustered too (gpu/clusters.py), with `levels` filtered (gpu/capture_levels.py)."""
     res = renderer.resources
     origin = np.asarray(origin, np.float64)
     far = float(np.linalg.norm(origin - res.centre) + res.radius) * 1.01 + 1e-30
     gbuffer = renderer.rasterize(cube_views(origin, size, far), object_index)
-    state = CaptureState(object_index, origin, size, renderer.shade(gbuffer, shadows=shadows))
+    state = CaptureState(object_index, origin, size, renderer.shade(gbuffer, shadows=shadows), clusters,
+                         levels)
     return _pack(renderer, state), state
 
 
 def recapture(renderer, state: CaptureState) -> GPUCapture:
     """The capture again with the cube maps set now: a round sees the previous round's mirrors,
     and only what its mirror pass finds changes (lights, world and colours are as before)."""
-    from .passes import compose, mirror
+    from .passes import compose, glossy, mirror
     state.shaded.clear_mirrors()
     mirror.run(renderer, state.shaded, renderer.captures)
+    glossy.run(renderer, state.shaded, renderer.captures)
     compose.run(renderer, state.shaded)
     return _pack(renderer, state)
 
@@ -95,4 +117,16 @@ def _pack(renderer, state: CaptureState) -> GPUCapture:
     covered = object_ids > 0
     seen = frozenset(int(i) - 1 for i in np.unique(object_ids[covered]))
     max_distance = float(back[..., 1][covered].max()) if covered.any() else 0.0
-    return GPUCapture(atlas, origin, state.object_index, size, max_distance, object_ids, seen)
+    normals = np.where(covered[..., None], oct_decode(back[..., 2:4].astype(np.float64)), 0.0).astype(np.float32)
+    made = GPUCapture(atlas, origin, state.object_index, size, max_distance, object_ids, seen,
+                      ids, normals)
+    q = renderer.quality
+    if state.clusters:
+        from . import clusters
+        made.clusters = clusters.build(renderer.programs, made, q.clustering, state.clusters)
+    if state.levels:
+        from . import capture_levels
+        made.levels = capture_levels.build(renderer.programs, made, q.mirror_roughness)
+    if q.glossy_method == "parallax":
+        made.proxy = levelmath.proxy_of(origin, size, back[..., 1], covered)
+    return made

@@ -29,10 +29,14 @@ SAMPLERS = (
     "material_table", "image_table", "image_atlas",            # materials (brdf.glsl, images.glsl)
     "light_table", "visibility", "shadow_maps", "shadow_table",  # lights and shadows
     "world_map", "world_sh", "world_rough",                    # the world (environment.glsl)
-    "object_table", "cube_map",                                # captures (objects.glsl, mirror.glsl)
+    "object_table", "cube_map", "capture_ids",                 # captures (objects.glsl, mirror.glsl)
+    "cluster_regions", "cluster_direction", "cluster_radiance", "cluster_area",  # clusters
+    "cluster_sky", "ggx_albedo_lut",
+    "capture_boxes", "capture_levels",                         # filtered captures
     "shaded_diffuse_direct", "shaded_diffuse_indirect",        # a view's buffers (compose.glsl)
     "shaded_diffuse_color", "shaded_glossy_direct", "shaded_glossy_indirect",
-    "shaded_mirror_direct", "shaded_mirror_indirect",
+    "shaded_mirror_direct", "shaded_mirror_indirect", "shaded_capture_diffuse",
+    "shaded_cluster_lobe0", "shaded_cluster_lobe1", "shaded_cluster_diffuse",
     "shaded_emission", "shaded_environment", "shaded_combined",
     "film_input", "film_taps",                                 # the film
 )

@@ -19,7 +19,7 @@ from .. import render_passes
 from ..scene import Scene
 from . import captures as capture_module
 from .gbuffer import GBuffer, View, rasterize
-from .passes import compose, direct, mirror, surface, world
+from .passes import compose, direct, glossy, mirror, surface, world
 from .passes.film import Film
 from .programs import Programs
 from .resources import SceneResources, read_texture, wait_for
@@ -27,12 +27,15 @@ from .shadows import ShadowFit, ShadowMaps
 
 SHADING_PASSES = frozenset(("lights", "world", "mirrors", "surface"))
 # Per-sample buffers of a shaded view (RGBA32F): light without colour (diffuse) and radiance with
-# colour (glossy) as the light passes add them, what the mirror pass adds (kept apart, so a
-# capture round can redo it alone), colours, emission, the world seen, and what compose.glsl
-# makes of them all.
+# colour (glossy) as the light passes add them, what the passes reading the captures add (the
+# mirror pass's direct and indirect radiance, the clusters' glossy radiance into the latter and
+# their diffuse light; kept apart, so a capture round can redo them alone), colours, emission,
+# the world seen, and what compose.glsl makes of them all.
 ACCUMULATED = ("diffuse_direct", "diffuse_indirect", "glossy_direct", "glossy_indirect",
-               "mirror_direct", "mirror_indirect")
+               "mirror_direct", "mirror_indirect", "capture_diffuse")
 SURFACE = ("diffuse_color", "glossy_color", "emission", "environment")
+# One capture's clusters summed in batches before cluster_resolve.glsl makes their light.
+CLUSTER_SUMS = ("cluster_lobe0", "cluster_lobe1", "cluster_diffuse")
 COMPOSED = ("combined", "diffuse_direct_weighted", "diffuse_indirect_weighted",
             "glossy_direct_total", "glossy_indirect_total")
 BUFFERS = ACCUMULATED + SURFACE + COMPOSED
@@ -53,11 +56,13 @@ class ViewBuffers:
         self._direct_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"]))
         self._indirect_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_indirect"], t["glossy_indirect"]))
         self._mirror_fb = gpu.types.GPUFrameBuffer(color_slots=(t["mirror_direct"], t["mirror_indirect"]))
+        self._cluster_fb = gpu.types.GPUFrameBuffer(color_slots=(t["mirror_indirect"], t["capture_diffuse"]))
+        self._sums_fb = None   # made by the first cluster_sums()
         self._world_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"],
                                                                t["mirror_direct"]))
         self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in SURFACE))
         self.compose_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in COMPOSED))
-        for fb in (self._direct_fb, self._indirect_fb, self._mirror_fb, self.surface_fb):
+        for fb in (self._direct_fb, self._indirect_fb, self._cluster_fb, self._mirror_fb, self.surface_fb):
             self._clear(fb)
 
     @staticmethod
@@ -66,7 +71,8 @@ class ViewBuffers:
             fb.clear(color=(0.0, 0.0, 0.0, 0.0))
 
     def clear_mirrors(self):
-        """Forget what the mirror pass added (a capture round redoing only that)."""
+        """Forget what the passes reading the captures added (a capture round redoing only them)."""
+        self._clear(self._cluster_fb)
         self._clear(self._mirror_fb)
 
     @contextmanager
@@ -91,6 +97,20 @@ class ViewBuffers:
     def mirror_light(self):
         """Draws inside add into the mirror pass's (direct, indirect) radiance."""
         return self._adding(self._mirror_fb)
+
+    def cluster_light(self):
+        """Draws inside add into (the captures' glossy indirect radiance, their diffuse light)."""
+        return self._adding(self._cluster_fb)
+
+    def cluster_sums(self):
+        """Draws inside add into one capture's cluster sums (CLUSTER_SUMS, made the first time:
+        views without clusters do without them), cleared first."""
+        if self._sums_fb is None:
+            for n in CLUSTER_SUMS:
+                self.textures[n] = self.gpu.types.GPUTexture((self.width, self.height), format='RGBA32F')
+            self._sums_fb = self.gpu.types.GPUFrameBuffer(color_slots=tuple(self.textures[n] for n in CLUSTER_SUMS))
+        self._clear(self._sums_fb)
+        return self._adding(self._sums_fb)
 
     def wait(self):
         """Block until the shading is done (stage timings)."""
@@ -185,6 +205,7 @@ class FrameRenderer:
             world.run(self, buffers, shadows)
         if res.has_geometry and "mirrors" in passes and self.captures:
             mirror.run(self, buffers, self.captures)
+            glossy.run(self, buffers, self.captures)
         if "surface" in passes:
             surface.run(self, buffers)
         compose.run(self, buffers, transparent)
@@ -194,10 +215,12 @@ class FrameRenderer:
         """Rasterize and shade one view with all of the frame's shadow samples."""
         return self.shade(self.rasterize([view]), passes, transparent=transparent)
 
-    def capture(self, object_index: int, origin: np.ndarray, size: int):
-        """The distance cube map of one object and the state a later round redoes it from
-        (gpu/captures.py), shaded with the captures' shadow samples."""
-        return capture_module.capture(self, object_index, origin, size, self.capture_shadow_maps)
+    def capture(self, object_index: int, origin: np.ndarray, size: int, clusters: int = 0,
+                levels: bool = False):
+        """The distance cube map of one object (with `clusters` clusters, 0 none) and the state a later
+        round redoes it from (gpu/captures.py), shaded with the captures' shadow samples."""
+        return capture_module.capture(self, object_index, origin, size, self.capture_shadow_maps,
+                                      clusters, levels)
 
     def recapture(self, state):
         """A capture again, seeing the cube maps set now: only its mirror pass is redone."""
@@ -210,9 +233,10 @@ class FrameRenderer:
         self.captures = {obj: (c if isinstance(c, capture_module.GPUCapture)
                                else capture_module.GPUCapture.upload(c))
                          for obj, c in captures.items()}
-        limit = self.quality.mirror_roughness
-        self.resources.set_object_captures({obj: limit for obj in captures},
-                                           {obj: limit for obj in pending if obj not in captures})
+        q = self.quality
+        share = (q.mirror_roughness, max(q.glossy_blend_roughness, q.mirror_roughness))
+        self.resources.set_object_captures({obj: share for obj in captures},
+                                           {obj: share for obj in pending if obj not in captures})
 
     def film(self, buffers: ViewBuffers, ss: int, filter_width: float, names=None,
              pass_indices: np.ndarray | None = None, pixels: tuple | None = None,

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..core import lights as lightmath
 from ..core import world as worldmath
+from ..core import brdf
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
 MATERIAL_TEXELS = 17      # texels per material row: 0 diffuse, 1 emission + lobe count, lobes,
@@ -110,6 +111,9 @@ class SceneResources:
         self._upload_images()
         self._upload_world()
         self.set_object_captures({})
+        self.empty = texture(np.zeros((1, 1, 4), np.float32))   # bound where a pass reads nothing
+        # The GGX directional albedo (core/brdf.albedo_table; caps.glsl ggx_albedo), in .r.
+        self.ggx_albedo_lut = texture(np.repeat(brdf.albedo_table()[..., None], 4, axis=-1))
 
     # --- geometry ---------------------------------------------------------------------------
     def _upload_geometry(self):
@@ -166,13 +170,14 @@ class SceneResources:
             rows[i, 4, :3], rows[i, 4, 3] = e.emission, e.spot_smooth_inv
         return rows
 
-    def set_object_captures(self, ready: dict[int, float], pending: dict[int, float] | None = None):
+    def set_object_captures(self, ready: dict[int, tuple], pending: dict[int, tuple] | None = None):
         """Which objects reflect a distance cube map (ready), or will (pending: a first round is
-        being captured), and up to which lobe roughness (objects.glsl)."""
+        being captured), with their (mirror roughness, roughness where the clusters take over
+        wholly): objects.glsl mirror_share."""
         rows = np.zeros((max(len(self.scene.objects), 1), 4), np.float32)
         for state, objects in ((CAPTURE_PENDING, pending or {}), (CAPTURE_READY, ready)):
-            for obj, roughness in objects.items():
-                rows[obj] = (state, roughness, 0.0, 0.0)
+            for obj, (limit, end) in objects.items():
+                rows[obj] = (state, limit, end, 0.0)
         self.object_table = texture(table_rows(rows))
 
     # --- images -----------------------------------------------------------------------------
@@ -216,4 +221,5 @@ class SceneResources:
         return {"material_table": self.material_table, "image_table": self.image_table,
                 "image_atlas": self.image_atlas, "light_table": self.light_table,
                 "world_map": self.world_map, "world_sh": self.world_sh,
-                "world_rough": self.world_rough, "object_table": self.object_table}
+                "world_rough": self.world_rough, "object_table": self.object_table,
+                "ggx_albedo_lut": self.ggx_albedo_lut}

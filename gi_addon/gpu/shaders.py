@@ -27,7 +27,7 @@ def load_glsl(name: str) -> str:
 def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
-    from ..core import brdf, lights, quality, reflections, shadow_fit, world
+    from ..core import brdf, capture_levels, clusters, lights, quality, reflections, shadow_fit, world
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -52,6 +52,18 @@ def shared_constants() -> dict[str, int | float]:
         "SMALL_CAP": lights.SMALL_CAP,
         "SINGULAR_ALPHA": brdf.SINGULAR_ALPHA,
         "MIN_ALPHA": brdf.MIN_ALPHA,
+        "MIN_COS": clusters.MIN_COS,
+        "CAPTURE_LEVELS": capture_levels.CAPTURE_LEVELS,
+        "MIN_LEVEL_SIZE": capture_levels.MIN_LEVEL_SIZE,
+        "GGX_FILTER_SAMPLES": capture_levels.GGX_FILTER_SAMPLES,
+        "CAP_VERTICES": brdf.CAP_VERTICES,
+        "CAP_SUBDIVISIONS": brdf.CAP_SUBDIVISIONS,
+        "CAP_RING": brdf.CAP_RING,
+        "CAP_RING_RADIUS": brdf.CAP_RING_RADIUS,
+        "HORIZON_EPS": brdf.HORIZON_EPS,
+        "LOBE_SAMPLES": brdf.LOBE_SAMPLES,
+        "POINTS_WEIGHT": brdf.POINTS_WEIGHT,
+        "ALBEDO_SIZE": brdf.ALBEDO_SIZE,
         "ROUGH_LEVELS": world.ROUGH_LEVELS,
         "SKY_DISTANCE": reflections.SKY_DISTANCE,
         "SKY_TEST": reflections.SKY_TEST,

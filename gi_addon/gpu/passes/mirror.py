@@ -9,9 +9,12 @@ from ..programs import ParamBlock, PassProgram
 from . import MATERIAL_LIBRARIES
 
 MIRROR = PassProgram(
-    "mirror.glsl", MATERIAL_LIBRARIES + ("environment.glsl",), ("out_direct", "out_indirect"),
+    "mirror.glsl", MATERIAL_LIBRARIES + ("environment.glsl", "world_filtered.glsl", "objects.glsl",
+                                        "mirror_search.glsl", "capture_levels.glsl"),
+    ("out_direct", "out_indirect"),
     ParamBlock("MirrorParams", (("origin", "vec4"), ("face_size", "float"), ("max_distance", "float"),
-                                ("object", "int"), ("roughness_limit", "float"), ("search", "ivec4"))))
+                                ("object", "int"), ("search", "ivec4"), ("mirror_roughness", "float"),
+                                ("levels", "int"))))
 
 
 def search_params(quality) -> tuple[int, int, int, int]:
@@ -25,8 +28,10 @@ def run(renderer, buffers, captures: dict):
     textures = {**res.textures(), **buffers.gbuffer.textures}
     with buffers.mirror_light():
         for obj, capture in captures.items():
-            programs.draw(MIRROR, {**textures, "cube_map": capture.texture}, {
+            levels = capture.levels.levels if capture.levels is not None else res.empty
+            programs.draw(MIRROR, {**textures, "cube_map": capture.texture, "capture_levels": levels}, {
                 "origin": (*capture.origin, 0.0), "face_size": capture.size,
                 "max_distance": capture.max_distance, "object": obj,
-                "roughness_limit": q.mirror_roughness, "search": search_params(q)},
+                "search": search_params(q), "mirror_roughness": q.mirror_roughness,
+                "levels": int(capture.levels is not None)},
                 world=res.world_params)

@@ -1,0 +1,195 @@
+/* A GGX lobe integrated over a spherical cap of the sky (twin: gi_addon/core/brdf.py, same
+ * names; the derivation is in its docstring): the GGX mass of the half vectors that reflect v
+ * into the cap, from the cap's polygon clipped at the horizon, mapped to half vectors and
+ * stretched by 1/alpha in slope space, where Lambert's formula gives it exactly; times the
+ * mean of B = G2 (v.h) / ((n.v)(n.h)) over the lobe's own fixed samples the cap holds and,
+ * counting as POINTS_WEIGHT of them, the lobe-weighted mean over a few points of the cap. Needs
+ * brdf.glsl (ggx_d, ggx_lambda, hammersley, ggx_sample_half) and lights.glsl (cap_irradiance). */
+
+/* The lobe's directional albedo without Fresnel: ggx_albedo_lut (core/brdf.albedo_table; rows
+ * alpha = i / (N - 1), columns cos v at cell centres) read bilinearly, clamped to them. */
+float ggx_albedo(float alpha, float cos_v)
+{
+  float a = clamp(alpha * float(ALBEDO_SIZE - 1), 0.0, float(ALBEDO_SIZE - 1));
+  float m = clamp(cos_v * float(ALBEDO_SIZE) - 0.5, 0.0, float(ALBEDO_SIZE - 1));
+  int a0 = min(int(floor(a)), ALBEDO_SIZE - 2), m0 = min(int(floor(m)), ALBEDO_SIZE - 2);
+  float fa = a - float(a0), fm = m - float(m0);
+  float top = mix(texelFetch(ggx_albedo_lut, ivec2(m0, a0), 0).r, texelFetch(ggx_albedo_lut, ivec2(m0 + 1, a0), 0).r, fm);
+  float bottom = mix(texelFetch(ggx_albedo_lut, ivec2(m0, a0 + 1), 0).r,
+                     texelFetch(ggx_albedo_lut, ivec2(m0 + 1, a0 + 1), 0).r, fm);
+  return mix(top, bottom, fa);
+}
+
+float ggx_bracket(float alpha, vec3 n, vec3 v, vec3 l)
+{
+  float nl = dot(n, l), nv = dot(n, v);
+  if (nl <= 0.0 || nv <= 0.0) {
+    return 0.0;
+  }
+  vec3 h = normalize(v + l);
+  float g2 = 1.0 / (1.0 + ggx_lambda(nv, alpha) + ggx_lambda(nl, alpha));
+  return g2 * dot(v, h) / (max(nv, 1e-4) * max(dot(n, h), 1e-4));
+}
+
+/* D(h) (n.h) / (4 v.h): the density over l of the directions the lobe reflects v to. */
+float ggx_lobe_density(float alpha, vec3 n, vec3 v, vec3 l)
+{
+  if (dot(n, l) <= 0.0) {
+    return 0.0;
+  }
+  vec3 h = normalize(v + l);
+  float nh = max(dot(n, h), 0.0);
+  return ggx_d(nh, alpha) * nh / (4.0 * max(abs(dot(v, h)), 1e-4));
+}
+
+/* The point of a cap (centre c, angular radius sigma) nearest the direction r. */
+vec3 cap_nearest(vec3 c, float cos_s, float sin_s, vec3 r)
+{
+  float cos_rc = dot(r, c);
+  if (cos_rc >= cos_s) {
+    return r;
+  }
+  vec3 side = r - c * cos_rc;
+  float len = length(side);
+  return len > 1e-12 ? cos_s * c + sin_s * side / len : c;
+}
+
+/* The point of the horizon of n nearest c. */
+vec3 horizon_middle(vec3 n, vec3 c)
+{
+  vec3 m = c - n * dot(c, n);
+  if (length(m) > 1e-9) {
+    return normalize(m);
+  }
+  vec3 t, b;
+  orthonormal_basis(n, t, b);
+  return t;
+}
+
+/* One edge's share of Lambert's formula, towards z. */
+float lambert_edge_z(vec3 p, vec3 q)
+{
+  vec3 c = cross(p, q);
+  float s = length(c);
+  return s > 1e-12 ? atan(s, dot(p, q)) * c.z / s : 0.0;
+}
+
+float ggx_cap_mass(float alpha, vec3 n, vec3 v, vec3 c, float cos_s, float sin_s)
+{
+  /* The cap's polygon, its tangent-plane radius scaled so it keeps the disc's area. */
+  float scale = sqrt(2.0 * PI / (float(CAP_VERTICES) * sin(2.0 * PI / float(CAP_VERTICES))));
+  float norm = inversesqrt(max(cos_s * cos_s + scale * scale * sin_s * sin_s, 1e-30));
+  float cos_sp = cos_s * norm, sin_sp = scale * sin_s * norm;
+  vec3 u, w;
+  orthonormal_basis(c, u, w);
+  vec3 poly[CAP_VERTICES];
+  for (int i = 0; i < CAP_VERTICES; i++) {
+    float phi = 2.0 * PI * float(i) / float(CAP_VERTICES);
+    poly[i] = cos_sp * c + sin_sp * (cos(phi) * u + sin(phi) * w);
+  }
+  /* Clipped at the horizon; where it leaves the upper side, the horizon's middle point of the
+   * cap follows, so the closing horizon edge is two arcs of less than 180 degrees. */
+  vec3 mid = horizon_middle(n, c);
+  vec3 clipped[CAP_VERTICES + 3];
+  int m = 0;
+  bool kept = false;
+  for (int i = 0; i < CAP_VERTICES; i++) {
+    vec3 a = poly[i];
+    vec3 b = poly[(i + 1) % CAP_VERTICES];
+    /* A vertex on the horizon up to rounding (a hemisphere's) counts as above it. */
+    float ha = dot(a, n) + HORIZON_EPS, hb = dot(b, n) + HORIZON_EPS;
+    if (ha >= 0.0 && m < CAP_VERTICES + 3) { clipped[m++] = a; kept = true; }
+    if ((ha >= 0.0) != (hb >= 0.0)) {
+      if (m < CAP_VERTICES + 3) { clipped[m++] = a + (b - a) * (ha / (ha - hb)); }
+      if (ha >= 0.0 && m < CAP_VERTICES + 3) { clipped[m++] = mid; }
+    }
+  }
+  if (!kept) {
+    return 0.0;
+  }
+  vec3 t, bt;
+  orthonormal_basis(n, t, bt);
+  vec3 first = vec3(0.0), prev = vec3(0.0);
+  float e = 0.0;
+  for (int i = 0; i < m; i++) {
+    vec3 a = clipped[i];
+    vec3 b = clipped[(i + 1) % m];
+    for (int k = 0; k < CAP_SUBDIVISIONS; k++) {
+      float f = float(k) / float(CAP_SUBDIVISIONS);
+      vec3 h = normalize(v + normalize(mix(a, b, f)));
+      vec3 q = normalize(vec3(dot(h, t) / alpha, dot(h, bt) / alpha, dot(h, n)));
+      if (i == 0 && k == 0) { first = q; }
+      else { e += lambert_edge_z(prev, q); }
+      prev = q;
+    }
+  }
+  e += lambert_edge_z(prev, first);
+  return clamp(abs(0.5 * e) * INV_PI, 0.0, 1.0);
+}
+
+/* The lobe's LOBE_SAMPLES fixed samples at a shaded point: directions l and their B (0 below
+ * the horizon). They depend on the point only, so every cap of it shares them. */
+struct LobeSamples {
+  vec3 l[LOBE_SAMPLES];
+  float b[LOBE_SAMPLES];
+};
+
+LobeSamples lobe_samples(float alpha, vec3 n, vec3 v)
+{
+  LobeSamples s;
+  vec3 t, bt;
+  orthonormal_basis(n, t, bt);
+  for (int i = 0; i < LOBE_SAMPLES; i++) {
+    vec3 hl = ggx_sample_half(alpha, hammersley(i, LOBE_SAMPLES));
+    vec3 h = t * hl.x + bt * hl.y + n * hl.z;
+    s.l[i] = 2.0 * dot(v, h) * h - v;
+    s.b[i] = ggx_bracket(alpha, n, v, s.l[i]);
+  }
+  return s;
+}
+
+/* Integral over the cap (centre c, sin^2 sigma) of D G2 / (4 n.v) dl, without Fresnel, and the
+ * direction to take the Fresnel at. point_integration: the comparison, the lobe at the centre
+ * times the cap's irradiance. */
+float ggx_cap_integral(float alpha, vec3 n, vec3 v, vec3 c, float sin2_s, bool point_integration,
+                       LobeSamples samples, out vec3 rep)
+{
+  float s2 = clamp(sin2_s, 0.0, 1.0);
+  float sin_s = sqrt(s2), cos_s = sqrt(1.0 - s2);
+  if (point_integration) {
+    rep = c;
+    float nc = dot(n, c);
+    return ggx_lobe_density(alpha, n, v, c) * ggx_bracket(alpha, n, v, c) / max(nc, 1e-4) *
+           cap_irradiance(nc, s2);
+  }
+  vec3 r = reflect(-v, n);
+  rep = cap_nearest(c, cos_s, sin_s, r);
+  vec3 u, w;
+  orthonormal_basis(c, u, w);
+  float ring = CAP_RING_RADIUS * atan(sin_s, cos_s);
+  float total = 0.0, sum = 0.0;
+  for (int i = 0; i < CAP_RING + 3; i++) {
+    vec3 p;
+    if (i == 0) { p = rep; }
+    else if (i == 1) { p = c; }
+    else if (i == 2) { p = cap_nearest(c, cos_s, sin_s, n); }
+    else {
+      float phi = 2.0 * PI * float(i - 3) / float(CAP_RING);
+      p = cos(ring) * c + sin(ring) * (cos(phi) * u + sin(phi) * w);
+    }
+    float weight = ggx_lobe_density(alpha, n, v, p);
+    total += weight;
+    sum += weight * ggx_bracket(alpha, n, v, p);
+  }
+  float near = total > 0.0 ? sum / total : 0.0;
+  float weight_near = total > 0.0 ? POINTS_WEIGHT : 0.0;
+  float held = 0.0, held_sum = 0.0;
+  for (int i = 0; i < LOBE_SAMPLES; i++) {
+    if (dot(samples.l[i], c) >= cos_s && samples.b[i] > 0.0) {
+      held += 1.0;
+      held_sum += samples.b[i];
+    }
+  }
+  float mean = held + weight_near > 0.0 ? (held_sum + weight_near * near) / (held + weight_near) : 0.0;
+  return mean > 0.0 ? ggx_cap_mass(alpha, n, v, c, cos_s, sin_s) * mean : 0.0;
+}
