@@ -1,6 +1,7 @@
 """The README's pictures: sample scenes rendered with the CLI's engine path, the mirror
-comparison (classic environment mapping, our default search, Cycles) on the mirror box, and the
-frame's passes beside Cycles' on the HDRI-lit scene.
+comparison (classic environment mapping, our default search, Cycles) on the mirror box, the rough
+metals (the classic prefiltered lookup, our localized clusters, Cycles), and the frame's passes
+beside Cycles' on the HDRI-lit scene.
 Run: .venv/bin/python docs/make_images.py  (writes docs/images/*.png)"""
 from __future__ import annotations
 
@@ -72,6 +73,28 @@ def frame_passes() -> np.ndarray:
     return np.concatenate(rows, axis=0)
 
 
+def rough_metals(name: str) -> np.ndarray:
+    """Combined and Glossy Indirect of a rough_metals scene at its reference's size: the
+    prefiltered lookup, the default (clusters), Cycles (4096 samples, one bounce)."""
+    from gi_addon.io_exr import read_multilayer_exr
+    cycles = read_multilayer_exr(str(ROOT / "tests" / "references" / f"passes_{name}.exr"))
+    h, w = cycles["Combined"].shape[:2]
+    columns = []
+    for label, passes in (("prefiltered", render_passes(_with(name, glossy_method="prefiltered"), w, h)),
+                          ("localized clusters (default)", render_passes(_with(name), w, h)),
+                          ("Cycles", cycles)):
+        columns.append(np.concatenate([labelled(passes["Combined"][..., :3], label),
+                                       labelled(passes["Glossy Indirect"][..., :3], "Glossy Indirect")], axis=0))
+    return np.concatenate(columns, axis=1)
+
+
+def _with(name: str, **settings):
+    scene = open_sample(name)
+    for key, value in settings.items():
+        setattr(scene.gi_addon, key, value)
+    return scene
+
+
 def main():
     IMAGES.mkdir(parents=True, exist_ok=True)
     for name in ("cornell_metals", "metal_sun_sky", "diffuse_room"):
@@ -80,6 +103,8 @@ def main():
         save_png(ours(name, (160, 120), reflection_method="classic"), IMAGES / f"{name}_classic.png")
         save_png(ours(name, (160, 120)), IMAGES / f"{name}_linear_secant.png")
         save_png(reference(name)["Combined"][..., :3], IMAGES / f"{name}_cycles.png")
+    for name in ("rough_metals", "rough_metals_hdri"):
+        save_png(rough_metals(name), IMAGES / f"{name}.png")
     save_png(frame_passes(), IMAGES / "frame_passes.png")
 
 

@@ -164,6 +164,10 @@ float ggx_cap_integral(float alpha, vec3 n, vec3 v, vec3 c, float sin2_s, bool p
   }
   vec3 r = reflect(-v, n);
   rep = cap_nearest(c, cos_s, sin_s, r);
+  /* Beyond the lobe's reach the cap holds none of it (core/brdf.py lobe_reach). */
+  if (atan(length(cross(c, r)), dot(c, r)) - atan(sin_s, cos_s) > 2.0 * atan(LOBE_REACH * alpha)) {
+    return 0.0;
+  }
   vec3 u, w;
   orthonormal_basis(c, u, w);
   float ring = CAP_RING_RADIUS * atan(sin_s, cos_s);

@@ -152,3 +152,21 @@ def test_no_seam_between_the_mirror_search_and_the_clusters():
     assert np.all(np.isfinite(means)) and means.min() > 0.05
     hard, hard_mask = _copper_sweep((0.1, 0.105), glossy_blend_roughness=0.1)
     assert rel_mse(hard[1], hard[0], hard_mask) / 0.005 > 3.0 * rate[at]
+
+
+@pytest.mark.parametrize("roughness", [0.0, 1e-4, 1.0])
+def test_extreme_roughness_renders_finite(roughness):
+    """The copper at roughness 0 (a mirror), 1e-4 (below the mirror threshold) and 1: every pass
+    finite and non-negative, Glossy Indirect lit (the red wall), for each solid-angle form."""
+    import bpy
+    for form in ("disc", "point"):
+        scene = open_sample("rough_metals")
+        bpy.data.materials["CopperRough02"].node_tree.nodes["Metallic BSDF"].inputs["Roughness"].default_value = roughness
+        scene.gi_addon.preset = 'CUSTOM'
+        scene.gi_addon.cluster_solid_angle = form
+        passes = render_passes(scene, 48, 36)
+        for name, image in passes.items():
+            assert np.isfinite(image).all(), (form, name)
+        copper = np.rint(passes["Object Index"][..., 0]) == 1
+        gi = passes["Glossy Indirect"][..., :3][copper]
+        assert gi.min() >= 0.0 and gi.mean() > 0.1, (form, gi.mean())

@@ -7,8 +7,9 @@ Each pass is compared where it is defined: light passes where the matching colou
 negligible in either image (Cycles divides light by colour, so a sliver of colour at a
 silhouette makes its light pass anything), and without the sub-pixel highlights of lamps and
 suns seen in mirrors (found or missed by one sample; tests/mirror_measure.py HIGHLIGHT).
-Not compared yet: Diffuse Indirect (no method fills it until the virtual point lights), and
-Glossy Indirect of rough lobes (the glossy clusters); these are zero here and not in Cycles.
+Not compared here: Diffuse Indirect (no method fills it until the virtual point lights), and
+Glossy Indirect of rough lobes (the glossy clusters: tests/test_glossy_render.py, on the
+rough_metals scenes). We render one reflection bounce, as the references have.
 The bounds are what the engine reaches now, with a margin for Cycles' noise.
 """
 from __future__ import annotations

@@ -51,6 +51,9 @@ CAP_INTEGRATIONS = ("lobe", "point")
 HORIZON_EPS = 1e-6
 LOBE_SAMPLES = 16
 POINTS_WEIGHT = 1.0
+# A cap farther from the reflected direction than the lobe's reach (lobe_reach) holds none of
+# it: the half vectors beyond tan θ_h = LOBE_REACH·α are 1/(1 + LOBE_REACH²) of the lobe's mass.
+LOBE_REACH = 10.0
 # The directional albedo table (ggx_albedo): ALBEDO_SIZE² cells over (α, cos v), each integrated
 # over ALBEDO_GRID² midpoints of the lobe's samples.
 ALBEDO_SIZE = 32
@@ -295,6 +298,12 @@ def ggx_albedo(alpha, cos_v):
     return top * (1 - fa) + bottom * fa
 
 
+def lobe_reach(alpha):
+    """The angle (...) from the reflected direction beyond which a GGX lobe is negligible:
+    twice the half-vector angle where tan θ_h = LOBE_REACH·α."""
+    return 2.0 * np.arctan(LOBE_REACH * np.asarray(alpha, np.float64))
+
+
 def ggx_cap_integral(alpha, n, v, c, sin2_s, integration="lobe", samples=None):
     """∫_cap D G2 / (4 n·v) dl (...) of a GGX lobe over caps (centre c (..., 3), sin²σ (...),
     σ ≤ 90°), without Fresnel, and the direction (..., 3) to take the Fresnel at (module
@@ -309,6 +318,9 @@ def ggx_cap_integral(alpha, n, v, c, sin2_s, integration="lobe", samples=None):
     sin_s, cos_s = (np.broadcast_to(a, shape[:-1]) for a in (sin_s, cos_s))
     alpha = np.broadcast_to(alpha, shape[:-1])
     r = 2.0 * _dot(n, v)[..., None] * n - v
+    # Caps beyond the lobe's reach hold none of it (the shaders skip them).
+    beyond = (np.arctan2(np.linalg.norm(np.cross(c, r), axis=-1), _dot(c, r))
+              - np.arctan2(sin_s, cos_s)) > lobe_reach(alpha)
     if integration == "point":
         from .lights import cap_irradiance
         nc = _dot(n, c)
@@ -339,4 +351,4 @@ def ggx_cap_integral(alpha, n, v, c, sin2_s, integration="lobe", samples=None):
     mean = np.where(held + weight_near > 0.0,
                     (np.where(inside, b, 0.0).sum(axis=-1) + weight_near * near)
                     / np.maximum(held + weight_near, 1e-30), 0.0)
-    return ggx_cap_mass(alpha, n, v, c, cos_s, sin_s) * mean, rep
+    return np.where(beyond, 0.0, ggx_cap_mass(alpha, n, v, c, cos_s, sin_s) * mean), rep

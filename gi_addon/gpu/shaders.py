@@ -64,6 +64,7 @@ def shared_constants() -> dict[str, int | float]:
         "LOBE_SAMPLES": brdf.LOBE_SAMPLES,
         "POINTS_WEIGHT": brdf.POINTS_WEIGHT,
         "ALBEDO_SIZE": brdf.ALBEDO_SIZE,
+        "LOBE_REACH": brdf.LOBE_REACH,
         "ROUGH_LEVELS": world.ROUGH_LEVELS,
         "SKY_DISTANCE": reflections.SKY_DISTANCE,
         "SKY_TEST": reflections.SKY_TEST,
