@@ -3,8 +3,9 @@
 light from the left) and its HDRI-lit variant, Glossy Indirect on each metal against the Cycles
 references (tests/references/passes_rough_metals*.exr: 4096 samples, 192×144, max bounces 1; we
 render one reflection bounce to match); the copper turning red on the side that faces the red
-wall; no seam as the roughness crosses from the mirror search to the clusters; the scene at
-0.01× and 100× its size; and the knobs at their extremes, never NaN.
+wall; no seam as the roughness crosses from the mirror search to the clusters; and roughness at
+its extremes, never NaN. (The scale invariance, 0.01× and 100×, is tested on the method itself:
+tests/test_clusters.py.)
 """
 from __future__ import annotations
 
@@ -57,16 +58,18 @@ def pair(request):
 
 
 # relMSE of Glossy Indirect per metal against Cycles, default settings. Measured (2026-12-13):
-# see bench/results/glossy.md; the bounds leave a margin for the reference's noise.
+# rough_metals copper 0.056, silver 0.094, gold 0.0055 (means within 1 %, 11 % dark on the
+# Suzanne, which does not see itself: Cycles' Suzanne reflects its own ears); rough_metals_hdri
+# 0.052, 0.109, 0.0098. The bounds leave a margin for the reference's noise.
 BOUNDS = {
     "rough_metals": {"CopperSphere": 0.1, "SilverSuzanne": 0.15, "GoldBox": 0.02},
-    "rough_metals_hdri": {"CopperSphere": 0.1, "SilverSuzanne": 0.15, "GoldBox": 0.05},
+    "rough_metals_hdri": {"CopperSphere": 0.1, "SilverSuzanne": 0.15, "GoldBox": 0.02},
 }
 
 
 def test_glossy_indirect_of_rough_metals_matches_cycles(pair):
     """Each metal's Glossy Indirect (what it reflects of the room, lit directly) against Cycles
-    on its own pixels, and its mean within 15 %; the world-only method (no captures for rough
+    on its own pixels, and its mean within 15 % (the Suzanne's is 11 % dark); the world-only method (no captures for rough
     lobes, the engine before method III) is far off on the same pixels."""
     name, ours, ref = pair
     for metal, index in METALS.items():

@@ -31,14 +31,15 @@ MIRRORS = {"cornell_metals": (1, 2), "metal_sun_sky": (1, 2), "mirror_box_open":
            "world_hdri": (1,)}
 # relMSE bounds per scene: (Diffuse Direct on diffuse pixels, Glossy Direct on glossy pixels,
 # Glossy Indirect on mirror pixels).
-# Measured (2026-12-13): cornell 3.3e-4 / 7.6e-3 / 0.19 (mirror-in-mirror: our second capture
-# round shows it, Cycles' one bounce does not); metal_sun_sky 8.1e-4 / 0.31 (its reference is
-# noisy on the near-mirror gold, 1024 samples of a 2° sun) / 0.19; mirror_box_open 7.8e-3 /
-# 2.5e-3 / 4.3e-3; world_hdri 3.0e-3 / 0.025 / 0.036. Before shadow cascades fitted to the
+# Measured (2026-12-13): cornell 3.3e-4 / 7.6e-3 / 0.043; metal_sun_sky 8.1e-4 / 0.31 (its
+# reference is noisy on the near-mirror gold, 1024 samples of a 2° sun) / 0.19; mirror_box_open
+# 7.8e-3 / 2.5e-3 / 3.5e-3; world_hdri 3.0e-3 / 0.025 / 0.020. Glossy Indirect with one reflection
+# bounce and 2 px off other objects (with the default two, cornell's was 0.19: our second round
+# shows mirror-in-mirror, Cycles' one bounce does not). Before shadow cascades fitted to the
 # camera, world_hdri's and metal_sun_sky's Diffuse Direct were 0.012 and 8.4e-3 (their 40 m and
 # 20 m floors spread the shadow maps' texels).
 BOUNDS = {
-    "cornell_metals": (6e-4, 0.015, 0.3),
+    "cornell_metals": (6e-4, 0.015, 0.08),
     "metal_sun_sky": (2e-3, 0.45, 0.3),
     "mirror_box_open": (0.012, 5e-3, 7e-3),
     "world_hdri": (5e-3, 0.05, 0.05),
