@@ -101,6 +101,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _cube_maps(reflections: list[dict]) -> str:
+    """'3 cube maps (2 mirror, 1 glossy with 96 clusters)' from the plan's reflections."""
+    mirrors = sum("mirror" in r.get("reasons", ("mirror",)) for r in reflections)
+    glossy = [r for r in reflections if "mirror" not in r.get("reasons", ("mirror",))]
+    parts = [f"{mirrors} mirror"] if mirrors else []
+    if glossy:
+        counts = sorted({r.get("clusters", 0) for r in glossy})
+        clusters = f" with {'/'.join(map(str, counts))} clusters" if any(counts) else ""
+        parts.append(f"{len(glossy)} glossy{clusters}")
+    return f"{len(reflections)} cube maps" + (f" ({', '.join(parts)})" if parts else "")
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     for output in args.output:
@@ -199,7 +211,7 @@ def render(args) -> int:
         print(f"frame {frame}: {w}×{h}, {plan.get('triangles', 0)} triangles, "
               f"{plan.get('lights', 0)} lights, {plan.get('shadow_maps', 0)} shadow maps, "
               f"world light {'on' if plan.get('world_light') else 'off'}, "
-              f"{len(plan.get('reflections', []))} mirror cube maps"
+              f"{_cube_maps(plan.get('reflections', []))}"
               f"{' (reused)' if plan.get('captures_reused') else ''} → "
               f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
         print(f"  stages: {engine.stage_summary(timings)}")
