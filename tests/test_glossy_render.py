@@ -4,8 +4,8 @@ light from the left) and its HDRI-lit variant, Glossy Indirect on each metal aga
 references (tests/references/passes_rough_metals*.exr: 4096 samples, 192×144, max bounces 1; we
 render one reflection bounce to match); the copper turning red on the side that faces the red
 wall; no seam as the roughness crosses from the mirror search to the clusters; and roughness at
-its extremes, never NaN. (The scale invariance, 0.01× and 100×, is tested on the method itself:
-tests/test_clusters.py.)
+its extremes, never NaN; and the scene at 0.01× and 100× its size (as the method alone is in
+tests/test_clusters.py).
 """
 from __future__ import annotations
 
@@ -173,3 +173,36 @@ def test_extreme_roughness_renders_finite(roughness):
         copper = np.rint(passes["Object Index"][..., 0]) == 1
         gi = passes["Glossy Indirect"][..., :3][copper]
         assert gi.min() >= 0.0 and gi.mean() > 0.1, (form, gi.mean())
+
+
+def _scaled_render(scale):
+    """rough_metals with every object scaled about the origin by `scale` (the lamp's power by
+    scale², so its radiance stays; the camera's clipping with it), one reflection bounce."""
+    import bpy
+    from mathutils import Matrix
+    scene = open_sample("rough_metals")
+    m = Matrix.Scale(scale, 4)
+    for obj in scene.objects:
+        obj.matrix_world = m @ obj.matrix_world
+        if obj.type == 'LIGHT':
+            obj.data.energy *= scale * scale
+        if obj.type == 'CAMERA':
+            obj.data.clip_start *= scale
+            obj.data.clip_end *= scale
+    bpy.context.view_layer.update()
+    scene.gi_addon.preset = 'CUSTOM'
+    scene.gi_addon.reflection_bounces = 1
+    return render_passes(scene, 96, 72)
+
+
+def test_the_scene_at_a_hundredth_and_a_hundred_times_its_size_renders_the_same():
+    """rough_metals at 0.01× and 100×: the metals' Glossy Indirect (the clusters, localized with
+    the stored distances) and the whole image within relMSE 1e-4 of 1×. Measured (2026-12-13):
+    Glossy Indirect 1.9e-7 and 1.2e-7, Combined 5.5e-9 and 6.2e-9."""
+    base = _scaled_render(1.0)
+    metals = np.isin(np.rint(base["Object Index"][..., 0]), list(METALS.values()))
+    assert metals.sum() > 300 and base["Glossy Indirect"][..., :3][metals].mean() > 0.2
+    for scale in (0.01, 100.0):
+        other = _scaled_render(scale)
+        assert rel_mse(other["Glossy Indirect"][..., :3], base["Glossy Indirect"][..., :3], metals) < 1e-4, scale
+        assert rel_mse(other["Combined"][..., :3], base["Combined"][..., :3]) < 1e-4, scale
