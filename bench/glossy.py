@@ -15,15 +15,14 @@ other knob the default preset's:
  - Cycles' Glossy Indirect.
 Error is relMSE of Glossy Indirect on glossy pixels: the metals (Object Index 1–3) one pixel
 inside their silhouettes, Glossy Color above 0.1 in both images, without lamp highlights
-(tests/mirror_measure.py HIGHLIGHT). Time is the median wall time of pipeline.render_frame over
+(tests/engine_render.py glossy_pixels). Time is the median wall time of pipeline.render_frame over
 REPEATS frames (after one to compile the shaders), on Mesa llvmpipe here: read it as ratios, and
 against Cycles' time for 16 samples of the same frame, measured in the same run.
 
     .venv/bin/python bench/glossy.py [--quick]
 
 Writes bench/results/glossy.md, glossy.json (one file a scene set: {"scenes": [...]}, each in
-the issue's schema) and glossy.svg, and bench/results/glossy_<scene>.png (prefiltered,
-localized default, Cycles, side by side).
+the issue's schema) and glossy.svg. The pictures side by side: docs/make_images.py.
 """
 from __future__ import annotations
 
@@ -48,6 +47,7 @@ from gi_addon.core.quality import preset  # noqa: E402
 from gi_addon.export.depsgraph import export_scene  # noqa: E402
 from gi_addon.gpu.context import run_in_gpu_context  # noqa: E402
 from gi_addon.io_exr import read_multilayer_exr  # noqa: E402
+from engine_render import glossy_pixels  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 SCENES = ("rough_metals", "rough_metals_hdri")
@@ -55,7 +55,6 @@ SIZE = (192, 144)
 COUNTS = (6, 24, 96, 384, 1536)
 MC_SAMPLES = 1024
 REPEATS = 2
-HIGHLIGHT = 5.0
 METALS = (1, 2, 3)
 
 
@@ -86,24 +85,7 @@ def cycles_seconds(scene, samples: int = 16) -> float:
     return float(out["_render_seconds"])
 
 
-def inside(index: np.ndarray, radius: int = 1) -> np.ndarray:
-    h, w = index.shape
-    pad = np.pad(index, radius, mode="edge")
-    same = np.ones((h, w), bool)
-    for dy in range(2 * radius + 1):
-        for dx in range(2 * radius + 1):
-            same &= pad[dy:dy + h, dx:dx + w] == index
-    return same
-
-
-def glossy_mask(ours: dict, ref: dict) -> np.ndarray:
-    index = np.rint(ref["Object Index"][..., 0])
-    return (np.isin(index, METALS) & inside(index) & (np.rint(ours["Object Index"][..., 0]) == index)
-            & (ref["Glossy Color"][..., :3].max(-1) > 0.1) & (ours["Glossy Color"].max(-1) > 0.1)
-            & (ref["Glossy Indirect"][..., :3].max(-1) < HIGHLIGHT) & (ours["Glossy Indirect"].max(-1) < HIGHLIGHT))
-
-
-def measure_scene(name: str, quick: bool) -> tuple[dict, dict]:
+def measure_scene(name: str, quick: bool) -> dict:
     scene = open_scene(name)
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     ref = read_multilayer_exr(str(REPO / "tests" / "references" / f"passes_{name}.exr"))
@@ -111,9 +93,8 @@ def measure_scene(name: str, quick: bool) -> tuple[dict, dict]:
     repeats = 1 if quick else REPEATS
     render(exported, base, 1)   # compile the shaders, build the albedo table
     mc, mc_time = render(exported, base.with_(glossy_method="monte_carlo", monte_carlo_samples=MC_SAMPLES), 1)
-    mask = glossy_mask(mc, ref)
+    mask = glossy_pixels(mc, ref, METALS)
     gi_ref, gi_mc = ref["Glossy Indirect"][..., :3], mc["Glossy Indirect"]
-    images = {}
 
     def scored(passes, seconds):
         gi = passes["Glossy Indirect"]
@@ -141,7 +122,6 @@ def measure_scene(name: str, quick: bool) -> tuple[dict, dict]:
     runs.append({"clusters": base.clusters, "clustering": base.clustering, "solid_angle": base.cluster_solid_angle,
                  "localized": True, "normalized": True, "from_roughness": True, "default": True,
                  **scored(passes, seconds)})
-    images["localized"] = passes
     passes, seconds = render(exported, base.with_(cluster_normalized=False), repeats)
     runs.append({"clusters": base.clusters, "clustering": base.clustering, "solid_angle": base.cluster_solid_angle,
                  "localized": True, "normalized": False, "from_roughness": True, "default": False,
@@ -150,30 +130,13 @@ def measure_scene(name: str, quick: bool) -> tuple[dict, dict]:
     for method in ("prefiltered", "parallax"):
         passes, seconds = render(exported, base.with_(glossy_method=method), repeats)
         out[method] = scored(passes, seconds)
-        images[method] = passes
     passes, seconds = render(exported, base.with_(glossy_method="world"), repeats)
     out["world"] = scored(passes, seconds)
     out["monte_carlo"] = {"samples": MC_SAMPLES, "rel_mse_vs_cycles": rel_mse(gi_mc, gi_ref, mask),
                           "ms_per_frame": 1000.0 * mc_time}
     out["cycles_16_samples_ms"] = 1000.0 * cycles_seconds(scene)
     out["glossy_pixels"] = int(mask.sum())
-    images["cycles"] = {k: v[..., :3] for k, v in ref.items()}
-    return out, images
-
-
-def side_by_side(name: str, images: dict) -> None:
-    import OpenImageIO as oiio
-    rows = []
-    for pass_name in ("Combined", "Glossy Indirect"):
-        tiles = []
-        for key in ("prefiltered", "localized", "cycles"):
-            tiles.append(images[key][pass_name][..., :3])
-        rows.append(np.concatenate(tiles, axis=1))
-    img = np.clip(np.concatenate(rows, axis=0), 0.0, 1.0) ** (1 / 2.2)
-    img = np.repeat(np.repeat(img, 2, 0), 2, 1).astype(np.float32)
-    buf = oiio.ImageBuf(oiio.ImageSpec(img.shape[1], img.shape[0], 3, oiio.UINT8))
-    buf.set_pixels(oiio.ROI(), img)
-    buf.write(str(RESULTS / f"glossy_{name}.png"))
+    return out
 
 
 def plot(results: list[dict]) -> str:
@@ -261,9 +224,7 @@ def main(argv=None) -> int:
     RESULTS.mkdir(parents=True, exist_ok=True)
     results = []
     for name in SCENES:
-        res, images = measure_scene(name, args.quick)
-        results.append(res)
-        side_by_side(name, images)
+        results.append(measure_scene(name, args.quick))
     (RESULTS / "glossy.json").write_text(json.dumps({"scenes": results}, indent=1) + "\n")
     (RESULTS / "glossy.md").write_text(markdown(results))
     (RESULTS / "glossy.svg").write_text(plot(results))

@@ -23,25 +23,6 @@ int level_offset(int size, int j)
   return y;
 }
 
-/* A level (rows from y0, faces s wide) at direction d: bilinear within the face, clamped at its
- * edges. */
-vec4 atlas_bilinear(sampler2D atlas, int y0, int s, vec3 d)
-{
-  vec2 uv;
-  int face = cube_face_uv(d, uv);
-  vec2 f = uv * float(s) - 0.5;
-  vec2 i0 = floor(f);
-  vec2 w = f - i0;
-  ivec2 a = clamp(ivec2(i0), ivec2(0), ivec2(s - 1));
-  ivec2 b = clamp(ivec2(i0) + 1, ivec2(0), ivec2(s - 1));
-  int base = face * s;
-  vec4 c00 = texelFetch(atlas, ivec2(base + a.x, y0 + a.y), 0);
-  vec4 c10 = texelFetch(atlas, ivec2(base + b.x, y0 + a.y), 0);
-  vec4 c01 = texelFetch(atlas, ivec2(base + a.x, y0 + b.y), 0);
-  vec4 c11 = texelFetch(atlas, ivec2(base + b.x, y0 + b.y), 0);
-  return mix(mix(c00, c10, w.x), mix(c01, c11, w.x), w.y);
-}
-
 /* The fractional level a lobe of `roughness` reads: 0 up to the mirror roughness. */
 float capture_level_of(float roughness, float mirror_roughness)
 {

@@ -18,20 +18,7 @@ float rho(vec3 p)
 /* Radiance of direction d, bilinear within its face, clamped at the face's edges. */
 vec3 cube_radiance(vec3 d)
 {
-  int size = cube_size();
-  vec2 uv;
-  int face = cube_face_uv(d, uv);
-  vec2 f = uv * float(size) - 0.5;
-  vec2 i0 = floor(f);
-  vec2 w = f - i0;
-  ivec2 a = clamp(ivec2(i0), ivec2(0), ivec2(size - 1));
-  ivec2 b = clamp(ivec2(i0) + 1, ivec2(0), ivec2(size - 1));
-  int base = face * size;
-  vec3 c00 = texelFetch(cube_map, ivec2(base + a.x, a.y), 0).rgb;
-  vec3 c10 = texelFetch(cube_map, ivec2(base + b.x, a.y), 0).rgb;
-  vec3 c01 = texelFetch(cube_map, ivec2(base + a.x, b.y), 0).rgb;
-  vec3 c11 = texelFetch(cube_map, ivec2(base + b.x, b.y), 0).rgb;
-  return mix(mix(c00, c10, w.x), mix(c01, c11, w.x), w.y);
+  return atlas_bilinear(cube_map, 0, cube_size(), d).rgb;
 }
 
 float secant(float lo_d, float lo_r, float hi_d, float hi_r)

@@ -8,6 +8,7 @@ import bpy
 import numpy as np
 
 from gi_addon import engine
+from gi_addon.core.metrics import interior
 from gi_addon.io_exr import read_multilayer_exr
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,3 +45,18 @@ def render_passes(scene, width=None, height=None, percentage=100, preset=None) -
 
 def reference(name: str) -> dict[str, np.ndarray]:
     return read_multilayer_exr(str(REFERENCES / f"{name}.exr"))
+
+
+HIGHLIGHT = 5.0   # a light pass this bright is a lamp's highlight, found or missed by one sample
+
+
+def glossy_pixels(ours: dict, ref: dict, indices, radius: int = 1, colour: float = 0.1,
+                  light_pass: str = "Glossy Indirect") -> np.ndarray:
+    """(h, w) bool: the pixels of the objects with pass indices `indices` where both images
+    show them, `radius` px inside their silhouettes, with Glossy Color above `colour` in both and
+    `light_pass` below HIGHLIGHT in both."""
+    index = np.rint(ref["Object Index"][..., 0])
+    return (np.isin(index, list(np.atleast_1d(indices))) & interior(index, radius)
+            & (np.rint(ours["Object Index"][..., 0]) == index)
+            & (ref["Glossy Color"][..., :3].max(-1) > colour) & (ours["Glossy Color"][..., :3].max(-1) > colour)
+            & (ref[light_pass][..., :3].max(-1) < HIGHLIGHT) & (ours[light_pass][..., :3].max(-1) < HIGHLIGHT))

@@ -57,7 +57,7 @@ class Measurement:
 
 # Radiance of a light seen in a mirror (the Cornell area light's is 38, walls about 0.5): one
 # sub-texel highlight found or missed swings relMSE by 1e5 and hides everything else.
-HIGHLIGHT = 5.0
+from engine_render import HIGHLIGHT  # noqa: E402  (re-exported: the tests import it from here)
 
 
 def rel_mse_without_highlights(m: Measurement, image: np.ndarray) -> tuple[float, int]:

@@ -18,7 +18,7 @@ from gi_addon.core.quality import preset
 from gi_addon.core.reflections import SKY_DISTANCE, CubeCapture
 from gi_addon.gpu.context import run_in_gpu_context
 from gi_addon.gpu.evaluate import evaluate_glsl_in_context
-from gi_addon.gpu.shaders import library
+from gi_addon.gpu.shaders import library, load_glsl
 
 RNG = np.random.default_rng(11)
 CAP_LIBRARY = ("common.glsl", "fresnel.glsl", "brdf.glsl", "lights.glsl", "caps.glsl")
@@ -79,10 +79,20 @@ def formulas():
             {"alpha": alpha, "n": n, "v": v, "c": c, "s2": s2}, textures=lut)
         albedo = evaluate_glsl_in_context(src, "return vec4(ggx_albedo(alpha, cos_v), 0.0, 0.0, 0.0);",
                                           {"alpha": alpha, "cos_v": cos_v}, textures=lut)
-        return cap, point, albedo
+        half = evaluate_glsl_in_context(src, "return vec4(ggx_sample_half(alpha, hammersley(int(i), 16)), 0.0);",
+                                        {"alpha": alpha, "i": index}, textures=lut)
+        probe = library("common.glsl") + load_glsl("glossy_probe.glsl").split("void main()")[0]
+        parallax = evaluate_glsl_in_context(probe, "return vec4(parallax_direction(x, r, o, lo, hi), 0.0);",
+                                            {"x": px, "r": n, "o": np.tile(o, (count, 1)),
+                                             "lo": np.tile(lo, (count, 1)), "hi": np.tile(hi, (count, 1))})
+        return cap, point, albedo, half, parallax
 
-    cap, point, albedo = run_in_gpu_context(run)
-    return dict(n=n, v=v, c=c, s2=s2, alpha=alpha, cos_v=cos_v, cap=cap, point=point, albedo=albedo)
+    index = np.arange(count) % 16.0
+    o, lo, hi = np.array([0.2, -0.1, 0.3]), np.array([-1.5, -2.0, -0.4]), np.array([2.0, 1.0, 2.2])
+    px = f32(RNG.uniform(-2.5, 2.5, (count, 3)))   # some outside the box: r itself
+    cap, point, albedo, half, parallax = run_in_gpu_context(run)
+    return dict(n=n, v=v, c=c, s2=s2, alpha=alpha, cos_v=cos_v, cap=cap, point=point, albedo=albedo,
+                index=index, half=half, parallax=parallax, px=px, o=o, lo=lo, hi=hi)
 
 
 def test_cap_integral_glsl_matches_numpy(formulas):
@@ -109,6 +119,27 @@ def test_albedo_glsl_matches_numpy(formulas):
     ours = brdf.ggx_albedo(f["alpha"], f["cos_v"])
     assert np.abs(f["albedo"][:, 0] - ours).max() < 1e-5
     assert ours.min() < 0.5 < ours.max()
+
+
+def test_lobe_samples_glsl_match_numpy(formulas):
+    """The fixed lobe samples every cap of a shaded point shares: Hammersley points and GGX half
+    vectors drawn from them, within 2e-4 (float32 sin θ = sqrt(1 − cos² θ) near the normal)."""
+    f = formulas
+    ours = brdf.ggx_sample_half(f["alpha"], brdf.hammersley(16)[f["index"].astype(int)])
+    assert np.abs(f["half"][:, :3] - ours).max() < 2e-4
+    assert ours[:, 2].min() < 0.5 < ours[:, 2].max()
+
+
+def test_parallax_direction_glsl_matches_numpy(formulas):
+    """The box-projected probe's lookup direction (glossy_probe.glsl), points inside and outside
+    the proxy box, within 1e-4; inside, it is not the reflected direction itself."""
+    f = formulas
+    ours = levelmath.parallax_direction(f["px"], f["n"], f["o"], f["lo"], f["hi"])
+    assert np.abs(f["parallax"][:, :3] - ours).max() < 1e-4
+    inside = np.all((f["px"] >= f["lo"]) & (f["px"] <= f["hi"]), axis=-1)
+    assert 0.2 < inside.mean() < 0.9
+    assert np.abs(ours[inside] - f["n"][inside]).max() > 0.3
+    np.testing.assert_allclose(ours[~inside], f["n"][~inside])
 
 
 def test_albedo_table_is_the_lobes_hemisphere_integral():

@@ -12,26 +12,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine_render import open_sample, render_passes
-from gi_addon.core.metrics import rel_mse
+from engine_render import glossy_pixels, open_sample, render_passes
+from gi_addon.core.metrics import interior, rel_mse
 from gi_addon.io_exr import read_multilayer_exr
-from mirror_measure import HIGHLIGHT
 
 from pathlib import Path
 
 REFERENCES = Path(__file__).resolve().parent / "references"
 SIZE = (192, 144)
 METALS = {"CopperSphere": 1, "SilverSuzanne": 2, "GoldBox": 3}
-
-
-def inside(index, radius=1):
-    h, w = index.shape
-    pad = np.pad(index, radius, mode="edge")
-    same = np.ones((h, w), bool)
-    for dy in range(2 * radius + 1):
-        for dx in range(2 * radius + 1):
-            same &= pad[dy:dy + h, dx:dx + w] == index
-    return same
 
 
 def render(name, size=SIZE, **knobs):
@@ -41,13 +30,6 @@ def render(name, size=SIZE, **knobs):
     for key, value in knobs.items():
         setattr(scene.gi_addon, key, value)
     return {k: v[..., :3] for k, v in render_passes(scene, *size).items()}
-
-
-def glossy_pixels(ours, ref, index):
-    i = np.rint(ref["Object Index"][..., 0])
-    return ((i == index) & inside(i) & (np.rint(ours["Object Index"][..., 0]) == index)
-            & (ref["Glossy Color"][..., :3].max(-1) > 0.1) & (ours["Glossy Color"].max(-1) > 0.1)
-            & (ref["Glossy Indirect"][..., :3].max(-1) < HIGHLIGHT) & (ours["Glossy Indirect"].max(-1) < HIGHLIGHT))
 
 
 @pytest.fixture(scope="module", params=["rough_metals", "rough_metals_hdri"])
@@ -128,7 +110,7 @@ def _copper_sweep(roughnesses, **knobs):
             setattr(scene.gi_addon, key, value)
         p = render_passes(scene, 96, 72)
         out.append(p["Glossy Indirect"][..., :3] * p["Glossy Color"][..., :3])
-        mask = inside(np.rint(p["Object Index"][..., 0])) & (np.rint(p["Object Index"][..., 0]) == 1)
+        mask = interior(p["Object Index"][..., 0]) & (np.rint(p["Object Index"][..., 0]) == 1)
     return out, mask
 
 

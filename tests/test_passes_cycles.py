@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from engine_render import open_sample, render_passes
-from gi_addon.core.metrics import rel_mse
+from gi_addon.core.metrics import interior, rel_mse
 from gi_addon.io_exr import read_multilayer_exr
 from mirror_measure import HIGHLIGHT
 
@@ -109,25 +109,13 @@ def test_glossy_direct_matches_cycles_on_glossy_surfaces(pair):
     assert rel_mse(ours["Glossy Direct"], ref["Glossy Direct"], glossy) < BOUNDS[name][1]
 
 
-def _inside(index, radius=2):
-    """Pixels whose (2 radius + 1)² neighbourhood shows one object: the 1.5 px pixel filter mixes
-    a silhouette pixel's light passes with its neighbour's."""
-    h, w = index.shape
-    pad = np.pad(index, radius, mode="edge")
-    same = np.ones((h, w), bool)
-    for dy in range(2 * radius + 1):
-        for dx in range(2 * radius + 1):
-            same &= pad[dy:dy + h, dx:dx + w] == index
-    return same
-
-
 def test_glossy_indirect_matches_cycles_on_mirrors(pair):
     """What a mirror shows of the surfaces around it (lit directly: one bounce) is Glossy
     Indirect, in Cycles and here; pixels within 2 px of another object left out (a rough metal
     beside the mirror has Glossy Indirect of its own, which the filter mixes in)."""
     name, ours, ref = pair
     index = np.rint(ref["Object Index"][..., 0])
-    mirror = (np.isin(index, MIRRORS[name]) & _inside(index) & (ref["Glossy Color"].max(axis=-1) > 0.3)
+    mirror = (np.isin(index, MIRRORS[name]) & interior(index, 2) & (ref["Glossy Color"].max(axis=-1) > 0.3)
               & (ours["Glossy Color"].max(axis=-1) > 0.3) & _no_highlight(ours, ref, "Glossy Indirect"))
     assert mirror.sum() > 200
     assert ours["Glossy Indirect"][mirror].max() > 0.05

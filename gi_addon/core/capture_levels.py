@@ -27,8 +27,8 @@ import numpy as np
 
 from . import brdf
 from .clusters import texel_directions, texel_solid_angles
-from .cubemap import cube_face_uv, orthonormal_basis
-from .reflections import SKY_TEST, CubeCapture
+from .cubemap import orthonormal_basis
+from .reflections import SKY_TEST, CubeCapture, fetch_bilinear
 
 CAPTURE_LEVELS = 6
 MIN_LEVEL_SIZE = 8
@@ -77,27 +77,6 @@ def box_pyramid(capture: CubeCapture) -> list[np.ndarray]:
     return out
 
 
-def _bilinear_face(level: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """RGBA (..., 4) of a level (s, 6s, 4) at directions d, bilinear within the face, clamped
-    at its edges (as mirror.glsl's cube_radiance)."""
-    s = level.shape[0]
-    face, uv = cube_face_uv(d)
-    f = uv * s - 0.5
-    i0 = np.floor(f)
-    w = f - i0
-    a = np.clip(i0.astype(np.int64), 0, s - 1)
-    b = np.clip(i0.astype(np.int64) + 1, 0, s - 1)
-    base = face * s
-
-    def at(x, y):
-        return level[y, base + x]
-
-    c00, c10 = at(a[..., 0], a[..., 1]), at(b[..., 0], a[..., 1])
-    c01, c11 = at(a[..., 0], b[..., 1]), at(b[..., 0], b[..., 1])
-    wx, wy = w[..., 0:1], w[..., 1:2]
-    return (c00 * (1 - wx) + c10 * wx) * (1 - wy) + (c01 * (1 - wx) + c11 * wx) * wy
-
-
 def box_lookup(pyramid: list[np.ndarray], d: np.ndarray, lod: np.ndarray) -> np.ndarray:
     """The pyramid at directions d and levels of detail lod (clamped), linear between levels."""
     top = len(pyramid) - 1
@@ -107,7 +86,7 @@ def box_lookup(pyramid: list[np.ndarray], d: np.ndarray, lod: np.ndarray) -> np.
     f = (lod - lo)[..., None]
     out = np.zeros(np.shape(d)[:-1] + (4,))
     for k in np.unique(np.concatenate([lo.ravel(), hi.ravel()])):
-        value = _bilinear_face(pyramid[k], d)
+        value = fetch_bilinear(pyramid[k], d)
         out += np.where((lo == k)[..., None], value * (1 - f), 0.0)
         out += np.where((hi == k)[..., None], value * f, 0.0)
     return out
@@ -168,7 +147,7 @@ def lookup(levels: list[np.ndarray], d: np.ndarray, roughness, mirror_roughness:
     for k in range(CAPTURE_LEVELS + 1):
         if not ((lo == k).any() or (hi == k).any()):
             continue
-        value = _bilinear_face(levels[k], d)
+        value = fetch_bilinear(levels[k], d)
         out += np.where((lo == k)[..., None], value * (1 - f), 0.0)
         out += np.where((hi == k)[..., None], value * f, 0.0)
     return out

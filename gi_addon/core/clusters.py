@@ -306,12 +306,13 @@ def diffuse_light(clusters: Clusters, x: np.ndarray, n: np.ndarray, form: str = 
 
 
 def lobe_over_caps(lobe: SpecularLobe, n, v, l, sin2, integration: str = "lobe",
-                   model: str = "exact") -> tuple[np.ndarray, np.ndarray]:
+                   model: str = "exact", samples=None) -> tuple[np.ndarray, np.ndarray]:
     """A lobe over caps of unit radiance (centres l (..., 3), sin²σ (...)): the lobe's integral
-    over each without Fresnel (...) (brdf.ggx_cap_integral), and its weight × Fresnel at the
-    cap's point nearest the reflected direction (..., 3). Lobe textures are not read here."""
+    over each without Fresnel (...) (brdf.ggx_cap_integral; `samples`, its lobe samples, if made),
+    and its weight × Fresnel at the cap's point nearest the reflected direction (..., 3). Lobe
+    textures are not read here."""
     alpha = max(float(lobe.roughness) ** 2, brdf.MIN_ALPHA)
-    value, rep = brdf.ggx_cap_integral(alpha, n, v, l, sin2, integration)
+    value, rep = brdf.ggx_cap_integral(alpha, n, v, l, sin2, integration, samples)
     h = v + rep
     h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-30)
     cos_vh = np.clip(np.sum(np.broadcast_to(v, h.shape) * h, axis=-1), 0.0, 1.0)
@@ -330,13 +331,16 @@ def glossy_light(clusters: Clusters, x: np.ndarray, n: np.ndarray, v: np.ndarray
         return np.zeros((len(x), 3))
     x, n, v = (np.asarray(a, np.float64) for a in (x, n, v))
     l, s2 = caps(clusters, x, form, localized, oriented)
-    value, f = lobe_over_caps(lobe, n[:, None, :], v[:, None, :], l, s2, integration, model)
+    alpha = max(float(lobe.roughness) ** 2, brdf.MIN_ALPHA)
+    # The lobe's samples, once a point for all its caps (as the shader makes them).
+    ls_, bs_ = brdf.lobe_samples(alpha, n, v)
+    samples = (ls_[:, None], bs_[:, None])
+    value, f = lobe_over_caps(lobe, n[:, None, :], v[:, None, :], l, s2, integration, model, samples)
     light = np.einsum("pk,pkc,kc->pc", value, f, clusters.radiance)
     if not normalized:
         return light
-    alpha = max(float(lobe.roughness) ** 2, brdf.MIN_ALPHA)
     ls, s2s = sky_caps(clusters, len(x))
-    sky, _ = brdf.ggx_cap_integral(alpha, n[:, None, :], v[:, None, :], ls, s2s, integration) \
+    sky, _ = brdf.ggx_cap_integral(alpha, n[:, None, :], v[:, None, :], ls, s2s, integration, samples) \
         if clusters.sky_solid_angle.size else (np.zeros((len(x), 0)), None)
     total = value.sum(axis=1) + sky.sum(axis=1)
     albedo = brdf.ggx_albedo(alpha, np.clip(np.sum(n * v, axis=-1), 0.0, 1.0))

@@ -25,6 +25,17 @@ def _rgb(image) -> np.ndarray:
     return image[:, :, :3]
 
 
+def interior(index: np.ndarray, radius: int = 1) -> np.ndarray:
+    """(h, w) bool: pixels whose (2 radius + 1)² neighbourhood shows one object (an Object
+    Index image, rounded): the pixel filter mixes a silhouette pixel's light passes with its
+    neighbours', so per-object comparisons leave those out."""
+    index = np.rint(np.asarray(index))
+    from numpy.lib.stride_tricks import sliding_window_view
+    pad = np.pad(index, radius, mode="edge")
+    windows = sliding_window_view(pad, (2 * radius + 1, 2 * radius + 1))
+    return np.all(windows == index[..., None, None], axis=(-2, -1))
+
+
 def _pair(x, ref, mask):
     """RGB views of two images of one shape, and their (h, w) bool mask or None;
     a mask of the wrong shape raises."""

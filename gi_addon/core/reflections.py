@@ -70,7 +70,8 @@ def fetch_nearest(atlas: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 def fetch_bilinear(atlas: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """RGB bilinear within d's face, clamped at the face's edges (twin of cube_radiance)."""
+    """Every channel of an atlas (s, 6s, C) at directions d, bilinear within d's face, clamped at
+    the face's edges (twin of common.glsl atlas_bilinear)."""
     size = atlas.shape[0]
     face, uv = cube_face_uv(d)
     f = uv * size - 0.5
@@ -80,8 +81,8 @@ def fetch_bilinear(atlas: np.ndarray, d: np.ndarray) -> np.ndarray:
     x0, y0 = np.clip(i0[..., 0], 0, size - 1), np.clip(i0[..., 1], 0, size - 1)
     x1, y1 = np.clip(i0[..., 0] + 1, 0, size - 1), np.clip(i0[..., 1] + 1, 0, size - 1)
     base = face * size
-    c00, c10 = atlas[y0, base + x0, :3], atlas[y0, base + x1, :3]
-    c01, c11 = atlas[y1, base + x0, :3], atlas[y1, base + x1, :3]
+    c00, c10 = atlas[y0, base + x0], atlas[y0, base + x1]
+    c01, c11 = atlas[y1, base + x0], atlas[y1, base + x1]
     wx, wy = w[..., 0:1], w[..., 1:2]
     return (c00 * (1 - wx) + c10 * wx) * (1 - wy) + (c01 * (1 - wx) + c11 * wx) * wy
 
@@ -215,7 +216,7 @@ def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, metho
     sky_radiance(directions (..., 3)) -> (..., 3) is the world's radiance.
     """
     direction, sky = search(capture, x, r, method, steps, secant_steps, min_steps)
-    found = fetch_bilinear(capture.atlas, direction)
+    found = fetch_bilinear(capture.atlas, direction)[..., :3]
     return np.where(sky[..., None], sky_radiance(np.asarray(r, np.float64)), found)
 
 
