@@ -1,5 +1,5 @@
 """Cycles references of every light and colour pass, for the per-pass tests: the cornell_metals,
-metal_sun_sky, mirror_box_open and world_hdri sample scenes (the committed .blend files) at
+metal_sun_sky, mirror_box_open, world_hdri and diffuse_room sample scenes (the committed .blend files) at
 128×96, 1024 samples, and rough_metals and rough_metals_hdri at 192×144, 4096 samples; seed 0, adaptive sampling and denoising off, Blender's default pixel filter
 (Blackman-Harris 1.5 px), max bounces 1 (Diffuse Indirect is one diffuse bounce, and Glossy
 Indirect holds what a mirror shows of surfaces lit directly), Cycles on the CPU with one thread
@@ -25,7 +25,7 @@ from cycles_render import PASS_SWITCHES, render_cycles  # noqa: E402
 from gi_addon.io_exr import write_small_exr  # noqa: E402
 
 SCENES = ("cornell_metals", "metal_sun_sky", "mirror_box_open", "world_hdri", "rough_metals",
-          "rough_metals_hdri")
+          "rough_metals_hdri", "diffuse_room")
 SIZE = (128, 96)
 SAMPLES = 1024
 # The glossy scenes (bench/glossy.py, tests/test_glossy_render.py): more pixels on the metals and
