@@ -98,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how mirrors search their distance cube maps")
     r.add_argument("--glossy", choices=GLOSSY_METHODS, default=None,
                    help="how rough glossy lobes see their surroundings (default: clusters)")
+    r.add_argument("--indirect", choices=("triage", "brute_force", "unshadowed", "shadow_maps", "off"), default=None,
+                   help="indirect light from virtual point lights and how it is shadowed (default: triage)")
     return parser
 
 
@@ -111,6 +113,20 @@ def _cube_maps(reflections: list[dict]) -> str:
         clusters = f" with {'/'.join(map(str, counts))} clusters" if any(counts) else ""
         parts.append(f"{len(glossy)} glossy{clusters}")
     return f"{len(reflections)} cube maps" + (f" ({', '.join(parts)})" if parts else "")
+
+
+def _indirect(indirect: dict) -> str:
+    """'256 VPLs (triage at 0.02, 1 a pixel, 89 505 shadow rays)' or why there are none."""
+    if not indirect:
+        return "no indirect light"
+    if not indirect.get("enabled"):
+        return f"no indirect light ({indirect.get('reason', '')})"
+    camera = indirect.get("camera", {})
+    stride = indirect.get("stride", 1)
+    how = (f"{indirect['visibility']} at {indirect['threshold']:g}" if indirect["visibility"] == "triage"
+           else indirect["visibility"])
+    return (f"{indirect.get('made', 0)} VPLs ({how}, 1 per {stride}×{stride} samples, "
+            f"{camera.get('shadow_rays', 0) + indirect.get('captures', {}).get('shadow_rays', 0)} shadow rays)")
 
 
 def main(argv=None) -> int:
@@ -158,6 +174,10 @@ def render(args) -> int:
         scene.gi_addon.reflection_method = args.mirror_search
     if args.glossy:
         scene.gi_addon.glossy_method = args.glossy
+    if args.indirect:
+        scene.gi_addon.indirect_light = args.indirect != "off"
+        if args.indirect != "off":
+            scene.gi_addon.vpl_visibility = args.indirect
     if args.resolution is not None:
         scene.render.resolution_percentage = args.resolution
     for layer in scene.view_layers:
@@ -212,7 +232,8 @@ def render(args) -> int:
               f"{plan.get('lights', 0)} lights, {plan.get('shadow_maps', 0)} shadow maps, "
               f"world light {'on' if plan.get('world_light') else 'off'}, "
               f"{_cube_maps(plan.get('reflections', []))}"
-              f"{' (reused)' if plan.get('captures_reused') else ''} → "
+              f"{' (reused)' if plan.get('captures_reused') else ''}, "
+              f"{_indirect(plan.get('indirect', {}))} → "
               f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
         print(f"  stages: {engine.stage_summary(timings)}")
         for warning in engine.last_render.get("warnings", []):

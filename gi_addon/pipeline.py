@@ -30,6 +30,9 @@ BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render resul
 BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
 TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, with its border
+BYTES_PER_VPL = 320              # a VPL's GPU tables (5 RGBA32F), its CPU arrays and their making
+BYTES_PER_VPL_POINT = 360        # a point the VPL light is computed at: 14 RGBA32F targets, the
+                                 # read-backs and the triage's arrays
 
 
 class CaptureCache:
@@ -84,6 +87,11 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
     parts["captures"] = (sum(6 * t.resolution ** 2 * (per_texel + (BYTES_PER_CLUSTER_SAMPLE if t.clusters else 0)
                                                       + (BYTES_PER_LEVEL_TEXEL if t.levels else 0))
                              for t in (targets or ())) if q.reflection_bounces else 0)
+    if q.indirect_light:
+        camera_points = tile / max(q.vpl_stride or q.supersampling, 1) ** 2
+        capture_points = max((6 * t.resolution ** 2 for t in (targets or ())), default=0) / q.vpl_capture_stride ** 2
+        parts["indirect light"] = int(q.vpl_count * BYTES_PER_VPL
+                                      + max(camera_points, capture_points) * BYTES_PER_VPL_POINT)
     if scene is not None:
         parts["geometry"] = scene.triangle_count * BYTES_PER_TRIANGLE
         parts["images"] = sum(img.pixels.shape[0] * img.pixels.shape[1] for img in scene.images) \
@@ -176,6 +184,7 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
                   "shadow maps": "lower Shadow Resolution or Light Samples",
                   "captures": "lower Cube Resolution or Mirror Bounces",
                   "geometry": "simplify the scene (fewer triangles: modifiers, particles)",
+                  "indirect light": "lower VPLs or raise Indirect Stride",
                   "images": "use smaller image textures"}
         raise RenderError(
             f"a {settings.width}×{settings.height} render at {quality.supersampling}× supersampling "
@@ -188,6 +197,63 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
 
 def _size(nbytes: float) -> str:
     return f"{nbytes / 2**30:.1f} GiB" if nbytes >= 2**30 else f"{nbytes / 2**20:.0f} MiB"
+
+
+def indirect_plan(scene: Scene, quality: Quality) -> dict:
+    """Whether the frame computes indirect light with VPLs, and with what; or why not."""
+    q = quality
+    if not q.indirect_light:
+        return {"enabled": False, "reason": "Indirect Light is off"}
+    from .cpu.vpl import emitter_sources
+    lo, hi = scene.bounds()
+    if scene.triangle_count == 0:
+        return {"enabled": False, "reason": "the scene has no surfaces"}
+    used = np.unique(scene.material_index)
+    diffuse = [m for m in used if np.any(np.asarray(scene.materials[int(m)].diffuse_color) > 0)]
+    if not diffuse:
+        return {"enabled": False, "reason": "no surface has a diffuse colour: no VPL can hold light "
+                                            "and none receives it (the VPL pass is skipped)"}
+    sources = emitter_sources(scene, 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)))
+    if not sources:
+        return {"enabled": False, "reason": "nothing emits light"}
+    return {"enabled": True, "vpls": q.vpl_count, "bounces": q.vpl_bounces, "seed": q.vpl_seed,
+            "sources": [s.name for s in sources], "visibility": q.vpl_visibility,
+            "threshold": q.vpl_threshold, "rest": q.vpl_rest, "rest_rate": q.vpl_rest_rate,
+            "stride": q.vpl_stride or q.supersampling, "clamp": q.vpl_clamp,
+            "capture_visibility": q.vpl_capture_visibility}
+
+
+def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_break=None) -> bool:
+    """Trace the frame's light paths and give the renderer their VPLs (plan["indirect"] says
+    whether); False if cancelled. The ray tracer stays open for the shadow rays, until
+    renderer.close()."""
+    from .core.vpl import clamp_distance
+    from .cpu.raytrace import RayTracer
+    from .cpu.vpl import generate
+    indirect = plan.get("indirect") or indirect_plan(scene, quality)
+    plan["indirect"] = indirect
+    if not indirect["enabled"]:
+        renderer.set_vpls(None, None, 0.0)
+        return True
+    res = renderer.resources
+    tracer = RayTracer(scene)
+    vpls = generate(scene, tracer, quality.vpl_count, quality.vpl_bounces, quality.vpl_seed,
+                    res.centre, res.radius, test_break, quality.vpl_glossy_roughness)
+    if vpls is None:
+        tracer.close()
+        return False
+    indirect.update(made=vpls.count, paths=vpls.paths, paths_from=dict(vpls.sources),
+                    clamp_distance=clamp_distance(quality.vpl_clamp, res.radius))
+    renderer.set_vpls(vpls, tracer, clamp_distance(quality.vpl_clamp, res.radius))
+    return True
+
+
+def vpl_summary(renderer, plan: dict) -> None:
+    """The VPL passes' counts and seconds into plan["indirect"] (after the frame)."""
+    indirect = plan.get("indirect")
+    if indirect and indirect.get("enabled"):
+        for role, stats in renderer.vpl_stats.items():
+            indirect[role] = stats.as_dict()
 
 
 def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
@@ -218,6 +284,7 @@ def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
                              "resolution": t.resolution, "reasons": list(t.reasons),
                              "clusters": t.clusters} for t in targets],
             "no_reflections": capture_plan(scene, quality)[1],
+            "indirect": indirect_plan(scene, quality),
             "capture_shadows": {"light_samples": quality.capture_light_samples or quality.light_samples,
                                 "world_samples": quality.capture_world_samples or quality.world_samples},
             "memory": memory_parts(RenderSettings(scene.camera.width, scene.camera.height)
@@ -247,14 +314,25 @@ def filter_reach(ss: int, filter_width: float) -> int:
     return int(np.ceil(filter_width * ss)) + ss
 
 
+def vpl_margin(quality: Quality) -> int:
+    """Samples beyond the filter's reach a tile's border needs so that its VPL light is the
+    whole image's: the points a pixel's light is upsampled from, and those their rest's
+    visibility is shared over (Quality.vpl_rest_radius), one more for a block the border cuts."""
+    if not quality.indirect_light:
+        return 0
+    return (quality.vpl_rest_radius + 2) * max(quality.vpl_stride or quality.supersampling, 1)
+
+
 def plan_tiles(region: tuple, width: int, height: int, ss: int, filter_width: float,
-               max_samples: int | None = None) -> list[Tile]:
+               max_samples: int | None = None, margin: int = 0) -> list[Tile]:
     """Tiles covering the pixel region (x0, y0, x1, y1) of a width × height image, each at most
-    max_samples (default TILE_SAMPLES) shading samples with its border, in rows from the bottom
-    (Blender's order)."""
+    max_samples (default TILE_SAMPLES) shading samples with its border of the filter's reach
+    (and `margin` samples more beyond it), in rows from the bottom (Blender's order)."""
     max_samples = max_samples or TILE_SAMPLES
-    reach = filter_reach(ss, filter_width)
-    side = max(int(np.sqrt(max_samples)) - 2 * reach, ss) // ss     # pixels a tile side
+    # The tiles' pixels are laid out by the filter's reach alone; the margin widens their borders
+    # (a few per cent more samples), so turning it on moves no tile.
+    side = max(int(np.sqrt(max_samples)) - 2 * filter_reach(ss, filter_width), ss) // ss   # pixels a tile side
+    reach = filter_reach(ss, filter_width) + margin
     x0, y0, x1, y1 = region
     tiles = []
     for ty in range(y0, y1, side):
@@ -338,6 +416,13 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
     test_break = test_break or (lambda: False)
     progress = progress or (lambda fraction, stage: None)
     timings = timings if timings is not None else {}
+    progress(0.05, "Light paths")
+    t = time.perf_counter()
+    if not prepare_vpls(renderer, scene, quality, plan, test_break):
+        return None
+    timings["light paths"] = time.perf_counter() - t
+    if test_break():
+        return None
     progress(0.1, "Shadow maps")
     t = time.perf_counter()
     fit = coarse_camera_view(scene) if scene.camera is not None else None
@@ -388,13 +473,22 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     plan = plan_frame(scene, quality, targets)
     renderer = FrameRenderer(scene, quality, test_break)
     timings["upload"] = time.perf_counter() - t0
+    try:
+        return _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0,
+                             test_break, progress, captures, on_tile, region)
+    finally:
+        renderer.close()
+
+
+def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0, test_break,
+                  progress, captures, on_tile, region):
     if prepare_frame(renderer, scene, quality, plan, targets, captures, test_break, progress,
                      timings) is None:
         return None
     ss = quality.supersampling
     width, height = scene.camera.width, scene.camera.height
     region = region or (0, 0, width, height)
-    tiles = plan_tiles(region, width, height, ss, settings.filter_width)
+    tiles = plan_tiles(region, width, height, ss, settings.filter_width, margin=vpl_margin(quality))
     plan["tiles"] = len(tiles)
     pass_indices = np.array([o.pass_index for o in scene.objects] or [0], np.float32)
     gathered = {} if on_tile is None else None
@@ -403,7 +497,7 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
         progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}")
         t = time.perf_counter()
         shaded = renderer.render_view(camera_view(scene, ss, tile.samples),
-                                      transparent=settings.film_transparent)
+                                      transparent=settings.film_transparent, origin=tile.samples[:2])
         shaded.wait()
         timings["shading"] += time.perf_counter() - t
         if test_break():
@@ -418,6 +512,7 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
         else:
             on_tile(tile, passes)
     timings["total"] = time.perf_counter() - t0
+    vpl_summary(renderer, plan)
     return FrameResult(gathered or {}, timings, plan, list(scene.warnings))
 
 

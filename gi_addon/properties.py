@@ -44,6 +44,21 @@ _INTEGRATION_ITEMS = [
     ('lobe', "Lobe", "The lobe integrated over each cluster's disc"),
     ('point', "Point", "The lobe sampled at each cluster's centre"),
 ]
+_VPL_VISIBILITY_ITEMS = [
+    ('triage', "Triage", "Shadow rays on the CPU only for the pairs that matter (and a sample of the rest)"),
+    ('brute_force', "Brute Force", "A shadow ray for every VPL and point (the reference; slow)"),
+    ('unshadowed', "Unshadowed", "No shadows: the GPU's sum alone (light leaks through walls)"),
+    ('shadow_maps', "Shadow Maps", "A low-resolution cube shadow map a VPL, on the GPU (instant radiosity as usually done)"),
+]
+_VPL_REST_ITEMS = [
+    ('estimated', "Estimated", "The pairs without a shadow ray are added with the visibility of a traced sample of them"),
+    ('dropped', "Dropped", "The pairs without a shadow ray are left out"),
+]
+_VPL_CAPTURE_ITEMS = [
+    ('triage', "Triage", "Cube maps see the VPLs' light with shadow rays, as the camera does"),
+    ('unshadowed', "Unshadowed", "Cube maps see the VPLs' light without shadows"),
+    ('none', "None", "Cube maps see no indirect light"),
+]
 
 
 class GIAddonSceneSettings(bpy.types.PropertyGroup):
@@ -104,14 +119,50 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
     glossy_blend_roughness: FloatProperty(name="Blend Roughness", default=q.Quality.glossy_blend_roughness,
                                           min=0.0, max=1.0,
                                           description="From Mirror Roughness up to this, the mirror search hands over to the clusters")
+    indirect_light: BoolProperty(name="Indirect Light", default=q.Quality.indirect_light,
+                                 description="Light that surfaces reflect onto others, from virtual point lights (method IV)")
+    vpl_count: IntProperty(name="VPLs", default=q.Quality.vpl_count, min=1, max=1_000_000,
+                           description="Virtual point lights left by the light paths, at least")
+    vpl_bounces: IntProperty(name="Light Bounces", default=q.Quality.vpl_bounces, min=1, max=32,
+                             description="Surfaces a light path meets at most")
+    vpl_seed: IntProperty(name="Seed", default=q.Quality.vpl_seed, min=0,
+                          description="Seed of the light paths")
+    vpl_visibility: EnumProperty(name="Indirect Shadows", items=_VPL_VISIBILITY_ITEMS,
+                                 default=q.Quality.vpl_visibility,
+                                 description="How the VPLs' light is shadowed")
+    vpl_threshold: FloatProperty(name="Shadow Threshold", default=q.Quality.vpl_threshold, min=0.0, max=1.0,
+                                 description="A VPL whose share of a point's indirect light is above this gets a shadow ray (0: all)")
+    vpl_rest: EnumProperty(name="The Rest", items=_VPL_REST_ITEMS, default=q.Quality.vpl_rest)
+    vpl_rest_rate: FloatProperty(name="Rest Sampled", default=q.Quality.vpl_rest_rate, min=0.0, max=1.0,
+                                 description="Share of the other pairs that gets a shadow ray, to estimate their visibility")
+    vpl_rest_radius: IntProperty(name="Rest Radius", default=q.Quality.vpl_rest_radius, min=0, max=8,
+                                 description="Points around a point whose sampled shadow rays estimate its other pairs' visibility")
+    vpl_clamp: FloatProperty(name="Clamp Distance", default=q.Quality.vpl_clamp, min=0.0, max=10.0,
+                             description="Below this distance (× the scene's radius) a VPL's light stops growing: no bright blotches in corners")
+    vpl_glossy_roughness: FloatProperty(name="Glossy VPL Roughness", default=q.Quality.vpl_glossy_roughness,
+                                        min=0.0, max=10.0,
+                                        description="VPLs on lobes at least this rough reflect their light glossily")
+    vpl_stride: IntProperty(name="Indirect Stride", default=q.Quality.vpl_stride, min=0, max=16,
+                            description="Indirect light computed at one sample of each stride × stride (0: one a pixel)")
+    vpl_capture_visibility: EnumProperty(name="In Cube Maps", items=_VPL_CAPTURE_ITEMS,
+                                         default=q.Quality.vpl_capture_visibility,
+                                         description="What mirrors and rough metals see of the indirect light")
+    vpl_shadow_resolution: IntProperty(name="VPL Shadow Resolution", default=q.Quality.vpl_shadow_resolution,
+                                       min=4, max=1024, description="Texels a side of a VPL's cube shadow map face (Shadow Maps)")
+    vpl_capture_count: IntProperty(name="Cube Map VPLs", default=q.Quality.vpl_capture_count, min=1, max=1_000_000,
+                                   description="VPLs cube maps shade with, at most (every few light paths)")
+    vpl_capture_stride: IntProperty(name="Cube Map Stride", default=q.Quality.vpl_capture_stride, min=1, max=16,
+                                    description="Indirect light in cube maps computed at one texel of each stride × stride")
 
     def quality(self) -> q.Quality:
-        """The preset, or the settings below for Custom; Fresnel, mirror search and glossy method
-        apply to all."""
+        """The preset, or the settings below for Custom; Fresnel, mirror search, glossy method,
+        Indirect Light and its shadows apply to all."""
         if self.preset != 'CUSTOM':
             return q.preset(self.preset.lower()).with_(fresnel_model=self.fresnel_model,
                                                        reflection_method=self.reflection_method,
-                                                       glossy_method=self.glossy_method)
+                                                       glossy_method=self.glossy_method,
+                                                       indirect_light=self.indirect_light,
+                                                       vpl_visibility=self.vpl_visibility)
         return q.Quality(supersampling=self.supersampling, shadow_resolution=self.shadow_resolution,
                          light_samples=self.light_samples, sun_samples=self.sun_samples,
                          world_samples=self.world_samples, shadows=self.shadows,
@@ -131,7 +182,16 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                          cluster_integration=self.cluster_integration,
                          cluster_diffuse=self.cluster_diffuse,
                          glossy_cube_resolution=self.glossy_cube_resolution,
-                         glossy_blend_roughness=self.glossy_blend_roughness)
+                         glossy_blend_roughness=self.glossy_blend_roughness,
+                         indirect_light=self.indirect_light, vpl_count=self.vpl_count,
+                         vpl_bounces=self.vpl_bounces, vpl_seed=self.vpl_seed,
+                         vpl_visibility=self.vpl_visibility, vpl_threshold=self.vpl_threshold,
+                         vpl_rest=self.vpl_rest, vpl_rest_rate=self.vpl_rest_rate,
+                         vpl_rest_radius=self.vpl_rest_radius,
+                         vpl_clamp=self.vpl_clamp, vpl_glossy_roughness=self.vpl_glossy_roughness,
+                         vpl_stride=self.vpl_stride, vpl_capture_visibility=self.vpl_capture_visibility,
+                         vpl_capture_count=self.vpl_capture_count, vpl_capture_stride=self.vpl_capture_stride,
+                         vpl_shadow_resolution=self.vpl_shadow_resolution)
 
 
 class GIAddonObjectSettings(bpy.types.PropertyGroup):

@@ -76,6 +76,15 @@ class GI_PT_quality(_EnginePanel, bpy.types.Panel):
                      "clusters_from_roughness", "cluster_solid_angle", "cluster_localized", "cluster_oriented", "cluster_normalized",
                      "cluster_integration", "cluster_diffuse"):
             col.prop(settings, name)
+        layout.prop(settings, "indirect_light")
+        layout.prop(settings, "vpl_visibility")
+        col = layout.column(heading="Indirect")
+        col.enabled = settings.preset == 'CUSTOM' and settings.indirect_light
+        for name in ("vpl_count", "vpl_bounces", "vpl_threshold", "vpl_rest", "vpl_rest_rate",
+                     "vpl_rest_radius", "vpl_clamp", "vpl_glossy_roughness", "vpl_stride",
+                     "vpl_capture_visibility", "vpl_capture_count", "vpl_capture_stride",
+                     "vpl_shadow_resolution", "vpl_seed"):
+            col.prop(settings, name)
 
 
 class GI_PT_object(_EnginePanel, bpy.types.Panel):

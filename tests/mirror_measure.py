@@ -99,7 +99,9 @@ def _with(quality: Quality, s: Setting) -> Quality:
 
 def _measure(scene, quality, settings, exact, capture_settings, repeats):
     from gi_addon.gpu.renderer import FrameRenderer
-    q1 = quality.with_(supersampling=1)
+    # Without indirect light: the captures compute it at every other texel, the exact hits each
+    # at its own point, and the search's error is to be measured alone.
+    q1 = quality.with_(supersampling=1, indirect_light=False)
     if capture_settings is not None:
         q1 = _with(q1, capture_settings)
     renderer = FrameRenderer(scene, q1)

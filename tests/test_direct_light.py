@@ -22,6 +22,7 @@ def renders():
     out = {}
     for kind in LIGHT_SCENES:
         scene = open_sample(f"lights_{kind}")
+        scene.gi_addon.indirect_light = False     # the references: Cycles at max bounces 0
         out[kind] = render_passes(scene, 96, 72)
     return out
 

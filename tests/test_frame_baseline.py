@@ -13,7 +13,7 @@ reach:
   colour is 0 throughout, it is now 0.
 - Light a mirror finds on a surface is Glossy Indirect (it was Glossy Direct). Where the glossy
   colour is constant over the footprint, Glossy Direct + Glossy Indirect is the old Glossy Direct.
-- Diffuse Indirect is new and 0 (no method fills it yet).
+- Diffuse Indirect is new and 0 (rendered without the VPLs' indirect light, which came later).
 """
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def _render(name: str, preset_name: str) -> dict:
                                         capture_shadow_resolution=0, world_samples_by_share=False,
                                         glossy_world_occlusion=False, shadow_cascades=0,
                                         world_cascades=0, fit_shadow_range=False,
-                                        glossy_method="world")
+                                        glossy_method="world", indirect_light=False)
     settings = pipeline.RenderSettings(32, 24, float(scene.render.filter_size),
                                        bool(scene.render.film_transparent))
     frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)

@@ -26,7 +26,10 @@ METALS = {"CopperSphere": 1, "SilverSuzanne": 2, "GoldBox": 3}
 def render(name, size=SIZE, **knobs):
     scene = open_sample(name)
     scene.gi_addon.preset = 'CUSTOM'
+    # Cycles' max bounces 1: the metals see the walls' direct light only.
     scene.gi_addon.reflection_bounces = 1
+    scene.gi_addon.vpl_bounces = 1
+    scene.gi_addon.vpl_capture_visibility = 'none'
     for key, value in knobs.items():
         setattr(scene.gi_addon, key, value)
     return {k: v[..., :3] for k, v in render_passes(scene, *size).items()}
@@ -64,9 +67,9 @@ def test_glossy_indirect_of_rough_metals_matches_cycles(pair):
 
 
 def test_without_captures_for_rough_lobes_the_room_is_missing():
-    """The same scene with Glossy Method 'world' (rough lobes see only the world): Glossy
+    """The same scene with Glossy Method 'world' (rough lobes see only the world) and no VPLs: Glossy
     Indirect is zero on the metals, where Cycles' is 0.3–0.6."""
-    ours = render("rough_metals", glossy_method='world')
+    ours = render("rough_metals", glossy_method='world', indirect_light=False)
     ref = read_multilayer_exr(str(REFERENCES / "passes_rough_metals.exr"))
     for metal, index in METALS.items():
         mask = glossy_pixels(ours, ref, index)
@@ -106,6 +109,9 @@ def _copper_sweep(roughnesses, **knobs):
         node.inputs["Roughness"].default_value = r
         scene.gi_addon.preset = 'CUSTOM'
         scene.gi_addon.reflection_bounces = 1
+        # One bounce: no light path scatters off the copper, whose roughness would change them.
+        scene.gi_addon.vpl_bounces = 1
+        scene.gi_addon.vpl_capture_visibility = 'none'
         for key, value in knobs.items():
             setattr(scene.gi_addon, key, value)
         p = render_passes(scene, 96, 72)

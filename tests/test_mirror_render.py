@@ -85,6 +85,7 @@ def test_mirror_sphere_against_cycles(name):
     for method in ("classic", "linear_secant"):
         scene = open_sample(name)
         scene.gi_addon.reflection_method = method
+        scene.gi_addon.indirect_light = False     # one bounce: the walls' direct light only
         ours = render_passes(scene, 160, 120)
         c, c_ref = ours["Combined"][..., :3], ref["Combined"][..., :3]
         assert np.all(np.isfinite(c))

@@ -46,14 +46,20 @@ BOUNDS = {
 }
 
 
+# Our settings for Cycles' max bounces 1.
+ONE_BOUNCE = dict(reflection_bounces=1, vpl_bounces=1, vpl_capture_visibility='none')
+
+
 @pytest.fixture(scope="module", params=SCENES)
 def pair(request):
     name = request.param
     scene = open_sample(name)
     # One bounce, as the references: a capture shows the surfaces around lit directly, not
-    # their own reflections (the default's second round, which Cycles' one bounce leaves out).
+    # their own reflections (the default's second round, which Cycles' one bounce leaves out),
+    # nor their indirect light; the VPLs are the light's first hits, one diffuse bounce.
     scene.gi_addon.preset = 'CUSTOM'
-    scene.gi_addon.reflection_bounces = 1
+    for key, value in ONE_BOUNCE.items():
+        setattr(scene.gi_addon, key, value)
     ours = render_passes(scene, 128, 96)
     ref = read_multilayer_exr(str(REFERENCES / f"passes_{name}.exr"))
     return name, {k: v[..., :3] for k, v in ours.items()}, {k: v[..., :3] for k, v in ref.items()}

@@ -345,6 +345,7 @@ def test_a_holdout_makes_its_share_of_the_pixel_a_hole_as_in_cycles(transparent,
     links.new(mix.outputs[0], out.inputs["Surface"])
     bpy.data.objects["BackWall"].data.materials[0] = mat
     scene.render.film_transparent = transparent
+    scene.gi_addon.indirect_light = False        # as Cycles' max bounces 0 below
     ours, _ = _ours(scene, tmp_path)
     scene.render.engine = "CYCLES"
     scene.cycles.device, scene.cycles.samples, scene.cycles.max_bounces = "CPU", 32, 0
@@ -383,21 +384,33 @@ def _frame(name, size, tile_samples=None, region=None, preset_name="default"):
 
 
 def test_tiles_filter_seamlessly_every_pass_as_one_image():
-    """Tiled and whole agree everywhere but at a few samples lying exactly on a triangle edge,
-    which a narrowed frustum's rounding may give to the neighbour triangle; none of them along a
-    tile's border."""
+    """Tiled and whole agree everywhere but around a few samples lying exactly on a triangle edge,
+    which a narrowed frustum's rounding may give to the neighbour triangle (the geometry passes
+    differ there); no other pixel differs along a tile's border: the film and the VPL light
+    (whose points lie on the whole image's grid) are seamless."""
     from gi_addon import pipeline
     from gi_addon.core.metrics import rel_mse
     whole = _frame("cornell_metals", (96, 72))
     tiled = _frame("cornell_metals", (96, 72), tile_samples=60 * 60)
     assert whole.plan["tiles"] == 1 and tiled.plan["tiles"] >= 30
-    tiles = pipeline.plan_tiles((0, 0, 96, 72), 96, 72, 3, 1.5, 60 * 60)
+    from gi_addon.core.quality import preset
+    tiles = pipeline.plan_tiles((0, 0, 96, 72), 96, 72, 3, 1.5, 60 * 60, pipeline.vpl_margin(preset("default")))
     borders_x = {t.x0 for t in tiles} - {0}
     borders_y = {t.y0 for t in tiles} - {0}
+    # Samples a narrowed frustum gives to the neighbour triangle: where the geometry itself differs
+    # (and a pixel around it, which the filter and the VPL light's upsampling reach).
+    edge = np.zeros(whole.passes["Normal"].shape[:2], bool)
+    for name in ("Normal", "Depth", "Object Index", "Diffuse Color", "Glossy Color"):
+        edge |= np.abs(tiled.passes[name] - whole.passes[name]).max(axis=-1) > 1e-4
+    around = edge.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            around |= np.roll(np.roll(edge, dy, axis=0), dx, axis=1)
+    assert edge.mean() < 0.005
     for name, image in whole.passes.items():
         differs = np.abs(tiled.passes[name] - image).max(axis=-1) > 1e-4
         assert differs.mean() < 0.005, name
-        ys, xs = np.nonzero(differs)
+        ys, xs = np.nonzero(differs & ~around)
         near_border = [(x, y) for x, y in zip(xs, ys)
                        if any(abs(x - b) <= 1 or abs(x + 1 - b) <= 1 for b in borders_x)
                        or any(abs(y - b) <= 1 or abs(y + 1 - b) <= 1 for b in borders_y)]

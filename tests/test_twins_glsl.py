@@ -1,6 +1,6 @@
 """The shader formulas that had no parity test, held to their numpy twins on the GPU (llvmpipe here):
 the glossy and mirror view of a light (direct.glsl: core/lights.py representative_direction,
-emitter_radiance_along), one shadow-map test (visibility.glsl: core/lights.py shadow_compare), the
+emitter_radiance_along), one shadow-map test (shadow_compare.glsl: core/lights.py shadow_compare), the
 world's radiance, sharp and rough (environment.glsl, world_filtered.glsl: core/world.py), each
 lobe's Fresnel by mode and model (brdf.glsl: core/brdf.py lobe_fresnel), material images in their
 atlas (images.glsl: core/textures.py image_rgb), and the compose, capture and film passes
@@ -149,7 +149,7 @@ def _gpu_lights():
     return split(rep), split(along)
 
 
-# --- one shadow-map test (visibility.glsl) ------------------------------------------------------
+# --- one shadow-map test (shadow_compare.glsl) --------------------------------------------------
 
 SHADOW_SIZE, SHADOW_LAYERS, SHADOW_COUNT = 16, 18, 6000   # three cube maps of six faces
 
@@ -171,11 +171,8 @@ SHADOW_MAPS, SHADOW_INPUTS = _shadow_case()
 
 
 def _shadow_call():
-    """The GLSL call: shadow_compare(uv, layer, size, receiver, bias), or with a tile origin
-    (ivec2(0): the whole layer) where visibility.glsl still takes cube atlases."""
-    head = functions_of("visibility.glsl").split("shadow_compare(", 1)[1].split(")", 1)[0]
-    tile = "ivec2(0), " if "tile_origin" in head else ""
-    return (f"return vec4(shadow_compare(uv, {tile}int(layer + 0.5), {SHADOW_SIZE}, receiver, bias), "
+    """The GLSL call: shadow_compare(uv, layer, size, receiver, bias)."""
+    return (f"return vec4(shadow_compare(uv, int(layer + 0.5), {SHADOW_SIZE}, receiver, bias), "
             "0.0, 0.0, 0.0);")
 
 
@@ -185,7 +182,7 @@ def _gpu_shadow():
     layers, h, w = maps.shape
     texture = gpu.types.GPUTexture((w, h), layers=layers, format='R32F',
                                    data=gpu.types.Buffer('FLOAT', maps.size, maps.ravel()))
-    source = library("common.glsl") + functions_of("visibility.glsl")
+    source = library("common.glsl", "shadow_compare.glsl")
     textures = {"shadow_maps": ('FLOAT_2D_ARRAY', texture)}
     # The array texture read back through a trivial body too, so its layout is held apart.
     fetched = evaluate_glsl_in_context(

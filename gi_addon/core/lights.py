@@ -22,7 +22,7 @@ lit or fully shadowed point is exact and only penumbrae are approximate.
 
 `shaders/lights.glsl` holds the same formulas under the same names; `representative_direction`
 and `emitter_radiance_along` (the glossy and mirror view of a light) are those of
-`shaders/direct.glsl`, `shadow_compare` (one shadow-map test) that of `shaders/visibility.glsl`.
+`shaders/direct.glsl`, `shadow_compare` (one shadow-map test) that of `shaders/shadow_compare.glsl`.
 """
 from __future__ import annotations
 
@@ -353,7 +353,7 @@ def shadow_compare(maps: np.ndarray, uv: np.ndarray, layer: np.ndarray, size: in
     layer `layer[p]` at map coordinates uv (P, 2) in [0, 1]², in the map whose first texel is
     tile_origin[p] (x, y; default (0, 0), the whole layer). With q = uv·size − ½, i0 = ⌊q⌋ and
     f = q − i0, texel i0 + (i, j) (clamped into the map) is lit where receiver ≤ stored + bias and
-    weighs (i ? f_x : 1 − f_x)(j ? f_y : 1 − f_y): visibility.glsl shadow_compare, which puts
+    weighs (i ? f_x : 1 − f_x)(j ? f_y : 1 − f_y): shadow_compare.glsl, which puts
     shadow edges between texels instead of on them.
     """
     q = np.asarray(uv, np.float64) * size - 0.5

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace, asdict
 
+from .vpl import VPL_CAPTURE_VISIBILITY, VPL_REST, VPL_VISIBILITY
+
 FRESNEL_MODELS = ('exact', 'schlick', 'lazanyi', 'lazanyi_compensated', 'fitted')
 REFLECTION_METHODS = ('classic', 'parallax', 'iteration', 'linear_secant')  # core/reflections.py
 # How lobes rougher than the mirror roughness see their surroundings: 'world' only the world (no
@@ -61,6 +63,24 @@ class Quality:
     glossy_cube_resolution: int = 64  # face size of a capture made for glossy lobes only
     glossy_blend_roughness: float = 0.3  # the mirror search hands over to the clusters up to here
     monte_carlo_samples: int = 256  # GGX samples a pixel and lobe of the 'monte_carlo' reference
+    # Indirect light (method IV): virtual point lights left by light paths (cpu/vpl.py).
+    indirect_light: bool = True
+    vpl_count: int = 256            # VPLs at least (whole light paths)
+    vpl_bounces: int = 4            # surfaces a light path meets at most (1: one bounce)
+    vpl_seed: int = 0
+    vpl_glossy_roughness: float = 0.3  # VPLs carry glossy lobes at least this rough
+    vpl_clamp: float = 0.1          # d_c, × the scene's bounding radius (core/vpl.py)
+    vpl_visibility: str = 'triage'  # core/vpl.py VPL_VISIBILITY
+    vpl_threshold: float = 0.02     # a pair's share of its point's total that gets a shadow ray
+    vpl_rest: str = 'estimated'     # the rest: added with the sampled rest's visibility, or dropped
+    vpl_rest_rate: float = 1.0 / 32  # the share of the rest traced to estimate its visibility
+    vpl_rest_radius: int = 2        # points around a point whose sampled rest it shares
+    vpl_stride: int = 0             # points the VPL light is computed at: one per stride² samples
+                                    # (0: one a pixel, the supersampling)
+    vpl_capture_visibility: str = 'triage'  # what captures' texels see of the VPLs
+    vpl_shadow_resolution: int = 32  # a VPL's cube shadow map face ('shadow_maps' comparison)
+    vpl_capture_count: int = 256    # VPLs captures shade with at most (whole paths, every m-th)
+    vpl_capture_stride: int = 2     # their points: one per stride² texels
 
     def __post_init__(self):
         if self.fresnel_model not in FRESNEL_MODELS:
@@ -69,10 +89,14 @@ class Quality:
         for name, allowed in (('reflection_method', REFLECTION_METHODS),
                               ('glossy_method', GLOSSY_METHODS), ('clustering', CLUSTERINGS),
                               ('cluster_solid_angle', CLUSTER_SOLID_ANGLES),
-                              ('cluster_integration', CLUSTER_INTEGRATIONS)):
+                              ('cluster_integration', CLUSTER_INTEGRATIONS),
+                              ('vpl_visibility', VPL_VISIBILITY), ('vpl_rest', VPL_REST),
+                              ('vpl_capture_visibility', VPL_CAPTURE_VISIBILITY)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"unknown {name.replace('_', ' ')} {getattr(self, name)!r}; "
                                  f"choose one of {', '.join(allowed)}")
+        if not 0.0 <= self.vpl_rest_rate <= 1.0:
+            raise ValueError(f"quality setting vpl_rest_rate must lie in [0, 1], not {self.vpl_rest_rate}")
         if self.clustering == 'uniform':
             m = round((self.clusters / 6) ** 0.5)
             if m < 1 or 6 * m * m != self.clusters:
@@ -80,12 +104,16 @@ class Quality:
                                  f"not {self.clusters}")
         for name in ('supersampling', 'shadow_resolution', 'light_samples', 'sun_samples',
                      'world_samples', 'cube_resolution', 'clusters', 'glossy_cube_resolution',
-                     'monte_carlo_samples'):
+                     'monte_carlo_samples', 'vpl_count', 'vpl_bounces', 'vpl_capture_count',
+                     'vpl_shadow_resolution',
+                     'vpl_capture_stride'):
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")
         for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness',
                      'capture_light_samples', 'capture_world_samples', 'capture_shadow_resolution',
-                     'shadow_cascades', 'world_cascades', 'glossy_blend_roughness'):
+                     'shadow_cascades', 'world_cascades', 'glossy_blend_roughness', 'vpl_clamp',
+                     'vpl_glossy_roughness',
+                     'vpl_threshold', 'vpl_stride', 'vpl_rest_radius'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"quality setting {name} must not be negative")
 
@@ -102,14 +130,14 @@ PRESETS = {
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
                        capture_world_samples=8, capture_shadow_resolution=128,
-                       clusters=24, glossy_cube_resolution=32),
+                       clusters=24, glossy_cube_resolution=32, vpl_count=64),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
                     reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
                     capture_world_samples=64, capture_shadow_resolution=512,
-                    clusters=384, glossy_cube_resolution=128),
+                    clusters=384, glossy_cube_resolution=128, vpl_count=1024),
 }
 
 

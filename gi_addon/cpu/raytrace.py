@@ -368,6 +368,11 @@ class RayTracer:
 
     # --- pool -----------------------------------------------------------------------------------
 
+    def start(self) -> None:
+        """Start the worker processes now, from the calling thread (they fork from it), rather
+        than on the first large call."""
+        self._pool_for(self.min_pool_batch)
+
     def _pool_for(self, ray_count: int) -> _Workers | None:
         if self.workers == 0 or self._closed or ray_count < self.min_pool_batch:
             return None

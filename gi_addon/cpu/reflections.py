@@ -41,6 +41,21 @@ def _barycentric(tri: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.stack([1.0 - v - w, v, w], axis=-1)
 
 
+def surface_at(scene: Scene, triangle: np.ndarray, position: np.ndarray, to_viewer: np.ndarray):
+    """The surface at points (N, 3) on scene triangles (N,), seen from directions to_viewer (N, 3):
+    shading and geometric normals (unit, both turned to face the viewer by the geometric normal,
+    as gbuffer.glsl does) and the UV, interpolated barycentrically."""
+    corners = scene.positions[triangle].astype(np.float64)
+    bary = _barycentric(corners, np.asarray(position, np.float64))
+    shading = np.einsum('nk,nkj->nj', bary, scene.normals[triangle].astype(np.float64))
+    shading /= np.maximum(np.linalg.norm(shading, axis=1, keepdims=True), 1e-30)
+    geometric = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    geometric /= np.maximum(np.linalg.norm(geometric, axis=1, keepdims=True), 1e-30)
+    facing = np.where(np.sum(geometric * to_viewer, axis=1) < 0.0, -1.0, 1.0)[:, None]
+    uv = np.einsum('nk,nkj->nj', bary, scene.uvs[triangle].astype(np.float64))
+    return shading * facing, geometric * facing, uv
+
+
 def hit_gbuffer(scene: Scene, hits: Hits, directions: np.ndarray, width: int = 512) -> dict:
     """G-buffer arrays (h, width, 4) of the hits, laid out row by row, seen from −direction."""
     n = len(directions)
@@ -50,21 +65,13 @@ def hit_gbuffer(scene: Scene, hits: Hits, directions: np.ndarray, width: int = 5
     idx = np.flatnonzero(hits.hit)
     if idx.size:
         tri = hits.triangle[idx]
-        corners = scene.positions[tri].astype(np.float64)
-        bary = _barycentric(corners, hits.position[idx])
-        shading = np.einsum('nk,nkj->nj', bary, scene.normals[tri].astype(np.float64))
-        shading /= np.maximum(np.linalg.norm(shading, axis=1, keepdims=True), 1e-30)
-        geometric = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-        geometric /= np.maximum(np.linalg.norm(geometric, axis=1, keepdims=True), 1e-30)
         to_viewer = -directions[idx]
-        # Like gbuffer.glsl: both normals turned to face the viewer by the geometric normal.
-        facing = np.where(np.sum(geometric * to_viewer, axis=1) < 0.0, -1.0, 1.0)[:, None]
-        uv = np.einsum('nk,nkj->nj', bary, scene.uvs[tri].astype(np.float64))
+        shading, geometric, uv = surface_at(scene, tri, hits.position[idx], to_viewer)
         g["g_position"][idx, :3] = hits.position[idx]
         g["g_position"][idx, 3] = hits.distance[idx]
-        g["g_normal"][idx, :3] = shading * facing
+        g["g_normal"][idx, :3] = shading
         g["g_normal"][idx, 3] = scene.material_index[tri] + 1.0
-        g["g_geometric"][idx, :3] = geometric * facing
+        g["g_geometric"][idx, :3] = geometric
         g["g_geometric"][idx, 3] = scene.object_index[tri] + 1.0
         g["g_uv"][idx, :2] = uv
         g["g_uv"][idx, 2:] = oct_encode(to_viewer)

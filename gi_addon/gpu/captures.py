@@ -85,7 +85,7 @@ def capture(renderer, object_index: int, origin: np.ndarray, size: int,
     origin = np.asarray(origin, np.float64)
     far = float(np.linalg.norm(origin - res.centre) + res.radius) * 1.01 + 1e-30
     gbuffer = renderer.rasterize(cube_views(origin, size, far), object_index)
-    state = CaptureState(object_index, origin, size, renderer.shade(gbuffer, shadows=shadows), clusters,
+    state = CaptureState(object_index, origin, size, renderer.shade(gbuffer, shadows=shadows, role="captures"), clusters,
                          levels)
     return _pack(renderer, state), state
 

@@ -11,21 +11,19 @@ inside a GPU context (an engine's render() or view_draw()).
 """
 from __future__ import annotations
 
-from contextlib import contextmanager
-
 import numpy as np
 
 from .. import render_passes
 from ..scene import Scene
 from . import captures as capture_module
 from .gbuffer import GBuffer, View, rasterize
-from .passes import compose, direct, glossy, mirror, surface, world
+from .passes import compose, direct, glossy, mirror, surface, vpl, world
 from .passes.film import Film
 from .programs import Programs
-from .resources import SceneResources, read_texture, wait_for
+from .resources import SceneResources, adding_into, read_texture, wait_for
 from .shadows import ShadowFit, ShadowMaps
 
-SHADING_PASSES = frozenset(("lights", "world", "mirrors", "surface"))
+SHADING_PASSES = frozenset(("lights", "world", "indirect", "mirrors", "surface"))
 # Per-sample buffers of a shaded view (RGBA32F): light without colour (diffuse) and radiance with
 # colour (glossy) as the light passes add them, what the passes reading the captures add (the
 # mirror pass's direct and indirect radiance, the clusters' glossy radiance into the latter and
@@ -75,15 +73,8 @@ class ViewBuffers:
         self._clear(self._cluster_fb)
         self._clear(self._mirror_fb)
 
-    @contextmanager
     def _adding(self, fb):
-        with fb.bind():
-            self.gpu.state.viewport_set(0, 0, self.width, self.height)
-            self.gpu.state.blend_set('ADDITIVE_PREMULT')
-            try:
-                yield
-            finally:
-                self.gpu.state.blend_set('NONE')
+        return adding_into(fb, self.width, self.height)
 
     def direct_light(self):
         """Draws inside add into (Diffuse Direct light, Glossy Direct radiance)."""
@@ -93,6 +84,10 @@ class ViewBuffers:
         """Draws inside add into (Diffuse Direct light, Glossy Direct radiance, the mirror
         pass's direct radiance: the world a pending capture's lobes see meanwhile)."""
         return self._adding(self._world_fb)
+
+    def indirect_light(self):
+        """Draws inside add into (Diffuse Indirect light, Glossy Indirect radiance): the VPLs'."""
+        return self._adding(self._indirect_fb)
 
     def mirror_light(self):
         """Draws inside add into the mirror pass's (direct, indirect) radiance."""
@@ -140,6 +135,25 @@ class FrameRenderer:
         self.shadows = ShadowMaps()
         self.capture_shadow_maps = self.shadows
         self.captures: dict = {}
+        self.vpls: vpl.GPUVPLs | None = None   # set by set_vpls, once a frame
+        self.capture_vpls: vpl.GPUVPLs | None = None   # the fewer the captures shade with
+        self.vpl_stats = {"camera": vpl.VPLStats(), "captures": vpl.VPLStats()}
+
+    def set_vpls(self, vpls, tracer, clamp_distance: float):
+        """The frame's virtual point lights (core/vpl.py VPLs, None: no indirect light) and the
+        ray tracer their shadow rays go to (kept until close())."""
+        self.vpls = vpl.GPUVPLs(vpls, tracer, clamp_distance) if vpls is not None and vpls.count else None
+        self.capture_vpls = self.vpls
+        if self.vpls is not None and vpls.count > self.quality.vpl_capture_count:
+            self.capture_vpls = vpl.GPUVPLs(vpls.of_paths(self.quality.vpl_capture_count), tracer, clamp_distance)
+        self._tracer = tracer
+
+    def close(self):
+        """Stop what the frame started outside the GPU (the ray tracer's worker processes)."""
+        tracer = getattr(self, "_tracer", None)
+        if tracer is not None:
+            tracer.close()
+            self._tracer = None
 
     # --- steps --------------------------------------------------------------------------------
     def seen_points(self, view: View) -> np.ndarray:
@@ -190,11 +204,15 @@ class FrameRenderer:
         return rasterize(self.resources, self.programs, views, exclude_object)
 
     def shade(self, gbuffer: GBuffer, passes=SHADING_PASSES, shadows: ShadowMaps | None = None,
-              transparent: bool = False) -> ViewBuffers:
+              transparent: bool = False, role: str = "camera", origin=(0, 0)) -> ViewBuffers:
         """Every shading pass over a G-buffer, then compose: the view's buffers, on the GPU.
 
         passes: which of SHADING_PASSES run (the benchmark times and compares them apart);
-        shadows: the shadow samples to use (default: all of the frame's)."""
+        shadows: the shadow samples to use (default: all of the frame's); role: 'camera',
+        'captures' (a cube map's texels: the VPLs' light with Quality.vpl_capture_visibility
+        and the captures' VPLs and stride) or 'samples' (samples that are no image, each its own
+        point: as captures, at stride 1); origin: the view's first sample in the image (a
+        tile's: its VPL points are the image's)."""
         shadows = shadows or self.shadows
         buffers = ViewBuffers(gbuffer)
         res = self.resources
@@ -203,6 +221,17 @@ class FrameRenderer:
                 return buffers
         if res.has_geometry and "world" in passes and not res.world_black:
             world.run(self, buffers, shadows)
+        if res.has_geometry and "indirect" in passes and self.vpls is not None:
+            q = self.quality
+            camera = role == "camera"
+            visibility = q.vpl_visibility if camera else q.vpl_capture_visibility
+            stride = (q.vpl_stride or q.supersampling) if camera else (
+                q.vpl_capture_stride if role == "captures" else 1)
+            lights = self.vpls if camera else self.capture_vpls
+            if visibility != "none" and not vpl.run(self, lights, buffers, visibility, stride,
+                                                    self.vpl_stats["camera" if camera else "captures"],
+                                                    origin):
+                return buffers
         if res.has_geometry and "mirrors" in passes and self.captures:
             mirror.run(self, buffers, self.captures)
             glossy.run(self, buffers, self.captures)
@@ -211,9 +240,11 @@ class FrameRenderer:
         compose.run(self, buffers, transparent)
         return buffers
 
-    def render_view(self, view: View, passes=SHADING_PASSES, transparent: bool = False) -> ViewBuffers:
-        """Rasterize and shade one view with all of the frame's shadow samples."""
-        return self.shade(self.rasterize([view]), passes, transparent=transparent)
+    def render_view(self, view: View, passes=SHADING_PASSES, transparent: bool = False,
+                    origin=(0, 0)) -> ViewBuffers:
+        """Rasterize and shade one view with all of the frame's shadow samples; origin: its first
+        sample in the image (a tile's)."""
+        return self.shade(self.rasterize([view]), passes, transparent=transparent, origin=origin)
 
     def capture(self, object_index: int, origin: np.ndarray, size: int, clusters: int = 0,
                 levels: bool = False):
@@ -259,4 +290,5 @@ class FrameRenderer:
         """Shade G-buffer samples made elsewhere (the CPU's exact reflection hits, which stand
         for what a capture's texels see) as a capture shades: arrays (h, w, 4) named like the
         G-buffer targets; every buffer read back."""
-        return self.shade(GBuffer.from_arrays(arrays), shadows=self.capture_shadow_maps).numpy()
+        return self.shade(GBuffer.from_arrays(arrays), shadows=self.capture_shadow_maps,
+                          role="samples").numpy()

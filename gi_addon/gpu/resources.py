@@ -11,6 +11,8 @@ their u = 0/1 seam.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from ..core import lights as lightmath
@@ -43,6 +45,19 @@ def read_texture(tex, width: int, height: int, channels: int = 4) -> np.ndarray:
     buf = tex.read()
     buf.dimensions = width * height * channels
     return np.asarray(buf, dtype=np.float32).reshape(height, width, channels).copy()
+
+
+@contextmanager
+def adding_into(fb, width: int, height: int):
+    """Draws inside add (premultiplied additive blending) into framebuffer `fb`'s targets."""
+    import gpu
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, width, height)
+        gpu.state.blend_set('ADDITIVE_PREMULT')
+        try:
+            yield
+        finally:
+            gpu.state.blend_set('NONE')
 
 
 def wait_for(tex, layer: int | None = None) -> None:

@@ -26,7 +26,7 @@ from .passes import MATERIAL_LIBRARIES
 from .resources import texture
 
 VISIBILITY = PassProgram(
-    "visibility.glsl", ("lights.glsl",) + MATERIAL_LIBRARIES, ("out_visible",),
+    "visibility.glsl", ("lights.glsl",) + MATERIAL_LIBRARIES + ("shadow_compare.glsl",), ("out_visible",),
     ParamBlock("VisibilityParams", (("emitter", "int"), ("count", "int"), ("resolution", "int"),
                                     ("directional", "int"), ("glossy", "int"))))
 SHADOW_TABLE_TEXELS = 5   # per sample: point, travel + weight, frame rows x and y, radius

@@ -1,7 +1,8 @@
 """Glossy and diffuse light from the captures' clusters (clusters.glsl; twin: core/clusters.py):
 per captured object that has clusters, its lobes rougher than the mirror share add their GGX
 integrated over each cluster's localized cap to Glossy Indirect, and (Quality.cluster_diffuse)
-its diffuse lobe the caps' irradiance to Diffuse Indirect."""
+its diffuse lobe the caps' irradiance to Diffuse Indirect (unless the frame has VPLs, whose light,
+shadowed, is then its Diffuse Indirect)."""
 from __future__ import annotations
 
 from ...core.clusters import SOLID_ANGLE_FORMS
@@ -40,7 +41,7 @@ def run(renderer, buffers, captures: dict):
                 programs.draw(CLUSTERS, {**textures, **cl.textures()}, {
                     "origin": (*cl.origin, 0.0), "object": obj, "first": first,
                     "last": min(first + CLUSTERS_PER_DRAW, cl.count),
-                    "diffuse": int(q.cluster_diffuse), "options": options(q)})
+                    "diffuse": int(q.cluster_diffuse and renderer.vpls is None), "options": options(q)})
         sums = {f"shaded_{n}": buffers.textures[n] for n in ("cluster_lobe0", "cluster_lobe1", "cluster_diffuse")}
         with buffers.cluster_light():
             programs.draw(CLUSTER_RESOLVE, {**textures, **sums},

@@ -1,0 +1,327 @@
+"""Virtual point lights (method IV): what one VPL gives a shaded point, and the triage of which
+pairs get a shadow ray (the numpy twin of shaders/vpl_common.glsl and vpl_*.glsl, same names).
+
+A VPL is a point p on a surface (normal n_p, facing the side the light came from, from the
+direction ω_i) that received flux Φ along a light path (cpu/vpl.py). It re-emits its BRDF × Φ:
+per steradian along o, I(o) = Φ·ρ/π·max(0, n_p·o) (its diffuse part, `intensity` I = Φ·ρ/π)
+plus Φ·weight·F(n_p·ω_i)·D(h)·G2/(4 n_p·ω_i) (its strongest lobe at least
+Quality.vpl_glossy_roughness rough, `glossy`; Fresnel taken at the incoming angle). At a
+shaded point x (normal n, towards the viewer v) at distance d, direction l = (p − x)/d:
+
+    diffuse light (Cycles' Diffuse Indirect before its colour, as direct.glsl keeps it: E/π)
+        = I(−l) · max(0, n·l) / max(d², d_c²) / π
+    glossy radiance (Glossy Indirect, colour included)
+        = I(−l) / max(d², d_c²) · Σ_lobes f_lobe(v, l) (n·l)
+
+The clamp d_c = Quality.vpl_clamp × the scene's bounding radius bounds what one VPL can give
+(I / (π d_c²)) where its 1/d² would spike: near a VPL, in corners. It removes energy, which the
+potential pass measures (`clamped_energy`). d_c is a fraction of the scene's size, so the same
+scene at any scale renders the same.
+
+The potential of a pair is its unoccluded contribution to the pixel, luminance of
+diffuse light × diffuse colour + glossy radiance. Triage: a pair whose potential exceeds
+Quality.vpl_threshold × the pixel's total is significant and gets a shadow ray; of the rest, an
+interleaved subset (every R-th VPL, R = round(1 / Quality.vpl_rest_rate), offset by a hash of
+the pixel) gets one too, and the others are added with the visibility those sampled pairs had
+(`rest_visibility`: Σ potential·V / Σ potential over the sampled rest, else over the significant
+pairs, else 1) when Quality.vpl_rest = 'estimated', or left out ('dropped'). Threshold 0 makes
+every pair of positive potential significant: brute force, exactly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import brdf
+from .color import LUMINANCE_WEIGHTS as LUMINANCE
+
+VPL_REST = ("estimated", "dropped")
+# Visibility of the VPLs' light: 'triage' (shadow rays where they matter), and the comparisons:
+# 'brute_force' (a shadow ray for every pair), 'unshadowed' (the GPU's sum alone), 'shadow_maps'
+# (a low-resolution cube shadow map a VPL, on the GPU: GPU instant radiosity as usually done).
+VPL_VISIBILITY = ("triage", "brute_force", "unshadowed", "shadow_maps")
+# What the captures' texels see of the VPLs ('none': no VPL light in captures).
+VPL_CAPTURE_VISIBILITY = ("triage", "unshadowed", "none")
+
+
+@dataclass
+class VPLs:
+    """A frame's virtual point lights, world space (float64)."""
+    position: np.ndarray            # (N, 3)
+    normal: np.ndarray              # (N, 3) unit, facing the side the light came from
+    intensity: np.ndarray           # (N, 3) Φ·ρ/π, W/sr along the normal
+    bounce: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # surfaces met before (0: lit by an emitter)
+    paths: int = 0                  # light paths traced
+    emitted: np.ndarray = field(default_factory=lambda: np.zeros(3))  # flux the paths started with (W)
+    sources: dict = field(default_factory=dict)   # emitter name -> paths started there
+    glossy: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))   # (N, 4) Φ·weight·F(n·ω_i), α (0: none)
+    towards: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (N, 3) ω_i, towards the light
+    path: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # (N,) the light path it came of
+
+    @property
+    def count(self) -> int:
+        return int(len(self.position))
+
+    def __post_init__(self):
+        n = len(self.position)
+        if len(self.glossy) != n:
+            self.glossy = np.zeros((n, 4))
+        if len(self.towards) != n:
+            self.towards = np.array(self.normal, np.float64, copy=True).reshape(n, 3)
+        if len(self.bounce) != n:
+            self.bounce = np.zeros(n, np.int32)
+        if len(self.path) != n:
+            self.path = np.arange(n)
+
+    @classmethod
+    def empty(cls) -> VPLs:
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+
+    def subset(self, index) -> VPLs:
+        return VPLs(self.position[index], self.normal[index], self.intensity[index],
+                    self.bounce[index], self.paths, self.emitted, dict(self.sources),
+                    self.glossy[index], self.towards[index], self.path[index])
+
+    def of_paths(self, count: int) -> VPLs:
+        """The VPLs of about `count` VPLs' worth of whole paths, every m-th path, their light
+        scaled by paths / paths kept: the same light from fewer VPLs (what captures shade with)."""
+        if self.count <= count or self.paths == 0:
+            return self
+        m = int(np.ceil(self.count / max(count, 1)))
+        kept = -(-self.paths // m)
+        out = self.subset(self.path % m == 0)
+        scale = self.paths / kept
+        out.intensity = out.intensity * scale
+        out.glossy = np.concatenate([out.glossy[:, :3] * scale, out.glossy[:, 3:]], axis=1)
+        return out
+
+
+def clamp_distance(clamp: float, scene_radius: float) -> float:
+    """d_c: the distance below which a VPL's 1/d² stops growing."""
+    return float(clamp) * float(scene_radius)
+
+
+def _rows(a) -> np.ndarray:
+    return np.asarray(a, np.float64).reshape(-1, 3)
+
+
+def emitted_towards(vpls: VPLs, o: np.ndarray) -> np.ndarray:
+    """Each VPL's radiant intensity (M, N, 3) along unit directions o (M, N, 3) leaving it:
+    I·max(0, n_p·o) for its diffuse part, plus for its glossy one (colour c = Φ·weight·F, α)
+    c·D(h)·G2 / (4 n_p·ω_i), h = normalize(ω_i + o) (its BRDF × cos o × Φ)."""
+    n = vpls.normal[None]
+    cos_o = np.sum(n * o, axis=-1)
+    out = vpls.intensity[None] * np.maximum(cos_o, 0.0)[..., None]
+    glossy = vpls.glossy[:, 3] > 0
+    if glossy.any():
+        g = vpls.glossy[None, :, :3]
+        alpha = np.maximum(vpls.glossy[None, :, 3], brdf.MIN_ALPHA)
+        wi = vpls.towards[None]
+        cos_i = np.sum(n * wi, axis=-1)
+        h = wi + o
+        h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-30)
+        g2 = 1.0 / (1.0 + brdf.ggx_lambda(cos_i, alpha) + brdf.ggx_lambda(cos_o, alpha))
+        value = brdf.ggx_d(np.clip(np.sum(n * h, axis=-1), 0.0, None), alpha) * g2 / (4.0 * np.maximum(cos_i, 1e-30))
+        on = glossy[None] & (cos_o > 0) & (cos_i > 0)
+        out = out + np.where(on[..., None], g * value[..., None], 0.0)
+    return out
+
+
+def emission_terms(vpls: VPLs, x: np.ndarray, d_clamp: float):
+    """For points x (M, 3) and every VPL: unit directions l (M, N, 3) towards the VPL, the VPL's
+    intensity towards x over the clamped squared distance, emitted_towards(−l) / max(d², d_c²)
+    (M, N, 3), and the unclamped one (M, N, 3)."""
+    to = vpls.position[None, :, :] - _rows(x)[:, None, :]
+    d2 = np.sum(to * to, axis=-1)
+    d = np.sqrt(d2)
+    l = to / np.maximum(d, 1e-30)[..., None]
+    emitted = emitted_towards(vpls, -l)
+    clamped = emitted / np.maximum(np.maximum(d2, d_clamp * d_clamp), 1e-30)[..., None]
+    unclamped = emitted / np.maximum(d2, 1e-30)[..., None]
+    return l, clamped, unclamped
+
+
+def diffuse_light(vpls: VPLs, x, n, d_clamp: float, visibility=None) -> np.ndarray:
+    """Σ over VPLs of I·G/π (M, 3): the Diffuse Indirect light before the colour; `visibility`
+    (M, N) multiplies each pair (default 1: unoccluded)."""
+    pairs = diffuse_pairs(vpls, x, n, d_clamp)
+    if visibility is not None:
+        pairs = pairs * np.asarray(visibility, np.float64)[..., None]
+    return pairs.sum(axis=1)
+
+
+def diffuse_pairs(vpls: VPLs, x, n, d_clamp: float, clamped: bool = True) -> np.ndarray:
+    """Each pair's diffuse light (M, N, 3)."""
+    l, emitted, unclamped = emission_terms(vpls, x, d_clamp)
+    cos_x = np.maximum(np.sum(_rows(n)[:, None, :] * l, axis=-1), 0.0)
+    return (emitted if clamped else unclamped) * (cos_x / np.pi)[..., None]
+
+
+def glossy_pairs(vpls: VPLs, x, n, v, lobe, d_clamp: float, model: str = "exact",
+                 clamped: bool = True) -> np.ndarray:
+    """Each pair's glossy radiance (M, N, 3) of one lobe (scene.SpecularLobe, its texture
+    already applied), at least brdf.MIN_ALPHA: I·cos_p / max(d², d_c²) · f(v, l)(n·l)."""
+    l, emitted, unclamped = emission_terms(vpls, x, d_clamp)
+    n, v = _rows(n)[:, None, :], _rows(v)[:, None, :]
+    alpha = max(lobe.roughness ** 2, brdf.MIN_ALPHA)
+    nl, nv = np.sum(n * l, axis=-1), np.sum(n * v, axis=-1)
+    h = l + v
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-30)
+    g2 = 1.0 / (1.0 + brdf.ggx_lambda(nv, alpha) + brdf.ggx_lambda(nl, alpha))
+    f = brdf.lobe_fresnel(lobe.fresnel_mode, lobe.param_a, lobe.param_b,
+                          np.clip(np.sum(v * h, axis=-1), 0.0, None), model)
+    value = np.asarray(lobe.weight) * f * (brdf.ggx_d(np.clip(np.sum(n * h, axis=-1), 0.0, None), alpha)
+                                           * g2 / (4.0 * np.maximum(nv, 1e-30)))[..., None]
+    value = np.where(((nl > 0) & (nv > 0))[..., None], value, 0.0)
+    return (emitted if clamped else unclamped) * value
+
+
+def potentials(diffuse: np.ndarray, glossy: np.ndarray, diffuse_color) -> np.ndarray:
+    """Each pair's potential (M, N): luminance of its diffuse light × the point's diffuse colour
+    (M, 3) plus its glossy radiance."""
+    return (diffuse * _rows(diffuse_color)[:, None, :] + glossy) @ LUMINANCE
+
+
+def rest_period(rate: float) -> int:
+    """R: every R-th VPL of the rest gets a shadow ray (0: none, rate 0)."""
+    return int(round(1.0 / rate)) if rate > 0.0 else 0
+
+
+def pixel_hash(index) -> np.ndarray:
+    """A 32-bit integer hash of a point's index (vpl_common.glsl pixel_hash: PCG's output
+    permutation)."""
+    s = (np.asarray(index, np.uint64) * np.uint64(747796405) + np.uint64(2891336453)) & np.uint64(0xFFFFFFFF)
+    word = (((s >> ((s >> np.uint64(28)) + np.uint64(4))) ^ s) * np.uint64(277803737)) & np.uint64(0xFFFFFFFF)
+    return ((word >> np.uint64(22)) ^ word) & np.uint64(0xFFFFFFFF)
+
+
+def triage(potential: np.ndarray, threshold: float, rate: float, point_index=None,
+           brute_force: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(significant, sampled rest) (M, N) bool of pairs with potentials (M, N): significant where
+    the potential exceeds threshold × the point's total (and is positive); of the rest with a
+    positive potential, those whose VPL index k has (k + hash(point)) mod R = 0."""
+    potential = np.asarray(potential, np.float64)
+    m, n = potential.shape
+    positive = potential > 0.0
+    if brute_force:
+        return positive, np.zeros_like(positive)
+    total = potential.sum(axis=1, keepdims=True)
+    significant = positive & (potential > threshold * total)
+    period = rest_period(rate)
+    if period == 0:
+        return significant, np.zeros_like(significant)
+    index = np.arange(m) if point_index is None else np.asarray(point_index)   # y · 65536 + x
+    offset = (pixel_hash(index) % np.uint64(period)).astype(np.int64)
+    sampled = ((np.arange(n)[None, :] + offset[:, None]) % period) == 0
+    return significant, sampled & positive & ~significant
+
+
+def rest_visibility(potential, significant, sampled, visible) -> np.ndarray:
+    """(M,) the visibility the untraced rest is added with: the potential-weighted mean visibility
+    of the sampled rest, else of the significant pairs, else 1."""
+    p = np.asarray(potential, np.float64)
+    v = np.asarray(visible, np.float64)
+    out = np.ones(p.shape[0])
+    for pairs in (significant, sampled):        # the sampled rest wins where it has any
+        weight = np.where(pairs, p, 0.0).sum(axis=1)
+        seen = np.where(pairs, p * v, 0.0).sum(axis=1)
+        has = weight > 0.0
+        out[has] = seen[has] / weight[has]
+    return out
+
+
+def triaged_sum(pairs: np.ndarray, potential, significant, sampled, visible,
+                rest: str = "estimated") -> np.ndarray:
+    """Σ over VPLs of a contribution (M, N, 3) with the triage: traced pairs × their visibility,
+    the untraced rest × rest_visibility ('estimated') or left out ('dropped')."""
+    traced = np.asarray(significant) | np.asarray(sampled)
+    v = np.asarray(visible, np.float64)
+    out = np.where(traced[..., None], pairs * v[..., None], 0.0).sum(axis=1)
+    if rest == "estimated":
+        ratio = rest_visibility(potential, significant, sampled, visible)
+        out = out + np.where(traced[..., None], 0.0, pairs).sum(axis=1) * ratio[:, None]
+    elif rest != "dropped":
+        raise ValueError(f"unknown VPL rest {rest!r}; choose one of {', '.join(VPL_REST)}")
+    return out
+
+
+def sample_pairs(vpls: VPLs, scene, x, n, v, material, uv, d_clamp: float, min_roughness: float,
+                 captured=frozenset(), objects=None, model: str = "exact"):
+    """Every pair's diffuse light and glossy radiance (M, N, 3) and potential (M, N) at shaded
+    samples (x, n, v (M, 3), material (M,), uv (M, 2)), as vpl_common.glsl computes them: the
+    lobes rougher than min_roughness of objects (M,) not in `captured`, textures applied."""
+    from .textures import image_rgb
+    material = np.asarray(material, np.int64)
+    uv = np.asarray(uv, np.float64).reshape(-1, 2)
+    diffuse = diffuse_pairs(vpls, x, n, d_clamp)
+    glossy = np.zeros_like(diffuse)
+    albedo = np.zeros((len(material), 3))
+    lit = np.ones(len(material), bool) if objects is None else ~np.isin(objects, list(captured))
+    for m in np.unique(material):
+        sel = np.flatnonzero(material == m)
+        mat = scene.materials[int(m)]
+        albedo[sel] = np.asarray(mat.diffuse_color) * image_rgb(scene.images, np.full(len(sel), mat.diffuse_texture), uv[sel])
+        rows = sel[lit[sel]]
+        for lobe in [l for l in mat.lobes if l.roughness > min_roughness][:2]:
+            if lobe.texture < 0:
+                glossy[rows] += glossy_pairs(vpls, x[rows], n[rows], v[rows], lobe, d_clamp, model)
+                continue
+            for r in rows:      # a textured lobe, one sample at a time
+                glossy[r:r + 1] += glossy_pairs(vpls, x[r:r + 1], n[r:r + 1], v[r:r + 1],
+                                                _textured(lobe, scene, uv[r]), d_clamp, model)
+    return diffuse, glossy, potentials(diffuse, glossy, albedo), albedo
+
+
+def _textured(lobe, scene, uv):
+    """The lobe with its image texture applied at one uv (images.glsl lobe_apply_texture)."""
+    from dataclasses import replace
+    from ..scene import FRESNEL_F82
+    from .textures import image_rgb
+    if lobe.texture < 0:
+        return lobe
+    c = image_rgb(scene.images, np.array([lobe.texture]), np.asarray(uv).reshape(1, 2))[0]
+    if lobe.fresnel_mode == FRESNEL_F82:
+        return replace(lobe, param_a=np.asarray(lobe.param_a) * c)
+    return replace(lobe, weight=np.asarray(lobe.weight) * c)
+
+
+# Sharing light between points (vpl_filter.glsl points_alike).
+NORMAL_POWER = 8.0
+PLANE_SCALE = 0.02
+
+
+def points_alike(x, n, q, nq) -> np.ndarray:
+    """(n·n_q)^NORMAL_POWER (0 facing away) × exp(−(q's distance from x's tangent plane /
+    (PLANE_SCALE × x's view depth))²); x (..., 4) holds the view depth in w."""
+    x = np.asarray(x, np.float64)
+    plane = np.sum(n * (q - x[..., :3]), axis=-1) / (PLANE_SCALE * np.maximum(np.abs(x[..., 3]), 1e-30))
+    return np.maximum(np.sum(n * nq, axis=-1), 0.0) ** NORMAL_POWER * np.exp(-plane * plane)
+
+
+def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
+    """Each point's (diffuse light, glossy radiance) (h, w, 3) from the gather's four sums (h, w, 4)
+    over points (position (h, w, 4) with view depth, normal (h, w, 4) with coverage in w), as
+    vpl_combine.glsl: the traced light plus the rest × the sampled rest's visibility over the
+    points within `radius`, weighted by points_alike (else the significant pairs', else 1)."""
+    td, tg, rd, rg = (np.asarray(s, np.float64) for s in sums)
+    if mode == "unshadowed":
+        return td[..., :3], tg[..., :3]
+    diffuse, glossy = td[..., :3].copy(), tg[..., :3].copy()
+    if mode == "dropped":
+        return diffuse, glossy
+    h, w = td.shape[:2]
+    x = np.asarray(position, np.float64)
+    nrm = np.asarray(normal, np.float64)
+    seen, weight = np.zeros((h, w)), np.zeros((h, w))
+    for j in range(-radius, radius + 1):
+        for i in range(-radius, radius + 1):
+            ys, xs = slice(max(0, -j), min(h, h - j)), slice(max(0, -i), min(w, w - i))
+            yq, xq = slice(max(0, j), min(h, h + j)), slice(max(0, i), min(w, w + i))
+            covered = nrm[yq, xq, 3] > 0.5
+            a = points_alike(x[ys, xs], nrm[ys, xs, :3], x[yq, xq, :3], nrm[yq, xq, :3]) * covered
+            seen[ys, xs] += a * td[yq, xq, 3]
+            weight[ys, xs] += a * tg[yq, xq, 3]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(weight > 0, seen / weight, np.where(rg[..., 3] > 0, rd[..., 3] / rg[..., 3], 1.0))
+    return diffuse + rd[..., :3] * ratio[..., None], glossy + rg[..., :3] * ratio[..., None]

@@ -1,0 +1,343 @@
+"""Indirect light from virtual point lights (method IV; twin: core/vpl.py), GPU and CPU together.
+
+Over the points the light is computed at (one per Quality.vpl_stride² samples, vpl_points.glsl;
+every sample at stride 1):
+1. vpl_total.glsl sums every VPL's unoccluded light and potential per point, TOTAL_BATCH VPLs a
+   draw ('unshadowed' stops here);
+2. per batch of VPL_BATCH VPLs, vpl_mask.glsl marks the pairs that get a shadow ray
+   (significant, or in the sampled rest: core/vpl.py triage) as bits; only those bits come back;
+3. the CPU traces those pairs' shadow rays (cpu/raytrace.py occluded_between, its worker
+   processes) on a thread of its own, while the GPU goes on with the next batches' masks;
+4. as each batch's visibility comes back it is uploaded as bits and vpl_gather.glsl adds the
+   batch's light (traced pairs × V, the untraced rest apart);
+   ('shadow_maps', the comparison, replaces 2–4: a low-resolution cube shadow map a VPL on the
+   GPU, vpl_shadowed.glsl);
+5. vpl_combine.glsl makes each point's light: the traced pairs', and the rest's with the
+   visibility the sampled rest had around the point (Quality.vpl_rest_radius);
+6. vpl_resolve.glsl gives every sample its points' light (depth- and normal-aware upsampling
+   above stride 1) into Diffuse Indirect and Glossy Indirect.
+`VPLStats` keeps the counts and the GPU, CPU and overlapping seconds.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...core import vpl as vplmath
+from ..gbuffer import GBUFFER_TARGETS, GBuffer
+from ..programs import ParamBlock, PassProgram
+from ..resources import adding_into, read_texture, table_rows, texture
+from . import MATERIAL_LIBRARIES
+
+# VPLs a mask or gather draw: a float32 holds 24 bits exactly, one a VPL.
+VPL_BATCH = 24
+# VPLs a totals draw (Mesa's llvmpipe stops a loop nest after about 65 000 iterations).
+TOTAL_BATCH = 256
+RESOLVE_MODES = {"estimated": 0, "dropped": 1, "unshadowed": 2}
+
+LIBRARIES = MATERIAL_LIBRARIES + ("objects.glsl", "vpl_common.glsl")
+_SHADING = (("first", "int"), ("count", "int"), ("clamp_distance", "float"), ("min_roughness", "float"))
+VPL_POINTS = PassProgram("vpl_points.glsl", (), ("out_position", "out_normal", "out_geometric", "out_uv"),
+                         ParamBlock("VPLPointParams", (("stride", "int"), ("size", "ivec4"), ("origin", "ivec4"))))
+VPL_TOTAL = PassProgram("vpl_total.glsl", LIBRARIES, ("out_diffuse", "out_glossy"),
+                        ParamBlock("VPLTotalParams", (("first", "int"), ("last", "int"),
+                                                      ("clamp_distance", "float"), ("min_roughness", "float"))))
+VPL_MASK = PassProgram("vpl_mask.glsl", LIBRARIES, ("out_mask",),
+                       ParamBlock("VPLMaskParams", _SHADING + (("threshold", "float"), ("period", "int"),
+                                                               ("origin", "ivec4"), ("brute_force", "int"))))
+VPL_GATHER = PassProgram("vpl_gather.glsl", LIBRARIES,
+                         ("out_traced_diffuse", "out_traced_glossy", "out_rest_diffuse", "out_rest_glossy"),
+                         ParamBlock("VPLGatherParams", _SHADING))
+VPL_SHADOWED = PassProgram("vpl_shadowed.glsl", LIBRARIES + ("shadow_compare.glsl",), ("out_diffuse", "out_glossy"),
+                           ParamBlock("VPLShadowedParams", _SHADING + (("resolution", "int"),)))
+# VPLs whose cube shadow maps are made and read at once ('shadow_maps'): 6 layers each, under
+# the 2048 layers an array texture may have.
+SHADOW_MAP_BATCH = 128
+VPL_COMBINE = PassProgram("vpl_combine.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
+                          ParamBlock("VPLCombineParams", (("mode", "int"), ("radius", "int"), ("size", "ivec4"))))
+VPL_RESOLVE = PassProgram("vpl_resolve.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
+                          ParamBlock("VPLResolveParams", (("stride", "int"), ("points", "ivec4"), ("origin", "ivec4"))))
+
+
+class GPUVPLs:
+    """A frame's VPLs on the GPU (tables one texel a VPL), the ray tracer their shadow rays go
+    to, and the clamp distance."""
+
+    def __init__(self, vpls: vplmath.VPLs, tracer, clamp_distance: float):
+        self.vpls = vpls
+        self.count = vpls.count
+        self.tracer = tracer
+        self.clamp_distance = float(clamp_distance)
+        def rows(a):
+            a = np.asarray(a, np.float64)
+            if a.shape[1] == 3:
+                a = np.concatenate([a, np.zeros((len(a), 1))], axis=1)
+            return texture(table_rows(a.astype(np.float32)))
+        self.textures = {"vpl_position": rows(vpls.position), "vpl_normal": rows(vpls.normal),
+                         "vpl_intensity": rows(vpls.intensity), "vpl_glossy": rows(vpls.glossy),
+                         "vpl_towards": rows(vpls.towards)}
+
+
+@dataclass
+class VPLStats:
+    """What the VPL passes of a frame did (summed over views and tiles)."""
+    points: int = 0
+    pairs: int = 0                 # pairs of positive potential: brute force's shadow rays
+    shadow_rays: int = 0
+    potential: float = 0.0         # Σ potentials (luminance), clamped
+    clamped_away: float = 0.0      # Σ what the clamp removed
+    seconds_gpu: float = 0.0
+    seconds_cpu: float = 0.0
+    seconds_total: float = 0.0
+    views: int = 0
+
+    @property
+    def seconds_overlap(self) -> float:
+        """Seconds the GPU and CPU parts ran at the same time (what their sum exceeds the wall)."""
+        return max(0.0, self.seconds_gpu + self.seconds_cpu - self.seconds_total)
+
+    def as_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d["seconds_overlap"] = self.seconds_overlap
+        d["clamped_share"] = self.clamped_away / (self.potential + self.clamped_away) \
+            if self.potential + self.clamped_away > 0 else 0.0
+        return d
+
+
+def _targets(gpu, w, h, count):
+    textures = [gpu.types.GPUTexture((w, h), format='RGBA32F') for _ in range(count)]
+    fb = gpu.types.GPUFrameBuffer(color_slots=tuple(textures))
+    with fb.bind():
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+    return textures, fb
+
+
+class _Clock:
+    """Seconds spent inside its `with` blocks."""
+
+    def __init__(self):
+        self.seconds = 0.0
+
+    def __enter__(self):
+        self._t = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.seconds += time.perf_counter() - self._t
+
+
+def first_block(origin, stride: int) -> tuple[int, int]:
+    """The block of the image's stride × stride grid that holds a view's first sample `origin`."""
+    return origin[0] // max(stride, 1), origin[1] // max(stride, 1)
+
+
+def points_of(renderer, gbuffer: GBuffer, stride: int, origin=(0, 0)) -> GBuffer:
+    """The G-buffer of the points the VPL light is computed at (the view's own at stride 1): one
+    a block of the image's stride × stride grid; `origin`, the view's first sample in the image
+    (a tile's), so tiles share the image's points."""
+    if stride <= 1:
+        return gbuffer
+    import gpu
+    bx, by = first_block(origin, stride)
+    w = -(-(origin[0] + gbuffer.width) // stride) - bx
+    h = -(-(origin[1] + gbuffer.height) // stride) - by
+    textures, fb = _targets(gpu, w, h, 4)
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, w, h)
+        renderer.programs.draw(VPL_POINTS, gbuffer.textures,
+                               {"stride": stride, "size": (gbuffer.width, gbuffer.height, 0, 0),
+                                "origin": (origin[0], origin[1], bx, by)})
+    return GBuffer(dict(zip(GBUFFER_TARGETS, textures)), w, h)
+
+
+def _inputs(renderer, vp: GPUVPLs, points: GBuffer):
+    """The textures and the shading parameters the VPL passes read over `points`."""
+    return ({**renderer.resources.textures(), **points.textures, **vp.textures},
+            {"clamp_distance": vp.clamp_distance, "min_roughness": renderer.quality.mirror_roughness})
+
+
+def unoccluded(renderer, vp: GPUVPLs, points: GBuffer) -> list:
+    """Step 1: the totals (vpl_total.glsl's two outputs) over `points`, as two textures."""
+    import gpu
+    textures, shading = _inputs(renderer, vp, points)
+    totals, totals_fb = _targets(gpu, points.width, points.height, 2)
+    with adding_into(totals_fb, points.width, points.height):
+        for first in range(0, vp.count, TOTAL_BATCH):
+            renderer.programs.draw(VPL_TOTAL, textures, {**shading, "first": first,
+                                                         "last": min(first + TOTAL_BATCH, vp.count)})
+    return totals
+
+
+def combine(renderer, points: GBuffer, sums, mode: int) -> list:
+    """Each point's diffuse light and glossy radiance (vpl_combine.glsl) from the gather's four
+    sums (the totals twice for 'unshadowed'), as two textures."""
+    import gpu
+    w, h = points.width, points.height
+    light, fb = _targets(gpu, w, h, 2)
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, w, h)
+        renderer.programs.draw(VPL_COMBINE, {**{f"vpl_sum{i}": t for i, t in enumerate(sums)},
+                                             "vpl_point_position": points.textures["g_position"],
+                                             "vpl_point_normal": points.textures["g_normal"]},
+                               {"mode": mode, "radius": renderer.quality.vpl_rest_radius, "size": (w, h, 0, 0)})
+    return light
+
+
+def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPLStats,
+        origin=(0, 0)) -> bool:
+    """Add the light of VPLs `vp` to a shaded view's Diffuse and Glossy Indirect; False if
+    cancelled. origin: the view's first sample in the image (a tile's)."""
+    if vp is None or vp.count == 0 or not renderer.resources.has_geometry:
+        return True
+    q, programs = renderer.quality, renderer.programs
+    start = time.perf_counter()
+    on_gpu = _Clock()
+    with on_gpu:
+        points = points_of(renderer, buffers.gbuffer, stride, origin)
+        blocks = first_block(origin, stride) if stride > 1 else tuple(origin)
+        w, h = points.width, points.height
+        textures, shading = _inputs(renderer, vp, points)
+        totals = unoccluded(renderer, vp, points)
+    if visibility in ("unshadowed", "shadow_maps"):
+        if visibility == "shadow_maps":
+            with on_gpu:
+                totals = _shadow_mapped(renderer, vp, points, textures, shading)
+        sums = (totals[0], totals[1], totals[0], totals[1])    # the last two are not read
+        mode = RESOLVE_MODES["unshadowed"]
+    else:
+        sums = _triaged(renderer, vp, points, textures, shading, totals[0], visibility, stats, on_gpu, blocks)
+        if sums is None:
+            return False
+        mode = RESOLVE_MODES[q.vpl_rest]
+    with on_gpu:
+        light = combine(renderer, points, sums, mode)
+        with buffers.indirect_light():
+            programs.draw(VPL_RESOLVE, {**buffers.gbuffer.textures, "vpl_sum0": light[0], "vpl_sum1": light[1],
+                                        "vpl_point_position": points.textures["g_position"],
+                                        "vpl_point_normal": points.textures["g_normal"]},
+                          {"stride": max(stride, 1), "points": (w, h, 0, 0),
+                           "origin": (origin[0], origin[1], *blocks)})
+        potential = read_texture(totals[0], w, h)[..., 3]
+        clamped = read_texture(totals[1], w, h)[..., 3]
+        covered = read_texture(points.textures["g_normal"], w, h)[..., 3] > 0.5
+    stats.potential += float(potential.sum())
+    stats.clamped_away += float(clamped.sum())
+    stats.points += int(covered.sum())
+    stats.views += 1
+    stats.seconds_gpu += on_gpu.seconds
+    stats.seconds_total += time.perf_counter() - start
+    return True
+
+
+def _shadow_mapped(renderer, vp: GPUVPLs, points: GBuffer, textures, shading) -> list:
+    """The 'shadow_maps' comparison: each VPL a point light with a cube shadow map of
+    Quality.vpl_shadow_resolution² a face (gpu/shadows.py, as for lamps), SHADOW_MAP_BATCH at a
+    time; the light × each pair's shadow-map test, as two textures."""
+    import gpu
+    from ..shadows import _ShadowRenderer
+    w, h = points.width, points.height
+    size = renderer.quality.vpl_shadow_resolution
+    light, fb = _targets(gpu, w, h, 2)
+    maker = _ShadowRenderer(renderer.resources, renderer.programs, size)
+    for first in range(0, vp.count, SHADOW_MAP_BATCH):
+        count = min(SHADOW_MAP_BATCH, vp.count - first)
+        maps = maker.cube_set(vp.vpls.position[first:first + count])
+        with adding_into(fb, w, h):
+            renderer.programs.draw(VPL_SHADOWED, {**textures, "shadow_maps": maps.maps},
+                                   {**shading, "first": first, "count": count, "resolution": size})
+        if renderer.test_break():
+            break
+    return light
+
+
+def _bits(mask: np.ndarray) -> np.ndarray:
+    """(P, VPL_BATCH) bool of a float channel holding VPL_BATCH bits per point."""
+    words = np.rint(mask).astype(np.uint32)
+    return ((words[:, None] >> np.arange(VPL_BATCH, dtype=np.uint32)) & 1).astype(bool)
+
+
+def _words(bits: np.ndarray) -> np.ndarray:
+    return (bits.astype(np.uint32) << np.arange(bits.shape[1], dtype=np.uint32)).sum(axis=1).astype(np.float32)
+
+
+def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, visibility, stats, on_gpu,
+             blocks=(0, 0)):
+    """Steps 2–4: the four gather sums, None if cancelled. The GPU's work (masks, read-backs,
+    uploads, gathers) is timed by `on_gpu`; the shadow rays run on a thread meanwhile."""
+    import gpu
+    q, programs = renderer.quality, renderer.programs
+    w, h = points.width, points.height
+    brute = visibility == "brute_force"
+    period = 0 if brute else vplmath.rest_period(q.vpl_rest_rate)
+    with on_gpu:
+        position = read_texture(points.textures["g_position"], w, h)[..., :3].reshape(-1, 3).astype(np.float64)
+        sums, sums_fb = _targets(gpu, w, h, 4)
+        mask_tex, mask_fb = _targets(gpu, w, h, 1)
+    tracer = vp.tracer
+    tracer.start()            # the worker processes fork from this thread, not the tracing one
+    cancelled = threading.Event()
+    on_cpu = _Clock()
+
+    def trace(pixel, vpl_index):
+        with on_cpu:
+            return tracer.occluded_between(position[pixel], vp.vpls.position[vpl_index],
+                                           test_break=cancelled.is_set)
+
+    def gather(first, count, significant, sampled, visible):
+        with on_gpu:
+            bits = np.zeros((h * w, 4), np.float32)
+            bits[:, 0], bits[:, 1], bits[:, 2] = _words(significant), _words(sampled), _words(visible)
+            with adding_into(sums_fb, w, h):
+                programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits.reshape(h, w, 4))},
+                              {**shading, "first": first, "count": count})
+
+    pending = deque()
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="gi_addon shadow rays") as pool:
+        try:
+            for first in range(0, vp.count, VPL_BATCH):
+                count = min(VPL_BATCH, vp.count - first)
+                with on_gpu:
+                    with mask_fb.bind():
+                        gpu.state.viewport_set(0, 0, w, h)
+                        programs.draw(VPL_MASK, {**textures, "vpl_total": total},
+                                      {**shading, "first": first, "count": count,
+                                       "threshold": q.vpl_threshold, "period": period,
+                                       "origin": (*blocks, 0, 0), "brute_force": int(brute)})
+                    mask = read_texture(mask_tex[0], w, h).reshape(-1, 4)
+                significant, sampled = _bits(mask[:, 0])[:, :count], _bits(mask[:, 1])[:, :count]
+                stats.pairs += int(mask[:, 2].sum())
+                pixel, j = np.nonzero(significant | sampled)
+                stats.shadow_rays += len(pixel)
+                job = pool.submit(trace, pixel, first + j) if len(pixel) else None
+                pending.append((first, count, significant, sampled, pixel, j, job))
+                # Gather what the CPU has finished meanwhile, in order.
+                while pending and (pending[0][-1] is None or pending[0][-1].done()):
+                    if not _gather_next(pending, gather, w, h):
+                        return None
+                if renderer.test_break():
+                    return None
+            while pending:
+                if not _gather_next(pending, gather, w, h) or renderer.test_break():
+                    return None
+        finally:
+            if pending:                  # cancelled: the thread's call stops at its next chunk
+                cancelled.set()
+            stats.seconds_cpu += on_cpu.seconds
+    return sums
+
+
+def _gather_next(pending, gather, w, h) -> bool:
+    """Add the oldest batch's light once its shadow rays are back; False if they were cancelled."""
+    first, count, significant, sampled, pixel, j, job = pending.popleft()
+    visible = np.zeros((h * w, count), bool)
+    if job is not None:
+        blocked = job.result()
+        if blocked is None:
+            return False
+        visible[pixel, j] = ~blocked
+    gather(first, count, significant, sampled, visible)
+    return True

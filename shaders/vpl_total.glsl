@@ -1,0 +1,24 @@
+/* Every sample's unoccluded VPL light over VPLs [pass_params.first, pass_params.last), added
+ * over batches (twin: core/vpl.py diffuse_pairs, glossy_pairs, potentials):
+ * out_diffuse = (Σ diffuse light, Σ potential), out_glossy = (Σ glossy radiance, Σ potential the
+ * clamp removed). The totals are what the triage compares each pair with, and the light of the
+ * 'unshadowed' comparison. */
+void main()
+{
+  ivec2 pixel = ivec2(gl_FragCoord.xy);
+  Sample g = gbuffer_fetch(pixel);
+  if (!g.covered) {
+    discard;
+  }
+  VPLShading s = vpl_shading(g, pass_params.min_roughness);
+  vec4 diffuse = vec4(0.0), glossy = vec4(0.0);
+  for (int k = pass_params.first; k < pass_params.last; k++) {
+    vec3 d, gl;
+    float potential, unclamped;
+    vpl_contribution(k, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);
+    diffuse += vec4(d, potential);
+    glossy += vec4(gl, unclamped - potential);
+  }
+  out_diffuse = diffuse;
+  out_glossy = glossy;
+}

@@ -1,0 +1,391 @@
+"""Method IV, virtual point lights (issue 10): the formulas (core/vpl.py) against their analytic
+values, the light paths' energy (cpu/vpl.py), the GPU passes (vpl_*.glsl) against their numpy
+twin, the triage (threshold 0 is brute force, exactly), occlusion, the clamp at distance 0, and
+the cases at the edges: a light of zero power, a scene with no diffuse surface, 10⁵ VPLs, and the
+scene at 0.01× and 100× its size. Colour bleeding against Cycles is in tests/test_passes_cycles.py
+with the other passes."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from gi_addon import pipeline
+from gi_addon.core import vpl as vplmath
+from gi_addon.core.cubemap import oct_decode
+from gi_addon.core.metrics import rel_mse
+from gi_addon.core.quality import preset
+from gi_addon.cpu import vpl as cpuvpl
+from gi_addon.cpu.raytrace import RayTracer
+from gi_addon.gpu.context import run_in_gpu_context
+from gi_addon.scene import FRESNEL_NONE, Light, Material, ObjectInfo, Scene, SpecularLobe, World
+
+RNG = np.random.default_rng(5)
+
+
+def one_vpl(position, normal, intensity, glossy=(0, 0, 0, 0), towards=None):
+    p = np.asarray(position, np.float64).reshape(1, 3)
+    n = np.asarray(normal, np.float64).reshape(1, 3)
+    return vplmath.VPLs(p, n, np.asarray(intensity, np.float64).reshape(1, 3),
+                        glossy=np.asarray(glossy, np.float64).reshape(1, 4),
+                        towards=n if towards is None else np.asarray(towards, np.float64).reshape(1, 3))
+
+
+# ------------------------------------------------------------------------------------------------
+# Formulas
+# ------------------------------------------------------------------------------------------------
+
+def test_a_vpl_facing_a_point_gives_the_analytic_contribution():
+    """I cos θ_p cos θ_x / (π d²), at distances above the clamp, at angles; the clamp's value
+    I cos cos / (π d_c²) below it."""
+    I = np.array([2.0, 1.0, 0.5])
+    v = one_vpl((0, 0, 0), (0, 0, 1), I)
+    for d in (0.3, 1.0, 7.0):
+        x = np.array([[0.0, 0.0, d]])
+        got = vplmath.diffuse_light(v, x, [[0, 0, -1.0]], d_clamp=0.1)
+        assert np.allclose(got, I / (np.pi * d * d), rtol=1e-12)
+    # 60° off the VPL's normal, the receiver tilted 30° away from it.
+    x = np.array([[np.sin(np.pi / 3), 0.0, np.cos(np.pi / 3)]]) * 2.0
+    n = -np.array([np.sin(np.pi / 3 - np.pi / 6), 0.0, np.cos(np.pi / 3 - np.pi / 6)])
+    got = vplmath.diffuse_light(v, x, n[None], 0.0)
+    assert np.allclose(got, I * 0.5 * np.cos(np.pi / 6) / (np.pi * 4.0), rtol=1e-12)
+    # Below the clamp: the value at d_c.
+    got = vplmath.diffuse_light(v, [[0, 0, 0.01]], [[0, 0, -1.0]], d_clamp=0.1)
+    assert np.allclose(got, I / (np.pi * 0.01), rtol=1e-12)
+    # Behind the VPL or facing away: nothing.
+    assert np.all(vplmath.diffuse_light(v, [[0, 0, -1.0]], [[0, 0, 1.0]], 0.1) == 0)
+    assert np.all(vplmath.diffuse_light(v, [[0, 0, 1.0]], [[0, 0, 1.0]], 0.1) == 0)
+
+
+def test_a_glossy_vpl_reflects_its_flux_with_its_lobe():
+    """The glossy part of a VPL's intensity along o is Φ × its BRDF(ω_i, o) × cos o: GGX with
+    Fresnel 1 (brdf.ggx_eval_cos with the roles of v and l swapped, which Smith's G2 and D allow)."""
+    from gi_addon.core import brdf
+    alpha = 0.16
+    wi = np.array([0.3, 0.0, 1.0]) / np.linalg.norm([0.3, 0.0, 1.0])
+    colour = np.array([0.9, 0.5, 0.3])
+    v = one_vpl((0, 0, 0), (0, 0, 1), (0, 0, 0), (*colour, alpha), wi)
+    o = RNG.normal(size=(200, 3))
+    o[:, 2] = np.abs(o[:, 2])
+    o /= np.linalg.norm(o, axis=1, keepdims=True)
+    got = vplmath.emitted_towards(v, o[:, None, :])[:, 0]
+    n = np.array([0, 0, 1.0])
+    # ggx_eval_cos(v=ω_i, l=o) = F D G2 / (4 cos ω_i), F = exact(n=1e9 ...) -> use k huge: F = 1.
+    lobe_value = brdf.ggx_d(np.clip((o + wi) @ n / np.linalg.norm(o + wi, axis=1), 0, None), alpha) / (
+        4.0 * (wi @ n)) / (1.0 + brdf.ggx_lambda(wi @ n, alpha) + brdf.ggx_lambda(o @ n, alpha))
+    assert np.allclose(got, colour * lobe_value[:, None], rtol=1e-10)
+
+
+def test_threshold_zero_traces_every_pair_and_equals_brute_force_in_numpy():
+    p = RNG.exponential(size=(50, 40)) * (RNG.random((50, 40)) > 0.3)
+    pairs = p[..., None] * RNG.uniform(0.5, 1.5, (50, 40, 3))
+    visible = RNG.random((50, 40)) > 0.4
+    significant, sampled = vplmath.triage(p, 0.0, 1 / 32)
+    assert np.array_equal(significant, p > 0) and not sampled.any()
+    brute = np.where(visible[..., None], pairs, 0.0).sum(axis=1)
+    assert np.array_equal(vplmath.triaged_sum(pairs, p, significant, sampled, visible), brute)
+    # A positive threshold traces far fewer and estimates the rest from the sampled pairs.
+    significant, sampled = vplmath.triage(p, 0.05, 1 / 8)
+    assert (significant | sampled).sum() < 0.5 * (p > 0).sum()
+    estimate = vplmath.triaged_sum(pairs, p, significant, sampled, visible)
+    dropped = vplmath.triaged_sum(pairs, p, significant, sampled, visible, "dropped")
+    assert rel_mse(estimate, brute) < 0.1 < rel_mse(dropped, brute)
+
+
+def closed_box(albedo=0.5, size=2.0, power=100.0):
+    """A closed cube of one grey Lambertian material, a point light at its centre."""
+    h = size / 2
+    c = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)])
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tris = np.array([[c[a], c[b], c[d]] for a, b, cc, d in quads for (a, b, d) in ((a, b, cc), (a, cc, d))],
+                    np.float32)
+    normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    t = len(tris)
+    light = Light("Point", "POINT", np.full(3, power), np.eye(4))
+    return Scene(tris, np.repeat(normal[:, None], 3, axis=1).astype(np.float32), np.zeros((t, 3, 2), np.float32),
+                 np.zeros(t, np.int32), np.zeros(t, np.int32), [Material("Grey", np.full(3, albedo))],
+                 [ObjectInfo("Box", 0, t, -np.full(3, h), np.full(3, h))], [light], World(), None)
+
+
+def test_light_paths_keep_the_energy_of_a_closed_box():
+    """Every path from a point light inside a closed grey box (albedo ρ) hits a wall: the first
+    bounce's VPLs hold ρΦ exactly (Σ π I), and k bounces with Russian roulette ρ^k Φ in
+    expectation (within 3 σ of their spread)."""
+    scene = closed_box(0.5)
+    with RayTracer(scene, workers=0) as tracer:
+        v = cpuvpl.generate(scene, tracer, 4000, 3, seed=1)
+    flux = 100.0                                  # W, the Blender point light's power
+    first = v.bounce == 0
+    assert np.allclose(np.pi * v.intensity[first].sum(axis=0), 0.5 * flux, rtol=1e-9)
+    for k in (1, 2):
+        got = np.pi * v.intensity[v.bounce == k].sum(axis=0) / 0.5      # the flux that arrived
+        expected = 0.5 ** k * flux
+        spread = 3 * expected / np.sqrt(max((v.bounce == k).sum(), 1)) * 1.5
+        assert np.all(np.abs(got - expected) < spread), (k, got, expected)
+    # Normals face the light (inwards), positions lie on the walls.
+    assert np.all(np.sum(v.normal * -v.position, axis=1) > 0)
+    assert np.allclose(np.abs(v.position).max(axis=1), 1.0, atol=1e-5)
+
+
+def test_light_paths_are_deterministic_for_a_seed_and_a_light_of_zero_power_gets_none():
+    scene = closed_box(0.5)
+    scene.lights.append(Light("Off", "POINT", np.zeros(3), np.eye(4)))
+    with RayTracer(scene, workers=0) as tracer:
+        a = cpuvpl.generate(scene, tracer, 500, 3, seed=3)
+        b = cpuvpl.generate(scene, tracer, 500, 3, seed=3)
+        c = cpuvpl.generate(scene, tracer, 500, 3, seed=4)
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.intensity, b.intensity)
+    assert not np.array_equal(a.position[:50], c.position[:50])
+    assert a.sources == {"Point": a.paths} and a.count >= 500
+    scene.lights = scene.lights[1:]
+    with RayTracer(scene, workers=0) as tracer:
+        assert cpuvpl.generate(scene, tracer, 500, 3).count == 0
+
+
+# ------------------------------------------------------------------------------------------------
+# The GPU passes
+# ------------------------------------------------------------------------------------------------
+
+SIZE = (48, 36)
+
+
+@pytest.fixture(scope="module")
+def cornell():
+    from mirror_measure import export_sample
+    return export_sample("cornell_metals", *SIZE)
+
+
+def render_view(scene, quality, vpls=None, passes=None):
+    """One camera view at one sample a pixel, the frame's steps done (VPLs generated unless
+    given); its buffers read back, the renderer's VPL stats and the points' unoccluded totals."""
+    from gi_addon.core.planner import plan_captures
+    from gi_addon.gpu.passes import vpl as vplpass
+    from gi_addon.gpu.resources import read_texture
+    from gi_addon.gpu.renderer import SHADING_PASSES, FrameRenderer
+
+    def run():
+        renderer = FrameRenderer(scene, quality)
+        targets = plan_captures(scene, quality)
+        plan = pipeline.plan_frame(scene, quality, targets)
+        try:
+            pipeline.prepare_frame(renderer, scene, quality, plan, targets)
+            if vpls is not None:
+                renderer.set_vpls(vpls, RayTracer(scene), renderer.vpls.clamp_distance
+                                  if renderer.vpls else vplmath.clamp_distance(quality.vpl_clamp, renderer.resources.radius))
+            buffers = renderer.render_view(pipeline.camera_view(scene, 1), passes or SHADING_PASSES)
+            out = buffers.numpy()
+            totals = None
+            if renderer.vpls is not None:
+                t = vplpass.unoccluded(renderer, renderer.vpls, buffers.gbuffer)
+                totals = [read_texture(x, buffers.width, buffers.height) for x in t]
+            return out, renderer.vpl_stats["camera"], totals, renderer.vpls.vpls if renderer.vpls else None, \
+                frozenset(renderer.captures), renderer.vpls.clamp_distance if renderer.vpls else 0.0
+        finally:
+            renderer.close()
+    return run_in_gpu_context(run)
+
+
+def samples_of(s):
+    x = s["g_position"][..., :3].reshape(-1, 3).astype(np.float64)
+    n = s["g_normal"][..., :3].reshape(-1, 3).astype(np.float64)
+    v = oct_decode(s["g_uv"][..., 2:4].reshape(-1, 2).astype(np.float64))
+    material = np.rint(s["g_normal"][..., 3]).reshape(-1).astype(int) - 1
+    obj = np.rint(s["g_geometric"][..., 3]).reshape(-1).astype(int) - 1
+    uv = s["g_uv"][..., :2].reshape(-1, 2)
+    return x, n, v, material, obj, uv
+
+
+def test_gpu_potentials_match_their_numpy_twin(cornell):
+    """vpl_total.glsl's sums of diffuse light, glossy radiance and potential per sample against
+    core/vpl.py sample_pairs on the same G-buffer samples and VPLs (glossy VPLs on the copper
+    included; no captures, so the rough copper's own lobe takes the VPLs' light too): 99 % of
+    samples within 0.5 %."""
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=96)
+    s, stats, totals, vpls, captured, d_clamp = render_view(cornell, q)
+    assert vpls.count >= 96 and (vpls.glossy[:, 3] > 0).any()
+    x, n, v, material, obj, uv = samples_of(s)
+    covered = material >= 0
+    d, g, p, albedo = vplmath.sample_pairs(vpls, cornell, x[covered], n[covered], v[covered], material[covered],
+                                           uv[covered], d_clamp, q.mirror_roughness, captured, obj[covered])
+    gpu_d = totals[0][..., :3].reshape(-1, 3)[covered]
+    gpu_p = totals[0][..., 3].reshape(-1)[covered]
+    gpu_g = totals[1][..., :3].reshape(-1, 3)[covered]
+    for gpu, twin in ((gpu_d, d.sum(axis=1)), (gpu_g, g.sum(axis=1))):
+        rel = np.abs(gpu - twin).max(-1) / np.maximum(twin.max(-1), 1e-3 * twin.max() + 1e-30)
+        assert np.quantile(rel, 0.99) < 0.005, np.quantile(rel, 0.99)
+    rel = np.abs(gpu_p - p.sum(axis=1)) / np.maximum(p.sum(axis=1), 1e-3 * p.sum(axis=1).max())
+    assert np.quantile(rel, 0.99) < 0.005
+    assert g.sum() > 0 and d.sum() > 0
+
+
+def test_threshold_zero_equals_brute_force_exactly(cornell):
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64)
+    brute, b_stats, *_ = render_view(cornell, q.with_(vpl_visibility="brute_force"))
+    zero, z_stats, *_ = render_view(cornell, q.with_(vpl_threshold=0.0))
+    assert b_stats.shadow_rays == b_stats.pairs > 50_000
+    assert z_stats.shadow_rays == b_stats.pairs
+    for name in ("diffuse_indirect", "glossy_indirect"):
+        assert np.array_equal(zero[name], brute[name]), name
+    assert brute["diffuse_indirect"][..., :3].mean() > 0.01
+
+
+def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(cornell):
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=256)
+    brute, b_stats, *_ = render_view(cornell, q.with_(vpl_visibility="brute_force"))
+    triage, t_stats, *_ = render_view(cornell, q)
+    assert t_stats.pairs == b_stats.pairs
+    assert t_stats.shadow_rays * 10 < b_stats.shadow_rays
+    covered = brute["g_normal"][..., 3] > 0.5
+    assert rel_mse(triage["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered) < 0.01
+
+
+def test_a_fully_occluded_vpl_contributes_nothing():
+    """A VPL outside the diffuse room's back wall, facing in: every pair is blocked by the wall.
+    Unshadowed it lights the room; with its shadow rays (brute force or triage) nothing."""
+    from mirror_measure import export_sample
+    scene = export_sample("diffuse_room", 32, 24)
+    lo, hi = scene.bounds()
+    outside = one_vpl((0.0, hi[1] + 0.5, 1.2), (0, -1, 0), (50.0, 50.0, 50.0))
+    q = preset("default").with_(supersampling=1, reflection_bounces=1)
+    free, *_ = render_view(scene, q.with_(vpl_visibility="unshadowed"), outside)
+    assert free["diffuse_indirect"][..., :3].mean() > 0.05
+    for visibility in ("brute_force", "triage"):
+        blocked, stats, *_ = render_view(scene, q.with_(vpl_visibility=visibility), outside)
+        assert stats.shadow_rays > 300
+        assert np.all(blocked["diffuse_indirect"][..., :3] == 0.0), visibility
+
+
+def test_a_vpl_on_the_shaded_surface_stays_bounded_by_the_clamp():
+    """A VPL 1e-9 m above the diffuse room's floor, facing up: the floor beneath it gets at most
+    I / (π d_c²), finite everywhere, on the GPU as in numpy."""
+    from mirror_measure import export_sample
+    scene = export_sample("diffuse_room", 32, 24)
+    lo, hi = scene.bounds()
+    I = np.array([5.0, 5.0, 5.0])
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_visibility="unshadowed")
+    # A floor point the camera sees, the one nearest the image's bottom centre.
+    probe, *_ = render_view(scene, q.with_(indirect_light=False))
+    on_floor = np.abs(probe["g_position"][..., 2] - lo[2]) < 1e-4
+    rows, cols = np.nonzero(on_floor)
+    k = np.argmin(rows * 100 + np.abs(cols - 16))
+    centre = probe["g_position"][rows[k], cols[k], :3].astype(np.float64)
+    vpl = one_vpl(centre + np.array([0, 0, 1e-9]), (0, 0, 1), I)
+    s, *_ = render_view(scene, q, vpl)
+    d_clamp = vplmath.clamp_distance(q.vpl_clamp, 0.5 * np.linalg.norm(hi - lo))
+    bound = I[0] / (np.pi * d_clamp ** 2)
+    light = s["diffuse_indirect"][..., :3]
+    assert np.all(np.isfinite(light)) and light.max() <= bound * (1 + 1e-5)
+    assert np.allclose(vplmath.diffuse_light(vpl, centre[None], [[0, 0, 1.0]], d_clamp), 0.0)   # beside it, cos = 0
+    above = vplmath.diffuse_light(vpl, (centre + [0, 0, 1e-12])[None], [[0, 0, -1.0]], d_clamp)
+    assert np.all(np.isfinite(above)) and above.max() <= bound * (1 + 1e-12)
+
+
+def test_a_scene_without_a_diffuse_surface_skips_the_pass_and_says_so(cornell):
+    import copy
+    scene = copy.deepcopy(cornell)
+    for m in scene.materials:
+        m.diffuse_color = np.zeros(3)
+    q = preset("default").with_(supersampling=1, reflection_bounces=1)
+    plan = pipeline.plan_frame(scene, q)
+    assert plan["indirect"]["enabled"] is False and "no surface has a diffuse colour" in plan["indirect"]["reason"]
+    s, stats, totals, vpls, *_ = render_view(scene, q)
+    assert vpls is None and stats.views == 0 and np.all(s["diffuse_indirect"] == 0)
+
+
+def test_a_light_of_zero_power_makes_no_vpls_and_the_frame_says_why(cornell):
+    import copy
+    scene = copy.deepcopy(cornell)
+    for light in scene.lights:
+        light.color = np.zeros(3)
+    plan = pipeline.plan_frame(scene, preset("default"))
+    assert plan["indirect"] == {"enabled": False, "reason": "nothing emits light"}
+    half = copy.deepcopy(cornell)
+    half.lights.append(Light("Dark", "POINT", np.zeros(3), np.eye(4)))
+    plan = pipeline.plan_frame(half, preset("default"))
+    assert plan["indirect"]["sources"] == [cornell.lights[0].name]
+
+
+def test_a_hundred_thousand_vpls_keep_memory_bounded_and_can_be_cancelled():
+    """10⁵ VPLs on a 16×12 view of the diffuse room: the frame finishes with memory growing by
+    less than 300 MiB, reports progress, and a cancel during the VPL pass ends it within a
+    second or two."""
+    from memory_probe import PeakSampler, resident
+    from mirror_measure import export_sample
+    scene = export_sample("diffuse_room", 16, 12)
+    q = preset("default").with_(supersampling=1, vpl_count=100_000, vpl_bounces=1)
+    settings = pipeline.RenderSettings(16, 12)
+    stages = []
+    before = resident()
+    with PeakSampler() as peak:
+        frame = run_in_gpu_context(pipeline.render_frame, scene, q, settings,
+                                   progress=lambda f, stage: stages.append(stage))
+    assert frame is not None and frame.plan["indirect"]["made"] >= 100_000
+    assert peak.peak - before < 300 * 2**20, (peak.peak - before) / 2**20
+    assert "Light paths" in stages and any(s.startswith("Shading tile") for s in stages)
+    camera = frame.plan["indirect"]["camera"]
+    assert camera["shadow_rays"] > 0 and np.isfinite(frame.passes["Diffuse Indirect"]).all()
+
+    # Cancel once the VPL pass has asked a few times (it asks after every batch).
+    calls = {"n": 0, "at": None}
+
+    def test_break():
+        calls["n"] += 1
+        if calls["n"] == 40:
+            calls["at"] = time.perf_counter()
+        return calls["n"] >= 40
+
+    result = run_in_gpu_context(pipeline.render_frame, scene, q, settings, test_break)
+    assert result is None and time.perf_counter() - calls["at"] < 2.0
+
+
+def _scaled(scale):
+    """The diffuse room with every object scaled about the origin (lamp power × scale², the
+    camera's clipping × scale), exported at 32×24."""
+    import bpy
+    from mathutils import Matrix
+    from engine_render import open_sample
+    from gi_addon.export.depsgraph import export_scene
+    scene = open_sample("diffuse_room")
+    m = Matrix.Scale(scale, 4)
+    for obj in scene.objects:
+        obj.matrix_world = m @ obj.matrix_world
+        if obj.type == 'LIGHT':
+            obj.data.energy *= scale * scale
+        if obj.type == 'CAMERA':
+            obj.data.clip_start *= scale
+            obj.data.clip_end *= scale
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 32, 24, 100
+    bpy.context.view_layer.update()
+    return export_scene(bpy.context.evaluated_depsgraph_get())
+
+
+def test_the_scene_at_a_hundredth_and_a_hundred_times_its_size_renders_the_same():
+    """The diffuse room at 0.01× and 100× (the lamp's power × scale²): its Diffuse Indirect
+    within relMSE 1e-4 of 1×."""
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=128)
+    base, *_ = render_view(_scaled(1.0), q)
+    covered = base["g_normal"][..., 3] > 0.5
+    assert base["diffuse_indirect"][..., :3][covered].mean() > 0.02
+    for scale in (0.01, 100.0):
+        other, *_ = render_view(_scaled(scale), q)
+        assert rel_mse(other["diffuse_indirect"][..., :3], base["diffuse_indirect"][..., :3], covered) < 1e-4, scale
+
+
+def test_shadow_mapped_vpls_agree_with_brute_force():
+    """The comparison method: a 32² cube shadow map a VPL instead of shadow rays. On the diffuse
+    room it is within relMSE 0.02 of brute force and several times closer to it than the
+    unshadowed sum. (On the Cornell room the 32² maps shadow the floor beside the metals too
+    much: relMSE 0.064, the unshadowed sum 0.087: bench/vpl.py measures it against Cycles.)"""
+    from mirror_measure import export_sample
+    scene = export_sample("diffuse_room", *SIZE)
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64)
+    brute, *_ = render_view(scene, q.with_(vpl_visibility="brute_force"))
+    mapped, stats, *_ = render_view(scene, q.with_(vpl_visibility="shadow_maps"))
+    free, *_ = render_view(scene, q.with_(vpl_visibility="unshadowed"))
+    covered = brute["g_normal"][..., 3] > 0.5
+    assert stats.shadow_rays == 0
+    err = rel_mse(mapped["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered)
+    assert err < 0.02
+    assert 3 * err < rel_mse(free["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered)
