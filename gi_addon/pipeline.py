@@ -30,6 +30,7 @@ BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render resul
 BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
 TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, with its border
+BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, in each process that traces rays
 BYTES_PER_VPL = 320              # a VPL's GPU tables (5 RGBA32F), its CPU arrays and their making
 BYTES_PER_VPL_POINT = 360        # a point the VPL light is computed at: 14 RGBA32F targets, the
                                  # read-backs and the triage's arrays
@@ -94,6 +95,9 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
                                       + max(camera_points, capture_points) * BYTES_PER_VPL_POINT)
     if scene is not None:
         parts["geometry"] = scene.triangle_count * BYTES_PER_TRIANGLE
+        if q.indirect_light:
+            from .cpu.raytrace import default_workers
+            parts["ray tracer"] = scene.triangle_count * BYTES_PER_TRACED_TRIANGLE * max(default_workers(), 1)
         parts["images"] = sum(img.pixels.shape[0] * img.pixels.shape[1] for img in scene.images) \
             * BYTES_PER_IMAGE_TEXEL
     return parts
@@ -185,6 +189,7 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
                   "captures": "lower Cube Resolution or Mirror Bounces",
                   "geometry": "simplify the scene (fewer triangles: modifiers, particles)",
                   "indirect light": "lower VPLs or raise Indirect Stride",
+                  "ray tracer": "simplify the scene or turn Indirect Light off",
                   "images": "use smaller image textures"}
         raise RenderError(
             f"a {settings.width}×{settings.height} render at {quality.supersampling}× supersampling "
@@ -216,11 +221,20 @@ def indirect_plan(scene: Scene, quality: Quality) -> dict:
     sources = emitter_sources(scene, 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)))
     if not sources:
         return {"enabled": False, "reason": "nothing emits light"}
-    return {"enabled": True, "vpls": q.vpl_count, "bounces": q.vpl_bounces, "seed": q.vpl_seed,
+    bounces = light_bounces(scene, q)
+    if bounces == 0:
+        return {"enabled": False, "reason": "the scene's Light Paths allow no diffuse bounce"}
+    return {"enabled": True, "vpls": q.vpl_count, "bounces": bounces, "seed": q.vpl_seed,
             "sources": [s.name for s in sources], "visibility": q.vpl_visibility,
             "threshold": q.vpl_threshold, "rest": q.vpl_rest, "rest_rate": q.vpl_rest_rate,
             "stride": q.vpl_stride or q.supersampling, "clamp": q.vpl_clamp,
             "capture_visibility": q.vpl_capture_visibility}
+
+
+def light_bounces(scene: Scene, quality: Quality) -> int:
+    """Surfaces a light path meets at most: Light Bounces, or (0) as many as the scene's Light
+    Paths allow diffuse bounces."""
+    return quality.vpl_bounces or scene.diffuse_bounces
 
 
 def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_break=None) -> bool:
@@ -236,9 +250,12 @@ def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_brea
         renderer.set_vpls(None, None, 0.0)
         return True
     res = renderer.resources
-    tracer = RayTracer(scene)
-    vpls = generate(scene, tracer, quality.vpl_count, quality.vpl_bounces, quality.vpl_seed,
-                    res.centre, res.radius, test_break, quality.vpl_glossy_roughness)
+    # Every call goes to the worker processes where there are any: this process then builds no
+    # tree of its own (a tree takes about BYTES_PER_TRACED_TRIANGLE a triangle, in each process).
+    tracer = RayTracer(scene, min_pool_batch=1)
+    vpls = generate(scene, tracer, quality.vpl_count, indirect["bounces"], quality.vpl_seed,
+                    res.centre, res.radius, test_break, quality.vpl_glossy_roughness,
+                    quality.vpl_glossy_widen)
     if vpls is None:
         tracer.close()
         return False

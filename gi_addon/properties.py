@@ -123,8 +123,8 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                                  description="Light that surfaces reflect onto others, from virtual point lights (method IV)")
     vpl_count: IntProperty(name="VPLs", default=q.Quality.vpl_count, min=1, max=1_000_000,
                            description="Virtual point lights left by the light paths, at least")
-    vpl_bounces: IntProperty(name="Light Bounces", default=q.Quality.vpl_bounces, min=1, max=32,
-                             description="Surfaces a light path meets at most")
+    vpl_bounces: IntProperty(name="Light Bounces", default=q.Quality.vpl_bounces, min=0, max=32,
+                             description="Surfaces a light path meets at most (0: as many as the scene's Light Paths allow diffuse bounces)")
     vpl_seed: IntProperty(name="Seed", default=q.Quality.vpl_seed, min=0,
                           description="Seed of the light paths")
     vpl_visibility: EnumProperty(name="Indirect Shadows", items=_VPL_VISIBILITY_ITEMS,
@@ -142,6 +142,9 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
     vpl_glossy_roughness: FloatProperty(name="Glossy VPL Roughness", default=q.Quality.vpl_glossy_roughness,
                                         min=0.0, max=10.0,
                                         description="VPLs on lobes at least this rough reflect their light glossily")
+    vpl_glossy_widen: FloatProperty(name="Glossy VPL Widening", default=q.Quality.vpl_glossy_widen,
+                                    min=0.0, max=1.0,
+                                    description="Glossy VPLs re-emit their lobe at least this rough: the same light, spread instead of a bright spot")
     vpl_stride: IntProperty(name="Indirect Stride", default=q.Quality.vpl_stride, min=0, max=16,
                             description="Indirect light computed at one sample of each stride × stride (0: one a pixel)")
     vpl_capture_visibility: EnumProperty(name="In Cube Maps", items=_VPL_CAPTURE_ITEMS,
@@ -189,6 +192,7 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                          vpl_rest=self.vpl_rest, vpl_rest_rate=self.vpl_rest_rate,
                          vpl_rest_radius=self.vpl_rest_radius,
                          vpl_clamp=self.vpl_clamp, vpl_glossy_roughness=self.vpl_glossy_roughness,
+                         vpl_glossy_widen=self.vpl_glossy_widen,
                          vpl_stride=self.vpl_stride, vpl_capture_visibility=self.vpl_capture_visibility,
                          vpl_capture_count=self.vpl_capture_count, vpl_capture_stride=self.vpl_capture_stride,
                          vpl_shadow_resolution=self.vpl_shadow_resolution)

@@ -117,6 +117,7 @@ class Scene:
     camera: Camera | None
     images: list[Image] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    diffuse_bounces: int = 4      # the scene's Light Paths: diffuse bounces light may make
 
     @property
     def triangle_count(self) -> int:

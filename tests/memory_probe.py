@@ -1,7 +1,7 @@
 """Render one .blend in this process and print its peak memory against the engine's estimate:
 `python tests/memory_probe.py SCENE.blend PRESET WIDTH HEIGHT` prints one JSON line,
-RESULT {...}: status, wall seconds, the process's anonymous resident memory before the render
-and at its peak (bytes; sampled every few milliseconds: on llvmpipe the GPU's memory is
+RESULT {...}: status, wall seconds, the process's anonymous resident memory (and its worker
+processes' private memory) before the render and at its peak (bytes; sampled every few milliseconds: on llvmpipe the GPU's memory is
 anonymous host memory too), the stage timings and the plan's memory estimate by part. Used by
 tests/test_real_scenes.py and bench/memory.py, each probe in a fresh process so the peak is the
 render's own. Anonymous memory, not all of it: file-backed pages of the bpy library come and go
@@ -18,12 +18,34 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def resident() -> int:
-    """Anonymous resident bytes of this process (RssAnon)."""
+    """Anonymous resident bytes of this process (RssAnon) and the private bytes of its child
+    processes (the ray tracer's workers, forked: the pages they share with this one are counted
+    once, here)."""
+    total = 0
     with open("/proc/self/status") as f:
         for line in f:
             if line.startswith("RssAnon"):
-                return int(line.split()[1]) * 1024
-    return 0
+                total += int(line.split()[1]) * 1024
+    for pid in _children():
+        try:
+            with open(f"/proc/{pid}/smaps_rollup") as f:
+                for line in f:
+                    if line.startswith(("Private_Dirty", "Private_Clean")):
+                        total += int(line.split()[1]) * 1024
+        except OSError:
+            pass
+    return total
+
+
+def _children() -> list[int]:
+    pids = []
+    try:
+        for task in os.listdir("/proc/self/task"):
+            with open(f"/proc/self/task/{task}/children") as f:
+                pids += [int(p) for p in f.read().split()]
+    except OSError:
+        pass
+    return pids
 
 
 class PeakSampler:

@@ -7,9 +7,10 @@ Each pass is compared where it is defined: light passes where the matching colou
 negligible in either image (Cycles divides light by colour, so a sliver of colour at a
 silhouette makes its light pass anything), and without the sub-pixel highlights of lamps and
 suns seen in mirrors (found or missed by one sample; tests/mirror_measure.py HIGHLIGHT).
-Not compared here: Diffuse Indirect (no method fills it until the virtual point lights), and
-Glossy Indirect of rough lobes (the glossy clusters: tests/test_glossy_render.py, on the
-rough_metals scenes). We render one reflection bounce, as the references have.
+Diffuse Indirect (the virtual point lights, one light bounce as the references' one bounce) on
+cornell_metals and diffuse_room, and the colour its walls take from their neighbours. Not
+compared here: Glossy Indirect of rough lobes (the glossy clusters: tests/test_glossy_render.py,
+on the rough_metals scenes). We render one reflection bounce, as the references have.
 The bounds are what the engine reaches now, with a margin for Cycles' noise.
 """
 from __future__ import annotations
@@ -133,3 +134,66 @@ def test_combined_is_composed_from_the_passes_as_in_cycles(pair):
     name, ours, ref = pair
     for passes in (ours, ref):
         assert rel_mse(combined_from_passes(passes), passes["Combined"]) < 1e-4
+
+
+# --- indirect light (virtual point lights) ------------------------------------------------------
+
+INDIRECT_SCENES = ("cornell_metals", "diffuse_room")
+# relMSE of Diffuse Indirect where the diffuse colour is above 0.05 in both, default 256 VPLs,
+# one light bounce. Measured (2026-12-13): cornell_metals 0.036 (its level 0.90 of Cycles': the
+# metals cast caustics, light a near-mirror sphere reflects onto the floor and walls, which VPLs
+# cannot carry), diffuse_room 0.019 (level 0.97: the clamp's 3 %).
+INDIRECT_BOUNDS = {"cornell_metals": 0.06, "diffuse_room": 0.03}
+
+
+@pytest.fixture(scope="module", params=INDIRECT_SCENES)
+def indirect_pair(request):
+    name = request.param
+    scene = open_sample(name)
+    scene.gi_addon.preset = 'CUSTOM'
+    for key, value in ONE_BOUNCE.items():
+        setattr(scene.gi_addon, key, value)
+    ours = render_passes(scene, 128, 96)
+    ref = read_multilayer_exr(str(REFERENCES / f"passes_{name}.exr"))
+    return name, {k: v[..., :3] for k, v in ours.items()}, {k: v[..., :3] for k, v in ref.items()}
+
+
+def _diffuse(ours, ref, level=0.05):
+    return (ours["Diffuse Color"].max(axis=-1) > level) & (ref["Diffuse Color"].max(axis=-1) > level)
+
+
+def test_diffuse_indirect_matches_cycles(indirect_pair):
+    name, ours, ref = indirect_pair
+    mask = _diffuse(ours, ref)
+    assert mask.sum() > 3000
+    got, want = ours["Diffuse Indirect"][mask], ref["Diffuse Indirect"][mask]
+    assert rel_mse(ours["Diffuse Indirect"], ref["Diffuse Indirect"], mask) < INDIRECT_BOUNDS[name]
+    # The light's level: within 20 % (the clamp removes a few per cent; the Cornell room's
+    # caustics are missing).
+    assert abs(got.mean() / want.mean() - 1.0) < 0.2, (got.mean(), want.mean())
+
+
+def test_the_walls_take_the_colour_of_their_neighbours(indirect_pair):
+    """Colour bleeding: on the white surfaces (floor, ceiling, back wall), Diffuse Indirect is
+    redder (red over green) in the third of the image beside the red wall than in the third
+    beside the green (or, in the diffuse room, the white) wall, here as in Cycles, each side's
+    ratio within 20 % of Cycles'. Measured (2026-12-13), ours against Cycles (one bounce): 2.02 /
+    2.09 and 0.90 / 0.78 in the Cornell room (the green side less green: the missing caustics),
+    1.35 / 1.31 and 1.08 / 1.01 in the diffuse room."""
+    name, ours, ref = indirect_pair
+    colour = ref["Diffuse Color"]
+    white = (colour.min(axis=-1) > 0.5) & (colour.max(axis=-1) - colour.min(axis=-1) < 0.05) & _diffuse(ours, ref)
+    h, w = white.shape
+    x = np.arange(w)[None, :].repeat(h, axis=0)
+    sides = {"left": white & (x < 0.3 * w), "right": white & (x > 0.7 * w)}
+
+    def red_over_green(passes, mask):
+        light = passes["Diffuse Indirect"][mask]
+        return light[:, 0].mean() / light[:, 1].mean()
+
+    ratios = {}
+    for side, mask in sides.items():
+        assert mask.sum() > 100, side
+        ratios[side] = (red_over_green(ours, mask), red_over_green(ref, mask))
+        assert ratios[side][0] == pytest.approx(ratios[side][1], rel=0.2), (side, ratios)
+    assert ratios["left"][0] > 1.2 * ratios["right"][0], ratios

@@ -643,7 +643,8 @@ def memory_scenes(tmp_path_factory):
 @pytest.mark.parametrize("name, preset, size, dominant", [
     ("film", "preview", (1800, 1350), "film and result"),
     ("lights", "default", (64, 48), "shadow maps"),
-    ("geometry", "preview", (64, 48), "geometry"),
+    # The dense mesh's triangles: the frame's, and the ray tracer's trees (one in each worker).
+    ("geometry", "preview", (64, 48), ("geometry", "ray tracer")),
     ("images", "preview", (64, 48), "images"),
     ("captures", "custom", (64, 48), "captures"),
 ])
@@ -660,7 +661,7 @@ def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
     assert r["status"] == "FINISHED", r
     estimate = sum(r["estimate"].values())
     measured = r["peak"] - r["before"]
-    assert max(r["estimate"], key=r["estimate"].get) == dominant, r["estimate"]
+    assert max(r["estimate"], key=r["estimate"].get) in (dominant if isinstance(dominant, tuple) else (dominant,)), r["estimate"]
     assert 1 / 1.5 <= measured / estimate <= 1.5, (measured / 2**20, r["estimate"])
 
 

@@ -389,3 +389,22 @@ def test_shadow_mapped_vpls_agree_with_brute_force():
     err = rel_mse(mapped["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered)
     assert err < 0.02
     assert 3 * err < rel_mse(free["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered)
+
+
+def test_light_paths_take_as_many_bounces_as_the_scenes_light_paths_allow():
+    """Light Bounces 0 (the default): min(Max Bounces, Diffuse Bounces) of the scene's Light Paths
+    (Cycles' settings, kept in the .blend whatever engine renders it); none: no VPL pass."""
+    import bpy
+    from engine_render import open_sample
+    from gi_addon.export.depsgraph import export_scene
+    scene = open_sample("cornell_metals")
+    assert pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
+        "indirect"]["bounces"] == 8                      # the sample scenes': 8 and 8
+    scene.cycles.diffuse_bounces = 2
+    assert pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
+        "indirect"]["bounces"] == 2
+    assert pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()),
+                               preset("default").with_(vpl_bounces=5))["indirect"]["bounces"] == 5
+    scene.cycles.max_bounces = 0
+    plan = pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))
+    assert plan["indirect"]["enabled"] is False and "Light Paths" in plan["indirect"]["reason"]

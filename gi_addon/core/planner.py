@@ -191,7 +191,7 @@ def capture_key(scene: Scene, quality: Quality, targets: list[CaptureTarget]) ->
         h.update(np.ascontiguousarray(a).tobytes())
     for image in scene.images:
         h.update(np.ascontiguousarray(image.pixels).tobytes())
-    h.update(repr((scene.materials, scene.lights, scene.world)).encode())
+    h.update(repr((scene.materials, scene.lights, scene.world, scene.diffuse_bounces)).encode())
     # Every knob but the camera's own sampling shapes what a capture holds.
     knobs = {k: v for k, v in quality.as_dict().items() if k != "supersampling"}
     h.update(repr((sorted(knobs.items()), targets)).encode())

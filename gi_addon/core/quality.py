@@ -66,9 +66,11 @@ class Quality:
     # Indirect light (method IV): virtual point lights left by light paths (cpu/vpl.py).
     indirect_light: bool = True
     vpl_count: int = 256            # VPLs at least (whole light paths)
-    vpl_bounces: int = 4            # surfaces a light path meets at most (1: one bounce)
+    vpl_bounces: int = 0            # surfaces a light path meets at most (1: one bounce; 0: as
+                                    # the scene's Light Paths allow, Scene.diffuse_bounces)
     vpl_seed: int = 0
     vpl_glossy_roughness: float = 0.3  # VPLs carry glossy lobes at least this rough
+    vpl_glossy_widen: float = 0.6   # and re-emit them at least this rough (no spikes)
     vpl_clamp: float = 0.1          # d_c, × the scene's bounding radius (core/vpl.py)
     vpl_visibility: str = 'triage'  # core/vpl.py VPL_VISIBILITY
     vpl_threshold: float = 0.02     # a pair's share of its point's total that gets a shadow ray
@@ -104,7 +106,7 @@ class Quality:
                                  f"not {self.clusters}")
         for name in ('supersampling', 'shadow_resolution', 'light_samples', 'sun_samples',
                      'world_samples', 'cube_resolution', 'clusters', 'glossy_cube_resolution',
-                     'monte_carlo_samples', 'vpl_count', 'vpl_bounces', 'vpl_capture_count',
+                     'monte_carlo_samples', 'vpl_count', 'vpl_capture_count',
                      'vpl_shadow_resolution',
                      'vpl_capture_stride'):
             if getattr(self, name) < 1:
@@ -112,8 +114,8 @@ class Quality:
         for name in ('reflection_bounces', 'search_steps', 'secant_steps', 'mirror_roughness',
                      'capture_light_samples', 'capture_world_samples', 'capture_shadow_resolution',
                      'shadow_cascades', 'world_cascades', 'glossy_blend_roughness', 'vpl_clamp',
-                     'vpl_glossy_roughness',
-                     'vpl_threshold', 'vpl_stride', 'vpl_rest_radius'):
+                     'vpl_glossy_roughness', 'vpl_glossy_widen',
+                     'vpl_threshold', 'vpl_stride', 'vpl_rest_radius', 'vpl_bounces'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"quality setting {name} must not be negative")
 

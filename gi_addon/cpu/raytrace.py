@@ -54,6 +54,13 @@ CANCEL_POLL_S = 0.05
 FORK_AVAILABLE = sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
 
+def default_workers() -> int:
+    """Worker processes a RayTracer starts by default: one a core, none on one core (a pool would
+    only add the hand-over to the same core's work)."""
+    cores = os.cpu_count() or 1
+    return cores if cores > 1 else 0
+
+
 @dataclass
 class Hits:
     hit: np.ndarray          # (N,) bool
@@ -335,9 +342,7 @@ class RayTracer:
         self.positions = np.ascontiguousarray(scene.positions, np.float32).reshape(-1, 3, 3)
         self.object_index = np.ascontiguousarray(scene.object_index, np.int64).reshape(-1)
         if workers is None:
-            # One core: a pool would only add the hand-over to the same core's work.
-            cores = os.cpu_count() or 1
-            workers = cores if cores > 1 else 0
+            workers = default_workers()
         self.workers = max(0, int(workers))
         self.chunk_rays = max(1, int(chunk_rays))
         self.min_pool_batch = max(1, int(min_pool_batch))

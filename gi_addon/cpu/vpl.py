@@ -16,11 +16,12 @@ Light paths start at every emitter in proportion to its power (luminance of its 
 Each hit on a surface with a diffuse colour or a lobe at least Quality.vpl_glossy_roughness
 rough leaves a VPL (position, normal turned towards the light, intensity flux × albedo / π, the
 albedo's image texture read at the hit's UV; its strongest such lobe's flux × weight × Fresnel
-and α, and the direction the light came from: core/vpl.py). Sharper lobes leave none (they
+and α, at least Quality.vpl_glossy_widen², and the direction the light came from: core/vpl.py). Sharper lobes leave none (they
 would be spikes, caustics that VPLs cannot carry); the path goes on through them. The path then scatters: diffusely (cosine-distributed) or off one
 of the material's GGX lobes (a GGX half vector, weighted by F·G2·(v·h)/((n·v)(n·h))), chosen by
 their reflectances, with Russian roulette on the throughput (survival min(1, max weight)), for at
-most Quality.vpl_bounces surfaces. Paths are traced until at least Quality.vpl_count VPLs are
+most Quality.vpl_bounces surfaces (by default as many as the scene's Light Paths allow diffuse
+bounces). Paths are traced until at least Quality.vpl_count VPLs are
 made; every path's flux is the emitters' total over the number of paths started, so the VPLs'
 light does not depend on how many came of each. One seed (Quality.vpl_seed), so a frame's VPLs
 are the same on every render. The rays go to the ray tracer's worker processes
@@ -255,9 +256,11 @@ def _albedo(scene: Scene, material, uv):
 
 
 def generate(scene: Scene, tracer: RayTracer, count: int, bounces: int, seed: int = 0,
-             centre=None, radius=None, test_break=None, glossy_roughness: float = 0.3) -> VPLs | None:
+             centre=None, radius=None, test_break=None, glossy_roughness: float = 0.3,
+             glossy_widen: float = 0.0) -> VPLs | None:
     """At least `count` VPLs of light paths of at most `bounces` surfaces; None if cancelled.
-    A VPL's glossy part is its surface's strongest lobe at least `glossy_roughness` rough."""
+    A VPL's glossy part is its surface's strongest lobe at least `glossy_roughness` rough, as if
+    at least `glossy_widen` rough."""
     test_break = test_break or (lambda: False)
     if centre is None or radius is None:
         lo, hi = scene.bounds()
@@ -284,7 +287,7 @@ def generate(scene: Scene, tracer: RayTracer, count: int, bounces: int, seed: in
                 started[source.name] += int(n)
         part = _trace_paths(scene, tracer, np.concatenate(origins), np.concatenate(directions),
                             np.concatenate(flux), np.concatenate(of_source), bounces, rng, radius,
-                            glossy_roughness, test_break)
+                            glossy_roughness, glossy_widen, test_break)
         if part is None:
             return None
         parts.append(part[:-1] + (part[-1] + paths,))      # paths numbered over all rounds
@@ -305,7 +308,7 @@ def generate(scene: Scene, tracer: RayTracer, count: int, bounces: int, seed: in
 
 
 def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng, radius,
-                 glossy_roughness, test_break):
+                 glossy_roughness, glossy_widen, test_break):
     """Trace paths from their sources (index per path); the VPLs they leave: (positions,
     normals, intensities, glossy (colour, α), towards the light, bounce, source index, path
     index), a path's VPLs together, paths in order."""
@@ -329,7 +332,7 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng,
         shading, geometric, uv = surface_at(scene, tri, pos, -d)
         material = scene.material_index[tri]
         albedo = _albedo(scene, material, uv)
-        glossy, alpha = _glossy_at(scene, material, uv, shading, -d, glossy_roughness)
+        glossy, alpha = _glossy_at(scene, material, uv, shading, -d, glossy_roughness, glossy_widen)
         keep_vpl = np.any(albedo > 0, axis=1) | (alpha > 0)
         out_p.append(pos[keep_vpl]), out_n.append(shading[keep_vpl])
         out_i.append(f[keep_vpl] * albedo[keep_vpl] / np.pi)
@@ -373,9 +376,12 @@ def _lobes_at(scene: Scene, mat, uv):
     return out
 
 
-def _glossy_at(scene: Scene, material, uv, n, towards_light, min_roughness: float):
+def _glossy_at(scene: Scene, material, uv, n, towards_light, min_roughness: float,
+               widen: float = 0.0):
     """The glossy part of each hit's VPL: Φ's factor weight × F(n·ω_i) (n, 3) and α (n,) of its
-    strongest lobe at least `min_roughness` rough (0 where it has none)."""
+    strongest lobe at least `min_roughness` rough (0 where it has none), α at least widen²
+    (a VPL re-emits the lobe widened: the same light, spread, not a spike; its colour scaled by
+    the ratio of the two lobes' directional albedos, so it reflects as much)."""
     colour, alpha = np.zeros((len(material), 3)), np.zeros(len(material))
     cos_i = np.clip(np.sum(n * towards_light, axis=1), 0.0, 1.0)
     for m in np.unique(material):
@@ -387,7 +393,11 @@ def _glossy_at(scene: Scene, material, uv, n, towards_light, min_roughness: floa
             c = w * brdf.lobe_fresnel(lobe.fresnel_mode, a, lobe.param_b, cos_i[sel])
             lum = c @ LUMINANCE
             better = lum > best
-            colour[sel[better]], alpha[sel[better]] = c[better], max(lobe.roughness ** 2, brdf.MIN_ALPHA)
+            own = max(lobe.roughness ** 2, brdf.MIN_ALPHA)
+            wide = max(own, widen ** 2)
+            if wide > own:     # the widened lobe keeps the lobe's albedo (it loses more to masking)
+                c = c * (brdf.ggx_albedo(own, cos_i[sel]) / np.maximum(brdf.ggx_albedo(wide, cos_i[sel]), 1e-6))[:, None]
+            colour[sel[better]], alpha[sel[better]] = c[better], wide
             best = np.maximum(best, lum)
     return colour, alpha
 

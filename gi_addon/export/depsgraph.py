@@ -198,4 +198,15 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         material_index=material_index, object_index=object_index,
         materials=materials.materials, objects=builder.objects, lights=lights,
         world=world, camera=camera, images=images.images, warnings=_dedupe(warnings),
+        diffuse_bounces=read_diffuse_bounces(depsgraph.scene),
     )
+
+
+def read_diffuse_bounces(scene) -> int:
+    """The diffuse bounces the scene's Light Paths allow (Cycles' settings, which the scene keeps
+    whatever engine renders it): min(Max Bounces, Diffuse Bounces); Cycles' defaults (12, 4)
+    where the scene has none."""
+    cycles = getattr(scene, "cycles", None)
+    total = int(getattr(cycles, "max_bounces", 12))
+    diffuse = int(getattr(cycles, "diffuse_bounces", 4))
+    return max(0, min(total, diffuse))
