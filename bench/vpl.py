@@ -1,0 +1,287 @@
+"""Indirect light from virtual point lights (method IV, issue 10): shadow rays, error and time of
+the triage against brute force, the unshadowed sum and Cycles.
+
+On the diffuse room (a closed room of coloured walls and boxes under a ceiling light) and the
+Cornell room with its three metals, at the references' size (128×96), full global illumination
+(the references: tests/references/gi_<scene>.exr, Cycles at 4096 samples with the scenes' own
+bounces, 8; ours: the default preset, whose light paths take the scenes' 8 diffuse bounces too),
+for VPL counts 16 to 4096 (at least: whole paths):
+ - brute force: a shadow ray for every pair of positive potential;
+ - the triage at several thresholds (the default rest: 1/32 of the other pairs traced, their
+   visibility shared over 5 × 5 points);
+ - the unshadowed GPU sum, and the default's variants: the rest dropped, the light computed at
+   every sample or one per 2 × 2 pixels, the clamp distance, and what the cube maps see;
+ - Cycles' Diffuse Indirect at 16 to 1024 samples with its time, for the FLIP-matched speed.
+Error is relMSE (and FLIP) of Diffuse Indirect over the pixels with a diffuse colour in both
+images. Time is pipeline.render_frame's wall time (after one frame to compile the shaders) and
+the VPL pass's own: GPU seconds (draws, read-backs, uploads), CPU seconds (the shadow-ray
+thread) and their overlap, on Mesa llvmpipe and the same 2 CPU cores Cycles runs on here: read
+them as ratios.
+
+    .venv/bin/python bench/vpl.py [--quick]
+
+Writes bench/results/vpl.md, vpl.json ({"scenes": [...]}, each in the issue's schema) and vpl.svg.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+from gi_addon import pipeline  # noqa: E402
+from gi_addon.core.metrics import flip_ldr, rel_mse  # noqa: E402
+from gi_addon.core.quality import preset  # noqa: E402
+from gi_addon.export.depsgraph import export_scene  # noqa: E402
+from gi_addon.gpu.context import run_in_gpu_context  # noqa: E402
+from gi_addon.io_exr import read_multilayer_exr  # noqa: E402
+
+RESULTS = REPO / "bench" / "results"
+SCENES = ("diffuse_room", "cornell_metals")
+SIZE = (128, 96)
+COUNTS = (16, 64, 256, 1024, 4096)
+THRESHOLDS = (0.005, 0.02, 0.05)
+CYCLES_SAMPLES = (16, 32, 64, 128, 256, 512, 1024)
+THREADS = 2
+
+
+def open_scene(name: str):
+    bpy.ops.wm.open_mainfile(filepath=str(REPO / "sample_scenes" / f"{name}.blend"), load_ui=False)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = SIZE
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+def render(exported, quality):
+    """(passes, row 0 at the top; seconds; the plan's indirect entry)."""
+    settings = pipeline.RenderSettings(SIZE[0], SIZE[1], 1.5, False)
+    start = time.perf_counter()
+    frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
+    seconds = time.perf_counter() - start
+    return {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}, seconds, frame.plan["indirect"]
+
+
+def cycles_runs(scene, ref_di, mask) -> list[dict]:
+    from cycles_render import render_cycles
+    scene.render.threads_mode = "FIXED"
+    scene.render.threads = THREADS
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for samples in CYCLES_SAMPLES:
+            out = render_cycles(scene, samples, str(Path(tmp) / f"c{samples}.exr"),
+                                passes=["Diffuse Indirect", "Diffuse Color"], seed=1,
+                                resolution=SIZE, resolution_percentage=100)
+            di = out["Diffuse Indirect"][..., :3]
+            rows.append({"samples": samples, "seconds": float(out["_render_seconds"]),
+                         "rel_mse": rel_mse(di, ref_di, mask), "flip": flip_ldr(di, ref_di, mask)})
+            print(f"  Cycles {samples} spp: {rows[-1]['seconds']:.1f} s, relMSE {rows[-1]['rel_mse']:.4f}, "
+                  f"FLIP {rows[-1]['flip']:.4f}", flush=True)
+    return rows
+
+
+def measure_scene(name: str, quick: bool) -> dict:
+    scene = open_scene(name)
+    exported = export_scene(bpy.context.evaluated_depsgraph_get())
+    ref = read_multilayer_exr(str(REPO / "tests" / "references" / f"gi_{name}.exr"))
+    ref_di = ref["Diffuse Indirect"][..., :3]
+    base = preset("default")
+    render(exported, base.with_(vpl_count=16))          # compile the shaders
+    passes, _, _ = render(exported, base.with_(indirect_light=False))
+    mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)
+
+    def score(passes, seconds, indirect):
+        di = passes["Diffuse Indirect"]
+        camera = indirect.get("camera", {})
+        return {"rel_mse_vs_cycles": rel_mse(di, ref_di, mask), "flip_vs_cycles": flip_ldr(di, ref_di, mask),
+                "seconds_frame": seconds, "seconds_gpu": camera.get("seconds_gpu", 0.0),
+                "seconds_cpu": camera.get("seconds_cpu", 0.0), "seconds_total": camera.get("seconds_total", 0.0),
+                "seconds_overlap": camera.get("seconds_overlap", 0.0),
+                "shadow_rays": camera.get("shadow_rays", 0), "pairs": camera.get("pairs", 0),
+                "clamped_share": camera.get("clamped_share", 0.0), "made": indirect.get("made", 0),
+                "captures_seconds": indirect.get("captures", {}).get("seconds_total", 0.0)}
+
+    runs = []
+    counts = (16, 256, 1024) if quick else COUNTS
+    for count in counts:
+        q = base.with_(vpl_count=count)
+        b_passes, b_seconds, b_ind = render(exported, q.with_(vpl_visibility="brute_force"))
+        brute = score(b_passes, b_seconds, b_ind)
+        print(f"{name} {count} VPLs brute force: {brute['shadow_rays']} rays, vs Cycles "
+              f"{brute['rel_mse_vs_cycles']:.4f}, {b_seconds:.1f} s", flush=True)
+        for threshold in THRESHOLDS:
+            passes, seconds, ind = render(exported, q.with_(vpl_threshold=threshold))
+            s = score(passes, seconds, ind)
+            row = {"vpls": s["made"], "vpl_count": count, "threshold": threshold,
+                   "default": threshold == base.vpl_threshold and count == base.vpl_count,
+                   "shadow_rays": s["shadow_rays"], "shadow_rays_brute_force": brute["shadow_rays"],
+                   "rel_mse_vs_brute_force": rel_mse(passes["Diffuse Indirect"], b_passes["Diffuse Indirect"], mask),
+                   "rel_mse_vs_cycles": s["rel_mse_vs_cycles"],
+                   "rel_mse_brute_force_vs_cycles": brute["rel_mse_vs_cycles"],
+                   "flip_vs_cycles": s["flip_vs_cycles"], "flip_brute_force_vs_cycles": brute["flip_vs_cycles"],
+                   "seconds_gpu": s["seconds_gpu"], "seconds_cpu": s["seconds_cpu"],
+                   "seconds_total": s["seconds_total"], "seconds_overlap": s["seconds_overlap"],
+                   "seconds_frame": seconds, "seconds_frame_brute_force": b_seconds,
+                   "seconds_cpu_brute_force": brute["seconds_cpu"], "clamped_share": s["clamped_share"]}
+            runs.append(row)
+            print(f"  threshold {threshold}: {row['shadow_rays']} rays "
+                  f"({row['shadow_rays_brute_force'] / max(row['shadow_rays'], 1):.1f}x fewer), vs brute "
+                  f"{row['rel_mse_vs_brute_force']:.5f}, vs Cycles {row['rel_mse_vs_cycles']:.4f} "
+                  f"(brute {brute['rel_mse_vs_cycles']:.4f}), gpu {row['seconds_gpu']:.2f} s cpu "
+                  f"{row['seconds_cpu']:.2f} s overlap {row['seconds_overlap']:.2f} s of {row['seconds_total']:.2f} s",
+                  flush=True)
+    out = {"scene": name, "pixels": int(mask.sum()), "runs": runs}
+    passes, seconds, ind = render(exported, base.with_(vpl_visibility="unshadowed"))
+    out["unshadowed"] = score(passes, seconds, ind)
+    variants = {"rest_dropped": dict(vpl_rest="dropped"), "stride_1": dict(vpl_stride=1),
+                "stride_6": dict(vpl_stride=6), "rest_radius_0": dict(vpl_rest_radius=0),
+                "clamp_0.02": dict(vpl_clamp=0.02), "clamp_0.2": dict(vpl_clamp=0.2),
+                "no_glossy_vpls": dict(vpl_glossy_roughness=2.0), "glossy_widen_0": dict(vpl_glossy_widen=0.0),
+                "glossy_widen_0.8": dict(vpl_glossy_widen=0.8)}
+    out["variants"] = {}
+    for key, knobs in variants.items():
+        passes, seconds, ind = render(exported, base.with_(**knobs))
+        out["variants"][key] = score(passes, seconds, ind)
+        print(f"  {key}: vs Cycles {out['variants'][key]['rel_mse_vs_cycles']:.4f}, {seconds:.1f} s", flush=True)
+    out["shadow_mapped"] = {"implemented": False,
+                            "note": "not built in this issue: see the issue note"}
+    # Combined at full global illumination, before (no indirect light) and after.
+    combined = {}
+    for key, q in (("before", base.with_(indirect_light=False)), ("after", base)):
+        passes, seconds, ind = render(exported, q)
+        combined[key] = {"rel_mse": rel_mse(passes["Combined"], ref["Combined"][..., :3]),
+                         "flip": flip_ldr(passes["Combined"], ref["Combined"][..., :3]), "seconds": seconds}
+    out["combined"] = combined
+    if name == "cornell_metals":
+        # What the mirrors and the rough copper see of the indirect light.
+        metals = np.isin(np.rint(ref["Object Index"][..., 0]), (1, 2, 3))
+        out["captures"] = {}
+        for visibility in ("triage", "unshadowed", "none"):
+            passes, seconds, ind = render(exported, base.with_(vpl_capture_visibility=visibility))
+            out["captures"][visibility] = {
+                "glossy_indirect_rel_mse": rel_mse(passes["Glossy Indirect"], ref["Glossy Indirect"][..., :3], metals),
+                "combined_rel_mse": rel_mse(passes["Combined"], ref["Combined"][..., :3]),
+                "seconds_frame": seconds,
+                "seconds_captures_vpl": ind.get("captures", {}).get("seconds_total", 0.0)}
+            print(f"  captures {visibility}: {out['captures'][visibility]}", flush=True)
+    out["cycles"] = cycles_runs(scene, ref_di, mask)
+    default = next((r for r in runs if r["default"]), None)
+    if default is not None:
+        matched = [c for c in out["cycles"] if c["flip"] >= default["flip_vs_cycles"]]
+        best = max(matched, key=lambda c: c["samples"]) if matched else None
+        out["flip_match"] = {"ours_flip": default["flip_vs_cycles"], "ours_seconds": default["seconds_frame"],
+                             "cycles_samples": best["samples"] if best else None,
+                             "cycles_seconds": best["seconds"] if best else None,
+                             "faster": bool(best and default["seconds_frame"] < best["seconds"])}
+    return out
+
+
+def plot(results: list[dict]) -> str:
+    """An SVG per scene: relMSE against Cycles by VPL count for brute force and each threshold,
+    and the shadow rays (dashed, right axis)."""
+    width, height, pad = 400, 270, 50
+    colours = {None: "#000000", 0.005: "#1f77b4", 0.02: "#d62728", 0.05: "#2ca02c"}
+    panels = []
+    for p, res in enumerate(results):
+        x0 = p * (width + 20)
+        counts = sorted({r["vpl_count"] for r in res["runs"]})
+        errs = [r["rel_mse_vs_cycles"] for r in res["runs"]] + [r["rel_mse_brute_force_vs_cycles"] for r in res["runs"]]
+        lo, hi = np.log10(min(errs)) - 0.1, np.log10(max(errs)) + 0.1
+        ys = lambda e: pad + (height - 2 * pad) * (hi - np.log10(e)) / (hi - lo)  # noqa: E731
+        xs = lambda k: x0 + pad + (width - 2 * pad) * np.log(k / counts[0]) / np.log(max(counts[-1] / counts[0], 2))  # noqa: E731
+        parts = [f'<text x="{x0 + width / 2}" y="16" text-anchor="middle" font-size="13">{res["scene"]}</text>',
+                 f'<rect x="{x0 + pad}" y="{pad}" width="{width - 2 * pad}" height="{height - 2 * pad}" fill="none" stroke="#999"/>']
+        for threshold, colour in colours.items():
+            if threshold is None:
+                pts = sorted({(r["vpl_count"], r["rel_mse_brute_force_vs_cycles"]) for r in res["runs"]})
+            else:
+                pts = sorted((r["vpl_count"], r["rel_mse_vs_cycles"]) for r in res["runs"] if r["threshold"] == threshold)
+            if pts:
+                path = " ".join(f"{xs(k):.1f},{ys(e):.1f}" for k, e in pts)
+                parts.append(f'<polyline points="{path}" fill="none" stroke="{colour}" stroke-width="2"/>')
+        for k in counts:
+            parts.append(f'<text x="{xs(k):.1f}" y="{height - pad + 14}" text-anchor="middle" font-size="10">{k}</text>')
+        for e in (lo, hi):
+            parts.append(f'<text x="{x0 + pad - 4}" y="{ys(10 ** e) + 4:.1f}" text-anchor="end" font-size="10">{10 ** e:.3g}</text>')
+        parts.append(f'<text x="{x0 + width / 2}" y="{height - 10}" text-anchor="middle" font-size="11">'
+                     'VPLs; Diffuse Indirect relMSE vs Cycles (log)</text>')
+        panels.append("\n".join(parts))
+    legend = " · ".join(f'<tspan fill="{c}">{"brute force" if t is None else f"threshold {t}"}</tspan>'
+                        for t, c in colours.items())
+    total = len(results) * (width + 20)
+    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{total}" height="{height + 24}" font-family="sans-serif">\n'
+            + "\n".join(panels) + f'\n<text x="10" y="{height + 18}" font-size="11">{legend}</text>\n</svg>\n')
+
+
+def markdown(results: list[dict]) -> str:
+    lines = ["# Indirect light: virtual point lights, triage against brute force and Cycles", "",
+             "Written by `bench/vpl.py` (see its docstring for the method). Diffuse Indirect against Cycles at",
+             "4096 samples, full global illumination, 128×96; seconds on Mesa llvmpipe and 2 CPU cores.", ""]
+    for res in results:
+        lines += [f"## {res['scene']} ({res['pixels']} pixels)", "",
+                  "| VPLs | threshold | shadow rays | brute force | fewer | relMSE vs brute | vs Cycles | brute vs Cycles "
+                  "| GPU s | CPU s | overlap s | VPL pass s | frame s |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in res["runs"]:
+            lines.append(f"| {r['vpls']} | {r['threshold']}{' (default)' if r['default'] else ''} | {r['shadow_rays']} | "
+                         f"{r['shadow_rays_brute_force']} | {r['shadow_rays_brute_force'] / max(r['shadow_rays'], 1):.1f}× | "
+                         f"{r['rel_mse_vs_brute_force']:.5f} | {r['rel_mse_vs_cycles']:.4f} | "
+                         f"{r['rel_mse_brute_force_vs_cycles']:.4f} | {r['seconds_gpu']:.2f} | {r['seconds_cpu']:.2f} | "
+                         f"{r['seconds_overlap']:.2f} | {r['seconds_total']:.2f} | {r['seconds_frame']:.1f} |")
+        u = res["unshadowed"]
+        lines += ["", f"Unshadowed (256 VPLs): relMSE vs Cycles {u['rel_mse_vs_cycles']:.4f}, frame {u['seconds_frame']:.1f} s. "
+                  f"The clamp removes {100 * next(r for r in res['runs'] if r['default'])['clamped_share']:.1f} % of the "
+                  "default's potential.", "", "| variant of the default | relMSE vs Cycles | FLIP | frame s |", "|---|---|---|---|"]
+        for key, v in res["variants"].items():
+            lines.append(f"| {key} | {v['rel_mse_vs_cycles']:.4f} | {v['flip_vs_cycles']:.4f} | {v['seconds_frame']:.1f} |")
+        c = res["combined"]
+        lines += ["", f"Combined, full GI: before (no indirect light) relMSE {c['before']['rel_mse']:.4f}, FLIP "
+                  f"{c['before']['flip']:.4f}; after {c['after']['rel_mse']:.4f}, FLIP {c['after']['flip']:.4f}.", ""]
+        if "captures" in res:
+            lines += ["| cube maps see | metals' Glossy Indirect relMSE | Combined relMSE | frame s | their VPL pass s |",
+                      "|---|---|---|---|---|"]
+            for key, v in res["captures"].items():
+                lines.append(f"| {key} | {v['glossy_indirect_rel_mse']:.4f} | {v['combined_rel_mse']:.4f} | "
+                             f"{v['seconds_frame']:.1f} | {v['seconds_captures_vpl']:.2f} |")
+            lines.append("")
+        lines += ["| Cycles samples | seconds | relMSE | FLIP |", "|---|---|---|---|"]
+        for row in res["cycles"]:
+            lines.append(f"| {row['samples']} | {row['seconds']:.1f} | {row['rel_mse']:.4f} | {row['flip']:.4f} |")
+        m = res.get("flip_match")
+        if m and m["cycles_samples"] is not None:
+            lines += ["", f"FLIP match: the default's FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s; Cycles reaches "
+                      f"it at {m['cycles_samples']} samples in {m['cycles_seconds']:.1f} s "
+                      f"({'ours is faster' if m['faster'] else 'Cycles is faster'})."]
+        elif m:
+            first = res["cycles"][0]
+            lines += ["", f"FLIP match: the default's FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s; Cycles at "
+                      f"{first['samples']} samples already has less ({first['flip']:.4f}, {first['seconds']:.1f} s): "
+                      "no sample count matched."]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer VPL counts")
+    parser.add_argument("--scenes", nargs="*", default=list(SCENES))
+    args = parser.parse_args(argv)
+    results = [measure_scene(name, args.quick) for name in args.scenes]
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "vpl.json").write_text(json.dumps({"scenes": results}, indent=1))
+    (RESULTS / "vpl.md").write_text(markdown(results))
+    (RESULTS / "vpl.svg").write_text(plot(results))
+    print(markdown(results))
+
+
+if __name__ == "__main__":
+    main()
