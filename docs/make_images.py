@@ -1,7 +1,8 @@
 """The README's pictures: sample scenes rendered with the CLI's engine path, the mirror
 comparison (classic environment mapping, our default search, Cycles) on the mirror box, the rough
-metals (the classic prefiltered lookup, our localized clusters, Cycles), and the frame's passes
-beside Cycles' on the HDRI-lit scene.
+metals (the classic prefiltered lookup, our localized clusters, Cycles), the indirect light (none,
+the VPLs, Cycles) on the Cornell and diffuse rooms, and the frame's passes beside Cycles' on the
+HDRI-lit scene.
 Run: .venv/bin/python docs/make_images.py  (writes docs/images/*.png)"""
 from __future__ import annotations
 
@@ -59,7 +60,7 @@ def labelled(rgb: np.ndarray, text: str) -> np.ndarray:
 def frame_passes() -> np.ndarray:
     """Each light and colour pass of world_hdri, ours above Cycles' (1024 spp, one bounce)."""
     from gi_addon.io_exr import read_multilayer_exr
-    mine = render_passes(open_sample("world_hdri"), 128, 96)
+    mine = render_passes(_with("world_hdri", **ONE_BOUNCE), 128, 96)
     theirs = read_multilayer_exr(str(ROOT / "tests" / "references" / "passes_world_hdri.exr"))
     rows = []
     for who, passes in (("Localized GI", mine), ("Cycles", theirs)):
@@ -80,12 +81,32 @@ def rough_metals(name: str) -> np.ndarray:
     cycles = read_multilayer_exr(str(ROOT / "tests" / "references" / f"passes_{name}.exr"))
     h, w = cycles["Combined"].shape[:2]
     columns = []
-    for label, passes in (("prefiltered", render_passes(_with(name, glossy_method="prefiltered"), w, h)),
-                          ("localized clusters (default)", render_passes(_with(name), w, h)),
+    for label, passes in (("prefiltered", render_passes(_with(name, glossy_method="prefiltered", **ONE_BOUNCE), w, h)),
+                          ("localized clusters (default)", render_passes(_with(name, **ONE_BOUNCE), w, h)),
                           ("Cycles", cycles)):
         columns.append(np.concatenate([labelled(passes["Combined"][..., :3], label),
                                        labelled(passes["Glossy Indirect"][..., :3], "Glossy Indirect")], axis=0))
     return np.concatenate(columns, axis=1)
+
+
+def indirect(name: str) -> np.ndarray:
+    """Combined and Diffuse Indirect at full global illumination, 128×96: without indirect light
+    (before the VPLs), the default (VPLs, triage), Cycles (4096 samples, the scene's bounces)."""
+    from gi_addon.io_exr import read_multilayer_exr
+    cycles = read_multilayer_exr(str(ROOT / "tests" / "references" / f"gi_{name}.exr"))
+    h, w = cycles["Combined"].shape[:2]
+    columns = []
+    for label, passes in (("no indirect light", render_passes(_with(name, indirect_light=False), w, h)),
+                          ("VPLs (default)", render_passes(_with(name), w, h)),
+                          ("Cycles", cycles)):
+        columns.append(np.concatenate([labelled(passes["Combined"][..., :3], label),
+                                       labelled(passes["Diffuse Indirect"][..., :3], "Diffuse Indirect")], axis=0))
+    return np.concatenate(columns, axis=1)
+
+
+# Our settings for Cycles' max bounces 1 (the mirror references): one diffuse bounce, walls in
+# the mirror with direct light only.
+ONE_BOUNCE = dict(preset='CUSTOM', reflection_bounces=1, vpl_bounces=1, vpl_capture_visibility='none')
 
 
 def _with(name: str, **settings):
@@ -100,11 +121,13 @@ def main():
     for name in ("cornell_metals", "metal_sun_sky", "diffuse_room"):
         save_png(ours(name), IMAGES / f"{name}.png")
     for name in ("mirror_box", "mirror_box_open"):
-        save_png(ours(name, (160, 120), reflection_method="classic"), IMAGES / f"{name}_classic.png")
-        save_png(ours(name, (160, 120)), IMAGES / f"{name}_linear_secant.png")
+        save_png(ours(name, (160, 120), reflection_method="classic", **ONE_BOUNCE), IMAGES / f"{name}_classic.png")
+        save_png(ours(name, (160, 120), **ONE_BOUNCE), IMAGES / f"{name}_linear_secant.png")
         save_png(reference(name)["Combined"][..., :3], IMAGES / f"{name}_cycles.png")
     for name in ("rough_metals", "rough_metals_hdri"):
         save_png(rough_metals(name), IMAGES / f"{name}.png")
+    for name in ("cornell_metals", "diffuse_room"):
+        save_png(indirect(name), IMAGES / f"{name}_indirect.png")
     save_png(frame_passes(), IMAGES / "frame_passes.png")
 
 
