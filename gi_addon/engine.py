@@ -240,7 +240,7 @@ def enable_all_passes(view_layer) -> None:
             setattr(view_layer, p.view_layer_property, True)
 
 
-STAGES = ("upload", "shadows", "captures", "shading", "film", "write")
+STAGES = ("upload", "light paths", "shadows", "captures", "shading", "film", "write")
 
 
 def stage_summary(timings: dict) -> str:

@@ -21,6 +21,23 @@ def open_sample(name: str):
     return bpy.context.scene
 
 
+def open_scaled(name: str, scale: float):
+    """A sample scene with every object scaled about the origin by `scale`: the lamps' power by
+    scale², so their radiance stays, and the camera's clipping with it."""
+    from mathutils import Matrix
+    scene = open_sample(name)
+    m = Matrix.Scale(scale, 4)
+    for obj in scene.objects:
+        obj.matrix_world = m @ obj.matrix_world
+        if obj.type == 'LIGHT':
+            obj.data.energy *= scale * scale
+        if obj.type == 'CAMERA':
+            obj.data.clip_start *= scale
+            obj.data.clip_end *= scale
+    bpy.context.view_layer.update()
+    return scene
+
+
 def render_passes(scene, width=None, height=None, percentage=100, preset=None) -> dict[str, np.ndarray]:
     """Render `scene` with our engine; {pass: (h, w, c) float32, row 0 at the top}."""
     scene.render.engine = engine.ENGINE_ID

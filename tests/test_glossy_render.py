@@ -166,18 +166,8 @@ def test_extreme_roughness_renders_finite(roughness):
 def _scaled_render(scale):
     """rough_metals with every object scaled about the origin by `scale` (the lamp's power by
     scale², so its radiance stays; the camera's clipping with it), one reflection bounce."""
-    import bpy
-    from mathutils import Matrix
-    scene = open_sample("rough_metals")
-    m = Matrix.Scale(scale, 4)
-    for obj in scene.objects:
-        obj.matrix_world = m @ obj.matrix_world
-        if obj.type == 'LIGHT':
-            obj.data.energy *= scale * scale
-        if obj.type == 'CAMERA':
-            obj.data.clip_start *= scale
-            obj.data.clip_end *= scale
-    bpy.context.view_layer.update()
+    from engine_render import open_scaled
+    scene = open_scaled("rough_metals", scale)
     scene.gi_addon.preset = 'CUSTOM'
     scene.gi_addon.reflection_bounces = 1
     return render_passes(scene, 96, 72)

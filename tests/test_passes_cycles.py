@@ -51,19 +51,23 @@ BOUNDS = {
 ONE_BOUNCE = dict(reflection_bounces=1, vpl_bounces=1, vpl_capture_visibility='none')
 
 
-@pytest.fixture(scope="module", params=SCENES)
-def pair(request):
-    name = request.param
+def one_bounce_pair(name: str):
+    """(name, our passes, Cycles' passes), RGB, rendered as the reference: one bounce (a capture
+    shows the surfaces around lit directly, not their own reflections, the default's second
+    round, which Cycles' one bounce leaves out, nor their indirect light; the VPLs are the
+    light's first hits, one diffuse bounce)."""
     scene = open_sample(name)
-    # One bounce, as the references: a capture shows the surfaces around lit directly, not
-    # their own reflections (the default's second round, which Cycles' one bounce leaves out),
-    # nor their indirect light; the VPLs are the light's first hits, one diffuse bounce.
     scene.gi_addon.preset = 'CUSTOM'
     for key, value in ONE_BOUNCE.items():
         setattr(scene.gi_addon, key, value)
     ours = render_passes(scene, 128, 96)
     ref = read_multilayer_exr(str(REFERENCES / f"passes_{name}.exr"))
     return name, {k: v[..., :3] for k, v in ours.items()}, {k: v[..., :3] for k, v in ref.items()}
+
+
+@pytest.fixture(scope="module", params=SCENES)
+def pair(request):
+    return one_bounce_pair(request.param)
 
 
 def _no_highlight(ours, ref, *passes):
@@ -148,14 +152,7 @@ INDIRECT_BOUNDS = {"cornell_metals": 0.06, "diffuse_room": 0.03}
 
 @pytest.fixture(scope="module", params=INDIRECT_SCENES)
 def indirect_pair(request):
-    name = request.param
-    scene = open_sample(name)
-    scene.gi_addon.preset = 'CUSTOM'
-    for key, value in ONE_BOUNCE.items():
-        setattr(scene.gi_addon, key, value)
-    ours = render_passes(scene, 128, 96)
-    ref = read_multilayer_exr(str(REFERENCES / f"passes_{name}.exr"))
-    return name, {k: v[..., :3] for k, v in ours.items()}, {k: v[..., :3] for k, v in ref.items()}
+    return one_bounce_pair(request.param)
 
 
 def _diffuse(ours, ref, level=0.05):

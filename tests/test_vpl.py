@@ -344,18 +344,9 @@ def _scaled(scale):
     """The diffuse room with every object scaled about the origin (lamp power × scale², the
     camera's clipping × scale), exported at 32×24."""
     import bpy
-    from mathutils import Matrix
-    from engine_render import open_sample
+    from engine_render import open_scaled
     from gi_addon.export.depsgraph import export_scene
-    scene = open_sample("diffuse_room")
-    m = Matrix.Scale(scale, 4)
-    for obj in scene.objects:
-        obj.matrix_world = m @ obj.matrix_world
-        if obj.type == 'LIGHT':
-            obj.data.energy *= scale * scale
-        if obj.type == 'CAMERA':
-            obj.data.clip_start *= scale
-            obj.data.clip_end *= scale
+    scene = open_scaled("diffuse_room", scale)
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 32, 24, 100
     bpy.context.view_layer.update()
     return export_scene(bpy.context.evaluated_depsgraph_get())
