@@ -44,7 +44,7 @@ def ours(name: str, size=None, **settings) -> np.ndarray:
     return render_passes(scene, width, height)["Combined"][..., :3]
 
 
-FRAME_PASSES = ("Diffuse Direct", "Diffuse Color", "Glossy Direct", "Glossy Indirect",
+FRAME_PASSES = ("Diffuse Direct", "Diffuse Indirect", "Diffuse Color", "Glossy Direct", "Glossy Indirect",
                 "Glossy Color", "Environment", "Combined")
 
 
@@ -67,7 +67,7 @@ def frame_passes() -> np.ndarray:
         tiles = []
         for name in FRAME_PASSES:
             image = passes[name][..., :3]
-            if name in ("Diffuse Direct", "Glossy Direct", "Glossy Indirect"):
+            if name in ("Diffuse Direct", "Diffuse Indirect", "Glossy Direct", "Glossy Indirect"):
                 image = image * 0.4   # light passes run above 1: shown scaled
             tiles.append(labelled(image, name if who == "Localized GI" else f"Cycles, {name.lower()}"))
         rows.append(np.concatenate(tiles, axis=1))
