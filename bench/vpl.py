@@ -9,7 +9,8 @@ for VPL counts 16 to 4096 (at least: whole paths):
  - brute force: a shadow ray for every pair of positive potential;
  - the triage at several thresholds (the default rest: 1/32 of the other pairs traced, their
    visibility shared over 5 × 5 points);
- - the unshadowed GPU sum, and the default's variants: the rest dropped, the light computed at
+ - the unshadowed GPU sum, shadow-mapped VPLs (a 32² cube shadow map each, on the GPU), and the
+   default's variants: the rest dropped, the light computed at
    every sample or one per 2 × 2 pixels, the clamp distance, and what the cube maps see;
  - Cycles' Diffuse Indirect at 16 to 1024 samples with its time, for the FLIP-matched speed.
 Error is relMSE (and FLIP) of Diffuse Indirect over the pixels with a diffuse colour in both
@@ -152,8 +153,9 @@ def measure_scene(name: str, quick: bool) -> dict:
         passes, seconds, ind = render(exported, base.with_(**knobs))
         out["variants"][key] = score(passes, seconds, ind)
         print(f"  {key}: vs Cycles {out['variants'][key]['rel_mse_vs_cycles']:.4f}, {seconds:.1f} s", flush=True)
-    out["shadow_mapped"] = {"implemented": False,
-                            "note": "not built in this issue: see the issue note"}
+    passes, seconds, ind = render(exported, base.with_(vpl_visibility="shadow_maps"))
+    out["shadow_mapped"] = {**score(passes, seconds, ind), "resolution": base.vpl_shadow_resolution}
+    print(f"  shadow maps: vs Cycles {out['shadow_mapped']['rel_mse_vs_cycles']:.4f}, {seconds:.1f} s", flush=True)
     # Combined at full global illumination, before (no indirect light) and after.
     combined = {}
     for key, q in (("before", base.with_(indirect_light=False)), ("after", base)):
@@ -237,8 +239,11 @@ def markdown(results: list[dict]) -> str:
                          f"{r['rel_mse_vs_brute_force']:.5f} | {r['rel_mse_vs_cycles']:.4f} | "
                          f"{r['rel_mse_brute_force_vs_cycles']:.4f} | {r['seconds_gpu']:.2f} | {r['seconds_cpu']:.2f} | "
                          f"{r['seconds_overlap']:.2f} | {r['seconds_total']:.2f} | {r['seconds_frame']:.1f} |")
-        u = res["unshadowed"]
-        lines += ["", f"Unshadowed (256 VPLs): relMSE vs Cycles {u['rel_mse_vs_cycles']:.4f}, frame {u['seconds_frame']:.1f} s. "
+        u, sm = res["unshadowed"], res["shadow_mapped"]
+        lines += ["", f"Shadow-mapped (256 VPLs, a {sm['resolution']}² cube shadow map each): relMSE vs Cycles "
+                  f"{sm['rel_mse_vs_cycles']:.4f}, FLIP {sm['flip_vs_cycles']:.4f}, frame {sm['seconds_frame']:.1f} s "
+                  f"(its VPL pass {sm['seconds_total']:.2f} s).",
+                  "", f"Unshadowed (256 VPLs): relMSE vs Cycles {u['rel_mse_vs_cycles']:.4f}, frame {u['seconds_frame']:.1f} s. "
                   f"The clamp removes {100 * next(r for r in res['runs'] if r['default'])['clamped_share']:.1f} % of the "
                   "default's potential.", "", "| variant of the default | relMSE vs Cycles | FLIP | frame s |", "|---|---|---|---|"]
         for key, v in res["variants"].items():

@@ -7,7 +7,8 @@ every sample at stride 1):
 2. per batch of VPL_BATCH VPLs, vpl_mask.glsl marks the pairs that get a shadow ray
    (significant, or in the sampled rest: core/vpl.py triage) as bits; only those bits come back;
 3. the CPU traces those pairs' shadow rays (cpu/raytrace.py occluded_between, its worker
-   processes) on a thread of its own, while the GPU goes on with the next batches' masks;
+   processes; a call once JOB_RAYS are gathered) on a thread of its own, while the GPU goes on
+   with the next batches' masks;
 4. as each batch's visibility comes back it is uploaded as bits and vpl_gather.glsl adds the
    batch's light (traced pairs × V, the untraced rest apart);
    ('shadow_maps', the comparison, replaces 2–4: a low-resolution cube shadow map a VPL on the
@@ -36,6 +37,9 @@ from . import MATERIAL_LIBRARIES
 
 # VPLs a mask or gather draw: a float32 holds 24 bits exactly, one a VPL.
 VPL_BATCH = 24
+# Shadow rays one call of the tracer takes at least (the batches' pairs gathered until then):
+# small calls spend more on handing rays to the workers than on tracing them.
+JOB_RAYS = 65536
 # VPLs a totals draw (Mesa's llvmpipe stops a loop nest after about 65 000 iterations).
 TOTAL_BATCH = 256
 RESOLVE_MODES = {"estimated": 0, "dropped": 1, "unshadowed": 2}
@@ -295,8 +299,18 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
                 programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits.reshape(h, w, 4))},
                               {**shading, "first": first, "count": count})
 
-    pending = deque()
+    pending = deque()      # (batches, job): the batches one call of the tracer traces, in order
+    group, group_rays = [], 0
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="gi_addon shadow rays") as pool:
+
+        def submit():
+            nonlocal group, group_rays
+            if group:
+                pixel = np.concatenate([g[4] for g in group])
+                vpl_index = np.concatenate([g[0] + g[5] for g in group])
+                pending.append((group, pool.submit(trace, pixel, vpl_index) if len(pixel) else None))
+            group, group_rays = [], 0
+
         try:
             for first in range(0, vp.count, VPL_BATCH):
                 count = min(VPL_BATCH, vp.count - first)
@@ -312,14 +326,17 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
                 stats.pairs += int(mask[:, 2].sum())
                 pixel, j = np.nonzero(significant | sampled)
                 stats.shadow_rays += len(pixel)
-                job = pool.submit(trace, pixel, first + j) if len(pixel) else None
-                pending.append((first, count, significant, sampled, pixel, j, job))
+                group.append((first, count, significant, sampled, pixel, j))
+                group_rays += len(pixel)
+                if group_rays >= JOB_RAYS:
+                    submit()
                 # Gather what the CPU has finished meanwhile, in order.
-                while pending and (pending[0][-1] is None or pending[0][-1].done()):
+                while pending and (pending[0][1] is None or pending[0][1].done()):
                     if not _gather_next(pending, gather, w, h):
                         return None
                 if renderer.test_break():
                     return None
+            submit()
             while pending:
                 if not _gather_next(pending, gather, w, h) or renderer.test_break():
                     return None
@@ -331,13 +348,18 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
 
 
 def _gather_next(pending, gather, w, h) -> bool:
-    """Add the oldest batch's light once its shadow rays are back; False if they were cancelled."""
-    first, count, significant, sampled, pixel, j, job = pending.popleft()
-    visible = np.zeros((h * w, count), bool)
+    """Add the oldest call's batches' light once their shadow rays are back; False if they were
+    cancelled."""
+    group, job = pending.popleft()
+    blocked = np.zeros(0, bool)
     if job is not None:
         blocked = job.result()
         if blocked is None:
             return False
-        visible[pixel, j] = ~blocked
-    gather(first, count, significant, sampled, visible)
+    start = 0
+    for first, count, significant, sampled, pixel, j in group:
+        visible = np.zeros((h * w, count), bool)
+        visible[pixel, j] = ~blocked[start:start + len(pixel)]
+        start += len(pixel)
+        gather(first, count, significant, sampled, visible)
     return True
