@@ -23,13 +23,18 @@ SIZE = (192, 144)
 METALS = {"CopperSphere": 1, "SilverSuzanne": 2, "GoldBox": 3}
 
 
-def render(name, size=SIZE, **knobs):
-    scene = open_sample(name)
+def one_bounce(scene):
+    """Custom settings as Cycles' max bounces 1: one reflection bounce, one light bounce, no
+    VPL light in the cube maps (the metals see the walls' direct light only)."""
     scene.gi_addon.preset = 'CUSTOM'
-    # Cycles' max bounces 1: the metals see the walls' direct light only.
     scene.gi_addon.reflection_bounces = 1
     scene.gi_addon.vpl_bounces = 1
     scene.gi_addon.vpl_capture_visibility = 'none'
+    return scene
+
+
+def render(name, size=SIZE, **knobs):
+    scene = one_bounce(open_sample(name))
     for key, value in knobs.items():
         setattr(scene.gi_addon, key, value)
     return {k: v[..., :3] for k, v in render_passes(scene, *size).items()}
@@ -107,11 +112,7 @@ def _copper_sweep(roughnesses, **knobs):
         scene = open_sample("rough_metals")
         node = bpy.data.materials["CopperRough02"].node_tree.nodes["Metallic BSDF"]
         node.inputs["Roughness"].default_value = r
-        scene.gi_addon.preset = 'CUSTOM'
-        scene.gi_addon.reflection_bounces = 1
-        # One bounce: no light path scatters off the copper, whose roughness would change them.
-        scene.gi_addon.vpl_bounces = 1
-        scene.gi_addon.vpl_capture_visibility = 'none'
+        one_bounce(scene)   # and no light path scatters off the copper, whose roughness would change them
         for key, value in knobs.items():
             setattr(scene.gi_addon, key, value)
         p = render_passes(scene, 96, 72)

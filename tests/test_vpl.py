@@ -19,7 +19,7 @@ from gi_addon.core.quality import preset
 from gi_addon.cpu import vpl as cpuvpl
 from gi_addon.cpu.raytrace import RayTracer
 from gi_addon.gpu.context import run_in_gpu_context
-from gi_addon.scene import FRESNEL_NONE, Light, Material, ObjectInfo, Scene, SpecularLobe, World
+from gi_addon.scene import Light, Material, ObjectInfo, Scene, World
 
 RNG = np.random.default_rng(5)
 
@@ -71,7 +71,7 @@ def test_a_glossy_vpl_reflects_its_flux_with_its_lobe():
     o /= np.linalg.norm(o, axis=1, keepdims=True)
     got = vplmath.emitted_towards(v, o[:, None, :])[:, 0]
     n = np.array([0, 0, 1.0])
-    # ggx_eval_cos(v=ω_i, l=o) = F D G2 / (4 cos ω_i), F = exact(n=1e9 ...) -> use k huge: F = 1.
+    # D(h) G2 / (4 cos ω_i): the GGX BRDF × cos o with Fresnel 1.
     lobe_value = brdf.ggx_d(np.clip((o + wi) @ n / np.linalg.norm(o + wi, axis=1), 0, None), alpha) / (
         4.0 * (wi @ n)) / (1.0 + brdf.ggx_lambda(wi @ n, alpha) + brdf.ggx_lambda(o @ n, alpha))
     assert np.allclose(got, colour * lobe_value[:, None], rtol=1e-10)
@@ -399,3 +399,66 @@ def test_light_paths_take_as_many_bounces_as_the_scenes_light_paths_allow():
     scene.cycles.max_bounces = 0
     plan = pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))
     assert plan["indirect"]["enabled"] is False and "Light Paths" in plan["indirect"]["reason"]
+
+
+def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cornell):
+    """vpl_mask.glsl's bits for the first 48 VPLs against core/vpl.py triage (the point index
+    y · 65536 + x, the rest's period 4), and vpl_combine.glsl against core/vpl.py combine on random sums over
+    the Cornell room's points: the bits agree on all but pairs within float rounding of the
+    threshold (99.9 %), the light within 1e-5."""
+    from gi_addon.core.planner import plan_captures
+    from gi_addon.gpu.passes import vpl as vplpass
+    from gi_addon.gpu.renderer import FrameRenderer
+    from gi_addon.gpu.resources import read_texture, texture
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48)
+    rng = np.random.default_rng(2)
+
+    def run():
+        import gpu
+        renderer = FrameRenderer(cornell, q)
+        try:
+            plan = pipeline.plan_frame(cornell, q, plan_captures(cornell, q))
+            pipeline.prepare_frame(renderer, cornell, q, plan, [])
+            vp = renderer.vpls
+            points = renderer.rasterize([pipeline.camera_view(cornell, 1)])
+            w, h = points.width, points.height
+            textures, shading = vplpass._inputs(renderer, vp, points)
+            total = vplpass.unoccluded(renderer, vp, points)[0]
+            masks = []
+            for first in range(0, 48, vplpass.VPL_BATCH):
+                tex, fb = vplpass._targets(gpu, w, h, 1)
+                with fb.bind():
+                    gpu.state.viewport_set(0, 0, w, h)
+                    renderer.programs.draw(vplpass.VPL_MASK, {**textures, "vpl_total": total},
+                                           {**shading, "first": first, "count": vplpass.VPL_BATCH,
+                                            "threshold": q.vpl_threshold, "period": 4, "origin": (0, 0, 0, 0),
+                                            "brute_force": 0})
+                masks.append(read_texture(tex[0], w, h).reshape(-1, 4))
+            sums = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(4)]
+            for k in (0, 2):             # some points with no sampled rest, some with no significant
+                sums[k + 1][..., 3] *= rng.random((h, w)) > 0.3
+                sums[k][..., 3] = np.minimum(sums[k][..., 3], sums[k + 1][..., 3])
+            light = vplpass.combine(renderer, points, [texture(a) for a in sums], 0)
+            return ({n: points.read(n) for n in points.textures},
+                    masks, read_texture(total, w, h), sums, [read_texture(t, w, h) for t in light], vp.vpls,
+                    vp.clamp_distance)
+        finally:
+            renderer.close()
+
+    g, masks, total, sums, light, vpls, d_clamp = run_in_gpu_context(run)
+    h, w = total.shape[:2]
+    x, n, v, material, obj, uv = samples_of(g)
+    covered = material >= 0
+    _, _, p, _ = vplmath.sample_pairs(vpls, cornell, x[covered], n[covered], v[covered], material[covered],
+                                      uv[covered], d_clamp, q.mirror_roughness, frozenset(), obj[covered])
+    index = (np.arange(h * w) // w * 65536 + np.arange(h * w) % w)[covered]
+    significant, sampled = vplmath.triage(p, q.vpl_threshold, 0.25, index)
+    significant, sampled = significant[:, :48], sampled[:, :48]
+    bits = lambda word: ((np.rint(word).astype(np.uint32)[:, None] >> np.arange(24, dtype=np.uint32)) & 1).astype(bool)
+    gpu_sig = np.concatenate([bits(m[:, 0]) for m in masks], axis=1)[covered]
+    gpu_rest = np.concatenate([bits(m[:, 1]) for m in masks], axis=1)[covered]
+    assert significant.sum() > 1000 and sampled.sum() > 1000
+    assert np.mean(gpu_sig == significant) > 0.999 and np.mean(gpu_rest == sampled) > 0.999
+    twin = vplmath.combine(sums, g["g_position"], g["g_normal"], "estimated", q.vpl_rest_radius)
+    for ours, want in zip(light, twin):
+        assert np.allclose(ours[..., :3], want, rtol=1e-5, atol=1e-6)
