@@ -1,8 +1,10 @@
 """Render one .blend in this process and print its peak memory against the engine's estimate:
-`python tests/memory_probe.py SCENE.blend PRESET WIDTH HEIGHT` prints one JSON line,
-RESULT {...}: status, wall seconds, the process's anonymous resident memory (and its worker
+`python tests/memory_probe.py SCENE.blend PRESET WIDTH HEIGHT [REPO] [SETTING=VALUE ...]` prints
+one JSON line, RESULT {...}: status, wall seconds, the process's anonymous resident memory (and its worker
 processes' private memory) before the render and at its peak (bytes; sampled every few milliseconds: on llvmpipe the GPU's memory is
-anonymous host memory too), the stage timings and the plan's memory estimate by part. Used by
+anonymous host memory too), the stage timings, the plan's memory estimate by part and its indirect light. SETTING=VALUE
+pairs set the scene's Localized GI settings (`vpl_count=100000`; with PRESET custom they are the
+frame's quality). Used by
 tests/test_real_scenes.py and bench/memory.py, each probe in a fresh process so the peak is the
 render's own. Anonymous memory, not all of it: file-backed pages of the bpy library come and go
 with the machine's page cache (the kernel maps cached neighbours in on each fault), which made the
@@ -82,8 +84,19 @@ def _no_huge_pages() -> None:
         pass
 
 
+def _value(text: str):
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
 def main(argv):
     _no_huge_pages()
+    settings = dict(a.split("=", 1) for a in argv if "=" in a)
+    argv = [a for a in argv if "=" not in a]
     blend, preset, width, height = argv[:4]
     repo = argv[4] if len(argv) > 4 else ROOT
     sys.path.insert(0, repo)
@@ -97,6 +110,8 @@ def main(argv):
     scene.gi_addon.preset = preset.upper()
     scene.render.resolution_x, scene.render.resolution_y = int(width), int(height)
     scene.render.resolution_percentage = 100
+    for key, text in settings.items():
+        setattr(scene.gi_addon, key, _value(text))
     for layer in scene.view_layers:
         engine.enable_all_passes(layer)
     before = resident()
@@ -112,7 +127,9 @@ def main(argv):
     print("RESULT " + json.dumps({"status": result.get("status"), "message": result.get("message"),
                                   "wall": wall, "before": before, "peak": peak,
                                   "timings": result.get("timings", {}),
-                                  "estimate": result.get("plan", {}).get("memory", {})}), flush=True)
+                                  "estimate": result.get("plan", {}).get("memory", {}),
+                                  "indirect": result.get("plan", {}).get("indirect", {})},
+                                 default=str), flush=True)
 
 
 if __name__ == "__main__":

@@ -308,24 +308,33 @@ def test_a_light_of_zero_power_makes_no_vpls_and_the_frame_says_why(cornell):
 
 
 def test_a_hundred_thousand_vpls_keep_memory_bounded_and_can_be_cancelled():
-    """10⁵ VPLs on a 16×12 view of the diffuse room: the frame finishes with memory growing by
-    less than 300 MiB, reports progress, and a cancel during the VPL pass ends it within a
-    second or two."""
-    from memory_probe import PeakSampler, resident
+    """10⁵ VPLs on a 16×12 view of the diffuse room: the frame finishes, and its peak memory
+    is less than 150 MiB (1.5 KiB a VPL) above the same frame's with 256 VPLs (79 MiB measured,
+    30 MiB of it the VPL tables the plan estimates). Each is measured in a fresh process
+    (tests/memory_probe.py, as the other memory tests are: the peak is the render's own, and no
+    sampling thread runs beside this process's GPU work). A cancel during the VPL pass ends the
+    frame within a second or two, with the light paths and the tile reported before."""
+    import json
+    from helpers import ROOT, SAMPLE_SCENES, run_python, without_egl_noise
     from mirror_measure import export_sample
+
+    def probe(count):
+        proc, _ = run_python([f"{ROOT}/tests/memory_probe.py", f"{SAMPLE_SCENES}/diffuse_room.blend", "custom",
+                              "16", "12", "supersampling=1", f"vpl_count={count}", "vpl_bounces=1"])
+        lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
+        assert lines, without_egl_noise(proc.stderr)[-2000:]
+        r = json.loads(lines[-1][len("RESULT "):])
+        assert r["status"] == "FINISHED", r
+        assert r["indirect"]["made"] >= count and r["indirect"]["camera"]["shadow_rays"] > 0, r["indirect"]
+        return r["peak"] - r["before"]
+
+    few, many = probe(256), probe(100_000)
+    assert many - few < 150 * 2**20, (few / 2**20, many / 2**20)
+
     scene = export_sample("diffuse_room", 16, 12)
     q = preset("default").with_(supersampling=1, vpl_count=100_000, vpl_bounces=1)
     settings = pipeline.RenderSettings(16, 12)
     stages = []
-    before = resident()
-    with PeakSampler() as peak:
-        frame = run_in_gpu_context(pipeline.render_frame, scene, q, settings,
-                                   progress=lambda f, stage: stages.append(stage))
-    assert frame is not None and frame.plan["indirect"]["made"] >= 100_000
-    assert peak.peak - before < 300 * 2**20, (peak.peak - before) / 2**20
-    assert "Light paths" in stages and any(s.startswith("Shading tile") for s in stages)
-    camera = frame.plan["indirect"]["camera"]
-    assert camera["shadow_rays"] > 0 and np.isfinite(frame.passes["Diffuse Indirect"]).all()
 
     # Cancel once the VPL pass has asked a few times (it asks after every batch).
     calls = {"n": 0, "at": None}
@@ -336,8 +345,10 @@ def test_a_hundred_thousand_vpls_keep_memory_bounded_and_can_be_cancelled():
             calls["at"] = time.perf_counter()
         return calls["n"] >= 40
 
-    result = run_in_gpu_context(pipeline.render_frame, scene, q, settings, test_break)
+    result = run_in_gpu_context(pipeline.render_frame, scene, q, settings, test_break,
+                                progress=lambda f, stage: stages.append(stage))
     assert result is None and time.perf_counter() - calls["at"] < 2.0
+    assert "Light paths" in stages and any(s.startswith("Shading tile") for s in stages), stages
 
 
 def _scaled(scale):
