@@ -5,7 +5,8 @@ On the diffuse room (a closed room of coloured walls and boxes under a ceiling l
 Cornell room with its three metals, at the references' size (128×96), full global illumination
 (the references: tests/references/gi_<scene>.exr, Cycles at 4096 samples with the scenes' own
 bounces, 8; ours: the default preset, whose light paths take the scenes' 8 diffuse bounces too),
-for VPL counts 16 to 4096 (at least: whole paths):
+for VPL counts 16 to 4096 (at least: whole paths), each seen by every point (interleave 1) and
+interleaved 4 × 4 (each point of a 4 × 4 block sees a sixteenth; the default):
  - brute force: a shadow ray for every pair of positive potential;
  - the triage at several thresholds (the default rest: 1/32 of the other pairs traced, their
    visibility shared over 5 × 5 points);
@@ -50,6 +51,7 @@ RESULTS = REPO / "bench" / "results"
 SCENES = ("diffuse_room", "cornell_metals")
 SIZE = (128, 96)
 COUNTS = (16, 64, 256, 1024, 4096)
+INTERLEAVES = (1, 4)
 THRESHOLDS = (0.005, 0.02, 0.05)
 CYCLES_SAMPLES = (16, 32, 64, 128, 256, 512, 1024)
 THREADS = 2
@@ -113,17 +115,18 @@ def measure_scene(name: str, quick: bool) -> dict:
 
     runs = []
     counts = (16, 256, 1024) if quick else COUNTS
-    for count in counts:
-        q = base.with_(vpl_count=count)
+    for count, interleave in ((c, k) for k in INTERLEAVES for c in counts):
+        q = base.with_(vpl_count=count, vpl_interleave=interleave)
         b_passes, b_seconds, b_ind = render(exported, q.with_(vpl_visibility="brute_force"))
         brute = score(b_passes, b_seconds, b_ind)
-        print(f"{name} {count} VPLs brute force: {brute['shadow_rays']} rays, vs Cycles "
+        print(f"{name} {count} VPLs interleaved {interleave}: brute force {brute['shadow_rays']} rays, vs Cycles "
               f"{brute['rel_mse_vs_cycles']:.4f}, {b_seconds:.1f} s", flush=True)
         for threshold in THRESHOLDS:
             passes, seconds, ind = render(exported, q.with_(vpl_threshold=threshold))
             s = score(passes, seconds, ind)
-            row = {"vpls": s["made"], "vpl_count": count, "threshold": threshold,
-                   "default": threshold == base.vpl_threshold and count == base.vpl_count,
+            row = {"vpls": s["made"], "vpl_count": count, "interleave": interleave, "threshold": threshold,
+                   "default": (threshold == base.vpl_threshold and count == base.vpl_count
+                               and interleave == base.vpl_interleave),
                    "shadow_rays": s["shadow_rays"], "shadow_rays_brute_force": brute["shadow_rays"],
                    "rel_mse_vs_brute_force": rel_mse(passes["Diffuse Indirect"], b_passes["Diffuse Indirect"], mask),
                    "rel_mse_vs_cycles": s["rel_mse_vs_cycles"],
@@ -143,7 +146,9 @@ def measure_scene(name: str, quick: bool) -> dict:
     out = {"scene": name, "pixels": int(mask.sum()), "runs": runs}
     passes, seconds, ind = render(exported, base.with_(vpl_visibility="unshadowed"))
     out["unshadowed"] = score(passes, seconds, ind)
-    variants = {"rest_dropped": dict(vpl_rest="dropped"), "stride_1": dict(vpl_stride=1),
+    variants = {"interleave_2": dict(vpl_interleave=2), "interleave_1": dict(vpl_interleave=1),
+                "256_vpls_interleave_1": dict(vpl_count=256, vpl_interleave=1),
+                "rest_dropped": dict(vpl_rest="dropped"), "stride_1": dict(vpl_stride=1),
                 "stride_6": dict(vpl_stride=6), "rest_radius_0": dict(vpl_rest_radius=0),
                 "clamp_0.02": dict(vpl_clamp=0.02), "clamp_0.2": dict(vpl_clamp=0.2),
                 "no_glossy_vpls": dict(vpl_glossy_roughness=2.0), "glossy_widen_0": dict(vpl_glossy_widen=0.0),
@@ -202,14 +207,16 @@ def plot(results: list[dict]) -> str:
         xs = lambda k: x0 + pad + (width - 2 * pad) * np.log(k / counts[0]) / np.log(max(counts[-1] / counts[0], 2))  # noqa: E731
         parts = [f'<text x="{x0 + width / 2}" y="16" text-anchor="middle" font-size="13">{res["scene"]}</text>',
                  f'<rect x="{x0 + pad}" y="{pad}" width="{width - 2 * pad}" height="{height - 2 * pad}" fill="none" stroke="#999"/>']
-        for threshold, colour in colours.items():
+        for (threshold, colour), k in ((tc, k) for tc in colours.items() for k in INTERLEAVES):
+            mine = [r for r in res["runs"] if r.get("interleave", 1) == k]
             if threshold is None:
-                pts = sorted({(r["vpl_count"], r["rel_mse_brute_force_vs_cycles"]) for r in res["runs"]})
+                pts = sorted({(r["vpl_count"], r["rel_mse_brute_force_vs_cycles"]) for r in mine})
             else:
-                pts = sorted((r["vpl_count"], r["rel_mse_vs_cycles"]) for r in res["runs"] if r["threshold"] == threshold)
+                pts = sorted((r["vpl_count"], r["rel_mse_vs_cycles"]) for r in mine if r["threshold"] == threshold)
             if pts:
-                path = " ".join(f"{xs(k):.1f},{ys(e):.1f}" for k, e in pts)
-                parts.append(f'<polyline points="{path}" fill="none" stroke="{colour}" stroke-width="2"/>')
+                path = " ".join(f"{xs(c):.1f},{ys(e):.1f}" for c, e in pts)
+                dash = ' stroke-dasharray="5,3"' if k > 1 else ""
+                parts.append(f'<polyline points="{path}" fill="none" stroke="{colour}" stroke-width="2"{dash}/>')
         for k in counts:
             parts.append(f'<text x="{xs(k):.1f}" y="{height - pad + 14}" text-anchor="middle" font-size="10">{k}</text>')
         for e in (lo, hi):
@@ -218,7 +225,7 @@ def plot(results: list[dict]) -> str:
                      'VPLs; Diffuse Indirect relMSE vs Cycles (log)</text>')
         panels.append("\n".join(parts))
     legend = " · ".join(f'<tspan fill="{c}">{"brute force" if t is None else f"threshold {t}"}</tspan>'
-                        for t, c in colours.items())
+                        for t, c in colours.items()) + " · solid: every point sees all; dashed: interleaved 4 × 4"
     total = len(results) * (width + 20)
     return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{total}" height="{height + 24}" font-family="sans-serif">\n'
             + "\n".join(panels) + f'\n<text x="10" y="{height + 18}" font-size="11">{legend}</text>\n</svg>\n')
@@ -230,20 +237,23 @@ def markdown(results: list[dict]) -> str:
              "4096 samples, full global illumination, 128×96; seconds on Mesa llvmpipe and 2 CPU cores.", ""]
     for res in results:
         lines += [f"## {res['scene']} ({res['pixels']} pixels)", "",
-                  "| VPLs | threshold | shadow rays | brute force | fewer | relMSE vs brute | vs Cycles | brute vs Cycles "
-                  "| GPU s | CPU s | overlap s | VPL pass s | frame s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| VPLs | interleave | threshold | shadow rays | brute force | fewer | relMSE vs brute | vs Cycles "
+                  "| brute vs Cycles | FLIP | GPU s | CPU s | overlap s | VPL pass s | frame s |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in res["runs"]:
-            lines.append(f"| {r['vpls']} | {r['threshold']}{' (default)' if r['default'] else ''} | {r['shadow_rays']} | "
+            k = r.get("interleave", 1)
+            lines.append(f"| {r['vpls']} | {f'{k}×{k}' if k > 1 else '1'} | "
+                         f"{r['threshold']}{' (default)' if r['default'] else ''} | {r['shadow_rays']} | "
                          f"{r['shadow_rays_brute_force']} | {r['shadow_rays_brute_force'] / max(r['shadow_rays'], 1):.1f}× | "
                          f"{r['rel_mse_vs_brute_force']:.5f} | {r['rel_mse_vs_cycles']:.4f} | "
-                         f"{r['rel_mse_brute_force_vs_cycles']:.4f} | {r['seconds_gpu']:.2f} | {r['seconds_cpu']:.2f} | "
+                         f"{r['rel_mse_brute_force_vs_cycles']:.4f} | {r['flip_vs_cycles']:.3f} | "
+                         f"{r['seconds_gpu']:.2f} | {r['seconds_cpu']:.2f} | "
                          f"{r['seconds_overlap']:.2f} | {r['seconds_total']:.2f} | {r['seconds_frame']:.1f} |")
         u, sm = res["unshadowed"], res["shadow_mapped"]
-        lines += ["", f"Shadow-mapped (256 VPLs, a {sm['resolution']}² cube shadow map each): relMSE vs Cycles "
+        lines += ["", f"Shadow-mapped (the default's VPLs, a {sm['resolution']}² cube shadow map each): relMSE vs Cycles "
                   f"{sm['rel_mse_vs_cycles']:.4f}, FLIP {sm['flip_vs_cycles']:.4f}, frame {sm['seconds_frame']:.1f} s "
                   f"(its VPL pass {sm['seconds_total']:.2f} s).",
-                  "", f"Unshadowed (256 VPLs): relMSE vs Cycles {u['rel_mse_vs_cycles']:.4f}, frame {u['seconds_frame']:.1f} s. "
+                  "", f"Unshadowed (the default's VPLs): relMSE vs Cycles {u['rel_mse_vs_cycles']:.4f}, frame {u['seconds_frame']:.1f} s. "
                   f"The clamp removes {100 * next(r for r in res['runs'] if r['default'])['clamped_share']:.1f} % of the "
                   "default's potential.", "", "| variant of the default | relMSE vs Cycles | FLIP | frame s |", "|---|---|---|---|"]
         for key, v in res["variants"].items():

@@ -125,6 +125,9 @@ def _indirect(indirect: dict) -> str:
     stride = indirect.get("stride", 1)
     how = (f"{indirect['visibility']} at {indirect['threshold']:g}" if indirect["visibility"] == "triage"
            else indirect["visibility"])
+    k = indirect.get("interleave", 1)
+    if k > 1:
+        how += f", interleaved {k}×{k}"
     return (f"{indirect.get('made', 0)} VPLs ({how}, 1 per {stride}×{stride} samples, "
             f"{camera.get('shadow_rays', 0) + indirect.get('captures', {}).get('shadow_rays', 0)} shadow rays)")
 

@@ -227,7 +227,7 @@ def indirect_plan(scene: Scene, quality: Quality) -> dict:
     return {"enabled": True, "vpls": q.vpl_count, "bounces": bounces, "seed": q.vpl_seed,
             "sources": [s.name for s in sources], "visibility": q.vpl_visibility,
             "threshold": q.vpl_threshold, "rest": q.vpl_rest, "rest_rate": q.vpl_rest_rate,
-            "stride": q.vpl_stride or q.supersampling, "clamp": q.vpl_clamp,
+            "stride": q.vpl_stride or q.supersampling, "interleave": q.vpl_interleave, "clamp": q.vpl_clamp,
             "capture_visibility": q.vpl_capture_visibility}
 
 
@@ -334,10 +334,11 @@ def filter_reach(ss: int, filter_width: float) -> int:
 def vpl_margin(quality: Quality) -> int:
     """Samples beyond the filter's reach a tile's border needs so that its VPL light is the
     whole image's: the points a pixel's light is upsampled from, and those their rest's
-    visibility is shared over (Quality.vpl_rest_radius), one more for a block the border cuts."""
+    visibility is shared over (Quality.vpl_rest_radius), and the interleaving filter's
+    (vpl_interleave − 1), one more for a block the border cuts."""
     if not quality.indirect_light:
         return 0
-    return (quality.vpl_rest_radius + 2) * max(quality.vpl_stride or quality.supersampling, 1)
+    return (quality.vpl_rest_radius + quality.vpl_interleave + 1) * max(quality.vpl_stride or quality.supersampling, 1)
 
 
 def plan_tiles(region: tuple, width: int, height: int, ss: int, filter_width: float,

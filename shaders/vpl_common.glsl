@@ -94,3 +94,14 @@ uint pixel_hash(uint index)
   uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
   return (word >> 22u) ^ word;
 }
+
+/* The first table row of the VPLs the point `pixel` of this view sees. Interleaved sampling
+ * (core/vpl.py interleaved, point_subset): interleave = (k, rows a subset, this view's first
+ * point in the image's grid of points); the point (x, y) of that grid sees subset
+ * (x mod k) + k (y mod k), rows [subset · rows, (subset + 1) · rows). k = 1: row 0. */
+int vpl_first_row(ivec2 pixel, ivec4 interleave)
+{
+  int k = interleave.x;
+  ivec2 global = pixel + interleave.zw;
+  return (global.x % k + k * (global.y % k)) * interleave.y;
+}

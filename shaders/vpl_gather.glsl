@@ -1,4 +1,5 @@
-/* The VPLs [first, first + count)'s light with the visibility the CPU traced, added over batches
+/* The VPLs [first, first + count)'s light (the point's, from its first row, vpl_first_row) with
+ * the visibility the CPU traced, added over batches
  * (twin: core/vpl.py triaged_sum). vpl_bits = (significant, sampled rest, visible) bits.
  * out_traced_diffuse = (Σ traced diffuse × V, Σ sampled-rest potential × V),
  * out_traced_glossy = (Σ traced glossy × V, Σ sampled-rest potential),
@@ -15,10 +16,11 @@ void main()
   vec4 bits = texelFetch(vpl_bits, pixel, 0);
   uint significant = uint(bits.x + 0.5), sampled = uint(bits.y + 0.5), visible = uint(bits.z + 0.5);
   vec4 td = vec4(0.0), tg = vec4(0.0), rd = vec4(0.0), rg = vec4(0.0);
+  int row = vpl_first_row(pixel, pass_params.interleave) + pass_params.first;
   for (int j = 0; j < pass_params.count; j++) {
     vec3 d, gl;
     float potential, unclamped;
-    vpl_contribution(pass_params.first + j, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);
+    vpl_contribution(row + j, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);
     uint bit = 1u << uint(j);
     float v = (visible & bit) != 0u ? 1.0 : 0.0;
     if ((significant & bit) != 0u) {

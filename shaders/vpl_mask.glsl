@@ -1,4 +1,5 @@
-/* The pairs that get a shadow ray, for VPLs [first, first + count) (count <= VPL_BATCH, 24, so a
+/* The pairs that get a shadow ray, for VPLs [first, first + count) of the point's (from its first
+ * row, vpl_first_row) (count <= VPL_BATCH, 24, so a
  * float holds a bit per VPL exactly): out_mask = (significant bits, sampled-rest bits, positive pairs, 0)
  * (twin: core/vpl.py triage). Significant: potential > threshold × the sample's total (any
  * positive potential with pass_params.brute_force); sampled rest: positive, not significant,
@@ -20,11 +21,12 @@ void main()
       pixel_hash(uint(global.y) * 65536u + uint(global.x)) % uint(pass_params.period) : 0u;
   uint significant = 0u, sampled = 0u;
   int positive = 0;
+  int row = vpl_first_row(pixel, pass_params.interleave);
   for (int j = 0; j < pass_params.count; j++) {
     int k = pass_params.first + j;
     vec3 d, gl;
     float potential, unclamped;
-    vpl_contribution(k, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);
+    vpl_contribution(row + k, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);
     if (potential <= 0.0) {
       continue;
     }

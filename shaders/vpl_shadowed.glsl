@@ -1,4 +1,5 @@
-/* The 'shadow_maps' comparison: VPLs [first, first + count) as point lights with low-resolution
+/* The 'shadow_maps' comparison: the table's rows [first, first + count) as point lights (those
+ * of them the point sees: interleave.y rows from its first, vpl_first_row) with low-resolution
  * cube shadow maps (shadow_maps: six layers a VPL, as gpu/shadows.py renders them for lamps),
  * as GPU instant radiosity is usually done; each pair's light × its shadow-map test, added over
  * batches: out_diffuse = (Σ diffuse light × v, _), out_glossy = (Σ glossy radiance × v, _). */
@@ -13,8 +14,12 @@ void main()
   int size = pass_params.resolution;
   float texel = 2.0 / float(size);
   vec3 diffuse = vec3(0.0), glossy = vec3(0.0);
+  int row = vpl_first_row(pixel, pass_params.interleave);
   for (int j = 0; j < pass_params.count; j++) {
     int k = pass_params.first + j;
+    if (k < row || k >= row + pass_params.interleave.y) {
+      continue;
+    }
     vec3 d, gl;
     float potential, unclamped;
     vpl_contribution(k, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);

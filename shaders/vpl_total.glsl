@@ -1,4 +1,5 @@
-/* Every sample's unoccluded VPL light over VPLs [pass_params.first, pass_params.last), added
+/* Every sample's unoccluded VPL light over its VPLs [pass_params.first, pass_params.last) (from
+ * its first row, vpl_first_row), added
  * over batches (twin: core/vpl.py diffuse_pairs, glossy_pairs, potentials):
  * out_diffuse = (Σ diffuse light, Σ potential), out_glossy = (Σ glossy radiance, Σ potential the
  * clamp removed). The totals are what the triage compares each pair with, and the light of the
@@ -12,10 +13,11 @@ void main()
   }
   VPLShading s = vpl_shading(g, pass_params.min_roughness);
   vec4 diffuse = vec4(0.0), glossy = vec4(0.0);
+  int row = vpl_first_row(pixel, pass_params.interleave);
   for (int k = pass_params.first; k < pass_params.last; k++) {
     vec3 d, gl;
     float potential, unclamped;
-    vpl_contribution(k, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);
+    vpl_contribution(row + k, g, s, pass_params.clamp_distance, d, gl, potential, unclamped);
     diffuse += vec4(d, potential);
     glossy += vec4(gl, unclamped - potential);
   }

@@ -109,6 +109,58 @@ def closed_box(albedo=0.5, size=2.0, power=100.0):
                  [ObjectInfo("Box", 0, t, -np.full(3, h), np.full(3, h))], [light], World(), None)
 
 
+def test_interleaving_deals_whole_paths_into_subsets_that_each_carry_all_the_light():
+    """core/vpl.py interleaved: 37 paths (some with several VPLs, some with none) into 2 × 2
+    subsets: each VPL once, in the block of its path mod 4, scaled by 37 / the subset's paths;
+    the blocks' padding has no light; the subsets' light weighted by their share of the paths
+    adds up to the VPLs' own, exactly. k is lowered to √paths (6 for 37 paths)."""
+    n, paths = 50, 37
+    path = np.sort(RNG.choice(np.arange(paths), n))
+    vpls = vplmath.VPLs(RNG.normal(size=(n, 3)), np.tile([0.0, 0.0, 1.0], (n, 1)), RNG.uniform(0, 1, (n, 3)),
+                        paths=paths, glossy=np.column_stack([RNG.uniform(0, 1, (n, 3)), np.full(n, 0.4)]),
+                        path=path)
+    table, size, k = vplmath.interleaved(vpls, 2)
+    assert k == 2 and table.count == 4 * size and size == np.bincount(path % 4).max()
+    paths_in = np.array([len(range(s, paths, 4)) for s in range(4)])
+    real = table.path >= 0
+    assert sorted(table.path[real]) == sorted(path)
+    for s in range(4):
+        block = slice(s * size, (s + 1) * size)
+        mine = path % 4 == s
+        assert np.all(table.path[block][real[block]] % 4 == s) and real[block].sum() == mine.sum()
+        assert np.allclose(np.sort(table.intensity[block][real[block]], axis=0),
+                           np.sort(vpls.intensity[mine] * paths / paths_in[s], axis=0))
+    assert np.all(table.intensity[~real] == 0) and np.all(table.glossy[~real] == 0)
+    share = np.repeat(paths_in / paths, size)[:, None]
+    assert np.allclose((table.intensity * share).sum(0), vpls.intensity.sum(0), rtol=1e-12)
+    assert np.allclose((table.glossy[:, :3] * share).sum(0), vpls.glossy[:, :3].sum(0), rtol=1e-12)
+    assert vplmath.interleaved(vpls, 7)[2] == 6 and vplmath.interleaved(vpls, 1)[0] is vpls
+
+
+def test_the_interleaving_filter_gives_every_point_the_mean_of_all_subsets():
+    """core/vpl.py deinterleave on a plane whose points see subset s = (x mod k) + k (y mod k)
+    with light c_s: every point at least k − 1 from the border gets the mean of the c_s exactly
+    (the tent weighs each subset k²), a constant stays constant up to the border, and a point
+    across a crease (normals 90° apart) takes nothing from the other side."""
+    h, w = 12, 14
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    position = np.stack([x * 0.01, y * 0.01, np.zeros_like(x), np.full_like(x, 3.0)], axis=-1)
+    normal = np.zeros((h, w, 4))
+    normal[..., 2] = normal[..., 3] = 1.0
+    for k in (2, 3, 4):
+        c = RNG.uniform(0, 1, (k * k, 3))
+        light = c[vplmath.point_subset(x.astype(int), y.astype(int), k)]
+        out, flat = vplmath.deinterleave((light, np.full((h, w, 3), 0.7)), position, normal, k)
+        inner = (slice(k - 1, h - k + 1), slice(k - 1, w - k + 1))
+        assert np.allclose(out[inner], c.mean(axis=0), rtol=1e-12)
+        assert np.allclose(flat, 0.7, rtol=1e-12)
+    crease = normal.copy()
+    crease[:, 7:, :3] = (1.0, 0.0, 0.0)
+    light = np.where((x >= 7)[..., None], 5.0, 1.0) * np.ones(3)
+    out, = vplmath.deinterleave((light,), position, crease, 3)
+    assert np.allclose(out[:, :7], 1.0) and np.allclose(out[:, 7:], 5.0)
+
+
 def test_light_paths_keep_the_energy_of_a_closed_box():
     """Every path from a point light inside a closed grey box (albedo ρ) hits a wall: the first
     bounce's VPLs hold ρΦ exactly (Σ π I), and k bounces with Russian roulette ρ^k Φ in
@@ -202,7 +254,7 @@ def test_gpu_potentials_match_their_numpy_twin(cornell):
     core/vpl.py sample_pairs on the same G-buffer samples and VPLs (glossy VPLs on the copper
     included; no captures, so the rough copper's own lobe takes the VPLs' light too): 99 % of
     samples within 0.5 %."""
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=96)
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=96, vpl_interleave=1)
     s, stats, totals, vpls, captured, d_clamp = render_view(cornell, q)
     assert vpls.count >= 96 and (vpls.glossy[:, 3] > 0).any()
     x, n, v, material, obj, uv = samples_of(s)
@@ -220,8 +272,89 @@ def test_gpu_potentials_match_their_numpy_twin(cornell):
     assert g.sum() > 0 and d.sum() > 0
 
 
-def test_threshold_zero_equals_brute_force_exactly(cornell):
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64)
+def test_interleaved_points_see_their_subset_and_the_filter_matches_its_twin(cornell):
+    """With 2 × 2 interleaving, the view's first point at (1, 0) of the image's grid:
+    vpl_total.glsl's sums at each point are core/vpl.py sample_pairs's over its subset's rows of
+    the table (99 % of points within 0.5 %), and vpl_deinterleave.glsl is core/vpl.py
+    deinterleave on random light within 1e-5."""
+    from gi_addon.core.planner import plan_captures
+    from gi_addon.gpu.passes import vpl as vplpass
+    from gi_addon.gpu.renderer import FrameRenderer
+    from gi_addon.gpu.resources import read_texture, texture
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=96, vpl_interleave=2)
+    rng = np.random.default_rng(3)
+
+    def run():
+        renderer = FrameRenderer(cornell, q)
+        try:
+            plan = pipeline.plan_frame(cornell, q, plan_captures(cornell, q))
+            pipeline.prepare_frame(renderer, cornell, q, plan, [])
+            vp = renderer.vpls
+            points = renderer.rasterize([pipeline.camera_view(cornell, 1)])
+            w, h = points.width, points.height
+            totals = vplpass.unoccluded(renderer, vp, points, blocks=(1, 0))
+            light = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(2)]
+            out = vplpass.deinterleave(renderer, points, [texture(a) for a in light], 3)
+            return ({n: points.read(n) for n in points.textures}, read_texture(totals[0], w, h),
+                    light, [read_texture(t, w, h) for t in out], vp.vpls, vp.count, vp.interleave,
+                    vp.first_rows(w, h, (1, 0)), vp.clamp_distance)
+        finally:
+            renderer.close()
+
+    g, total, light, out, table, size, k, first_row, d_clamp = run_in_gpu_context(run)
+    assert k == 2 and table.count == 4 * size
+    h, w = total.shape[:2]
+    x, n, v, material, obj, uv = samples_of(g)
+    covered = material >= 0
+    d, _, p, _ = vplmath.sample_pairs(table, cornell, x[covered], n[covered], v[covered], material[covered],
+                                      uv[covered], d_clamp, q.mirror_roughness, frozenset(), obj[covered])
+    yy, xx = np.divmod(np.arange(h * w), w)
+    assert np.array_equal(first_row, vplmath.point_subset(xx + 1, yy, 2) * size)
+    mine = (np.arange(table.count)[None, :] >= first_row[covered, None]) & \
+           (np.arange(table.count)[None, :] < first_row[covered, None] + size)
+    assert len(np.unique(first_row[covered])) == 4
+    want_d = (d * mine[..., None]).sum(axis=1)
+    want_p = (p * mine).sum(axis=1)
+    got_d, got_p = total[..., :3].reshape(-1, 3)[covered], total[..., 3].reshape(-1)[covered]
+    rel = np.abs(got_d - want_d).max(-1) / np.maximum(want_d.max(-1), 1e-3 * want_d.max() + 1e-30)
+    assert np.quantile(rel, 0.99) < 0.005, np.quantile(rel, 0.99)
+    rel = np.abs(got_p - want_p) / np.maximum(want_p, 1e-3 * want_p.max())
+    assert np.quantile(rel, 0.99) < 0.005
+    twin = vplmath.deinterleave([a[..., :3] for a in light], g["g_position"], g["g_normal"], 3)
+    for ours, want in zip(out, twin):
+        assert np.allclose(ours[..., :3], want, rtol=1e-5, atol=1e-6)
+
+
+def test_interleaving_buys_four_times_the_vpls_for_fewer_shadow_rays():
+    """The diffuse room at full GI (128 × 96) against Cycles at 4096 samples
+    (tests/references/gi_diffuse_room.exr): 1024 VPLs interleaved 4 × 4 (each point sees 1/16)
+    trace fewer shadow rays than 256 VPLs seen by every point, and have less than half their
+    relMSE in Diffuse Indirect. Measured (2026-12-14): 173 982 against 210 183 rays, relMSE
+    0.0053 against 0.0163."""
+    from helpers import ROOT
+    from mirror_measure import export_sample
+    from gi_addon.io_exr import read_multilayer_exr
+    ref = read_multilayer_exr(f"{ROOT}/tests/references/gi_diffuse_room.exr")
+    scene = export_sample("diffuse_room", 128, 96)
+    settings = pipeline.RenderSettings(128, 96)
+    out = {}
+    for key, knobs in (("plain", dict(vpl_count=256, vpl_interleave=1)),
+                       ("interleaved", dict(vpl_count=1024, vpl_interleave=4))):
+        frame = run_in_gpu_context(pipeline.render_frame, scene, preset("default").with_(**knobs), settings)
+        out[key] = ({k: np.flipud(v)[..., :3] for k, v in frame.passes.items()},
+                    frame.plan["indirect"]["camera"]["shadow_rays"])
+    passes = out["plain"][0]
+    mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)
+    assert mask.sum() > 5000
+    error = {k: rel_mse(v[0]["Diffuse Indirect"], ref["Diffuse Indirect"][..., :3], mask) for k, v in out.items()}
+    assert out["interleaved"][1] < out["plain"][1], out
+    assert error["interleaved"] < 0.5 * error["plain"], error
+
+
+@pytest.mark.parametrize("interleave", [1, 2])
+def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64 * interleave ** 2,
+                                vpl_interleave=interleave)
     brute, b_stats, *_ = render_view(cornell, q.with_(vpl_visibility="brute_force"))
     zero, z_stats, *_ = render_view(cornell, q.with_(vpl_threshold=0.0))
     assert b_stats.shadow_rays == b_stats.pairs > 50_000
@@ -231,12 +364,19 @@ def test_threshold_zero_equals_brute_force_exactly(cornell):
     assert brute["diffuse_indirect"][..., :3].mean() > 0.01
 
 
-def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(cornell):
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=256)
+@pytest.mark.parametrize("knobs, fewer", [
+    # Each point sees all 256 VPLs: the triage's own saving.
+    (dict(vpl_count=256, vpl_interleave=1), 10),
+    # The default, 1024 interleaved 4 × 4: each point sees about 110, so fewer of them are below
+    # the threshold (measured 5.8×; 17 591 rays where 256 VPLs seen by all take 16 055).
+    ({}, 5),
+])
+def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(cornell, knobs, fewer):
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, **knobs)
     brute, b_stats, *_ = render_view(cornell, q.with_(vpl_visibility="brute_force"))
     triage, t_stats, *_ = render_view(cornell, q)
     assert t_stats.pairs == b_stats.pairs
-    assert t_stats.shadow_rays * 10 < b_stats.shadow_rays
+    assert t_stats.shadow_rays * fewer < b_stats.shadow_rays, (t_stats.shadow_rays, b_stats.shadow_rays)
     covered = brute["g_normal"][..., 3] > 0.5
     assert rel_mse(triage["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered) < 0.01
 
@@ -421,7 +561,7 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
     from gi_addon.gpu.passes import vpl as vplpass
     from gi_addon.gpu.renderer import FrameRenderer
     from gi_addon.gpu.resources import read_texture, texture
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48)
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1)
     rng = np.random.default_rng(2)
 
     def run():

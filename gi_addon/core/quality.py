@@ -65,7 +65,7 @@ class Quality:
     monte_carlo_samples: int = 256  # GGX samples a pixel and lobe of the 'monte_carlo' reference
     # Indirect light (method IV): virtual point lights left by light paths (cpu/vpl.py).
     indirect_light: bool = True
-    vpl_count: int = 256            # VPLs at least (whole light paths)
+    vpl_count: int = 1024           # VPLs at least (whole light paths)
     vpl_bounces: int = 0            # surfaces a light path meets at most (1: one bounce; 0: as
                                     # the scene's Light Paths allow, Scene.diffuse_bounces)
     vpl_seed: int = 0
@@ -79,6 +79,8 @@ class Quality:
     vpl_rest_radius: int = 2        # points around a point whose sampled rest it shares
     vpl_stride: int = 0             # points the VPL light is computed at: one per stride² samples
                                     # (0: one a pixel, the supersampling)
+    vpl_interleave: int = 4         # k: each point of a k × k block sees 1/k² of the VPLs, then a
+                                    # filter over the block gives each all (core/vpl.py interleaved)
     vpl_capture_visibility: str = 'triage'  # what captures' texels see of the VPLs
     vpl_shadow_resolution: int = 32  # a VPL's cube shadow map face ('shadow_maps' comparison)
     vpl_capture_count: int = 256    # VPLs captures shade with at most (whole paths, every m-th)
@@ -107,7 +109,7 @@ class Quality:
         for name in ('supersampling', 'shadow_resolution', 'light_samples', 'sun_samples',
                      'world_samples', 'cube_resolution', 'clusters', 'glossy_cube_resolution',
                      'monte_carlo_samples', 'vpl_count', 'vpl_capture_count',
-                     'vpl_shadow_resolution',
+                     'vpl_shadow_resolution', 'vpl_interleave',
                      'vpl_capture_stride'):
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")
@@ -132,14 +134,14 @@ PRESETS = {
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
                        capture_world_samples=8, capture_shadow_resolution=128,
-                       clusters=24, glossy_cube_resolution=32, vpl_count=64),
+                       clusters=24, glossy_cube_resolution=32, vpl_count=256),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
                     reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
                     capture_world_samples=64, capture_shadow_resolution=512,
-                    clusters=384, glossy_cube_resolution=128, vpl_count=1024),
+                    clusters=384, glossy_cube_resolution=128, vpl_count=4096),
 }
 
 

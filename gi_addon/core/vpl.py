@@ -325,3 +325,86 @@ def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(weight > 0, seen / weight, np.where(rg[..., 3] > 0, rd[..., 3] / rg[..., 3], 1.0))
     return diffuse + rd[..., :3] * ratio[..., None], glossy + rg[..., :3] * ratio[..., None]
+
+
+# Interleaved sampling (Keller and Heidrich 2001; Segovia et al. 2006): neighbouring points
+# see different VPLs, and a filter over the neighbourhood gives each point all of them.
+
+def interleave_factor(k: int, paths: int) -> int:
+    """The k actually used: at most √paths, so that each of the k² subsets has a path."""
+    return max(1, min(int(k), int(np.sqrt(max(paths, 1)))))
+
+
+def interleaved(vpls: VPLs, k: int) -> tuple[VPLs, int, int]:
+    """The VPL table for k × k interleaving, the rows each point sees (`size`) and the k used
+    (interleave_factor).
+
+    The light paths are dealt into k² subsets, path i to subset i mod k². Subset s holds
+    P_s = |{i < P : i ≡ s}| of the P paths; its light is scaled by P / P_s, so that each subset
+    alone is an estimate of all the light. The table is k² blocks of `size` rows: subset s at
+    rows [s·size, s·size + its VPLs), the remainder of each block rows of no light (they have no
+    potential, so they are neither traced nor counted). The point at (x, y) of the image's grid
+    of points sees one subset (`point_subset`); `deinterleave` then averages each point's
+    neighbourhood, which holds every subset equally weighted. k = 1 gives `vpls` unchanged."""
+    k = interleave_factor(k, vpls.paths)
+    if k == 1 or vpls.count == 0:
+        return vpls, vpls.count, 1
+    parts = k * k
+    subset = vpls.path % parts
+    counts = np.bincount(subset, minlength=parts)
+    size = int(counts.max())
+    order = np.argsort(subset, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank = np.arange(vpls.count) - np.repeat(starts, counts)
+    row = np.empty(vpls.count, np.int64)
+    row[order] = subset[order] * size + rank
+    paths_in = np.array([len(range(s, vpls.paths, parts)) for s in range(parts)], np.float64)
+    scale = (vpls.paths / paths_in)[subset]
+
+    rows = parts * size
+
+    def table(values, fill):
+        out = np.empty((rows,) + values.shape[1:], values.dtype)
+        out[:] = fill
+        out[row] = values
+        return out
+
+    glossy = vpls.glossy.copy()
+    glossy[:, :3] *= scale[:, None]
+    out = VPLs(table(vpls.position, vpls.position[0]), table(vpls.normal, vpls.normal[0]),
+               table(vpls.intensity * scale[:, None], 0.0), table(vpls.bounce, 0), vpls.paths,
+               vpls.emitted, dict(vpls.sources), table(glossy, 0.0), table(vpls.towards, vpls.normal[0]),
+               table(vpls.path, -1))
+    return out, size, k
+
+
+def point_subset(x, y, k: int) -> np.ndarray:
+    """The subset the point at (x, y) of the image's grid of points sees (vpl_common.glsl
+    vpl_first_row): (x mod k) + k (y mod k)."""
+    return np.asarray(x) % k + k * (np.asarray(y) % k)
+
+
+def deinterleave(light, position, normal, k: int):
+    """Each point's light (a tuple of (h, w, 3)) averaged over the points within k − 1 of it, as
+    vpl_deinterleave.glsl: tent weights (k − |i|)(k − |j|), under which every one of the k²
+    subsets weighs k², × points_alike (its own point weighs k²: never empty). Points not
+    covered (normal's w) stay as they are."""
+    x = np.asarray(position, np.float64)
+    nrm = np.asarray(normal, np.float64)
+    h, w = nrm.shape[:2]
+    light = [np.asarray(l, np.float64) for l in light]
+    sums = [np.zeros_like(l) for l in light]
+    weight = np.zeros((h, w))
+    for j in range(1 - k, k):
+        for i in range(1 - k, k):
+            ys, xs = slice(max(0, -j), min(h, h - j)), slice(max(0, -i), min(w, w - i))
+            yq, xq = slice(max(0, j), min(h, h + j)), slice(max(0, i), min(w, w + i))
+            covered = nrm[yq, xq, 3] > 0.5
+            a = (k - abs(i)) * (k - abs(j)) * covered * points_alike(
+                x[ys, xs], nrm[ys, xs, :3], x[yq, xq, :3], nrm[yq, xq, :3])
+            weight[ys, xs] += a
+            for s, l in zip(sums, light):
+                s[ys, xs] += a[..., None] * l[yq, xq]
+    covered = (nrm[..., 3] > 0.5) & (weight > 0)
+    return tuple(np.where(covered[..., None], s / np.where(covered, weight, 1.0)[..., None], l)
+                 for s, l in zip(sums, light))

@@ -142,10 +142,13 @@ class FrameRenderer:
     def set_vpls(self, vpls, tracer, clamp_distance: float):
         """The frame's virtual point lights (core/vpl.py VPLs, None: no indirect light) and the
         ray tracer their shadow rays go to (kept until close())."""
-        self.vpls = vpl.GPUVPLs(vpls, tracer, clamp_distance) if vpls is not None and vpls.count else None
+        q = self.quality
+        self.vpls = (vpl.GPUVPLs(vpls, tracer, clamp_distance, q.vpl_interleave)
+                     if vpls is not None and vpls.count else None)
         self.capture_vpls = self.vpls
-        if self.vpls is not None and vpls.count > self.quality.vpl_capture_count:
-            self.capture_vpls = vpl.GPUVPLs(vpls.of_paths(self.quality.vpl_capture_count), tracer, clamp_distance)
+        if self.vpls is not None and (vpls.count > q.vpl_capture_count or self.vpls.interleave > 1):
+            # Captures shade every texel with all of theirs (no interleaving).
+            self.capture_vpls = vpl.GPUVPLs(vpls.of_paths(q.vpl_capture_count), tracer, clamp_distance)
         self._tracer = tracer
 
     def close(self):

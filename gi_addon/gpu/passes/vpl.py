@@ -45,12 +45,14 @@ TOTAL_BATCH = 256
 RESOLVE_MODES = {"estimated": 0, "dropped": 1, "unshadowed": 2}
 
 LIBRARIES = MATERIAL_LIBRARIES + ("objects.glsl", "vpl_common.glsl")
-_SHADING = (("first", "int"), ("count", "int"), ("clamp_distance", "float"), ("min_roughness", "float"))
+_SHADING = (("first", "int"), ("count", "int"), ("clamp_distance", "float"), ("min_roughness", "float"),
+            ("interleave", "ivec4"))
 VPL_POINTS = PassProgram("vpl_points.glsl", (), ("out_position", "out_normal", "out_geometric", "out_uv"),
                          ParamBlock("VPLPointParams", (("stride", "int"), ("size", "ivec4"), ("origin", "ivec4"))))
 VPL_TOTAL = PassProgram("vpl_total.glsl", LIBRARIES, ("out_diffuse", "out_glossy"),
                         ParamBlock("VPLTotalParams", (("first", "int"), ("last", "int"),
-                                                      ("clamp_distance", "float"), ("min_roughness", "float"))))
+                                                      ("clamp_distance", "float"), ("min_roughness", "float"),
+                                                      ("interleave", "ivec4"))))
 VPL_MASK = PassProgram("vpl_mask.glsl", LIBRARIES, ("out_mask",),
                        ParamBlock("VPLMaskParams", _SHADING + (("threshold", "float"), ("period", "int"),
                                                                ("origin", "ivec4"), ("brute_force", "int"))))
@@ -64,17 +66,21 @@ VPL_SHADOWED = PassProgram("vpl_shadowed.glsl", LIBRARIES + ("shadow_compare.gls
 SHADOW_MAP_BATCH = 128
 VPL_COMBINE = PassProgram("vpl_combine.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
                           ParamBlock("VPLCombineParams", (("mode", "int"), ("radius", "int"), ("size", "ivec4"))))
+VPL_DEINTERLEAVE = PassProgram("vpl_deinterleave.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
+                               ParamBlock("VPLDeinterleaveParams", (("interleave", "int"), ("size", "ivec4"))))
 VPL_RESOLVE = PassProgram("vpl_resolve.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
                           ParamBlock("VPLResolveParams", (("stride", "int"), ("points", "ivec4"), ("origin", "ivec4"))))
 
 
 class GPUVPLs:
     """A frame's VPLs on the GPU (tables one texel a VPL), the ray tracer their shadow rays go
-    to, and the clamp distance."""
+    to, and the clamp distance. With `interleave` k > 1 the table is core/vpl.py interleaved's:
+    k² subsets of `count` rows, one a point of each k × k block (`rows` in all)."""
 
-    def __init__(self, vpls: vplmath.VPLs, tracer, clamp_distance: float):
+    def __init__(self, vpls: vplmath.VPLs, tracer, clamp_distance: float, interleave: int = 1):
+        vpls, self.count, self.interleave = vplmath.interleaved(vpls, interleave)
+        self.rows = vpls.count
         self.vpls = vpls
-        self.count = vpls.count
         self.tracer = tracer
         self.clamp_distance = float(clamp_distance)
         def rows(a):
@@ -85,6 +91,16 @@ class GPUVPLs:
         self.textures = {"vpl_position": rows(vpls.position), "vpl_normal": rows(vpls.normal),
                          "vpl_intensity": rows(vpls.intensity), "vpl_glossy": rows(vpls.glossy),
                          "vpl_towards": rows(vpls.towards)}
+
+    def first_rows(self, w: int, h: int, blocks=(0, 0)) -> np.ndarray:
+        """(h·w,) the first table row each of a view's w × h points sees; blocks: the view's first
+        point in the image's grid of points."""
+        y, x = np.mgrid[0:h, 0:w]
+        return (vplmath.point_subset(x + blocks[0], y + blocks[1], self.interleave) * self.count).reshape(-1)
+
+    def interleaving(self, blocks=(0, 0)) -> tuple:
+        """The shaders' `interleave` parameter (vpl_common.glsl vpl_first_row)."""
+        return (self.interleave, self.count, int(blocks[0]), int(blocks[1]))
 
 
 @dataclass
@@ -158,16 +174,18 @@ def points_of(renderer, gbuffer: GBuffer, stride: int, origin=(0, 0)) -> GBuffer
     return GBuffer(dict(zip(GBUFFER_TARGETS, textures)), w, h)
 
 
-def _inputs(renderer, vp: GPUVPLs, points: GBuffer):
-    """The textures and the shading parameters the VPL passes read over `points`."""
+def _inputs(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)):
+    """The textures and the shading parameters the VPL passes read over `points` (blocks: their
+    first in the image's grid of points)."""
     return ({**renderer.resources.textures(), **points.textures, **vp.textures},
-            {"clamp_distance": vp.clamp_distance, "min_roughness": renderer.quality.mirror_roughness})
+            {"clamp_distance": vp.clamp_distance, "min_roughness": renderer.quality.mirror_roughness,
+             "interleave": vp.interleaving(blocks)})
 
 
-def unoccluded(renderer, vp: GPUVPLs, points: GBuffer) -> list:
+def unoccluded(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)) -> list:
     """Step 1: the totals (vpl_total.glsl's two outputs) over `points`, as two textures."""
     import gpu
-    textures, shading = _inputs(renderer, vp, points)
+    textures, shading = _inputs(renderer, vp, points, blocks)
     totals, totals_fb = _targets(gpu, points.width, points.height, 2)
     with adding_into(totals_fb, points.width, points.height):
         for first in range(0, vp.count, TOTAL_BATCH):
@@ -191,6 +209,20 @@ def combine(renderer, points: GBuffer, sums, mode: int) -> list:
     return light
 
 
+def deinterleave(renderer, points: GBuffer, light, k: int) -> list:
+    """Interleaved sampling's filter over the points (vpl_deinterleave.glsl), as two textures."""
+    import gpu
+    w, h = points.width, points.height
+    out, fb = _targets(gpu, w, h, 2)
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, w, h)
+        renderer.programs.draw(VPL_DEINTERLEAVE, {"vpl_sum0": light[0], "vpl_sum1": light[1],
+                                                  "vpl_point_position": points.textures["g_position"],
+                                                  "vpl_point_normal": points.textures["g_normal"]},
+                               {"interleave": k, "size": (w, h, 0, 0)})
+    return out
+
+
 def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPLStats,
         origin=(0, 0)) -> bool:
     """Add the light of VPLs `vp` to a shaded view's Diffuse and Glossy Indirect; False if
@@ -204,8 +236,8 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         points = points_of(renderer, buffers.gbuffer, stride, origin)
         blocks = first_block(origin, stride) if stride > 1 else tuple(origin)
         w, h = points.width, points.height
-        textures, shading = _inputs(renderer, vp, points)
-        totals = unoccluded(renderer, vp, points)
+        textures, shading = _inputs(renderer, vp, points, blocks)
+        totals = unoccluded(renderer, vp, points, blocks)
     if visibility in ("unshadowed", "shadow_maps"):
         if visibility == "shadow_maps":
             with on_gpu:
@@ -219,6 +251,8 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         mode = RESOLVE_MODES[q.vpl_rest]
     with on_gpu:
         light = combine(renderer, points, sums, mode)
+        if vp.interleave > 1:
+            light = deinterleave(renderer, points, light, vp.interleave)
         with buffers.indirect_light():
             programs.draw(VPL_RESOLVE, {**buffers.gbuffer.textures, "vpl_sum0": light[0], "vpl_sum1": light[1],
                                         "vpl_point_position": points.textures["g_position"],
@@ -247,8 +281,8 @@ def _shadow_mapped(renderer, vp: GPUVPLs, points: GBuffer, textures, shading) ->
     size = renderer.quality.vpl_shadow_resolution
     light, fb = _targets(gpu, w, h, 2)
     maker = _ShadowRenderer(renderer.resources, renderer.programs, size)
-    for first in range(0, vp.count, SHADOW_MAP_BATCH):
-        count = min(SHADOW_MAP_BATCH, vp.count - first)
+    for first in range(0, vp.rows, SHADOW_MAP_BATCH):
+        count = min(SHADOW_MAP_BATCH, vp.rows - first)
         maps = maker.cube_set(vp.vpls.position[first:first + count])
         with adding_into(fb, w, h):
             renderer.programs.draw(VPL_SHADOWED, {**textures, "shadow_maps": maps.maps},
@@ -281,6 +315,7 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
         position = read_texture(points.textures["g_position"], w, h)[..., :3].reshape(-1, 3).astype(np.float64)
         sums, sums_fb = _targets(gpu, w, h, 4)
         mask_tex, mask_fb = _targets(gpu, w, h, 1)
+    first_row = vp.first_rows(w, h, blocks)
     tracer = vp.tracer
     tracer.start()            # the worker processes fork from this thread, not the tracing one
     cancelled = threading.Event()
@@ -307,7 +342,7 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
             nonlocal group, group_rays
             if group:
                 pixel = np.concatenate([g[4] for g in group])
-                vpl_index = np.concatenate([g[0] + g[5] for g in group])
+                vpl_index = np.concatenate([first_row[g[4]] + g[0] + g[5] for g in group])
                 pending.append((group, pool.submit(trace, pixel, vpl_index) if len(pixel) else None))
             group, group_rays = [], 0
 
