@@ -13,6 +13,8 @@ interleaved 4 × 4 (each point of a 4 × 4 block sees a sixteenth; the default):
  - the unshadowed GPU sum, shadow-mapped VPLs (a 32² cube shadow map each, on the GPU), and the
    default's variants: the rest dropped, the light computed at
    every sample or one per 2 × 2 pixels, the clamp distance, and what the cube maps see;
+ - the default at seeds 0-3, its light paths starting at Halton points (the default) and at
+   random ones;
  - Cycles' Diffuse Indirect at 16 to 1024 samples with its time, for the FLIP-matched speed.
 Error is relMSE (and FLIP) of Diffuse Indirect over the pixels with a diffuse colour in both
 images. Time is pipeline.render_frame's wall time (after one frame to compile the shaders) and
@@ -41,6 +43,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from gi_addon import pipeline  # noqa: E402
+from gi_addon.core.color import LUMINANCE_WEIGHTS as LUMINANCE  # noqa: E402
 from gi_addon.core.metrics import flip_ldr, rel_mse  # noqa: E402
 from gi_addon.core.quality import preset  # noqa: E402
 from gi_addon.export.depsgraph import export_scene  # noqa: E402
@@ -52,9 +55,10 @@ SCENES = ("diffuse_room", "cornell_metals")
 SIZE = (128, 96)
 COUNTS = (16, 64, 256, 1024, 4096)
 INTERLEAVES = (1, 4)
-THRESHOLDS = (0.005, 0.02, 0.05)
+THRESHOLDS = (0.02, 0.05, 0.1)
 CYCLES_SAMPLES = (16, 32, 64, 128, 256, 512, 1024)
 THREADS = 2
+SEEDS = (0, 1, 2, 3)
 
 
 def open_scene(name: str):
@@ -146,6 +150,16 @@ def measure_scene(name: str, quick: bool) -> dict:
     out = {"scene": name, "pixels": int(mask.sum()), "runs": runs}
     passes, seconds, ind = render(exported, base.with_(vpl_visibility="unshadowed"))
     out["unshadowed"] = score(passes, seconds, ind)
+    # The default at other seeds, its light paths starting at Halton points and at random ones.
+    out["seeds"] = []
+    for sampling in ("halton", "random"):
+        for seed in SEEDS:
+            passes, seconds, ind = render(exported, base.with_(vpl_sampling=sampling, vpl_seed=seed))
+            di = passes["Diffuse Indirect"]
+            out["seeds"].append({"sampling": sampling, "seed": seed, "rel_mse_vs_cycles": rel_mse(di, ref_di, mask),
+                                 "flip_vs_cycles": flip_ldr(di, ref_di, mask),
+                                 "level": float((di[mask] @ LUMINANCE).mean() / (ref_di[mask] @ LUMINANCE).mean())})
+            print(f"  {sampling} seed {seed}: {out['seeds'][-1]}", flush=True)
     variants = {"interleave_2": dict(vpl_interleave=2), "interleave_1": dict(vpl_interleave=1),
                 "256_vpls_interleave_1": dict(vpl_count=256, vpl_interleave=1),
                 "rest_dropped": dict(vpl_rest="dropped"), "stride_1": dict(vpl_stride=1),
@@ -196,7 +210,7 @@ def plot(results: list[dict]) -> str:
     """An SVG per scene: relMSE against Cycles by VPL count for brute force and each threshold,
     and the shadow rays (dashed, right axis)."""
     width, height, pad = 400, 270, 50
-    colours = {None: "#000000", 0.005: "#1f77b4", 0.02: "#d62728", 0.05: "#2ca02c"}
+    colours = {None: "#000000", 0.02: "#1f77b4", 0.05: "#d62728", 0.1: "#2ca02c"}
     panels = []
     for p, res in enumerate(results):
         x0 = p * (width + 20)
@@ -258,6 +272,15 @@ def markdown(results: list[dict]) -> str:
                   "default's potential.", "", "| variant of the default | relMSE vs Cycles | FLIP | frame s |", "|---|---|---|---|"]
         for key, v in res["variants"].items():
             lines.append(f"| {key} | {v['rel_mse_vs_cycles']:.4f} | {v['flip_vs_cycles']:.4f} | {v['seconds_frame']:.1f} |")
+        lines += ["", "The default at other seeds (light paths from Halton points, and from random ones):", "",
+                  "| starts | relMSE vs Cycles by seed | mean | FLIP mean | level (ours / Cycles) by seed |",
+                  "|---|---|---|---|---|"]
+        for sampling in ("halton", "random"):
+            rows = [r for r in res["seeds"] if r["sampling"] == sampling]
+            errors = " / ".join(f"{r['rel_mse_vs_cycles']:.4f}" for r in rows)
+            levels = " / ".join(f"{r['level']:.3f}" for r in rows)
+            lines.append(f"| {sampling} | {errors} | {np.mean([r['rel_mse_vs_cycles'] for r in rows]):.4f} | "
+                         f"{np.mean([r['flip_vs_cycles'] for r in rows]):.3f} | {levels} |")
         c = res["combined"]
         lines += ["", f"Combined, full GI: before (no indirect light) relMSE {c['before']['rel_mse']:.4f}, FLIP "
                   f"{c['before']['flip']:.4f}; after {c['after']['rel_mse']:.4f}, FLIP {c['after']['flip']:.4f}.", ""]

@@ -255,7 +255,7 @@ def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_brea
     tracer = RayTracer(scene, min_pool_batch=1)
     vpls = generate(scene, tracer, quality.vpl_count, indirect["bounces"], quality.vpl_seed,
                     res.centre, res.radius, test_break, quality.vpl_glossy_roughness,
-                    quality.vpl_glossy_widen)
+                    quality.vpl_glossy_widen, quality.vpl_sampling)
     if vpls is None:
         tracer.close()
         return False

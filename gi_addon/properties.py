@@ -54,6 +54,10 @@ _VPL_REST_ITEMS = [
     ('estimated', "Estimated", "The pairs without a shadow ray are added with the visibility of a traced sample of them"),
     ('dropped', "Dropped", "The pairs without a shadow ray are left out"),
 ]
+_VPL_SAMPLING_ITEMS = [
+    ('random', "Random", "Light paths start at random points on the lights"),
+    ('halton', "Halton", "Light paths start at each light's scrambled Halton points: the first bounce's light varies less with the seed"),
+]
 _VPL_CAPTURE_ITEMS = [
     ('triage', "Triage", "Cube maps see the VPLs' light with shadow rays, as the camera does"),
     ('unshadowed', "Unshadowed", "Cube maps see the VPLs' light without shadows"),
@@ -127,6 +131,8 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                              description="Surfaces a light path meets at most (0: as many as the scene's Light Paths allow diffuse bounces)")
     vpl_seed: IntProperty(name="Seed", default=q.Quality.vpl_seed, min=0,
                           description="Seed of the light paths")
+    vpl_sampling: EnumProperty(name="Light Path Starts", items=_VPL_SAMPLING_ITEMS, default=q.Quality.vpl_sampling,
+                               description="Where the light paths start on the lights")
     vpl_visibility: EnumProperty(name="Indirect Shadows", items=_VPL_VISIBILITY_ITEMS,
                                  default=q.Quality.vpl_visibility,
                                  description="How the VPLs' light is shadowed")
@@ -190,6 +196,7 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                          glossy_blend_roughness=self.glossy_blend_roughness,
                          indirect_light=self.indirect_light, vpl_count=self.vpl_count,
                          vpl_bounces=self.vpl_bounces, vpl_seed=self.vpl_seed,
+                         vpl_sampling=self.vpl_sampling,
                          vpl_visibility=self.vpl_visibility, vpl_threshold=self.vpl_threshold,
                          vpl_rest=self.vpl_rest, vpl_rest_rate=self.vpl_rest_rate,
                          vpl_rest_radius=self.vpl_rest_radius,

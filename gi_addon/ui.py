@@ -84,7 +84,7 @@ class GI_PT_quality(_EnginePanel, bpy.types.Panel):
                      "vpl_rest_radius", "vpl_clamp", "vpl_glossy_roughness", "vpl_glossy_widen", "vpl_stride",
                      "vpl_interleave",
                      "vpl_capture_visibility", "vpl_capture_count", "vpl_capture_stride",
-                     "vpl_shadow_resolution", "vpl_seed"):
+                     "vpl_shadow_resolution", "vpl_seed", "vpl_sampling"):
             col.prop(settings, name)
 
 

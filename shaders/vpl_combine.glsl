@@ -26,14 +26,10 @@ void main()
     for (int j = -r; j <= r; j++) {
       for (int i = -r; i <= r; i++) {
         ivec2 q = p + ivec2(i, j);
-        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, pass_params.size.xy))) {
+        float w = neighbour_alike(x, n, q, pass_params.size.xy);
+        if (w <= 0.0) {
           continue;
         }
-        vec4 qn = texelFetch(vpl_point_normal, q, 0);
-        if (qn.w <= 0.5) {
-          continue;
-        }
-        float w = points_alike(x, n, texelFetch(vpl_point_position, q, 0).xyz, qn.xyz);
         seen += w * texelFetch(vpl_sum0, q, 0).a;
         weight += w * texelFetch(vpl_sum1, q, 0).a;
       }

@@ -19,15 +19,10 @@ void main()
   for (int j = 1 - k; j < k; j++) {
     for (int i = 1 - k; i < k; i++) {
       ivec2 q = p + ivec2(i, j);
-      if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, pass_params.size.xy))) {
+      float w = float((k - abs(i)) * (k - abs(j))) * neighbour_alike(x, n.xyz, q, pass_params.size.xy);
+      if (w <= 0.0) {
         continue;
       }
-      vec4 qn = texelFetch(vpl_point_normal, q, 0);
-      if (qn.w <= 0.5) {
-        continue;
-      }
-      float w = float((k - abs(i)) * (k - abs(j))) *
-                points_alike(x, n.xyz, texelFetch(vpl_point_position, q, 0).xyz, qn.xyz);
       diffuse += w * texelFetch(vpl_sum0, q, 0).rgb;
       glossy += w * texelFetch(vpl_sum1, q, 0).rgb;
       weight += w;

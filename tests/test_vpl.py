@@ -239,6 +239,23 @@ def render_view(scene, quality, vpls=None, passes=None):
     return run_in_gpu_context(run)
 
 
+def on_camera_points(scene, quality, body):
+    """body(renderer, its VPLs on the GPU, the camera's points at one sample a pixel) in a GPU
+    context, after the frame's steps; its result."""
+    from gi_addon.core.planner import plan_captures
+    from gi_addon.gpu.renderer import FrameRenderer
+
+    def run():
+        renderer = FrameRenderer(scene, quality)
+        try:
+            plan = pipeline.plan_frame(scene, quality, plan_captures(scene, quality))
+            pipeline.prepare_frame(renderer, scene, quality, plan, [])
+            return body(renderer, renderer.vpls, renderer.rasterize([pipeline.camera_view(scene, 1)]))
+        finally:
+            renderer.close()
+    return run_in_gpu_context(run)
+
+
 def samples_of(s):
     x = s["g_position"][..., :3].reshape(-1, 3).astype(np.float64)
     n = s["g_normal"][..., :3].reshape(-1, 3).astype(np.float64)
@@ -277,31 +294,21 @@ def test_interleaved_points_see_their_subset_and_the_filter_matches_its_twin(cor
     vpl_total.glsl's sums at each point are core/vpl.py sample_pairs's over its subset's rows of
     the table (99 % of points within 0.5 %), and vpl_deinterleave.glsl is core/vpl.py
     deinterleave on random light within 1e-5."""
-    from gi_addon.core.planner import plan_captures
     from gi_addon.gpu.passes import vpl as vplpass
-    from gi_addon.gpu.renderer import FrameRenderer
     from gi_addon.gpu.resources import read_texture, texture
     q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=96, vpl_interleave=2)
     rng = np.random.default_rng(3)
 
-    def run():
-        renderer = FrameRenderer(cornell, q)
-        try:
-            plan = pipeline.plan_frame(cornell, q, plan_captures(cornell, q))
-            pipeline.prepare_frame(renderer, cornell, q, plan, [])
-            vp = renderer.vpls
-            points = renderer.rasterize([pipeline.camera_view(cornell, 1)])
-            w, h = points.width, points.height
-            totals = vplpass.unoccluded(renderer, vp, points, blocks=(1, 0))
-            light = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(2)]
-            out = vplpass.deinterleave(renderer, points, [texture(a) for a in light], 3)
-            return ({n: points.read(n) for n in points.textures}, read_texture(totals[0], w, h),
-                    light, [read_texture(t, w, h) for t in out], vp.vpls, vp.count, vp.interleave,
-                    vp.first_rows(w, h, (1, 0)), vp.clamp_distance)
-        finally:
-            renderer.close()
+    def run(renderer, vp, points):
+        w, h = points.width, points.height
+        totals = vplpass.unoccluded(renderer, vp, points, blocks=(1, 0))
+        light = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(2)]
+        out = vplpass.deinterleave(renderer, points, [texture(a) for a in light], 3)
+        return ({n: points.read(n) for n in points.textures}, read_texture(totals[0], w, h),
+                light, [read_texture(t, w, h) for t in out], vp.vpls, vp.count, vp.interleave,
+                vp.first_rows(w, h, (1, 0)), vp.clamp_distance)
 
-    g, total, light, out, table, size, k, first_row, d_clamp = run_in_gpu_context(run)
+    g, total, light, out, table, size, k, first_row, d_clamp = on_camera_points(cornell, q, run)
     assert k == 2 and table.count == 4 * size
     h, w = total.shape[:2]
     x, n, v, material, obj, uv = samples_of(g)
@@ -327,28 +334,30 @@ def test_interleaved_points_see_their_subset_and_the_filter_matches_its_twin(cor
 
 def test_interleaving_buys_four_times_the_vpls_for_fewer_shadow_rays():
     """The diffuse room at full GI (128 × 96) against Cycles at 4096 samples
-    (tests/references/gi_diffuse_room.exr): 1024 VPLs interleaved 4 × 4 (each point sees 1/16)
-    trace fewer shadow rays than 256 VPLs seen by every point, and have less than half their
-    relMSE in Diffuse Indirect. Measured (2026-12-14): 173 982 against 210 183 rays, relMSE
-    0.0053 against 0.0163."""
+    (tests/references/gi_diffuse_room.exr), seeds 0 and 1: 1024 VPLs interleaved 4 × 4 (each
+    point sees 1/16) trace fewer shadow rays than 256 VPLs seen by every point, and have less
+    than 0.6 of their relMSE in Diffuse Indirect. Measured (2026-12-14) over seeds 0-3: 110 216-
+    114 097 rays against 356 318-377 665, relMSE 0.0049-0.0084 against 0.0142-0.0168 (0.31-0.59
+    of it)."""
     from helpers import ROOT
     from mirror_measure import export_sample
     from gi_addon.io_exr import read_multilayer_exr
     ref = read_multilayer_exr(f"{ROOT}/tests/references/gi_diffuse_room.exr")
     scene = export_sample("diffuse_room", 128, 96)
     settings = pipeline.RenderSettings(128, 96)
-    out = {}
-    for key, knobs in (("plain", dict(vpl_count=256, vpl_interleave=1)),
-                       ("interleaved", dict(vpl_count=1024, vpl_interleave=4))):
-        frame = run_in_gpu_context(pipeline.render_frame, scene, preset("default").with_(**knobs), settings)
-        out[key] = ({k: np.flipud(v)[..., :3] for k, v in frame.passes.items()},
-                    frame.plan["indirect"]["camera"]["shadow_rays"])
-    passes = out["plain"][0]
-    mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)
-    assert mask.sum() > 5000
-    error = {k: rel_mse(v[0]["Diffuse Indirect"], ref["Diffuse Indirect"][..., :3], mask) for k, v in out.items()}
-    assert out["interleaved"][1] < out["plain"][1], out
-    assert error["interleaved"] < 0.5 * error["plain"], error
+    error, rays = {"plain": 0.0, "interleaved": 0.0}, {"plain": 0, "interleaved": 0}
+    for seed in (0, 1):
+        for key, knobs in (("plain", dict(vpl_count=256, vpl_interleave=1)),
+                           ("interleaved", dict(vpl_count=1024, vpl_interleave=4))):
+            frame = run_in_gpu_context(pipeline.render_frame, scene,
+                                       preset("default").with_(vpl_seed=seed, **knobs), settings)
+            passes = {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}
+            mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)
+            assert mask.sum() > 5000
+            error[key] += rel_mse(passes["Diffuse Indirect"], ref["Diffuse Indirect"][..., :3], mask)
+            rays[key] += frame.plan["indirect"]["camera"]["shadow_rays"]
+    assert rays["interleaved"] < rays["plain"], rays
+    assert error["interleaved"] < 0.6 * error["plain"], error
 
 
 @pytest.mark.parametrize("interleave", [1, 2])
@@ -365,11 +374,12 @@ def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
 
 
 @pytest.mark.parametrize("knobs, fewer", [
-    # Each point sees all 256 VPLs: the triage's own saving.
-    (dict(vpl_count=256, vpl_interleave=1), 10),
-    # The default, 1024 interleaved 4 × 4: each point sees about 110, so fewer of them are below
-    # the threshold (measured 5.8×; 17 591 rays where 256 VPLs seen by all take 16 055).
-    ({}, 5),
+    # Each point sees all 256 VPLs, triage at 0.02 with 1/32 of the rest (the defaults before
+    # interleaving).
+    (dict(vpl_count=256, vpl_interleave=1, vpl_threshold=0.02, vpl_rest_rate=1 / 32, vpl_rest_radius=2), 10),
+    # The default, 1024 interleaved 4 × 4, each point seeing about 110, triage at 0.05 with 1/16
+    # of the rest: measured 11.4× fewer (8 869 rays against 101 548), relMSE 0.0046 against brute.
+    ({}, 10),
 ])
 def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(cornell, knobs, fewer):
     q = preset("default").with_(supersampling=1, reflection_bounces=1, **knobs)
@@ -557,46 +567,36 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
     y · 65536 + x, the rest's period 4), and vpl_combine.glsl against core/vpl.py combine on random sums over
     the Cornell room's points: the bits agree on all but pairs within float rounding of the
     threshold (99.9 %), the light within 1e-5."""
-    from gi_addon.core.planner import plan_captures
     from gi_addon.gpu.passes import vpl as vplpass
-    from gi_addon.gpu.renderer import FrameRenderer
     from gi_addon.gpu.resources import read_texture, texture
     q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1)
     rng = np.random.default_rng(2)
 
-    def run():
+    def run(renderer, vp, points):
         import gpu
-        renderer = FrameRenderer(cornell, q)
-        try:
-            plan = pipeline.plan_frame(cornell, q, plan_captures(cornell, q))
-            pipeline.prepare_frame(renderer, cornell, q, plan, [])
-            vp = renderer.vpls
-            points = renderer.rasterize([pipeline.camera_view(cornell, 1)])
-            w, h = points.width, points.height
-            textures, shading = vplpass._inputs(renderer, vp, points)
-            total = vplpass.unoccluded(renderer, vp, points)[0]
-            masks = []
-            for first in range(0, 48, vplpass.VPL_BATCH):
-                tex, fb = vplpass._targets(gpu, w, h, 1)
-                with fb.bind():
-                    gpu.state.viewport_set(0, 0, w, h)
-                    renderer.programs.draw(vplpass.VPL_MASK, {**textures, "vpl_total": total},
-                                           {**shading, "first": first, "count": vplpass.VPL_BATCH,
-                                            "threshold": q.vpl_threshold, "period": 4, "origin": (0, 0, 0, 0),
-                                            "brute_force": 0})
-                masks.append(read_texture(tex[0], w, h).reshape(-1, 4))
-            sums = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(4)]
-            for k in (0, 2):             # some points with no sampled rest, some with no significant
-                sums[k + 1][..., 3] *= rng.random((h, w)) > 0.3
-                sums[k][..., 3] = np.minimum(sums[k][..., 3], sums[k + 1][..., 3])
-            light = vplpass.combine(renderer, points, [texture(a) for a in sums], 0)
-            return ({n: points.read(n) for n in points.textures},
-                    masks, read_texture(total, w, h), sums, [read_texture(t, w, h) for t in light], vp.vpls,
-                    vp.clamp_distance)
-        finally:
-            renderer.close()
+        w, h = points.width, points.height
+        textures, shading = vplpass._inputs(renderer, vp, points)
+        total = vplpass.unoccluded(renderer, vp, points)[0]
+        masks = []
+        for first in range(0, 48, vplpass.VPL_BATCH):
+            tex, fb = vplpass._targets(gpu, w, h, 1)
+            with fb.bind():
+                gpu.state.viewport_set(0, 0, w, h)
+                renderer.programs.draw(vplpass.VPL_MASK, {**textures, "vpl_total": total},
+                                       {**shading, "first": first, "count": vplpass.VPL_BATCH,
+                                        "threshold": q.vpl_threshold, "period": 4, "origin": (0, 0, 0, 0),
+                                        "brute_force": 0})
+            masks.append(read_texture(tex[0], w, h).reshape(-1, 4))
+        sums = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(4)]
+        for k in (0, 2):             # some points with no sampled rest, some with no significant
+            sums[k + 1][..., 3] *= rng.random((h, w)) > 0.3
+            sums[k][..., 3] = np.minimum(sums[k][..., 3], sums[k + 1][..., 3])
+        light = vplpass.combine(renderer, points, [texture(a) for a in sums], 0)
+        return ({n: points.read(n) for n in points.textures},
+                masks, read_texture(total, w, h), sums, [read_texture(t, w, h) for t in light], vp.vpls,
+                vp.clamp_distance)
 
-    g, masks, total, sums, light, vpls, d_clamp = run_in_gpu_context(run)
+    g, masks, total, sums, light, vpls, d_clamp = on_camera_points(cornell, q, run)
     h, w = total.shape[:2]
     x, n, v, material, obj, uv = samples_of(g)
     covered = material >= 0

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace, asdict
 
-from .vpl import VPL_CAPTURE_VISIBILITY, VPL_REST, VPL_VISIBILITY
+from .vpl import VPL_CAPTURE_VISIBILITY, VPL_REST, VPL_SAMPLING, VPL_VISIBILITY
 
 FRESNEL_MODELS = ('exact', 'schlick', 'lazanyi', 'lazanyi_compensated', 'fitted')
 REFLECTION_METHODS = ('classic', 'parallax', 'iteration', 'linear_secant')  # core/reflections.py
@@ -69,14 +69,15 @@ class Quality:
     vpl_bounces: int = 0            # surfaces a light path meets at most (1: one bounce; 0: as
                                     # the scene's Light Paths allow, Scene.diffuse_bounces)
     vpl_seed: int = 0
+    vpl_sampling: str = 'random'    # where light paths start (core/vpl.py VPL_SAMPLING)
     vpl_glossy_roughness: float = 0.3  # VPLs carry glossy lobes at least this rough
     vpl_glossy_widen: float = 0.6   # and re-emit them at least this rough (no spikes)
     vpl_clamp: float = 0.1          # d_c, × the scene's bounding radius (core/vpl.py)
     vpl_visibility: str = 'triage'  # core/vpl.py VPL_VISIBILITY
-    vpl_threshold: float = 0.02     # a pair's share of its point's total that gets a shadow ray
+    vpl_threshold: float = 0.05     # a pair's share of its point's total that gets a shadow ray
     vpl_rest: str = 'estimated'     # the rest: added with the sampled rest's visibility, or dropped
-    vpl_rest_rate: float = 1.0 / 32  # the share of the rest traced to estimate its visibility
-    vpl_rest_radius: int = 2        # points around a point whose sampled rest it shares
+    vpl_rest_rate: float = 1.0 / 16  # the share of the rest traced to estimate its visibility
+    vpl_rest_radius: int = 3        # points around a point whose sampled rest it shares
     vpl_stride: int = 0             # points the VPL light is computed at: one per stride² samples
                                     # (0: one a pixel, the supersampling)
     vpl_interleave: int = 4         # k: each point of a k × k block sees 1/k² of the VPLs, then a
@@ -95,10 +96,14 @@ class Quality:
                               ('cluster_solid_angle', CLUSTER_SOLID_ANGLES),
                               ('cluster_integration', CLUSTER_INTEGRATIONS),
                               ('vpl_visibility', VPL_VISIBILITY), ('vpl_rest', VPL_REST),
+                              ('vpl_sampling', VPL_SAMPLING),
                               ('vpl_capture_visibility', VPL_CAPTURE_VISIBILITY)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"unknown {name.replace('_', ' ')} {getattr(self, name)!r}; "
                                  f"choose one of {', '.join(allowed)}")
+        if not 1 <= self.vpl_interleave <= 8:
+            # k² has prime factors 2, 3, 5, 7 only: the light paths' Halton bases are coprime with it.
+            raise ValueError(f"quality setting vpl_interleave must lie in 1..8, not {self.vpl_interleave}")
         if not 0.0 <= self.vpl_rest_rate <= 1.0:
             raise ValueError(f"quality setting vpl_rest_rate must lie in [0, 1], not {self.vpl_rest_rate}")
         if self.clustering == 'uniform':
@@ -109,7 +114,7 @@ class Quality:
         for name in ('supersampling', 'shadow_resolution', 'light_samples', 'sun_samples',
                      'world_samples', 'cube_resolution', 'clusters', 'glossy_cube_resolution',
                      'monte_carlo_samples', 'vpl_count', 'vpl_capture_count',
-                     'vpl_shadow_resolution', 'vpl_interleave',
+                     'vpl_shadow_resolution',
                      'vpl_capture_stride'):
             if getattr(self, name) < 1:
                 raise ValueError(f"quality setting {name} must be at least 1")

@@ -41,6 +41,9 @@ VPL_REST = ("estimated", "dropped")
 # 'brute_force' (a shadow ray for every pair), 'unshadowed' (the GPU's sum alone), 'shadow_maps'
 # (a low-resolution cube shadow map a VPL, on the GPU: GPU instant radiosity as usually done).
 VPL_VISIBILITY = ("triage", "brute_force", "unshadowed", "shadow_maps")
+# Where light paths start: random numbers, or each source's scrambled Halton points (steadier at
+# one bounce; no gain measured at full GI: bench/vpl.py).
+VPL_SAMPLING = ("random", "halton")
 # What the captures' texels see of the VPLs ('none': no VPL light in captures).
 VPL_CAPTURE_VISIBILITY = ("triage", "unshadowed", "none")
 
@@ -85,10 +88,12 @@ class VPLs:
 
     def of_paths(self, count: int) -> VPLs:
         """The VPLs of about `count` VPLs' worth of whole paths, every m-th path, their light
-        scaled by paths / paths kept: the same light from fewer VPLs (what captures shade with)."""
+        scaled by paths / paths kept: the same light from fewer VPLs (what captures shade with).
+        m is 7-smooth, so the paths kept start as evenly as all (core/sequences.py)."""
+        from .sequences import smooth_at_least
         if self.count <= count or self.paths == 0:
             return self
-        m = int(np.ceil(self.count / max(count, 1)))
+        m = smooth_at_least(int(np.ceil(self.count / max(count, 1))))
         kept = -(-self.paths // m)
         out = self.subset(self.path % m == 0)
         scale = self.paths / kept

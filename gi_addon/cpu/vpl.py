@@ -23,8 +23,11 @@ their reflectances, with Russian roulette on the throughput (survival min(1, max
 most Quality.vpl_bounces surfaces (by default as many as the scene's Light Paths allow diffuse
 bounces). Paths are traced until at least Quality.vpl_count VPLs are
 made; every path's flux is the emitters' total over the number of paths started, so the VPLs'
-light does not depend on how many came of each. One seed (Quality.vpl_seed), so a frame's VPLs
-are the same on every render. The rays go to the ray tracer's worker processes
+light does not depend on how many came of each. Where and in which direction a path starts
+comes from random numbers, or (Quality.vpl_sampling 'halton') from its source's scrambled
+Halton points (core/sequences.py): then the first bounce's VPLs cover the scene evenly and their
+light varies less with the seed. One seed (Quality.vpl_seed), so a frame's VPLs are the same on
+every render. The rays go to the ray tracer's worker processes
 (cpu/raytrace.py).
 """
 from __future__ import annotations
@@ -37,7 +40,8 @@ import numpy as np
 from ..core import brdf, lights as lightmath, textures, world as worldmath
 from ..core.color import LUMINANCE_WEIGHTS as LUMINANCE
 from ..core.cubemap import orthonormal_basis
-from ..core.vpl import VPLs
+from ..core.sequences import ScrambledHalton, Stream
+from ..core.vpl import VPL_SAMPLING, VPLs
 from ..scene import FRESNEL_F82, Scene
 from .raytrace import COORDINATE_SLACK, RayTracer
 from .reflections import surface_at
@@ -54,7 +58,8 @@ class Source:
     """One emitter as light paths start from it."""
     name: str
     power: np.ndarray                    # (3,) W
-    sample: Callable                     # (count, rng) -> origins (n, 3), directions (n, 3), flux (n, 3)
+    sample: Callable                     # (count, rng) -> origins (n, 3), directions (n, 3), flux (n, 3);
+                                         # rng: anything with random(n) and random((n, d)) (a Stream)
 
 
 def _unit_rows(v):
@@ -257,10 +262,13 @@ def _albedo(scene: Scene, material, uv):
 
 def generate(scene: Scene, tracer: RayTracer, count: int, bounces: int, seed: int = 0,
              centre=None, radius=None, test_break=None, glossy_roughness: float = 0.3,
-             glossy_widen: float = 0.0) -> VPLs | None:
+             glossy_widen: float = 0.0, sampling: str = "random") -> VPLs | None:
     """At least `count` VPLs of light paths of at most `bounces` surfaces; None if cancelled.
     A VPL's glossy part is its surface's strongest lobe at least `glossy_roughness` rough, as if
-    at least `glossy_widen` rough."""
+    at least `glossy_widen` rough. sampling: where paths start, 'random' (the seed's random
+    numbers) or 'halton' (each source's scrambled Halton points)."""
+    if sampling not in VPL_SAMPLING:
+        raise ValueError(f"unknown VPL sampling {sampling!r}; choose one of {', '.join(VPL_SAMPLING)}")
     test_break = test_break or (lambda: False)
     if centre is None or radius is None:
         lo, hi = scene.bounds()
@@ -270,6 +278,10 @@ def generate(scene: Scene, tracer: RayTracer, count: int, bounces: int, seed: in
     if not sources or count <= 0 or bounces <= 0 or scene.triangle_count == 0:
         return VPLs.empty()
     rng = np.random.default_rng(seed)
+    # Where paths start with 'halton': each source's own scrambled Halton points
+    # (core/sequences.py), numbered on over the rounds; the bounces after the first hit draw
+    # from rng.
+    emission = [ScrambledHalton((seed, k)) for k in range(len(sources))] if sampling == "halton" else None
     powers = np.array([s.power for s in sources])
     parts, paths, started = [], 0, {s.name: 0 for s in sources}
     made = 0
@@ -279,7 +291,9 @@ def generate(scene: Scene, tracer: RayTracer, count: int, bounces: int, seed: in
         origins, directions, flux, of_source = [], [], [], []
         for k, (source, n) in enumerate(zip(sources, per_source)):
             if n:
-                o, d, f = source.sample(int(n), rng)
+                first = started[source.name]
+                draw = Stream(emission[k], np.arange(first, first + int(n))) if sampling == "halton" else rng
+                o, d, f = source.sample(int(n), draw)
                 # A path's flux is its source's power over all the paths the source starts, in
                 # every round: kept × this round's n here, divided once all are known (below).
                 origins.append(o), directions.append(d), flux.append(f * n)
