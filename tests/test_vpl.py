@@ -360,6 +360,41 @@ def test_interleaving_buys_four_times_the_vpls_for_fewer_shadow_rays():
     assert error["interleaved"] < 0.6 * error["plain"], error
 
 
+@pytest.mark.parametrize("origin", [(0, 0), (4, 1)])
+def test_the_upsampling_to_every_sample_matches_its_twin(cornell, origin):
+    """vpl_resolve.glsl against core/vpl.py upsample: random light at the points of a 3 × 3
+    grid (vpl_points.glsl) over the Cornell room's samples at 3 × 3 supersampling, the view's
+    first sample at `origin` of the image: 99.9 % of samples within 1e-4 (the rest: bilinear
+    weights within float rounding of the 1e-6 fallback)."""
+    from gi_addon.gpu.passes import vpl as vplpass
+    from gi_addon.gpu.resources import adding_into, read_texture, texture
+    q = preset("default").with_(reflection_bounces=0, vpl_count=16)
+    rng = np.random.default_rng(4)
+
+    def run(renderer, vp, _):
+        import gpu
+        samples = renderer.rasterize([pipeline.camera_view(cornell, 3)])
+        points = vplpass.points_of(renderer, samples, 3, origin)
+        blocks = vplpass.first_block(origin, 3)
+        light = [rng.uniform(0, 1, (points.height, points.width, 4)).astype(np.float32) for _ in range(2)]
+        out, fb = vplpass._targets(gpu, samples.width, samples.height, 2)
+        with adding_into(fb, samples.width, samples.height):
+            vplpass.resolve(renderer, samples, points, [texture(a) for a in light], 3, origin, blocks)
+        return ({n: samples.read(n) for n in ("g_position", "g_normal")},
+                {n: points.read(n) for n in ("g_position", "g_normal")}, light,
+                [read_texture(t, samples.width, samples.height) for t in out], blocks)
+
+    g, pts, light, out, blocks = on_camera_points(cornell, q, run)
+    twin = vplmath.upsample([a[..., :3] for a in light], pts["g_position"], pts["g_normal"],
+                            g["g_position"], g["g_normal"], 3, origin, blocks)
+    covered = g["g_normal"][..., 3] > 0.5
+    assert covered.sum() > 10_000
+    for ours, want in zip(out, twin):
+        close = np.all(np.abs(ours[..., :3] - want) <= 1e-4 * np.maximum(np.abs(want), 1.0), axis=-1)
+        assert np.mean(close[covered]) > 0.999, np.mean(close[covered])
+        assert np.all(ours[~covered] == 0)
+
+
 @pytest.mark.parametrize("interleave", [1, 2])
 def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
     q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64 * interleave ** 2,

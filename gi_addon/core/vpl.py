@@ -332,6 +332,52 @@ def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
     return diffuse + rd[..., :3] * ratio[..., None], glossy + rg[..., :3] * ratio[..., None]
 
 
+def upsample(light, point_position, point_normal, position, normal, stride: int, origin=(0, 0), blocks=(0, 0)):
+    """Each sample's light (a tuple of (h, w, 3)) from the points' (a tuple of (ph, pw, 3)), as
+    vpl_resolve.glsl: at stride 1 the sample is its own point; above, it takes the 2 × 2 points
+    around it on the image's grid (sample s of the image at (s + ½)/stride − ½), weighted
+    bilinearly × points_alike, normalized; where that weight is under 1e-6, the most alike
+    point's; 0 where no point is covered or the sample is not. position, normal: the samples'
+    (h, w, 4) (view depth, coverage in w); origin: the view's first sample in the image, blocks
+    its first point in the grid."""
+    normal = np.asarray(normal, np.float64)
+    covered = normal[..., 3] > 0.5
+    light = [np.asarray(l, np.float64) for l in light]
+    if stride <= 1:
+        return tuple(np.where(covered[..., None], l, 0.0) for l in light)
+    x = np.asarray(position, np.float64)
+    pp, pn = np.asarray(point_position, np.float64), np.asarray(point_normal, np.float64)
+    h, w = covered.shape
+    ph, pw = pn.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    fx = (xx + origin[0] + 0.5) / stride - 0.5 - blocks[0]
+    fy = (yy + origin[1] + 0.5) / stride - 0.5 - blocks[1]
+    bx, by = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    tx, ty = fx - bx, fy - by
+    sums = [np.zeros((h, w, 3)) for _ in light]
+    weight = np.zeros((h, w))
+    best = np.full((h, w), -1.0)
+    best_x, best_y = np.clip(bx, 0, pw - 1), np.clip(by, 0, ph - 1)
+    for j in (0, 1):
+        for i in (0, 1):
+            qx, qy = np.clip(bx + i, 0, pw - 1), np.clip(by + j, 0, ph - 1)
+            seen = pn[qy, qx, 3] > 0.5
+            alike = points_alike(x, normal[..., :3], pp[qy, qx, :3], pn[qy, qx, :3])
+            wt = np.where(seen, (tx if i else 1.0 - tx) * (ty if j else 1.0 - ty) * alike, 0.0)
+            for acc, l in zip(sums, light):
+                acc += wt[..., None] * l[qy, qx]
+            weight += wt
+            better = seen & (alike > best)
+            best = np.where(better, alike, best)
+            best_x, best_y = np.where(better, qx, best_x), np.where(better, qy, best_y)
+    out = []
+    for acc, l in zip(sums, light):
+        value = np.where((weight > 1e-6)[..., None], acc / np.maximum(weight, 1e-300)[..., None],
+                         np.where((best >= 0.0)[..., None], l[best_y, best_x], 0.0))
+        out.append(np.where(covered[..., None], value, 0.0))
+    return tuple(out)
+
+
 # Interleaved sampling (Keller and Heidrich 2001; Segovia et al. 2006): neighbouring points
 # see different VPLs, and a filter over the neighbourhood gives each point all of them.
 

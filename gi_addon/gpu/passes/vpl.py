@@ -223,6 +223,17 @@ def deinterleave(renderer, points: GBuffer, light, k: int) -> list:
     return out
 
 
+def resolve(renderer, gbuffer: GBuffer, points: GBuffer, light, stride: int, origin=(0, 0), blocks=(0, 0)):
+    """Draw each sample's VPL light from the points' `light` (diffuse, glossy textures) into the
+    bound targets (vpl_resolve.glsl; twin: core/vpl.py upsample). origin: the view's first
+    sample in the image; blocks: its first point in the image's grid of points."""
+    renderer.programs.draw(VPL_RESOLVE, {**gbuffer.textures, "vpl_sum0": light[0], "vpl_sum1": light[1],
+                                         "vpl_point_position": points.textures["g_position"],
+                                         "vpl_point_normal": points.textures["g_normal"]},
+                           {"stride": max(stride, 1), "points": (points.width, points.height, 0, 0),
+                            "origin": (origin[0], origin[1], *blocks)})
+
+
 def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPLStats,
         origin=(0, 0)) -> bool:
     """Add the light of VPLs `vp` to a shaded view's Diffuse and Glossy Indirect; False if
@@ -254,11 +265,7 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         if vp.interleave > 1:
             light = deinterleave(renderer, points, light, vp.interleave)
         with buffers.indirect_light():
-            programs.draw(VPL_RESOLVE, {**buffers.gbuffer.textures, "vpl_sum0": light[0], "vpl_sum1": light[1],
-                                        "vpl_point_position": points.textures["g_position"],
-                                        "vpl_point_normal": points.textures["g_normal"]},
-                          {"stride": max(stride, 1), "points": (w, h, 0, 0),
-                           "origin": (origin[0], origin[1], *blocks)})
+            resolve(renderer, buffers.gbuffer, points, light, stride, origin, blocks)
         potential = read_texture(totals[0], w, h)[..., 3]
         clamped = read_texture(totals[1], w, h)[..., 3]
         covered = read_texture(points.textures["g_normal"], w, h)[..., 3] > 0.5
