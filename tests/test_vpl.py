@@ -568,11 +568,14 @@ def test_shadow_mapped_vpls_agree_with_brute_force():
     from mirror_measure import export_sample
     scene = export_sample("diffuse_room", *SIZE)
     q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64)
-    brute, *_ = render_view(scene, q.with_(vpl_visibility="brute_force"))
+    brute, b_stats, *_ = render_view(scene, q.with_(vpl_visibility="brute_force"))
     mapped, stats, *_ = render_view(scene, q.with_(vpl_visibility="shadow_maps"))
     free, *_ = render_view(scene, q.with_(vpl_visibility="unshadowed"))
     covered = brute["g_normal"][..., 3] > 0.5
     assert stats.shadow_rays == 0
+    # The plan's potential and the clamp's share are the unoccluded totals' whatever the shadows.
+    assert stats.potential == pytest.approx(b_stats.potential, rel=1e-6) and stats.potential > 0
+    assert stats.clamped_away == pytest.approx(b_stats.clamped_away, rel=1e-6)
     err = rel_mse(mapped["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered)
     assert err < 0.02
     assert 3 * err < rel_mse(free["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered)

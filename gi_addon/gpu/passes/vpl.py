@@ -250,10 +250,11 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         textures, shading = _inputs(renderer, vp, points, blocks)
         totals = unoccluded(renderer, vp, points, blocks)
     if visibility in ("unshadowed", "shadow_maps"):
+        light = totals         # the shadow maps' light; the totals stay for the stats below
         if visibility == "shadow_maps":
             with on_gpu:
-                totals = _shadow_mapped(renderer, vp, points, textures, shading)
-        sums = (totals[0], totals[1], totals[0], totals[1])    # the last two are not read
+                light = _shadow_mapped(renderer, vp, points, textures, shading)
+        sums = (light[0], light[1], light[0], light[1])    # the last two are not read
         mode = RESOLVE_MODES["unshadowed"]
     else:
         sums = _triaged(renderer, vp, points, textures, shading, totals[0], visibility, stats, on_gpu, blocks)
