@@ -1,4 +1,4 @@
-/* The 'shadow_maps' comparison: the table's rows [first, first + count) as point lights (those
+/* The 'shadow_maps' comparison (twin: core/vpl.py shadow_mapped): the table's rows [first, first + count) as point lights (those
  * of them the point sees: interleave.y rows from its first, vpl_first_row) with low-resolution
  * cube shadow maps (shadow_maps: six layers a VPL, as gpu/shadows.py renders them for lamps),
  * as GPU instant radiosity is usually done; each pair's light × its shadow-map test, added over

@@ -395,6 +395,48 @@ def test_the_upsampling_to_every_sample_matches_its_twin(cornell, origin):
         assert np.all(ours[~covered] == 0)
 
 
+def test_the_shadow_mapped_light_matches_its_twin(cornell):
+    """vpl_shadowed.glsl against core/vpl.py shadow_mapped with random cube shadow maps (8² a
+    face, distances spread over the room so that some texels shadow and some do not) for the
+    Cornell room's first 12 VPLs, interleaved 2 × 2: 99 % of points within 1e-3; the maps shadow
+    some of the light and not all."""
+    from gi_addon.gpu.passes import vpl as vplpass
+    from gi_addon.gpu.resources import adding_into, read_texture
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=64, vpl_interleave=2)
+    size, count = 8, 12
+    maps = np.random.default_rng(6).uniform(0.0, 1.2 * np.linalg.norm(np.subtract(*cornell.bounds())),
+                                              (6 * count, size, size)).astype(np.float32)
+
+    def run(renderer, vp, points):
+        import gpu
+        w, h = points.width, points.height
+        textures, shading = vplpass._inputs(renderer, vp, points)
+        tex = gpu.types.GPUTexture((size, size), layers=6 * count, format='R32F',
+                                   data=gpu.types.Buffer('FLOAT', maps.size, maps.ravel()))
+        out, fb = vplpass._targets(gpu, w, h, 2)
+        with adding_into(fb, w, h):
+            renderer.programs.draw(vplpass.VPL_SHADOWED, {**textures, "shadow_maps": tex},
+                                   {**shading, "first": 0, "count": count, "resolution": size})
+        return ({n: points.read(n) for n in points.textures}, [read_texture(t, w, h) for t in out],
+                vp.vpls, vp.count, vp.first_rows(w, h), vp.clamp_distance)
+
+    g, out, table, rows, first_row, d_clamp = on_camera_points(cornell, q, run)
+    x, n, v, material, obj, uv = samples_of(g)
+    covered = material >= 0
+    d, gl, p, _ = vplmath.sample_pairs(table, cornell, x[covered], n[covered], v[covered], material[covered],
+                                       uv[covered], d_clamp, q.mirror_roughness, frozenset(), obj[covered])
+    index = np.arange(table.count)[None, :]
+    seen = (index >= first_row[covered, None]) & (index < first_row[covered, None] + rows)
+    ng = g["g_geometric"][..., :3].reshape(-1, 3).astype(np.float64)[covered]
+    twin = vplmath.shadow_mapped(table, 0, d, gl, p, x[covered], ng, maps.astype(np.float64), size, seen)
+    unshadowed = (d * (seen & (p > 0))[..., None])[:, :count].sum(axis=1)
+    for ours, want in zip(out, twin):
+        got = ours[..., :3].reshape(-1, 3)[covered]
+        rel = np.abs(got - want).max(-1) / np.maximum(np.abs(want).max(-1), 1e-3 * np.abs(want).max() + 1e-30)
+        assert np.quantile(rel, 0.99) < 1e-3, np.quantile(rel, 0.99)
+    assert 0.2 < twin[0].sum() / unshadowed.sum() < 0.95, twin[0].sum() / unshadowed.sum()
+
+
 @pytest.mark.parametrize("interleave", [1, 2])
 def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
     q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64 * interleave ** 2,

@@ -278,6 +278,37 @@ def sample_pairs(vpls: VPLs, scene, x, n, v, material, uv, d_clamp: float, min_r
     return diffuse, glossy, potentials(diffuse, glossy, albedo), albedo
 
 
+def shadow_mapped(vpls: VPLs, first: int, diffuse, glossy, potential, x, ng, maps, size: int, seen=None):
+    """The 'shadow_maps' comparison (vpl_shadowed.glsl): Σ over the VPLs [first, first + L),
+    L = len(maps) / 6, of each pair's diffuse light and glossy radiance (diffuse, glossy
+    (M, N, 3) and potential (M, N) over all N VPLs: sample_pairs) × its cube shadow map's
+    bilinear test (core/lights.py shadow_compare; VPL first + j's six faces are layers
+    6j … 6j + 5 of `maps`, size² texels). The receiver is the point x (M, 3) moved along its
+    geometric normal ng (turned towards the VPL) by 1.5 texels × its distance, its bias a texel ×
+    its distance from the VPL. Pairs of no potential, and with `seen` (M, N) those a point does
+    not see (interleaving), add nothing. Returns (diffuse, glossy) (M, 3)."""
+    from .cubemap import cube_face_uv
+    from .lights import shadow_compare
+    x, ng = _rows(x), _rows(ng)
+    texel = 2.0 / size
+    out = [np.zeros((len(x), 3)), np.zeros((len(x), 3))]
+    for j in range(len(maps) // 6):
+        k = first + j
+        on = np.asarray(potential)[:, k] > 0.0
+        if seen is not None:
+            on &= np.asarray(seen)[:, k]
+        to = vpls.position[k] - x
+        dist = np.linalg.norm(to, axis=1)
+        towards = np.sum(ng * to, axis=1) >= 0.0
+        r = x + np.where(towards, 1.0, -1.0)[:, None] * ng * (1.5 * texel * dist)[:, None] - vpls.position[k]
+        face, uv = cube_face_uv(r)
+        receiver = np.linalg.norm(r, axis=1)
+        lit = np.where(on, shadow_compare(maps, uv, 6 * j + face, size, receiver, texel * receiver), 0.0)
+        out[0] += lit[:, None] * np.asarray(diffuse)[:, k]
+        out[1] += lit[:, None] * np.asarray(glossy)[:, k]
+    return tuple(out)
+
+
 def _textured(lobe, scene, uv):
     """The lobe with its image texture applied at one uv (images.glsl lobe_apply_texture)."""
     from dataclasses import replace
