@@ -31,7 +31,6 @@ import json
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -41,13 +40,11 @@ sys.path.insert(0, str(REPO / "tests"))
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from gi_addon import pipeline  # noqa: E402
 from gi_addon.core.metrics import rel_mse  # noqa: E402
 from gi_addon.core.quality import preset  # noqa: E402
 from gi_addon.export.depsgraph import export_scene  # noqa: E402
-from gi_addon.gpu.context import run_in_gpu_context  # noqa: E402
 from gi_addon.io_exr import read_multilayer_exr  # noqa: E402
-from engine_render import glossy_pixels  # noqa: E402
+from engine_render import glossy_pixels, open_sample, render_exported  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 SCENES = ("rough_metals", "rough_metals_hdri")
@@ -59,22 +56,13 @@ METALS = (1, 2, 3)
 
 
 def open_scene(name: str):
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "sample_scenes" / f"{name}.blend"), load_ui=False)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = SIZE
-    scene.render.resolution_percentage = 100
-    return scene
+    return open_sample(name, SIZE)
 
 
 def render(exported, quality, repeats: int):
     """(passes with row 0 at the top, median seconds a frame)."""
-    settings = pipeline.RenderSettings(SIZE[0], SIZE[1], 1.5, False)
-    times, frame = [], None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
-        times.append(time.perf_counter() - start)
-    return {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}, statistics.median(times)
+    runs = [render_exported(exported, quality, SIZE) for _ in range(repeats)]
+    return runs[-1][1], statistics.median(r[2] for r in runs)
 
 
 def cycles_seconds(scene, samples: int = 16) -> float:

@@ -32,7 +32,6 @@ import argparse
 import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -42,13 +41,12 @@ sys.path.insert(0, str(REPO / "tests"))
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from gi_addon import pipeline  # noqa: E402
 from gi_addon.core.color import LUMINANCE_WEIGHTS as LUMINANCE  # noqa: E402
 from gi_addon.core.metrics import flip_ldr, rel_mse  # noqa: E402
 from gi_addon.core.quality import preset  # noqa: E402
 from gi_addon.export.depsgraph import export_scene  # noqa: E402
-from gi_addon.gpu.context import run_in_gpu_context  # noqa: E402
 from gi_addon.io_exr import read_multilayer_exr  # noqa: E402
+from engine_render import open_sample, render_exported  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 SCENES = ("diffuse_room", "cornell_metals")
@@ -62,20 +60,13 @@ SEEDS = (0, 1, 2, 3)
 
 
 def open_scene(name: str):
-    bpy.ops.wm.open_mainfile(filepath=str(REPO / "sample_scenes" / f"{name}.blend"), load_ui=False)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = SIZE
-    scene.render.resolution_percentage = 100
-    return scene
+    return open_sample(name, SIZE)
 
 
 def render(exported, quality):
     """(passes, row 0 at the top; seconds; the plan's indirect entry)."""
-    settings = pipeline.RenderSettings(SIZE[0], SIZE[1], 1.5, False)
-    start = time.perf_counter()
-    frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
-    seconds = time.perf_counter() - start
-    return {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}, seconds, frame.plan["indirect"]
+    frame, passes, seconds = render_exported(exported, quality, SIZE)
+    return passes, seconds, frame.plan["indirect"]
 
 
 def cycles_runs(scene, ref_di, mask) -> list[dict]:

@@ -16,9 +16,27 @@ SAMPLE_SCENES = ROOT / "sample_scenes"
 REFERENCES = ROOT / "tests" / "references"
 
 
-def open_sample(name: str):
+def open_sample(name: str, size=None):
+    """A sample scene opened from its committed .blend; with size (w, h), rendered at it (100 %)."""
     bpy.ops.wm.open_mainfile(filepath=str(SAMPLE_SCENES / f"{name}.blend"), load_ui=False)
-    return bpy.context.scene
+    scene = bpy.context.scene
+    if size is not None:
+        scene.render.resolution_x, scene.render.resolution_y = size
+        scene.render.resolution_percentage = 100
+    return scene
+
+
+def render_exported(exported, quality, size):
+    """One frame of an exported scene (pipeline.render_frame in a GPU context, filter 1.5, opaque)
+    and its wall seconds: (frame, passes RGB with row 0 at the top, seconds)."""
+    import time
+    from gi_addon import pipeline
+    from gi_addon.gpu.context import run_in_gpu_context
+    settings = pipeline.RenderSettings(size[0], size[1], 1.5, False)
+    start = time.perf_counter()
+    frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
+    seconds = time.perf_counter() - start
+    return frame, {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}, seconds
 
 
 def open_scaled(name: str, scale: float):

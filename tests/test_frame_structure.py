@@ -89,7 +89,6 @@ def test_every_pass_compiles_and_declares_only_what_it_reads_and_at_most_16_samp
     declared = run_in_gpu_context(compile_all)
     for name, samplers in declared.items():
         assert len(samplers) <= prog.MAX_SAMPLERS, (name, samplers)
-        source = (SHADER_DIR / name).read_text()
         for s in samplers:   # each is read by the pass itself or a library it is built on
             assert any(re.search(rf"(?<![.\w]){s}\b", (SHADER_DIR / lib).read_text())
                        for lib in (name, *specs[name].libraries, "common.glsl")), (name, s)

@@ -193,7 +193,6 @@ def test_nan_and_huge_vertices_are_reported_as_such_not_as_zero_area(tmp_path):
 # --- wrong images reported as success -------------------------------------------------------
 
 def test_each_view_layer_renders_its_own_collections_as_in_cycles(tmp_path):
-    from gi_addon.io_exr import read_multilayer_exr
     scene = build.build_lights_point()
     props = bpy.data.collections.new("Props")
     scene.collection.children.link(props)
@@ -281,7 +280,7 @@ def test_the_same_relative_image_path_in_two_files_shows_each_files_image(tmp_pa
     for folder, rgb in (("a", (0.9, 0.1, 0.1)), ("b", (0.1, 0.1, 0.9))):
         (tmp_path / folder).mkdir()
         _image_file(tmp_path / folder / "wall.png", rgb)
-        scene = build.build_lights_point()
+        build.build_lights_point()
         blend = tmp_path / folder / "scene.blend"
         bpy.ops.wm.save_as_mainfile(filepath=str(blend))
         image = bpy.data.images.load("//wall.png")
@@ -289,7 +288,7 @@ def test_the_same_relative_image_path_in_two_files_shows_each_files_image(tmp_pa
         bpy.data.objects["BackWall"].data.materials[0] = mat
         bpy.ops.wm.save_as_mainfile(filepath=str(blend))
         bpy.ops.wm.open_mainfile(filepath=str(blend))
-        scene = prepare_scene(bpy.context.scene, W, H)
+        prepare_scene(bpy.context.scene, W, H)
         result, error, _ = render_in_process()
         assert result["status"] == "FINISHED", (error, result)
         colour = render_result_passes(tmp_path / folder / "out.exr")["Diffuse Color"][..., :3]

@@ -12,7 +12,6 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -46,21 +45,26 @@ def settings(name: str) -> tuple[tuple[int, int], int]:
     return extra.get("size", SIZE), extra.get("samples", SAMPLES)
 
 
-def render_pass_reference(name: str, tmp_dir: str) -> dict:
+def render_pass_reference(name: str, tmp_dir: str, size=None, samples=None, max_bounces=MAX_BOUNCES,
+                          prefix: str = "passes") -> dict:
+    """Render sample scene `name` with Cycles and store its PASSES as
+    tests/references/<prefix>_<name>.exr; size and samples default to settings(name), and
+    max_bounces None keeps the scene's own Light Paths."""
     # The committed file, not a fresh build: world_hdri's image path is relative to it.
     bpy.ops.wm.open_mainfile(filepath=str(ROOT / "sample_scenes" / f"{name}.blend"),
                              load_ui=False)
     scene = bpy.context.scene
     scene.render.threads_mode = "FIXED"
     scene.render.threads = THREADS
-    size, samples = settings(name)
+    default_size, default_samples = settings(name)
+    size, samples = size or default_size, samples or default_samples
     passes = render_cycles(scene, samples, os.path.join(tmp_dir, name + ".exr"), passes=PASSES,
-                           seed=0, max_bounces=MAX_BOUNCES, resolution=size,
+                           seed=0, max_bounces=max_bounces, resolution=size,
                            resolution_percentage=100)
     seconds = passes.pop("_render_seconds")
     keep = {p: passes[p] for p in PASSES}
     keep["Combined"] = keep["Combined"][:, :, :3]   # opaque film: alpha is 1 everywhere
-    path = ROOT / "tests" / "references" / f"passes_{name}.exr"
+    path = ROOT / "tests" / "references" / f"{prefix}_{name}.exr"
     write_small_exr(str(path), keep)
     return dict(name=name, seconds=seconds, kib=path.stat().st_size / 1024, size=size, samples=samples)
 

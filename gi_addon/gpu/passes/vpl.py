@@ -240,7 +240,7 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
     cancelled. origin: the view's first sample in the image (a tile's)."""
     if vp is None or vp.count == 0 or not renderer.resources.has_geometry:
         return True
-    q, programs = renderer.quality, renderer.programs
+    q = renderer.quality
     start = time.perf_counter()
     on_gpu = _Clock()
     with on_gpu:
