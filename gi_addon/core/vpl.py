@@ -335,6 +335,23 @@ def points_alike(x, n, q, nq) -> np.ndarray:
     return np.maximum(np.sum(n * nq, axis=-1), 0.0) ** NORMAL_POWER * np.exp(-plane * plane)
 
 
+def neighbours(position, normal, radius: int):
+    """For each offset (i, j) within `radius`: i, j, the slices of the points `here` whose
+    neighbour at that offset lies in the grid, the slices of those neighbours `there`, and how
+    alike each pair is (points_alike, 0 where the neighbour is not covered): vpl_filter.glsl
+    neighbour_alike over a whole grid of points (position, normal (h, w, 4))."""
+    x = np.asarray(position, np.float64)
+    nrm = np.asarray(normal, np.float64)
+    h, w = nrm.shape[:2]
+    for j in range(-radius, radius + 1):
+        for i in range(-radius, radius + 1):
+            here = (slice(max(0, -j), min(h, h - j)), slice(max(0, -i), min(w, w - i)))
+            there = (slice(max(0, j), min(h, h + j)), slice(max(0, i), min(w, w + i)))
+            covered = nrm[there][..., 3] > 0.5
+            yield i, j, here, there, covered * points_alike(x[here], nrm[here][..., :3], x[there][..., :3],
+                                                            nrm[there][..., :3])
+
+
 def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
     """Each point's (diffuse light, glossy radiance) (h, w, 3) from the gather's four sums (h, w, 4)
     over points (position (h, w, 4) with view depth, normal (h, w, 4) with coverage in w), as
@@ -347,17 +364,10 @@ def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
     if mode == "dropped":
         return diffuse, glossy
     h, w = td.shape[:2]
-    x = np.asarray(position, np.float64)
-    nrm = np.asarray(normal, np.float64)
     seen, weight = np.zeros((h, w)), np.zeros((h, w))
-    for j in range(-radius, radius + 1):
-        for i in range(-radius, radius + 1):
-            ys, xs = slice(max(0, -j), min(h, h - j)), slice(max(0, -i), min(w, w - i))
-            yq, xq = slice(max(0, j), min(h, h + j)), slice(max(0, i), min(w, w + i))
-            covered = nrm[yq, xq, 3] > 0.5
-            a = points_alike(x[ys, xs], nrm[ys, xs, :3], x[yq, xq, :3], nrm[yq, xq, :3]) * covered
-            seen[ys, xs] += a * td[yq, xq, 3]
-            weight[ys, xs] += a * tg[yq, xq, 3]
+    for _, _, here, there, a in neighbours(position, normal, radius):
+        seen[here] += a * td[there][..., 3]
+        weight[here] += a * tg[there][..., 3]
     with np.errstate(invalid="ignore", divide="ignore"):
         ratio = np.where(weight > 0, seen / weight, np.where(rg[..., 3] > 0, rd[..., 3] / rg[..., 3], 1.0))
     return diffuse + rd[..., :3] * ratio[..., None], glossy + rg[..., :3] * ratio[..., None]
@@ -471,22 +481,15 @@ def deinterleave(light, position, normal, k: int):
     vpl_deinterleave.glsl: tent weights (k − |i|)(k − |j|), under which every one of the k²
     subsets weighs k², × points_alike (its own point weighs k²: never empty). Points not
     covered (normal's w) stay as they are."""
-    x = np.asarray(position, np.float64)
     nrm = np.asarray(normal, np.float64)
-    h, w = nrm.shape[:2]
     light = [np.asarray(l, np.float64) for l in light]
     sums = [np.zeros_like(l) for l in light]
-    weight = np.zeros((h, w))
-    for j in range(1 - k, k):
-        for i in range(1 - k, k):
-            ys, xs = slice(max(0, -j), min(h, h - j)), slice(max(0, -i), min(w, w - i))
-            yq, xq = slice(max(0, j), min(h, h + j)), slice(max(0, i), min(w, w + i))
-            covered = nrm[yq, xq, 3] > 0.5
-            a = (k - abs(i)) * (k - abs(j)) * covered * points_alike(
-                x[ys, xs], nrm[ys, xs, :3], x[yq, xq, :3], nrm[yq, xq, :3])
-            weight[ys, xs] += a
-            for s, l in zip(sums, light):
-                s[ys, xs] += a[..., None] * l[yq, xq]
+    weight = np.zeros(nrm.shape[:2])
+    for i, j, here, there, a in neighbours(position, normal, k - 1):
+        a = (k - abs(i)) * (k - abs(j)) * a
+        weight[here] += a
+        for total, l in zip(sums, light):
+            total[here] += a[..., None] * l[there]
     covered = (nrm[..., 3] > 0.5) & (weight > 0)
     return tuple(np.where(covered[..., None], s / np.where(covered, weight, 1.0)[..., None], l)
                  for s, l in zip(sums, light))
