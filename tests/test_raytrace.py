@@ -186,6 +186,28 @@ def test_answers_do_not_depend_on_workers_or_chunking():
                                           err_msg=f"{key}, {workers} workers, chunks of {chunk}")
 
 
+def test_workers_inherit_their_trees_built_and_fork_again_for_a_new_one():
+    """The workers never build a tree (Blender's TBB, inherited through fork, can hang one):
+    they fork with the trees built here, and a call needing a tree they lack builds it here and
+    forks them again; answers as in-process."""
+    scene = cluttered_scene()
+    origins, directions = random_rays(4000, seed=5, lo=-1.9, hi=1.9)
+    with RayTracer(scene, workers=0) as tracer:
+        want = [tracer.closest_hits(origins, directions, exclude_object=k).triangle for k in (-1, 1)]
+    with RayTracer(scene, workers=2, min_pool_batch=1) as tracer:
+        tracer.start()
+        first = tracer.worker_pids
+        assert tracer._pool.keys == {-1} and len(first) == 2
+        np.testing.assert_array_equal(tracer.closest_hits(origins, directions).triangle, want[0])
+        assert tracer.worker_pids == first
+        np.testing.assert_array_equal(tracer.closest_hits(origins, directions, exclude_object=1).triangle, want[1])
+        second = tracer.worker_pids
+        assert tracer._pool.keys == {-1, 1} and not set(second) & set(first)
+        np.testing.assert_array_equal(tracer.closest_hits(origins, directions).triangle, want[0])
+        np.testing.assert_array_equal(tracer.closest_hits(origins, directions, exclude_object=1).triangle, want[1])
+        assert tracer.worker_pids == second and not tracer.warnings
+
+
 def test_batched_hits_equal_one_ray_cast_per_ray():
     from mathutils import Vector
     scene = cluttered_scene(seed=5, count=200)

@@ -185,6 +185,10 @@ class _Trees:
         """Excluding an object that has no triangles gives the full tree: one cache entry."""
         return int(exclude_object) if int(exclude_object) in self.objects else -1
 
+    @property
+    def built(self) -> set:
+        return set(self._trees)
+
     def get(self, exclude_object: int):
         key = self.key(exclude_object)
         if key not in self._trees:
@@ -231,15 +235,15 @@ def _ray_casts(tree, origins, directions, max_distance):
     return map(tree.ray_cast, zip(o, o, o), zip(d, d, d), memoryview(max_distance.reshape(-1)))
 
 
-def _worker_main(connection, inherited, positions: np.ndarray, object_index: np.ndarray) -> None:
+def _worker_main(connection, inherited, trees: _Trees) -> None:
     """A forked worker: trace each (task, exclude_object, args) chunk it is sent, send the
     answer back, until it is sent None or the tracer's end of the pipe closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is Blender's to handle
     for other in inherited:                         # so each pipe closes when its tracer does
         other.close()
-    # The triangles came through fork (a Process's arguments are not pickled under fork);
-    # each tree is built when the first chunk asks for it.
-    trees = _Trees(positions, object_index)
+    # The trees came built through fork (a Process's arguments are not pickled under fork): a
+    # worker never builds one, since Blender builds a large tree on its TBB threads, and TBB
+    # inherited through fork can wait forever on threads the child does not have.
     try:
         while (message := connection.recv()) is not None:
             task, exclude_object, args = message
@@ -257,8 +261,9 @@ class _Workers:
     Each worker has one chunk at most: the next is sent once its answer is read, so neither end
     ever waits on a full pipe while the other does."""
 
-    def __init__(self, count: int, positions: np.ndarray, object_index: np.ndarray):
+    def __init__(self, count: int, trees: _Trees):
         context = multiprocessing.get_context("fork")
+        self.keys = frozenset(trees.built)          # the trees the workers inherited
         self.connections, self.processes = [], []
         # Answers still to come from chunks of a cancelled call, per worker (0 or 1).
         self.stale = [0] * count
@@ -266,7 +271,7 @@ class _Workers:
             for _ in range(count):
                 ours, theirs = context.Pipe()
                 process = context.Process(target=_worker_main, name="gi_addon ray tracer", daemon=True,
-                                          args=(theirs, self.connections + [ours], positions, object_index))
+                                          args=(theirs, self.connections + [ours], trees))
                 process.start()
                 theirs.close()
                 self.connections.append(ours)
@@ -318,9 +323,11 @@ class RayTracer:
 
     Processes: a call of at least `min_pool_batch` rays is split into chunks traced by worker
     processes (`multiprocessing`, 'fork' start method, a pipe to each; a worker that dies is
-    noticed, not waited on forever). Each worker builds its own BVHTrees from the triangles it
-    inherited through fork, and leaves with `os._exit` (multiprocessing's fork start does
-    that), so Blender's atexit handlers run in Blender only. Fork is used on Linux only: Windows
+    noticed, not waited on forever). The BVHTrees are built here, before the workers fork, and
+    reach them through fork: building one in a forked child can hang (Blender builds a large tree
+    on its TBB threads, which fork does not copy), so a call that needs a tree the workers lack
+    builds it here and forks them again. Workers leave with `os._exit` (multiprocessing's fork
+    start does that), so Blender's atexit handlers run in Blender only. Fork is used on Linux only: Windows
     has none, on macOS forking a process that holds Blender's system frameworks is unsafe (Python
     defaults to spawn there), and spawn would import Blender again in every worker. There, and
     whenever the pool cannot start or breaks, the rays are traced in-process with the same
@@ -373,17 +380,22 @@ class RayTracer:
 
     # --- pool -----------------------------------------------------------------------------------
 
-    def start(self) -> None:
+    def start(self, exclude_object: int = -1) -> None:
         """Start the worker processes now, from the calling thread (they fork from it), rather
-        than on the first large call."""
-        self._pool_for(self.min_pool_batch)
+        than on the first large call, with the tree without `exclude_object` (default: the
+        full tree) built."""
+        self._pool_for(self.min_pool_batch, exclude_object)
 
-    def _pool_for(self, ray_count: int) -> _Workers | None:
+    def _pool_for(self, ray_count: int, exclude_object: int = -1) -> _Workers | None:
         if self.workers == 0 or self._closed or ray_count < self.min_pool_batch:
             return None
+        key = self._trees.key(exclude_object)
+        self._trees.get(key)                       # built here, before the workers fork
+        if self._pool is not None and key not in self._pool.keys:
+            self._stop_pool()                      # forked before this tree: fork them again
         if self._pool is None:
             try:
-                self._pool = _Workers(self.workers, self.positions, self.object_index)
+                self._pool = _Workers(self.workers, self._trees)
             except Exception as exc:     # OSError; AssertionError inside a daemonic process
                 self._pool_failed(f"worker processes did not start ({exc!r}): rays traced in-process")
                 return None
@@ -400,13 +412,16 @@ class RayTracer:
             self._pool.close()
             self._pool = None
 
-    def close(self) -> None:
-        """Stop the worker processes (the trees in this process stay usable)."""
-        self._closed = True
+    def _stop_pool(self) -> None:
         if self._finalizer is not None:
             self._finalizer()          # closes the pool, once
             self._finalizer = None
         self._pool = None
+
+    def close(self) -> None:
+        """Stop the worker processes (the trees in this process stay usable)."""
+        self._closed = True
+        self._stop_pool()
 
     def __enter__(self) -> RayTracer:
         return self
@@ -487,7 +502,7 @@ class RayTracer:
             for out, part in zip(outputs, result):
                 out[s:e] = part
 
-        pool = self._pool_for(count)
+        pool = self._pool_for(count, exclude)
         size = self.chunk_rays
         if pool is not None:
             share = -(-count // (POOL_CHUNKS_PER_WORKER * self.workers))
