@@ -128,6 +128,9 @@ def _indirect(indirect: dict) -> str:
     k = indirect.get("interleave", 1)
     if k > 1:
         how += f", interleaved {k}×{k}"
+    rounds = indirect.get("compensation", 0)
+    if rounds:
+        how += f", bias compensated ×{rounds}"
     return (f"{indirect.get('made', 0)} VPLs ({how}, 1 per {stride}×{stride} samples, "
             f"{camera.get('shadow_rays', 0) + indirect.get('captures', {}).get('shadow_rays', 0)} shadow rays)")
 

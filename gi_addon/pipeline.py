@@ -228,7 +228,7 @@ def indirect_plan(scene: Scene, quality: Quality) -> dict:
             "sources": [s.name for s in sources], "visibility": q.vpl_visibility,
             "threshold": q.vpl_threshold, "rest": q.vpl_rest, "rest_rate": q.vpl_rest_rate,
             "stride": q.vpl_stride or q.supersampling, "interleave": q.vpl_interleave, "clamp": q.vpl_clamp,
-            "capture_visibility": q.vpl_capture_visibility}
+            "compensation": q.vpl_compensation, "capture_visibility": q.vpl_capture_visibility}
 
 
 def light_bounces(scene: Scene, quality: Quality) -> int:
@@ -335,10 +335,15 @@ def vpl_margin(quality: Quality) -> int:
     """Samples beyond the filter's reach a tile's border needs so that its VPL light is the
     whole image's: the points a pixel's light is upsampled from, and those their rest's
     visibility is shared over (Quality.vpl_rest_radius), and the interleaving filter's
-    (vpl_interleave − 1), one more for a block the border cuts."""
+    (vpl_interleave − 1), bias compensation's taps (core/vpl.py COMPENSATION_REACH) and one more
+    for a block the border cuts."""
     if not quality.indirect_light:
         return 0
-    return (quality.vpl_rest_radius + quality.vpl_interleave + 1) * max(quality.vpl_stride or quality.supersampling, 1)
+    from .core.vpl import COMPENSATION_REACH
+    points = quality.vpl_rest_radius + quality.vpl_interleave + 1
+    if quality.vpl_compensation:
+        points += COMPENSATION_REACH
+    return points * max(quality.vpl_stride or quality.supersampling, 1)
 
 
 def plan_tiles(region: tuple, width: int, height: int, ss: int, filter_width: float,

@@ -155,6 +155,8 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                             description="Indirect light computed at one sample of each stride × stride (0: one a pixel)")
     vpl_interleave: IntProperty(name="Interleave", default=q.Quality.vpl_interleave, min=1, max=8,
                                 description="Each point of a k × k block shades a different 1/k² of the VPLs, and a filter over the block gives each all of them: k² times the VPLs at the same cost, blurred over k points")
+    vpl_compensation: IntProperty(name="Bias Compensation", default=q.Quality.vpl_compensation, min=0, max=4,
+                                  description="Rounds of giving back, from what the camera sees, the light the clamp distance takes from corners and contacts (0: off)")
     vpl_capture_visibility: EnumProperty(name="In Cube Maps", items=_VPL_CAPTURE_ITEMS,
                                          default=q.Quality.vpl_capture_visibility,
                                          description="What mirrors and rough metals see of the indirect light")
@@ -203,6 +205,7 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                          vpl_clamp=self.vpl_clamp, vpl_glossy_roughness=self.vpl_glossy_roughness,
                          vpl_glossy_widen=self.vpl_glossy_widen,
                          vpl_stride=self.vpl_stride, vpl_interleave=self.vpl_interleave,
+                         vpl_compensation=self.vpl_compensation,
                          vpl_capture_visibility=self.vpl_capture_visibility,
                          vpl_capture_count=self.vpl_capture_count, vpl_capture_stride=self.vpl_capture_stride,
                          vpl_shadow_resolution=self.vpl_shadow_resolution)

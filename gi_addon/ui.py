@@ -82,7 +82,7 @@ class GI_PT_quality(_EnginePanel, bpy.types.Panel):
         col.enabled = settings.preset == 'CUSTOM' and settings.indirect_light
         for name in ("vpl_count", "vpl_bounces", "vpl_threshold", "vpl_rest", "vpl_rest_rate",
                      "vpl_rest_radius", "vpl_clamp", "vpl_glossy_roughness", "vpl_glossy_widen", "vpl_stride",
-                     "vpl_interleave",
+                     "vpl_interleave", "vpl_compensation",
                      "vpl_capture_visibility", "vpl_capture_count", "vpl_capture_stride",
                      "vpl_shadow_resolution", "vpl_seed", "vpl_sampling"):
             col.prop(settings, name)

@@ -2,7 +2,8 @@
  * image's samples (blocks at multiples of the stride in the whole image, so a tile's points are
  * the image's: pass_params.origin.xy is the view's first sample in the image, .zw its first
  * block), its centre sample if that is covered, else the block's first covered one (in rows);
- * a copy of that sample's G-buffer, so the VPL passes read it as a G-buffer. */
+ * a copy of that sample's G-buffer, so the VPL passes read it as a G-buffer, and of its Diffuse
+ * Direct light (shaded_diffuse_direct: what bias compensation's radiance starts from). */
 void main()
 {
   ivec2 block = (ivec2(gl_FragCoord.xy) + pass_params.origin.zw) * pass_params.stride - pass_params.origin.xy;
@@ -22,4 +23,5 @@ void main()
   out_normal = texelFetch(g_normal, chosen, 0);
   out_geometric = texelFetch(g_geometric, chosen, 0);
   out_uv = texelFetch(g_uv, chosen, 0);
+  out_direct = texelFetch(shaded_diffuse_direct, chosen, 0);
 }

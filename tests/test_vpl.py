@@ -470,12 +470,13 @@ def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(corne
 
 def test_a_fully_occluded_vpl_contributes_nothing():
     """A VPL outside the diffuse room's back wall, facing in: every pair is blocked by the wall.
-    Unshadowed it lights the room; with its shadow rays (brute force or triage) nothing."""
+    Unshadowed it lights the room; with its shadow rays (brute force or triage) nothing. (No bias
+    compensation: it would give the direct light's bounce in the corners.)"""
     from mirror_measure import export_sample
     scene = export_sample("diffuse_room", 32, 24)
     lo, hi = scene.bounds()
     outside = one_vpl((0.0, hi[1] + 0.5, 1.2), (0, -1, 0), (50.0, 50.0, 50.0))
-    q = preset("default").with_(supersampling=1, reflection_bounces=1)
+    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_compensation=0)
     free, *_ = render_view(scene, q.with_(vpl_visibility="unshadowed"), outside)
     assert free["diffuse_indirect"][..., :3].mean() > 0.05
     for visibility in ("brute_force", "triage"):
@@ -693,3 +694,139 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
     twin = vplmath.combine(sums, g["g_position"], g["g_normal"], "estimated", q.vpl_rest_radius)
     for ours, want in zip(light, twin):
         assert np.allclose(ours[..., :3], want, rtol=1e-5, atol=1e-6)
+
+
+# Bias compensation
+# ------------------------------------------------------------------------------------------------
+
+def corner_grid(spacing, half_rows, columns, floor_width):
+    """A grid of points over a floor (z = 0, normal +z) meeting a wall (x = 0, normal +x) along the
+    y axis, as an unfolded view of the corner: column i is the floor at x = floor_width − u, then
+    the wall at z = u − floor_width (u = (i + ½) spacing), row j at y = (j − half_rows) spacing.
+    (position with a view depth of 10 in w, normal with coverage in w, which points are floor)."""
+    rows = 2 * half_rows + 1
+    jj, ii = np.mgrid[0:rows, 0:columns]
+    u = (ii + 0.5) * spacing
+    floor = u < floor_width
+    position = np.zeros((rows, columns, 4))
+    normal = np.zeros((rows, columns, 4))
+    position[..., 0] = np.where(floor, floor_width - u, 0.0)
+    position[..., 1] = (jj - half_rows) * spacing
+    position[..., 2] = np.where(floor, 0.0, u - floor_width)
+    position[..., 3] = 10.0
+    normal[..., 2], normal[..., 0], normal[..., 3] = floor, ~floor, 1.0
+    return position, normal, floor
+
+
+def corner_reference(a, d_clamp, n=2000):
+    """What the clamp removes (E/π) at a floor point a from a wall of radiance 1: the integral
+    over the wall of cos_x cos_y (1/d² − 1/d_c²)⁺ / π, in polar coordinates about the point's foot
+    on the wall (cos_x = z/d, cos_y = a/d)."""
+    rho = (np.arange(n) + 0.5) / n * np.sqrt(max(d_clamp ** 2 - a * a, 0.0))
+    phi = (np.arange(n) + 0.5) / n * np.pi
+    r, p = np.meshgrid(rho, phi)
+    d2 = a * a + r * r
+    f = a * r * np.sin(p) / d2 * np.maximum(1.0 / d2 - 1.0 / d_clamp ** 2, 0.0) * r
+    return f.sum() * (rho[1] - rho[0]) * (phi[1] - phi[0]) / np.pi
+
+
+def test_bias_compensation_gives_back_what_the_clamp_takes_in_a_corner():
+    """core/vpl.py compensate on a corner (a wall of radiance 1 beside a floor that sends none,
+    d_c 10 points wide): each floor point takes the integral of what the clamp removed, within
+    15 % of the largest; summed across the floor within 5 %; nothing beyond d_c; nothing without
+    a clamp. Measured (2026-12-14): the sum 0.4 % above, points within 11 %."""
+    d_clamp, spacing = 0.1, 0.01
+    position, normal, floor = corner_grid(spacing, 30, 60, 0.3)
+    light = np.zeros(position.shape[:2] + (3,))
+    direct = np.where(floor[..., None], 0.0, 1.0) * np.ones(3)
+    out = vplmath.compensate(light, direct, np.ones_like(light), position, normal, d_clamp)
+    row = out[30, :, 0]
+    a = position[30, :, 0]
+    near = floor[30] & (a < d_clamp)
+    want = np.array([corner_reference(x, d_clamp) for x in a[near]])
+    got = row[near]
+    assert np.abs(got - want).max() < 0.15 * want.max(), np.abs(got - want).max() / want.max()
+    assert abs(got.sum() / want.sum() - 1.0) < 0.05, got.sum() / want.sum()
+    assert np.all(row[floor[30] & (a > d_clamp + spacing)] == 0.0)
+    assert np.all(out[~floor] == 0.0)           # the wall gets nothing from a floor that sends none
+    assert np.all(vplmath.compensate(light, direct, np.ones_like(light), position, normal, 0.0) == 0.0)
+
+
+def test_bias_compensation_taps_cover_the_disc_its_reach_spans():
+    """The taps' grid areas add up to the disc of the reach less the point's own (within the
+    core's rounding), every tap within the reach, and the reach is capped."""
+    for reach in (2.0, 6.0, 16.0, 24.0):
+        taps = vplmath.compensation_taps(reach)
+        total = sum(t[2] for t in taps)
+        disc = np.pi * max(reach, vplmath.COMPENSATION_CORE) ** 2
+        # The core counts its 20 points (π 2.5² − 1 = 18.6 of the disc).
+        assert abs(total - (disc - 1.0)) < 1.5, (reach, total, disc)
+        assert max(np.hypot(i, j) for i, j, _ in taps) <= max(reach, vplmath.COMPENSATION_CORE) + 0.71
+    assert vplmath.compensation_reach(np.array([1e-9, 0.0]), 1.0).tolist() == [vplmath.COMPENSATION_REACH, 0.0]
+    with pytest.raises(ValueError, match="vpl_compensation"):
+        preset("default").with_(vpl_compensation=5)
+
+
+@pytest.mark.parametrize("stride", [1, 3])
+def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride):
+    """vpl_radiance.glsl and vpl_compensate.glsl (two rounds) against core/vpl.py compensate on
+    the Cornell room's points (their direct light from vpl_points.glsl at stride 3), with random
+    VPL light and direct light: 99.9 % of the points' light within 1e-5 (a tap's rounding in
+    float32 may pick a neighbour of float64's; measured 2026-12-14: all of them, within 6e-8;
+    mirroring the rings' taps about the diagonal leaves 99.4 %)."""
+    from gi_addon.gpu.passes import vpl as vplpass
+    from gi_addon.gpu.resources import read_texture, texture
+    q = preset("default").with_(reflection_bounces=0, vpl_count=16, supersampling=stride)
+    rng = np.random.default_rng(5)
+
+    def run(renderer, vp, _):
+        samples = renderer.rasterize([pipeline.camera_view(cornell, stride)])
+        colours = renderer.shade(samples, passes=frozenset(("surface",)))
+        direct = rng.uniform(0, 2, (samples.height, samples.width, 4)).astype(np.float32)
+        points = vplpass.points_of(renderer, samples, stride, (0, 0), texture(direct))
+        w, h = points.width, points.height
+        light = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(2)]
+        albedo = vplpass.points_of(renderer, samples, stride, (0, 0), colours.textures["diffuse_color"])
+        out = vplpass.compensate(renderer, points, [texture(a) for a in light], vp.clamp_distance, 2)
+        return ({n: points.read(n) for n in ("g_position", "g_normal", "vpl_point_direct")},
+                albedo.read("vpl_point_direct"), light, [read_texture(t, w, h) for t in out], vp.clamp_distance)
+
+    pts, albedo, light, out, d_clamp = on_camera_points(cornell, q, run)
+    covered = pts["g_normal"][..., 3] > 0.5
+    assert covered.sum() > 500
+    twin = vplmath.compensate(light[0], pts["vpl_point_direct"], albedo, pts["g_position"], pts["g_normal"],
+                              d_clamp, 2)
+    given = twin - light[0][..., :3]
+    assert given[covered].mean() > 0.01 * light[0][..., :3][covered].mean()   # it does give back
+    rel = np.abs(out[0][..., :3] - twin).max(-1) / np.maximum(twin.max(-1), 1e-6)
+    assert np.mean(rel[covered] < 1e-5) > 0.999, np.mean(rel[covered] < 1e-5)
+    assert abs(out[0][..., :3][covered].sum() / twin[covered].sum() - 1.0) < 1e-3
+    assert np.array_equal(out[1], light[1])                                      # glossy passes through
+
+
+def test_bias_compensation_brings_the_diffuse_rooms_corners_closer_to_cycles():
+    """The diffuse room at full GI (128 × 96) against Cycles at 4096 samples, seeds 0 and 1: one
+    round of bias compensation has less than 0.85 of the uncompensated relMSE in Diffuse Indirect
+    and less than 0.6 of its error in the level (the mean over the image). Measured
+    (2026-12-14): relMSE 0.0032 / 0.0065 against 0.0049 / 0.0084 (0.73 of it), level 1.000 / 0.979
+    against 0.978 / 0.957."""
+    from helpers import ROOT
+    from mirror_measure import export_sample
+    from gi_addon.io_exr import read_multilayer_exr
+    ref = read_multilayer_exr(f"{ROOT}/tests/references/gi_diffuse_room.exr")
+    ref_di = ref["Diffuse Indirect"][..., :3]
+    scene = export_sample("diffuse_room", 128, 96)
+    settings = pipeline.RenderSettings(128, 96)
+    error, level = {0: 0.0, 1: 0.0}, {0: 0.0, 1: 0.0}
+    for seed in (0, 1):
+        for rounds in (0, 1):
+            frame = run_in_gpu_context(pipeline.render_frame, scene,
+                                       preset("default").with_(vpl_seed=seed, vpl_compensation=rounds), settings)
+            assert frame.plan["indirect"]["compensation"] == rounds
+            passes = {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}
+            mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)
+            di = passes["Diffuse Indirect"]
+            error[rounds] += rel_mse(di, ref_di, mask)
+            level[rounds] += abs(di[mask].sum() / ref_di[mask].sum() - 1.0)
+    assert error[1] < 0.85 * error[0], error
+    assert level[1] < 0.6 * level[0], level

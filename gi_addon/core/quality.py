@@ -82,6 +82,8 @@ class Quality:
                                     # (0: one a pixel, the supersampling)
     vpl_interleave: int = 4         # k: each point of a k × k block sees 1/k² of the VPLs, then a
                                     # filter over the block gives each all (core/vpl.py interleaved)
+    vpl_compensation: int = 1       # rounds of screen-space bias compensation: the light the clamp
+                                    # removed, given back from the points the camera sees (0: off)
     vpl_capture_visibility: str = 'triage'  # what captures' texels see of the VPLs
     vpl_shadow_resolution: int = 32  # a VPL's cube shadow map face ('shadow_maps' comparison)
     vpl_capture_count: int = 256    # VPLs captures shade with at most (whole paths, every m-th)
@@ -104,6 +106,8 @@ class Quality:
         if not 1 <= self.vpl_interleave <= 8:
             # k² has prime factors 2, 3, 5, 7 only: the light paths' Halton bases are coprime with it.
             raise ValueError(f"quality setting vpl_interleave must lie in 1..8, not {self.vpl_interleave}")
+        if not 0 <= self.vpl_compensation <= 4:
+            raise ValueError(f"quality setting vpl_compensation must lie in 0..4, not {self.vpl_compensation}")
         if not 0.0 <= self.vpl_rest_rate <= 1.0:
             raise ValueError(f"quality setting vpl_rest_rate must lie in [0, 1], not {self.vpl_rest_rate}")
         if self.clustering == 'uniform':

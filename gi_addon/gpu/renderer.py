@@ -231,9 +231,11 @@ class FrameRenderer:
             stride = (q.vpl_stride or q.supersampling) if camera else (
                 q.vpl_capture_stride if role == "captures" else 1)
             lights = self.vpls if camera else self.capture_vpls
+            # Bias compensation needs the direct light of the points it gathers from (camera only).
+            compensation = q.vpl_compensation if camera and "lights" in passes else 0
             if visibility != "none" and not vpl.run(self, lights, buffers, visibility, stride,
                                                     self.vpl_stats["camera" if camera else "captures"],
-                                                    origin):
+                                                    origin, compensation):
                 return buffers
         if res.has_geometry and "mirrors" in passes and self.captures:
             mirror.run(self, buffers, self.captures)

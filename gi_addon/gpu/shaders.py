@@ -27,7 +27,7 @@ def load_glsl(name: str) -> str:
 def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
-    from ..core import brdf, capture_levels, clusters, lights, quality, reflections, shadow_fit, world
+    from ..core import brdf, capture_levels, clusters, lights, quality, reflections, shadow_fit, vpl, world
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -74,6 +74,13 @@ def shared_constants() -> dict[str, int | float]:
         "BACKGROUND_DEPTH": render_passes.BACKGROUND_DEPTH,
         "WORLD_LOBE_DENSITY": world.WORLD_LOBE_DENSITY,
         "CASCADE_MARGIN": shadow_fit.CASCADE_MARGIN,
+        "COMPENSATION_CORE": vpl.COMPENSATION_CORE,
+        "COMPENSATION_RINGS": vpl.COMPENSATION_RINGS,
+        "COMPENSATION_ANGLES": vpl.COMPENSATION_ANGLES,
+        "COMPENSATION_REACH": vpl.COMPENSATION_REACH,
+        "REACH_SCALE": vpl.REACH_SCALE,
+        "ALIKE_STEP": vpl.ALIKE_STEP,
+        "GOLDEN": vpl.GOLDEN,
     }
     for i, name in enumerate(quality.FRESNEL_MODELS):
         values[f"FRESNEL_MODEL_{name.upper()}"] = i

@@ -14,8 +14,12 @@ every sample at stride 1):
    ('shadow_maps', the comparison, replaces 2–4: a low-resolution cube shadow map a VPL on the
    GPU, vpl_shadowed.glsl);
 5. vpl_combine.glsl makes each point's light: the traced pairs', and the rest's with the
-   visibility the sampled rest had around the point (Quality.vpl_rest_radius);
-6. vpl_resolve.glsl gives every sample its points' light (depth- and normal-aware upsampling
+   visibility the sampled rest had around the point (Quality.vpl_rest_radius); interleaved,
+   vpl_deinterleave.glsl averages each point's block so that it has every subset;
+6. for the camera, bias compensation (Quality.vpl_compensation rounds of vpl_radiance.glsl and
+   vpl_compensate.glsl) gives back the diffuse light the clamp took from pairs of points nearer
+   than d_c, from the points' own radiance (direct + VPL light);
+7. vpl_resolve.glsl gives every sample its points' light (depth- and normal-aware upsampling
    above stride 1) into Diffuse Indirect and Glossy Indirect.
 `VPLStats` keeps the counts and the GPU, CPU and overlapping seconds.
 """
@@ -47,7 +51,7 @@ RESOLVE_MODES = {"estimated": 0, "dropped": 1, "unshadowed": 2}
 LIBRARIES = MATERIAL_LIBRARIES + ("objects.glsl", "vpl_common.glsl")
 _SHADING = (("first", "int"), ("count", "int"), ("clamp_distance", "float"), ("min_roughness", "float"),
             ("interleave", "ivec4"))
-VPL_POINTS = PassProgram("vpl_points.glsl", (), ("out_position", "out_normal", "out_geometric", "out_uv"),
+VPL_POINTS = PassProgram("vpl_points.glsl", (), ("out_position", "out_normal", "out_geometric", "out_uv", "out_direct"),
                          ParamBlock("VPLPointParams", (("stride", "int"), ("size", "ivec4"), ("origin", "ivec4"))))
 VPL_TOTAL = PassProgram("vpl_total.glsl", LIBRARIES, ("out_diffuse", "out_glossy"),
                         ParamBlock("VPLTotalParams", (("first", "int"), ("last", "int"),
@@ -68,6 +72,11 @@ VPL_COMBINE = PassProgram("vpl_combine.glsl", ("vpl_filter.glsl",), ("out_diffus
                           ParamBlock("VPLCombineParams", (("mode", "int"), ("radius", "int"), ("size", "ivec4"))))
 VPL_DEINTERLEAVE = PassProgram("vpl_deinterleave.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
                                ParamBlock("VPLDeinterleaveParams", (("interleave", "int"), ("size", "ivec4"))))
+COMPENSATION_LIBRARIES = ("vpl_filter.glsl", "vpl_compensation.glsl")
+VPL_RADIANCE = PassProgram("vpl_radiance.glsl", MATERIAL_LIBRARIES + COMPENSATION_LIBRARIES, ("out_radiance",),
+                           ParamBlock("VPLRadianceParams", (("size", "ivec4"),)))
+VPL_COMPENSATE = PassProgram("vpl_compensate.glsl", COMPENSATION_LIBRARIES, ("out_diffuse", "out_glossy"),
+                             ParamBlock("VPLCompensateParams", (("clamp_distance", "float"), ("size", "ivec4"))))
 VPL_RESOLVE = PassProgram("vpl_resolve.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
                           ParamBlock("VPLResolveParams", (("stride", "int"), ("points", "ivec4"), ("origin", "ivec4"))))
 
@@ -155,23 +164,28 @@ def first_block(origin, stride: int) -> tuple[int, int]:
     return origin[0] // max(stride, 1), origin[1] // max(stride, 1)
 
 
-def points_of(renderer, gbuffer: GBuffer, stride: int, origin=(0, 0)) -> GBuffer:
+def points_of(renderer, gbuffer: GBuffer, stride: int, origin=(0, 0), direct=None) -> GBuffer:
     """The G-buffer of the points the VPL light is computed at (the view's own at stride 1): one
     a block of the image's stride × stride grid; `origin`, the view's first sample in the image
-    (a tile's), so tiles share the image's points."""
+    (a tile's), so tiles share the image's points. With the view's Diffuse Direct texture
+    `direct` the points' G-buffer holds theirs too, as "vpl_point_direct" (bias compensation)."""
     if stride <= 1:
-        return gbuffer
+        if direct is None:
+            return gbuffer
+        return GBuffer({**gbuffer.textures, "vpl_point_direct": direct}, gbuffer.width, gbuffer.height)
     import gpu
     bx, by = first_block(origin, stride)
     w = -(-(origin[0] + gbuffer.width) // stride) - bx
     h = -(-(origin[1] + gbuffer.height) // stride) - by
-    textures, fb = _targets(gpu, w, h, 4)
+    textures, fb = _targets(gpu, w, h, 5)
+    if direct is None:
+        direct = texture(np.zeros((gbuffer.height, gbuffer.width, 4), np.float32))
     with fb.bind():
         gpu.state.viewport_set(0, 0, w, h)
-        renderer.programs.draw(VPL_POINTS, gbuffer.textures,
+        renderer.programs.draw(VPL_POINTS, {**gbuffer.textures, "shaded_diffuse_direct": direct},
                                {"stride": stride, "size": (gbuffer.width, gbuffer.height, 0, 0),
                                 "origin": (origin[0], origin[1], bx, by)})
-    return GBuffer(dict(zip(GBUFFER_TARGETS, textures)), w, h)
+    return GBuffer({**dict(zip(GBUFFER_TARGETS, textures)), "vpl_point_direct": textures[4]}, w, h)
 
 
 def _inputs(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)):
@@ -223,6 +237,32 @@ def deinterleave(renderer, points: GBuffer, light, k: int) -> list:
     return out
 
 
+def compensate(renderer, points: GBuffer, light, clamp_distance: float, rounds: int) -> list:
+    """Bias compensation over the points (vpl_radiance.glsl then vpl_compensate.glsl, `rounds`
+    times; twin: core/vpl.py compensate): the diffuse light the clamp removed from pairs nearer
+    than clamp_distance, given back from the points' own radiance. `points` must hold
+    "vpl_point_direct" (points_of with the view's Diffuse Direct). As two textures."""
+    import gpu
+    w, h = points.width, points.height
+    size = (w, h, 0, 0)
+    geometry = {**renderer.resources.textures(), **points.textures,
+                "vpl_point_position": points.textures["g_position"],
+                "vpl_point_normal": points.textures["g_normal"]}
+    out = light
+    for _ in range(rounds):
+        radiance, radiance_fb = _targets(gpu, w, h, 1)
+        with radiance_fb.bind():
+            gpu.state.viewport_set(0, 0, w, h)
+            renderer.programs.draw(VPL_RADIANCE, {**geometry, "vpl_sum0": out[0]}, {"size": size})
+        out, fb = _targets(gpu, w, h, 2)
+        with fb.bind():
+            gpu.state.viewport_set(0, 0, w, h)
+            renderer.programs.draw(VPL_COMPENSATE, {**geometry, "vpl_sum0": light[0], "vpl_sum1": light[1],
+                                                    "vpl_radiance": radiance[0]},
+                                   {"clamp_distance": clamp_distance, "size": size})
+    return out
+
+
 def resolve(renderer, gbuffer: GBuffer, points: GBuffer, light, stride: int, origin=(0, 0), blocks=(0, 0)):
     """Draw each sample's VPL light from the points' `light` (diffuse, glossy textures) into the
     bound targets (vpl_resolve.glsl; twin: core/vpl.py upsample). origin: the view's first
@@ -235,16 +275,21 @@ def resolve(renderer, gbuffer: GBuffer, points: GBuffer, light, stride: int, ori
 
 
 def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPLStats,
-        origin=(0, 0)) -> bool:
+        origin=(0, 0), compensation: int = 0) -> bool:
     """Add the light of VPLs `vp` to a shaded view's Diffuse and Glossy Indirect; False if
-    cancelled. origin: the view's first sample in the image (a tile's)."""
+    cancelled. origin: the view's first sample in the image (a tile's); compensation: rounds of
+    bias compensation (0: none; it reads the view's Diffuse Direct, so the direct and world
+    passes must have run)."""
     if vp is None or vp.count == 0 or not renderer.resources.has_geometry:
         return True
     q = renderer.quality
+    if vp.clamp_distance <= 0.0:
+        compensation = 0           # no clamp: nothing to give back
     start = time.perf_counter()
     on_gpu = _Clock()
     with on_gpu:
-        points = points_of(renderer, buffers.gbuffer, stride, origin)
+        points = points_of(renderer, buffers.gbuffer, stride, origin,
+                           buffers.textures["diffuse_direct"] if compensation else None)
         blocks = first_block(origin, stride) if stride > 1 else tuple(origin)
         w, h = points.width, points.height
         textures, shading = _inputs(renderer, vp, points, blocks)
@@ -265,6 +310,8 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         light = combine(renderer, points, sums, mode)
         if vp.interleave > 1:
             light = deinterleave(renderer, points, light, vp.interleave)
+        if compensation:
+            light = compensate(renderer, points, light, vp.clamp_distance, compensation)
         with buffers.indirect_light():
             resolve(renderer, buffers.gbuffer, points, light, stride, origin, blocks)
         potential = read_texture(totals[0], w, h)[..., 3]
