@@ -41,8 +41,9 @@ VPL_REST = ("estimated", "dropped")
 # 'brute_force' (a shadow ray for every pair), 'unshadowed' (the GPU's sum alone), 'shadow_maps'
 # (a low-resolution cube shadow map a VPL, on the GPU: GPU instant radiosity as usually done).
 VPL_VISIBILITY = ("triage", "brute_force", "unshadowed", "shadow_maps")
-# Where light paths start: random numbers, or each source's scrambled Halton points (steadier at
-# one bounce; no gain measured at full GI: bench/vpl.py).
+# Where light paths start: random numbers, or each source's scrambled Halton points (steadier
+# from seed to seed; at full GI with bias compensation and 6 × 6 interleaving the default:
+# bench/vpl.py).
 VPL_SAMPLING = ("random", "halton")
 # What the captures' texels see of the VPLs ('none': no VPL light in captures).
 VPL_CAPTURE_VISIBILITY = ("triage", "unshadowed", "none")
@@ -594,11 +595,11 @@ def compensation_reach(spacing, d_clamp: float) -> np.ndarray:
     return np.where(spacing > 0, np.minimum(REACH_SCALE * d_clamp / np.maximum(spacing, 1e-300), COMPENSATION_REACH), 0.0)
 
 
-def diffuse_radiance(light, direct, albedo, area) -> np.ndarray:
-    """(h, w, 4): each point's diffuse radiance ρ (direct + light) and its patch area in w
-    (vpl_radiance.glsl)."""
+def diffuse_radiance(light, direct, albedo, area, indirect: bool = True) -> np.ndarray:
+    """(h, w, 4): each point's diffuse radiance ρ (direct + light; direct alone if not
+    `indirect`: light paths of one bounce) and its patch area in w (vpl_radiance.glsl)."""
     rad = np.asarray(albedo, np.float64)[..., :3] * (np.asarray(direct, np.float64)[..., :3]
-                                                      + np.asarray(light, np.float64)[..., :3])
+                                                      + float(indirect) * np.asarray(light, np.float64)[..., :3])
     return np.concatenate([rad, np.asarray(area, np.float64)[..., None]], axis=-1)
 
 
@@ -637,14 +638,16 @@ def compensation(radiance, position, normal, d_clamp: float) -> np.ndarray:
     return out
 
 
-def compensate(light, direct, albedo, position, normal, d_clamp: float, rounds: int = 1) -> np.ndarray:
+def compensate(light, direct, albedo, position, normal, d_clamp: float, rounds: int = 1,
+               indirect: bool = True) -> np.ndarray:
     """(h, w, 3): each point's diffuse light with what the clamp removed given back, over
-    `rounds` rounds (each taking its taps' light with the round before's compensation)."""
+    `rounds` rounds (each taking its taps' light with the round before's compensation; their
+    direct light alone if not `indirect`: light paths of one bounce)."""
     light = np.asarray(light, np.float64)[..., :3]
     if d_clamp <= 0.0:
         return light               # no clamp: nothing to give back
     area, _ = point_extent(position, normal)
     out = light
     for _ in range(rounds):
-        out = light + compensation(diffuse_radiance(out, direct, albedo, area), position, normal, d_clamp)
+        out = light + compensation(diffuse_radiance(out, direct, albedo, area, indirect), position, normal, d_clamp)
     return out

@@ -235,7 +235,7 @@ class FrameRenderer:
             compensation = q.vpl_compensation if camera and "lights" in passes else 0
             if visibility != "none" and not vpl.run(self, lights, buffers, visibility, stride,
                                                     self.vpl_stats["camera" if camera else "captures"],
-                                                    origin, compensation):
+                                                    origin, compensation, q.vpl_bounces or self.scene.diffuse_bounces):
                 return buffers
         if res.has_geometry and "mirrors" in passes and self.captures:
             mirror.run(self, buffers, self.captures)
