@@ -6,16 +6,20 @@ Cornell room with its three metals, at the references' size (128×96), full glob
 (the references: tests/references/gi_<scene>.exr, Cycles at 4096 samples with the scenes' own
 bounces, 8; ours: the default preset, whose light paths take the scenes' 8 diffuse bounces too),
 for VPL counts 16 to 4096 (at least: whole paths), each seen by every point (interleave 1) and
-interleaved 4 × 4 (each point of a 4 × 4 block sees a sixteenth; the default):
+interleaved 6 × 6 (each point of a 6 × 6 block sees a 36th; the default), one round of bias
+compensation (the default) in all of them:
  - brute force: a shadow ray for every pair of positive potential;
- - the triage at several thresholds (the default rest: 1/32 of the other pairs traced, their
-   visibility shared over 5 × 5 points);
+ - the triage at several thresholds (the default rest: 1/16 of the other pairs traced, their
+   visibility shared over 7 × 7 points);
  - the unshadowed GPU sum, shadow-mapped VPLs (a 32² cube shadow map each, on the GPU), and the
-   default's variants: the rest dropped, the light computed at
-   every sample or one per 2 × 2 pixels, the clamp distance, and what the cube maps see;
+   default's variants: bias compensation off and in two rounds, other interleavings, the
+   previous default (1024 VPLs at 4 × 4, random starts, no compensation), the rest dropped, the
+   light computed at every sample or one per 2 × 2 pixels, the clamp distance, the glossy VPLs,
+   and what the cube maps see;
  - the default at seeds 0-3, its light paths starting at Halton points (the default) and at
    random ones;
- - Cycles' Diffuse Indirect at 16 to 1024 samples with its time, for the FLIP-matched speed.
+ - Cycles' Diffuse Indirect at 16 to 1024 samples with its time, for the FLIP-matched speed
+   (of the default at seed 0, and of its mean over seeds 0-3).
 Error is relMSE (and FLIP) of Diffuse Indirect over the pixels with a diffuse colour in both
 images. Time is pipeline.render_frame's wall time (after one frame to compile the shaders) and
 the VPL pass's own: GPU seconds (draws, read-backs, uploads), CPU seconds (the shadow-ray
@@ -51,10 +55,10 @@ from engine_render import open_sample, render_exported  # noqa: E402
 RESULTS = REPO / "bench" / "results"
 SCENES = ("diffuse_room", "cornell_metals")
 SIZE = (128, 96)
-COUNTS = (16, 64, 256, 1024, 4096)
-INTERLEAVES = (1, 4)
+COUNTS = (16, 64, 256, 1024, 2304, 4096)
+INTERLEAVES = (1, 6)
 THRESHOLDS = (0.02, 0.05, 0.1)
-CYCLES_SAMPLES = (16, 32, 64, 128, 256, 512, 1024)
+CYCLES_SAMPLES = (16, 24, 32, 48, 64, 96, 128, 256, 512, 1024)
 THREADS = 2
 SEEDS = (0, 1, 2, 3)
 
@@ -109,7 +113,7 @@ def measure_scene(name: str, quick: bool) -> dict:
                 "captures_seconds": indirect.get("captures", {}).get("seconds_total", 0.0)}
 
     runs = []
-    counts = (16, 256, 1024) if quick else COUNTS
+    counts = (16, 256, base.vpl_count) if quick else COUNTS
     for count, interleave in ((c, k) for k in INTERLEAVES for c in counts):
         q = base.with_(vpl_count=count, vpl_interleave=interleave)
         b_passes, b_seconds, b_ind = render(exported, q.with_(vpl_visibility="brute_force"))
@@ -148,10 +152,15 @@ def measure_scene(name: str, quick: bool) -> dict:
             passes, seconds, ind = render(exported, base.with_(vpl_sampling=sampling, vpl_seed=seed))
             di = passes["Diffuse Indirect"]
             out["seeds"].append({"sampling": sampling, "seed": seed, "rel_mse_vs_cycles": rel_mse(di, ref_di, mask),
-                                 "flip_vs_cycles": flip_ldr(di, ref_di, mask),
+                                 "flip_vs_cycles": flip_ldr(di, ref_di, mask), "seconds_frame": seconds,
                                  "level": float((di[mask] @ LUMINANCE).mean() / (ref_di[mask] @ LUMINANCE).mean())})
             print(f"  {sampling} seed {seed}: {out['seeds'][-1]}", flush=True)
-    variants = {"interleave_2": dict(vpl_interleave=2), "interleave_1": dict(vpl_interleave=1),
+    variants = {"compensation_0": dict(vpl_compensation=0), "compensation_2": dict(vpl_compensation=2),
+                "previous_default": dict(vpl_count=1024, vpl_interleave=4, vpl_sampling="random",
+                                         vpl_compensation=0),
+                "1024_vpls_interleave_4": dict(vpl_count=1024, vpl_interleave=4),
+                "4096_vpls_interleave_8": dict(vpl_count=4096, vpl_interleave=8),
+                "interleave_1": dict(vpl_interleave=1),
                 "256_vpls_interleave_1": dict(vpl_count=256, vpl_interleave=1),
                 "rest_dropped": dict(vpl_rest="dropped"), "stride_1": dict(vpl_stride=1),
                 "stride_6": dict(vpl_stride=6), "rest_radius_0": dict(vpl_rest_radius=0),
@@ -188,13 +197,22 @@ def measure_scene(name: str, quick: bool) -> dict:
     out["cycles"] = cycles_runs(scene, ref_di, mask)
     default = next((r for r in runs if r["default"]), None)
     if default is not None:
-        matched = [c for c in out["cycles"] if c["flip"] >= default["flip_vs_cycles"]]
-        best = max(matched, key=lambda c: c["samples"]) if matched else None
-        out["flip_match"] = {"ours_flip": default["flip_vs_cycles"], "ours_seconds": default["seconds_frame"],
-                             "cycles_samples": best["samples"] if best else None,
-                             "cycles_seconds": best["seconds"] if best else None,
-                             "faster": bool(best and default["seconds_frame"] < best["seconds"])}
+        out["flip_match"] = flip_match(out["cycles"], default["flip_vs_cycles"], default["seconds_frame"])
+        mine = [r for r in out["seeds"] if r["sampling"] == base.vpl_sampling]
+        out["flip_match_seeds"] = flip_match(out["cycles"], float(np.mean([r["flip_vs_cycles"] for r in mine])),
+                                             float(np.mean([r["seconds_frame"] for r in mine])))
     return out
+
+
+def flip_match(cycles: list[dict], ours_flip: float, ours_seconds: float) -> dict:
+    """The most samples N at which Cycles' FLIP is still at least ours, and whether ours took
+    less time than Cycles' N samples (the issue's target 2)."""
+    matched = [c for c in cycles if c["flip"] >= ours_flip]
+    best = max(matched, key=lambda c: c["samples"]) if matched else None
+    return {"ours_flip": ours_flip, "ours_seconds": ours_seconds,
+            "cycles_samples": best["samples"] if best else None,
+            "cycles_seconds": best["seconds"] if best else None,
+            "faster": bool(best and ours_seconds < best["seconds"])}
 
 
 def plot(results: list[dict]) -> str:
@@ -230,7 +248,7 @@ def plot(results: list[dict]) -> str:
                      'VPLs; Diffuse Indirect relMSE vs Cycles (log)</text>')
         panels.append("\n".join(parts))
     legend = " · ".join(f'<tspan fill="{c}">{"brute force" if t is None else f"threshold {t}"}</tspan>'
-                        for t, c in colours.items()) + " · solid: every point sees all; dashed: interleaved 4 × 4"
+                        for t, c in colours.items()) + " · solid: every point sees all; dashed: interleaved 6 × 6"
     total = len(results) * (width + 20)
     return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{total}" height="{height + 24}" font-family="sans-serif">\n'
             + "\n".join(panels) + f'\n<text x="10" y="{height + 18}" font-size="11">{legend}</text>\n</svg>\n')
@@ -285,16 +303,17 @@ def markdown(results: list[dict]) -> str:
         lines += ["| Cycles samples | seconds | relMSE | FLIP |", "|---|---|---|---|"]
         for row in res["cycles"]:
             lines.append(f"| {row['samples']} | {row['seconds']:.1f} | {row['rel_mse']:.4f} | {row['flip']:.4f} |")
-        m = res.get("flip_match")
-        if m and m["cycles_samples"] is not None:
-            lines += ["", f"FLIP match: the default's FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s; Cycles reaches "
-                      f"it at {m['cycles_samples']} samples in {m['cycles_seconds']:.1f} s "
-                      f"({'ours is faster' if m['faster'] else 'Cycles is faster'})."]
-        elif m:
-            first = res["cycles"][0]
-            lines += ["", f"FLIP match: the default's FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s; Cycles at "
-                      f"{first['samples']} samples already has less ({first['flip']:.4f}, {first['seconds']:.1f} s): "
-                      "no sample count matched."]
+        for key, what in (("flip_match", "the default (seed 0)"), ("flip_match_seeds", "the default's mean over seeds 0-3")):
+            m = res.get(key)
+            if m and m["cycles_samples"] is not None:
+                lines += ["", f"FLIP match, {what}: FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s, at most "
+                          f"Cycles' at {m['cycles_samples']} samples, which take {m['cycles_seconds']:.1f} s "
+                          f"({'ours is faster' if m['faster'] else 'Cycles is faster'})."]
+            elif m:
+                first = res["cycles"][0]
+                lines += ["", f"FLIP match, {what}: FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s; Cycles at "
+                          f"{first['samples']} samples already has less ({first['flip']:.4f}, {first['seconds']:.1f} s): "
+                          "no sample count matched."]
         lines.append("")
     return "\n".join(lines)
 

@@ -144,12 +144,13 @@ def test_combined_is_composed_from_the_passes_as_in_cycles(pair):
 
 INDIRECT_SCENES = ("cornell_metals", "diffuse_room")
 # relMSE of Diffuse Indirect where the diffuse colour is above 0.05 in both, the default VPLs
-# (1024 interleaved 4 × 4), one light bounce. Measured (2026-12-14): cornell_metals 0.0175 (its
-# level 0.91 of Cycles': the metals cast caustics, light a near-mirror sphere reflects onto the
-# floor and walls, which VPLs cannot carry), diffuse_room 0.0066 (level 0.93: the clamp's 3 %,
-# and the VPLs' own: over seeds 0-3 the unshadowed level moves by ±4 % at 1024 VPLs). With 256
-# VPLs seen by every point (2026-12-13): 0.036 and 0.019.
-INDIRECT_BOUNDS = {"cornell_metals": 0.03, "diffuse_room": 0.012}
+# (2304 interleaved 6 × 6 from Halton starts, bias compensated from the direct light), one light
+# bounce. Measured (2026-12-14): cornell_metals 0.0175 (its level 0.91 of Cycles': the metals
+# cast caustics, light a near-mirror sphere reflects onto the floor and walls, which VPLs cannot
+# carry), diffuse_room 0.0027 (level 1.000). Before bias compensation, 1024 interleaved 4 × 4:
+# 0.0175 and 0.0066 (level 0.93: the clamp's 3 %). With 256 VPLs seen by every point
+# (2026-12-13): 0.036 and 0.019.
+INDIRECT_BOUNDS = {"cornell_metals": 0.03, "diffuse_room": 0.008}
 
 
 @pytest.fixture(scope="module", params=INDIRECT_SCENES)
@@ -181,7 +182,9 @@ def test_the_walls_take_the_colour_of_their_neighbours(indirect_pair):
     2.09 and 0.90 / 0.78 in the Cornell room (the green side less green: the missing caustics),
     1.35 / 1.31 and 1.08 / 1.01 in the diffuse room; (2026-12-14, the default 1024 interleaved
     4 × 4) 1.81 / 2.09 and 0.84 / 0.78 in the Cornell room (contrast 2.15 against 2.68), 1.28 /
-    1.31 and 1.08 / 1.01 in the diffuse room (contrast 1.19 against 1.29)."""
+    1.31 and 1.08 / 1.01 in the diffuse room (contrast 1.19 against 1.29); (2026-12-14, 2304
+    interleaved 6 × 6, bias compensated) 2.21 / 2.09 and 0.76 / 0.78 (contrast 2.91 against
+    2.69), 1.30 / 1.31 and 1.02 / 1.01 (contrast 1.27 against 1.29)."""
     name, ours, ref = indirect_pair
     colour = ref["Diffuse Color"]
     white = (colour.min(axis=-1) > 0.5) & (colour.max(axis=-1) - colour.min(axis=-1) < 0.05) & _diffuse(ours, ref)

@@ -454,8 +454,9 @@ def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
     # Each point sees all 256 VPLs, triage at 0.02 with 1/32 of the rest (the defaults before
     # interleaving).
     (dict(vpl_count=256, vpl_interleave=1, vpl_threshold=0.02, vpl_rest_rate=1 / 32, vpl_rest_radius=2), 10),
-    # The default, 1024 interleaved 4 × 4, each point seeing about 110, triage at 0.05 with 1/16
-    # of the rest: measured 11.4× fewer (8 869 rays against 101 548), relMSE 0.0046 against brute.
+    # The default, 2304 interleaved 6 × 6, each point seeing about 90, triage at 0.05 with 1/16
+    # of the rest: measured (2026-12-14) 11.6× fewer (9 054 rays against 104 882), relMSE 0.0037
+    # against brute.
     ({}, 10),
 ])
 def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(cornell, knobs, fewer):
@@ -767,11 +768,12 @@ def test_bias_compensation_taps_cover_the_disc_its_reach_spans():
         preset("default").with_(vpl_compensation=5)
 
 
-@pytest.mark.parametrize("stride", [1, 3])
-def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride):
+@pytest.mark.parametrize("stride, indirect", [(1, False), (3, True)])
+def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, indirect):
     """vpl_radiance.glsl and vpl_compensate.glsl (two rounds) against core/vpl.py compensate on
     the Cornell room's points (their direct light from vpl_points.glsl at stride 3), with random
-    VPL light and direct light: 99.9 % of the points' light within 1e-5 (a tap's rounding in
+    VPL light and direct light, the taps sending their VPL light too or (light paths of one
+    bounce) their direct light alone: 99.9 % of the points' light within 1e-5 (a tap's rounding in
     float32 may pick a neighbour of float64's; measured 2026-12-14: all of them, within 6e-8;
     mirroring the rings' taps about the diagonal leaves 99.4 %)."""
     from gi_addon.gpu.passes import vpl as vplpass
@@ -787,7 +789,7 @@ def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride):
         w, h = points.width, points.height
         light = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(2)]
         albedo = vplpass.points_of(renderer, samples, stride, (0, 0), colours.textures["diffuse_color"])
-        out = vplpass.compensate(renderer, points, [texture(a) for a in light], vp.clamp_distance, 2)
+        out = vplpass.compensate(renderer, points, [texture(a) for a in light], vp.clamp_distance, 2, indirect)
         return ({n: points.read(n) for n in ("g_position", "g_normal", "vpl_point_direct")},
                 albedo.read("vpl_point_direct"), light, [read_texture(t, w, h) for t in out], vp.clamp_distance)
 
@@ -795,9 +797,9 @@ def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride):
     covered = pts["g_normal"][..., 3] > 0.5
     assert covered.sum() > 500
     twin = vplmath.compensate(light[0], pts["vpl_point_direct"], albedo, pts["g_position"], pts["g_normal"],
-                              d_clamp, 2)
+                              d_clamp, 2, indirect)
     given = twin - light[0][..., :3]
-    assert given[covered].mean() > 0.01 * light[0][..., :3][covered].mean()   # it does give back
+    assert given[covered].mean() > 1e-3          # it does give back (measured 0.004 from direct light alone)
     rel = np.abs(out[0][..., :3] - twin).max(-1) / np.maximum(twin.max(-1), 1e-6)
     assert np.mean(rel[covered] < 1e-5) > 0.999, np.mean(rel[covered] < 1e-5)
     assert abs(out[0][..., :3][covered].sum() / twin[covered].sum() - 1.0) < 1e-3

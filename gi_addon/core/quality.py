@@ -65,11 +65,11 @@ class Quality:
     monte_carlo_samples: int = 256  # GGX samples a pixel and lobe of the 'monte_carlo' reference
     # Indirect light (method IV): virtual point lights left by light paths (cpu/vpl.py).
     indirect_light: bool = True
-    vpl_count: int = 1024           # VPLs at least (whole light paths)
+    vpl_count: int = 2304           # VPLs at least (whole light paths)
     vpl_bounces: int = 0            # surfaces a light path meets at most (1: one bounce; 0: as
                                     # the scene's Light Paths allow, Scene.diffuse_bounces)
     vpl_seed: int = 0
-    vpl_sampling: str = 'random'    # where light paths start (core/vpl.py VPL_SAMPLING)
+    vpl_sampling: str = 'halton'    # where light paths start (core/vpl.py VPL_SAMPLING)
     vpl_glossy_roughness: float = 0.3  # VPLs carry glossy lobes at least this rough
     vpl_glossy_widen: float = 0.6   # and re-emit them at least this rough (no spikes)
     vpl_clamp: float = 0.1          # d_c, × the scene's bounding radius (core/vpl.py)
@@ -80,7 +80,7 @@ class Quality:
     vpl_rest_radius: int = 3        # points around a point whose sampled rest it shares
     vpl_stride: int = 0             # points the VPL light is computed at: one per stride² samples
                                     # (0: one a pixel, the supersampling)
-    vpl_interleave: int = 4         # k: each point of a k × k block sees 1/k² of the VPLs, then a
+    vpl_interleave: int = 6         # k: each point of a k × k block sees 1/k² of the VPLs, then a
                                     # filter over the block gives each all (core/vpl.py interleaved)
     vpl_compensation: int = 1       # rounds of screen-space bias compensation: the light the clamp
                                     # removed, given back from the points the camera sees (0: off)
@@ -143,14 +143,14 @@ PRESETS = {
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
                        capture_world_samples=8, capture_shadow_resolution=128,
-                       clusters=24, glossy_cube_resolution=32, vpl_count=256),
+                       clusters=24, glossy_cube_resolution=32, vpl_count=256, vpl_interleave=4),
     'default': Quality(),
     'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
                     reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
                     capture_world_samples=64, capture_shadow_resolution=512,
-                    clusters=384, glossy_cube_resolution=128, vpl_count=4096),
+                    clusters=384, glossy_cube_resolution=128, vpl_count=9216),
 }
 
 
