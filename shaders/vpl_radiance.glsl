@@ -1,8 +1,10 @@
 /* Each point's diffuse radiance for bias compensation (twin: gi_addon/core/vpl.py
- * diffuse_radiance, point_extent): ρ (direct light + VPL light) and its patch area in w.
- * vpl_point_direct: the point's Diffuse Direct light (E/π, world light included); vpl_sum0: its
- * VPL diffuse light so far (the round before's compensation included), left out when
- * pass_params.indirect is 0 (light paths of one bounce: a hop more would be a second). */
+ * diffuse_radiance, point_extent): ρ (direct light + what the rounds before gave back) and its
+ * patch area in w. vpl_point_direct: the point's Diffuse Direct light (E/π, world light
+ * included); vpl_sum0: its VPL light with the rounds before's compensation, vpl_sum1: its VPL
+ * light alone. The VPL light itself is not sent on: it is blurred over the interleaving block,
+ * brightest where Cycles' light dips at a crease, and sent on it made the creases too bright
+ * (bench/vpl.py). */
 void main()
 {
   ivec2 p = ivec2(gl_FragCoord.xy);
@@ -13,6 +15,7 @@ void main()
   }
   float area, spacing;
   point_extent(p, pass_params.size.xy, area, spacing);
-  vec3 light = texelFetch(vpl_point_direct, p, 0).rgb + pass_params.indirect * texelFetch(vpl_sum0, p, 0).rgb;
+  vec3 given = texelFetch(vpl_sum0, p, 0).rgb - texelFetch(vpl_sum1, p, 0).rgb;
+  vec3 light = texelFetch(vpl_point_direct, p, 0).rgb + given;
   out_radiance = vec4(material_diffuse(g.material, g.uv) * light, area);
 }

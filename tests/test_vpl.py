@@ -768,12 +768,11 @@ def test_bias_compensation_taps_cover_the_disc_its_reach_spans():
         preset("default").with_(vpl_compensation=5)
 
 
-@pytest.mark.parametrize("stride, indirect", [(1, False), (3, True)])
-def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, indirect):
-    """vpl_radiance.glsl and vpl_compensate.glsl (two rounds) against core/vpl.py compensate on
-    the Cornell room's points (their direct light from vpl_points.glsl at stride 3), with random
-    VPL light and direct light, the taps sending their VPL light too or (light paths of one
-    bounce) their direct light alone: 99.9 % of the points' light within 1e-5 (a tap's rounding in
+@pytest.mark.parametrize("stride, rounds", [(1, 1), (3, 2)])
+def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, rounds):
+    """vpl_radiance.glsl and vpl_compensate.glsl (one or two rounds) against core/vpl.py
+    compensate on the Cornell room's points (their direct light from vpl_points.glsl at stride
+    3), with random VPL light and direct light: 99.9 % of the points' light within 1e-5 (a tap's rounding in
     float32 may pick a neighbour of float64's; measured 2026-12-14: all of them, within 6e-8;
     mirroring the rings' taps about the diagonal leaves 99.4 %)."""
     from gi_addon.gpu.passes import vpl as vplpass
@@ -789,7 +788,7 @@ def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, indi
         w, h = points.width, points.height
         light = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(2)]
         albedo = vplpass.points_of(renderer, samples, stride, (0, 0), colours.textures["diffuse_color"])
-        out = vplpass.compensate(renderer, points, [texture(a) for a in light], vp.clamp_distance, 2, indirect)
+        out = vplpass.compensate(renderer, points, [texture(a) for a in light], vp.clamp_distance, rounds)
         return ({n: points.read(n) for n in ("g_position", "g_normal", "vpl_point_direct")},
                 albedo.read("vpl_point_direct"), light, [read_texture(t, w, h) for t in out], vp.clamp_distance)
 
@@ -797,7 +796,7 @@ def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, indi
     covered = pts["g_normal"][..., 3] > 0.5
     assert covered.sum() > 500
     twin = vplmath.compensate(light[0], pts["vpl_point_direct"], albedo, pts["g_position"], pts["g_normal"],
-                              d_clamp, 2, indirect)
+                              d_clamp, rounds)
     given = twin - light[0][..., :3]
     assert given[covered].mean() > 1e-3          # it does give back (measured 0.004 from direct light alone)
     rel = np.abs(out[0][..., :3] - twin).max(-1) / np.maximum(twin.max(-1), 1e-6)
@@ -810,8 +809,8 @@ def test_bias_compensation_brings_the_diffuse_rooms_corners_closer_to_cycles():
     """The diffuse room at full GI (128 × 96) against Cycles at 4096 samples, seeds 0 and 1: one
     round of bias compensation has less than 0.85 of the uncompensated relMSE in Diffuse Indirect
     and less than 0.6 of its error in the level (the mean over the image). Measured
-    (2026-12-14): relMSE 0.0032 / 0.0065 against 0.0049 / 0.0084 (0.73 of it), level 1.000 / 0.979
-    against 0.978 / 0.957."""
+    (2026-12-14, the default 2304 VPLs at 6 × 6): relMSE 0.0037 / 0.0031 against 0.0050 / 0.0045
+    (0.72 of it), level 0.995 / 0.992 against 0.983 / 0.980."""
     from helpers import ROOT
     from mirror_measure import export_sample
     from gi_addon.io_exr import read_multilayer_exr

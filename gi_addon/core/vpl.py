@@ -502,15 +502,19 @@ def deinterleave(light, position, normal, k: int):
 # The clamp turns the geometry term cos_x cos_y / d² of the light between two surfaces into
 # cos_x cos_y / max(d², d_c²). What it removes, cos_x cos_y (1/d² − 1/d_c²) for d < d_c, falls
 # on pairs of surfaces nearer than d_c: corners, contacts. Each point y of the grid is a patch
-# of area A_y sending its diffuse radiance L_y = ρ_y (direct + indirect light) (diffuse_radiance); the
+# of area A_y sending its diffuse radiance L_y = ρ_y × its direct light (diffuse_radiance); the
 # point x takes, in Diffuse Indirect's units (E/π),
 #     Σ_y L_y A_y w_y cos_x cos_y max(0, 1/max(d², A_y) − 1/d_c²) / π
 # over taps y around it (compensation_taps: every point within COMPENSATION_CORE, then
 # COMPENSATION_RINGS rings of COMPENSATION_ANGLES taps out to the grid distance d_c spans, at most
-# COMPENSATION_REACH points, each tap weighing the grid area w_y it stands for). The taps' own
-# light includes what the compensation gave them in the round before (Quality.vpl_compensation
-# rounds: light that the clamp took over two short hops). Left out: visibility between x and y
-# (pairs this near mostly see each other), surfaces the camera does not see, glossy radiance.
+# COMPENSATION_REACH points, each tap weighing the grid area w_y it stands for). Each further
+# round (Quality.vpl_compensation; at most the light paths' bounces) sends on what the round
+# before gave back too: the direct light's next short hop. The VPL light at y is not sent on: it
+# is blurred over the interleaving block, brightest where Cycles' light dips at a crease, and
+# sending it made the creases too bright (full GI relMSE 0.0041 / 0.0204 on the diffuse and
+# Cornell rooms against 0.0037 / 0.0179 without it, bench/vpl.py). Left out: visibility between x
+# and y (pairs this near mostly see each other), surfaces the camera does not see, glossy
+# radiance.
 COMPENSATION_CORE = 2.5
 COMPENSATION_RINGS = 6
 COMPENSATION_ANGLES = 12
@@ -595,11 +599,11 @@ def compensation_reach(spacing, d_clamp: float) -> np.ndarray:
     return np.where(spacing > 0, np.minimum(REACH_SCALE * d_clamp / np.maximum(spacing, 1e-300), COMPENSATION_REACH), 0.0)
 
 
-def diffuse_radiance(light, direct, albedo, area, indirect: bool = True) -> np.ndarray:
-    """(h, w, 4): each point's diffuse radiance ρ (direct + light; direct alone if not
-    `indirect`: light paths of one bounce) and its patch area in w (vpl_radiance.glsl)."""
+def diffuse_radiance(given, direct, albedo, area) -> np.ndarray:
+    """(h, w, 4): each point's diffuse radiance ρ (direct + what the rounds before gave back,
+    `given`) and its patch area in w (vpl_radiance.glsl: the VPL light itself is not sent on)."""
     rad = np.asarray(albedo, np.float64)[..., :3] * (np.asarray(direct, np.float64)[..., :3]
-                                                      + float(indirect) * np.asarray(light, np.float64)[..., :3])
+                                                      + np.asarray(given, np.float64)[..., :3])
     return np.concatenate([rad, np.asarray(area, np.float64)[..., None]], axis=-1)
 
 
@@ -638,16 +642,14 @@ def compensation(radiance, position, normal, d_clamp: float) -> np.ndarray:
     return out
 
 
-def compensate(light, direct, albedo, position, normal, d_clamp: float, rounds: int = 1,
-               indirect: bool = True) -> np.ndarray:
+def compensate(light, direct, albedo, position, normal, d_clamp: float, rounds: int = 1) -> np.ndarray:
     """(h, w, 3): each point's diffuse light with what the clamp removed given back, over
-    `rounds` rounds (each taking its taps' light with the round before's compensation; their
-    direct light alone if not `indirect`: light paths of one bounce)."""
+    `rounds` rounds (each sending on the direct light and what the round before gave back)."""
     light = np.asarray(light, np.float64)[..., :3]
     if d_clamp <= 0.0:
         return light               # no clamp: nothing to give back
     area, _ = point_extent(position, normal)
     out = light
     for _ in range(rounds):
-        out = light + compensation(diffuse_radiance(out, direct, albedo, area, indirect), position, normal, d_clamp)
+        out = light + compensation(diffuse_radiance(out - light, direct, albedo, area), position, normal, d_clamp)
     return out

@@ -74,7 +74,7 @@ VPL_DEINTERLEAVE = PassProgram("vpl_deinterleave.glsl", ("vpl_filter.glsl",), ("
                                ParamBlock("VPLDeinterleaveParams", (("interleave", "int"), ("size", "ivec4"))))
 COMPENSATION_LIBRARIES = ("vpl_filter.glsl", "vpl_compensation.glsl")
 VPL_RADIANCE = PassProgram("vpl_radiance.glsl", MATERIAL_LIBRARIES + COMPENSATION_LIBRARIES, ("out_radiance",),
-                           ParamBlock("VPLRadianceParams", (("size", "ivec4"), ("indirect", "float"))))
+                           ParamBlock("VPLRadianceParams", (("size", "ivec4"),)))
 VPL_COMPENSATE = PassProgram("vpl_compensate.glsl", COMPENSATION_LIBRARIES, ("out_diffuse", "out_glossy"),
                              ParamBlock("VPLCompensateParams", (("clamp_distance", "float"), ("size", "ivec4"))))
 VPL_RESOLVE = PassProgram("vpl_resolve.glsl", ("vpl_filter.glsl",), ("out_diffuse", "out_glossy"),
@@ -237,13 +237,12 @@ def deinterleave(renderer, points: GBuffer, light, k: int) -> list:
     return out
 
 
-def compensate(renderer, points: GBuffer, light, clamp_distance: float, rounds: int,
-               indirect: bool = True) -> list:
+def compensate(renderer, points: GBuffer, light, clamp_distance: float, rounds: int) -> list:
     """Bias compensation over the points (vpl_radiance.glsl then vpl_compensate.glsl, `rounds`
     times; twin: core/vpl.py compensate): the diffuse light the clamp removed from pairs nearer
-    than clamp_distance, given back from the points' own radiance (their direct light, and their
-    VPL light unless `indirect` is False: light paths of one bounce). `points` must hold
-    "vpl_point_direct" (points_of with the view's Diffuse Direct). As two textures."""
+    than clamp_distance, given back from the points' own radiance (their direct light, and what
+    the rounds before gave them). `points` must hold "vpl_point_direct" (points_of with the
+    view's Diffuse Direct). As two textures."""
     import gpu
     w, h = points.width, points.height
     size = (w, h, 0, 0)
@@ -255,8 +254,8 @@ def compensate(renderer, points: GBuffer, light, clamp_distance: float, rounds: 
         radiance, radiance_fb = _targets(gpu, w, h, 1)
         with radiance_fb.bind():
             gpu.state.viewport_set(0, 0, w, h)
-            renderer.programs.draw(VPL_RADIANCE, {**geometry, "vpl_sum0": out[0]},
-                                   {"size": size, "indirect": 1.0 if indirect else 0.0})
+            renderer.programs.draw(VPL_RADIANCE, {**geometry, "vpl_sum0": out[0], "vpl_sum1": light[0]},
+                                   {"size": size})
         out, fb = _targets(gpu, w, h, 2)
         with fb.bind():
             gpu.state.viewport_set(0, 0, w, h)
@@ -282,8 +281,8 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
     """Add the light of VPLs `vp` to a shaded view's Diffuse and Glossy Indirect; False if
     cancelled. origin: the view's first sample in the image (a tile's); compensation: rounds of
     bias compensation (0: none; it reads the view's Diffuse Direct, so the direct and world
-    passes must have run); bounces: the light paths' most (1: compensation from direct light
-    only)."""
+    passes must have run); bounces: the light paths' most (each round of compensation is one
+    bounce more: at most that many rounds)."""
     if vp is None or vp.count == 0 or not renderer.resources.has_geometry:
         return True
     q = renderer.quality
@@ -315,7 +314,7 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         if vp.interleave > 1:
             light = deinterleave(renderer, points, light, vp.interleave)
         if compensation:
-            light = compensate(renderer, points, light, vp.clamp_distance, compensation, bounces > 1)
+            light = compensate(renderer, points, light, vp.clamp_distance, min(compensation, bounces))
         with buffers.indirect_light():
             resolve(renderer, buffers.gbuffer, points, light, stride, origin, blocks)
         potential = read_texture(totals[0], w, h)[..., 3]
