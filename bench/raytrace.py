@@ -431,8 +431,8 @@ def write_md(data, out=RESULTS):
         lines += [
             f"## {name}: {s['triangles']} triangles",
             "",
-            f"Tree built in {1e3 * s['tree_build_s']:.0f} ms; pool start-up (fork, and the first "
-            f"chunk's tree in each worker): {1e3 * s['pool_start_s']['1']:.0f} ms with 1 worker, "
+            f"Tree built in {1e3 * s['tree_build_s']:.0f} ms; pool start-up (the tree, built before "
+            f"the workers fork, and the fork): {1e3 * s['pool_start_s']['1']:.0f} ms with 1 worker, "
             f"{1e3 * s['pool_start_s']['2']:.0f} ms with 2. {100 * s['hit_fraction']:.0f} % of the "
             f"closest-hit rays hit, {100 * s['occluded_fraction']:.0f} % of the segments are occluded.",
             "",

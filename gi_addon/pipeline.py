@@ -30,7 +30,8 @@ BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render resul
 BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
 TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, with its border
-BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, in each process that traces rays
+BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, built once before the workers fork
+                                 # (they share its pages: cpu/raytrace.py)
 BYTES_PER_VPL = 320              # a VPL's GPU tables (5 RGBA32F), its CPU arrays and their making
 BYTES_PER_VPL_POINT = 360        # a point the VPL light is computed at: 14 RGBA32F targets, the
                                  # read-backs and the triage's arrays
@@ -96,8 +97,7 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
     if scene is not None:
         parts["geometry"] = scene.triangle_count * BYTES_PER_TRIANGLE
         if q.indirect_light:
-            from .cpu.raytrace import default_workers
-            parts["ray tracer"] = scene.triangle_count * BYTES_PER_TRACED_TRIANGLE * max(default_workers(), 1)
+            parts["ray tracer"] = scene.triangle_count * BYTES_PER_TRACED_TRIANGLE
         parts["images"] = sum(img.pixels.shape[0] * img.pixels.shape[1] for img in scene.images) \
             * BYTES_PER_IMAGE_TEXEL
     return parts
@@ -250,8 +250,8 @@ def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_brea
         renderer.set_vpls(None, None, 0.0)
         return True
     res = renderer.resources
-    # Every call goes to the worker processes where there are any: this process then builds no
-    # tree of its own (a tree takes about BYTES_PER_TRACED_TRIANGLE a triangle, in each process).
+    # Every call goes to the worker processes where there are any; the tree is built here once,
+    # before they fork, and they share its pages (about BYTES_PER_TRACED_TRIANGLE a triangle).
     tracer = RayTracer(scene, min_pool_batch=1)
     vpls = generate(scene, tracer, quality.vpl_count, indirect["bounces"], quality.vpl_seed,
                     res.centre, res.radius, test_break, quality.vpl_glossy_roughness,

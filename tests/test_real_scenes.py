@@ -642,7 +642,8 @@ def memory_scenes(tmp_path_factory):
 @pytest.mark.parametrize("name, preset, size, dominant", [
     ("film", "preview", (1800, 1350), "film and result"),
     ("lights", "default", (64, 48), "shadow maps"),
-    # The dense mesh's triangles: the frame's, and the ray tracer's trees (one in each worker).
+    # The dense mesh's triangles: the frame's, and the ray tracer's tree (built once, its pages
+    # shared with the workers through fork).
     ("geometry", "preview", (64, 48), ("geometry", "ray tracer")),
     ("images", "preview", (64, 48), "images"),
     ("captures", "custom", (64, 48), "captures"),
