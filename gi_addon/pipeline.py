@@ -16,6 +16,7 @@ import numpy as np
 from .core.planner import (capture_key, capture_plan, plan_captures, world_light_share,
                            world_shadow_samples)
 from .core.quality import Quality
+from .core.vpl import light_bounces
 from .gpu.resources import MAX_TEXTURE_SIZE
 from .render_passes import BACKGROUND_DEPTH  # noqa: F401  (re-exported for callers of the frame)
 from .scene import Scene
@@ -229,12 +230,6 @@ def indirect_plan(scene: Scene, quality: Quality) -> dict:
             "threshold": q.vpl_threshold, "rest": q.vpl_rest, "rest_rate": q.vpl_rest_rate,
             "stride": q.vpl_stride or q.supersampling, "interleave": q.vpl_interleave, "clamp": q.vpl_clamp,
             "compensation": q.vpl_compensation, "capture_visibility": q.vpl_capture_visibility}
-
-
-def light_bounces(scene: Scene, quality: Quality) -> int:
-    """Surfaces a light path meets at most: Light Bounces, or (0) as many as the scene's Light
-    Paths allow diffuse bounces."""
-    return quality.vpl_bounces or scene.diffuse_bounces
 
 
 def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_break=None) -> bool:

@@ -103,6 +103,12 @@ class VPLs:
         return out
 
 
+def light_bounces(scene, quality) -> int:
+    """Surfaces a light path meets at most: Light Bounces (Quality.vpl_bounces), or (0) as many
+    as the scene's Light Paths allow diffuse bounces (Scene.diffuse_bounces)."""
+    return quality.vpl_bounces or scene.diffuse_bounces
+
+
 def clamp_distance(clamp: float, scene_radius: float) -> float:
     """d_c: the distance below which a VPL's 1/d² stops growing."""
     return float(clamp) * float(scene_radius)
@@ -607,15 +613,17 @@ def diffuse_radiance(given, direct, albedo, area) -> np.ndarray:
     return np.concatenate([rad, np.asarray(area, np.float64)[..., None]], axis=-1)
 
 
-def compensation(radiance, position, normal, d_clamp: float) -> np.ndarray:
+def compensation(radiance, position, normal, d_clamp: float, spacing=None) -> np.ndarray:
     """(h, w, 3): the light (E/π) each point takes from its taps' radiance (h, w, 4, area in w)
-    that the clamp removed (vpl_compensate.glsl; see the block comment above)."""
+    that the clamp removed (vpl_compensate.glsl; see the block comment above); spacing: the
+    points' (point_extent's; made here if not given)."""
     x = np.asarray(position, np.float64)
     nrm = np.asarray(normal, np.float64)
     rad = np.asarray(radiance, np.float64)
     h, w = nrm.shape[:2]
     covered = nrm[..., 3] > 0.5
-    _, spacing = point_extent(position, normal)
+    if spacing is None:
+        _, spacing = point_extent(position, normal)
     reach = compensation_reach(spacing, d_clamp)
     out = np.zeros((h, w, 3))
     inv_dc2 = 1.0 / (d_clamp * d_clamp)
@@ -648,8 +656,9 @@ def compensate(light, direct, albedo, position, normal, d_clamp: float, rounds: 
     light = np.asarray(light, np.float64)[..., :3]
     if d_clamp <= 0.0:
         return light               # no clamp: nothing to give back
-    area, _ = point_extent(position, normal)
+    area, spacing = point_extent(position, normal)
     out = light
     for _ in range(rounds):
-        out = light + compensation(diffuse_radiance(out - light, direct, albedo, area), position, normal, d_clamp)
+        out = light + compensation(diffuse_radiance(out - light, direct, albedo, area), position, normal, d_clamp,
+                                   spacing)
     return out

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import render_passes
+from ..core.vpl import light_bounces
 from ..scene import Scene
 from . import captures as capture_module
 from .gbuffer import GBuffer, View, rasterize
@@ -235,7 +236,7 @@ class FrameRenderer:
             compensation = q.vpl_compensation if camera and "lights" in passes else 0
             if visibility != "none" and not vpl.run(self, lights, buffers, visibility, stride,
                                                     self.vpl_stats["camera" if camera else "captures"],
-                                                    origin, compensation, q.vpl_bounces or self.scene.diffuse_bounces):
+                                                    origin, compensation, light_bounces(self.scene, q)):
                 return buffers
         if res.has_geometry and "mirrors" in passes and self.captures:
             mirror.run(self, buffers, self.captures)

@@ -18,7 +18,8 @@ every sample at stride 1):
    vpl_deinterleave.glsl averages each point's block so that it has every subset;
 6. for the camera, bias compensation (Quality.vpl_compensation rounds of vpl_radiance.glsl and
    vpl_compensate.glsl) gives back the diffuse light the clamp took from pairs of points nearer
-   than d_c, from the points' own radiance (direct + VPL light);
+   than d_c, from the points' own radiance (their direct light: core/vpl.py says why not
+   their VPL light);
 7. vpl_resolve.glsl gives every sample its points' light (depth- and normal-aware upsampling
    above stride 1) into Diffuse Indirect and Glossy Indirect.
 `VPLStats` keeps the counts and the GPU, CPU and overlapping seconds.
@@ -178,14 +179,17 @@ def points_of(renderer, gbuffer: GBuffer, stride: int, origin=(0, 0), direct=Non
     w = -(-(origin[0] + gbuffer.width) // stride) - bx
     h = -(-(origin[1] + gbuffer.height) // stride) - by
     textures, fb = _targets(gpu, w, h, 5)
-    if direct is None:
-        direct = texture(np.zeros((gbuffer.height, gbuffer.width, 4), np.float32))
     with fb.bind():
         gpu.state.viewport_set(0, 0, w, h)
-        renderer.programs.draw(VPL_POINTS, {**gbuffer.textures, "shaded_diffuse_direct": direct},
+        # Without `direct` the shader copies a G-buffer target into its fifth output, unread.
+        renderer.programs.draw(VPL_POINTS, {**gbuffer.textures, "shaded_diffuse_direct":
+                                            gbuffer.textures["g_uv"] if direct is None else direct},
                                {"stride": stride, "size": (gbuffer.width, gbuffer.height, 0, 0),
                                 "origin": (origin[0], origin[1], bx, by)})
-    return GBuffer({**dict(zip(GBUFFER_TARGETS, textures)), "vpl_point_direct": textures[4]}, w, h)
+    points = dict(zip(GBUFFER_TARGETS, textures))
+    if direct is not None:
+        points["vpl_point_direct"] = textures[4]
+    return GBuffer(points, w, h)
 
 
 def _inputs(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)):
