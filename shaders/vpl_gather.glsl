@@ -13,8 +13,10 @@ void main()
     discard;
   }
   VPLShading s = vpl_shading(g, pass_params.min_roughness);
+  /* The words are whole numbers below 2^24, held exactly; adding 0.5 before the cast would round
+   * those of bit 23 set to even (float spacing 1 there) and lose their bit 0. */
   vec4 bits = texelFetch(vpl_bits, pixel, 0);
-  uint significant = uint(bits.x + 0.5), sampled = uint(bits.y + 0.5), visible = uint(bits.z + 0.5);
+  uint significant = uint(bits.x), sampled = uint(bits.y), visible = uint(bits.z);
   vec4 td = vec4(0.0), tg = vec4(0.0), rd = vec4(0.0), rg = vec4(0.0);
   int row = vpl_first_row(pixel, pass_params.interleave) + pass_params.first;
   for (int j = 0; j < pass_params.count; j++) {

@@ -450,6 +450,40 @@ def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
     assert brute["diffuse_indirect"][..., :3].mean() > 0.01
 
 
+def test_brute_force_on_the_gpu_equals_the_twins_sum_of_every_traced_pair(cornell):
+    """Brute force's Diffuse Indirect (48 VPLs seen by every point, two batches of 24) against
+    Σ light × V of core/vpl.py over every pair of positive potential, V from the ray tracer:
+    within float rounding at every point with a diffuse colour. A batch's bits are a word below
+    2^24; with bits 23 and 0 set it is odd and at least 2^23, where floats lie a whole number
+    apart: the gather once read it as uint(word + 0.5), which rounds to the even word above, and
+    left some of those pairs untraced (estimated instead)."""
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1,
+                                vpl_compensation=0, vpl_visibility="brute_force")
+    out, stats, _, vpls, captured, d_clamp = render_view(cornell, q)
+    x, n, v, material, obj, uv = samples_of(out)
+    covered = material >= 0
+    pairs, _, p, albedo = vplmath.sample_pairs(vpls, cornell, x[covered], n[covered], v[covered],
+                                               material[covered], uv[covered], d_clamp, q.mirror_roughness,
+                                               captured, obj[covered])
+    i, j = np.nonzero(p > 0)
+    assert stats.shadow_rays == stats.pairs == len(i)
+    tracer = RayTracer(cornell)
+    try:
+        blocked = tracer.occluded_between(x[covered][i], vpls.position[j])
+    finally:
+        tracer.close()
+    visible = np.zeros(p.shape, bool)
+    visible[i, j] = ~blocked
+    twin = np.where(visible[..., None], pairs, 0.0).sum(axis=1)
+    ours = out["diffuse_indirect"][..., :3].reshape(-1, 3)[covered]
+    diffuse = albedo.max(axis=1) > 0.02
+    odd_high = np.zeros(len(p), bool)
+    for first in range(0, p.shape[1] - 23, 24):
+        odd_high |= (p[:, first] > 0) & (p[:, first + 23] > 0)
+    assert (odd_high & diffuse).sum() > 100 and 0.0 < blocked.mean() < 0.5
+    assert np.allclose(ours[diffuse], twin[diffuse], rtol=2e-4, atol=1e-6)
+
+
 @pytest.mark.parametrize("knobs, fewer", [
     # Each point sees all 256 VPLs, triage at 0.02 with 1/32 of the rest (the defaults before
     # interleaving).
