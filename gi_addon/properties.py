@@ -140,7 +140,9 @@ class GIAddonSceneSettings(bpy.types.PropertyGroup):
                                  description="A VPL whose share of a point's indirect light is above this gets a shadow ray (0: all)")
     vpl_rest: EnumProperty(name="The Rest", items=_VPL_REST_ITEMS, default=q.Quality.vpl_rest)
     vpl_rest_rate: FloatProperty(name="Rest Sampled", default=q.Quality.vpl_rest_rate, min=0.0, max=1.0,
-                                 description="Share of the other pairs that gets a shadow ray, to estimate their visibility")
+                                 description="Rate at which the other pairs get a shadow ray, to estimate their "
+                                             "visibility: a pair of a point's mean potential at this rate, the "
+                                             "others in proportion to their potential")
     vpl_rest_radius: IntProperty(name="Rest Radius", default=q.Quality.vpl_rest_radius, min=0, max=8,
                                  description="Points around a point whose sampled shadow rays estimate its other pairs' visibility")
     vpl_clamp: FloatProperty(name="Clamp Distance", default=q.Quality.vpl_clamp, min=0.0, max=10.0,

@@ -86,13 +86,28 @@ void vpl_contribution(int k, Sample g, VPLShading s, float d_clamp, out vec3 dif
   unclamped = potential * clamped_d2 / max(d2, 1e-30);
 }
 
-/* PCG's output permutation of a point's index: which of the rest get a shadow ray
- * (core/vpl.py pixel_hash). */
+/* PCG's output permutation of a point's index (core/vpl.py pixel_hash). */
 uint pixel_hash(uint index)
 {
   uint state = index * 747796405u + 2891336453u;
   uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
   return (word >> 22u) ^ word;
+}
+
+/* A number in [0, 1) for the pair of a point (its index in the image's grid of points,
+ * y · 65536 + x) and VPL k: 24 bits of hash(hash(index) + k) (core/vpl.py pair_uniform).
+ * Which of the rest get a shadow ray. */
+float pair_uniform(uint index, uint k)
+{
+  return float(pixel_hash(pixel_hash(index) + k) >> 8u) * (1.0 / 16777216.0);
+}
+
+/* The probability that a pair of the rest gets a shadow ray (core/vpl.py inclusion):
+ * min(1, scale · potential / the point's total), scale = Quality.vpl_rest_rate × the VPLs a
+ * point sees. */
+float vpl_inclusion(float potential, float total, float scale)
+{
+  return total > 0.0 ? min(1.0, scale * potential / total) : 0.0;
 }
 
 /* The first table row of the VPLs the point `pixel` of this view sees. Interleaved sampling

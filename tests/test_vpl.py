@@ -13,6 +13,7 @@ import pytest
 
 from gi_addon import pipeline
 from gi_addon.core import vpl as vplmath
+from gi_addon.core.color import LUMINANCE_WEIGHTS as LUMINANCE
 from gi_addon.core.cubemap import oct_decode
 from gi_addon.core.metrics import rel_mse
 from gi_addon.core.quality import preset
@@ -80,17 +81,69 @@ def test_a_glossy_vpl_reflects_its_flux_with_its_lobe():
 def test_threshold_zero_traces_every_pair_and_equals_brute_force_in_numpy():
     p = RNG.exponential(size=(50, 40)) * (RNG.random((50, 40)) > 0.3)
     pairs = p[..., None] * RNG.uniform(0.5, 1.5, (50, 40, 3))
+    radiance = pairs * 0.5
     visible = RNG.random((50, 40)) > 0.4
     significant, sampled = vplmath.triage(p, 0.0, 1 / 32)
     assert np.array_equal(significant, p > 0) and not sampled.any()
     brute = np.where(visible[..., None], pairs, 0.0).sum(axis=1)
-    assert np.array_equal(vplmath.triaged_sum(pairs, p, significant, sampled, visible), brute)
+    assert np.array_equal(vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 32), brute)
     # A positive threshold traces far fewer and estimates the rest from the sampled pairs.
     significant, sampled = vplmath.triage(p, 0.05, 1 / 8)
     assert (significant | sampled).sum() < 0.5 * (p > 0).sum()
-    estimate = vplmath.triaged_sum(pairs, p, significant, sampled, visible)
-    dropped = vplmath.triaged_sum(pairs, p, significant, sampled, visible, "dropped")
+    estimate = vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 8)
+    dropped = vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 8, "dropped")
     assert rel_mse(estimate, brute) < 0.1 < rel_mse(dropped, brute)
+
+
+def test_the_rest_is_sampled_in_proportion_to_its_potential_and_its_estimate_is_unbiased():
+    """Over 4000 points of 200 VPLs each (potentials spread over three decades), a pair is
+    sampled with probability π = min(1, rate · N · potential / total), about 20 a point: the
+    sampled count of each potential bin within 4σ of Σ π there. Visibility depends on the
+    potential (the brighter pairs more often hidden), and the Hájek ratio over the whole rest
+    keeps the mean light within 0.5 % of brute force (measured 0.2 %); adding the sampled pairs
+    apart with their own visibility, the rest left × the ratio, comes out 7 % too dark (the
+    samples lean to the brighter, more hidden pairs)."""
+    rng = np.random.default_rng(5)
+    m, n, rate = 4000, 200, 0.1
+    p = np.exp(rng.uniform(-7.0, 0.0, (m, n)))
+    pairs = p[..., None] * np.array([1.0, 0.8, 0.6])
+    visible = rng.random((m, n)) > 0.2 + 0.6 * (p > 0.1)
+    significant, sampled = vplmath.triage(p, 0.05, rate, np.arange(m))
+    pi = vplmath.inclusion(p, rate)
+    assert np.allclose(pi, np.minimum(1.0, rate * n * p / p.sum(axis=1, keepdims=True)))
+    rest = ~significant
+    for lo, hi in ((-7, -5), (-5, -3), (-3, -1), (-1, 0)):
+        bin_ = rest & (p >= np.exp(lo)) & (p < np.exp(hi))
+        expected, var = pi[bin_].sum(), (pi[bin_] * (1 - pi[bin_])).sum()
+        assert abs(sampled[bin_].sum() - expected) < 4 * np.sqrt(var) + 1, (lo, sampled[bin_].sum(), expected)
+    brute = np.where(visible[..., None], pairs, 0.0).sum(axis=1).sum()
+    estimate = vplmath.triaged_sum(pairs, p, pairs, significant, sampled, visible, rate).sum()
+    assert abs(estimate / brute - 1) < 0.005, estimate / brute
+    ratio = vplmath.rest_visibility(p, pairs, significant, sampled, visible, rate)
+    traced = significant | sampled
+    apart = (np.where(traced[..., None] & visible[..., None], pairs, 0.0).sum(axis=1)
+             + np.where(traced[..., None], 0.0, pairs).sum(axis=1) * ratio).sum()
+    assert apart / brute < 0.95, apart / brute
+
+
+def test_the_rest_keeps_the_colour_of_the_vpls_a_point_sees():
+    """A point's rest: 60 weak red VPLs behind a wall and 60 weak green ones in view, equal in
+    luminance, about a quarter of each sampled. The rest's visibility is estimated channel by
+    channel, so the rest comes out green and as bright as the unhidden half: within float
+    rounding of brute force. One ratio for all channels (the luminance-weighted mean, 1/2) would
+    give it half the red and half the green."""
+    red, green = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    colour = np.repeat([red / (red @ LUMINANCE), green / (green @ LUMINANCE)], 60, axis=0)   # (120, 3)
+    pairs = colour[None] * 0.01
+    p = pairs @ LUMINANCE
+    visible = np.repeat([False, True], 60)[None]
+    significant, sampled = vplmath.triage(p, 0.05, 1 / 4, [0])
+    assert not significant.any() and sampled[0, :60].sum() > 5 and sampled[0, 60:].sum() > 5
+    brute = np.where(visible[..., None], pairs, 0.0).sum(axis=1)
+    estimate = vplmath.triaged_sum(pairs, p, pairs, significant, sampled, visible, 1 / 4)
+    assert np.allclose(estimate, brute, rtol=1e-12, atol=0.0) and estimate[0, 0] == 0.0
+    one_ratio = pairs.sum(axis=1) * 0.5
+    assert rel_mse(one_ratio, brute) > 0.1
 
 
 def closed_box(albedo=0.5, size=2.0, power=100.0):
@@ -680,7 +733,7 @@ def test_light_paths_take_as_many_bounces_as_the_scenes_light_paths_allow():
 
 def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cornell):
     """vpl_mask.glsl's bits for the first 48 VPLs against core/vpl.py triage (the point index
-    y · 65536 + x, the rest's period 4), and vpl_combine.glsl against core/vpl.py combine on random sums over
+    y · 65536 + x, the rest's rate 1/4), and vpl_combine.glsl against core/vpl.py combine on random sums over
     the Cornell room's points: the bits agree on all but pairs within float rounding of the
     threshold (99.9 %), the light within 1e-5."""
     from gi_addon.gpu.passes import vpl as vplpass
@@ -700,13 +753,14 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
                 gpu.state.viewport_set(0, 0, w, h)
                 renderer.programs.draw(vplpass.VPL_MASK, {**textures, "vpl_total": total},
                                        {**shading, "first": first, "count": vplpass.VPL_BATCH,
-                                        "threshold": q.vpl_threshold, "period": 4, "origin": (0, 0, 0, 0),
-                                        "brute_force": 0})
+                                        "threshold": q.vpl_threshold, "rest_scale": 0.25 * vp.count,
+                                        "origin": (0, 0, 0, 0), "brute_force": 0})
             masks.append(read_texture(tex[0], w, h).reshape(-1, 4))
-        sums = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(4)]
-        for k in (0, 2):             # some points with no sampled rest, some with no significant
-            sums[k + 1][..., 3] *= rng.random((h, w)) > 0.3
-            sums[k][..., 3] = np.minimum(sums[k][..., 3], sums[k + 1][..., 3])
+        sums = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(6)]
+        sums[1][..., 3] *= rng.random((h, w)) > 0.3     # some points with no significant pair,
+        sums[0][..., 3] = np.minimum(sums[0][..., 3], sums[1][..., 3])
+        sums[4][..., :3] = np.minimum(sums[4][..., :3], sums[5][..., :3])
+        sums[4][:, :w // 3, 1] = sums[5][:, :w // 3, 1] = 0.0   # a channel with no sampled rest
         light = vplpass.combine(renderer, points, [texture(a) for a in sums], 0)
         return ({n: points.read(n) for n in points.textures},
                 masks, read_texture(total, w, h), sums, [read_texture(t, w, h) for t in light], vp.vpls,

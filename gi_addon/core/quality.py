@@ -76,7 +76,8 @@ class Quality:
     vpl_visibility: str = 'triage'  # core/vpl.py VPL_VISIBILITY
     vpl_threshold: float = 0.05     # a pair's share of its point's total that gets a shadow ray
     vpl_rest: str = 'estimated'     # the rest: added with the sampled rest's visibility, or dropped
-    vpl_rest_rate: float = 1.0 / 16  # the share of the rest traced to estimate its visibility
+    vpl_rest_rate: float = 0.05      # the rest traced to estimate its visibility: a pair of a point's
+                                    # mean potential at this rate, others in proportion (core/vpl.py)
     vpl_rest_radius: int = 3        # points around a point whose sampled rest it shares
     vpl_stride: int = 0             # points the VPL light is computed at: one per stride² samples
                                     # (0: one a pixel, the supersampling)

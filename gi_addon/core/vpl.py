@@ -18,14 +18,32 @@ The clamp d_c = Quality.vpl_clamp × the scene's bounding radius bounds what one
 potential pass measures (`clamped_energy`). d_c is a fraction of the scene's size, so the same
 scene at any scale renders the same.
 
-The potential of a pair is its unoccluded contribution to the pixel, luminance of
-diffuse light × diffuse colour + glossy radiance. Triage: a pair whose potential exceeds
-Quality.vpl_threshold × the pixel's total is significant and gets a shadow ray; of the rest, an
-interleaved subset (every R-th VPL, R = round(1 / Quality.vpl_rest_rate), offset by a hash of
-the pixel) gets one too, and the others are added with the visibility those sampled pairs had
-(`rest_visibility`: Σ potential·V / Σ potential over the sampled rest, else over the significant
-pairs, else 1) when Quality.vpl_rest = 'estimated', or left out ('dropped'). Threshold 0 makes
+The radiance of a pair is its unoccluded contribution to the pixel, diffuse light × diffuse
+colour + glossy radiance (RGB); its potential is that radiance's luminance. Triage: a pair
+whose potential exceeds Quality.vpl_threshold × the point's total T is significant and gets a
+shadow ray. Of the rest, each pair gets one with the probability π = min(1, r·N·potential / T)
+(`inclusion`; r = Quality.vpl_rest_rate, N the VPLs the point sees: a pair of the mean potential
+T/N is traced at rate r, the others in proportion to their potential), decided by a hash of
+the point and the VPL. The whole rest, sampled pairs included, is then added with the
+visibility those samples had, channel by channel, each sample weighing 1/π (`rest_visibility`,
+the Hájek ratio Σ radiance·V/π / Σ radiance/π over the samples in each of R, G, B; where a
+channel has none, Σ potential·V / Σ potential over the significant pairs; else 1) when
+Quality.vpl_rest = 'estimated', or left out ('dropped', which samples none). Threshold 0 makes
 every pair of positive potential significant: brute force, exactly.
+
+Why channel by channel: the rest's VPLs have different colours (a red wall's, a white
+ceiling's), and which of them a point sees depends on what stands between. One ratio for all
+three channels, weighted by luminance, gives the rest the colour of what the point would see
+unoccluded; even that ratio known exactly for every point left the diffuse room's Diffuse
+Indirect 0.0009 (relMSE against brute force), where the per-channel estimate from the sampled
+rest reaches 0.00016 (the Cornell room: 0.0010 and 0.0006).
+
+Why in proportion to the potential: the pairs that carry most of the rest's light are the ones
+its estimate needs most. Against every R-th VPL at the same shadow rays, it left the Cornell
+room's Diffuse Indirect (full GI) 4 % above brute force's error against Cycles instead of 9 %
+(bench/vpl.py). Its samples are not a random part of the rest (they lean to the brighter
+pairs), so they stand for the whole rest and are not added apart with their own visibility:
+that was 0.1–0.7 % too bright.
 """
 from __future__ import annotations
 
@@ -189,15 +207,24 @@ def glossy_pairs(vpls: VPLs, x, n, v, lobe, d_clamp: float, model: str = "exact"
     return (emitted if clamped else unclamped) * value
 
 
+def radiances(diffuse: np.ndarray, glossy: np.ndarray, diffuse_color) -> np.ndarray:
+    """Each pair's radiance (M, N, 3): its diffuse light × the point's diffuse colour (M, 3) plus
+    its glossy radiance."""
+    return diffuse * _rows(diffuse_color)[:, None, :] + glossy
+
+
 def potentials(diffuse: np.ndarray, glossy: np.ndarray, diffuse_color) -> np.ndarray:
-    """Each pair's potential (M, N): luminance of its diffuse light × the point's diffuse colour
-    (M, 3) plus its glossy radiance."""
-    return (diffuse * _rows(diffuse_color)[:, None, :] + glossy) @ LUMINANCE
+    """Each pair's potential (M, N): the luminance of its radiance."""
+    return radiances(diffuse, glossy, diffuse_color) @ LUMINANCE
 
 
-def rest_period(rate: float) -> int:
-    """R: every R-th VPL of the rest gets a shadow ray (0: none, rate 0)."""
-    return int(round(1.0 / rate)) if rate > 0.0 else 0
+def inclusion(potential: np.ndarray, rate: float) -> np.ndarray:
+    """(M, N) the probability π that a pair of the rest gets a shadow ray, for potentials
+    (M, N): min(1, rate · N · potential / the point's total) (vpl_common.glsl vpl_inclusion)."""
+    potential = np.asarray(potential, np.float64)
+    total = potential.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0.0, np.minimum(1.0, rate * potential.shape[1] * potential / total), 0.0)
 
 
 def pixel_hash(index) -> np.ndarray:
@@ -208,11 +235,19 @@ def pixel_hash(index) -> np.ndarray:
     return ((word >> np.uint64(22)) ^ word) & np.uint64(0xFFFFFFFF)
 
 
+def pair_uniform(index, k) -> np.ndarray:
+    """A number in [0, 1) for the pair of point `index` and VPL `k` (broadcast), 24 bits of
+    hash(hash(index) + k) (vpl_common.glsl pair_uniform)."""
+    first = pixel_hash(index)
+    word = pixel_hash((first + np.asarray(k, np.uint64)) & np.uint64(0xFFFFFFFF))
+    return (word >> np.uint64(8)).astype(np.float64) / 16777216.0
+
+
 def triage(potential: np.ndarray, threshold: float, rate: float, point_index=None,
            brute_force: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(significant, sampled rest) (M, N) bool of pairs with potentials (M, N): significant where
     the potential exceeds threshold × the point's total (and is positive); of the rest with a
-    positive potential, those whose VPL index k has (k + hash(point)) mod R = 0."""
+    positive potential, those whose pair_uniform(point, k) < inclusion (rate 0: none)."""
     potential = np.asarray(potential, np.float64)
     m, n = potential.shape
     positive = potential > 0.0
@@ -220,39 +255,44 @@ def triage(potential: np.ndarray, threshold: float, rate: float, point_index=Non
         return positive, np.zeros_like(positive)
     total = potential.sum(axis=1, keepdims=True)
     significant = positive & (potential > threshold * total)
-    period = rest_period(rate)
-    if period == 0:
+    if rate <= 0.0:
         return significant, np.zeros_like(significant)
     index = np.arange(m) if point_index is None else np.asarray(point_index)   # y · 65536 + x
-    offset = (pixel_hash(index) % np.uint64(period)).astype(np.int64)
-    sampled = ((np.arange(n)[None, :] + offset[:, None]) % period) == 0
-    return significant, sampled & positive & ~significant
+    u = pair_uniform(np.asarray(index, np.uint64)[:, None], np.arange(n, dtype=np.uint64)[None, :])
+    return significant, positive & ~significant & (u < inclusion(potential, rate))
 
 
-def rest_visibility(potential, significant, sampled, visible) -> np.ndarray:
-    """(M,) the visibility the untraced rest is added with: the potential-weighted mean visibility
-    of the sampled rest, else of the significant pairs, else 1."""
+def rest_visibility(potential, radiance, significant, sampled, visible, rate: float) -> np.ndarray:
+    """(M, 3) the visibility the rest is added with, per channel: Σ radiance·V/π / Σ radiance/π
+    (radiance (M, N, 3), π = inclusion(potential, rate)) over the sampled rest; in a channel
+    where that has none, the potential-weighted mean visibility of the significant pairs; else 1."""
     p = np.asarray(potential, np.float64)
     v = np.asarray(visible, np.float64)
-    out = np.ones(p.shape[0])
-    for pairs in (significant, sampled):        # the sampled rest wins where it has any
-        weight = np.where(pairs, p, 0.0).sum(axis=1)
-        seen = np.where(pairs, p * v, 0.0).sum(axis=1)
-        has = weight > 0.0
-        out[has] = seen[has] / weight[has]
+    out = np.ones(p.shape[:1] + (3,))
+    weight = np.where(significant, p, 0.0).sum(axis=1)
+    has = weight > 0.0
+    out[has] = (np.where(significant, p * v, 0.0).sum(axis=1)[has] / weight[has])[:, None]
+    pi = inclusion(p, rate)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.where(np.asarray(sampled)[..., None], np.asarray(radiance, np.float64) / pi[..., None], 0.0)
+    weight = r.sum(axis=1)
+    seen = (r * v[..., None]).sum(axis=1)
+    has = weight > 0.0                          # the sampled rest wins where it has any
+    out[has] = seen[has] / weight[has]
     return out
 
 
-def triaged_sum(pairs: np.ndarray, potential, significant, sampled, visible,
+def triaged_sum(pairs: np.ndarray, potential, radiance, significant, sampled, visible, rate: float,
                 rest: str = "estimated") -> np.ndarray:
-    """Σ over VPLs of a contribution (M, N, 3) with the triage: traced pairs × their visibility,
-    the untraced rest × rest_visibility ('estimated') or left out ('dropped')."""
-    traced = np.asarray(significant) | np.asarray(sampled)
+    """Σ over VPLs of a contribution (M, N, 3) with the triage: significant pairs × their
+    visibility, the rest (sampled pairs included) × rest_visibility ('estimated') or left out
+    ('dropped')."""
+    significant = np.asarray(significant)
     v = np.asarray(visible, np.float64)
-    out = np.where(traced[..., None], pairs * v[..., None], 0.0).sum(axis=1)
+    out = np.where(significant[..., None], pairs * v[..., None], 0.0).sum(axis=1)
     if rest == "estimated":
-        ratio = rest_visibility(potential, significant, sampled, visible)
-        out = out + np.where(traced[..., None], 0.0, pairs).sum(axis=1) * ratio[:, None]
+        ratio = rest_visibility(potential, radiance, significant, sampled, visible, rate)
+        out = out + np.where(significant[..., None], 0.0, pairs).sum(axis=1) * ratio
     elif rest != "dropped":
         raise ValueError(f"unknown VPL rest {rest!r}; choose one of {', '.join(VPL_REST)}")
     return out
@@ -360,24 +400,29 @@ def neighbours(position, normal, radius: int):
 
 
 def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
-    """Each point's (diffuse light, glossy radiance) (h, w, 3) from the gather's four sums (h, w, 4)
-    over points (position (h, w, 4) with view depth, normal (h, w, 4) with coverage in w), as
-    vpl_combine.glsl: the traced light plus the rest × the sampled rest's visibility over the
-    points within `radius`, weighted by points_alike (else the significant pairs', else 1)."""
-    td, tg, rd, rg = (np.asarray(s, np.float64) for s in sums)
+    """Each point's (diffuse light, glossy radiance) (h, w, 3) from the gather's six sums
+    (h, w, 4) over points (position (h, w, 4) with view depth, normal (h, w, 4) with coverage in
+    w), as vpl_combine.glsl: the significant pairs' light plus the rest × the sampled rest's
+    visibility per channel over the points within `radius`, weighted by points_alike (in a
+    channel they sampled nothing of, the significant pairs' visibility, else 1). The sums: (significant diffuse × V,
+    Σ significant potential × V), (significant glossy × V, Σ significant potential), (the
+    rest's diffuse, 0), (the rest's glossy, 0), (Σ sampled radiance × V / π, 0), (Σ sampled
+    radiance / π, 0)."""
+    td, tg, rd, rg, seen_sum, weight_sum = (np.asarray(s, np.float64) for s in sums)
     if mode == "unshadowed":
         return td[..., :3], tg[..., :3]
     diffuse, glossy = td[..., :3].copy(), tg[..., :3].copy()
     if mode == "dropped":
         return diffuse, glossy
     h, w = td.shape[:2]
-    seen, weight = np.zeros((h, w)), np.zeros((h, w))
+    seen, weight = np.zeros((h, w, 3)), np.zeros((h, w, 3))
     for _, _, here, there, a in neighbours(position, normal, radius):
-        seen[here] += a * td[there][..., 3]
-        weight[here] += a * tg[there][..., 3]
+        seen[here] += a[..., None] * seen_sum[there][..., :3]
+        weight[here] += a[..., None] * weight_sum[there][..., :3]
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(weight > 0, seen / weight, np.where(rg[..., 3] > 0, rd[..., 3] / rg[..., 3], 1.0))
-    return diffuse + rd[..., :3] * ratio[..., None], glossy + rg[..., :3] * ratio[..., None]
+        fallback = np.where(tg[..., 3] > 0, td[..., 3] / tg[..., 3], 1.0)[..., None]
+        ratio = np.where(weight > 0, seen / weight, fallback)
+    return diffuse + rd[..., :3] * ratio, glossy + rg[..., :3] * ratio
 
 
 def upsample(light, point_position, point_normal, position, normal, stride: int, origin=(0, 0), blocks=(0, 0)):

@@ -40,7 +40,7 @@ SAMPLERS = (
     "shaded_emission", "shaded_environment", "shaded_combined",
     "film_input", "film_taps",                                 # the film
     "vpl_position", "vpl_normal", "vpl_intensity", "vpl_glossy", "vpl_towards",  # VPLs
-    "vpl_total", "vpl_bits", "vpl_sum0", "vpl_sum1", "vpl_sum2", "vpl_sum3",
+    "vpl_total", "vpl_bits", "vpl_sum0", "vpl_sum1", "vpl_sum2", "vpl_sum3", "vpl_sum4", "vpl_sum5",
     "vpl_point_position", "vpl_point_normal", "vpl_point_direct", "vpl_radiance",
 )
 

@@ -5,16 +5,19 @@ every sample at stride 1):
 1. vpl_total.glsl sums every VPL's unoccluded light and potential per point, TOTAL_BATCH VPLs a
    draw ('unshadowed' stops here);
 2. per batch of VPL_BATCH VPLs, vpl_mask.glsl marks the pairs that get a shadow ray
-   (significant, or in the sampled rest: core/vpl.py triage) as bits; only those bits come back;
+   (significant, or sampled from the rest in proportion to their potential: core/vpl.py triage)
+   as bits; only those bits come back;
 3. the CPU traces those pairs' shadow rays (cpu/raytrace.py occluded_between, its worker
    processes; a call once JOB_RAYS are gathered) on a thread of its own, while the GPU goes on
    with the next batches' masks;
 4. as each batch's visibility comes back it is uploaded as bits and vpl_gather.glsl adds the
-   batch's light (traced pairs × V, the untraced rest apart);
+   batch's light (significant pairs × V, the rest apart, the sampled rest's radiance / π with
+   and without V);
    ('shadow_maps', the comparison, replaces 2–4: a low-resolution cube shadow map a VPL on the
    GPU, vpl_shadowed.glsl);
-5. vpl_combine.glsl makes each point's light: the traced pairs', and the rest's with the
-   visibility the sampled rest had around the point (Quality.vpl_rest_radius); interleaved,
+5. vpl_combine.glsl makes each point's light: the significant pairs', and the rest's with the
+   visibility the sampled rest had around the point (Quality.vpl_rest_radius), channel by
+   channel; interleaved,
    vpl_deinterleave.glsl averages each point's block so that it has every subset;
 6. for the camera, bias compensation (Quality.vpl_compensation rounds of vpl_radiance.glsl and
    vpl_compensate.glsl) gives back the diffuse light the clamp took from pairs of points nearer
@@ -59,11 +62,12 @@ VPL_TOTAL = PassProgram("vpl_total.glsl", LIBRARIES, ("out_diffuse", "out_glossy
                                                       ("clamp_distance", "float"), ("min_roughness", "float"),
                                                       ("interleave", "ivec4"))))
 VPL_MASK = PassProgram("vpl_mask.glsl", LIBRARIES, ("out_mask",),
-                       ParamBlock("VPLMaskParams", _SHADING + (("threshold", "float"), ("period", "int"),
+                       ParamBlock("VPLMaskParams", _SHADING + (("threshold", "float"), ("rest_scale", "float"),
                                                                ("origin", "ivec4"), ("brute_force", "int"))))
 VPL_GATHER = PassProgram("vpl_gather.glsl", LIBRARIES,
-                         ("out_traced_diffuse", "out_traced_glossy", "out_rest_diffuse", "out_rest_glossy"),
-                         ParamBlock("VPLGatherParams", _SHADING))
+                         ("out_traced_diffuse", "out_traced_glossy", "out_rest_diffuse", "out_rest_glossy",
+                          "out_sampled_seen", "out_sampled"),
+                         ParamBlock("VPLGatherParams", _SHADING + (("rest_scale", "float"),)))
 VPL_SHADOWED = PassProgram("vpl_shadowed.glsl", LIBRARIES + ("shadow_compare.glsl",), ("out_diffuse", "out_glossy"),
                            ParamBlock("VPLShadowedParams", _SHADING + (("resolution", "int"),)))
 # VPLs whose cube shadow maps are made and read at once ('shadow_maps'): 6 layers each, under
@@ -213,8 +217,8 @@ def unoccluded(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)) -> list:
 
 
 def combine(renderer, points: GBuffer, sums, mode: int) -> list:
-    """Each point's diffuse light and glossy radiance (vpl_combine.glsl) from the gather's four
-    sums (the totals twice for 'unshadowed'), as two textures."""
+    """Each point's diffuse light and glossy radiance (vpl_combine.glsl) from the gather's six
+    sums (the totals three times for 'unshadowed'), as two textures."""
     import gpu
     w, h = points.width, points.height
     light, fb = _targets(gpu, w, h, 2)
@@ -306,7 +310,7 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         if visibility == "shadow_maps":
             with on_gpu:
                 light = _shadow_mapped(renderer, vp, points, textures, shading)
-        sums = (light[0], light[1], light[0], light[1])    # the last two are not read
+        sums = (light[0], light[1]) * 3    # the last four are not read
         mode = RESOLVE_MODES["unshadowed"]
     else:
         sums = _triaged(renderer, vp, points, textures, shading, totals[0], visibility, stats, on_gpu, blocks)
@@ -366,16 +370,19 @@ def _words(bits: np.ndarray) -> np.ndarray:
 
 def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, visibility, stats, on_gpu,
              blocks=(0, 0)):
-    """Steps 2–4: the four gather sums, None if cancelled. The GPU's work (masks, read-backs,
+    """Steps 2–4: the six gather sums, None if cancelled. The GPU's work (masks, read-backs,
     uploads, gathers) is timed by `on_gpu`; the shadow rays run on a thread meanwhile."""
     import gpu
     q, programs = renderer.quality, renderer.programs
     w, h = points.width, points.height
     brute = visibility == "brute_force"
-    period = 0 if brute else vplmath.rest_period(q.vpl_rest_rate)
+    # A pair of the mean potential is sampled at Quality.vpl_rest_rate (core/vpl.py inclusion);
+    # brute force traces every pair, 'dropped' samples none.
+    sample_rest = not brute and q.vpl_rest == "estimated"
+    rest_scale = q.vpl_rest_rate * vp.count if sample_rest else 0.0
     with on_gpu:
         position = read_texture(points.textures["g_position"], w, h)[..., :3].reshape(-1, 3).astype(np.float64)
-        sums, sums_fb = _targets(gpu, w, h, 4)
+        sums, sums_fb = _targets(gpu, w, h, 6)
         mask_tex, mask_fb = _targets(gpu, w, h, 1)
     first_row = vp.first_rows(w, h, blocks)
     tracer = vp.tracer
@@ -393,8 +400,9 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
             bits = np.zeros((h * w, 4), np.float32)
             bits[:, 0], bits[:, 1], bits[:, 2] = _words(significant), _words(sampled), _words(visible)
             with adding_into(sums_fb, w, h):
-                programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits.reshape(h, w, 4))},
-                              {**shading, "first": first, "count": count})
+                programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits.reshape(h, w, 4)),
+                                           "vpl_total": total},
+                              {**shading, "first": first, "count": count, "rest_scale": rest_scale})
 
     pending = deque()      # (batches, job): the batches one call of the tracer traces, in order
     group, group_rays = [], 0
@@ -416,7 +424,7 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
                         gpu.state.viewport_set(0, 0, w, h)
                         programs.draw(VPL_MASK, {**textures, "vpl_total": total},
                                       {**shading, "first": first, "count": count,
-                                       "threshold": q.vpl_threshold, "period": period,
+                                       "threshold": q.vpl_threshold, "rest_scale": rest_scale,
                                        "origin": (*blocks, 0, 0), "brute_force": int(brute)})
                     mask = read_texture(mask_tex[0], w, h).reshape(-1, 4)
                 significant, sampled = _bits(mask[:, 0])[:, :count], _bits(mask[:, 1])[:, :count]
