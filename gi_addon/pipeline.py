@@ -34,7 +34,7 @@ TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, 
 BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, built once before the workers fork
                                  # (they share its pages: cpu/raytrace.py)
 BYTES_PER_VPL = 320              # a VPL's GPU tables (5 RGBA32F), its CPU arrays and their making
-BYTES_PER_VPL_POINT = 360        # a point the VPL light is computed at: 14 RGBA32F targets, the
+BYTES_PER_VPL_POINT = 392        # a point the VPL light is computed at: 16 RGBA32F targets, the
                                  # read-backs and the triage's arrays
 
 
