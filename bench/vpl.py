@@ -9,8 +9,9 @@ for VPL counts 16 to 4096 (at least: whole paths), each seen by every point (int
 interleaved 6 × 6 (each point of a 6 × 6 block sees a 36th; the default), one round of bias
 compensation (the default) in all of them:
  - brute force: a shadow ray for every pair of positive potential;
- - the triage at several thresholds (the default rest: 1/16 of the other pairs traced, their
-   visibility shared over 7 × 7 points);
+ - the triage at several thresholds (the default rest: the other pairs sampled in proportion
+   to their potential, a pair of the mean potential at rate 0.05, their visibility per channel
+   shared over 7 × 7 points);
  - the unshadowed GPU sum, shadow-mapped VPLs (a 32² cube shadow map each, on the GPU), and the
    default's variants: bias compensation off and in two rounds, other interleavings, the
    previous default (1024 VPLs at 4 × 4, random starts, no compensation), the rest dropped, the
@@ -153,7 +154,13 @@ def measure_scene(name: str, quick: bool) -> dict:
             di = passes["Diffuse Indirect"]
             out["seeds"].append({"sampling": sampling, "seed": seed, "rel_mse_vs_cycles": rel_mse(di, ref_di, mask),
                                  "flip_vs_cycles": flip_ldr(di, ref_di, mask), "seconds_frame": seconds,
-                                 "level": float((di[mask] @ LUMINANCE).mean() / (ref_di[mask] @ LUMINANCE).mean())})
+                                 "level": float((di[mask] @ LUMINANCE).mean() / (ref_di[mask] @ LUMINANCE).mean()),
+                                 "shadow_rays": ind.get("camera", {}).get("shadow_rays", 0)})
+            if sampling == "halton":       # the target 1 at each seed
+                passes, _, bind = render(exported, base.with_(vpl_seed=seed, vpl_visibility="brute_force"))
+                out["seeds"][-1].update(
+                    rel_mse_brute_force_vs_cycles=rel_mse(passes["Diffuse Indirect"], ref_di, mask),
+                    shadow_rays_brute_force=bind.get("camera", {}).get("shadow_rays", 0))
             print(f"  {sampling} seed {seed}: {out['seeds'][-1]}", flush=True)
     variants = {"compensation_0": dict(vpl_compensation=0), "compensation_2": dict(vpl_compensation=2),
                 "previous_default": dict(vpl_count=1024, vpl_interleave=4, vpl_sampling="random",
@@ -162,7 +169,8 @@ def measure_scene(name: str, quick: bool) -> dict:
                 "4096_vpls_interleave_8": dict(vpl_count=4096, vpl_interleave=8),
                 "interleave_1": dict(vpl_interleave=1),
                 "256_vpls_interleave_1": dict(vpl_count=256, vpl_interleave=1),
-                "rest_dropped": dict(vpl_rest="dropped"), "stride_1": dict(vpl_stride=1),
+                "rest_dropped": dict(vpl_rest="dropped"), "rest_rate_0.025": dict(vpl_rest_rate=0.025),
+                "rest_rate_0.1": dict(vpl_rest_rate=0.1), "stride_1": dict(vpl_stride=1),
                 "stride_6": dict(vpl_stride=6), "rest_radius_0": dict(vpl_rest_radius=0),
                 "clamp_0.02": dict(vpl_clamp=0.02), "clamp_0.2": dict(vpl_clamp=0.2),
                 "no_glossy_vpls": dict(vpl_glossy_roughness=2.0), "glossy_widen_0": dict(vpl_glossy_widen=0.0),
@@ -278,9 +286,21 @@ def markdown(results: list[dict]) -> str:
                   f"(its VPL pass {sm['seconds_total']:.2f} s).",
                   "", f"Unshadowed (the default's VPLs): relMSE vs Cycles {u['rel_mse_vs_cycles']:.4f}, frame {u['seconds_frame']:.1f} s. "
                   f"The clamp removes {100 * next(r for r in res['runs'] if r['default'])['clamped_share']:.1f} % of the "
-                  "default's potential.", "", "| variant of the default | relMSE vs Cycles | FLIP | frame s |", "|---|---|---|---|"]
+                  "default's potential.", "", "| variant of the default | relMSE vs Cycles | FLIP | shadow rays | frame s |",
+                  "|---|---|---|---|---|"]
         for key, v in res["variants"].items():
-            lines.append(f"| {key} | {v['rel_mse_vs_cycles']:.4f} | {v['flip_vs_cycles']:.4f} | {v['seconds_frame']:.1f} |")
+            lines.append(f"| {key} | {v['rel_mse_vs_cycles']:.4f} | {v['flip_vs_cycles']:.4f} | {v['shadow_rays']} | "
+                         f"{v['seconds_frame']:.1f} |")
+        halton = [r for r in res["seeds"] if r["sampling"] == "halton"]
+        lines += ["", "Target 1 at each seed (the default, Halton starts): the triage's relMSE vs Cycles against brute "
+                  "force's at the same VPLs, and the shadow rays.", "",
+                  "| seed | triage | brute force | above brute force | rays: triage / brute force | fewer |",
+                  "|---|---|---|---|---|---|"]
+        for r in halton:
+            lines.append(f"| {r['seed']} | {r['rel_mse_vs_cycles']:.5f} | {r['rel_mse_brute_force_vs_cycles']:.5f} | "
+                         f"{100 * (r['rel_mse_vs_cycles'] / r['rel_mse_brute_force_vs_cycles'] - 1):+.1f} % | "
+                         f"{r['shadow_rays']} / {r['shadow_rays_brute_force']} | "
+                         f"{r['shadow_rays_brute_force'] / max(r['shadow_rays'], 1):.1f}× |")
         lines += ["", "The default at other seeds (light paths from Halton points, and from random ones):", "",
                   "| starts | relMSE vs Cycles by seed | mean | FLIP mean | level (ours / Cycles) by seed |",
                   "|---|---|---|---|---|"]

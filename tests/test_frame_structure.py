@@ -93,7 +93,7 @@ def test_every_pass_compiles_and_declares_only_what_it_reads_and_at_most_16_samp
             assert any(re.search(rf"(?<![.\w]){s}\b", (SHADER_DIR / lib).read_text())
                        for lib in (name, *specs[name].libraries, "common.glsl")), (name, s)
         assert "light_table" not in samplers or "lights.glsl" in specs[name].libraries
-    assert max(len(s) for s in declared.values()) <= 14     # vpl_gather.glsl: 14
+    assert max(len(s) for s in declared.values()) <= 15     # vpl_gather.glsl: 15 (with the totals, for π)
     assert "image_atlas" not in declared["compose.glsl"] and len(declared["film.glsl"]) == 2
 
 

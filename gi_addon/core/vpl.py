@@ -39,9 +39,9 @@ Indirect 0.0009 (relMSE against brute force), where the per-channel estimate fro
 rest reaches 0.00016 (the Cornell room: 0.0010 and 0.0006).
 
 Why in proportion to the potential: the pairs that carry most of the rest's light are the ones
-its estimate needs most. Against every R-th VPL at the same shadow rays, it left the Cornell
-room's Diffuse Indirect (full GI) 4 % above brute force's error against Cycles instead of 9 %
-(bench/vpl.py). Its samples are not a random part of the rest (they lean to the brighter
+its estimate needs most. Against every 16th VPL at about the same shadow rays, it left the
+Cornell room's Diffuse Indirect (full GI, against Cycles) 3.3 % above brute force's error
+instead of 10.4 % (seed 0; seeds 0-3: 2.1-3.4 %). Its samples are not a random part of the rest (they lean to the brighter
 pairs), so they stand for the whole rest and are not added apart with their own visibility:
 that was 0.1–0.7 % too bright.
 """
