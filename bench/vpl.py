@@ -62,6 +62,9 @@ THRESHOLDS = (0.02, 0.05, 0.1)
 CYCLES_SAMPLES = (16, 24, 32, 48, 64, 96, 128, 256, 512, 1024)
 THREADS = 2
 SEEDS = (0, 1, 2, 3)
+# Frames timed this often for the FLIP-matched speed (ours, and Cycles' up to 256 samples): the
+# median, since one frame on these shared cores varies by up to a third.
+TIMING_REPEATS = 3
 
 
 def open_scene(name: str):
@@ -81,11 +84,14 @@ def cycles_runs(scene, ref_di, mask) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for samples in CYCLES_SAMPLES:
-            out = render_cycles(scene, samples, str(Path(tmp) / f"c{samples}.exr"),
-                                passes=["Diffuse Indirect", "Diffuse Color"], seed=1,
-                                resolution=SIZE, resolution_percentage=100)
+            seconds = []
+            for _ in range(TIMING_REPEATS if samples <= 256 else 1):
+                out = render_cycles(scene, samples, str(Path(tmp) / f"c{samples}.exr"),
+                                    passes=["Diffuse Indirect", "Diffuse Color"], seed=1,
+                                    resolution=SIZE, resolution_percentage=100)
+                seconds.append(float(out["_render_seconds"]))
             di = out["Diffuse Indirect"][..., :3]
-            rows.append({"samples": samples, "seconds": float(out["_render_seconds"]),
+            rows.append({"samples": samples, "seconds": float(np.median(seconds)),
                          "rel_mse": rel_mse(di, ref_di, mask), "flip": flip_ldr(di, ref_di, mask)})
             print(f"  Cycles {samples} spp: {rows[-1]['seconds']:.1f} s, relMSE {rows[-1]['rel_mse']:.4f}, "
                   f"FLIP {rows[-1]['flip']:.4f}", flush=True)
@@ -205,10 +211,12 @@ def measure_scene(name: str, quick: bool) -> dict:
     out["cycles"] = cycles_runs(scene, ref_di, mask)
     default = next((r for r in runs if r["default"]), None)
     if default is not None:
-        out["flip_match"] = flip_match(out["cycles"], default["flip_vs_cycles"], default["seconds_frame"])
+        # The default's frame, timed back to back (every seed's frame does the same work).
+        out["seconds_default_median"] = float(np.median([render(exported, base)[1] for _ in range(TIMING_REPEATS)]))
+        out["flip_match"] = flip_match(out["cycles"], default["flip_vs_cycles"], out["seconds_default_median"])
         mine = [r for r in out["seeds"] if r["sampling"] == base.vpl_sampling]
         out["flip_match_seeds"] = flip_match(out["cycles"], float(np.mean([r["flip_vs_cycles"] for r in mine])),
-                                             float(np.mean([r["seconds_frame"] for r in mine])))
+                                             out["seconds_default_median"])
     return out
 
 
@@ -320,19 +328,21 @@ def markdown(results: list[dict]) -> str:
                 lines.append(f"| {key} | {v['glossy_indirect_rel_mse']:.4f} | {v['combined_rel_mse']:.4f} | "
                              f"{v['seconds_frame']:.1f} | {v['seconds_captures_vpl']:.2f} |")
             lines.append("")
-        lines += ["| Cycles samples | seconds | relMSE | FLIP |", "|---|---|---|---|"]
+        lines += [f"Cycles (seconds: the median of {TIMING_REPEATS} renders up to 256 samples; ours for the FLIP match: "
+                  f"the median of {TIMING_REPEATS} default frames back to back):", "",
+                  "| Cycles samples | seconds | relMSE | FLIP |", "|---|---|---|---|"]
         for row in res["cycles"]:
-            lines.append(f"| {row['samples']} | {row['seconds']:.1f} | {row['rel_mse']:.4f} | {row['flip']:.4f} |")
+            lines.append(f"| {row['samples']} | {row['seconds']:.2f} | {row['rel_mse']:.4f} | {row['flip']:.4f} |")
         for key, what in (("flip_match", "the default (seed 0)"), ("flip_match_seeds", "the default's mean over seeds 0-3")):
             m = res.get(key)
             if m and m["cycles_samples"] is not None:
-                lines += ["", f"FLIP match, {what}: FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s, at most "
-                          f"Cycles' at {m['cycles_samples']} samples, which take {m['cycles_seconds']:.1f} s "
+                lines += ["", f"FLIP match, {what}: FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.2f} s, at most "
+                          f"Cycles' at {m['cycles_samples']} samples, which take {m['cycles_seconds']:.2f} s "
                           f"({'ours is faster' if m['faster'] else 'Cycles is faster'})."]
             elif m:
                 first = res["cycles"][0]
-                lines += ["", f"FLIP match, {what}: FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.1f} s; Cycles at "
-                          f"{first['samples']} samples already has less ({first['flip']:.4f}, {first['seconds']:.1f} s): "
+                lines += ["", f"FLIP match, {what}: FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.2f} s; Cycles at "
+                          f"{first['samples']} samples already has less ({first['flip']:.4f}, {first['seconds']:.2f} s): "
                           "no sample count matched."]
         lines.append("")
     return "\n".join(lines)
