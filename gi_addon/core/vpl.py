@@ -41,9 +41,9 @@ rest reaches 0.00016 (the Cornell room: 0.0010 and 0.0006).
 Why in proportion to the potential: the pairs that carry most of the rest's light are the ones
 its estimate needs most. Against every 16th VPL at about the same shadow rays, it left the
 Cornell room's Diffuse Indirect (full GI, against Cycles) 3.3 % above brute force's error
-instead of 10.4 % (seed 0; seeds 0-3: 2.1-3.4 %). Its samples are not a random part of the rest (they lean to the brighter
-pairs), so they stand for the whole rest and are not added apart with their own visibility:
-that was 0.1–0.7 % too bright.
+instead of 10.4 % (seed 0; seeds 0-3: 2.1-3.4 %). Its samples are not a random part of the
+rest (they lean to the brighter pairs), so they stand for the whole rest and are not added
+apart with their own visibility: that was 0.1–0.7 % too bright here.
 """
 from __future__ import annotations
 
@@ -404,10 +404,10 @@ def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
     (h, w, 4) over points (position (h, w, 4) with view depth, normal (h, w, 4) with coverage in
     w), as vpl_combine.glsl: the significant pairs' light plus the rest × the sampled rest's
     visibility per channel over the points within `radius`, weighted by points_alike (in a
-    channel they sampled nothing of, the significant pairs' visibility, else 1). The sums: (significant diffuse × V,
-    Σ significant potential × V), (significant glossy × V, Σ significant potential), (the
-    rest's diffuse, 0), (the rest's glossy, 0), (Σ sampled radiance × V / π, 0), (Σ sampled
-    radiance / π, 0)."""
+    channel they sampled nothing of, the significant pairs' visibility, else 1). The sums:
+    (significant diffuse × V, Σ significant potential × V), (significant glossy × V, Σ
+    significant potential), (the rest's diffuse, 0), (the rest's glossy, 0), (Σ sampled
+    radiance × V / π, 0), (Σ sampled radiance / π, 0)."""
     td, tg, rd, rg, seen_sum, weight_sum = (np.asarray(s, np.float64) for s in sums)
     if mode == "unshadowed":
         return td[..., :3], tg[..., :3]
