@@ -202,7 +202,7 @@ def measure_scene(name, scene, rounds):
     for workers in (1, 2):
         tracer = RayTracer(scene, workers=workers, min_pool_batch=1)
         t = time.perf_counter()
-        # Forks the workers; each builds its tree with its first chunk.
+        # Builds the tree, then forks the workers, which inherit it (cpu/raytrace.py).
         tracer.occluded(origins[:2048 * workers], directions[:2048 * workers], 1.0)
         pool_start_s[workers] = time.perf_counter() - t
         tracers[f"pool {workers} worker" + ("s" if workers > 1 else "")] = tracer
