@@ -503,6 +503,16 @@ def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
     assert brute["diffuse_indirect"][..., :3].mean() > 0.01
 
 
+def traced_visibility(scene, x, vpls, potential) -> np.ndarray:
+    """(M, N) V of every pair of positive potential between points x (M, 3) and VPLs, from the
+    ray tracer (False elsewhere)."""
+    i, j = np.nonzero(potential > 0)
+    visible = np.zeros(potential.shape, bool)
+    with RayTracer(scene, workers=0) as tracer:
+        visible[i, j] = ~tracer.occluded_between(x[i], vpls.position[j])
+    return visible
+
+
 def test_brute_force_on_the_gpu_equals_the_twins_sum_of_every_traced_pair(cornell):
     """Brute force's Diffuse Indirect (48 VPLs seen by every point, two batches of 24) against
     Σ light × V of core/vpl.py over every pair of positive potential, V from the ray tracer:
@@ -518,23 +528,45 @@ def test_brute_force_on_the_gpu_equals_the_twins_sum_of_every_traced_pair(cornel
     pairs, _, p, albedo = vplmath.sample_pairs(vpls, cornell, x[covered], n[covered], v[covered],
                                                material[covered], uv[covered], d_clamp, q.mirror_roughness,
                                                captured, obj[covered])
-    i, j = np.nonzero(p > 0)
-    assert stats.shadow_rays == stats.pairs == len(i)
-    tracer = RayTracer(cornell)
-    try:
-        blocked = tracer.occluded_between(x[covered][i], vpls.position[j])
-    finally:
-        tracer.close()
-    visible = np.zeros(p.shape, bool)
-    visible[i, j] = ~blocked
+    assert stats.shadow_rays == stats.pairs == (p > 0).sum()
+    visible = traced_visibility(cornell, x[covered], vpls, p)
     twin = np.where(visible[..., None], pairs, 0.0).sum(axis=1)
     ours = out["diffuse_indirect"][..., :3].reshape(-1, 3)[covered]
     diffuse = albedo.max(axis=1) > 0.02
     odd_high = np.zeros(len(p), bool)
     for first in range(0, p.shape[1] - 23, 24):
         odd_high |= (p[:, first] > 0) & (p[:, first + 23] > 0)
-    assert (odd_high & diffuse).sum() > 100 and 0.0 < blocked.mean() < 0.5
+    assert (odd_high & diffuse).sum() > 100 and 0.5 < visible[p > 0].mean() < 1.0
     assert np.allclose(ours[diffuse], twin[diffuse], rtol=2e-4, atol=1e-6)
+
+
+def test_the_triage_on_the_gpu_equals_its_twin_sum_with_the_sampled_rest(cornell):
+    """The whole GPU triage (vpl_mask.glsl, the ray tracer, vpl_gather.glsl's six sums and
+    vpl_combine.glsl at Rest Radius 0, so that each point keeps its own samples) against
+    core/vpl.py triaged_sum over the same pairs: the significant pairs × V, the rest × the
+    samples' Hájek ratio per channel (weights 1/π). Diffuse Indirect and Glossy Indirect within
+    float rounding at all but the points whose bits differ (a potential within float rounding of
+    the threshold or of π); 48 VPLs seen by every point, a quarter of the rest sampled."""
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1,
+                                vpl_compensation=0, vpl_rest_rate=0.25, vpl_rest_radius=0)
+    out, stats, _, vpls, captured, d_clamp = render_view(cornell, q)
+    x, n, v, material, obj, uv = samples_of(out)
+    covered = material >= 0
+    h, w = out["g_normal"].shape[:2]
+    diffuse, glossy, p, albedo = vplmath.sample_pairs(vpls, cornell, x[covered], n[covered], v[covered],
+                                                      material[covered], uv[covered], d_clamp,
+                                                      q.mirror_roughness, captured, obj[covered])
+    index = (np.arange(h * w) // w * 65536 + np.arange(h * w) % w)[covered]
+    significant, sampled = vplmath.triage(p, q.vpl_threshold, q.vpl_rest_rate, index)
+    assert stats.shadow_rays == (significant | sampled).sum() and sampled.sum() > 2000
+    visible = traced_visibility(cornell, x[covered], vpls, p)
+    radiance = vplmath.radiances(diffuse, glossy, albedo)
+    close = np.ones(len(p), bool)
+    for name, pairs in (("diffuse_indirect", diffuse), ("glossy_indirect", glossy)):
+        twin = vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, q.vpl_rest_rate)
+        ours = out[name][..., :3].reshape(-1, 3)[covered]
+        close &= np.isclose(ours, twin, rtol=2e-4, atol=1e-6).all(axis=1)
+    assert glossy.sum() > 0.0 and close.mean() > 0.995, close.mean()
 
 
 @pytest.mark.parametrize("knobs, fewer", [
