@@ -9,7 +9,8 @@
  * pairs' potential-weighted visibility; else 1.
  * vpl_sum0..5 = the gather's (traced diffuse, Σ significant pot·V), (traced glossy, Σ
  * significant pot), (rest diffuse, 0), (rest glossy, 0), (Σ sampled radiance·V, 0), (Σ sampled
- * radiance, 0). */
+ * radiance, 0). The rest's light is the totals less the significant pairs' (vpl_gather.glsl):
+ * rounding may leave it a little below 0 where every pair is significant, so it is held at 0. */
 void main()
 {
   ivec2 p = ivec2(gl_FragCoord.xy);
@@ -38,8 +39,8 @@ void main()
     }
     float fallback = tg.a > 0.0 ? td.a / tg.a : 1.0;
     vec3 ratio = mix(vec3(fallback), seen / max(weight, vec3(1e-30)), greaterThan(weight, vec3(0.0)));
-    diffuse += texelFetch(vpl_sum2, p, 0).rgb * ratio;
-    glossy += texelFetch(vpl_sum3, p, 0).rgb * ratio;
+    diffuse += max(texelFetch(vpl_sum2, p, 0).rgb, vec3(0.0)) * ratio;
+    glossy += max(texelFetch(vpl_sum3, p, 0).rgb, vec3(0.0)) * ratio;
   }
   out_diffuse = vec4(diffuse, 0.0);
   out_glossy = vec4(glossy, 0.0);

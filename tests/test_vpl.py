@@ -764,13 +764,15 @@ def test_light_paths_take_as_many_bounces_as_the_scenes_light_paths_allow():
 
 
 def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cornell):
-    """vpl_mask.glsl's bits for the first 48 VPLs against core/vpl.py triage (the point index
-    y · 65536 + x, the rest's rate 1/4), and vpl_combine.glsl against core/vpl.py combine on random sums over
-    the Cornell room's points: the bits agree on all but pairs within float rounding of the
-    threshold (99.9 %), the light within 1e-5."""
+    """vpl_mask.glsl's bits for every VPL (about 120: two batches, the second's last word part
+    full) against core/vpl.py triage (the point index y · 65536 + x, the rest's rate 1/4), and
+    vpl_combine.glsl against core/vpl.py combine on random sums over the Cornell room's points
+    (a rest a little below 0 in places, as rounding leaves it where every pair is significant):
+    the bits agree on all but pairs within float rounding of the threshold (99.9 %), the light
+    within 1e-5."""
     from gi_addon.gpu.passes import vpl as vplpass
     from gi_addon.gpu.resources import read_texture, texture
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1)
+    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=120, vpl_interleave=1)
     rng = np.random.default_rng(2)
 
     def run(renderer, vp, points):
@@ -779,20 +781,23 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
         textures, shading = vplpass._inputs(renderer, vp, points)
         total = vplpass.unoccluded(renderer, vp, points)[0]
         masks = []
-        for first in range(0, 48, vplpass.VPL_BATCH):
-            tex, fb = vplpass._targets(gpu, w, h, 1)
+        assert vp.count > vplpass.VPL_BATCH and vp.count % vplpass.VPL_WORD_BITS
+        for first in range(0, vp.count, vplpass.VPL_BATCH):
+            tex, fb = vplpass._targets(gpu, w, h, 2)
+            count = min(vplpass.VPL_BATCH, vp.count - first)
             with fb.bind():
                 gpu.state.viewport_set(0, 0, w, h)
                 renderer.programs.draw(vplpass.VPL_MASK, {**textures, "vpl_total": total},
-                                       {**shading, "first": first, "count": vplpass.VPL_BATCH,
+                                       {**shading, "first": first, "count": count,
                                         "threshold": q.vpl_threshold, "rest_scale": 0.25 * vp.count,
                                         "origin": (0, 0, 0, 0), "brute_force": 0})
-            masks.append(read_texture(tex[0], w, h).reshape(-1, 4))
+            masks.append([read_texture(t, w, h).reshape(-1, 4) for t in tex])
         sums = [rng.uniform(0, 1, (h, w, 4)).astype(np.float32) for _ in range(6)]
         sums[1][..., 3] *= rng.random((h, w)) > 0.3     # some points with no significant pair,
         sums[0][..., 3] = np.minimum(sums[0][..., 3], sums[1][..., 3])
         sums[4][..., :3] = np.minimum(sums[4][..., :3], sums[5][..., :3])
         sums[4][:, :w // 3, 1] = sums[5][:, :w // 3, 1] = 0.0   # a channel with no sampled rest
+        sums[2][:h // 4] *= -1e-6                                # rounding's rest, below 0
         light = vplpass.combine(renderer, points, [texture(a) for a in sums], 0)
         return ({n: points.read(n) for n in points.textures},
                 masks, read_texture(total, w, h), sums, [read_texture(t, w, h) for t in light], vp.vpls,
@@ -806,10 +811,10 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
                                       uv[covered], d_clamp, q.mirror_roughness, frozenset(), obj[covered])
     index = (np.arange(h * w) // w * 65536 + np.arange(h * w) % w)[covered]
     significant, sampled = vplmath.triage(p, q.vpl_threshold, 0.25, index)
-    significant, sampled = significant[:, :48], sampled[:, :48]
+    # VPL 96 b + 24 c + j: bit j of channel c of batch b's targets (significant, sampled).
     bits = lambda word: ((np.rint(word).astype(np.uint32)[:, None] >> np.arange(24, dtype=np.uint32)) & 1).astype(bool)
-    gpu_sig = np.concatenate([bits(m[:, 0]) for m in masks], axis=1)[covered]
-    gpu_rest = np.concatenate([bits(m[:, 1]) for m in masks], axis=1)[covered]
+    gpu_sig, gpu_rest = (np.concatenate([bits(m[t][:, c]) for m in masks for c in range(4)],
+                                        axis=1)[covered][:, :len(vpls.position)] for t in (0, 1))
     assert significant.sum() > 1000 and sampled.sum() > 1000
     assert np.mean(gpu_sig == significant) > 0.999 and np.mean(gpu_rest == sampled) > 0.999
     twin = vplmath.combine(sums, g["g_position"], g["g_normal"], "estimated", q.vpl_rest_radius)

@@ -407,7 +407,9 @@ def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
     channel they sampled nothing of, the significant pairs' visibility, else 1). The sums:
     (significant diffuse × V, Σ significant potential × V), (significant glossy × V, Σ
     significant potential), (the rest's diffuse, 0), (the rest's glossy, 0), (Σ sampled
-    radiance × V / π, 0), (Σ sampled radiance / π, 0)."""
+    radiance × V / π, 0), (Σ sampled radiance / π, 0). The rest's light is held at 0 and above
+    (the GPU finds it as the totals less the significant pairs', rounding to a little below 0
+    where every pair is significant)."""
     td, tg, rd, rg, seen_sum, weight_sum = (np.asarray(s, np.float64) for s in sums)
     if mode == "unshadowed":
         return td[..., :3], tg[..., :3]
@@ -422,7 +424,7 @@ def combine(sums, position, normal, mode: str = "estimated", radius: int = 2):
     with np.errstate(invalid="ignore", divide="ignore"):
         fallback = np.where(tg[..., 3] > 0, td[..., 3] / tg[..., 3], 1.0)[..., None]
         ratio = np.where(weight > 0, seen / weight, fallback)
-    return diffuse + rd[..., :3] * ratio, glossy + rg[..., :3] * ratio
+    return diffuse + np.maximum(rd[..., :3], 0.0) * ratio, glossy + np.maximum(rg[..., :3], 0.0) * ratio
 
 
 def upsample(light, point_position, point_normal, position, normal, stride: int, origin=(0, 0), blocks=(0, 0)):

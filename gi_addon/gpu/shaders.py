@@ -29,6 +29,7 @@ def shared_constants() -> dict[str, int | float]:
     from .. import render_passes, scene
     from ..core import brdf, capture_levels, clusters, lights, quality, reflections, shadow_fit, vpl, world
     from . import resources
+    from .passes import vpl as vpl_pass
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
         "FRESNEL_DIELECTRIC": scene.FRESNEL_DIELECTRIC,
@@ -81,6 +82,8 @@ def shared_constants() -> dict[str, int | float]:
         "REACH_SCALE": vpl.REACH_SCALE,
         "ALIKE_STEP": vpl.ALIKE_STEP,
         "GOLDEN": vpl.GOLDEN,
+        "VPL_WORD_BITS": vpl_pass.VPL_WORD_BITS,
+        "VPL_BATCH_WORDS": vpl_pass.VPL_BATCH_WORDS,
     }
     for i, name in enumerate(quality.FRESNEL_MODELS):
         values[f"FRESNEL_MODEL_{name.upper()}"] = i

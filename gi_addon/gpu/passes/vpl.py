@@ -6,13 +6,14 @@ every sample at stride 1):
    draw ('unshadowed' stops here);
 2. per batch of VPL_BATCH VPLs, vpl_mask.glsl marks the pairs that get a shadow ray
    (significant, or sampled from the rest in proportion to their potential: core/vpl.py triage)
-   as bits; only those bits come back;
+   as bits, VPL_WORD_BITS a float; only those bits come back;
 3. the CPU traces those pairs' shadow rays (cpu/raytrace.py occluded_between, its worker
    processes; a call once JOB_RAYS are gathered) on a thread of its own, while the GPU goes on
    with the next batches' masks;
 4. as each batch's visibility comes back it is uploaded as bits and vpl_gather.glsl adds the
-   batch's light (significant pairs × V, the rest apart, the sampled rest's radiance / π with
-   and without V);
+   light of the batch's traced pairs (significant pairs × V, the sampled rest's radiance / π
+   with and without V), visiting only those: the untraced rest's light is the totals' less the
+   significant pairs' (vpl_rest_start.glsl starts it at the totals);
    ('shadow_maps', the comparison, replaces 2–4: a low-resolution cube shadow map a VPL on the
    GPU, vpl_shadowed.glsl);
 5. vpl_combine.glsl makes each point's light: the significant pairs', and the rest's with the
@@ -43,8 +44,12 @@ from ..programs import ParamBlock, PassProgram
 from ..resources import adding_into, read_texture, table_rows, texture
 from . import MATERIAL_LIBRARIES
 
-# VPLs a mask or gather draw: a float32 holds 24 bits exactly, one a VPL.
-VPL_BATCH = 24
+# VPLs a mask or gather draw: a float32 holds VPL_WORD_BITS bits exactly, one a VPL, and a draw
+# writes VPL_BATCH_WORDS such words a point (an RGBA target's channels). Wider batches spend less
+# on each point's set-up (its G-buffer and material) and on draws and read-backs.
+VPL_WORD_BITS = 24
+VPL_BATCH_WORDS = 4
+VPL_BATCH = VPL_WORD_BITS * VPL_BATCH_WORDS
 # Shadow rays one call of the tracer takes at least (the batches' pairs gathered until then):
 # small calls spend more on handing rays to the workers than on tracing them.
 JOB_RAYS = 65536
@@ -57,17 +62,19 @@ _SHADING = (("first", "int"), ("count", "int"), ("clamp_distance", "float"), ("m
             ("interleave", "ivec4"))
 VPL_POINTS = PassProgram("vpl_points.glsl", (), ("out_position", "out_normal", "out_geometric", "out_uv", "out_direct"),
                          ParamBlock("VPLPointParams", (("stride", "int"), ("size", "ivec4"), ("origin", "ivec4"))))
-VPL_TOTAL = PassProgram("vpl_total.glsl", LIBRARIES, ("out_diffuse", "out_glossy"),
+VPL_TOTAL = PassProgram("vpl_total.glsl", LIBRARIES, ("out_diffuse", "out_glossy", "out_pairs"),
                         ParamBlock("VPLTotalParams", (("first", "int"), ("last", "int"),
                                                       ("clamp_distance", "float"), ("min_roughness", "float"),
                                                       ("interleave", "ivec4"))))
-VPL_MASK = PassProgram("vpl_mask.glsl", LIBRARIES, ("out_mask",),
+VPL_MASK = PassProgram("vpl_mask.glsl", LIBRARIES, ("out_significant", "out_sampled"),
                        ParamBlock("VPLMaskParams", _SHADING + (("threshold", "float"), ("rest_scale", "float"),
                                                                ("origin", "ivec4"), ("brute_force", "int"))))
-VPL_GATHER = PassProgram("vpl_gather.glsl", LIBRARIES,
-                         ("out_traced_diffuse", "out_traced_glossy", "out_rest_diffuse", "out_rest_glossy",
-                          "out_sampled_seen", "out_sampled"),
-                         ParamBlock("VPLGatherParams", _SHADING + (("rest_scale", "float"),)))
+GATHER_SUMS = ("out_traced_diffuse", "out_traced_glossy", "out_rest_diffuse", "out_rest_glossy",
+               "out_sampled_seen", "out_sampled")
+VPL_GATHER = PassProgram("vpl_gather.glsl", LIBRARIES, GATHER_SUMS,
+                         ParamBlock("VPLGatherParams", tuple(f for f in _SHADING if f[0] != "count")
+                                    + (("rest_scale", "float"),)))   # its bits say which VPLs
+VPL_REST_START = PassProgram("vpl_rest_start.glsl", (), GATHER_SUMS)
 VPL_SHADOWED = PassProgram("vpl_shadowed.glsl", LIBRARIES + ("shadow_compare.glsl",), ("out_diffuse", "out_glossy"),
                            ParamBlock("VPLShadowedParams", _SHADING + (("resolution", "int"),)))
 # VPLs whose cube shadow maps are made and read at once ('shadow_maps'): 6 layers each, under
@@ -205,10 +212,10 @@ def _inputs(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)):
 
 
 def unoccluded(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)) -> list:
-    """Step 1: the totals (vpl_total.glsl's two outputs) over `points`, as two textures."""
+    """Step 1: the totals (vpl_total.glsl's three outputs) over `points`, as three textures."""
     import gpu
     textures, shading = _inputs(renderer, vp, points, blocks)
-    totals, totals_fb = _targets(gpu, points.width, points.height, 2)
+    totals, totals_fb = _targets(gpu, points.width, points.height, 3)
     with adding_into(totals_fb, points.width, points.height):
         for first in range(0, vp.count, TOTAL_BATCH):
             renderer.programs.draw(VPL_TOTAL, textures, {**shading, "first": first,
@@ -313,7 +320,7 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         sums = (light[0], light[1]) * 3    # the last four are not read
         mode = RESOLVE_MODES["unshadowed"]
     else:
-        sums = _triaged(renderer, vp, points, textures, shading, totals[0], visibility, stats, on_gpu, blocks)
+        sums = _triaged(renderer, vp, points, textures, shading, totals, visibility, stats, on_gpu, blocks)
         if sums is None:
             return False
         mode = RESOLVE_MODES[q.vpl_rest]
@@ -327,7 +334,9 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
             resolve(renderer, buffers.gbuffer, points, light, stride, origin, blocks)
         potential = read_texture(totals[0], w, h)[..., 3]
         clamped = read_texture(totals[1], w, h)[..., 3]
+        pairs = read_texture(totals[2], w, h)[..., 0]
         covered = read_texture(points.textures["g_normal"], w, h)[..., 3] > 0.5
+    stats.pairs += int(pairs.sum())
     stats.potential += float(potential.sum())
     stats.clamped_away += float(clamped.sum())
     stats.points += int(covered.sum())
@@ -358,20 +367,27 @@ def _shadow_mapped(renderer, vp: GPUVPLs, points: GBuffer, textures, shading) ->
     return light
 
 
-def _bits(mask: np.ndarray) -> np.ndarray:
-    """(P, VPL_BATCH) bool of a float channel holding VPL_BATCH bits per point."""
-    words = np.rint(mask).astype(np.uint32)
-    return ((words[:, None] >> np.arange(VPL_BATCH, dtype=np.uint32)) & 1).astype(bool)
+def _bits(words: np.ndarray) -> np.ndarray:
+    """(P, VPL_BATCH) bool of (P, VPL_BATCH_WORDS) float words of VPL_WORD_BITS bits each (VPL
+    VPL_WORD_BITS w + j: bit j of word w)."""
+    words = np.rint(words).astype(np.uint32)
+    bits = (words[:, :, None] >> np.arange(VPL_WORD_BITS, dtype=np.uint32)) & 1
+    return bits.reshape(len(words), VPL_BATCH).astype(bool)
 
 
 def _words(bits: np.ndarray) -> np.ndarray:
-    return (bits.astype(np.uint32) << np.arange(bits.shape[1], dtype=np.uint32)).sum(axis=1).astype(np.float32)
+    """(P, VPL_BATCH_WORDS) float words of (P, n ≤ VPL_BATCH) bool, as _bits reads them."""
+    full = np.zeros((len(bits), VPL_BATCH), np.uint32)
+    full[:, :bits.shape[1]] = bits
+    shifts = np.arange(VPL_WORD_BITS, dtype=np.uint32)
+    return (full.reshape(len(bits), VPL_BATCH_WORDS, VPL_WORD_BITS) << shifts).sum(axis=2).astype(np.float32)
 
 
-def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, visibility, stats, on_gpu,
+def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, totals, visibility, stats, on_gpu,
              blocks=(0, 0)):
-    """Steps 2–4: the six gather sums, None if cancelled. The GPU's work (masks, read-backs,
-    uploads, gathers) is timed by `on_gpu`; the shadow rays run on a thread meanwhile."""
+    """Steps 2–4: the six gather sums, None if cancelled (totals: unoccluded's). The GPU's work
+    (masks, read-backs, uploads, gathers) is timed by `on_gpu`; the shadow rays run on a thread
+    meanwhile."""
     import gpu
     q, programs = renderer.quality, renderer.programs
     w, h = points.width, points.height
@@ -382,8 +398,12 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
     rest_scale = q.vpl_rest_rate * vp.count if sample_rest else 0.0
     with on_gpu:
         position = read_texture(points.textures["g_position"], w, h)[..., :3].reshape(-1, 3).astype(np.float64)
+        total = totals[0]
         sums, sums_fb = _targets(gpu, w, h, 6)
-        mask_tex, mask_fb = _targets(gpu, w, h, 1)
+        with sums_fb.bind():
+            gpu.state.viewport_set(0, 0, w, h)
+            programs.draw(VPL_REST_START, {"vpl_sum0": totals[0], "vpl_sum1": totals[1]})
+        mask_tex, mask_fb = _targets(gpu, w, h, 2)
     first_row = vp.first_rows(w, h, blocks)
     tracer = vp.tracer
     tracer.start()            # the worker processes fork from this thread, not the tracing one
@@ -395,14 +415,14 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
             return tracer.occluded_between(position[pixel], vp.vpls.position[vpl_index],
                                            test_break=cancelled.is_set)
 
-    def gather(first, count, significant, sampled, visible):
+    def gather(first, significant, sampled, visible):
         with on_gpu:
-            bits = np.zeros((h * w, 4), np.float32)
-            bits[:, 0], bits[:, 1], bits[:, 2] = _words(significant), _words(sampled), _words(visible)
+            # Three rows of words a point: significant, sampled, visible (vpl_gather.glsl).
+            bits = np.stack([_words(significant), _words(sampled), _words(visible)]).reshape(3 * h, w, 4)
             with adding_into(sums_fb, w, h):
-                programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits.reshape(h, w, 4)),
+                programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits),
                                            "vpl_total": total},
-                              {**shading, "first": first, "count": count, "rest_scale": rest_scale})
+                              {**shading, "first": first, "rest_scale": rest_scale})
 
     pending = deque()      # (batches, job): the batches one call of the tracer traces, in order
     group, group_rays = [], 0
@@ -426,9 +446,8 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, total, v
                                       {**shading, "first": first, "count": count,
                                        "threshold": q.vpl_threshold, "rest_scale": rest_scale,
                                        "origin": (*blocks, 0, 0), "brute_force": int(brute)})
-                    mask = read_texture(mask_tex[0], w, h).reshape(-1, 4)
-                significant, sampled = _bits(mask[:, 0])[:, :count], _bits(mask[:, 1])[:, :count]
-                stats.pairs += int(mask[:, 2].sum())
+                    significant = _bits(read_texture(mask_tex[0], w, h).reshape(-1, 4))[:, :count]
+                    sampled = _bits(read_texture(mask_tex[1], w, h).reshape(-1, 4))[:, :count]
                 pixel, j = np.nonzero(significant | sampled)
                 stats.shadow_rays += len(pixel)
                 group.append((first, count, significant, sampled, pixel, j))
@@ -466,5 +485,5 @@ def _gather_next(pending, gather, w, h) -> bool:
         visible = np.zeros((h * w, count), bool)
         visible[pixel, j] = ~blocked[start:start + len(pixel)]
         start += len(pixel)
-        gather(first, count, significant, sampled, visible)
+        gather(first, significant, sampled, visible)
     return True
