@@ -65,3 +65,56 @@ def test_shadows_off_lights_the_umbra():
     ref = reference("lights_point")["Diffuse Direct"][..., 0]
     umbra = ref < 0.002
     assert (ours[umbra] > 0.002).mean() > 0.5
+
+
+def test_front_texels_hold_every_texel_a_one_sided_light_can_need():
+    """gpu/shadows.py front_texels on each cube face, for lights facing along axes and tilted:
+    every texel whose direction lies in front of the light is inside the rectangle, at least
+    FRONT_MARGIN − 1 texels from its edges (but at the face's); every texel outside it is
+    behind; no rectangle only where no texel is in front."""
+    from gi_addon.gpu.gbuffer import CUBE_FACES
+    from gi_addon.gpu.shadows import FRONT_MARGIN, front_texels
+    size = 64
+    rng = np.random.default_rng(3)
+    facings = [np.array(v, float) for v in ((0, 0, -1), (1, 0, 0), (0, 1, 0))]
+    facings += [v / np.linalg.norm(v) for v in rng.normal(size=(20, 3))]
+    centres = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    x, y = np.meshgrid(centres, centres)            # [row = texel y, column = texel x]
+    skipped = partial = 0
+    for n in facings:
+        for f, up in CUBE_FACES:
+            r = np.cross(f, up) / np.linalg.norm(np.cross(f, up))
+            u = np.cross(r, f)
+            d = x[..., None] * r + y[..., None] * u + f
+            front = d @ n > 0.0
+            rect = front_texels(f, up, n, size)
+            if rect is None:
+                assert not front.any()
+                skipped += 1
+                continue
+            x0, y0, x1, y1 = rect
+            inside = np.zeros((size, size), bool)
+            inside[y0:y1, x0:x1] = True
+            assert not (front & ~inside).any()
+            m = FRONT_MARGIN - 1          # the rectangle less its margin, where not at the face's edge
+            core = np.zeros((size, size), bool)
+            core[y0 + m if y0 else 0:y1 - m if y1 < size else size,
+                 x0 + m if x0 else 0:x1 - m if x1 < size else size] = True
+            assert not (front & ~core).any()
+            partial += inside.sum() < size * size
+    assert skipped >= 3 and partial >= 12      # each kind of face was met
+
+
+def test_shadow_maps_drawn_only_where_a_one_sided_light_shines_change_no_pixel(monkeypatch):
+    """An area light tilted from the side: Diffuse Direct with the cube faces' front texels alone
+    drawn equals the one with whole faces drawn (front_texels replaced), pixel for pixel."""
+    from gi_addon.gpu import shadows
+    scene = open_sample("lights_area_rectangle")
+    scene.gi_addon.indirect_light = False
+    light = next(o for o in scene.objects if o.type == 'LIGHT')
+    light.rotation_euler = (1.4, -0.4, 0.3)     # shining half across the floor
+    ours = render_passes(scene, 64, 48)["Diffuse Direct"][..., :3]
+    monkeypatch.setattr(shadows, "front_texels", lambda f, up, facing, size: (0, 0, size, size))
+    whole = render_passes(scene, 64, 48)["Diffuse Direct"][..., :3]
+    assert whole.max() > 0.05 and (whole < 1e-4).mean() > 0.05     # lit, and some of it behind
+    np.testing.assert_allclose(ours, whole, rtol=0, atol=1e-6)

@@ -121,19 +121,24 @@ class _ShadowRenderer:
                 far = float(np.linalg.norm(fit.points - point, axis=1).max()) * 1.02 + 1e-6
             proj = perspective(0.5 * np.pi, 1.0, far * 1e-5, far)
             for face, (f, up) in enumerate(CUBE_FACES):
+                rect = (0, 0, size, size) if facing is None else front_texels(f, up, facing, size)
+                if rect is None:
+                    continue   # a one-sided light lights nothing this face could show
                 fb = gpu.types.GPUFrameBuffer(depth_slot=depth,
                                               color_slots=({"texture": maps, "layer": 6 * index + face},))
                 with fb.bind():
-                    self._begin(fb)
-                    if facing is not None and _face_behind(f, up, facing):
-                        gpu.state.depth_test_set('NONE')
-                        continue   # a one-sided light lights nothing this face could show
                     gpu.state.viewport_set(0, 0, size, size)
-                    self.program.uniform_float("origin", (*point, 0.0))
-                    self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
-                    self.program.uniform_float("clip_from_world", _mat(proj @ look_at(point, f, up)))
-                    res.geometry.draw(self.program)
-                    gpu.state.depth_test_set('NONE')
+                    gpu.state.scissor_set(rect[0], rect[1], rect[2] - rect[0], rect[3] - rect[1])
+                    gpu.state.scissor_test_set(True)
+                    try:
+                        self._begin(fb)
+                        self.program.uniform_float("origin", (*point, 0.0))
+                        self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
+                        self.program.uniform_float("clip_from_world", _mat(proj @ look_at(point, f, up)))
+                        res.geometry.draw(self.program)
+                    finally:
+                        gpu.state.scissor_test_set(False)
+                        gpu.state.depth_test_set('NONE')
             table[index, 0, :3] = point
             table[index, 1, 3] = 1.0
         return ShadowSet(maps, texture(table), len(points), False, size)
@@ -169,12 +174,45 @@ class _ShadowRenderer:
         return ShadowSet(maps, texture(table), len(frames), True, size)
 
 
-def _face_behind(forward: np.ndarray, up: np.ndarray, facing: np.ndarray) -> bool:
-    """Whether every direction a 90° cube face sees lies behind a one-sided light (area lights
-    shine along `facing` only): its four corner directions do, and the face is convex."""
-    right = np.cross(forward, up)
-    corners = [forward + a * right + b * up for a in (-1, 1) for b in (-1, 1)]
-    return all(float(np.dot(c, facing)) <= 0.0 for c in corners)
+# Texels a cube face's front region is widened by (front_texels): a receiver's lookup moves by
+# its normal offset (1.5 texels at the face's centre, up to √3 times that at its corners) and
+# reads 2 × 2 texels around it.
+FRONT_MARGIN = 6
+
+
+def front_texels(forward: np.ndarray, up: np.ndarray, facing: np.ndarray, size: int):
+    """The texels (x0, y0, x1, y1) of a size² cube face (look_at(point, forward, up), 90°) that a
+    one-sided light shining along `facing` can need: the bounding box of the face's directions d
+    with d · facing > 0, widened by FRONT_MARGIN texels; None where there are none. A receiver
+    the light reaches lies in front of it, and visibility.glsl tests no sample it is behind, so
+    the texels outside are never read: they are neither cleared nor drawn."""
+    f = forward / np.linalg.norm(forward)
+    r = np.cross(f, up)
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    n = np.asarray(facing, np.float64)
+    # The direction through NDC (x, y) is x·r + y·u + f: in front where a + b·x + c·y > 0.
+    a, b, c = float(f @ n), float(r @ n), float(u @ n)
+    square = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+    value = [a + b * x + c * y for x, y in square]
+    inside = []            # the square clipped to the half-plane (Sutherland–Hodgman, one edge)
+    for i, (p, vp) in enumerate(zip(square, value)):
+        q, vq = square[(i + 1) % 4], value[(i + 1) % 4]
+        if vp > 0.0:
+            inside.append(p)
+        if (vp > 0.0) != (vq > 0.0):
+            t = vp / (vp - vq)
+            inside.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])))
+    if not inside:
+        return None
+    xs, ys = np.array(inside).T
+    to_texel = lambda v: (v + 1.0) * 0.5 * size
+    x0, x1 = to_texel(xs.min()), to_texel(xs.max())
+    y0, y1 = to_texel(ys.min()), to_texel(ys.max())
+    clip = lambda v: int(min(max(v, 0), size))
+    rect = (clip(np.floor(x0) - FRONT_MARGIN), clip(np.floor(y0) - FRONT_MARGIN),
+            clip(np.ceil(x1) + FRONT_MARGIN), clip(np.ceil(y1) + FRONT_MARGIN))
+    return rect if rect[2] > rect[0] and rect[3] > rect[1] else None
 
 
 @dataclass
