@@ -20,12 +20,15 @@ compensation (the default) in all of them:
  - the default at seeds 0-3, its light paths starting at Halton points (the default) and at
    random ones;
  - Cycles' Diffuse Indirect at 16 to 1024 samples with its time, for the FLIP-matched speed
-   (of the default at seed 0, and of its mean over seeds 0-3).
+   (of the default at seed 0, and of its mean over seeds 0-3; and so for 4096 and 9216 light
+   paths).
 Error is relMSE (and FLIP) of Diffuse Indirect over the pixels with a diffuse colour in both
 images. Time is pipeline.render_frame's wall time (after one frame to compile the shaders) and
 the VPL pass's own: GPU seconds (draws, read-backs, uploads), CPU seconds (the shadow-ray
 thread) and their overlap, on Mesa llvmpipe and the same 2 CPU cores Cycles runs on here: read
-them as ratios.
+them as ratios. (Through bpy.ops.render.render, as Cycles' renders are timed, our default frame
+takes the same: a median of 1.009 s against 1.009 s over 5 frames each.) The FLIP-matched
+speed compares medians over rounds that render ours and Cycles' in turn (timed_rounds).
 
     .venv/bin/python bench/vpl.py [--quick]
 
@@ -62,9 +65,15 @@ THRESHOLDS = (0.02, 0.05, 0.1)
 CYCLES_SAMPLES = (16, 24, 32, 48, 64, 96, 128, 256, 512, 1024)
 THREADS = 2
 SEEDS = (0, 1, 2, 3)
-# Frames timed this often for the FLIP-matched speed (ours, and Cycles' up to 256 samples): the
-# median, since one frame on these shared cores varies by up to a third.
-TIMING_REPEATS = 3
+# VPL counts (light paths, at the default's 6 × 6) whose FLIP-matched speed is measured besides
+# the default's: what more VPLs buy against Cycles' samples.
+FLIP_COUNTS = (4096, 9216)
+# Rounds of timing for the FLIP-matched speed: each round renders our frames (the default and
+# FLIP_COUNTS) and Cycles' up to TIMED_SAMPLES once each, in turn, so that both sample the same
+# states of these shared cores (one frame varies by up to a third, and the machine's speed
+# drifts over minutes); the medians are compared.
+TIMING_REPEATS = 5
+TIMED_SAMPLES = 256
 
 
 def open_scene(name: str):
@@ -77,25 +86,45 @@ def render(exported, quality):
     return passes, seconds, frame.plan["indirect"]
 
 
-def cycles_runs(scene, ref_di, mask) -> list[dict]:
+def cycles_render(scene, samples: int, path: str) -> dict:
     from cycles_render import render_cycles
+    return render_cycles(scene, samples, path, passes=["Diffuse Indirect", "Diffuse Color"], seed=1,
+                         resolution=SIZE, resolution_percentage=100)
+
+
+def cycles_runs(scene, ref_di, mask) -> list[dict]:
+    """Cycles' Diffuse Indirect at each of CYCLES_SAMPLES: its error, and the seconds of that
+    render (timed_rounds times those up to TIMED_SAMPLES again)."""
     scene.render.threads_mode = "FIXED"
     scene.render.threads = THREADS
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for samples in CYCLES_SAMPLES:
-            seconds = []
-            for _ in range(TIMING_REPEATS if samples <= 256 else 1):
-                out = render_cycles(scene, samples, str(Path(tmp) / f"c{samples}.exr"),
-                                    passes=["Diffuse Indirect", "Diffuse Color"], seed=1,
-                                    resolution=SIZE, resolution_percentage=100)
-                seconds.append(float(out["_render_seconds"]))
+            out = cycles_render(scene, samples, str(Path(tmp) / f"c{samples}.exr"))
             di = out["Diffuse Indirect"][..., :3]
-            rows.append({"samples": samples, "seconds": float(np.median(seconds)),
+            rows.append({"samples": samples, "seconds": float(out["_render_seconds"]),
                          "rel_mse": rel_mse(di, ref_di, mask), "flip": flip_ldr(di, ref_di, mask)})
             print(f"  Cycles {samples} spp: {rows[-1]['seconds']:.1f} s, relMSE {rows[-1]['rel_mse']:.4f}, "
                   f"FLIP {rows[-1]['flip']:.4f}", flush=True)
     return rows
+
+
+def timed_rounds(scene, exported, qualities: dict, cycles: list[dict]) -> dict:
+    """Median seconds of our frame at each of `qualities` (name -> Quality), TIMING_REPEATS
+    rounds, each rendering ours and then Cycles' up to TIMED_SAMPLES once; Cycles' rows get
+    their medians."""
+    ours = {k: [] for k in qualities}
+    theirs = {c["samples"]: [] for c in cycles if c["samples"] <= TIMED_SAMPLES}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(TIMING_REPEATS):
+            for key, q in qualities.items():
+                ours[key].append(render(exported, q)[1])
+            for samples in theirs:
+                theirs[samples].append(float(cycles_render(scene, samples, str(Path(tmp) / "c.exr"))["_render_seconds"]))
+    for c in cycles:
+        if c["samples"] in theirs:
+            c["seconds"] = float(np.median(theirs[c["samples"]]))
+    return {k: float(np.median(v)) for k, v in ours.items()}
 
 
 def measure_scene(name: str, quick: bool) -> dict:
@@ -211,12 +240,26 @@ def measure_scene(name: str, quick: bool) -> dict:
     out["cycles"] = cycles_runs(scene, ref_di, mask)
     default = next((r for r in runs if r["default"]), None)
     if default is not None:
-        # The default's frame, timed back to back (every seed's frame does the same work).
-        out["seconds_default_median"] = float(np.median([render(exported, base)[1] for _ in range(TIMING_REPEATS)]))
-        out["flip_match"] = flip_match(out["cycles"], default["flip_vs_cycles"], out["seconds_default_median"])
-        mine = [r for r in out["seeds"] if r["sampling"] == base.vpl_sampling]
-        out["flip_match_seeds"] = flip_match(out["cycles"], float(np.mean([r["flip_vs_cycles"] for r in mine])),
-                                             out["seconds_default_median"])
+        flips = {base.vpl_count: [r["flip_vs_cycles"] for r in out["seeds"] if r["sampling"] == base.vpl_sampling]}
+        made = {base.vpl_count: default["vpls"]}
+        for count in FLIP_COUNTS:
+            flips[count] = []
+            for seed in SEEDS:
+                passes, _, ind = render(exported, base.with_(vpl_count=count, vpl_seed=seed))
+                flips[count].append(flip_ldr(passes["Diffuse Indirect"], ref_di, mask))
+                made[count] = made.get(count) or ind.get("made", 0)
+        # Every seed's frame does the same work: seed 0's is timed.
+        seconds = timed_rounds(scene, exported, {c: base.with_(vpl_count=c) for c in flips}, out["cycles"])
+        out["seconds_default_median"] = seconds[base.vpl_count]
+        out["flip_match"] = flip_match(out["cycles"], default["flip_vs_cycles"], seconds[base.vpl_count])
+        out["flip_match_seeds"] = flip_match(out["cycles"], float(np.mean(flips[base.vpl_count])),
+                                             seconds[base.vpl_count])
+        out["flip_by_count"] = [{"vpl_count": c, "vpls": made[c],
+                                 "match": flip_match(out["cycles"], f[0], seconds[c]),
+                                 "match_seeds": flip_match(out["cycles"], float(np.mean(f)), seconds[c])}
+                                for c, f in flips.items()]
+        for r in out["flip_by_count"]:
+            print(f"  FLIP match at {r['vpl_count']} light paths: {r}", flush=True)
     return out
 
 
@@ -328,8 +371,9 @@ def markdown(results: list[dict]) -> str:
                 lines.append(f"| {key} | {v['glossy_indirect_rel_mse']:.4f} | {v['combined_rel_mse']:.4f} | "
                              f"{v['seconds_frame']:.1f} | {v['seconds_captures_vpl']:.2f} |")
             lines.append("")
-        lines += [f"Cycles (seconds: the median of {TIMING_REPEATS} renders up to 256 samples; ours for the FLIP match: "
-                  f"the median of {TIMING_REPEATS} default frames back to back):", "",
+        lines += [f"Cycles (seconds up to {TIMED_SAMPLES} samples: the median of {TIMING_REPEATS} rounds, each "
+                  "rendering our frames and then Cycles' once; ours for the FLIP match: the median of the same "
+                  "rounds):", "",
                   "| Cycles samples | seconds | relMSE | FLIP |", "|---|---|---|---|"]
         for row in res["cycles"]:
             lines.append(f"| {row['samples']} | {row['seconds']:.2f} | {row['rel_mse']:.4f} | {row['flip']:.4f} |")
@@ -344,6 +388,18 @@ def markdown(results: list[dict]) -> str:
                 lines += ["", f"FLIP match, {what}: FLIP {m['ours_flip']:.4f} in {m['ours_seconds']:.2f} s; Cycles at "
                           f"{first['samples']} samples already has less ({first['flip']:.4f}, {first['seconds']:.2f} s): "
                           "no sample count matched."]
+        if res.get("flip_by_count"):
+            lines += ["", "FLIP match by VPL count (light paths, interleaved 6 × 6; frame: the median of the "
+                      f"{TIMING_REPEATS} rounds): the most Cycles samples N whose FLIP is still at least ours, and "
+                      "their seconds.", "",
+                      "| light paths (VPLs) | FLIP, seed 0 | frame s | N | Cycles s | faster | FLIP, mean of "
+                      "seeds 0-3 | N | Cycles s | faster |", "|---|---|---|---|---|---|---|---|---|---|"]
+            cell = lambda m: (f"{m['cycles_samples']} | {m['cycles_seconds']:.2f} | {'yes' if m['faster'] else 'no'}"
+                              if m["cycles_samples"] is not None else "— | — | no")
+            for r in res["flip_by_count"]:
+                m, ms = r["match"], r["match_seeds"]
+                lines.append(f"| {r['vpl_count']} ({r['vpls']}){' (default)' if r is res['flip_by_count'][0] else ''} | "
+                             f"{m['ours_flip']:.4f} | {m['ours_seconds']:.2f} | {cell(m)} | {ms['ours_flip']:.4f} | {cell(ms)} |")
         lines.append("")
     return "\n".join(lines)
 
