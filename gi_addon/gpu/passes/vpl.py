@@ -367,20 +367,32 @@ def _shadow_mapped(renderer, vp: GPUVPLs, points: GBuffer, textures, shading) ->
     return light
 
 
-def _bits(words: np.ndarray) -> np.ndarray:
-    """(P, VPL_BATCH) bool of (P, VPL_BATCH_WORDS) float words of VPL_WORD_BITS bits each (VPL
-    VPL_WORD_BITS w + j: bit j of word w)."""
-    words = np.rint(words).astype(np.uint32)
-    bits = (words[:, :, None] >> np.arange(VPL_WORD_BITS, dtype=np.uint32)) & 1
-    return bits.reshape(len(words), VPL_BATCH).astype(bool)
+def _words(tex, w: int, h: int) -> np.ndarray:
+    """(P, VPL_BATCH_WORDS) uint32 of a mask target's float words, VPL_WORD_BITS bits each (VPL
+    VPL_WORD_BITS w + j of the batch: bit j of word w)."""
+    return np.rint(read_texture(tex, w, h).reshape(-1, VPL_BATCH_WORDS)).astype(np.uint32)
 
 
-def _words(bits: np.ndarray) -> np.ndarray:
-    """(P, VPL_BATCH_WORDS) float words of (P, n ≤ VPL_BATCH) bool, as _bits reads them."""
-    full = np.zeros((len(bits), VPL_BATCH), np.uint32)
-    full[:, :bits.shape[1]] = bits
+def _pairs(words: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(point, VPL of the batch) of every bit set in (P, VPL_BATCH_WORDS) words, a word at a
+    time over the points that have any (no array of a bit a pair is made: at a million points
+    those would be a hundred bytes a point)."""
     shifts = np.arange(VPL_WORD_BITS, dtype=np.uint32)
-    return (full.reshape(len(bits), VPL_BATCH_WORDS, VPL_WORD_BITS) << shifts).sum(axis=2).astype(np.float32)
+    points, vpls = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for word in range(-(-count // VPL_WORD_BITS)):
+        rows = np.flatnonzero(words[:, word])
+        r, bit = np.nonzero((words[rows, word, None] >> shifts) & 1)
+        points.append(rows[r])
+        vpls.append(bit + VPL_WORD_BITS * word)
+    return np.concatenate(points), np.concatenate(vpls)
+
+
+def _visible_words(points, vpls, visible, count: int) -> np.ndarray:
+    """(count, VPL_BATCH_WORDS) words of the pairs (points, vpls) that are visible (each pair's
+    bit once: summed, the bits are the words; float64 holds them exactly)."""
+    index = points[visible] * VPL_BATCH_WORDS + vpls[visible] // VPL_WORD_BITS
+    bits = np.left_shift(1, vpls[visible] % VPL_WORD_BITS).astype(np.float64)
+    return np.bincount(index, weights=bits, minlength=count * VPL_BATCH_WORDS).reshape(count, VPL_BATCH_WORDS)
 
 
 def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, totals, visibility, stats, on_gpu,
@@ -418,7 +430,7 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, totals, 
     def gather(first, significant, sampled, visible):
         with on_gpu:
             # Three rows of words a point: significant, sampled, visible (vpl_gather.glsl).
-            bits = np.stack([_words(significant), _words(sampled), _words(visible)]).reshape(3 * h, w, 4)
+            bits = np.stack([significant, sampled, visible]).astype(np.float32).reshape(3 * h, w, 4)
             with adding_into(sums_fb, w, h):
                 programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits),
                                            "vpl_total": total},
@@ -431,8 +443,8 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, totals, 
         def submit():
             nonlocal group, group_rays
             if group:
-                pixel = np.concatenate([g[4] for g in group])
-                vpl_index = np.concatenate([first_row[g[4]] + g[0] + g[5] for g in group])
+                pixel = np.concatenate([g[3] for g in group])
+                vpl_index = np.concatenate([first_row[pixel_] + first + j for first, _, _, pixel_, j in group])
                 pending.append((group, pool.submit(trace, pixel, vpl_index) if len(pixel) else None))
             group, group_rays = [], 0
 
@@ -446,11 +458,10 @@ def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, totals, 
                                       {**shading, "first": first, "count": count,
                                        "threshold": q.vpl_threshold, "rest_scale": rest_scale,
                                        "origin": (*blocks, 0, 0), "brute_force": int(brute)})
-                    significant = _bits(read_texture(mask_tex[0], w, h).reshape(-1, 4))[:, :count]
-                    sampled = _bits(read_texture(mask_tex[1], w, h).reshape(-1, 4))[:, :count]
-                pixel, j = np.nonzero(significant | sampled)
+                    significant, sampled = _words(mask_tex[0], w, h), _words(mask_tex[1], w, h)
+                pixel, j = _pairs(significant | sampled, count)
                 stats.shadow_rays += len(pixel)
-                group.append((first, count, significant, sampled, pixel, j))
+                group.append((first, significant, sampled, pixel, j))
                 group_rays += len(pixel)
                 if group_rays >= JOB_RAYS:
                     submit()
@@ -481,9 +492,8 @@ def _gather_next(pending, gather, w, h) -> bool:
         if blocked is None:
             return False
     start = 0
-    for first, count, significant, sampled, pixel, j in group:
-        visible = np.zeros((h * w, count), bool)
-        visible[pixel, j] = ~blocked[start:start + len(pixel)]
+    for first, significant, sampled, pixel, j in group:
+        visible = _visible_words(pixel, j, ~blocked[start:start + len(pixel)], h * w)
         start += len(pixel)
         gather(first, significant, sampled, visible)
     return True
