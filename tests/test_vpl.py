@@ -588,6 +588,32 @@ def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(corne
     assert rel_mse(triage["diffuse_indirect"][..., :3], brute["diffuse_indirect"][..., :3], covered) < 0.01
 
 
+def test_the_triages_words_give_each_pair_once_and_the_visible_words_back():
+    """gpu/passes/vpl.py's word handling (no GPU): VPL 24 w + j of a batch is bit j of word w;
+    _pairs lists each set bit once, and _visible_words of those pairs, all seen, gives the words
+    back (and a pair hidden clears its bit only)."""
+    from gi_addon.gpu.passes.vpl import VPL_BATCH, VPL_BATCH_WORDS, VPL_WORD_BITS, _pairs, _visible_words
+    rng = np.random.default_rng(5)
+    count = VPL_BATCH - 5                                     # the last word part full
+    bits = rng.random((300, VPL_BATCH)) < 0.3
+    bits[:, count:] = False
+    bits[:50] = False                                         # points with no pair
+    bits[60, :] = bits[60, :] | (np.arange(VPL_BATCH) < count)   # one with every pair
+    words = np.zeros((300, VPL_BATCH_WORDS), np.uint32)
+    for k in range(VPL_BATCH):
+        words[:, k // VPL_WORD_BITS] |= bits[:, k].astype(np.uint32) << np.uint32(k % VPL_WORD_BITS)
+    points, vpls = _pairs(words, count)
+    assert len(points) == bits.sum()
+    assert set(zip(points.tolist(), vpls.tolist())) == set(zip(*np.nonzero(bits)))
+    np.testing.assert_array_equal(_visible_words(points, vpls, np.ones(len(points), bool), 300), words)
+    hidden = np.flatnonzero((points == 60) & (vpls == VPL_WORD_BITS + 23))   # bit 23 of word 1
+    seen = np.ones(len(points), bool)
+    seen[hidden] = False
+    back = _visible_words(points, vpls, seen, 300)
+    assert back[60, 1] == words[60, 1] - 2 ** 23 and (back[60, [0, 2, 3]] == words[60, [0, 2, 3]]).all()
+    assert (np.delete(back, 60, 0) == np.delete(words, 60, 0)).all()
+
+
 def test_a_fully_occluded_vpl_contributes_nothing():
     """A VPL outside the diffuse room's back wall, facing in: every pair is blocked by the wall.
     Unshadowed it lights the room; with its shadow rays (brute force or triage) nothing. (No bias
