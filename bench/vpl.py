@@ -28,7 +28,8 @@ the VPL pass's own: GPU seconds (draws, read-backs, uploads), CPU seconds (the s
 thread) and their overlap, on Mesa llvmpipe and the same 2 CPU cores Cycles runs on here: read
 them as ratios. (Through bpy.ops.render.render, as Cycles' renders are timed, our default frame
 takes the same: a median of 1.009 s against 1.009 s over 5 frames each.) The FLIP-matched
-speed compares medians over rounds that render ours and Cycles' in turn (timed_rounds).
+speed compares medians over rounds that render ours and Cycles' in a shuffled order, each
+after a second idle (timed_rounds).
 
     .venv/bin/python bench/vpl.py [--quick]
 
@@ -69,11 +70,14 @@ SEEDS = (0, 1, 2, 3)
 # the default's: what more VPLs buy against Cycles' samples.
 FLIP_COUNTS = (4096, 9216)
 # Rounds of timing for the FLIP-matched speed: each round renders our frames (the default and
-# FLIP_COUNTS) and Cycles' up to TIMED_SAMPLES once each, in turn, so that both sample the same
-# states of these shared cores (one frame varies by up to a third, and the machine's speed
-# drifts over minutes); the medians are compared.
+# FLIP_COUNTS) and Cycles' up to TIMED_SAMPLES once each, in an order shuffled anew each round and
+# each after TIMING_PAUSE seconds idle, so that both sample the same states of these shared
+# cores: one frame varies by up to a third, the machine's speed drifts over minutes, and a frame
+# right after a long render runs up to 1.5x slower (measured: the default's 0.6 s became
+# 0.8-1.2 s after a 19 s brute-force frame). The medians are compared.
 TIMING_REPEATS = 5
 TIMED_SAMPLES = 256
+TIMING_PAUSE = 1.0
 
 
 def open_scene(name: str):
@@ -110,17 +114,23 @@ def cycles_runs(scene, ref_di, mask) -> list[dict]:
 
 
 def timed_rounds(scene, exported, qualities: dict, cycles: list[dict]) -> dict:
-    """Median seconds of our frame at each of `qualities` (name -> Quality), TIMING_REPEATS
-    rounds, each rendering ours and then Cycles' up to TIMED_SAMPLES once; Cycles' rows get
-    their medians."""
+    """Median seconds of our frame at each of `qualities` (name -> Quality) over TIMING_REPEATS
+    rounds, each rendering ours and Cycles' up to TIMED_SAMPLES once, in a shuffled order, each
+    after TIMING_PAUSE idle seconds; Cycles' rows get their medians."""
+    import time
     ours = {k: [] for k in qualities}
     theirs = {c["samples"]: [] for c in cycles if c["samples"] <= TIMED_SAMPLES}
+    jobs = [("ours", k) for k in ours] + [("cycles", n) for n in theirs]
+    rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(TIMING_REPEATS):
-            for key, q in qualities.items():
-                ours[key].append(render(exported, q)[1])
-            for samples in theirs:
-                theirs[samples].append(float(cycles_render(scene, samples, str(Path(tmp) / "c.exr"))["_render_seconds"]))
+            for i in rng.permutation(len(jobs)):
+                kind, key = jobs[i]
+                time.sleep(TIMING_PAUSE)
+                if kind == "ours":
+                    ours[key].append(render(exported, qualities[key])[1])
+                else:
+                    theirs[key].append(float(cycles_render(scene, key, str(Path(tmp) / "c.exr"))["_render_seconds"]))
     for c in cycles:
         if c["samples"] in theirs:
             c["seconds"] = float(np.median(theirs[c["samples"]]))
@@ -372,8 +382,8 @@ def markdown(results: list[dict]) -> str:
                              f"{v['seconds_frame']:.1f} | {v['seconds_captures_vpl']:.2f} |")
             lines.append("")
         lines += [f"Cycles (seconds up to {TIMED_SAMPLES} samples: the median of {TIMING_REPEATS} rounds, each "
-                  "rendering our frames and then Cycles' once; ours for the FLIP match: the median of the same "
-                  "rounds):", "",
+                  f"rendering our frames and Cycles' once in a shuffled order, each after {TIMING_PAUSE:.0f} s idle; "
+                  "ours for the FLIP match: the median of the same rounds):", "",
                   "| Cycles samples | seconds | relMSE | FLIP |", "|---|---|---|---|"]
         for row in res["cycles"]:
             lines.append(f"| {row['samples']} | {row['seconds']:.2f} | {row['rel_mse']:.4f} | {row['flip']:.4f} |")

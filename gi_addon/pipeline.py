@@ -34,8 +34,9 @@ TILE_SAMPLES = 1 << 20           # shading samples a camera tile holds at most, 
 BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, built once before the workers fork
                                  # (they share its pages: cpu/raytrace.py)
 BYTES_PER_VPL = 320              # a VPL's GPU tables (5 RGBA32F), its CPU arrays and their making
-BYTES_PER_VPL_POINT = 392        # a point the VPL light is computed at: 16 RGBA32F targets, the
-                                 # read-backs and the triage's arrays
+BYTES_PER_VPL_POINT = 392        # a point the VPL light is computed at: 19 RGBA32F texels at the
+                                 # triage's peak (the points, totals, sums, masks, bits uploaded),
+                                 # the read-backs and the triage's words
 
 
 class CaptureCache:
