@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import sys
 import textwrap
 import time
 
@@ -447,3 +448,25 @@ def test_workers_leave_without_running_atexit(tmp_path):
     assert lines["blocked"].endswith("True") and int(lines["blocked"].split()[0]) > 1000
     # Only the parent ran its atexit handlers.
     assert marks.read_text().split() == [lines["pid"].strip()]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim")
+def test_the_heaps_free_pages_go_back_before_the_workers_fork():
+    """release_free_heap (called before the workers fork): 600 MB of small arrays freed but for
+    every 100th stay with the process (the C heap keeps them for reuse, and pages shared with
+    forked workers are copied at the next write); after it, the process holds under 10 % of them."""
+    import os
+    from gi_addon.cpu.raytrace import release_free_heap
+
+    def resident_mb():
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
+
+    start = resident_mb()
+    chunks = [np.ones(8000) for _ in range(10000)]          # 64 kB each, under mmap's threshold
+    keep = chunks[::100]
+    del chunks
+    held = resident_mb() - start
+    release_free_heap()
+    assert held > 500 and resident_mb() - start < 0.1 * held, (held, resident_mb() - start)
+    assert len(keep) == 100

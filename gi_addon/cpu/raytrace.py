@@ -6,6 +6,8 @@ arrays, the same whatever the number of workers and the chunking.
 """
 from __future__ import annotations
 
+import ctypes
+import functools
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -254,6 +256,26 @@ def _worker_main(connection, inherited, trees: _Trees) -> None:
     # handlers, inherited with everything else, do not run here.
 
 
+@functools.lru_cache(maxsize=1)
+def _malloc_trim():
+    """glibc's malloc_trim, or None (another C library)."""
+    try:
+        return ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):
+        return None
+
+
+def release_free_heap() -> None:
+    """Give the C heap's free pages back to the system before the workers fork. Pages this
+    process shares with its forked workers are copied at its next write to each; after a large
+    frame (or in a Blender session holding a large scene) most of the heap is free pages kept
+    for reuse, which the frame's next allocations write to: measured, the default frame of the
+    diffuse room took 0.8-1.2 s after a 19 s brute-force frame against 0.6 s before."""
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
+
+
 class _Workers:
     """Worker processes forked from this one, one pipe each: a chunk goes straight to an idle
     worker and its answer straight back. (Through a ProcessPoolExecutor's queue threads a chunk
@@ -263,6 +285,7 @@ class _Workers:
 
     def __init__(self, count: int, trees: _Trees):
         context = multiprocessing.get_context("fork")
+        release_free_heap()
         self.keys = frozenset(trees.built)          # the trees the workers inherited
         self.connections, self.processes = [], []
         # Answers still to come from chunks of a cancelled call, per worker (0 or 1).
