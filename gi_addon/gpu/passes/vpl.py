@@ -387,12 +387,13 @@ def _pairs(words: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(points), np.concatenate(vpls)
 
 
-def _visible_words(points, vpls, visible, count: int) -> np.ndarray:
-    """(count, VPL_BATCH_WORDS) words of the pairs (points, vpls) that are visible (each pair's
-    bit once: summed, the bits are the words; float64 holds them exactly)."""
+def _visible_words(points, vpls, visible, point_count: int) -> np.ndarray:
+    """(point_count, VPL_BATCH_WORDS) words of the pairs (points, vpls) that are visible (each
+    pair's bit once: summed, the bits are the words; float64 holds them exactly)."""
     index = points[visible] * VPL_BATCH_WORDS + vpls[visible] // VPL_WORD_BITS
     bits = np.left_shift(1, vpls[visible] % VPL_WORD_BITS).astype(np.float64)
-    return np.bincount(index, weights=bits, minlength=count * VPL_BATCH_WORDS).reshape(count, VPL_BATCH_WORDS)
+    words = np.bincount(index, weights=bits, minlength=point_count * VPL_BATCH_WORDS)
+    return words.reshape(point_count, VPL_BATCH_WORDS)
 
 
 def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, totals, visibility, stats, on_gpu,
