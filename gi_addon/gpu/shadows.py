@@ -186,10 +186,8 @@ def front_texels(forward: np.ndarray, up: np.ndarray, facing: np.ndarray, size: 
     with d · facing > 0, widened by FRONT_MARGIN texels; None where there are none. A receiver
     the light reaches lies in front of it, and visibility.glsl tests no sample it is behind, so
     the texels outside are never read: they are neither cleared nor drawn."""
-    f = forward / np.linalg.norm(forward)
-    r = np.cross(f, up)
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
+    view = look_at(np.zeros(3), forward, up)         # the face's rows: right, up, −forward
+    r, u, f = view[0, :3], view[1, :3], -view[2, :3]
     n = np.asarray(facing, np.float64)
     # The direction through NDC (x, y) is x·r + y·u + f: in front where a + b·x + c·y > 0.
     a, b, c = float(f @ n), float(r @ n), float(u @ n)
