@@ -2,6 +2,8 @@
 
     python -m gi_addon render SCENE.blend -o OUT.exr [-o OUT.png] [--preset NAME]
                               [--frames A-B] [--resolution PERCENT] [--fresnel MODEL]
+                              [--set NAME=VALUE ...]
+    python -m gi_addon settings      # every quality setting, as --set names it
 
 OUT.exr is a multilayer EXR with every pass in Blender's own layout for Cycles (one part per
 pass, channels such as ViewLayer.Diffuse Direct.R); .png/.jpg write the Combined pass. As in
@@ -82,25 +84,82 @@ def unwritable(target: Path) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .core.quality import GLOSSY_METHODS, PRESETS, FRESNEL_MODELS, REFLECTION_METHODS
+    from .core import quality as q
     parser = argparse.ArgumentParser(prog="python -m gi_addon", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a .blend file")
     r.add_argument("scene", type=Path, help="the .blend file")
     r.add_argument("-o", "--output", type=Path, required=True, action="append",
                    help="OUT.exr, OUT.png or OUT.jpg (repeat for several files of one render)")
-    r.add_argument("--preset", choices=sorted(PRESETS), default=None, help="quality preset")
+    r.add_argument("--preset", choices=sorted(q.PRESETS), default=None, help="quality preset")
     r.add_argument("--frames", type=parse_frames, default=None, help="A or A-B, negative frames as --frames=-10--1 (default: the current frame)")
     r.add_argument("--resolution", type=int, default=None, metavar="PERCENT",
                    help="resolution percentage (default: the file's)")
-    r.add_argument("--fresnel", choices=FRESNEL_MODELS, default=None, help="metal Fresnel model")
-    r.add_argument("--mirror-search", choices=REFLECTION_METHODS, default=None,
-                   help="how mirrors search their distance cube maps")
-    r.add_argument("--glossy", choices=GLOSSY_METHODS, default=None,
-                   help="how rough glossy lobes see their surroundings (default: clusters)")
-    r.add_argument("--indirect", choices=("triage", "brute_force", "unshadowed", "shadow_maps", "off"), default=None,
-                   help="indirect light from virtual point lights and how it is shadowed (default: triage)")
+    for name, k in q.KNOBS.items():
+        if k.cli:
+            choices = k.ids + ((q.CLI_OFF,) if k.cli_off else ())
+            off = f"; {q.CLI_OFF}: {q.KNOBS[k.cli_off].label} off" if k.cli_off else ""
+            r.add_argument(f"--{k.cli}", choices=choices, default=None, dest=f"knob_{name}",
+                           help=f"{k.label}: {k.description.lower()}{off} (--set {name}=…)")
+    r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
+                   help="any quality setting (repeat for several); one that is not a method "
+                        "switches the file to Custom, starting from its preset (or --preset's). "
+                        "'python -m gi_addon settings' lists them")
+    sub.add_parser("settings", help="list every quality setting: its name, default, what it allows")
     return parser
+
+
+def knob_values(args) -> dict:
+    """The quality settings the command line asks for, by knob name, parsed and checked
+    (SettingError naming the knob and what it allows)."""
+    from .core import quality as q
+    values = {}
+    for name, k in q.KNOBS.items():
+        chosen = getattr(args, f"knob_{name}", None) if k.cli else None
+        if chosen is None:
+            continue
+        if k.cli_off:
+            values[k.cli_off] = chosen != q.CLI_OFF
+            if chosen == q.CLI_OFF:
+                continue
+        values[name] = chosen
+    for setting in args.settings:
+        name, sep, text = setting.partition("=")
+        if not sep:
+            raise q.SettingError(f"--set takes NAME=VALUE, not {setting!r}")
+        values[name.strip()] = q.parse_value(name.strip(), text)
+    return values
+
+
+def apply_settings(settings, preset: str | None, values: dict) -> str | None:
+    """The preset and knob values onto the scene's settings (in memory); a knob that does not
+    apply on top of every preset switches to Custom, starting from the preset. Returns a note
+    of that switch, or None."""
+    from .core import quality as q
+    from .properties import CUSTOM
+    if preset:
+        settings.preset = preset.upper()
+    custom = sorted(name for name in values if name not in q.EVERY_PRESET)
+    note = None
+    if custom and settings.preset != CUSTOM:
+        note = (f"{', '.join(custom)}: Custom settings, starting from the "
+                f"'{settings.preset.lower()}' preset")
+        settings.preset = CUSTOM
+    for name, value in values.items():
+        setattr(settings, name, value)
+    settings.quality()      # a combination no knob allows (SettingError), before rendering
+    return note
+
+
+def print_settings() -> None:
+    from .core import quality as q
+    for group in q.GROUPS:
+        print(f"{group.label}:")
+        for name in q.knobs_of(group.id):
+            k = q.KNOBS[name]
+            flag = f", --{k.cli}" if k.cli else ""
+            print(f"  {name}{flag} = {q.FIELDS[name].default!r} ({q.allowed(name)}): {k.label}. "
+                  f"{k.description}")
 
 
 def _cube_maps(reflections: list[dict]) -> str:
@@ -136,7 +195,16 @@ def _indirect(indirect: dict) -> str:
 
 
 def main(argv=None) -> int:
+    from .core.quality import SettingError
     args = build_parser().parse_args(argv)
+    if args.command == "settings":
+        print_settings()
+        return 0
+    try:
+        args.knob_values = knob_values(args)
+    except SettingError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     for output in args.output:
         suffix = output.suffix.lower()
         if suffix not in FORMATS:
@@ -172,18 +240,14 @@ def render(args) -> int:
     engine.caller_prints_reports = True
     scene = bpy.context.scene
     scene.render.engine = engine.ENGINE_ID
-    if args.preset:
-        scene.gi_addon.preset = args.preset.upper()
-    if args.fresnel:
-        scene.gi_addon.fresnel_model = args.fresnel
-    if args.mirror_search:
-        scene.gi_addon.reflection_method = args.mirror_search
-    if args.glossy:
-        scene.gi_addon.glossy_method = args.glossy
-    if args.indirect:
-        scene.gi_addon.indirect_light = args.indirect != "off"
-        if args.indirect != "off":
-            scene.gi_addon.vpl_visibility = args.indirect
+    from .core.quality import SettingError
+    try:
+        note = apply_settings(scene.gi_addon, args.preset, args.knob_values)
+    except SettingError as exc:
+        print(f"error: {exc}; nothing rendered", file=sys.stderr)
+        return 2
+    if note:
+        print(f"note: {note}")
     if args.resolution is not None:
         scene.render.resolution_percentage = args.resolution
     for layer in scene.view_layers:

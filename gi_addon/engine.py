@@ -16,6 +16,7 @@ import numpy as np
 
 from . import pipeline
 from .export.camera import UnsupportedCameraError, render_size
+from .core.quality import SettingError
 from .render_passes import RENDER_PASSES
 from .export.depsgraph import export_scene
 from .export.mesh import MeshCache
@@ -115,7 +116,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             self.update_stats("Localized GI", stage_summary(frame.timings))
             self.update_progress(1.0)
         except Exception as exc:  # render() would swallow it and save an empty image
-            user_error = isinstance(exc, (pipeline.RenderError, UnsupportedCameraError))
+            user_error = isinstance(exc, (pipeline.RenderError, UnsupportedCameraError, SettingError))
             message = str(exc) if user_error else f"Localized GI failed: {type(exc).__name__}: {exc}"
             if not user_error:
                 traceback.print_exc()

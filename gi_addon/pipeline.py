@@ -249,9 +249,7 @@ def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_brea
     # Every call goes to the worker processes where there are any; the tree is built here once,
     # before they fork, and they share its pages (about BYTES_PER_TRACED_TRIANGLE a triangle).
     tracer = RayTracer(scene, min_pool_batch=1)
-    vpls = generate(scene, tracer, quality.vpl_count, indirect["bounces"], quality.vpl_seed,
-                    res.centre, res.radius, test_break, quality.vpl_glossy_roughness,
-                    quality.vpl_glossy_widen, quality.vpl_sampling)
+    vpls = generate(scene, tracer, quality, indirect["bounces"], res.centre, res.radius, test_break)
     if vpls is None:
         tracer.close()
         return False

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import bpy
 
+from .core import quality as q
 from .engine import ENGINE_ID
+from .properties import CUSTOM
 
 # Panels of other engines or of features we do not read.
 _EXCLUDED_PANELS = {
@@ -40,6 +42,7 @@ def _compat_panels():
 class _EnginePanel:
     """A Properties-editor panel of ours, shown while Localized GI is the render engine."""
     bl_label = "Localized GI"
+    bl_context = "render"
     bl_space_type = 'PROPERTIES'
     bl_region_type = 'WINDOW'
     COMPAT_ENGINES = {ENGINE_ID}
@@ -50,42 +53,69 @@ class _EnginePanel:
 
 
 class GI_PT_quality(_EnginePanel, bpy.types.Panel):
-    bl_context = "render"
+    """The preset; the knobs are in the sub-panels below, one a group (core/quality.py GROUPS)."""
 
     def draw(self, context):
         settings = context.scene.gi_addon
         layout = self.layout
         layout.use_property_split = True
+        layout.use_property_decorate = False
         layout.prop(settings, "preset")
-        col = layout.column()
-        col.enabled = settings.preset == 'CUSTOM'
-        for name in ("supersampling", "shadow_resolution", "light_samples", "sun_samples",
-                     "world_samples", "shadows"):
-            col.prop(settings, name)
-        layout.prop(settings, "fresnel_model")
-        layout.prop(settings, "reflection_method")
-        col = layout.column(heading="Mirrors")
-        col.enabled = settings.preset == 'CUSTOM'
-        for name in ("reflection_bounces", "cube_resolution", "cube_resolution_from_screen",
-                     "search_steps", "secant_steps", "mirror_roughness"):
-            col.prop(settings, name)
-        layout.prop(settings, "glossy_method")
-        col = layout.column(heading="Glossy")
-        col.enabled = settings.preset == 'CUSTOM' and settings.glossy_method != 'world'
-        for name in ("glossy_cube_resolution", "glossy_blend_roughness", "clusters", "clustering",
-                     "clusters_from_roughness", "cluster_solid_angle", "cluster_localized", "cluster_oriented", "cluster_normalized",
-                     "cluster_integration", "cluster_diffuse"):
-            col.prop(settings, name)
-        layout.prop(settings, "indirect_light")
-        layout.prop(settings, "vpl_visibility")
-        col = layout.column(heading="Indirect")
-        col.enabled = settings.preset == 'CUSTOM' and settings.indirect_light
-        for name in ("vpl_count", "vpl_bounces", "vpl_threshold", "vpl_rest", "vpl_rest_rate",
-                     "vpl_rest_radius", "vpl_clamp", "vpl_glossy_roughness", "vpl_glossy_widen", "vpl_stride",
-                     "vpl_interleave", "vpl_compensation",
-                     "vpl_capture_visibility", "vpl_capture_count", "vpl_capture_stride",
-                     "vpl_shadow_resolution", "vpl_seed", "vpl_sampling"):
-            col.prop(settings, name)
+        if settings.preset == CUSTOM:
+            for problem in settings_problems(settings):
+                layout.label(text=problem, icon='ERROR')
+
+
+def settings_problems(settings) -> list[str]:
+    """What the Custom settings do not allow (a render would refuse them), for the panel."""
+    return q.problems({name: getattr(settings, name) for name in q.FIELDS})
+
+
+def _group_active(settings, group: q.Group) -> bool:
+    if group.header is not None and not getattr(settings, group.header):
+        return False
+    if group.requires is not None:
+        name, values = group.requires
+        value = getattr(settings, name)
+        return bool(value) if values == 'nonzero' else value in values
+    return True
+
+
+class _KnobPanel(_EnginePanel):
+    """A sub-panel of one group of knobs: the knobs that apply on top of every preset are always
+    editable, the others under Custom only."""
+    bl_parent_id = "GI_PT_quality"
+    group = None     # its q.Group
+
+    def draw_header(self, context):
+        if self.group.header is not None:
+            settings = context.scene.gi_addon
+            row = self.layout.row()
+            row.enabled = self.group.header in q.EVERY_PRESET or settings.preset == CUSTOM
+            row.prop(settings, self.group.header, text="")
+
+    def draw(self, context):
+        settings = context.scene.gi_addon
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        active = _group_active(settings, self.group)
+        for name in q.knobs_of(self.group.id):
+            if name == self.group.header:
+                continue
+            row = layout.row()
+            row.enabled = name in q.EVERY_PRESET or settings.preset == CUSTOM
+            row.active = active
+            row.prop(settings, name)
+
+
+def _knob_panel(group: q.Group):
+    return type(f"GI_PT_quality_{group.id}", (_KnobPanel, bpy.types.Panel),
+                {"bl_label": group.label, "bl_context": "render", "group": group,
+                 "bl_options": {'DEFAULT_CLOSED'} if group.closed else set()})
+
+
+KNOB_PANELS = tuple(_knob_panel(group) for group in q.GROUPS)
 
 
 class GI_PT_object(_EnginePanel, bpy.types.Panel):
@@ -105,7 +135,7 @@ class GI_PT_object(_EnginePanel, bpy.types.Panel):
         row.prop(settings, "reference_point")
 
 
-classes = (GI_PT_quality, GI_PT_object)
+classes = (GI_PT_quality, *KNOB_PANELS, GI_PT_object)
 _added_to: list = []
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from gi_addon.core import brdf, clusters as cl
 from gi_addon.core.metrics import rel_mse
+from gi_addon.core.quality import CLUSTER_SOLID_ANGLES, CLUSTERINGS
 from gi_addon.core.reflections import SKY_DISTANCE, CubeCapture
 from gi_addon.scene import FRESNEL_CONDUCTOR, SpecularLobe
 
@@ -272,7 +273,7 @@ def test_all_sky_map_has_no_clusters_and_no_light():
     atlas = np.zeros((8, 48, 4), np.float32)
     atlas[..., 3] = SKY_DISTANCE
     capture = CubeCapture(atlas, np.zeros(3), 0, 0.0, normals=np.zeros((8, 48, 3)))
-    for clustering in cl.CLUSTERINGS:
+    for clustering in CLUSTERINGS:
         clusters = cl.cluster(capture, clustering, 24)
         assert clusters.count == 0
         x, n, v = np.zeros((3, 3)), np.tile(N_UP, (3, 1)), np.tile(N_UP, (3, 1))
@@ -300,7 +301,7 @@ def test_extreme_roughness_is_finite_and_bounded(roughness):
     capture = room_capture()
     clusters = cl.uniform_clusters(capture, 4)
     x, n, v = shaded_points()
-    for form in cl.SOLID_ANGLE_FORMS:
+    for form in CLUSTER_SOLID_ANGLES:
         for integration in brdf.CAP_INTEGRATIONS:
             g = cl.glossy_light(clusters, x, n, v, copper(roughness), form=form, integration=integration)
             assert np.isfinite(g).all() and (g >= 0).all()
@@ -316,7 +317,7 @@ def test_a_point_touching_a_cluster_stays_bounded_in_the_disc_form():
     facing = unit(clusters.origin - c)
     for offset in (0.0, 1e-9, 1e-5):
         x = (c + facing * offset)[None]
-        for form in cl.SOLID_ANGLE_FORMS:
+        for form in CLUSTER_SOLID_ANGLES:
             d = cl.diffuse_light(clusters, x, facing[None], form=form)
             g = cl.glossy_light(clusters, x, facing[None], facing[None], copper(0.5), form=form)
             assert np.isfinite(d).all() and np.isfinite(g).all()
@@ -364,7 +365,7 @@ def test_the_scene_scaled_gives_the_same_light(scale):
     scaled = room_capture(scale=scale)
     x, n, v = shaded_points()
     xs = x * scale
-    for clustering in cl.CLUSTERINGS:
+    for clustering in CLUSTERINGS:
         a, b = cl.cluster(base, clustering, 24), cl.cluster(scaled, clustering, 24)
         ga = cl.glossy_light(a, x, n, v, copper(0.4))
         gb = cl.glossy_light(b, xs, n, v, copper(0.4))

@@ -311,12 +311,15 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
     assert all(np.all(np.isfinite(v)) for v in result.passes.values())
 
 
-def test_a_huge_cube_resolution_is_refused_before_anything_is_allocated():
+def test_a_huge_cube_resolution_is_refused_before_anything_is_allocated(monkeypatch):
     from gi_addon import pipeline
+    from gi_addon.core.quality import SettingError
     settings = pipeline.RenderSettings(64, 48)
-    with pytest.raises(pipeline.RenderError, match="(?i)cube resolution"):
-        pipeline.check_renderable(None, settings, Quality(cube_resolution=40000), 8 * 2**30)
-    with pytest.raises(pipeline.RenderError, match="more than the 2730"):
-        pipeline.check_renderable(None, settings, Quality(cube_resolution=4096), 64 * 2**30)
-    pipeline.check_renderable(None, settings, Quality(cube_resolution=40000, reflection_bounces=0),
+    with pytest.raises(SettingError, match=r"Cube Resolution \(cube_resolution\) must be a whole number from 8 to 2048"):
+        Quality(cube_resolution=40000)
+    # A GPU whose textures are narrower than six faces of the largest the setting allows.
+    monkeypatch.setattr(pipeline, "MAX_TEXTURE_SIZE", 8192)
+    with pytest.raises(pipeline.RenderError, match="more than the 1365"):
+        pipeline.check_renderable(None, settings, Quality(cube_resolution=2048), 64 * 2**30)
+    pipeline.check_renderable(None, settings, Quality(cube_resolution=2048, reflection_bounces=0),
                               8 * 2**30)

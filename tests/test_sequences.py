@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gi_addon.core.quality import Quality
 from gi_addon.core.sequences import BASES, ScrambledHalton, Stream, smooth_at_least
 
 
@@ -67,7 +68,7 @@ def test_halton_starts_vary_the_vpls_light_less_from_seed_to_seed():
         for sampling in ("halton", "random"):
             level = []
             for seed in range(6):
-                v = cpuvpl.generate(scene, tracer, 1024, 1, seed=seed, sampling=sampling)
+                v = cpuvpl.generate(scene, tracer, Quality(vpl_count=1024, vpl_seed=seed, vpl_sampling=sampling), 1)
                 level.append(vplmath.diffuse_light(v, x, n, d_clamp).mean())
             spread[sampling] = np.std(level) / np.mean(level)
     assert spread["halton"] < 0.5 * spread["random"], spread

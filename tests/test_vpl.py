@@ -146,6 +146,11 @@ def test_the_rest_keeps_the_colour_of_the_vpls_a_point_sees():
     assert rel_mse(one_ratio, brute) > 0.1
 
 
+def _paths(count: int, seed: int):
+    """Light paths' settings: `count` VPLs from `seed`, started at random points."""
+    return preset("default").with_(vpl_count=count, vpl_seed=seed, vpl_sampling="random")
+
+
 def closed_box(albedo=0.5, size=2.0, power=100.0):
     """A closed cube of one grey Lambertian material, a point light at its centre."""
     h = size / 2
@@ -220,7 +225,7 @@ def test_light_paths_keep_the_energy_of_a_closed_box():
     expectation (within 3 σ of their spread)."""
     scene = closed_box(0.5)
     with RayTracer(scene, workers=0) as tracer:
-        v = cpuvpl.generate(scene, tracer, 4000, 3, seed=1)
+        v = cpuvpl.generate(scene, tracer, _paths(4000, 1), 3)
     flux = 100.0                                  # W, the Blender point light's power
     first = v.bounce == 0
     assert np.allclose(np.pi * v.intensity[first].sum(axis=0), 0.5 * flux, rtol=1e-9)
@@ -238,15 +243,15 @@ def test_light_paths_are_deterministic_for_a_seed_and_a_light_of_zero_power_gets
     scene = closed_box(0.5)
     scene.lights.append(Light("Off", "POINT", np.zeros(3), np.eye(4)))
     with RayTracer(scene, workers=0) as tracer:
-        a = cpuvpl.generate(scene, tracer, 500, 3, seed=3)
-        b = cpuvpl.generate(scene, tracer, 500, 3, seed=3)
-        c = cpuvpl.generate(scene, tracer, 500, 3, seed=4)
+        a = cpuvpl.generate(scene, tracer, _paths(500, 3), 3)
+        b = cpuvpl.generate(scene, tracer, _paths(500, 3), 3)
+        c = cpuvpl.generate(scene, tracer, _paths(500, 4), 3)
     assert np.array_equal(a.position, b.position) and np.array_equal(a.intensity, b.intensity)
     assert not np.array_equal(a.position[:50], c.position[:50])
     assert a.sources == {"Point": a.paths} and a.count >= 500
     scene.lights = scene.lights[1:]
     with RayTracer(scene, workers=0) as tracer:
-        assert cpuvpl.generate(scene, tracer, 500, 3).count == 0
+        assert cpuvpl.generate(scene, tracer, _paths(500, 0), 3).count == 0
 
 
 # ------------------------------------------------------------------------------------------------

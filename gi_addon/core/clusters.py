@@ -34,13 +34,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import brdf, lights
+from .color import LUMINANCE_WEIGHTS as LUMINANCE
 from .cubemap import face_direction
 from ..scene import SpecularLobe
+from .quality import CLUSTER_SOLID_ANGLES, CLUSTERINGS
 from .reflections import SKY_TEST, CubeCapture
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-CLUSTERINGS = ("uniform", "adaptive")
-SOLID_ANGLE_FORMS = ("point", "disc")
 MIN_COS = 0.05          # texels seeing a surface more edge-on count it as this oblique
 
 
@@ -250,7 +249,7 @@ def localized_solid_angle(area, distance_from_x, form: str = "disc") -> np.ndarr
         return np.minimum(a / r2, 2.0 * np.pi)
     if form == "disc":
         return 2.0 * np.pi * (1.0 - 1.0 / np.sqrt(1.0 + a / (np.pi * r2)))
-    raise ValueError(f"unknown solid-angle form {form!r}; choose one of {', '.join(SOLID_ANGLE_FORMS)}")
+    raise ValueError(f"unknown solid-angle form {form!r}; choose one of {', '.join(CLUSTER_SOLID_ANGLES)}")
 
 
 def caps(clusters: Clusters, x: np.ndarray, form: str = "disc", localized: bool = True,

@@ -44,14 +44,21 @@ REFLECTIVE_MODES = (FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE)
 CAPTURE_GLOSSY_METHODS = ("clusters", "prefiltered", "parallax", "monte_carlo")
 
 
+def is_sharp(roughness: float, mirror_roughness: float) -> bool:
+    """Whether a lobe of this roughness is a mirror's, compared as the shaders compare them: in
+    float32, as Blender stores both (a material's 0.1 is a mirror under a Mirror Roughness of 0.1,
+    whether the 0.1 came from a preset or from the scene's float property)."""
+    return bool(np.float32(roughness) <= np.float32(mirror_roughness))
+
+
 def is_mirror_material(material, mirror_roughness: float) -> bool:
-    return any(l.roughness <= mirror_roughness and float(np.max(l.weight)) > 0.0 and
+    return any(is_sharp(l.roughness, mirror_roughness) and float(np.max(l.weight)) > 0.0 and
                l.fresnel_mode in REFLECTIVE_MODES for l in material.lobes)
 
 
 def is_glossy_material(material, mirror_roughness: float) -> bool:
     """A material with a reflective lobe rougher than the mirror roughness."""
-    return any(l.roughness > mirror_roughness and float(np.max(l.weight)) > 0.0 and
+    return any(not is_sharp(l.roughness, mirror_roughness) and float(np.max(l.weight)) > 0.0 and
                l.fresnel_mode in REFLECTIVE_MODES for l in material.lobes)
 
 
@@ -64,7 +71,7 @@ MAX_CLUSTERS_A_SIDE = 16
 def glossy_roughness(material, mirror_roughness: float) -> float:
     """The smallest roughness of a material's reflective lobes rougher than the mirror
     roughness (inf if none)."""
-    return min((l.roughness for l in material.lobes if l.roughness > mirror_roughness
+    return min((l.roughness for l in material.lobes if not is_sharp(l.roughness, mirror_roughness)
                 and float(np.max(l.weight)) > 0.0 and l.fresnel_mode in REFLECTIVE_MODES),
                default=math.inf)
 

@@ -53,18 +53,8 @@ import numpy as np
 
 from . import brdf
 from .color import LUMINANCE_WEIGHTS as LUMINANCE
+from .quality import VPL_REST
 
-VPL_REST = ("estimated", "dropped")
-# Visibility of the VPLs' light: 'triage' (shadow rays where they matter), and the comparisons:
-# 'brute_force' (a shadow ray for every pair), 'unshadowed' (the GPU's sum alone), 'shadow_maps'
-# (a low-resolution cube shadow map a VPL, on the GPU: GPU instant radiosity as usually done).
-VPL_VISIBILITY = ("triage", "brute_force", "unshadowed", "shadow_maps")
-# Where light paths start: random numbers, or each source's scrambled Halton points (steadier
-# from seed to seed; at full GI with bias compensation and 6 × 6 interleaving the default:
-# bench/vpl.py).
-VPL_SAMPLING = ("random", "halton")
-# What the captures' texels see of the VPLs ('none': no VPL light in captures).
-VPL_CAPTURE_VISIBILITY = ("triage", "unshadowed", "none")
 
 
 @dataclass

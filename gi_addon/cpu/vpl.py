@@ -41,7 +41,8 @@ from ..core import brdf, lights as lightmath, textures, world as worldmath
 from ..core.color import LUMINANCE_WEIGHTS as LUMINANCE
 from ..core.cubemap import orthonormal_basis
 from ..core.sequences import ScrambledHalton, Stream
-from ..core.vpl import VPL_SAMPLING, VPLs
+from ..core.quality import Quality
+from ..core.vpl import VPLs
 from ..scene import FRESNEL_F82, Scene
 from .raytrace import COORDINATE_SLACK, RayTracer
 from .reflections import surface_at
@@ -260,15 +261,15 @@ def _albedo(scene: Scene, material, uv):
     return albedo
 
 
-def generate(scene: Scene, tracer: RayTracer, count: int, bounces: int, seed: int = 0,
-             centre=None, radius=None, test_break=None, glossy_roughness: float = 0.3,
-             glossy_widen: float = 0.0, sampling: str = "random") -> VPLs | None:
-    """At least `count` VPLs of light paths of at most `bounces` surfaces; None if cancelled.
-    A VPL's glossy part is its surface's strongest lobe at least `glossy_roughness` rough, as if
-    at least `glossy_widen` rough. sampling: where paths start, 'random' (the seed's random
-    numbers) or 'halton' (each source's scrambled Halton points)."""
-    if sampling not in VPL_SAMPLING:
-        raise ValueError(f"unknown VPL sampling {sampling!r}; choose one of {', '.join(VPL_SAMPLING)}")
+def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, centre=None,
+             radius=None, test_break=None) -> VPLs | None:
+    """At least Quality.vpl_count VPLs of light paths of at most `bounces` surfaces, from the
+    seed Quality.vpl_seed; None if cancelled. A VPL's glossy part is its surface's strongest lobe
+    at least Quality.vpl_glossy_roughness rough, as if at least vpl_glossy_widen rough. Where
+    paths start (Quality.vpl_sampling): 'random' (the seed's random numbers) or 'halton' (each
+    source's scrambled Halton points)."""
+    count, seed, sampling = quality.vpl_count, quality.vpl_seed, quality.vpl_sampling
+    glossy_roughness, glossy_widen = quality.vpl_glossy_roughness, quality.vpl_glossy_widen
     test_break = test_break or (lambda: False)
     if centre is None or radius is None:
         lo, hi = scene.bounds()

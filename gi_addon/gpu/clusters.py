@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import clusters as clustermath
+from ..core.quality import CLUSTERINGS
 from .programs import ParamBlock, PassProgram
 from .resources import read_texture, texture
 
@@ -60,7 +61,7 @@ def build(programs, capture, clustering: str, count: int) -> GPUClusters:
     elif clustering == "adaptive":
         regions = clustermath.median_cut_regions(capture.numpy(), count)
     else:
-        raise ValueError(f"unknown clustering {clustering!r}; choose one of {', '.join(clustermath.CLUSTERINGS)}")
+        raise ValueError(f"unknown clustering {clustering!r}; choose one of {', '.join(CLUSTERINGS)}")
     k = len(regions)
     if k > MAX_CLUSTERS:
         raise ValueError(f"{k} clusters are more than the {MAX_CLUSTERS} a capture can hold")

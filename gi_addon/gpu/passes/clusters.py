@@ -5,7 +5,6 @@ its diffuse lobe the caps' irradiance to Diffuse Indirect (unless the frame has 
 shadowed, is then its Diffuse Indirect)."""
 from __future__ import annotations
 
-from ...core.clusters import SOLID_ANGLE_FORMS
 from ..programs import ParamBlock, PassProgram
 from . import MATERIAL_LIBRARIES
 
@@ -24,7 +23,7 @@ CLUSTERS_PER_DRAW = 32
 
 def options(quality) -> tuple[int, int, int, int]:
     """(solid-angle form: 0 point, 1 disc; localized; oriented; point integration)."""
-    return (SOLID_ANGLE_FORMS.index(quality.cluster_solid_angle), int(quality.cluster_localized),
+    return (int(quality.cluster_solid_angle == "disc"), int(quality.cluster_localized),
             int(quality.cluster_oriented), int(quality.cluster_integration == "point"))
 
 
