@@ -13,7 +13,9 @@ def register():
 
 
 def unregister():
+    from .engine import forget_caches
     from .gpu.programs import clear_compiled
+    forget_caches()
     clear_compiled()
     for module in reversed(_modules()):
         module.unregister()

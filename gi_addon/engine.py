@@ -7,6 +7,7 @@ error into a report and a cancelled result, so a failed render never looks like 
 """
 from __future__ import annotations
 
+import atexit
 import os
 import time
 import traceback
@@ -28,6 +29,21 @@ ENGINE_ID = "LOCALIZED_GI"
 _MESH_CACHE = MeshCache()
 # Distance cube maps of the last frame, reused by the next one while nothing they see changed.
 _CAPTURE_CACHE = pipeline.CaptureCache()
+
+
+def forget_caches() -> None:
+    """Free what is kept across frames (meshes, images, cube maps, world maps): at unregister,
+    and at exit, before Blender's own exit handler (registered earlier, so run later) frees the
+    GPU: the cached cube maps are GPU textures, which Blender reported as "Not freed memory
+    blocks" after every render with mirrors."""
+    from .core import world
+    _MESH_CACHE.clear()
+    _CAPTURE_CACHE.clear()
+    world.forget_maps()
+
+
+atexit.register(forget_caches)
+
 
 # Set by a caller that prints each render's outcome itself (our CLI): the engine then reports
 # nothing to the console, so every message is printed once.

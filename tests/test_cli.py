@@ -176,6 +176,16 @@ def test_exr_layout_matches_what_blender_writes_for_cycles(exr_render, tmp_path)
     assert ours == theirs
 
 
+def test_a_render_with_mirrors_leaves_nothing_unfreed_at_exit(tmp_path):
+    """The cube maps kept for the next frame are GPU textures: held to the end, Blender's exit
+    reported 'Error: Not freed memory blocks: 24, total unfreed memory 0.011169 MB'."""
+    proc, _ = cli_render(os.path.join(SAMPLE_SCENES, "cornell_metals.blend"), tmp_path / "cm.png",
+                         "--preset", "preview", "--resolution", "5")
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
+    assert "cube maps (2 mirror" in proc.stdout, proc.stdout
+    assert "Not freed memory" not in proc.stdout + proc.stderr, without_egl_noise(proc.stderr)[-3000:]
+
+
 def test_png_output_is_32_by_24_and_lit(tmp_path):
     out = tmp_path / "frame.png"
     proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10")

@@ -158,6 +158,11 @@ _MAP_CACHE: dict = {}      # per world image: what is derived from its pixels, a
 _MAP_CACHE_SIZE = 8
 
 
+def forget_maps() -> None:
+    """Free the maps derived from world images."""
+    _MAP_CACHE.clear()
+
+
 def _map_key(world: World, images) -> bytes:
     """A digest of the world image's pixels (10 ms for a 1K HDRI, against the 0.3 s its
     prefiltering takes): renders and animation frames of one world derive it once."""

@@ -194,10 +194,14 @@ class MeshCache:
     """Object-space meshes kept across frames; `evaluations` counts the meshes actually read."""
 
     def __init__(self):
+        self.clear()
+        self.evaluations = 0
+
+    def clear(self) -> None:
+        """Forget every mesh and image kept."""
         self._entries: dict[tuple[str, str], ObjectMesh] = {}
         self._touched: set[tuple[str, str]] = set()
         self._frame_memo: dict[int, ObjectMesh] = {}
-        self.evaluations = 0
         self.images: dict = {}  # pixel arrays kept across frames by the image table
 
     def begin_export(self, depsgraph: bpy.types.Depsgraph) -> None:
