@@ -46,6 +46,7 @@ def rgb_close_to(image, rgb, atol=1e-3) -> np.ndarray:
     return np.all(np.abs(image[..., :3] - np.asarray(rgb)) < atol, axis=-1)
 
 
+@pytest.mark.slow
 def test_no_camera_fails_naming_the_camera_and_next_render_works(tmp_path):
     scene = lights_point_scene()
     camera = scene.camera

@@ -11,6 +11,8 @@ import pytest
 
 from helpers import ROOT, SAMPLE_SCENES, file_state, run_python, without_egl_noise
 
+pytestmark = pytest.mark.subprocess   # every test runs the CLI or Blender in a process of its own
+
 PASSES = ["Combined", "Depth", "Normal", "Object Index", "Diffuse Direct", "Diffuse Indirect", "Diffuse Color",
           "Glossy Direct", "Glossy Indirect", "Glossy Color", "Emission", "Environment"]
 CHANNELS = {"Combined": "RGBA", "Depth": "Z", "Normal": "XYZ", "Object Index": "X"}
@@ -123,6 +125,7 @@ def exr_render(tmp_path_factory):
 
 # --- success --------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_exr_render_exits_zero_and_prints_output_path_and_seconds(exr_render):
     proc, out = exr_render
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
@@ -186,6 +189,7 @@ def test_a_render_with_mirrors_leaves_nothing_unfreed_at_exit(tmp_path):
     assert "Not freed memory" not in proc.stdout + proc.stderr, without_egl_noise(proc.stderr)[-3000:]
 
 
+@pytest.mark.slow
 def test_png_output_is_32_by_24_and_lit(tmp_path):
     out = tmp_path / "frame.png"
     proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10")
@@ -198,6 +202,7 @@ def test_png_output_is_32_by_24_and_lit(tmp_path):
     assert pixels.max() > 0.3
 
 
+@pytest.mark.slow
 def test_frame_range_writes_one_numbered_file_per_frame(tmp_path):
     out = tmp_path / "frame_####.png"
     proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10",
@@ -209,6 +214,7 @@ def test_frame_range_writes_one_numbered_file_per_frame(tmp_path):
         assert image_size(tmp_path / name) == (32, 24)
 
 
+@pytest.mark.slow
 def test_resolution_50_percent_halves_the_image(blends, tmp_path):
     full, half = tmp_path / "full.png", tmp_path / "half.png"
     proc_full, _ = cli_render(blends["small"], full, "--preset", "preview")

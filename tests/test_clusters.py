@@ -88,6 +88,7 @@ def mc_albedo(lobe, v, count=400_000, seed=1):
 # The lobe over a cap
 # ------------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_cap_integral_matches_monte_carlo_over_lobes_and_caps():
     """Random lobes (α 0.01–1, views to 80° off the normal) and caps (σ 3°–90°, anywhere above
     or across the horizon, centred on the lobe or off it): the integral against 200k samples of

@@ -250,6 +250,7 @@ def scene_light():
     return scene, run_in_gpu_context(run)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_cluster_pass_matches_numpy_on_rough_metals(scene_light, case):
     """Each rough metal's Glossy Indirect and diffuse light from its clusters (what the cluster

@@ -27,6 +27,7 @@ def renders():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", LIGHT_SCENES)
 def test_diffuse_direct_matches_cycles_for_each_light_type(renders, kind):
     ours = renders[kind]["Diffuse Direct"][..., :3]

@@ -66,7 +66,9 @@ def _constant_over_footprint(image: np.ndarray) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+# The preview preset of every scene is in the quick tier; the others are slow (up to 9 s each).
+@pytest.mark.parametrize("path", [pytest.param(p, marks=() if p.stem.endswith("-preview") else pytest.mark.slow)
+                                  for p in FILES], ids=[p.stem for p in FILES])
 def test_renders_as_before_the_frame_was_rebuilt(path):
     name, preset_name = path.stem.rsplit("-", 1)
     old = dict(np.load(path))

@@ -28,6 +28,7 @@ def test_every_view_layer_switch_in_the_table_is_turned_on_by_enable_all_passes(
     assert len(switches) == len(table.RENDER_PASSES) - 1   # all but Combined, which is always on
 
 
+@pytest.mark.slow
 def test_registered_passes_the_film_and_the_exr_all_follow_the_one_pass_table(tmp_path):
     scene = open_sample("cornell_metals")
     passes = render_passes(scene, 32, 24)   # through Blender: registered passes, EXR written

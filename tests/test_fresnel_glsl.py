@@ -67,6 +67,7 @@ def gpu_results():
     return results
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(SCALAR_CASES))
 def test_glsl_matches_numpy_within_1e_5_on_the_grid(gpu_results, name):
     expected = SCALAR_CASES[name][1]()

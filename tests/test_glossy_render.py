@@ -40,7 +40,7 @@ def render(name, size=SIZE, **knobs):
     return {k: v[..., :3] for k, v in render_passes(scene, *size).items()}
 
 
-@pytest.fixture(scope="module", params=["rough_metals", "rough_metals_hdri"])
+@pytest.fixture(scope="module", params=["rough_metals", pytest.param("rough_metals_hdri", marks=pytest.mark.slow)])
 def pair(request):
     name = request.param
     ref = read_multilayer_exr(str(REFERENCES / f"passes_{name}.exr"))
@@ -57,6 +57,7 @@ BOUNDS = {
 }
 
 
+@pytest.mark.slow
 def test_glossy_indirect_of_rough_metals_matches_cycles(pair):
     """Each metal's Glossy Indirect (what it reflects of the room, lit directly) against Cycles
     on its own pixels, and its mean within 15 % (the Suzanne's is 11 % dark); the world-only method (no captures for rough
@@ -124,6 +125,7 @@ def _copper_sweep(roughnesses, **knobs):
 SWEEP = (0.0, 0.05, 0.08, 0.095, 0.1, 0.105, 0.12, 0.15, 0.2, 0.3, 0.4, 0.5)
 
 
+@pytest.mark.slow
 def test_no_seam_between_the_mirror_search_and_the_clusters():
     """Copper from roughness 0 to 0.5 across the mirror roughness (0.1), where the mirror search
     hands over to the clusters (Glossy Blend Roughness 0.3): per unit of roughness, the image
@@ -146,6 +148,7 @@ def test_no_seam_between_the_mirror_search_and_the_clusters():
     assert rel_mse(hard[1], hard[0], hard_mask) / 0.005 > 3.0 * rate[at]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("roughness", [0.0, 1e-4, 1.0])
 def test_extreme_roughness_renders_finite(roughness):
     """The copper at roughness 0 (a mirror), 1e-4 (below the mirror threshold) and 1: every pass
@@ -174,6 +177,7 @@ def _scaled_render(scale):
     return render_passes(scene, 96, 72)
 
 
+@pytest.mark.slow
 def test_the_scene_at_a_hundredth_and_a_hundred_times_its_size_renders_the_same():
     """rough_metals at 0.01× and 100×: the metals' Glossy Indirect (the clusters, localized with
     the stored distances) and the whole image within relMSE 1e-4 of 1×. Measured (2026-12-13):

@@ -14,6 +14,8 @@ import pytest
 
 from helpers import ROOT, SAMPLE_SCENES, run_python, without_egl_noise
 
+pytestmark = pytest.mark.subprocess   # every test runs the CLI or Blender in a process of its own
+
 
 def _blender_ext_cli() -> str:
     # importlib finds the bpy package without importing it (an imported bpy's __file__ points
@@ -130,6 +132,7 @@ def installed_render(extension_zip, tmp_path_factory) -> dict:
     return report
 
 
+@pytest.mark.slow
 def test_installed_zip_loads_as_bl_ext_user_default_module(installed_render):
     assert installed_render["install"] == ["FINISHED"]
     assert "bl_ext.user_default.gi_addon" in installed_render["modules"]

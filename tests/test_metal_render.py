@@ -52,6 +52,7 @@ def masks(ours):
     return covered, covered & (cos_view < 0.55)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", metals.PRESET_NAMES)
 def test_polished_metal_glossy_matches_cycles(renders, name):
     ours = renders[(name, 'exact')]
@@ -67,6 +68,7 @@ def test_polished_metal_glossy_matches_cycles(renders, name):
 
 
 @pytest.mark.parametrize("name", ("iron", "chromium", "aluminium"))
+@pytest.mark.slow
 def test_schlick_error_at_grazing_is_visible_and_better_models_remove_it(renders, name):
     ref = glossy(reference(f"metal_{name}"))
     _, grazing = masks(renders[(name, 'exact')])

@@ -50,6 +50,7 @@ def test_parser_agrees_with_pyyaml_on_every_file():
         np.testing.assert_array_equal(np.stack(metals.spectrum(name), axis=1), table)
 
 
+@pytest.mark.subprocess
 def test_core_modules_import_without_bpy():
     code = ("import sys; import gi_addon.core.fresnel, gi_addon.core.metals, gi_addon.core.spectral; "
             "gi_addon.core.metals.preset('gold'); assert 'bpy' not in sys.modules")

@@ -47,6 +47,7 @@ def cornell():
     return measure(export_sample("cornell_metals", 96, 72), Quality(), ALL)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["mirror_box", "cornell"])
 def test_glsl_search_matches_its_numpy_twin(which, request):
     m = request.getfixturevalue(which)
@@ -75,6 +76,7 @@ def test_cornell_linear_secant_is_five_times_better_than_classic(cornell):
     assert cornell.rounds == 2                     # gold and silver see each other
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["mirror_box", "mirror_box_open"])
 def test_mirror_sphere_against_cycles(name):
     """Cycles at 4096 samples, max bounces 1 (walls seen in the mirror have direct light only,
@@ -177,6 +179,7 @@ def _scaled_render(scale):
     return render_passes(scene, 96, 72)
 
 
+@pytest.mark.slow
 def test_the_same_scene_scaled_by_a_hundredth_and_a_hundred_renders_the_same():
     base = _scaled_render(1.0)
     for scale in (0.01, 100.0):
@@ -195,6 +198,7 @@ def _render(scene):
     return engine.last_render["plan"]
 
 
+@pytest.mark.slow
 def test_bounces_decide_the_rounds():
     scene = open_sample("cornell_metals")
     scene.gi_addon.preset = 'CUSTOM'
@@ -234,6 +238,7 @@ def test_second_round_shows_mirrors_in_mirrors():
     assert 5 < changed[one.mask].sum() < 0.2 * one.mask.sum()
 
 
+@pytest.mark.slow
 def test_captures_are_reused_until_something_they_see_changes():
     scene = open_sample("cornell_metals")
     engine._CAPTURE_CACHE.clear()
@@ -269,6 +274,7 @@ def test_animation_frames_recapture_only_when_something_moves():
     assert reused == [False, True, False]
 
 
+@pytest.mark.slow
 def test_small_mirrors_get_smaller_maps_when_sized_from_the_screen():
     scene = open_sample("cornell_metals")
     scene.gi_addon.preset = 'CUSTOM'

@@ -358,6 +358,7 @@ def _nan_channel_and_reroute_into_group_input(empty_scene):
     empty_scene.world.node_tree.links.new(via.outputs[0], node.inputs["Color"])
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("build", [
     _unlinked_group_output, _no_group_output, _group_input_default,
     _muted_group_with_unlinked_input, _colour_through_a_float_group_socket,

@@ -77,6 +77,7 @@ def _no_highlight(ours, ref, *passes):
     return keep
 
 
+@pytest.mark.slow
 def test_colour_passes_match_cycles(pair):
     name, ours, ref = pair
     assert rel_mse(ours["Diffuse Color"], ref["Diffuse Color"]) < 2e-3

@@ -425,6 +425,7 @@ def test_a_killed_worker_falls_back_to_tracing_in_process():
     np.testing.assert_array_equal(got.distance, want.distance)
 
 
+@pytest.mark.subprocess
 def test_workers_leave_without_running_atexit(tmp_path):
     marks = tmp_path / "atexit"
     script = textwrap.dedent(f"""

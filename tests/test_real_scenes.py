@@ -44,6 +44,7 @@ def _floor_scene(floor_scale):
     return scene
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("scale", [(1.0, 1.0, -1.0), (-1.0, 1.0, 1.0)])
 def test_a_mirrored_object_is_lit_as_in_cycles(scale, tmp_path):
     """Negative scale reverses the triangles' winding; it rendered black."""
@@ -56,6 +57,7 @@ def test_a_mirrored_object_is_lit_as_in_cycles(scale, tmp_path):
     assert ratio == pytest.approx(1.0, abs=0.05)
 
 
+@pytest.mark.cycles
 def test_a_flattened_object_renders_as_in_cycles(tmp_path):
     """Scale (1, 1, 0) on the floor: it was skipped as a zero scale; Cycles shows it."""
     scene = build.build_lights_point()
@@ -113,6 +115,8 @@ def _cli(blend, *args, cwd=None):
     return proc
 
 
+@pytest.mark.subprocess
+@pytest.mark.slow
 def test_hashes_in_a_single_frame_name_become_the_frame_number(blend_copy):
     proc = _cli(blend_copy, "-o", str(blend_copy.parent / "shot_###.png"), "--frames", "7")
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-2000:]
@@ -120,6 +124,8 @@ def test_hashes_in_a_single_frame_name_become_the_frame_number(blend_copy):
     assert not list(blend_copy.parent.glob("*#*"))
 
 
+@pytest.mark.subprocess
+@pytest.mark.slow
 def test_a_double_slash_output_is_relative_to_the_blend_file(blend_copy, tmp_path):
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -129,6 +135,8 @@ def test_a_double_slash_output_is_relative_to_the_blend_file(blend_copy, tmp_pat
     assert not list(elsewhere.iterdir())
 
 
+@pytest.mark.subprocess
+@pytest.mark.slow
 def test_negative_frames_render_and_a_huge_range_is_not_built_up_front(blend_copy):
     proc = _cli(blend_copy, "-o", str(blend_copy.parent / "f_####.png"), "--frames=-2--1")
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-2000:]
@@ -139,6 +147,7 @@ def test_negative_frames_render_and_a_huge_range_is_not_built_up_front(blend_cop
     assert list(parse_frames("-3-1")) == [-3, -2, -1, 0, 1]
 
 
+@pytest.mark.subprocess
 def test_an_unwritable_output_is_found_before_rendering_and_nothing_is_written(blend_copy, tmp_path):
     """The second output's folder is a file (a permission test would not fail as root)."""
     not_a_folder = tmp_path / "notes.txt"
@@ -151,6 +160,7 @@ def test_an_unwritable_output_is_found_before_rendering_and_nothing_is_written(b
     assert not good.exists() and not list(blend_copy.parent.glob("*.part*"))
 
 
+@pytest.mark.subprocess
 def test_an_error_is_printed_once(tmp_path):
     scene = build.build_lights_point()
     scene.render.resolution_x = scene.render.resolution_y = 16000   # far past memory
@@ -162,6 +172,7 @@ def test_an_error_is_printed_once(tmp_path):
     assert out.count("needs about") == 1, out
 
 
+@pytest.mark.subprocess
 def test_every_view_layer_off_says_so(tmp_path):
     scene = build.build_lights_point()
     scene.view_layers[0].use = False
@@ -192,6 +203,7 @@ def test_nan_and_huge_vertices_are_reported_as_such_not_as_zero_area(tmp_path):
 
 # --- wrong images reported as success -------------------------------------------------------
 
+@pytest.mark.cycles
 def test_each_view_layer_renders_its_own_collections_as_in_cycles(tmp_path):
     scene = build.build_lights_point()
     props = bpy.data.collections.new("Props")
@@ -297,6 +309,7 @@ def test_the_same_relative_image_path_in_two_files_shows_each_files_image(tmp_pa
         assert np.abs(colour - expected).max(axis=-1).min() < 0.01
 
 
+@pytest.mark.cycles
 def test_an_image_sequence_shows_each_frames_image_as_in_cycles(tmp_path):
     from gi_addon.core.color import srgb_to_linear
     colours = {1: (0.8, 0.2, 0.1), 2: (0.1, 0.7, 0.2), 3: (0.2, 0.3, 0.9)}
@@ -327,6 +340,7 @@ def test_an_image_sequence_shows_each_frames_image_as_in_cycles(tmp_path):
         assert np.median(diff) < 0.002 and np.mean(diff < 0.02) > 0.95, frame
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("transparent", [False, True])
 def test_a_holdout_makes_its_share_of_the_pixel_a_hole_as_in_cycles(transparent, tmp_path):
     scene = build.build_lights_point()
@@ -382,6 +396,7 @@ def _frame(name, size, tile_samples=None, region=None, preset_name="default"):
         pipeline.TILE_SAMPLES = old
 
 
+@pytest.mark.slow
 def test_tiles_filter_seamlessly_every_pass_as_one_image():
     """Tiled and whole agree everywhere but around a few samples lying exactly on a triangle edge,
     which a narrowed frustum's rounding may give to the neighbour triangle (the geometry passes
@@ -417,6 +432,7 @@ def test_tiles_filter_seamlessly_every_pass_as_one_image():
         assert rel_mse(tiled.passes[name], image) < 1e-5, name
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("crop", [True, False])
 def test_a_render_region_renders_its_pixels_as_cycles_does(crop, tmp_path):
     """It failed with 'expected sequence size 4800, got 19200'."""
@@ -437,6 +453,7 @@ def test_a_render_region_renders_its_pixels_as_cycles_does(crop, tmp_path):
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.05)
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("angle", [60.0, 90.0, 180.0])
 def test_a_wide_sun_lights_as_in_cycles(angle, tmp_path):
     """A sun of angular diameter θ lit ×2/(1 + cos(θ/2)) too bright: ×1.07 at 60°, ×2 at 180°."""
@@ -471,6 +488,7 @@ def _ground_scene(light_kind, distant_object=False):
     return scene
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("light, distant", [("SUN", False), ("POINT", False), ("POINT", True),
                                             ("SUN", True)])
 def test_shadows_under_a_large_ground_plane_and_a_distant_object_match_cycles(light, distant, tmp_path):
@@ -531,6 +549,8 @@ def test_a_scene_with_too_many_triangles_is_refused_before_it_is_read(tmp_path):
     assert "million triangles" in result["message"] and "simplify" in result["message"]
 
 
+@pytest.mark.cycles
+@pytest.mark.slow
 def test_more_than_16384_instances_all_render_as_in_cycles(tmp_path):
     """Past 16384 objects or instances the object table outgrew a texture's height."""
     scene = build.build_lights_point()
@@ -568,7 +588,7 @@ def test_more_than_16384_instances_all_render_as_in_cycles(tmp_path):
 
 _MEMORY_SCENES = r'''
 import sys, math
-import bpy, bmesh
+import bpy
 sys.path.insert(0, sys.argv[2])
 import gi_addon
 gi_addon.register()
@@ -579,7 +599,7 @@ spec.loader.exec_module(build)
 out = sys.argv[1]
 
 def save(name, scene):
-    bpy.ops.wm.save_as_mainfile(filepath=f"{out}/{name}.blend", compress=True)
+    bpy.ops.wm.save_as_mainfile(filepath=f"{out}/{name}.blend")
 
 # Many lights: shadow maps dominate.
 scene = build.build_lights_area_square()
@@ -593,20 +613,28 @@ save("lights", scene)
 
 # A dense mesh: geometry dominates.
 scene = build.build_lights_point()
-bm = bmesh.new()
-bmesh.ops.create_uvsphere(bm, u_segments=700, v_segments=350, radius=0.4)
+# A UV sphere of 700 × 350 quads, made with numpy (bmesh's create_uvsphere took 46 s).
+import numpy as np
+u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 700, endpoint=False), np.linspace(0, np.pi, 351)[1:-1])
+ring = np.stack([np.sin(v) * np.cos(u), np.sin(v) * np.sin(u), np.cos(v)], -1).reshape(-1, 3)
+points = 0.4 * np.vstack([ring, [(0, 0, 1), (0, 0, -1)]])
+i, j = np.meshgrid(np.arange(700), np.arange(348))
+a, b = j * 700 + i, j * 700 + (i + 1) % 700
+quads = np.stack([a, b, b + 700, a + 700], -1).reshape(-1, 4)
+top, bottom = len(ring), len(ring) + 1
+caps = [(top, (k + 1) % 700, k) for k in range(700)] + \
+       [(bottom, 348 * 700 + k, 348 * 700 + (k + 1) % 700) for k in range(700)]
 mesh = bpy.data.meshes.new("Dense")
-bm.to_mesh(mesh)
-bm.free()
+mesh.from_pydata(points.tolist(), [], quads.tolist() + caps)
 obj = bpy.data.objects.new("Dense", mesh)
 obj.location = (0.6, 0.0, 0.5)
 scene.collection.objects.link(obj)
 save("geometry", scene)
 
-# A 4096² float texture: images dominate.
+# A 2048² float texture: images dominate.
 scene = build.build_lights_point()
-image = bpy.data.images.new("Big", 4096, 4096, float_buffer=True)
-image.pixels.foreach_set(__import__("numpy").random.default_rng(0).random(4096 * 4096 * 4, dtype="float32"))
+image = bpy.data.images.new("Big", 2048, 2048, float_buffer=True)
+image.pixels.foreach_set(__import__("numpy").random.default_rng(0).random(2048 * 2048 * 4, dtype="float32"))
 image.pack()
 mat = bpy.data.materials.new("Big")
 nodes = mat.node_tree.nodes
@@ -639,22 +667,32 @@ def memory_scenes(tmp_path_factory):
     return folder
 
 
-@pytest.mark.parametrize("name, preset, size, dominant", [
-    ("film", "preview", (1800, 1350), "film and result"),
-    ("lights", "default", (64, 48), "shadow maps"),
+@pytest.mark.memory
+@pytest.mark.subprocess
+@pytest.mark.parametrize("name, preset, size, dominant, settings", [
+    # Film and result at 1800×1350 (2.4 million pixels, one shading sample each), the frame's
+    # other work off.
+    ("film", "custom", (1800, 1350), "film and result",
+     ("supersampling=1", "indirect_light=false", "reflection_bounces=0")),
+    ("lights", "default", (64, 48), "shadow maps", ()),
     # The dense mesh's triangles: the frame's, and the ray tracer's tree (built once, its pages
     # shared with the workers through fork).
-    ("geometry", "preview", (64, 48), ("geometry", "ray tracer")),
-    ("images", "preview", (64, 48), "images"),
-    ("captures", "custom", (64, 48), "captures"),
+    ("geometry", "preview", (64, 48), ("geometry", "ray tracer"), ()),
+    ("images", "preview", (64, 48), "images", ()),
+    ("captures", "custom", (64, 48), "captures", ()),
 ])
 def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
-        name, preset, size, dominant, memory_scenes):
+        name, preset, size, dominant, settings, memory_scenes):
+    """The estimate against the process's peak (tests/memory_probe.py: the kernel's high-water
+    mark, which no short peak escapes; sampled every 5 ms, the geometry case once measured 0.53×
+    and passed alone). Measured (2026-12-22): film 1.02, lights 1.02, geometry 0.96, images 0.94,
+    captures 1.34."""
     import json
     from helpers import ROOT
     blend = (f"{SAMPLE_SCENES}/cornell_metals.blend" if name == "film"
              else str(memory_scenes / f"{name}.blend"))
-    proc, _ = run_python([f"{ROOT}/tests/memory_probe.py", blend, preset, str(size[0]), str(size[1])])
+    proc, _ = run_python([f"{ROOT}/tests/memory_probe.py", blend, preset, str(size[0]), str(size[1]),
+                          ROOT, *settings])
     lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
     assert lines, without_egl_noise(proc.stderr)[-2000:]
     r = json.loads(lines[-1][len("RESULT "):])
@@ -677,6 +715,7 @@ def test_an_image_wider_than_a_texture_renders_in_tiles(tmp_path):
     assert np.all(np.isfinite(passes["Combined"])) and passes["Combined"][..., :3].max() > 0.1
 
 
+@pytest.mark.cycles
 def test_a_shadow_resolution_of_4096_renders_as_the_ui_allows(tmp_path):
     """Above 2730 a six-face atlas outgrew a texture: 'unknown error. See console'."""
     scene = build.build_lights_point()

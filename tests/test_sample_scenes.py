@@ -76,6 +76,7 @@ def test_every_scene_has_a_builder_and_expected_contents():
     assert len(build.SCENES) == 20
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("name", build.SCENES)
 def test_built_scene_has_expected_objects_camera_and_render_settings(name):
     scene = build.builder(name)()
@@ -236,6 +237,7 @@ def test_committed_blend_opens_with_the_same_objects(name):
     assert scene.camera.name == "Camera"
 
 
+@pytest.mark.cycles
 def test_cycles_render_reads_back_depth_and_object_index_of_a_sample_scene(tmp_path):
     from cycles_render import render_cycles
     scene = build.build_camera_perspective()
@@ -269,6 +271,7 @@ def test_committed_light_reference_has_direct_light_passes(kind):
     assert 0.3 < lit.max() < 1.0 and np.isfinite(lit).all()
 
 
+@pytest.mark.cycles
 @pytest.mark.parametrize("kind", build.CAMERA_KINDS)
 def test_committed_camera_reference_matches_a_fresh_render(kind, tmp_path):
     """The reference still belongs to the scene build.py makes (Depth and Object Index are

@@ -390,6 +390,7 @@ def test_interleaved_points_see_their_subset_and_the_filter_matches_its_twin(cor
         assert np.allclose(ours[..., :3], want, rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_interleaving_buys_four_times_the_vpls_for_fewer_shadow_rays():
     """The diffuse room at full GI (128 × 96) against Cycles at 4096 samples
     (tests/references/gi_diffuse_room.exr), seeds 0 and 1: 1024 VPLs interleaved 4 × 4 (each
@@ -495,6 +496,7 @@ def test_the_shadow_mapped_light_matches_its_twin(cornell):
     assert 0.2 < twin[0].sum() / unshadowed.sum() < 0.95, twin[0].sum() / unshadowed.sum()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("interleave", [1, 2])
 def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
     q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64 * interleave ** 2,
@@ -583,6 +585,7 @@ def test_the_triage_on_the_gpu_equals_its_twin_sum_with_the_sampled_rest(cornell
     # against brute.
     ({}, 10),
 ])
+@pytest.mark.slow
 def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(cornell, knobs, fewer):
     q = preset("default").with_(supersampling=1, reflection_bounces=1, **knobs)
     brute, b_stats, *_ = render_view(cornell, q.with_(vpl_visibility="brute_force"))
@@ -686,6 +689,8 @@ def test_a_light_of_zero_power_makes_no_vpls_and_the_frame_says_why(cornell):
     assert plan["indirect"]["sources"] == [cornell.lights[0].name]
 
 
+@pytest.mark.subprocess
+@pytest.mark.memory
 def test_a_hundred_thousand_vpls_keep_memory_bounded_and_can_be_cancelled():
     """10⁵ VPLs on a 16×12 view of the diffuse room: the frame finishes, and its peak memory
     is less than 150 MiB (1.5 KiB a VPL) above the same frame's with 256 VPLs (79 MiB measured,
