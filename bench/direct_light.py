@@ -23,7 +23,7 @@ import bpy  # noqa: E402
 import gi_addon  # noqa: E402
 from cycles_render import render_cycles  # noqa: E402
 from engine_render import open_sample, render_passes  # noqa: E402
-from gi_addon.core.metrics import flip_ldr, rel_mse  # noqa: E402
+from image_metrics import flip_ldr, rel_mse  # noqa: E402
 
 SCENES = ("point", "point_sized", "spot", "sun", "area_square", "area_rectangle", "area_disk",
           "area_ellipse")

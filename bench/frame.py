@@ -96,9 +96,10 @@ def worker(repo: Path, scene: str, preset: str, size, repeats: int, exr: Path) -
 
 def errors(exr: Path, scene: str) -> dict:
     sys.path.insert(0, str(REPO))
+    sys.path.insert(0, str(REPO / "tests"))
     import numpy as np
-    from gi_addon.core.metrics import flip_ldr, rel_mse
-    from gi_addon.io_exr import read_multilayer_exr
+    from image_metrics import flip_ldr, rel_mse
+    from exr_io import read_multilayer_exr
     ours = read_multilayer_exr(str(exr))
     ref = read_multilayer_exr(str(REPO / "tests" / "references" / f"passes_{scene}.exr"))
     modelled = ref["Combined"][..., :3] - ref["Diffuse Indirect"][..., :3] * ref["Diffuse Color"][..., :3]

@@ -24,8 +24,9 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))
 
-from gi_addon.core import fresnel, metals, spectral  # noqa: E402
+from gi_addon.core import fresnel, metals  # noqa: E402
 
 MODELS = ("exact", "schlick", "lazanyi", "lazanyi_compensated", "f82_tint", "fitted")
 THETA_DEG = np.linspace(0.0, 90.0, 9001)
@@ -96,8 +97,8 @@ OVERHEAD_EXPRESSION = "vec3(c)"
 
 
 def shader_costs(inputs, iterations=128, size=(1024, 1024), repeats=3, rounds=5):
-    from gi_addon.gpu.context import run_in_gpu_context
-    from gi_addon.gpu.evaluate import time_glsl_in_context
+    from gpu_context import run_in_gpu_context
+    from glsl_evaluate import time_glsl_in_context
     from gi_addon.gpu.shaders import load_glsl
 
     library = load_glsl("fresnel.glsl")
@@ -157,7 +158,7 @@ def main():
     np_seconds = numpy_costs(inputs)
     overhead = gpu_seconds["overhead"]
     schlick_gpu = gpu_seconds["schlick"] - overhead
-    spectral_error = {name: spectral.rgb_model_error(name) for name in metals.PRESET_NAMES}
+    spectral_error = {name: metals.rgb_model_error(name) for name in metals.PRESET_NAMES}
 
     result = {
         "models": {
@@ -240,7 +241,7 @@ def main():
 
 
 def _renderer():
-    from gi_addon.gpu.context import run_in_gpu_context
+    from gpu_context import run_in_gpu_context
     import gpu
 
     return run_in_gpu_context(lambda: f"{gpu.platform.renderer_get()} / {gpu.platform.version_get()}")

@@ -40,10 +40,10 @@ sys.path.insert(0, str(REPO / "tests"))
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from gi_addon.core.metrics import rel_mse  # noqa: E402
+from image_metrics import rel_mse  # noqa: E402
 from gi_addon.core.quality import preset  # noqa: E402
 from gi_addon.export.depsgraph import export_scene  # noqa: E402
-from gi_addon.io_exr import read_multilayer_exr  # noqa: E402
+from exr_io import read_multilayer_exr  # noqa: E402
 from engine_render import glossy_pixels, open_sample, render_exported  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"

@@ -91,7 +91,7 @@ def markdown(result: dict) -> str:
              f"{result['machine']})", "",
              "Frame memory: the process's peak anonymous resident memory during the render less its "
              "memory before it (tests/memory_probe.py; llvmpipe: GPU memory is host memory). "
-             "Estimate: the engine's own (pipeline.memory_parts). A FAILED row was refused by that "
+             "Estimate: the engine's own (gi_addon/memory.py memory_parts). A FAILED row was refused by that "
              "commit's own memory check before rendering.", "",
              "| size | commit | status | frame memory (GiB) | estimate (GiB) | wall (s) | shading (s) | film (s) |",
              "|---|---|---|---|---|---|---|---|"]

@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 from cycles_render import render_cycles  # noqa: E402
 from engine_render import open_sample, render_passes  # noqa: E402
 from gi_addon import engine  # noqa: E402
-from gi_addon.core.metrics import flip_ldr, rel_mse  # noqa: E402
+from image_metrics import flip_ldr, rel_mse  # noqa: E402
 from gi_addon.core import reflections as refl  # noqa: E402
 from gi_addon.core.quality import Quality  # noqa: E402
 from helpers import ensure_engine_registered  # noqa: E402
@@ -71,7 +71,7 @@ CLAIM_FACTOR = 5.0               # default linear + secant vs classic
 
 
 def _renderer_name() -> str:
-    from gi_addon.gpu.context import run_in_gpu_context
+    from gpu_context import run_in_gpu_context
 
     def name():
         import gpu

@@ -20,7 +20,7 @@ from helpers import ensure_engine_registered  # noqa: E402
 ensure_engine_registered()
 
 from engine_render import open_sample, reference, render_passes  # noqa: E402
-from gi_addon.core.metrics import srgb_encode  # noqa: E402
+from image_metrics import srgb_encode  # noqa: E402
 
 IMAGES = ROOT / "docs" / "images"
 
@@ -59,7 +59,7 @@ def labelled(rgb: np.ndarray, text: str) -> np.ndarray:
 
 def frame_passes() -> np.ndarray:
     """Each light and colour pass of world_hdri, ours above Cycles' (1024 spp, one bounce)."""
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     mine = render_passes(_with("world_hdri", **ONE_BOUNCE), 128, 96)
     theirs = read_multilayer_exr(str(ROOT / "tests" / "references" / "passes_world_hdri.exr"))
     rows = []
@@ -77,7 +77,7 @@ def frame_passes() -> np.ndarray:
 def rough_metals(name: str) -> np.ndarray:
     """Combined and Glossy Indirect of a rough_metals scene at its reference's size: the
     prefiltered lookup, the default (clusters), Cycles (4096 samples, one bounce)."""
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     cycles = read_multilayer_exr(str(ROOT / "tests" / "references" / f"passes_{name}.exr"))
     h, w = cycles["Combined"].shape[:2]
     columns = []
@@ -92,7 +92,7 @@ def rough_metals(name: str) -> np.ndarray:
 def indirect(name: str) -> np.ndarray:
     """Combined and Diffuse Indirect at full global illumination, 128×96: without indirect light
     (before the VPLs), the default (VPLs, triage), Cycles (4096 samples, the scene's bounces)."""
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     cycles = read_multilayer_exr(str(ROOT / "tests" / "references" / f"gi_{name}.exr"))
     h, w = cycles["Combined"].shape[:2]
     columns = []

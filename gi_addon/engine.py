@@ -16,6 +16,9 @@ import bpy
 import numpy as np
 
 from . import pipeline
+from .frame import RenderError, RenderSettings
+from .memory import BYTES_PER_TRIANGLE, check_renderable, fit_shadow_memory
+from .plan import plan_frame
 from .export.camera import UnsupportedCameraError, render_size
 from .core.quality import SettingError
 from .render_passes import RENDER_PASSES
@@ -83,29 +86,29 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         width, height = render_size(scene.render)
         last_render = {"status": "FAILED", "message": "", "timings": {}, "plan": {}}
         try:
-            settings = pipeline.RenderSettings(width, height, float(scene.render.filter_size),
-                                               bool(scene.render.film_transparent))
+            settings = RenderSettings(width, height, float(scene.render.filter_size),
+                                      bool(scene.render.film_transparent))
             quality = scene.gi_addon.quality()
-            pipeline.check_renderable(None, settings, quality, memory_limit())
+            check_renderable(None, settings, quality, memory_limit())
             triangles = count_triangles(depsgraph)
-            geometry = triangles * pipeline.BYTES_PER_TRIANGLE
+            geometry = triangles * BYTES_PER_TRIANGLE
             if geometry > memory_limit():
-                raise pipeline.RenderError(
+                raise RenderError(
                     f"the scene has {triangles / 1e6:.1f} million triangles, which need about "
                     f"{geometry / 2**30:.1f} GiB, more than the {memory_limit() / 2**30:.1f} GiB "
                     "available: simplify it (fewer subdivisions, particles or instances)")
             self.update_stats("Localized GI", "Exporting scene")
             exported = export_scene(depsgraph, _MESH_CACHE)
-            quality, shadow_note = pipeline.fit_shadow_memory(exported, quality, memory_limit())
+            quality, shadow_note = fit_shadow_memory(exported, quality, memory_limit())
             if shadow_note:
                 exported.warnings.append(shadow_note)
-            pipeline.check_renderable(exported, settings, quality, memory_limit())
+            check_renderable(exported, settings, quality, memory_limit())
             for message in exported.warnings:
                 self._report({'WARNING'}, message)
             if self.test_break():
                 return self._cancel(width, height)
             engine_warnings = []
-            if not exported.lights and pipeline.plan_frame(exported, quality)["world_light"] is False:
+            if not exported.lights and plan_frame(exported, quality)["world_light"] is False:
                 engine_warnings.append("The scene has no lights and a black world: only emission shows")
                 self._report({'WARNING'}, engine_warnings[-1])
 
@@ -132,7 +135,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             self.update_stats("Localized GI", stage_summary(frame.timings))
             self.update_progress(1.0)
         except Exception as exc:  # render() would swallow it and save an empty image
-            user_error = isinstance(exc, (pipeline.RenderError, UnsupportedCameraError, SettingError))
+            user_error = isinstance(exc, (RenderError, UnsupportedCameraError, SettingError))
             message = str(exc) if user_error else f"Localized GI failed: {type(exc).__name__}: {exc}"
             if not user_error:
                 traceback.print_exc()
@@ -177,7 +180,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 quality = preset('preview').with_(fresnel_model=depsgraph.scene.gi_addon.fresnel_model)
                 renderer = FrameRenderer(exported, quality)
                 targets = plan_captures(exported, quality)
-                plan = pipeline.plan_frame(exported, quality, targets)
+                plan = plan_frame(exported, quality, targets)
                 if not hasattr(self, "_view_captures"):
                     self._view_captures = pipeline.CaptureCache()
                 pipeline.prepare_frame(renderer, exported, quality, plan, targets, self._view_captures)
@@ -245,7 +248,7 @@ def render_region(render, width: int, height: int) -> tuple[int, int, int, int]:
     x0, x1 = int(render.border_min_x * width), int(render.border_max_x * width)
     y0, y1 = int(render.border_min_y * height), int(render.border_max_y * height)
     if x1 <= x0 or y1 <= y0:
-        raise pipeline.RenderError("the Render Region has no pixels: widen it, or turn it off "
+        raise RenderError("the Render Region has no pixels: widen it, or turn it off "
                                    "(Output Properties › Format › Render Region)")
     return (x0, y0, x1, y1)
 

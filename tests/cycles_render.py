@@ -2,7 +2,7 @@
 
 Used by the reference script and by tests that need a fresh ground truth. The render goes through
 a multilayer EXR on disk (Blender 5.0: `media_type = 'MULTI_LAYER_IMAGE'` before `file_format`),
-read back with `gi_addon.io_exr.read_multilayer_exr`: arrays have row 0 at the top.
+read back with `tests/exr_io.py.read_multilayer_exr`: arrays have row 0 at the top.
 
 Not named `cycles.py`: the tests folder is on sys.path under pytest, and a module called `cycles`
 there shadows Blender's Cycles add-on, which then fails to register (no 'CYCLES' engine).
@@ -16,7 +16,7 @@ import time
 import bpy
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from gi_addon.io_exr import read_multilayer_exr  # noqa: E402
+from exr_io import read_multilayer_exr  # noqa: E402
 
 # EXR pass name -> the view-layer switch that makes Cycles write it.
 PASS_SWITCHES = {

@@ -8,8 +8,8 @@ import bpy
 import numpy as np
 
 from gi_addon import engine
-from gi_addon.core.metrics import interior
-from gi_addon.io_exr import read_multilayer_exr
+from image_metrics import interior
+from exr_io import read_multilayer_exr
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_SCENES = ROOT / "sample_scenes"
@@ -31,8 +31,9 @@ def render_exported(exported, quality, size):
     and its wall seconds: (frame, passes RGB with row 0 at the top, seconds)."""
     import time
     from gi_addon import pipeline
-    from gi_addon.gpu.context import run_in_gpu_context
-    settings = pipeline.RenderSettings(size[0], size[1], 1.5, False)
+    from gi_addon.frame import RenderSettings
+    from gpu_context import run_in_gpu_context
+    settings = RenderSettings(size[0], size[1], 1.5, False)
     start = time.perf_counter()
     frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
     seconds = time.perf_counter() - start

@@ -90,7 +90,7 @@ def render_in_process() -> tuple[dict, str | None, float]:
 def render_result_passes(path) -> dict:
     """Save the Render Result as a 32-bit multilayer EXR at `path` and read it back."""
     import bpy
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     settings = bpy.context.scene.render.image_settings
     settings.media_type = 'MULTI_LAYER_IMAGE'   # before file_format, or the EXR is single-layer
     settings.file_format = 'OPEN_EXR_MULTILAYER'

@@ -146,7 +146,7 @@ def _warm_up(bpy, engine) -> None:
     scene.camera = camera
     bpy.ops.render.render(scene=scene.name)
     bpy.data.scenes.remove(scene)
-    from gi_addon.cpu.raytrace import release_free_heap
+    from gi_addon.cpu.workers import release_free_heap
     engine.forget_caches()
     import gc
     gc.collect()

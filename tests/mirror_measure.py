@@ -15,15 +15,17 @@ import bpy
 import numpy as np
 
 from gi_addon import pipeline
+from gi_addon.frame import camera_view
+from gi_addon.plan import plan_frame
 from gi_addon.core import reflections as refl
 from gi_addon.core.cubemap import oct_decode
-from gi_addon.core.metrics import rel_mse
+from image_metrics import rel_mse
 from gi_addon.core.planner import plan_captures
 from gi_addon.core.quality import Quality
 from gi_addon.core.world import world_radiance
 from gi_addon.cpu.reflections import exact_radiance
 from gi_addon.export.depsgraph import export_scene
-from gi_addon.gpu.context import run_in_gpu_context
+from gpu_context import run_in_gpu_context
 
 
 @dataclass
@@ -106,13 +108,13 @@ def _measure(scene, quality, settings, exact, capture_settings, repeats):
         q1 = _with(q1, capture_settings)
     renderer = FrameRenderer(scene, q1)
     targets = plan_captures(scene, q1)
-    plan = pipeline.plan_frame(scene, q1, targets)
+    plan = plan_frame(scene, q1, targets)
     timings = {}
     rounds = pipeline.prepare_frame(renderer, scene, q1, plan, targets, timings=timings) or [{}]
     count = sum(len(r) for r in rounds)
     capture_ms = 1e3 * timings.get("captures", 0.0) / max(count, 1)
     final = rounds[-1]
-    view = pipeline.camera_view(scene, 1)
+    view = camera_view(scene, 1)
     shaded = renderer.render_view(view)
     samples = shaded.numpy()
     ids = np.rint(samples["g_geometric"][..., 3]).astype(int) - 1

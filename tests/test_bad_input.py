@@ -11,7 +11,10 @@ import pytest
 from helpers import (ensure_engine_registered, load_build_module, prepare_scene,
                      render_in_process, render_result_passes)
 
-from gi_addon import engine, pipeline
+from gi_addon import engine
+from gi_addon.frame import RenderError, RenderSettings
+from gi_addon.memory import check_renderable, memory_estimate
+from gi_addon.render_passes import BACKGROUND_DEPTH
 from gi_addon.export.depsgraph import export_scene
 
 build = load_build_module()
@@ -58,11 +61,11 @@ def test_no_camera_fails_naming_the_camera_and_next_render_works(tmp_path):
     assert result["status"] in ("NOT RUN", "FAILED")
     if result["status"] == "FAILED":
         assert "camera" in result["message"].lower()
-    with pytest.raises(pipeline.RenderError, match="no camera"):
+    with pytest.raises(RenderError, match="no camera"):
         exported = export_scene(bpy.context.evaluated_depsgraph_get())
         assert exported.camera is None
-        pipeline.check_renderable(exported, pipeline.RenderSettings(32, 24),
-                                  scene.gi_addon.quality(), engine.memory_limit())
+        check_renderable(exported, RenderSettings(32, 24),
+                         scene.gi_addon.quality(), engine.memory_limit())
     scene.camera = camera    # nothing was lost: the same scene renders once it has a camera
     result, error, _ = render_in_process()
     assert_finished(result, error)
@@ -186,7 +189,7 @@ def test_one_pixel_render_finishes_with_one_finite_pixel(tmp_path):
 
 def test_16000_square_render_fails_fast_on_memory_and_next_render_works(tmp_path):
     scene = lights_point_scene(16000, 16000, preset='DEFAULT')
-    need = pipeline.memory_estimate(pipeline.RenderSettings(16000, 16000), scene.gi_addon.quality())
+    need = memory_estimate(RenderSettings(16000, 16000), scene.gi_addon.quality())
     if need <= engine.memory_limit():
         pytest.skip("this machine has memory enough for a 16000×16000 frame")
     result, error, seconds = render_in_process()
@@ -209,4 +212,4 @@ def test_scene_with_only_a_camera_finishes_with_world_colour(tmp_path):
     passes = render_result_passes(tmp_path / "out.exr")
     assert np.abs(passes["Combined"] - np.array([0.2, 0.3, 0.4, 1.0])).max() < 1e-5
     assert np.abs(passes["Environment"] - np.array([0.2, 0.3, 0.4])).max() < 1e-5
-    assert np.all(passes["Depth"] == pipeline.BACKGROUND_DEPTH)
+    assert np.all(passes["Depth"] == BACKGROUND_DEPTH)

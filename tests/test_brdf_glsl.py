@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from gi_addon.core import brdf
-from gi_addon.gpu.evaluate import evaluate_glsl
+from glsl_evaluate import evaluate_glsl
 from gi_addon.gpu.shaders import library
 
 RNG = np.random.default_rng(3)

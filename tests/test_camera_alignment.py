@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from engine_render import open_sample, reference, render_passes
-from gi_addon.core.metrics import edge_mismatch
+from image_metrics import edge_mismatch
 
 CAMERAS = ("perspective", "orthographic", "shifted", "nonsquare")
 

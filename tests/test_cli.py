@@ -138,7 +138,7 @@ def test_exr_render_exits_zero_and_prints_output_path_and_seconds(exr_render):
 
 
 def test_exr_holds_every_pass_with_cycles_names_and_channels(exr_render):
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     _, out = exr_render
     passes = read_multilayer_exr(str(out))
     assert sorted(passes) == sorted(PASSES)
@@ -260,9 +260,11 @@ def test_panoramic_camera_refused_by_exporter_fails_without_output(blends, tmp_p
 
 
 def test_render_too_large_for_memory_fails_fast_with_gib_message(blends, tmp_path):
-    from gi_addon import engine, pipeline
+    from gi_addon import engine
+    from gi_addon.frame import RenderSettings
+    from gi_addon.memory import memory_estimate
     from gi_addon.core.quality import preset
-    need = pipeline.memory_estimate(pipeline.RenderSettings(16000, 16000), preset("default"))
+    need = memory_estimate(RenderSettings(16000, 16000), preset("default"))
     if need <= engine.memory_limit():
         pytest.skip("this machine has memory enough for a 16000×16000 frame")
     proc, seconds = cli_render(blends["huge"], tmp_path / "x.exr")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gi_addon.core import brdf, clusters as cl
-from gi_addon.core.metrics import rel_mse
+from image_metrics import rel_mse
 from gi_addon.core.quality import CLUSTER_SOLID_ANGLES, CLUSTERINGS
 from gi_addon.core.reflections import SKY_DISTANCE, CubeCapture
 from gi_addon.scene import FRESNEL_CONDUCTOR, SpecularLobe

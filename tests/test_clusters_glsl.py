@@ -11,13 +11,15 @@ import numpy as np
 import pytest
 
 from gi_addon import pipeline
+from gi_addon.frame import camera_view
+from gi_addon.plan import plan_frame
 from gi_addon.core import brdf, capture_levels as levelmath, clusters as cl
 from gi_addon.core.cubemap import oct_decode, oct_encode
 from gi_addon.core.planner import plan_captures
 from gi_addon.core.quality import preset
 from gi_addon.core.reflections import SKY_DISTANCE, CubeCapture
-from gi_addon.gpu.context import run_in_gpu_context
-from gi_addon.gpu.evaluate import evaluate_glsl_in_context
+from gpu_context import run_in_gpu_context
+from glsl_evaluate import evaluate_glsl_in_context
 from gi_addon.gpu.shaders import library, load_glsl
 
 RNG = np.random.default_rng(11)
@@ -241,9 +243,9 @@ def scene_light():
                                         **knobs)
             renderer = FrameRenderer(scene, q)
             targets = plan_captures(scene, q)
-            plan = pipeline.plan_frame(scene, q, targets)
+            plan = plan_frame(scene, q, targets)
             rounds = pipeline.prepare_frame(renderer, scene, q, plan, targets)
-            samples = renderer.render_view(pipeline.camera_view(scene, 1)).numpy()
+            samples = renderer.render_view(camera_view(scene, 1)).numpy()
             out[name] = (q, samples, {o: c.clusters.numpy() for o, c in rounds[-1].items()})
         return out
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from gi_addon.core import cubemap
 from gi_addon.core.reflections import atlas_texel
-from gi_addon.gpu.evaluate import evaluate_glsl
+from glsl_evaluate import evaluate_glsl
 from gi_addon.gpu.shaders import library
 
 RNG = np.random.default_rng(11)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from engine_render import open_sample, reference, render_passes
-from gi_addon.core.metrics import flip_ldr, rel_mse
+from image_metrics import flip_ldr, rel_mse
 
 # Bounds hold every light type with margin; measured (default preset, 96×72): relMSE 4.5e-5 to
 # 3.4e-4 and FLIP 0.0023 to 0.0052, mostly the reference's own noise and penumbra estimates.

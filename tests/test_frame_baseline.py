@@ -24,10 +24,11 @@ import numpy as np
 import pytest
 
 from gi_addon import pipeline
-from gi_addon.core.metrics import rel_mse
+from gi_addon.frame import RenderSettings
+from image_metrics import rel_mse
 from gi_addon.core.quality import preset
 from gi_addon.export.depsgraph import export_scene
-from gi_addon.gpu.context import run_in_gpu_context
+from gpu_context import run_in_gpu_context
 
 BASELINE = Path(__file__).resolve().parent / "references" / "frame_baseline"
 SCENES = Path(__file__).resolve().parents[1] / "sample_scenes"
@@ -48,8 +49,8 @@ def _render(name: str, preset_name: str) -> dict:
                                         glossy_world_occlusion=False, shadow_cascades=0,
                                         world_cascades=0, fit_shadow_range=False,
                                         glossy_method="world", indirect_light=False)
-    settings = pipeline.RenderSettings(32, 24, float(scene.render.filter_size),
-                                       bool(scene.render.film_transparent))
+    settings = RenderSettings(32, 24, float(scene.render.filter_size),
+                              bool(scene.render.film_transparent))
     frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
     return {k: np.flipud(v) for k, v in frame.passes.items()}   # rows top first, like the EXR
 

@@ -78,7 +78,7 @@ def _pass_programs():
 
 def test_every_pass_compiles_and_declares_only_what_it_reads_and_at_most_16_samplers():
     from gi_addon.core.quality import FRESNEL_MODELS
-    from gi_addon.gpu.context import run_in_gpu_context
+    from gpu_context import run_in_gpu_context
     specs = _pass_programs()
     assert {"direct.glsl", "world_light.glsl", "mirror.glsl", "surface.glsl", "visibility.glsl",
             "compose.glsl", "capture.glsl", "film.glsl", "film_nearest.glsl", "sky.glsl"} <= set(specs)

@@ -1,12 +1,12 @@
 """shaders/fresnel.glsl against its numpy twin gi_addon.core.fresnel, evaluated on the GPU (llvmpipe
-here) through gi_addon.gpu.evaluate: within 1e-5 on a (cos theta, n, k) grid with the extremes, and
+here) through tests/glsl_evaluate.py: within 1e-5 on a (cos theta, n, k) grid with the extremes, and
 finite and in [0, 1] in float32 at the extremes."""
 import numpy as np
 import pytest
 
 from gi_addon.core import fresnel
-from gi_addon.gpu.context import run_in_gpu_context
-from gi_addon.gpu.evaluate import evaluate_glsl, evaluate_glsl_in_context
+from gpu_context import run_in_gpu_context
+from glsl_evaluate import evaluate_glsl, evaluate_glsl_in_context
 from gi_addon.gpu.shaders import load_glsl
 
 COS = np.array([-0.1, -1e-9, 0.0, 1e-8, 1e-4, 0.01, 0.1, 1 / 7, 0.3, 0.5, 0.7, 0.9, 0.99,

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from engine_render import glossy_pixels, open_sample, render_passes
-from gi_addon.core.metrics import interior, rel_mse
-from gi_addon.io_exr import read_multilayer_exr
+from image_metrics import interior, rel_mse
+from exr_io import read_multilayer_exr
 
 from pathlib import Path
 

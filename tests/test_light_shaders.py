@@ -7,8 +7,8 @@ import pytest
 
 from gi_addon.core import cubemap, lights, world as worldmath
 from gi_addon.scene import Image, Light, World
-from gi_addon.gpu.context import run_in_gpu_context
-from gi_addon.gpu.evaluate import evaluate_glsl_in_context
+from gpu_context import run_in_gpu_context
+from glsl_evaluate import evaluate_glsl_in_context
 from gi_addon.gpu.shaders import library
 
 RNG = np.random.default_rng(7)
@@ -130,7 +130,7 @@ def test_polygon_irradiance_equals_brute_force_integral(name):
         else:
             inside = a * a + b * b <= 1.0
             w = (x[i] - e.position) / np.linalg.norm(x[i] - e.position)
-            t, bt = lights._basis(w[None])
+            t, bt = lights.light_basis(w[None])
             p = e.position + e.radius * (a[inside, None] * t[0] + b[inside, None] * bt[0])
             area = np.pi * e.radius ** 2
             normal = w
@@ -170,7 +170,7 @@ def test_spot_cone_follows_cycles_smoothstep():
     axis = e.direction
     cos_half = np.cos(np.radians(30))
     assert lights.spot_attenuation(e, axis[None])[0] == 1.0
-    t, _ = lights._basis(axis[None])
+    t, _ = lights.light_basis(axis[None])
     outside = np.cos(np.radians(31)) * axis + np.sin(np.radians(31)) * t[0]
     assert lights.spot_attenuation(e, outside[None])[0] == 0.0
     edge = np.cos(np.radians(29)) * axis + np.sin(np.radians(29)) * t[0]

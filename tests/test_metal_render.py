@@ -13,7 +13,7 @@ import pytest
 
 from engine_render import reference, render_passes
 from gi_addon.core import metals
-from gi_addon.core.metrics import combined_from_passes, rel_mse
+from image_metrics import combined_from_passes, rel_mse
 from sample_scenes.metal_spheres import build_metal_sphere
 
 # Measured with the default preset (64×64): every metal passes the relMSE bound with the exact

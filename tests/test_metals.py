@@ -110,7 +110,7 @@ def test_cie_fit_peaks_where_the_cie_1931_functions_do():
 
 
 def test_spectral_reflectance_is_one_at_grazing_and_gold_is_yellow_at_normal_incidence():
-    rgb = spectral.spectral_reflectance_rgb("gold", np.array([0.0, 1.0]))
+    rgb = metals.spectral_reflectance_rgb("gold", np.array([0.0, 1.0]))
     np.testing.assert_allclose(rgb[0], 1.0, atol=1e-9)
     assert rgb[1, 0] > rgb[1, 1] > rgb[1, 2] + 0.3
 
@@ -124,6 +124,6 @@ def test_spectral_reflectance_of_a_grey_spectrum_equals_its_fresnel():
 
 def test_per_channel_rgb_fresnel_is_close_to_spectral_for_every_preset():
     # bench/results/fresnel.md: at most 0.004, except gold (0.016, red outside Rec.709).
-    errors = {name: spectral.rgb_model_error(name, samples=181) for name in metals.PRESET_NAMES}
+    errors = {name: metals.rgb_model_error(name, samples=181) for name in metals.PRESET_NAMES}
     assert errors["gold"] < 0.02
     assert max(e for name, e in errors.items() if name != "gold") < 0.005

@@ -8,8 +8,8 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from gi_addon.core import metrics  # noqa: E402
-from gi_addon.io_exr import read_multilayer_exr, write_small_exr  # noqa: E402
+import image_metrics as metrics  # noqa: E402
+from exr_io import read_multilayer_exr, write_small_exr  # noqa: E402
 
 
 def _const(value, h=8, w=10):

@@ -14,7 +14,7 @@ from mathutils import Matrix
 
 from engine_render import open_sample, reference, render_passes
 from gi_addon import engine
-from gi_addon.core.metrics import rel_mse
+from image_metrics import rel_mse
 from gi_addon.core.quality import Quality
 from gi_addon.export.depsgraph import export_scene
 from mirror_measure import HIGHLIGHT, Setting, export_sample, measure, rel_mse_without_highlights
@@ -294,7 +294,8 @@ def test_small_mirrors_get_smaller_maps_when_sized_from_the_screen():
 
 def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing():
     from gi_addon import pipeline
-    from gi_addon.gpu.context import run_in_gpu_context
+    from gi_addon.frame import RenderSettings
+    from gpu_context import run_in_gpu_context
     scene = export_sample("cornell_metals", 64, 48)
     stage = {}
 
@@ -306,7 +307,7 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
         return stage.get("name") == "Reflection captures"
 
     cache = pipeline.CaptureCache()
-    settings = pipeline.RenderSettings(64, 48)
+    settings = RenderSettings(64, 48)
     result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, test_break,
                                 progress, cache)
     assert stage["breaks"] >= 1
@@ -318,14 +319,15 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
 
 
 def test_a_huge_cube_resolution_is_refused_before_anything_is_allocated(monkeypatch):
-    from gi_addon import pipeline
+    from gi_addon import memory
+    from gi_addon.frame import RenderError, RenderSettings
+    from gi_addon.memory import check_renderable
     from gi_addon.core.quality import SettingError
-    settings = pipeline.RenderSettings(64, 48)
+    settings = RenderSettings(64, 48)
     with pytest.raises(SettingError, match=r"Cube Resolution \(cube_resolution\) must be a whole number from 8 to 2048"):
         Quality(cube_resolution=40000)
     # A GPU whose textures are narrower than six faces of the largest the setting allows.
-    monkeypatch.setattr(pipeline, "MAX_TEXTURE_SIZE", 8192)
-    with pytest.raises(pipeline.RenderError, match="more than the 1365"):
-        pipeline.check_renderable(None, settings, Quality(cube_resolution=2048), 64 * 2**30)
-    pipeline.check_renderable(None, settings, Quality(cube_resolution=2048, reflection_bounces=0),
-                              8 * 2**30)
+    monkeypatch.setattr(memory, "MAX_TEXTURE_SIZE", 8192)
+    with pytest.raises(RenderError, match="more than the 1365"):
+        check_renderable(None, settings, Quality(cube_resolution=2048), 64 * 2**30)
+    check_renderable(None, settings, Quality(cube_resolution=2048, reflection_bounces=0), 8 * 2**30)

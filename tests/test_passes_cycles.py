@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from engine_render import open_sample, render_passes
-from gi_addon.core.metrics import interior, rel_mse
-from gi_addon.io_exr import read_multilayer_exr
+from image_metrics import interior, rel_mse
+from exr_io import read_multilayer_exr
 from mirror_measure import HIGHLIGHT
 
 from pathlib import Path
@@ -135,7 +135,7 @@ def test_glossy_indirect_matches_cycles_on_mirrors(pair):
 
 
 def test_combined_is_composed_from_the_passes_as_in_cycles(pair):
-    from gi_addon.core.metrics import combined_from_passes
+    from image_metrics import combined_from_passes
     name, ours, ref = pair
     for passes in (ours, ref):
         assert rel_mse(combined_from_passes(passes), passes["Combined"]) < 1e-4

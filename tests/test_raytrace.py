@@ -457,7 +457,7 @@ def test_the_heaps_free_pages_go_back_before_the_workers_fork():
     every 100th stay with the process (the C heap keeps them for reuse, and pages shared with
     forked workers are copied at the next write); after it, the process holds under 10 % of them."""
     import os
-    from gi_addon.cpu.raytrace import release_free_heap
+    from gi_addon.cpu.workers import release_free_heap
 
     def resident_mb():
         with open("/proc/self/statm") as f:

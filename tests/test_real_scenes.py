@@ -378,22 +378,24 @@ def test_a_holdout_makes_its_share_of_the_pixel_a_hole_as_in_cycles(transparent,
 
 def _frame(name, size, tile_samples=None, region=None, preset_name="default"):
     from gi_addon import pipeline
+    from gi_addon.frame import RenderSettings
+    from gi_addon import tiles
     from gi_addon.core.quality import preset
     from gi_addon.export.depsgraph import export_scene
-    from gi_addon.gpu.context import run_in_gpu_context
+    from gpu_context import run_in_gpu_context
     bpy.ops.wm.open_mainfile(filepath=f"{SAMPLE_SCENES}/{name}.blend", load_ui=False)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
-    settings = pipeline.RenderSettings(*size, 1.5)
-    old = pipeline.TILE_SAMPLES
-    pipeline.TILE_SAMPLES = tile_samples or old
+    settings = RenderSettings(*size, 1.5)
+    old = tiles.TILE_SAMPLES
+    tiles.TILE_SAMPLES = tile_samples or old
     try:
         return run_in_gpu_context(pipeline.render_frame, exported, preset(preset_name), settings,
                                   region=region)
     finally:
-        pipeline.TILE_SAMPLES = old
+        tiles.TILE_SAMPLES = old
 
 
 @pytest.mark.slow
@@ -402,13 +404,13 @@ def test_tiles_filter_seamlessly_every_pass_as_one_image():
     which a narrowed frustum's rounding may give to the neighbour triangle (the geometry passes
     differ there); no other pixel differs along a tile's border: the film and the VPL light
     (whose points lie on the whole image's grid) are seamless."""
-    from gi_addon import pipeline
-    from gi_addon.core.metrics import rel_mse
+    from gi_addon.tiles import plan_tiles, vpl_margin
+    from image_metrics import rel_mse
     whole = _frame("cornell_metals", (96, 72))
     tiled = _frame("cornell_metals", (96, 72), tile_samples=60 * 60)
     assert whole.plan["tiles"] == 1 and tiled.plan["tiles"] >= 30
     from gi_addon.core.quality import preset
-    tiles = pipeline.plan_tiles((0, 0, 96, 72), 96, 72, 3, 1.5, 60 * 60, pipeline.vpl_margin(preset("default")))
+    tiles = plan_tiles((0, 0, 96, 72), 96, 72, 3, 1.5, 60 * 60, vpl_margin(preset("default")))
     borders_x = {t.x0 for t in tiles} - {0}
     borders_y = {t.y0 for t in tiles} - {0}
     # Samples a narrowed frustum gives to the neighbour triangle: where the geometry itself differs
@@ -501,12 +503,12 @@ def test_shadows_under_a_large_ground_plane_and_a_distant_object_match_cycles(li
     shadow = (b.max(axis=-1) < 0.25 * np.percentile(b.max(axis=-1), 90)) & (ref["Diffuse Color"].max(axis=-1) > 0.1)
     assert shadow.sum() > 50, "the box casts a shadow in Cycles"
     assert a[shadow].mean() < 0.3 * np.percentile(a.max(axis=-1), 90), "our shadow is missing"
-    from gi_addon.core.metrics import rel_mse
+    from image_metrics import rel_mse
     assert rel_mse(a, b) < 0.02
 
 
 def test_shadow_maps_past_their_memory_share_are_rendered_smaller_and_the_plan_says_so():
-    from gi_addon import pipeline
+    from gi_addon.memory import SHADOW_SHARE, fit_shadow_memory, shadow_map_bytes
     from gi_addon.core.quality import preset
     from gi_addon.scene import Light
     scene = _export(build.build_lights_area_square())
@@ -514,13 +516,13 @@ def test_shadow_maps_past_their_memory_share_are_rendered_smaller_and_the_plan_s
     scene.lights = [Light(f"L{i}", 'AREA', base.color, base.world_from_light, size_x=0.5, size_y=0.5)
                     for i in range(20)]
     high = preset("high")
-    need = pipeline.shadow_map_bytes(high, None, None)
+    need = shadow_map_bytes(high, None, None)
     limit = 2 * 2**30
-    fitted, note = pipeline.fit_shadow_memory(scene, high, limit)
+    fitted, note = fit_shadow_memory(scene, high, limit)
     from gi_addon.core import lights as lightmath
     emitters = [lightmath.emitter_from_light(l) for l in scene.lights]
-    assert pipeline.shadow_map_bytes(high, emitters, scene) > 18 * 2**30     # what it was
-    assert pipeline.shadow_map_bytes(fitted, emitters, scene) <= pipeline.SHADOW_SHARE * limit
+    assert shadow_map_bytes(high, emitters, scene) > 18 * 2**30     # what it was
+    assert shadow_map_bytes(fitted, emitters, scene) <= SHADOW_SHARE * limit
     assert fitted.shadow_resolution < high.shadow_resolution
     assert note and "20 lights" in note and "GiB" in note
     assert need > 0
@@ -732,9 +734,11 @@ def test_a_shadow_resolution_of_4096_renders_as_the_ui_allows(tmp_path):
 
 def test_a_tiled_render_reports_progress_per_tile_and_stops_at_the_tile_it_is_cancelled_in():
     from gi_addon import pipeline
+    from gi_addon.frame import RenderSettings
+    from gi_addon import tiles
     from gi_addon.core.quality import preset
     from gi_addon.export.depsgraph import export_scene
-    from gi_addon.gpu.context import run_in_gpu_context
+    from gpu_context import run_in_gpu_context
     bpy.ops.wm.open_mainfile(filepath=f"{SAMPLE_SCENES}/lights_point.blend", load_ui=False)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 96, 72
@@ -747,14 +751,14 @@ def test_a_tiled_render_reports_progress_per_tile_and_stops_at_the_tile_it_is_ca
         if stage.startswith("Shading tile 3 "):
             state["cancel"] = True
 
-    old = pipeline.TILE_SAMPLES
-    pipeline.TILE_SAMPLES = 80 * 80
+    old = tiles.TILE_SAMPLES
+    tiles.TILE_SAMPLES = 80 * 80
     try:
         result = run_in_gpu_context(pipeline.render_frame, exported, preset("default"),
-                                    pipeline.RenderSettings(96, 72), lambda: state["cancel"],
+                                    RenderSettings(96, 72), lambda: state["cancel"],
                                     progress, None, lambda tile, passes: written.append(tile))
     finally:
-        pipeline.TILE_SAMPLES = old
+        tiles.TILE_SAMPLES = old
     tiles = [s for s in stages if s.startswith("Shading tile")]
     assert result is None
     assert tiles[:3] == [f"Shading tile {i} of {tiles[0].split()[-1]}" for i in (1, 2, 3)]

@@ -260,8 +260,8 @@ REFERENCES = os.path.join(ROOT, "tests", "references")
 
 @pytest.mark.parametrize("kind", sorted(build.LIGHT_KINDS))
 def test_committed_light_reference_has_direct_light_passes(kind):
-    from gi_addon.core.metrics import rel_mse
-    from gi_addon.io_exr import read_multilayer_exr
+    from image_metrics import rel_mse
+    from exr_io import read_multilayer_exr
     passes = read_multilayer_exr(os.path.join(REFERENCES, f"lights_{kind}.exr"))
     assert set(passes) == {"Combined", "Diffuse Direct", "Diffuse Color", "Depth"}
     assert all(p.shape[:2] == (72, 96) for p in passes.values())
@@ -277,8 +277,8 @@ def test_committed_camera_reference_matches_a_fresh_render(kind, tmp_path):
     """The reference still belongs to the scene build.py makes (Depth and Object Index are
     deterministic first-sample values, so a 1-sample render reproduces them)."""
     from cycles_render import render_cycles
-    from gi_addon.core.metrics import edge_mismatch
-    from gi_addon.io_exr import read_multilayer_exr
+    from image_metrics import edge_mismatch
+    from exr_io import read_multilayer_exr
     ref = read_multilayer_exr(os.path.join(REFERENCES, f"camera_{kind}.exr"))
     scene = build.builder("camera_" + kind)()
     fresh = render_cycles(scene, 1, str(tmp_path / "cam.exr"), passes=["Depth", "Object Index"],

@@ -22,8 +22,8 @@ import pytest
 from gi_addon.core import brdf, cubemap, fresnel, lights, reflections, textures, world as worldmath
 from gi_addon.core import film as filmmath
 from gi_addon.core.quality import FRESNEL_MODELS, Quality
-from gi_addon.gpu.context import run_in_gpu_context
-from gi_addon.gpu.evaluate import evaluate_glsl_in_context
+from gpu_context import run_in_gpu_context
+from glsl_evaluate import evaluate_glsl_in_context
 from gi_addon.gpu.shaders import library, load_glsl
 from gi_addon.scene import (FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82, FRESNEL_NONE,
                             Image, Light, Scene, World)
@@ -104,7 +104,7 @@ def light_rays(e, count):
     aimed = np.arange(count) % 3 != 0
     if e.kind == lights.KIND_DISTANT:
         c = -e.direction
-        t, b = lights._basis(c[None])
+        t, b = lights.light_basis(c[None])
         spread = np.tan(max(e.radius, radians(1))) * RNG.uniform(0.0, 2.5, count)
         phi = RNG.uniform(0, 2 * np.pi, count)
         toward = unit(c + spread[:, None] * (np.cos(phi)[:, None] * t + np.sin(phi)[:, None] * b))
@@ -459,11 +459,27 @@ def _gpu_passes():
     return out
 
 
+# --- the mirror pass's share of a lobe (objects.glsl mirror_share) ------------------------------
+
+SHARE_ROUGHNESS = np.concatenate([np.linspace(0.0, 1.0, 401), [0.1, 0.3, 0.2]])
+SHARE_LIMITS = ((0.1, 0.3), (0.05, 0.6), (0.2, 0.2), (0.3, 0.1))   # (limit, end): a blend, a step
+
+
+def _gpu_mirror_share():
+    text = load_glsl("objects.glsl")
+    start = text.index("float mirror_share(")
+    function = text[start:text.index("\n}\n", start) + 3]
+    return {(limit, end): evaluate_glsl_in_context(function, f"mirror_share(r, {limit:.6f}, {end:.6f})",
+                                                   {"r": SHARE_ROUGHNESS})[:, 0]
+            for limit, end in SHARE_LIMITS}
+
+
 @pytest.fixture(scope="module")
 def gpu_results():
     def run():
         return {"lights": _gpu_lights(), "shadow": _gpu_shadow(), "world": _gpu_world(CITY),
-                "images": _gpu_images(), "fresnel": _gpu_fresnel(), "passes": _gpu_passes()}
+                "images": _gpu_images(), "fresnel": _gpu_fresnel(), "passes": _gpu_passes(),
+                "mirror_share": _gpu_mirror_share()}
 
     return run_in_gpu_context(run)
 
@@ -909,3 +925,14 @@ def test_film_nearest_glsl_matches_nearest_sample(gpu_results, ss):
     np.testing.assert_array_equal(got[..., 1], filmmath.nearest_sample(obj, ss))
     if ss > 1:  # the sample next to the centre one is another sample
         assert np.any(got[..., 0] != depth[ss // 2 - 1::ss, ss // 2 - 1::ss][:FILM_H, :FILM_W])
+
+
+@pytest.mark.parametrize("limit, end", SHARE_LIMITS)
+def test_mirror_share_glsl_matches_numpy_twin(gpu_results, limit, end):
+    got = gpu_results["mirror_share"][limit, end]
+    expect = reflections.mirror_share(SHARE_ROUGHNESS, limit, end)
+    np.testing.assert_allclose(got, expect, atol=1e-6)
+    # Not trivial: 1 at and below the limit, 0 past the end, and between them neither.
+    assert np.all(expect[SHARE_ROUGHNESS <= limit] == 1.0) and np.all(expect[SHARE_ROUGHNESS >= max(end, limit + 1e-9)] == 0.0)
+    between = (SHARE_ROUGHNESS > limit) & (SHARE_ROUGHNESS < end)
+    assert (end <= limit) or (0.0 < expect[between].min() and expect[between].max() < 1.0)

@@ -12,14 +12,16 @@ import numpy as np
 import pytest
 
 from gi_addon import pipeline
-from gi_addon.core import vpl as vplmath
+from gi_addon.frame import RenderSettings, camera_view
+from gi_addon.plan import plan_frame
+from gi_addon.core import vpl as vplmath, vpl_compensation, vpl_filters, vpl_triage
 from gi_addon.core.color import LUMINANCE_WEIGHTS as LUMINANCE
 from gi_addon.core.cubemap import oct_decode
-from gi_addon.core.metrics import rel_mse
+from image_metrics import rel_mse
 from gi_addon.core.quality import preset
 from gi_addon.cpu import vpl as cpuvpl
 from gi_addon.cpu.raytrace import RayTracer
-from gi_addon.gpu.context import run_in_gpu_context
+from gpu_context import run_in_gpu_context
 from gi_addon.scene import Light, Material, ObjectInfo, Scene, World
 
 RNG = np.random.default_rng(5)
@@ -83,15 +85,15 @@ def test_threshold_zero_traces_every_pair_and_equals_brute_force_in_numpy():
     pairs = p[..., None] * RNG.uniform(0.5, 1.5, (50, 40, 3))
     radiance = pairs * 0.5
     visible = RNG.random((50, 40)) > 0.4
-    significant, sampled = vplmath.triage(p, 0.0, 1 / 32)
+    significant, sampled = vpl_triage.triage(p, 0.0, 1 / 32)
     assert np.array_equal(significant, p > 0) and not sampled.any()
     brute = np.where(visible[..., None], pairs, 0.0).sum(axis=1)
-    assert np.array_equal(vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 32), brute)
+    assert np.array_equal(vpl_triage.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 32), brute)
     # A positive threshold traces far fewer and estimates the rest from the sampled pairs.
-    significant, sampled = vplmath.triage(p, 0.05, 1 / 8)
+    significant, sampled = vpl_triage.triage(p, 0.05, 1 / 8)
     assert (significant | sampled).sum() < 0.5 * (p > 0).sum()
-    estimate = vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 8)
-    dropped = vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 8, "dropped")
+    estimate = vpl_triage.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 8)
+    dropped = vpl_triage.triaged_sum(pairs, p, radiance, significant, sampled, visible, 1 / 8, "dropped")
     assert rel_mse(estimate, brute) < 0.1 < rel_mse(dropped, brute)
 
 
@@ -108,8 +110,8 @@ def test_the_rest_is_sampled_in_proportion_to_its_potential_and_its_estimate_is_
     p = np.exp(rng.uniform(-7.0, 0.0, (m, n)))
     pairs = p[..., None] * np.array([1.0, 0.8, 0.6])
     visible = rng.random((m, n)) > 0.2 + 0.6 * (p > 0.1)
-    significant, sampled = vplmath.triage(p, 0.05, rate, np.arange(m))
-    pi = vplmath.inclusion(p, rate)
+    significant, sampled = vpl_triage.triage(p, 0.05, rate, np.arange(m))
+    pi = vpl_triage.inclusion(p, rate)
     assert np.allclose(pi, np.minimum(1.0, rate * n * p / p.sum(axis=1, keepdims=True)))
     rest = ~significant
     for lo, hi in ((-7, -5), (-5, -3), (-3, -1), (-1, 0)):
@@ -117,9 +119,9 @@ def test_the_rest_is_sampled_in_proportion_to_its_potential_and_its_estimate_is_
         expected, var = pi[bin_].sum(), (pi[bin_] * (1 - pi[bin_])).sum()
         assert abs(sampled[bin_].sum() - expected) < 4 * np.sqrt(var) + 1, (lo, sampled[bin_].sum(), expected)
     brute = np.where(visible[..., None], pairs, 0.0).sum(axis=1).sum()
-    estimate = vplmath.triaged_sum(pairs, p, pairs, significant, sampled, visible, rate).sum()
+    estimate = vpl_triage.triaged_sum(pairs, p, pairs, significant, sampled, visible, rate).sum()
     assert abs(estimate / brute - 1) < 0.005, estimate / brute
-    ratio = vplmath.rest_visibility(p, pairs, significant, sampled, visible, rate)
+    ratio = vpl_triage.rest_visibility(p, pairs, significant, sampled, visible, rate)
     traced = significant | sampled
     apart = (np.where(traced[..., None] & visible[..., None], pairs, 0.0).sum(axis=1)
              + np.where(traced[..., None], 0.0, pairs).sum(axis=1) * ratio).sum()
@@ -137,10 +139,10 @@ def test_the_rest_keeps_the_colour_of_the_vpls_a_point_sees():
     pairs = colour[None] * 0.01
     p = pairs @ LUMINANCE
     visible = np.repeat([False, True], 60)[None]
-    significant, sampled = vplmath.triage(p, 0.05, 1 / 4, [0])
+    significant, sampled = vpl_triage.triage(p, 0.05, 1 / 4, [0])
     assert not significant.any() and sampled[0, :60].sum() > 5 and sampled[0, 60:].sum() > 5
     brute = np.where(visible[..., None], pairs, 0.0).sum(axis=1)
-    estimate = vplmath.triaged_sum(pairs, p, pairs, significant, sampled, visible, 1 / 4)
+    estimate = vpl_triage.triaged_sum(pairs, p, pairs, significant, sampled, visible, 1 / 4)
     assert np.allclose(estimate, brute, rtol=1e-12, atol=0.0) and estimate[0, 0] == 0.0
     one_ratio = pairs.sum(axis=1) * 0.5
     assert rel_mse(one_ratio, brute) > 0.1
@@ -177,7 +179,7 @@ def test_interleaving_deals_whole_paths_into_subsets_that_each_carry_all_the_lig
     vpls = vplmath.VPLs(RNG.normal(size=(n, 3)), np.tile([0.0, 0.0, 1.0], (n, 1)), RNG.uniform(0, 1, (n, 3)),
                         paths=paths, glossy=np.column_stack([RNG.uniform(0, 1, (n, 3)), np.full(n, 0.4)]),
                         path=path)
-    table, size, k = vplmath.interleaved(vpls, 2)
+    table, size, k = vpl_filters.interleaved(vpls, 2)
     assert k == 2 and table.count == 4 * size and size == np.bincount(path % 4).max()
     paths_in = np.array([len(range(s, paths, 4)) for s in range(4)])
     real = table.path >= 0
@@ -192,7 +194,7 @@ def test_interleaving_deals_whole_paths_into_subsets_that_each_carry_all_the_lig
     share = np.repeat(paths_in / paths, size)[:, None]
     assert np.allclose((table.intensity * share).sum(0), vpls.intensity.sum(0), rtol=1e-12)
     assert np.allclose((table.glossy[:, :3] * share).sum(0), vpls.glossy[:, :3].sum(0), rtol=1e-12)
-    assert vplmath.interleaved(vpls, 7)[2] == 6 and vplmath.interleaved(vpls, 1)[0] is vpls
+    assert vpl_filters.interleaved(vpls, 7)[2] == 6 and vpl_filters.interleaved(vpls, 1)[0] is vpls
 
 
 def test_the_interleaving_filter_gives_every_point_the_mean_of_all_subsets():
@@ -207,15 +209,15 @@ def test_the_interleaving_filter_gives_every_point_the_mean_of_all_subsets():
     normal[..., 2] = normal[..., 3] = 1.0
     for k in (2, 3, 4):
         c = RNG.uniform(0, 1, (k * k, 3))
-        light = c[vplmath.point_subset(x.astype(int), y.astype(int), k)]
-        out, flat = vplmath.deinterleave((light, np.full((h, w, 3), 0.7)), position, normal, k)
+        light = c[vpl_filters.point_subset(x.astype(int), y.astype(int), k)]
+        out, flat = vpl_filters.deinterleave((light, np.full((h, w, 3), 0.7)), position, normal, k)
         inner = (slice(k - 1, h - k + 1), slice(k - 1, w - k + 1))
         assert np.allclose(out[inner], c.mean(axis=0), rtol=1e-12)
         assert np.allclose(flat, 0.7, rtol=1e-12)
     crease = normal.copy()
     crease[:, 7:, :3] = (1.0, 0.0, 0.0)
     light = np.where((x >= 7)[..., None], 5.0, 1.0) * np.ones(3)
-    out, = vplmath.deinterleave((light,), position, crease, 3)
+    out, = vpl_filters.deinterleave((light,), position, crease, 3)
     assert np.allclose(out[:, :7], 1.0) and np.allclose(out[:, 7:], 5.0)
 
 
@@ -278,13 +280,13 @@ def render_view(scene, quality, vpls=None, passes=None):
     def run():
         renderer = FrameRenderer(scene, quality)
         targets = plan_captures(scene, quality)
-        plan = pipeline.plan_frame(scene, quality, targets)
+        plan = plan_frame(scene, quality, targets)
         try:
             pipeline.prepare_frame(renderer, scene, quality, plan, targets)
             if vpls is not None:
                 renderer.set_vpls(vpls, RayTracer(scene), renderer.vpls.clamp_distance
                                   if renderer.vpls else vplmath.clamp_distance(quality.vpl_clamp, renderer.resources.radius))
-            buffers = renderer.render_view(pipeline.camera_view(scene, 1), passes or SHADING_PASSES)
+            buffers = renderer.render_view(camera_view(scene, 1), passes or SHADING_PASSES)
             out = buffers.numpy()
             totals = None
             if renderer.vpls is not None:
@@ -306,9 +308,9 @@ def on_camera_points(scene, quality, body):
     def run():
         renderer = FrameRenderer(scene, quality)
         try:
-            plan = pipeline.plan_frame(scene, quality, plan_captures(scene, quality))
+            plan = plan_frame(scene, quality, plan_captures(scene, quality))
             pipeline.prepare_frame(renderer, scene, quality, plan, [])
-            return body(renderer, renderer.vpls, renderer.rasterize([pipeline.camera_view(scene, 1)]))
+            return body(renderer, renderer.vpls, renderer.rasterize([camera_view(scene, 1)]))
         finally:
             renderer.close()
     return run_in_gpu_context(run)
@@ -374,7 +376,7 @@ def test_interleaved_points_see_their_subset_and_the_filter_matches_its_twin(cor
     d, _, p, _ = vplmath.sample_pairs(table, cornell, x[covered], n[covered], v[covered], material[covered],
                                       uv[covered], d_clamp, q.mirror_roughness, frozenset(), obj[covered])
     yy, xx = np.divmod(np.arange(h * w), w)
-    assert np.array_equal(first_row, vplmath.point_subset(xx + 1, yy, 2) * size)
+    assert np.array_equal(first_row, vpl_filters.point_subset(xx + 1, yy, 2) * size)
     mine = (np.arange(table.count)[None, :] >= first_row[covered, None]) & \
            (np.arange(table.count)[None, :] < first_row[covered, None] + size)
     assert len(np.unique(first_row[covered])) == 4
@@ -385,7 +387,7 @@ def test_interleaved_points_see_their_subset_and_the_filter_matches_its_twin(cor
     assert np.quantile(rel, 0.99) < 0.005, np.quantile(rel, 0.99)
     rel = np.abs(got_p - want_p) / np.maximum(want_p, 1e-3 * want_p.max())
     assert np.quantile(rel, 0.99) < 0.005
-    twin = vplmath.deinterleave([a[..., :3] for a in light], g["g_position"], g["g_normal"], 3)
+    twin = vpl_filters.deinterleave([a[..., :3] for a in light], g["g_position"], g["g_normal"], 3)
     for ours, want in zip(out, twin):
         assert np.allclose(ours[..., :3], want, rtol=1e-5, atol=1e-6)
 
@@ -400,10 +402,10 @@ def test_interleaving_buys_four_times_the_vpls_for_fewer_shadow_rays():
     of it)."""
     from helpers import ROOT
     from mirror_measure import export_sample
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     ref = read_multilayer_exr(f"{ROOT}/tests/references/gi_diffuse_room.exr")
     scene = export_sample("diffuse_room", 128, 96)
-    settings = pipeline.RenderSettings(128, 96)
+    settings = RenderSettings(128, 96)
     error, rays = {"plain": 0.0, "interleaved": 0.0}, {"plain": 0, "interleaved": 0}
     for seed in (0, 1):
         for key, knobs in (("plain", dict(vpl_count=256, vpl_interleave=1)),
@@ -426,17 +428,16 @@ def test_the_upsampling_to_every_sample_matches_its_twin(cornell, origin):
     first sample at `origin` of the image: 99.9 % of samples within 1e-4 (the rest: bilinear
     weights within float rounding of the 1e-6 fallback)."""
     from gi_addon.gpu.passes import vpl as vplpass
-    from gi_addon.gpu.resources import adding_into, read_texture, texture
+    from gi_addon.gpu.resources import adding_into, cleared_targets, read_texture, texture
     q = preset("default").with_(reflection_bounces=0, vpl_count=16)
     rng = np.random.default_rng(4)
 
     def run(renderer, vp, _):
-        import gpu
-        samples = renderer.rasterize([pipeline.camera_view(cornell, 3)])
+        samples = renderer.rasterize([camera_view(cornell, 3)])
         points = vplpass.points_of(renderer, samples, 3, origin)
         blocks = vplpass.first_block(origin, 3)
         light = [rng.uniform(0, 1, (points.height, points.width, 4)).astype(np.float32) for _ in range(2)]
-        out, fb = vplpass._targets(gpu, samples.width, samples.height, 2)
+        out, fb = cleared_targets(samples.width, samples.height, 2)
         with adding_into(fb, samples.width, samples.height):
             vplpass.resolve(renderer, samples, points, [texture(a) for a in light], 3, origin, blocks)
         return ({n: samples.read(n) for n in ("g_position", "g_normal")},
@@ -444,7 +445,7 @@ def test_the_upsampling_to_every_sample_matches_its_twin(cornell, origin):
                 [read_texture(t, samples.width, samples.height) for t in out], blocks)
 
     g, pts, light, out, blocks = on_camera_points(cornell, q, run)
-    twin = vplmath.upsample([a[..., :3] for a in light], pts["g_position"], pts["g_normal"],
+    twin = vpl_filters.upsample([a[..., :3] for a in light], pts["g_position"], pts["g_normal"],
                             g["g_position"], g["g_normal"], 3, origin, blocks)
     covered = g["g_normal"][..., 3] > 0.5
     assert covered.sum() > 10_000
@@ -460,7 +461,7 @@ def test_the_shadow_mapped_light_matches_its_twin(cornell):
     Cornell room's first 12 VPLs, interleaved 2 × 2: 99 % of points within 1e-3; the maps shadow
     some of the light and not all."""
     from gi_addon.gpu.passes import vpl as vplpass
-    from gi_addon.gpu.resources import adding_into, read_texture
+    from gi_addon.gpu.resources import adding_into, cleared_targets, read_texture
     q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=64, vpl_interleave=2)
     size, count = 8, 12
     maps = np.random.default_rng(6).uniform(0.0, 1.2 * np.linalg.norm(np.subtract(*cornell.bounds())),
@@ -469,10 +470,10 @@ def test_the_shadow_mapped_light_matches_its_twin(cornell):
     def run(renderer, vp, points):
         import gpu
         w, h = points.width, points.height
-        textures, shading = vplpass._inputs(renderer, vp, points)
+        textures, shading = vplpass.inputs(renderer, vp, points)
         tex = gpu.types.GPUTexture((size, size), layers=6 * count, format='R32F',
                                    data=gpu.types.Buffer('FLOAT', maps.size, maps.ravel()))
-        out, fb = vplpass._targets(gpu, w, h, 2)
+        out, fb = cleared_targets(w, h, 2)
         with adding_into(fb, w, h):
             renderer.programs.draw(vplpass.VPL_SHADOWED, {**textures, "shadow_maps": tex},
                                    {**shading, "first": 0, "count": count, "resolution": size})
@@ -564,13 +565,13 @@ def test_the_triage_on_the_gpu_equals_its_twin_sum_with_the_sampled_rest(cornell
                                                       material[covered], uv[covered], d_clamp,
                                                       q.mirror_roughness, captured, obj[covered])
     index = (np.arange(h * w) // w * 65536 + np.arange(h * w) % w)[covered]
-    significant, sampled = vplmath.triage(p, q.vpl_threshold, q.vpl_rest_rate, index)
+    significant, sampled = vpl_triage.triage(p, q.vpl_threshold, q.vpl_rest_rate, index)
     assert stats.shadow_rays == (significant | sampled).sum() and sampled.sum() > 2000
     visible = traced_visibility(cornell, x[covered], vpls, p)
     radiance = vplmath.radiances(diffuse, glossy, albedo)
     close = np.ones(len(p), bool)
     for name, pairs in (("diffuse_indirect", diffuse), ("glossy_indirect", glossy)):
-        twin = vplmath.triaged_sum(pairs, p, radiance, significant, sampled, visible, q.vpl_rest_rate)
+        twin = vpl_triage.triaged_sum(pairs, p, radiance, significant, sampled, visible, q.vpl_rest_rate)
         ours = out[name][..., :3].reshape(-1, 3)[covered]
         close &= np.isclose(ours, twin, rtol=2e-4, atol=1e-6).all(axis=1)
     assert glossy.sum() > 0.0 and close.mean() > 0.995, close.mean()
@@ -600,7 +601,7 @@ def test_the_triages_words_give_each_pair_once_and_the_visible_words_back():
     """gpu/passes/vpl.py's word handling (no GPU): VPL 24 w + j of a batch is bit j of word w;
     _pairs lists each set bit once, and _visible_words of those pairs, all seen, gives the words
     back (and a pair hidden clears its bit only)."""
-    from gi_addon.gpu.passes.vpl import VPL_BATCH, VPL_BATCH_WORDS, VPL_WORD_BITS, _pairs, _visible_words
+    from gi_addon.core.vpl_bits import VPL_BATCH, VPL_BATCH_WORDS, VPL_WORD_BITS, pairs, visible_words
     rng = np.random.default_rng(5)
     count = VPL_BATCH - 5                                     # the last word part full
     bits = rng.random((300, VPL_BATCH)) < 0.3
@@ -610,14 +611,14 @@ def test_the_triages_words_give_each_pair_once_and_the_visible_words_back():
     words = np.zeros((300, VPL_BATCH_WORDS), np.uint32)
     for k in range(VPL_BATCH):
         words[:, k // VPL_WORD_BITS] |= bits[:, k].astype(np.uint32) << np.uint32(k % VPL_WORD_BITS)
-    points, vpls = _pairs(words, count)
+    points, vpls = pairs(words, count)
     assert len(points) == bits.sum()
     assert set(zip(points.tolist(), vpls.tolist())) == set(zip(*np.nonzero(bits)))
-    np.testing.assert_array_equal(_visible_words(points, vpls, np.ones(len(points), bool), 300), words)
+    np.testing.assert_array_equal(visible_words(points, vpls, np.ones(len(points), bool), 300), words)
     hidden = np.flatnonzero((points == 60) & (vpls == VPL_WORD_BITS + 23))   # bit 23 of word 1
     seen = np.ones(len(points), bool)
     seen[hidden] = False
-    back = _visible_words(points, vpls, seen, 300)
+    back = visible_words(points, vpls, seen, 300)
     assert back[60, 1] == words[60, 1] - 2 ** 23 and (back[60, [0, 2, 3]] == words[60, [0, 2, 3]]).all()
     assert (np.delete(back, 60, 0) == np.delete(words, 60, 0)).all()
 
@@ -670,7 +671,7 @@ def test_a_scene_without_a_diffuse_surface_skips_the_pass_and_says_so(cornell):
     for m in scene.materials:
         m.diffuse_color = np.zeros(3)
     q = preset("default").with_(supersampling=1, reflection_bounces=1)
-    plan = pipeline.plan_frame(scene, q)
+    plan = plan_frame(scene, q)
     assert plan["indirect"]["enabled"] is False and "no surface has a diffuse colour" in plan["indirect"]["reason"]
     s, stats, totals, vpls, *_ = render_view(scene, q)
     assert vpls is None and stats.views == 0 and np.all(s["diffuse_indirect"] == 0)
@@ -681,11 +682,11 @@ def test_a_light_of_zero_power_makes_no_vpls_and_the_frame_says_why(cornell):
     scene = copy.deepcopy(cornell)
     for light in scene.lights:
         light.color = np.zeros(3)
-    plan = pipeline.plan_frame(scene, preset("default"))
+    plan = plan_frame(scene, preset("default"))
     assert plan["indirect"] == {"enabled": False, "reason": "nothing emits light"}
     half = copy.deepcopy(cornell)
     half.lights.append(Light("Dark", "POINT", np.zeros(3), np.eye(4)))
-    plan = pipeline.plan_frame(half, preset("default"))
+    plan = plan_frame(half, preset("default"))
     assert plan["indirect"]["sources"] == [cornell.lights[0].name]
 
 
@@ -717,7 +718,7 @@ def test_a_hundred_thousand_vpls_keep_memory_bounded_and_can_be_cancelled():
 
     scene = export_sample("diffuse_room", 16, 12)
     q = preset("default").with_(supersampling=1, vpl_count=100_000, vpl_bounces=1)
-    settings = pipeline.RenderSettings(16, 12)
+    settings = RenderSettings(16, 12)
     stages = []
 
     # Cancel once the VPL pass has asked a few times (it asks after every batch).
@@ -787,15 +788,15 @@ def test_light_paths_take_as_many_bounces_as_the_scenes_light_paths_allow():
     from engine_render import open_sample
     from gi_addon.export.depsgraph import export_scene
     scene = open_sample("cornell_metals")
-    assert pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
+    assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
         "indirect"]["bounces"] == 8                      # the sample scenes': 8 and 8
     scene.cycles.diffuse_bounces = 2
-    assert pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
+    assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
         "indirect"]["bounces"] == 2
-    assert pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()),
-                               preset("default").with_(vpl_bounces=5))["indirect"]["bounces"] == 5
+    assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()),
+                      preset("default").with_(vpl_bounces=5))["indirect"]["bounces"] == 5
     scene.cycles.max_bounces = 0
-    plan = pipeline.plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))
+    plan = plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))
     assert plan["indirect"]["enabled"] is False and "Light Paths" in plan["indirect"]["reason"]
 
 
@@ -806,24 +807,26 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
     (a rest a little below 0 in places, as rounding leaves it where every pair is significant):
     the bits agree on all but pairs within float rounding of the threshold (99.9 %), the light
     within 1e-5."""
+    from gi_addon.core.vpl_bits import VPL_BATCH, VPL_WORD_BITS
     from gi_addon.gpu.passes import vpl as vplpass
-    from gi_addon.gpu.resources import read_texture, texture
+    from gi_addon.gpu.passes.vpl_triage import VPL_MASK
+    from gi_addon.gpu.resources import cleared_targets, read_texture, texture
     q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=120, vpl_interleave=1)
     rng = np.random.default_rng(2)
 
     def run(renderer, vp, points):
         import gpu
         w, h = points.width, points.height
-        textures, shading = vplpass._inputs(renderer, vp, points)
+        textures, shading = vplpass.inputs(renderer, vp, points)
         total = vplpass.unoccluded(renderer, vp, points)[0]
         masks = []
-        assert vp.count > vplpass.VPL_BATCH and vp.count % vplpass.VPL_WORD_BITS
-        for first in range(0, vp.count, vplpass.VPL_BATCH):
-            tex, fb = vplpass._targets(gpu, w, h, 2)
-            count = min(vplpass.VPL_BATCH, vp.count - first)
+        assert vp.count > VPL_BATCH and vp.count % VPL_WORD_BITS
+        for first in range(0, vp.count, VPL_BATCH):
+            tex, fb = cleared_targets(w, h, 2)
+            count = min(VPL_BATCH, vp.count - first)
             with fb.bind():
                 gpu.state.viewport_set(0, 0, w, h)
-                renderer.programs.draw(vplpass.VPL_MASK, {**textures, "vpl_total": total},
+                renderer.programs.draw(VPL_MASK, {**textures, "vpl_total": total},
                                        {**shading, "first": first, "count": count,
                                         "threshold": q.vpl_threshold, "rest_scale": 0.25 * vp.count,
                                         "origin": (0, 0, 0, 0), "brute_force": 0})
@@ -846,14 +849,14 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
     _, _, p, _ = vplmath.sample_pairs(vpls, cornell, x[covered], n[covered], v[covered], material[covered],
                                       uv[covered], d_clamp, q.mirror_roughness, frozenset(), obj[covered])
     index = (np.arange(h * w) // w * 65536 + np.arange(h * w) % w)[covered]
-    significant, sampled = vplmath.triage(p, q.vpl_threshold, 0.25, index)
+    significant, sampled = vpl_triage.triage(p, q.vpl_threshold, 0.25, index)
     # VPL 96 b + 24 c + j: bit j of channel c of batch b's targets (significant, sampled).
     bits = lambda word: ((np.rint(word).astype(np.uint32)[:, None] >> np.arange(24, dtype=np.uint32)) & 1).astype(bool)
     gpu_sig, gpu_rest = (np.concatenate([bits(m[t][:, c]) for m in masks for c in range(4)],
                                         axis=1)[covered][:, :len(vpls.position)] for t in (0, 1))
     assert significant.sum() > 1000 and sampled.sum() > 1000
     assert np.mean(gpu_sig == significant) > 0.999 and np.mean(gpu_rest == sampled) > 0.999
-    twin = vplmath.combine(sums, g["g_position"], g["g_normal"], "estimated", q.vpl_rest_radius)
+    twin = vpl_filters.combine(sums, g["g_position"], g["g_normal"], "estimated", q.vpl_rest_radius)
     for ours, want in zip(light, twin):
         assert np.allclose(ours[..., :3], want, rtol=1e-5, atol=1e-6)
 
@@ -901,7 +904,7 @@ def test_bias_compensation_gives_back_what_the_clamp_takes_in_a_corner():
     position, normal, floor = corner_grid(spacing, 30, 60, 0.3)
     light = np.zeros(position.shape[:2] + (3,))
     direct = np.where(floor[..., None], 0.0, 1.0) * np.ones(3)
-    out = vplmath.compensate(light, direct, np.ones_like(light), position, normal, d_clamp)
+    out = vpl_compensation.compensate(light, direct, np.ones_like(light), position, normal, d_clamp)
     row = out[30, :, 0]
     a = position[30, :, 0]
     near = floor[30] & (a < d_clamp)
@@ -911,20 +914,20 @@ def test_bias_compensation_gives_back_what_the_clamp_takes_in_a_corner():
     assert abs(got.sum() / want.sum() - 1.0) < 0.05, got.sum() / want.sum()
     assert np.all(row[floor[30] & (a > d_clamp + spacing)] == 0.0)
     assert np.all(out[~floor] == 0.0)           # the wall gets nothing from a floor that sends none
-    assert np.all(vplmath.compensate(light, direct, np.ones_like(light), position, normal, 0.0) == 0.0)
+    assert np.all(vpl_compensation.compensate(light, direct, np.ones_like(light), position, normal, 0.0) == 0.0)
 
 
 def test_bias_compensation_taps_cover_the_disc_its_reach_spans():
     """The taps' grid areas add up to the disc of the reach less the point's own (within the
     core's rounding), every tap within the reach, and the reach is capped."""
     for reach in (2.0, 6.0, 16.0, 24.0):
-        taps = vplmath.compensation_taps(reach)
+        taps = vpl_compensation.compensation_taps(reach)
         total = sum(t[2] for t in taps)
-        disc = np.pi * max(reach, vplmath.COMPENSATION_CORE) ** 2
+        disc = np.pi * max(reach, vpl_compensation.COMPENSATION_CORE) ** 2
         # The core counts its 20 points (π 2.5² − 1 = 18.6 of the disc).
         assert abs(total - (disc - 1.0)) < 1.5, (reach, total, disc)
-        assert max(np.hypot(i, j) for i, j, _ in taps) <= max(reach, vplmath.COMPENSATION_CORE) + 0.71
-    assert vplmath.compensation_reach(np.array([1e-9, 0.0]), 1.0).tolist() == [vplmath.COMPENSATION_REACH, 0.0]
+        assert max(np.hypot(i, j) for i, j, _ in taps) <= max(reach, vpl_compensation.COMPENSATION_CORE) + 0.71
+    assert vpl_compensation.compensation_reach(np.array([1e-9, 0.0]), 1.0).tolist() == [vpl_compensation.COMPENSATION_REACH, 0.0]
     with pytest.raises(ValueError, match="vpl_compensation"):
         preset("default").with_(vpl_compensation=5)
 
@@ -942,7 +945,7 @@ def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, roun
     rng = np.random.default_rng(5)
 
     def run(renderer, vp, _):
-        samples = renderer.rasterize([pipeline.camera_view(cornell, stride)])
+        samples = renderer.rasterize([camera_view(cornell, stride)])
         colours = renderer.shade(samples, passes=frozenset(("surface",)))
         direct = rng.uniform(0, 2, (samples.height, samples.width, 4)).astype(np.float32)
         points = vplpass.points_of(renderer, samples, stride, (0, 0), texture(direct))
@@ -956,7 +959,7 @@ def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, roun
     pts, albedo, light, out, d_clamp = on_camera_points(cornell, q, run)
     covered = pts["g_normal"][..., 3] > 0.5
     assert covered.sum() > 500
-    twin = vplmath.compensate(light[0], pts["vpl_point_direct"], albedo, pts["g_position"], pts["g_normal"],
+    twin = vpl_compensation.compensate(light[0], pts["vpl_point_direct"], albedo, pts["g_position"], pts["g_normal"],
                               d_clamp, rounds)
     given = twin - light[0][..., :3]
     assert given[covered].mean() > 1e-3          # it does give back (measured 0.004 from direct light alone)
@@ -974,11 +977,11 @@ def test_bias_compensation_brings_the_diffuse_rooms_corners_closer_to_cycles():
     (0.72 of it), level 0.995 / 0.992 against 0.983 / 0.980."""
     from helpers import ROOT
     from mirror_measure import export_sample
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     ref = read_multilayer_exr(f"{ROOT}/tests/references/gi_diffuse_room.exr")
     ref_di = ref["Diffuse Indirect"][..., :3]
     scene = export_sample("diffuse_room", 128, 96)
-    settings = pipeline.RenderSettings(128, 96)
+    settings = RenderSettings(128, 96)
     error, level = {0: 0.0, 1: 0.0}, {0: 0.0, 1: 0.0}
     for seed in (0, 1):
         for rounds in (0, 1):

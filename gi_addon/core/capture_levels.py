@@ -129,39 +129,10 @@ def capture_levels(capture: CubeCapture, mirror_roughness: float) -> list[np.nda
     return out
 
 
-def level_of(roughness, mirror_roughness: float):
-    """The (fractional) level a lobe of `roughness` reads: 0 up to the mirror roughness."""
-    r = np.asarray(roughness, np.float64)
-    span = max(1.0 - mirror_roughness, 1e-6)
-    return np.clip((r - mirror_roughness) / span * CAPTURE_LEVELS, 0.0, CAPTURE_LEVELS)
-
-
-def lookup(levels: list[np.ndarray], d: np.ndarray, roughness, mirror_roughness: float) -> np.ndarray:
-    """RGBA (..., 4) a lobe of `roughness` sees in direction d (from o): surface radiance and
-    surface fraction, linear between the two levels about its own."""
-    lvl = np.broadcast_to(level_of(roughness, mirror_roughness), np.shape(d)[:-1])
-    lo = np.floor(lvl).astype(np.int64)
-    hi = np.minimum(lo + 1, CAPTURE_LEVELS)
-    f = (lvl - lo)[..., None]
-    out = np.zeros(np.shape(d)[:-1] + (4,))
-    for k in range(CAPTURE_LEVELS + 1):
-        if not ((lo == k).any() or (hi == k).any()):
-            continue
-        value = fetch_bilinear(levels[k], d)
-        out += np.where((lo == k)[..., None], value * (1 - f), 0.0)
-        out += np.where((hi == k)[..., None], value * f, 0.0)
-    return out
-
-
-def proxy_box(capture: CubeCapture) -> tuple[np.ndarray, np.ndarray]:
-    """The axis-aligned box of every surface point the capture shows: the box a user would fit
-    a parallax-corrected probe to (the room around the object). Without surfaces, a point."""
-    distance = np.asarray(capture.atlas)[..., 3]
-    return proxy_of(capture.origin, capture.size, distance, distance < SKY_TEST)
-
-
 def proxy_of(origin, size: int, distance: np.ndarray, surface: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """proxy_box from a capture's distances (S, 6S) and which texels show a surface."""
+    """The axis-aligned box of every surface point a capture shows (its distances (S, 6S) and
+    which texels show a surface): the box a user would fit a parallax-corrected probe to (the
+    room around the object). Without surfaces, a point."""
     o = np.asarray(origin, np.float64)
     if not surface.any():
         return o.copy(), o.copy()

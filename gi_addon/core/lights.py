@@ -178,7 +178,7 @@ def emitter_polygon(emitter: Emitter, x: np.ndarray, segments: int = POLYGON_VER
         ring = cs[:, None] * emitter.axis_u + sn[:, None] * emitter.axis_v
         return np.broadcast_to(ring + emitter.position, (p, segments, 3)).copy()
     w = _unit_rows(x - emitter.position)
-    t, b = _basis(w)
+    t, b = light_basis(w)
     r = emitter.radius
     return (emitter.position + r * (cs[None, :, None] * t[:, None, :] + sn[None, :, None] * b[:, None, :]))
 
@@ -419,7 +419,7 @@ def sun_sample_directions(emitter: Emitter, count: int) -> np.ndarray:
     cos_t = 1.0 - rho * rho * (1.0 - np.cos(min(emitter.radius, 0.5 * np.pi)))
     sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
     ca, cb = np.divide(a, rho, out=np.zeros_like(a), where=rho > 0), np.divide(b, rho, out=np.zeros_like(b), where=rho > 0)
-    t, bt = _basis(emitter.direction[None, :])
+    t, bt = light_basis(emitter.direction[None, :])
     d = cos_t[:, None] * emitter.direction + sin_t[:, None] * (ca[:, None] * t[0] + cb[:, None] * bt[0])
     return _unit_rows(d)
 
@@ -442,7 +442,7 @@ def _concentric(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r * np.cos(phi), r * np.sin(phi)
 
 
-def _basis(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def light_basis(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (P, 3) orthogonal to each unit row of w (Frisvad / Duff et al. 2017)."""
     sign = np.where(w[:, 2] >= 0.0, 1.0, -1.0)
     a = -1.0 / (sign + w[:, 2])

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fresnel
+from . import fresnel, spectral
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "metals"
 
@@ -131,10 +131,8 @@ def fit_nk(cos_theta, reflectance, n_start, k_start, iterations=60):
 
 @functools.lru_cache(maxsize=None)
 def _preset(key):
-    from . import spectral  # spectral imports this module
-
     cos_theta = np.cos(np.linspace(0.0, 0.5 * np.pi, 181))
-    target = spectral.spectral_reflectance_rgb(key, cos_theta)
+    target = spectral_reflectance_rgb(key, cos_theta)
     n0, k0 = point_samples(key)
     fitted = [fit_nk(cos_theta, target[:, c], n0[c], k0[c]) for c in range(3)]
     return np.array([f[0] for f in fitted]), np.array([f[1] for f in fitted])
@@ -144,3 +142,19 @@ def preset(name: str):
     """(n_rgb, k_rgb), float64 arrays of shape (3,), of a preset metal (see the module docstring)."""
     n_rgb, k_rgb = _preset(canonical_name(name))
     return n_rgb.copy(), k_rgb.copy()
+
+
+def spectral_reflectance_rgb(name: str, cos_theta):
+    """RGB reflectance, shape (..., 3), of a preset metal at cos_theta (...,), integrated
+    spectrally from its measured table (`spectral.conductor_reflectance_rgb`)."""
+    return spectral.conductor_reflectance_rgb(*spectrum(canonical_name(name)), cos_theta)
+
+
+def rgb_model_error(name: str, samples: int = 901) -> float:
+    """Max |F_spectral - F_rgb| over theta in [0, 90] deg and RGB channels, F_rgb the exact
+    Fresnel of the preset's per-channel n, k: how far per-channel Fresnel, as RGB renderers
+    evaluate it, is from the spectral result."""
+    cos_theta = np.cos(np.linspace(0.0, 0.5 * np.pi, samples))
+    n_rgb, k_rgb = preset(name)
+    rgb = fresnel.exact(cos_theta[:, None], n_rgb, k_rgb)
+    return float(np.max(np.abs(spectral_reflectance_rgb(name, cos_theta) - rgb)))

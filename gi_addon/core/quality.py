@@ -10,7 +10,7 @@ allows is a `SettingError` naming the knob and what it allows.
 """
 from __future__ import annotations
 
-from dataclasses import MISSING, asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import NamedTuple
 
 

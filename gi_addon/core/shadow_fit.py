@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lights import _basis
+from .lights import light_basis
 
 CASCADE_MARGIN = 4.0   # texels kept free at a frame's edges (filter taps, normal offsets)
 
@@ -30,7 +30,7 @@ class Frame:
 def frame_for(travel: np.ndarray, centre_uv: np.ndarray, half_size: float,
               scene_centre: np.ndarray, scene_radius: float) -> Frame:
     """The frame looking along `travel`, centred at light-space (u, v) = centre_uv."""
-    t, b = _basis(travel[None, :])
+    t, b = light_basis(travel[None, :])
     m = np.eye(4)
     m[0, :3], m[1, :3], m[2, :3] = t[0] / half_size, b[0] / half_size, travel / scene_radius
     m[0, 3], m[1, 3] = -centre_uv[0] / half_size, -centre_uv[1] / half_size
@@ -40,7 +40,7 @@ def frame_for(travel: np.ndarray, centre_uv: np.ndarray, half_size: float,
 
 def scene_frame(travel: np.ndarray, scene_centre: np.ndarray, scene_radius: float) -> Frame:
     """The frame spanning the whole scene (its bounding sphere)."""
-    t, b = _basis(travel[None, :])
+    t, b = light_basis(travel[None, :])
     centre_uv = np.array([t[0] @ scene_centre, b[0] @ scene_centre])
     return frame_for(travel, centre_uv, scene_radius, scene_centre, scene_radius)
 
@@ -68,7 +68,7 @@ def fit_frames(travel: np.ndarray, points: np.ndarray, eye: np.ndarray, cascades
     whole = scene_frame(travel, scene_centre, scene_radius)
     if cascades < 1 or len(points) == 0:
         return [whole]
-    t, b = _basis(travel[None, :])
+    t, b = light_basis(travel[None, :])
     uv = np.stack([points @ t[0], points @ b[0]], axis=1)
     dist = np.linalg.norm(points - eye, axis=1)
     frames: list[Frame] = []

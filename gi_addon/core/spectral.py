@@ -1,10 +1,10 @@
 """Spectral reflectance integrated to Blender's linear Rec.709 RGB: the accuracy reference for RGB metals.
 
-A metal's Fresnel reflectance F(lambda, theta) from its measured n(lambda), k(lambda)
-(`gi_addon.core.metals`) is integrated against the CIE 1931 2-degree colour matching functions
+A metal's Fresnel reflectance F(lambda, theta) from its measured n(lambda), k(lambda) (the
+tables `gi_addon.core.metals` reads) is integrated against the CIE 1931 2-degree colour matching functions
 under an equal-energy illuminant, taken to linear Rec.709 and white-normalised so a perfect
 reflector gives RGB (1, 1, 1). RGB renderers (ours, Cycles, EEVEE) replace this with per-channel
-n, k; `rgb_model_error` says how much that costs. Numpy only, no `bpy`.
+n, k; `metals.rgb_model_error` says how much that costs. Numpy only, no `bpy`.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from . import fresnel, metals
+from . import fresnel
 
 # Visible range and step of the integration, in nanometres.
 WAVELENGTH_NM = np.arange(380.0, 780.0 + 0.5, 1.0)
@@ -67,30 +67,17 @@ def reflectance_rgb(reflectance):
     return np.asarray(reflectance, dtype=np.float64) @ rgb_weights()
 
 
-def metal_nk(metal_name):
-    """Measured n, k of a preset metal at WAVELENGTH_NM (linear interpolation of its table)."""
-    wavelength_um, n, k = metals.spectrum(metal_name)
-    wavelength_nm = wavelength_um * 1000.0
+def nk_at_wavelengths(wavelength_um, n, k):
+    """A measured n, k table (wavelengths in µm) at WAVELENGTH_NM, interpolated linearly."""
+    wavelength_nm = np.asarray(wavelength_um, np.float64) * 1000.0
     return np.interp(WAVELENGTH_NM, wavelength_nm, n), np.interp(WAVELENGTH_NM, wavelength_nm, k)
 
 
-def spectral_reflectance_rgb(metal_name, cos_theta):
-    """RGB reflectance, shape (..., 3), of a preset metal at cos_theta (...,), integrated spectrally.
-
-    Each wavelength's exact conductor Fresnel F(lambda, theta) (`fresnel.exact`) is integrated to
-    RGB by `reflectance_rgb`. The reference that any RGB Fresnel model is measured against.
-    """
-    n, k = metal_nk(metal_name)
+def conductor_reflectance_rgb(wavelength_um, n, k, cos_theta):
+    """RGB reflectance, shape (..., 3), of a conductor with the measured n, k table at cos_theta
+    (...,), integrated spectrally: each wavelength's exact conductor Fresnel F(lambda, theta)
+    (`fresnel.exact`) taken to RGB by `reflectance_rgb`. The reference that any RGB Fresnel model
+    is measured against."""
+    n_l, k_l = nk_at_wavelengths(wavelength_um, n, k)
     c = np.asarray(cos_theta, dtype=np.float64)[..., None]
-    return reflectance_rgb(fresnel.exact(c, n, k))
-
-
-def rgb_model_error(metal_name, samples=901):
-    """Max |F_spectral - F_rgb| over theta in [0, 90] deg and RGB channels, F_rgb = exact with preset n, k.
-
-    How far per-channel (n, k) Fresnel, as RGB renderers evaluate it, is from the spectral result.
-    """
-    cos_theta = np.cos(np.linspace(0.0, 0.5 * np.pi, samples))
-    n_rgb, k_rgb = metals.preset(metal_name)
-    rgb = fresnel.exact(cos_theta[:, None], n_rgb, k_rgb)
-    return float(np.max(np.abs(spectral_reflectance_rgb(metal_name, cos_theta) - rgb)))
+    return reflectance_rgb(fresnel.exact(c, n_l, k_l))

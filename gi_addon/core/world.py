@@ -138,7 +138,7 @@ def irradiance_sh(world: World, images) -> np.ndarray:
         c[0] = world.color * np.pi / 0.282095   # E = π L for a uniform world
         return c
     img = images[world.texture].pixels[..., :3].astype(np.float64) * world.strength
-    img = _downsample_equirect(img, 128)
+    img = downsample_equirect(img, 128)
     h, w = img.shape[:2]
     d, sa = equirect_directions(w, h)
     basis = _sh_basis(d)
@@ -206,7 +206,7 @@ def _prefilter(pixels: np.ndarray) -> np.ndarray:
         alpha = (level / ROUGH_LEVELS) ** 2
         kappa = 1.0 / (2.0 * alpha * alpha)
         width = int(min(128, max(32, 2 ** np.ceil(np.log2(4.0 * np.pi * np.sqrt(kappa))))))
-        src = _downsample_equirect(full, width)
+        src = downsample_equirect(full, width)
         sd, ssa = equirect_directions(src.shape[1], src.shape[0])
         sd = sd.reshape(-1, 3).astype(np.float32)
         weights = np.exp(np.float32(kappa) * (dd @ sd.T - np.float32(1.0))) * ssa.ravel().astype(np.float32)
@@ -239,7 +239,7 @@ def luminance_distribution(world: World, images, max_width: int = SHADOW_MAP_WID
     """The world map's luminance per texel (h, w), texel directions (h, w, 3) and solid angles
     (h, w), box-downsampled to at most max_width so energy is kept, in world space."""
     img = images[world.texture].pixels[..., :3].astype(np.float64) * world.strength
-    img = _downsample_equirect(img, max_width)
+    img = downsample_equirect(img, max_width)
     h, w = img.shape[:2]
     d, sa = equirect_directions(w, h)
     d = d @ np.asarray(world.world_from_texture).T       # map directions to world
@@ -306,7 +306,7 @@ def is_black(world: World) -> bool:
     return not np.any(np.asarray(world.color) > 0.0)
 
 
-def _downsample_equirect(img: np.ndarray, max_width: int) -> np.ndarray:
+def downsample_equirect(img: np.ndarray, max_width: int) -> np.ndarray:
     """Box-downsample an equirect image (h, w, c) by an integer factor to at most max_width."""
     h, w = img.shape[:2]
     f = max(1, int(np.ceil(w / max_width)))

@@ -6,12 +6,8 @@ arrays, the same whatever the number of workers and the chunking.
 """
 from __future__ import annotations
 
-import ctypes
 import functools
-import multiprocessing
 import multiprocessing.connection
-import os
-import signal
 import sys
 import weakref
 from collections import deque
@@ -23,6 +19,7 @@ from typing import Callable
 import numpy as np
 
 from ..scene import Scene
+from .workers import CANCEL_POLL_S, FORK_AVAILABLE, Workers, default_workers
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
@@ -50,17 +47,6 @@ MIN_POOL_BATCH = 2048
 SEGMENT_EPSILON = 1e-4
 COORDINATE_SLACK = 2.0 ** -17      # 64 float32 ulps
 
-# How often (seconds) a call waiting on the pool checks test_break while chunks are in flight.
-CANCEL_POLL_S = 0.05
-
-FORK_AVAILABLE = sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
-
-
-def default_workers() -> int:
-    """Worker processes a RayTracer starts by default: one a core, none on one core (a pool would
-    only add the hand-over to the same core's work)."""
-    cores = os.cpu_count() or 1
-    return cores if cores > 1 else 0
 
 
 @dataclass
@@ -174,6 +160,12 @@ def _between_chunk(trees, exclude_object, points_from, points_to, relative_epsil
 _CHUNK_TASKS = {"nearest": _nearest_chunk, "occluded": _occluded_chunk, "between": _between_chunk}
 
 
+def _answer(trees, message):
+    """A worker's answer to a chunk (task, exclude_object, args): its rays traced."""
+    task, exclude_object, args = message
+    return _CHUNK_TASKS[task](trees, exclude_object, *args)
+
+
 class _Trees:
     """The scene's trees, built on first use for each excluded object and kept."""
 
@@ -237,104 +229,6 @@ def _ray_casts(tree, origins, directions, max_distance):
     return map(tree.ray_cast, zip(o, o, o), zip(d, d, d), memoryview(max_distance.reshape(-1)))
 
 
-def _worker_main(connection, inherited, trees: _Trees) -> None:
-    """A forked worker: trace each (task, exclude_object, args) chunk it is sent, send the
-    answer back, until it is sent None or the tracer's end of the pipe closes."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)    # Ctrl-C is Blender's to handle
-    for other in inherited:                         # so each pipe closes when its tracer does
-        other.close()
-    # The trees came built through fork (a Process's arguments are not pickled under fork): a
-    # worker never builds one, since Blender builds a large tree on its TBB threads, and TBB
-    # inherited through fork can wait forever on threads the child does not have.
-    try:
-        while (message := connection.recv()) is not None:
-            task, exclude_object, args = message
-            connection.send(_CHUNK_TASKS[task](trees, exclude_object, *args))
-    except (EOFError, OSError):
-        pass
-    # Returning ends the process with os._exit (multiprocessing's fork start): Blender's atexit
-    # handlers, inherited with everything else, do not run here.
-
-
-@functools.lru_cache(maxsize=1)
-def _malloc_trim():
-    """glibc's malloc_trim, or None (another C library)."""
-    try:
-        return ctypes.CDLL(None).malloc_trim
-    except (OSError, AttributeError):
-        return None
-
-
-def release_free_heap() -> None:
-    """Give the C heap's free pages back to the system before the workers fork. Pages this
-    process shares with its forked workers are copied at its next write to each; after a large
-    frame (or in a Blender session holding a large scene) most of the heap is free pages kept
-    for reuse, which the frame's next allocations write to: measured, the default frame of the
-    diffuse room took 0.8-1.2 s after a 19 s brute-force frame against 0.6 s before."""
-    trim = _malloc_trim()
-    if trim is not None:
-        trim(0)
-
-
-class _Workers:
-    """Worker processes forked from this one, one pipe each: a chunk goes straight to an idle
-    worker and its answer straight back. (Through a ProcessPoolExecutor's queue threads a chunk
-    of 8192 rays and its answer took 2-4 ms on these shared cores, through a pipe 0.35 ms.)
-    Each worker has one chunk at most: the next is sent once its answer is read, so neither end
-    ever waits on a full pipe while the other does."""
-
-    def __init__(self, count: int, trees: _Trees):
-        context = multiprocessing.get_context("fork")
-        release_free_heap()
-        self.keys = frozenset(trees.built)          # the trees the workers inherited
-        self.connections, self.processes = [], []
-        # Answers still to come from chunks of a cancelled call, per worker (0 or 1).
-        self.stale = [0] * count
-        try:
-            for _ in range(count):
-                ours, theirs = context.Pipe()
-                process = context.Process(target=_worker_main, name="gi_addon ray tracer", daemon=True,
-                                          args=(theirs, self.connections + [ours], trees))
-                process.start()
-                theirs.close()
-                self.connections.append(ours)
-                self.processes.append(process)
-        except BaseException:
-            self.close()
-            raise
-
-    def stale_answers(self, busy) -> None:
-        """The chunks these workers are tracing belong to a call that ended without them: their
-        answers are to be dropped before the next call's."""
-        for i in busy:
-            self.stale[i] += 1
-
-    def drain(self) -> None:
-        """Read and drop the answers of a cancelled call's chunks (one chunk's time at most)."""
-        for i, connection in enumerate(self.connections):
-            while self.stale[i]:
-                connection.recv()
-                self.stale[i] -= 1
-
-    def close(self) -> None:
-        for i, connection in enumerate(self.connections):
-            try:
-                # A worker still sending a cancelled chunk's answer reads None only after.
-                while self.stale[i] and connection.poll(10.0):
-                    connection.recv()
-                    self.stale[i] -= 1
-                connection.send(None)
-            except (EOFError, OSError):
-                pass
-            connection.close()
-        for process in self.processes:
-            process.join(timeout=5.0)
-            if process.is_alive():
-                process.terminate()
-                process.join()
-        self.connections, self.processes = [], []
-
-
 class RayTracer:
     """Rays against one scene's triangles; build once a frame, close (or use `with`) after.
 
@@ -380,7 +274,7 @@ class RayTracer:
         # Trees are built on first use: a tracer asked only for rays without one object never
         # builds the full tree.
         self._trees = _Trees(self.positions, self.object_index)
-        self._pool: _Workers | None = None
+        self._pool: Workers | None = None
         self._finalizer = None
         self._closed = False
         if self.workers and not FORK_AVAILABLE:
@@ -409,7 +303,7 @@ class RayTracer:
         full tree) built."""
         self._pool_for(self.min_pool_batch, exclude_object)
 
-    def _pool_for(self, ray_count: int, exclude_object: int = -1) -> _Workers | None:
+    def _pool_for(self, ray_count: int, exclude_object: int = -1) -> Workers | None:
         if self.workers == 0 or self._closed or ray_count < self.min_pool_batch:
             return None
         key = self._trees.key(exclude_object)
@@ -418,7 +312,7 @@ class RayTracer:
             self._stop_pool()                      # forked before this tree: fork them again
         if self._pool is None:
             try:
-                self._pool = _Workers(self.workers, self._trees)
+                self._pool = Workers(self.workers, functools.partial(_answer, self._trees), self._trees.built)
             except Exception as exc:     # OSError; AssertionError inside a daemonic process
                 self._pool_failed(f"worker processes did not start ({exc!r}): rays traced in-process")
                 return None

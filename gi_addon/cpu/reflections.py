@@ -13,12 +13,7 @@ from ..core.cubemap import oct_encode
 from ..core.reflections import shaded_radiance
 from ..core.world import world_radiance
 from ..scene import Scene
-from .raytrace import Hits, RayTracer, build_tree
-
-
-def scene_bvh(scene: Scene, exclude_object: int = -1):
-    """A BVHTree of the scene's triangles without one object, and the scene index of each."""
-    return build_tree(scene.positions, scene.object_index, exclude_object)
+from .raytrace import Hits, RayTracer
 
 
 def trace(scene: Scene, origins: np.ndarray, directions: np.ndarray, exclude_object: int = -1) -> Hits:

@@ -181,7 +181,7 @@ def _world_source(scene: Scene, centre, R) -> Source:
     total = energy.sum()
     h, w_ = lum.shape
     cdf = np.cumsum(energy) / max(total, 1e-300)
-    img = worldmath._downsample_equirect(images[world.texture].pixels[..., :3].astype(np.float64)
+    img = worldmath.downsample_equirect(images[world.texture].pixels[..., :3].astype(np.float64)
                                          * world.strength, worldmath.SHADOW_MAP_WIDTH)
     power = (img * sa[..., None]).reshape(-1, 3).sum(axis=0) * disc_area
 

@@ -13,7 +13,8 @@ import numpy as np
 
 from .camera import read_camera
 from .lights import read_light
-from .materials import ImageTable, MaterialTable
+from .images import ImageTable
+from .materials import MaterialTable
 from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, to_world
 from ..scene import ObjectInfo, Scene
 from .world import read_world

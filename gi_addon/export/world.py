@@ -15,7 +15,8 @@ import numpy as np
 from ..core.closures import finite
 from ..core.color import as_rgb
 from ..scene import World
-from .materials import MISSING_TEXTURE_COLOR, ImageTable, NodeReader
+from .images import MISSING_TEXTURE_COLOR, ImageTable
+from .materials import NodeReader
 from .nodes import Socket, Source, active_output, follow, node_label, uses_nodes
 
 

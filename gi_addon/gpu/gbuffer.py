@@ -67,7 +67,7 @@ def cube_views(origin: np.ndarray, size: int, far: float) -> list[View]:
     return [View(proj @ look_at(origin, f, up), origin, f, size, size) for f, up in CUBE_FACES]
 
 
-def _mat(m) -> list[float]:
+def matrix_uniform(m) -> list[float]:
     """A numpy 4×4 as the column-major list GLSL mat4 uniforms take."""
     return np.asarray(m, dtype=np.float32).T.ravel().tolist()
 
@@ -115,7 +115,7 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
                 gpu.state.depth_mask_set(True)
                 gpu.state.face_culling_set('NONE')
                 geometry.bind()
-                geometry.uniform_float("clip_from_world", _mat(view.clip_from_world))
+                geometry.uniform_float("clip_from_world", matrix_uniform(view.clip_from_world))
                 geometry.uniform_float("eye", eye)
                 geometry.uniform_float("eye_forward", fwd)
                 geometry.uniform_float("exclude_object", float(exclude_object))

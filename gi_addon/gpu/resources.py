@@ -47,6 +47,17 @@ def read_texture(tex, width: int, height: int, channels: int = 4) -> np.ndarray:
     return np.asarray(buf, dtype=np.float32).reshape(height, width, channels).copy()
 
 
+def cleared_targets(width: int, height: int, count: int):
+    """`count` RGBA32F textures of width × height, cleared to 0, and a framebuffer drawing into
+    all of them."""
+    import gpu
+    textures = [gpu.types.GPUTexture((width, height), format='RGBA32F') for _ in range(count)]
+    fb = gpu.types.GPUFrameBuffer(color_slots=tuple(textures))
+    with fb.bind():
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+    return textures, fb
+
+
 @contextmanager
 def adding_into(fb, width: int, height: int):
     """Draws inside add (premultiplied additive blending) into framebuffer `fb`'s targets."""

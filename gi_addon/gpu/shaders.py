@@ -27,9 +27,9 @@ def load_glsl(name: str) -> str:
 def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
-    from ..core import brdf, capture_levels, clusters, lights, quality, reflections, shadow_fit, vpl, world
+    from ..core import (brdf, capture_levels, clusters, lights, quality, reflections, shadow_fit, vpl_bits,
+                        vpl_compensation, world)
     from . import resources
-    from .passes import vpl as vpl_pass
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
         "FRESNEL_DIELECTRIC": scene.FRESNEL_DIELECTRIC,
@@ -75,15 +75,15 @@ def shared_constants() -> dict[str, int | float]:
         "BACKGROUND_DEPTH": render_passes.BACKGROUND_DEPTH,
         "WORLD_LOBE_DENSITY": world.WORLD_LOBE_DENSITY,
         "CASCADE_MARGIN": shadow_fit.CASCADE_MARGIN,
-        "COMPENSATION_CORE": vpl.COMPENSATION_CORE,
-        "COMPENSATION_RINGS": vpl.COMPENSATION_RINGS,
-        "COMPENSATION_ANGLES": vpl.COMPENSATION_ANGLES,
-        "COMPENSATION_REACH": vpl.COMPENSATION_REACH,
-        "REACH_SCALE": vpl.REACH_SCALE,
-        "ALIKE_STEP": vpl.ALIKE_STEP,
-        "GOLDEN": vpl.GOLDEN,
-        "VPL_WORD_BITS": vpl_pass.VPL_WORD_BITS,
-        "VPL_BATCH_WORDS": vpl_pass.VPL_BATCH_WORDS,
+        "COMPENSATION_CORE": vpl_compensation.COMPENSATION_CORE,
+        "COMPENSATION_RINGS": vpl_compensation.COMPENSATION_RINGS,
+        "COMPENSATION_ANGLES": vpl_compensation.COMPENSATION_ANGLES,
+        "COMPENSATION_REACH": vpl_compensation.COMPENSATION_REACH,
+        "REACH_SCALE": vpl_compensation.REACH_SCALE,
+        "ALIKE_STEP": vpl_compensation.ALIKE_STEP,
+        "GOLDEN": vpl_compensation.GOLDEN,
+        "VPL_WORD_BITS": vpl_bits.VPL_WORD_BITS,
+        "VPL_BATCH_WORDS": vpl_bits.VPL_BATCH_WORDS,
     }
     for i, name in enumerate(quality.FRESNEL_MODELS):
         values[f"FRESNEL_MODEL_{name.upper()}"] = i

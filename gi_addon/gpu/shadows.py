@@ -20,7 +20,7 @@ import numpy as np
 from ..core import lights as lightmath
 from ..core import shadow_fit
 from ..core import world as worldmath
-from .gbuffer import CUBE_FACES, _mat, look_at, perspective
+from .gbuffer import CUBE_FACES, matrix_uniform, look_at, perspective
 from .programs import ParamBlock, PassProgram
 from .passes import MATERIAL_LIBRARIES
 from .resources import texture
@@ -62,7 +62,7 @@ class ShadowMaps:
         seen: what the camera sees, for the cube maps' depth range (default: the scene's)."""
         self.resolution = size = resolution
         self.lights = []
-        renderer = _ShadowRenderer(resources, programs, size)
+        renderer = ShadowRenderer(resources, programs, size)
         for e in resources.emitters:
             shadows = quality.shadows and e.cast_shadow and resources.has_geometry
             if shadows and e.kind == lightmath.KIND_DISTANT:
@@ -86,7 +86,7 @@ class ShadowMaps:
                 self.world = renderer.ortho_set(-dirs[keep], weights[keep], world_fit)
 
 
-class _ShadowRenderer:
+class ShadowRenderer:
     def __init__(self, resources, programs, size: int):
         import gpu
         self.gpu, self.resources, self.size = gpu, resources, size
@@ -134,7 +134,7 @@ class _ShadowRenderer:
                         self._begin(fb)
                         self.program.uniform_float("origin", (*point, 0.0))
                         self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
-                        self.program.uniform_float("clip_from_world", _mat(proj @ look_at(point, f, up)))
+                        self.program.uniform_float("clip_from_world", matrix_uniform(proj @ look_at(point, f, up)))
                         res.geometry.draw(self.program)
                     finally:
                         gpu.state.scissor_test_set(False)
@@ -164,7 +164,7 @@ class _ShadowRenderer:
                 gpu.state.viewport_set(0, 0, size, size)
                 self.program.uniform_float("origin", (*res.centre, 1.0))
                 self.program.uniform_float("travel", (*travel, 0.0))
-                self.program.uniform_float("clip_from_world", _mat(frame.shadow_from_world))
+                self.program.uniform_float("clip_from_world", matrix_uniform(frame.shadow_from_world))
                 res.geometry.draw(self.program)
                 gpu.state.depth_test_set('NONE')
             table[layer, 0, :3] = res.centre

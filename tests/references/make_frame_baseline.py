@@ -36,7 +36,7 @@ def main(argv):
     import bpy
     import gi_addon
     from gi_addon import engine
-    from gi_addon.io_exr import read_multilayer_exr
+    from exr_io import read_multilayer_exr
     sys.path.insert(0, os.path.join(ROOT, "sample_scenes"))
     import build
     gi_addon.register()

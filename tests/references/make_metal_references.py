@@ -15,7 +15,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from cycles_render import render_cycles  # noqa: E402
 from gi_addon.core import metals  # noqa: E402
-from gi_addon.io_exr import write_small_exr  # noqa: E402
+from exr_io import write_small_exr  # noqa: E402
 from sample_scenes.metal_spheres import build_metal_sphere  # noqa: E402
 
 

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from cycles_render import render_cycles  # noqa: E402
 from engine_render import open_sample  # noqa: E402
-from gi_addon.io_exr import write_small_exr  # noqa: E402
+from exr_io import write_small_exr  # noqa: E402
 
 SCENES = ("mirror_box", "mirror_box_open")
 SIZE = (160, 120)

@@ -5,7 +5,7 @@ metal_sun_sky, mirror_box_open, world_hdri and diffuse_room sample scenes (the c
 Indirect holds what a mirror shows of surfaces lit directly), Cycles on the CPU with one thread
 (the machine's cores are shared). Passes: Combined (RGB), Diffuse and Glossy
 Direct/Indirect/Color, Emission, Environment, Depth, Normal, Object Index, stored with
-gi_addon.io_exr.write_small_exr as tests/references/passes_<scene>.exr. Prints each render's time.
+tests/exr_io.py.write_small_exr as tests/references/passes_<scene>.exr. Prints each render's time.
 Run: .venv/bin/python tests/references/make_pass_references.py [scene ...]"""
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import bpy  # noqa: E402
 
 from cycles_render import PASS_SWITCHES, render_cycles  # noqa: E402
-from gi_addon.io_exr import write_small_exr  # noqa: E402
+from exr_io import write_small_exr  # noqa: E402
 
 SCENES = ("cornell_metals", "metal_sun_sky", "mirror_box_open", "world_hdri", "rough_metals",
           "rough_metals_hdri", "diffuse_room")

@@ -12,7 +12,7 @@ only (film_write_data_passes: `sample == 0`, overwrite, not accumulated), so mor
 nothing; the first sample's ray passes through the pixel centre, so the maps are unfiltered
 point samples at (x + 0.5, y + 0.5), with Depth = camera-space z distance and 1e10 where the
 ray misses.
-Files are written with gi_addon.io_exr.write_small_exr: colour in half float, Depth and Object
+Files are written with tests/exr_io.py.write_small_exr: colour in half float, Depth and Object
 Index in float32, ZIP compression; rows top to bottom.
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ sys.path.insert(0, os.path.join(ROOT, "sample_scenes"))
 
 import build  # noqa: E402  (sample_scenes/build.py)
 from cycles_render import render_cycles  # noqa: E402
-from gi_addon.io_exr import write_small_exr  # noqa: E402
+from exr_io import write_small_exr  # noqa: E402
 
 LIGHT_SAMPLES = 1024
 LIGHT_RESOLUTION = (96, 72)
@@ -76,7 +76,7 @@ README_HEAD = """# Cycles references
 
 Made by `make_references.py` in this folder (`.venv/bin/python tests/references/make_references.py`),
 with bpy {bpy_version} (Cycles on the CPU, {cpu}), from the scenes of `sample_scenes/build.py`.
-Read them with `gi_addon.io_exr.read_multilayer_exr`: {{pass: (h, w, c) float32}}, row 0 at the
+Read them with `tests/exr_io.py.read_multilayer_exr`: {{pass: (h, w, c) float32}}, row 0 at the
 top.
 
 - `lights_*`: {light_w}×{light_h}, {light_spp} samples, adaptive sampling off, denoising off,

@@ -3,3 +3,7 @@ outputs and its own parameter block) and a `run` that draws it over a G-buffer i
 buffers (`gpu/renderer.py ViewBuffers`). Light passes add into their targets."""
 
 MATERIAL_LIBRARIES = ("fresnel.glsl", "brdf.glsl", "images.glsl", "materials.glsl", "samples.glsl")
+# What the VPL passes (vpl.py, vpl_triage.py) read: their libraries and shared parameters.
+VPL_LIBRARIES = MATERIAL_LIBRARIES + ("objects.glsl", "vpl_common.glsl")
+VPL_SHADING = (("first", "int"), ("count", "int"), ("clamp_distance", "float"), ("min_roughness", "float"),
+               ("interleave", "ivec4"))

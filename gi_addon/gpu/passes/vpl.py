@@ -4,18 +4,11 @@ Over the points the light is computed at (one per Quality.vpl_stride² samples, 
 every sample at stride 1):
 1. vpl_total.glsl sums every VPL's unoccluded light and potential per point, TOTAL_BATCH VPLs a
    draw ('unshadowed' stops here);
-2. per batch of VPL_BATCH VPLs, vpl_mask.glsl marks the pairs that get a shadow ray
-   (significant, or sampled from the rest in proportion to their potential: core/vpl.py triage)
-   as bits, VPL_WORD_BITS a float; only those bits come back;
-3. the CPU traces those pairs' shadow rays (cpu/raytrace.py occluded_between, its worker
-   processes; a call once JOB_RAYS are gathered) on a thread of its own, while the GPU goes on
-   with the next batches' masks;
-4. as each batch's visibility comes back it is uploaded as bits and vpl_gather.glsl adds the
-   light of the batch's traced pairs (significant pairs × V, the sampled rest's radiance / π
-   with and without V), visiting only those: the untraced rest's light is the totals' less the
-   significant pairs' (vpl_rest_start.glsl starts it at the totals);
-   ('shadow_maps', the comparison, replaces 2–4: a low-resolution cube shadow map a VPL on the
-   GPU, vpl_shadowed.glsl);
+2–4. the triage (vpl_triage.py): per batch of VPLs the GPU marks the pairs that get a shadow ray
+   (significant, or sampled from the rest in proportion to their potential), the CPU traces
+   them on a thread of its own while the GPU goes on, and the GPU gathers each batch's light as
+   its visibility comes back; ('shadow_maps', the comparison, replaces 2–4: a low-resolution
+   cube shadow map a VPL on the GPU, vpl_shadowed.glsl);
 5. vpl_combine.glsl makes each point's light: the significant pairs', and the rest's with the
    visibility the sampled rest had around the point (Quality.vpl_rest_radius), channel by
    channel; interleaved,
@@ -30,53 +23,30 @@ every sample at stride 1):
 """
 from __future__ import annotations
 
-import threading
 import time
-from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from ...core import vpl as vplmath
+from ...core import vpl as vplmath, vpl_filters
 from ..gbuffer import GBUFFER_TARGETS, GBuffer
 from ..programs import ParamBlock, PassProgram
-from ..resources import adding_into, read_texture, table_rows, texture
-from . import MATERIAL_LIBRARIES
+from ..resources import adding_into, cleared_targets, read_texture, table_rows, texture
+from . import MATERIAL_LIBRARIES, VPL_LIBRARIES as LIBRARIES, VPL_SHADING
+from .vpl_triage import Clock, triaged
 
-# VPLs a mask or gather draw: a float32 holds VPL_WORD_BITS bits exactly, one a VPL, and a draw
-# writes VPL_BATCH_WORDS such words a point (an RGBA target's channels). Wider batches spend less
-# on each point's set-up (its G-buffer and material) and on draws and read-backs.
-VPL_WORD_BITS = 24
-VPL_BATCH_WORDS = 4
-VPL_BATCH = VPL_WORD_BITS * VPL_BATCH_WORDS
-# Shadow rays one call of the tracer takes at least (the batches' pairs gathered until then):
-# small calls spend more on handing rays to the workers than on tracing them.
-JOB_RAYS = 65536
 # VPLs a totals draw (Mesa's llvmpipe stops a loop nest after about 65 000 iterations).
 TOTAL_BATCH = 256
 RESOLVE_MODES = {"estimated": 0, "dropped": 1, "unshadowed": 2}
 
-LIBRARIES = MATERIAL_LIBRARIES + ("objects.glsl", "vpl_common.glsl")
-_SHADING = (("first", "int"), ("count", "int"), ("clamp_distance", "float"), ("min_roughness", "float"),
-            ("interleave", "ivec4"))
 VPL_POINTS = PassProgram("vpl_points.glsl", (), ("out_position", "out_normal", "out_geometric", "out_uv", "out_direct"),
                          ParamBlock("VPLPointParams", (("stride", "int"), ("size", "ivec4"), ("origin", "ivec4"))))
 VPL_TOTAL = PassProgram("vpl_total.glsl", LIBRARIES, ("out_diffuse", "out_glossy", "out_pairs"),
                         ParamBlock("VPLTotalParams", (("first", "int"), ("last", "int"),
                                                       ("clamp_distance", "float"), ("min_roughness", "float"),
                                                       ("interleave", "ivec4"))))
-VPL_MASK = PassProgram("vpl_mask.glsl", LIBRARIES, ("out_significant", "out_sampled"),
-                       ParamBlock("VPLMaskParams", _SHADING + (("threshold", "float"), ("rest_scale", "float"),
-                                                               ("origin", "ivec4"), ("brute_force", "int"))))
-GATHER_SUMS = ("out_traced_diffuse", "out_traced_glossy", "out_rest_diffuse", "out_rest_glossy",
-               "out_sampled_seen", "out_sampled")
-VPL_GATHER = PassProgram("vpl_gather.glsl", LIBRARIES, GATHER_SUMS,
-                         ParamBlock("VPLGatherParams", tuple(f for f in _SHADING if f[0] != "count")
-                                    + (("rest_scale", "float"),)))   # its bits say which VPLs
-VPL_REST_START = PassProgram("vpl_rest_start.glsl", (), GATHER_SUMS)
 VPL_SHADOWED = PassProgram("vpl_shadowed.glsl", LIBRARIES + ("shadow_compare.glsl",), ("out_diffuse", "out_glossy"),
-                           ParamBlock("VPLShadowedParams", _SHADING + (("resolution", "int"),)))
+                           ParamBlock("VPLShadowedParams", VPL_SHADING + (("resolution", "int"),)))
 # VPLs whose cube shadow maps are made and read at once ('shadow_maps'): 6 layers each, under
 # the 2048 layers an array texture may have.
 SHADOW_MAP_BATCH = 128
@@ -99,7 +69,7 @@ class GPUVPLs:
     k² subsets of `count` rows, one a point of each k × k block (`rows` in all)."""
 
     def __init__(self, vpls: vplmath.VPLs, tracer, clamp_distance: float, interleave: int = 1):
-        vpls, self.count, self.interleave = vplmath.interleaved(vpls, interleave)
+        vpls, self.count, self.interleave = vpl_filters.interleaved(vpls, interleave)
         self.rows = vpls.count
         self.vpls = vpls
         self.tracer = tracer
@@ -117,7 +87,7 @@ class GPUVPLs:
         """(h·w,) the first table row each of a view's w × h points sees; blocks: the view's first
         point in the image's grid of points."""
         y, x = np.mgrid[0:h, 0:w]
-        return (vplmath.point_subset(x + blocks[0], y + blocks[1], self.interleave) * self.count).reshape(-1)
+        return (vpl_filters.point_subset(x + blocks[0], y + blocks[1], self.interleave) * self.count).reshape(-1)
 
     def interleaving(self, blocks=(0, 0)) -> tuple:
         """The shaders' `interleave` parameter (vpl_common.glsl vpl_first_row)."""
@@ -150,27 +120,6 @@ class VPLStats:
         return d
 
 
-def _targets(gpu, w, h, count):
-    textures = [gpu.types.GPUTexture((w, h), format='RGBA32F') for _ in range(count)]
-    fb = gpu.types.GPUFrameBuffer(color_slots=tuple(textures))
-    with fb.bind():
-        fb.clear(color=(0.0, 0.0, 0.0, 0.0))
-    return textures, fb
-
-
-class _Clock:
-    """Seconds spent inside its `with` blocks."""
-
-    def __init__(self):
-        self.seconds = 0.0
-
-    def __enter__(self):
-        self._t = time.perf_counter()
-
-    def __exit__(self, *exc):
-        self.seconds += time.perf_counter() - self._t
-
-
 def first_block(origin, stride: int) -> tuple[int, int]:
     """The block of the image's stride × stride grid that holds a view's first sample `origin`."""
     return origin[0] // max(stride, 1), origin[1] // max(stride, 1)
@@ -189,7 +138,7 @@ def points_of(renderer, gbuffer: GBuffer, stride: int, origin=(0, 0), direct=Non
     bx, by = first_block(origin, stride)
     w = -(-(origin[0] + gbuffer.width) // stride) - bx
     h = -(-(origin[1] + gbuffer.height) // stride) - by
-    textures, fb = _targets(gpu, w, h, 5)
+    textures, fb = cleared_targets(w, h, 5)
     with fb.bind():
         gpu.state.viewport_set(0, 0, w, h)
         # Without `direct` the shader copies a G-buffer target into its fifth output, unread.
@@ -203,7 +152,7 @@ def points_of(renderer, gbuffer: GBuffer, stride: int, origin=(0, 0), direct=Non
     return GBuffer(points, w, h)
 
 
-def _inputs(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)):
+def inputs(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)):
     """The textures and the shading parameters the VPL passes read over `points` (blocks: their
     first in the image's grid of points)."""
     return ({**renderer.resources.textures(), **points.textures, **vp.textures},
@@ -213,9 +162,8 @@ def _inputs(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)):
 
 def unoccluded(renderer, vp: GPUVPLs, points: GBuffer, blocks=(0, 0)) -> list:
     """Step 1: the totals (vpl_total.glsl's three outputs) over `points`, as three textures."""
-    import gpu
-    textures, shading = _inputs(renderer, vp, points, blocks)
-    totals, totals_fb = _targets(gpu, points.width, points.height, 3)
+    textures, shading = inputs(renderer, vp, points, blocks)
+    totals, totals_fb = cleared_targets(points.width, points.height, 3)
     with adding_into(totals_fb, points.width, points.height):
         for first in range(0, vp.count, TOTAL_BATCH):
             renderer.programs.draw(VPL_TOTAL, textures, {**shading, "first": first,
@@ -228,7 +176,7 @@ def combine(renderer, points: GBuffer, sums, mode: int) -> list:
     sums (the totals three times for 'unshadowed'), as two textures."""
     import gpu
     w, h = points.width, points.height
-    light, fb = _targets(gpu, w, h, 2)
+    light, fb = cleared_targets(w, h, 2)
     with fb.bind():
         gpu.state.viewport_set(0, 0, w, h)
         renderer.programs.draw(VPL_COMBINE, {**{f"vpl_sum{i}": t for i, t in enumerate(sums)},
@@ -242,7 +190,7 @@ def deinterleave(renderer, points: GBuffer, light, k: int) -> list:
     """Interleaved sampling's filter over the points (vpl_deinterleave.glsl), as two textures."""
     import gpu
     w, h = points.width, points.height
-    out, fb = _targets(gpu, w, h, 2)
+    out, fb = cleared_targets(w, h, 2)
     with fb.bind():
         gpu.state.viewport_set(0, 0, w, h)
         renderer.programs.draw(VPL_DEINTERLEAVE, {"vpl_sum0": light[0], "vpl_sum1": light[1],
@@ -266,12 +214,12 @@ def compensate(renderer, points: GBuffer, light, clamp_distance: float, rounds: 
                 "vpl_point_normal": points.textures["g_normal"]}
     out = light
     for _ in range(rounds):
-        radiance, radiance_fb = _targets(gpu, w, h, 1)
+        radiance, radiance_fb = cleared_targets(w, h, 1)
         with radiance_fb.bind():
             gpu.state.viewport_set(0, 0, w, h)
             renderer.programs.draw(VPL_RADIANCE, {**geometry, "vpl_sum0": out[0], "vpl_sum1": light[0]},
                                    {"size": size})
-        out, fb = _targets(gpu, w, h, 2)
+        out, fb = cleared_targets(w, h, 2)
         with fb.bind():
             gpu.state.viewport_set(0, 0, w, h)
             renderer.programs.draw(VPL_COMPENSATE, {**geometry, "vpl_sum0": light[0], "vpl_sum1": light[1],
@@ -304,13 +252,13 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
     if vp.clamp_distance <= 0.0:
         compensation = 0           # no clamp: nothing to give back
     start = time.perf_counter()
-    on_gpu = _Clock()
+    on_gpu = Clock()
     with on_gpu:
         points = points_of(renderer, buffers.gbuffer, stride, origin,
                            buffers.textures["diffuse_direct"] if compensation else None)
         blocks = first_block(origin, stride) if stride > 1 else tuple(origin)
         w, h = points.width, points.height
-        textures, shading = _inputs(renderer, vp, points, blocks)
+        textures, shading = inputs(renderer, vp, points, blocks)
         totals = unoccluded(renderer, vp, points, blocks)
     if visibility in ("unshadowed", "shadow_maps"):
         light = totals         # the shadow maps' light; the totals stay for the stats below
@@ -320,7 +268,7 @@ def run(renderer, vp: GPUVPLs, buffers, visibility: str, stride: int, stats: VPL
         sums = (light[0], light[1]) * 3    # the last four are not read
         mode = RESOLVE_MODES["unshadowed"]
     else:
-        sums = _triaged(renderer, vp, points, textures, shading, totals, visibility, stats, on_gpu, blocks)
+        sums = triaged(renderer, vp, points, textures, shading, totals, visibility, stats, on_gpu, blocks)
         if sums is None:
             return False
         mode = RESOLVE_MODES[q.vpl_rest]
@@ -350,12 +298,11 @@ def _shadow_mapped(renderer, vp: GPUVPLs, points: GBuffer, textures, shading) ->
     """The 'shadow_maps' comparison: each VPL a point light with a cube shadow map of
     Quality.vpl_shadow_resolution² a face (gpu/shadows.py, as for lamps), SHADOW_MAP_BATCH at a
     time; the light × each pair's shadow-map test, as two textures."""
-    import gpu
-    from ..shadows import _ShadowRenderer
+    from ..shadows import ShadowRenderer
     w, h = points.width, points.height
     size = renderer.quality.vpl_shadow_resolution
-    light, fb = _targets(gpu, w, h, 2)
-    maker = _ShadowRenderer(renderer.resources, renderer.programs, size)
+    light, fb = cleared_targets(w, h, 2)
+    maker = ShadowRenderer(renderer.resources, renderer.programs, size)
     for first in range(0, vp.rows, SHADOW_MAP_BATCH):
         count = min(SHADOW_MAP_BATCH, vp.rows - first)
         maps = maker.cube_set(vp.vpls.position[first:first + count])
@@ -367,134 +314,3 @@ def _shadow_mapped(renderer, vp: GPUVPLs, points: GBuffer, textures, shading) ->
     return light
 
 
-def _words(tex, w: int, h: int) -> np.ndarray:
-    """(P, VPL_BATCH_WORDS) uint32 of a mask target's float words, VPL_WORD_BITS bits each (VPL
-    VPL_WORD_BITS w + j of the batch: bit j of word w)."""
-    return np.rint(read_texture(tex, w, h).reshape(-1, VPL_BATCH_WORDS)).astype(np.uint32)
-
-
-def _pairs(words: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """(point, VPL of the batch) of every bit set in (P, VPL_BATCH_WORDS) words, a word at a
-    time over the points that have any (no array of a bit a pair is made: at a million points
-    those would be a hundred bytes a point)."""
-    shifts = np.arange(VPL_WORD_BITS, dtype=np.uint32)
-    points, vpls = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-    for word in range(-(-count // VPL_WORD_BITS)):
-        rows = np.flatnonzero(words[:, word])
-        r, bit = np.nonzero((words[rows, word, None] >> shifts) & 1)
-        points.append(rows[r])
-        vpls.append(bit + VPL_WORD_BITS * word)
-    return np.concatenate(points), np.concatenate(vpls)
-
-
-def _visible_words(points, vpls, visible, point_count: int) -> np.ndarray:
-    """(point_count, VPL_BATCH_WORDS) words of the pairs (points, vpls) that are visible (each
-    pair's bit once: summed, the bits are the words; float64 holds them exactly)."""
-    index = points[visible] * VPL_BATCH_WORDS + vpls[visible] // VPL_WORD_BITS
-    bits = np.left_shift(1, vpls[visible] % VPL_WORD_BITS).astype(np.float64)
-    words = np.bincount(index, weights=bits, minlength=point_count * VPL_BATCH_WORDS)
-    return words.reshape(point_count, VPL_BATCH_WORDS)
-
-
-def _triaged(renderer, vp: GPUVPLs, points: GBuffer, textures, shading, totals, visibility, stats, on_gpu,
-             blocks=(0, 0)):
-    """Steps 2–4: the six gather sums, None if cancelled (totals: unoccluded's). The GPU's work
-    (masks, read-backs, uploads, gathers) is timed by `on_gpu`; the shadow rays run on a thread
-    meanwhile."""
-    import gpu
-    q, programs = renderer.quality, renderer.programs
-    w, h = points.width, points.height
-    brute = visibility == "brute_force"
-    # A pair of the mean potential is sampled at Quality.vpl_rest_rate (core/vpl.py inclusion);
-    # brute force traces every pair, 'dropped' samples none.
-    sample_rest = not brute and q.vpl_rest == "estimated"
-    rest_scale = q.vpl_rest_rate * vp.count if sample_rest else 0.0
-    with on_gpu:
-        position = read_texture(points.textures["g_position"], w, h)[..., :3].reshape(-1, 3).astype(np.float64)
-        total = totals[0]
-        sums, sums_fb = _targets(gpu, w, h, 6)
-        with sums_fb.bind():
-            gpu.state.viewport_set(0, 0, w, h)
-            programs.draw(VPL_REST_START, {"vpl_sum0": totals[0], "vpl_sum1": totals[1]})
-        mask_tex, mask_fb = _targets(gpu, w, h, 2)
-    first_row = vp.first_rows(w, h, blocks)
-    tracer = vp.tracer
-    tracer.start()            # the worker processes fork from this thread, not the tracing one
-    cancelled = threading.Event()
-    on_cpu = _Clock()
-
-    def trace(pixel, vpl_index):
-        with on_cpu:
-            return tracer.occluded_between(position[pixel], vp.vpls.position[vpl_index],
-                                           test_break=cancelled.is_set)
-
-    def gather(first, significant, sampled, visible):
-        with on_gpu:
-            # Three rows of words a point: significant, sampled, visible (vpl_gather.glsl).
-            bits = np.stack([significant, sampled, visible]).astype(np.float32).reshape(3 * h, w, 4)
-            with adding_into(sums_fb, w, h):
-                programs.draw(VPL_GATHER, {**textures, "vpl_bits": texture(bits),
-                                           "vpl_total": total},
-                              {**shading, "first": first, "rest_scale": rest_scale})
-
-    pending = deque()      # (batches, job): the batches one call of the tracer traces, in order
-    group, group_rays = [], 0
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="gi_addon shadow rays") as pool:
-
-        def submit():
-            nonlocal group, group_rays
-            if group:
-                pixel = np.concatenate([g[3] for g in group])
-                vpl_index = np.concatenate([first_row[pixel_] + first + j for first, _, _, pixel_, j in group])
-                pending.append((group, pool.submit(trace, pixel, vpl_index) if len(pixel) else None))
-            group, group_rays = [], 0
-
-        try:
-            for first in range(0, vp.count, VPL_BATCH):
-                count = min(VPL_BATCH, vp.count - first)
-                with on_gpu:
-                    with mask_fb.bind():
-                        gpu.state.viewport_set(0, 0, w, h)
-                        programs.draw(VPL_MASK, {**textures, "vpl_total": total},
-                                      {**shading, "first": first, "count": count,
-                                       "threshold": q.vpl_threshold, "rest_scale": rest_scale,
-                                       "origin": (*blocks, 0, 0), "brute_force": int(brute)})
-                    significant, sampled = _words(mask_tex[0], w, h), _words(mask_tex[1], w, h)
-                pixel, j = _pairs(significant | sampled, count)
-                stats.shadow_rays += len(pixel)
-                group.append((first, significant, sampled, pixel, j))
-                group_rays += len(pixel)
-                if group_rays >= JOB_RAYS:
-                    submit()
-                # Gather what the CPU has finished meanwhile, in order.
-                while pending and (pending[0][1] is None or pending[0][1].done()):
-                    if not _gather_next(pending, gather, w, h):
-                        return None
-                if renderer.test_break():
-                    return None
-            submit()
-            while pending:
-                if not _gather_next(pending, gather, w, h) or renderer.test_break():
-                    return None
-        finally:
-            if pending:                  # cancelled: the thread's call stops at its next chunk
-                cancelled.set()
-            stats.seconds_cpu += on_cpu.seconds
-    return sums
-
-
-def _gather_next(pending, gather, w, h) -> bool:
-    """Add the oldest call's batches' light once their shadow rays are back; False if they were
-    cancelled."""
-    group, job = pending.popleft()
-    blocked = np.zeros(0, bool)
-    if job is not None:
-        blocked = job.result()
-        if blocked is None:
-            return False
-    start = 0
-    for first, significant, sampled, pixel, j in group:
-        visible = _visible_words(pixel, j, ~blocked[start:start + len(pixel)], h * w)
-        start += len(pixel)
-        gather(first, significant, sampled, visible)
-    return True

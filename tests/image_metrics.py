@@ -105,7 +105,7 @@ def _pass(passes, name, shape):
 
 
 def combined_from_passes(passes: dict) -> np.ndarray:
-    """Cycles' Combined from its light passes (EXR names as gi_addon.io_exr reads them).
+    """Cycles' Combined from its light passes (EXR names as tests/exr_io.py reads them).
 
     (DiffDir + DiffInd) × DiffCol + (GlossDir + GlossInd) × GlossCol + Emission + Environment;
     a missing pass counts as 0 ("Emit" is accepted for "Emission"). Returns (h, w, 3) float64.

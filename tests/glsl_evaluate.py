@@ -174,7 +174,7 @@ def evaluate_glsl(library_source: str, expression: str, inputs: dict) -> np.ndar
     Formulas that read textures or parameter blocks need evaluate_glsl_in_context, inside the
     GPU context the textures were made in.
     """
-    from .context import run_in_gpu_context
+    from gpu_context import run_in_gpu_context
 
     return run_in_gpu_context(evaluate_glsl_in_context, library_source, expression, inputs)
 
@@ -227,7 +227,7 @@ def time_glsl(library_source: str, expression: str, inputs: dict, iterations: in
     compare two expressions by timing both (and a trivial one, e.g. the bare varying input, to
     subtract that overhead).
     """
-    from .context import run_in_gpu_context
+    from gpu_context import run_in_gpu_context
 
     return run_in_gpu_context(time_glsl_in_context, library_source, expression, inputs,
                               iterations, size, repeats, varying)
