@@ -1,4 +1,4 @@
-"""Accuracy and cost of the metal Fresnel models against the exact conductor Fresnel (DESIGN.md, I).
+"""Accuracy and cost of the metal Fresnel models against the exact conductor Fresnel (docs/design.md, Method I).
 
 For every preset metal (RGB n, k from `gi_addon.core.metals`) and every model in
 `gi_addon.core.fresnel` it measures max and mean |F - F_exact| over theta in [0, 90] degrees

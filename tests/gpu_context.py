@@ -1,7 +1,7 @@
 """Run a function where Blender's `gpu` module works, outside of a real render.
 
 In background mode `gpu` is only available inside `render()` of an engine with
-`bl_use_gpu_context = True` (DESIGN.md, traps). Tests and benchmarks that evaluate GLSL (the numpy
+`bl_use_gpu_context = True` (docs/design.md, bpy 5.0.1 traps). Tests and benchmarks that evaluate GLSL (the numpy
 twins' parity tests, shader timings) use `run_in_gpu_context`: it registers a throw-away engine,
 renders one 1×1 frame with it on a temporary scene, calls the function inside that render and hands
 back its result or re-raises its exception.

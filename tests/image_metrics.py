@@ -1,4 +1,4 @@
-"""The numbers gi_addon's images are judged by against Cycles (DESIGN.md, "How results are compared").
+"""The numbers gi_addon's images are judged by against Cycles (docs/design.md, "How results are compared").
 
 relMSE on linear values, mean FLIP on clipped sRGB-encoded LDR images, Combined rebuilt from
 Cycles' light passes, and silhouette/depth-edge alignment between two depth (or index) maps.

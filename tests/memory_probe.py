@@ -146,10 +146,14 @@ def _warm_up(bpy, engine) -> None:
     scene.camera = camera
     bpy.ops.render.render(scene=scene.name)
     bpy.data.scenes.remove(scene)
-    from gi_addon.cpu.workers import release_free_heap
-    engine.forget_caches()
+    if hasattr(engine, "forget_caches"):   # older commits (bench/memory.py compares with one) keep them
+        engine.forget_caches()
     import gc
     gc.collect()
+    try:
+        from gi_addon.cpu.workers import release_free_heap
+    except ImportError:
+        return
     release_free_heap()
 
 

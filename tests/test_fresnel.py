@@ -117,7 +117,7 @@ def test_schlick_worst_error_over_presets_is_about_0_2():
 
 
 def test_lazanyi_compensated_worst_error_over_presets_is_below_0_025():
-    # bench/results/fresnel.md: 0.0243 (chromium R); DESIGN.md quotes "about 0.02".
+    # bench/results/fresnel.md: 0.0243 (chromium R).
     assert 0.015 < _worst_error(fresnel.lazanyi_compensated) < 0.025
 
 

@@ -1,6 +1,6 @@
 """Fresnel reflectance of metals (complex IOR n + ik): the exact formula and its approximations.
 
-Numpy twins of `shaders/fresnel.glsl` (DESIGN.md, section I), float64, broadcasting over arrays,
+Numpy twins of `shaders/fresnel.glsl` (docs/design.md, Method I), float64, broadcasting over arrays,
 no `bpy`. `cos_theta` is the cosine of the angle between the incident direction and the surface
 normal, taken on the outside (air, IOR 1); it is clamped into [0, 1] everywhere. Every function
 returns F in [0, 1] and stays finite for n in [0, 1e3], k in [0, 1e2] (below 1e-6, n is read as

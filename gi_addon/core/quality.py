@@ -109,7 +109,7 @@ INTEGRATION_CHOICES = (  # core/brdf.py ggx_cap_integral
     Choice('lobe', "Lobe", "The lobe integrated over each cluster's disc"),
     Choice('point', "Point", "The lobe sampled at each cluster's centre"),
 )
-VPL_VISIBILITY_CHOICES = (   # core/vpl.py
+VPL_VISIBILITY_CHOICES = (   # core/vpl_triage.py, gpu/passes/vpl_triage.py
     Choice('triage', "Triage", "Shadow rays on the CPU only for the pairs that matter (and a sample of the rest)"),
     Choice('brute_force', "Brute Force", "A shadow ray for every VPL and point (the reference; slow)"),
     Choice('unshadowed', "Unshadowed", "No shadows: the GPU's sum alone (light leaks through walls)"),

@@ -19,11 +19,11 @@ Why channel by channel: the rest's VPLs have different colours (a red wall's, a 
 ceiling's), and which of them a point sees depends on what stands between. One ratio for all
 three channels, weighted by luminance, gives the rest the colour of what the point would see
 unoccluded: five times the error of the per-channel estimate on the diffuse room, even with
-that ratio known exactly (bench/results/vpl_design.md).
+that ratio known exactly (bench/results/design_notes.md).
 
 Why in proportion to the potential: the pairs that carry most of the rest's light are the ones
 its estimate needs most; against every 16th VPL at about the same shadow rays it has a third of
-the error above brute force's (bench/results/vpl_design.md). Its samples are not a random part
+the error above brute force's (bench/results/design_notes.md). Its samples are not a random part
 of the rest (they lean to the brighter pairs), so they stand for the whole rest and are not
 added apart with their own visibility: that was too bright.
 """

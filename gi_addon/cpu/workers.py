@@ -57,8 +57,8 @@ def release_free_heap() -> None:
     """Give the C heap's free pages back to the system before the workers fork. Pages this
     process shares with its forked workers are copied at its next write to each; after a large
     frame (or in a Blender session holding a large scene) most of the heap is free pages kept
-    for reuse, which the frame's next allocations write to: measured, the default frame of the
-    diffuse room took 0.8-1.2 s after a 19 s brute-force frame against 0.6 s before."""
+    for reuse, which the frame's next allocations write to, and the frame slows by half
+    (bench/results/design_notes.md)."""
     trim = _malloc_trim()
     if trim is not None:
         trim(0)

@@ -95,7 +95,7 @@ top.
   the default filter does not blur these passes either; the small width only makes the centre
   exact.
 
-Noise in a reference counts against the renderer compared with it (DESIGN.md): 1024 samples is
+Noise in a reference counts against the renderer compared with it (docs/design.md, How results are compared): 1024 samples is
 the minimum for thresholds, use 4096 for headline figures.
 
 | scene | size | samples | passes | render time (s) | file (KiB) |
