@@ -83,6 +83,51 @@ def unwritable(target: Path) -> str | None:
     return None
 
 
+def same_targets(outputs: list[Path]) -> str | None:
+    """Why two outputs would write one file (the same name twice, or one file by two paths: './',
+    '..', a link), or None: the second would overwrite the first."""
+    seen = {}
+    for output in outputs:
+        key = os.path.realpath(output)
+        if key in seen:
+            same = (f"-o {seen[key]} and -o {output} are the same file" if str(seen[key]) != str(output)
+                    else f"-o {output} is given twice")
+            return f"{same} ({key}): give each output its own name"
+        seen[key] = output
+    return None
+
+
+class _BlenderOutput:
+    """What Blender prints (file descriptors 1 and 2) while inside, kept. Blender reports a
+    failed file open itself; the CLI says it once, in its own words, or, when all went well,
+    replays what Blender printed."""
+
+    def __enter__(self):
+        import tempfile
+        self._kept = []
+        for fd, stream in ((1, sys.stdout), (2, sys.stderr)):
+            stream.flush()
+            file = tempfile.TemporaryFile()
+            self._kept.append((fd, stream, file, os.dup(fd)))
+            os.dup2(file.fileno(), fd)
+        return self
+
+    def __exit__(self, *exc):
+        self.text = {}
+        for fd, stream, file, saved in self._kept:
+            stream.flush()
+            os.dup2(saved, fd)
+            os.close(saved)
+            file.seek(0)
+            self.text[fd] = file.read().decode("utf-8", "replace")
+            file.close()
+
+    def replay(self) -> None:
+        for fd, stream in ((1, sys.stdout), (2, sys.stderr)):
+            stream.write(self.text[fd])
+            stream.flush()
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .core import quality as q
     parser = argparse.ArgumentParser(prog="python -m gi_addon", description=__doc__.split("\n")[0])
@@ -213,6 +258,10 @@ def main(argv=None) -> int:
     if not args.scene.is_file():
         print(f"error: no such .blend file: {args.scene}", file=sys.stderr)
         return 2
+    twice = same_targets([resolve_output(o, args.scene) for o in args.output])
+    if twice:
+        print(f"error: {twice}; nothing rendered", file=sys.stderr)
+        return 2
     if args.resolution is not None and not 1 <= args.resolution <= 1000:
         print("error: --resolution is a percentage from 1 to 1000", file=sys.stderr)
         return 2
@@ -228,14 +277,52 @@ def _ensure_registered():
         register()
 
 
+INTERRUPTED = 130     # the shell's exit status for a process ended by Ctrl-C (128 + SIGINT)
+
+
 def render(args) -> int:
+    """Render the frames; Ctrl-C says so and exits INTERRUPTED, the frame it came in written to
+    no file (its files go to temporary names first, removed). The first Ctrl-C asks the engine to
+    stop at the frame's next stage (engine.request_interrupt); a second one stops at once."""
+    import signal
+    from . import engine
+    written: list[str] = []
+
+    def on_ctrl_c(signum, frame):
+        if engine.interrupt_requested:
+            raise KeyboardInterrupt
+        engine.request_interrupt()
+
+    previous = signal.signal(signal.SIGINT, on_ctrl_c)
+    try:
+        return _render(args, written)
+    except KeyboardInterrupt:
+        return _interrupted(None, written)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _interrupted(frame, written: list[str]) -> int:
+    during = f" during frame {frame}, which was not written" if frame is not None else ""
+    print(f"interrupted{during}" + (f"; written before: {', '.join(written)}" if written else "; nothing written"),
+          file=sys.stderr)
+    return INTERRUPTED
+
+
+def _render(args, written: list[str]) -> int:
     import bpy
     from . import engine
-    try:
-        bpy.ops.wm.open_mainfile(filepath=str(args.scene.resolve()), load_ui=False)
-    except RuntimeError as exc:
-        print(f"error: could not open {args.scene}: {exc}", file=sys.stderr)
+    with _BlenderOutput() as blender:
+        try:
+            bpy.ops.wm.open_mainfile(filepath=str(args.scene.resolve()), load_ui=False)
+            failed = None
+        except RuntimeError as exc:
+            failed = str(exc)
+    if failed is not None:
+        reason = failed.removeprefix("Error: ").strip()
+        print(f"error: could not open {args.scene}: {reason}", file=sys.stderr)
         return 1
+    blender.replay()
     _ensure_registered()
     engine.caller_prints_reports = True
     scene = bpy.context.scene
@@ -268,9 +355,16 @@ def render(args) -> int:
             return 1
     for output in outputs:
         output.parent.mkdir(parents=True, exist_ok=True)
-    written = []
     for frame in frames:
+        if engine.interrupt_requested:
+            return _interrupted(None, written)
         scene.frame_set(frame)
+        if scene.camera is None:      # Blender would refuse and print it, then so would we
+            print(f"error: frame {frame} of {args.scene.name}: the scene has no camera: set one as "
+                  "the scene's active camera", file=sys.stderr)
+            print(f"wrote nothing for frame {frame}" + (f"; earlier frames: {', '.join(written)}" if written else ""),
+                  file=sys.stderr)
+            return 1
         start = time.perf_counter()
         try:
             bpy.ops.render.render(write_still=False, scene=scene.name)
@@ -278,6 +372,8 @@ def render(args) -> int:
             if engine.last_render.get("status") != "FAILED":
                 engine.last_render = {"status": "FAILED", "message": str(exc)}
         status = engine.last_render.get("status")
+        if status == "INTERRUPTED":
+            return _interrupted(frame, written)
         if status != "FINISHED":
             message = engine.last_render.get("message") or "the render did not finish"
             print(f"error: frame {frame} of {args.scene.name}: {message}", file=sys.stderr)
@@ -289,6 +385,8 @@ def render(args) -> int:
         saving = time.perf_counter()
         try:
             _save_all(scene, targets)
+        except KeyboardInterrupt:
+            return _interrupted(frame, written)
         except (OSError, RuntimeError) as exc:
             print(f"error: frame {frame}: could not write its files ({exc}); wrote none of them",
                   file=sys.stderr)

@@ -11,6 +11,7 @@ import atexit
 import os
 import time
 import traceback
+import warnings
 
 import bpy
 import numpy as np
@@ -48,6 +49,17 @@ def forget_caches() -> None:
 atexit.register(forget_caches)
 
 
+# Set by a caller that stops renders itself (our CLI, on Ctrl-C: a KeyboardInterrupt raised at an
+# arbitrary point, in an at-fork handler of the ray tracer's workers for one, was printed and
+# ignored, and the render went on); the frame then ends at its next stage as interrupted.
+interrupt_requested = False
+
+
+def request_interrupt() -> None:
+    global interrupt_requested
+    interrupt_requested = True
+
+
 # Set by a caller that prints each render's outcome itself (our CLI): the engine then reports
 # nothing to the console, so every message is printed once.
 caller_prints_reports = False
@@ -81,6 +93,29 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self.register_pass(scene, renderlayer, p.name, len(p.channels), p.channels, p.kind)
 
     def render(self, depsgraph):
+        """Render the frame into the render result (see `_render`). Floating-point errors of the
+        arrays (numpy's RuntimeWarnings) never reach the console: what is not finite is checked
+        for and said in words (the export's warnings). Ctrl-C ends the render as interrupted,
+        its workers and GPU memory freed and nothing written."""
+        global last_render
+        try:
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                self._render(depsgraph)
+        except KeyboardInterrupt:
+            last_render = {"status": "INTERRUPTED", "message": "interrupted (Ctrl-C)", "timings": {}, "plan": {}}
+            try:
+                result = self.begin_result(0, 0, 1, 1)
+                self.end_result(result, cancel=True)
+            except Exception:
+                pass
+
+    def _stopped(self) -> bool:
+        """Esc in Blender, or an interrupt the caller asked for (`request_interrupt`: our CLI's
+        Ctrl-C), checked between the frame's stages."""
+        return interrupt_requested or self.test_break()
+
+    def _render(self, depsgraph):
         global last_render
         scene = depsgraph.scene
         width, height = render_size(scene.render)
@@ -105,7 +140,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             check_renderable(exported, settings, quality, memory_limit())
             for message in exported.warnings:
                 self._report({'WARNING'}, message)
-            if self.test_break():
+            if self._stopped():
                 return self._cancel(width, height)
             engine_warnings = []
             if not exported.lights and plan_frame(exported, quality)["world_light"] is False:
@@ -125,7 +160,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self._write_tile(tile, passes, region, layer_name)
                 writing["seconds"] += time.perf_counter() - start
 
-            frame = pipeline.render_frame(exported, quality, settings, self.test_break, progress,
+            frame = pipeline.render_frame(exported, quality, settings, self._stopped, progress,
                                          _CAPTURE_CACHE, on_tile=write_tile, region=region)
             if frame is None:
                 return self._cancel(width, height)
@@ -208,7 +243,9 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
 
     def _cancel(self, width, height):
         global last_render
-        last_render = {"status": "CANCELLED", "message": "cancelled", "timings": {}, "plan": {}}
+        last_render = ({"status": "INTERRUPTED", "message": "interrupted (Ctrl-C)", "timings": {}, "plan": {}}
+                       if interrupt_requested else
+                       {"status": "CANCELLED", "message": "cancelled", "timings": {}, "plan": {}})
         result = self.begin_result(0, 0, 1, 1)
         self.end_result(result, cancel=True)
 

@@ -39,6 +39,7 @@ save("panoramic", lambda s: setattr(s.camera.data, "type", "PANO"))
 def huge(s):
     s.render.resolution_x = s.render.resolution_y = 16000
 save("huge", huge)
+save("no_filter", lambda s: setattr(s.render, "filter_size", 0.0))
 '''
 
 # Cycles' own multilayer EXR of the same file with the same passes, to compare layouts with.
@@ -73,7 +74,7 @@ def blends(tmp_path_factory) -> dict[str, str]:
     proc, _ = run_python([str(script), os.path.join(SAMPLE_SCENES, "build.py"), str(folder)],
                          cwd=str(folder))
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
-    names = ("small", "no_camera", "panoramic", "huge")
+    names = ("small", "no_camera", "panoramic", "huge", "no_filter")
     paths = {n: str(folder / f"{n}.blend") for n in names}
     assert all(os.path.isfile(p) for p in paths.values())
     return paths
@@ -252,6 +253,72 @@ def test_unknown_output_extension_fails_before_rendering(tmp_path):
 def test_scene_without_camera_fails_naming_the_camera(blends, tmp_path):
     proc, _ = cli_render(blends["no_camera"], tmp_path / "x.exr", "--preset", "preview")
     assert_failed_without_output(proc, tmp_path, "camera", "wrote nothing")
+
+
+def test_each_error_is_printed_once(blends, tmp_path):
+    """Blender reported the missing camera and the unreadable file itself, and the CLI again."""
+    proc, _ = cli_render(blends["no_camera"], tmp_path / "x.exr", "--preset", "preview")
+    said = (proc.stdout + proc.stderr).lower()
+    assert proc.returncode == 1 and said.count("no camera") == 1, said
+    broken = tmp_path / "broken.blend"
+    broken.write_bytes(b"not a blend file")
+    proc, _ = cli_render(broken, tmp_path / "y.exr")
+    said = proc.stdout + proc.stderr
+    assert proc.returncode == 1 and said.count("not supported") == 1, said
+    assert "could not open" in proc.stderr and not list(tmp_path.glob("*.exr"))
+
+
+@pytest.mark.parametrize("second", ["same", "linked folder"])
+def test_the_same_output_twice_is_refused_before_rendering(blends, tmp_path, second):
+    """`-o a.exr -o a.exr`, or one file by two paths, was found only after rendering and said
+    'wrote none of them' although the file was written."""
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real)
+    other = real / "a.png" if second == "same" else tmp_path / "link" / "a.png"
+    proc, _ = cli_render(blends["small"], real / "a.png", "-o", str(other), "--preset", "preview")
+    assert proc.returncode == 2, proc.stderr
+    assert "same file" in proc.stderr or "given twice" in proc.stderr
+    assert "nothing rendered" in proc.stderr and "frame" not in proc.stdout
+    assert not list(real.iterdir())
+
+
+def test_a_filter_size_of_0_renders_without_a_numpy_warning(blends, tmp_path):
+    """Blender allows a pixel filter of 0 px: it is the nearest sample; the film's weights were
+    0/0 and numpy's RuntimeWarnings reached the console."""
+    out = tmp_path / "f.exr"
+    proc, _ = cli_render(blends["no_filter"], out, "--preset", "preview")
+    assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
+    assert "Warning" not in proc.stderr, proc.stderr
+    from exr_io import read_multilayer_exr
+    combined = read_multilayer_exr(str(out))["Combined"]
+    assert np.all(np.isfinite(combined)) and combined[..., :3].max() > 0.1
+
+
+def test_ctrl_c_says_interrupted_exits_130_and_leaves_only_whole_frames(tmp_path):
+    """Ctrl-C printed a Python traceback and 'the render did not finish'. Sent while the second of
+    40 frames renders: exit 130, 'interrupted', the first frame's file and nothing else (no
+    half-written or temporary file)."""
+    import signal
+    import subprocess
+    import sys
+    proc = subprocess.Popen([sys.executable, "-m", "gi_addon", "render", LIGHTS_POINT, "-o",
+                             str(tmp_path / "f_####.png"), "--frames", "1-40", "--preset", "preview",
+                             "--resolution", "25"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        for line in proc.stdout:
+            if line.startswith("frame 1:"):
+                break
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err[-3000:]
+    assert "interrupted" in err and "Traceback" not in err, err[-3000:]
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert files[0] == "f_0001.png" and all(re.fullmatch(r"f_\d{4}\.png", f) for f in files), files
+    assert len(files) < 40
 
 
 def test_panoramic_camera_refused_by_exporter_fails_without_output(blends, tmp_path):

@@ -12,7 +12,10 @@ import numpy as np
 
 
 def blackman_harris(x: np.ndarray, width: float) -> np.ndarray:
-    """Cycles' Blackman–Harris filter at offsets x (pixels), support [−width, width]."""
+    """Cycles' Blackman–Harris filter at offsets x (pixels), support [−width, width]; a width of
+    0 (Blender allows it) weighs nothing (filter_taps then takes the nearest sample)."""
+    if not width > 0.0:
+        return np.zeros(np.shape(x))
     support = 2.0 * width
     t = 2.0 * np.pi * (x / support + 0.5)
     w = 0.35875 - 0.48829 * np.cos(t) + 0.14128 * np.cos(2 * t) - 0.01168 * np.cos(3 * t)
