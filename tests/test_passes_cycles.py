@@ -15,6 +15,8 @@ The bounds are what the engine reaches now, with a margin for Cycles' noise.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -51,6 +53,7 @@ BOUNDS = {
 ONE_BOUNCE = dict(reflection_bounces=1, vpl_bounces=1, vpl_capture_visibility='none')
 
 
+@functools.lru_cache(maxsize=None)   # the colour and the indirect tests share a scene's render
 def one_bounce_pair(name: str):
     """(name, our passes, Cycles' passes), RGB, rendered as the reference: one bounce (a capture
     shows the surfaces around lit directly, not their own reflections, the default's second

@@ -468,6 +468,33 @@ def test_a_wide_sun_lights_as_in_cycles(angle, tmp_path):
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)
 
 
+@pytest.mark.cycles
+@pytest.mark.parametrize("broken", ["nan colour", "infinite power", "nan power"])
+def test_a_light_of_nan_or_infinite_strength_is_left_out_as_in_cycles(broken, tmp_path):
+    """A NaN light colour wrote NaN into every lit pixel's red channel, with exit 0. The light is
+    left out with a warning, and the room is lit by the other light as Cycles lights it without
+    the broken one. (Cycles 5.0.1 itself renders the whole frame black with its light tree, and
+    the other light plus the broken one's finite channels without it.)"""
+    scene = build.build_lights_point()
+    bad = bpy.data.objects["Light"]
+    good = bad.copy()
+    good.data = bad.data.copy()
+    good.location.x += 0.5
+    scene.collection.objects.link(good)
+    if broken == "nan colour":
+        bad.data.color = (float("nan"), 1.0, 1.0)
+    else:
+        bad.data.energy = float("nan") if broken == "nan power" else float("inf")
+    ours, result = _ours(scene, tmp_path)
+    assert any("not a finite number" in w and "left out" in w for w in result.get("warnings", [])), result
+    assert all(np.all(np.isfinite(p)) for p in ours.values())
+    bpy.data.objects.remove(bad)
+    ref = _cycles(scene, tmp_path, samples=128)
+    lit = _lit(ref).max(axis=-1) > 0.02
+    assert lit.sum() > 300
+    assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)
+
+
 # --- shadows fit what the camera sees ---------------------------------------------------------
 
 def _ground_scene(light_kind, distant_object=False):

@@ -148,7 +148,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     images = ImageTable(cache.images, depsgraph.scene.frame_current)
     materials = MaterialTable(images)
     builder = _Builder(cache, materials)
-    lights = []
+    lights, unlit = [], []     # unlit: lights whose colour or power is not a finite number
     curve_like: set[str] = set()
     meshed_parents: set[str] = set()
 
@@ -158,8 +158,11 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         if not instance.show_self:
             continue  # an emitter or instancer hidden behind what it instances
         if obj.type == 'LIGHT':
-            lights.append(read_light(_instance_name(instance, obj), obj.data,
-                                     instance.matrix_world))
+            light = read_light(_instance_name(instance, obj), obj.data, instance.matrix_world)
+            if np.all(np.isfinite(light.color)):
+                lights.append(light)
+            else:
+                unlit.append(light.name)
         elif isinstance(obj.data, bpy.types.Mesh):
             if instance.is_instance and instance.parent is not None:
                 meshed_parents.add(instance.parent.original.name)
@@ -192,6 +195,10 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         total = sum(builder.zero_area.values())
         listed = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.zero_area.items()))
         warnings.append(f"{total} zero-area triangles dropped ({listed})")
+    if unlit:
+        warnings.append(f"{len(unlit)} light{'s' if len(unlit) > 1 else ''} with a colour or power that is not "
+                        f"a finite number (NaN or infinite) left out (Cycles renders the whole frame black): "
+                        f"{', '.join(sorted(unlit)[:5])}{' …' if len(unlit) > 5 else ''}")
     warnings += materials.warnings()
     warnings += world.warnings
     return Scene(
