@@ -133,7 +133,9 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                     f"{geometry / 2**30:.1f} GiB, more than the {memory_limit() / 2**30:.1f} GiB "
                     "available: simplify it (fewer subdivisions, particles or instances)")
             self.update_stats("Localized GI", "Exporting scene")
+            exporting = time.perf_counter()
             exported = export_scene(depsgraph, _MESH_CACHE)
+            export_seconds = time.perf_counter() - exporting
             quality, shadow_note = fit_shadow_memory(exported, quality, memory_limit())
             if shadow_note:
                 exported.warnings.append(shadow_note)
@@ -165,6 +167,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             if frame is None:
                 return self._cancel(width, height)
             frame.timings["write"] = writing["seconds"]
+            frame.timings["export"] = export_seconds
             last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
                            "plan": frame.plan, "warnings": frame.warnings + engine_warnings}
             self.update_stats("Localized GI", stage_summary(frame.timings))
@@ -297,7 +300,7 @@ def enable_all_passes(view_layer) -> None:
             setattr(view_layer, p.view_layer_property, True)
 
 
-STAGES = ("upload", "light paths", "shadows", "captures", "shading", "film", "write")
+STAGES = ("export", "upload", "light paths", "shadows", "captures", "shading", "film", "write")
 
 
 def stage_summary(timings: dict) -> str:

@@ -972,3 +972,42 @@ def test_unsupported_world_node_warns(empty_scene):
     scene = export()
     assert len(scene.warnings) == 1 and "Sky Texture" in scene.warnings[0]
     assert "Odd" in scene.warnings[0]
+
+
+def test_a_meshs_instances_placed_at_once_are_placed_as_one_at_a_time():
+    """to_world_many (all of a mesh's instances in one call: 10⁵ geometry-node instances took
+    53 s one call each) gives each instance what to_world gives it, bit for bit: a rotation and
+    scale, a mirror (winding swapped back), a flattening scale (triangles without area dropped),
+    a zero scale (nothing left) and a huge translation."""
+    from gi_addon.export.mesh import ObjectMesh, to_world, to_world_many
+    rng = np.random.default_rng(7)
+    t = 40
+    positions = rng.normal(size=(t, 3, 3)).astype(np.float32)
+    normals = rng.normal(size=(t, 3, 3)).astype(np.float32)
+    mesh = ObjectMesh(positions_object=positions, normals_object=normals,
+                      uvs=rng.random((t, 3, 2)).astype(np.float32),
+                      slot_index=rng.integers(0, 3, t).astype(np.int32),
+                      zero_area_dropped=0, invalid_dropped=0, fingerprint="", vertex_positions=None)
+
+    def matrix(linear, move):
+        m = np.eye(4)
+        m[:3, :3], m[:3, 3] = linear, move
+        return m
+
+    turn = np.linalg.qr(rng.normal(size=(3, 3)))[0] * np.array([1.0, 2.0, 0.5])
+    matrices = np.stack([matrix(turn, (1, 2, 3)), matrix(np.diag([-1.0, 1.0, 1.0]) @ turn, (0, 0, 0)),
+                         matrix(np.diag([1.0, 1.0, 0.0]), (0, 0, 1)), matrix(np.zeros((3, 3)), (5, 5, 5)),
+                         matrix(np.eye(3), (1e7, -3e6, 2.5))])
+    many = to_world_many(mesh, matrices)
+    dropped = []
+    for m, placed in zip(matrices, many):
+        one = to_world(mesh, m)
+        for field in ("positions", "normals", "uvs", "slot_index"):
+            np.testing.assert_array_equal(getattr(placed, field), getattr(one, field))
+        assert placed.flattened_dropped == one.flattened_dropped
+        if len(one.positions):
+            flat = one.positions.reshape(-1, 3)
+            np.testing.assert_array_equal(placed.bounds()[0], flat.min(axis=0))
+            np.testing.assert_array_equal(placed.bounds()[1], flat.max(axis=0))
+        dropped.append(len(one.positions))
+    assert dropped[:2] == [t, t] and 0 < dropped[2] <= t and dropped[3] == 0

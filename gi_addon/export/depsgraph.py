@@ -15,7 +15,7 @@ from .camera import read_camera
 from .lights import read_light
 from .images import ImageTable
 from .materials import MaterialTable
-from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, to_world
+from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, mesh_key, to_world_many
 from ..scene import ObjectInfo, Scene
 from .world import read_world
 
@@ -42,6 +42,11 @@ def _slot_materials(obj, materials: MaterialTable) -> np.ndarray:
     if not slots:
         return np.zeros(1, np.int32)
     return np.array([materials.index_of(m) for m in slots], np.int32)
+
+
+def _triangle_materials(slot_materials: np.ndarray, slot_index: np.ndarray) -> np.ndarray:
+    """Each triangle's scene material (int32): Blender clamps a face's index to the last slot."""
+    return slot_materials[np.clip(slot_index, 0, len(slot_materials) - 1)].astype(np.int32)
 
 
 def _reference_point(obj, world_from_instance: np.ndarray) -> np.ndarray | None:
@@ -74,9 +79,14 @@ def _reference_point(obj, world_from_instance: np.ndarray) -> np.ndarray | None:
 
 
 class _Builder:
+    """The scene's triangles and objects, in the depsgraph's order. Instances are placed in the
+    world per mesh, all of a mesh's at once (`to_world_many`), when the arrays are asked for."""
+
     def __init__(self, cache: MeshCache, materials: MaterialTable):
         self.cache = cache
         self.materials = materials
+        self._pending: list[tuple] = []             # (mesh, world_from_object, name, obj facts)
+        self._slots: dict[tuple, np.ndarray] = {}   # slot materials by (object, mesh)
         self.positions: list[np.ndarray] = []
         self.normals: list[np.ndarray] = []
         self.uvs: list[np.ndarray] = []
@@ -98,32 +108,64 @@ class _Builder:
         if mesh.triangle_count == 0:
             return  # an empty mesh (or only degenerate faces): nothing to draw or to capture
         world_from_object = np.array(instance.matrix_world, np.float64)
-        placed = to_world(mesh, world_from_object)
+        key = (obj.original.name if obj.original is not None else obj.name, mesh_key(obj))
+        slot_materials = self._slots.get(key)
+        if slot_materials is None:
+            slot_materials = self._slots[key] = _slot_materials(obj, self.materials)
+        self._pending.append((mesh, world_from_object, name, slot_materials, int(obj.pass_index),
+                              _reference_point(obj, world_from_object)))
+
+    def _place(self) -> None:
+        """Every pending instance into the world, a mesh's instances at once, kept in order."""
+        if not self._pending:
+            return
+        by_mesh: dict[int, list[int]] = {}
+        for i, entry in enumerate(self._pending):
+            by_mesh.setdefault(id(entry[0]), []).append(i)
+        placed = [None] * len(self._pending)
+        for indices in by_mesh.values():
+            mesh = self._pending[indices[0]][0]
+            matrices = np.stack([self._pending[i][1] for i in indices])
+            for i, world in zip(indices, to_world_many(mesh, matrices)):
+                placed[i] = world
+        materials: dict[tuple, np.ndarray] = {}      # per (mesh, slots): each triangle's material
+        for (mesh, _, name, slot_materials, pass_index, reference_point), world in zip(self._pending, placed):
+            if world.flattened_dropped:
+                tri_material = None
+            else:
+                key = (id(mesh), id(slot_materials))
+                tri_material = materials.get(key)
+                if tri_material is None:
+                    tri_material = materials[key] = _triangle_materials(slot_materials, world.slot_index)
+            self._append(name, world, slot_materials, pass_index, reference_point, tri_material)
+        self._pending = []
+
+    def _append(self, name, placed, slot_materials, pass_index, reference_point, tri_material=None) -> None:
         if len(placed.positions) == 0:
             self.warnings.append(f"Object '{name}' is scaled to nothing (a zero scale on two or "
                                  "more axes): it has no area to render")
             return
         positions, normals = placed.positions, placed.normals
-        slot_materials = _slot_materials(obj, self.materials)
-        # Blender clamps a face's material index to the last slot.
-        tri_material = slot_materials[np.clip(placed.slot_index, 0, len(slot_materials) - 1)]
-        flat = positions.reshape(-1, 3)
+        if tri_material is None:
+            tri_material = _triangle_materials(slot_materials, placed.slot_index)
+        bbox_min, bbox_max = placed.bounds()
         self.objects.append(ObjectInfo(
             name=name,
             first_triangle=self.triangle_total,
             triangle_count=len(positions),
-            bbox_min=flat.min(axis=0).astype(np.float64),
-            bbox_max=flat.max(axis=0).astype(np.float64),
-            pass_index=int(obj.pass_index),
-            reference_point=_reference_point(obj, world_from_object),
+            bbox_min=bbox_min,
+            bbox_max=bbox_max,
+            pass_index=pass_index,
+            reference_point=reference_point,
         ))
         self.positions.append(positions)
         self.normals.append(normals)
         self.uvs.append(placed.uvs)
-        self.material_index.append(tri_material.astype(np.int32))
+        self.material_index.append(tri_material)
         self.triangle_total += len(positions)
 
     def arrays(self):
+        self._place()
         if not self.positions:
             return (np.zeros((0, 3, 3), np.float32), np.zeros((0, 3, 3), np.float32),
                     np.zeros((0, 3, 2), np.float32), np.zeros(0, np.int32), np.zeros(0, np.int32))

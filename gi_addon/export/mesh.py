@@ -143,6 +143,13 @@ class WorldTriangles:
     uvs: np.ndarray              # (T, 3, 2) float32
     slot_index: np.ndarray       # (T,) int32
     flattened_dropped: int       # triangles the matrix flattened to no area
+    bbox: tuple | None = None    # (min, max) of the positions (3,) float64, where already known
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.bbox is None:
+            flat = self.positions.reshape(-1, 3)
+            self.bbox = (flat.min(axis=0).astype(np.float64), flat.max(axis=0).astype(np.float64))
+        return self.bbox
 
 
 def normal_matrix(linear: np.ndarray) -> np.ndarray:
@@ -153,6 +160,53 @@ def normal_matrix(linear: np.ndarray) -> np.ndarray:
     c0, c1, c2 = linear[:, 0], linear[:, 1], linear[:, 2]
     cofactor = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=1)
     return -cofactor if np.linalg.det(linear) < 0.0 else cofactor
+
+
+def normal_matrices(linear: np.ndarray) -> np.ndarray:
+    """normal_matrix of each of a stack of matrices (k, 3, 3)."""
+    c0, c1, c2 = linear[:, :, 0], linear[:, :, 1], linear[:, :, 2]
+    cofactor = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=2)
+    return np.where((np.linalg.det(linear) < 0.0)[:, None, None], -cofactor, cofactor)
+
+
+def to_world_many(mesh: ObjectMesh, world_from_objects: np.ndarray) -> list[WorldTriangles]:
+    """`to_world` of one cached mesh under each of k object matrices (k, 4, 4) at once: the
+    instances of a mesh (10⁵ geometry-node instances took 53 s one call each, nearly all of it
+    numpy's per-call overhead on small arrays). The placed triangles are views into one array."""
+    m = np.asarray(world_from_objects, np.float64).reshape(-1, 4, 4)
+    k = len(m)
+    linear = m[:, :3, :3]
+    positions = np.matmul(mesh.positions_object.reshape(1, -1, 3),
+                          np.swapaxes(linear, 1, 2).astype(np.float32))
+    positions += m[:, None, :3, 3].astype(np.float32)
+    normals = np.matmul(mesh.normals_object.reshape(1, -1, 3),
+                        np.swapaxes(normal_matrices(linear), 1, 2).astype(np.float32))
+    positions = positions.reshape(k, -1, 3, 3)
+    normals = _normalized(normals).reshape(k, -1, 3, 3)
+    mirrored = np.linalg.det(linear) < 0.0
+    order = [0, 2, 1]
+    if mirrored.any():
+        positions[mirrored] = positions[mirrored][:, :, order]
+        normals[mirrored] = normals[mirrored][:, :, order]
+    flat = positions.reshape(-1, 3, 3)
+    keep = (_valid_corners(flat) & _nonzero_area(flat)).reshape(k, -1)
+    mirrored_uvs = np.ascontiguousarray(mesh.uvs[:, order]) if mirrored.any() else None
+    lo = positions.min(axis=(1, 2)).astype(np.float64)
+    hi = positions.max(axis=(1, 2)).astype(np.float64)
+    whole = keep.all(axis=1).tolist()
+    mirrored = mirrored.tolist()
+    placed = []
+    for i in range(k):
+        uvs = mirrored_uvs if mirrored[i] else mesh.uvs
+        if whole[i]:
+            placed.append(WorldTriangles(positions[i], normals[i], uvs, mesh.slot_index, 0, (lo[i], hi[i])))
+        else:
+            kept = keep[i]
+            placed.append(WorldTriangles(np.ascontiguousarray(positions[i][kept]),
+                                         np.ascontiguousarray(normals[i][kept]),
+                                         np.ascontiguousarray(uvs[kept]), mesh.slot_index[kept],
+                                         int(len(kept) - np.count_nonzero(kept))))
+    return placed
 
 
 def to_world(mesh: ObjectMesh, world_from_object: np.ndarray) -> WorldTriangles:
