@@ -495,6 +495,33 @@ def test_a_light_of_nan_or_infinite_strength_is_left_out_as_in_cycles(broken, tm
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)
 
 
+@pytest.mark.cycles
+@pytest.mark.parametrize("clip", [(1e-6, 100.0), (0.1, 1e6), (1e-6, 1e6)])
+def test_any_clip_range_blender_allows_renders_as_cycles(clip, tmp_path):
+    """Clip start 10⁻⁶ (Blender's least) left the float32 depth row degenerate: black blotches on
+    the sphere and the floor's edge moved (0.8 % of pixels off by more than 0.05 here; 9 % in a
+    new user's scene). The raster's near plane moves out to half the nearest geometry's distance;
+    a card 5 mm in front of the lens, nearer than any such plane would be, still shows (and is
+    clipped, as in Cycles, by a clip start of 0.1)."""
+    scene = build.build_lights_point()
+    scene.camera.data.clip_start, scene.camera.data.clip_end = clip
+    card = build.add_quad("Card", [(-0.004, 0, -0.003), (0.0, 0, -0.003), (0.0, 0, 0.0), (-0.004, 0, 0.0)],
+                          build.diffuse_material("CardWhite", (0.8, 0.8, 0.8)))
+    card.parent = scene.camera
+    card.rotation_euler = (math.radians(90), 0, 0)
+    card.location = (0.0, 0.0, -0.005)
+    ours, _ = _ours(scene, tmp_path)
+    ref = _cycles(scene, tmp_path, samples=64, passes=("Diffuse Direct", "Diffuse Color", "Depth"))
+    off = np.abs(_lit(ours) - _lit(ref)).max(axis=-1) > 0.05
+    assert off.mean() < 0.002, off.mean()
+    card_pixels = lambda p: p["Depth"][..., 0] < 0.01        # the card hides a corner of the view
+    if clip[0] < 0.005:
+        assert 0.05 < card_pixels(ref).mean() < 0.6, card_pixels(ref).mean()
+    else:                                                    # nearer than clip start: clipped
+        assert card_pixels(ref).mean() == 0.0
+    assert abs(card_pixels(ours).mean() - card_pixels(ref).mean()) < 0.01
+
+
 # --- shadows fit what the camera sees ---------------------------------------------------------
 
 def _ground_scene(light_kind, distant_object=False):

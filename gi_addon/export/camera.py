@@ -6,6 +6,8 @@ scale taken out. Panoramic cameras cannot be rasterised and are refused.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import bpy
 import numpy as np
 
@@ -54,3 +56,47 @@ def read_camera(depsgraph: bpy.types.Depsgraph) -> Camera | None:
         clip_end=float(data.clip_end),
         ortho=data.type == 'ORTHO',
     )
+
+
+# A perspective depth buffer keeps its precision while clip end / clip start stays below about
+# 10⁴; past RASTER_RANGE the raster's near plane moves out to half the distance of the nearest
+# geometry (where nothing is lost: nothing lies nearer).
+RASTER_RANGE = 1e4
+
+
+def nearest_geometry(point: np.ndarray, positions: np.ndarray) -> float:
+    """A lower bound of the distance from `point` to the triangles (T, 3, 3): per triangle the
+    larger of the distance to its plane and to its bounding sphere, both never more than the
+    true distance."""
+    if len(positions) == 0:
+        return float("inf")
+    p = positions.astype(np.float64)
+    o = np.asarray(point, np.float64)
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    length = np.linalg.norm(n, axis=1)
+    plane = np.abs(np.einsum("ij,ij->i", n, o - p[:, 0])) / np.where(length > 0, length, np.inf)
+    centre = p.mean(axis=1)
+    radius = np.linalg.norm(p - centre[:, None], axis=2).max(axis=1)
+    sphere = np.linalg.norm(o - centre, axis=1) - radius
+    bound = np.maximum(np.where(length > 0, plane, 0.0), sphere)
+    bound = bound[np.isfinite(bound)]
+    return float(max(bound.min(), 0.0)) if len(bound) else float("inf")
+
+
+def with_raster_near(camera: Camera, positions: np.ndarray) -> Camera:
+    """The camera with a projection whose near plane keeps the depth buffer precise: Blender's
+    clip start where clip end / clip start is below RASTER_RANGE, else half the distance to the
+    nearest geometry (a clip start of 10⁻⁶ left the float32 depth row degenerate: black blotches
+    on a sphere and the floor's edge moved, where Cycles is right). Orthographic depth is linear
+    and needs none."""
+    n, f = camera.clip_start, camera.clip_end
+    if camera.ortho or not (0.0 < n < f) or f / n < RASTER_RANGE:
+        return camera
+    nearest = nearest_geometry(np.asarray(camera.world_from_camera)[:3, 3], positions)
+    near = max(n, min(0.5 * nearest, f / RASTER_RANGE))
+    if near == n:
+        return camera
+    projection = np.array(camera.projection, np.float64)
+    projection[2, 2] = -(f + near) / (f - near)
+    projection[2, 3] = -2.0 * f * near / (f - near)
+    return replace(camera, projection=projection)

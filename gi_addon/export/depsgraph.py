@@ -11,7 +11,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from .camera import read_camera
+from .camera import read_camera, with_raster_near
 from .lights import read_light
 from .images import ImageTable
 from .materials import MaterialTable
@@ -226,6 +226,8 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     world = read_world(depsgraph.scene.world, images)
     images.prune()
     camera = read_camera(depsgraph)
+    if camera is not None:
+        camera = with_raster_near(camera, positions)
 
     warnings = list(builder.warnings)
     if builder.invalid:
