@@ -39,7 +39,7 @@ def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_brea
     """Trace the frame's light paths and give the renderer their VPLs (plan["indirect"] says
     whether); False if cancelled. The ray tracer stays open for the shadow rays, until
     renderer.close()."""
-    from .core.vpl import clamp_distance
+    from .core.vpl import clamp_distance, lit_radius
     from .cpu.raytrace import RayTracer
     from .cpu.vpl import generate
     indirect = plan.get("indirect") or indirect_plan(scene, quality)
@@ -55,9 +55,10 @@ def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_brea
     if vpls is None:
         tracer.close()
         return False
+    d_clamp = clamp_distance(quality.vpl_clamp, lit_radius(vpls.position, res.radius))
     indirect.update(made=vpls.count, paths=vpls.paths, paths_from=dict(vpls.sources),
-                    clamp_distance=clamp_distance(quality.vpl_clamp, res.radius))
-    renderer.set_vpls(vpls, tracer, clamp_distance(quality.vpl_clamp, res.radius))
+                    clamp_distance=d_clamp)
+    renderer.set_vpls(vpls, tracer, d_clamp)
     return True
 
 

@@ -522,6 +522,36 @@ def test_any_clip_range_blender_allows_renders_as_cycles(clip, tmp_path):
     assert abs(card_pixels(ours).mean() - card_pixels(ref).mean()) < 0.01
 
 
+def test_a_huge_sphere_far_away_leaves_the_rooms_indirect_light_as_it_was(tmp_path):
+    """A sphere of radius 2·10⁶ m, 10⁷ m away, put a dark band on the room through the indirect
+    light (18 % of pixels off by more than 0.05 against Cycles here; its Diffuse Indirect a fifth
+    of Cycles'): the clamp was a fraction of the scene's radius (6.6·10⁵ m), and paths left each
+    surface 10 m off it. With the sphere the room renders as without it."""
+    import bmesh
+    images = {}
+    for far in (False, True):
+        scene = build.build_lights_point()
+        if far:
+            bm = bmesh.new()
+            bmesh.ops.create_uvsphere(bm, u_segments=32, v_segments=16, radius=2e6)
+            mesh = bpy.data.meshes.new("Far")
+            bm.to_mesh(mesh)
+            bm.free()
+            sphere = bpy.data.objects.new("Far", mesh)
+            sphere.location = (3e6, 1e7, 0.0)
+            mesh.materials.append(build.diffuse_material("FarGrey", (0.5, 0.5, 0.5)))
+            scene.collection.objects.link(sphere)
+        images[far], result = _ours(scene, tmp_path, name=f"far{far}.exr")
+        if far:
+            assert result["plan"]["indirect"]["clamp_distance"] < 1.0, result["plan"]["indirect"]
+    room = images[False]["Depth"][..., 0] < 1e3
+    assert room.mean() > 0.9
+    indirect = lambda far: images[far]["Diffuse Indirect"][..., :3][room]
+    assert indirect(True).mean() == pytest.approx(indirect(False).mean(), rel=0.06)
+    off = np.abs(images[True]["Combined"][..., :3] - images[False]["Combined"][..., :3]).max(axis=-1)[room] > 0.05
+    assert off.mean() < 0.005, off.mean()
+
+
 # --- shadows fit what the camera sees ---------------------------------------------------------
 
 def _ground_scene(light_kind, distant_object=False):

@@ -13,7 +13,8 @@ shaded point x (normal n, towards the viewer v) at distance d, direction l = (p 
     glossy radiance (Glossy Indirect, colour included)
         = I(−l) / max(d², d_c²) · Σ_lobes f_lobe(v, l) (n·l)
 
-The clamp d_c = Quality.vpl_clamp × the scene's bounding radius bounds what one VPL can give
+The clamp d_c = Quality.vpl_clamp × the scene's bounding radius (or, where the light lands in a
+region far smaller than the scene, that region's: `lit_radius`) bounds what one VPL can give
 (I / (π d_c²)) where its 1/d² would spike: near a VPL, in corners. It removes energy, which the
 potential pass measures (`clamped_energy`). d_c is a fraction of the scene's size, so the same
 scene at any scale renders the same.
@@ -95,6 +96,25 @@ def light_bounces(scene, quality) -> int:
 def clamp_distance(clamp: float, scene_radius: float) -> float:
     """d_c: the distance below which a VPL's 1/d² stops growing."""
     return float(clamp) * float(scene_radius)
+
+
+# The clamp's scale: the scene's bounding radius, unless the light lands in a region far smaller
+# than the scene (the VPLs' radius, 95 % of them around their median, times LIT_REACH is still
+# less): a sphere 10⁷ m away made d_c 6.6·10⁵ m and took nearly all the indirect light of the
+# room it was seen from. On the sample scenes the VPLs' radius is 0.49–1.5 of the scene's, so
+# their clamp is the scene's.
+LIT_REACH = 2.2
+
+
+def lit_radius(positions: np.ndarray, scene_radius: float) -> float:
+    """The radius the clamp is a fraction of: min(scene radius, LIT_REACH × the radius that
+    holds 95 % of the VPLs around their median)."""
+    p = np.asarray(positions, np.float64).reshape(-1, 3)
+    if len(p) < 20:
+        return float(scene_radius)
+    d = np.linalg.norm(p - np.median(p, axis=0), axis=1)
+    reach = LIT_REACH * float(np.quantile(d, 0.95))
+    return float(scene_radius) if not reach > 0.0 else min(float(scene_radius), reach)
 
 
 def _rows(a) -> np.ndarray:

@@ -47,8 +47,10 @@ from ..scene import FRESNEL_F82, Scene
 from .raytrace import COORDINATE_SLACK, RayTracer
 from .reflections import surface_at
 
-# A path leaves a surface this far off it, relative to the scene's radius (plus float32's ulps
-# of its coordinates), so it does not hit the surface it leaves.
+# A path leaves a surface this far off it, relative to the longest edge of the triangle it
+# leaves (plus float32's ulps of its coordinates), so it does not hit the surface it leaves: the
+# same at any scale, and local (relative to the scene's radius, a sphere 10⁷ m away moved every
+# path 10 m off the room's walls, and the room lost its second bounce).
 LEAVE_OFFSET = 1e-6
 # Rounds of paths at most, when many escape the scene (an open scene under a sun).
 MAX_ROUNDS = 8
@@ -301,7 +303,7 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
                 of_source.append(np.full(int(n), k))
                 started[source.name] += int(n)
         part = _trace_paths(scene, tracer, np.concatenate(origins), np.concatenate(directions),
-                            np.concatenate(flux), np.concatenate(of_source), bounces, rng, radius,
+                            np.concatenate(flux), np.concatenate(of_source), bounces, rng,
                             glossy_roughness, glossy_widen, test_break)
         if part is None:
             return None
@@ -322,7 +324,7 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
                 powers.sum(axis=0), started, glossy, towards, path)
 
 
-def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng, radius,
+def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng,
                  glossy_roughness, glossy_widen, test_break):
     """Trace paths from their sources (index per path); the VPLs they leave: (positions,
     normals, intensities, glossy (colour, α), towards the light, bounce, source index, path
@@ -361,7 +363,9 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng,
         keep = survive & (weight.max(axis=1) > 0)
         prob = np.minimum(1.0, weight.max(axis=1))[keep]
         magnitude = np.abs(pos[keep]).max(axis=1, keepdims=True)
-        leave = (LEAVE_OFFSET * radius + COORDINATE_SLACK * magnitude) * np.sign(
+        corners = scene.positions[tri[keep]].astype(np.float64)
+        edge = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1, keepdims=True)
+        leave = (LEAVE_OFFSET * edge + COORDINATE_SLACK * magnitude) * np.sign(
             np.sum(geometric[keep] * d_new[keep], axis=1, keepdims=True))
         o = pos[keep] + geometric[keep] * leave
         d, f, alive = d_new[keep], f[keep] * weight[keep] / prob[:, None], alive[keep]
