@@ -552,6 +552,27 @@ def test_a_huge_sphere_far_away_leaves_the_rooms_indirect_light_as_it_was(tmp_pa
     assert off.mean() < 0.005, off.mean()
 
 
+@pytest.mark.cycles
+def test_a_light_of_negative_power_subtracts_its_direct_light_as_cycles_does(tmp_path):
+    """A light of power −20 W beside one of +60 W: Cycles subtracts its light; it was left out
+    (Diffuse Direct's mean 0.246 against Cycles' 0.178). Its indirect light is still left out,
+    and the render says so."""
+    scene = build.build_lights_point()
+    negative = bpy.data.objects["Light"]
+    positive = negative.copy()
+    positive.data = negative.data.copy()
+    positive.location.x += 0.8
+    scene.collection.objects.link(positive)
+    negative.data.energy = -20.0
+    ours, result = _ours(scene, tmp_path)
+    assert any("negative power" in w for w in result.get("warnings", [])), result.get("warnings")
+    ref = _cycles(scene, tmp_path, samples=128)
+    lit = _lit(ref).max(axis=-1) > 0.02
+    assert lit.sum() > 300
+    assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)
+    assert np.all(np.isfinite(ours["Combined"])) and ours["Diffuse Direct"].min() >= -1e-6
+
+
 # --- shadows fit what the camera sees ---------------------------------------------------------
 
 def _ground_scene(light_kind, distant_object=False):

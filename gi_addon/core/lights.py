@@ -65,7 +65,7 @@ def emitter_from_light(light: Light) -> Emitter | None:
     position = m[:3, 3].copy()
     direction = _unit(-m[:3, 2])
     color = np.asarray(light.color, dtype=np.float64)
-    if not np.any(color > 0.0):
+    if not np.any(color != 0.0):      # negative power: Cycles subtracts the light
         return None
     # Cycles divides by the emitter's area only when the light is normalized (the default).
     normalize = getattr(light, "normalize", True)

@@ -191,6 +191,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     materials = MaterialTable(images)
     builder = _Builder(cache, materials)
     lights, unlit = [], []     # unlit: lights whose colour or power is not a finite number
+    negative: list[str] = []   # lights of negative power
     curve_like: set[str] = set()
     meshed_parents: set[str] = set()
 
@@ -203,6 +204,8 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
             light = read_light(_instance_name(instance, obj), obj.data, instance.matrix_world)
             if np.all(np.isfinite(light.color)):
                 lights.append(light)
+                if np.any(light.color < 0.0):
+                    negative.append(light.name)
             else:
                 unlit.append(light.name)
         elif isinstance(obj.data, bpy.types.Mesh):
@@ -243,6 +246,11 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         warnings.append(f"{len(unlit)} light{'s' if len(unlit) > 1 else ''} with a colour or power that is not "
                         f"a finite number (NaN or infinite) left out (Cycles renders the whole frame black): "
                         f"{', '.join(sorted(unlit)[:5])}{' …' if len(unlit) > 5 else ''}")
+    if negative:
+        warnings.append(f"{len(negative)} light{'s' if len(negative) > 1 else ''} of negative power: "
+                        f"{'their' if len(negative) > 1 else 'its'} direct light is subtracted, as Cycles does, "
+                        f"{'their' if len(negative) > 1 else 'its'} indirect light is left out: "
+                        f"{', '.join(sorted(negative)[:5])}{' …' if len(negative) > 5 else ''}")
     warnings += materials.warnings()
     warnings += world.warnings
     return Scene(
