@@ -1011,3 +1011,32 @@ def test_a_meshs_instances_placed_at_once_are_placed_as_one_at_a_time():
             np.testing.assert_array_equal(placed.bounds()[1], flat.max(axis=0))
         dropped.append(len(one.positions))
     assert dropped[:2] == [t, t] and 0 < dropped[2] <= t and dropped[3] == 0
+
+
+def _volume_material(name, surface: bool):
+    material = bpy.data.materials.new(name)
+    tree = material.node_tree
+    output = tree.nodes["Material Output"]
+    if not surface:
+        tree.links.remove(output.inputs["Surface"].links[0])
+    scatter = tree.nodes.new('ShaderNodeVolumeScatter')
+    tree.links.new(scatter.outputs["Volume"], output.inputs["Volume"])
+    return material
+
+
+def test_a_volume_is_left_out_and_said_to_be():
+    """A volume on an object was reported as 'nothing linked to Surface' (or not at all)."""
+    for name, surface in (("Smoke", False), ("Juice", True)):
+        cube = add_cube()
+        cube.data.materials.append(_volume_material(name, surface))
+    world = bpy.data.worlds.new("Fog")
+    fog = world.node_tree.nodes.new('ShaderNodeVolumePrincipled')
+    world.node_tree.links.new(fog.outputs["Volume"], world.node_tree.nodes["World Output"].inputs["Volume"])
+    bpy.context.scene.world = world
+    warnings = export().warnings
+    said = lambda who: [w for w in warnings if f"'{who}'" in w]
+    assert len(said("Smoke")) == 1 and "only a Volume shader" in said("Smoke")[0], warnings
+    assert "nothing linked" not in said("Smoke")[0]
+    assert len(said("Juice")) == 1 and "Volume shader is left out" in said("Juice")[0], warnings
+    assert len(said("Fog")) == 1 and "Volume shader is left out" in said("Fog")[0], warnings
+

@@ -315,6 +315,14 @@ def default_material() -> Material:
     return Material(name=DEFAULT_MATERIAL_NAME, diffuse_color=np.full(3, 0.8))
 
 
+def _linked(socket) -> bool:
+    """Whether something reaches this socket (through reroutes, muted nodes and groups)."""
+    if socket is None:
+        return False
+    source = follow(Socket(socket))
+    return source is not None and source.is_linked
+
+
 def read_material(material: bpy.types.Material, images: ImageTable) -> Material:
     """The renderer's description of a Blender material (notes in `Material.warnings`, one
     combined warning per material)."""
@@ -323,10 +331,16 @@ def read_material(material: bpy.types.Material, images: ImageTable) -> Material:
     output = active_output(tree, 'ShaderNodeOutputMaterial') if tree is not None else None
     surface = Socket(output.inputs['Surface']) if output is not None else None
     source = follow(surface) if surface is not None else None
+    volume = output is not None and _linked(output.inputs.get('Volume'))
+    if volume:
+        reader.note("its Volume shader is left out (Localized GI renders surfaces only; Cycles "
+                    "renders the volume)")
     # A chain that ends inside a group is a (black) closure, not a missing surface.
     if source is None or (not source.is_linked and source.holder == surface.socket):
         why = ("does not use nodes" if tree is None else
                "has no Material Output node" if output is None else
+               "has only a Volume shader, which Localized GI leaves out (Cycles renders the "
+               "volume, its surface transparent)" if volume else
                "has nothing linked to its Material Output's Surface")
         viewport, _ = finite(as_rgb(material.diffuse_color))
         result = Material(name=material.name, diffuse_color=viewport)

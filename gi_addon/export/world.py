@@ -65,6 +65,11 @@ def read_world(world: bpy.types.World | None, images: ImageTable) -> World:
         _add_warning(result, world, reader)
         return result
     output = active_output(tree, 'ShaderNodeOutputWorld')
+    if output is not None and output.inputs.get('Volume') is not None:
+        volume = follow(Socket(output.inputs['Volume']))
+        if volume is not None and volume.is_linked:
+            reader.note("its Volume shader is left out (Localized GI renders no world volume; "
+                        "Cycles fills the scene with it)")
     surface = follow(Socket(output.inputs['Surface'])) if output is not None else None
     if surface is None or not surface.is_linked:
         result.color = np.zeros(3)  # Cycles renders a node world with no surface as black
