@@ -189,13 +189,35 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
 
     # --- viewport (Rendered shading) ---------------------------------------------------------
     def view_update(self, context, depsgraph):
-        """Re-export the scene when the depsgraph changed; the next draw re-renders."""
+        """Re-export the scene when the depsgraph changed; the next draw re-renders (the last
+        renderer's worker processes stopped now, not whenever it is collected)."""
+        self._drop_view_renderer()
+        self._view_error = None          # a changed scene may render: its error is new news
         try:
             self._view_scene = export_scene(depsgraph, _MESH_CACHE)
-            self._view_renderer = None
         except Exception as exc:
             self._view_scene = None
-            self.report({'ERROR'}, f"Localized GI viewport: {exc}")
+            self._view_report(f"Localized GI viewport: {exc}")
+
+    def _drop_view_renderer(self):
+        renderer = getattr(self, "_view_renderer", None)
+        self._view_renderer = None
+        if renderer is not None:
+            renderer.close()
+
+    def _view_report(self, message: str):
+        """An error of the viewport, reported once until the scene changes (view_draw runs on
+        every redraw: it was reported on each)."""
+        if getattr(self, "_view_error", None) != message:
+            self._view_error = message
+            self.report({'ERROR'}, message)
+
+    def __del__(self):
+        # The viewport closed or the engine was freed: stop the renderer's worker processes.
+        try:
+            self._drop_view_renderer()
+        except Exception:
+            pass
 
     def view_draw(self, context, depsgraph):
         """Render the viewport with the 'preview' preset and draw it in display space."""
@@ -221,7 +243,11 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 plan = plan_frame(exported, quality, targets)
                 if not hasattr(self, "_view_captures"):
                     self._view_captures = pipeline.CaptureCache()
-                pipeline.prepare_frame(renderer, exported, quality, plan, targets, self._view_captures)
+                try:
+                    pipeline.prepare_frame(renderer, exported, quality, plan, targets, self._view_captures)
+                except BaseException:
+                    renderer.close()
+                    raise
                 self._view_renderer = renderer
             view_from_world = np.array(rv3d.view_matrix, np.float64)
             world_from_view = np.linalg.inv(view_from_world)
@@ -231,7 +257,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             # One sample a pixel: the composed radiance is the image (no filter to apply).
             texture = renderer.render_view(view).textures["combined"]
         except Exception as exc:
-            self.report({'ERROR'}, f"Localized GI viewport: {exc}")
+            self._view_report(f"Localized GI viewport: {exc}")
             return
         # As Blender's RenderEngine template draws: scene-linear texture, display transform bound.
         gpu.state.blend_set('ALPHA_PREMULT')
