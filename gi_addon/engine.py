@@ -145,7 +145,16 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             if self._stopped():
                 return self._cancel(width, height)
             engine_warnings = []
-            if not exported.lights and plan_frame(exported, quality)["world_light"] is False:
+            emitting = _emissive_materials(exported)
+            if emitting:
+                # Issue 21: emissive meshes are not yet lights of their own.
+                engine_warnings.append(
+                    f"{len(emitting)} emissive material{'s' if len(emitting) > 1 else ''} "
+                    f"({', '.join(emitting[:3])}{' …' if len(emitting) > 3 else ''}): Localized GI "
+                    "does not yet light the scene directly from emissive surfaces, only through "
+                    "their light's bounces (VPLs); Cycles lights it directly, so the image is darker")
+                self._report({'WARNING'}, engine_warnings[-1])
+            elif not exported.lights and plan_frame(exported, quality)["world_light"] is False:
                 engine_warnings.append("The scene has no lights and a black world: only emission shows")
                 self._report({'WARNING'}, engine_warnings[-1])
 
@@ -293,6 +302,13 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             data = np.ascontiguousarray(data[..., :rpass.channels], dtype=np.float32)
             rpass.rect.foreach_set(data.reshape(-1))
         self.end_result(result)
+
+
+def _emissive_materials(scene) -> list[str]:
+    """Names of the materials some triangle of the scene uses that emit light."""
+    used = np.unique(scene.material_index) if scene.triangle_count else []
+    return [scene.materials[int(m)].name for m in used
+            if np.any(np.asarray(scene.materials[int(m)].emission) > 0.0)]
 
 
 def count_triangles(depsgraph) -> int:

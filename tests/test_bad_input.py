@@ -83,7 +83,10 @@ def _emission_material(name, color, strength):
     return material
 
 
-def test_no_lights_and_black_world_warns_and_shows_only_emission(tmp_path):
+def test_emission_alone_warns_that_emissive_surfaces_do_not_light_the_scene_yet(tmp_path):
+    """Emissive meshes are not lights of their own yet (issue 21): the white box beside the
+    glowing one stays black, where Cycles lights it. The warning said 'no lights and a black
+    world: only emission shows', which hid that; it now says what is missing."""
     scene = prepare_scene(bpy.context.scene)
     build.add_camera((0.0, -4.0, 1.0), (0.0, 0.0, 0.5))
     build.add_box("Glow", (0.9, 0.9, 0.9), _emission_material("Glow", (1.0, 0.5, 0.25), 2.0),
@@ -93,7 +96,8 @@ def test_no_lights_and_black_world_warns_and_shows_only_emission(tmp_path):
     build.set_world_color((0.0, 0.0, 0.0))
     result, error, _ = render_in_process()
     assert_finished(result, error)
-    assert any("no lights" in w and "black world" in w for w in result["warnings"]), result["warnings"]
+    assert any("emissive material (Glow)" in w and "does not yet light" in w
+               for w in result["warnings"]), result["warnings"]
     passes = render_result_passes(tmp_path / "out.exr")
     combined, emission = passes["Combined"], passes["Emission"]
     assert np.abs(combined[..., :3] - emission).max() < 1e-5
@@ -102,6 +106,18 @@ def test_no_lights_and_black_world_warns_and_shows_only_emission(tmp_path):
     dull = rgb_close_to(passes["Diffuse Color"], (0.8, 0.8, 0.8))     # the white box: black
     assert dull.sum() > 10
     assert np.abs(combined[dull][:, :3]).max() == 0.0
+
+
+def test_no_lights_no_emission_and_a_black_world_render_black_and_say_why(tmp_path):
+    prepare_scene(bpy.context.scene)
+    build.add_camera((0.0, -4.0, 1.0), (0.0, 0.0, 0.5))
+    build.add_box("Dull", (0.9, 0.9, 0.9), build.diffuse_material("White", (0.8, 0.8, 0.8)),
+                  (0.0, 0.0, 0.5))
+    build.set_world_color((0.0, 0.0, 0.0))
+    result, error, _ = render_in_process()
+    assert_finished(result, error)
+    assert any("no lights and a black world" in w for w in result["warnings"]), result["warnings"]
+    assert np.abs(render_result_passes(tmp_path / "out.exr")["Combined"][..., :3]).max() == 0.0
 
 
 def test_empty_mesh_object_is_skipped_and_render_finishes(tmp_path):
