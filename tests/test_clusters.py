@@ -372,3 +372,23 @@ def test_the_scene_scaled_gives_the_same_light(scale):
         gb = cl.glossy_light(b, xs, n, v, copper(0.4))
         assert rel_mse(gb, ga) < 1e-4
         assert rel_mse(cl.diffuse_light(b, xs, n), cl.diffuse_light(a, x, n)) < 1e-4
+
+
+@pytest.mark.slow
+def test_the_albedo_table_is_ggx_brackets_mean_to_the_bit():
+    """brdf.albedo_table writes ggx_bracket out by component (2.4 s of every process's first
+    frame went to the vector form's reductions); it must stay the vector form's table exactly."""
+    from gi_addon.core.brdf import (ALBEDO_GRID, ALBEDO_SIZE, MIN_ALPHA, albedo_table, ggx_bracket,
+                                    ggx_sample_half)
+    size, grid = ALBEDO_SIZE, ALBEDO_GRID
+    centres = (np.arange(size) + 0.5) / size
+    g = (np.arange(grid) + 0.5) / grid
+    xi = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    n = np.array([0.0, 0.0, 1.0])
+    v = np.stack([np.sqrt(1.0 - centres ** 2), np.zeros(size), centres], axis=-1)[:, None, :]
+    expected = np.zeros((size, size))
+    for i, alpha in enumerate(np.maximum(np.arange(size) / (size - 1.0), MIN_ALPHA)):
+        h = ggx_sample_half(alpha, xi)[None]
+        l = 2.0 * np.sum(h * v, axis=-1)[..., None] * h - v
+        expected[i] = ggx_bracket(alpha, n, v, l).mean(axis=-1)
+    np.testing.assert_array_equal(albedo_table(), expected.astype(np.float32))

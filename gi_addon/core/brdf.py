@@ -274,13 +274,21 @@ def albedo_table() -> np.ndarray:
     alphas = np.arange(size) / (size - 1.0)
     g = (np.arange(grid) + 0.5) / grid
     xi = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
-    n = np.array([0.0, 0.0, 1.0])
-    v = np.stack([np.sqrt(1.0 - centres ** 2), np.zeros(size), centres], axis=-1)[:, None, :]
+    # ggx_bracket with n = z and v = (sin, 0, cos), written out by component: the same
+    # operations in the same order as the vector form (so the same table to the bit), without
+    # its reductions over axes of 3, which made this 2.4 s of every process's first frame.
+    sin_v, cos_v = np.sqrt(1.0 - centres ** 2)[:, None], centres[:, None]
     table = np.zeros((size, size))
     for i, alpha in enumerate(np.maximum(alphas, MIN_ALPHA)):
-        h = ggx_sample_half(alpha, xi)[None]
-        l = 2.0 * _dot(h, v)[..., None] * h - v
-        table[i] = ggx_bracket(alpha, n, v, l).mean(axis=-1)
+        hx, hy, hz = (c[None] for c in ggx_sample_half(alpha, xi).T)
+        twice = 2.0 * (hx * sin_v + hy * 0.0 + hz * cos_v)
+        lx, ly, lz = twice * hx - sin_v, twice * hy - 0.0, twice * hz - cos_v
+        wx, wy, wz = sin_v + lx, 0.0 + ly, cos_v + lz
+        length = np.maximum(np.sqrt(wx * wx + wy * wy + wz * wz), 1e-30)
+        ux, uy, uz = wx / length, wy / length, wz / length
+        g2 = 1.0 / (1.0 + ggx_lambda(cos_v, alpha) + ggx_lambda(lz, alpha))
+        value = g2 * (sin_v * ux + 0.0 * uy + cos_v * uz) / (np.maximum(cos_v, 1e-4) * np.maximum(uz, 1e-4))
+        table[i] = np.where((lz > 0.0) & (cos_v > 0.0), value, 0.0).mean(axis=-1)
     return table.astype(np.float32)
 
 
