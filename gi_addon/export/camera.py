@@ -90,7 +90,8 @@ def with_raster_near(camera: Camera, positions: np.ndarray) -> Camera:
     on a sphere and the floor's edge moved, where Cycles is right). Orthographic depth is linear
     and needs none."""
     n, f = camera.clip_start, camera.clip_end
-    if camera.ortho or not (0.0 < n < f) or f / n < RASTER_RANGE:
+    # Blender's default camera (0.1 to 1000 m) sits at the range's edge: nothing to move there.
+    if camera.ortho or not (0.0 < n < f) or f / RASTER_RANGE <= n:
         return camera
     nearest = nearest_geometry(np.asarray(camera.world_from_camera)[:3, 3], positions)
     near = max(n, min(0.5 * nearest, f / RASTER_RANGE))
