@@ -123,10 +123,14 @@ def _strip_comments(source: str) -> str:
     return re.sub(r"//[^\n]*", "", re.sub(r"/\*.*?\*/", "", source, flags=re.S))
 
 
+_SAMPLER_USE = re.compile(r"(?<![.\w])(" + "|".join(map(re.escape, SAMPLERS)) + r")\b")
+
+
 def used_samplers(source: str) -> tuple[str, ...]:
-    """The known sampler names that `source` (comments removed) refers to, in slot order."""
-    code = _strip_comments(source)
-    return tuple(s for s in SAMPLERS if re.search(rf"(?<![.\w]){s}\b", code))
+    """The known sampler names that `source` (comments removed) refers to, in slot order (one
+    scan of the source: a search a sampler took 0.3 s of the first frame's compiles)."""
+    found = set(_SAMPLER_USE.findall(_strip_comments(source)))
+    return tuple(s for s in SAMPLERS if s in found)
 
 
 class Programs:
