@@ -70,12 +70,14 @@ def vpl_summary(renderer, plan: dict) -> None:
             indirect[role] = stats.as_dict()
 
 
-def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dict] | None:
+def capture_rounds(renderer, targets, bounces: int, test_break=None, progress=None) -> list[dict] | None:
     """Distance cube maps in rounds: round k is captured seeing round k−1's mirrors (its faces
     shaded once, in the first round; later rounds redo only their mirror pass). Rounds stop
     early once no capture shows another captured object (more would change nothing).
+    progress(done, stage) after each capture, done the fraction of the rounds' captures made.
     Returns the rounds (object index -> GPUCapture), None if cancelled."""
     test_break = test_break or (lambda: False)
+    progress = progress or (lambda done, stage: None)
     rounds, states = [], {}
     indices = {t.object_index for t in targets}
     for k in range(bounces):
@@ -90,6 +92,9 @@ def capture_rounds(renderer, targets, bounces: int, test_break=None) -> list[dic
                     t.object_index, np.array(t.origin), t.resolution, t.clusters, t.levels)
             else:
                 current[t.object_index] = renderer.recapture(states[t.object_index])
+            progress((k * len(targets) + len(current)) / (bounces * len(targets)),
+                     f"Reflection capture {len(current)} of {len(targets)}"
+                     + (f", round {k + 1} of at most {bounces}" if bounces > 1 else ""))
             if test_break():
                 return None
         rounds.append(current)
@@ -130,7 +135,8 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
             rounds = captures.rounds
             plan["captures_reused"] = True
         else:
-            rounds = capture_rounds(renderer, targets, quality.reflection_bounces, test_break)
+            rounds = capture_rounds(renderer, targets, quality.reflection_bounces, test_break,
+                                    lambda done, stage: progress(0.3 + 0.1 * done, stage))
             if rounds is None:
                 return None
             if captures is not None:

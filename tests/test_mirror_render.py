@@ -297,14 +297,18 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
     from gi_addon.frame import RenderSettings
     from gpu_context import run_in_gpu_context
     scene = export_sample("cornell_metals", 64, 48)
-    stage = {}
+    stage = {"all": []}
 
     def progress(fraction, name):
         stage["name"] = name
+        stage["all"].append((fraction, name))
+
+    def capturing():
+        return stage.get("name", "").startswith("Reflection capture")
 
     def test_break():               # Esc pressed as soon as the captures begin
-        stage["breaks"] = stage.get("breaks", 0) + (stage.get("name") == "Reflection captures")
-        return stage.get("name") == "Reflection captures"
+        stage["breaks"] = stage.get("breaks", 0) + capturing()
+        return capturing()
 
     cache = pipeline.CaptureCache()
     settings = RenderSettings(64, 48)
@@ -312,6 +316,11 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
                                 progress, cache)
     assert stage["breaks"] >= 1
     assert result is None and cache.key is None and cache.rounds == []
+    # Each capture reports itself (there was one stage for all of them), then the break.
+    assert [n for _, n in stage["all"]][-2:] == ["Reflection captures",
+                                                "Reflection capture 1 of 3, round 1 of at most 2"]
+    fractions = [f for f, _ in stage["all"]]
+    assert fractions == sorted(fractions) and 0.3 < fractions[-1] < 0.4
     # The same cache then fills on a render that is not cancelled.
     result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, None, None, cache)
     assert result is not None and cache.key is not None and len(cache.rounds) == 2
