@@ -23,7 +23,7 @@ from .plan import plan_frame
 from .export.camera import UnsupportedCameraError, render_size
 from .core.quality import SettingError
 from .render_passes import RENDER_PASSES
-from .export.depsgraph import export_scene
+from .export.depsgraph import counted, export_scene, listed
 from .export.mesh import MeshCache
 
 ENGINE_ID = "LOCALIZED_GI"
@@ -149,8 +149,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             if emitting:
                 # Issue 21: emissive meshes are not yet lights of their own.
                 engine_warnings.append(
-                    f"{len(emitting)} emissive material{'s' if len(emitting) > 1 else ''} "
-                    f"({', '.join(emitting[:3])}{' …' if len(emitting) > 3 else ''}): Localized GI "
+                    f"{counted(emitting, 'emissive material')} ({listed(emitting, 3)}): Localized GI "
                     "does not yet light the scene directly from emissive surfaces, only through "
                     "their light's bounces (VPLs); Cycles lights it directly, so the image is darker")
                 self._report({'WARNING'}, engine_warnings[-1])

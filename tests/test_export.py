@@ -974,12 +974,36 @@ def test_unsupported_world_node_warns(empty_scene):
     assert "Odd" in scene.warnings[0]
 
 
+def _placed_one_at_a_time(mesh, world_from_object):
+    """One instance placed as the exporter placed each before to_world_many (its to_world): the
+    reference the batch is held to."""
+    from gi_addon.export import mesh as meshmod
+    m = np.asarray(world_from_object, np.float64)
+    linear = m[:3, :3]
+    positions = mesh.positions_object.reshape(-1, 3) @ linear.T.astype(np.float32)
+    positions += m[:3, 3].astype(np.float32)
+    c0, c1, c2 = linear[:, 0], linear[:, 1], linear[:, 2]
+    cofactor = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=1)
+    cofactor = -cofactor if np.linalg.det(linear) < 0.0 else cofactor
+    normals = mesh.normals_object.reshape(-1, 3) @ cofactor.T.astype(np.float32)
+    positions, normals = positions.reshape(-1, 3, 3), meshmod._normalized(normals).reshape(-1, 3, 3)
+    uvs, slots = mesh.uvs, mesh.slot_index
+    if np.linalg.det(linear) < 0.0:
+        order = [0, 2, 1]
+        positions, normals, uvs = positions[:, order], normals[:, order], uvs[:, order]
+    keep = meshmod._valid_corners(positions) & meshmod._nonzero_area(positions)
+    dropped = int(len(keep) - np.count_nonzero(keep))
+    if dropped:
+        positions, normals, uvs, slots = positions[keep], normals[keep], uvs[keep], slots[keep]
+    return meshmod.WorldTriangles(positions, normals, uvs, slots, dropped)
+
+
 def test_a_meshs_instances_placed_at_once_are_placed_as_one_at_a_time():
     """to_world_many (all of a mesh's instances in one call: 10⁵ geometry-node instances took
-    53 s one call each) gives each instance what to_world gives it, bit for bit: a rotation and
+    53 s one call each) gives each instance what placing it alone gave it, bit for bit: a rotation and
     scale, a mirror (winding swapped back), a flattening scale (triangles without area dropped),
     a zero scale (nothing left) and a huge translation."""
-    from gi_addon.export.mesh import ObjectMesh, to_world, to_world_many
+    from gi_addon.export.mesh import ObjectMesh, to_world_many
     rng = np.random.default_rng(7)
     t = 40
     positions = rng.normal(size=(t, 3, 3)).astype(np.float32)
@@ -1001,7 +1025,7 @@ def test_a_meshs_instances_placed_at_once_are_placed_as_one_at_a_time():
     many = to_world_many(mesh, matrices)
     dropped = []
     for m, placed in zip(matrices, many):
-        one = to_world(mesh, m)
+        one = _placed_one_at_a_time(mesh, m)
         for field in ("positions", "normals", "uvs", "slot_index"):
             np.testing.assert_array_equal(getattr(placed, field), getattr(one, field))
         assert placed.flattened_dropped == one.flattened_dropped

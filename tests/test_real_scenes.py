@@ -468,6 +468,16 @@ def test_a_wide_sun_lights_as_in_cycles(angle, tmp_path):
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)
 
 
+def _with_a_second_light(scene, dx: float):
+    """The scene's light and a copy of it (its own data) dx metres along x."""
+    first = bpy.data.objects["Light"]
+    second = first.copy()
+    second.data = first.data.copy()
+    second.location.x += dx
+    scene.collection.objects.link(second)
+    return first, second
+
+
 @pytest.mark.cycles
 @pytest.mark.parametrize("broken", ["nan colour", "infinite power", "nan power"])
 def test_a_light_of_nan_or_infinite_strength_is_left_out_as_in_cycles(broken, tmp_path):
@@ -476,11 +486,7 @@ def test_a_light_of_nan_or_infinite_strength_is_left_out_as_in_cycles(broken, tm
     the broken one. (Cycles 5.0.1 itself renders the whole frame black with its light tree, and
     the other light plus the broken one's finite channels without it.)"""
     scene = build.build_lights_point()
-    bad = bpy.data.objects["Light"]
-    good = bad.copy()
-    good.data = bad.data.copy()
-    good.location.x += 0.5
-    scene.collection.objects.link(good)
+    bad, _ = _with_a_second_light(scene, 0.5)
     if broken == "nan colour":
         bad.data.color = (float("nan"), 1.0, 1.0)
     else:
@@ -558,11 +564,7 @@ def test_a_light_of_negative_power_subtracts_its_direct_light_as_cycles_does(tmp
     (Diffuse Direct's mean 0.246 against Cycles' 0.178). Its indirect light is still left out,
     and the render says so."""
     scene = build.build_lights_point()
-    negative = bpy.data.objects["Light"]
-    positive = negative.copy()
-    positive.data = negative.data.copy()
-    positive.location.x += 0.8
-    scene.collection.objects.link(positive)
+    negative, _ = _with_a_second_light(scene, 0.8)
     negative.data.energy = -20.0
     ours, result = _ours(scene, tmp_path)
     assert any("negative power" in w for w in result.get("warnings", [])), result.get("warnings")

@@ -175,6 +175,17 @@ class _Builder:
                 np.concatenate(self.uvs), np.concatenate(self.material_index), object_index)
 
 
+def counted(names: list[str], noun: str) -> str:
+    """'1 light', '3 lights'."""
+    return f"{len(names)} {noun}{'s' if len(names) != 1 else ''}"
+
+
+def listed(names: list[str], most: int = 5) -> str:
+    """The names sorted, the first `most` of them, '…' for the rest: for a warning."""
+    names = sorted(names)
+    return ", ".join(names[:most]) + (" …" if len(names) > most else "")
+
+
 def _dedupe(messages: list[str]) -> list[str]:
     return list(dict.fromkeys(messages))
 
@@ -235,22 +246,20 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     warnings = list(builder.warnings)
     if builder.invalid:
         total = sum(builder.invalid.values())
-        listed = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.invalid.items()))
+        where = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.invalid.items()))
         warnings.append(f"{total} triangles with NaN, infinite or huge (beyond ±1e18) vertex "
-                        f"coordinates dropped ({listed})")
+                        f"coordinates dropped ({where})")
     if builder.zero_area:
         total = sum(builder.zero_area.values())
-        listed = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.zero_area.items()))
-        warnings.append(f"{total} zero-area triangles dropped ({listed})")
+        where = ", ".join(f"'{n}' {c}" for n, c in sorted(builder.zero_area.items()))
+        warnings.append(f"{total} zero-area triangles dropped ({where})")
     if unlit:
-        warnings.append(f"{len(unlit)} light{'s' if len(unlit) > 1 else ''} with a colour or power that is not "
-                        f"a finite number (NaN or infinite) left out (Cycles renders the whole frame black): "
-                        f"{', '.join(sorted(unlit)[:5])}{' …' if len(unlit) > 5 else ''}")
+        warnings.append(f"{counted(unlit, 'light')} with a colour or power that is not a finite number "
+                        f"(NaN or infinite) left out (Cycles renders the whole frame black): {listed(unlit)}")
     if negative:
-        warnings.append(f"{len(negative)} light{'s' if len(negative) > 1 else ''} of negative power: "
-                        f"{'their' if len(negative) > 1 else 'its'} direct light is subtracted, as Cycles does, "
-                        f"{'their' if len(negative) > 1 else 'its'} indirect light is left out: "
-                        f"{', '.join(sorted(negative)[:5])}{' …' if len(negative) > 5 else ''}")
+        its = "their" if len(negative) > 1 else "its"
+        warnings.append(f"{counted(negative, 'light')} of negative power: {its} direct light is subtracted, "
+                        f"as Cycles does, {its} indirect light is left out: {listed(negative)}")
     warnings += materials.warnings()
     warnings += world.warnings
     return Scene(

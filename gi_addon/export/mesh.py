@@ -3,7 +3,7 @@
 `MeshCache` reads an evaluated object's mesh once into object-space triangle arrays (positions,
 Blender's corner normals, the render UV map, material slot per triangle) with `foreach_get` only,
 and keeps them until the geometry changes, so that an animation re-triangulates only what deforms;
-a moved object is re-transformed by `to_world` without being read again. Geometry counts as
+a moved object is re-transformed by `to_world_many` without being read again. Geometry counts as
 changed when `depsgraph.updates` reports it (`is_updated_geometry`) or when its fingerprint
 (evaluated mesh pointer, element counts, vertex positions) differs, because a depsgraph obtained
 outside an update handler (`evaluated_depsgraph_get()` after `frame_set`) reports no updates.
@@ -152,27 +152,24 @@ class WorldTriangles:
         return self.bbox
 
 
-def normal_matrix(linear: np.ndarray) -> np.ndarray:
-    """The matrix that carries normals (as columns) under `linear` (3, 3), up to length:
-    the cofactor matrix det(M)·M⁻ᵀ, whose columns are cross products of M's columns, made to
-    keep outward normals outward when M mirrors (det < 0). Unlike M⁻ᵀ it exists for a singular M:
-    an object scaled flat keeps the normals of the faces that keep an area."""
-    c0, c1, c2 = linear[:, 0], linear[:, 1], linear[:, 2]
-    cofactor = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=1)
-    return -cofactor if np.linalg.det(linear) < 0.0 else cofactor
-
-
 def normal_matrices(linear: np.ndarray) -> np.ndarray:
-    """normal_matrix of each of a stack of matrices (k, 3, 3)."""
+    """The matrices (k, 3, 3) that carry normals (as columns) under each of `linear` (k, 3, 3),
+    up to length: the cofactor matrix det(M)·M⁻ᵀ, whose columns are cross products of M's
+    columns, made to keep outward normals outward when M mirrors (det < 0). Unlike M⁻ᵀ it exists
+    for a singular M: an object scaled flat keeps the normals of the faces that keep an area."""
     c0, c1, c2 = linear[:, :, 0], linear[:, :, 1], linear[:, :, 2]
     cofactor = np.stack([np.cross(c1, c2), np.cross(c2, c0), np.cross(c0, c1)], axis=2)
     return np.where((np.linalg.det(linear) < 0.0)[:, None, None], -cofactor, cofactor)
 
 
 def to_world_many(mesh: ObjectMesh, world_from_objects: np.ndarray) -> list[WorldTriangles]:
-    """`to_world` of one cached mesh under each of k object matrices (k, 4, 4) at once: the
-    instances of a mesh (10⁵ geometry-node instances took 53 s one call each, nearly all of it
-    numpy's per-call overhead on small arrays). The placed triangles are views into one array."""
+    """World-space triangles of one cached mesh under each of k object matrices (k, 4, 4), all
+    at once: the instances of a mesh (10⁵ geometry-node instances took 53 s one call each,
+    nearly all of it numpy's per-call overhead on small arrays). The placed triangles are views
+    into one array (float32 products: the arrays are float32 anyway). A mirroring matrix
+    (negative scale) reverses each triangle's winding, so the corners are swapped back to keep
+    the geometric normal on the side the shading normals point to, as Cycles does. Triangles a
+    flattening matrix (a zero scale) leaves without area are dropped."""
     m = np.asarray(world_from_objects, np.float64).reshape(-1, 4, 4)
     k = len(m)
     linear = m[:, :3, :3]
@@ -207,31 +204,6 @@ def to_world_many(mesh: ObjectMesh, world_from_objects: np.ndarray) -> list[Worl
                                          np.ascontiguousarray(uvs[kept]), mesh.slot_index[kept],
                                          int(len(kept) - np.count_nonzero(kept))))
     return placed
-
-
-def to_world(mesh: ObjectMesh, world_from_object: np.ndarray) -> WorldTriangles:
-    """World-space triangles of a cached mesh under a 4×4 object matrix.
-
-    A mirroring matrix (negative scale) reverses each triangle's winding, so the corners are
-    swapped back to keep the geometric normal on the side the shading normals point to, as
-    Cycles does. Triangles a flattening matrix (a zero scale) leaves without area are dropped."""
-    m = np.asarray(world_from_object, np.float64)
-    linear = m[:3, :3]
-    # float32 products: the arrays are float32 anyway, and float64 temporaries double the cost.
-    positions = mesh.positions_object.reshape(-1, 3) @ linear.T.astype(np.float32)
-    positions += m[:3, 3].astype(np.float32)
-    normals = mesh.normals_object.reshape(-1, 3) @ normal_matrix(linear).T.astype(np.float32)
-    positions, normals = positions.reshape(-1, 3, 3), _normalized(normals).reshape(-1, 3, 3)
-    uvs, slots = mesh.uvs, mesh.slot_index
-    if np.linalg.det(linear) < 0.0:
-        order = [0, 2, 1]
-        positions, normals, uvs = positions[:, order], normals[:, order], uvs[:, order]
-    keep = _valid_corners(positions) & _nonzero_area(positions)
-    dropped = int(len(keep) - np.count_nonzero(keep))
-    if dropped:
-        positions, normals, uvs, slots = positions[keep], normals[keep], uvs[keep], slots[keep]
-    return WorldTriangles(np.ascontiguousarray(positions), np.ascontiguousarray(normals),
-                          np.ascontiguousarray(uvs), slots, dropped)
 
 
 def mesh_key(obj: bpy.types.Object) -> tuple[str, str]:
