@@ -146,15 +146,15 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 return self._cancel(width, height)
             engine_warnings = []
             emitting = _emissive_materials(exported)
-            if emitting:
-                # Issue 21: emissive meshes are not yet lights of their own.
+            if emitting and quality.mesh_lights == 0:
                 engine_warnings.append(
-                    f"{counted(emitting, 'emissive material')} ({listed(emitting, 3)}): Localized GI "
-                    "does not yet light the scene directly from emissive surfaces, only through "
-                    "their light's bounces (VPLs); Cycles lights it directly, so the image is darker")
+                    f"{counted(emitting, 'emissive material')} ({listed(emitting, 3)}) and Mesh Lights "
+                    "0: emissive surfaces light the scene only through their light's bounces (VPLs); "
+                    "Cycles lights it directly, so the image is darker")
                 self._report({'WARNING'}, engine_warnings[-1])
-            elif not exported.lights and plan_frame(exported, quality)["world_light"] is False:
-                engine_warnings.append("The scene has no lights and a black world: only emission shows")
+            elif not emitting and not exported.lights and plan_frame(exported, quality)["world_light"] is False:
+                engine_warnings.append("The scene has no lights, no emissive surfaces and a black world: "
+                                       "the image is black")
                 self._report({'WARNING'}, engine_warnings[-1])
 
             def progress(fraction, stage):

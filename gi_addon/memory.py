@@ -40,8 +40,8 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
     parts = {"camera tile": tile * (BYTES_PER_SAMPLE + (BYTES_PER_CLUSTER_SAMPLE if clustered else 0)),
              "film and result": pixels * BYTES_PER_PIXEL}
     if scene is not None:
-        from .core import lights as lightmath
-        emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+        from .core import mesh_lights
+        emitters = mesh_lights.scene_emitters(scene, q.mesh_lights)
     else:
         emitters = None
     parts["shadow maps"] = shadow_map_bytes(q, emitters, scene, captures=targets is None or bool(targets))
@@ -73,13 +73,12 @@ def shadow_map_bytes(quality: Quality, emitters=None, scene: Scene | None = None
         return 0
 
     def maps(light_samples, sun_samples, world_samples, res):
-        total = 0
-        kinds = [e.kind for e in emitters if e.cast_shadow] if emitters is not None else [lightmath.KIND_POLYGON]
-        for kind in kinds:
-            if kind == lightmath.KIND_DISTANT:
-                total += sun_samples * res * res * 4
-            else:
-                total += (1 if kind == lightmath.KIND_POINT else light_samples) * 6 * res * res * 4
+        if emitters is None:          # before export: one area light
+            layers = [6 * light_samples]
+        else:
+            layers = [sun_samples if e.kind == lightmath.KIND_DISTANT
+                      else 6 * lightmath.shadow_sample_count(e, light_samples) for e in emitters if e.cast_shadow]
+        total = sum(layers) * res * res * 4
         world = scene is None or not worldmath.is_black(scene.world)
         total += (world_samples if world else 0) * res * res * 4
         return total + 2 * res * res * 4      # depth targets
@@ -99,8 +98,8 @@ def fit_shadow_memory(scene: Scene, quality: Quality, memory_limit: int) -> tupl
     """The quality with shadow maps that fit SHADOW_SHARE of `memory_limit`: halving the shadow
     resolution (down to 128) first, then the light samples (down to 4); and a note of what was
     lowered, None when nothing had to be."""
-    from .core import lights as lightmath
-    emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+    from .core import mesh_lights
+    emitters = mesh_lights.scene_emitters(scene, quality.mesh_lights)
     budget = SHADOW_SHARE * memory_limit
     fitted = quality
     while shadow_map_bytes(fitted, emitters, scene) > budget:

@@ -42,26 +42,25 @@ def indirect_plan(scene: Scene, quality: Quality) -> dict:
 def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
     """What this frame needs: printed and kept with the result. targets: the frame's capture
     targets if already planned (core/planner.plan_captures)."""
-    from .core import lights as lightmath, world as worldmath
-    emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+    from .core import lights as lightmath, mesh_lights, world as worldmath
+    emitters = mesh_lights.scene_emitters(scene, quality.mesh_lights)
     shadow_maps = 0
     for e in emitters:
         if not (quality.shadows and e.cast_shadow):
             continue
         if e.kind == lightmath.KIND_DISTANT:
             shadow_maps += lightmath.sun_shadow_samples(e, quality.sun_samples, quality.world_samples)
-        elif e.kind == lightmath.KIND_POINT:
-            shadow_maps += 1
         else:
-            shadow_maps += quality.light_samples
+            shadow_maps += lightmath.shadow_sample_count(e, quality.light_samples)
     world_light = not worldmath.is_black(scene.world)
     if targets is None:
         targets = plan_captures(scene, quality)
     return {"triangles": scene.triangle_count, "objects": len(scene.objects),
             "materials": len(scene.materials), "lights": len(emitters),
+            "mesh_lights": [e.name for e in emitters if e.mesh],
             "shadow_maps": shadow_maps,
             "world_light": world_light,
-            "world_share": round(world_light_share(scene), 4) if world_light else 0.0,
+            "world_share": round(world_light_share(scene, quality.mesh_lights), 4) if world_light else 0.0,
             "world_shadow_maps": world_shadow_samples(scene, quality),
             "reflections": [{"object": t.name, "reference_point": list(t.origin),
                              "resolution": t.resolution, "reasons": list(t.reasons),

@@ -118,6 +118,7 @@ class Scene:
     images: list[Image] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     diffuse_bounces: int = 4      # the scene's Light Paths: diffuse bounces light may make
+    derived: dict = field(default_factory=dict, repr=False, compare=False)  # computed from it once
 
     @property
     def triangle_count(self) -> int:

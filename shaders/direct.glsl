@@ -3,7 +3,8 @@
  * out_diffuse: irradiance / π (the light of Cycles' Diffuse Direct, before its colour);
  * out_glossy: glossy radiance with the lobes' colour, from the GGX lobes evaluated at a
  * representative point on the light with the lobe widened by the light's size (Karis 2013, a
- * named approximation; twin: gi_addon/core/lights.py representative_direction). */
+ * named approximation; twin: gi_addon/core/lights.py representative_direction). A mesh light
+ * (core/mesh_lights.py) lights the lobes of objects without a distance cube map only. */
 
 /* Point on the emitter closest to the reflected ray x + t·r, and the light's angular radius. */
 vec3 representative_direction(Emitter e, vec3 x, vec3 r, out float size_over_dist)
@@ -30,7 +31,7 @@ vec3 representative_direction(Emitter e, vec3 x, vec3 r, out float size_over_dis
     float denom = dot(r, nl);
     vec3 p = e.position;
     float lu = length(e.axis_u), lv = length(e.axis_v);
-    if (denom < -1e-6) {
+    if ((e.two_sided ? abs(denom) : -denom) > 1e-6) {
       float t = dot(e.position - x, nl) / denom;
       vec3 hit = x + r * max(t, 0.0) - e.position;
       vec2 ab = vec2(dot(hit, e.axis_u) / (lu * lu), dot(hit, e.axis_v) / (lv * lv));
@@ -73,8 +74,8 @@ vec3 emitter_radiance_along(Emitter e, vec3 x, vec3 r)
     return (t > 0.0 && length(c - r * t) <= e.radius) ? e.emission : vec3(0.0);
   }
   float denom = dot(r, e.direction);
-  if (denom >= -1e-8) {
-    return vec3(0.0);  /* parallel, or seeing the light's back */
+  if ((e.two_sided ? abs(denom) : -denom) <= 1e-8) {
+    return vec3(0.0);  /* parallel, or seeing a one-sided light's back */
   }
   float t = dot(c, e.direction) / denom;
   vec3 hit = x + r * t - e.position;
@@ -100,7 +101,9 @@ void main()
   out_diffuse = vec4(irradiance * INV_PI, 0.0);
 
   vec3 r = reflect(-g.v, g.n);
-  int count = lobe_count(g.material);
+  /* An object with a distance cube map reflects emissive surfaces in it (mirror.glsl, the
+   * clusters): a mesh light's highlight is for the others. */
+  int count = e.mesh && capture_state(g.object) != CAPTURE_NONE ? 0 : lobe_count(g.material);
   vec3 glossy = vec3(0.0);
   if (count > 0 && (any(greaterThan(irradiance, vec3(0.0))) || visible > 0.0)) {
     float size_over_dist;

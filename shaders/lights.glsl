@@ -3,7 +3,8 @@
  * Light table: a RGBA32F texture, one row per emitter:
  *   0: position.xyz, kind      1: direction.xyz, radius
  *   2: axis_u.xyz, ellipse     3: axis_v.xyz, spot_cos_half
- *   4: emission.rgb, spot_smooth_inv */
+ *   4: emission.rgb, spot_smooth_inv
+ *   5: two_sided, mesh (a mesh light: core/mesh_lights.py) */
 /* A polygon clipped at a horizon gains at most one vertex per crossing: room to spare. */
 #define MAX_CLIPPED (POLYGON_VERTICES + 4)
 
@@ -11,7 +12,7 @@ struct Emitter {
   int kind;
   vec3 position, direction, axis_u, axis_v, emission;
   float radius, spot_cos_half, spot_smooth_inv;
-  bool ellipse;
+  bool ellipse, two_sided, mesh;
 };
 
 Emitter emitter_fetch(sampler2D table, int index)
@@ -22,11 +23,13 @@ Emitter emitter_fetch(sampler2D table, int index)
   vec4 t2 = texelFetch(table, ivec2(2, index), 0);
   vec4 t3 = texelFetch(table, ivec2(3, index), 0);
   vec4 t4 = texelFetch(table, ivec2(4, index), 0);
+  vec4 t5 = texelFetch(table, ivec2(5, index), 0);
   e.position = t0.xyz; e.kind = int(t0.w + 0.5);
   e.direction = t1.xyz; e.radius = t1.w;
   e.axis_u = t2.xyz; e.ellipse = t2.w > 0.5;
   e.axis_v = t3.xyz; e.spot_cos_half = t3.w;
   e.emission = t4.rgb; e.spot_smooth_inv = t4.w;
+  e.two_sided = t5.x > 0.5; e.mesh = t5.y > 0.5;
   return e;
 }
 
@@ -151,8 +154,13 @@ vec3 unoccluded_irradiance(Emitter e, vec3 x, vec3 n)
     vec3 rel[POLYGON_VERTICES];
     int count = emitter_polygon(e, x, rel);
     irr = polygon_irradiance(n, rel, count);
-    if (e.kind == KIND_POLYGON && dot(-to_light, e.direction) <= 0.0) {
-      irr = 0.0;
+    if (e.kind == KIND_POLYGON) {
+      float height = dot(-to_light, e.direction);
+      /* Nothing behind a one-sided light, nothing in its plane (see the twin). */
+      if ((!e.two_sided && height <= 0.0) ||
+          abs(height) <= IN_PLANE * (length(e.axis_u) + length(e.axis_v))) {
+        irr = 0.0;
+      }
     }
   }
   return irr * spot_attenuation(e, -w) * e.emission;

@@ -39,7 +39,8 @@ void main()
       vec3 w = to_light / max(dist, 1e-30);
       float weight = max(dot(n, w), 0.0) / max(dist * dist, 1e-30);
       if (e.kind == KIND_POLYGON) {
-        weight *= max(dot(-w, e.direction), 0.0);
+        float facing = dot(-w, e.direction);
+        weight *= e.two_sided ? abs(facing) : max(facing, 0.0);
       }
       weight *= spot;
       if (weight <= 0.0) {

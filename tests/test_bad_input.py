@@ -83,29 +83,40 @@ def _emission_material(name, color, strength):
     return material
 
 
-def test_emission_alone_warns_that_emissive_surfaces_do_not_light_the_scene_yet(tmp_path):
-    """Emissive meshes are not lights of their own yet (issue 21): the white box beside the
-    glowing one stays black, where Cycles lights it. The warning said 'no lights and a black
-    world: only emission shows', which hid that; it now says what is missing."""
+def test_emission_alone_lights_the_scene_and_mesh_lights_0_says_it_does_not(tmp_path):
+    """Emissive meshes are lights (issue 21): the white box behind and beside the glowing one is
+    lit, with no warning. With Mesh Lights 0 it stays black, as before, and the warning says why
+    (it once said 'no lights and a black world: only emission shows', which hid that)."""
     scene = prepare_scene(bpy.context.scene)
     build.add_camera((0.0, -4.0, 1.0), (0.0, 0.0, 0.5))
     build.add_box("Glow", (0.9, 0.9, 0.9), _emission_material("Glow", (1.0, 0.5, 0.25), 2.0),
-                  (0.6, 0.0, 0.5))
+                  (0.6, -1.2, 0.5))
     build.add_box("Dull", (0.9, 0.9, 0.9), build.diffuse_material("White", (0.8, 0.8, 0.8)),
                   (-0.6, 0.0, 0.5))
     build.set_world_color((0.0, 0.0, 0.0))
-    result, error, _ = render_in_process()
-    assert_finished(result, error)
-    assert any("emissive material (Glow)" in w and "does not yet light" in w
-               for w in result["warnings"]), result["warnings"]
-    passes = render_result_passes(tmp_path / "out.exr")
-    combined, emission = passes["Combined"], passes["Emission"]
-    assert np.abs(combined[..., :3] - emission).max() < 1e-5
-    assert np.abs(passes["Diffuse Direct"]).max() == 0.0
-    assert rgb_close_to(emission, (2.0, 1.0, 0.5)).sum() > 10        # the glowing box
-    dull = rgb_close_to(passes["Diffuse Color"], (0.8, 0.8, 0.8))     # the white box: black
-    assert dull.sum() > 10
-    assert np.abs(combined[dull][:, :3]).max() == 0.0
+    for mesh_lights in (scene.gi_addon.mesh_lights, 0):
+        scene.gi_addon.preset = 'CUSTOM'
+        scene.gi_addon.mesh_lights = mesh_lights
+        result, error, _ = render_in_process()
+        assert_finished(result, error)
+        passes = render_result_passes(tmp_path / "out.exr")
+        combined, emission = passes["Combined"], passes["Emission"]
+        assert rgb_close_to(emission, (2.0, 1.0, 0.5)).sum() > 10        # the glowing box
+        dull = rgb_close_to(passes["Diffuse Color"], (0.8, 0.8, 0.8))     # the white box
+        assert dull.sum() > 10
+        warned = [w for w in result["warnings"] if "emissive material (Glow)" in w]
+        if mesh_lights:
+            assert not warned, result["warnings"]
+            # Its front, which faces the glow, is lit in the emission's colour (1 : 0.5 : 0.25).
+            lit = combined[dull][:, :3]
+            brightest = lit[lit.sum(-1).argmax()]
+            assert brightest[0] > 0.05
+            np.testing.assert_allclose(brightest / brightest[0], [1.0, 0.5, 0.25], rtol=0.05)
+        else:
+            assert warned and "Mesh Lights 0" in warned[0], result["warnings"]
+            assert np.abs(combined[..., :3] - emission).max() < 1e-5
+            assert np.abs(passes["Diffuse Direct"]).max() == 0.0
+            assert np.abs(combined[dull][:, :3]).max() == 0.0
 
 
 def test_no_lights_no_emission_and_a_black_world_render_black_and_say_why(tmp_path):
@@ -116,7 +127,8 @@ def test_no_lights_no_emission_and_a_black_world_render_black_and_say_why(tmp_pa
     build.set_world_color((0.0, 0.0, 0.0))
     result, error, _ = render_in_process()
     assert_finished(result, error)
-    assert any("no lights and a black world" in w for w in result["warnings"]), result["warnings"]
+    assert any("no lights, no emissive surfaces and a black world" in w for w in result["warnings"]), \
+        result["warnings"]
     assert np.abs(render_result_passes(tmp_path / "out.exr")["Combined"][..., :3]).max() == 0.0
 
 

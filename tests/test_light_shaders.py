@@ -9,6 +9,7 @@ from gi_addon.core import cubemap, lights, world as worldmath
 from gi_addon.scene import Image, Light, World
 from gpu_context import run_in_gpu_context
 from glsl_evaluate import evaluate_glsl_in_context
+from emitter_glsl import EMITTER_BODY, MESH_LIGHTS, emitter_columns
 from gi_addon.gpu.shaders import library
 
 RNG = np.random.default_rng(7)
@@ -44,28 +45,16 @@ LIGHTS = {
 
 
 def receivers(count=400):
+    """Receivers below the lights (z up to 0.6) and, one in eight, around them (z up to 2), some
+    behind an area light and some in its plane."""
     x = RNG.uniform(-1.5, 1.5, (count, 3))
-    x[:, 2] = RNG.uniform(-0.5, 0.6, count)
+    x[:, 2] = np.where(np.arange(count) % 8 == 0, RNG.uniform(0.6, 2.0, count), RNG.uniform(-0.5, 0.6, count))
     n = RNG.normal(size=(count, 3))
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     return x, n
 
 
-def _emitter_inputs(e, count):
-    rep = lambda v: np.broadcast_to(np.asarray(v, np.float64), (count, np.size(v))).copy()
-    return {"e_kind": np.full(count, float(e.kind)), "e_position": rep(e.position),
-            "e_direction": rep(e.direction), "e_axis_u": rep(e.axis_u), "e_axis_v": rep(e.axis_v),
-            "e_emission": rep(e.emission),
-            "e_extra": rep([e.radius, e.spot_cos_half, e.spot_smooth_inv, float(e.ellipse)])}
-
-
-EMITTER_BODY = """
-  Emitter e;
-  e.kind = int(e_kind + 0.5); e.position = e_position; e.direction = e_direction;
-  e.axis_u = e_axis_u; e.axis_v = e_axis_v; e.emission = e_emission;
-  e.radius = e_extra.x; e.spot_cos_half = e_extra.y; e.spot_smooth_inv = e_extra.z;
-  e.ellipse = e_extra.w > 0.5;
-"""
+EMITTERS = {**{name: lights.emitter_from_light(light) for name, light in LIGHTS.items()}, **MESH_LIGHTS}
 
 
 @pytest.fixture(scope="module")
@@ -75,9 +64,8 @@ def glsl_irradiance():
 
     def run():
         out = {}
-        for name, light in LIGHTS.items():
-            e = lights.emitter_from_light(light)
-            inputs = {"x": x, "n": n, **_emitter_inputs(e, len(x))}
+        for name, e in EMITTERS.items():
+            inputs = {"x": x, "n": n, **emitter_columns(e, len(x))}
             body = EMITTER_BODY + "  return vec4(unoccluded_irradiance(e, x, n), 0.0);"
             out[name] = evaluate_glsl_in_context(source, body, inputs)[:, :3]
         d = RNG.normal(size=(500, 3))
@@ -90,10 +78,10 @@ def glsl_irradiance():
     return x, n, result, extra
 
 
-@pytest.mark.parametrize("name", list(LIGHTS))
+@pytest.mark.parametrize("name", list(EMITTERS))
 def test_glsl_irradiance_matches_numpy_twin(glsl_irradiance, name):
     x, n, result, _ = glsl_irradiance
-    expected = lights.unoccluded_irradiance(lights.emitter_from_light(LIGHTS[name]), x, n)
+    expected = lights.unoccluded_irradiance(EMITTERS[name], x, n)
     scale = max(np.abs(expected).max(), 1e-6)
     np.testing.assert_allclose(result[name], expected, atol=2e-5 * scale, rtol=2e-4)
     assert np.all(np.isfinite(result[name]))
@@ -112,11 +100,15 @@ def test_glsl_cube_and_equirect_addressing_match_numpy(glsl_irradiance):
     np.testing.assert_allclose(eq[:, 1], e[:, 1], atol=1e-4)
 
 
-@pytest.mark.parametrize("name", ["area_rectangle", "area_ellipse", "point_sized"])
+@pytest.mark.parametrize("name", ["area_rectangle", "area_ellipse", "point_sized", "mesh_panel"])
 def test_polygon_irradiance_equals_brute_force_integral(name):
-    """Lambert's formula (with horizon clipping) against a dense sum over the emitter."""
-    e = lights.emitter_from_light(LIGHTS[name])
+    """Lambert's formula (with horizon clipping) against a dense sum over the emitter; a mesh
+    panel lights both its sides."""
+    e = EMITTERS[name]
     x, n = receivers(6)
+    if e.two_sided:
+        x[:3] = e.position + np.array([1.0, -1.0, 1.0])[:, None] * (0.8 * e.direction + [[0.1, 0.2, 0.0]])
+        n[:3] = -np.sign(np.array([1.0, -1.0, 1.0]))[:, None] * e.direction
     got = lights.unoccluded_irradiance(e, x, n)[:, 0]
     g = (np.arange(300) + 0.5) / 300 * 2 - 1
     a, b = np.meshgrid(g, g)
@@ -138,7 +130,7 @@ def test_polygon_irradiance_equals_brute_force_integral(name):
         dist = np.linalg.norm(d, axis=1)
         w = d / dist[:, None]
         cos_r = np.clip(w @ n[i], 0, None)
-        cos_l = np.clip(-(w @ normal), 0, None)
+        cos_l = np.abs(w @ normal) if e.two_sided else np.clip(-(w @ normal), 0, None)
         expect = (cos_r * cos_l / dist ** 2).mean() * area * e.emission[0]
         assert got[i] == pytest.approx(expect, rel=0.02, abs=1e-4 * e.emission[0])
 

@@ -24,6 +24,7 @@ from gi_addon.core import film as filmmath
 from gi_addon.core.quality import FRESNEL_MODELS, Quality
 from gpu_context import run_in_gpu_context
 from glsl_evaluate import evaluate_glsl_in_context
+from emitter_glsl import EMITTER_BODY, MESH_LIGHTS, emitter_columns
 from gi_addon.gpu.shaders import library, load_glsl
 from gi_addon.scene import (FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82, FRESNEL_NONE,
                             Image, Light, Scene, World)
@@ -83,17 +84,8 @@ LIGHTS = {
                           frame((0, 0.2, 1.0), -20, 0, 40, (1.3, 0.7, 1)),
                           shape='ELLIPSE', size_x=0.8, size_y=0.5),
 }
-EMITTERS = {name: lights.emitter_from_light(light) for name, light in LIGHTS.items()}
+EMITTERS = {**{name: lights.emitter_from_light(light) for name, light in LIGHTS.items()}, **MESH_LIGHTS}
 RAYS_PER_LIGHT = 1500
-
-EMITTER_BODY = """
-  Emitter e;
-  e.kind = int(e_kind + 0.5); e.position = e_position; e.direction = e_direction;
-  e.axis_u = e_axis_u; e.axis_v = e_axis_v; e.emission = e_emission;
-  e.radius = e_extra.x; e.spot_cos_half = e_extra.y; e.spot_smooth_inv = e_extra.z;
-  e.ellipse = e_extra.w > 0.5;
-"""
-
 
 def light_rays(e, count):
     """Receivers below the light and reflected directions: a third at random, two thirds aimed
@@ -117,14 +109,6 @@ def light_rays(e, count):
         toward = unit(target - x)
     r[aimed] = toward[aimed]
     return x, r
-
-
-def emitter_columns(e, count):
-    rep = lambda v: np.broadcast_to(np.asarray(v, np.float64), (count, np.size(v))).copy()
-    return {"e_kind": np.full(count, float(e.kind)), "e_position": rep(e.position),
-            "e_direction": rep(e.direction), "e_axis_u": rep(e.axis_u), "e_axis_v": rep(e.axis_v),
-            "e_emission": rep(e.emission),
-            "e_extra": rep([e.radius, e.spot_cos_half, e.spot_smooth_inv, float(e.ellipse)])}
 
 
 RAYS = {name: light_rays(e, RAYS_PER_LIGHT) for name, e in EMITTERS.items()}
@@ -486,7 +470,7 @@ def gpu_results():
 
 # --- tests: lights ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", list(LIGHTS))
+@pytest.mark.parametrize("name", list(EMITTERS))
 def test_representative_direction_glsl_matches_numpy_twin(gpu_results, name):
     e = EMITTERS[name]
     x, r = RAYS[name]
@@ -508,7 +492,7 @@ def test_representative_direction_glsl_matches_numpy_twin(gpu_results, name):
         assert np.mean(np.linalg.norm(l - r, axis=1) < 1e-9) < 0.9
 
 
-@pytest.mark.parametrize("name", list(LIGHTS))
+@pytest.mark.parametrize("name", list(EMITTERS))
 def test_emitter_radiance_along_glsl_matches_numpy_twin(gpu_results, name):
     e = EMITTERS[name]
     x, r = RAYS[name]

@@ -13,7 +13,9 @@ Each Blender light becomes an *emitter* (`Emitter`) in SI units that Cycles uses
   S / (π sin²σ), so the irradiance at normal incidence is S whatever the angle (as Cycles
   renders it); on a tilted receiver, the cap's exact irradiance (`cap_irradiance`), which
   differs from S·cos once the cap dips below the horizon.
-The unoccluded irradiance of every extended emitter is computed exactly as that of a polygon
+Emissive surfaces become area lights too (core/mesh_lights.py): rectangles that may be two-sided
+(an open surface emits from both faces, as Cycles' emission does) and that light nothing in their
+own plane. The unoccluded irradiance of every extended emitter is computed exactly as that of a polygon
 (Lambert's formula, clipped at the receiver's horizon); discs and ellipses become equal-area
 polygons. Shadows come from shadow maps rendered at a few fixed sample points on the emitter;
 the fraction of the emitter that is visible is estimated as the weighted mean of their tests
@@ -39,6 +41,7 @@ KIND_POLYGON = 2    # area light: rectangle or equal-area polygon for discs and 
 KIND_DISTANT = 3    # sun
 
 POLYGON_VERTICES = 16  # vertices of the equal-area polygon standing in for a disc or ellipse
+IN_PLANE = 1e-4        # a receiver this close to an area light's plane (× its half extents) is in it
 
 
 @dataclass
@@ -57,6 +60,17 @@ class Emitter:
     spot_cos_half: float = -2.0   # spot cone; -2 = no cone
     spot_smooth_inv: float = 0.0  # 1 / ((1 − cos_half) · blend), 0 = hard edge
     cast_shadow: bool = True
+    two_sided: bool = False       # POLYGON: emits from both faces (an open emissive surface)
+    mesh: bool = False            # stands for emissive triangles (core/mesh_lights.py)
+    sample_share: float = 1.0     # share of the light samples its shadow maps get
+
+
+def shadow_sample_count(emitter: Emitter, samples: int) -> int:
+    """Shadow sample points for a point, disc or area emitter given the quality's `samples` for
+    an area light: one for a point; the emitter's share of them, at least one, for a mesh light."""
+    if emitter.kind == KIND_POINT:
+        return 1
+    return max(1, int(round(samples * emitter.sample_share)))
 
 
 def emitter_from_light(light: Light) -> Emitter | None:
@@ -241,8 +255,13 @@ def unoccluded_irradiance(emitter: Emitter, x: np.ndarray, n: np.ndarray) -> np.
         e = cos_r / np.maximum(dist * dist, 1e-30)
     else:
         e = polygon_irradiance(x, n, emitter_polygon(emitter, x))
-        if emitter.kind == KIND_POLYGON:  # one-sided: nothing behind the light's plane
-            e = e * (np.einsum('pc,c->p', -to_light, emitter.direction) > 0.0)
+        if emitter.kind == KIND_POLYGON:
+            height = np.einsum('pc,c->p', -to_light, emitter.direction)
+            if not emitter.two_sided:      # nothing behind its plane
+                e = e * (height > 0.0)
+            # Nothing in its plane either, where it is its receiver's horizon: an emissive
+            # surface does not light itself (for it the clip above is all rounding).
+            e = e * (np.abs(height) > IN_PLANE * (np.linalg.norm(emitter.axis_u) + np.linalg.norm(emitter.axis_v)))
     e = e * spot_attenuation(emitter, -w)
     return e[:, None] * emitter.emission
 
@@ -259,7 +278,7 @@ def representative_direction(emitter: Emitter, x: np.ndarray,
       towards r by h: c cos h + d̂ sin h, d = r − c (r·c) (c if r is parallel to c); size tan h;
     - point: the centre, size 0;
     - area (rectangle or ellipse, half axes u, v, facing n): where r meets the light's plane
-      (t = (p − x)·n / (r·n), only when r·n < −1e-6, t ≥ 0), its plane coordinates
+      (t = (p − x)·n / (r·n), only when r·n < −1e-6, |r·n| > 1e-6 for a two-sided one, t ≥ 0), its plane coordinates
       (a, b) = (hit·u / |u|², hit·v / |v|²) clamped into [−1, 1]² (a rectangle) or the unit disc
       (an ellipse), else the centre; size sqrt(A / π) / |p − x|, A = 4|u||v| (× π/4 for an ellipse);
     - disc of radius ρ facing the receiver (a sized point or spot light): the point of the ray
@@ -287,7 +306,7 @@ def representative_direction(emitter: Emitter, x: np.ndarray,
         u, v, nl = emitter.axis_u, emitter.axis_v, emitter.direction
         lu, lv = np.linalg.norm(u), np.linalg.norm(v)
         denom = r @ nl
-        facing = denom < -1e-6
+        facing = (np.abs(denom) if emitter.two_sided else -denom) > 1e-6
         t = np.where(facing, (c @ nl) / np.where(facing, denom, -1.0), 0.0)
         hit = x + r * np.maximum(t, 0.0)[:, None] - emitter.position
         ab = np.stack([hit @ u / (lu * lu), hit @ v / (lv * lv)], axis=1)
@@ -315,7 +334,7 @@ def emitter_radiance_along(emitter: Emitter, x: np.ndarray, r: np.ndarray) -> np
     Points: 0 (no extent). Sun of angular radius h (at least 1e-6): its radiance E / (π sin² h)
     inside the cone r·(−direction) ≥ cos h, E the emission (the irradiance at normal incidence). Disc of radius ρ facing the receiver: L where the
     ray passes within ρ of the centre in front of x. Area lights: L where the ray meets the
-    light's front (r·n < −1e-8) at t > 0 inside the rectangle |a|, |b| ≤ 1 or the ellipse
+    light's front (r·n < −1e-8; either face, |r·n| > 1e-8, for a two-sided one) at t > 0 inside the rectangle |a|, |b| ≤ 1 or the ellipse
     a² + b² ≤ 1, (a, b) the plane coordinates along the half axes.
     """
     x = np.asarray(x, np.float64)
@@ -335,7 +354,7 @@ def emitter_radiance_along(emitter: Emitter, x: np.ndarray, r: np.ndarray) -> np
     u, v, nl = emitter.axis_u, emitter.axis_v, emitter.direction
     lu, lv = np.linalg.norm(u), np.linalg.norm(v)
     denom = r @ nl
-    front = denom < -1e-8
+    front = (np.abs(denom) if emitter.two_sided else -denom) > 1e-8
     t = np.where(front, (c @ nl) / np.where(front, denom, -1.0), 0.0)
     hit = x + r * t[:, None] - emitter.position
     a, b = hit @ u / (lu * lu), hit @ v / (lv * lv)

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Scene
 from .capture_levels import needs_levels
+from .mesh_lights import scene_emitters
 from .quality import Quality
 
 MIN_CUBE_RESOLUTION = 16
@@ -208,7 +209,7 @@ def capture_key(scene: Scene, quality: Quality, targets: list[CaptureTarget]) ->
 MIN_WORLD_SAMPLES = 8   # world shadow directions however little light the world gives
 
 
-def world_light_share(scene: Scene) -> float:
+def world_light_share(scene: Scene, mesh_lights: int = Quality.mesh_lights) -> float:
     """The world's share of the light at the scene's centre: E_world / (E_world + E_lights).
 
     E_world = π × the world's mean luminance (exact for a uniform world); E_lights sums each
@@ -223,9 +224,7 @@ def world_light_share(scene: Scene) -> float:
     lo, hi = scene.bounds()
     centre = 0.5 * (lo + hi)[None, :]
     e_lights = 0.0
-    for e in (lightmath.emitter_from_light(l) for l in scene.lights):
-        if e is None:
-            continue
+    for e in scene_emitters(scene, mesh_lights):
         facing = -e.direction if e.kind == lightmath.KIND_DISTANT else e.position - centre[0]
         norm = np.linalg.norm(facing)
         if norm <= 0:
@@ -249,6 +248,6 @@ def world_shadow_samples(scene: Scene, quality: Quality) -> int:
         return 0
     if not quality.world_samples_by_share:
         return quality.world_samples
-    share = world_light_share(scene)
+    share = world_light_share(scene, quality.mesh_lights)
     wanted = math.ceil(quality.world_samples * math.sqrt(share))
     return int(min(quality.world_samples, max(MIN_WORLD_SAMPLES, wanted)))

@@ -167,6 +167,10 @@ class Quality:
     light_samples: int = knob(
         16, "Light Samples", "Shadow sample points on each area or sized light (a shadow map each)",
         'shadows', min=1, max=256)
+    mesh_lights: int = knob(
+        16, "Mesh Lights", "Area lights the emissive surfaces become, grouped by place and facing; "
+        "the light samples are shared between them by power (0: emission lights the scene only "
+        "through the indirect light)", 'shadows', min=0, max=256)
     sun_samples: int = knob(
         4, "Sun Samples", "Shadow directions across a sun's disc (a shadow map each)", 'shadows',
         min=1, max=64)
@@ -444,14 +448,14 @@ def knobs_of(group: str) -> list[str]:
 
 
 PRESETS = {
-    'preview': Quality(supersampling=1, shadow_resolution=256, light_samples=4, sun_samples=1,
+    'preview': Quality(supersampling=1, shadow_resolution=256, light_samples=4, sun_samples=1, mesh_lights=8,
                        shadow_cascades=2, world_cascades=1,
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
                        capture_world_samples=8, capture_shadow_resolution=128,
                        clusters=24, glossy_cube_resolution=32, vpl_count=256, vpl_interleave=4),
     'default': Quality(),
-    'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9,
+    'high': Quality(supersampling=4, shadow_resolution=1024, light_samples=36, sun_samples=9, mesh_lights=32,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
                     reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,

@@ -15,7 +15,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..core import lights as lightmath
+from ..core import mesh_lights
 from ..core import world as worldmath
 from ..core import brdf
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
@@ -25,7 +25,7 @@ MATERIAL_TEXELS = 17      # texels per material row: 0 diffuse, 1 emission + lob
 LOBE_OFFSET = 2           # first lobe texel
 LOBE_STRIDE = 7           # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
 HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
-LIGHT_TEXELS = 5          # texels per emitter row (lights.glsl emitter_fetch)
+LIGHT_TEXELS = 6          # texels per emitter row (lights.glsl emitter_fetch)
 TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_table)
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
 # An object's distance cube map, as objects.glsl reads the object table.
@@ -130,7 +130,7 @@ class SceneResources:
         lo, hi = scene.bounds()
         self.centre = 0.5 * (lo + hi)
         self.radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
-        self.emitters = [e for e in (lightmath.emitter_from_light(l) for l in scene.lights) if e]
+        self.emitters = mesh_lights.scene_emitters(scene, quality.mesh_lights)
         self._upload_geometry()
         self.material_table = texture(self.material_rows())
         self.light_table = texture(self.light_rows())
@@ -146,7 +146,7 @@ class SceneResources:
         gpu, s = self.gpu, self.scene
         count = s.triangle_count * 3
         self.has_geometry = count > 0
-        self.geometry = None
+        self.geometry = self.unlit_geometry = None
         if not self.has_geometry:
             return
         e1 = s.positions[:, 1] - s.positions[:, 0]
@@ -164,6 +164,14 @@ class SceneResources:
         vbo.attr_fill("uv", s.uvs.reshape(-1, 2).astype(np.float32))
         vbo.attr_fill("index", np.repeat(ids, 3, axis=0))
         self.geometry = gpu.types.GPUBatch(type='TRIS', buf=vbo)
+        # What casts the shadows of mesh lights: the triangles that do not emit (the same vertices).
+        emissive = mesh_lights.emissive_triangles(s)
+        self.unlit_geometry = self.geometry
+        if len(emissive):
+            unlit = np.setdiff1d(np.arange(s.triangle_count), emissive)
+            self.unlit_geometry = None if not len(unlit) else gpu.types.GPUBatch(
+                type='TRIS', buf=vbo, elem=gpu.types.GPUIndexBuf(
+                    type='TRIS', seq=(3 * unlit[:, None] + np.arange(3)).astype(np.int32)))
 
     # --- tables -----------------------------------------------------------------------------
     def material_rows(self) -> np.ndarray:
@@ -194,6 +202,7 @@ class SceneResources:
             rows[i, 2, :3], rows[i, 2, 3] = e.axis_u, float(e.ellipse)
             rows[i, 3, :3], rows[i, 3, 3] = e.axis_v, e.spot_cos_half
             rows[i, 4, :3], rows[i, 4, 3] = e.emission, e.spot_smooth_inv
+            rows[i, 5, :2] = float(e.two_sided), float(e.mesh)
         return rows
 
     def set_object_captures(self, ready: dict[int, tuple], pending: dict[int, tuple] | None = None):

@@ -51,6 +51,7 @@ def shared_constants() -> dict[str, int | float]:
         "KIND_DISTANT": lights.KIND_DISTANT,
         "POLYGON_VERTICES": lights.POLYGON_VERTICES,
         "SMALL_CAP": lights.SMALL_CAP,
+        "IN_PLANE": lights.IN_PLANE,
         "SINGULAR_ALPHA": brdf.SINGULAR_ALPHA,
         "MIN_ALPHA": brdf.MIN_ALPHA,
         "MIN_COS": clusters.MIN_COS,

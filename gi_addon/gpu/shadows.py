@@ -70,9 +70,12 @@ class ShadowMaps:
                 dirs = lightmath.sun_sample_directions(e, count)
                 self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs)), sun_fit))
             elif shadows:
-                count = 1 if e.kind == lightmath.KIND_POINT else light_samples
-                facing = e.direction if e.kind == lightmath.KIND_POLYGON else None
-                self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count), seen, facing))
+                count = lightmath.shadow_sample_count(e, light_samples)
+                facing = e.direction if e.kind == lightmath.KIND_POLYGON and not e.two_sided else None
+                # A mesh light's own surface (every emissive one) stays out of its maps.
+                geometry = resources.unlit_geometry if e.mesh else resources.geometry
+                self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count), seen,
+                                                     facing, geometry))
             else:
                 self.lights.append(ShadowSet(None, None, 0, False, size))
             if test_break():
@@ -106,10 +109,13 @@ class ShadowRenderer:
         gpu.state.face_culling_set('NONE')
         self.program.bind()
 
-    def cube_set(self, points: np.ndarray, fit=None, facing: np.ndarray | None = None) -> ShadowSet:
+    def cube_set(self, points: np.ndarray, fit=None, facing: np.ndarray | None = None,
+                 geometry="scene") -> ShadowSet:
         """Cube maps of distances from each point: six layers a point (OpenGL's face order), so a
-        face may be as large as a texture (a 6-face atlas would cap it at a sixth of that)."""
+        face may be as large as a texture (a 6-face atlas would cap it at a sixth of that), of
+        `geometry` (a batch, None: nothing casts a shadow; default: the whole scene's)."""
         gpu, size, res = self.gpu, self.size, self.resources
+        geometry = res.geometry if geometry == "scene" else geometry
         maps, depth = self._target(size, size, 6 * len(points))
         table = np.zeros((len(points), SHADOW_TABLE_TEXELS, 4), np.float32)
         for index, point in enumerate(points):
@@ -135,7 +141,8 @@ class ShadowRenderer:
                         self.program.uniform_float("origin", (*point, 0.0))
                         self.program.uniform_float("travel", (0.0, 0.0, 0.0, 0.0))
                         self.program.uniform_float("clip_from_world", matrix_uniform(proj @ look_at(point, f, up)))
-                        res.geometry.draw(self.program)
+                        if geometry is not None:
+                            geometry.draw(self.program)
                     finally:
                         gpu.state.scissor_test_set(False)
                         gpu.state.depth_test_set('NONE')

@@ -7,7 +7,8 @@ from ..programs import ParamBlock, PassProgram
 from ..shadows import accumulate_visibility
 from . import MATERIAL_LIBRARIES
 
-DIRECT = PassProgram("direct.glsl", ("lights.glsl",) + MATERIAL_LIBRARIES, ("out_diffuse", "out_glossy"),
+DIRECT = PassProgram("direct.glsl", ("lights.glsl",) + MATERIAL_LIBRARIES + ("objects.glsl",),
+                     ("out_diffuse", "out_glossy"),
                      ParamBlock("DirectParams", (("emitter", "int"), ("use_shadows", "int"))))
 
 
