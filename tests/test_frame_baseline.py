@@ -14,6 +14,10 @@ reach:
 - Light a mirror finds on a surface is Glossy Indirect (it was Glossy Direct). Where the glossy
   colour is constant over the footprint, Glossy Direct + Glossy Indirect is the old Glossy Direct.
 - Diffuse Indirect is new and 0 (rendered without the VPLs' indirect light, which came later).
+- A glossy lobe sees an area light or a sun as the lobe integrated over the cap the light
+  subtends (issue 24; it was a representative point, which gave 2-48 % of the highlight): in
+  scenes with such a light, Glossy Direct is held by tests/test_light_shaders.py against the
+  exact integral instead, and Combined only where no lobe is (Glossy Color 0 over the footprint).
 """
 from __future__ import annotations
 
@@ -26,6 +30,7 @@ import pytest
 from gi_addon import pipeline
 from gi_addon.frame import RenderSettings
 from image_metrics import rel_mse
+from gi_addon.core import lights, mesh_lights
 from gi_addon.core.quality import preset
 from gi_addon.export.depsgraph import export_scene
 from gpu_context import run_in_gpu_context
@@ -33,8 +38,8 @@ from gpu_context import run_in_gpu_context
 BASELINE = Path(__file__).resolve().parent / "references" / "frame_baseline"
 SCENES = Path(__file__).resolve().parents[1] / "sample_scenes"
 FILES = sorted(BASELINE.glob("*.npz"))
-UNCHANGED = ("Combined", "Depth", "Normal", "Object Index", "Diffuse Color", "Glossy Color",
-             "Emission", "Environment")
+UNCHANGED = ("Depth", "Normal", "Object Index", "Diffuse Color", "Glossy Color", "Emission",
+             "Environment")
 FOOTPRINT = 2        # pixels: the 1.5 px Blackman–Harris filter's reach, rounded up
 
 
@@ -52,7 +57,10 @@ def _render(name: str, preset_name: str) -> dict:
     settings = RenderSettings(32, 24, float(scene.render.filter_size),
                               bool(scene.render.film_transparent))
     frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)
-    return {k: np.flipud(v) for k, v in frame.passes.items()}   # rows top first, like the EXR
+    extended = any(e.kind in (lights.KIND_POLYGON, lights.KIND_DISC, lights.KIND_DISTANT)
+                   for e in mesh_lights.scene_emitters(exported, quality.mesh_lights))
+    # Rows top first, like the EXR.
+    return {k: np.flipud(v) for k, v in frame.passes.items()}, extended
 
 
 def _constant_over_footprint(image: np.ndarray) -> np.ndarray:
@@ -73,8 +81,8 @@ def _constant_over_footprint(image: np.ndarray) -> np.ndarray:
 def test_renders_as_before_the_frame_was_rebuilt(path):
     name, preset_name = path.stem.rsplit("-", 1)
     old = dict(np.load(path))
-    new = _render(name, preset_name)
-    for p in UNCHANGED:
+    new, extended = _render(name, preset_name)
+    for p in UNCHANGED + (() if extended else ("Combined",)):
         a, b = new[p], old[p]
         if p == "Depth":   # 1e10 on the background: compare what a pixel sees, not its square
             a, b = np.minimum(a, 1e5), np.minimum(b, 1e5)
@@ -89,7 +97,11 @@ def test_renders_as_before_the_frame_was_rebuilt(path):
     assert np.all(new["Diffuse Direct"][none] == 0.0)
 
     glossy_constant = _constant_over_footprint(old["Glossy Color"])
-    if glossy_constant.any():
+    if extended:
+        no_lobe = glossy_constant & (old["Glossy Color"][..., :3].max(axis=-1) == 0.0)
+        assert no_lobe.any()
+        assert rel_mse(new["Combined"], old["Combined"], no_lobe) < 1e-6
+    elif glossy_constant.any():
         glossy = new["Glossy Direct"] + new["Glossy Indirect"]
         assert rel_mse(glossy, old["Glossy Direct"], glossy_constant) < 1e-6
     assert np.all(new["Diffuse Indirect"] == 0.0)

@@ -1,6 +1,6 @@
 """The shader formulas that had no parity test, held to their numpy twins on the GPU (llvmpipe here):
-the glossy and mirror view of a light (direct.glsl: core/lights.py representative_direction,
-emitter_radiance_along), one shadow-map test (shadow_compare.glsl: core/lights.py shadow_compare), the
+the glossy and mirror view of a light (direct.glsl: core/glossy_lights.py emitter_cap,
+emitter_glossy; core/lights.py emitter_radiance_along), one shadow-map test (shadow_compare.glsl: core/lights.py shadow_compare), the
 world's radiance, sharp and rough (environment.glsl, world_filtered.glsl: core/world.py), each
 lobe's Fresnel by mode and model (brdf.glsl: core/brdf.py lobe_fresnel), material images in their
 atlas (images.glsl: core/textures.py image_rgb), and the compose, capture and film passes
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gi_addon.core import brdf, cubemap, fresnel, lights, reflections, textures, world as worldmath
+from gi_addon.core import brdf, cubemap, fresnel, glossy_lights, lights, reflections, textures, world as worldmath
 from gi_addon.core import film as filmmath
 from gi_addon.core.quality import FRESNEL_MODELS, Quality
 from gpu_context import run_in_gpu_context
@@ -114,23 +114,42 @@ def light_rays(e, count):
 RAYS = {name: light_rays(e, RAYS_PER_LIGHT) for name, e in EMITTERS.items()}
 
 
+def glossy_views(x, r):
+    """Lobes reflecting the rays r at x: a viewer v at random (above the normal), the normal the
+    half vector of v and r, so r is v's mirror direction; roughness 0.05 to 1."""
+    v = unit(RNG.normal(size=x.shape))
+    v = np.where(np.sum(v * r, axis=1, keepdims=True) < -0.8, -v, v)
+    n = unit(v + r)
+    alpha = RNG.uniform(0.05, 1.0, len(x)) ** 2
+    return n, v, alpha
+
+
+VIEWS = {name: glossy_views(*RAYS[name]) for name in EMITTERS}
+
+
 def _light_inputs():
-    parts = [{"x": RAYS[n][0], "r": RAYS[n][1], **emitter_columns(e, RAYS_PER_LIGHT)}
-             for n, e in EMITTERS.items()]
+    parts = [{"x": RAYS[k][0], "r": RAYS[k][1], "n": VIEWS[k][0], "v": VIEWS[k][1], "alpha": VIEWS[k][2],
+              **emitter_columns(e, RAYS_PER_LIGHT)} for k, e in EMITTERS.items()]
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 def _gpu_lights():
-    source = library("common.glsl", "lights.glsl") + functions_of("direct.glsl")
+    from gi_addon.gpu.resources import texture
+    source = (library("common.glsl", "fresnel.glsl", "brdf.glsl", "lights.glsl", "caps.glsl")
+              + functions_of("direct.glsl"))
     inputs = _light_inputs()
+    lut = {"ggx_albedo_lut": texture(np.repeat(brdf.albedo_table()[..., None], 4, axis=-1))}
+    glossy = evaluate_glsl_in_context(source, EMITTER_BODY + """
+      vec3 rep;
+      return vec4(emitter_glossy(e, x, n, v, alpha, rep), 0.0);""", inputs, textures=lut)
     rep = evaluate_glsl_in_context(source, EMITTER_BODY + """
-      float size_over_dist;
-      vec3 l = representative_direction(e, x, r, size_over_dist);
-      return vec4(l, size_over_dist);""", inputs)
+      vec3 rep;
+      vec3 value = emitter_glossy(e, x, n, v, alpha, rep);
+      return vec4(rep, 0.0);""", inputs, textures=lut)
     along = evaluate_glsl_in_context(
-        source, EMITTER_BODY + "  return vec4(emitter_radiance_along(e, x, r), 0.0);", inputs)
+        source, EMITTER_BODY + "  return vec4(emitter_radiance_along(e, x, r), 0.0);", inputs, textures=lut)
     split = lambda a: dict(zip(EMITTERS, np.split(a, len(EMITTERS))))
-    return split(rep), split(along)
+    return split(glossy), split(rep), split(along)
 
 
 # --- one shadow-map test (shadow_compare.glsl) --------------------------------------------------
@@ -470,33 +489,35 @@ def gpu_results():
 
 # --- tests: lights ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", list(EMITTERS))
-def test_representative_direction_glsl_matches_numpy_twin(gpu_results, name):
+@pytest.mark.parametrize("name", [k for k, e in EMITTERS.items() if e.kind != lights.KIND_POINT])
+def test_emitter_glossy_glsl_matches_numpy_twin(gpu_results, name):
+    """The lobe integrated over a light's cap: within 2 % for 99 % of the lobes that hold at least
+    1e-3 of the brightest, the Fresnel direction within 1e-4; a wrong variant, the lobe at the
+    light's centre times its irradiance for every cap, would miss by more."""
     e = EMITTERS[name]
     x, r = RAYS[name]
-    got = gpu_results["lights"][0][name]
-    l, size = lights.representative_direction(e, x, r)
-    error = np.linalg.norm(got[:, :3] - l, axis=1)
-    assert error.max() <= 1e-5, (name, error.max(), x[error.argmax()], r[error.argmax()])
-    np.testing.assert_allclose(got[:, 3], size, rtol=2e-6, atol=1e-7)
-    np.testing.assert_allclose(np.linalg.norm(l, axis=1), 1.0, atol=1e-12)
-    # Not trivial: the point moves with the ray (it is neither the centre alone nor r alone),
-    # and the closest-point clamp differs from a plain centre lookup by far more than the error.
-    centre = (np.broadcast_to(-e.direction, x.shape) if e.kind == lights.KIND_DISTANT
-              else unit(e.position - x))
-    moved = np.linalg.norm(l - centre, axis=1)
-    if e.kind == lights.KIND_POINT:
-        assert moved.max() < 1e-12 and np.all(size == 0.0)
-    else:
-        assert np.percentile(moved, 75) > 100 * max(error.max(), 1e-6)
-        assert np.mean(np.linalg.norm(l - r, axis=1) < 1e-9) < 0.9
+    n, v, alpha = VIEWS[name]
+    glossy, rep = gpu_results["lights"][0][name][:, :3], gpu_results["lights"][1][name][:, :3]
+    value, direction = glossy_lights.emitter_glossy(e, x, n, v, alpha)
+    held = value.max(axis=1) > 1e-3 * value.max()
+    assert held.mean() > 0.2
+    rel = np.abs(glossy - value)[held].max(axis=1) / value[held].max(axis=1)
+    assert np.quantile(rel, 0.99) < 0.02, np.quantile(rel, 0.99)
+    assert np.abs(rep[held] - direction[held]).max() < 1e-4
+    assert np.all(np.isfinite(glossy))
+    c, s2, radiance = glossy_lights.emitter_cap(e, x)
+    at_centre, _ = brdf.ggx_cap_integral(alpha, n, v, c, s2, integration="point")
+    wide = np.sqrt(s2) >= glossy_lights.POINT_CAP * alpha
+    if wide[held].mean() > 0.2:
+        wrong = np.abs(at_centre[:, None] * radiance - value)[held & wide].max(axis=1) / value[held & wide].max(axis=1)
+        assert np.quantile(wrong, 0.5) > 0.05
 
 
 @pytest.mark.parametrize("name", list(EMITTERS))
 def test_emitter_radiance_along_glsl_matches_numpy_twin(gpu_results, name):
     e = EMITTERS[name]
     x, r = RAYS[name]
-    got = gpu_results["lights"][1][name][:, :3]
+    got = gpu_results["lights"][2][name][:, :3]
     expect = lights.emitter_radiance_along(e, x, r)
     # Rays grazing the light's edge may fall either side in float32: leave out those within
     # 1e-4 (relative) of it or within 1e-3 of an area light's plane, and no others.

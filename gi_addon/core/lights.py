@@ -20,11 +20,14 @@ own plane. The unoccluded irradiance of every extended emitter is computed exact
 polygons. Shadows come from shadow maps rendered at a few fixed sample points on the emitter;
 the fraction of the emitter that is visible is estimated as the weighted mean of their tests
 (Heitz et al. 2018, "Combining analytic direct illumination and stochastic shadows"), so a fully
-lit or fully shadowed point is exact and only penumbrae are approximate.
+lit or fully shadowed point is exact and only penumbrae are approximate. A glossy lobe sees an
+extended light as the cap of the sky it subtends, the lobe integrated over it with the clusters'
+cap integral (core/glossy_lights.py), an elongated rectangle as a row of caps: within 4 % of the exact integral over the light for roughness 0.3
+to 0.7 (tests/test_light_shaders.py), where the representative point it replaced (Karis 2013)
+gave 2-48 % of it.
 
-`shaders/lights.glsl` holds the same formulas under the same names; `representative_direction`
-and `emitter_radiance_along` (the glossy and mirror view of a light) are those of
-`shaders/direct.glsl`, `shadow_compare` (one shadow-map test) that of `shaders/shadow_compare.glsl`.
+`shaders/lights.glsl` holds the same formulas under the same names; `emitter_radiance_along` (the
+mirror view of a light) is that of `shaders/direct.glsl`, `shadow_compare` (one shadow-map test) that of `shaders/shadow_compare.glsl`.
 """
 from __future__ import annotations
 
@@ -264,67 +267,6 @@ def unoccluded_irradiance(emitter: Emitter, x: np.ndarray, n: np.ndarray) -> np.
             e = e * (np.abs(height) > IN_PLANE * (np.linalg.norm(emitter.axis_u) + np.linalg.norm(emitter.axis_v)))
     e = e * spot_attenuation(emitter, -w)
     return e[:, None] * emitter.emission
-
-
-def representative_direction(emitter: Emitter, x: np.ndarray,
-                             r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The direction (P, 3) from each receiver x (P, 3) to the point of the emitter closest to its
-    reflected ray x + t·r (r unit, (P, 3)), and the light's size over its distance (P,).
-
-    Karis 2013 ("Real Shading in Unreal Engine 4", representative point for area lights), a named
-    approximation: a glossy lobe sees an extended light mostly where the reflected ray passes
-    nearest it, so the lobe is evaluated there once, widened by the light's size (direct.glsl).
-    - sun (angular radius h): r itself if it lies within h of the sun's centre c, else c turned
-      towards r by h: c cos h + d̂ sin h, d = r − c (r·c) (c if r is parallel to c); size tan h;
-    - point: the centre, size 0;
-    - area (rectangle or ellipse, half axes u, v, facing n): where r meets the light's plane
-      (t = (p − x)·n / (r·n), only when r·n < −1e-6, |r·n| > 1e-6 for a two-sided one, t ≥ 0), its plane coordinates
-      (a, b) = (hit·u / |u|², hit·v / |v|²) clamped into [−1, 1]² (a rectangle) or the unit disc
-      (an ellipse), else the centre; size sqrt(A / π) / |p − x|, A = 4|u||v| (× π/4 for an ellipse);
-    - disc of radius ρ facing the receiver (a sized point or spot light): the point of the ray
-      nearest the centre (t = max(c·r, 0)), projected into the disc's plane and clamped to ρ;
-      size ρ / |c|.
-    """
-    x = np.asarray(x, np.float64)
-    r = np.asarray(r, np.float64)
-    count = x.shape[0]
-    if emitter.kind == KIND_DISTANT:
-        c = -np.asarray(emitter.direction, np.float64)
-        h = float(emitter.radius)
-        cos_rc = r @ c
-        d = r - cos_rc[:, None] * c
-        d_len = np.linalg.norm(d, axis=1)
-        turned = c * np.cos(h) + d / np.maximum(d_len, 1e-30)[:, None] * np.sin(h)
-        inside = cos_rc >= np.cos(h)
-        out = np.where(inside[:, None], r, np.where((d_len < 1e-8)[:, None], c, _unit_rows(turned)))
-        return out, np.full(count, np.tan(h))
-    c = emitter.position - x
-    dist = np.linalg.norm(c, axis=1)
-    if emitter.kind == KIND_POINT:
-        return c / np.maximum(dist, 1e-30)[:, None], np.zeros(count)
-    if emitter.kind == KIND_POLYGON:
-        u, v, nl = emitter.axis_u, emitter.axis_v, emitter.direction
-        lu, lv = np.linalg.norm(u), np.linalg.norm(v)
-        denom = r @ nl
-        facing = (np.abs(denom) if emitter.two_sided else -denom) > 1e-6
-        t = np.where(facing, (c @ nl) / np.where(facing, denom, -1.0), 0.0)
-        hit = x + r * np.maximum(t, 0.0)[:, None] - emitter.position
-        ab = np.stack([hit @ u / (lu * lu), hit @ v / (lv * lv)], axis=1)
-        if emitter.ellipse:
-            m = np.linalg.norm(ab, axis=1, keepdims=True)
-            ab = np.where(m > 1.0, ab / np.maximum(m, 1e-30), ab)
-        else:
-            ab = np.clip(ab, -1.0, 1.0)
-        p = emitter.position + np.where(facing[:, None], ab[:, :1] * u + ab[:, 1:] * v, 0.0)
-        area = 4.0 * lu * lv * (0.25 * np.pi if emitter.ellipse else 1.0)
-        return _unit_rows(p - x), np.sqrt(area / np.pi) / np.maximum(dist, 1e-30)
-    w = c / np.maximum(dist, 1e-30)[:, None]
-    closest = r * np.maximum(np.sum(c * r, axis=1), 0.0)[:, None] - c
-    in_plane = closest - w * np.sum(closest * w, axis=1, keepdims=True)
-    m = np.linalg.norm(in_plane, axis=1, keepdims=True)
-    radius = float(emitter.radius)
-    p = c + np.where(m > radius, in_plane * (radius / np.maximum(m, 1e-30)), in_plane)
-    return _unit_rows(p), radius / np.maximum(dist, 1e-30)
 
 
 def emitter_radiance_along(emitter: Emitter, x: np.ndarray, r: np.ndarray) -> np.ndarray:

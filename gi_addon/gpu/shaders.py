@@ -27,8 +27,8 @@ def load_glsl(name: str) -> str:
 def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
-    from ..core import (brdf, capture_levels, clusters, lights, quality, reflections, shadow_fit, vpl_bits,
-                        vpl_compensation, world)
+    from ..core import (brdf, capture_levels, clusters, glossy_lights, lights, quality, reflections,
+                        shadow_fit, vpl_bits, vpl_compensation, world)
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -52,6 +52,8 @@ def shared_constants() -> dict[str, int | float]:
         "POLYGON_VERTICES": lights.POLYGON_VERTICES,
         "SMALL_CAP": lights.SMALL_CAP,
         "IN_PLANE": lights.IN_PLANE,
+        "POINT_CAP": glossy_lights.POINT_CAP,
+        "MAX_CAP_PIECES": glossy_lights.MAX_CAP_PIECES,
         "SINGULAR_ALPHA": brdf.SINGULAR_ALPHA,
         "MIN_ALPHA": brdf.MIN_ALPHA,
         "MIN_COS": clusters.MIN_COS,

@@ -7,7 +7,7 @@ from ..programs import ParamBlock, PassProgram
 from ..shadows import accumulate_visibility
 from . import MATERIAL_LIBRARIES
 
-DIRECT = PassProgram("direct.glsl", ("lights.glsl",) + MATERIAL_LIBRARIES + ("objects.glsl",),
+DIRECT = PassProgram("direct.glsl", ("lights.glsl",) + MATERIAL_LIBRARIES + ("caps.glsl", "objects.glsl"),
                      ("out_diffuse", "out_glossy"),
                      ParamBlock("DirectParams", (("emitter", "int"), ("use_shadows", "int"))))
 
