@@ -31,6 +31,17 @@ class SpecularLobe:
 
 
 @dataclass
+class SpecularLayer:
+    """The Principled BSDF's dielectric specular layer over its diffuse base, as the diffuse's
+    weight sees it (core/layering.py): F0 (tinted), the IOR, the roughness, and whether the lobe
+    is Multiscatter GGX."""
+    f0: np.ndarray                # (3,)
+    ior: float
+    roughness: float
+    multiscatter: bool = True
+
+
+@dataclass
 class Material:
     """A Blender material reduced to Lambert + up to two GGX lobes + emission."""
     name: str
@@ -39,6 +50,7 @@ class Material:
     lobes: list[SpecularLobe] = field(default_factory=list)   # at most MAX_LOBES
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))  # radiance, W/(m² sr) (3,)
     holdout: float = 0.0          # Holdout shader weight: the pixel's alpha is 1 − this
+    diffuse_layer: SpecularLayer | None = None   # what lies over the diffuse (Principled)
     warnings: list[str] = field(default_factory=list)  # named approximations made while reading it
 
     @property

@@ -28,10 +28,30 @@ int lobe_count(int material)
 }
 
 /* Albedo (diffuse colour × texture) and emission of a material at uv. */
-vec3 material_diffuse(int material, vec2 uv)
+/* The share of the diffuse its specular layer leaves it towards a viewer at cos_v: the
+ * material's curve of LAYER_SAMPLES values at cos_v = j / (N - 1), read linearly (twin:
+ * core/layering.py attenuation_at; 1 throughout without a layer). */
+float material_layering(int material, float cos_v)
+{
+  float x = clamp(cos_v, 0.0, 1.0) * float(LAYER_SAMPLES - 1);
+  int i = min(int(floor(x)), LAYER_SAMPLES - 2);
+  float f = x - float(i);
+  vec4 a = texelFetch(material_table, ivec2(LAYER_TEXEL + i / 4, material), 0);
+  vec4 b = texelFetch(material_table, ivec2(LAYER_TEXEL + (i + 1) / 4, material), 0);
+  return mix(a[i % 4], b[(i + 1) % 4], f);
+}
+
+/* The diffuse base colour and its image, before any layer above it takes its share. */
+vec3 material_base(int material, vec2 uv)
 {
   vec4 m0 = texelFetch(material_table, ivec2(0, material), 0);
   return m0.rgb * image_rgb(int(floor(m0.w + 0.5)), uv);
+}
+
+/* The diffuse colour seen from a viewer at cos_v: the base with its layering. */
+vec3 material_diffuse(int material, vec2 uv, float cos_v)
+{
+  return material_base(material, uv) * material_layering(material, cos_v);
 }
 
 vec3 material_emission(int material)

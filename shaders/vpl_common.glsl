@@ -39,7 +39,7 @@ struct VPLShading {
 VPLShading vpl_shading(Sample g, float min_roughness)
 {
   VPLShading s;
-  s.albedo = material_diffuse(g.material, g.uv);
+  s.albedo = material_diffuse(g.material, g.uv, max(dot(g.n, g.v), 0.0));
   s.count = 0;
   for (int i = 0; i < MAX_LOBES; i++) { s.alphas[i] = MIN_ALPHA; }
   if (capture_state(g.object) != CAPTURE_NONE) {

@@ -17,5 +17,7 @@ void main()
   point_extent(p, pass_params.size.xy, area, spacing);
   vec3 given = texelFetch(vpl_sum0, p, 0).rgb - texelFetch(vpl_sum1, p, 0).rgb;
   vec3 light = texelFetch(vpl_point_direct, p, 0).rgb + given;
-  out_radiance = vec4(material_diffuse(g.material, g.uv) * light, area);
+  /* Sent to other surfaces, not the viewer: the base colour, as the light paths' bounces
+   * (cpu/vpl.py) use it. */
+  out_radiance = vec4(material_base(g.material, g.uv) * light, area);
 }

@@ -175,7 +175,11 @@ def test_missing_image_file_warns_naming_the_file_and_renders_magenta(tmp_path):
     tree.links.new(texture.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
     warnings, every, passes = _render_box_with(material, tmp_path, "missing_wood_texture.png")
     assert len(warnings) == 1 and "magenta" in warnings[0], every
-    assert rgb_close_to(passes["Diffuse Color"], (1.0, 0.0, 1.0)).sum() > 4
+    # Magenta, less what the Principled BSDF's specular layer takes towards the camera.
+    colour = passes["Diffuse Color"][..., :3]
+    red = np.maximum(colour[..., :1], 1e-6)
+    magenta = rgb_close_to(colour / red, (1.0, 0.0, 1.0)) & (red[..., 0] > 0.75) & (red[..., 0] <= 1.0)
+    assert magenta.sum() > 4
 
 
 def test_zero_area_and_non_manifold_mesh_drops_degenerate_triangles_with_warning(tmp_path):

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import numpy as np
 
-from ..scene import FRESNEL_DIELECTRIC, FRESNEL_F82, Material, SpecularLobe
+from ..scene import FRESNEL_DIELECTRIC, FRESNEL_F82, Material, SpecularLayer, SpecularLobe
 from .color import luminance
 
 MAX_LOBES = 2
@@ -88,10 +88,15 @@ class Closure:
     lobes: list[SpecularLobe] = field(default_factory=list)
     emission: list[tuple[np.ndarray, int]] = field(default_factory=list)  # (radiance rgb, texture)
     holdout: float = 0.0          # weight of Holdout closures: that much of the pixel is a hole
+    layers: list = field(default_factory=list)   # per diffuse term: its SpecularLayer or None
+
+    def diffuse_layers(self) -> list:
+        return self.layers + [None] * (len(self.diffuse) - len(self.layers))
 
     def scaled(self, factor: float) -> Closure:
         return Closure(
             diffuse=[(rgb * factor, tex) for rgb, tex in self.diffuse],
+            layers=self.diffuse_layers(),
             lobes=[SpecularLobe(weight=l.weight * factor, roughness=l.roughness,
                                 fresnel_mode=l.fresnel_mode, param_a=l.param_a.copy(),
                                 param_b=l.param_b.copy(), texture=l.texture) for l in self.lobes],
@@ -101,7 +106,8 @@ class Closure:
 
     def plus(self, other: Closure) -> Closure:
         return Closure(self.diffuse + other.diffuse, self.lobes + other.lobes,
-                       self.emission + other.emission, self.holdout + other.holdout)
+                       self.emission + other.emission, self.holdout + other.holdout,
+                       self.diffuse_layers() + other.diffuse_layers())
 
 
 @dataclass
@@ -119,11 +125,14 @@ class PrincipledInputs:
     emission_strength: float = 0.0
     base_texture: int = -1
     emission_texture: int = -1
+    multiscatter: bool = True     # the distribution: Multiscatter GGX (Blender's default) or GGX
 
 
 def principled_closure(inputs: PrincipledInputs) -> Closure:
     """Emission, metallic F82-tint lobe, dielectric specular lobe and diffuse base of a Principled
-    BSDF, weighted as Cycles weights them (metallic, then transmission, take their share first)."""
+    BSDF, weighted as Cycles weights them (metallic, then transmission, take their share first;
+    the diffuse under the specular layer, which takes its albedo towards the viewer:
+    core/layering.py)."""
     base = np.maximum(inputs.base_color, 0.0)
     metallic = float(np.clip(inputs.metallic, 0.0, 1.0))
     roughness = float(np.clip(inputs.roughness, 0.0, 1.0))
@@ -148,6 +157,9 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
             param_a=np.full(3, eta), param_b=np.zeros(3)))
     if dielectric > 0.0:
         closure.diffuse.append((base * dielectric, inputs.base_texture))
+        closure.layers.append(SpecularLayer(
+            f0=np.clip(f0_from_ior(eta) * tint, 0.0, 1.0), ior=eta, roughness=roughness,
+            multiscatter=inputs.multiscatter) if eta != 1.0 else None)
     return closure
 
 
@@ -175,6 +187,27 @@ def merge_terms(terms, images, what: str) -> tuple[np.ndarray, int, str | None]:
     note = (f"{what}: constant and textured (or two textured) terms summed; image "
             f"'{images.name(kept)}' kept, scaled to the average colour")
     return average / mean_kept, kept, note
+
+
+def merge_layers(closure: Closure) -> tuple[SpecularLayer | None, str | None]:
+    """The one specular layer a Material's diffuse keeps: the diffuse terms' own if they share
+    one (or have none), else the strongest term's, with a note."""
+    terms = [(luminance(rgb), layer) for (rgb, _), layer in zip(closure.diffuse, closure.diffuse_layers())
+             if luminance(rgb) > 0.0]
+    if not terms:
+        return None, None
+    layers = [layer for _, layer in terms]
+    first = layers[0]
+
+    def same(a, b):
+        return (a is None and b is None) or (a is not None and b is not None and np.allclose(a.f0, b.f0)
+                                             and a.ior == b.ior and a.roughness == b.roughness
+                                             and a.multiscatter == b.multiscatter)
+    if all(same(first, layer) for layer in layers):
+        return first, None
+    kept = max(terms, key=lambda t: t[0])[1]
+    return kept, ("diffuse terms under different specular layers (Principled BSDFs mixed): the "
+                  "strongest term's layering kept for all")
 
 
 def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | None]:
@@ -214,6 +247,8 @@ def material_from_closure(name: str, closure: Closure, images) -> tuple[Material
     material = Material(name=name)
     material.diffuse_color, material.diffuse_texture, note = merge_terms(
         closure.diffuse, images, "diffuse")
+    notes += [note] if note else []
+    material.diffuse_layer, note = merge_layers(closure)
     notes += [note] if note else []
     emission, emission_tex, note = merge_terms(closure.emission, images, "emission")
     notes += [note] if note else []

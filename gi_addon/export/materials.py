@@ -245,7 +245,8 @@ class MaterialReader(NodeReader):
             ior=self.scalar(src.input('IOR')),
             specular_ior_level=self.scalar(src.input('Specular IOR Level')),
             specular_tint=self._constant_color(src.input('Specular Tint'))[0],
-            transmission=self.factor(src.input('Transmission Weight')))
+            transmission=self.factor(src.input('Transmission Weight')),
+            multiscatter=getattr(node, "distribution", 'MULTI_GGX') == 'MULTI_GGX')
         inputs.emission_color, inputs.emission_texture = self.color(src.input('Emission Color'))
         inputs.emission_strength = self.scalar(src.input('Emission Strength'))
         self._distribution(src)

@@ -17,14 +17,15 @@ import numpy as np
 
 from ..core import mesh_lights
 from ..core import world as worldmath
-from ..core import brdf
+from ..core import brdf, layering
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
-MATERIAL_TEXELS = 17      # texels per material row: 0 diffuse, 1 emission + lobe count, lobes,
-                          # HOLDOUT_TEXEL
 LOBE_OFFSET = 2           # first lobe texel
 LOBE_STRIDE = 7           # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
 HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
+LAYER_TEXEL = HOLDOUT_TEXEL + 1   # 4 texels: the diffuse's layering curve (core/layering.py)
+MATERIAL_TEXELS = LAYER_TEXEL + layering.LAYER_SAMPLES // 4   # texels per material row: 0 diffuse,
+                          # 1 emission + lobe count, lobes, HOLDOUT_TEXEL, LAYER_TEXEL
 LIGHT_TEXELS = 6          # texels per emitter row (lights.glsl emitter_fetch)
 TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_table)
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
@@ -183,6 +184,7 @@ class SceneResources:
             mats[i, 0, :3], mats[i, 0, 3] = m.diffuse_color, m.diffuse_texture
             mats[i, 1, :3], mats[i, 1, 3] = m.emission, len(m.lobes[:MAX_LOBES])
             mats[i, HOLDOUT_TEXEL, 0] = m.holdout
+            mats[i, LAYER_TEXEL:MATERIAL_TEXELS] = layering.attenuation_curve(m.diffuse_layer).reshape(-1, 4)
             for l, lobe in enumerate(m.lobes[:MAX_LOBES]):
                 o = LOBE_OFFSET + LOBE_STRIDE * l
                 mats[i, o, :3], mats[i, o, 3] = lobe.weight, lobe.roughness

@@ -27,8 +27,8 @@ def load_glsl(name: str) -> str:
 def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
-    from ..core import (brdf, capture_levels, clusters, glossy_lights, lights, quality, reflections,
-                        shadow_fit, vpl_bits, vpl_compensation, world)
+    from ..core import (brdf, capture_levels, clusters, glossy_lights, layering, lights, quality,
+                        reflections, shadow_fit, vpl_bits, vpl_compensation, world)
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -41,6 +41,8 @@ def shared_constants() -> dict[str, int | float]:
         "LOBE_STRIDE": resources.LOBE_STRIDE,
         "LIGHT_TEXELS": resources.LIGHT_TEXELS,
         "HOLDOUT_TEXEL": resources.HOLDOUT_TEXEL,
+        "LAYER_TEXEL": resources.LAYER_TEXEL,
+        "LAYER_SAMPLES": layering.LAYER_SAMPLES,
         "TABLE_WIDTH": resources.TABLE_WIDTH,
         "CAPTURE_NONE": resources.CAPTURE_NONE,
         "CAPTURE_READY": resources.CAPTURE_READY,

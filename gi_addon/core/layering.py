@@ -1,0 +1,144 @@
+"""The Principled BSDF's diffuse base under its specular layer, weighted as Cycles 5.0 weights it.
+
+Cycles (`svm_node_closure_bsdf`, PRINCIPLED; `closure_layering_weight`) weights each lower layer
+by 1 − the directional albedo of the layer above it, towards the viewer: after the dielectric
+specular lobe of weight W, the diffuse gets W · clamp(1 − max over channels of A / W, 0, 1), with
+A / W = d · mix(F0, 1, s̄) where
+- F0 = F0(η) × Specular Tint (η the IOR after Specular IOR Level), F90 = 1;
+- s̄(roughness, cos θ_v, η) is the lobe's mean of the real dielectric Fresnel remapped to 0..1,
+  s = (F(v·h, η) − F0(η)) / (1 − F0(η)), over its visible normals, a reflection that leaves
+  below the horizon counting 0 (the expectation of `bsdf_microfacet_estimate_albedo`'s
+  ggx_gen_schlick_ior_s table; computed here, `blend_column`);
+- d = E + Fms (1 − E) for Multiscatter GGX (the darkening of `microfacet_ggx_preserve_energy`),
+  E(α, cos θ_v) the GGX lobe's albedo (core/brdf.albedo_table), Fms = Fss Eavg / (1 − Fss (1 −
+  Eavg)), Fss = mix(F0, 1, s_avg), s_avg from the average dielectric Fresnel (Kulla & Conty's
+  fit, `fresnel_dielectric_fss`); d = 1 for GGX.
+The factor depends on the material and cos θ_v only, so each material keeps it as a curve of
+LAYER_SAMPLES values over cos θ_v (`attenuation_curve`), which materials.glsl interpolates.
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from . import brdf
+
+BLEND_SIZE = 16            # the mean-blend table's samples along roughness, cos θ_v and z
+BLEND_GRID = 48            # half-vector samples a side per table entry
+LAYER_SAMPLES = 16         # cos θ_v samples of a material's attenuation curve (j / (N − 1))
+
+
+def fresnel_dielectric(cos_i, eta):
+    """Unpolarized Fresnel reflectance of a dielectric of relative IOR η (> 1) (...)."""
+    c = np.abs(np.asarray(cos_i, np.float64))
+    g2 = eta * eta - 1.0 + c * c
+    g = np.sqrt(np.maximum(g2, 0.0))
+    a = (g - c) / np.maximum(g + c, 1e-30)
+    b = (c * (g + c) - 1.0) / np.maximum(c * (g - c) + 1.0, 1e-30)
+    return np.where(g2 > 0.0, 0.5 * a * a * (1.0 + b * b), 1.0)
+
+
+def fresnel_dielectric_fss(eta: float) -> float:
+    """The cosine-weighted average of the dielectric Fresnel, ∫ 2 cos F dcos, for η ≥ 1 (the fit
+    of Kulla & Conty, "Revisiting physically based shading at Imageworks", 2017)."""
+    return (eta - 1.0) / (4.08567 + 1.00071 * eta)
+
+
+def blend_ior(z):
+    """The IOR at table coordinate z: F0 = z⁴ (most of the table on IORs 1 to 2)."""
+    z2 = np.asarray(z, np.float64) ** 2
+    return (1.0 + z2) / (1.0 - z2)
+
+
+def blend_z(eta: float) -> float:
+    """The table coordinate of an IOR: sqrt(|η − 1| / (η + 1))."""
+    return float(np.sqrt(abs(eta - 1.0) / (eta + 1.0)))
+
+
+@functools.lru_cache(maxsize=None)
+def blend_column(i: int, k: int) -> np.ndarray:
+    """(BLEND_SIZE,) s̄ at roughness grid point i and z grid point k, for cos θ_v at every grid
+    point (each axis at j / (N − 1), clamped to [1e-4, 1], z to [1e-4, 0.99], as Cycles makes
+    its table). Half vectors are drawn from D(h)(n·h) on a grid of midpoints and weighted by
+    G1(v)(v·h) / ((n·v)(n·h)), which makes their mean the visible normals'."""
+    n = BLEND_SIZE
+    rough = max(i / (n - 1.0), 1e-4)
+    eta = float(blend_ior(min(max(k / (n - 1.0), 1e-4), 0.99)))
+    f0 = ((eta - 1.0) / (eta + 1.0)) ** 2
+    alpha = max(rough * rough, 1e-8)
+    g = (np.arange(BLEND_GRID) + 0.5) / BLEND_GRID
+    xi = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    h = brdf.ggx_sample_half(alpha, xi)                       # (S, 3), n = z
+    column = np.zeros(n)
+    for j in range(n):
+        mu = max(j / (n - 1.0), 1e-4)
+        v = np.array([np.sqrt(1.0 - mu * mu), 0.0, mu])
+        vh = h @ v
+        l_z = 2.0 * vh * h[:, 2] - v[2]
+        g1 = 1.0 / (1.0 + brdf.ggx_lambda(mu, alpha))
+        w = np.where(vh > 0.0, g1 * vh / (mu * np.maximum(h[:, 2], 1e-12)), 0.0)
+        s = np.clip((fresnel_dielectric(vh, eta) - f0) / (1.0 - f0), 0.0, 1.0)
+        column[j] = np.sum(np.where(l_z > 0.0, w * s, 0.0)) / max(np.sum(w), 1e-30)
+    column.setflags(write=False)
+    return np.clip(column, 0.0, 1.0)
+
+
+def mean_blend(roughness: float, cos_v, eta: float) -> np.ndarray:
+    """s̄ (...) read trilinearly between the grid points, as Cycles reads its tables (only the
+    columns a material needs are made: blend_column)."""
+    n = BLEND_SIZE
+
+    def coord(x):
+        x = np.clip(np.asarray(x, np.float64), 0.0, 1.0) * (n - 1)
+        i = np.minimum(np.floor(x).astype(int), n - 2)
+        return i, x - i
+
+    (ri, rf), (mi, mf), (zi, zf) = coord(roughness), coord(cos_v), coord(blend_z(eta))
+    out = 0.0
+    for dz, wz in ((0, 1 - zf), (1, zf)):
+        for dr, wr in ((0, 1 - rf), (1, rf)):
+            column = blend_column(int(ri) + dr, int(zi) + dz)
+            out = out + wz * wr * (column[mi] * (1 - mf) + column[mi + 1] * mf)
+    return out
+
+
+def layer_albedo(f0: np.ndarray, eta: float, roughness: float, multiscatter: bool, cos_v) -> np.ndarray:
+    """A / W (..., 3): the specular layer's albedo towards the viewer over its weight."""
+    cos_v = np.asarray(cos_v, np.float64)
+    f0 = np.clip(np.asarray(f0, np.float64), 0.0, 1.0)
+    s = mean_blend(roughness, cos_v, eta)[..., None]
+    reflectance = f0 + (1.0 - f0) * s
+    if not multiscatter:
+        return reflectance
+    alpha = roughness * roughness
+    e = brdf.ggx_albedo(alpha, cos_v)[..., None]
+    mus = (np.arange(brdf.ALBEDO_SIZE) + 0.5) / brdf.ALBEDO_SIZE
+    e_avg = float(np.mean(2.0 * mus * brdf.ggx_albedo(alpha, mus)))
+    f0_real = ((eta - 1.0) / (eta + 1.0)) ** 2
+    s_avg = np.clip((fresnel_dielectric_fss(eta) - f0_real) / max(1.0 - f0_real, 1e-12), 0.0, 1.0)
+    fss = f0 + (1.0 - f0) * s_avg
+    fms = fss * e_avg / (1.0 - fss * (1.0 - e_avg))
+    return (e + fms * (1.0 - e)) * reflectance
+
+
+def attenuation(layer, cos_v) -> np.ndarray:
+    """clamp(1 − max over channels of A / W, 0, 1) (...): what the diffuse keeps under `layer`
+    (scene.SpecularLayer) at cos θ_v; 1 without a layer."""
+    if layer is None:
+        return np.ones(np.shape(cos_v))
+    a = layer_albedo(layer.f0, layer.ior, layer.roughness, layer.multiscatter, np.maximum(cos_v, 0.0))
+    return np.clip(1.0 - a.max(axis=-1), 0.0, 1.0)
+
+
+def attenuation_curve(layer) -> np.ndarray:
+    """(LAYER_SAMPLES,) attenuation at cos θ_v = j / (N − 1): the curve a material keeps."""
+    return attenuation(layer, np.arange(LAYER_SAMPLES) / (LAYER_SAMPLES - 1.0))
+
+
+def attenuation_at(curve: np.ndarray, cos_v) -> np.ndarray:
+    """The curve read linearly at cos θ_v (...), as materials.glsl reads it."""
+    x = np.clip(np.asarray(cos_v, np.float64), 0.0, 1.0) * (LAYER_SAMPLES - 1)
+    i = np.minimum(np.floor(x).astype(int), LAYER_SAMPLES - 2)
+    f = x - i
+    return curve[i] * (1.0 - f) + curve[i + 1] * f
