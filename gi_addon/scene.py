@@ -28,6 +28,8 @@ class SpecularLobe:
     param_a: np.ndarray = field(default_factory=lambda: np.ones(3))   # see FRESNEL_* above
     param_b: np.ndarray = field(default_factory=lambda: np.zeros(3))
     texture: int = -1             # image index multiplying param_a (F0/base colour) or weight, -1 none
+    multiscatter: np.ndarray | None = None   # Multiscatter GGX: the lobe's average Fresnel Fss
+                                             # (3,) (core/layering.py); None: single-scatter GGX
 
 
 @dataclass

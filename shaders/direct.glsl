@@ -116,7 +116,7 @@ void main()
   int count = !reached || (e.mesh && capture_state(g.object) != CAPTURE_NONE) ? 0 : lobe_count(g.material);
   vec3 glossy = vec3(0.0);
   for (int i = 0; i < count; i++) {
-    Lobe lobe = lobe_fetch(g.material, i);
+    Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     lobe_apply_texture(lobe, g.uv);
     float alpha = lobe.roughness * lobe.roughness;
     if (alpha <= SINGULAR_ALPHA) {

@@ -40,7 +40,7 @@ void main()
   int first = pass_params.samples.x, count = pass_params.samples.y, total = pass_params.samples.z;
   vec3 glossy = vec3(0.0), light = vec3(0.0);
   for (int i = 0; i < lobe_count(g.material); i++) {
-    Lobe lobe = lobe_fetch(g.material, i);
+    Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     float share = 1.0 - capture_mirror_share(g.object, lobe.roughness);
     if (share <= 0.0 || nv <= 0.0) {
       continue;

@@ -35,7 +35,7 @@ void main()
              parallax_direction(g.x, r, origin, pass_params.box_lo.xyz, pass_params.box_hi.xyz) : r;
   vec3 glossy = vec3(0.0);
   for (int i = 0; i < lobe_count(g.material); i++) {
-    Lobe lobe = lobe_fetch(g.material, i);
+    Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     float share = 1.0 - capture_mirror_share(g.object, lobe.roughness);
     if (share <= 0.0) {
       continue;

@@ -3,9 +3,26 @@
  *   0: diffuse.rgb, diffuse texture      1: emission.rgb, lobe count
  *   LOBE_OFFSET + LOBE_STRIDE·l + 0: weight.rgb, roughness   +1: param_a.rgb, Fresnel mode
  *                                 + 2: param_b.rgb, texture    +3..+6: fitted-Fresnel parameters
- *   HOLDOUT_TEXEL: x = the Holdout shader's weight */
+ *                                 + LOBE_ENERGY: Fms.rgb, Multiscatter GGX (1) or not (0)
+ *                                 + LOBE_ENERGY + 1..4: (1 - E) / E at cos_v = j / 15
+ *   HOLDOUT_TEXEL: x = the Holdout shader's weight
+ *   LAYER_TEXEL..+3: the diffuse's layering curve at cos_v = j / 15 */
 
-Lobe lobe_fetch(int material, int l)
+/* A curve of LAYER_SAMPLES values at cos_v = j / (N - 1) in 4 texels of a material's row from
+ * `first`, read linearly (twin: core/layering.py attenuation_at). */
+float material_curve(int material, int first, float cos_v)
+{
+  float x = clamp(cos_v, 0.0, 1.0) * float(LAYER_SAMPLES - 1);
+  int i = min(int(floor(x)), LAYER_SAMPLES - 2);
+  float f = x - float(i);
+  vec4 a = texelFetch(material_table, ivec2(first + i / 4, material), 0);
+  vec4 b = texelFetch(material_table, ivec2(first + (i + 1) / 4, material), 0);
+  return mix(a[i % 4], b[(i + 1) % 4], f);
+}
+
+/* Lobe l of a material as a viewer at cos_v sees it: Multiscatter GGX's lobe is the single-
+ * scattering one times 1 + Fms (1 - E) / E (twin: core/layering.py multiscatter_scale). */
+Lobe lobe_fetch(int material, int l, float cos_v)
 {
   Lobe lobe;
   int o = LOBE_OFFSET + LOBE_STRIDE * l;
@@ -19,6 +36,10 @@ Lobe lobe_fetch(int material, int l)
   lobe.weight = a.rgb; lobe.roughness = a.w;
   lobe.param_a = b.rgb; lobe.mode = int(b.w + 0.5);
   lobe.param_b = c.rgb; lobe.texture = int(floor(c.w + 0.5));
+  vec4 energy = texelFetch(material_table, ivec2(o + LOBE_ENERGY, material), 0);
+  if (energy.w > 0.5) {
+    lobe.weight *= 1.0 + energy.rgb * material_curve(material, o + LOBE_ENERGY + 1, cos_v);
+  }
   return lobe;
 }
 
@@ -28,17 +49,11 @@ int lobe_count(int material)
 }
 
 /* Albedo (diffuse colour × texture) and emission of a material at uv. */
-/* The share of the diffuse its specular layer leaves it towards a viewer at cos_v: the
- * material's curve of LAYER_SAMPLES values at cos_v = j / (N - 1), read linearly (twin:
- * core/layering.py attenuation_at; 1 throughout without a layer). */
+/* The share of the diffuse its specular layer leaves it towards a viewer at cos_v (1
+ * throughout without a layer). */
 float material_layering(int material, float cos_v)
 {
-  float x = clamp(cos_v, 0.0, 1.0) * float(LAYER_SAMPLES - 1);
-  int i = min(int(floor(x)), LAYER_SAMPLES - 2);
-  float f = x - float(i);
-  vec4 a = texelFetch(material_table, ivec2(LAYER_TEXEL + i / 4, material), 0);
-  vec4 b = texelFetch(material_table, ivec2(LAYER_TEXEL + (i + 1) / 4, material), 0);
-  return mix(a[i % 4], b[(i + 1) % 4], f);
+  return material_curve(material, LAYER_TEXEL, cos_v);
 }
 
 /* The diffuse base colour and its image, before any layer above it takes its share. */
@@ -70,7 +85,7 @@ vec3 glossy_reflectance(int material, vec2 uv, float nv)
   vec3 sum = vec3(0.0);
   int count = lobe_count(material);
   for (int i = 0; i < count; i++) {
-    Lobe lobe = lobe_fetch(material, i);
+    Lobe lobe = lobe_fetch(material, i, nv);
     lobe_apply_texture(lobe, uv);
     sum += lobe.weight * lobe_fresnel(lobe, nv);
   }

@@ -28,7 +28,7 @@ void main()
   float blend_roughness[MAX_LOBES];
   int blended = 0;
   for (int i = 0; i < count; i++) {
-    Lobe lobe = lobe_fetch(g.material, i);
+    Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     float share = capture_mirror_share(g.object, lobe.roughness);
     if (share > 0.0) {
       lobe_apply_texture(lobe, g.uv);

@@ -23,7 +23,7 @@ void main()
   vec3 r = reflect(-g.v, n);
   float kappa = 0.0;
   if (pass_params.glossy != 0 && lobe_count(g.material) > 0) {
-    float alpha = max(lobe_fetch(g.material, 0).roughness * lobe_fetch(g.material, 0).roughness,
+    float alpha = max(lobe_fetch(g.material, 0, 1.0).roughness * lobe_fetch(g.material, 0, 1.0).roughness,
                       MIN_ALPHA);
     kappa = min(1.0 / (2.0 * alpha * alpha), WORLD_LOBE_DENSITY * float(pass_params.count));
   }

@@ -46,7 +46,7 @@ VPLShading vpl_shading(Sample g, float min_roughness)
     return s;
   }
   for (int i = 0; i < lobe_count(g.material); i++) {
-    Lobe lobe = lobe_fetch(g.material, i);
+    Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     if (lobe.roughness > min_roughness && s.count < MAX_LOBES) {
       lobe_apply_texture(lobe, g.uv);
       s.lobes[s.count] = lobe;

@@ -26,7 +26,7 @@ void main()
   int count = lobe_count(g.material);
   vec3 glossy = vec3(0.0), mirror = vec3(0.0);
   for (int i = 0; i < count; i++) {
-    Lobe lobe = lobe_fetch(g.material, i);
+    Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     float share = capture_mirror_share(g.object, lobe.roughness);
     if (share >= 1.0 && !pending) {
       continue;

@@ -77,6 +77,62 @@ def glsl_layering():
     return layers, m, mu, run_in_gpu_context(run)[:, 0]
 
 
+@pytest.fixture(scope="module")
+def glsl_lobes():
+    """Lobes of four materials read by lobe_fetch at random cos θ_v: GGX, and Multiscatter GGX
+    copper (F82), a white Glossy BSDF and a Principled specular layer."""
+    from gi_addon.core.quality import Quality
+    from gi_addon.gpu.resources import SceneResources, texture
+    from gi_addon.scene import FRESNEL_DIELECTRIC, FRESNEL_F82, FRESNEL_NONE, Material, SpecularLobe
+    lobes = [SpecularLobe(np.ones(3), 0.5, FRESNEL_F82, np.array([0.95, 0.64, 0.54]), np.ones(3)),
+             SpecularLobe(np.ones(3), 0.6, FRESNEL_F82, np.array([0.95, 0.64, 0.54]), np.ones(3),
+                          multiscatter=layering.f82_fss(np.array([0.95, 0.64, 0.54]), np.zeros(3))),
+             SpecularLobe(np.full(3, 0.9), 1.0, FRESNEL_NONE, multiscatter=np.full(3, 0.9)),
+             SpecularLobe(np.ones(3), 0.3, FRESNEL_DIELECTRIC, np.full(3, 1.5), np.zeros(3),
+                          multiscatter=layering.dielectric_fss(np.full(3, 0.04), 1.5))]
+    materials = [Material(f"m{i}", lobes=[l]) for i, l in enumerate(lobes)]
+
+    class Stub:          # what SceneResources.material_rows reads
+        scene = type("S", (), {"materials": materials})()
+        quality = Quality()
+    rows = SceneResources.material_rows(Stub())
+    m = RNG.integers(0, len(lobes), 3000)
+    mu = RNG.uniform(-0.1, 1.1, 3000)
+    source = library("common.glsl", "fresnel.glsl", "brdf.glsl", "images.glsl", "materials.glsl")
+
+    def run():
+        empty = texture(np.zeros((1, 1, 4), np.float32))
+        tables = {"material_table": texture(rows), "image_table": empty, "image_atlas": empty}
+        return evaluate_glsl_in_context(source, "return vec4(lobe_fetch(int(m + 0.5), 0, mu).weight, 0.0);",
+                                        {"m": m.astype(float), "mu": mu}, textures=tables)
+    return lobes, m, mu, run_in_gpu_context(run)[:, :3]
+
+
+def test_lobe_fetch_glsl_scales_a_multiscatter_lobe_as_its_twin(glsl_lobes):
+    """The weight lobe_fetch gives a lobe towards cos θ_v is its weight × multiscatter_scale;
+    GGX's is its weight; the scale is real for the rough Glossy BSDF: above 1.05 at every angle,
+    above 2 at grazing."""
+    lobes, m, mu, got = glsl_lobes
+    expect = np.stack([lobes[k].weight * layering.multiscatter_scale(lobes[k], x) for k, x in zip(m, mu)])
+    np.testing.assert_allclose(got, expect, rtol=2e-6, atol=1e-6)
+    assert np.all(got[m == 0] == 1.0)
+    assert got[m == 2].min() > 0.9 * 1.05 and got[m == 2].max() > 0.9 * 2.0
+
+
+def test_multiscatter_gives_a_white_lobe_its_lost_energy_back():
+    """A lobe of Fresnel 1 is scaled by 1/E (1 + (1 − E)/E): its albedo E becomes 1 at every
+    angle; a darker Fresnel gets back less (Fms < Fss)."""
+    from gi_addon.core import brdf
+    from gi_addon.scene import FRESNEL_NONE, SpecularLobe
+    for roughness in (0.3, 0.7, 1.0):
+        white = SpecularLobe(np.ones(3), roughness, FRESNEL_NONE, multiscatter=np.ones(3))
+        mu = np.arange(layering.LAYER_SAMPLES) / (layering.LAYER_SAMPLES - 1.0)
+        e = np.maximum(brdf.ggx_albedo(roughness ** 2, mu), 1e-4)
+        np.testing.assert_allclose(layering.multiscatter_scale(white, mu)[:, 0] * e, 1.0, rtol=1e-6)
+        grey = SpecularLobe(np.ones(3), roughness, FRESNEL_NONE, multiscatter=np.full(3, 0.5))
+        assert np.all(layering.multiscatter_scale(grey, mu) < layering.multiscatter_scale(white, mu))
+
+
 def test_material_layering_glsl_reads_the_curve_as_its_twin(glsl_layering):
     layers, m, mu, got = glsl_layering
     curves = [layering.attenuation_curve(l) for l in layers]
@@ -111,12 +167,12 @@ def principled_plane(roughness, level, metallic):
 
 
 # (roughness, Specular IOR Level, metallic). Measured (Cycles 256 samples, 96×72, the plane two
-# pixels inside its edges): Diffuse Color relMSE 4e-8 to 4e-6 and Combined 7e-7 to 2e-5; before
+# pixels inside its edges): Diffuse Color relMSE 4e-8 to 4e-6 and Combined 7e-8 to 2e-5. Before
 # the layering, Diffuse Color was 10-17 % too bright at roughness 0.5-0.2 (relMSE 1e-2, 4.5e-2)
-# and Combined at relMSE 5.8e-3, 2.8e-2. Half metallic, Combined is at 1.5e-3: the metal's lobe
-# is single-scatter GGX still, where Cycles' Multiscatter GGX gives back the energy it loses.
-CASES = [(0.2, 0.5, 0.0), (0.5, 1.0, 0.0), (1.0, 0.5, 0.0), (0.5, 0.5, 0.5), (0.3, 0.0, 0.0)]
-COMBINED_BOUND = {(0.5, 0.5, 0.5): 3e-3}
+# and Combined at relMSE 5.8e-3, 2.8e-2; before Multiscatter GGX, the metal at roughness 0.6 and
+# 1 was 14 % and 28 % too dark (Combined 9.1e-3, 5.5e-2), half metallic at 2.4e-3.
+CASES = [(0.2, 0.5, 0.0), (0.5, 1.0, 0.0), (1.0, 0.5, 0.0), (0.5, 0.5, 0.5), (0.3, 0.0, 0.0),
+         (0.6, 0.5, 1.0), (1.0, 0.5, 1.0)]
 
 
 @pytest.fixture(scope="module")
@@ -138,14 +194,17 @@ def cycles_planes(tmp_path_factory):
 @pytest.mark.cycles
 @pytest.mark.parametrize("case", CASES, ids=[f"r{r}-level{l}-metallic{m}" for r, l, m in CASES])
 def test_a_principled_plane_has_cycles_diffuse_colour_and_combined(cycles_planes, case):
+    """Diffuse Color (the layering) and Combined (with the Multiscatter GGX lobes) of a
+    Principled plane against Cycles."""
     from image_metrics import interior, rel_mse
     ours, ref = cycles_planes[case]
     index = np.rint(ref["Object Index"][..., 0])
     keep = interior(index, 2) & (index == 1)
     assert keep.mean() > 0.5
     assert rel_mse(ours["Diffuse Color"][..., :3], ref["Diffuse Color"][..., :3], keep) < 2e-5
-    assert rel_mse(ours["Combined"][..., :3], ref["Combined"][..., :3], keep) < COMBINED_BOUND.get(case, 1e-4)
+    assert rel_mse(ours["Combined"][..., :3], ref["Combined"][..., :3], keep) < 1e-4
     # Not trivial: the layer takes a share that varies across the plane (more far off).
     colour = ours["Diffuse Color"][keep][:, 0]
-    if case[1] > 0.0:
+    if case[1] > 0.0 and case[2] < 1.0:
         assert colour.max() - colour.min() > 0.01
+    assert ours["Combined"][keep].mean() > 0.1

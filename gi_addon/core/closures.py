@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..scene import FRESNEL_DIELECTRIC, FRESNEL_F82, Material, SpecularLayer, SpecularLobe
+from . import layering
 from .color import luminance
 
 MAX_LOBES = 2
@@ -99,7 +100,8 @@ class Closure:
             layers=self.diffuse_layers(),
             lobes=[SpecularLobe(weight=l.weight * factor, roughness=l.roughness,
                                 fresnel_mode=l.fresnel_mode, param_a=l.param_a.copy(),
-                                param_b=l.param_b.copy(), texture=l.texture) for l in self.lobes],
+                                param_b=l.param_b.copy(), texture=l.texture,
+                                multiscatter=l.multiscatter) for l in self.lobes],
             emission=[(rgb * factor, tex) for rgb, tex in self.emission],
             holdout=self.holdout * factor,
         )
@@ -144,17 +146,20 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
                                  inputs.emission_texture))
     if metallic > 0.0:
         # Cycles: F82-tint lobe, F0 = clamped base colour, F82 tint = min(specular tint, 1).
+        f0, edge = np.minimum(base, 1.0), np.minimum(tint, 1.0)
         closure.lobes.append(SpecularLobe(
             weight=np.full(3, metallic), roughness=roughness, fresnel_mode=FRESNEL_F82,
-            param_a=np.minimum(base, 1.0), param_b=np.minimum(tint, 1.0),
-            texture=inputs.base_texture))
+            param_a=f0, param_b=edge, texture=inputs.base_texture,
+            multiscatter=layering.f82_fss(f0, layering.f82_b_from_tint(f0, edge)) if inputs.multiscatter else None))
     dielectric = (1.0 - metallic) * (1.0 - transmission)
     eta = principled_specular_ior(inputs.ior, inputs.specular_ior_level)
     if dielectric > 0.0 and eta != 1.0:
         # Cycles scales F0 (not F90) by the tint; as a lobe weight the tint scales both.
         closure.lobes.append(SpecularLobe(
             weight=tint * dielectric, roughness=roughness, fresnel_mode=FRESNEL_DIELECTRIC,
-            param_a=np.full(3, eta), param_b=np.zeros(3)))
+            param_a=np.full(3, eta), param_b=np.zeros(3),
+            multiscatter=layering.dielectric_fss(np.clip(f0_from_ior(eta) * tint, 0.0, 1.0), eta)
+            if inputs.multiscatter else None))
     if dielectric > 0.0:
         closure.diffuse.append((base * dielectric, inputs.base_texture))
         closure.layers.append(SpecularLayer(

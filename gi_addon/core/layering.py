@@ -113,12 +113,7 @@ def layer_albedo(f0: np.ndarray, eta: float, roughness: float, multiscatter: boo
         return reflectance
     alpha = roughness * roughness
     e = brdf.ggx_albedo(alpha, cos_v)[..., None]
-    mus = (np.arange(brdf.ALBEDO_SIZE) + 0.5) / brdf.ALBEDO_SIZE
-    e_avg = float(np.mean(2.0 * mus * brdf.ggx_albedo(alpha, mus)))
-    f0_real = ((eta - 1.0) / (eta + 1.0)) ** 2
-    s_avg = np.clip((fresnel_dielectric_fss(eta) - f0_real) / max(1.0 - f0_real, 1e-12), 0.0, 1.0)
-    fss = f0 + (1.0 - f0) * s_avg
-    fms = fss * e_avg / (1.0 - fss * (1.0 - e_avg))
+    fms = multiscatter_fms(dielectric_fss(f0, eta), alpha)
     return (e + fms * (1.0 - e)) * reflectance
 
 
@@ -142,3 +137,80 @@ def attenuation_at(curve: np.ndarray, cos_v) -> np.ndarray:
     i = np.minimum(np.floor(x).astype(int), LAYER_SAMPLES - 2)
     f = x - i
     return curve[i] * (1.0 - f) + curve[i + 1] * f
+
+
+# --- Multiscatter GGX ---------------------------------------------------------------------------
+# Cycles' Multiscatter GGX is the single-scattering lobe scaled towards the viewer by
+# 1 + Fms (1 − E) / E (`microfacet_ggx_preserve_energy`): E(α, cos θ_v) the lobe's albedo, Fms =
+# Fss Eavg / (1 − Fss (1 − Eavg)) the energy that comes back after bounces between microfacets,
+# Fss the lobe's average Fresnel. Each lobe keeps Fss (SpecularLobe.multiscatter; None: GGX).
+
+def e_average(alpha: float) -> float:
+    """Eavg = ∫ 2 cos E(α, cos) dcos, from core/brdf.albedo_table."""
+    mus = (np.arange(brdf.ALBEDO_SIZE) + 0.5) / brdf.ALBEDO_SIZE
+    return float(np.mean(2.0 * mus * brdf.ggx_albedo(alpha, mus)))
+
+
+def multiscatter_fms(fss, alpha: float) -> np.ndarray:
+    """Fms (3,) of a lobe of average Fresnel Fss (3,) and α."""
+    fss = np.clip(np.asarray(fss, np.float64), 0.0, 1.0)
+    e_avg = e_average(alpha)
+    return fss * e_avg / (1.0 - fss * (1.0 - e_avg))
+
+
+def missing_curve(alpha: float) -> np.ndarray:
+    """(LAYER_SAMPLES,) (1 − E) / E at cos θ_v = j / (N − 1): the share of energy single
+    scattering loses, over what it keeps."""
+    e = np.maximum(brdf.ggx_albedo(alpha, np.arange(LAYER_SAMPLES) / (LAYER_SAMPLES - 1.0)), 1e-4)
+    return (1.0 - e) / e
+
+
+def multiscatter_scale(lobe, cos_v) -> np.ndarray:
+    """(..., 3) what a lobe's weight is multiplied by towards a viewer at cos θ_v: 1 + Fms (1 −
+    E) / E for Multiscatter GGX (the curve read as materials.glsl reads it), 1 for GGX."""
+    cos_v = np.asarray(cos_v, np.float64)
+    if lobe.multiscatter is None:
+        return np.ones(cos_v.shape + (3,))
+    alpha = max(lobe.roughness * lobe.roughness, brdf.MIN_ALPHA)
+    missing = attenuation_at(missing_curve(alpha), cos_v)[..., None]
+    return 1.0 + multiscatter_fms(lobe.multiscatter, alpha) * missing
+
+
+def f82_fss(f0, b) -> np.ndarray:
+    """The average of the F82 Fresnel of F0 and B: mix(F0, 1, 1/21) − B/126 (Cycles
+    `fresnel_f82_Fss`, the closed form of the model's cosine-weighted mean)."""
+    f0 = np.asarray(f0, np.float64)
+    return np.clip(f0 + (1.0 - f0) / 21.0 - np.asarray(b, np.float64) / 126.0, 0.0, 1.0)
+
+
+_F82_F = 6.0 / 7.0
+_F82_F5 = _F82_F ** 5
+
+
+def f82_b_from_tint(f0, tint) -> np.ndarray:
+    """B of the F82-tint model: Schlick at cos = 1/7 times (1 − tint), over the model's term there."""
+    schlick = np.asarray(f0, np.float64) + (1.0 - np.asarray(f0, np.float64)) * _F82_F5
+    return schlick * (7.0 / (_F82_F5 * _F82_F)) * (1.0 - np.asarray(tint, np.float64))
+
+
+def f82_b_from_f82(f0, f82) -> np.ndarray:
+    """B of the F82 model that passes through F82 at cos = 1/7."""
+    schlick = np.asarray(f0, np.float64) + (1.0 - np.asarray(f0, np.float64)) * _F82_F5
+    return (7.0 / (_F82_F5 * _F82_F)) * (schlick - np.asarray(f82, np.float64))
+
+
+def conductor_fss(n, k) -> np.ndarray:
+    """A conductor's Fss through the F82 model fitted at 0° and at cos = 1/7 (as Cycles does)."""
+    from . import fresnel
+    f0 = fresnel.exact(np.ones((1, 1)), np.asarray(n, np.float64), np.asarray(k, np.float64))[0]
+    f82 = fresnel.exact(np.full((1, 1), 1.0 / 7.0), np.asarray(n, np.float64), np.asarray(k, np.float64))[0]
+    return f82_fss(f0, f82_b_from_f82(f0, f82))
+
+
+def dielectric_fss(f0, eta: float) -> np.ndarray:
+    """The Principled specular layer's Fss: mix(F0, 1, s_avg), s_avg the real Fresnel's average
+    remapped to F0(η)..1."""
+    f0_real = ((eta - 1.0) / (eta + 1.0)) ** 2
+    s_avg = np.clip((fresnel_dielectric_fss(eta) - f0_real) / max(1.0 - f0_real, 1e-12), 0.0, 1.0)
+    f0 = np.asarray(f0, np.float64)
+    return f0 + (1.0 - f0) * s_avg

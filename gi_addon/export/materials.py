@@ -19,6 +19,7 @@ import numpy as np
 
 from ..core.closures import (Closure, PrincipledInputs, finite, material_from_closure,
                              principled_closure, saturate)
+from ..core import layering
 from ..core.color import as_rgb, luminance
 from ..scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Material, SpecularLobe
 from .images import MISSING_TEXTURE_COLOR, ImageTable
@@ -210,30 +211,37 @@ class MaterialReader(NodeReader):
     def _ShaderNodeBsdfAnisotropic(self, src: Source, depth) -> Closure:
         # Glossy BSDF: its identifier since Blender 4.0, when it absorbed Anisotropic BSDF.
         rgb, tex = self.color(src.input('Color'))
-        self._distribution(src)
+        multiscatter = self._distribution(src)
         self._anisotropy_ignored(src, 'Anisotropy')
         self._normal_ignored(src)
+        # Cycles: a constant Fresnel of the colour (the texture's average for a textured one).
+        colour = rgb * (self.images.mean_color(tex) if tex >= 0 else 1.0)
         return Closure(lobes=[SpecularLobe(
             weight=rgb, roughness=self.factor(src.input('Roughness')),
-            fresnel_mode=FRESNEL_NONE, texture=tex)])
+            fresnel_mode=FRESNEL_NONE, texture=tex,
+            multiscatter=np.clip(colour, 0.0, 1.0) if multiscatter else None)])
 
     def _ShaderNodeBsdfMetallic(self, src: Source, depth) -> Closure:
         roughness = self.factor(src.input('Roughness'))
-        self._distribution(src)
+        multiscatter = self._distribution(src)
         self._anisotropy_ignored(src, 'Anisotropy')
         self._normal_ignored(src)
         self._thin_film_ignored(src)
         if src.node.fresnel_type == 'PHYSICAL_CONDUCTOR':
             n, _ = self._constant_color(src.input('IOR'))
             k, _ = self._constant_color(src.input('Extinction'))
+            n, k = np.maximum(n, 1e-5), np.maximum(k, 0.0)
             return Closure(lobes=[SpecularLobe(
                 weight=np.ones(3), roughness=roughness, fresnel_mode=FRESNEL_CONDUCTOR,
-                param_a=np.maximum(n, 1e-5), param_b=np.maximum(k, 0.0))])
+                param_a=n, param_b=k, multiscatter=layering.conductor_fss(n, k) if multiscatter else None)])
         base, tex = self.color(src.input('Base Color'))
         tint, _ = self._constant_color(src.input('Edge Tint'))
+        f0, edge = np.clip(base, 0, 1), np.clip(tint, 0, 1)
+        mean_f0 = np.clip(f0 * (self.images.mean_color(tex) if tex >= 0 else 1.0), 0, 1)
         return Closure(lobes=[SpecularLobe(
             weight=np.ones(3), roughness=roughness, fresnel_mode=FRESNEL_F82,
-            param_a=np.clip(base, 0, 1), param_b=np.clip(tint, 0, 1), texture=tex)])
+            param_a=f0, param_b=edge, texture=tex,
+            multiscatter=layering.f82_fss(mean_f0, layering.f82_b_from_tint(mean_f0, edge)) if multiscatter else None)])
 
     def _ShaderNodeBsdfPrincipled(self, src: Source, depth) -> Closure:
         node = src.node
@@ -284,11 +292,13 @@ class MaterialReader(NodeReader):
             return rgb * mean, -1
         return rgb, -1
 
-    def _distribution(self, src: Source) -> None:
-        # Multiscatter GGX is GGX plus the energy single scattering loses: read as plain GGX.
+    def _distribution(self, src: Source) -> bool:
+        """Whether the node's lobe is Multiscatter GGX (GGX with the energy single scattering
+        loses given back, core/layering.py); other distributions are read as GGX, with a note."""
         distribution = getattr(src.node, "distribution", 'GGX')
         if distribution not in {'GGX', 'MULTI_GGX'}:
             self.note(f"{node_label(src.node)}: {distribution} distribution read as GGX")
+        return distribution == 'MULTI_GGX'
 
     def _normal_ignored(self, src: Source) -> None:
         for name in ('Normal', 'Coat Normal', 'Tangent'):

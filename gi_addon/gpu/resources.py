@@ -21,7 +21,9 @@ from ..core import brdf, layering
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
 LOBE_OFFSET = 2           # first lobe texel
-LOBE_STRIDE = 7           # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
+LOBE_STRIDE = 12          # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params,
+                          # Multiscatter GGX's Fms/on, its (1 − E)/E curve (core/layering.py)
+LOBE_ENERGY = 7           # the lobe's texel of Fms and whether it is Multiscatter GGX
 HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
 LAYER_TEXEL = HOLDOUT_TEXEL + 1   # 4 texels: the diffuse's layering curve (core/layering.py)
 MATERIAL_TEXELS = LAYER_TEXEL + layering.LAYER_SAMPLES // 4   # texels per material row: 0 diffuse,
@@ -193,6 +195,11 @@ class SceneResources:
                 if lobe.fresnel_mode == FRESNEL_CONDUCTOR and q.fresnel_model == 'fitted':
                     params = np.asarray(fresnel.fit(lobe.param_a, lobe.param_b))  # (3, P)
                     mats[i, o + 3:o + 3 + params.shape[1], :3] = params.T
+                if lobe.multiscatter is not None:
+                    alpha = max(lobe.roughness ** 2, brdf.MIN_ALPHA)
+                    e = o + LOBE_ENERGY
+                    mats[i, e, :3], mats[i, e, 3] = layering.multiscatter_fms(lobe.multiscatter, alpha), 1.0
+                    mats[i, e + 1:e + 1 + layering.LAYER_SAMPLES // 4] = layering.missing_curve(alpha).reshape(-1, 4)
         return mats
 
     def light_rows(self) -> np.ndarray:

@@ -39,6 +39,7 @@ def shared_constants() -> dict[str, int | float]:
         "MATERIAL_TEXELS": resources.MATERIAL_TEXELS,
         "LOBE_OFFSET": resources.LOBE_OFFSET,
         "LOBE_STRIDE": resources.LOBE_STRIDE,
+        "LOBE_ENERGY": resources.LOBE_ENERGY,
         "LIGHT_TEXELS": resources.LIGHT_TEXELS,
         "HOLDOUT_TEXEL": resources.HOLDOUT_TEXEL,
         "LAYER_TEXEL": resources.LAYER_TEXEL,
