@@ -50,7 +50,10 @@ class Material:
     diffuse_color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))  # albedo (3,)
     diffuse_texture: int = -1     # image index multiplying diffuse_color, -1 none
     lobes: list[SpecularLobe] = field(default_factory=list)   # at most MAX_LOBES
-    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))  # radiance, W/(m² sr) (3,)
+    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))  # radiance, W/(m² sr) (3,),
+                                  # a textured emission's average (what it lights the scene with)
+    emission_texture: int = -1    # image index of a textured emission, -1 none
+    emission_factor: np.ndarray = field(default_factory=lambda: np.zeros(3))  # what multiplies it
     holdout: float = 0.0          # Holdout shader weight: the pixel's alpha is 1 − this
     diffuse_layer: SpecularLayer | None = None   # what lies over the diffuse (Principled)
     warnings: list[str] = field(default_factory=list)  # named approximations made while reading it

@@ -5,7 +5,8 @@
  *                                 + 2: param_b.rgb, texture    +3..+6: fitted-Fresnel parameters
  *                                 + LOBE_ENERGY: Fms.rgb, Multiscatter GGX (1) or not (0)
  *                                 + LOBE_ENERGY + 1..4: (1 - E) / E at cos_v = j / 15
- *   HOLDOUT_TEXEL: x = the Holdout shader's weight
+ *   HOLDOUT_TEXEL: x = the Holdout shader's weight, y = the emission's image (-1 none; then
+ *                  texel 1 holds the emission itself, else what multiplies its image)
  *   LAYER_TEXEL..+3: the diffuse's layering curve at cos_v = j / 15 */
 
 /* A curve of LAYER_SAMPLES values at cos_v = j / (N - 1) in 4 texels of a material's row from
@@ -69,9 +70,11 @@ vec3 material_diffuse(int material, vec2 uv, float cos_v)
   return material_base(material, uv) * material_layering(material, cos_v);
 }
 
-vec3 material_emission(int material)
+/* The emitted radiance at uv: the colour, times its image for a textured emission. */
+vec3 material_emission(int material, vec2 uv)
 {
-  return texelFetch(material_table, ivec2(1, material), 0).rgb;
+  int image = int(floor(texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).y + 0.5));
+  return texelFetch(material_table, ivec2(1, material), 0).rgb * image_rgb(image, uv);
 }
 
 float material_holdout(int material)

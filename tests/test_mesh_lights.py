@@ -162,7 +162,7 @@ def emitter_room(kind: str):
     build.add_box("Box", (0.8, 0.6, 0.7), build.diffuse_material("Box", (0.8, 0.8, 0.8)), (0.5, 0.3, 0.35),
                   rotation=(0, 0, 0.4), pass_index=4)
     glow = emission_material("Glow", (1.0, 0.85, 0.6), 12.0)
-    if kind == "panel":
+    if kind in ("panel", "screen"):
         lamp = build.add_quad("Panel", [(-1.6, -0.4, 0.9), (-1.1, -0.9, 1.3), (-0.9, -0.3, 1.9), (-1.4, 0.2, 1.5)],
                               glow, pass_index=5)
     elif kind == "globe":
@@ -176,6 +176,17 @@ def emitter_room(kind: str):
         lamp = None
     if lamp is not None:
         lamp.data.materials[0] = glow
+    if kind == "screen":                      # the panel shows an image: red to blue, dark to light
+        image = bpy.data.images.new("Screen", 32, 16, float_buffer=True)
+        x, y = np.meshgrid(np.linspace(0, 1, 32), np.linspace(0, 1, 16))
+        image.pixels.foreach_set(np.stack([x, 0.3 + 0.5 * y, 1 - x, np.ones_like(x)], -1).astype(np.float32).ravel())
+        image.pack()
+        uv = lamp.data.uv_layers.new(name="UVMap")
+        for loop, corner in zip(uv.data, [(0, 0), (1, 0), (1, 1), (0, 1)]):
+            loop.uv = corner
+        texture = glow.node_tree.nodes.new("ShaderNodeTexImage")
+        texture.image = image
+        glow.node_tree.links.new(texture.outputs["Color"], glow.node_tree.nodes["Emission"].inputs["Color"])
     build.add_camera((2.6, -3.0, 1.9), (-0.4, 0.4, 0.7), lens=24.0)
     scene.render.resolution_x, scene.render.resolution_y = SIZE
     scene.render.resolution_percentage = 100
@@ -187,10 +198,10 @@ def renders(tmp_path_factory):
     from cycles_render import render_cycles
     ensure_engine_registered()
     out = {}
-    for kind in ("panel", "globe", "tiles"):
+    for kind in ("panel", "globe", "tiles", "screen"):
         scene = emitter_room(kind)
         ref = render_cycles(scene, CYCLES_SAMPLES, str(tmp_path_factory.mktemp(kind) / "cycles.exr"),
-                            passes=["Combined", "Diffuse Direct", "Object Index"], max_bounces=0)
+                            passes=["Combined", "Diffuse Direct", "Emission", "Object Index"], max_bounces=0)
         scene.gi_addon.indirect_light = False            # Cycles at 0 bounces: direct light only
         out[kind] = (render_passes(scene), ref)
     return out
@@ -200,11 +211,15 @@ def renders(tmp_path_factory):
 # light pass is a ratio of filtered sums in both): Combined relMSE 3e-5 / 5.8e-4 / 2.3e-3 and
 # Diffuse Direct 5e-5 / 9.8e-4 / 1.7e-4 (panel / globe / tiles), the means within 0.6 %, in
 # 0.6-0.9 s against Cycles' 1.6-3.4 s. Before, emissive surfaces lit nothing directly.
-BOUNDS = {"panel": (0.001, 0.001), "globe": (0.003, 0.005), "tiles": (0.008, 0.002)}
+# The screen (the panel showing an image, red on the left, blue on the right) lights the room
+# with its average colour: Combined 2.8e-3; the floor and the left wall, nearer its red half, get
+# 6 % less red and 6-7 % more blue than in Cycles (Diffuse Direct means).
+BOUNDS = {"panel": (0.001, 0.001), "globe": (0.003, 0.005), "tiles": (0.008, 0.002),
+          "screen": (0.006, 0.006)}
 
 
 @pytest.mark.cycles
-@pytest.mark.parametrize("kind", ["panel", "globe", "tiles"])
+@pytest.mark.parametrize("kind", ["panel", "globe", "tiles", "screen"])
 def test_emissive_surfaces_light_the_room_as_in_cycles(renders, kind):
     ours, ref = renders[kind]
     index = np.rint(ref["Object Index"][..., 0])
@@ -216,3 +231,16 @@ def test_emissive_surfaces_light_the_room_as_in_cycles(renders, kind):
     mean, ref_mean = ours["Diffuse Direct"][keep][:, :3].mean(), ref["Diffuse Direct"][keep][:, :3].mean()
     assert ref_mean > 0.05
     assert mean == pytest.approx(ref_mean, rel=0.015)
+
+
+@pytest.mark.cycles
+def test_a_textured_emission_shows_its_image_as_in_cycles(renders):
+    """The screen's pixels show its image (Emission against Cycles' within relMSE 1e-5, measured
+    1.0e-6), not its average colour: its red runs from 0 to the strength across it."""
+    ours, ref = renders["screen"]
+    index = np.rint(ref["Object Index"][..., 0])
+    screen = interior(index, 1) & (index == 5)
+    assert screen.sum() >= 10
+    assert rel_mse(ours["Emission"][..., :3], ref["Emission"][..., :3], screen) < 1e-5
+    red = ours["Emission"][screen][:, 0]
+    assert red.max() - red.min() > 3.0

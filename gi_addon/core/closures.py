@@ -258,7 +258,9 @@ def material_from_closure(name: str, closure: Closure, images) -> tuple[Material
     emission, emission_tex, note = merge_terms(closure.emission, images, "emission")
     notes += [note] if note else []
     if emission_tex >= 0:
-        notes.append("textured emission replaced by its average colour")
+        # Seen as the image it is; as a light (mesh lights, light paths) its average colour.
+        notes.append("textured emission lights the scene with its average colour")
+        material.emission_texture, material.emission_factor = emission_tex, emission
         emission = emission * images.mean_color(emission_tex)
     material.emission = emission
     # Cycles clamps the holdout weight to [0, 1] (a pixel is at most all hole).
@@ -271,7 +273,8 @@ def material_from_closure(name: str, closure: Closure, images) -> tuple[Material
     material.diffuse_color, bad = finite(material.diffuse_color)
     overflowed += ["diffuse colour"] if bad else []
     material.emission, bad = finite(material.emission)
-    overflowed += ["emission"] if bad else []
+    material.emission_factor, bad_factor = finite(material.emission_factor)
+    overflowed += ["emission"] if bad or bad_factor else []
     for lobe in material.lobes:
         lobe.weight, bad = finite(lobe.weight)
         overflowed += ["specular weight"] if bad else []
