@@ -211,11 +211,12 @@ def renders(tmp_path_factory):
 # light pass is a ratio of filtered sums in both): Combined relMSE 3e-5 / 5.8e-4 / 2.3e-3 and
 # Diffuse Direct 5e-5 / 9.8e-4 / 1.7e-4 (panel / globe / tiles), the means within 0.6 %, in
 # 0.6-0.9 s against Cycles' 1.6-3.4 s. Before, emissive surfaces lit nothing directly.
-# The screen (the panel showing an image, red on the left, blue on the right) lights the room
-# with its average colour: Combined 2.8e-3; the floor and the left wall, nearer its red half, get
-# 6 % less red and 6-7 % more blue than in Cycles (Diffuse Direct means).
+# The screen (the panel showing an image, red on the left, blue on the right) splits into
+# rectangles of its colours: Combined 2e-5, Diffuse Direct 4e-5, every surface's mean channel
+# within 0.5 % of Cycles'. As one rectangle of its average colour it was at 2.8e-3, the floor and
+# the left wall, nearer its red half, 6 % less red and 6-7 % more blue than in Cycles.
 BOUNDS = {"panel": (0.001, 0.001), "globe": (0.003, 0.005), "tiles": (0.008, 0.002),
-          "screen": (0.006, 0.006)}
+          "screen": (0.0005, 0.0005)}
 
 
 @pytest.mark.cycles
@@ -244,3 +245,30 @@ def test_a_textured_emission_shows_its_image_as_in_cycles(renders):
     assert rel_mse(ours["Emission"][..., :3], ref["Emission"][..., :3], screen) < 1e-5
     red = ours["Emission"][screen][:, 0]
     assert red.max() - red.min() > 3.0
+
+
+def test_a_textured_screen_splits_where_its_colours_change():
+    """A quad whose emission is an image, red on the left and blue on the right: its mesh lights
+    are rectangles side by side, the left ones redder, with the screen's power; an image of one
+    colour stays one rectangle."""
+    from gi_addon.scene import Image
+    x = np.linspace(0.0, 1.0, 32)[None, :].repeat(8, 0)
+    gradient = np.stack([x, np.full_like(x, 0.2), 1.0 - x, np.ones_like(x)], -1).astype(np.float32)
+    for pixels, expected in ((gradient, None), (np.full((8, 32, 4), 0.5, np.float32), 1)):
+        scene = emissive_scene(quad((0, 0, 1), (1.0, 0, 0), (0, 0.5, 0)))
+        scene.uvs[:] = [[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]]
+        scene.images = [Image("Screen", pixels)]
+        m = scene.materials[0]
+        m.emission_texture, m.emission_factor = 0, np.full(3, 4.0)
+        m.emission = m.emission_factor * pixels[..., :3].reshape(-1, 3).mean(axis=0)
+        emitters = mesh_lights.mesh_emitters(scene, 16)
+        if expected is not None:
+            assert len(emitters) == expected
+            continue
+        assert len(emitters) >= 4
+        x_of = np.array([e.position[0] for e in emitters])
+        red = np.array([e.emission[0] / e.emission.sum() for e in emitters])
+        assert np.corrcoef(x_of, red)[0, 1] > 0.9
+        power = emitted_power(emitters)
+        np.testing.assert_allclose(power, 4.0 * np.pi * 2 * 1.0 * 2 * gradient[..., :3].reshape(-1, 3).mean(axis=0),
+                                   rtol=0.03)

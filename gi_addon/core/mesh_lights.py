@@ -10,10 +10,12 @@ sample points on each rectangle. How they are grouped, top down like a light tre
 - a group is fitted by a rectangle with the same area-weighted centroid and second moments in
   its plane (half extents √(3λ) along the eigenvectors, exact for a rectangle of any
   triangulation), radiance scaled so the rectangle emits the group's power;
-- the group whose fit is worst, weighted by its power, is split in two along the principal axis
-  of its triangles' positions and normals, until the budget is spent or every group is a plane
-  rectangle (`FIT_TOLERANCE`).
-A textured emission is its average colour (core/closures.py). Each light keeps its share of the
+- the group whose fit is worst (its normals' spread, its bend, the rectangle's area mismatch and
+  its radiance's spread), weighted by its power, is split in two (by normals if it is bent, else
+  by centroids), until the budget is spent or every group is a plane rectangle of one radiance
+  (`FIT_TOLERANCE`).
+A textured emission's triangles are cut into up to 64 pieces, each with the image's colour at its
+centre, so a screen splits into rectangles where its colours change. Each light keeps its share of the
 emitted power, which divides the light samples between them (`shadow_sample_count`). Their shadow
 maps leave emissive surfaces out, so a lamp's own body does not shadow the light it stands for.
 The emission's bounced light comes from the VPLs, which start on the triangles themselves
@@ -26,7 +28,7 @@ import heapq
 import numpy as np
 
 from ..scene import Scene
-from . import lights as lightmath
+from . import lights as lightmath, textures
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 FIT_TOLERANCE = 0.02     # a group fitted this well (normal spread + bend + area mismatch) stays whole
@@ -67,32 +69,69 @@ def closed_surface(corners: np.ndarray) -> bool:
     return bool(np.all(counts == 2))
 
 
+TEXTURED_TRIANGLES = 200_000   # at most this many pieces of textured emitters (SUBDIVISIONS each)
+SUBDIVISIONS = 3                # a textured emissive triangle is cut into 4^this pieces at most
+
+
+def subdivide(corners: np.ndarray, uvs: np.ndarray, levels: int):
+    """Each triangle (T, 3, 3) with its UVs (T, 3, 2) cut `levels` times into four at its edges'
+    midpoints: (T·4^levels, 3, 3) and (…, 3, 2), a triangle's pieces together."""
+    for _ in range(levels):
+        out_c, out_uv = [], []
+        for a in (corners, uvs):
+            m01, m12, m20 = 0.5 * (a[:, 0] + a[:, 1]), 0.5 * (a[:, 1] + a[:, 2]), 0.5 * (a[:, 2] + a[:, 0])
+            pieces = np.stack([np.stack([a[:, 0], m01, m20], 1), np.stack([m01, a[:, 1], m12], 1),
+                               np.stack([m20, m12, a[:, 2]], 1), np.stack([m01, m12, m20], 1)], 1)
+            (out_c if a is corners else out_uv).append(pieces.reshape((-1,) + a.shape[1:]))
+        corners, uvs = out_c[0], out_uv[0]
+    return corners, uvs
+
+
 class _Triangles:
-    """Per-triangle quantities of the emissive triangles, relative to `origin` (float64)."""
+    """Per-triangle quantities of the emissive triangles, relative to `origin` (float64). A
+    textured emission's triangles are cut into pieces (subdivide), each with the image's colour
+    at its centre, so the grouping sees where the colour changes."""
 
     def __init__(self, scene: Scene, index: np.ndarray, origin: np.ndarray):
         c = scene.positions[index].astype(np.float64) - origin
         cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
-        twice = np.linalg.norm(cross, axis=1)
-        keep = twice > 0.0
-        index, c, cross, twice = index[keep], c[keep], cross[keep], twice[keep]
-        self.index = index
-        self.area = 0.5 * twice
-        self.normal = cross / twice[:, None]
-        self.centroid = c.mean(axis=1)
-        self.emission = np.array([np.asarray(m.emission, np.float64)
-                                  for m in scene.materials])[scene.material_index[index]]
-        self.power = self.emission * self.area[:, None]          # per side, over π
-        self.object = scene.object_index[index]
-        self.one_sided = np.zeros(len(index), bool)
-        for obj in np.unique(self.object):
-            mine = np.flatnonzero(self.object == obj)
+        keep = np.linalg.norm(cross, axis=1) > 0.0
+        index, c = index[keep], c[keep]
+        obj = scene.object_index[index]
+        one_sided, flip = np.zeros(len(index), bool), np.zeros(len(index), bool)
+        for o in np.unique(obj):
+            mine = np.flatnonzero(obj == o)
             if not closed_surface(c[mine].astype(np.float32)):
                 continue
-            self.one_sided[mine] = True
+            one_sided[mine] = True
             volume = np.einsum('ij,ij->i', c[mine, 0], np.cross(c[mine, 1], c[mine, 2])).sum()
-            if volume < 0.0:
-                self.normal[mine] *= -1.0   # wound inwards: light leaves by the other side
+            flip[mine] = volume < 0.0      # wound inwards: light leaves by the other side
+        materials = scene.materials
+        mat = scene.material_index[index]
+        emission = np.array([np.asarray(m.emission, np.float64) for m in materials])[mat]
+        image = np.array([m.emission_texture for m in materials])[mat]
+        textured = np.flatnonzero(image >= 0)
+        if len(textured):
+            levels = int(min(SUBDIVISIONS, max(0, np.floor(np.log(TEXTURED_TRIANGLES / len(textured)) / np.log(4)))))
+            pieces = 4 ** levels
+            sub_c, sub_uv = subdivide(c[textured], scene.uvs[index[textured]].astype(np.float64), levels)
+            parent = np.repeat(textured, pieces)
+            factor = np.array([np.asarray(m.emission_factor, np.float64) for m in materials])[mat[parent]]
+            sub_emission = factor * textures.image_rgb(scene.images, image[parent], sub_uv.mean(axis=1))
+            plain = np.flatnonzero(image < 0)
+            c = np.concatenate([c[plain], sub_c])
+            emission = np.concatenate([emission[plain], sub_emission])
+            source = np.concatenate([plain, parent])
+            obj, one_sided, flip = obj[source], one_sided[source], flip[source]
+        cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        twice = np.linalg.norm(cross, axis=1)
+        self.area = 0.5 * twice
+        self.normal = cross / np.maximum(twice, 1e-300)[:, None] * np.where(flip, -1.0, 1.0)[:, None]
+        self.centroid = c.mean(axis=1)
+        self.emission = emission
+        self.power = self.emission * self.area[:, None]          # per side, over π
+        self.object = obj
+        self.one_sided = one_sided
         # ∫ x xᵀ dA over each triangle: A/12 (Σ v vᵀ + 9 g gᵀ).
         self.moment = (self.area / 12.0)[:, None, None] * (
             np.einsum('tvi,tvj->tij', c, c) + 9.0 * np.einsum('ti,tj->tij', self.centroid, self.centroid))
@@ -100,7 +139,8 @@ class _Triangles:
 
 def _fit(tri: _Triangles, members: np.ndarray):
     """A rectangle (centre, normal, axis_u, axis_v, radiance) for the triangles `members`, how
-    badly it fits (0 for a plane rectangle), and whether the group is bent (not one plane)."""
+    badly it fits (0 for a plane rectangle of one radiance), and whether the group is bent (not
+    one plane)."""
     area = tri.area[members]
     total = area.sum()
     centre = (tri.centroid[members] * area[:, None]).sum(axis=0) / total
@@ -125,7 +165,11 @@ def _fit(tri: _Triangles, members: np.ndarray):
     b = max(b, MIN_ASPECT * a)
     rect_area = 4.0 * a * b
     bend = np.sqrt(max(float(normal @ cov @ normal), 0.0)) / a
-    error = spread + bend + abs(1.0 - total / rect_area)
+    # How far the radiance strays from its mean over the group (a textured emission's colours).
+    radiance_mean = tri.power[members].sum(axis=0) / total
+    stray = tri.emission[members] - radiance_mean
+    variation = np.sqrt(np.sum(area[:, None] * stray * stray) / total) / max(np.linalg.norm(radiance_mean), 1e-30)
+    error = spread + bend + abs(1.0 - total / rect_area) + variation
     radiance = tri.power[members].sum(axis=0) / rect_area
     return (centre, normal, u * a, v * b, radiance), error, spread + bend > FIT_TOLERANCE
 
@@ -165,7 +209,7 @@ def mesh_emitters(scene: Scene, limit: int) -> list[lightmath.Emitter]:
     corners = scene.positions[index]
     origin = 0.5 * (corners.min(axis=(0, 1)) + corners.max(axis=(0, 1))).astype(np.float64)
     tri = _Triangles(scene, index, origin)
-    if not len(tri.index):
+    if not len(tri.area):
         return []
     groups = [np.flatnonzero(tri.one_sided), np.flatnonzero(~tri.one_sided)]
     heap, order = [], 0
