@@ -87,6 +87,7 @@ class Light:
     soft_falloff: bool = True     # point/spot: Blender 4's soft falloff near the sphere
     cast_shadow: bool = True
     normalize: bool = True        # Light.normalize: False = power not divided by emitter area
+    receivers: tuple | None = None  # light linking: (included, excluded) object names, None: all
 
 
 @dataclass
@@ -118,6 +119,7 @@ class ObjectInfo:
     bbox_max: np.ndarray
     pass_index: int = 0
     reference_point: np.ndarray | None = None  # cube-map centre override (world), None = bbox centre
+    source: str = ""               # the Blender object it is an instance of (its original name)
 
 
 @dataclass

@@ -101,6 +101,10 @@ void main()
     discard;
   }
   Emitter e = emitter_fetch(light_table, pass_params.emitter);
+  /* Light linking: an object outside the light's receivers gets none of it. */
+  if (e.link >= 0 && texelFetch(light_link_table, table_texel(e.link + g.object), 0).x < 0.5) {
+    discard;
+  }
   vec3 unoccluded = unoccluded_irradiance(e, g.x, g.n);
   vec2 acc = texelFetch(visibility, pixel, 0).rg;
   /* No shadow samples (shadows off): fully visible; no weight at all: below every sample's horizon. */

@@ -4,7 +4,8 @@
  *   0: position.xyz, kind      1: direction.xyz, radius
  *   2: axis_u.xyz, ellipse     3: axis_v.xyz, spot_cos_half
  *   4: emission.rgb, spot_smooth_inv
- *   5: two_sided, mesh (a mesh light: core/mesh_lights.py) */
+ *   5: two_sided, mesh (a mesh light: core/mesh_lights.py), its first entry in light_link_table
+ *      (light linking: one texel an object, x = 1 where it lights it; -1: it lights all) */
 /* A polygon clipped at a horizon gains at most one vertex per crossing: room to spare. */
 #define MAX_CLIPPED (POLYGON_VERTICES + 4)
 
@@ -13,6 +14,7 @@ struct Emitter {
   vec3 position, direction, axis_u, axis_v, emission;
   float radius, spot_cos_half, spot_smooth_inv;
   bool ellipse, two_sided, mesh;
+  int link;
 };
 
 Emitter emitter_fetch(sampler2D table, int index)
@@ -29,7 +31,7 @@ Emitter emitter_fetch(sampler2D table, int index)
   e.axis_u = t2.xyz; e.ellipse = t2.w > 0.5;
   e.axis_v = t3.xyz; e.spot_cos_half = t3.w;
   e.emission = t4.rgb; e.spot_smooth_inv = t4.w;
-  e.two_sided = t5.x > 0.5; e.mesh = t5.y > 0.5;
+  e.two_sided = t5.x > 0.5; e.mesh = t5.y > 0.5; e.link = int(floor(t5.z + 0.5));
   return e;
 }
 

@@ -13,6 +13,7 @@ EMITTER_BODY = """
   e.axis_u = e_axis_u; e.axis_v = e_axis_v; e.emission = e_emission;
   e.radius = e_extra.x; e.spot_cos_half = e_extra.y; e.spot_smooth_inv = e_extra.z;
   e.ellipse = e_extra.w > 0.5; e.two_sided = e_flags.x > 0.5; e.mesh = e_flags.y > 0.5;
+  e.link = -1;
 """
 
 

@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from .camera import read_camera, with_raster_near
-from .lights import read_light
+from .lights import light_receivers, read_light
 from .images import ImageTable
 from .materials import MaterialTable
 from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, mesh_key, to_world_many
@@ -113,7 +113,7 @@ class _Builder:
         if slot_materials is None:
             slot_materials = self._slots[key] = _slot_materials(obj, self.materials)
         self._pending.append((mesh, world_from_object, name, slot_materials, int(obj.pass_index),
-                              _reference_point(obj, world_from_object)))
+                              _reference_point(obj, world_from_object), key[0]))
 
     def _place(self) -> None:
         """Every pending instance into the world, a mesh's instances at once, kept in order."""
@@ -129,7 +129,7 @@ class _Builder:
             for i, world in zip(indices, to_world_many(mesh, matrices)):
                 placed[i] = world
         materials: dict[tuple, np.ndarray] = {}      # per (mesh, slots): each triangle's material
-        for (mesh, _, name, slot_materials, pass_index, reference_point), world in zip(self._pending, placed):
+        for (mesh, _, name, slot_materials, pass_index, reference_point, source), world in zip(self._pending, placed):
             if world.flattened_dropped:
                 tri_material = None
             else:
@@ -137,10 +137,11 @@ class _Builder:
                 tri_material = materials.get(key)
                 if tri_material is None:
                     tri_material = materials[key] = _triangle_materials(slot_materials, world.slot_index)
-            self._append(name, world, slot_materials, pass_index, reference_point, tri_material)
+            self._append(name, world, slot_materials, pass_index, reference_point, tri_material, source)
         self._pending = []
 
-    def _append(self, name, placed, slot_materials, pass_index, reference_point, tri_material=None) -> None:
+    def _append(self, name, placed, slot_materials, pass_index, reference_point, tri_material=None,
+                source: str = "") -> None:
         if len(placed.positions) == 0:
             self.warnings.append(f"Object '{name}' is scaled to nothing (a zero scale on two or "
                                  "more axes): it has no area to render")
@@ -157,6 +158,7 @@ class _Builder:
             bbox_max=bbox_max,
             pass_index=pass_index,
             reference_point=reference_point,
+            source=source,
         ))
         self.positions.append(positions)
         self.normals.append(normals)
@@ -204,6 +206,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     lights, unlit = [], []     # unlit: lights whose colour or power is not a finite number
     negative: list[str] = []   # lights of negative power
     curve_like: set[str] = set()
+    shadow_linked: set[str] = set()
     meshed_parents: set[str] = set()
 
     # Instance objects are only valid while the iterator is on them: use them right away.
@@ -213,6 +216,9 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
             continue  # an emitter or instancer hidden behind what it instances
         if obj.type == 'LIGHT':
             light = read_light(_instance_name(instance, obj), obj.data, instance.matrix_world)
+            light.receivers = light_receivers(obj)
+            if getattr(getattr(obj, "light_linking", None), "blocker_collection", None) is not None:
+                shadow_linked.add(obj.original.name)
             if np.all(np.isfinite(light.color)):
                 lights.append(light)
                 if np.any(light.color < 0.0):
@@ -260,6 +266,9 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         its = "their" if len(negative) > 1 else "its"
         warnings.append(f"{counted(negative, 'light')} of negative power: {its} direct light is subtracted, "
                         f"as Cycles does, {its} indirect light is left out: {listed(negative)}")
+    if shadow_linked:
+        warnings.append(f"{counted(sorted(shadow_linked), 'light')} with shadow linking (a blocker "
+                        f"collection): not supported, every object casts its shadows: {listed(sorted(shadow_linked))}")
     warnings += materials.warnings()
     warnings += world.warnings
     return Scene(

@@ -47,3 +47,29 @@ def read_light(name: str, light: bpy.types.Light, world_from_light) -> Light:
             else float(light.size)
         record.spread = float(light.spread)
     return record
+
+
+def _linked(collection, state: str, included: set, excluded: set) -> None:
+    """The objects of a light-linking collection into included or excluded by their link state;
+    a child collection's state holds for everything in it."""
+    # collection_objects and collection_children hold the link states, in the order of objects
+    # and children (bpy 5.0.1: they name neither).
+    for obj, entry in zip(collection.objects, collection.collection_objects):
+        s = getattr(getattr(entry, "light_linking", None), "link_state", state)
+        (included if s == 'INCLUDE' else excluded).add(obj.original.name)
+    for child, entry in zip(collection.children, collection.collection_children):
+        s = getattr(getattr(entry, "light_linking", None), "link_state", state)
+        for obj in child.all_objects:
+            (included if s == 'INCLUDE' else excluded).add(obj.original.name)
+
+
+def light_receivers(obj) -> tuple | None:
+    """Blender 4.0+ light linking of a light object: (included, excluded) object names of its
+    receiver collection, None when it has none (it lights everything)."""
+    linking = getattr(obj, "light_linking", None)
+    collection = getattr(linking, "receiver_collection", None) if linking is not None else None
+    if collection is None:
+        return None
+    included, excluded = set(), set()
+    _linked(collection, 'INCLUDE', included, excluded)
+    return frozenset(included), frozenset(excluded)

@@ -27,7 +27,7 @@ MAX_SAMPLERS = 16
 SAMPLERS = (
     "g_position", "g_normal", "g_geometric", "g_uv",          # G-buffer (samples.glsl)
     "material_table", "image_table", "image_atlas",            # materials (brdf.glsl, images.glsl)
-    "light_table", "visibility", "shadow_maps", "shadow_table",  # lights and shadows
+    "light_table", "light_link_table", "visibility", "shadow_maps", "shadow_table",  # lights, shadows
     "world_map", "world_sh", "world_rough",                    # the world (environment.glsl)
     "object_table", "cube_map", "capture_ids",                 # captures (objects.glsl, mirror.glsl)
     "cluster_regions", "cluster_direction", "cluster_radiance", "cluster_area",  # clusters

@@ -15,7 +15,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from ..core import mesh_lights
+from ..core import lights as lightmath, mesh_lights
 from ..core import world as worldmath
 from ..core import brdf, layering
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
@@ -203,8 +203,22 @@ class SceneResources:
                     mats[i, e + 1:e + 1 + layering.LAYER_SAMPLES // 4] = layering.missing_curve(alpha).reshape(-1, 4)
         return mats
 
+    def light_links(self) -> tuple[np.ndarray, list[int]]:
+        """Light linking: the lit flag of every object for each linked emitter, one after
+        another (a table of one texel each), and each emitter's first entry (-1: it lights all)."""
+        entries, first = [], []
+        for e in self.emitters:
+            lit = lightmath.lit_objects(e, self.scene.objects)
+            first.append(-1 if lit is None else sum(len(x) for x in entries))
+            if lit is not None:
+                entries.append(lit.astype(np.float32))
+        flat = np.concatenate(entries) if entries else np.zeros(1, np.float32)
+        return np.repeat(flat[:, None], 4, axis=1), first
+
     def light_rows(self) -> np.ndarray:
         """(emitters, LIGHT_TEXELS, 4): the layout lights.glsl's emitter_fetch reads."""
+        links, first = self.light_links()
+        self.light_link_table = texture(table_rows(links))
         rows = np.zeros((max(len(self.emitters), 1), LIGHT_TEXELS, 4), np.float32)
         for i, e in enumerate(self.emitters):
             rows[i, 0, :3], rows[i, 0, 3] = e.position, e.kind
@@ -212,7 +226,7 @@ class SceneResources:
             rows[i, 2, :3], rows[i, 2, 3] = e.axis_u, float(e.ellipse)
             rows[i, 3, :3], rows[i, 3, 3] = e.axis_v, e.spot_cos_half
             rows[i, 4, :3], rows[i, 4, 3] = e.emission, e.spot_smooth_inv
-            rows[i, 5, :2] = float(e.two_sided), float(e.mesh)
+            rows[i, 5, :3] = float(e.two_sided), float(e.mesh), first[i]
         return rows
 
     def set_object_captures(self, ready: dict[int, tuple], pending: dict[int, tuple] | None = None):
@@ -267,4 +281,5 @@ class SceneResources:
                 "image_atlas": self.image_atlas, "light_table": self.light_table,
                 "world_map": self.world_map, "world_sh": self.world_sh,
                 "world_rough": self.world_rough, "object_table": self.object_table,
+                "light_link_table": self.light_link_table,
                 "ggx_albedo_lut": self.ggx_albedo_lut}

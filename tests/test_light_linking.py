@@ -1,0 +1,90 @@
+"""Light linking (Blender 4.0+): a light whose receiver collection includes or excludes objects
+lights only the objects it links, in the direct light, against Cycles."""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from gi_addon.core import lights
+from gi_addon.scene import ObjectInfo
+from helpers import ensure_engine_registered, load_build_module
+from image_metrics import interior, rel_mse
+
+build = load_build_module()
+
+
+def test_lit_objects_follows_include_then_exclude():
+    objects = [ObjectInfo(n, 0, 1, np.zeros(3), np.zeros(3), source=n) for n in ("Floor", "Ball", "Box")]
+    e = lights.Emitter("L", lights.KIND_POINT, np.ones(3), np.zeros(3), np.array([0, 0, -1.0]))
+    assert lights.lit_objects(e, objects) is None
+    e.receivers = (frozenset({"Ball"}), frozenset())
+    assert lights.lit_objects(e, objects).tolist() == [False, True, False]
+    e.receivers = (frozenset(), frozenset({"Ball"}))
+    assert lights.lit_objects(e, objects).tolist() == [True, False, True]
+    e.receivers = (frozenset({"Ball", "Box"}), frozenset({"Box"}))
+    assert lights.lit_objects(e, objects).tolist() == [False, True, False]
+
+
+def linked_scene(state: str):
+    """A floor and a red ball lit by a linked lamp from the left (its receivers: the ball, as
+    `state`) and an unlinked dimmer one from the right."""
+    scene = build.reset()
+    build.set_world_color((0.0, 0.0, 0.0))
+    build.add_quad("Floor", [(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)],
+                   build.diffuse_material("Floor", (0.7, 0.7, 0.7)), pass_index=1)
+    ball = build.add_sphere("Ball", 0.6, build.diffuse_material("Red", (0.8, 0.2, 0.1)), (0.2, 0.3, 0.6), pass_index=2)
+    lamp = build.add_light("Linked", "POINT", 400.0, (-2.0, -0.5, 2.0), shadow_soft_size=0.1)
+    build.add_light("Free", "POINT", 150.0, (2.0, 1.0, 2.5), shadow_soft_size=0.1)
+    receivers = bpy.data.collections.new("Receivers")
+    receivers.objects.link(ball)
+    receivers.collection_objects[0].light_linking.link_state = state
+    lamp.light_linking.receiver_collection = receivers
+    build.add_camera((0.5, -5.0, 3.0), (0.0, 0.3, 0.4))
+    scene.render.resolution_x, scene.render.resolution_y = 96, 72
+    scene.render.resolution_percentage = 100
+    return scene
+
+
+@pytest.fixture(scope="module")
+def renders(tmp_path_factory):
+    from cycles_render import render_cycles
+    from engine_render import render_passes
+    ensure_engine_registered()
+    out = {}
+    for state in ("INCLUDE", "EXCLUDE"):
+        scene = linked_scene(state)
+        ref = render_cycles(scene, 256, str(tmp_path_factory.mktemp(state) / "cycles.exr"),
+                            passes=["Combined", "Diffuse Direct", "Object Index"], max_bounces=0)
+        scene.gi_addon.indirect_light = False
+        out[state] = (render_passes(scene), ref)
+    return out
+
+
+@pytest.mark.cycles
+@pytest.mark.parametrize("state", ["INCLUDE", "EXCLUDE"])
+def test_a_linked_light_lights_only_its_receivers_as_in_cycles(renders, state):
+    """INCLUDE: the left lamp lights the ball only, the floor gets the right lamp alone; EXCLUDE:
+    the other way round. Diffuse Direct on each object against Cycles: measured relMSE 4e-5 to
+    4.3e-4; with the link ignored (as before) the unlinked object was at 48-78."""
+    ours, ref = renders[state]
+    index = np.rint(ref["Object Index"][..., 0])
+    for obj in (1, 2):
+        keep = interior(index, 2) & (index == obj)
+        assert keep.sum() > 50
+        assert rel_mse(ours["Diffuse Direct"][..., :3], ref["Diffuse Direct"][..., :3], keep) < 2e-3, obj
+        assert ours["Diffuse Direct"][keep][:, 0].mean() == pytest.approx(ref["Diffuse Direct"][keep][:, 0].mean(), rel=0.03)
+
+
+def test_shadow_linking_is_said_to_be_left_out():
+    """A blocker collection (shadow linking) is not supported: the export says so, naming the light."""
+    from gi_addon.export.depsgraph import export_scene
+    linked_scene("INCLUDE")
+    lamp = bpy.data.objects["Linked"]
+    blockers = bpy.data.collections.new("Blockers")
+    blockers.objects.link(bpy.data.objects["Ball"])
+    lamp.light_linking.blocker_collection = blockers
+    scene = export_scene(bpy.context.evaluated_depsgraph_get())
+    assert any("shadow linking" in w and "Linked" in w for w in scene.warnings), scene.warnings
+    linked = next(l for l in scene.lights if l.name == "Linked")
+    assert linked.receivers == (frozenset({"Ball"}), frozenset())
