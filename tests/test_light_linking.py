@@ -88,3 +88,27 @@ def test_shadow_linking_is_said_to_be_left_out():
     assert any("shadow linking" in w and "Linked" in w for w in scene.warnings), scene.warnings
     linked = next(l for l in scene.lights if l.name == "Linked")
     assert linked.receivers == (frozenset({"Ball"}), frozenset())
+
+
+def test_a_linked_lights_paths_start_only_on_its_receivers():
+    """The light paths of a lamp that lights only the ball leave their first VPLs on the ball
+    alone (the floor never gets its light, so nothing of it bounces off the floor); the unlinked
+    lamp's paths meet both."""
+    from gi_addon.core.quality import Quality
+    from gi_addon.cpu import vpl as cpuvpl
+    from gi_addon.cpu.raytrace import RayTracer
+    from gi_addon.export.depsgraph import export_scene
+    linked_scene("INCLUDE")
+    scene = export_scene(bpy.context.evaluated_depsgraph_get())
+    quality = Quality(vpl_count=3000, vpl_seed=3)
+    with RayTracer(scene, workers=0) as tracer:
+        v = cpuvpl.generate(scene, tracer, quality, 2)
+    first = np.flatnonzero(v.bounce == 0)
+    p, w = v.position[first], v.towards[first]
+    lamp = np.array([-2.0, -0.5, 2.0])           # the linked one; its paths' first VPLs face it
+    to_lamp = (lamp - p) / np.linalg.norm(lamp - p, axis=1, keepdims=True)
+    linked = np.abs(np.sum(w * to_lamp, axis=1) - 1.0) < 1e-6
+    on_floor = np.abs(p[:, 2]) < 1e-4
+    assert linked.sum() > 100 and (~linked).sum() > 100
+    assert not np.any(on_floor[linked])
+    assert np.any(on_floor[~linked]) and np.any(~on_floor[~linked])

@@ -63,6 +63,7 @@ class Source:
     power: np.ndarray                    # (3,) W
     sample: Callable                     # (count, rng) -> origins (n, 3), directions (n, 3), flux (n, 3);
                                          # rng: anything with random(n) and random((n, d)) (a Stream)
+    lit: np.ndarray | None = None        # light linking: the objects it lights (bool per object)
 
 
 def _unit_rows(v):
@@ -106,6 +107,7 @@ def emitter_sources(scene: Scene, centre: np.ndarray, radius: float) -> list[Sou
         if e is None:
             continue
         sources.append(_light_source(e, centre, R))
+        sources[-1].lit = lightmath.lit_objects(e, scene.objects)
     if not worldmath.is_black(scene.world):
         sources.append(_world_source(scene, centre, R))
     emissive = _emissive_source(scene)
@@ -304,7 +306,7 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
                 started[source.name] += int(n)
         part = _trace_paths(scene, tracer, np.concatenate(origins), np.concatenate(directions),
                             np.concatenate(flux), np.concatenate(of_source), bounces, rng,
-                            glossy_roughness, glossy_widen, test_break)
+                            glossy_roughness, glossy_widen, test_break, _first_hit_lit(sources, scene))
         if part is None:
             return None
         parts.append(part[:-1] + (part[-1] + paths,))      # paths numbered over all rounds
@@ -324,11 +326,20 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
                 powers.sum(axis=0), started, glossy, towards, path)
 
 
+def _first_hit_lit(sources, scene) -> np.ndarray | None:
+    """(sources, objects) bool: whether a source's light reaches an object it first hits (light
+    linking: a path of a linked light ends on an object the light does not link, whose light it
+    never gets, as Cycles' light never reaches it); None when no source is linked."""
+    if all(s.lit is None for s in sources):
+        return None
+    return np.array([np.ones(len(scene.objects), bool) if s.lit is None else s.lit for s in sources])
+
+
 def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng,
-                 glossy_roughness, glossy_widen, test_break):
+                 glossy_roughness, glossy_widen, test_break, first_hit_lit=None):
     """Trace paths from their sources (index per path); the VPLs they leave: (positions,
     normals, intensities, glossy (colour, α), towards the light, bounce, source index, path
-    index), a path's VPLs together, paths in order."""
+    index), a path's VPLs together, paths in order. first_hit_lit: _first_hit_lit."""
     n_paths = len(origins)
     out_p, out_n, out_i, out_g, out_w, out_b, out_s = [], [], [], [], [], [], []
     alive = np.arange(n_paths)
@@ -342,6 +353,9 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng,
         if hits is None:
             return None
         hit = hits.hit
+        if bounce == 0 and first_hit_lit is not None:
+            hit = hit.copy()
+            hit[hit] = first_hit_lit[source[alive[hit]], scene.object_index[hits.triangle[hit]]]
         alive, o, d, f = alive[hit], o[hit], d[hit], f[hit]
         if not len(alive):
             break
