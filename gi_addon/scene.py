@@ -88,6 +88,7 @@ class Light:
     cast_shadow: bool = True
     normalize: bool = True        # Light.normalize: False = power not divided by emitter area
     receivers: tuple | None = None  # light linking: (included, excluded) object names, None: all
+    blockers: tuple | None = None   # shadow linking: the same for the objects that shadow it
 
 
 @dataclass

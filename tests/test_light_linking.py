@@ -76,18 +76,50 @@ def test_a_linked_light_lights_only_its_receivers_as_in_cycles(renders, state):
         assert ours["Diffuse Direct"][keep][:, 0].mean() == pytest.approx(ref["Diffuse Direct"][keep][:, 0].mean(), rel=0.03)
 
 
-def test_shadow_linking_is_said_to_be_left_out():
-    """A blocker collection (shadow linking) is not supported: the export says so, naming the light."""
-    from gi_addon.export.depsgraph import export_scene
-    linked_scene("INCLUDE")
+def shadow_linked_scene(state: str):
+    """The same floor and ball, the left lamp linked to light everything but shadowed only as
+    its blocker collection says: the ball as `state` (EXCLUDE: the ball casts no shadow of it)."""
+    scene = linked_scene("INCLUDE")
     lamp = bpy.data.objects["Linked"]
+    lamp.light_linking.receiver_collection = None
     blockers = bpy.data.collections.new("Blockers")
     blockers.objects.link(bpy.data.objects["Ball"])
+    blockers.collection_objects[0].light_linking.link_state = state
     lamp.light_linking.blocker_collection = blockers
+    return scene
+
+
+def test_shadow_linking_reads_the_blockers():
+    from gi_addon.export.depsgraph import export_scene
+    shadow_linked_scene("EXCLUDE")
     scene = export_scene(bpy.context.evaluated_depsgraph_get())
-    assert any("shadow linking" in w and "Linked" in w for w in scene.warnings), scene.warnings
     linked = next(l for l in scene.lights if l.name == "Linked")
-    assert linked.receivers == (frozenset({"Ball"}), frozenset())
+    assert linked.receivers is None and linked.blockers == (frozenset(), frozenset({"Ball"}))
+
+
+@pytest.mark.cycles
+def test_a_shadow_linked_light_is_shadowed_by_its_blockers_alone_as_in_cycles(tmp_path):
+    """EXCLUDE: the ball casts no shadow of the left lamp on the floor (the right lamp's shadow
+    stays); INCLUDE: only the ball shadows it, as without linking here. The floor's Diffuse
+    Direct against Cycles in both, and the left lamp's shadow there in one only. Measured: relMSE
+    4e-5 and 6e-6; with the blockers ignored (as before) EXCLUDE was at 1.1e-2."""
+    from cycles_render import render_cycles
+    from engine_render import render_passes
+    ensure_engine_registered()
+    means = {}
+    for state in ("INCLUDE", "EXCLUDE"):
+        scene = shadow_linked_scene(state)
+        ref = render_cycles(scene, 256, str(tmp_path / f"{state}.exr"),
+                            passes=["Combined", "Diffuse Direct", "Object Index"], max_bounces=0)
+        scene.gi_addon.indirect_light = False
+        ours = render_passes(scene)
+        index = np.rint(ref["Object Index"][..., 0])
+        floor = interior(index, 2) & (index == 1)
+        assert rel_mse(ours["Diffuse Direct"][..., :3], ref["Diffuse Direct"][..., :3], floor) < 2e-3, state
+        means[state] = (ours["Diffuse Direct"][floor].mean(), ref["Diffuse Direct"][floor].mean())
+    ours_gain = means["EXCLUDE"][0] / means["INCLUDE"][0]
+    cycles_gain = means["EXCLUDE"][1] / means["INCLUDE"][1]
+    assert cycles_gain > 1.02 and ours_gain == pytest.approx(cycles_gain, rel=0.01)
 
 
 def test_a_linked_lights_paths_start_only_on_its_receivers():

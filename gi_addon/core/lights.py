@@ -67,15 +67,16 @@ class Emitter:
     mesh: bool = False            # stands for emissive triangles (core/mesh_lights.py)
     sample_share: float = 1.0     # share of the light samples its shadow maps get
     receivers: tuple | None = None  # light linking: (included, excluded) object names (scene.Light)
+    blockers: tuple | None = None   # shadow linking: the same for the objects that cast its shadows
 
 
-def lit_objects(emitter: Emitter, objects) -> np.ndarray | None:
-    """Which objects (scene.ObjectInfo) an emitter lights under Blender's light linking: with
-    included objects only those (less any excluded), with excluded ones only all the others;
-    None when it lights everything."""
-    if emitter.receivers is None:
+def lit_objects(emitter: Emitter, objects, links: str = "receivers") -> np.ndarray | None:
+    """Which objects (scene.ObjectInfo) an emitter lights under Blender's light linking (with
+    links='blockers', which cast its shadows, under shadow linking): with included objects only
+    those (less any excluded), with excluded ones only all the others; None when it is all."""
+    if getattr(emitter, links) is None:
         return None
-    included, excluded = emitter.receivers
+    included, excluded = getattr(emitter, links)
     names = [o.source or o.name for o in objects]
     lit = np.array([n in included for n in names] if included else [True] * len(names), bool)
     return lit & ~np.array([n in excluded for n in names], bool)
@@ -106,7 +107,8 @@ def emitter_from_light(light: Light) -> Emitter | None:
         else:
             kind, emission = KIND_POINT, color / (np.pi * (4.0 if normalize else 1.0))
         e = Emitter(light.name, kind, emission, position, direction, radius=r,
-                    cast_shadow=light.cast_shadow, receivers=light.receivers)
+                    cast_shadow=light.cast_shadow, receivers=light.receivers,
+                    blockers=light.blockers)
         if light.type == 'SPOT':
             cos_half = float(np.cos(0.5 * light.spot_size))
             e.spot_cos_half = cos_half
@@ -119,7 +121,8 @@ def emitter_from_light(light: Light) -> Emitter | None:
         if not normalize and half > 0.0:  # radiance = strength instead of strength / disc area
             irradiance = irradiance * np.pi * np.sin(half) ** 2
         return Emitter(light.name, KIND_DISTANT, irradiance, position, direction, radius=half,
-                       cast_shadow=light.cast_shadow, receivers=light.receivers)
+                       cast_shadow=light.cast_shadow, receivers=light.receivers,
+                    blockers=light.blockers)
     if light.type == 'AREA':
         sx = float(light.size_x)
         sy = float(light.size_x if light.shape in ('SQUARE', 'DISK') else light.size_y)
@@ -133,7 +136,7 @@ def emitter_from_light(light: Light) -> Emitter | None:
         direction = -direction if np.dot(direction, -m[:3, 2]) < 0 else direction
         return Emitter(light.name, KIND_POLYGON, color / (np.pi * (area if normalize else 1.0)), position, direction,
                        axis_u=axis_u, axis_v=axis_v, ellipse=ellipse, cast_shadow=light.cast_shadow,
-                       receivers=light.receivers)
+                       receivers=light.receivers, blockers=light.blockers)
     raise ValueError(f"unknown light type {light.type!r} of light {light.name!r}")
 
 

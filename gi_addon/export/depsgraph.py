@@ -206,7 +206,6 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     lights, unlit = [], []     # unlit: lights whose colour or power is not a finite number
     negative: list[str] = []   # lights of negative power
     curve_like: set[str] = set()
-    shadow_linked: set[str] = set()
     meshed_parents: set[str] = set()
 
     # Instance objects are only valid while the iterator is on them: use them right away.
@@ -217,8 +216,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         if obj.type == 'LIGHT':
             light = read_light(_instance_name(instance, obj), obj.data, instance.matrix_world)
             light.receivers = light_receivers(obj)
-            if getattr(getattr(obj, "light_linking", None), "blocker_collection", None) is not None:
-                shadow_linked.add(obj.original.name)
+            light.blockers = light_receivers(obj, "blocker_collection")
             if np.all(np.isfinite(light.color)):
                 lights.append(light)
                 if np.any(light.color < 0.0):
@@ -266,9 +264,6 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         its = "their" if len(negative) > 1 else "its"
         warnings.append(f"{counted(negative, 'light')} of negative power: {its} direct light is subtracted, "
                         f"as Cycles does, {its} indirect light is left out: {listed(negative)}")
-    if shadow_linked:
-        warnings.append(f"{counted(sorted(shadow_linked), 'light')} with shadow linking (a blocker "
-                        f"collection): not supported, every object casts its shadows: {listed(sorted(shadow_linked))}")
     warnings += materials.warnings()
     warnings += world.warnings
     return Scene(

@@ -63,11 +63,12 @@ def _linked(collection, state: str, included: set, excluded: set) -> None:
             (included if s == 'INCLUDE' else excluded).add(obj.original.name)
 
 
-def light_receivers(obj) -> tuple | None:
+def light_receivers(obj, which: str = "receiver_collection") -> tuple | None:
     """Blender 4.0+ light linking of a light object: (included, excluded) object names of its
-    receiver collection, None when it has none (it lights everything)."""
+    receiver collection (or, with which='blocker_collection', of the objects that shadow it),
+    None when it has none (it lights, or is shadowed by, everything)."""
     linking = getattr(obj, "light_linking", None)
-    collection = getattr(linking, "receiver_collection", None) if linking is not None else None
+    collection = getattr(linking, which, None) if linking is not None else None
     if collection is None:
         return None
     included, excluded = set(), set()

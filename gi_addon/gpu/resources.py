@@ -167,6 +167,7 @@ class SceneResources:
         vbo.attr_fill("uv", s.uvs.reshape(-1, 2).astype(np.float32))
         vbo.attr_fill("index", np.repeat(ids, 3, axis=0))
         self.geometry = gpu.types.GPUBatch(type='TRIS', buf=vbo)
+        self._vertices = vbo
         # What casts the shadows of mesh lights: the triangles that do not emit (the same vertices).
         emissive = mesh_lights.emissive_triangles(s)
         self.unlit_geometry = self.geometry
@@ -175,6 +176,18 @@ class SceneResources:
             self.unlit_geometry = None if not len(unlit) else gpu.types.GPUBatch(
                 type='TRIS', buf=vbo, elem=gpu.types.GPUIndexBuf(
                     type='TRIS', seq=(3 * unlit[:, None] + np.arange(3)).astype(np.int32)))
+
+    def blocker_geometry(self, emitter):
+        """What casts an emitter's shadows: the whole scene, or under shadow linking its
+        blockers' triangles alone (None: nothing), drawn from the same vertices."""
+        lit = lightmath.lit_objects(emitter, self.scene.objects, "blockers")
+        if lit is None or self.geometry is None:
+            return self.geometry
+        kept = np.flatnonzero(lit[self.scene.object_index])
+        if not len(kept):
+            return None
+        return self.gpu.types.GPUBatch(type='TRIS', buf=self._vertices, elem=self.gpu.types.GPUIndexBuf(
+            type='TRIS', seq=(3 * kept[:, None] + np.arange(3)).astype(np.int32)))
 
     # --- tables -----------------------------------------------------------------------------
     def material_rows(self) -> np.ndarray:

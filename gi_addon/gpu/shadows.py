@@ -68,12 +68,14 @@ class ShadowMaps:
             if shadows and e.kind == lightmath.KIND_DISTANT:
                 count = lightmath.sun_shadow_samples(e, sun_samples, sky_samples or quality.world_samples)
                 dirs = lightmath.sun_sample_directions(e, count)
-                self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs)), sun_fit))
+                self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs)), sun_fit,
+                                                      resources.blocker_geometry(e)))
             elif shadows:
                 count = lightmath.shadow_sample_count(e, light_samples)
                 facing = e.direction if e.kind == lightmath.KIND_POLYGON and not e.two_sided else None
-                # A mesh light's own surface (every emissive one) stays out of its maps.
-                geometry = resources.unlit_geometry if e.mesh else resources.geometry
+                # A mesh light's own surface (every emissive one) stays out of its maps; a
+                # shadow-linked light's maps hold its blockers alone.
+                geometry = resources.unlit_geometry if e.mesh else resources.blocker_geometry(e)
                 self.lights.append(renderer.cube_set(lightmath.shadow_sample_points(e, count), seen,
                                                      facing, geometry))
             else:
@@ -150,11 +152,12 @@ class ShadowRenderer:
             table[index, 1, 3] = 1.0
         return ShadowSet(maps, texture(table), len(points), False, size)
 
-    def ortho_set(self, travels: np.ndarray, weights: np.ndarray, fit=None) -> ShadowSet:
+    def ortho_set(self, travels: np.ndarray, weights: np.ndarray, fit=None, geometry="scene") -> ShadowSet:
         """Orthographic depth maps along each direction light travels: the frames `fit` gives
         for a direction (ShadowFit: cascades fitted to what the camera sees, then the scene),
         or one frame framing the scene. The table marks each direction's last frame."""
         gpu, size, res = self.gpu, self.size, self.resources
+        geometry = res.geometry if geometry == "scene" else geometry
         radius = res.radius * 1.01
         frames = []
         for travel, weight in zip(travels, weights):
@@ -172,7 +175,8 @@ class ShadowRenderer:
                 self.program.uniform_float("origin", (*res.centre, 1.0))
                 self.program.uniform_float("travel", (*travel, 0.0))
                 self.program.uniform_float("clip_from_world", matrix_uniform(frame.shadow_from_world))
-                res.geometry.draw(self.program)
+                if geometry is not None:
+                    geometry.draw(self.program)
                 gpu.state.depth_test_set('NONE')
             table[layer, 0, :3] = res.centre
             table[layer, 1] = (*travel, weight)
