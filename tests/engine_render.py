@@ -79,6 +79,16 @@ def render_passes(scene, width=None, height=None, percentage=100, preset=None) -
         return read_multilayer_exr(path)
 
 
+def direct_light_pair(scene, exr_path, passes, samples: int = 256) -> tuple[dict, dict]:
+    """(ours, Cycles') passes of `scene`'s direct light: Cycles with no bounces at `samples`
+    (written to exr_path), ours with the indirect light off; Cycles renders first, as it changes
+    the render engine."""
+    from cycles_render import render_cycles
+    ref = render_cycles(scene, samples, str(exr_path), passes=passes, max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    return render_passes(scene), ref
+
+
 def reference(name: str) -> dict[str, np.ndarray]:
     return read_multilayer_exr(str(REFERENCES / f"{name}.exr"))
 

@@ -58,23 +58,30 @@ def test_a_principled_closure_puts_its_specular_layer_over_its_diffuse():
     assert off.layers == [None]                       # IOR level 0: no specular layer at all
 
 
-@pytest.fixture(scope="module")
-def glsl_layering():
-    from gi_addon.gpu.resources import LAYER_TEXEL, MATERIAL_TEXELS, texture
-    layers = [None, layer(0.05), layer(0.3, f0=0.08, ior=2.0), layer(0.9, multiscatter=False)]
-    rows = np.zeros((len(layers), MATERIAL_TEXELS, 4), np.float32)
-    for i, l in enumerate(layers):
-        rows[i, LAYER_TEXEL:] = layering.attenuation_curve(l).reshape(-1, 4)
-    m = RNG.integers(0, len(layers), 3000)
-    mu = RNG.uniform(-0.1, 1.1, 3000)
+def material_glsl(rows: np.ndarray, body: str, count: int = 3000):
+    """A GLSL body over materials.glsl evaluated for `count` random (material m, cos θ_v mu in
+    [-0.1, 1.1]) with `rows` as the material table: (m, mu, (count, 4) results)."""
+    from gi_addon.gpu.resources import texture
+    m = RNG.integers(0, len(rows), count)
+    mu = RNG.uniform(-0.1, 1.1, count)
     source = library("common.glsl", "fresnel.glsl", "brdf.glsl", "images.glsl", "materials.glsl")
 
     def run():
         empty = texture(np.zeros((1, 1, 4), np.float32))
         tables = {"material_table": texture(rows), "image_table": empty, "image_atlas": empty}
-        return evaluate_glsl_in_context(source, "return vec4(material_layering(int(m + 0.5), mu), 0.0, 0.0, 0.0);",
-                                        {"m": m.astype(float), "mu": mu}, textures=tables)
-    return layers, m, mu, run_in_gpu_context(run)[:, 0]
+        return evaluate_glsl_in_context(source, body, {"m": m.astype(float), "mu": mu}, textures=tables)
+    return m, mu, run_in_gpu_context(run)
+
+
+@pytest.fixture(scope="module")
+def glsl_layering():
+    from gi_addon.gpu.resources import LAYER_TEXEL, MATERIAL_TEXELS
+    layers = [None, layer(0.05), layer(0.3, f0=0.08, ior=2.0), layer(0.9, multiscatter=False)]
+    rows = np.zeros((len(layers), MATERIAL_TEXELS, 4), np.float32)
+    for i, l in enumerate(layers):
+        rows[i, LAYER_TEXEL:] = layering.attenuation_curve(l).reshape(-1, 4)
+    m, mu, got = material_glsl(rows, "return vec4(material_layering(int(m + 0.5), mu), 0.0, 0.0, 0.0);")
+    return layers, m, mu, got[:, 0]
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +89,7 @@ def glsl_lobes():
     """Lobes of four materials read by lobe_fetch at random cos θ_v: GGX, and Multiscatter GGX
     copper (F82), a white Glossy BSDF and a Principled specular layer."""
     from gi_addon.core.quality import Quality
-    from gi_addon.gpu.resources import SceneResources, texture
+    from gi_addon.gpu.resources import SceneResources
     from gi_addon.scene import FRESNEL_DIELECTRIC, FRESNEL_F82, FRESNEL_NONE, Material, SpecularLobe
     lobes = [SpecularLobe(np.ones(3), 0.5, FRESNEL_F82, np.array([0.95, 0.64, 0.54]), np.ones(3)),
              SpecularLobe(np.ones(3), 0.6, FRESNEL_F82, np.array([0.95, 0.64, 0.54]), np.ones(3),
@@ -95,17 +102,9 @@ def glsl_lobes():
     class Stub:          # what SceneResources.material_rows reads
         scene = type("S", (), {"materials": materials})()
         quality = Quality()
-    rows = SceneResources.material_rows(Stub())
-    m = RNG.integers(0, len(lobes), 3000)
-    mu = RNG.uniform(-0.1, 1.1, 3000)
-    source = library("common.glsl", "fresnel.glsl", "brdf.glsl", "images.glsl", "materials.glsl")
-
-    def run():
-        empty = texture(np.zeros((1, 1, 4), np.float32))
-        tables = {"material_table": texture(rows), "image_table": empty, "image_atlas": empty}
-        return evaluate_glsl_in_context(source, "return vec4(lobe_fetch(int(m + 0.5), 0, mu).weight, 0.0);",
-                                        {"m": m.astype(float), "mu": mu}, textures=tables)
-    return lobes, m, mu, run_in_gpu_context(run)[:, :3]
+    m, mu, got = material_glsl(SceneResources.material_rows(Stub()),
+                               "return vec4(lobe_fetch(int(m + 0.5), 0, mu).weight, 0.0);")
+    return lobes, m, mu, got[:, :3]
 
 
 def test_lobe_fetch_glsl_scales_a_multiscatter_lobe_as_its_twin(glsl_lobes):
@@ -177,18 +176,12 @@ CASES = [(0.2, 0.5, 0.0), (0.5, 1.0, 0.0), (1.0, 0.5, 0.0), (0.5, 0.5, 0.5), (0.
 
 @pytest.fixture(scope="module")
 def cycles_planes(tmp_path_factory):
-    from cycles_render import render_cycles
-    from engine_render import render_passes
+    from engine_render import direct_light_pair
     from helpers import ensure_engine_registered
     ensure_engine_registered()
-    out = {}
-    for case in CASES:
-        scene = principled_plane(*case)
-        ref = render_cycles(scene, 256, str(tmp_path_factory.mktemp("plane") / "cycles.exr"),
-                            passes=["Combined", "Diffuse Color", "Diffuse Direct", "Object Index"], max_bounces=0)
-        scene.gi_addon.indirect_light = False
-        out[case] = (render_passes(scene), ref)
-    return out
+    return {case: direct_light_pair(principled_plane(*case), tmp_path_factory.mktemp("plane") / "cycles.exr",
+                                    ["Combined", "Diffuse Color", "Diffuse Direct", "Object Index"])
+            for case in CASES}
 
 
 @pytest.mark.cycles

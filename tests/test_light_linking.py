@@ -48,17 +48,11 @@ def linked_scene(state: str):
 
 @pytest.fixture(scope="module")
 def renders(tmp_path_factory):
-    from cycles_render import render_cycles
-    from engine_render import render_passes
+    from engine_render import direct_light_pair
     ensure_engine_registered()
-    out = {}
-    for state in ("INCLUDE", "EXCLUDE"):
-        scene = linked_scene(state)
-        ref = render_cycles(scene, 256, str(tmp_path_factory.mktemp(state) / "cycles.exr"),
-                            passes=["Combined", "Diffuse Direct", "Object Index"], max_bounces=0)
-        scene.gi_addon.indirect_light = False
-        out[state] = (render_passes(scene), ref)
-    return out
+    return {state: direct_light_pair(linked_scene(state), tmp_path_factory.mktemp(state) / "cycles.exr",
+                                     ["Combined", "Diffuse Direct", "Object Index"])
+            for state in ("INCLUDE", "EXCLUDE")}
 
 
 @pytest.mark.cycles
@@ -103,16 +97,12 @@ def test_a_shadow_linked_light_is_shadowed_by_its_blockers_alone_as_in_cycles(tm
     stays); INCLUDE: only the ball shadows it, as without linking here. The floor's Diffuse
     Direct against Cycles in both, and the left lamp's shadow there in one only. Measured: relMSE
     4e-5 and 6e-6; with the blockers ignored (as before) EXCLUDE was at 1.1e-2."""
-    from cycles_render import render_cycles
-    from engine_render import render_passes
+    from engine_render import direct_light_pair
     ensure_engine_registered()
     means = {}
     for state in ("INCLUDE", "EXCLUDE"):
-        scene = shadow_linked_scene(state)
-        ref = render_cycles(scene, 256, str(tmp_path / f"{state}.exr"),
-                            passes=["Combined", "Diffuse Direct", "Object Index"], max_bounces=0)
-        scene.gi_addon.indirect_light = False
-        ours = render_passes(scene)
+        ours, ref = direct_light_pair(shadow_linked_scene(state), tmp_path / f"{state}.exr",
+                                      ["Combined", "Diffuse Direct", "Object Index"])
         index = np.rint(ref["Object Index"][..., 0])
         floor = interior(index, 2) & (index == 1)
         assert rel_mse(ours["Diffuse Direct"][..., :3], ref["Diffuse Direct"][..., :3], floor) < 2e-3, state

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from emitter_glsl import box, emissive_scene, quad
-from engine_render import render_passes
+from engine_render import direct_light_pair
 from gi_addon.core import lights, mesh_lights
 from helpers import ensure_engine_registered, load_build_module
 from image_metrics import interior, rel_mse
@@ -195,16 +195,10 @@ def emitter_room(kind: str):
 
 @pytest.fixture(scope="module")
 def renders(tmp_path_factory):
-    from cycles_render import render_cycles
     ensure_engine_registered()
-    out = {}
-    for kind in ("panel", "globe", "tiles", "screen"):
-        scene = emitter_room(kind)
-        ref = render_cycles(scene, CYCLES_SAMPLES, str(tmp_path_factory.mktemp(kind) / "cycles.exr"),
-                            passes=["Combined", "Diffuse Direct", "Emission", "Object Index"], max_bounces=0)
-        scene.gi_addon.indirect_light = False            # Cycles at 0 bounces: direct light only
-        out[kind] = (render_passes(scene), ref)
-    return out
+    return {kind: direct_light_pair(emitter_room(kind), tmp_path_factory.mktemp(kind) / "cycles.exr",
+                                    ["Combined", "Diffuse Direct", "Emission", "Object Index"], CYCLES_SAMPLES)
+            for kind in ("panel", "globe", "tiles", "screen")}
 
 
 # Measured (default preset, 96×72, Cycles 256 samples, two pixels off every silhouette, where a

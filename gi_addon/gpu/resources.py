@@ -136,6 +136,8 @@ class SceneResources:
         self.emitters = mesh_lights.scene_emitters(scene, quality.mesh_lights)
         self._upload_geometry()
         self.material_table = texture(self.material_rows())
+        links, self.link_first = self.light_links()
+        self.light_link_table = texture(table_rows(links))
         self.light_table = texture(self.light_rows())
         self._upload_images()
         self._upload_world()
@@ -230,8 +232,7 @@ class SceneResources:
 
     def light_rows(self) -> np.ndarray:
         """(emitters, LIGHT_TEXELS, 4): the layout lights.glsl's emitter_fetch reads."""
-        links, first = self.light_links()
-        self.light_link_table = texture(table_rows(links))
+        first = self.link_first
         rows = np.zeros((max(len(self.emitters), 1), LIGHT_TEXELS, 4), np.float32)
         for i, e in enumerate(self.emitters):
             rows[i, 0, :3], rows[i, 0, 3] = e.position, e.kind
