@@ -195,23 +195,26 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             except Exception:
                 pass
 
-    # --- viewport (Rendered shading) ---------------------------------------------------------
+    # --- viewport (Rendered shading): gi_addon/viewport.py does the work in slices -----------
     def view_update(self, context, depsgraph):
-        """Re-export the scene when the depsgraph changed; the next draw re-renders (the last
-        renderer's worker processes stopped now, not whenever it is collected)."""
-        self._drop_view_renderer()
+        """The scene changed: export it (the mesh cache re-reads only what changed) and tell the
+        session, which keeps what the change did not touch. Nothing is rendered here."""
+        from .viewport import SceneUpdate, ViewportSession
         self._view_error = None          # a changed scene may render: its error is new news
         try:
-            self._view_scene = export_scene(depsgraph, _MESH_CACHE)
+            settings = depsgraph.scene.gi_addon
+            updates = [SceneUpdate(u.id.name, type(u.id).__name__, u.is_updated_transform,
+                                   u.is_updated_geometry, u.is_updated_shading) for u in depsgraph.updates]
+            quality = settings.viewport()
+            exported = export_scene(depsgraph, _MESH_CACHE)
+            session = getattr(self, "_view_session", None)
+            if session is None:
+                session = self._view_session = ViewportSession(quality, settings.viewport_samples,
+                                                               settings.viewport_budget / 1000.0)
+            session.update(exported, updates, quality, settings.viewport_samples,
+                           settings.viewport_budget / 1000.0)
         except Exception as exc:
-            self._view_scene = None
             self._view_report(f"Localized GI viewport: {exc}")
-
-    def _drop_view_renderer(self):
-        renderer = getattr(self, "_view_renderer", None)
-        self._view_renderer = None
-        if renderer is not None:
-            renderer.close()
 
     def _view_report(self, message: str):
         """An error of the viewport, reported once until the scene changes (view_draw runs on
@@ -220,57 +223,46 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             self._view_error = message
             self.report({'ERROR'}, message)
 
+    def _drop_view_session(self):
+        session = getattr(self, "_view_session", None)
+        self._view_session = None
+        if session is not None:
+            session.close()
+
     def __del__(self):
-        # The viewport closed or the engine was freed: stop the renderer's worker processes.
+        # The viewport closed or the engine was freed: stop the light paths and the ray
+        # tracer's worker processes, free the GPU resources.
         try:
-            self._drop_view_renderer()
+            self._drop_view_session()
         except Exception:
             pass
 
     def view_draw(self, context, depsgraph):
-        """Render the viewport with the 'preview' preset and draw it in display space."""
+        """Draw the session's latest image in display space after a slice of its work (at most
+        the redraw budget); ask for another redraw while it refines."""
         import gpu
         from gpu_extras.presets import draw_texture_2d
-        from .core.planner import plan_captures
-        from .core.quality import preset
-        from .gpu.gbuffer import View
-        from .gpu.renderer import FrameRenderer
-        exported = getattr(self, "_view_scene", None)
-        if exported is None:
-            return
+        from .viewport import ViewState
+        session = getattr(self, "_view_session", None)
         region, rv3d = context.region, context.region_data
-        width, height = region.width, region.height
-        if width < 1 or height < 1:
+        if session is None or region.width < 1 or region.height < 1:
             return
-        try:
-            renderer = getattr(self, "_view_renderer", None)
-            if renderer is None:
-                quality = preset('preview').with_(fresnel_model=depsgraph.scene.gi_addon.fresnel_model)
-                renderer = FrameRenderer(exported, quality)
-                targets = plan_captures(exported, quality)
-                plan = plan_frame(exported, quality, targets)
-                if not hasattr(self, "_view_captures"):
-                    self._view_captures = pipeline.CaptureCache()
-                try:
-                    pipeline.prepare_frame(renderer, exported, quality, plan, targets, self._view_captures)
-                except BaseException:
-                    renderer.close()
-                    raise
-                self._view_renderer = renderer
-            view_from_world = np.array(rv3d.view_matrix, np.float64)
-            world_from_view = np.linalg.inv(view_from_world)
-            view = View(np.array(rv3d.window_matrix, np.float64) @ view_from_world,
-                        world_from_view[:3, 3].copy(), -world_from_view[:3, 2],
-                        width, height, not rv3d.is_perspective)
-            # One sample a pixel: the composed radiance is the image (no filter to apply).
-            texture = renderer.render_view(view).textures["combined"]
-        except Exception as exc:
-            self._view_report(f"Localized GI viewport: {exc}")
+        view = ViewState.of(rv3d.view_matrix, rv3d.window_matrix, region.width, region.height,
+                            not rv3d.is_perspective)
+        texture = session.draw(view)
+        if session.error:
+            self._view_report(session.error)
+        else:
+            self._view_error = None
+        self.update_stats("Localized GI", session.stats())
+        if not session.done:
+            self.tag_redraw()
+        if texture is None:
             return
         # As Blender's RenderEngine template draws: scene-linear texture, display transform bound.
         gpu.state.blend_set('ALPHA_PREMULT')
         self.bind_display_space_shader(depsgraph.scene)
-        draw_texture_2d(texture, (0, 0), width, height)
+        draw_texture_2d(texture, (0, 0), region.width, region.height)
         self.unbind_display_space_shader()
         gpu.state.blend_set('NONE')
 

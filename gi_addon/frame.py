@@ -29,10 +29,11 @@ class FrameResult:
     warnings: list[str] = field(default_factory=list)
 
 
-def camera_view(scene: Scene, ss: int, samples: tuple | None = None):
+def camera_view(scene: Scene, ss: int, samples: tuple | None = None, jitter=(0.0, 0.0)):
     """The camera's view of the image samples (sx0, sy0, sx1, sy1) (default: all of them): the
     camera's projection narrowed to that rectangle, so a tile sees exactly what it would see as
-    part of the whole image."""
+    part of the whole image. jitter: every sample moved by this fraction of a sample (the
+    viewport's samples, each at another place in its pixel)."""
     from .gpu.gbuffer import View
     cam = scene.camera
     world_from_camera = np.asarray(cam.world_from_camera, dtype=np.float64)
@@ -43,8 +44,9 @@ def camera_view(scene: Scene, ss: int, samples: tuple | None = None):
     sx0, sy0, sx1, sy1 = samples or (0, 0, w, h)
     # NDC of the rectangle's edges, mapped onto [-1, 1] (in clip space, so for perspective and
     # orthographic projections alike).
-    lo = np.array([2.0 * sx0 / w - 1.0, 2.0 * sy0 / h - 1.0])
-    hi = np.array([2.0 * sx1 / w - 1.0, 2.0 * sy1 / h - 1.0])
+    jx, jy = jitter
+    lo = np.array([2.0 * (sx0 + jx) / w - 1.0, 2.0 * (sy0 + jy) / h - 1.0])
+    hi = np.array([2.0 * (sx1 + jx) / w - 1.0, 2.0 * (sy1 + jy) / h - 1.0])
     narrow = np.eye(4)
     narrow[0, 0], narrow[1, 1] = 2.0 / (hi - lo)
     narrow[0, 3], narrow[1, 3] = -(hi + lo) / (hi - lo)

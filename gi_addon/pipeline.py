@@ -39,27 +39,48 @@ def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_brea
     """Trace the frame's light paths and give the renderer their VPLs (plan["indirect"] says
     whether); False if cancelled. The ray tracer stays open for the shadow rays, until
     renderer.close()."""
-    from .core.vpl import clamp_distance, lit_radius
-    from .cpu.raytrace import RayTracer
-    from .cpu.vpl import generate
     indirect = plan.get("indirect") or indirect_plan(scene, quality)
     plan["indirect"] = indirect
-    if not indirect["enabled"]:
-        renderer.set_vpls(None, None, 0.0)
-        return True
     res = renderer.resources
+    traced = trace_light_paths(scene, quality, indirect, res.centre, res.radius, test_break)
+    if traced is None:
+        return False
+    set_light_paths(renderer, indirect, *traced)
+    return True
+
+
+def trace_light_paths(scene: Scene, quality: Quality, indirect: dict, centre, radius, test_break=None):
+    """The light paths of a frame on the CPU (no GPU: the viewport runs this on a thread):
+    (VPLs, the ray tracer for their shadow rays), (None, None) without indirect light, None if
+    cancelled. centre, radius: the scene's bounding sphere (SceneResources')."""
+    from .cpu.raytrace import RayTracer
+    from .cpu.vpl import generate
+    if not indirect["enabled"]:
+        return None, None
     # Every call goes to the worker processes where there are any; the tree is built here once,
     # before they fork, and they share its pages (about BYTES_PER_TRACED_TRIANGLE a triangle).
     tracer = RayTracer(scene, min_pool_batch=1)
-    vpls = generate(scene, tracer, quality, indirect["bounces"], res.centre, res.radius, test_break)
+    try:
+        vpls = generate(scene, tracer, quality, indirect["bounces"], centre, radius, test_break)
+    except BaseException:
+        tracer.close()
+        raise
     if vpls is None:
         tracer.close()
-        return False
-    d_clamp = clamp_distance(quality.vpl_clamp, lit_radius(vpls.position, res.radius))
+        return None
+    return vpls, tracer
+
+
+def set_light_paths(renderer, indirect: dict, vpls, tracer) -> None:
+    """Give the renderer traced VPLs (trace_light_paths), their clamp and counts into the plan."""
+    from .core.vpl import clamp_distance, lit_radius
+    if vpls is None:
+        renderer.set_vpls(None, None, 0.0)
+        return
+    d_clamp = clamp_distance(renderer.quality.vpl_clamp, lit_radius(vpls.position, renderer.resources.radius))
     indirect.update(made=vpls.count, paths=vpls.paths, paths_from=dict(vpls.sources),
                     clamp_distance=d_clamp)
     renderer.set_vpls(vpls, tracer, d_clamp)
-    return True
 
 
 def vpl_summary(renderer, plan: dict) -> None:

@@ -23,8 +23,9 @@ _DEFAULT_PRESET = PRESET_IDS.index('DEFAULT')
 
 
 def _property(name: str):
-    """The Blender property of one knob."""
-    f, k = q.FIELDS[name], q.KNOBS[name]
+    """The Blender property of one knob (a quality knob or a viewport one)."""
+    f = q.FIELDS.get(name) or q.VIEWPORT_FIELDS[name]
+    k = f.metadata["knob"]
     common = dict(name=k.label, description=k.description + (
         " (applies on top of every preset)" if k.every_preset else ""))
     default = f.default
@@ -66,14 +67,21 @@ def _quality(self) -> q.Quality:
     return q.Quality.from_values(values)
 
 
+def _viewport_quality(self) -> q.Quality:
+    """The Quality the viewport refines up to (Viewport Quality: a preset with the methods chosen
+    here, or these render settings)."""
+    return q.viewport_quality(self.viewport_quality, _quality(self))
+
+
 def _scene_settings_class():
     annotations = {"preset": EnumProperty(
         name="Quality", items=_PRESET_ITEMS, default='DEFAULT', get=_preset_get, set=_preset_set,
         description="Named quality preset; Custom uses the settings below, starting from the "
                     "preset chosen before")}
-    annotations.update({name: _property(name) for name in q.FIELDS})
+    annotations.update({name: _property(name) for name in (*q.FIELDS, *q.VIEWPORT_FIELDS)})
     return type("GIAddonSceneSettings", (bpy.types.PropertyGroup,),
                 {"__annotations__": annotations, "quality": _quality,
+                 "viewport": _viewport_quality,
                  "__doc__": "Localized GI's render settings, one property a quality knob"})
 
 

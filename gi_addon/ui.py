@@ -118,6 +118,20 @@ def _knob_panel(group: q.Group):
 KNOB_PANELS = tuple(_knob_panel(group) for group in q.GROUPS)
 
 
+class GI_PT_viewport(_EnginePanel, bpy.types.Panel):
+    """What the viewport's Rendered shading refines up to (core/quality.py Viewport)."""
+    bl_parent_id = "GI_PT_quality"
+    bl_label = q.VIEWPORT_GROUP.label
+
+    def draw(self, context):
+        settings = context.scene.gi_addon
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        for name in q.VIEWPORT_FIELDS:
+            layout.prop(settings, name)
+
+
 class GI_PT_object(_EnginePanel, bpy.types.Panel):
     bl_context = "object"
 
@@ -135,7 +149,7 @@ class GI_PT_object(_EnginePanel, bpy.types.Panel):
         row.prop(settings, "reference_point")
 
 
-classes = (GI_PT_quality, *KNOB_PANELS, GI_PT_object)
+classes = (GI_PT_quality, *KNOB_PANELS, GI_PT_viewport, GI_PT_object)
 _added_to: list = []
 
 

@@ -247,25 +247,22 @@ def test_scene_with_only_a_camera_finishes_with_world_colour(tmp_path):
     assert np.all(passes["Depth"] == BACKGROUND_DEPTH)
 
 
-def test_the_viewport_stops_its_workers_on_each_update_and_reports_an_error_once():
-    """view_update dropped the renderer without stopping its ray tracer's worker processes, and
-    view_draw reported the same error on every redraw. Driven through the engine's own methods
-    on a stand-in for Blender's engine instance (no window here): a scene whose export fails,
-    drawn three times, is reported once; after an update, once more."""
+def test_the_viewport_reports_an_error_once_until_the_scene_changes():
+    """view_draw reported the same error on every redraw. Driven through the engine's own methods
+    on a stand-in for Blender's engine instance (no window here): a scene whose export fails is
+    reported once however often it is said; after an update, once more. (The session's workers
+    and redraws: tests/test_viewport.py.)"""
     from types import SimpleNamespace
     from gi_addon.engine import LocalizedGIEngine
-    closed, reports = [], []
+    reports = []
     stand_in = SimpleNamespace(report=lambda kind, message: reports.append(message))
-    for name in ("_drop_view_renderer", "_view_report"):
-        setattr(stand_in, name, getattr(LocalizedGIEngine, name).__get__(stand_in))
-    stand_in._view_renderer = SimpleNamespace(close=lambda: closed.append(True))
+    stand_in._view_report = LocalizedGIEngine._view_report.__get__(stand_in)
 
     class Broken:      # a depsgraph the exporter cannot read
         def __getattr__(self, name):
             raise RuntimeError("the depsgraph is gone")
 
     LocalizedGIEngine.view_update(stand_in, None, Broken())
-    assert closed == [True] and stand_in._view_renderer is None
     for _ in range(3):
         stand_in._view_report("Localized GI viewport: the depsgraph is gone")
     assert len(reports) == 1 and "the depsgraph is gone" in reports[0]

@@ -59,10 +59,10 @@ def test_every_knob_is_declared_with_a_label_description_group_and_what_it_allow
 
 def test_every_knob_is_a_scene_property_with_the_declared_range_and_choices():
     props = GIAddonSceneSettings.bl_rna.properties
-    for name, k in q.KNOBS.items():
+    for name, k in {**q.KNOBS, **q.VIEWPORT_KNOBS}.items():
         p = props[name]
         assert p.name == k.label and p.description.startswith(k.description), name
-        default = q.FIELDS[name].default
+        default = {**q.FIELDS, **q.VIEWPORT_FIELDS}[name].default
         if k.choices:
             assert [item.identifier for item in p.enum_items] == list(k.ids)
             assert p.default == default
@@ -105,7 +105,7 @@ class _Layout:
 def _drawn(scene):
     drawn = []
     context = SimpleNamespace(scene=scene, engine="LOCALIZED_GI")
-    for panel in (ui.GI_PT_quality, *ui.KNOB_PANELS):
+    for panel in (ui.GI_PT_quality, *ui.KNOB_PANELS, ui.GI_PT_viewport):
         me = SimpleNamespace(layout=_Layout(drawn), group=getattr(panel, "group", None))
         if me.group is not None:
             panel.draw_header(me, context)
@@ -118,11 +118,12 @@ def test_the_panels_show_every_knob_once_and_only_the_methods_are_editable_under
     try:
         drawn = _drawn(scene)
         names = [name for name, _ in drawn if name != "label"]
-        assert sorted(names) == sorted(["preset", *q.FIELDS])
+        assert sorted(names) == sorted(["preset", *q.FIELDS, *q.VIEWPORT_FIELDS])
         editable = {name for name, enabled in drawn if enabled is True}
-        assert editable == {"preset", *q.EVERY_PRESET}
+        assert editable == {"preset", *q.EVERY_PRESET, *q.VIEWPORT_FIELDS}
         scene.gi_addon.preset = CUSTOM
-        assert {name for name, enabled in _drawn(scene) if enabled is True} == {"preset", *q.FIELDS}
+        assert {name for name, enabled in _drawn(scene) if enabled is True} == {
+            "preset", *q.FIELDS, *q.VIEWPORT_FIELDS}
         # A Custom setting the knobs do not allow is said in the panel.
         scene.gi_addon.clusters = 100
         labels = [text for name, text in _drawn(scene) if name == "label"]
@@ -235,4 +236,16 @@ def test_the_readmes_settings_table_is_the_one_the_declaration_makes():
         sys.path.pop(0)
     current, made = dev.settings_table_in((ROOT / "README.md").read_text(encoding="utf-8"))
     assert current == made, "run python3 dev.py docs"
-    assert all(f"`{name}`" in made for name in q.FIELDS)
+    assert all(f"`{name}`" in made for name in (*q.FIELDS, *q.VIEWPORT_FIELDS))
+
+
+def test_the_viewport_refines_up_to_a_preset_with_the_methods_chosen_on_top_of_it(settings):
+    """Viewport Quality: a preset keeps the render settings' methods; 'render' is the render's
+    own quality, Custom knobs and all."""
+    settings.fresnel_model = 'schlick'
+    settings.viewport_quality = 'PREVIEW'.lower()
+    viewport = settings.viewport()
+    assert viewport.fresnel_model == 'schlick'
+    assert viewport.vpl_count == q.preset('preview').vpl_count != settings.quality().vpl_count
+    settings.viewport_quality = 'render'
+    assert settings.viewport() == settings.quality()

@@ -31,6 +31,7 @@ mirror view of a light) is that of `shaders/direct.glsl`, `shadow_compare` (one 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,6 +81,28 @@ def lit_objects(emitter: Emitter, objects, links: str = "receivers") -> np.ndarr
     names = [o.source or o.name for o in objects]
     lit = np.array([n in included for n in names] if included else [True] * len(names), bool)
     return lit & ~np.array([n in excluded for n in names], bool)
+
+
+def can_shadow(emitter: Emitter, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether geometry inside the box [lo, hi] can cast a shadow of this emitter on anything it
+    lights: a sun's, a point's or a two-sided area light's always; a one-sided area light's only
+    in front of its plane; a spot's only inside its cone (widened by its radius). What the
+    viewport asks of an object that moved, before and after, to keep the other lights' maps."""
+    if emitter.kind == KIND_DISTANT:
+        return True
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    centre, half = 0.5 * (lo + hi), 0.5 * np.linalg.norm(hi - lo)
+    to_box = centre - emitter.position
+    if emitter.kind == KIND_POLYGON and not emitter.two_sided:
+        return bool(to_box @ emitter.direction + half * 1.0001 > 0.0)   # the box's reach along the normal
+    if emitter.spot_cos_half > -1.0:
+        reach = half + emitter.radius
+        distance = float(np.linalg.norm(to_box))
+        if distance <= reach:
+            return True
+        away = math.acos(max(-1.0, min(1.0, float(to_box @ emitter.direction) / distance)))
+        return away - math.asin(min(1.0, reach / distance)) < math.acos(max(-1.0, emitter.spot_cos_half))
+    return True
 
 
 def shadow_sample_count(emitter: Emitter, samples: int) -> int:

@@ -471,6 +471,42 @@ def preset(name: str) -> Quality:
         raise SettingError(f"unknown quality preset {name!r}; choose one of {', '.join(PRESETS)}") from None
 
 
+VIEWPORT_QUALITY_CHOICES = tuple(
+    Choice(name, name.title(), f"The '{name}' preset, with the methods chosen on top of every preset")
+    for name in PRESETS) + (Choice('render', "Render", "The render's own quality settings"),)
+
+
+@dataclass(frozen=True)
+class Viewport:
+    """What the viewport's Rendered shading refines up to (gi_addon/viewport.py): not a frame's
+    approximation but how much of the viewport's time it may take. Declared as the knobs are,
+    shown in their panel and table; the CLI renders frames and does not read them."""
+    viewport_quality: str = knob(
+        'preview', "Viewport Quality", "The quality the viewport refines up to", 'viewport',
+        choices=VIEWPORT_QUALITY_CHOICES)
+    viewport_samples: int = knob(
+        16, "Viewport Samples", "Samples a pixel the viewport refines up to, each at another place "
+        "in the pixel (and another share of the interleaved VPLs); then it stops", 'viewport',
+        min=1, max=4096)
+    viewport_budget: float = knob(
+        100.0, "Redraw Budget", "Work a redraw starts at most: the viewport's image is refined in "
+        "slices of about this time, so Blender stays responsive", 'viewport', min=1.0, max=2000.0,
+        unit="ms")
+
+
+VIEWPORT_FIELDS = {f.name: f for f in fields(Viewport)}
+VIEWPORT_KNOBS: dict[str, Knob] = {name: f.metadata["knob"] for name, f in VIEWPORT_FIELDS.items()}
+VIEWPORT_GROUP = Group('viewport', "Viewport")
+
+
+def viewport_quality(viewport_choice: str, render_quality: Quality) -> Quality:
+    """The Quality the viewport renders with: a preset with the render settings' methods (the
+    knobs chosen on top of every preset), or the render settings themselves."""
+    if viewport_choice == 'render':
+        return render_quality
+    return replace(preset(viewport_choice), **{name: getattr(render_quality, name) for name in EVERY_PRESET})
+
+
 def settings_table() -> str:
     """The README's table of every knob, grouped as the panel groups them (Markdown)."""
     lines = ["| group | setting | `--set` name | default | preview / high | allowed | what it does |",
@@ -494,4 +530,10 @@ def settings_table() -> str:
             unit = f" {k.unit}" if k.unit else ""
             lines.append(f"| {group.label} | {k.label} | `{name}`{flag} | {shown(d)}{unit} | {others} | "
                          f"{allowed(name)} | {k.description}{every} |")
+    for name, f in VIEWPORT_FIELDS.items():
+        k = VIEWPORT_KNOBS[name]
+        unit = f" {k.unit}" if k.unit else ""
+        what = ", ".join(k.ids) if k.choices else f"{k.min:g} to {k.max:g}"
+        lines.append(f"| {VIEWPORT_GROUP.label} | {k.label} | `{name}` (viewport only) | {shown(f.default)}{unit} | "
+                     f"same | {what} | {k.description} |")
     return "\n".join(lines)

@@ -144,6 +144,8 @@ class FrameRenderer:
         """The frame's virtual point lights (core/vpl.py VPLs, None: no indirect light) and the
         ray tracer their shadow rays go to (kept until close())."""
         q = self.quality
+        if getattr(self, "_tracer", None) is not None and self._tracer is not tracer:
+            self._tracer.close()          # the light paths before (the viewport's scene changed)
         self.vpls = (vpl.GPUVPLs(vpls, tracer, clamp_distance, q.vpl_interleave)
                      if vpls is not None and vpls.count else None)
         self.capture_vpls = self.vpls
@@ -167,12 +169,14 @@ class FrameRenderer:
         return gbuffer.read("g_position")[..., :3][covered].astype(np.float64)
 
     def build_shadows(self, world_samples: int | None = None, camera: View | None = None,
-                      captures: bool = True):
+                      captures: bool = True, kept: 'FrameRenderer | None' = None, redo=None):
         """Render every light's shadow maps and `world_samples` world directions (default the
         quality's), once per frame; every view reuses them. `camera`: a coarse view of what the
         camera sees, to fit the orthographic maps' cascades to (Quality.shadow_cascades,
         world_cascades). Captures (when the frame has any) get their own, fewer samples, their
-        maps spanning the scene (Quality.capture_*; 0: the camera's)."""
+        maps spanning the scene (Quality.capture_*; 0: the camera's). kept: a renderer of the
+        same emitters before its scene changed (the viewport's), whose maps are kept but for the
+        emitters (and "world") in `redo`."""
         q = self.quality
         world_samples = q.world_samples if world_samples is None else world_samples
         fits = {}
@@ -191,17 +195,20 @@ class FrameRenderer:
         self.shadows.build(self.resources, self.programs, q, *camera_counts, q.world_samples,
                            sun_fit=fits.get("sun"), world_fit=fits.get("world"),
                            seen=fits.get("seen") if q.fit_shadow_range else None,
-                           test_break=self.test_break)
+                           test_break=self.test_break,
+                           kept=kept.shadows if kept is not None else None, redo=redo)
         if not captures or (capture == camera_counts and not fits):
             self.capture_shadow_maps = self.shadows
         else:
+            before = None if kept is None or kept.capture_shadow_maps is kept.shadows else kept.capture_shadow_maps
             self.capture_shadow_maps = ShadowMaps()
             self.capture_shadow_maps.build(self.resources, self.programs, q, *capture,
                                            min(q.capture_world_samples or q.world_samples, q.world_samples),
-                                           test_break=self.test_break)
+                                           test_break=self.test_break, kept=before,
+                                           redo=redo if before is not None else None)
         for maps in (self.shadows, self.capture_shadow_maps):
-            for s in [*maps.lights, maps.world]:
-                if s is not None and s.count:
+            for key, s in [*enumerate(maps.lights), ("world", maps.world)]:
+                if s is not None and s.count and key in maps.rendered:
                     wait_for(s.maps, (s.count if s.directional else 6 * s.count) - 1)
 
     def rasterize(self, views: list[View], exclude_object: int = -1) -> GBuffer:

@@ -192,12 +192,24 @@ class SceneResources:
             type='TRIS', seq=(3 * kept[:, None] + np.arange(3)).astype(np.int32)))
 
     # --- tables -----------------------------------------------------------------------------
-    def material_rows(self) -> np.ndarray:
-        """(materials, MATERIAL_TEXELS, 4): the layout brdf.glsl's lobe_fetch reads."""
+    def update_materials(self, scene: Scene, changed) -> None:
+        """The same scene with the materials numbered `changed` edited (the viewport's): their
+        rows made again and the material table uploaded with them."""
+        self.scene = scene
+        self.material_table = texture(self.material_rows(changed))
+
+    def material_rows(self, only=None) -> np.ndarray:
+        """(materials, MATERIAL_TEXELS, 4): the layout brdf.glsl's lobe_fetch reads; with `only`,
+        the rows made before with those materials' rows made again."""
         from ..core import fresnel
         s, q = self.scene, self.quality
-        mats = np.zeros((max(len(s.materials), 1), MATERIAL_TEXELS, 4), np.float32)
-        for i, m in enumerate(s.materials):
+        rows = getattr(self, "_material_rows", None)
+        if only is None or rows is None or len(rows) != max(len(s.materials), 1):
+            rows, only = np.zeros((max(len(s.materials), 1), MATERIAL_TEXELS, 4), np.float32), range(len(s.materials))
+        self._material_rows = mats = rows
+        for i in only:
+            m = s.materials[i]
+            mats[i] = 0.0
             mats[i, 0, :3], mats[i, 0, 3] = m.diffuse_color, m.diffuse_texture
             textured = m.emission_texture >= 0
             mats[i, 1, :3], mats[i, 1, 3] = m.emission_factor if textured else m.emission, len(m.lobes[:MAX_LOBES])

@@ -49,22 +49,33 @@ class ShadowMaps:
     lights: list[ShadowSet] = field(default_factory=list)
     world: ShadowSet | None = None
     resolution: int = 1
+    rendered: list = field(default_factory=list)
 
     def build(self, resources, programs, quality, light_samples: int, sun_samples: int,
               world_samples: int, resolution: int, sky_samples: int | None = None,
               sun_fit: ShadowFit | None = None, world_fit: ShadowFit | None = None,
-              seen: ShadowFit | None = None, test_break=lambda: False):
+              seen: ShadowFit | None = None, test_break=lambda: False,
+              kept: 'ShadowMaps | None' = None, redo=None):
         """Render each light's maps at `light_samples` points (`sun_samples` directions for a
         sun, more for a wide one: as many as `sky_samples` spread over the sphere would put on
         it; one point for a point light) and `world_samples` world directions, each map
         `resolution` texels a side (a face, for cube maps). sun_fit, world_fit: cascades for
         the orthographic maps, fitted to what the camera sees (default: one frame, the scene);
-        seen: what the camera sees, for the cube maps' depth range (default: the scene's)."""
+        seen: what the camera sees, for the cube maps' depth range (default: the scene's).
+        kept: maps made before for the same emitters (the viewport's, whose scene changed): each
+        emitter's set is taken from them unless its index (or "world") is in `redo`.
+        `rendered` lists what was rendered (emitter indices, "world")."""
         self.resolution = size = resolution
-        self.lights = []
+        self.lights, self.rendered = [], []
         renderer = ShadowRenderer(resources, programs, size)
-        for e in resources.emitters:
+        redo = set(redo or ())
+        for i, e in enumerate(resources.emitters):
             shadows = quality.shadows and e.cast_shadow and resources.has_geometry
+            if kept is not None and i not in redo and i < len(kept.lights):
+                self.lights.append(kept.lights[i])
+                continue
+            if shadows:
+                self.rendered.append(i)
             if shadows and e.kind == lightmath.KIND_DISTANT:
                 count = lightmath.sun_shadow_samples(e, sun_samples, sky_samples or quality.world_samples)
                 dirs = lightmath.sun_sample_directions(e, count)
@@ -83,7 +94,10 @@ class ShadowMaps:
             if test_break():
                 return
         self.world = None
-        if not resources.world_black and quality.shadows and resources.has_geometry and world_samples:
+        if kept is not None and "world" not in redo:
+            self.world = kept.world
+        elif not resources.world_black and quality.shadows and resources.has_geometry and world_samples:
+            self.rendered.append("world")
             dirs, weights = worldmath.shadow_directions(resources.scene.world, resources.scene.images,
                                                         world_samples)
             keep = weights > 0.0
