@@ -45,6 +45,7 @@ MAX_VIEWPORT_PIXELS = 3840 * 2160   # a larger region renders at a lower resolut
 MIN_BAND_ROWS = 4
 FIRST_BAND_ROWS = 32
 WAITING = "waiting for light paths"  # a step that yields this gives the redraw back at once
+OUT_OF_TIME = "out of time"          # so does one whose next slice would not fit the budget
 GOLDEN = 0.6180339887498949
 
 
@@ -250,6 +251,7 @@ class ViewportSession:
         self._texture_stale = False
         self._changed_at = time.perf_counter()
         self._band_cost = None          # seconds a shading sample, from the last band
+        self._deadline, self._first_step = 0.0, True   # this redraw's end; nothing done in it yet
 
     @staticmethod
     def _nothing_redone() -> dict:
@@ -321,9 +323,11 @@ class ViewportSession:
         if view != self.view:
             self._view_moved(view)
         start = time.perf_counter()
+        self._deadline, self._first_step = start + self.budget_s, True
         while self._work is not None and self.error is None:
             try:
                 step = next(self._work)
+                self._first_step = False
             except StopIteration:
                 self._work = None
                 break
@@ -332,7 +336,7 @@ class ViewportSession:
                     "Localized GI") else str(exc)
                 self._work = None
                 break
-            if step == WAITING or time.perf_counter() - start >= self.budget_s:
+            if step in (WAITING, OUT_OF_TIME) or time.perf_counter() >= self._deadline:
                 break
         return self.texture()
 
@@ -483,11 +487,12 @@ class ViewportSession:
             shift = (k % max(q.vpl_interleave, 1), (k // max(q.vpl_interleave, 1)) % max(q.vpl_interleave, 1))
             y = 0
             while y < height:
-                rows = self._band_rows(width, height, margins)
+                if not self._band_fits(width, margins) and not self._first_step:
+                    yield OUT_OF_TIME          # the next redraw starts it
+                rows, margin = self._band_rows(width, height, margins)
                 if y == 0 and k > 0:        # each sample's bands meet at other rows
                     rows = max(MIN_BAND_ROWS, int(rows * ((0.5 + k * GOLDEN) % 1.0)))
                 y1 = min(height, y + rows)
-                margin = min(margins[1], max(margins[0], y1 - y))
                 sy0, sy1 = max(0, y - margin), min(height, y1 + margin)
                 start = time.perf_counter()
                 view = camera_view(scene, 1, (0, sy0, width, sy1), jitter)
@@ -554,20 +559,26 @@ class ViewportSession:
         self._texture_stale = True
         self.first_image_at = time.perf_counter() - self._changed_at
 
-    def _band_rows(self, width: int, height: int, margins: tuple[int, int]) -> int:
-        """Rows of the next band: as many as the budget shades with their margins, by the last
-        band's cost a sample."""
+    def _band_rows(self, width: int, height: int, margins: tuple[int, int]) -> tuple[int, int]:
+        """(rows, margin) of the next band: as many rows as what is left of this redraw's budget
+        shades with their margins, by the last band's cost a sample: the tiles' margins where
+        they are at most a third of it, else the fewest."""
         if self._band_cost is None:       # the first band after a change: a small one
-            return max(MIN_BAND_ROWS, min(height // 8, FIRST_BAND_ROWS))
+            rows = max(MIN_BAND_ROWS, min(height // 8, FIRST_BAND_ROWS))
+            return rows, margins[1] if rows >= margins[1] else margins[0]
         fewest, most = margins
-        total = min(int(self.budget_s / (self._band_cost * width)), TILE_SAMPLES // max(width, 1))
-        if total >= 3 * most:
-            rows = total - 2 * most
-        elif total >= 3 * fewest:
-            rows = total // 3              # its margins as wide as itself
-        else:
-            rows = total - 2 * fewest
-        return max(MIN_BAND_ROWS, min(rows, height))
+        left = max(self._deadline - time.perf_counter(), 0.0)
+        total = min(int(left / (self._band_cost * width)), TILE_SAMPLES // max(width, 1))
+        margin = most if total >= 3 * most else fewest
+        return max(MIN_BAND_ROWS, min(total - 2 * margin, height)), margin
+
+    def _band_fits(self, width: int, margins: tuple[int, int]) -> bool:
+        """Whether the smallest band fits what is left of this redraw's budget (by the last
+        band's cost)."""
+        if self._band_cost is None:
+            return True
+        smallest = self._band_cost * width * (MIN_BAND_ROWS + 2 * margins[0])
+        return time.perf_counter() + smallest <= self._deadline
 
     def _accumulate(self, y0: int, y1: int, combined: np.ndarray, width: int, height: int):
         if self._accumulated is None:
