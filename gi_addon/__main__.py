@@ -1,7 +1,8 @@
 """Command line: render .blend files with Localized GI through the bpy module.
 
     python -m gi_addon render SCENE.blend -o OUT.exr [-o OUT.png] [--preset NAME]
-                              [--frames A-B] [--resolution PERCENT] [--fresnel MODEL]
+                              [--frames A-B] [--resolution PERCENT] [--overwrite on|off]
+                              [--placeholders on|off] [--fresnel MODEL]
                               [--set NAME=VALUE ...]
     python -m gi_addon settings      # every quality setting, as --set names it
 
@@ -140,6 +141,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--frames", type=parse_frames, default=None, help="A or A-B, negative frames as --frames=-10--1 (default: the current frame)")
     r.add_argument("--resolution", type=int, default=None, metavar="PERCENT",
                    help="resolution percentage (default: the file's)")
+    r.add_argument("--overwrite", choices=("on", "off"), default=None,
+                   help="Blender's Output › Overwrite (default: the file's): off skips a frame "
+                        "whose files all exist, a placeholder among them")
+    r.add_argument("--placeholders", choices=("on", "off"), default=None,
+                   help="Blender's Output › Placeholders (default: the file's): on writes an empty "
+                        "file for each of a frame's files while it renders, so other processes "
+                        "with Overwrite off skip it; removed if the frame fails")
     for name, k in q.KNOBS.items():
         if k.cli:
             choices = k.ids + ((q.CLI_OFF,) if k.cli_off else ())
@@ -337,6 +345,10 @@ def _render(args, written: list[str]) -> int:
         print(f"note: {note}")
     if args.resolution is not None:
         scene.render.resolution_percentage = args.resolution
+    if args.overwrite is not None:
+        scene.render.use_overwrite = args.overwrite == "on"
+    if args.placeholders is not None:
+        scene.render.use_placeholder = args.placeholders == "on"
     for layer in scene.view_layers:
         engine.enable_all_passes(layer)
     if not any(layer.use for layer in scene.view_layers):
@@ -355,59 +367,95 @@ def _render(args, written: list[str]) -> int:
             return 1
     for output in outputs:
         output.parent.mkdir(parents=True, exist_ok=True)
+    overwrite, placeholders = scene.render.use_overwrite, scene.render.use_placeholder
     for frame in frames:
         if engine.interrupt_requested:
             return _interrupted(None, written)
-        scene.frame_set(frame)
-        if scene.camera is None:      # Blender would refuse and print it, then so would we
-            print(f"error: frame {frame} of {args.scene.name}: the scene has no camera: set one as "
-                  "the scene's active camera", file=sys.stderr)
-            print(f"wrote nothing for frame {frame}" + (f"; earlier frames: {', '.join(written)}" if written else ""),
-                  file=sys.stderr)
-            return 1
-        start = time.perf_counter()
-        try:
-            bpy.ops.render.render(write_still=False, scene=scene.name)
-        except RuntimeError as exc:
-            if engine.last_render.get("status") != "FAILED":
-                engine.last_render = {"status": "FAILED", "message": str(exc)}
-        status = engine.last_render.get("status")
-        if status == "INTERRUPTED":
-            return _interrupted(frame, written)
-        if status != "FINISHED":
-            message = engine.last_render.get("message") or "the render did not finish"
-            print(f"error: frame {frame} of {args.scene.name}: {message}", file=sys.stderr)
-            print(f"wrote nothing for frame {frame}" + (f"; earlier frames: {', '.join(map(str, written))}" if written else ""),
-                  file=sys.stderr)
-            return 1
         targets = [frame_path(output, frame, many) for output in outputs]
-        timings = dict(engine.last_render.get("timings", {}))
-        saving = time.perf_counter()
-        try:
-            _save_all(scene, targets)
-        except KeyboardInterrupt:
-            return _interrupted(frame, written)
-        except (OSError, RuntimeError) as exc:
-            print(f"error: frame {frame}: could not write its files ({exc}); wrote none of them",
-                  file=sys.stderr)
-            return 1
-        timings["write"] = timings.get("write", 0.0) + time.perf_counter() - saving
-        seconds = time.perf_counter() - start
-        w = scene.render.resolution_x * scene.render.resolution_percentage // 100
-        h = scene.render.resolution_y * scene.render.resolution_percentage // 100
-        plan = engine.last_render.get("plan", {})
-        print(f"frame {frame}: {w}×{h}, {plan.get('triangles', 0)} triangles, "
-              f"{plan.get('lights', 0)} lights, {plan.get('shadow_maps', 0)} shadow maps, "
-              f"world light {'on' if plan.get('world_light') else 'off'}, "
-              f"{_cube_maps(plan.get('reflections', []))}"
-              f"{' (reused)' if plan.get('captures_reused') else ''}, "
-              f"{_indirect(plan.get('indirect', {}))} → "
-              f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
-        print(f"  stages: {engine.stage_summary(timings)}")
-        for warning in engine.last_render.get("warnings", []):
-            print(f"  warning: {warning}")
-        written.extend(map(str, targets))
+        if not overwrite and all(t.exists() for t in targets):
+            print(f"frame {frame}: skipped, its files exist (Overwrite is off): {', '.join(map(str, targets))}")
+            continue
+        with _placeholders(targets if placeholders else []):
+            status = _render_frame(args, scene, frame, many, targets, written)
+        if status is not None:
+            return status
     return 0
+
+
+class _placeholders:
+    """Empty files standing for a frame's files while it renders (Blender's Placeholders): made
+    for the targets that do not exist yet, removed again unless the frame replaced them."""
+
+    def __init__(self, targets):
+        self.made = [t for t in targets if not t.exists()]
+
+    def __enter__(self):
+        for t in self.made:
+            t.touch()
+        return self
+
+    def __exit__(self, *exc):
+        for t in self.made:
+            try:
+                if t.stat().st_size == 0:
+                    t.unlink()
+            except OSError:
+                pass
+
+
+def _render_frame(args, scene, frame, many, targets, written) -> int | None:
+    """One frame rendered and saved to `targets`: None when written, else the exit status."""
+    import bpy
+    from . import engine
+    scene.frame_set(frame)
+    if scene.camera is None:      # Blender would refuse and print it, then so would we
+        print(f"error: frame {frame} of {args.scene.name}: the scene has no camera: set one as "
+              "the scene's active camera", file=sys.stderr)
+        print(f"wrote nothing for frame {frame}" + (f"; earlier frames: {', '.join(written)}" if written else ""),
+              file=sys.stderr)
+        return 1
+    start = time.perf_counter()
+    try:
+        bpy.ops.render.render(write_still=False, scene=scene.name)
+    except RuntimeError as exc:
+        if engine.last_render.get("status") != "FAILED":
+            engine.last_render = {"status": "FAILED", "message": str(exc)}
+    status = engine.last_render.get("status")
+    if status == "INTERRUPTED":
+        return _interrupted(frame, written)
+    if status != "FINISHED":
+        message = engine.last_render.get("message") or "the render did not finish"
+        print(f"error: frame {frame} of {args.scene.name}: {message}", file=sys.stderr)
+        print(f"wrote nothing for frame {frame}" + (f"; earlier frames: {', '.join(map(str, written))}" if written else ""),
+              file=sys.stderr)
+        return 1
+    timings = dict(engine.last_render.get("timings", {}))
+    saving = time.perf_counter()
+    try:
+        _save_all(scene, targets)
+    except KeyboardInterrupt:
+        return _interrupted(frame, written)
+    except (OSError, RuntimeError) as exc:
+        print(f"error: frame {frame}: could not write its files ({exc}); wrote none of them",
+              file=sys.stderr)
+        return 1
+    timings["write"] = timings.get("write", 0.0) + time.perf_counter() - saving
+    seconds = time.perf_counter() - start
+    w = scene.render.resolution_x * scene.render.resolution_percentage // 100
+    h = scene.render.resolution_y * scene.render.resolution_percentage // 100
+    plan = engine.last_render.get("plan", {})
+    print(f"frame {frame}: {w}×{h}, {plan.get('triangles', 0)} triangles, "
+          f"{plan.get('lights', 0)} lights, {plan.get('shadow_maps', 0)} shadow maps, "
+          f"world light {'on' if plan.get('world_light') else 'off'}, "
+          f"{_cube_maps(plan.get('reflections', []))}"
+          f"{' (reused)' if plan.get('captures_reused') else ''}, "
+          f"{_indirect(plan.get('indirect', {}))} → "
+          f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
+    print(f"  stages: {engine.stage_summary(timings)}")
+    for warning in engine.last_render.get("warnings", []):
+        print(f"  warning: {warning}")
+    written.extend(map(str, targets))
+    return None
 
 
 def _save_all(scene, targets: list[Path]) -> None:

@@ -21,7 +21,7 @@ from .frame import RenderError, RenderSettings
 from .memory import BYTES_PER_TRIANGLE, check_renderable, fit_shadow_memory
 from .plan import plan_frame
 from .export.camera import UnsupportedCameraError, render_size
-from .core.quality import SettingError
+from .core.quality import MATERIAL_PREVIEW, SettingError
 from .render_passes import RENDER_PASSES
 from .export.depsgraph import counted, export_scene, listed
 from .export.mesh import MeshCache
@@ -66,6 +66,7 @@ caller_prints_reports = False
 
 # The outcome of the last render() call, for the CLI and tests:
 # {"status": "FINISHED" | "CANCELLED" | "FAILED", "message": str, "timings": {...}, "plan": {...}}
+# and, once finished, "quality" (the Quality rendered with) and "preview" (a preview's render)
 last_render: dict = {}
 
 
@@ -83,7 +84,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
     bl_label = "Localized GI"
     bl_use_gpu_context = True
     bl_use_shading_nodes_custom = False
-    bl_use_preview = False
+    bl_use_preview = True           # material, world and light previews, at MATERIAL_PREVIEW
 
     def update_render_passes(self, scene=None, renderlayer=None):
         if scene is None or renderlayer is None:
@@ -123,7 +124,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         try:
             settings = RenderSettings(width, height, float(scene.render.filter_size),
                                       bool(scene.render.film_transparent))
-            quality = scene.gi_addon.quality()
+            quality = MATERIAL_PREVIEW if self.is_preview else scene.gi_addon.quality()
             check_renderable(None, settings, quality, memory_limit())
             triangles = count_triangles(depsgraph)
             geometry = triangles * BYTES_PER_TRIANGLE
@@ -134,7 +135,10 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                     "available: simplify it (fewer subdivisions, particles or instances)")
             self.update_stats("Localized GI", "Exporting scene")
             exporting = time.perf_counter()
-            exported = export_scene(depsgraph, _MESH_CACHE)
+            # Previews render on a thread of Blender's while the viewport may export: they keep
+            # nothing (their meshes are small), so the caches are never shared between threads.
+            previewing = self.is_preview
+            exported = export_scene(depsgraph, MeshCache() if previewing else _MESH_CACHE)
             export_seconds = time.perf_counter() - exporting
             quality, shadow_note = fit_shadow_memory(exported, quality, memory_limit())
             if shadow_note:
@@ -171,13 +175,15 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 writing["seconds"] += time.perf_counter() - start
 
             frame = pipeline.render_frame(exported, quality, settings, self._stopped, progress,
-                                         _CAPTURE_CACHE, on_tile=write_tile, region=region)
+                                         None if previewing else _CAPTURE_CACHE, on_tile=write_tile,
+                                         region=region)
             if frame is None:
                 return self._cancel(width, height)
             frame.timings["write"] = writing["seconds"]
             frame.timings["export"] = export_seconds
             last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
-                           "plan": frame.plan, "warnings": frame.warnings + engine_warnings}
+                           "plan": frame.plan, "warnings": frame.warnings + engine_warnings,
+                           "quality": quality, "preview": previewing}
             self.update_stats("Localized GI", stage_summary(frame.timings))
             self.update_progress(1.0)
         except Exception as exc:  # render() would swallow it and save an empty image
@@ -267,8 +273,13 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         gpu.state.blend_set('NONE')
 
     def _report(self, kind, message):
-        if not (caller_prints_reports and bpy.app.background):
-            self.report(kind, message)
+        """A message for the user, unless our CLI prints it itself, or it is a warning about
+        Blender's own preview scene (every preview would repeat it)."""
+        if caller_prints_reports and bpy.app.background:
+            return
+        if self.is_preview and 'ERROR' not in kind:
+            return
+        self.report(kind, message)
 
     def _cancel(self, width, height):
         global last_render

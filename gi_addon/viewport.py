@@ -439,10 +439,12 @@ class ViewportSession:
         q, scene = self.quality, self.scene
         if self._new_renderer or self.renderer is None:
             old = self.renderer
+            yield from self._own_redraw()
             self.renderer = FrameRenderer(scene, q)
             self.redone["uploads"] += 1
             self._new_renderer, self._material_redo = False, []
             yield "upload"
+            yield from self._own_redraw()
             redo = None if old is None or self._shadow_redo is None else self._shadow_redo
             self.renderer.build_shadows(None, None, captures=True, kept=old if redo is not None else None,
                                         redo=redo)
@@ -475,6 +477,7 @@ class ViewportSession:
         if self._paths is not None:
             while not self._paths.done:
                 yield WAITING
+            yield from self._own_redraw()
             indirect, vpls, tracer = self._paths.take()
             self._paths = None
             pipeline.set_light_paths(renderer, indirect, vpls, tracer)
@@ -499,7 +502,8 @@ class ViewportSession:
                 shaded = renderer.render_view(view, origin=(shift[0], sy0 + shift[1]))
                 combined = shaded.read("combined")[y - sy0:y1 - sy0]
                 del shaded
-                self._band_cost = (time.perf_counter() - start) / max(width * (sy1 - sy0), 1)
+                self._band_samples = width * (sy1 - sy0)
+                self._band_cost = (time.perf_counter() - start) / max(self._band_samples, 1)
                 self._accumulate(y, y1, combined, width, height)
                 y = y1
                 yield "band"
@@ -525,6 +529,7 @@ class ViewportSession:
         indices = {t.object_index for t in targets}
         renderer.set_captures({}, pending=indices)
         for t in missing:
+            yield from self._own_redraw()
             capture, state = renderer.capture(t.object_index, np.array(t.origin), t.resolution, t.clusters,
                                               t.levels)
             names = frozenset(self.scene.objects[i].name for i in capture.seen if 0 <= i < len(self.scene.objects))
@@ -538,12 +543,19 @@ class ViewportSession:
                 break
             renderer.set_captures(current)
             for name in by_name:
+                yield from self._own_redraw()
                 kept = self._captures[name]
                 kept.capture = renderer.recapture(kept.state)
                 yield f"recapture {name}"
         self._capture_redo = set()
         renderer.set_captures({by_name[n].object_index: k.capture for n, k in self._captures.items()
                                if n in by_name})
+
+    def _own_redraw(self):
+        """A step whose time cannot be foretold (an upload, shadow maps, a capture) starts a
+        redraw of its own, so no redraw holds it and other work."""
+        if not self._first_step:
+            yield OUT_OF_TIME
 
     def _first_image(self, width: int, height: int):
         """The direct light (with the world and whatever captures are set) at a quarter of the
@@ -568,7 +580,10 @@ class ViewportSession:
             return rows, margins[1] if rows >= margins[1] else margins[0]
         fewest, most = margins
         left = max(self._deadline - time.perf_counter(), 0.0)
-        total = min(int(left / (self._band_cost * width)), TILE_SAMPLES // max(width, 1))
+        # At most twice the last band's samples: a band of sky costs less than one of surfaces
+        # (a band sized by the sky above took 3 s where the budget was 0.1 s).
+        total = min(int(left / (self._band_cost * width)), TILE_SAMPLES // max(width, 1),
+                    2 * self._band_samples // max(width, 1))
         margin = most if total >= 3 * most else fewest
         return max(MIN_BAND_ROWS, min(total - 2 * margin, height)), margin
 

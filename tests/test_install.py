@@ -67,7 +67,7 @@ def test_zip_holds_manifest_entry_point_engine_and_every_shader(zip_names):
     assert all(os.path.relpath(p, ROOT) in names for p in metal_data)
 
 
-@pytest.mark.parametrize("pattern", ["tests/*", "bench/*", "sample_scenes/*", ".venv/*",
+@pytest.mark.parametrize("pattern", ["tests/*", "bench/*", "sample_scenes/*", "farm/*", ".venv/*",
                                      "*__pycache__*", "*.pyc", ".git/*", "*.blend", "*.blend1"])
 def test_zip_leaves_out_development_files(zip_names, pattern):
     offending = [n for n in zip_names if fnmatch.fnmatch(n, pattern)]

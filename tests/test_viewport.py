@@ -356,7 +356,8 @@ def test_an_empty_scene_a_one_pixel_region_and_a_huge_one(build):
         session = ViewportSession(preset('preview'), 1)
         try:
             session.update(empty)
-            session.draw(huge)
+            while session.image is None:      # upload, shadow maps, then the first image
+                session.draw(huge)
             out.append(session.image.shape)
         finally:
             session.close()

@@ -464,6 +464,18 @@ PRESETS = {
 }
 
 
+# Blender's material, world and light previews (the engine's bl_use_preview): small images made
+# again at every edit of what they show, so cheaper than any preset: one sample a pixel (the
+# preview is small and Blender draws it smaller), few shadow samples, one mirror bounce with small
+# maps, a few VPLs. Not a preset a user picks: the previews' scene is Blender's, not theirs.
+MATERIAL_PREVIEW = Quality(supersampling=1, shadow_resolution=128, light_samples=4, sun_samples=1,
+                           mesh_lights=4, shadow_cascades=0, world_cascades=0, world_samples=8,
+                           reflection_bounces=1, cube_resolution=32, search_steps=8, secant_steps=2,
+                           capture_light_samples=2, capture_world_samples=4, capture_shadow_resolution=64,
+                           clusters=6, glossy_cube_resolution=16, vpl_count=64, vpl_interleave=2,
+                           vpl_capture_count=64)
+
+
 def preset(name: str) -> Quality:
     try:
         return PRESETS[name]
