@@ -212,7 +212,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             updates = [SceneUpdate(u.id.name, type(u.id).__name__, u.is_updated_transform,
                                    u.is_updated_geometry, u.is_updated_shading) for u in depsgraph.updates]
             quality = settings.viewport()
-            exported = export_scene(depsgraph, _MESH_CACHE)
+            exported = export_scene(depsgraph, _MESH_CACHE, camera=False)
             session = getattr(self, "_view_session", None)
             if session is None:
                 session = self._view_session = ViewportSession(quality, settings.viewport_samples,

@@ -252,6 +252,7 @@ class ViewportSession:
         self._changed_at = time.perf_counter()
         self._band_cost = None          # seconds a shading sample, from the last band
         self._deadline, self._first_step = 0.0, True   # this redraw's end; nothing done in it yet
+        self._samples_started = None    # when the samples began (the time left, in the stats)
 
     @staticmethod
     def _nothing_redone() -> dict:
@@ -367,6 +368,9 @@ class ViewportSession:
         state = ("done" if self.done else WAITING if self._paths is not None and not self._paths.done
                  else "refining")
         line = f"Sample {self.sample}/{self.samples} · {state}"
+        if not self.done and self.sample and self._samples_started is not None:
+            each = (time.perf_counter() - self._samples_started) / self.sample
+            line += f" · about {each * (self.samples - self.sample):.0f} s left"
         if redid:
             line += f" · redid {', '.join(redid)} ({'; '.join(self.reasons)})"
         return line
@@ -415,6 +419,7 @@ class ViewportSession:
             self._restart_work()
 
     def _restart_work(self):
+        self._samples_started = None
         # Bands are sized anew by each change's first band (so equal scenes and views give equal
         # bands, and equal images, whatever came before).
         self._changed_at, self._band_cost = time.perf_counter(), None
@@ -485,6 +490,7 @@ class ViewportSession:
             yield "light paths"
         yield from self._capture_steps()
         margins = band_margins(q)
+        self._samples_started = time.perf_counter()
         for k in range(self.sample, self.samples):
             jitter = (0.0, 0.0) if k == 0 else tuple(ScrambledHalton(0, 2).points([k])[0] - 0.5)
             shift = (k % max(q.vpl_interleave, 1), (k // max(q.vpl_interleave, 1)) % max(q.vpl_interleave, 1))

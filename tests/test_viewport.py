@@ -290,9 +290,9 @@ def test_closing_stops_the_ray_tracers_workers_and_an_edit_during_the_light_path
 
 def test_the_engine_draws_the_session_until_it_is_done_and_frees_it(build):
     """view_update and view_draw as Blender calls them (on a stand-in for the engine instance and
-    the viewport's region: no window here), with the scene's own Viewport settings: redraws are
-    asked for until the samples are done, the stats line says where it is, and freeing the
-    engine stops the ray tracer's workers."""
+    the viewport's region: no window here), with the scene's own Viewport settings and a
+    panoramic scene camera: redraws are asked for until the samples are done, the stats line says
+    where it is and how long is left, and freeing the engine stops the ray tracer's workers."""
     from types import SimpleNamespace
     from gi_addon.engine import LocalizedGIEngine
     scene = _compartments(build)
@@ -311,6 +311,8 @@ def test_the_engine_draws_the_session_until_it_is_done_and_frees_it(build):
     aspect = np.array(cam.calc_matrix_camera(depsgraph, x=SIZE[0], y=SIZE[1]))
     context = SimpleNamespace(region=region, region_data=SimpleNamespace(
         view_matrix=np.linalg.inv(np.array(cam.matrix_world)), window_matrix=aspect, is_perspective=True))
+    cam.data.type = 'PANO'      # which F12 refuses: the viewport looks through its own view
+    depsgraph = bpy.context.evaluated_depsgraph_get()
     LocalizedGIEngine.view_update(engine, context, depsgraph)
 
     def go():
@@ -329,6 +331,7 @@ def test_the_engine_draws_the_session_until_it_is_done_and_frees_it(build):
 
     draws, pids, session = run_in_gpu_context(go)
     assert not calls["reports"], calls["reports"]
+    assert any(line.startswith("Sample 1/2 · refining · about ") and " s left" in line for line in calls["stats"])
     assert calls["stats"][-1].startswith("Sample 2/2 · done"), calls["stats"][-1]
     assert 1 < draws < 5000 and session.samples == 2
     assert engine._view_session is None and session.renderer is None

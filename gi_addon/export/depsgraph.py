@@ -192,11 +192,14 @@ def _dedupe(messages: list[str]) -> list[str]:
     return list(dict.fromkeys(messages))
 
 
-def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = None) -> Scene:
+def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = None,
+                 camera: bool = True) -> Scene:
     """The renderer's `Scene` for an evaluated depsgraph.
 
     Pass the same `mesh_cache` for every frame of an animation (or every viewport update) so
-    that meshes whose geometry did not change are not read again.
+    that meshes whose geometry did not change are not read again. camera=False: the scene's
+    camera is not read (the viewport looks through its own view; a panoramic scene camera,
+    which a frame refuses, does not stop it).
     """
     cache = mesh_cache if mesh_cache is not None else MeshCache()
     cache.begin_export(depsgraph)
@@ -243,7 +246,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     positions, normals, uvs, material_index, object_index = builder.arrays()
     world = read_world(depsgraph.scene.world, images)
     images.prune()
-    camera = read_camera(depsgraph)
+    camera = read_camera(depsgraph) if camera else None
     if camera is not None:
         camera = with_raster_near(camera, positions)
 
