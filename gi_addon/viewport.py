@@ -392,8 +392,9 @@ class ViewportSession:
         if self._paths is not None:
             self._paths.cancel()
             self._paths = None
-        if self.renderer is not None:
-            self.renderer.close()
+        for renderer in (self.renderer, self._old_renderer):
+            if renderer is not None:
+                renderer.close()
         self.renderer, self._old_renderer, self._captures = None, None, {}
         self._new_renderer, self._capture_redo, self._shadow_redo = True, None, None
         self._material_redo = []
@@ -443,20 +444,26 @@ class ViewportSession:
         from .gpu.renderer import FrameRenderer
         q, scene = self.quality, self.scene
         if self._new_renderer or self.renderer is None:
-            old = self.renderer
             yield from self._own_redraw()
+            # The last finished renderer lends its maps; one made since and left unfinished (the
+            # scene or view changed again before its shadow maps) is closed.
+            if self._old_renderer is None:
+                self._old_renderer = self.renderer
+            elif self.renderer is not None:
+                self.renderer.close()
             self.renderer = FrameRenderer(scene, q)
             self.redone["uploads"] += 1
-            self._new_renderer, self._material_redo = False, []
             yield "upload"
             yield from self._own_redraw()
+            old = self._old_renderer
             redo = None if old is None or self._shadow_redo is None else self._shadow_redo
             self.renderer.build_shadows(None, None, captures=True, kept=old if redo is not None else None,
                                         redo=redo)
             self.redone["shadow_maps"] += [self._emitter_name(k) for k in self.renderer.shadows.rendered]
-            self._shadow_redo = set()
+            self._shadow_redo, self._new_renderer, self._material_redo = set(), False, []
             if old is not None:
                 old.close()
+            self._old_renderer = None
             yield "shadow maps"
         elif self._material_redo:
             changed = sorted(set(self._material_redo))
@@ -524,7 +531,9 @@ class ViewportSession:
         renderer, q = self.renderer, self.quality
         targets = plan_captures(self.scene, q)
         by_name = {t.name: t for t in targets}
-        redo = set(by_name) if self._capture_redo is None else self._capture_redo
+        if self._capture_redo is None:
+            self._capture_redo = set(by_name)
+        redo = self._capture_redo
         missing = [t for t in targets if t.name in redo or t.name not in self._captures
                    or not _same_target(self._captures[t.name].target, t)]
         if not missing:
@@ -540,6 +549,7 @@ class ViewportSession:
                                               t.levels)
             names = frozenset(self.scene.objects[i].name for i in capture.seen if 0 <= i < len(self.scene.objects))
             self._captures[t.name] = Kept(capture, state, t, names)
+            self._capture_redo.discard(t.name)      # done, should the work start again
             self.redone["captures"].append(t.name)
             yield f"capture {t.name}"
         for _ in range(1, q.reflection_bounces):

@@ -218,6 +218,34 @@ def test_a_view_move_keeps_every_capture_and_shadow_map_and_the_first_image_come
     assert _rel_mse(after, fresh) < 1e-8
 
 
+def test_a_view_move_between_the_upload_and_the_shadow_maps_loses_nothing(scenes):
+    """An edit, one redraw (the new upload, its shadow maps still to come), then a view move:
+    the work starts again with the half-made renderer closed and the maps of the one before
+    still lent. Without indirect light, exactly what a fresh session makes."""
+    quality = preset('preview').with_(indirect_light=False)
+    view = _view(scenes["start"])
+    turned = ViewState.of(np.array(view.view_from_world) @ _rotation_z(math.radians(4.0)),
+                          view.clip_from_view, view.width, view.height)
+
+    def go():
+        session = ViewportSession(quality, SAMPLES, WHOLE)
+        try:
+            session.update(scenes["start"])
+            _refine(session, view)
+            session.update(scenes["moved"], [SceneUpdate("MirrorB", "Object", transform=True)])
+            session.draw(view)
+            assert session.redone["uploads"] == 1 and session._old_renderer is not None
+            _refine(session, turned)
+            return dict(session.redone), session.image.copy(), _fresh_image(scenes["moved"], turned, quality)
+        finally:
+            session.close()
+
+    redone, image, fresh = run_in_gpu_context(go)
+    assert redone["uploads"] == 2 and sorted(redone["shadow_maps"]) == ["LampA", "world"], redone
+    assert redone["captures"] == ["MirrorB"], redone
+    assert _rel_mse(image, fresh) < 1e-8
+
+
 def _rotation_z(angle):
     c, s = math.cos(angle), math.sin(angle)
     m = np.eye(4)
