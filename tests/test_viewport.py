@@ -142,7 +142,7 @@ def _session_run(exported, view, steps, quality=None):
     return run_in_gpu_context(go)
 
 
-@pytest.mark.parametrize("indirect", [True, False], ids=["vpls", "no_vpls"])
+@pytest.mark.parametrize("indirect", [pytest.param(True, marks=pytest.mark.slow), False], ids=["vpls", "no_vpls"])
 def test_moving_one_of_three_mirrors_recaptures_it_alone_and_redoes_the_lamps_that_can_shadow_it(scenes, indirect):
     """Without indirect light what was kept is exactly what a fresh session makes; with it, the
     kept captures hold the indirect light of the VPLs before the move (the light paths, traced
@@ -172,6 +172,7 @@ def test_a_material_edit_uploads_that_material_and_recaptures_what_shows_it(scen
     assert _rel_mse(edited["image"], edited["fresh"]) < 1e-8
 
 
+@pytest.mark.slow
 def test_a_light_edit_redoes_its_shadow_maps_and_its_light_alone(scenes):
     view = _view(scenes["start"])
     edited, restored = _session_run(scenes["start"], view, [
@@ -253,6 +254,7 @@ def _rotation_z(angle):
     return m
 
 
+@pytest.mark.slow
 def test_a_band_by_band_sample_is_the_whole_view_and_refined_samples_keep_its_mean(scenes):
     """Sample 0 (no jitter) shaded in bands against the whole view at once (the frame pipeline's
     steps): in the smallest bands (a budget below one band's cost) and in bands of the whole
