@@ -253,9 +253,13 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         region, rv3d = context.region, context.region_data
         if session is None or region.width < 1 or region.height < 1:
             return
-        view = ViewState.of(rv3d.view_matrix, rv3d.window_matrix, region.width, region.height,
-                            not rv3d.is_perspective)
-        texture = session.draw(view)
+        try:
+            view = ViewState.of(rv3d.view_matrix, rv3d.window_matrix, region.width, region.height,
+                                not rv3d.is_perspective)
+            texture = session.draw(view)
+        except Exception as exc:          # the session catches its steps' errors; this is the rest
+            self._view_report(f"Localized GI viewport: {type(exc).__name__}: {exc}")
+            return
         if session.error:
             self._view_report(session.error)
         else:
