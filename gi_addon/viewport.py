@@ -243,6 +243,9 @@ class ViewportSession:
         self._capture_redo: set | None = None     # names to capture again; None: all
         self._shadow_redo: set | None = None      # emitter indices, "world"; None: all
         self._paths: LightPaths | None = None
+        self._paths_needed = False      # light paths to trace once the renderer knows the bounds
+        self._accumulated = self._rows_done = None   # the samples' sum and each row's count
+        self._band_samples = 0          # shading samples of the last band
         self._new_renderer = True
         self._old_renderer = None
         self._material_redo: list[int] = []
@@ -270,7 +273,7 @@ class ViewportSession:
             self.quality, settings_changed = quality.with_(supersampling=1), True
         if samples is not None and max(int(samples), 1) != self.samples:
             self.samples = max(int(samples), 1)
-            self._restart_samples()
+            self._restart_work()
         if budget_s is not None:
             self.budget_s = max(float(budget_s), 1e-4)
         old = self.scene
@@ -378,17 +381,13 @@ class ViewportSession:
     def close(self):
         """The viewport closed or the engine is freed: stop the light paths and the ray tracer's
         workers, and let go of every GPU resource."""
-        if self._paths is not None:
-            self._paths.cancel()
-            self._paths = None
-        for renderer in (self.renderer, self._old_renderer):
-            if renderer is not None:
-                renderer.close()
-        self.renderer = self._old_renderer = None
-        self._captures, self._work, self._texture, self.image = {}, None, None, None
+        self._stop()
+        self._work, self._texture, self.image = None, None, None
 
     # --- bookkeeping ---------------------------------------------------------------------------
-    def _reset(self, scene: Scene, reasons):
+    def _stop(self):
+        """Cancel the light paths, close the renderers (their ray tracers' workers) and forget the
+        captures."""
         if self._paths is not None:
             self._paths.cancel()
             self._paths = None
@@ -396,6 +395,9 @@ class ViewportSession:
             if renderer is not None:
                 renderer.close()
         self.renderer, self._old_renderer, self._captures = None, None, {}
+
+    def _reset(self, scene: Scene, reasons):
+        self._stop()
         self._new_renderer, self._capture_redo, self._shadow_redo = True, None, None
         self._material_redo = []
         self.redone, self.reasons = self._nothing_redone(), list(reasons)
@@ -412,12 +414,6 @@ class ViewportSession:
             self._paths.cancel()
         self._paths = None            # started by the work, once the renderer knows the bounds
         self._paths_needed = True
-
-    def _restart_samples(self):
-        self.sample, self._accumulated, self._rows_done = 0, None, None
-        self.full_quality_at = None
-        if self.scene is not None:
-            self._restart_work()
 
     def _restart_work(self):
         self._samples_started = None
@@ -478,7 +474,7 @@ class ViewportSession:
         if self.sample == 0:
             self._first_image(width, height)
             yield "first image"
-        if getattr(self, "_paths_needed", False):
+        if self._paths_needed:
             self._paths_needed = False
             indirect = indirect_plan(scene, q)
             if indirect["enabled"]:

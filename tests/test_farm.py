@@ -40,9 +40,10 @@ def compile_job(tmp_path, **settings):
 
 
 def test_the_job_type_renders_each_chunk_of_frames_with_the_engine(tmp_path):
-    out = compile_job(tmp_path, frames="1-10", chunk_size=4, blendfile="/farm/shot.blend",
-                      render_output_root="/farm/out", render_output_path="/farm/out/shot/######",
-                      format="OPEN_EXR_MULTILAYER")
+    blend, root = str(tmp_path / "shot.blend"), str(tmp_path / "out")
+    output = os.path.join(root, "shot", "######")
+    out = compile_job(tmp_path, frames="1-10", chunk_size=4, blendfile=blend,
+                      render_output_root=root, render_output_path=output, format="OPEN_EXR_MULTILAYER")
     job_type = out["job_type"]
     assert job_type["label"] == "Localized GI Render"
     keys = {s["key"]: s for s in job_type["settings"]}
@@ -55,25 +56,26 @@ def test_the_job_type_renders_each_chunk_of_frames_with_the_engine(tmp_path):
         command = task["commands"][0]
         assert command["name"] == "blender-render"
         p = command["parameters"]
-        assert p["exe"] == "{blender}" and p["exeArgs"] == "{blenderArgs}" and p["blendfile"] == "/farm/shot.blend"
+        assert p["exe"] == "{blender}" and p["exeArgs"] == "{blenderArgs}" and p["blendfile"] == blend
         assert p["argsBefore"] == ["--addons", "bl_ext.user_default.gi_addon"]
         args = p["args"]
         # Blender reads its arguments in order: the engine before the frames it renders.
         assert args.index("-E") < args.index("--render-frame") and args[args.index("-E") + 1] == "LOCALIZED_GI"
         assert args[args.index("--render-frame") + 1] == frames
-        assert args[args.index("--render-output") + 1] == "/farm/out/shot/######"
+        assert args[args.index("--render-output") + 1] == output
         assert args[args.index("--render-format") + 1] == "OPEN_EXR_MULTILAYER"
 
 
 def test_a_frame_list_is_chunked_in_order_and_a_missing_output_path_is_refused(tmp_path):
-    out = compile_job(tmp_path, frames="3, 5-10, 47", chunk_size=3, blendfile="a.blend",
-                      render_output_root="/o", render_output_path="/o/a/######", format="PNG")
+    root = str(tmp_path / "o")
+    out = compile_job(tmp_path, frames="3, 5-10, 47", chunk_size=3, blendfile=str(tmp_path / "a.blend"),
+                      render_output_root=root, render_output_path=os.path.join(root, "a", "######"), format="PNG")
     frames = [t["commands"][0]["parameters"]["args"][-1] for t in out["tasks"]]
     assert frames == ["3,5..6", "7..9", "10,47"]
     node = shutil.which("node") or shutil.which("nodejs")
     path = tmp_path / "bad.json"
-    path.write_text(json.dumps({"frames": "1", "blendfile": "a.blend", "format": "PNG",
-                                "render_output_root": "/o", "render_output_path": ""}))
+    path.write_text(json.dumps({"frames": "1", "blendfile": str(tmp_path / "a.blend"), "format": "PNG",
+                                "render_output_root": root, "render_output_path": ""}))
     proc = subprocess.run([node, str(HARNESS), str(JOB_TYPE), str(path)], capture_output=True, text=True)
     assert proc.returncode != 0 and "no render output path" in proc.stderr
 
