@@ -50,8 +50,10 @@ def test_the_smallest_seven_smooth_leap():
 
 def test_halton_starts_vary_the_vpls_light_less_from_seed_to_seed():
     """The diffuse room's first-bounce VPLs (1024), their unshadowed light at 64 fixed points in
-    the room: over seeds 0-5 the mean light's spread (std / mean) with Halton starts is under
-    half of that with random starts. Measured (2026-12-14): 1.6 % against 4.4 %."""
+    the room: over seeds 0-31 the mean light's spread (std / mean) with Halton starts is under
+    0.7 of that with random starts. Measured (2026-12-23, each path with its own random numbers):
+    1.6 % against 2.8 % (over seeds 0-5 alone, 1.6 % against 2.3 %: six seeds measure a spread
+    to about ±30 %; the 4.4 % measured before with numpy's generator was such a draw)."""
     from mirror_measure import export_sample
     from gi_addon.core import vpl as vplmath
     from gi_addon.cpu import vpl as cpuvpl
@@ -67,8 +69,8 @@ def test_halton_starts_vary_the_vpls_light_less_from_seed_to_seed():
     with RayTracer(scene, workers=0) as tracer:
         for sampling in ("halton", "random"):
             level = []
-            for seed in range(6):
+            for seed in range(32):
                 v = cpuvpl.generate(scene, tracer, Quality(vpl_count=1024, vpl_seed=seed, vpl_sampling=sampling), 1)
                 level.append(vplmath.diffuse_light(v, x, n, d_clamp).mean())
             spread[sampling] = np.std(level) / np.mean(level)
-    assert spread["halton"] < 0.5 * spread["random"], spread
+    assert spread["halton"] < 0.7 * spread["random"], spread

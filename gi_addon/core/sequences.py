@@ -12,6 +12,12 @@ k ≤ 8) and the captures' paths (VPLs.of_paths: every m-th, m 7-smooth) take ev
 with L's prime factors in {2, 3, 5, 7}. For L coprime with a base b the leaped points i = s + L·t
 run through every residue mod b^j as t does, so each subset keeps the sequence's evenness. (In
 base 2, every 16th point would share its first four digits: one sixteenth of [0, 1).)
+
+Each light path also has random numbers of its own (`PathRandom`): a hash of the seed, the
+path's source and its number among that source's paths, and the dimension. A path draws the
+same numbers whatever the other paths do, so when an object moves, only the paths that meet it
+change (a shared generator shifted every later path's numbers, and every VPL moved), and the
+paths of a moving light move with it.
 """
 from __future__ import annotations
 
@@ -78,3 +84,42 @@ def smooth_at_least(n: int) -> int:
         if r == 1:
             return m
         m += 1
+
+
+# splitmix64's constants (Steele, Lea and Flood, "Fast splittable pseudorandom number
+# generators", OOPSLA 2014): its finaliser maps consecutive integers to unrelated 64-bit words.
+_GOLDEN64 = np.uint64(0x9E3779B97F4A7C15)
+_MIX1, _MIX2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+
+
+def _mix64(x: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser on uint64 words (wrapping arithmetic)."""
+    x = x ^ (x >> np.uint64(30))
+    x = x * _MIX1
+    x = x ^ (x >> np.uint64(27))
+    x = x * _MIX2
+    return x ^ (x >> np.uint64(31))
+
+
+class PathRandom:
+    """Random numbers that belong to a light path: key(source, index) names the path (index: its
+    number among the source's paths, as the Halton points number them); points(keys, first,
+    count) are dimensions [first, first + count) of those paths, uniform on [0, 1), the same
+    for a key whatever else is drawn. The interface of ScrambledHalton.points, so a Stream draws
+    from it."""
+
+    def __init__(self, seed: int):
+        self.seed = int(seed)
+
+    def key(self, source: int, index) -> np.ndarray:
+        index = np.asarray(index, np.int64).astype(np.uint64)
+        with np.errstate(over="ignore"):
+            base = _mix64(np.array([self.seed], np.uint64) * _GOLDEN64 + np.uint64(source + 1))
+            return _mix64((index + np.uint64(1)) * _GOLDEN64 ^ base)
+
+    def points(self, keys, first: int = 0, count: int = 1) -> np.ndarray:
+        keys = np.asarray(keys, np.uint64)
+        dims = np.arange(first, first + count, dtype=np.uint64)
+        with np.errstate(over="ignore"):
+            words = _mix64(keys[:, None] + (dims[None, :] + np.uint64(1)) * _GOLDEN64)
+        return (words >> np.uint64(11)).astype(np.float64) * (1.0 / 2.0 ** 53)

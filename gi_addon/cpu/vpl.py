@@ -24,10 +24,13 @@ most Quality.vpl_bounces surfaces (by default as many as the scene's Light Paths
 bounces). Paths are traced until at least Quality.vpl_count VPLs are
 made; every path's flux is the emitters' total over the number of paths started, so the VPLs'
 light does not depend on how many came of each. Where and in which direction a path starts
-comes from random numbers, or (Quality.vpl_sampling 'halton') from its source's scrambled
-Halton points (core/sequences.py): then the first bounce's VPLs cover the scene evenly and their
-light varies less with the seed. One seed (Quality.vpl_seed), so a frame's VPLs are the same on
-every render. The rays go to the ray tracer's worker processes
+comes from the path's own random numbers, or (Quality.vpl_sampling 'halton') from its source's
+scrambled Halton points (core/sequences.py): then the first bounce's VPLs cover the scene evenly
+and their light varies less with the seed. How it scatters and whether it survives comes from the
+path's own random numbers (core/sequences.PathRandom: the seed, its source, its number), so a
+path is the same whatever the other paths do: when an object moves between two frames, only the
+paths that meet it change, and a moving light's paths move with it. One seed
+(Quality.vpl_seed), so a frame's VPLs are the same on every render. The rays go to the ray tracer's worker processes
 (cpu/raytrace.py).
 """
 from __future__ import annotations
@@ -40,7 +43,7 @@ import numpy as np
 from ..core import brdf, lights as lightmath, textures, world as worldmath
 from ..core.color import LUMINANCE_WEIGHTS as LUMINANCE
 from ..core.cubemap import orthonormal_basis
-from ..core.sequences import ScrambledHalton, Stream
+from ..core.sequences import PathRandom, ScrambledHalton, Stream
 from ..core.quality import Quality
 from ..core.vpl import VPLs
 from ..scene import FRESNEL_F82, Scene
@@ -54,6 +57,11 @@ from .reflections import surface_at
 LEAVE_OFFSET = 1e-6
 # Rounds of paths at most, when many escape the scene (an open scene under a sun).
 MAX_ROUNDS = 8
+# A path's own random numbers (PathRandom): dimensions below this are where it starts (a
+# source's sample() takes at most 6), then BOUNCE_DIMS a bounce (the lobe chosen, the direction's
+# two, Russian roulette).
+EMISSION_DIMS = 8
+BOUNCE_DIMS = 4
 
 
 @dataclass
@@ -282,10 +290,10 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
     sources = emitter_sources(scene, centre, radius)
     if not sources or count <= 0 or bounces <= 0 or scene.triangle_count == 0:
         return VPLs.empty()
-    rng = np.random.default_rng(seed)
+    own = PathRandom(seed)
     # Where paths start with 'halton': each source's own scrambled Halton points
-    # (core/sequences.py), numbered on over the rounds; the bounces after the first hit draw
-    # from rng.
+    # (core/sequences.py), numbered on over the rounds; everything else a path draws is its own
+    # (PathRandom, keyed by the source and the same number).
     emission = [ScrambledHalton((seed, k)) for k in range(len(sources))] if sampling == "halton" else None
     powers = np.array([s.power for s in sources])
     parts, paths, started = [], 0, {s.name: 0 for s in sources}
@@ -293,11 +301,13 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
     batch = max(int(count), 1)
     for _ in range(MAX_ROUNDS):
         per_source = allocate(powers, batch)
-        origins, directions, flux, of_source = [], [], [], []
+        origins, directions, flux, of_source, keys = [], [], [], [], []
         for k, (source, n) in enumerate(zip(sources, per_source)):
             if n:
                 first = started[source.name]
-                draw = Stream(emission[k], np.arange(first, first + int(n))) if sampling == "halton" else rng
+                numbers = np.arange(first, first + int(n))
+                keys.append(own.key(k, numbers))
+                draw = Stream(emission[k], numbers) if sampling == "halton" else Stream(own, keys[-1])
                 o, d, f = source.sample(int(n), draw)
                 # A path's flux is its source's power over all the paths the source starts, in
                 # every round: kept × this round's n here, divided once all are known (below).
@@ -305,7 +315,8 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
                 of_source.append(np.full(int(n), k))
                 started[source.name] += int(n)
         part = _trace_paths(scene, tracer, np.concatenate(origins), np.concatenate(directions),
-                            np.concatenate(flux), np.concatenate(of_source), bounces, rng,
+                            np.concatenate(flux), np.concatenate(of_source), bounces,
+                            (own, np.concatenate(keys)),
                             glossy_roughness, glossy_widen, test_break, _first_hit_lit(sources, scene))
         if part is None:
             return None
@@ -335,11 +346,13 @@ def _first_hit_lit(sources, scene) -> np.ndarray | None:
     return np.array([np.ones(len(scene.objects), bool) if s.lit is None else s.lit for s in sources])
 
 
-def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng,
+def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, random,
                  glossy_roughness, glossy_widen, test_break, first_hit_lit=None):
     """Trace paths from their sources (index per path); the VPLs they leave: (positions,
     normals, intensities, glossy (colour, α), towards the light, bounce, source index, path
-    index), a path's VPLs together, paths in order. first_hit_lit: _first_hit_lit."""
+    index), a path's VPLs together, paths in order. random: (PathRandom, each path's key).
+    first_hit_lit: _first_hit_lit."""
+    own, keys = random
     n_paths = len(origins)
     out_p, out_n, out_i, out_g, out_w, out_b, out_s = [], [], [], [], [], [], []
     alive = np.arange(n_paths)
@@ -372,8 +385,9 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rng,
         out_b.append(np.full(keep_vpl.sum(), bounce)), out_s.append(alive[keep_vpl])
         if bounce + 1 == bounces:
             break
-        d_new, weight = _scatter(scene, material, uv, shading, geometric, -d, albedo, rng)
-        survive = rng.random(len(alive)) < np.minimum(1.0, weight.max(axis=1))
+        u = own.points(keys[alive], EMISSION_DIMS + BOUNCE_DIMS * bounce, BOUNCE_DIMS)
+        d_new, weight = _scatter(scene, material, uv, shading, geometric, -d, albedo, u[:, :3])
+        survive = u[:, 3] < np.minimum(1.0, weight.max(axis=1))
         keep = survive & (weight.max(axis=1) > 0)
         prob = np.minimum(1.0, weight.max(axis=1))[keep]
         magnitude = np.abs(pos[keep]).max(axis=1, keepdims=True)
@@ -435,13 +449,13 @@ def _glossy_at(scene: Scene, material, uv, n, towards_light, min_roughness: floa
     return colour, alpha
 
 
-def _scatter(scene, material, uv, shading, geometric, v, albedo, rng):
+def _scatter(scene, material, uv, shading, geometric, v, albedo, u):
     """A new direction (n, 3) per hit and its weight (n, 3): diffuse or one GGX lobe, chosen by
-    their reflectances along v."""
+    their reflectances along v; u (n, 3): each path's uniform numbers (the choice, then the
+    direction's two)."""
     n = len(material)
     new = np.zeros((n, 3))
     weight = np.zeros((n, 3))
-    u = rng.random((n, 3))
     nv = np.clip(np.sum(shading * v, axis=1), 1e-6, 1.0)
     for m in np.unique(material):
         sel = np.flatnonzero(material == m)
@@ -455,7 +469,7 @@ def _scatter(scene, material, uv, shading, geometric, v, albedo, rng):
         cdf = np.cumsum(lum, axis=1) / np.maximum(total, 1e-300)[:, None]
         choice = np.minimum((u[sel, :1] > cdf).sum(axis=1), len(options) - 1)
         prob = np.take_along_axis(lum, choice[:, None], 1)[:, 0] / np.maximum(total, 1e-300)
-        xi = rng.random((len(sel), 2))
+        xi = u[sel, 1:3]
         for k in range(len(options)):
             pick = np.flatnonzero((choice == k) & (prob > 0))
             if not len(pick):
