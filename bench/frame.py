@@ -52,7 +52,7 @@ def render(w, h):
     scene.render.resolution_x, scene.render.resolution_y = w, h
     scene.render.resolution_percentage = 100
     engine.enable_all_passes(scene.view_layers[0])
-    engine._CAPTURE_CACHE.clear()
+    engine._FRAME_CACHE.clear()
     start = time.perf_counter()
     bpy.ops.render.render(write_still=False, scene=scene.name)
     wall = time.perf_counter() - start

@@ -150,7 +150,7 @@ def render_frames(reference, direct_diffuse, mask):
         for setting in SETTINGS + [None]:
             label = setting.label if setting else "no cube maps"
             _configure(scene, setting)
-            engine._CAPTURE_CACHE.clear()
+            engine._FRAME_CACHE.clear()
             combined[label] = render_passes(scene, *SIZE)["Combined"][..., :3]
             best[label] = min(best.get(label, math.inf), engine.last_render["timings"]["total"])
     frames = {}
@@ -194,7 +194,7 @@ def knob_sweep(exported, direct_diffuse, mask) -> dict:
         scene.gi_addon.reflection_bounces = b
         best = math.inf
         for _ in range(2):
-            engine._CAPTURE_CACHE.clear()
+            engine._FRAME_CACHE.clear()
             ours = render_passes(scene, *SIZE)["Combined"][..., :3]
             best = min(best, engine.last_render["timings"]["total"])
         bounces.append({"reflection_bounces": b, "capture_rounds": engine.last_render["plan"]["capture_rounds"],

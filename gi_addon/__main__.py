@@ -452,10 +452,28 @@ def _render_frame(args, scene, frame, many, targets, written) -> int | None:
           f"{_indirect(plan.get('indirect', {}))} → "
           f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
     print(f"  stages: {engine.stage_summary(timings)}")
+    if plan.get("reuse"):
+        print(f"  {reuse_summary(plan)}")
     for warning in engine.last_render.get("warnings", []):
         print(f"  warning: {warning}")
     written.extend(map(str, targets))
     return None
+
+
+def reuse_summary(plan: dict) -> str:
+    """'kept: upload, light paths, cube maps · redid: shadow maps of AreaLight (AreaLight changed)':
+    what a frame kept of the frame before (pipeline.FrameCache), what it redid, and why."""
+    reuse = plan["reuse"]
+    parts = {"upload": not reuse["upload"], "light paths": not reuse["light_paths"],
+             "cube maps": bool(plan.get("captures_reused")) if plan.get("reflections") else None}
+    kept = [name for name, on in parts.items() if on]
+    redid = [name for name, on in parts.items() if on is False]
+    if reuse["shadow_maps"]:
+        redid.append("shadow maps of " + ", ".join(reuse["shadow_maps"]))
+    elif plan.get("shadow_maps"):
+        kept.append("shadow maps")
+    return (f"kept: {', '.join(kept) or 'nothing'} · redid: {', '.join(redid) or 'nothing'} "
+            f"({reuse['why']})")
 
 
 def _save_all(scene, targets: list[Path]) -> None:

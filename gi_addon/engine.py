@@ -31,8 +31,9 @@ ENGINE_ID = "LOCALIZED_GI"
 # Meshes survive between renders (animation frames, re-renders): the cache re-reads only
 # what changed. One per Blender session is enough: it is keyed by object and mesh names.
 _MESH_CACHE = MeshCache()
-# Distance cube maps of the last frame, reused by the next one while nothing they see changed.
-_CAPTURE_CACHE = pipeline.CaptureCache()
+# What the last frame made (its renderer: geometry, images, shadow maps, light paths; its
+# distance cube maps), reused by the next one where nothing it depends on changed.
+_FRAME_CACHE = pipeline.FrameCache()
 
 
 def forget_caches() -> None:
@@ -42,7 +43,7 @@ def forget_caches() -> None:
     blocks" after every render with mirrors."""
     from .core import world
     _MESH_CACHE.clear()
-    _CAPTURE_CACHE.clear()
+    _FRAME_CACHE.clear()
     world.forget_maps()
 
 
@@ -175,7 +176,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 writing["seconds"] += time.perf_counter() - start
 
             frame = pipeline.render_frame(exported, quality, settings, self._stopped, progress,
-                                         None if previewing else _CAPTURE_CACHE, on_tile=write_tile,
+                                         None if previewing else _FRAME_CACHE, on_tile=write_tile,
                                          region=region)
             if frame is None:
                 return self._cancel(width, height)

@@ -13,6 +13,7 @@ pass table is gi_addon/render_passes.py.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,6 +34,86 @@ class CaptureCache:
 
     def clear(self):
         self.key, self.rounds = None, []
+
+
+class FrameCache:
+    """What the last frame made, for the next frame of the same scene (an animation's frames in
+    one process, a re-render): its renderer (the uploaded geometry, images and materials), its
+    shadow maps, its light paths and its cube maps. Each is kept only where nothing it depends
+    on changed (changes.scene_change, and the renderer's own checks of what its shadow maps were
+    fitted to), so a frame renders the same whether it follows another or not (bit for bit:
+    tests/test_animation.py); `take` says in the plan what was kept and what redone."""
+
+    def __init__(self):
+        self.scene: Scene | None = None
+        self.quality: Quality | None = None
+        self.renderer = None
+        self.captures = CaptureCache()
+
+    def clear(self):
+        if self.renderer is not None:
+            self.renderer.close()
+        self.scene = self.quality = self.renderer = None
+        self.captures.clear()
+
+    def take(self, scene: Scene, quality: Quality, test_break=None):
+        """A renderer for this frame and what it keeps of the last one (Reuse). The cache lets
+        go of the last renderer: `keep` takes this frame's once it is done."""
+        from .changes import scene_change, shadow_redo
+        from .core import mesh_lights
+        from .gpu.renderer import FrameRenderer
+        old, last = self.renderer, self.scene
+        self.renderer = None
+        if old is None or last is None or quality != self.quality:
+            if old is not None:
+                old.close()
+            self.captures.clear()
+            return FrameRenderer(scene, quality, test_break), Reuse(why="a first frame")
+        change = scene_change(last, scene, quality.mesh_lights)
+        if change.layout or change.images:
+            old.close()
+            return FrameRenderer(scene, quality, test_break), Reuse(
+                why="objects, materials or images were added, removed or edited")
+        if change.objects or change.emitters or change.world:
+            redo = shadow_redo(change, mesh_lights.scene_emitters(scene, quality.mesh_lights))
+            return FrameRenderer(scene, quality, test_break), Reuse(old, redo, False, _words(change, last, scene, quality.mesh_lights))
+        # The same geometry, lights and world: the renderer itself, its materials edited; its
+        # light paths unless a material changed (their bounces' colours).
+        old.reuse(scene, test_break, change.materials)
+        return old, Reuse(old, set(), not change.materials, _words(change, last, scene, quality.mesh_lights))
+
+    def keep(self, renderer, scene: Scene, quality: Quality):
+        """The frame is done: keep its renderer (its ray tracer's workers stay, for the next)."""
+        if self.renderer is not None and self.renderer is not renderer:
+            self.renderer.close()
+        self.renderer, self.scene, self.quality = renderer, scene, quality
+
+
+def _words(change, before: Scene, after: Scene, mesh_lights: int) -> str:
+    """Why a frame redid what it redid, in words: what changed since the frame before."""
+    from .core.mesh_lights import scene_emitters
+    said = sorted(change.objects)[:3]
+    said += [after.materials[i].name for i in change.materials][:3]
+    emitters = scene_emitters(after, mesh_lights)
+    said += sorted({emitters[i].name for i in change.emitters if i < len(emitters)})[:3]
+    if change.world:
+        said.append("the world")
+    a, b = before.camera, after.camera
+    if (a is None) != (b is None) or a is not None and not (
+            np.array_equal(a.world_from_camera, b.world_from_camera) and np.array_equal(a.projection, b.projection)):
+        said.append("the camera")
+    return ", ".join(said) + " changed" if said else "nothing changed"
+
+
+@dataclass
+class Reuse:
+    """What a frame keeps of the one before (FrameCache.take): the renderer whose shadow maps it
+    keeps (None: it renders them all), which sets it redoes all the same, whether the renderer's
+    light paths are kept, and why."""
+    kept: object = None
+    redo: set | None = None
+    light_paths: bool = False
+    why: str = ""
 
 
 def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_break=None) -> bool:
@@ -76,11 +157,13 @@ def set_light_paths(renderer, indirect: dict, vpls, tracer) -> None:
     from .core.vpl import clamp_distance, lit_radius
     if vpls is None:
         renderer.set_vpls(None, None, 0.0)
+        renderer.indirect = dict(indirect)
         return
     d_clamp = clamp_distance(renderer.quality.vpl_clamp, lit_radius(vpls.position, renderer.resources.radius))
     indirect.update(made=vpls.count, paths=vpls.paths, paths_from=dict(vpls.sources),
                     clamp_distance=d_clamp)
     renderer.set_vpls(vpls, tracer, d_clamp)
+    renderer.indirect = dict(indirect)
 
 
 def vpl_summary(renderer, plan: dict) -> None:
@@ -126,16 +209,21 @@ def capture_rounds(renderer, targets, bounces: int, test_break=None, progress=No
 
 def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
                   captures: CaptureCache | None = None, test_break=None, progress=None,
-                  timings: dict | None = None) -> list[dict] | None:
-    """The steps every view of a frame needs, in order: shadow maps, then the capture rounds (or
-    the cached ones), then the last round set for the mirror pass. Returns the rounds ([] without
-    mirrors), None if cancelled. Fills `timings` (seconds) and the plan's capture entries."""
+                  timings: dict | None = None, reuse: Reuse | None = None) -> list[dict] | None:
+    """The steps every view of a frame needs, in order: light paths, shadow maps, then the
+    capture rounds (or the cached ones), then the last round set for the mirror pass; `reuse`:
+    what it keeps of the frame before (FrameCache.take). Returns the rounds ([] without mirrors),
+    None if cancelled. Fills `timings` (seconds) and the plan's entries, plan["reuse"] among
+    them."""
     test_break = test_break or (lambda: False)
     progress = progress or (lambda fraction, stage: None)
     timings = timings if timings is not None else {}
+    reuse = reuse or Reuse()
     progress(0.05, "Light paths")
     t = time.perf_counter()
-    if not prepare_vpls(renderer, scene, quality, plan, test_break):
+    if reuse.light_paths and getattr(renderer, "indirect", None) is not None:
+        plan["indirect"] = dict(renderer.indirect)
+    elif not prepare_vpls(renderer, scene, quality, plan, test_break):
         return None
     timings["light paths"] = time.perf_counter() - t
     if test_break():
@@ -143,8 +231,15 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
     progress(0.1, "Shadow maps")
     t = time.perf_counter()
     fit = coarse_camera_view(scene) if scene.camera is not None else None
-    renderer.build_shadows(plan["world_shadow_maps"], fit, captures=bool(targets))
+    keeping = reuse.kept is not None and reuse.redo is not None
+    renderer.build_shadows(plan["world_shadow_maps"], fit, captures=bool(targets),
+                           kept=reuse.kept if keeping else None, redo=reuse.redo if keeping else None)
     timings["shadows"] = time.perf_counter() - t
+    names = [e.name for e in renderer.resources.emitters] + ["world"]
+    rendered = {len(names) - 1 if k == "world" else k for k in renderer.shadows.rendered}
+    plan["reuse"] = {"why": reuse.why, "upload": reuse.kept is not renderer,
+                     "light_paths": not reuse.light_paths,
+                     "shadow_maps": [names[k] for k in sorted(rendered)]}
     if test_break():
         return None
     rounds: list[dict] = []
@@ -172,7 +267,7 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
 
 
 def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
-                 test_break=None, progress=None, captures: CaptureCache | None = None,
+                 test_break=None, progress=None, cache: FrameCache | None = None,
                  on_tile=None, region: tuple | None = None) -> FrameResult | None:
     """Render one frame; must run inside a GPU context. None if cancelled.
 
@@ -180,8 +275,8 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     not grow with the resolution. on_tile(tile, passes): each tile's pixel passes (h, w, c) as
     it is done; without it the passes are gathered into FrameResult.passes. region: the pixels
     (x0, y0, x1, y1) to render (Render Region), default all; gathered passes then hold the
-    region only. captures: a cache kept between frames (animation), so unchanged cube maps are
-    reused."""
+    region only. cache: what the frame before made (FrameCache: an animation's frames in one
+    process), kept where it still holds; plan["reuse"] says what was redone."""
     from .gpu.renderer import FrameRenderer
     test_break = test_break or (lambda: False)
     progress = progress or (lambda fraction, stage: None)
@@ -189,19 +284,30 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     t0 = time.perf_counter()
     targets = plan_captures(scene, quality)
     plan = plan_frame(scene, quality, targets)
-    renderer = FrameRenderer(scene, quality, test_break)
+    if cache is not None:
+        renderer, reuse = cache.take(scene, quality, test_break)
+    else:
+        renderer, reuse = FrameRenderer(scene, quality, test_break), Reuse()
     timings["upload"] = time.perf_counter() - t0
+    frame = None
     try:
-        return _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0,
-                             test_break, progress, captures, on_tile, region)
+        frame = _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0,
+                              test_break, progress, cache.captures if cache is not None else None,
+                              on_tile, region, reuse)
+        return frame
     finally:
-        renderer.close()
+        if reuse.kept is not None and reuse.kept is not renderer:
+            reuse.kept.close()          # its maps are kept or let go; its ray tracer is done
+        if cache is not None and frame is not None:
+            cache.keep(renderer, scene, quality)
+        else:
+            renderer.close()
 
 
 def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0, test_break,
-                  progress, captures, on_tile, region):
+                  progress, captures, on_tile, region, reuse):
     if prepare_frame(renderer, scene, quality, plan, targets, captures, test_break, progress,
-                     timings) is None:
+                     timings, reuse) is None:
         return None
     ss = quality.supersampling
     width, height = scene.camera.width, scene.camera.height

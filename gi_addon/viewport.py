@@ -26,12 +26,13 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import pipeline
-from .core import lights as lightmath, mesh_lights
+from .changes import SceneChange, scene_change, shadow_redo
+from .core import mesh_lights
 from .core.planner import plan_captures
 from .core.quality import Quality
 from .core.sequences import ScrambledHalton
@@ -110,62 +111,6 @@ class SceneUpdate:
         what = [w for w, on in (("moved", self.transform), ("geometry", self.geometry),
                                 ("shading", self.shading)) if on]
         return f"{self.name} ({', '.join(what) or 'updated'})"
-
-
-@dataclass
-class SceneChange:
-    """What differs between two exported scenes (found by comparing them, whatever the
-    depsgraph said), in the new scene's numbering."""
-    objects: set = field(default_factory=set)       # names moved, edited, added or removed
-    moved_boxes: list = field(default_factory=list)  # their bounds (lo, hi), before and after
-    materials: list = field(default_factory=list)   # indices of edited materials
-    emitters: set = field(default_factory=set)      # indices of changed emitters
-    world: bool = False
-    images: bool = False
-    layout: bool = False     # objects or materials added, removed or renumbered: nothing is kept
-
-    @property
-    def nothing(self) -> bool:
-        return not (self.objects or self.materials or self.emitters or self.world
-                    or self.images or self.layout)
-
-
-def _object_arrays(scene: Scene, info):
-    part = slice(info.first_triangle, info.first_triangle + info.triangle_count)
-    return (scene.positions[part], scene.normals[part], scene.uvs[part], scene.material_index[part])
-
-
-def scene_change(old: Scene, new: Scene, mesh_light_count: int) -> SceneChange:
-    """What changed from `old` to `new` (exported scenes of the same Blender scene)."""
-    change = SceneChange()
-    old_objects = {o.name: o for o in old.objects}
-    new_objects = {o.name: o for o in new.objects}
-    if [o.name for o in old.objects] != [o.name for o in new.objects] or \
-            [m.name for m in old.materials] != [m.name for m in new.materials]:
-        change.layout = True
-    for name in old_objects.keys() | new_objects.keys():
-        a, b = old_objects.get(name), new_objects.get(name)
-        if a is not None and b is not None and a.triangle_count == b.triangle_count and \
-                a.pass_index == b.pass_index and all(
-                    np.array_equal(x, y) for x, y in zip(_object_arrays(old, a), _object_arrays(new, b))):
-            continue
-        change.objects.add(name)
-        change.moved_boxes += [(o.bbox_min, o.bbox_max) for o in (a, b) if o is not None]
-    if not change.layout:
-        change.materials = [i for i, (a, b) in enumerate(zip(old.materials, new.materials)) if repr(a) != repr(b)]
-    before = mesh_lights.scene_emitters(old, mesh_light_count)
-    after = mesh_lights.scene_emitters(new, mesh_light_count)
-    if len(before) != len(after):
-        change.emitters = set(range(len(after)))
-    else:
-        change.emitters = {i for i, (a, b) in enumerate(zip(before, after)) if repr(a) != repr(b)}
-    change.world = repr(old.world) != repr(new.world)
-    change.images = len(old.images) != len(new.images) or any(
-        a.pixels.shape != b.pixels.shape or not np.array_equal(a.pixels, b.pixels)
-        for a, b in zip(old.images, new.images))
-    if old.diffuse_bounces != new.diffuse_bounces:
-        change.world = True        # the light paths' length: redo everything lit
-    return change
 
 
 # --- light paths off the draw -------------------------------------------------------------
@@ -294,14 +239,7 @@ class ViewportSession:
         if geometry or change.emitters or change.world:
             # A new renderer for the new geometry and lights; the maps that still hold are kept.
             self._new_renderer = True
-            redo = set(change.emitters)
-            emitters = mesh_lights.scene_emitters(scene, self.quality.mesh_lights)
-            for i, e in enumerate(emitters):
-                if geometry and any(lightmath.can_shadow(e, lo, hi) for lo, hi in change.moved_boxes):
-                    redo.add(i)
-            if geometry or change.world:
-                redo.add("world")
-            self._add_shadow_redo(redo)
+            self._add_shadow_redo(shadow_redo(change, mesh_lights.scene_emitters(scene, self.quality.mesh_lights)))
             self._restart_paths()
         elif change.materials:
             self._material_redo += change.materials

@@ -211,6 +211,9 @@ def test_frame_range_writes_one_numbered_file_per_frame(tmp_path):
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
     assert sorted(os.listdir(tmp_path)) == ["frame_0001.png", "frame_0002.png"]
     assert proc.stdout.count("(") >= 2 and "frame 1" in proc.stdout and "frame 2" in proc.stdout
+    # The second frame is the first again (nothing is animated): it keeps all it can.
+    assert "kept: nothing · redid: upload, light paths, shadow maps of Light (a first frame)" in proc.stdout
+    assert "kept: upload, light paths, shadow maps · redid: nothing (nothing changed)" in proc.stdout
     for name in ("frame_0001.png", "frame_0002.png"):
         assert image_size(tmp_path / name) == (32, 24)
 

@@ -202,7 +202,7 @@ def _render(scene):
 def test_bounces_decide_the_rounds():
     scene = open_sample("cornell_metals")
     scene.gi_addon.preset = 'CUSTOM'
-    engine._CAPTURE_CACHE.clear()
+    engine._FRAME_CACHE.clear()
     scene.gi_addon.reflection_bounces = 0
     plan = _render(scene)
     assert plan["reflections"] == [] and "capture_rounds" not in plan
@@ -241,7 +241,7 @@ def test_second_round_shows_mirrors_in_mirrors():
 @pytest.mark.slow
 def test_captures_are_reused_until_something_they_see_changes():
     scene = open_sample("cornell_metals")
-    engine._CAPTURE_CACHE.clear()
+    engine._FRAME_CACHE.clear()
     cam = scene.camera
     plan = _render(scene)
     assert plan["captures_reused"] is False
@@ -258,7 +258,7 @@ def test_captures_are_reused_until_something_they_see_changes():
 
 def test_animation_frames_recapture_only_when_something_moves():
     scene = open_sample("mirror_box")
-    engine._CAPTURE_CACHE.clear()
+    engine._FRAME_CACHE.clear()
     cam = scene.camera
     for frame, x in ((1, 0.35), (2, 0.3)):
         cam.location.x = x
@@ -310,12 +310,13 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
         stage["breaks"] = stage.get("breaks", 0) + capturing()
         return capturing()
 
-    cache = pipeline.CaptureCache()
+    cache = pipeline.FrameCache()
     settings = RenderSettings(64, 48)
     result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, test_break,
                                 progress, cache)
     assert stage["breaks"] >= 1
-    assert result is None and cache.key is None and cache.rounds == []
+    assert result is None and cache.captures.key is None and cache.captures.rounds == []
+    assert cache.renderer is None                # nothing of a cancelled frame is kept
     # Each capture reports itself (there was one stage for all of them), then the break.
     assert [n for _, n in stage["all"]][-2:] == ["Reflection captures",
                                                 "Reflection capture 1 of 3, round 1 of at most 2"]
@@ -323,7 +324,8 @@ def test_a_render_cancelled_during_captures_returns_nothing_and_caches_nothing()
     assert fractions == sorted(fractions) and 0.3 < fractions[-1] < 0.4
     # The same cache then fills on a render that is not cancelled.
     result = run_in_gpu_context(pipeline.render_frame, scene, Quality(), settings, None, None, cache)
-    assert result is not None and cache.key is not None and len(cache.rounds) == 2
+    assert result is not None and cache.captures.key is not None and len(cache.captures.rounds) == 2
+    cache.clear()
     assert all(np.all(np.isfinite(v)) for v in result.passes.values())
 
 

@@ -154,6 +154,16 @@ class FrameRenderer:
             self.capture_vpls = vpl.GPUVPLs(vpls.of_paths(q.vpl_capture_count), tracer, clamp_distance)
         self._tracer = tracer
 
+    def reuse(self, scene: Scene, test_break=None, materials=()):
+        """This renderer for the next frame of its scene, whose geometry, lights and world are the
+        same (an animation's): its camera, and the materials numbered `materials` edited; the VPL
+        counts start again."""
+        self.test_break = test_break or (lambda: False)
+        self.scene = self.resources.scene = scene
+        if len(materials):
+            self.resources.update_materials(scene, list(materials))
+        self.vpl_stats = {"camera": vpl.VPLStats(), "captures": vpl.VPLStats()}
+
     def close(self):
         """Stop what the frame started outside the GPU (the ray tracer's worker processes)."""
         tracer = getattr(self, "_tracer", None)
@@ -175,16 +185,17 @@ class FrameRenderer:
         camera sees, to fit the orthographic maps' cascades to (Quality.shadow_cascades,
         world_cascades). Captures (when the frame has any) get their own, fewer samples, their
         maps spanning the scene (Quality.capture_*; 0: the camera's). kept: a renderer of the
-        same emitters before its scene changed (the viewport's), whose maps are kept but for the
-        emitters (and "world") in `redo`."""
+        same emitters before its scene changed (the viewport's, an animation's previous frame),
+        whose maps are kept but for the emitters (and "world") in `redo` (their geometry changed)
+        and those whose frames moved (ShadowMaps.build)."""
         q = self.quality
         world_samples = q.world_samples if world_samples is None else world_samples
         fits = {}
-        if camera is not None and self.resources.has_geometry:
+        res = self.resources
+        if camera is not None and res.has_geometry:
             points = self.seen_points(camera)
-            res = self.resources
-            fits = {key: ShadowFit(points, np.asarray(camera.eye, np.float64), count, res.centre,
-                                   res.radius * 1.01)
+            eye = np.asarray(camera.eye, np.float64)
+            fits = {key: ShadowFit(points, eye, count, res.centre, res.radius * 1.01)
                     for key, count in (("seen", 0), ("sun", q.shadow_cascades),
                                        ("world", q.world_cascades)) if count or key == "seen"}
         camera_counts = (q.light_samples, q.sun_samples, world_samples, q.shadow_resolution)
@@ -192,15 +203,17 @@ class FrameRenderer:
                    min(q.capture_light_samples or q.sun_samples, q.sun_samples),
                    min(q.capture_world_samples or world_samples, world_samples),
                    min(q.capture_shadow_resolution or q.shadow_resolution, q.shadow_resolution))
+        # The kept maps as they are now (kept may be this renderer, an animation's frame before).
+        kept_maps = (kept.shadows, kept.capture_shadow_maps) if kept is not None else (None, None)
+        self.shadows = ShadowMaps()
         self.shadows.build(self.resources, self.programs, q, *camera_counts, q.world_samples,
                            sun_fit=fits.get("sun"), world_fit=fits.get("world"),
                            seen=fits.get("seen") if q.fit_shadow_range else None,
-                           test_break=self.test_break,
-                           kept=kept.shadows if kept is not None else None, redo=redo)
+                           test_break=self.test_break, kept=kept_maps[0], redo=redo)
         if not captures or (capture == camera_counts and not fits):
             self.capture_shadow_maps = self.shadows
         else:
-            before = None if kept is None or kept.capture_shadow_maps is kept.shadows else kept.capture_shadow_maps
+            before = None if kept_maps[1] is kept_maps[0] else kept_maps[1]
             self.capture_shadow_maps = ShadowMaps()
             self.capture_shadow_maps.build(self.resources, self.programs, q, *capture,
                                            min(q.capture_world_samples or q.world_samples, q.world_samples),

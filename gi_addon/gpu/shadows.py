@@ -41,6 +41,7 @@ class ShadowSet:
     count: int
     directional: bool
     resolution: int
+    inputs: np.ndarray | None = None   # what its layers were drawn with (_inputs): kept while equal
 
 
 @dataclass
@@ -49,7 +50,7 @@ class ShadowMaps:
     lights: list[ShadowSet] = field(default_factory=list)
     world: ShadowSet | None = None
     resolution: int = 1
-    rendered: list = field(default_factory=list)
+    rendered: list = field(default_factory=list)   # what build() rendered (the rest was kept)
 
     def build(self, resources, programs, quality, light_samples: int, sun_samples: int,
               world_samples: int, resolution: int, sky_samples: int | None = None,
@@ -62,20 +63,20 @@ class ShadowMaps:
         `resolution` texels a side (a face, for cube maps). sun_fit, world_fit: cascades for
         the orthographic maps, fitted to what the camera sees (default: one frame, the scene);
         seen: what the camera sees, for the cube maps' depth range (default: the scene's).
-        kept: maps made before for the same emitters (the viewport's, whose scene changed): each
-        emitter's set is taken from them unless its index (or "world") is in `redo`.
-        `rendered` lists what was rendered (emitter indices, "world")."""
+        kept: maps made before for the same emitters (the viewport's before its scene changed,
+        an animation's frame before): an emitter's set (or the world's) whose index (or "world")
+        is not in `redo`, the sets whose geometry changed, is kept where its frames are those
+        this build would render (each layer's uniforms the same: the scene's bounds and what the
+        camera sees did not move them), so a kept set is the set it would render. `rendered`
+        lists what was rendered (emitter indices, "world")."""
         self.resolution = size = resolution
         self.lights, self.rendered = [], []
         renderer = ShadowRenderer(resources, programs, size)
         redo = set(redo or ())
         for i, e in enumerate(resources.emitters):
             shadows = quality.shadows and e.cast_shadow and resources.has_geometry
-            if kept is not None and i not in redo and i < len(kept.lights):
-                self.lights.append(kept.lights[i])
-                continue
-            if shadows:
-                self.rendered.append(i)
+            candidate = kept.lights[i] if kept is not None and i not in redo and i < len(kept.lights) else None
+            renderer.candidate = candidate
             if shadows and e.kind == lightmath.KIND_DISTANT:
                 count = lightmath.sun_shadow_samples(e, sun_samples, sky_samples or quality.world_samples)
                 dirs = lightmath.sun_sample_directions(e, count)
@@ -91,18 +92,20 @@ class ShadowMaps:
                                                      facing, geometry))
             else:
                 self.lights.append(ShadowSet(None, None, 0, False, size))
+            if shadows and self.lights[-1] is not candidate:
+                self.rendered.append(i)
             if test_break():
                 return
         self.world = None
-        if kept is not None and "world" not in redo:
-            self.world = kept.world
-        elif not resources.world_black and quality.shadows and resources.has_geometry and world_samples:
-            self.rendered.append("world")
+        renderer.candidate = kept.world if kept is not None and "world" not in redo else None
+        if not resources.world_black and quality.shadows and resources.has_geometry and world_samples:
             dirs, weights = worldmath.shadow_directions(resources.scene.world, resources.scene.images,
                                                         world_samples)
             keep = weights > 0.0
             if keep.any():
                 self.world = renderer.ortho_set(-dirs[keep], weights[keep], world_fit)
+                if self.world is not renderer.candidate:
+                    self.rendered.append("world")
 
 
 class ShadowRenderer:
@@ -111,6 +114,7 @@ class ShadowRenderer:
         self.gpu, self.resources, self.size = gpu, resources, size
         self.program = programs.geometry("shadow.glsl")
         self._depth = {}
+        self.candidate: ShadowSet | None = None   # a kept set the next set may be (build())
 
     def _target(self, w, h, layers):
         if (w, h) not in self._depth:
@@ -132,15 +136,23 @@ class ShadowRenderer:
         `geometry` (a batch, None: nothing casts a shadow; default: the whole scene's)."""
         gpu, size, res = self.gpu, self.size, self.resources
         geometry = res.geometry if geometry == "scene" else geometry
-        maps, depth = self._target(size, size, 6 * len(points))
-        table = np.zeros((len(points), SHADOW_TABLE_TEXELS, 4), np.float32)
-        for index, point in enumerate(points):
+        fars = []
+        for point in points:
             far = float(np.linalg.norm(point - res.centre) + res.radius) * 1.01 + 1e-6
             if fit is not None and len(fit.points):
                 # The surfaces the camera sees are all the receivers these maps serve: reaching
                 # only them keeps a distant stray object from pushing the near plane (1e-5 of
                 # the far one, for the depth buffer's precision) past the geometry by the light.
                 far = float(np.linalg.norm(fit.points - point, axis=1).max()) * 1.02 + 1e-6
+            fars.append(_rounded_up(far))
+        layers = [(point, proj_view, rect) for point, far in zip(points, fars)
+                  for proj_view, rect in self._cube_faces(point, far, facing)]
+        inputs = _inputs(size, [(p, (0.0, 0.0, 0.0), m, r) for p, m, r in layers])
+        if self.candidate is not None and _same_inputs(self.candidate, inputs):
+            return self.candidate
+        maps, depth = self._target(size, size, 6 * len(points))
+        table = np.zeros((len(points), SHADOW_TABLE_TEXELS, 4), np.float32)
+        for index, (point, far) in enumerate(zip(points, fars)):
             proj = perspective(0.5 * np.pi, 1.0, far * 1e-5, far)
             for face, (f, up) in enumerate(CUBE_FACES):
                 rect = (0, 0, size, size) if facing is None else front_texels(f, up, facing, size)
@@ -164,7 +176,15 @@ class ShadowRenderer:
                         gpu.state.depth_test_set('NONE')
             table[index, 0, :3] = point
             table[index, 1, 3] = 1.0
-        return ShadowSet(maps, texture(table), len(points), False, size)
+        return ShadowSet(maps, texture(table), len(points), False, size, inputs)
+
+    def _cube_faces(self, point, far, facing):
+        """(clip_from_world, the texels drawn) of each face of a point's cube map drawn."""
+        proj = perspective(0.5 * np.pi, 1.0, far * 1e-5, far)
+        for f, up in CUBE_FACES:
+            rect = (0, 0, self.size, self.size) if facing is None else front_texels(f, up, facing, self.size)
+            if rect is not None:
+                yield proj @ look_at(point, f, up), rect
 
     def ortho_set(self, travels: np.ndarray, weights: np.ndarray, fit=None, geometry="scene") -> ShadowSet:
         """Orthographic depth maps along each direction light travels: the frames `fit` gives
@@ -179,6 +199,10 @@ class ShadowRenderer:
             per = (fit.frames(travel, size) if fit is not None
                    else [shadow_fit.scene_frame(travel, res.centre, radius)])
             frames += [(travel, weight, f, i == len(per) - 1) for i, f in enumerate(per)]
+        inputs = _inputs(size, [(res.centre, travel * weight, f.shadow_from_world, (f.half_size, last))
+                                for travel, weight, f, last in frames])
+        if self.candidate is not None and _same_inputs(self.candidate, inputs):
+            return self.candidate
         maps, depth = self._target(size, size, len(frames))
         table = np.zeros((len(frames), SHADOW_TABLE_TEXELS, 4), np.float32)
         for layer, (travel, weight, frame, last) in enumerate(frames):
@@ -196,7 +220,28 @@ class ShadowRenderer:
             table[layer, 1] = (*travel, weight)
             table[layer, 2], table[layer, 3] = frame.shadow_from_world[0], frame.shadow_from_world[1]
             table[layer, 4, :2] = frame.half_size, float(last)
-        return ShadowSet(maps, texture(table), len(frames), True, size)
+        return ShadowSet(maps, texture(table), len(frames), True, size, inputs)
+
+
+def _rounded_up(far: float) -> float:
+    """A cube map's far distance rounded up to a step of 2^(1/8) (at most 9 % more): what the
+    camera sees moves it a little from frame to frame, and a map whose range did not move is
+    kept (ShadowMaps.build)."""
+    return float(2.0 ** (np.ceil(8.0 * np.log2(max(far, 1e-30))) / 8.0))
+
+
+def _inputs(size: int, layers) -> np.ndarray:
+    """Everything a set's layers are drawn with, as one array: the resolution, then each
+    layer's origin, travel, clip_from_world and extra values (its texels, its frame's size)."""
+    rows = [np.array([size], np.float64)]
+    for origin, travel, matrix, extra in layers:
+        rows += [np.asarray(origin, np.float64).ravel(), np.asarray(travel, np.float64).ravel(),
+                 np.asarray(matrix, np.float64).ravel(), np.asarray(extra, np.float64).ravel()]
+    return np.concatenate(rows)
+
+
+def _same_inputs(kept: 'ShadowSet', inputs: np.ndarray) -> bool:
+    return kept.inputs is not None and kept.inputs.shape == inputs.shape and np.array_equal(kept.inputs, inputs)
 
 
 # Texels a cube face's front region is widened by (front_texels): a receiver's lookup moves by
