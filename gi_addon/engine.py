@@ -140,6 +140,8 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             # nothing (their meshes are small), so the caches are never shared between threads.
             previewing = self.is_preview
             exported = export_scene(depsgraph, MeshCache() if previewing else _MESH_CACHE)
+            if not previewing and depsgraph.view_layer.use_pass_vector:
+                self._export_motion(depsgraph, exported)
             export_seconds = time.perf_counter() - exporting
             quality, shadow_note = fit_shadow_memory(exported, quality, memory_limit())
             if shadow_note:
@@ -201,6 +203,22 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self.end_result(result, cancel=True)
             except Exception:
                 pass
+
+    def _export_motion(self, depsgraph, exported) -> None:
+        """The Vector pass's frames: the scene exported a frame before and a frame after
+        (RenderEngine.frame_set, as Cycles does for its motion pass), then the frame set back."""
+        from .core import motion
+        scene = depsgraph.scene
+        frame, subframe = scene.frame_current, scene.frame_subframe
+        shifted = {}
+        self.update_stats("Localized GI", "Exporting the frames before and after (Vector pass)")
+        try:
+            for step in (-1, 1):
+                self.frame_set(frame + step, subframe)
+                shifted[step] = export_scene(depsgraph, _MESH_CACHE)
+        finally:
+            self.frame_set(frame, subframe)
+        exported.motion = motion.between(exported, shifted[-1], shifted[1])
 
     # --- viewport (Rendered shading): gi_addon/viewport.py does the work in slices -----------
     def view_update(self, context, depsgraph):
@@ -343,9 +361,10 @@ def render_region(render, width: int, height: int) -> tuple[int, int, int, int]:
 
 
 def enable_all_passes(view_layer) -> None:
-    """Turn on every pass this engine writes (the CLI does this in memory, never saved)."""
+    """Turn on every pass this engine writes (the CLI does this in memory, never saved), but
+    those written only on request (Vector: it exports the frames before and after)."""
     for p in RENDER_PASSES:
-        if p.view_layer_property is not None:
+        if p.view_layer_property is not None and not p.on_request:
             setattr(view_layer, p.view_layer_property, True)
 
 

@@ -320,8 +320,9 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
     for i, tile in enumerate(tiles):
         progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}")
         t = time.perf_counter()
-        shaded = renderer.render_view(camera_view(scene, ss, tile.samples),
-                                      transparent=settings.film_transparent, origin=tile.samples[:2])
+        view = camera_view(scene, ss, tile.samples)
+        shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=tile.samples[:2])
+        renderer.motion(shaded, view)
         shaded.wait()
         timings["shading"] += time.perf_counter() - t
         if test_break():

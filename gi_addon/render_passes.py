@@ -6,7 +6,10 @@ film filters the colour-weighted light and the colour separately and divides the
 divides its accumulated passes (`safe_divide_even_color`), so Diffuse Direct is zero where a
 surface has no diffuse closure. Combined = (Diffuse Direct + Indirect) × Diffuse Color +
 (Glossy Direct + Indirect) × Glossy Color + Emission + Environment. Depth and Object Index come
-from the sample at the pixel centre, unfiltered, as Cycles writes them. No bpy here.
+from the sample at the pixel centre, unfiltered, as Cycles writes them. Vector (motion vectors,
+core/motion.py) is the filtered vectors over the filtered share of samples that have one, as
+Cycles divides its samples' sum by their count; it is written only for a scene exported with its
+neighbouring frames (Scene.motion). No bpy here.
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ class RenderPass:
     source: str                   # the per-sample buffer the film filters (or takes at the centre)
     divide_by: str | None = None  # a light pass: divided by this filtered colour buffer
     nearest: bool = False         # the centre sample, unfiltered
+    on_request: bool = False      # only where the view layer turns it on (the CLI does not)
 
 
 # In the order Cycles writes them into a multilayer EXR.
@@ -33,6 +37,9 @@ RENDER_PASSES = (
     RenderPass("Combined", "RGBA", 'COLOR', None, "combined"),
     RenderPass("Depth", "Z", 'VALUE', "use_pass_z", "depth", nearest=True),
     RenderPass("Normal", "XYZ", 'VECTOR', "use_pass_normal", "normal"),
+    # Needs the frames before and after exported (Scene.motion): rendered where asked for.
+    RenderPass("Vector", "XYZW", 'VECTOR', "use_pass_vector", "motion", divide_by="motion_weight",
+               on_request=True),
     RenderPass("Object Index", "X", 'VALUE', "use_pass_object_index", "object_index", nearest=True),
     RenderPass("Diffuse Direct", "RGB", 'COLOR', "use_pass_diffuse_direct",
                "diffuse_direct_weighted", divide_by="diffuse_color"),
@@ -96,6 +103,12 @@ def compose_pixels(filtered: dict[str, np.ndarray], nearest: np.ndarray,
                 pass_indices = np.zeros(max(int(objects.max(initial=-1)) + 1, 1), np.float32)
             index = np.where(objects >= 0, pass_indices[np.clip(objects, 0, len(pass_indices) - 1)], 0.0)
             value = index[..., None]
+        elif p.source not in filtered:
+            continue                 # Vector, for a scene exported without its motion
+        elif name == "Vector":       # the mean over the samples that have one (Cycles' weight)
+            weight = filtered[p.divide_by][..., :1]
+            value = np.divide(filtered[p.source], weight, out=np.zeros_like(filtered[p.source]),
+                              where=weight > 1e-6)
         elif p.divide_by is not None:
             value = safe_divide_even_color(filtered[p.source][..., :3], filtered[p.divide_by][..., :3])
         else:

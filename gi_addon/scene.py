@@ -124,6 +124,17 @@ class ObjectInfo:
 
 
 @dataclass
+class Motion:
+    """The frame before and the frame after (the Vector pass, as Cycles writes it without motion
+    blur): each triangle corner where it was and will be, world (the current position where an
+    object is not in that frame, or not with the same triangles), and the camera then."""
+    pre: np.ndarray                # (T, 3, 3) float32, like Scene.positions
+    post: np.ndarray
+    camera_pre: Camera
+    camera_post: Camera
+
+
+@dataclass
 class Scene:
     positions: np.ndarray          # (T, 3, 3) float32, world
     normals: np.ndarray            # (T, 3, 3) float32, world, Blender's corner normals (unit)
@@ -138,6 +149,7 @@ class Scene:
     images: list[Image] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     diffuse_bounces: int = 4      # the scene's Light Paths: diffuse bounces light may make
+    motion: Motion | None = None  # where things were and will be, for the Vector pass
     derived: dict = field(default_factory=dict, repr=False, compare=False)  # computed from it once
 
     @property

@@ -18,24 +18,34 @@ from gi_addon.gpu.shaders import SHADER_DIR, constants_header, shared_constants
 
 
 def test_every_view_layer_switch_in_the_table_is_turned_on_by_enable_all_passes():
+    """All but Combined (always on) and the passes made only on request (Vector: it exports the
+    frames before and after), which it leaves as the file has them."""
     scene = open_sample("lights_point")
     layer = scene.view_layers[0]
     switches = [p.view_layer_property for p in table.RENDER_PASSES if p.view_layer_property]
-    for name in switches:
-        setattr(layer, name, False)
-    engine.enable_all_passes(layer)
-    assert all(getattr(layer, name) for name in switches)
-    assert len(switches) == len(table.RENDER_PASSES) - 1   # all but Combined, which is always on
+    asked = [p.view_layer_property for p in table.RENDER_PASSES if p.on_request]
+    assert asked == ["use_pass_vector"]
+    for on in (False, True):
+        for name in switches:
+            setattr(layer, name, False)
+        for name in asked:
+            setattr(layer, name, on)
+        engine.enable_all_passes(layer)
+        assert all(getattr(layer, name) for name in switches if name not in asked)
+        assert all(getattr(layer, name) == on for name in asked)
+    assert len(switches) == len(table.RENDER_PASSES) - 1
 
 
 @pytest.mark.slow
 def test_registered_passes_the_film_and_the_exr_all_follow_the_one_pass_table(tmp_path):
     scene = open_sample("cornell_metals")
+    scene.view_layers[0].use_pass_vector = True        # the one pass made only on request
     passes = render_passes(scene, 32, 24)   # through Blender: registered passes, EXR written
     names = [p.name for p in table.RENDER_PASSES]
     assert sorted(passes) == sorted(names)
     for p in table.RENDER_PASSES:
         assert passes[p.name].shape == (24, 32, len(p.channels)), p.name
+    assert np.all(passes["Vector"] == 0)                # nothing is animated
     # The film composes exactly the table's passes, from the buffers it names.
     filtered = {s: np.zeros((2, 3, 4), np.float32) for s in table.filtered_sources()}
     pixels = table.compose_pixels(filtered, np.zeros((2, 3, 2), np.float32))

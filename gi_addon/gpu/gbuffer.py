@@ -123,3 +123,37 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
             x0 += view.width
         gpu.state.depth_test_set('NONE')
     return GBuffer(targets, w, h)
+
+
+def rasterize_motion(resources, programs, view: View):
+    """The Vector pass of a camera view's samples and the samples that have one (two RGBA32F
+    textures: the geometry's vectors, core/motion.py, and 1 where a sample sees a surface; both
+    0 where it sees the world, as Cycles 5.0 writes it: motion.glsl)."""
+    import gpu
+    from ..core import motion
+    from .programs import MOTION_PARAMS
+    scene = resources.scene
+    target = gpu.types.GPUTexture((view.width, view.height), format='RGBA32F')
+    weight = gpu.types.GPUTexture((view.width, view.height), format='RGBA32F')
+    geometry = resources.motion_geometry()
+    depth = gpu.types.GPUTexture((view.width, view.height), format='DEPTH_COMPONENT32F')
+    fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(target, weight))
+    program = programs.geometry("motion.glsl")
+    m = scene.motion
+    with fb.bind():
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        if geometry is None:
+            return target, weight
+        gpu.state.viewport_set(0, 0, view.width, view.height)
+        gpu.state.depth_test_set('LESS')
+        gpu.state.depth_mask_set(True)
+        gpu.state.face_culling_set('NONE')
+        program.bind()
+        program.uniform_float("clip_from_world", matrix_uniform(view.clip_from_world))
+        program.uniform_block("pass_params", programs.block(MOTION_PARAMS, {
+            "raster_now": motion.raster_from_world(scene.camera),
+            "raster_pre": motion.raster_from_world(m.camera_pre),
+            "raster_post": motion.raster_from_world(m.camera_post)}))
+        geometry.draw(program)
+        gpu.state.depth_test_set('NONE')
+    return target, weight

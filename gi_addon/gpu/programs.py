@@ -108,6 +108,9 @@ class ParamBlock:
 
 
 WORLD_PARAMS = ParamBlock("WorldParams", (("rotation", "mat4"), ("color", "vec4")))
+# motion.glsl's raster projections of the three frames (core/motion.py raster_from_world).
+MOTION_PARAMS = ParamBlock("MotionParams", (("raster_now", "mat4"), ("raster_pre", "mat4"),
+                                            ("raster_post", "mat4")))
 
 
 @dataclass(frozen=True)
@@ -208,7 +211,8 @@ class Programs:
         self.fullscreen_triangle.draw(program)
 
     def geometry(self, name: str):
-        """The G-buffer (gbuffer.glsl) or shadow (shadow.glsl) rasterizer."""
+        """The G-buffer (gbuffer.glsl), motion-vector (motion.glsl) or shadow (shadow.glsl)
+        rasterizer."""
         key = ("geometry", name)
         if key in self._cache:
             return self._cache[key]
@@ -231,6 +235,15 @@ class Programs:
             iface.flat('VEC2', "ids")
             for slot, out in enumerate(("out_position", "out_normal", "out_geometric", "out_uv")):
                 info.fragment_out(slot, 'VEC4', out)
+        elif name == "motion.glsl":
+            info.typedef_source(MOTION_PARAMS.struct())
+            info.uniform_buf(0, MOTION_PARAMS.type_name, "pass_params")
+            for slot, attr in enumerate(("position", "pre", "post")):
+                info.vertex_in(slot, 'VEC3', attr)
+            iface.smooth('VEC3', "pre_position")
+            iface.smooth('VEC3', "post_position")
+            info.fragment_out(0, 'VEC4', "out_motion")
+            info.fragment_out(1, 'VEC4', "out_weight")
         else:
             info.push_constant('VEC4', "origin")
             info.push_constant('VEC4', "travel")

@@ -17,7 +17,7 @@ from .. import render_passes
 from ..core.vpl import light_bounces
 from ..scene import Scene
 from . import captures as capture_module
-from .gbuffer import GBuffer, View, rasterize
+from .gbuffer import GBuffer, View, rasterize, rasterize_motion
 from .passes import compose, direct, glossy, mirror, surface, vpl, world
 from .passes.film import Film
 from .programs import Programs
@@ -272,6 +272,13 @@ class FrameRenderer:
         sample in the image (a tile's)."""
         return self.shade(self.rasterize([view]), passes, transparent=transparent, origin=origin)
 
+    def motion(self, buffers: ViewBuffers, view: View) -> None:
+        """The Vector pass's samples of a shaded camera view, into its buffers ("motion" and
+        "motion_weight"), when the scene has motion (Scene.motion)."""
+        if self.scene.motion is not None:
+            buffers.textures["motion"], buffers.textures["motion_weight"] = rasterize_motion(
+                self.resources, self.programs, view)
+
     def capture(self, object_index: int, origin: np.ndarray, size: int, clusters: int = 0,
                 levels: bool = False):
         """The distance cube map of one object (with `clusters` clusters, 0 none) and the state a later
@@ -308,7 +315,8 @@ class FrameRenderer:
         f = Film(self.programs, x1 - x0, y1 - y0, ss, filter_width, (buffers.width, buffers.height),
                  (x0, y0), sample_origin)
         sources = {**buffers.textures, "normal": buffers.gbuffer.textures["g_normal"]}
-        filtered = {s: f.read(f.filter(sources[s])) for s in render_passes.filtered_sources(names)}
+        filtered = {s: f.read(f.filter(sources[s])) for s in render_passes.filtered_sources(names)
+                    if s in sources}       # "motion" only with Scene.motion
         nearest = f.read(f.nearest(buffers.gbuffer))
         return render_passes.compose_pixels(filtered, nearest, pass_indices, names)
 

@@ -179,6 +179,22 @@ class SceneResources:
                 type='TRIS', buf=vbo, elem=gpu.types.GPUIndexBuf(
                     type='TRIS', seq=(3 * unlit[:, None] + np.arange(3)).astype(np.int32)))
 
+    def motion_geometry(self):
+        """The triangles with each corner where it was and will be (Scene.motion), for
+        motion.glsl; made once, None without geometry or motion."""
+        s = self.scene
+        if not self.has_geometry or s.motion is None:
+            return None
+        if getattr(self, "_motion_of", None) is not s.motion:
+            fmt = self.gpu.types.GPUVertFormat()
+            for name in ("position", "pre", "post"):
+                fmt.attr_add(id=name, comp_type='F32', len=3, fetch_mode='FLOAT')
+            vbo = self.gpu.types.GPUVertBuf(fmt, s.triangle_count * 3)
+            for name, corners in (("position", s.positions), ("pre", s.motion.pre), ("post", s.motion.post)):
+                vbo.attr_fill(name, np.ascontiguousarray(corners, np.float32).reshape(-1, 3))
+            self._motion_batch, self._motion_of = self.gpu.types.GPUBatch(type='TRIS', buf=vbo), s.motion
+        return self._motion_batch
+
     def blocker_geometry(self, emitter):
         """What casts an emitter's shadows: the whole scene, or under shadow linking its
         blockers' triangles alone (None: nothing), drawn from the same vertices."""
