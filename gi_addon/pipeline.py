@@ -76,6 +76,7 @@ class FrameCache:
                 why="objects, materials or images were added, removed or edited")
         if change.objects or change.emitters or change.world:
             redo = shadow_redo(change, mesh_lights.scene_emitters(scene, quality.mesh_lights))
+            old.release()       # only its shadow maps are kept: its uploads go before the new ones
             return FrameRenderer(scene, quality, test_break), Reuse(old, redo, False, _words(change, last, scene, quality.mesh_lights))
         # The same geometry, lights and world: the renderer itself, its materials edited; its
         # light paths unless a material changed (their bounces' colours).
@@ -116,21 +117,23 @@ class Reuse:
     why: str = ""
 
 
-def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_break=None) -> bool:
+def prepare_vpls(renderer, scene: Scene, quality: Quality, plan: dict, test_break=None,
+                 progress=None) -> bool:
     """Trace the frame's light paths and give the renderer their VPLs (plan["indirect"] says
     whether); False if cancelled. The ray tracer stays open for the shadow rays, until
-    renderer.close()."""
+    renderer.close(). progress(fraction, words) as the paths are traced."""
     indirect = plan.get("indirect") or indirect_plan(scene, quality)
     plan["indirect"] = indirect
     res = renderer.resources
-    traced = trace_light_paths(scene, quality, indirect, res.centre, res.radius, test_break)
+    traced = trace_light_paths(scene, quality, indirect, res.centre, res.radius, test_break, progress)
     if traced is None:
         return False
     set_light_paths(renderer, indirect, *traced)
     return True
 
 
-def trace_light_paths(scene: Scene, quality: Quality, indirect: dict, centre, radius, test_break=None):
+def trace_light_paths(scene: Scene, quality: Quality, indirect: dict, centre, radius, test_break=None,
+                      progress=None):
     """The light paths of a frame on the CPU (no GPU: the viewport runs this on a thread):
     (VPLs, the ray tracer for their shadow rays), (None, None) without indirect light, None if
     cancelled. centre, radius: the scene's bounding sphere (SceneResources')."""
@@ -142,7 +145,7 @@ def trace_light_paths(scene: Scene, quality: Quality, indirect: dict, centre, ra
     # before they fork, and they share its pages (about BYTES_PER_TRACED_TRIANGLE a triangle).
     tracer = RayTracer(scene, min_pool_batch=1)
     try:
-        vpls = generate(scene, tracer, quality, indirect["bounces"], centre, radius, test_break)
+        vpls = generate(scene, tracer, quality, indirect["bounces"], centre, radius, test_break, progress)
     except BaseException:
         tracer.close()
         raise
@@ -223,7 +226,8 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
     t = time.perf_counter()
     if reuse.light_paths and getattr(renderer, "indirect", None) is not None:
         plan["indirect"] = dict(renderer.indirect)
-    elif not prepare_vpls(renderer, scene, quality, plan, test_break):
+    elif not prepare_vpls(renderer, scene, quality, plan, test_break,
+                          lambda done, words: progress(0.05 + 0.05 * done, words)):
         return None
     timings["light paths"] = time.perf_counter() - t
     if test_break():
@@ -233,7 +237,8 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
     fit = coarse_camera_view(scene) if scene.camera is not None else None
     keeping = reuse.kept is not None and reuse.redo is not None
     renderer.build_shadows(plan["world_shadow_maps"], fit, captures=bool(targets),
-                           kept=reuse.kept if keeping else None, redo=reuse.redo if keeping else None)
+                           kept=reuse.kept if keeping else None, redo=reuse.redo if keeping else None,
+                           progress=lambda done, words: progress(0.1 + 0.2 * done, words))
     timings["shadows"] = time.perf_counter() - t
     names = [e.name for e in renderer.resources.emitters] + ["world"]
     rendered = {len(names) - 1 if k == "world" else k for k in renderer.shadows.rendered}
@@ -304,6 +309,15 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
             renderer.close()
 
 
+def time_left(seconds: float, done: int, total: int) -> str:
+    """', about 12 s left' from the seconds `done` of `total` equal steps took (nothing before
+    the first is done)."""
+    if done <= 0 or total <= done:
+        return ""
+    left = seconds / done * (total - done)
+    return f", about {left:.0f} s left" if left >= 1.0 else ", under a second left"
+
+
 def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0, test_break,
                   progress, captures, on_tile, region, reuse):
     if prepare_frame(renderer, scene, quality, plan, targets, captures, test_break, progress,
@@ -318,7 +332,8 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
     gathered = {} if on_tile is None else None
     timings["shading"] = timings["film"] = 0.0
     for i, tile in enumerate(tiles):
-        progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}")
+        progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}" + time_left(
+            timings["shading"] + timings["film"], i, len(tiles)))
         t = time.perf_counter()
         view = camera_view(scene, ss, tile.samples)
         shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=tile.samples[:2])

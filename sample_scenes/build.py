@@ -527,6 +527,39 @@ def _build_camera(kind: str) -> bpy.types.Scene:
     return configure_render(scene, resolution=resolution, samples=16, max_bounces=2)
 
 
+ANIMATION_FRAMES = (1, 8)
+
+
+def animate_cornell_metals(scene: bpy.types.Scene) -> bpy.types.Scene:
+    """cornell_metals (open or built) animated over frames 1-8, the animation the temporal
+    benchmark renders (bench/animation.py): the gold sphere rolls 0.3 m to the right over frames
+    1-4, then the area light slides 0.3 m to the right over frames 4-7; frame 8 is frame 7 again.
+    Linear keys, so each of those frames moves by the same step."""
+    gold, light = bpy.data.objects["GoldSphere"], bpy.data.objects["AreaLight"]
+    for obj, (first, last) in ((gold, (1, 4)), (light, (4, 7))):
+        x = obj.location.x
+        for frame, at in ((first, x), (last, x + 0.3)):
+            obj.location.x = at
+            obj.keyframe_insert("location", index=0, frame=frame)
+        for key in _fcurve_keys(obj):
+            key.interpolation = 'LINEAR'
+    scene.frame_start, scene.frame_end = ANIMATION_FRAMES
+    scene.frame_set(ANIMATION_FRAMES[0])
+    return scene
+
+
+def _fcurve_keys(obj):
+    """The keyframe points of an object's action, in Blender 5's layered actions (channel bags
+    per slot) or older flat ones."""
+    action = obj.animation_data.action
+    curves = list(getattr(action, "fcurves", None) or [])
+    for layer in getattr(action, "layers", ()):
+        for strip in layer.strips:
+            for bag in getattr(strip, "channelbags", ()):
+                curves += list(bag.fcurves)
+    return [k for c in curves for k in c.keyframe_points]
+
+
 def _register_variants():
     # globals(), not sys.modules[__name__]: the file is also loaded by path (importlib) in tests.
     namespace = globals()

@@ -37,12 +37,12 @@ PASS_SWITCHES = {
 def render_cycles(scene: bpy.types.Scene, samples: int, out_path: str, passes=None, *,
                   seed: int = 0, max_bounces: int | None = None,
                   filter_width: float | None = None, resolution=None,
-                  resolution_percentage: int | None = None) -> dict:
+                  resolution_percentage: int | None = None, denoise: bool = False) -> dict:
     """Render `scene` with Cycles on the CPU into the multilayer EXR `out_path`.
 
     `passes` lists EXR pass names (keys of PASS_SWITCHES; "Combined" is always written); None
     keeps the view layer's passes as they are. Sampling is plain: adaptive sampling and
-    denoising off, fixed seed. `filter_width` None keeps the scene's pixel filter (Blender's
+    denoising off (on with `denoise`: OpenImageDenoise, as Blender's default), fixed seed. `filter_width` None keeps the scene's pixel filter (Blender's
     default is Blackman-Harris 1.5 px). Returns {pass name: (h, w, c) float32} with an extra
     entry "_render_seconds" (a float) for the wall time of the render itself.
     """
@@ -52,7 +52,9 @@ def render_cycles(scene: bpy.types.Scene, samples: int, out_path: str, passes=No
     cycles.samples = samples
     cycles.use_adaptive_sampling = False
     cycles.adaptive_threshold = 0.0
-    cycles.use_denoising = False
+    cycles.use_denoising = denoise
+    if denoise:
+        cycles.denoiser = "OPENIMAGEDENOISE"
     cycles.seed = seed
     cycles.use_animated_seed = False
     if max_bounces is not None:

@@ -22,9 +22,6 @@ def animate(scene):
         for frame, at in zip(frames, (start, start + step)):
             obj.location[axis] = at
             obj.keyframe_insert("location", index=axis, frame=frame)
-        for curve in obj.animation_data.action.fcurves if hasattr(obj.animation_data.action, "fcurves") else ():
-            for key in curve.keyframe_points:
-                key.interpolation = 'CONSTANT'
     scene.frame_start, scene.frame_end = 1, 5
 
 

@@ -274,12 +274,13 @@ def _albedo(scene: Scene, material, uv):
 
 
 def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, centre=None,
-             radius=None, test_break=None) -> VPLs | None:
+             radius=None, test_break=None, progress=None) -> VPLs | None:
     """At least Quality.vpl_count VPLs of light paths of at most `bounces` surfaces, from the
     seed Quality.vpl_seed; None if cancelled. A VPL's glossy part is its surface's strongest lobe
     at least Quality.vpl_glossy_roughness rough, as if at least vpl_glossy_widen rough. Where
     paths start (Quality.vpl_sampling): 'random' (the seed's random numbers) or 'halton' (each
-    source's scrambled Halton points)."""
+    source's scrambled Halton points). progress(fraction, words) after each bounce of each round
+    (the fraction of the first round's bounces; later rounds trace the paths that escaped)."""
     count, seed, sampling = quality.vpl_count, quality.vpl_seed, quality.vpl_sampling
     glossy_roughness, glossy_widen = quality.vpl_glossy_roughness, quality.vpl_glossy_widen
     test_break = test_break or (lambda: False)
@@ -299,7 +300,7 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
     parts, paths, started = [], 0, {s.name: 0 for s in sources}
     made = 0
     batch = max(int(count), 1)
-    for _ in range(MAX_ROUNDS):
+    for round_ in range(MAX_ROUNDS):
         per_source = allocate(powers, batch)
         origins, directions, flux, of_source, keys = [], [], [], [], []
         for k, (source, n) in enumerate(zip(sources, per_source)):
@@ -317,7 +318,8 @@ def generate(scene: Scene, tracer: RayTracer, quality: Quality, bounces: int, ce
         part = _trace_paths(scene, tracer, np.concatenate(origins), np.concatenate(directions),
                             np.concatenate(flux), np.concatenate(of_source), bounces,
                             (own, np.concatenate(keys)),
-                            glossy_roughness, glossy_widen, test_break, _first_hit_lit(sources, scene))
+                            glossy_roughness, glossy_widen, test_break, _first_hit_lit(sources, scene),
+                            _bounce_progress(progress, bounces, round_, batch))
         if part is None:
             return None
         parts.append(part[:-1] + (part[-1] + paths,))      # paths numbered over all rounds
@@ -346,8 +348,17 @@ def _first_hit_lit(sources, scene) -> np.ndarray | None:
     return np.array([np.ones(len(scene.objects), bool) if s.lit is None else s.lit for s in sources])
 
 
+def _bounce_progress(progress, bounces: int, round_: int, paths: int):
+    """What _trace_paths calls after each bounce: generate's progress, in words."""
+    if progress is None:
+        return None
+    more = f", round {round_ + 1} (paths that left the scene, again)" if round_ else ""
+    return lambda bounce: progress(1.0 if round_ else (bounce + 1) / bounces,
+                                   f"Light paths: bounce {bounce + 1} of {bounces}, {paths} paths{more}")
+
+
 def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, random,
-                 glossy_roughness, glossy_widen, test_break, first_hit_lit=None):
+                 glossy_roughness, glossy_widen, test_break, first_hit_lit=None, progress=None):
     """Trace paths from their sources (index per path); the VPLs they leave: (positions,
     normals, intensities, glossy (colour, α), towards the light, bounce, source index, path
     index), a path's VPLs together, paths in order. random: (PathRandom, each path's key).
@@ -365,6 +376,8 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rand
         hits = tracer.closest_hits(o, d, test_break=test_break)
         if hits is None:
             return None
+        if progress is not None:
+            progress(bounce)
         hit = hits.hit
         if bounce == 0 and first_hit_lit is not None:
             hit = hit.copy()

@@ -164,6 +164,13 @@ class FrameRenderer:
             self.resources.update_materials(scene, list(materials))
         self.vpl_stats = {"camera": vpl.VPLStats(), "captures": vpl.VPLStats()}
 
+    def release(self):
+        """Keep only the shadow maps (for a renderer of the next frame to keep): the ray
+        tracer's workers stop, the uploads (geometry, images, tables), VPLs and captures go."""
+        self.close()
+        self.resources = self.vpls = self.capture_vpls = None
+        self.captures = {}
+
     def close(self):
         """Stop what the frame started outside the GPU (the ray tracer's worker processes)."""
         tracer = getattr(self, "_tracer", None)
@@ -179,7 +186,8 @@ class FrameRenderer:
         return gbuffer.read("g_position")[..., :3][covered].astype(np.float64)
 
     def build_shadows(self, world_samples: int | None = None, camera: View | None = None,
-                      captures: bool = True, kept: 'FrameRenderer | None' = None, redo=None):
+                      captures: bool = True, kept: 'FrameRenderer | None' = None, redo=None,
+                      progress=None):
         """Render every light's shadow maps and `world_samples` world directions (default the
         quality's), once per frame; every view reuses them. `camera`: a coarse view of what the
         camera sees, to fit the orthographic maps' cascades to (Quality.shadow_cascades,
@@ -187,7 +195,8 @@ class FrameRenderer:
         maps spanning the scene (Quality.capture_*; 0: the camera's). kept: a renderer of the
         same emitters before its scene changed (the viewport's, an animation's previous frame),
         whose maps are kept but for the emitters (and "world") in `redo` (their geometry changed)
-        and those whose frames moved (ShadowMaps.build)."""
+        and those whose frames moved (ShadowMaps.build). progress(fraction, words) after each
+        emitter's set (the camera's, then the captures')."""
         q = self.quality
         world_samples = q.world_samples if world_samples is None else world_samples
         fits = {}
@@ -203,14 +212,16 @@ class FrameRenderer:
                    min(q.capture_light_samples or q.sun_samples, q.sun_samples),
                    min(q.capture_world_samples or world_samples, world_samples),
                    min(q.capture_shadow_resolution or q.shadow_resolution, q.shadow_resolution))
+        separate = captures and not (capture == camera_counts and not fits)   # the captures' own set
         # The kept maps as they are now (kept may be this renderer, an animation's frame before).
         kept_maps = (kept.shadows, kept.capture_shadow_maps) if kept is not None else (None, None)
         self.shadows = ShadowMaps()
         self.shadows.build(self.resources, self.programs, q, *camera_counts, q.world_samples,
                            sun_fit=fits.get("sun"), world_fit=fits.get("world"),
                            seen=fits.get("seen") if q.fit_shadow_range else None,
-                           test_break=self.test_break, kept=kept_maps[0], redo=redo)
-        if not captures or (capture == camera_counts and not fits):
+                           test_break=self.test_break, kept=kept_maps[0], redo=redo,
+                           progress=progress and (lambda done, words: progress(0.5 * done if separate else done, words)))
+        if not separate:
             self.capture_shadow_maps = self.shadows
         else:
             before = None if kept_maps[1] is kept_maps[0] else kept_maps[1]
@@ -218,7 +229,9 @@ class FrameRenderer:
             self.capture_shadow_maps.build(self.resources, self.programs, q, *capture,
                                            min(q.capture_world_samples or q.world_samples, q.world_samples),
                                            test_break=self.test_break, kept=before,
-                                           redo=redo if before is not None else None)
+                                           redo=redo if before is not None else None,
+                                           progress=progress and (lambda done, words: progress(
+                                               0.5 + 0.5 * done, words + " (for the captures)")))
         for maps in (self.shadows, self.capture_shadow_maps):
             for key, s in [*enumerate(maps.lights), ("world", maps.world)]:
                 if s is not None and s.count and key in maps.rendered:

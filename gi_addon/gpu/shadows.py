@@ -56,7 +56,7 @@ class ShadowMaps:
               world_samples: int, resolution: int, sky_samples: int | None = None,
               sun_fit: ShadowFit | None = None, world_fit: ShadowFit | None = None,
               seen: ShadowFit | None = None, test_break=lambda: False,
-              kept: 'ShadowMaps | None' = None, redo=None):
+              kept: 'ShadowMaps | None' = None, redo=None, progress=None):
         """Render each light's maps at `light_samples` points (`sun_samples` directions for a
         sun, more for a wide one: as many as `sky_samples` spread over the sphere would put on
         it; one point for a point light) and `world_samples` world directions, each map
@@ -68,7 +68,8 @@ class ShadowMaps:
         is not in `redo`, the sets whose geometry changed, is kept where its frames are those
         this build would render (each layer's uniforms the same: the scene's bounds and what the
         camera sees did not move them), so a kept set is the set it would render. `rendered`
-        lists what was rendered (emitter indices, "world")."""
+        lists what was rendered (emitter indices, "world"). progress(fraction, words) after each
+        emitter's set and the world's."""
         self.resolution = size = resolution
         self.lights, self.rendered = [], []
         renderer = ShadowRenderer(resources, programs, size)
@@ -94,6 +95,9 @@ class ShadowMaps:
                 self.lights.append(ShadowSet(None, None, 0, False, size))
             if shadows and self.lights[-1] is not candidate:
                 self.rendered.append(i)
+            if progress is not None:
+                progress((i + 1) / (len(resources.emitters) + 1),
+                         f"Shadow maps: {e.name} ({i + 1} of {len(resources.emitters)})")
             if test_break():
                 return
         self.world = None
