@@ -866,7 +866,10 @@ def test_a_tiled_render_reports_progress_per_tile_and_stops_at_the_tile_it_is_ca
                                     progress, None, lambda tile, passes: written.append(tile))
     finally:
         tiles.TILE_SAMPLES = old
-    tiles = [s for s in stages if s.startswith("Shading tile")]
+    tiles = [s.split(",")[0] for s in stages if s.startswith("Shading tile")]
+    count = tiles[0].split()[-1]
     assert result is None
-    assert tiles[:3] == [f"Shading tile {i} of {tiles[0].split()[-1]}" for i in (1, 2, 3)]
-    assert int(tiles[0].split()[-1]) > 3 and len(written) == 2
+    assert tiles[:3] == [f"Shading tile {i} of {count}" for i in (1, 2, 3)]
+    assert int(count) > 3 and len(written) == 2
+    timed = [s for s in stages if s.startswith("Shading tile 2 ")]
+    assert timed and timed[0].endswith(" left"), timed
