@@ -118,8 +118,8 @@ def temporal(frames: list[dict], reference: list[dict]) -> dict:
 def kept_words(reuse: dict) -> str:
     kept = [w for w, on in (("upload", not reuse["upload"]), ("light paths", not reuse["light_paths"]),
                             ("cube maps", reuse["captures"])) if on]
-    redid = ("shadows of " + ", ".join(reuse["shadow_maps"])) if reuse["shadow_maps"] else "no shadow map"
-    return f"{', '.join(kept) or 'nothing kept'}; {redid}"
+    redid = ("shadow maps of " + ", ".join(reuse["shadow_maps"])) if reuse["shadow_maps"] else "no shadow map"
+    return f"kept {', '.join(kept) or 'nothing'}; redid {redid}"
 
 
 def main(argv) -> int:
