@@ -8,7 +8,9 @@
  * shadow_maps holds one map per layer (a point sample's cube map: six, in OpenGL's face order),
  * shadow_table one row per map (gpu/shadows.py): its point, the direction its light travels
  * and its weight, and for a direction the rows x, y of its orthographic frame, that frame's
- * half size and whether it is the direction's last (scene-wide) cascade. */
+ * half size, whether it is the direction's last (scene-wide) cascade, the tangent of the cone
+ * the direction stands for (a wide sun's share of its cap; 0: none) and the depth no blocker is
+ * nearer than: a cone's test is a soft shadow (shadow_compare_cone). */
 
 void main()
 {
@@ -60,6 +62,7 @@ void main()
      * finest of its direction's frames that holds it, off the frame's edges; outside them all
      * (the camera sees no such receiver) it is lit. */
     bool tested = false;
+    float rotation = pixel_rotation(gl_FragCoord.xy);
     for (int s = 0; s < pass_params.count; s++) {
       vec4 frame = texelFetch(shadow_table, ivec2(4, s), 0);
       bool last = frame.y > 0.5;   /* the direction's coarsest frame */
@@ -85,7 +88,12 @@ void main()
       float weight = max(dot(n, from_light), 0.0) * travel.w;
       float lobe_weight = pass_params.glossy != 0 ? exp(kappa * (dot(r, from_light) - 1.0)) * travel.w : 0.0;
       float receiver = dot(xo.xyz - centre, travel.xyz);
-      float vis = (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) ? 1.0 :
+      float vis = (weight <= 0.0 && lobe_weight <= 0.0) ? 0.0 :   /* adds nothing: skip its test */
+                  (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) ? 1.0 :
+                  frame.z > 0.0 ? shadow_compare_cone(uv, s, size, receiver, ortho_texel, ortho_texel,
+                                                      frame.z, frame.w, rotation,
+                                                      receiver_slope(ng, normalize(row_x.xyz), normalize(row_y.xyz),
+                                                                     travel.xyz, ortho_texel)) :
                   shadow_compare(uv, s, size, receiver, ortho_texel);
       acc += weight * vec2(vis, 1.0);
       lobe_acc += lobe_weight * vec2(vis, 1.0);

@@ -18,6 +18,8 @@ reach:
   subtends (issue 24; it was a representative point, which gave 2-48 % of the highlight): in
   scenes with such a light, Glossy Direct is held by tests/test_light_shaders.py against the
   exact integral instead, and Combined only where no lobe is (Glossy Color 0 over the footprint).
+- A sun's shadow directions stand for cones of it, each a soft shadow (issue 21): rendered with
+  the cones closed (each direction one sharp shadow), as that commit rendered them.
 """
 from __future__ import annotations
 
@@ -78,7 +80,8 @@ def _constant_over_footprint(image: np.ndarray) -> np.ndarray:
 # The preview preset of every scene is in the quick tier; the others are slow (up to 9 s each).
 @pytest.mark.parametrize("path", [pytest.param(p, marks=() if p.stem.endswith("-preview") else pytest.mark.slow)
                                   for p in FILES], ids=[p.stem for p in FILES])
-def test_renders_as_before_the_frame_was_rebuilt(path):
+def test_renders_as_before_the_frame_was_rebuilt(path, monkeypatch):
+    monkeypatch.setattr(lights, "cone_spread", lambda emitter, count: 0.0)
     name, preset_name = path.stem.rsplit("-", 1)
     old = dict(np.load(path))
     new, extended = _render(name, preset_name)

@@ -11,6 +11,7 @@ import pytest
 
 from cycles_render import render_cycles
 from helpers import load_build_module, prepare_scene, render_in_process, render_result_passes
+from image_metrics import rel_mse
 
 from gi_addon import engine
 
@@ -466,6 +467,32 @@ def test_a_wide_sun_lights_as_in_cycles(angle, tmp_path):
     lit = _lit(ref).max(axis=-1) > 0.02
     assert lit.sum() > 500
     assert _lit(ours)[lit].mean() / _lit(ref)[lit].mean() == pytest.approx(1.0, abs=0.03)
+
+
+def _binned(image):
+    """2 × 2 pixel means: Cycles' noise at a few hundred samples is a quarter as strong."""
+    h, w = image.shape[0] // 2 * 2, image.shape[1] // 2 * 2
+    return image[:h, :w].reshape(h // 2, 2, w // 2, 2, -1).mean(axis=(1, 3))
+
+
+@pytest.mark.cycles
+@pytest.mark.parametrize("angle, bound", [(30.0, 1e-4), (90.0, 4e-4), (180.0, 8.2e-4)])
+def test_a_wide_suns_shadow_is_one_soft_shadow_as_in_cycles(angle, bound, tmp_path):
+    """A sun's K shadow directions cast K hard copies of a shadow (4 at 30°, 32 at 180° in the
+    default preset) where Cycles casts one soft one; each direction now stands for its cone of
+    the sun and casts that cone's soft shadow. The box's shadow against Cycles at 256 samples
+    (relMSE of 2 × 2 means, 96 × 72): 30° 1.6e-4 → 5e-5, 90° 5.1e-4 → 2.8e-4, 180° 9.4e-4 →
+    7.1e-4."""
+    scene = build.build_lights_sun()
+    bpy.data.objects["Light"].data.angle = math.radians(angle)
+    prepare_scene(scene, 96, 72, preset="DEFAULT")
+    result, error, _ = render_in_process()
+    assert error is None and result["status"] == "FINISHED", (error, result)
+    ours = render_result_passes(tmp_path / "ours.exr")
+    ref = render_cycles(scene, 256, str(tmp_path / "cycles.exr"), passes=["Diffuse Direct", "Diffuse Color"],
+                        max_bounces=0, resolution=(96, 72), resolution_percentage=100)
+    error = rel_mse(_binned(_lit(ours)), _binned(_lit(ref)))
+    assert error < bound, error
 
 
 def _with_a_second_light(scene, dx: float):

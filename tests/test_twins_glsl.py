@@ -192,7 +192,36 @@ def _gpu_shadow():
         source, "return vec4(texelFetch(shadow_maps, ivec3(ivec2(p.xy), int(p.z)), 0).r);",
         {"p": np.array([[3, 5, 0], [15, 15, 17], [7, 0, 9]], float)}, textures)
     lit = evaluate_glsl_in_context(source, _shadow_call(), SHADOW_INPUTS, textures)
-    return lit[:, 0], fetched[:, 0]
+    cone = evaluate_glsl_in_context(
+        source, f"return vec4(shadow_compare_cone(uv, int(layer + 0.5), {SHADOW_SIZE}, receiver, bias, "
+        "texel_world, spread, depth_min, rotation, receiver_slope(normal, axis_x, axis_y, travel, texel_world)), "
+        "pixel_rotation(pixel), receiver_slope(normal, axis_x, axis_y, travel, texel_world));",
+        CONE_INPUTS, textures)
+    return lit[:, 0], fetched[:, 0], cone[:, 0], cone[:, 1], cone[:, 2:4]
+
+
+def _cone_case():
+    # Receivers among and behind the blocks (depths 1..2), cones up to tan 1.5 and texels of
+    # 0.01..0.08, so penumbrae from none to CONE_MAX_TEXELS; some with no blocker near.
+    n = 3000
+    inputs = {"uv": RNG.uniform(-0.1, 1.1, (n, 2)), "layer": RNG.integers(0, SHADOW_LAYERS, n).astype(float),
+              "receiver": RNG.uniform(1.0, 2.2, n), "bias": RNG.uniform(0.0, 0.03, n),
+              "texel_world": RNG.uniform(0.01, 0.08, n), "spread": RNG.uniform(0.0, 1.5, n),
+              "depth_min": RNG.uniform(-1.0, 0.9, n), "rotation": RNG.uniform(0.0, 2 * np.pi, n),
+              "pixel": RNG.integers(0, 4096, (n, 2)) + 0.5}
+    # Receiver planes from facing the light to grazing it (slopes up to CONE_MAX_SLOPE), in a
+    # map frame turned about its direction.
+    travel = np.tile([0.0, 0.0, -1.0], (n, 1))
+    turn = RNG.uniform(0.0, 2 * np.pi, n)
+    inputs["axis_x"] = np.stack([np.cos(turn), np.sin(turn), np.zeros(n)], 1)
+    inputs["axis_y"] = np.stack([-np.sin(turn), np.cos(turn), np.zeros(n)], 1)
+    tilt, phi = np.arccos(RNG.uniform(0.05, 1.0, n)), RNG.uniform(0.0, 2 * np.pi, n)
+    inputs["normal"] = np.stack([np.sin(tilt) * np.cos(phi), np.sin(tilt) * np.sin(phi), np.cos(tilt)], 1)
+    inputs["travel"] = travel
+    return {k: v.astype(np.float32).astype(np.float64) for k, v in inputs.items()}
+
+
+CONE_INPUTS = _cone_case()
 
 
 # --- the world (environment.glsl, world_filtered.glsl) ------------------------------------------
@@ -580,6 +609,65 @@ def test_shadow_compare_glsl_matches_numpy_twin(gpu_results):
     assert np.abs(got - _shadow_twin(SHADOW_MAPS, shifted)).max() > 0.3
     other_layer = dict(SHADOW_INPUTS, layer=(SHADOW_INPUTS["layer"] + 1) % SHADOW_LAYERS)
     assert np.abs(got - _shadow_twin(SHADOW_MAPS, other_layer)).max() > 0.5
+
+
+def _cone_twin(inputs, **change):
+    i = dict(inputs, **change)
+    slope = lights.receiver_slope(i["normal"], i["axis_x"], i["axis_y"], i["travel"], i["texel_world"])
+    return lights.cone_shadow_compare(SHADOW_MAPS, i["uv"], i["layer"].astype(int), SHADOW_SIZE,
+                                      i["receiver"], i["bias"], i["texel_world"], i["spread"],
+                                      i["depth_min"], i["rotation"], slope)
+
+
+def test_cone_shadow_compare_glsl_matches_numpy_twin(gpu_results):
+    """A sun direction's soft shadow of its cone: within 1e-4 of the twin where no tap sits on a
+    texel's edge (float32 against float64 moves a tap across one for a few in a thousand), soft
+    values in between, and a twin with its taps unturned, or its penumbra from the receiver's
+    depth instead of the blockers', misses by far."""
+    got = gpu_results["shadow"][2]
+    expect = _cone_twin(CONE_INPUTS)
+    error = np.abs(got - expect)
+    assert np.quantile(error, 0.99) <= 1e-4 and np.mean(error > 1e-4) < 0.01, (np.quantile(error, 0.99), np.mean(error > 1e-4))
+    soft = (expect > 0.02) & (expect < 0.98) & (np.abs(expect - _shadow_twin(SHADOW_MAPS, CONE_INPUTS)) > 0.05)
+    assert soft.mean() > 0.25 and (expect == 1).mean() > 0.1, (soft.mean(), (expect == 1).mean())
+    unturned = _cone_twin(CONE_INPUTS, rotation=np.zeros_like(CONE_INPUTS["rotation"]))
+    assert np.mean(np.abs(got - unturned) > 0.05) > 0.1
+    from_receiver = _cone_twin(CONE_INPUTS, depth_min=CONE_INPUTS["depth_min"] * 0 + 5.0)
+    assert np.mean(np.abs(got - from_receiver) > 0.05) > 0.1
+    flat = _cone_twin(CONE_INPUTS, normal=np.tile([0.0, 0.0, 1.0], (len(got), 1)))
+    assert np.mean(np.abs(got - flat) > 0.05) > 0.05
+
+
+def test_receiver_slope_glsl_matches_numpy_twin(gpu_results):
+    i = CONE_INPUTS
+    got = gpu_results["shadow"][4]
+    expect = lights.receiver_slope(i["normal"], i["axis_x"], i["axis_y"], i["travel"], i["texel_world"])
+    assert np.abs(got - expect).max() <= 1e-4 * np.abs(expect).max()
+    assert np.abs(expect / i["texel_world"][:, None]).max() == pytest.approx(lights.CONE_MAX_SLOPE)
+
+
+def test_pixel_rotation_glsl_matches_numpy_twin(gpu_results):
+    got = gpu_results["shadow"][3]
+    px = CONE_INPUTS["pixel"]
+    expect = lights.pixel_rotation(px[:, 0], px[:, 1])
+    turn = np.abs(np.angle(np.exp(1j * (got - expect))))
+    assert np.quantile(turn, 0.99) < 1e-3, np.quantile(turn, 0.99)
+    assert np.std(expect) > 1.5          # spread over the turn, not one angle
+
+
+def test_cone_spread_shares_a_suns_cap():
+    """Each of K directions stands for 1/K of the cap's solid angle; one direction of a sun of
+    angular radius σ is the sun itself (tan σ), and no sun has none."""
+    def sun(radius):
+        return lights.Emitter("Sun", lights.KIND_DISTANT, np.ones(3), np.zeros(3), np.array([0.0, 0, -1]),
+                              radius=radius)
+    e = sun(0.2)
+    assert lights.cone_spread(e, 1) == pytest.approx(np.tan(0.2), rel=1e-9)
+    half = np.arctan([lights.cone_spread(e, k) for k in (4, 16)])
+    assert (1 - np.cos(half)) * np.array([4, 16]) == pytest.approx(np.full(2, 1 - np.cos(0.2)), rel=1e-9)
+    wide = sun(np.pi)
+    assert np.isfinite(lights.cone_spread(wide, 1)) and lights.cone_spread(wide, 32) > 0.2
+    assert lights.cone_spread(sun(0.0), 4) == 0.0
 
 
 def test_shadow_compare_reads_a_tile_of_a_cube_atlas_layer():

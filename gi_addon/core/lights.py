@@ -375,6 +375,105 @@ def shadow_compare(maps: np.ndarray, uv: np.ndarray, layer: np.ndarray, size: in
     return lit
 
 
+# A directional shadow sample stands for a cone of directions (a wide sun's share of its cap):
+# its test is a percentage-closer soft shadow (Fernando 2005) of that cone, so K directions give
+# one soft shadow instead of K hard copies. The blocker search reads CONE_SEARCH_TAPS texels and
+# the filter CONE_FILTER_TAPS bilinear tests, both on a Vogel disc turned by a per-pixel angle;
+# neither reaches past CONE_MAX_TEXELS, and a penumbra under CONE_MIN_TEXELS is the plain test.
+CONE_SEARCH_TAPS = 12
+CONE_FILTER_TAPS = 16
+CONE_MAX_TEXELS = 32.0
+CONE_MIN_TEXELS = 0.5
+
+
+def vogel_disc(count: int, rotation: np.ndarray) -> np.ndarray:
+    """Offsets (P, count, 2) in the unit disc: tap i at radius √((i + ½) / count), angle
+    i · golden angle + rotation[p]."""
+    i = np.arange(count)
+    r = np.sqrt((i + 0.5) / count)
+    a = i * (np.pi * (3.0 - np.sqrt(5.0))) + np.asarray(rotation, np.float64)[:, None]
+    return np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
+
+
+def cone_shadow_compare(maps: np.ndarray, uv: np.ndarray, layer: np.ndarray, size: int,
+                        receiver: np.ndarray, bias: np.ndarray, texel_world: np.ndarray,
+                        spread: np.ndarray, depth_min: np.ndarray, rotation: np.ndarray,
+                        slope: np.ndarray | None = None) -> np.ndarray:
+    """Lit fraction (P,) of a receiver at depth `receiver` for a cone of directions of half-angle
+    atan(spread) around an orthographic map's direction (texel_world: a texel's width in the
+    world; depth_min: the depth no blocker is nearer than). Blockers are searched within
+    spread × (receiver − depth_min) (at the map's texel under uv and CONE_SEARCH_TAPS more);
+    the penumbra is spread × (receiver − their mean depth) wide, and the lit fraction the mean
+    of CONE_FILTER_TAPS bilinear tests (shadow_compare) over it. No blocker: lit; a penumbra
+    under CONE_MIN_TEXELS: the one bilinear test. slope (P, 2): the receiver's plane's depth
+    change per texel along the map's x and y (receiver_slope), so a tap away from the centre
+    compares the plane's depth there and a tilted receiver does not shadow itself. Twin of
+    shadow_compare.glsl shadow_compare_cone."""
+    uv = np.asarray(uv, np.float64)
+    layer = np.asarray(layer, np.int64)
+    receiver, bias = np.asarray(receiver, np.float64), np.asarray(bias, np.float64)
+    texel_world = np.maximum(np.asarray(texel_world, np.float64), 1e-30)
+    spread = np.asarray(spread, np.float64)
+    search = np.minimum(spread * np.maximum(receiver - depth_min, 0.0) / texel_world, CONE_MAX_TEXELS)
+    slope = np.zeros_like(uv) if slope is None else np.asarray(slope, np.float64)
+    taps = np.concatenate([np.zeros((uv.shape[0], 1, 2)), vogel_disc(CONE_SEARCH_TAPS, rotation)], axis=1)
+    total, found = np.zeros(uv.shape[0]), np.zeros(uv.shape[0])
+    for k in range(taps.shape[1]):
+        offset = taps[:, k] * search[:, None]
+        t = np.clip(np.floor(uv * size + offset), 0, size - 1).astype(np.int64)
+        stored = maps[layer, t[:, 1], t[:, 0]]
+        blocks = stored + bias < receiver + (offset * slope).sum(axis=1)
+        total += np.where(blocks, stored, 0.0)
+        found += blocks
+    blocker = total / np.maximum(found, 1.0)
+    width = np.minimum(spread * np.maximum(receiver - blocker, 0.0) / texel_world, CONE_MAX_TEXELS)
+    hard = shadow_compare(maps, uv, layer, size, receiver, bias)
+    disc = vogel_disc(CONE_FILTER_TAPS, rotation)
+    soft = np.zeros(uv.shape[0])
+    for k in range(CONE_FILTER_TAPS):
+        offset = disc[:, k] * width[:, None]
+        soft += shadow_compare(maps, uv + offset / size, layer, size,
+                               receiver + (offset * slope).sum(axis=1), bias)
+    soft /= CONE_FILTER_TAPS
+    return np.where(found == 0, 1.0, np.where(width < CONE_MIN_TEXELS, hard, soft))
+
+
+# The steepest receiver plane a cone's taps follow: depth change per unit across the map.
+CONE_MAX_SLOPE = 8.0
+
+
+def receiver_slope(n: np.ndarray, axis_x: np.ndarray, axis_y: np.ndarray, travel: np.ndarray,
+                   texel_world) -> np.ndarray:
+    """(P, 2): how the depth along `travel` of the plane through a receiver with normal n (P, 3)
+    changes per texel along an orthographic map's unit axes axis_x, axis_y (P, 3), each at most
+    CONE_MAX_SLOPE per unit across. Twin of shadow_compare.glsl receiver_slope."""
+    n = np.asarray(n, np.float64)
+    nt = (n * travel).sum(axis=1)
+    nt = np.where(np.abs(nt) < 1e-6, np.where(nt < 0, -1e-6, 1e-6), nt)
+    g = -np.stack([(n * axis_x).sum(axis=1), (n * axis_y).sum(axis=1)], axis=1) / nt[:, None]
+    return np.clip(g, -CONE_MAX_SLOPE, CONE_MAX_SLOPE) * np.asarray(texel_world, np.float64)[..., None]
+
+
+def cone_spread(emitter: Emitter, count: int) -> float:
+    """tan of the half-angle of the cone each of a sun's `count` shadow directions stands for:
+    the cap's solid angle 2π(1 − cos σ) shared equally, as a cone of the same solid angle."""
+    if emitter.radius <= 0.0:
+        return 0.0
+    cap = 2.0 * np.pi * (1.0 - np.cos(min(emitter.radius, 0.5 * np.pi)))
+    half = np.arccos(np.clip(1.0 - cap / (2.0 * np.pi * max(count, 1)), -1.0, 1.0))
+    return float(np.tan(min(half, 0.5 * np.pi - 1e-3)))
+
+
+def pixel_rotation(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The per-pixel angle the cone taps turn by: interleaved gradient noise (Jimenez 2014) of the
+    pixel's centre, times 2π. Twin of shadow_compare.glsl pixel_rotation."""
+    x, y = np.asarray(x, np.float32), np.asarray(y, np.float32)
+    inner = np.float32(0.06711056) * x + np.float32(0.00583715) * y
+    inner = inner - np.floor(inner)
+    v = np.float32(52.9829189) * inner
+    return (2.0 * np.pi * (v - np.floor(v))).astype(np.float64)
+
+
 def shadow_sample_points(emitter: Emitter, count: int) -> np.ndarray:
     """Fixed points (K, 3) on the emitter from which shadow maps are rendered.
 

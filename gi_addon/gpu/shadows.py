@@ -82,7 +82,8 @@ class ShadowMaps:
                 count = lightmath.sun_shadow_samples(e, sun_samples, sky_samples or quality.world_samples)
                 dirs = lightmath.sun_sample_directions(e, count)
                 self.lights.append(renderer.ortho_set(dirs, np.ones(len(dirs)), sun_fit,
-                                                      resources.blocker_geometry(e)))
+                                                      resources.blocker_geometry(e),
+                                                      spread=lightmath.cone_spread(e, len(dirs))))
             elif shadows:
                 count = lightmath.shadow_sample_count(e, light_samples)
                 facing = e.direction if e.kind == lightmath.KIND_POLYGON and not e.two_sided else None
@@ -190,10 +191,14 @@ class ShadowRenderer:
             if rect is not None:
                 yield proj @ look_at(point, f, up), rect
 
-    def ortho_set(self, travels: np.ndarray, weights: np.ndarray, fit=None, geometry="scene") -> ShadowSet:
+    def ortho_set(self, travels: np.ndarray, weights: np.ndarray, fit=None, geometry="scene",
+                  spread: float = 0.0) -> ShadowSet:
         """Orthographic depth maps along each direction light travels: the frames `fit` gives
         for a direction (ShadowFit: cascades fitted to what the camera sees, then the scene),
-        or one frame framing the scene. The table marks each direction's last frame."""
+        or one frame framing the scene. The table marks each direction's last frame. spread:
+        tan of the half-angle of the cone each direction stands for (a sun's share of its cap;
+        0: a direction alone), tested as a soft shadow of that cone (core/lights.py
+        cone_shadow_compare); blockers lie no nearer than the scene's bounding sphere."""
         gpu, size, res = self.gpu, self.size, self.resources
         geometry = res.geometry if geometry == "scene" else geometry
         radius = res.radius * 1.01
@@ -203,7 +208,7 @@ class ShadowRenderer:
             per = (fit.frames(travel, size) if fit is not None
                    else [shadow_fit.scene_frame(travel, res.centre, radius)])
             frames += [(travel, weight, f, i == len(per) - 1) for i, f in enumerate(per)]
-        inputs = _inputs(size, [(res.centre, travel * weight, f.shadow_from_world, (f.half_size, last))
+        inputs = _inputs(size, [(res.centre, travel * weight, f.shadow_from_world, (f.half_size, last, spread))
                                 for travel, weight, f, last in frames])
         if self.candidate is not None and _same_inputs(self.candidate, inputs):
             return self.candidate
@@ -223,7 +228,7 @@ class ShadowRenderer:
             table[layer, 0, :3] = res.centre
             table[layer, 1] = (*travel, weight)
             table[layer, 2], table[layer, 3] = frame.shadow_from_world[0], frame.shadow_from_world[1]
-            table[layer, 4, :2] = frame.half_size, float(last)
+            table[layer, 4] = frame.half_size, float(last), spread, -radius
         return ShadowSet(maps, texture(table), len(frames), True, size, inputs)
 
 
