@@ -274,7 +274,7 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             return
         try:
             view = ViewState.of(rv3d.view_matrix, rv3d.window_matrix, region.width, region.height,
-                                not rv3d.is_perspective)
+                                not rv3d.is_perspective, _camera_view_lens(context, rv3d, depsgraph))
             texture = session.draw(view)
         except Exception as exc:          # the session catches its steps' errors; this is the rest
             self._view_report(f"Localized GI viewport: {type(exc).__name__}: {exc}")
@@ -379,3 +379,15 @@ def stage_summary(timings: dict) -> str:
 classes = (LocalizedGIEngine,)
 
 register, unregister = bpy.utils.register_classes_factory(classes)
+
+
+def _camera_view_lens(context, rv3d, depsgraph):
+    """The scene camera's depth of field where the viewport looks through it (Cycles draws depth
+    of field only there), else None."""
+    from .export.camera import read_lens
+    if rv3d.view_perspective != 'CAMERA':
+        return None
+    camera = context.scene.camera
+    if camera is None or not isinstance(camera.data, bpy.types.Camera):
+        return None
+    return read_lens(camera.evaluated_get(depsgraph), depsgraph)

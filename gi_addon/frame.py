@@ -29,17 +29,29 @@ class FrameResult:
     warnings: list[str] = field(default_factory=list)
 
 
-def camera_view(scene: Scene, ss: int, samples: tuple | None = None, jitter=(0.0, 0.0)):
+def camera_view(scene: Scene, ss: int, samples: tuple | None = None, jitter=(0.0, 0.0),
+                lens_point=None):
     """The camera's view of the image samples (sx0, sy0, sx1, sy1) (default: all of them): the
     camera's projection narrowed to that rectangle, so a tile sees exactly what it would see as
     part of the whole image. jitter: every sample moved by this fraction of a sample (the
-    viewport's samples, each at another place in its pixel)."""
+    viewport's samples, each at another place in its pixel). lens_point: (x, y) of the camera's
+    aperture (scene units, core/lens.py aperture_points) the view is seen from, its plane of
+    focus where the pinhole's is; None: the pinhole."""
     from .gpu.gbuffer import View
     cam = scene.camera
     world_from_camera = np.asarray(cam.world_from_camera, dtype=np.float64)
     view_from_world = np.linalg.inv(world_from_camera)
     forward = -world_from_camera[:3, 2]
     forward = forward / np.linalg.norm(forward)
+    eye = world_from_camera[:3, 3].copy()
+    if lens_point is not None and cam.lens is not None:
+        from .core.lens import lens_view_matrix, MIN_FOCUS
+        view_from_world = lens_view_matrix(cam.lens, lens_point) @ view_from_world
+        offset = world_from_camera[:3, :3] @ np.array([lens_point[0], lens_point[1], 0.0])
+        eye = eye + offset
+        if cam.ortho:    # the lens point's parallel rays, bent onto the plane of focus
+            forward = forward * max(cam.lens.focus_distance, MIN_FOCUS) - offset
+            forward = forward / np.linalg.norm(forward)
     w, h = cam.width * ss, cam.height * ss
     sx0, sy0, sx1, sy1 = samples or (0, 0, w, h)
     # NDC of the rectangle's edges, mapped onto [-1, 1] (in clip space, so for perspective and
@@ -51,8 +63,7 @@ def camera_view(scene: Scene, ss: int, samples: tuple | None = None, jitter=(0.0
     narrow[0, 0], narrow[1, 1] = 2.0 / (hi - lo)
     narrow[0, 3], narrow[1, 3] = -(hi + lo) / (hi - lo)
     clip_from_world = narrow @ np.asarray(cam.projection, np.float64) @ view_from_world
-    return View(clip_from_world, world_from_camera[:3, 3].copy(), forward, sx1 - sx0, sy1 - sy0,
-                cam.ortho)
+    return View(clip_from_world, eye, forward, sx1 - sx0, sy1 - sy0, cam.ortho)
 
 
 SHADOW_FIT_SIDE = 192   # the coarse camera view shadow cascades are fitted to, its longer side

@@ -17,10 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .core import lens as lensmath
 from .core.planner import capture_key, plan_captures
 from .core.quality import Quality
 from .frame import FrameResult, RenderSettings, camera_view, coarse_camera_view
 from .plan import indirect_plan, plan_frame
+from .render_passes import compose_pixels
 from .scene import Scene
 from .tiles import gather, plan_tiles, vpl_margin
 
@@ -309,6 +311,15 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
             renderer.close()
 
 
+def lens_points(scene, quality) -> list:
+    """The aperture points a frame is seen from: Lens Samples of them where the camera has depth
+    of field (core/lens.py), else [None] (the pinhole)."""
+    lens = scene.camera.lens if scene.camera is not None else None
+    if lens is None:
+        return [None]
+    return list(lensmath.aperture_points(lens, quality.lens_samples))
+
+
 def time_left(seconds: float, done: int, total: int) -> str:
     """', about 12 s left' from the seconds `done` of `total` equal steps took (nothing before
     the first is done)."""
@@ -331,22 +342,38 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
     pass_indices = np.array([o.pass_index for o in scene.objects] or [0], np.float32)
     gathered = {} if on_tile is None else None
     timings["shading"] = timings["film"] = 0.0
+    points = lens_points(scene, quality)
+    plan["lens_samples"] = len(points) if points[0] is not None else 0
     for i, tile in enumerate(tiles):
         progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}" + time_left(
             timings["shading"] + timings["film"], i, len(tiles)))
+        summed, nearest = {}, None
+        for k, point in enumerate(points):
+            t = time.perf_counter()
+            view = camera_view(scene, ss, tile.samples, lens_point=point)
+            # Each lens point takes another share of the interleaved VPLs, as the viewport's
+            # samples do.
+            n = max(quality.vpl_interleave, 1)
+            origin = (tile.samples[0] + k % n, tile.samples[1] + (k // n) % n)
+            shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=origin)
+            renderer.motion(shaded, view)
+            shaded.wait()
+            timings["shading"] += time.perf_counter() - t
+            if test_break():
+                return None
+            t = time.perf_counter()
+            filtered, near = renderer.film_sources(shaded, ss, settings.filter_width,
+                                                   pixels=tile.pixels, sample_origin=tile.samples[:2])
+            for name, value in filtered.items():
+                summed[name] = summed[name] + value if name in summed else (
+                    value if len(points) == 1 else value.astype(np.float64))
+            nearest = near if nearest is None else nearest    # depth and index: the first point's
+            timings["film"] += time.perf_counter() - t
+            del shaded
         t = time.perf_counter()
-        view = camera_view(scene, ss, tile.samples)
-        shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=tile.samples[:2])
-        renderer.motion(shaded, view)
-        shaded.wait()
-        timings["shading"] += time.perf_counter() - t
-        if test_break():
-            return None
-        t = time.perf_counter()
-        passes = renderer.film(shaded, ss, settings.filter_width, pass_indices=pass_indices,
-                               pixels=tile.pixels, sample_origin=tile.samples[:2])
+        mean = summed if len(points) == 1 else {name: value / len(points) for name, value in summed.items()}
+        passes = compose_pixels(mean, nearest, pass_indices)
         timings["film"] += time.perf_counter() - t
-        del shaded
         if gathered is not None:
             gather(gathered, passes, tile, region)
         else:

@@ -100,6 +100,16 @@ class World:
     warnings: list[str] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class Lens:
+    """A camera's depth of field as Cycles reads it (intern/cycles/blender/camera.cpp)."""
+    radius: float                  # aperture radius, scene units (Cycles' aperturesize)
+    focus_distance: float          # along the view axis, scene units
+    blades: int = 0                # polygonal aperture with this many blades (below 3: round)
+    rotation: float = 0.0          # radians
+    ratio: float = 1.0             # anamorphic: the aperture's x is divided by it
+
+
 @dataclass
 class Camera:
     world_from_camera: np.ndarray  # (4, 4), camera looks along its -Z
@@ -109,6 +119,7 @@ class Camera:
     clip_start: float
     clip_end: float
     ortho: bool = False
+    lens: Lens | None = None       # depth of field; None: a pinhole
 
 
 @dataclass

@@ -32,13 +32,14 @@ import numpy as np
 
 from . import pipeline
 from .changes import SceneChange, scene_change, shadow_redo
+from .core import lens as lensmath
 from .core import mesh_lights
 from .core.planner import plan_captures
 from .core.quality import Quality
 from .core.sequences import ScrambledHalton
 from .frame import camera_view
 from .plan import indirect_plan
-from .scene import Camera, Scene
+from .scene import Camera, Lens, Scene
 from .tiles import TILE_SAMPLES, vpl_margin
 
 FIRST_IMAGE_SCALE = 4               # the first image's pixels are this many a side of the view's
@@ -74,11 +75,14 @@ class ViewState:
     width: int
     height: int
     ortho: bool = False
+    lens: Lens | None = None        # the scene camera's depth of field, looking through it
 
     @classmethod
-    def of(cls, view_from_world, clip_from_view, width: int, height: int, ortho: bool = False):
+    def of(cls, view_from_world, clip_from_view, width: int, height: int, ortho: bool = False,
+           lens: Lens | None = None):
         as_tuple = lambda m: tuple(tuple(float(v) for v in row) for row in np.asarray(m, np.float64))
-        return cls(as_tuple(view_from_world), as_tuple(clip_from_view), int(width), int(height), bool(ortho))
+        return cls(as_tuple(view_from_world), as_tuple(clip_from_view), int(width), int(height),
+                   bool(ortho), lens)
 
     def render_size(self) -> tuple[int, int]:
         """The pixels rendered: the region's, scaled down to MAX_VIEWPORT_PIXELS."""
@@ -95,7 +99,7 @@ class ViewState:
         else:
             near, far = b / (a - 1.0), b / (a + 1.0)
         return Camera(np.linalg.inv(view_from_world), projection, width, height,
-                      abs(float(near)), abs(float(far)), self.ortho)
+                      abs(float(near)), abs(float(far)), self.ortho, self.lens)
 
 
 @dataclass(frozen=True)
@@ -432,6 +436,9 @@ class ViewportSession:
         yield from self._capture_steps()
         margins = band_margins(q)
         self._samples_started = time.perf_counter()
+        # Looking through a camera with depth of field, each sample sees from another lens point.
+        lens = scene.camera.lens
+        points = lensmath.aperture_points(lens, self.samples) if lens is not None else [None] * self.samples
         for k in range(self.sample, self.samples):
             jitter = (0.0, 0.0) if k == 0 else tuple(ScrambledHalton(0, 2).points([k])[0] - 0.5)
             shift = (k % max(q.vpl_interleave, 1), (k // max(q.vpl_interleave, 1)) % max(q.vpl_interleave, 1))
@@ -445,7 +452,7 @@ class ViewportSession:
                 y1 = min(height, y + rows)
                 sy0, sy1 = max(0, y - margin), min(height, y1 + margin)
                 start = time.perf_counter()
-                view = camera_view(scene, 1, (0, sy0, width, sy1), jitter)
+                view = camera_view(scene, 1, (0, sy0, width, sy1), jitter, lens_point=points[k])
                 shaded = renderer.render_view(view, origin=(shift[0], sy0 + shift[1]))
                 combined = shaded.read("combined")[y - sy0:y1 - sy0]
                 del shaded

@@ -340,7 +340,8 @@ def test_the_engine_draws_the_session_until_it_is_done_and_frees_it(build):
     region = SimpleNamespace(width=SIZE[0], height=SIZE[1])
     aspect = np.array(cam.calc_matrix_camera(depsgraph, x=SIZE[0], y=SIZE[1]))
     context = SimpleNamespace(region=region, region_data=SimpleNamespace(
-        view_matrix=np.linalg.inv(np.array(cam.matrix_world)), window_matrix=aspect, is_perspective=True))
+        view_matrix=np.linalg.inv(np.array(cam.matrix_world)), window_matrix=aspect, is_perspective=True,
+        view_perspective='PERSP'), scene=scene)
     cam.data.type = 'PANO'      # which F12 refuses: the viewport looks through its own view
     depsgraph = bpy.context.evaluated_depsgraph_get()
     LocalizedGIEngine.view_update(engine, context, depsgraph)

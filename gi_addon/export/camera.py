@@ -11,7 +11,7 @@ from dataclasses import replace
 import bpy
 import numpy as np
 
-from ..scene import Camera
+from ..scene import Camera, Lens
 
 
 class UnsupportedCameraError(ValueError):
@@ -55,7 +55,36 @@ def read_camera(depsgraph: bpy.types.Depsgraph) -> Camera | None:
         clip_start=float(data.clip_start),
         clip_end=float(data.clip_end),
         ortho=data.type == 'ORTHO',
+        lens=read_lens(camera_obj, depsgraph),
     )
+
+
+def read_lens(camera_obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> Lens | None:
+    """The camera's depth of field as Cycles syncs it (blender/camera.cpp): aperture radius
+    lens / (2 · f-stop) (orthographic: 1 / (2 · f-stop)), the focus object's distance along the
+    view axis (a bone of it when Focus Bone names one), else Focus Distance. None when Depth of
+    Field is off or its aperture or focus is not a finite positive number."""
+    data = camera_obj.data
+    dof = data.dof
+    if not dof.use_dof:
+        return None
+    fstop = max(float(dof.aperture_fstop), 1e-5)
+    radius = (1.0 if data.type == 'ORTHO' else float(data.lens) * 1e-3) / (2.0 * fstop)
+    focus = float(dof.focus_distance)
+    target = dof.focus_object
+    if target is not None:
+        target = target.evaluated_get(depsgraph)
+        world_from_target = np.array(target.matrix_world, np.float64)
+        bone = target.pose.bones.get(dof.focus_subtarget) if target.pose and dof.focus_subtarget else None
+        if bone is not None:
+            world_from_target = world_from_target @ np.array(bone.matrix, np.float64)
+        world_from_camera = np.array(camera_obj.matrix_world.normalized(), np.float64)
+        axis = world_from_camera[:3, 2] / np.linalg.norm(world_from_camera[:3, 2])
+        focus = abs(float(axis @ (world_from_camera[:3, 3] - world_from_target[:3, 3])))
+    if not (np.isfinite(radius) and radius > 0.0 and np.isfinite(focus)):
+        return None
+    return Lens(radius=radius, focus_distance=focus, blades=int(dof.aperture_blades),
+                rotation=float(dof.aperture_rotation), ratio=max(float(dof.aperture_ratio), 1e-3))
 
 
 # A perspective depth buffer keeps its precision while clip end / clip start stays below about

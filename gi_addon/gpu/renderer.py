@@ -322,6 +322,14 @@ class FrameRenderer:
 
         pixels: (x0, y0, x1, y1), the image pixels this view is to make (a tile; default the
         whole view's), its first sample being image sample `sample_origin`."""
+        filtered, nearest = self.film_sources(buffers, ss, filter_width, names, pixels, sample_origin)
+        return render_passes.compose_pixels(filtered, nearest, pass_indices, names)
+
+    def film_sources(self, buffers: ViewBuffers, ss: int, filter_width: float, names=None,
+                     pixels: tuple | None = None, sample_origin: tuple = (0, 0)):
+        """What `film` composes the passes from: the filtered buffers {source: (h, w, 4)}, linear
+        in the samples (views of one image average them, as depth of field's lens points do),
+        and the centre samples (h, w, 2) (depth, object index + 1)."""
         if pixels is None:
             pixels = (0, 0, buffers.width // ss, buffers.height // ss)
         x0, y0, x1, y1 = pixels
@@ -330,8 +338,7 @@ class FrameRenderer:
         sources = {**buffers.textures, "normal": buffers.gbuffer.textures["g_normal"]}
         filtered = {s: f.read(f.filter(sources[s])) for s in render_passes.filtered_sources(names)
                     if s in sources}       # "motion" only with Scene.motion
-        nearest = f.read(f.nearest(buffers.gbuffer))
-        return render_passes.compose_pixels(filtered, nearest, pass_indices, names)
+        return filtered, f.read(f.nearest(buffers.gbuffer))
 
     def shade_samples(self, arrays: dict) -> dict[str, np.ndarray]:
         """Shade G-buffer samples made elsewhere (the CPU's exact reflection hits, which stand
