@@ -344,6 +344,7 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
     timings["shading"] = timings["film"] = 0.0
     points = lens_points(scene, quality)
     plan["lens_samples"] = len(points) if points[0] is not None else 0
+    centre = 0 if points[0] is None else int(np.argmin([np.hypot(*p) for p in points]))
     for i, tile in enumerate(tiles):
         progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}" + time_left(
             timings["shading"] + timings["film"], i, len(tiles)))
@@ -367,7 +368,8 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
             for name, value in filtered.items():
                 summed[name] = summed[name] + value if name in summed else (
                     value if len(points) == 1 else value.astype(np.float64))
-            nearest = near if nearest is None else nearest    # depth and index: the first point's
+            if k == centre:          # depth and object index: the lens point nearest the centre's
+                nearest = near
             timings["film"] += time.perf_counter() - t
             del shaded
         t = time.perf_counter()

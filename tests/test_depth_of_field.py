@@ -249,3 +249,19 @@ def test_the_engine_gives_the_viewport_the_cameras_lens_only_through_the_camera(
     scene.camera.data.dof.use_dof = False
     depsgraph = bpy.context.evaluated_depsgraph_get()
     assert _camera_view_lens(context, SimpleNamespace(view_perspective='CAMERA'), depsgraph) is None
+
+
+def test_depth_and_object_index_are_seen_from_near_the_lenss_centre(tmp_path):
+    """Depth and Object Index are not averaged: they are the samples of the lens point nearest the
+    aperture's centre, so they stay the pinhole's away from the silhouettes."""
+    scene = _dof_scene("perspective", 0.1)
+    prepare_scene(scene, W, H, preset="DEFAULT")
+    assert render_in_process()[1] is None
+    blurred = render_result_passes(tmp_path / "dof.exr")
+    pinhole = _pinhole(scene, tmp_path)
+    same = np.abs(blurred["Depth"] - pinhole["Depth"]) <= 0.01 * np.minimum(pinhole["Depth"], 1e3)
+    index_same = blurred["Object Index"] == pinhole["Object Index"]
+    # Measured: 99.8 % and 99.8 % (seen from the first lens point, at the aperture's edge: 93.5 %
+    # and 97.5 %).
+    assert same.mean() > 0.99 and index_same.mean() > 0.99
+    assert set(np.unique(blurred["Object Index"])) <= set(np.unique(pinhole["Object Index"]))
