@@ -1064,3 +1064,20 @@ def test_a_volume_is_left_out_and_said_to_be():
     assert len(said("Juice")) == 1 and "Volume shader is left out" in said("Juice")[0], warnings
     assert len(said("Fog")) == 1 and "Volume shader is left out" in said("Fog")[0], warnings
 
+
+@pytest.mark.parametrize("method, words", [('BUMP', "bumps its normals"),
+                                           ('DISPLACEMENT', "moves its surface with it"),
+                                           ('BOTH', "moves its surface and bumps")])
+def test_a_displacement_is_left_out_and_said_to_be(method, words):
+    """Displacement was dropped without a word (issue 21)."""
+    material = bpy.data.materials.new("Bumpy")
+    tree = material.node_tree
+    noise = tree.nodes.new('ShaderNodeTexNoise')
+    displace = tree.nodes.new('ShaderNodeDisplacement')
+    tree.links.new(noise.outputs["Fac"], displace.inputs["Height"])
+    tree.links.new(displace.outputs["Displacement"], tree.nodes["Material Output"].inputs["Displacement"])
+    material.displacement_method = method
+    add_cube().data.materials.append(material)
+    said = [w for w in export().warnings if "'Bumpy'" in w]
+    assert len(said) == 1 and "Displacement is left out" in said[0] and words in said[0], said
+

@@ -346,6 +346,11 @@ def read_material(material: bpy.types.Material, images: ImageTable) -> Material:
     if volume:
         reader.note("its Volume shader is left out (Localized GI renders surfaces only; Cycles "
                     "renders the volume)")
+    if output is not None and _linked(output.inputs.get('Displacement')):
+        method = getattr(material, "displacement_method", 'BUMP')
+        what = {'BUMP': "bumps its normals with it", 'DISPLACEMENT': "moves its surface with it",
+                'BOTH': "moves its surface and bumps its normals with it"}.get(method, "uses it")
+        reader.note(f"its Displacement is left out (the surface renders flat; Cycles {what})")
     # A chain that ends inside a group is a (black) closure, not a missing surface.
     if source is None or (not source.is_linked and source.holder == surface.socket):
         why = ("does not use nodes" if tree is None else
