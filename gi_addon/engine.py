@@ -8,6 +8,7 @@ error into a report and a cancelled result, so a failed render never looks like 
 from __future__ import annotations
 
 import atexit
+import math
 import os
 import time
 import traceback
@@ -139,9 +140,12 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             # Previews render on a thread of Blender's while the viewport may export: they keep
             # nothing (their meshes are small), so the caches are never shared between threads.
             previewing = self.is_preview
-            exported = export_scene(depsgraph, MeshCache() if previewing else _MESH_CACHE)
-            if not previewing and depsgraph.view_layer.use_pass_vector:
-                self._export_motion(depsgraph, exported)
+            if not previewing and scene.render.use_motion_blur:
+                exported = self._export_blurred(depsgraph)      # Cycles writes no Vector with it
+            else:
+                exported = export_scene(depsgraph, MeshCache() if previewing else _MESH_CACHE)
+                if not previewing and depsgraph.view_layer.use_pass_vector:
+                    self._export_motion(depsgraph, exported)
             export_seconds = time.perf_counter() - exporting
             quality, shadow_note = fit_shadow_memory(exported, quality, memory_limit())
             if shadow_note:
@@ -219,6 +223,57 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         finally:
             self.frame_set(frame, subframe)
         exported.motion = motion.between(exported, shifted[-1], shifted[1])
+
+    def _export_blurred(self, depsgraph):
+        """The scene for a frame with motion blur: exported at the shutter's middle (the frame,
+        or half a shutter after or before it for Motion Blur Position Start or End, where Cycles
+        syncs its scene too), then at the shutter's open and close (Cycles' three motion steps),
+        then the frame set back."""
+        from .core import blur, motion
+        from .scene import Blur
+        scene = depsgraph.scene
+        render = scene.render
+        frame, subframe = scene.frame_current, scene.frame_subframe
+        shutter = max(float(render.motion_blur_shutter), 0.0)
+        middle = blur.shutter_middle(shutter, render.motion_blur_position)
+        steps = (-0.5 * shutter, 0.0, 0.5 * shutter)
+        exports, now = {}, frame + subframe
+        try:
+            for t in (0.0, steps[0], steps[2]) if shutter > 0.0 else (0.0,):
+                if t != 0.0:
+                    self.update_stats("Localized GI", "Exporting the shutter's open and close (motion blur)")
+                when = frame + subframe + middle + t
+                if when != now:
+                    whole = math.floor(when)
+                    self.frame_set(int(whole), float(when - whole))
+                    now = when
+                exports[t] = export_scene(depsgraph, _MESH_CACHE)
+        finally:
+            if now != frame + subframe:
+                self.frame_set(frame, subframe)
+        exported = exports[0.0]
+        if shutter <= 0.0:
+            return exported
+        positions, cameras = [], []
+        for t in steps:
+            if t == 0.0:
+                positions.append(exported.positions)
+                cameras.append(None)
+                continue
+            moved = motion.between(exported, exports[t], exports[t])
+            positions.append(moved.pre.copy())
+            cameras.append(moved.camera_pre)
+        for o in exported.objects:      # Object Properties › Motion Blur off: it stays put
+            source = bpy.data.objects.get(o.source or o.name)
+            settings = getattr(source, "cycles", None) if source is not None else None
+            if settings is not None and not getattr(settings, "use_motion_blur", True):
+                rows = slice(o.first_triangle, o.first_triangle + o.triangle_count)
+                for i in (0, 2):
+                    positions[i][rows] = exported.positions[rows]
+        exported.blur = Blur(steps, tuple(positions), tuple(cameras), _shutter_curve(render))
+        if depsgraph.view_layer.use_pass_vector:
+            exported.motion = motion.still(exported)     # Cycles' Vector under motion blur: 0
+        return exported
 
     # --- viewport (Rendered shading): gi_addon/viewport.py does the work in slices -----------
     def view_update(self, context, depsgraph):
@@ -391,3 +446,19 @@ def _camera_view_lens(context, rv3d, depsgraph):
     if camera is None or not isinstance(camera.data, bpy.types.Camera):
         return None
     return read_lens(camera.evaluated_get(depsgraph), depsgraph)
+
+
+def _shutter_curve(render):
+    """The shutter curve at blur.CURVE_POINTS even fractions of the shutter, None where it is
+    flat (Blender's default)."""
+    from .core.blur import CURVE_POINTS
+    mapping = render.motion_blur_shutter_curve
+    try:
+        mapping.initialize()
+        curve = mapping.curves[0]
+        values = np.array([mapping.evaluate(curve, x) for x in np.linspace(0.0, 1.0, CURVE_POINTS)])
+    except Exception:               # no curve to read: Cycles' default, a flat shutter
+        return None
+    if not np.all(np.isfinite(values)) or np.ptp(values) < 1e-6:
+        return None
+    return values

@@ -13,10 +13,11 @@ pass table is gi_addon/render_passes.py.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .core import blur as blurmath
 from .core import lens as lensmath
 from .core.planner import capture_key, plan_captures
 from .core.quality import Quality
@@ -311,13 +312,18 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
             renderer.close()
 
 
-def lens_points(scene, quality) -> list:
-    """The aperture points a frame is seen from: Lens Samples of them where the camera has depth
-    of field (core/lens.py), else [None] (the pinhole)."""
+def camera_samples(scene, quality) -> list[tuple]:
+    """The (lens point, time) pairs a frame is seen from, each a shading pass: Lens Samples
+    aperture points where the camera has depth of field (core/lens.py), Shutter Samples times
+    where the scene has motion blur (core/blur.py), both the larger count where it has both;
+    None for a pinhole or the frame's time. [(None, None)]: one pass."""
     lens = scene.camera.lens if scene.camera is not None else None
-    if lens is None:
-        return [None]
-    return list(lensmath.aperture_points(lens, quality.lens_samples))
+    blur = scene.blur
+    count = max(quality.lens_samples if lens is not None else 1,
+                quality.shutter_samples if blur is not None else 1)
+    points = list(lensmath.aperture_points(lens, count)) if lens is not None else [None] * count
+    times = [float(t) for t in blurmath.times(blur, count)] if blur is not None else [None] * count
+    return list(zip(points, times))
 
 
 def time_left(seconds: float, done: int, total: int) -> str:
@@ -342,16 +348,23 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
     pass_indices = np.array([o.pass_index for o in scene.objects] or [0], np.float32)
     gathered = {} if on_tile is None else None
     timings["shading"] = timings["film"] = 0.0
-    points = lens_points(scene, quality)
-    plan["lens_samples"] = len(points) if points[0] is not None else 0
-    centre = 0 if points[0] is None else int(np.argmin([np.hypot(*p) for p in points]))
+    samples = camera_samples(scene, quality)
+    lens, blur = scene.camera.lens, scene.blur
+    plan["lens_samples"] = len(samples) if lens is not None else 0
+    plan["shutter_samples"] = len(samples) if blur is not None else 0
+    centre = int(np.argmin([(np.hypot(*p) / lens.radius if p is not None else 0.0) +
+                            (abs(t) / max(blur.close - blur.open, 1e-9) if t is not None else 0.0)
+                            for p, t in samples]))
     for i, tile in enumerate(tiles):
         progress(0.4 + 0.6 * i / len(tiles), f"Shading tile {i + 1} of {len(tiles)}" + time_left(
             timings["shading"] + timings["film"], i, len(tiles)))
         summed, nearest = {}, None
-        for k, point in enumerate(points):
+        for k, (point, when) in enumerate(samples):
             t = time.perf_counter()
-            view = camera_view(scene, ss, tile.samples, lens_point=point)
+            seen = scene if when is None else replace(scene, camera=blurmath.camera_at(scene.camera, blur, when))
+            view = camera_view(seen, ss, tile.samples, lens_point=point)
+            if when is not None:
+                view = replace(view, shutter=blurmath.weights(blur, when))
             # Each lens point takes another share of the interleaved VPLs, as the viewport's
             # samples do.
             n = max(quality.vpl_interleave, 1)
@@ -367,13 +380,13 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
                                                    pixels=tile.pixels, sample_origin=tile.samples[:2])
             for name, value in filtered.items():
                 summed[name] = summed[name] + value if name in summed else (
-                    value if len(points) == 1 else value.astype(np.float64))
+                    value if len(samples) == 1 else value.astype(np.float64))
             if k == centre:          # depth and object index: the lens point nearest the centre's
                 nearest = near
             timings["film"] += time.perf_counter() - t
             del shaded
         t = time.perf_counter()
-        mean = summed if len(points) == 1 else {name: value / len(points) for name, value in summed.items()}
+        mean = summed if len(samples) == 1 else {name: value / len(samples) for name, value in summed.items()}
         passes = compose_pixels(mean, nearest, pass_indices)
         timings["film"] += time.perf_counter() - t
         if gathered is not None:

@@ -146,6 +146,31 @@ class Motion:
 
 
 @dataclass
+class Blur:
+    """Motion blur over the shutter (core/blur.py): Cycles' three motion steps (the shutter's
+    open, middle and close, in frames from the frame, one of them the frame itself), each
+    triangle corner at each (the frame's place for objects with Motion Blur off or not there
+    then) and the camera then (None: the frame's), and the shutter curve."""
+    times: tuple                   # (t0, t1, t2), increasing, one of them 0.0 (the frame)
+    positions: tuple               # three (T, 3, 3) float32 arrays, like Scene.positions
+    cameras: tuple                 # three Camera or None
+    curve: np.ndarray | None = None  # the shutter curve at CURVE_POINTS even fractions; None: flat
+
+    @property
+    def open(self) -> float:
+        return self.times[0]
+
+    @property
+    def close(self) -> float:
+        return self.times[-1]
+
+    @property
+    def frame(self) -> int:
+        """The step that is the frame."""
+        return self.times.index(0.0)
+
+
+@dataclass
 class Scene:
     positions: np.ndarray          # (T, 3, 3) float32, world
     normals: np.ndarray            # (T, 3, 3) float32, world, Blender's corner normals (unit)
@@ -161,6 +186,7 @@ class Scene:
     warnings: list[str] = field(default_factory=list)
     diffuse_bounces: int = 4      # the scene's Light Paths: diffuse bounces light may make
     motion: Motion | None = None  # where things were and will be, for the Vector pass
+    blur: Blur | None = None      # motion blur over the shutter
     derived: dict = field(default_factory=dict, repr=False, compare=False)  # computed from it once
 
     @property

@@ -1,6 +1,9 @@
 /* G-buffer of one view: world position and view depth, shading and geometric normals turned
  * to face the viewer (Blender shades both sides), material and object indices, UV and the
- * direction towards the viewer (octahedral). A capture leaves out its own object. */
+ * direction towards the viewer (octahedral). A capture leaves out its own object.
+ * MOTION_BLUR: each corner is rasterized where it is at the view's time within the shutter,
+ * moved by shutter.x of its way to one of the two other motion steps and shutter.y of its way
+ * to the other (twin: core/blur.py corners_at), and shaded where it is at the frame. */
 #ifdef VERTEX
 void main()
 {
@@ -9,7 +12,11 @@ void main()
   geometric_normal = face_normal;
   texcoord = uv;
   ids = index;
+#ifdef MOTION_BLUR
+  gl_Position = clip_from_world * vec4(position + shutter.x * shift_a + shutter.y * shift_b, 1.0);
+#else
   gl_Position = clip_from_world * vec4(position, 1.0);
+#endif
 }
 #else
 void main()

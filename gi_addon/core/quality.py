@@ -162,6 +162,11 @@ class Quality:
         16, "Lens Samples", "Points of the camera's aperture a frame with depth of field is seen "
         "from, each a whole shading pass averaged by the film (only where the camera's Depth of "
         "Field is on)", 'sampling', min=1, max=1024)
+    shutter_samples: int = knob(
+        16, "Shutter Samples", "Times within the shutter a frame with motion blur is seen at, each "
+        "a whole shading pass averaged by the film (only where Motion Blur is on; with depth of "
+        "field too, the larger of the two counts, each pass another lens point and time)",
+        'sampling', min=1, max=1024)
     # --- lights and shadows ---
     shadows: bool = knob(True, "Shadows", "Lights and the world cast shadows (off: every light "
                          "reaches every surface it faces)", 'shadows')
@@ -452,14 +457,14 @@ def knobs_of(group: str) -> list[str]:
 
 
 PRESETS = {
-    'preview': Quality(supersampling=1, lens_samples=8, shadow_resolution=256, light_samples=4, sun_samples=1, mesh_lights=8,
+    'preview': Quality(supersampling=1, lens_samples=8, shutter_samples=8, shadow_resolution=256, light_samples=4, sun_samples=1, mesh_lights=8,
                        shadow_cascades=2, world_cascades=1,
                        world_samples=16, reflection_bounces=1, cube_resolution=64,
                        search_steps=12, secant_steps=2, capture_light_samples=4,
                        capture_world_samples=8, capture_shadow_resolution=128,
                        clusters=24, glossy_cube_resolution=32, vpl_count=256, vpl_interleave=4),
     'default': Quality(),
-    'high': Quality(supersampling=4, lens_samples=32, shadow_resolution=1024, light_samples=36, sun_samples=9, mesh_lights=32,
+    'high': Quality(supersampling=4, lens_samples=32, shutter_samples=32, shadow_resolution=1024, light_samples=36, sun_samples=9, mesh_lights=32,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
                     reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
@@ -472,7 +477,7 @@ PRESETS = {
 # again at every edit of what they show, so cheaper than any preset: one sample a pixel (the
 # preview is small and Blender draws it smaller), few shadow samples, one mirror bounce with small
 # maps, a few VPLs. Not a preset a user picks: the previews' scene is Blender's, not theirs.
-MATERIAL_PREVIEW = Quality(supersampling=1, lens_samples=4, shadow_resolution=128, light_samples=4, sun_samples=1,
+MATERIAL_PREVIEW = Quality(supersampling=1, lens_samples=4, shutter_samples=4, shadow_resolution=128, light_samples=4, sun_samples=1,
                            mesh_lights=4, shadow_cascades=0, world_cascades=0, world_samples=8,
                            reflection_bounces=1, cube_resolution=32, search_steps=8, secant_steps=2,
                            capture_light_samples=2, capture_world_samples=4, capture_shadow_resolution=64,

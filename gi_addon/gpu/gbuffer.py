@@ -32,6 +32,7 @@ class View:
     width: int                    # shading samples
     height: int
     ortho: bool = False
+    shutter: tuple = (0.0, 0.0)   # motion blur: (w_open, w_close) of each corner's moves (core/blur.py)
 
 
 def look_at(eye: np.ndarray, forward: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -97,7 +98,9 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
     targets = {k: gpu.types.GPUTexture((w, h), format='RGBA32F') for k in GBUFFER_TARGETS}
     depth = gpu.types.GPUTexture((w, h), format='DEPTH_COMPONENT32F')
     fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=tuple(targets.values()))
-    geometry = programs.geometry("gbuffer.glsl") if resources.has_geometry else None
+    blurred = any(v.shutter != (0.0, 0.0) for v in views) and resources.scene.blur is not None
+    geometry = programs.geometry("gbuffer.glsl", blur=blurred) if resources.has_geometry else None
+    batch = resources.blur_geometry() if blurred and geometry is not None else resources.geometry
     with fb.bind():
         fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         x0 = 0
@@ -119,7 +122,9 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
                 geometry.uniform_float("eye", eye)
                 geometry.uniform_float("eye_forward", fwd)
                 geometry.uniform_float("exclude_object", float(exclude_object))
-                resources.geometry.draw(geometry)
+                if blurred:
+                    geometry.uniform_float("shutter", (*view.shutter, 0.0, 0.0))
+                batch.draw(geometry)
             x0 += view.width
         gpu.state.depth_test_set('NONE')
     return GBuffer(targets, w, h)

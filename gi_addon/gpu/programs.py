@@ -210,10 +210,10 @@ class Programs:
             program.uniform_sampler(sampler, textures[sampler])
         self.fullscreen_triangle.draw(program)
 
-    def geometry(self, name: str):
+    def geometry(self, name: str, blur: bool = False):
         """The G-buffer (gbuffer.glsl), motion-vector (motion.glsl) or shadow (shadow.glsl)
-        rasterizer."""
-        key = ("geometry", name)
+        rasterizer; blur: the G-buffer's corners moved over the shutter (MOTION_BLUR)."""
+        key = ("geometry", name, blur)
         if key in self._cache:
             return self._cache[key]
         gpu = self.gpu
@@ -229,6 +229,11 @@ class Programs:
                                                 ("face_normal", 'VEC3'), ("uv", 'VEC2'),
                                                 ("index", 'VEC2'))):
                 info.vertex_in(slot, kind, attr)
+            if blur:
+                info.define("MOTION_BLUR")
+                info.push_constant('VEC4', "shutter")
+                info.vertex_in(5, 'VEC3', "shift_a")
+                info.vertex_in(6, 'VEC3', "shift_b")
             iface.smooth('VEC3', "shading_normal")
             iface.smooth('VEC3', "geometric_normal")
             iface.smooth('VEC2', "texcoord")

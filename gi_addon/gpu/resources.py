@@ -17,7 +17,7 @@ import numpy as np
 
 from ..core import lights as lightmath, mesh_lights
 from ..core import world as worldmath
-from ..core import brdf, layering
+from ..core import blur as blurmath, brdf, layering
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
 LOBE_OFFSET = 2           # first lobe texel
@@ -154,20 +154,12 @@ class SceneResources:
         self.geometry = self.unlit_geometry = None
         if not self.has_geometry:
             return
-        e1 = s.positions[:, 1] - s.positions[:, 0]
-        e2 = s.positions[:, 2] - s.positions[:, 0]
-        fn = np.cross(e1, e2)
-        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
-        ids = np.stack([s.material_index, s.object_index], axis=1).astype(np.float32)
         fmt = gpu.types.GPUVertFormat()
         for name, n in (("position", 3), ("normal", 3), ("face_normal", 3), ("uv", 2), ("index", 2)):
             fmt.attr_add(id=name, comp_type='F32', len=n, fetch_mode='FLOAT')
         vbo = gpu.types.GPUVertBuf(fmt, count)
-        vbo.attr_fill("position", s.positions.reshape(-1, 3).astype(np.float32))
-        vbo.attr_fill("normal", s.normals.reshape(-1, 3).astype(np.float32))
-        vbo.attr_fill("face_normal", np.repeat(fn, 3, axis=0).astype(np.float32))
-        vbo.attr_fill("uv", s.uvs.reshape(-1, 2).astype(np.float32))
-        vbo.attr_fill("index", np.repeat(ids, 3, axis=0))
+        for name, values in self._vertex_arrays().items():
+            vbo.attr_fill(name, values)
         self.geometry = gpu.types.GPUBatch(type='TRIS', buf=vbo)
         self._vertices = vbo
         # What casts the shadows of mesh lights: the triangles that do not emit (the same vertices).
@@ -178,6 +170,42 @@ class SceneResources:
             self.unlit_geometry = None if not len(unlit) else gpu.types.GPUBatch(
                 type='TRIS', buf=vbo, elem=gpu.types.GPUIndexBuf(
                     type='TRIS', seq=(3 * unlit[:, None] + np.arange(3)).astype(np.int32)))
+
+    def _vertex_arrays(self) -> dict:
+        """The G-buffer's vertex attributes, a row per triangle corner (float32)."""
+        s = self.scene
+        e1 = s.positions[:, 1] - s.positions[:, 0]
+        e2 = s.positions[:, 2] - s.positions[:, 0]
+        fn = np.cross(e1, e2)
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
+        ids = np.stack([s.material_index, s.object_index], axis=1).astype(np.float32)
+        return {"position": s.positions.reshape(-1, 3).astype(np.float32),
+                "normal": s.normals.reshape(-1, 3).astype(np.float32),
+                "face_normal": np.repeat(fn, 3, axis=0).astype(np.float32),
+                "uv": s.uvs.reshape(-1, 2).astype(np.float32),
+                "index": np.repeat(ids, 3, axis=0)}
+
+    def blur_geometry(self):
+        """The G-buffer's triangles with each corner's moves to the two motion steps that are not
+        the frame (Scene.blur, core/blur.py others), for gbuffer.glsl under MOTION_BLUR; made
+        once, from the same arrays."""
+        s = self.scene
+        if getattr(self, "_blur_of", None) is not s.blur:
+            gpu = self.gpu
+            fmt = gpu.types.GPUVertFormat()
+            for name, n in (("position", 3), ("normal", 3), ("face_normal", 3), ("uv", 2), ("index", 2),
+                            ("shift_a", 3), ("shift_b", 3)):
+                fmt.attr_add(id=name, comp_type='F32', len=n, fetch_mode='FLOAT')
+            count = s.triangle_count * 3
+            vbo = gpu.types.GPUVertBuf(fmt, count)
+            for name, values in self._vertex_arrays().items():
+                vbo.attr_fill(name, values)
+            here = s.positions.reshape(-1, 3).astype(np.float64)
+            a, b = blurmath.others(s.blur)
+            for name, there in (("shift_a", s.blur.positions[a]), ("shift_b", s.blur.positions[b])):
+                vbo.attr_fill(name, (np.asarray(there, np.float64).reshape(-1, 3) - here).astype(np.float32))
+            self._blur_batch, self._blur_of = gpu.types.GPUBatch(type='TRIS', buf=vbo), s.blur
+        return self._blur_batch
 
     def motion_geometry(self):
         """The triangles with each corner where it was and will be (Scene.motion), for
