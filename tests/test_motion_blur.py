@@ -243,3 +243,17 @@ def test_a_shutter_of_0_and_of_100_frames_renders_a_finite_image(shutter, tmp_pa
     for name, image in ours.items():
         assert np.all(np.isfinite(image)), name
     assert ours["Combined"][..., :3].max() > 0.01
+
+
+@pytest.mark.cycles
+def test_motion_blur_and_depth_of_field_together_as_cycles(tmp_path):
+    """Both at once: each pass another lens point and another time (the larger count of the
+    two), against Cycles, which draws both per sample."""
+    scene = _moving_scene("object")
+    dof = scene.camera.data.dof
+    dof.use_dof, dof.focus_object, dof.aperture_fstop = True, bpy.data.objects["NearBox"], 0.05
+    ours, result = _ours(scene, tmp_path)
+    assert result["plan"]["shutter_samples"] == 16 and result["plan"]["lens_samples"] == 16
+    truth = _cycles(scene, tmp_path)
+    error = rel_mse(ours["Combined"][..., :3], truth)
+    assert error < 3e-3                      # measured 1.1e-3
