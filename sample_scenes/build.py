@@ -548,6 +548,29 @@ def animate_cornell_metals(scene: bpy.types.Scene) -> bpy.types.Scene:
     return scene
 
 
+def animate_camera_scene(scene: bpy.types.Scene, case: str = "object") -> bpy.types.Scene:
+    """camera_perspective animated for motion blur, at frame 2 of 1-3: "object", the sphere
+    crossing a third of the frame (2 m over the two frames) and the near box turning 1.6 rad;
+    "camera", the camera turning 0.3 rad about its vertical axis. Blender's default (eased)
+    keys."""
+    if case == "object":
+        sphere, box = bpy.data.objects["MidSphere"], bpy.data.objects["NearBox"]
+        for frame, location, turn in ((1, (-0.6, 1.0, 0.5), 0.0), (3, (1.4, 1.0, 0.9), 1.6)):
+            sphere.location = location
+            sphere.keyframe_insert("location", frame=frame)
+            box.rotation_euler = (0.0, 0.0, turn)
+            box.keyframe_insert("rotation_euler", frame=frame)
+    else:
+        camera = scene.camera
+        r = tuple(camera.rotation_euler)
+        camera.keyframe_insert("rotation_euler", frame=1)
+        camera.rotation_euler = (r[0], r[1], r[2] + 0.3)
+        camera.keyframe_insert("rotation_euler", frame=3)
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.frame_set(2)
+    return scene
+
+
 def _fcurve_keys(obj):
     """The keyframe points of an object's action, in Blender 5's layered actions (channel bags
     per slot) or older flat ones."""

@@ -149,26 +149,9 @@ def test_the_gbuffer_rasterizes_each_corner_where_its_numpy_twin_puts_it():
 
 
 def _moving_scene(case, blurred=True, position='CENTER', object_blur=True):
-    scene = build._build_camera("perspective")
+    scene = build.animate_camera_scene(build._build_camera("perspective"), case)
     if case == "object":
-        sphere = bpy.data.objects["MidSphere"]
-        sphere.location = (-0.6, 1.0, 0.5)
-        sphere.keyframe_insert("location", frame=1)
-        sphere.location = (1.4, 1.0, 0.9)
-        sphere.keyframe_insert("location", frame=3)
-        box = bpy.data.objects["NearBox"]
-        box.rotation_euler = (0.0, 0.0, 0.0)
-        box.keyframe_insert("rotation_euler", frame=1)
-        box.rotation_euler = (0.0, 0.0, 1.6)
-        box.keyframe_insert("rotation_euler", frame=3)
-        sphere.cycles.use_motion_blur = object_blur
-    else:
-        camera = scene.camera
-        r = tuple(camera.rotation_euler)
-        camera.keyframe_insert("rotation_euler", frame=1)
-        camera.rotation_euler = (r[0], r[1], r[2] + 0.3)
-        camera.keyframe_insert("rotation_euler", frame=3)
-    scene.frame_set(2)
+        bpy.data.objects["MidSphere"].cycles.use_motion_blur = object_blur
     scene.render.use_motion_blur = blurred
     scene.render.motion_blur_shutter = 1.0
     scene.render.motion_blur_position = position
