@@ -22,6 +22,10 @@ BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh c
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
 BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, built once before the workers fork
                                  # (they share its pages: cpu/raytrace.py)
+BYTES_PER_BLURRED_TRIANGLE = 650  # motion blur: the shutter's two other exports, the moved
+                                  # corners and their vertex buffer (estimated from the arrays)
+BYTES_PER_AVERAGED_PIXEL = 640   # depth of field or motion blur: the film's float64 sums of the
+                                 # views (20 RGBA buffers a pixel)
 BYTES_PER_VPL = 320              # a VPL's GPU tables (5 RGBA32F), its CPU arrays and their making
 BYTES_PER_VPL_POINT = 392        # a point the VPL light is computed at: 19 RGBA32F texels at the
                                  # triage's peak (the points, totals, sums, masks, bits uploaded),
@@ -56,6 +60,10 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
                                       + max(camera_points, capture_points) * BYTES_PER_VPL_POINT)
     if scene is not None:
         parts["geometry"] = scene.triangle_count * BYTES_PER_TRIANGLE
+        if scene.blur is not None:
+            parts["motion blur"] = scene.triangle_count * BYTES_PER_BLURRED_TRIANGLE
+        if scene.blur is not None or (scene.camera is not None and scene.camera.lens is not None):
+            parts["views averaged"] = min(pixels, tile) * BYTES_PER_AVERAGED_PIXEL
         if q.indirect_light:
             parts["ray tracer"] = scene.triangle_count * BYTES_PER_TRACED_TRIANGLE
         parts["images"] = sum(img.pixels.shape[0] * img.pixels.shape[1] for img in scene.images) \
@@ -149,7 +157,9 @@ def check_renderable(scene: Scene | None, settings: RenderSettings, quality: Qua
                   "geometry": "simplify the scene (fewer triangles: modifiers, particles)",
                   "indirect light": "lower VPLs or raise Indirect Stride",
                   "ray tracer": "simplify the scene or turn Indirect Light off",
-                  "images": "use smaller image textures"}
+                  "images": "use smaller image textures",
+                  "motion blur": "simplify the scene or turn Motion Blur off (Output Properties)",
+                  "views averaged": "lower the resolution"}
         raise RenderError(
             f"a {settings.width}×{settings.height} render at {quality.supersampling}× supersampling "
             f"needs about {_size(need)}, more than the {_size(memory_limit)} available to it (most "

@@ -240,3 +240,19 @@ def test_motion_blur_and_depth_of_field_together_as_cycles(tmp_path):
     truth = _cycles(scene, tmp_path)
     error = rel_mse(ours["Combined"][..., :3], truth)
     assert error < 3e-3                      # measured 1.1e-3
+
+
+def test_the_memory_estimate_counts_the_shutters_geometry_and_the_averaged_views():
+    from gi_addon.core.quality import preset
+    from gi_addon.frame import RenderSettings
+    from gi_addon.memory import BYTES_PER_BLURRED_TRIANGLE, memory_parts
+    from gi_addon.export.depsgraph import export_scene
+    scene = build._build_camera("perspective")
+    exported = export_scene(bpy.context.evaluated_depsgraph_get())
+    settings = RenderSettings(96, 72)
+    plain = memory_parts(settings, preset('default'), exported)
+    assert "motion blur" not in plain and "views averaged" not in plain
+    exported.blur = Blur((-0.5, 0.0, 0.5), (exported.positions,) * 3, (None, None, None))
+    blurred = memory_parts(settings, preset('default'), exported)
+    assert blurred["motion blur"] == exported.triangle_count * BYTES_PER_BLURRED_TRIANGLE
+    assert blurred["views averaged"] > 0 and scene is not None
