@@ -326,6 +326,24 @@ def camera_samples(scene, quality) -> list[tuple]:
     return list(zip(points, times))
 
 
+PLASTIC = 1.324717957244746      # the R2 sequence's constant (Roberts 2018)
+
+
+def views_supersampling(supersampling: int, views: int) -> int:
+    """The supersampling of each of `views` views of one frame: the smallest s with
+    views · s² ≥ supersampling² (1 from supersampling² views on)."""
+    s = 1
+    while views * s * s < supersampling * supersampling:
+        s += 1
+    return s
+
+
+def pixel_jitter(k: int) -> tuple[float, float]:
+    """How far the k-th view of depth of field or motion blur moves its samples, in samples
+    (−½…½): the R2 sequence, out of step with the lens lattice and the shutter's base-3 order."""
+    return (float((0.5 + k / PLASTIC) % 1.0 - 0.5), float((0.5 + k / PLASTIC ** 2) % 1.0 - 0.5))
+
+
 def time_left(seconds: float, done: int, total: int) -> str:
     """', about 12 s left' from the seconds `done` of `total` equal steps took (nothing before
     the first is done)."""
@@ -340,15 +358,20 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
     if prepare_frame(renderer, scene, quality, plan, targets, captures, test_break, progress,
                      timings, reuse) is None:
         return None
-    ss = quality.supersampling
+    samples = camera_samples(scene, quality)
+    # The views of depth of field or motion blur share the pixel's samples: each is seen at the
+    # smallest supersampling whose samples over all views are at least the grid's, each view's
+    # grid moved to another place in the pixel.
+    jittered = len(samples) > 1
+    ss = views_supersampling(quality.supersampling, len(samples))
+    seen_quality = quality if ss == quality.supersampling else replace(quality, supersampling=ss)
     width, height = scene.camera.width, scene.camera.height
     region = region or (0, 0, width, height)
-    tiles = plan_tiles(region, width, height, ss, settings.filter_width, margin=vpl_margin(quality))
+    tiles = plan_tiles(region, width, height, ss, settings.filter_width, margin=vpl_margin(seen_quality))
     plan["tiles"] = len(tiles)
     pass_indices = np.array([o.pass_index for o in scene.objects] or [0], np.float32)
     gathered = {} if on_tile is None else None
     timings["shading"] = timings["film"] = 0.0
-    samples = camera_samples(scene, quality)
     lens, blur = scene.camera.lens, scene.blur
     plan["lens_samples"] = len(samples) if lens is not None else 0
     plan["shutter_samples"] = len(samples) if blur is not None else 0
@@ -362,14 +385,17 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
         for k, (point, when) in enumerate(samples):
             t = time.perf_counter()
             seen = scene if when is None else replace(scene, camera=blurmath.camera_at(scene.camera, blur, when))
-            view = camera_view(seen, ss, tile.samples, lens_point=point)
+            # The view nearest the lens's centre and the shutter's middle sees the pixels' centres.
+            jitter = pixel_jitter((k - centre) % len(samples)) if jittered else (0.0, 0.0)
+            view = camera_view(seen, ss, tile.samples, jitter, lens_point=point)
             if when is not None:
                 view = replace(view, shutter=blurmath.weights(blur, when))
             # Each lens point takes another share of the interleaved VPLs, as the viewport's
             # samples do.
             n = max(quality.vpl_interleave, 1)
             origin = (tile.samples[0] + k % n, tile.samples[1] + (k // n) % n)
-            shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=origin)
+            shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=origin,
+                                          supersampling=ss)
             renderer.motion(shaded, view)
             shaded.wait()
             timings["shading"] += time.perf_counter() - t
@@ -377,7 +403,8 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
                 return None
             t = time.perf_counter()
             filtered, near = renderer.film_sources(shaded, ss, settings.filter_width,
-                                                   pixels=tile.pixels, sample_origin=tile.samples[:2])
+                                                   pixels=tile.pixels, sample_origin=tile.samples[:2],
+                                                   jitter=jitter)
             for name, value in filtered.items():
                 summed[name] = summed[name] + value if name in summed else (
                     value if len(samples) == 1 else value.astype(np.float64))

@@ -153,8 +153,9 @@ def _pinhole(scene, tmp_path):
 
 # (camera, f-stop, blades, rotation, ratio, focus object, bound): a perspective f/0.03 on a 35 mm
 # lens blurs the near box over about 8 pixels; an orthographic f/1 (radius 0.5) with a hexagonal,
-# turned, anamorphic aperture focused by distance. Measured: 3.7e-4 and 7.3e-4 (the pinhole's own
-# error on these scenes: 4.2e-4 and 2.8e-4).
+# turned, anamorphic aperture focused by distance. Measured at the default's 32 lens points, each
+# seen at one jittered sample a pixel: 4.5e-4 and 4.6e-4 (the pinhole's own error on these
+# scenes: 4.2e-4 and 2.8e-4).
 CASES = [("perspective", 0.03, 0, 0.0, 1.0, True, 6e-4),
          ("orthographic", 1.0, 6, 0.4, 1.3, False, 1.2e-3)]
 
@@ -166,7 +167,7 @@ def test_depth_of_field_blurs_as_cycles_does(kind, fstop, blades, rotation, rati
                                              bound, tmp_path):
     scene = _dof_scene(kind, fstop, blades, rotation, ratio, focus_object)
     ours, ref, result = _ours_and_cycles(scene, tmp_path)
-    assert result["plan"]["lens_samples"] == 16          # the default preset's Lens Samples
+    assert result["plan"]["lens_samples"] == 32          # the default preset's Lens Samples
     error = rel_mse(_lit(ours), _lit(ref))
     assert error < bound
     # The blur is real: the pinhole's image is far from Cycles' blurred one.
@@ -261,7 +262,7 @@ def test_depth_and_object_index_are_seen_from_near_the_lenss_centre(tmp_path):
     pinhole = _pinhole(scene, tmp_path)
     same = np.abs(blurred["Depth"] - pinhole["Depth"]) <= 0.01 * np.minimum(pinhole["Depth"], 1e3)
     index_same = blurred["Object Index"] == pinhole["Object Index"]
-    # Measured: 99.8 % and 99.8 % (seen from the first lens point, at the aperture's edge: 93.5 %
-    # and 97.5 %).
-    assert same.mean() > 0.99 and index_same.mean() > 0.99
+    # Measured: 98.6 % and 99.4 % (with 16 lens points and no jitter, seen from the first lens
+    # point, at the aperture's edge: 93.5 % and 97.5 %).
+    assert same.mean() > 0.98 and index_same.mean() > 0.98
     assert set(np.unique(blurred["Object Index"])) <= set(np.unique(pinhole["Object Index"]))

@@ -427,6 +427,8 @@ def _view_samples():
 VIEW = _view_samples()
 FILM_CASES = [(ss, width) for ss in (1, 2, 3, 4) for width in (0.01, 1.5, 3.0)]
 FILM_W, FILM_H = 7, 5
+# Views seen at one sample a pixel, each at another place in it (depth of field, motion blur).
+FILM_JITTER_CASES = [(1, 1.5, (0.3, -0.2)), (1, 3.0, (-0.45, 0.41)), (3, 1.5, (-0.4, 0.25))]
 FILM_SAMPLES = {ss: RNG.uniform(0.1, 3.0, (FILM_H * ss, FILM_W * ss, 4)).astype(np.float32)
                 for ss in (1, 2, 3, 4)}
 
@@ -474,16 +476,22 @@ def _gpu_passes():
             combined = targets[0]
     atlas, ids = draw(CAPTURE, {**inputs, "shaded_combined": combined}, {"origin": (*ORIGIN, 0.0)}, 2)
     out["capture"] = (read_texture(atlas, w, h), read_texture(ids, w, h))
-    def whole_image_film(ss, width):
+    def whole_image_film(ss, width, jitter=None):
         # The whole image as one view (a Film that also filters tiles takes the view's size).
         tiles = "samples" in inspect.signature(Film).parameters
         extra = {"samples": (FILM_W * ss, FILM_H * ss)} if tiles else {}
+        if jitter is not None:
+            extra["jitter"] = jitter
         return Film(programs, FILM_W, FILM_H, ss, width, **extra)
 
     out["film"] = {}
     for ss, width in FILM_CASES:
         f = whole_image_film(ss, width)
         out["film"][ss, width] = f.read(f.filter(texture(FILM_SAMPLES[ss])))
+    out["film_jittered"] = {}
+    for ss, width, jitter in FILM_JITTER_CASES:
+        f = whole_image_film(ss, width, jitter)
+        out["film_jittered"][ss, width, jitter] = f.read(f.filter(texture(FILM_SAMPLES[ss])))
     out["nearest"] = {}
     for ss, g in NEAREST.items():
         f = whole_image_film(ss, 1.5)
@@ -1004,6 +1012,26 @@ def test_film_glsl_matches_resolve(gpu_results, ss, width):
     other = filmmath.resolve(FILM_SAMPLES[ss].astype(np.float64), ss, 1.5 if width != 1.5 else 3.0)
     if not (ss == 1 and width == 0.01):
         assert np.abs(got - other).max() > 1e-2
+
+
+@pytest.mark.parametrize("ss,width,jitter", FILM_JITTER_CASES)
+def test_film_glsl_of_a_jittered_view_matches_resolve(gpu_results, ss, width, jitter):
+    got = gpu_results["passes"]["film_jittered"][ss, width, jitter]
+    expect = filmmath.resolve(FILM_SAMPLES[ss].astype(np.float64), ss, width, jitter)
+    np.testing.assert_allclose(got, expect, rtol=1e-5)
+    # The jitter moves the weights: the unjittered film is another image.
+    assert np.abs(got - filmmath.resolve(FILM_SAMPLES[ss].astype(np.float64), ss, width)).max() > 1e-2
+
+
+def test_a_jittered_filter_weighs_each_sample_by_its_distance_from_the_pixels_centre():
+    """filter_taps(ss, width, jitter): sample t sits (t + ½ + jitter − ss/2)/ss pixels from the
+    centre; its weight is Blackman–Harris there (the same filter moved, not another one)."""
+    for ss, width, jitter in FILM_JITTER_CASES:
+        t, w = filmmath.filter_taps(ss, width, jitter[0])
+        np.testing.assert_allclose(w, filmmath.blackman_harris((t + 0.5 + jitter[0] - 0.5 * ss) / ss, width))
+        # Every sample within the support is a tap.
+        dist = (np.arange(-10, 10) + 0.5 + jitter[0] - 0.5 * ss) / ss
+        assert np.count_nonzero(np.abs(dist) < width) == len(t)
 
 
 @pytest.mark.parametrize("ss", [1, 2, 3, 4])

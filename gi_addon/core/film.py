@@ -22,14 +22,16 @@ def blackman_harris(x: np.ndarray, width: float) -> np.ndarray:
     return np.where(np.abs(x) < width, w, 0.0)
 
 
-def filter_taps(ss: int, width: float) -> tuple[np.ndarray, np.ndarray]:
+def filter_taps(ss: int, width: float, jitter: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Offsets t (in samples, from the pixel's first sample) and weights of the 1-D filter.
 
-    Sample y·ss + t lies (t + 0.5 − ss/2) / ss pixels from the centre of pixel y.
+    Sample y·ss + t lies (t + 0.5 + jitter − ss/2) / ss pixels from the centre of pixel y: the
+    whole grid moved by `jitter` samples (a view of depth of field or motion blur seen at ss 1,
+    each at another place in its pixel).
     """
-    reach = int(np.ceil(width * ss)) + ss
+    reach = int(np.ceil(width * ss)) + ss + 1
     t = np.arange(-reach, reach + ss)
-    dist = (t + 0.5 - 0.5 * ss) / ss
+    dist = (t + 0.5 + jitter - 0.5 * ss) / ss
     w = blackman_harris(dist, width)
     if not np.any(w > 0):  # narrower than a sample: the nearest one(s)
         w = (np.abs(dist) <= np.abs(dist).min() + 1e-9).astype(np.float64)
@@ -37,11 +39,11 @@ def filter_taps(ss: int, width: float) -> tuple[np.ndarray, np.ndarray]:
     return t[keep], w[keep]
 
 
-def _filter_axis(a: np.ndarray, axis: int, ss: int, width: float) -> np.ndarray:
+def _filter_axis(a: np.ndarray, axis: int, ss: int, width: float, jitter: float = 0.0) -> np.ndarray:
     """Filter along one axis and keep one value per pixel; borders renormalised."""
     a = np.moveaxis(a, axis, 0)
     n = a.shape[0] // ss
-    t, w = filter_taps(ss, width)
+    t, w = filter_taps(ss, width, jitter)
     out = np.zeros((n,) + a.shape[1:])
     norm = np.zeros(n)
     base = np.arange(n) * ss
@@ -54,10 +56,11 @@ def _filter_axis(a: np.ndarray, axis: int, ss: int, width: float) -> np.ndarray:
     return np.moveaxis(out, 0, axis)
 
 
-def resolve(samples: np.ndarray, ss: int, width: float = 1.5) -> np.ndarray:
-    """Filter supersampled (H·ss, W·ss, C) samples to (H, W, C) pixels (separable)."""
-    out = _filter_axis(samples.astype(np.float64), 0, ss, width)
-    out = _filter_axis(out, 1, ss, width)
+def resolve(samples: np.ndarray, ss: int, width: float = 1.5, jitter=(0.0, 0.0)) -> np.ndarray:
+    """Filter supersampled (H·ss, W·ss, C) samples to (H, W, C) pixels (separable); jitter:
+    (x, y) by which every sample is moved, in samples."""
+    out = _filter_axis(samples.astype(np.float64), 0, ss, width, jitter[1])
+    out = _filter_axis(out, 1, ss, width, jitter[0])
     return out.astype(np.float32)
 
 

@@ -159,13 +159,14 @@ class Quality:
         3, "Supersampling", "Shading samples per pixel along each axis (ss × ss a pixel), filtered "
         "with Cycles' pixel filter", 'sampling', min=1, max=8)
     lens_samples: int = knob(
-        16, "Lens Samples", "Points of the camera's aperture a frame with depth of field is seen "
-        "from, each a whole shading pass averaged by the film (only where the camera's Depth of "
-        "Field is on)", 'sampling', min=1, max=1024)
+        32, "Lens Samples", "Points of the camera's aperture a frame with depth of field is seen "
+        "from, each a shading pass averaged by the film, the pixel's supersamples shared between "
+        "them (only where the camera's Depth of Field is on)", 'sampling', min=1, max=1024)
     shutter_samples: int = knob(
         16, "Shutter Samples", "Times within the shutter a frame with motion blur is seen at, each "
-        "a whole shading pass averaged by the film (only where Motion Blur is on; with depth of "
-        "field too, the larger of the two counts, each pass another lens point and time)",
+        "a shading pass averaged by the film, the pixel's supersamples shared between them (only "
+        "where Motion Blur is on; with depth of field too, the larger of the two counts, each "
+        "pass another lens point and time)",
         'sampling', min=1, max=1024)
     # --- lights and shadows ---
     shadows: bool = knob(True, "Shadows", "Lights and the world cast shadows (off: every light "
@@ -464,7 +465,7 @@ PRESETS = {
                        capture_world_samples=8, capture_shadow_resolution=128,
                        clusters=24, glossy_cube_resolution=32, vpl_count=256, vpl_interleave=4),
     'default': Quality(),
-    'high': Quality(supersampling=4, lens_samples=32, shutter_samples=32, shadow_resolution=1024, light_samples=36, sun_samples=9, mesh_lights=32,
+    'high': Quality(supersampling=4, lens_samples=64, shutter_samples=32, shadow_resolution=1024, light_samples=36, sun_samples=9, mesh_lights=32,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
                     reflection_bounces=3, cube_resolution=256,
                     search_steps=36, secant_steps=6, capture_light_samples=16,

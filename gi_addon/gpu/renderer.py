@@ -241,7 +241,8 @@ class FrameRenderer:
         return rasterize(self.resources, self.programs, views, exclude_object)
 
     def shade(self, gbuffer: GBuffer, passes=SHADING_PASSES, shadows: ShadowMaps | None = None,
-              transparent: bool = False, role: str = "camera", origin=(0, 0)) -> ViewBuffers:
+              transparent: bool = False, role: str = "camera", origin=(0, 0),
+              supersampling: int | None = None) -> ViewBuffers:
         """Every shading pass over a G-buffer, then compose: the view's buffers, on the GPU.
 
         passes: which of SHADING_PASSES run (the benchmark times and compares them apart);
@@ -262,7 +263,9 @@ class FrameRenderer:
             q = self.quality
             camera = role == "camera"
             visibility = q.vpl_visibility if camera else q.vpl_capture_visibility
-            stride = (q.vpl_stride or q.supersampling) if camera else (
+            # A camera view at other supersampling keeps the VPL points' spacing in pixels.
+            ss = supersampling or q.supersampling
+            stride = max(1, round((q.vpl_stride or q.supersampling) * ss / q.supersampling)) if camera else (
                 q.vpl_capture_stride if role == "captures" else 1)
             lights = self.vpls if camera else self.capture_vpls
             # Bias compensation needs the direct light of the points it gathers from (camera only).
@@ -280,10 +283,12 @@ class FrameRenderer:
         return buffers
 
     def render_view(self, view: View, passes=SHADING_PASSES, transparent: bool = False,
-                    origin=(0, 0)) -> ViewBuffers:
+                    origin=(0, 0), supersampling: int | None = None) -> ViewBuffers:
         """Rasterize and shade one view with all of the frame's shadow samples; origin: its first
-        sample in the image (a tile's)."""
-        return self.shade(self.rasterize([view]), passes, transparent=transparent, origin=origin)
+        sample in the image (a tile's); supersampling: the view's samples a pixel along each
+        axis, where it is not Quality's (the VPL points' stride follows it)."""
+        return self.shade(self.rasterize([view]), passes, transparent=transparent, origin=origin,
+                          supersampling=supersampling)
 
     def motion(self, buffers: ViewBuffers, view: View) -> None:
         """The Vector pass's samples of a shaded camera view, into its buffers ("motion" and
@@ -326,15 +331,16 @@ class FrameRenderer:
         return render_passes.compose_pixels(filtered, nearest, pass_indices, names)
 
     def film_sources(self, buffers: ViewBuffers, ss: int, filter_width: float, names=None,
-                     pixels: tuple | None = None, sample_origin: tuple = (0, 0)):
+                     pixels: tuple | None = None, sample_origin: tuple = (0, 0), jitter=(0.0, 0.0)):
         """What `film` composes the passes from: the filtered buffers {source: (h, w, 4)}, linear
         in the samples (views of one image average them, as depth of field's lens points do),
-        and the centre samples (h, w, 2) (depth, object index + 1)."""
+        and the centre samples (h, w, 2) (depth, object index + 1); jitter: the view's samples'
+        move, in samples (frame.camera_view's)."""
         if pixels is None:
             pixels = (0, 0, buffers.width // ss, buffers.height // ss)
         x0, y0, x1, y1 = pixels
         f = Film(self.programs, x1 - x0, y1 - y0, ss, filter_width, (buffers.width, buffers.height),
-                 (x0, y0), sample_origin)
+                 (x0, y0), sample_origin, jitter)
         sources = {**buffers.textures, "normal": buffers.gbuffer.textures["g_normal"]}
         filtered = {s: f.read(f.filter(sources[s])) for s in render_passes.filtered_sources(names)
                     if s in sources}       # "motion" only with Scene.motion

@@ -26,16 +26,21 @@ class Film:
     `pixel_origin`, the view's first sample being image sample `sample_origin`."""
 
     def __init__(self, programs, width: int, height: int, ss: int, filter_width: float,
-                 samples: tuple[int, int], pixel_origin=(0, 0), sample_origin=(0, 0)):
+                 samples: tuple[int, int], pixel_origin=(0, 0), sample_origin=(0, 0),
+                 jitter=(0.0, 0.0)):
+        """jitter: (x, y) by which the view's every sample is moved, in samples (the filter's
+        weights follow it: core/film.py filter_taps)."""
         import gpu
         self.gpu, self.programs = gpu, programs
         self.width, self.height, self.ss = width, height, ss
         self.samples = samples                      # the view's (width, height) in samples
         self.pixel_origin, self.sample_origin = tuple(pixel_origin), tuple(sample_origin)
-        t, w = film.filter_taps(ss, filter_width)
-        taps = np.zeros((1, len(t), 4), np.float32)
-        taps[0, :, 0], taps[0, :, 1] = t, w
-        self.taps, self.tap_count = texture(taps), len(t)
+        self.taps = []
+        for axis in (0, 1):
+            t, w = film.filter_taps(ss, filter_width, float(jitter[axis]))
+            taps = np.zeros((1, len(t), 4), np.float32)
+            taps[0, :, 0], taps[0, :, 1] = t, w
+            self.taps.append((texture(taps), len(t)))
         # Filtering along x first leaves width × the view's sample rows; then along y.
         self._half = gpu.types.GPUTexture((width, samples[1]), format='RGBA32F')
         self._half_fb = gpu.types.GPUFrameBuffer(color_slots=(self._half,))
@@ -52,8 +57,9 @@ class Film:
         fb = gpu.types.GPUFrameBuffer(color_slots=(out,))
         for axis, fbo, src, w, h in ((0, self._half_fb, source, self.width, self.samples[1]),
                                      (1, fb, self._half, self.width, self.height)):
-            self._draw(fbo, FILM, {"film_input": src, "film_taps": self.taps},
-                       {"axis": axis, "ss": ss, "taps": self.tap_count, "extent": self.samples[axis],
+            taps, count = self.taps[axis]
+            self._draw(fbo, FILM, {"film_input": src, "film_taps": taps},
+                       {"axis": axis, "ss": ss, "taps": count, "extent": self.samples[axis],
                         "pixel_origin": self.pixel_origin[axis],
                         "sample_origin": self.sample_origin[axis]}, w, h)
         return out
