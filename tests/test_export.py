@@ -1081,3 +1081,14 @@ def test_a_displacement_is_left_out_and_said_to_be(method, words):
     said = [w for w in export().warnings if "'Bumpy'" in w]
     assert len(said) == 1 and "Displacement is left out" in said[0] and words in said[0], said
 
+
+
+def test_byte_pixels_decode_by_table_bit_for_bit_as_the_srgb_curve():
+    """A byte image's channels are k/255: the 256-entry table gives the curve's values exactly,
+    and anything else (a float image's values, say) still takes the curve."""
+    from gi_addon.core.color import srgb_bytes_to_linear, srgb_to_linear
+    levels = np.random.default_rng(2).integers(0, 256, (200, 300, 3)).astype(np.float32) / np.float32(255.0)
+    np.testing.assert_array_equal(srgb_bytes_to_linear(levels), srgb_to_linear(levels))
+    floats = np.random.default_rng(3).random((50, 70, 3)).astype(np.float32)
+    np.testing.assert_array_equal(srgb_bytes_to_linear(floats), srgb_to_linear(floats))
+    assert srgb_bytes_to_linear(np.zeros((0, 3), np.float32)).shape == (0, 3)

@@ -154,7 +154,8 @@ class ImageTable:
             if assumed_srgb:
                 notes.append(f"image '{label}' in colour space '{colorspace}': decoded as "
                              "sRGB")
-        pixels, nonfinite = zero_nonfinite_pixels(pixels)
+        # A byte image's pixels are always finite.
+        pixels, nonfinite = zero_nonfinite_pixels(pixels) if image.is_float else (pixels, 0)
         if nonfinite:
             notes.append(f"image '{label}': {nonfinite} pixels with NaN or infinite values "
                          "read as 0, as Cycles reads them")
