@@ -1,15 +1,19 @@
-"""Scale against Cycles: geometry-node instances (a 12-triangle cube on each point of a grid, on
-the lights_point sample scene at 320×240), 10³, 10⁴ and 10⁵ of them, in one run.
+"""Scale against Cycles, in one run, each case in a fresh process of this Python:
+- instances: geometry-node instances (a 12-triangle cube on each point of a grid), 10³, 10⁴ and
+  10⁵ of them;
+- triangles: one mesh of 10⁴, 10⁵ and 10⁶ triangles (a geometry-nodes grid, realized);
+- images: one packed image of 1k², 4k² and 8k² texels on every surface's colour;
+all on the lights_point sample scene at 320×240.
 
-For each count, in a fresh process of this Python each: our export alone (export_scene), our
-F12 render with the preview preset (its stage timings, export included) and its peak memory
-above the process's before it (tests/memory_probe.py's high-water mark), then Cycles at 16
-samples (CPU) in a process of its own, its time and peak memory measured the same way.
+For each case: our export alone (export_scene), our F12 render with the preview preset (its
+stage timings, export included) and its peak memory above the process's before it
+(tests/memory_probe.py's high-water mark), then Cycles at 16 samples (CPU) in a process of its
+own, its time and peak memory measured the same way.
 
-    .venv/bin/python bench/scale.py [--counts 1000,10000,100000]
+    .venv/bin/python bench/scale.py [--cases instances:1000,triangles:10000,images:1024 ...]
 
-Writes bench/results/scale.md and bench/results/scale.json. Not yet measured here (issue 21):
-10⁴…10⁷ triangles of one mesh and 1k…16k images.
+Writes bench/results/scale.md and bench/results/scale.json. Not measured here: 10⁶ instances,
+10⁷ triangles and 16k images (each several GB and minutes on this 2-core machine).
 """
 from __future__ import annotations
 
@@ -26,7 +30,7 @@ RESULTS = REPO / "bench" / "results"
 
 _WORKER = r'''
 import json, sys, time
-repo, count, engine_name = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+repo, kind, count, engine_name = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4]
 sys.path[:0] = [repo, repo + "/tests"]
 import memory_probe
 memory_probe._no_huge_pages()
@@ -38,24 +42,50 @@ import importlib.util
 spec = importlib.util.spec_from_file_location("build", repo + "/sample_scenes/build.py")
 build = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(build)
-side = round(count ** 0.5)
 scene = build.build_lights_point()
-holder = bpy.data.objects.new("Holder", bpy.data.meshes.new("Holder"))
-scene.collection.objects.link(holder)
-tree = bpy.data.node_groups.new("Instances", "GeometryNodeTree")
-tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-grid = tree.nodes.new("GeometryNodeMeshGrid")
-grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = side
-grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = 1.5
-cube = tree.nodes.new("GeometryNodeMeshCube")
-cube.inputs["Size"].default_value = (0.3 / side,) * 3
-points = tree.nodes.new("GeometryNodeInstanceOnPoints")
-out = tree.nodes.new("NodeGroupOutput")
-tree.links.new(grid.outputs["Mesh"], points.inputs["Points"])
-tree.links.new(cube.outputs["Mesh"], points.inputs["Instance"])
-tree.links.new(points.outputs["Instances"], out.inputs["Geometry"])
-holder.modifiers.new("Instances", "NODES").node_group = tree
-result = {"instances": side * side}
+result = {"kind": kind, "count": count}
+if kind in ("instances", "triangles"):
+    holder = bpy.data.objects.new("Holder", bpy.data.meshes.new("Holder"))
+    scene.collection.objects.link(holder)
+    tree = bpy.data.node_groups.new("Geometry", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    grid = tree.nodes.new("GeometryNodeMeshGrid")
+    grid.inputs["Size X"].default_value = grid.inputs["Size Y"].default_value = 1.5
+    out = tree.nodes.new("NodeGroupOutput")
+    if kind == "instances":
+        side = round(count ** 0.5)
+        grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = side
+        cube = tree.nodes.new("GeometryNodeMeshCube")
+        cube.inputs["Size"].default_value = (0.3 / side,) * 3
+        points = tree.nodes.new("GeometryNodeInstanceOnPoints")
+        tree.links.new(grid.outputs["Mesh"], points.inputs["Points"])
+        tree.links.new(cube.outputs["Mesh"], points.inputs["Instance"])
+        tree.links.new(points.outputs["Instances"], out.inputs["Geometry"])
+        result["instances"] = side * side
+    else:                       # one mesh: a grid of 2 (side − 1)² triangles, above the floor
+        side = round((count / 2) ** 0.5) + 1
+        grid.inputs["Vertices X"].default_value = grid.inputs["Vertices Y"].default_value = side
+        tree.links.new(grid.outputs["Mesh"], out.inputs["Geometry"])
+        holder.location = (0.0, -0.8, 0.4)
+        holder.rotation_euler = (0.5, 0.0, 0.3)
+    holder.modifiers.new("Geometry", "NODES").node_group = tree
+else:                           # one packed image, count² texels, on every surface's colour
+    import numpy as np
+    image = bpy.data.images.new("Big", count, count, alpha=False)
+    y, x = np.mgrid[0:count, 0:count].astype(np.float32) / count
+    pixels = np.stack([x, y, 0.5 + 0.5 * np.sin(40 * x * y), np.ones_like(x)], axis=-1)
+    image.pixels.foreach_set(pixels.ravel())
+    del pixels, x, y
+    image.pack()
+    for material in bpy.data.materials:
+        if material.node_tree is None:
+            continue
+        bsdf = next((n for n in material.node_tree.nodes if n.type == 'BSDF_DIFFUSE'), None)
+        if bsdf is not None:
+            node = material.node_tree.nodes.new("ShaderNodeTexImage")
+            node.image = image
+            material.node_tree.links.new(node.outputs["Color"], bsdf.inputs["Color"])
+    result["texels"] = count * count
 if engine_name == "ours":
     from gi_addon.export.depsgraph import export_scene
     t = time.perf_counter()
@@ -82,40 +112,55 @@ print("RESULT " + json.dumps(result), flush=True)
 '''
 
 
-def run(count: int, engine: str) -> dict:
-    proc = subprocess.run([sys.executable, "-c", _WORKER, str(REPO), str(count), engine],
+CASES = ("instances:1000,instances:10000,instances:100000,triangles:10000,triangles:100000,"
+         "triangles:1000000,images:1024,images:4096,images:8192")
+
+
+def run(kind: str, count: int, engine: str) -> dict:
+    proc = subprocess.run([sys.executable, "-c", _WORKER, str(REPO), kind, str(count), engine],
                           capture_output=True, text=True, timeout=3600)
     lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
     if not lines:
-        raise RuntimeError(f"{engine} at {count}: exit {proc.returncode}\n{proc.stderr[-3000:]}")
+        raise RuntimeError(f"{engine} at {kind} {count}: exit {proc.returncode}\n{proc.stderr[-3000:]}")
     return json.loads(lines[-1][len("RESULT "):])
+
+
+def size_words(r: dict) -> str:
+    o = r["ours"]
+    if o["kind"] == "instances":
+        return f"{o['instances']} instances"
+    if o["kind"] == "triangles":
+        return "one mesh"
+    return f"a {o['count']}² image"
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--counts", default="1000,10000,100000")
+    parser.add_argument("--cases", default=CASES)
     args = parser.parse_args(argv)
     rows = []
-    for count in (int(c) for c in args.counts.split(",")):
-        ours, cycles = run(count, "ours"), run(count, "cycles")
-        rows.append({"instances": ours["instances"], "ours": ours, "cycles": cycles})
-        print(f"{ours['instances']} instances: ours {ours['wall']:.2f} s ({ours['memory'] / 2**20:.0f} MiB), "
+    for case in args.cases.split(","):
+        kind, count = case.split(":")
+        ours, cycles = run(kind, int(count), "ours"), run(kind, int(count), "cycles")
+        rows.append({"kind": kind, "ours": ours, "cycles": cycles})
+        print(f"{case}: ours {ours['wall']:.2f} s ({ours['memory'] / 2**20:.0f} MiB), "
               f"export {ours['export']:.2f} s; Cycles {cycles['wall']:.2f} s ({cycles['memory'] / 2**20:.0f} MiB)",
               flush=True)
     machine = f"{os.cpu_count()} cores, {platform.machine()}, Mesa llvmpipe"
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "scale.json").write_text(json.dumps({"machine": machine, "rows": rows}, indent=1) + "\n")
-    lines = [f"# Scale against Cycles: geometry-node instances ({machine})", "",
-             "Written by `bench/scale.py` (see its docstring). A 12-triangle cube on each point of a "
-             "grid, lights_point at 320×240; ours: the preview preset; Cycles: 16 samples, CPU. Memory: "
-             "the render's peak above the process's memory before it (kernel high-water mark).", "",
-             "| instances | triangles | ours: export (s) | ours: frame (s) | ours: memory (MiB) | "
+    lines = [f"# Scale against Cycles: instances, triangles and images ({machine})", "",
+             "Written by `bench/scale.py` (see its docstring). lights_point at 320×240 with geometry-node "
+             "instances of a 12-triangle cube, one mesh of many triangles, or one packed image on every "
+             "surface; ours: the preview preset; Cycles: 16 samples, CPU. Memory: the render's peak "
+             "above the process's memory before it (kernel high-water mark).", "",
+             "| case | triangles | ours: export (s) | ours: frame (s) | ours: memory (MiB) | "
              "Cycles (s) | Cycles memory (MiB) | time ratio | memory ratio | ours: stages |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         o, c = r["ours"], r["cycles"]
         stages = " · ".join(f"{k} {v:.2f}" for k, v in o["timings"].items() if k != "total")
-        lines.append(f"| {r['instances']} | {o['triangles']} | {o['export']:.2f} | {o['wall']:.2f} | "
+        lines.append(f"| {size_words(r)} | {o['triangles']} | {o['export']:.2f} | {o['wall']:.2f} | "
                      f"{o['memory'] / 2**20:.0f} | {c['wall']:.2f} | {c['memory'] / 2**20:.0f} | "
                      f"{o['wall'] / c['wall']:.1f}× | {o['memory'] / max(c['memory'], 1):.1f}× | {stages} |")
     (RESULTS / "scale.md").write_text("\n".join(lines) + "\n")
