@@ -314,13 +314,16 @@ class SceneResources:
         images = self.scene.images
         sizes = [(img.pixels.shape[1], img.pixels.shape[0]) for img in images]
         (width, height), corners = pack_atlas(sizes)
-        atlas = np.zeros((height, width, 4), np.float32)
         rows = np.zeros((max(len(images), 1), 4), np.float32)
+        single = len(images) == 1 and (width, height) == sizes[0] and tuple(corners[0]) == (0, 0)
+        # One image is its own atlas: no second copy of its pixels (an 8k² image's is 1 GiB).
+        atlas = images[0].pixels if single else np.zeros((height, width, 4), np.float32)
         for i, (img, (x, y)) in enumerate(zip(images, corners)):
             h, w = img.pixels.shape[:2]
-            atlas[y:y + h, x:x + w] = img.pixels
+            if not single:
+                atlas[y:y + h, x:x + w] = img.pixels
             rows[i] = (x, y, w, h)
-        self.image_atlas = texture(atlas)
+        self.image_atlas = texture(np.ascontiguousarray(atlas, np.float32))
         self.image_table = texture(table_rows(rows))
 
     # --- world ------------------------------------------------------------------------------
