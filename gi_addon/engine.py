@@ -271,6 +271,18 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 for i in (0, 2):
                     positions[i][rows] = exported.positions[rows]
         exported.blur = Blur(steps, tuple(positions), tuple(cameras), _shutter_curve(render))
+        cycles = getattr(scene, "cycles", None)
+        if getattr(cycles, "rolling_shutter_type", 'NONE') != 'NONE':
+            exported.warnings.append("Rolling Shutter is left out: the whole frame sees the same "
+                                     "times (Cycles shifts them down the image)")
+        stepped = sorted({o.source or o.name for o in exported.objects
+                          if getattr(getattr(bpy.data.objects.get(o.source or o.name), "cycles", None),
+                                     "motion_steps", 1) > 1})
+        if stepped:
+            exported.warnings.append(
+                f"Motion Steps above 1 on {counted(stepped, 'object')} ({listed(stepped, 3)}): they "
+                "move in straight lines between the shutter's open, middle and close (Cycles "
+                "follows their curved paths)")
         if depsgraph.view_layer.use_pass_vector:
             exported.motion = motion.still(exported)     # Cycles' Vector under motion blur: 0
         return exported

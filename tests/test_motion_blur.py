@@ -257,3 +257,12 @@ def test_the_memory_estimate_counts_the_shutters_geometry_and_the_averaged_views
     blurred = memory_parts(settings, preset('default'), exported)
     assert blurred["motion blur"] == exported.triangle_count * BYTES_PER_BLURRED_TRIANGLE
     assert blurred["views averaged"] > 0 and scene is not None
+
+
+def test_rolling_shutter_and_curved_motion_steps_are_said_to_be_left_out(tmp_path):
+    scene = _moving_scene("object")
+    scene.cycles.rolling_shutter_type = 'TOP'
+    bpy.data.objects["MidSphere"].cycles.motion_steps = 3
+    _, result = _ours(scene, tmp_path)
+    said = " | ".join(result["warnings"])
+    assert "Rolling Shutter is left out" in said and "Motion Steps above 1 on 1 object (MidSphere)" in said, said
