@@ -254,15 +254,16 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         exported = exports[0.0]
         if shutter <= 0.0:
             return exported
-        positions, cameras = [], []
+        positions, normals, cameras = [], [], []
         for t in steps:
             if t == 0.0:
                 positions.append(exported.positions)
+                normals.append(exported.normals)
                 cameras.append(None)
                 continue
-            moved = motion.between(exported, exports[t], exports[t])
-            positions.append(moved.pre.copy())
-            cameras.append(moved.camera_pre)
+            positions.append(motion.matched(exported, exports[t], "positions"))
+            normals.append(motion.matched(exported, exports[t], "normals"))
+            cameras.append(exports[t].camera or exported.camera)
         for o in exported.objects:      # Object Properties › Motion Blur off: it stays put
             source = bpy.data.objects.get(o.source or o.name)
             settings = getattr(source, "cycles", None) if source is not None else None
@@ -270,7 +271,9 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 rows = slice(o.first_triangle, o.first_triangle + o.triangle_count)
                 for i in (0, 2):
                     positions[i][rows] = exported.positions[rows]
-        exported.blur = Blur(steps, tuple(positions), tuple(cameras), _shutter_curve(render))
+                    normals[i][rows] = exported.normals[rows]
+        exported.blur = Blur(steps, tuple(positions), tuple(cameras), _shutter_curve(render),
+                             tuple(normals))
         cycles = getattr(scene, "cycles", None)
         if getattr(cycles, "rolling_shutter_type", 'NONE') != 'NONE':
             exported.warnings.append("Rolling Shutter is left out: the whole frame sees the same "

@@ -155,6 +155,7 @@ class Blur:
     positions: tuple               # three (T, 3, 3) float32 arrays, like Scene.positions
     cameras: tuple                 # three Camera or None
     curve: np.ndarray | None = None  # the shutter curve at CURVE_POINTS even fractions; None: flat
+    normals: tuple | None = None   # three (T, 3, 3) corner normals, like positions; None: the frame's
 
     @property
     def open(self) -> float:

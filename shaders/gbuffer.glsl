@@ -3,7 +3,8 @@
  * direction towards the viewer (octahedral). A capture leaves out its own object.
  * MOTION_BLUR: each corner is rasterized where it is at the view's time within the shutter,
  * moved by shutter.x of its way to one of the two other motion steps and shutter.y of its way
- * to the other (twin: core/blur.py corners_at), and shaded where it is at the frame. */
+ * to the other (twin: core/blur.py corners_at), and shaded where it is at the frame, its
+ * normals turned as much (normals_at). */
 #ifdef VERTEX
 void main()
 {
@@ -14,6 +15,8 @@ void main()
   ids = index;
 #ifdef MOTION_BLUR
   gl_Position = clip_from_world * vec4(position + shutter.x * shift_a + shutter.y * shift_b, 1.0);
+  shading_normal = normal + shutter.x * turn_a + shutter.y * turn_b;
+  geometric_normal = face_normal + shutter.x * face_turn_a + shutter.y * face_turn_b;
 #else
   gl_Position = clip_from_world * vec4(position, 1.0);
 #endif

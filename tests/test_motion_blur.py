@@ -101,12 +101,19 @@ def test_the_gbuffer_rasterizes_each_corner_where_its_numpy_twin_puts_it():
     scene.render.resolution_percentage = 100
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     rng = np.random.default_rng(5)
-    # Every object moved its own way at the open and at the close (rigidly, so none tears).
+    # Every object moved and turned its own way at the open and at the close (rigidly, so none
+    # tears).
     open_, close = exported.positions.copy(), exported.positions.copy()
+
+    def turned(p, angle, shift):
+        c, s = math.cos(angle), math.sin(angle)
+        r = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], np.float32)
+        centre = p.reshape(-1, 3).mean(axis=0)
+        return ((p - centre) @ r.T + centre + shift).astype(np.float32)
     for o in exported.objects:
         rows = slice(o.first_triangle, o.first_triangle + o.triangle_count)
-        open_[rows] += rng.uniform(-0.6, 0.6, 3).astype(np.float32)
-        close[rows] += rng.uniform(-0.6, 0.6, 3).astype(np.float32)
+        open_[rows] = turned(open_[rows], rng.uniform(-0.8, 0.8), rng.uniform(-0.6, 0.6, 3))
+        close[rows] = turned(close[rows], rng.uniform(-0.8, 0.8), rng.uniform(-0.6, 0.6, 3))
     # A shutter starting at the frame: the corners' two moves both weigh at t = 0.3.
     exported.blur = Blur((0.0, 0.2, 0.5), (exported.positions, open_, close), (None, None, None))
     t = 0.3
@@ -116,11 +123,12 @@ def test_the_gbuffer_rasterizes_each_corner_where_its_numpy_twin_puts_it():
     def covered():
         renderer = FrameRenderer(exported, preset('preview'))
         try:
-            return renderer.rasterize([view]).read("g_geometric")[..., 3], \
+            return renderer.rasterize([view]).read("g_geometric"), \
                 renderer.rasterize([replace(view, shutter=(0.0, 0.0))]).read("g_geometric")[..., 3]
         finally:
             renderer.close()
-    moved, still = run_in_gpu_context(covered)
+    geometric, still = run_in_gpu_context(covered)
+    moved = geometric[..., 3]
     # numpy: the object nearest each sample's centre among the moved triangles.
     corners = blurmath.corners_at(exported.positions, exported.blur, t)
     clip = np.concatenate([corners.reshape(-1, 3), np.ones((corners.size // 3, 1))], axis=1) @ view.clip_from_world.T
@@ -130,7 +138,8 @@ def test_the_gbuffer_rasterizes_each_corner_where_its_numpy_twin_puts_it():
     px, py = np.meshgrid(xs, ys)
     best = np.full((H, W), np.inf)
     expected = np.zeros((H, W))
-    for tri, obj in zip(ndc, exported.object_index):
+    which = np.full((H, W), -1)
+    for index, (tri, obj) in enumerate(zip(ndc, exported.object_index)):
         (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = tri
         area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
         if abs(area) < 1e-12:
@@ -143,9 +152,19 @@ def test_the_gbuffer_rasterizes_each_corner_where_its_numpy_twin_puts_it():
         nearer = inside & (z < best) & (z > -1) & (z < 1)
         best[nearer] = z[nearer]
         expected[nearer] = obj + 1.0
+        which[nearer] = index
     agree = np.isclose(moved, expected)
     assert agree.mean() > 0.99
     assert np.mean(~np.isclose(still, expected)) > 0.1      # the moves are many samples wide
+    # The faces' normals turn with them (normals_at), up to the side the G-buffer turns to the
+    # viewer.
+    steps = tuple(blurmath.face_normals(p) for p in exported.blur.positions)
+    twin = blurmath.normals_at(steps[0], exported.blur, t, steps)
+    seen = agree & (which >= 0)
+    dots = np.abs(np.einsum("ij,ij->i", geometric[..., :3][seen], twin[which[seen]]))
+    assert np.mean(dots > 0.9999) > 0.99
+    frame_faces = np.abs(np.einsum("ij,ij->i", geometric[..., :3][seen], steps[0][which[seen]]))
+    assert np.mean(frame_faces < 0.999) > 0.2                # the turns are visible
 
 
 def _moving_scene(case, blurred=True, position='CENTER', object_blur=True):
@@ -179,9 +198,10 @@ def _cycles(scene, tmp_path, samples=256):
 # A sphere crossing a third of the frame and a box turning 0.8 rad over the shutter (1 frame),
 # or the camera turning 0.15 rad; Combined of direct light at the default preset (16 shutter
 # times, each seen at one jittered sample a pixel) against Cycles at 256 samples. Measured:
-# 9.5e-4, 3.0e-4, and 4.7e-4 with the shutter starting at the frame (our still frames against
-# Cycles' blurred ones: 8.3e-3, 3.5e-2, 3.5e-2).
-CASES = [("object", 'CENTER', 2e-3), ("camera", 'CENTER', 6e-4), ("object", 'START', 1.5e-3)]
+# 5.0e-4, 2.7e-4, and 2.5e-4 with the shutter starting at the frame (with the normals kept at
+# the middle's: 9.5e-4, 3.0e-4, 4.7e-4; our still frames against Cycles' blurred ones: 8.3e-3,
+# 3.5e-2, 3.5e-2).
+CASES = [("object", 'CENTER', 1e-3), ("camera", 'CENTER', 6e-4), ("object", 'START', 6e-4)]
 
 
 @pytest.mark.cycles
@@ -240,7 +260,7 @@ def test_motion_blur_and_depth_of_field_together_as_cycles(tmp_path):
     assert result["plan"]["shutter_samples"] == 32 and result["plan"]["lens_samples"] == 32
     truth = _cycles(scene, tmp_path)
     error = rel_mse(ours["Combined"][..., :3], truth)
-    assert error < 3e-3                      # measured 9.2e-4
+    assert error < 1.2e-3                    # measured 5.2e-4
 
 
 def test_the_memory_estimate_counts_the_shutters_geometry_and_the_averaged_views():

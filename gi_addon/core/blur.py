@@ -10,7 +10,7 @@ ray takes a time drawn from the shutter curve. Here each time is a view: every t
 is rasterized where it is at that time (linear between the steps around it, deformation
 included), the camera interpolated likewise, and the surface is shaded where it is at the shutter's middle (as REYES
 shades a micropolygon once and moves it over the shutter): its lighting, shadows and reflections
-are those of the shutter's middle, so a moving object's own shading does not smear and its shadow stays sharp,
+are those of the shutter's middle (its normals turn with it), so its shadow stays sharp,
 where Cycles blurs both.
 """
 from __future__ import annotations
@@ -104,6 +104,26 @@ def corners_at(positions: np.ndarray, blur: Blur, t: float) -> np.ndarray:
     p = np.asarray(positions, np.float64)
     return p + w_a * (np.asarray(blur.positions[a], np.float64) - p) + \
         w_b * (np.asarray(blur.positions[b], np.float64) - p)
+
+
+def face_normals(positions: np.ndarray) -> np.ndarray:
+    """Unit face normals (T, 3) of triangles (T, 3, 3), as gpu/resources.py makes them."""
+    p = np.asarray(positions, np.float32)
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+
+
+def normals_at(normals: np.ndarray, blur: Blur, t: float, steps=None) -> np.ndarray:
+    """The twin of gbuffer.glsl's normals under MOTION_BLUR: each corner's normal (T, 3, 3) (or
+    each face's, (T, 3)) at time t, linear between the steps around it like the corners, then
+    made unit (the fragment shader normalizes). steps: the three steps' normals (default the
+    blur's corner normals)."""
+    steps = steps if steps is not None else blur.normals
+    w_a, w_b = weights(blur, t)
+    a, b = others(blur)
+    n = np.asarray(normals, np.float64)
+    out = n + w_a * (np.asarray(steps[a], np.float64) - n) + w_b * (np.asarray(steps[b], np.float64) - n)
+    return out / np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1e-30)
 
 
 def _quaternion(m: np.ndarray) -> np.ndarray:

@@ -49,19 +49,25 @@ def surface_vectors(scene: Scene, p: np.ndarray, p_pre: np.ndarray, p_post: np.n
     return np.concatenate([pre - centre, centre - post], axis=1)
 
 
+def matched(current: Scene, other: Scene, field: str = "positions") -> np.ndarray:
+    """`field` (positions or normals, (T, 3, 3)) of `current`'s triangles as `other` has them:
+    each object's triangles there where it has the same name and as many triangles, else its
+    own."""
+    out = getattr(current, field).copy()
+    theirs = {o.name: o for o in other.objects}
+    values = getattr(other, field)
+    for o in current.objects:
+        t = theirs.get(o.name)
+        if t is not None and t.triangle_count == o.triangle_count:
+            out[o.first_triangle:o.first_triangle + o.triangle_count] = \
+                values[t.first_triangle:t.first_triangle + t.triangle_count]
+    return out
+
+
 def between(current: Scene, before: Scene, after: Scene) -> Motion:
     """Motion of `current` from the same scene exported a frame before and a frame after: each
     object's triangles then where it has the same name and as many triangles, else its own."""
-    def corners(other: Scene) -> np.ndarray:
-        out = current.positions.copy()
-        theirs = {o.name: o for o in other.objects}
-        for o in current.objects:
-            t = theirs.get(o.name)
-            if t is not None and t.triangle_count == o.triangle_count:
-                out[o.first_triangle:o.first_triangle + o.triangle_count] = \
-                    other.positions[t.first_triangle:t.first_triangle + t.triangle_count]
-        return out
-    return Motion(corners(before), corners(after), before.camera or current.camera,
+    return Motion(matched(current, before), matched(current, after), before.camera or current.camera,
                   after.camera or current.camera)
 
 

@@ -232,8 +232,9 @@ class Programs:
             if blur:
                 info.define("MOTION_BLUR")
                 info.push_constant('VEC4', "shutter")
-                info.vertex_in(5, 'VEC3', "shift_a")
-                info.vertex_in(6, 'VEC3', "shift_b")
+                for slot, attr in enumerate(("shift_a", "shift_b", "turn_a", "turn_b",
+                                             "face_turn_a", "face_turn_b"), start=5):
+                    info.vertex_in(slot, 'VEC3', attr)
             iface.smooth('VEC3', "shading_normal")
             iface.smooth('VEC3', "geometric_normal")
             iface.smooth('VEC2', "texcoord")

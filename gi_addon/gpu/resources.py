@@ -194,7 +194,8 @@ class SceneResources:
             gpu = self.gpu
             fmt = gpu.types.GPUVertFormat()
             for name, n in (("position", 3), ("normal", 3), ("face_normal", 3), ("uv", 2), ("index", 2),
-                            ("shift_a", 3), ("shift_b", 3)):
+                            ("shift_a", 3), ("shift_b", 3), ("turn_a", 3), ("turn_b", 3),
+                            ("face_turn_a", 3), ("face_turn_b", 3)):
                 fmt.attr_add(id=name, comp_type='F32', len=n, fetch_mode='FLOAT')
             count = s.triangle_count * 3
             vbo = gpu.types.GPUVertBuf(fmt, count)
@@ -204,6 +205,15 @@ class SceneResources:
             a, b = blurmath.others(s.blur)
             for name, there in (("shift_a", s.blur.positions[a]), ("shift_b", s.blur.positions[b])):
                 vbo.attr_fill(name, (np.asarray(there, np.float64).reshape(-1, 3) - here).astype(np.float32))
+            # The normals turn with the corners (the surface is shaded where it is at the frame).
+            normals = s.blur.normals or (s.normals,) * 3
+            facing = s.normals.reshape(-1, 3).astype(np.float64)
+            faces = np.repeat(blurmath.face_normals(s.positions), 3, axis=0).astype(np.float64)
+            for name, there in (("turn_a", normals[a]), ("turn_b", normals[b])):
+                vbo.attr_fill(name, (np.asarray(there, np.float64).reshape(-1, 3) - facing).astype(np.float32))
+            for name, i in (("face_turn_a", a), ("face_turn_b", b)):
+                turned = np.repeat(blurmath.face_normals(s.blur.positions[i]), 3, axis=0)
+                vbo.attr_fill(name, (turned - faces).astype(np.float32))
             self._blur_batch, self._blur_of = gpu.types.GPUBatch(type='TRIS', buf=vbo), s.blur
         return self._blur_batch
 
