@@ -22,8 +22,9 @@ BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh c
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
 BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, built once before the workers fork
                                  # (they share its pages: cpu/raytrace.py)
-BYTES_PER_BLURRED_TRIANGLE = 650  # motion blur: the shutter's two other exports, the moved
-                                  # corners and their vertex buffer (estimated from the arrays)
+BYTES_PER_BLURRED_TRIANGLE = 870  # motion blur: the shutter's two other exports, the moved
+                                  # corners and normals and their vertex buffer (estimated from
+                                  # the arrays, not probed)
 BYTES_PER_AVERAGED_PIXEL = 640   # depth of field or motion blur: the film's float64 sums of the
                                  # views (20 RGBA buffers a pixel)
 BYTES_PER_VPL = 320              # a VPL's GPU tables (5 RGBA32F), its CPU arrays and their making
