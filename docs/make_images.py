@@ -1,9 +1,10 @@
 """The README's pictures: sample scenes rendered with the CLI's engine path, the mirror
 comparison (classic environment mapping, our default search, Cycles) on the mirror box, the rough
 metals (the classic prefiltered lookup, our localized clusters, Cycles), the indirect light (none,
-the VPLs, Cycles) on the Cornell and diffuse rooms, and the frame's passes beside Cycles' on the
-HDRI-lit scene.
-Run: .venv/bin/python docs/make_images.py  (writes docs/images/*.png)"""
+the VPLs, Cycles) on the Cornell and diffuse rooms, the frame's passes beside Cycles' on the
+HDRI-lit scene, and depth of field and motion blur beside Cycles'.
+Run: .venv/bin/python docs/make_images.py [camera_effects]  (writes docs/images/*.png; with
+camera_effects, that picture alone)"""
 from __future__ import annotations
 
 import sys
@@ -116,8 +117,43 @@ def _with(name: str, **settings):
     return scene
 
 
-def main():
+def camera_effects() -> np.ndarray:
+    """Depth of field (f/0.03 focused on the sphere) and motion blur (a shutter of one frame, the
+    sphere crossing, the box turning) on the camera scene, 160×120: ours above Cycles' (256
+    samples), both with direct light only."""
+    import bpy
+    from cycles_render import render_cycles
+    from gi_addon import engine
+    from helpers import load_build_module
+    import tempfile
+    build = load_build_module()
+    size = (160, 120)
+    columns = []
+    for effect in ("depth of field", "motion blur"):
+        scene = build._build_camera("perspective")
+        if effect == "depth of field":
+            dof = scene.camera.data.dof
+            dof.use_dof, dof.focus_object, dof.aperture_fstop = True, bpy.data.objects["MidSphere"], 0.03
+        else:
+            build.animate_camera_scene(scene, "object")
+            scene.render.use_motion_blur, scene.render.motion_blur_shutter = True, 1.0
+        scene.gi_addon.preset, scene.gi_addon.indirect_light = 'CUSTOM', False
+        mine = render_passes(scene, *size)["Combined"][..., :3]
+        with tempfile.TemporaryDirectory() as tmp:
+            theirs = render_cycles(scene, 256, f"{tmp}/cycles.exr", passes=[], max_bounces=0,
+                                   resolution=size, resolution_percentage=100)["Combined"][..., :3]
+        scene.render.engine = engine.ENGINE_ID
+        columns.append(np.concatenate([labelled(mine, f"Localized GI, {effect}"),
+                                       labelled(theirs, f"Cycles, {effect}")], axis=0))
+    return np.concatenate(columns, axis=1)
+
+
+def main(argv=()):
     IMAGES.mkdir(parents=True, exist_ok=True)
+    if "camera_effects" in argv:         # just this one
+        save_png(camera_effects(), IMAGES / "camera_effects.png")
+        return
+    save_png(camera_effects(), IMAGES / "camera_effects.png")
     for name in ("cornell_metals", "metal_sun_sky", "diffuse_room"):
         save_png(ours(name), IMAGES / f"{name}.png")
     for name in ("mirror_box", "mirror_box_open"):
@@ -132,4 +168,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
