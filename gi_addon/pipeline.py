@@ -12,6 +12,7 @@ pass table is gi_addon/render_passes.py.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -20,7 +21,7 @@ import numpy as np
 from .core import blur as blurmath
 from .core import lens as lensmath
 from .core.planner import capture_key, plan_captures
-from .core.quality import Quality
+from .core.quality import KNOBS, Quality
 from .frame import FrameResult, RenderSettings, camera_view, coarse_camera_view
 from .plan import indirect_plan, plan_frame
 from .render_passes import compose_pixels
@@ -329,6 +330,21 @@ def camera_samples(scene, quality) -> list[tuple]:
 PLASTIC = 1.324717957244746      # the R2 sequence's constant (Roberts 2018)
 
 
+def view_quality(quality: Quality, views: int) -> Quality:
+    """The quality each of `views` views of one frame is shaded at (depth of field, motion blur):
+    the smallest supersampling s with views · s² ≥ supersampling² (views_supersampling), and
+    VPL points about √(views / supersampling²) pixels apart, so the views together compute
+    about as many as one view at full supersampling (the indirect light is smooth). The quality
+    itself for one view."""
+    if views <= 1:
+        return quality
+    ss = views_supersampling(quality.supersampling, views)
+    pixels = max(1, round((quality.vpl_stride or quality.supersampling) / quality.supersampling))
+    spacing = max(1, int(round(math.sqrt(views / quality.supersampling ** 2))))
+    stride_limit = KNOBS["vpl_stride"].max
+    return replace(quality, supersampling=ss, vpl_stride=min(stride_limit, max(1, pixels * ss * spacing)))
+
+
 def views_supersampling(supersampling: int, views: int) -> int:
     """The supersampling of each of `views` views of one frame: the smallest s with
     views · s² ≥ supersampling² (1 from supersampling² views on)."""
@@ -363,8 +379,8 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
     # smallest supersampling whose samples over all views are at least the grid's, each view's
     # grid moved to another place in the pixel.
     jittered = len(samples) > 1
-    ss = views_supersampling(quality.supersampling, len(samples))
-    seen_quality = quality if ss == quality.supersampling else replace(quality, supersampling=ss)
+    seen_quality = view_quality(quality, len(samples))
+    ss = seen_quality.supersampling
     width, height = scene.camera.width, scene.camera.height
     region = region or (0, 0, width, height)
     tiles = plan_tiles(region, width, height, ss, settings.filter_width, margin=vpl_margin(seen_quality))
@@ -395,7 +411,7 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
             n = max(quality.vpl_interleave, 1)
             origin = (tile.samples[0] + k % n, tile.samples[1] + (k // n) % n)
             shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=origin,
-                                          supersampling=ss)
+                                          vpl_stride=seen_quality.vpl_stride)
             renderer.motion(shaded, view)
             shaded.wait()
             timings["shading"] += time.perf_counter() - t

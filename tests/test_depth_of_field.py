@@ -266,3 +266,18 @@ def test_depth_and_object_index_are_seen_from_near_the_lenss_centre(tmp_path):
     # point, at the aperture's edge: 93.5 % and 97.5 %).
     assert same.mean() > 0.98 and index_same.mean() > 0.98
     assert set(np.unique(blurred["Object Index"])) <= set(np.unique(pinhole["Object Index"]))
+
+
+def test_the_views_of_one_frame_share_its_samples_and_its_vpl_points():
+    """pipeline.view_quality: each of K views at the smallest supersampling s with K·s² ≥ ss², its
+    VPL points about √(K / ss²) pixels apart, within the Indirect Stride's range."""
+    from gi_addon.core.quality import preset
+    from gi_addon.pipeline import view_quality
+    default, high = preset('default'), preset('high')            # supersampling 3 and 4
+    assert view_quality(default, 1) is default
+    for quality, views, ss, stride in ((default, 32, 1, 2), (default, 16, 1, 1), (default, 8, 2, 2),
+                                       (default, 4, 2, 2), (high, 64, 1, 2), (high, 4, 2, 2)):
+        seen = view_quality(quality, views)
+        assert (seen.supersampling, seen.vpl_stride) == (ss, stride), (views, seen.supersampling, seen.vpl_stride)
+        assert views * seen.supersampling ** 2 >= quality.supersampling ** 2
+    assert view_quality(preset('preview'), 1024).vpl_stride == 16   # the knob's limit

@@ -242,7 +242,7 @@ class FrameRenderer:
 
     def shade(self, gbuffer: GBuffer, passes=SHADING_PASSES, shadows: ShadowMaps | None = None,
               transparent: bool = False, role: str = "camera", origin=(0, 0),
-              supersampling: int | None = None) -> ViewBuffers:
+              vpl_stride: int | None = None) -> ViewBuffers:
         """Every shading pass over a G-buffer, then compose: the view's buffers, on the GPU.
 
         passes: which of SHADING_PASSES run (the benchmark times and compares them apart);
@@ -263,9 +263,7 @@ class FrameRenderer:
             q = self.quality
             camera = role == "camera"
             visibility = q.vpl_visibility if camera else q.vpl_capture_visibility
-            # A camera view at other supersampling keeps the VPL points' spacing in pixels.
-            ss = supersampling or q.supersampling
-            stride = max(1, round((q.vpl_stride or q.supersampling) * ss / q.supersampling)) if camera else (
+            stride = (vpl_stride or q.vpl_stride or q.supersampling) if camera else (
                 q.vpl_capture_stride if role == "captures" else 1)
             lights = self.vpls if camera else self.capture_vpls
             # Bias compensation needs the direct light of the points it gathers from (camera only).
@@ -283,12 +281,13 @@ class FrameRenderer:
         return buffers
 
     def render_view(self, view: View, passes=SHADING_PASSES, transparent: bool = False,
-                    origin=(0, 0), supersampling: int | None = None) -> ViewBuffers:
+                    origin=(0, 0), vpl_stride: int | None = None) -> ViewBuffers:
         """Rasterize and shade one view with all of the frame's shadow samples; origin: its first
-        sample in the image (a tile's); supersampling: the view's samples a pixel along each
-        axis, where it is not Quality's (the VPL points' stride follows it)."""
+        sample in the image (a tile's); vpl_stride: the samples between the view's VPL points,
+        where it is not Quality's (a view at other supersampling, one of many views of a frame:
+        pipeline.view_quality)."""
         return self.shade(self.rasterize([view]), passes, transparent=transparent, origin=origin,
-                          supersampling=supersampling)
+                          vpl_stride=vpl_stride)
 
     def motion(self, buffers: ViewBuffers, view: View) -> None:
         """The Vector pass's samples of a shaded camera view, into its buffers ("motion" and
