@@ -124,8 +124,12 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         width, height = render_size(scene.render)
         last_render = {"status": "FAILED", "message": "", "timings": {}, "plan": {}}
         try:
+            # The film makes only the passes the view layer has on.
+            layer = depsgraph.view_layer
+            wanted = tuple(p.name for p in RENDER_PASSES
+                           if p.view_layer_property is None or getattr(layer, p.view_layer_property, False))
             settings = RenderSettings(width, height, float(scene.render.filter_size),
-                                      bool(scene.render.film_transparent))
+                                      bool(scene.render.film_transparent), wanted)
             quality = MATERIAL_PREVIEW if self.is_preview else scene.gi_addon.quality()
             check_renderable(None, settings, quality, memory_limit())
             triangles = count_triangles(depsgraph)

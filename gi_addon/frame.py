@@ -19,6 +19,7 @@ class RenderSettings:
     height: int
     filter_width: float = 1.5
     film_transparent: bool = False
+    passes: tuple | None = None      # the passes to make (render_passes names); None: all
 
 
 @dataclass

@@ -418,7 +418,7 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
             if test_break():
                 return None
             t = time.perf_counter()
-            filtered, near = renderer.film_sources(shaded, ss, settings.filter_width,
+            filtered, near = renderer.film_sources(shaded, ss, settings.filter_width, settings.passes,
                                                    pixels=tile.pixels, sample_origin=tile.samples[:2],
                                                    jitter=jitter)
             for name, value in filtered.items():
@@ -430,7 +430,7 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
             del shaded
         t = time.perf_counter()
         mean = summed if len(samples) == 1 else {name: value / len(samples) for name, value in summed.items()}
-        passes = compose_pixels(mean, nearest, pass_indices)
+        passes = compose_pixels(mean, nearest, pass_indices, settings.passes)
         timings["film"] += time.perf_counter() - t
         if gathered is not None:
             gather(gathered, passes, tile, region)

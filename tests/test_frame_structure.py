@@ -161,3 +161,39 @@ def test_no_uniform_field_means_two_things():
         declared = {f for f, _ in spec.params.fields} if spec.params else set()
         assert used <= declared, (name, used - declared)
         assert used == declared, (name, "declared but unused", declared - used)
+
+
+def test_the_film_makes_only_the_passes_the_view_layer_has_on(tmp_path):
+    """A view layer with Combined and Depth alone gets them bit for bit as with every pass on,
+    and the film filters only what they need (render_passes.filtered_sources)."""
+    made = []
+    from gi_addon.gpu.renderer import FrameRenderer
+    original = FrameRenderer.film_sources
+
+    def counting(self, buffers, ss, filter_width, names=None, *args, **kwargs):
+        filtered, nearest = original(self, buffers, ss, filter_width, names, *args, **kwargs)
+        made.append(sorted(filtered))
+        return filtered, nearest
+    FrameRenderer.film_sources = counting
+    try:
+        scene = open_sample("lights_point")
+        every = render_passes(scene, 48, 36, preset="PREVIEW")
+        layer = scene.view_layers[0]
+        for p in table.RENDER_PASSES:
+            if p.view_layer_property and p.name != "Depth":
+                setattr(layer, p.view_layer_property, False)
+        bpy.ops.render.render(write_still=False, scene=scene.name)
+        assert engine.last_render["status"] == "FINISHED"
+        result = bpy.data.images["Render Result"]
+        path = str(tmp_path / "two.exr")
+        settings = scene.render.image_settings
+        settings.media_type, settings.file_format, settings.color_depth = 'MULTI_LAYER_IMAGE', 'OPEN_EXR_MULTILAYER', '32'
+        result.save_render(filepath=path, scene=scene)
+    finally:
+        FrameRenderer.film_sources = original
+    from exr_io import read_multilayer_exr
+    two = read_multilayer_exr(path)
+    assert set(two) == {"Combined", "Depth"}
+    np.testing.assert_array_equal(two["Combined"], every["Combined"])
+    np.testing.assert_array_equal(two["Depth"], every["Depth"])
+    assert made[-1] == ["combined"] and len(made[0]) > 5
