@@ -241,7 +241,10 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         shutter = max(float(render.motion_blur_shutter), 0.0)
         middle = blur.shutter_middle(shutter, render.motion_blur_position)
         steps = (-0.5 * shutter, 0.0, 0.5 * shutter)
-        exports, now = {}, frame + subframe
+        # Objects whose Deformation box is off move rigidly: their matrices at each step.
+        rigid = [o.name for o in scene.objects if o.type == 'MESH'
+                 and not getattr(getattr(o, "cycles", None), "use_deform_motion", True)]
+        exports, matrices, now = {}, {}, frame + subframe
         try:
             for t in (0.0, steps[0], steps[2]) if shutter > 0.0 else (0.0,):
                 if t != 0.0:
@@ -252,6 +255,8 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                     self.frame_set(int(whole), float(when - whole))
                     now = when
                 exports[t] = export_scene(depsgraph, _MESH_CACHE)
+                matrices[t] = {name: np.array(bpy.data.objects[name].evaluated_get(depsgraph).matrix_world,
+                                              np.float64) for name in rigid}
         finally:
             if now != frame + subframe:
                 self.frame_set(frame, subframe)
@@ -271,11 +276,19 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         for o in exported.objects:      # Object Properties › Motion Blur off: it stays put
             source = bpy.data.objects.get(o.source or o.name)
             settings = getattr(source, "cycles", None) if source is not None else None
+            rows = slice(o.first_triangle, o.first_triangle + o.triangle_count)
             if settings is not None and not getattr(settings, "use_motion_blur", True):
-                rows = slice(o.first_triangle, o.first_triangle + o.triangle_count)
                 for i in (0, 2):
                     positions[i][rows] = exported.positions[rows]
                     normals[i][rows] = exported.normals[rows]
+            elif o.name in matrices[0.0]:   # Deformation off: the middle's mesh, moved rigidly
+                for i, t in ((0, steps[0]), (2, steps[2])):
+                    move = matrices[t][o.name] @ np.linalg.inv(matrices[0.0][o.name])
+                    here = exported.positions[rows].astype(np.float64)
+                    positions[i][rows] = (here @ move[:3, :3].T + move[:3, 3]).astype(np.float32)
+                    turn = np.linalg.inv(move[:3, :3]).T
+                    n = exported.normals[rows].astype(np.float64) @ turn.T
+                    normals[i][rows] = (n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-30)).astype(np.float32)
         exported.blur = Blur(steps, tuple(positions), tuple(cameras), _shutter_curve(render),
                              tuple(normals))
         cycles = getattr(scene, "cycles", None)

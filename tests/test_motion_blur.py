@@ -286,3 +286,34 @@ def test_rolling_shutter_and_curved_motion_steps_are_said_to_be_left_out(tmp_pat
     _, result = _ours(scene, tmp_path)
     said = " | ".join(result["warnings"])
     assert "Rolling Shutter is left out" in said and "Motion Steps above 1 on 1 object (MidSphere)" in said, said
+
+
+@pytest.mark.cycles
+def test_an_object_with_its_deformation_box_off_moves_rigidly_as_in_cycles(tmp_path):
+    """A waving grid that also slides: with Deformation off, Cycles blurs only its slide (the
+    middle's mesh moved by its matrices); so does ours, where following the wave differs."""
+    scene = _moving_scene("camera", blurred=True)
+    scene.camera.animation_data_clear()
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=24, y_subdivisions=24, size=1.6, location=(0.3, 0.0, 0.9),
+                                    rotation=(1.2, 0.0, 0.2))
+    grid = bpy.context.active_object
+    grid.data.materials.append(bpy.data.materials["Orange"])
+    wave = grid.modifiers.new("Wave", "WAVE")
+    wave.height, wave.width, wave.speed, wave.narrowness = 0.3, 0.5, 1.5, 1.0
+    grid.keyframe_insert("location", frame=1)
+    grid.location.x += 0.8
+    grid.keyframe_insert("location", frame=3)
+    scene.frame_set(2)
+    grid.cycles.use_deform_motion = False
+    rigid, _ = _ours(scene, tmp_path, "rigid.exr")
+    truth = _cycles(scene, tmp_path)
+    grid.cycles.use_deform_motion = True
+    followed, _ = _ours(scene, tmp_path, "followed.exr")
+    a, b = rigid["Combined"][..., :3], followed["Combined"][..., :3]
+    error = rel_mse(a, truth)
+    assert error < 1e-3
+    # Where following the wave changes the image, the rigid move is Cycles'.
+    changed = np.abs(a - b).max(axis=-1) > 0.01
+    # Measured: 3.9e-4 overall; on the 742 pixels the wave changes, 8.2e-4 against 2.8e-3.
+    assert changed.sum() > 50
+    assert rel_mse(a[changed], truth[changed]) < 0.5 * rel_mse(b[changed], truth[changed])
