@@ -54,15 +54,8 @@ def open_animation():
 
 def combined(scene) -> np.ndarray:
     """The Render Result's Combined RGB (row 0 at the top), read through a multilayer EXR."""
-    from exr_io import read_multilayer_exr
-    settings = scene.render.image_settings
-    settings.media_type = 'MULTI_LAYER_IMAGE'
-    settings.file_format = 'OPEN_EXR_MULTILAYER'
-    settings.color_depth = '32'
-    with tempfile.TemporaryDirectory() as tmp:
-        path = str(Path(tmp) / "frame.exr")
-        bpy.data.images["Render Result"].save_render(filepath=path, scene=scene)
-        return read_multilayer_exr(path)["Combined"][..., :3].astype(np.float64)
+    from helpers import render_result_passes
+    return render_result_passes(scene=scene)["Combined"][..., :3].astype(np.float64)
 
 
 def ours(preset: str, alone: bool) -> list[dict]:

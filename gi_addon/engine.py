@@ -216,17 +216,30 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         """The Vector pass's frames: the scene exported a frame before and a frame after
         (RenderEngine.frame_set, as Cycles does for its motion pass), then the frame set back."""
         from .core import motion
+        self.update_stats("Localized GI", "Exporting the frames before and after (Vector pass)")
+        shifted = self._at_times(depsgraph, (-1.0, 1.0), lambda t: export_scene(depsgraph, _MESH_CACHE))
+        exported.motion = motion.between(exported, shifted[-1.0], shifted[1.0])
+
+    def _at_times(self, depsgraph, offsets, read) -> dict:
+        """read(offset) with the scene at each of `offsets` frames from the current frame and
+        subframe (RenderEngine.frame_set), in order, then the frame set back: {offset: what read
+        gave}."""
         scene = depsgraph.scene
         frame, subframe = scene.frame_current, scene.frame_subframe
-        shifted = {}
-        self.update_stats("Localized GI", "Exporting the frames before and after (Vector pass)")
+        out, now = {}, (frame, subframe)
         try:
-            for step in (-1, 1):
-                self.frame_set(frame + step, subframe)
-                shifted[step] = export_scene(depsgraph, _MESH_CACHE)
+            for t in offsets:
+                shift = subframe + t
+                whole = math.floor(shift)
+                when = (frame + int(whole), subframe if float(t).is_integer() else shift - whole)
+                if when != now:
+                    self.frame_set(*when)
+                    now = when
+                out[t] = read(t)
         finally:
-            self.frame_set(frame, subframe)
-        exported.motion = motion.between(exported, shifted[-1], shifted[1])
+            if now != (frame, subframe):
+                self.frame_set(frame, subframe)
+        return out
 
     def _export_blurred(self, depsgraph):
         """The scene for a frame with motion blur: exported at the shutter's middle (the frame,
@@ -237,29 +250,24 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
         from .scene import Blur
         scene = depsgraph.scene
         render = scene.render
-        frame, subframe = scene.frame_current, scene.frame_subframe
         shutter = max(float(render.motion_blur_shutter), 0.0)
         middle = blur.shutter_middle(shutter, render.motion_blur_position)
         steps = (-0.5 * shutter, 0.0, 0.5 * shutter)
         # Objects whose Deformation box is off move rigidly: their matrices at each step.
         rigid = [o.name for o in scene.objects if o.type == 'MESH'
                  and not getattr(getattr(o, "cycles", None), "use_deform_motion", True)]
-        exports, matrices, now = {}, {}, frame + subframe
-        try:
-            for t in (0.0, steps[0], steps[2]) if shutter > 0.0 else (0.0,):
-                if t != 0.0:
-                    self.update_stats("Localized GI", "Exporting the shutter's open and close (motion blur)")
-                when = frame + subframe + middle + t
-                if when != now:
-                    whole = math.floor(when)
-                    self.frame_set(int(whole), float(when - whole))
-                    now = when
-                exports[t] = export_scene(depsgraph, _MESH_CACHE)
-                matrices[t] = {name: np.array(bpy.data.objects[name].evaluated_get(depsgraph).matrix_world,
-                                              np.float64) for name in rigid}
-        finally:
-            if now != frame + subframe:
-                self.frame_set(frame, subframe)
+
+        def read(t):
+            if t != middle:
+                self.update_stats("Localized GI", "Exporting the shutter's open and close (motion blur)")
+            return export_scene(depsgraph, _MESH_CACHE), {
+                name: np.array(bpy.data.objects[name].evaluated_get(depsgraph).matrix_world, np.float64)
+                for name in rigid}
+
+        used = (0.0, steps[0], steps[2]) if shutter > 0.0 else (0.0,)
+        read_at = self._at_times(depsgraph, [middle + step for step in used], read)
+        exports = {step: read_at[middle + step][0] for step in used}
+        matrices = {step: read_at[middle + step][1] for step in used}
         exported = exports[0.0]
         if shutter <= 0.0:
             return exported

@@ -164,13 +164,12 @@ def set_light_paths(renderer, indirect: dict, vpls, tracer) -> None:
     from .core.vpl import clamp_distance, lit_radius
     if vpls is None:
         renderer.set_vpls(None, None, 0.0)
-        renderer.indirect = dict(indirect)
-        return
-    d_clamp = clamp_distance(renderer.quality.vpl_clamp, lit_radius(vpls.position, renderer.resources.radius))
-    indirect.update(made=vpls.count, paths=vpls.paths, paths_from=dict(vpls.sources),
-                    clamp_distance=d_clamp)
-    renderer.set_vpls(vpls, tracer, d_clamp)
-    renderer.indirect = dict(indirect)
+    else:
+        d_clamp = clamp_distance(renderer.quality.vpl_clamp, lit_radius(vpls.position, renderer.resources.radius))
+        indirect.update(made=vpls.count, paths=vpls.paths, paths_from=dict(vpls.sources),
+                        clamp_distance=d_clamp)
+        renderer.set_vpls(vpls, tracer, d_clamp)
+    renderer.indirect = dict(indirect)      # what a kept renderer's light paths were made with
 
 
 def vpl_summary(renderer, plan: dict) -> None:

@@ -1,7 +1,6 @@
 """Render a scene with Localized GI in-process and read its passes back (for tests and bench)."""
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import bpy
@@ -10,6 +9,7 @@ import numpy as np
 from gi_addon import engine
 from image_metrics import interior
 from exr_io import read_multilayer_exr
+from helpers import render_result_passes
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_SCENES = ROOT / "sample_scenes"
@@ -69,14 +69,7 @@ def render_passes(scene, width=None, height=None, percentage=100, preset=None) -
     bpy.ops.render.render(write_still=False, scene=scene.name)
     status = engine.last_render.get("status")
     assert status == "FINISHED", engine.last_render.get("message")
-    settings = scene.render.image_settings
-    settings.media_type = 'MULTI_LAYER_IMAGE'
-    settings.file_format = 'OPEN_EXR_MULTILAYER'
-    settings.color_depth = '32'
-    with tempfile.TemporaryDirectory() as tmp:
-        path = str(Path(tmp) / "render.exr")
-        bpy.data.images["Render Result"].save_render(filepath=path, scene=scene)
-        return read_multilayer_exr(path)
+    return render_result_passes(scene=scene)
 
 
 def direct_light_pair(scene, exr_path, passes, samples: int = 256) -> tuple[dict, dict]:

@@ -87,13 +87,19 @@ def render_in_process() -> tuple[dict, str | None, float]:
     return engine.last_render, error, time.perf_counter() - start
 
 
-def render_result_passes(path) -> dict:
-    """Save the Render Result as a 32-bit multilayer EXR at `path` and read it back."""
+def render_result_passes(path=None, scene=None) -> dict:
+    """Save the Render Result of `scene` (default the context's) as a 32-bit multilayer EXR at
+    `path` (default a temporary file) and read it back."""
     import bpy
+    import tempfile
     from exr_io import read_multilayer_exr
-    settings = bpy.context.scene.render.image_settings
+    scene = scene or bpy.context.scene
+    settings = scene.render.image_settings
     settings.media_type = 'MULTI_LAYER_IMAGE'   # before file_format, or the EXR is single-layer
     settings.file_format = 'OPEN_EXR_MULTILAYER'
     settings.color_depth = '32'
-    bpy.data.images['Render Result'].save_render(filepath=os.fspath(path))
+    if path is None:
+        with tempfile.TemporaryDirectory() as tmp:
+            return render_result_passes(os.path.join(tmp, "render.exr"), scene)
+    bpy.data.images['Render Result'].save_render(filepath=os.fspath(path), scene=scene)
     return read_multilayer_exr(os.fspath(path))

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from engine_render import open_sample, render_passes
+from helpers import render_result_passes
 from gi_addon import engine, render_passes as table
 from gi_addon.gpu import programs as prog
 from gi_addon.gpu.shaders import SHADER_DIR, constants_header, shared_constants
@@ -184,15 +185,9 @@ def test_the_film_makes_only_the_passes_the_view_layer_has_on(tmp_path):
                 setattr(layer, p.view_layer_property, False)
         bpy.ops.render.render(write_still=False, scene=scene.name)
         assert engine.last_render["status"] == "FINISHED"
-        result = bpy.data.images["Render Result"]
-        path = str(tmp_path / "two.exr")
-        settings = scene.render.image_settings
-        settings.media_type, settings.file_format, settings.color_depth = 'MULTI_LAYER_IMAGE', 'OPEN_EXR_MULTILAYER', '32'
-        result.save_render(filepath=path, scene=scene)
+        two = render_result_passes(tmp_path / "two.exr", scene)
     finally:
         FrameRenderer.film_sources = original
-    from exr_io import read_multilayer_exr
-    two = read_multilayer_exr(path)
     assert set(two) == {"Combined", "Depth"}
     np.testing.assert_array_equal(two["Combined"], every["Combined"])
     np.testing.assert_array_equal(two["Depth"], every["Depth"])

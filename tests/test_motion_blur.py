@@ -268,7 +268,7 @@ def test_the_memory_estimate_counts_the_shutters_geometry_and_the_averaged_views
     from gi_addon.frame import RenderSettings
     from gi_addon.memory import BYTES_PER_BLURRED_TRIANGLE, memory_parts
     from gi_addon.export.depsgraph import export_scene
-    scene = build._build_camera("perspective")
+    build._build_camera("perspective")
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     settings = RenderSettings(96, 72)
     plain = memory_parts(settings, preset('default'), exported)
@@ -276,7 +276,7 @@ def test_the_memory_estimate_counts_the_shutters_geometry_and_the_averaged_views
     exported.blur = Blur((-0.5, 0.0, 0.5), (exported.positions,) * 3, (None, None, None))
     blurred = memory_parts(settings, preset('default'), exported)
     assert blurred["motion blur"] == exported.triangle_count * BYTES_PER_BLURRED_TRIANGLE
-    assert blurred["views averaged"] > 0 and scene is not None
+    assert blurred["views averaged"] > 0
 
 
 def test_rolling_shutter_and_curved_motion_steps_are_said_to_be_left_out(tmp_path):

@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..scene import Blur, Camera
+from .sequences import radical_inverse
 
 CURVE_POINTS = 256          # Cycles' shutter table size (scene/camera.cpp SHUTTER_TABLE_SIZE)
 
@@ -35,25 +36,13 @@ def shutter_middle(shutter: float, position: str) -> float:
     return 0.0
 
 
-def radical_inverse_3(k: np.ndarray) -> np.ndarray:
-    """The base-3 radical inverse of k ≥ 0 (van der Corput)."""
-    k = np.asarray(k, np.int64).copy()
-    out = np.zeros(k.shape, np.float64)
-    scale = 1.0 / 3.0
-    while np.any(k):
-        out += (k % 3) * scale
-        k //= 3
-        scale /= 3.0
-    return out
-
-
 def shutter_fractions(count: int, curve: np.ndarray | None) -> np.ndarray:
     """`count` fractions of the shutter's span (0 at open, 1 at close) distributed by the shutter
     curve (its values at CURVE_POINTS even fractions; None: flat), by inverting its cumulative
     sum as Cycles' shutter table does. The k-th pass takes the middle of one of `count` equal
     strata, the strata in the order of the base-3 radical inverse (so the times are not in step
     with the lens points, whose lattice runs in order)."""
-    order = np.argsort(np.argsort(radical_inverse_3(np.arange(count)), kind="stable"), kind="stable")
+    order = np.argsort(np.argsort(radical_inverse(np.arange(count), 3), kind="stable"), kind="stable")
     u = (order + 0.5) / count
     if curve is None:
         return u

@@ -65,22 +65,16 @@ def aperture_points(lens: Lens, count: int) -> np.ndarray:
     return p * lens.radius
 
 
-def lens_from_camera(point) -> np.ndarray:
-    """(4, 4) camera-space matrix that moves a pinhole at the camera's origin to the lens point
-    (lx, ly) without the shear (camera space of the lens point from the camera's)."""
-    m = np.eye(4)
-    m[0, 3], m[1, 3] = -point[0], -point[1]
-    return m
-
-
 def lens_view_matrix(lens: Lens, point) -> np.ndarray:
     """(4, 4): the camera's space to the sheared space of lens point `point` (scene units), whose
     pinhole projection by the camera's own projection is that lens point's view: the plane of
     focus keeps its pixels."""
     focus = max(lens.focus_distance, MIN_FOCUS)
+    moved = np.eye(4)                    # the camera's space to the lens point's
+    moved[0, 3], moved[1, 3] = -point[0], -point[1]
     shear = np.eye(4)
     shear[0, 2], shear[1, 2] = -point[0] / focus, -point[1] / focus
-    return shear @ lens_from_camera(point)
+    return shear @ moved
 
 
 def lens_ray(lens: Lens, point, pixel_direction: np.ndarray, ortho: bool = False):

@@ -26,6 +26,19 @@ import numpy as np
 BASES = (11, 13, 17, 19, 23, 29, 31, 37)
 
 
+def radical_inverse(i, base: int) -> np.ndarray:
+    """Van der Corput radical inverse of non-negative integers in `base` (Hammersley's second
+    axis in base 2; motion blur's shutter order in base 3)."""
+    i = np.array(i, np.int64)
+    out = np.zeros(i.shape, np.float64)
+    scale = 1.0 / base
+    while np.any(i):
+        out += (i % base) * scale
+        i //= base
+        scale /= base
+    return out
+
+
 class ScrambledHalton:
     """Points of a Halton sequence in BASES[:dims], each base's digits scrambled by a seed."""
 

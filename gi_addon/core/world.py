@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene import World
+from .sequences import radical_inverse
 
 ROUGH_LEVELS = 4           # prefiltered levels for roughness 0.25, 0.5, 0.75, 1.0
 ROUGH_SIZE = (64, 32)      # width, height of each prefiltered level
@@ -223,18 +224,6 @@ WORLD_LOBE_DENSITY = 0.15
 SHADOW_MAP_WIDTH = 256     # luminance map the world's shadow directions are drawn from
 
 
-def radical_inverse_2(i: np.ndarray) -> np.ndarray:
-    """Van der Corput radical inverse in base 2 of non-negative integers (Hammersley's 2nd axis)."""
-    i = np.asarray(i, np.uint64)
-    out = np.zeros(i.shape, np.float64)
-    scale = 0.5
-    while np.any(i):
-        out += (i & np.uint64(1)) * scale
-        i = i >> np.uint64(1)
-        scale *= 0.5
-    return out
-
-
 def luminance_distribution(world: World, images, max_width: int = SHADOW_MAP_WIDTH):
     """The world map's luminance per texel (h, w), texel directions (h, w, 3) and solid angles
     (h, w), box-downsampled to at most max_width so energy is kept, in world space."""
@@ -273,7 +262,7 @@ def shadow_directions(world: World, images, count: int) -> tuple[np.ndarray, np.
     # Drawn: row by the marginal CDF, column by that row's conditional CDF; the fraction left
     # inside the CDF step places the direction inside its texel.
     i = np.arange(drawn_count)
-    u1, u2 = (i + 0.5) / max(drawn_count, 1), radical_inverse_2(i)
+    u1, u2 = (i + 0.5) / max(drawn_count, 1), radical_inverse(i, 2)
     row_cdf = np.cumsum(energy.sum(axis=1)) / total
     rows = np.minimum(np.searchsorted(row_cdf, u1, side='right'), h - 1)
     drawn = np.zeros((drawn_count, 3))
