@@ -132,6 +132,9 @@ class ObjectInfo:
     pass_index: int = 0
     reference_point: np.ndarray | None = None  # cube-map centre override (world), None = bbox centre
     source: str = ""               # the Blender object it is an instance of (its original name)
+    object_from_world: np.ndarray | None = None  # (4, 4) for Object, Generated and Normal
+                                   # texture coordinates (None: the identity)
+    generated: tuple = (np.ones(3), np.zeros(3))  # Generated = object position · [0] + [1]
 
 
 @dataclass
@@ -184,6 +187,7 @@ class Scene:
     world: World
     camera: Camera | None
     images: list[Image] = field(default_factory=list)
+    patterns: list = field(default_factory=list)   # node programs (core/patterns.py Program)
     warnings: list[str] = field(default_factory=list)
     diffuse_bounces: int = 4      # the scene's Light Paths: diffuse bounces light may make
     motion: Motion | None = None  # where things were and will be, for the Vector pass

@@ -22,7 +22,7 @@ int cluster_lobes(Sample g, out Lobe lobes[MAX_LOBES], out float alphas[MAX_LOBE
     Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     float share = 1.0 - capture_mirror_share(g.object, lobe.roughness);
     if (share > 0.0 && count < MAX_LOBES) {
-      lobe_apply_texture(lobe, g.uv);
+      lobe_apply_texture(lobe, g);
       lobe.weight *= share;
       lobes[count] = lobe;
       alphas[count] = max(lobe.roughness * lobe.roughness, MIN_ALPHA);

@@ -25,7 +25,7 @@ void main()
   Sample g = gbuffer_fetch(pixel);
   bool disc = pass_params.options.x != 0, localized = pass_params.options.y != 0;
   bool oriented = pass_params.options.z != 0, point_integration = pass_params.options.w != 0;
-  bool diffuse = pass_params.diffuse != 0 && any(greaterThan(material_base(g.material, g.uv), vec3(0.0)));
+  bool diffuse = pass_params.diffuse != 0 && any(greaterThan(material_base(g.material, g), vec3(0.0)));
   Lobe lobes[MAX_LOBES];
   float alphas[MAX_LOBES];
   int count = cluster_lobes(g, lobes, alphas);

@@ -139,3 +139,12 @@ vec4 atlas_bilinear(sampler2D atlas, int y0, int s, vec3 d)
   vec4 c11 = texelFetch(atlas, ivec2(base + b.x, y0 + b.y), 0);
   return mix(mix(c00, c10, w.x), mix(c01, c11, w.x), w.y);
 }
+
+/* One G-buffer sample (gbuffer.glsl, or CPU-made hits): position, normals facing the viewer,
+ * direction to the viewer, material, object and UV. covered is false where the world shows. */
+struct Sample {
+  bool covered;
+  vec3 x, n, ng, v;
+  int material, object;
+  vec2 uv;
+};

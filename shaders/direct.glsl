@@ -121,7 +121,7 @@ void main()
   vec3 glossy = vec3(0.0);
   for (int i = 0; i < count; i++) {
     Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
-    lobe_apply_texture(lobe, g.uv);
+    lobe_apply_texture(lobe, g);
     float alpha = lobe.roughness * lobe.roughness;
     if (alpha <= SINGULAR_ALPHA) {
       glossy += lobe.weight * lobe_fresnel(lobe, max(dot(g.n, g.v), 0.0)) *

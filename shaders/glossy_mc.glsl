@@ -45,7 +45,7 @@ void main()
     if (share <= 0.0 || nv <= 0.0) {
       continue;
     }
-    lobe_apply_texture(lobe, g.uv);
+    lobe_apply_texture(lobe, g);
     float alpha = max(lobe.roughness * lobe.roughness, MIN_ALPHA);
     for (int k = first; k < first + count; k++) {
       vec3 hl = ggx_sample_half(alpha, sample_point(k, total, pixel));

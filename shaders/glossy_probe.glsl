@@ -40,7 +40,7 @@ void main()
     if (share <= 0.0) {
       continue;
     }
-    lobe_apply_texture(lobe, g.uv);
+    lobe_apply_texture(lobe, g);
     float alpha = max(lobe.roughness * lobe.roughness, MIN_ALPHA);
     float albedo = ggx_albedo(alpha, clamp(dot(g.n, g.v), 0.0, 1.0));
     vec3 f = lobe_fresnel(lobe, clamp(dot(g.n, g.v), 0.0, 1.0));

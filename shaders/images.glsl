@@ -2,10 +2,10 @@
  * texels) in image_table (gpu/resources.py). Filtered bilinearly by hand, wrapping at the image's
  * edges as Cycles' Image Texture does with its default Repeat extension; index < 0: no image. */
 
-vec3 image_rgb(int index, vec2 uv)
+vec4 image_rgba(int index, vec2 uv)
 {
   if (index < 0) {
-    return vec3(1.0);
+    return vec4(1.0);
   }
   vec4 rect = texelFetch(image_table, table_texel(index), 0);
   ivec2 origin = ivec2(rect.xy + 0.5);
@@ -18,19 +18,15 @@ vec3 image_rgb(int index, vec2 uv)
   ivec2 a = ivec2(i0);
   ivec2 t0 = a + size * ivec2(lessThan(a, ivec2(0)));
   ivec2 t1 = (t0 + 1) % size;
-  vec3 c00 = texelFetch(image_atlas, origin + ivec2(t0.x, t0.y), 0).rgb;
-  vec3 c10 = texelFetch(image_atlas, origin + ivec2(t1.x, t0.y), 0).rgb;
-  vec3 c01 = texelFetch(image_atlas, origin + ivec2(t0.x, t1.y), 0).rgb;
-  vec3 c11 = texelFetch(image_atlas, origin + ivec2(t1.x, t1.y), 0).rgb;
+  vec4 c00 = texelFetch(image_atlas, origin + ivec2(t0.x, t0.y), 0);
+  vec4 c10 = texelFetch(image_atlas, origin + ivec2(t1.x, t0.y), 0);
+  vec4 c01 = texelFetch(image_atlas, origin + ivec2(t0.x, t1.y), 0);
+  vec4 c11 = texelFetch(image_atlas, origin + ivec2(t1.x, t1.y), 0);
   return mix(mix(c00, c10, f.x), mix(c01, c11, f.x), f.y);
 }
 
-/* Texture convention of SpecularLobe.texture: F82 lobes multiply F0 (param_a), others weight. */
-void lobe_apply_texture(inout Lobe lobe, vec2 uv)
+vec3 image_rgb(int index, vec2 uv)
 {
-  if (lobe.texture >= 0) {
-    vec3 c = image_rgb(lobe.texture, uv);
-    if (lobe.mode == FRESNEL_F82) { lobe.param_a *= c; }
-    else { lobe.weight *= c; }
-  }
+  return image_rgba(index, uv).rgb;
 }
+

@@ -49,7 +49,17 @@ int lobe_count(int material)
   return int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
 }
 
-/* Albedo (diffuse colour × texture) and emission of a material at uv. */
+/* Texture convention of SpecularLobe.texture: F82 lobes multiply F0 (param_a), others weight;
+ * the texture is an image or a node program (pattern_rgb, core/patterns.py). */
+void lobe_apply_texture(inout Lobe lobe, Sample g)
+{
+  if (lobe.texture >= 0) {
+    vec3 c = pattern_rgb(lobe.texture, g);
+    if (lobe.mode == FRESNEL_F82) { lobe.param_a *= c; }
+    else { lobe.weight *= c; }
+  }
+}
+
 /* The share of the diffuse its specular layer leaves it towards a viewer at cos_v (1
  * throughout without a layer). */
 float material_layering(int material, float cos_v)
@@ -57,24 +67,27 @@ float material_layering(int material, float cos_v)
   return material_curve(material, LAYER_TEXEL, cos_v);
 }
 
-/* The diffuse base colour and its image, before any layer above it takes its share. */
-vec3 material_base(int material, vec2 uv)
+/* The diffuse base colour and its texture at the sample, before any layer above it takes its
+ * share. */
+vec3 material_base(int material, Sample g)
 {
   vec4 m0 = texelFetch(material_table, ivec2(0, material), 0);
-  return m0.rgb * image_rgb(int(floor(m0.w + 0.5)), uv);
+  int texture_index = int(floor(m0.w + 0.5));
+  return texture_index < 0 ? m0.rgb : m0.rgb * pattern_rgb(texture_index, g);
 }
 
 /* The diffuse colour seen from a viewer at cos_v: the base with its layering. */
-vec3 material_diffuse(int material, vec2 uv, float cos_v)
+vec3 material_diffuse(int material, Sample g, float cos_v)
 {
-  return material_base(material, uv) * material_layering(material, cos_v);
+  return material_base(material, g) * material_layering(material, cos_v);
 }
 
-/* The emitted radiance at uv: the colour, times its image for a textured emission. */
-vec3 material_emission(int material, vec2 uv)
+/* The emitted radiance at the sample: the colour, times its texture for a textured emission. */
+vec3 material_emission(int material, Sample g)
 {
-  int image = int(floor(texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).y + 0.5));
-  return texelFetch(material_table, ivec2(1, material), 0).rgb * image_rgb(image, uv);
+  int texture_index = int(floor(texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).y + 0.5));
+  vec3 c = texelFetch(material_table, ivec2(1, material), 0).rgb;
+  return texture_index < 0 ? c : c * pattern_rgb(texture_index, g);
 }
 
 float material_holdout(int material)
@@ -83,13 +96,13 @@ float material_holdout(int material)
 }
 
 /* Σ weight · F(n·v) of a material's lobes, textures applied: Cycles' Glossy Color. */
-vec3 glossy_reflectance(int material, vec2 uv, float nv)
+vec3 glossy_reflectance(int material, Sample g, float nv)
 {
   vec3 sum = vec3(0.0);
   int count = lobe_count(material);
   for (int i = 0; i < count; i++) {
     Lobe lobe = lobe_fetch(material, i, nv);
-    lobe_apply_texture(lobe, uv);
+    lobe_apply_texture(lobe, g);
     sum += lobe.weight * lobe_fresnel(lobe, nv);
   }
   return sum;

@@ -31,7 +31,7 @@ void main()
     Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     float share = capture_mirror_share(g.object, lobe.roughness);
     if (share > 0.0) {
-      lobe_apply_texture(lobe, g.uv);
+      lobe_apply_texture(lobe, g);
       vec3 w = share * lobe.weight * lobe_fresnel(lobe, nv);
       if (lobe.roughness <= pass_params.mirror_roughness || pass_params.levels == 0) {
         reflectance += w;

@@ -1,11 +1,4 @@
-/* One G-buffer sample (gbuffer.glsl, or CPU-made hits): position, normals facing the viewer,
- * direction to the viewer, material, object and UV. covered is false where the world shows. */
-struct Sample {
-  bool covered;
-  vec3 x, n, ng, v;
-  int material, object;
-  vec2 uv;
-};
+/* A G-buffer sample (struct Sample, common.glsl) fetched from the G-buffer targets. */
 
 Sample gbuffer_fetch(ivec2 pixel)
 {

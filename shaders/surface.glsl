@@ -13,8 +13,8 @@ void main()
     out_environment = vec4(world_radiance(-g.v), 1.0);
     return;
   }
-  out_diffuse_color = vec4(material_diffuse(g.material, g.uv, max(dot(g.n, g.v), 0.0)), 1.0);
-  out_glossy_color = vec4(glossy_reflectance(g.material, g.uv, max(dot(g.n, g.v), 0.0)), 1.0);
-  out_emission = vec4(material_emission(g.material, g.uv), material_holdout(g.material));
+  out_diffuse_color = vec4(material_diffuse(g.material, g, max(dot(g.n, g.v), 0.0)), 1.0);
+  out_glossy_color = vec4(glossy_reflectance(g.material, g, max(dot(g.n, g.v), 0.0)), 1.0);
+  out_emission = vec4(material_emission(g.material, g), material_holdout(g.material));
   out_environment = vec4(0.0);
 }

@@ -39,7 +39,7 @@ struct VPLShading {
 VPLShading vpl_shading(Sample g, float min_roughness)
 {
   VPLShading s;
-  s.albedo = material_diffuse(g.material, g.uv, max(dot(g.n, g.v), 0.0));
+  s.albedo = material_diffuse(g.material, g, max(dot(g.n, g.v), 0.0));
   s.count = 0;
   for (int i = 0; i < MAX_LOBES; i++) { s.alphas[i] = MIN_ALPHA; }
   if (capture_state(g.object) != CAPTURE_NONE) {
@@ -48,7 +48,7 @@ VPLShading vpl_shading(Sample g, float min_roughness)
   for (int i = 0; i < lobe_count(g.material); i++) {
     Lobe lobe = lobe_fetch(g.material, i, max(dot(g.n, g.v), 0.0));
     if (lobe.roughness > min_roughness && s.count < MAX_LOBES) {
-      lobe_apply_texture(lobe, g.uv);
+      lobe_apply_texture(lobe, g);
       s.lobes[s.count] = lobe;
       s.alphas[s.count] = max(lobe.roughness * lobe.roughness, MIN_ALPHA);
       s.count++;

@@ -19,5 +19,5 @@ void main()
   vec3 light = texelFetch(vpl_point_direct, p, 0).rgb + given;
   /* Sent to other surfaces, not the viewer: the base colour, as the light paths' bounces
    * (cpu/vpl.py) use it. */
-  out_radiance = vec4(material_base(g.material, g.uv) * light, area);
+  out_radiance = vec4(material_base(g.material, g) * light, area);
 }

@@ -31,7 +31,7 @@ void main()
     if (share >= 1.0 && !pending) {
       continue;
     }
-    lobe_apply_texture(lobe, g.uv);
+    lobe_apply_texture(lobe, g);
     vec3 light = lobe.weight * lobe_fresnel(lobe, nv) * world_radiance_rough(r, lobe.roughness);
     glossy += (1.0 - share) * light;
     if (pending) { mirror += share * light; }

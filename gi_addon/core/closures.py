@@ -106,6 +106,30 @@ class Closure:
             holdout=self.holdout * factor,
         )
 
+    def scaled_by_texture(self, factor: int, invert: bool, patterns, mean: float) -> tuple[Closure, str | None]:
+        """This closure weighted per shading sample by program `factor` (1 − factor with invert,
+        a Mix Shader's textured factor), and a note where a term could not be: an F82 lobe's
+        texture multiplies its F0, so it and the holdout are weighted by the factor's `mean`
+        (already inverted)."""
+        note = None
+        lobes = []
+        for l in self.lobes:
+            lobe = SpecularLobe(weight=l.weight.copy(), roughness=l.roughness,
+                                fresnel_mode=l.fresnel_mode, param_a=l.param_a.copy(),
+                                param_b=l.param_b.copy(), texture=l.texture, multiscatter=l.multiscatter)
+            if lobe.fresnel_mode == FRESNEL_F82:
+                lobe.weight = lobe.weight * mean
+                note = ("a metallic lobe under a textured Mix Shader factor is weighted by the "
+                        f"factor's average {mean:.3g}")
+            else:
+                lobe.texture = patterns.product(lobe.texture, factor, invert)
+            lobes.append(lobe)
+        return Closure(
+            diffuse=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.diffuse],
+            layers=self.diffuse_layers(), lobes=lobes,
+            emission=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.emission],
+            holdout=self.holdout * mean), note
+
     def plus(self, other: Closure) -> Closure:
         return Closure(self.diffuse + other.diffuse, self.lobes + other.lobes,
                        self.emission + other.emission, self.holdout + other.holdout,
@@ -173,9 +197,11 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
 def merge_terms(terms, images, what: str) -> tuple[np.ndarray, int, str | None]:
     """Sum of rgb × texture terms as one rgb × texture, and a note if that was approximate.
 
-    Terms on one image (or none) sum exactly. Otherwise the strongest image is kept and the sum
-    scaled so that the average colour is right. `images` gives `mean_color(index)` (RGB) and
-    `name(index)` of the exported images (the exporter's image table).
+    Terms on one image (or none) sum exactly, and so do terms on several where `images` has a
+    `patterns` table (a node program sums them: core/patterns.py weighted_sum). Otherwise the
+    strongest image is kept and the sum scaled so that the average colour is right. `images`
+    gives `mean_color(index)` (RGB) and `name(index)` of the exported textures (the exporter's
+    image table).
     """
     if not terms:
         return np.zeros(3), -1, None
@@ -184,6 +210,9 @@ def merge_terms(terms, images, what: str) -> tuple[np.ndarray, int, str | None]:
         return sum(rgb for rgb, _ in terms), -1, None
     if len(textures) == 1 and all(tex >= 0 for _, tex in terms):
         return sum(rgb for rgb, _ in terms), textures.pop(), None
+    patterns = getattr(images, "patterns", None)
+    if patterns is not None:
+        return np.ones(3), patterns.weighted_sum(terms), None
     strength = {t: sum(luminance(rgb * images.mean_color(t)) for rgb, tex in terms if tex == t)
                 for t in textures}
     kept = max(strength, key=strength.get)

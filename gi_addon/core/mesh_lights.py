@@ -28,7 +28,7 @@ import heapq
 import numpy as np
 
 from ..scene import Scene
-from . import lights as lightmath, textures
+from . import lights as lightmath, patterns
 
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 FIT_TOLERANCE = 0.02     # a group fitted this well (normal spread + bend + area mismatch) stays whole
@@ -89,8 +89,8 @@ def subdivide(corners: np.ndarray, uvs: np.ndarray, levels: int):
 
 class _Triangles:
     """Per-triangle quantities of the emissive triangles, relative to `origin` (float64). A
-    textured emission's triangles are cut into pieces (subdivide), each with the image's colour
-    at its centre, so the grouping sees where the colour changes."""
+    textured emission's triangles are cut into pieces (subdivide), each with its texture's
+    colour at its centre, so the grouping sees where the colour changes."""
 
     def __init__(self, scene: Scene, index: np.ndarray, origin: np.ndarray):
         c = scene.positions[index].astype(np.float64) - origin
@@ -117,7 +117,12 @@ class _Triangles:
             sub_c, sub_uv = subdivide(c[textured], scene.uvs[index[textured]].astype(np.float64), levels)
             parent = np.repeat(textured, pieces)
             factor = np.array([np.asarray(m.emission_factor, np.float64) for m in materials])[mat[parent]]
-            sub_emission = factor * textures.image_rgb(scene.images, image[parent], sub_uv.mean(axis=1))
+            centre = sub_c.mean(axis=1)
+            normal = np.cross(sub_c[:, 1] - sub_c[:, 0], sub_c[:, 2] - sub_c[:, 0])
+            normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+            where = patterns.Where(sub_uv.mean(axis=1), centre + origin, normal, normal, obj[parent])
+            sub_emission = factor * patterns.texture_rgb(scene.images, scene.patterns, image[parent],
+                                                         where, scene.objects)
             plain = np.flatnonzero(image < 0)
             c = np.concatenate([c[plain], sub_c])
             emission = np.concatenate([emission[plain], sub_emission])

@@ -14,7 +14,12 @@ import numpy as np
 
 
 def image_rgb(images, index, uv) -> np.ndarray:
-    """RGB (N, 3) of images[index] (scene.Image, pixels (h, w, 4), row 0 at the bottom) at uv (N, 2).
+    """RGB (N, 3) of images[index] at uv (N, 2): image_rgba's first three channels."""
+    return image_rgba(images, index, uv)[:, :3]
+
+
+def image_rgba(images, index, uv) -> np.ndarray:
+    """RGBA (N, 4) of images[index] (scene.Image, pixels (h, w, 4), row 0 at the bottom) at uv (N, 2).
 
     With p = fract(uv)·(w, h) − ½, i0 = ⌊p⌋ and f = p − i0: texels t0 = i0 mod (w, h) and
     t1 = (t0 + 1) mod (w, h) mixed as mix(mix(c00, c10, f_x), mix(c01, c11, f_x), f_y).
@@ -22,7 +27,7 @@ def image_rgb(images, index, uv) -> np.ndarray:
     """
     index = np.asarray(index, np.int64).reshape(-1)
     uv = np.asarray(uv, np.float64).reshape(-1, 2)
-    out = np.ones((index.size, 3))
+    out = np.ones((index.size, 4))
     for i in np.unique(index[index >= 0]):
         sel = index == i
         pixels = images[int(i)].pixels
@@ -32,7 +37,7 @@ def image_rgb(images, index, uv) -> np.ndarray:
         f = p - i0
         x0, y0 = i0[:, 0].astype(np.int64) % w, i0[:, 1].astype(np.int64) % h
         x1, y1 = (x0 + 1) % w, (y0 + 1) % h
-        texel = lambda row, col: pixels[row, col, :3].astype(np.float64)
+        texel = lambda row, col: pixels[row, col, :4].astype(np.float64)
         fx, fy = f[:, :1], f[:, 1:]
         bottom = texel(y0, x0) * (1.0 - fx) + texel(y0, x1) * fx
         top = texel(y1, x0) * (1.0 - fx) + texel(y1, x1) * fx

@@ -40,7 +40,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..core import brdf, lights as lightmath, textures, world as worldmath
+from ..core import brdf, lights as lightmath, patterns, world as worldmath
 from ..core.color import LUMINANCE_WEIGHTS as LUMINANCE
 from ..core.cubemap import orthonormal_basis
 from ..core.sequences import PathRandom, ScrambledHalton, Stream
@@ -262,14 +262,15 @@ def allocate(powers: np.ndarray, count: int) -> np.ndarray:
     return n
 
 
-def _albedo(scene: Scene, material, uv):
-    """Per hit: the diffuse albedo (n, 3), its image texture read at the UV."""
+def _albedo(scene: Scene, material, where: patterns.Where):
+    """Per hit: the diffuse albedo (n, 3), its texture (image or node program) read there."""
     albedo = np.zeros((len(material), 3))
     for m in np.unique(material):
         sel = material == m
         mat = scene.materials[int(m)]
-        albedo[sel] = np.asarray(mat.diffuse_color, np.float64) * textures.image_rgb(
-            scene.images, np.full(sel.sum(), mat.diffuse_texture), uv[sel])
+        albedo[sel] = np.asarray(mat.diffuse_color, np.float64) * patterns.texture_rgb(
+            scene.images, scene.patterns, np.full(sel.sum(), mat.diffuse_texture), where.take(sel),
+            scene.objects)
     return albedo
 
 
@@ -388,8 +389,9 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rand
         tri, pos = hits.triangle[hit], hits.position[hit]
         shading, geometric, uv = surface_at(scene, tri, pos, -d)
         material = scene.material_index[tri]
-        albedo = _albedo(scene, material, uv)
-        glossy, alpha = _glossy_at(scene, material, uv, shading, -d, glossy_roughness, glossy_widen)
+        where = patterns.Where(uv, pos, shading, -d, scene.object_index[tri])
+        albedo = _albedo(scene, material, where)
+        glossy, alpha = _glossy_at(scene, material, where, shading, -d, glossy_roughness, glossy_widen)
         keep_vpl = np.any(albedo > 0, axis=1) | (alpha > 0)
         out_p.append(pos[keep_vpl]), out_n.append(shading[keep_vpl])
         out_i.append(f[keep_vpl] * albedo[keep_vpl] / np.pi)
@@ -399,7 +401,7 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rand
         if bounce + 1 == bounces:
             break
         u = own.points(keys[alive], EMISSION_DIMS + BOUNCE_DIMS * bounce, BOUNCE_DIMS)
-        d_new, weight = _scatter(scene, material, uv, shading, geometric, -d, albedo, u[:, :3])
+        d_new, weight = _scatter(scene, material, where, shading, geometric, -d, albedo, u[:, :3])
         survive = u[:, 3] < np.minimum(1.0, weight.max(axis=1))
         keep = survive & (weight.max(axis=1) > 0)
         prob = np.minimum(1.0, weight.max(axis=1))[keep]
@@ -419,15 +421,17 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rand
         source[path][order], path[order])
 
 
-def _lobes_at(scene: Scene, mat, uv):
-    """A material's lobes at hits with UVs (n, 2): (lobe, weight (n, 3), param_a (n, 3)), its
-    image texture applied as lobe_apply_texture does."""
+def _lobes_at(scene: Scene, mat, where: patterns.Where):
+    """A material's lobes at hits: (lobe, weight (n, 3), param_a (n, 3)), its texture applied
+    as lobe_apply_texture does."""
+    count = len(where.uv)
     out = []
     for lobe in mat.lobes:
-        w = np.broadcast_to(np.asarray(lobe.weight, np.float64), (len(uv), 3)).copy()
-        a = np.broadcast_to(np.asarray(lobe.param_a, np.float64), (len(uv), 3)).copy()
+        w = np.broadcast_to(np.asarray(lobe.weight, np.float64), (count, 3)).copy()
+        a = np.broadcast_to(np.asarray(lobe.param_a, np.float64), (count, 3)).copy()
         if lobe.texture >= 0:
-            c = textures.image_rgb(scene.images, np.full(len(uv), lobe.texture), uv)
+            c = patterns.texture_rgb(scene.images, scene.patterns, np.full(count, lobe.texture),
+                                     where, scene.objects)
             if lobe.fresnel_mode == FRESNEL_F82:
                 a = a * c
             else:
@@ -436,7 +440,7 @@ def _lobes_at(scene: Scene, mat, uv):
     return out
 
 
-def _glossy_at(scene: Scene, material, uv, n, towards_light, min_roughness: float,
+def _glossy_at(scene: Scene, material, where, n, towards_light, min_roughness: float,
                widen: float = 0.0):
     """The glossy part of each hit's VPL: Φ's factor weight × F(n·ω_i) (n, 3) and α (n,) of its
     strongest lobe at least `min_roughness` rough (0 where it has none), α at least widen²
@@ -447,7 +451,7 @@ def _glossy_at(scene: Scene, material, uv, n, towards_light, min_roughness: floa
     for m in np.unique(material):
         sel = np.flatnonzero(material == m)
         best = np.zeros(len(sel))
-        for lobe, w, a in _lobes_at(scene, scene.materials[int(m)], uv[sel]):
+        for lobe, w, a in _lobes_at(scene, scene.materials[int(m)], where.take(sel)):
             if lobe.roughness < min_roughness:
                 continue
             c = w * brdf.lobe_fresnel(lobe.fresnel_mode, a, lobe.param_b, cos_i[sel])
@@ -462,7 +466,7 @@ def _glossy_at(scene: Scene, material, uv, n, towards_light, min_roughness: floa
     return colour, alpha
 
 
-def _scatter(scene, material, uv, shading, geometric, v, albedo, u):
+def _scatter(scene, material, where, shading, geometric, v, albedo, u):
     """A new direction (n, 3) per hit and its weight (n, 3): diffuse or one GGX lobe, chosen by
     their reflectances along v; u (n, 3): each path's uniform numbers (the choice, then the
     direction's two)."""
@@ -474,7 +478,7 @@ def _scatter(scene, material, uv, shading, geometric, v, albedo, u):
         sel = np.flatnonzero(material == m)
         mat = scene.materials[int(m)]
         options = [albedo[sel]]
-        lobes = _lobes_at(scene, mat, uv[sel])
+        lobes = _lobes_at(scene, mat, where.take(sel))
         for lobe, w, a in lobes:
             options.append(w * brdf.lobe_fresnel(lobe.fresnel_mode, a, lobe.param_b, nv[sel]))
         lum = np.stack([o @ LUMINANCE for o in options], axis=1)

@@ -78,6 +78,26 @@ def _reference_point(obj, world_from_instance: np.ndarray) -> np.ndarray | None:
     return (instance_from_object @ np.append(point, 1.0))[:3]
 
 
+def _generated_space(obj) -> tuple[np.ndarray, np.ndarray]:
+    """Generated texture coordinates as Cycles makes them from the mesh's texture space
+    (blender/mesh.cpp mesh_texture_space): generated = p_object · 0.5 / size + (0.5 − loc · 0.5 /
+    size), an axis of zero size at 0.5."""
+    data = obj.data
+    location = np.array(getattr(data, "texspace_location", (0.0, 0.0, 0.0)), np.float64)
+    size = np.array(getattr(data, "texspace_size", (1.0, 1.0, 1.0)), np.float64)
+    scale = np.where(size != 0.0, 0.5 / np.where(size != 0.0, size, 1.0), 0.0)
+    return scale, 0.5 - location * scale
+
+
+def _inverse(world_from_object) -> np.ndarray | None:
+    if world_from_object is None:
+        return None
+    try:
+        return np.linalg.inv(world_from_object)
+    except np.linalg.LinAlgError:
+        return np.linalg.pinv(world_from_object)
+
+
 class _Builder:
     """The scene's triangles and objects, in the depsgraph's order. Instances are placed in the
     world per mesh, all of a mesh's at once (`to_world_many`), when the arrays are asked for."""
@@ -113,7 +133,8 @@ class _Builder:
         if slot_materials is None:
             slot_materials = self._slots[key] = _slot_materials(obj, self.materials)
         self._pending.append((mesh, world_from_object, name, slot_materials, int(obj.pass_index),
-                              _reference_point(obj, world_from_object), key[0]))
+                              _reference_point(obj, world_from_object), key[0],
+                              _generated_space(obj)))
 
     def _place(self) -> None:
         """Every pending instance into the world, a mesh's instances at once, kept in order."""
@@ -129,7 +150,8 @@ class _Builder:
             for i, world in zip(indices, to_world_many(mesh, matrices)):
                 placed[i] = world
         materials: dict[tuple, np.ndarray] = {}      # per (mesh, slots): each triangle's material
-        for (mesh, _, name, slot_materials, pass_index, reference_point, source), world in zip(self._pending, placed):
+        for (mesh, world_from_object, name, slot_materials, pass_index, reference_point, source,
+             generated), world in zip(self._pending, placed):
             if world.flattened_dropped:
                 tri_material = None
             else:
@@ -137,11 +159,12 @@ class _Builder:
                 tri_material = materials.get(key)
                 if tri_material is None:
                     tri_material = materials[key] = _triangle_materials(slot_materials, world.slot_index)
-            self._append(name, world, slot_materials, pass_index, reference_point, tri_material, source)
+            self._append(name, world, slot_materials, pass_index, reference_point, tri_material, source,
+                         world_from_object, generated)
         self._pending = []
 
     def _append(self, name, placed, slot_materials, pass_index, reference_point, tri_material=None,
-                source: str = "") -> None:
+                source: str = "", world_from_object=None, generated=None) -> None:
         if len(placed.positions) == 0:
             self.warnings.append(f"Object '{name}' is scaled to nothing (a zero scale on two or "
                                  "more axes): it has no area to render")
@@ -159,6 +182,8 @@ class _Builder:
             pass_index=pass_index,
             reference_point=reference_point,
             source=source,
+            object_from_world=_inverse(world_from_object),
+            generated=generated if generated is not None else (np.ones(3), np.zeros(3)),
         ))
         self.positions.append(positions)
         self.normals.append(normals)
@@ -273,7 +298,8 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         positions=positions, normals=normals, uvs=uvs,
         material_index=material_index, object_index=object_index,
         materials=materials.materials, objects=builder.objects, lights=lights,
-        world=world, camera=camera, images=images.images, warnings=_dedupe(warnings),
+        world=world, camera=camera, images=images.images, patterns=images.patterns.programs,
+        warnings=_dedupe(warnings),
         diffuse_bounces=read_diffuse_bounces(depsgraph.scene),
     )
 

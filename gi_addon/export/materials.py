@@ -24,10 +24,10 @@ from ..core.color import as_rgb, luminance
 from ..scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Material, SpecularLobe
 from .images import MISSING_TEXTURE_COLOR, ImageTable
 from .nodes import Socket, Source, active_output, follow, node_label, uses_nodes
+from .patterns import ProgramReader
 
 # Cycles' default surface (no material, empty slot): Diffuse BSDF with colour 0.8.
 DEFAULT_MATERIAL_NAME = "Default"
-IMAGE_NODES = {'ShaderNodeTexImage', 'ShaderNodeTexEnvironment'}
 CONSTANT_NODES = {'ShaderNodeRGB', 'ShaderNodeValue'}
 MAX_SHADER_DEPTH = 64
 
@@ -41,30 +41,35 @@ class NodeReader:
         self.owner = owner
         self.images = images
         self.notes: list[str] = []
+        self.programs = ProgramReader(images, self.note)
 
     def note(self, text: str) -> None:
         if text and text not in self.notes:
             self.notes.append(text)
 
     def color(self, at: Socket) -> tuple[np.ndarray, int]:
-        """(rgb, image index): the socket's colour is rgb × image (image -1: constant)."""
+        """(rgb, texture index): the socket's colour is rgb × texture (-1: constant), the
+        texture an image or a node program (core/patterns.py)."""
         src = follow(at)
         if not src.is_linked:
             return self.unlinked_value(src), -1
         node = src.node
         kind = node.bl_idname
-        if kind in IMAGE_NODES:
+        if kind in CONSTANT_NODES:
+            return self.finite_value(src.output), -1
+        if kind == 'ShaderNodeTexEnvironment' or (kind == 'ShaderNodeTexImage' and _plain_image(src)):
             index = self.image_index(src)
             if index < 0:
                 return MISSING_TEXTURE_COLOR.copy(), -1
-            if src.output.name == 'Alpha':
-                alpha = float(self.images.images[index].pixels[..., 3].mean())
-                self.note(f"{node_label(node)}: Alpha output used as its average {alpha:.3g}")
-                return np.full(3, alpha), -1
             return np.ones(3), index
-        if kind in CONSTANT_NODES:
-            return self.finite_value(src.output), -1
-        return self.approximate(at, node), -1
+        program, why = self.programs.program(at)
+        if program is not None:
+            return np.ones(3), self.images.patterns.add(program)
+        if kind == 'ShaderNodeTexImage' and src.output.identifier != 'Alpha':
+            self.note(why)
+            index = self.image_index(src)
+            return (np.ones(3), index) if index >= 0 else (MISSING_TEXTURE_COLOR.copy(), -1)
+        return self.approximate(at, node, why), -1
 
     def scalar(self, at: Socket) -> float:
         """The socket's value as one finite number (colours by their luminance)."""
@@ -97,14 +102,15 @@ class NodeReader:
             return np.zeros(3)
         return self.finite_value(src.holder)
 
-    def approximate(self, at: Socket, node) -> np.ndarray:
-        """A linked input we cannot evaluate: the socket's own default value, with a note."""
+    def approximate(self, at: Socket, node, why: str = "") -> np.ndarray:
+        """A linked input we cannot evaluate: the socket's own default value, with a note
+        (`why`: the node program's reason, else `node` is named as not supported)."""
         value = self.finite_value(at.socket) if hasattr(at.socket, "default_value") \
             else np.zeros(3)
         shown = f"{value[0]:.3g}" if np.all(value == value[0]) else \
             "(" + ", ".join(f"{v:.3g}" for v in value) + ")"
-        self.note(f"{node_label(node)} feeding '{at.name}' is not supported: "
-                  f"'{at.name}' = {shown} used")
+        reason = why or f"{node_label(node)} is not supported"
+        self.note(f"{reason} (feeding '{at.name}'): '{at.name}' = {shown} used")
         return value
 
     def image_index(self, src: Source) -> int:
@@ -140,12 +146,12 @@ class NodeReader:
         node = src.node
         if node.bl_idname in CONSTANT_NODES:
             return luminance(as_rgb(src.output.default_value)), src.output
-        if node.bl_idname == 'ShaderNodeTexImage':
-            rgb, index = self.color(at)
-            mean = luminance(rgb * (self.images.mean_color(index) if index >= 0 else 1.0))
-            self.note(f"{node_label(node)} on '{at.name}': its average {mean:.3g} used")
-            return mean, None
-        return float(np.mean(self.approximate(at, node))), None
+        rgb, index = self.color(at)
+        if index < 0:
+            return luminance(rgb), None
+        mean = luminance(rgb * self.images.mean_color(index))
+        self.note(f"{node_label(node)} on '{at.name}': its average {mean:.3g} used")
+        return mean, None
 
     def _nonfinite(self, socket, shown: str) -> None:
         where = f"{node_label(socket.node)}: '{socket.name}'" if socket is not None else \
@@ -188,10 +194,31 @@ class MaterialReader(NodeReader):
         return Closure(holdout=1.0)
 
     def _ShaderNodeMixShader(self, src: Source, depth) -> Closure:
+        factor = self._factor_program(src.input(0))
+        if factor is not None:
+            # Mixed per shading sample: each shader's terms weighted by the factor's program.
+            mean = float(np.clip(luminance(self.images.mean_color(factor)), 0.0, 1.0))
+            first, note_a = self.shader(src.input(1), depth + 1).scaled_by_texture(
+                factor, True, self.images.patterns, 1.0 - mean)
+            second, note_b = self.shader(src.input(2), depth + 1).scaled_by_texture(
+                factor, False, self.images.patterns, mean)
+            for note in (note_a, note_b):
+                if note:
+                    self.note(note)
+            return first.plus(second)
         fac = self.factor(src.input(0))
         first = self.shader(src.input(1), depth + 1).scaled(1.0 - fac)
         second = self.shader(src.input(2), depth + 1).scaled(fac)
         return first.plus(second)
+
+    def _factor_program(self, at: Socket) -> int | None:
+        """The texture index of a factor that node programs evaluate per sample (clamped into
+        [0, 1] as Cycles clamps a Mix Shader's), or None for a constant or unsupported one."""
+        src = follow(at)
+        if not src.is_linked or src.node.bl_idname in CONSTANT_NODES:
+            return None
+        program = self.programs.factor_program(at)
+        return None if program is None else self.images.patterns.add(program)
 
     def _ShaderNodeAddShader(self, src: Source, depth) -> Closure:
         return self.shader(src.input(0), depth + 1).plus(self.shader(src.input(1), depth + 1))
@@ -320,6 +347,17 @@ class MaterialReader(NodeReader):
         for text in notes:
             self.note(text)
         return material
+
+
+def _plain_image(src: Source) -> bool:
+    """An Image Texture's Color at the render UV map (its Vector unlinked, or from a UV Map or
+    a Texture Coordinate's UV): read as the image itself, no program needed."""
+    if src.output.identifier == 'Alpha' or src.node.outputs['Alpha'].is_linked:
+        return False
+    vector = follow(src.input('Vector'))
+    return not vector.is_linked or vector.node.bl_idname == 'ShaderNodeUVMap' and \
+        not vector.node.uv_map or (vector.node.bl_idname == 'ShaderNodeTexCoord'
+                                   and vector.output.name == 'UV' and not vector.node.from_instancer)
 
 
 def default_material() -> Material:

@@ -139,10 +139,13 @@ def used_samplers(source: str) -> tuple[str, ...]:
 class Programs:
     """Compiled programs of one renderer, by (shader, defines)."""
 
-    def __init__(self, defines: dict | None = None):
+    def __init__(self, defines: dict | None = None, patterns: str | None = None):
         import gpu
         self.gpu = gpu
         self.defines = dict(defines or {})
+        # The scene's node programs (core/patterns.py glsl_programs), None for none: part of what
+        # makes a program, so a scene with other programs compiles its own.
+        self.patterns = patterns
         self._cache = _COMPILED
         self._blocks: dict = {}
         fmt = gpu.types.GPUVertFormat()
@@ -154,11 +157,13 @@ class Programs:
     def fullscreen(self, spec: PassProgram, defines: dict | None = None):
         """The compiled program of a pass and the samplers it declares."""
         all_defines = {**self.defines, **(defines or {})}
-        key = ("pass", spec, tuple(sorted(all_defines.items())))
+        patterns = self.patterns if "images.glsl" in spec.libraries else None
+        key = ("pass", spec, tuple(sorted(all_defines.items())), patterns)
         if key in self._cache:
             return self._cache[key]
         gpu = self.gpu
-        source = library("common.glsl", *spec.libraries, defines=all_defines) + load_glsl(spec.shader)
+        source = library("common.glsl", *spec.libraries, defines=all_defines, patterns=patterns) + \
+            load_glsl(spec.shader)
         samplers = used_samplers(source)
         if len(samplers) > MAX_SAMPLERS:
             raise RuntimeError(f"pass {spec.shader} reads {len(samplers)} textures, more than the "

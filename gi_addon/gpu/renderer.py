@@ -21,6 +21,7 @@ from .gbuffer import GBuffer, View, rasterize, rasterize_motion
 from .passes import compose, direct, glossy, mirror, surface, vpl, world
 from .passes.film import Film
 from .programs import Programs
+from ..core.patterns import glsl_programs
 from .resources import SceneResources, adding_into, read_texture, wait_for
 from .shadows import ShadowFit, ShadowMaps
 
@@ -123,6 +124,15 @@ class ViewBuffers:
         return {n: self.read(n) for n in (*BUFFERS, *self.gbuffer.textures)}
 
 
+def scene_patterns(scene: Scene) -> str | None:
+    """The GLSL of the scene's node programs (None without any), cached on the scene."""
+    if not scene.patterns:
+        return None
+    if "patterns_glsl" not in scene.derived:
+        scene.derived["patterns_glsl"] = glsl_programs(scene.patterns)
+    return scene.derived["patterns_glsl"]
+
+
 class FrameRenderer:
     """GPU resources and steps of one frame of one exported scene."""
 
@@ -132,7 +142,8 @@ class FrameRenderer:
         self.test_break = test_break or (lambda: False)
         self.resources = SceneResources(scene, quality)
         from ..core.quality import FRESNEL_MODELS
-        self.programs = Programs({"FRESNEL_MODEL": FRESNEL_MODELS.index(quality.fresnel_model)})
+        self.programs = Programs({"FRESNEL_MODEL": FRESNEL_MODELS.index(quality.fresnel_model)},
+                                 scene_patterns(scene))
         self.shadows = ShadowMaps()
         self.capture_shadow_maps = self.shadows
         self.captures: dict = {}
@@ -162,6 +173,7 @@ class FrameRenderer:
         self.scene = self.resources.scene = scene
         if len(materials):
             self.resources.update_materials(scene, list(materials))
+        self.programs.patterns = scene_patterns(scene)
         self.vpl_stats = {"camera": vpl.VPLStats(), "captures": vpl.VPLStats()}
 
     def release(self):

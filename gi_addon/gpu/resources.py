@@ -17,7 +17,7 @@ import numpy as np
 
 from ..core import lights as lightmath, mesh_lights
 from ..core import world as worldmath
-from ..core import blur as blurmath, brdf, layering
+from ..core import blur as blurmath, brdf, layering, patterns
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
 LOBE_OFFSET = 2           # first lobe texel
@@ -33,6 +33,8 @@ TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
 # An object's distance cube map, as objects.glsl reads the object table.
 CAPTURE_NONE, CAPTURE_READY, CAPTURE_PENDING = 0, 1, 2
+OBJECT_TEXELS = 6         # texels per object in object_table: its capture (objects.glsl), then
+                          # what texture coordinates need (patterns.glsl, core/patterns.py object_rows)
 
 
 def texture(array: np.ndarray, fmt: str = 'RGBA32F'):
@@ -313,11 +315,15 @@ class SceneResources:
         """Which objects reflect a distance cube map (ready), or will (pending: a first round is
         being captured), with their (mirror roughness, roughness where the clusters take over
         wholly): objects.glsl mirror_share."""
-        rows = np.zeros((max(len(self.scene.objects), 1), 4), np.float32)
+        scene = self.scene
+        if "object_rows" not in scene.derived:
+            scene.derived["object_rows"] = patterns.object_rows(scene.objects).astype(np.float32)
+        rows = np.zeros((max(len(scene.objects), 1), OBJECT_TEXELS, 4), np.float32)
+        rows[:, 1:] = scene.derived["object_rows"]
         for state, objects in ((CAPTURE_PENDING, pending or {}), (CAPTURE_READY, ready)):
             for obj, (limit, end) in objects.items():
-                rows[obj] = (state, limit, end, 0.0)
-        self.object_table = texture(table_rows(rows))
+                rows[obj, 0] = (state, limit, end, 0.0)
+        self.object_table = texture(table_rows(rows.reshape(-1, 4)))
 
     # --- images -----------------------------------------------------------------------------
     def _upload_images(self):

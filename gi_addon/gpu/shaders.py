@@ -28,7 +28,7 @@ def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
     from ..core import (brdf, capture_levels, clusters, glossy_lights, layering, lights, quality,
-                        reflections, shadow_fit, vpl_bits, vpl_compensation, world)
+                        patterns, reflections, shadow_fit, vpl_bits, vpl_compensation, world)
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -96,6 +96,8 @@ def shared_constants() -> dict[str, int | float]:
         "VPL_WORD_BITS": vpl_bits.VPL_WORD_BITS,
         "VPL_BATCH_WORDS": vpl_bits.VPL_BATCH_WORDS,
     }
+    values.update(patterns.glsl_constants())
+    values["OBJECT_TEXELS"] = resources.OBJECT_TEXELS
     for i, name in enumerate(quality.FRESNEL_MODELS):
         values[f"FRESNEL_MODEL_{name.upper()}"] = i
     for name, i in reflections.METHOD_IDS.items():
@@ -119,8 +121,24 @@ def constants_header() -> str:
     return "\n".join(lines) + "\n"
 
 
-def library(*names: str, defines: dict | None = None) -> str:
+def library(*names: str, defines: dict | None = None, patterns: str | None = None) -> str:
     """The constants header, `defines` and the named shader files, in order: the source a test or
-    a pass compiles (e.g. library('common.glsl', 'fresnel.glsl', 'brdf.glsl'))."""
+    a pass compiles (e.g. library('common.glsl', 'fresnel.glsl', 'brdf.glsl')). After
+    images.glsl come the node functions (patterns.glsl) and the scene's node programs,
+    `patterns` (core/patterns.py glsl_programs; None: a scene without any)."""
     head = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
-    return head + constants_header() + "".join(load_glsl(n) for n in names)
+    parts = []
+    for name in names:
+        parts.append(load_glsl(name))
+        if name == "images.glsl":
+            if patterns is not None:
+                parts.append(load_glsl("patterns.glsl"))
+            parts.append(patterns if patterns is not None else no_patterns())
+    return head + constants_header() + "".join(parts)
+
+
+@functools.lru_cache(maxsize=None)
+def no_patterns() -> str:
+    """pattern_rgb for a scene without node programs (images only)."""
+    from ..core.patterns import glsl_programs
+    return glsl_programs([])

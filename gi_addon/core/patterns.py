@@ -1,0 +1,902 @@
+"""Node programs: the shader-node graph that drives a BSDF input, compiled for the GPU and
+evaluated by its numpy twin, without bpy.
+
+A material input fed by texture and converter nodes (Texture Coordinate, Mapping, Math, Mix,
+Color Ramp, Brick, Checker, …) becomes a `Program`: a list of `Node`s in evaluation order, each
+an operation on earlier nodes' values (a float or an RGB/XYZ triple) with its static settings.
+`export/patterns.py` builds programs from Blender's node trees; here they are evaluated
+per shading sample two ways that must agree: `glsl_programs` writes one GLSL function per program
+(`vec3 pattern_<i>(Sample g)`, calling shaders/patterns.glsl) and the dispatcher `pattern_rgb`
+that materials.glsl reads a texture index through; `evaluate` is the numpy twin (the CPU's light
+paths read albedos with it). The node formulas are Cycles' SVM nodes
+(intern/cycles/kernel/svm/math_util.h, mix.h, mapping.h, map_range.h, ramp.h, checker.h,
+gradient.h, brick.h, fresnel.h), named after them; tests/test_patterns.py holds GLSL and numpy
+together and both to Cycles' renders.
+
+A texture index below `PATTERN_BASE` is an image (core/textures.py); `PATTERN_BASE + i` is
+program i of `Scene.patterns`. Identical programs are one program (`PatternTable.add`), so a
+material copied a hundred times compiles once.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .color import LUMINANCE_WEIGHTS
+from . import textures
+
+PATTERN_BASE = 1 << 16       # texture indices from here on are programs, below are images
+FLT_EPSILON = float(np.finfo(np.float32).eps)
+RAMP_TABLE_SIZE = 256        # Cycles bakes a Color Ramp into this many entries (RAMP_TABLE_SIZE)
+
+MATH_OPS = ('ADD', 'SUBTRACT', 'MULTIPLY', 'DIVIDE', 'MULTIPLY_ADD', 'POWER', 'LOGARITHM', 'SQRT',
+            'INVERSE_SQRT', 'ABSOLUTE', 'EXPONENT', 'MINIMUM', 'MAXIMUM', 'LESS_THAN',
+            'GREATER_THAN', 'SIGN', 'COMPARE', 'SMOOTH_MIN', 'SMOOTH_MAX', 'ROUND', 'FLOOR', 'CEIL',
+            'TRUNC', 'FRACT', 'MODULO', 'FLOORED_MODULO', 'WRAP', 'SNAP', 'PINGPONG', 'SINE',
+            'COSINE', 'TANGENT', 'ARCSINE', 'ARCCOSINE', 'ARCTANGENT', 'ARCTAN2', 'SINH', 'COSH',
+            'TANH', 'RADIANS', 'DEGREES')
+VECTOR_OPS = ('ADD', 'SUBTRACT', 'MULTIPLY', 'DIVIDE', 'MULTIPLY_ADD', 'CROSS_PRODUCT', 'PROJECT',
+              'REFLECT', 'FACEFORWARD', 'SCALE', 'NORMALIZE', 'SNAP', 'FLOOR', 'CEIL', 'MODULO',
+              'WRAP', 'FRACTION', 'ABSOLUTE', 'MINIMUM', 'MAXIMUM', 'SINE', 'COSINE', 'TANGENT')
+VECTOR_VALUE_OPS = ('DOT_PRODUCT', 'DISTANCE', 'LENGTH')
+BLEND_TYPES = ('MIX', 'ADD', 'MULTIPLY', 'SUBTRACT', 'SCREEN', 'DIVIDE', 'DIFFERENCE', 'EXCLUSION',
+               'DARKEN', 'LIGHTEN', 'OVERLAY', 'DODGE', 'BURN', 'HUE', 'SATURATION', 'VALUE',
+               'COLOR', 'SOFT_LIGHT', 'LINEAR_LIGHT')
+MAPPING_TYPES = ('POINT', 'TEXTURE', 'VECTOR', 'NORMAL')
+MAP_RANGE_TYPES = ('LINEAR', 'STEPPED', 'SMOOTHSTEP', 'SMOOTHERSTEP')
+GRADIENT_TYPES = ('LINEAR', 'QUADRATIC', 'EASING', 'DIAGONAL', 'RADIAL', 'QUADRATIC_SPHERE',
+                  'SPHERICAL')
+COLOR_MODES = ('RGB', 'HSV', 'HSL')
+COORDINATES = ('UV', 'GENERATED', 'OBJECT', 'NORMAL', 'REFLECTION')
+
+# What each operation yields: 'f' a float, 'v' a triple (colour or vector).
+_FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
+              'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
+              'image_alpha', 'fresnel', 'layer_weight', 'one_minus'}
+
+
+def glsl_constants() -> dict[str, int]:
+    """The operation codes shaders/patterns.glsl switches on, by name (the constants header)."""
+    out = {}
+    for prefix, names in (("NODE_MATH_", MATH_OPS), ("NODE_VECTOR_", VECTOR_OPS),
+                          ("NODE_VECTOR_VALUE_", VECTOR_VALUE_OPS), ("NODE_BLEND_", BLEND_TYPES),
+                          ("NODE_MAPPING_", MAPPING_TYPES), ("NODE_MAP_RANGE_", MAP_RANGE_TYPES),
+                          ("NODE_GRADIENT_", GRADIENT_TYPES), ("NODE_COLOR_", COLOR_MODES)):
+        out.update({prefix + name: i for i, name in enumerate(names)})
+    out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
+    out["PATTERN_BASE"] = PATTERN_BASE
+    return out
+
+
+@dataclass(frozen=True)
+class Node:
+    """One operation: `op`, the earlier nodes it reads (`args`, indices into the program) and its
+    static settings (`params`: mode names, numbers, an image index)."""
+    op: str
+    args: tuple = ()
+    params: tuple = ()
+
+    @property
+    def is_float(self) -> bool:
+        return self.op in _FLOAT_OPS
+
+
+@dataclass
+class Program:
+    """Nodes in evaluation order; the program's value is node `output` as RGB. Built with `add`,
+    which returns an existing node's index for an identical node."""
+    nodes: list = field(default_factory=list)
+    output: int = -1
+    _index: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def add(self, op: str, *args: int, params: tuple = ()) -> int:
+        node = Node(op, tuple(int(a) for a in args), tuple(params))
+        if node not in self._index:
+            self.nodes.append(node)
+            self._index[node] = len(self.nodes) - 1
+        return self._index[node]
+
+    def value(self, v: float) -> int:
+        return self.add('value', params=(float(v),))
+
+    def color(self, rgb) -> int:
+        return self.add('color', params=tuple(float(c) for c in rgb))
+
+    def as_float(self, i: int, vector: bool = False) -> int:
+        """Node i as a float, as Cycles converts: a colour by its luminance, a vector by the mean
+        of its components."""
+        if self.nodes[i].is_float:
+            return i
+        return self.add('average' if vector else 'luminance', i)
+
+    def as_triple(self, i: int) -> int:
+        return self.add('broadcast', i) if self.nodes[i].is_float else i
+
+    def include(self, other: Program) -> int:
+        """Another program's nodes appended (shared ones once): the index of its output here."""
+        mapping = {}
+        for j, node in enumerate(other.nodes):
+            mapping[j] = self.add(node.op, *(mapping[a] for a in node.args), params=node.params)
+        return mapping[other.output]
+
+    def key(self) -> tuple:
+        return (tuple(self.nodes), self.output)
+
+    def uses(self, op: str) -> bool:
+        return any(n.op == op for n in self.nodes)
+
+
+# --- the node formulas (numpy twins of shaders/patterns.glsl) ---------------------------------
+
+def safe_divide(a, b):
+    """a / b, 0 where b is 0 (Cycles safe_divide)."""
+    b = np.asarray(b, np.float64)
+    return np.where(b != 0.0, np.asarray(a, np.float64) / np.where(b != 0.0, b, 1.0), 0.0)
+
+
+def _fmod(a, b):
+    """C's fmodf: the remainder with the sign of a (GLSL's mod floors instead)."""
+    return a - b * np.trunc(safe_divide(a, b))
+
+
+def wrap(value, high, low):
+    """Cycles wrapf(value, max, min): value wrapped into [min, max), min for an empty range."""
+    span = high - low
+    return np.where(span != 0.0, value - span * np.floor(safe_divide(value - low, span)), low)
+
+
+def _safe_pow(a, b):
+    """Cycles safe_powf: 0 for a negative base with a fractional exponent, pow(0, y) = 0 for y != 0."""
+    a, b = np.broadcast_arrays(np.asarray(a, np.float64), np.asarray(b, np.float64))
+    integer = b == np.trunc(b)
+    with np.errstate(all="ignore"):
+        magnitude = np.power(np.abs(a), b)
+    odd = integer & (np.mod(np.abs(b), 2.0) == 1.0)
+    signed = np.where((a < 0.0) & odd, -magnitude, magnitude)
+    out = np.where((a < 0.0) & ~integer, 0.0, signed)
+    out = np.where(b == 0.0, 1.0, np.where(a == 0.0, 0.0, out))
+    return out
+
+
+def _smooth_min(a, b, k):
+    h = safe_divide(np.maximum(k - np.abs(a - b), 0.0), k)
+    return np.where(k != 0.0, np.minimum(a, b) - h * h * h * k * (1.0 / 6.0), np.minimum(a, b))
+
+
+def node_math(op: str, a, b, c):
+    """The Math node (Cycles svm_math)."""
+    a, b, c = (np.asarray(x, np.float64) for x in (a, b, c))
+    with np.errstate(all="ignore"):
+        if op == 'ADD': return a + b
+        if op == 'SUBTRACT': return a - b
+        if op == 'MULTIPLY': return a * b
+        if op == 'DIVIDE': return safe_divide(a, b)
+        if op == 'MULTIPLY_ADD': return a * b + c
+        if op == 'POWER': return _safe_pow(a, b)
+        if op == 'LOGARITHM':
+            ok = (a > 0.0) & (b > 0.0)
+            return np.where(ok, safe_divide(np.log(np.where(ok, a, 1.0)), np.log(np.where(ok, b, 2.0))), 0.0)
+        if op == 'SQRT': return np.where(a > 0.0, np.sqrt(np.maximum(a, 0.0)), 0.0)
+        if op == 'INVERSE_SQRT': return np.where(a > 0.0, 1.0 / np.sqrt(np.where(a > 0.0, a, 1.0)), 0.0)
+        if op == 'ABSOLUTE': return np.abs(a)
+        if op == 'EXPONENT': return np.exp(a)
+        if op == 'MINIMUM': return np.minimum(a, b)
+        if op == 'MAXIMUM': return np.maximum(a, b)
+        if op == 'LESS_THAN': return (a < b).astype(np.float64)
+        if op == 'GREATER_THAN': return (a > b).astype(np.float64)
+        if op == 'SIGN': return np.sign(a)
+        if op == 'COMPARE': return (np.abs(a - b) <= np.maximum(c, FLT_EPSILON)).astype(np.float64)
+        if op == 'SMOOTH_MIN': return _smooth_min(a, b, c)
+        if op == 'SMOOTH_MAX': return -_smooth_min(-a, -b, c)
+        if op == 'ROUND': return np.floor(a + 0.5)
+        if op == 'FLOOR': return np.floor(a)
+        if op == 'CEIL': return np.ceil(a)
+        if op == 'TRUNC': return np.trunc(a)
+        if op == 'FRACT': return a - np.floor(a)
+        if op == 'MODULO': return np.where(b != 0.0, _fmod(a, b), 0.0)
+        if op == 'FLOORED_MODULO': return np.where(b != 0.0, a - np.floor(safe_divide(a, b)) * b, 0.0)
+        if op == 'WRAP': return wrap(a, b, c)
+        if op == 'SNAP': return np.floor(safe_divide(a, b)) * b
+        if op == 'PINGPONG':
+            x = safe_divide(a - b, b * 2.0)
+            return np.where(b != 0.0, np.abs((x - np.floor(x)) * b * 2.0 - b), 0.0)
+        if op == 'SINE': return np.sin(a)
+        if op == 'COSINE': return np.cos(a)
+        if op == 'TANGENT': return np.tan(a)
+        if op == 'ARCSINE': return np.arcsin(np.clip(a, -1.0, 1.0))
+        if op == 'ARCCOSINE': return np.arccos(np.clip(a, -1.0, 1.0))
+        if op == 'ARCTANGENT': return np.arctan(a)
+        if op == 'ARCTAN2': return np.arctan2(a, b)
+        if op == 'SINH': return np.sinh(a)
+        if op == 'COSH': return np.cosh(a)
+        if op == 'TANH': return np.tanh(a)
+        if op == 'RADIANS': return a * (np.pi / 180.0)
+        if op == 'DEGREES': return a * (180.0 / np.pi)
+    raise ValueError(f"unknown math operation {op!r}")
+
+
+def _normalize(v):
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(length > 0.0, v / np.where(length > 0.0, length, 1.0), 0.0)
+
+
+def _dot(a, b):
+    return np.sum(a * b, axis=-1)
+
+
+def node_vector_math(op: str, a, b, c, scale):
+    """The Vector Math node's vector results (Cycles svm_vector_math)."""
+    a, b, c = (np.asarray(x, np.float64) for x in (a, b, c))
+    scale = np.asarray(scale, np.float64)[..., None]
+    with np.errstate(all="ignore"):
+        if op == 'ADD': return a + b
+        if op == 'SUBTRACT': return a - b
+        if op == 'MULTIPLY': return a * b
+        if op == 'DIVIDE': return safe_divide(a, b)
+        if op == 'MULTIPLY_ADD': return a * b + c
+        if op == 'CROSS_PRODUCT': return np.cross(a, b)
+        if op == 'PROJECT':
+            len2 = _dot(b, b)[..., None]
+            return np.where(len2 != 0.0, b * safe_divide(_dot(a, b)[..., None], len2), 0.0)
+        if op == 'REFLECT':
+            n = _normalize(b)
+            return a - 2.0 * _dot(n, a)[..., None] * n
+        if op == 'FACEFORWARD': return np.where((_dot(c, b) < 0.0)[..., None], a, -a)
+        if op == 'SCALE': return a * scale
+        if op == 'NORMALIZE': return _normalize(a)
+        if op == 'SNAP': return np.floor(safe_divide(a, b)) * b
+        if op == 'FLOOR': return np.floor(a)
+        if op == 'CEIL': return np.ceil(a)
+        if op == 'MODULO': return np.where(b != 0.0, _fmod(a, b), 0.0)
+        if op == 'WRAP': return wrap(a, b, c)
+        if op == 'FRACTION': return a - np.floor(a)
+        if op == 'ABSOLUTE': return np.abs(a)
+        if op == 'MINIMUM': return np.minimum(a, b)
+        if op == 'MAXIMUM': return np.maximum(a, b)
+        if op == 'SINE': return np.sin(a)
+        if op == 'COSINE': return np.cos(a)
+        if op == 'TANGENT': return np.tan(a)
+    raise ValueError(f"unknown vector operation {op!r}")
+
+
+def node_vector_value(op: str, a, b):
+    """The Vector Math node's float results."""
+    if op == 'DOT_PRODUCT': return _dot(a, b)
+    if op == 'DISTANCE': return np.linalg.norm(a - b, axis=-1)
+    if op == 'LENGTH': return np.linalg.norm(a, axis=-1)
+    raise ValueError(f"unknown vector operation {op!r}")
+
+
+def rgb_to_hsv(rgb):
+    """Cycles rgb_to_hsv: hue in [0, 1), saturation, value (the largest channel)."""
+    rgb = np.asarray(rgb, np.float64)
+    cmax, cmin = rgb.max(axis=-1), rgb.min(axis=-1)
+    delta = cmax - cmin
+    s = np.where(cmax != 0.0, safe_divide(delta, cmax), 0.0)
+    c = safe_divide(cmax[..., None] - rgb, delta[..., None])
+    h = np.where(rgb[..., 0] == cmax, c[..., 2] - c[..., 1],
+                 np.where(rgb[..., 1] == cmax, 2.0 + c[..., 0] - c[..., 2], 4.0 + c[..., 1] - c[..., 0]))
+    h = h / 6.0
+    h = np.where(h < 0.0, h + 1.0, h)
+    return np.stack([np.where(s != 0.0, h, 0.0), s, cmax], axis=-1)
+
+
+def hsv_to_rgb(hsv):
+    """Cycles hsv_to_rgb (hue 1 is hue 0)."""
+    hsv = np.asarray(hsv, np.float64)
+    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    h = np.where(h == 1.0, 0.0, h) * 6.0
+    i = np.floor(h)
+    f = h - i
+    p, q, t = v * (1.0 - s), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f))
+    choices = [np.stack(x, axis=-1) for x in ((v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v))]
+    out = np.stack((v, p, q), axis=-1)
+    for k in range(4, -1, -1):
+        out = np.where((i == k)[..., None], choices[k], out)
+    return np.where((s != 0.0)[..., None], out, np.stack((v, v, v), axis=-1))
+
+
+def rgb_to_hsl(rgb):
+    """Cycles rgb_to_hsl."""
+    rgb = np.asarray(rgb, np.float64)
+    cmax, cmin = rgb.max(axis=-1), rgb.min(axis=-1)
+    l = 0.5 * (cmax + cmin)
+    d = cmax - cmin
+    s = np.where(l > 0.5, safe_divide(d, 2.0 - cmax - cmin), safe_divide(d, cmax + cmin))
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    h = np.where(cmax == r, safe_divide(g - b, d) + np.where(g < b, 6.0, 0.0),
+                 np.where(cmax == g, safe_divide(b - r, d) + 2.0, safe_divide(r - g, d) + 4.0))
+    same = cmax == cmin
+    return np.stack([np.where(same, 0.0, h / 6.0), np.where(same, 0.0, s), l], axis=-1)
+
+
+def _hue_to_rgb(p, q, t):
+    t = np.where(t < 0.0, t + 1.0, np.where(t > 1.0, t - 1.0, t))
+    return np.where(t < 1 / 6, p + (q - p) * 6.0 * t, np.where(
+        t < 1 / 2, q, np.where(t < 2 / 3, p + (q - p) * (2 / 3 - t) * 6.0, p)))
+
+
+def hsl_to_rgb(hsl):
+    """Cycles hsl_to_rgb."""
+    hsl = np.asarray(hsl, np.float64)
+    h, s, l = hsl[..., 0], hsl[..., 1], hsl[..., 2]
+    q = np.where(l < 0.5, l * (1.0 + s), l + s - l * s)
+    p = 2.0 * l - q
+    out = np.stack([_hue_to_rgb(p, q, h + 1 / 3), _hue_to_rgb(p, q, h), _hue_to_rgb(p, q, h - 1 / 3)], axis=-1)
+    return np.where((s == 0.0)[..., None], l[..., None], out)
+
+
+def node_blend(kind: str, t, c1, c2):
+    """The Mix node's colour blend modes (Cycles svm_mix_* in mix.h), t the factor."""
+    c1, c2 = np.asarray(c1, np.float64), np.asarray(c2, np.float64)
+    t = np.asarray(t, np.float64)[..., None]
+    tm = 1.0 - t
+    with np.errstate(all="ignore"):
+        if kind == 'MIX': return tm * c1 + t * c2
+        if kind == 'ADD': return c1 + t * c2
+        if kind == 'MULTIPLY': return c1 * (tm + t * c2)
+        if kind == 'SUBTRACT': return c1 - t * c2
+        if kind == 'SCREEN': return 1.0 - (tm + t * (1.0 - c2)) * (1.0 - c1)
+        if kind == 'DIVIDE': return np.where(c2 != 0.0, tm * c1 + t * safe_divide(c1, c2), c1)
+        if kind == 'DIFFERENCE': return tm * c1 + t * np.abs(c1 - c2)
+        if kind == 'EXCLUSION': return np.maximum(tm * c1 + t * (c1 + c2 - 2.0 * c1 * c2), 0.0)
+        if kind == 'DARKEN': return tm * c1 + t * np.minimum(c1, c2)
+        if kind == 'LIGHTEN': return tm * c1 + t * np.maximum(c1, c2)
+        if kind == 'OVERLAY':
+            return np.where(c1 < 0.5, c1 * (tm + 2.0 * t * c2), 1.0 - (tm + 2.0 * t * (1.0 - c2)) * (1.0 - c1))
+        if kind == 'DODGE':
+            tmp = 1.0 - t * c2
+            return np.where(c1 != 0.0, np.where(tmp <= 0.0, 1.0, np.minimum(safe_divide(c1, tmp), 1.0)), c1)
+        if kind == 'BURN':
+            tmp = tm + t * c2
+            return np.where(tmp <= 0.0, 0.0, np.clip(1.0 - safe_divide(1.0 - c1, tmp), 0.0, 1.0))
+        if kind == 'SOFT_LIGHT':
+            screen = 1.0 - (1.0 - c2) * (1.0 - c1)
+            return tm * c1 + t * ((1.0 - c1) * c2 * c1 + c1 * screen)
+        if kind == 'LINEAR_LIGHT': return c1 + t * (2.0 * c2 - 1.0)
+        if kind in ('HUE', 'SATURATION', 'VALUE', 'COLOR'):
+            hsv, hsv2 = rgb_to_hsv(c1), rgb_to_hsv(c2)
+            coloured = (hsv2[..., 1] != 0.0)[..., None]
+            if kind == 'HUE':
+                changed = hsv.copy()
+                changed[..., 0] = hsv2[..., 0]
+                return np.where(coloured, tm * c1 + t * hsv_to_rgb(changed), c1)
+            if kind == 'COLOR':
+                changed = hsv.copy()
+                changed[..., :2] = hsv2[..., :2]
+                return np.where(coloured, tm * c1 + t * hsv_to_rgb(changed), c1)
+            if kind == 'SATURATION':
+                changed = hsv.copy()
+                changed[..., 1] = tm[..., 0] * hsv[..., 1] + t[..., 0] * hsv2[..., 1]
+                return np.where((hsv[..., 1] != 0.0)[..., None], hsv_to_rgb(changed), c1)
+            changed = hsv.copy()
+            changed[..., 2] = tm[..., 0] * hsv[..., 2] + t[..., 0] * hsv2[..., 2]
+            return hsv_to_rgb(changed)
+    raise ValueError(f"unknown blend type {kind!r}")
+
+
+def euler_matrix(euler):
+    """Cycles euler_to_transform: Rz · Ry · Rx, (..., 3, 3)."""
+    e = np.asarray(euler, np.float64)
+    cx, cy, cz = np.cos(e[..., 0]), np.cos(e[..., 1]), np.cos(e[..., 2])
+    sx, sy, sz = np.sin(e[..., 0]), np.sin(e[..., 1]), np.sin(e[..., 2])
+    rows = [[cy * cz, sy * sx * cz - cx * sz, sy * cx * cz + sx * sz],
+            [cy * sz, sy * sx * sz + cx * cz, sy * cx * sz - sx * cz],
+            [-sy, cy * sx, cy * cx]]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def node_mapping(kind: str, vector, location, rotation, scale):
+    """The Mapping node (Cycles svm_mapping)."""
+    m = euler_matrix(rotation)
+    v, loc, s = (np.asarray(x, np.float64) for x in (vector, location, scale))
+    if kind == 'POINT':
+        return np.einsum('...ij,...j->...i', m, v * s) + loc
+    if kind == 'TEXTURE':
+        return safe_divide(np.einsum('...ji,...j->...i', m, v - loc), s)
+    if kind == 'VECTOR':
+        return np.einsum('...ij,...j->...i', m, v * s)
+    if kind == 'NORMAL':
+        return _normalize(np.einsum('...ij,...j->...i', m, safe_divide(v, s)))
+    raise ValueError(f"unknown mapping type {kind!r}")
+
+
+def _smoothstep(edge0, edge1, x):
+    t = np.clip(safe_divide(x - edge0, edge1 - edge0), 0.0, 1.0)
+    return np.where(x < edge0, 0.0, np.where(x >= edge1, 1.0, t * t * (3.0 - 2.0 * t)))
+
+
+def _smootherstep(edge0, edge1, x):
+    t = np.clip(safe_divide(x - edge0, edge1 - edge0), 0.0, 1.0)
+    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+
+
+def node_map_range(kind: str, value, from_min, from_max, to_min, to_max, steps):
+    """The Map Range node on floats (Cycles svm_node_map_range); 0 for an empty source range."""
+    value, from_min, from_max, to_min, to_max, steps = (
+        np.asarray(x, np.float64) for x in (value, from_min, from_max, to_min, to_max, steps))
+    if kind == 'LINEAR':
+        factor = safe_divide(value - from_min, from_max - from_min)
+    elif kind == 'STEPPED':
+        factor = safe_divide(value - from_min, from_max - from_min)
+        factor = np.where(steps > 0.0, np.floor(factor * (steps + 1.0)) / np.where(steps > 0.0, steps, 1.0), 0.0)
+    elif kind == 'SMOOTHSTEP':
+        factor = np.where(from_min > from_max, 1.0 - _smoothstep(from_max, from_min, value),
+                          _smoothstep(from_min, from_max, value))
+    elif kind == 'SMOOTHERSTEP':
+        factor = np.where(from_min > from_max, 1.0 - _smootherstep(from_max, from_min, value),
+                          _smootherstep(from_min, from_max, value))
+    else:
+        raise ValueError(f"unknown map range type {kind!r}")
+    return np.where(from_max != from_min, to_min + factor * (to_max - to_min), 0.0)
+
+
+def node_clamp(kind: str, value, low, high):
+    """The Clamp node: Min Max, or Range (the bounds in either order)."""
+    value, low, high = (np.asarray(x, np.float64) for x in (value, low, high))
+    if kind == 'RANGE':
+        low, high = np.minimum(low, high), np.maximum(low, high)
+    return np.minimum(np.maximum(value, low), high)
+
+
+def ramp_lookup(table, f, interpolate: bool):
+    """A baked Color Ramp (RAMP_TABLE_SIZE × 4) at factor f (Cycles rgb_ramp_lookup without
+    extrapolation): f clamped to [0, 1], entries mixed linearly unless Constant."""
+    table = np.asarray(table, np.float64)
+    n = table.shape[0]
+    x = np.clip(np.nan_to_num(np.asarray(f, np.float64), nan=0.0), 0.0, 1.0) * (n - 1)
+    i = np.clip(np.floor(x).astype(np.int64), 0, n - 1)
+    t = (x - i)[..., None]
+    a = table[i]
+    if not interpolate:
+        return a
+    b = table[np.minimum(i + 1, n - 1)]
+    return np.where(t > 0.0, (1.0 - t) * a + t * b, a)
+
+
+def node_checker(p):
+    """The Checker texture's factor at p = vector · scale (Cycles svm_checker)."""
+    p = (np.asarray(p, np.float64) + 0.000001) * 0.999999
+    i = np.abs(np.floor(p)).astype(np.int64) % 2
+    return ((i[..., 0] == i[..., 1]) == (i[..., 2] == 1)).astype(np.float64)
+
+
+def node_gradient(kind: str, p):
+    """The Gradient texture (Cycles svm_gradient), clamped into [0, 1] as its outputs are."""
+    p = np.asarray(p, np.float64)
+    x, y = p[..., 0], p[..., 1]
+    if kind == 'LINEAR': g = x
+    elif kind == 'QUADRATIC': g = np.maximum(x, 0.0) ** 2
+    elif kind == 'EASING':
+        r = np.clip(x, 0.0, 1.0)
+        g = r * r * (3.0 - 2.0 * r)
+    elif kind == 'DIAGONAL': g = (x + y) * 0.5
+    elif kind == 'RADIAL': g = np.arctan2(y, x) / (2.0 * np.pi) + 0.5
+    else:
+        r = np.maximum(0.999999 - np.linalg.norm(p, axis=-1), 0.0)
+        g = r * r if kind == 'QUADRATIC_SPHERE' else r
+    return np.clip(g, 0.0, 1.0)
+
+
+def brick_noise(n):
+    """Cycles' integer hash of the Brick texture, n uint32: a value in [0, 1)."""
+    n = np.asarray(n).astype(np.uint32)
+    with np.errstate(over="ignore"):
+        n = (n + np.uint32(1013)) & np.uint32(0x7fffffff)
+        n = (n >> np.uint32(13)) ^ n
+        nn = (n * (n * n * np.uint32(60493) + np.uint32(19990303)) + np.uint32(1376312589)) & np.uint32(0x7fffffff)
+    return 0.5 * (nn.astype(np.float32) / np.float32(1073741824.0)).astype(np.float64)
+
+
+def node_brick(p, mortar_size, mortar_smooth, bias, brick_width, row_height, offset_amount,
+               offset_frequency: int, squash_amount, squash_frequency: int):
+    """(tint, mortar) of the Brick texture at p = vector · scale (Cycles svm_brick)."""
+    p = np.asarray(p, np.float64)
+    mortar_size, mortar_smooth, bias, brick_width, row_height = (
+        np.asarray(x, np.float64) for x in (mortar_size, mortar_smooth, bias, brick_width, row_height))
+    row = np.floor(safe_divide(p[..., 1], row_height)).astype(np.int64)
+    width = np.broadcast_to(brick_width, row.shape).astype(np.float64)
+    offset = np.zeros(row.shape)
+    if offset_frequency and squash_frequency:
+        width = np.where(np.abs(row) % squash_frequency != 0, width, width * squash_amount)
+        offset = np.where(np.abs(row) % offset_frequency != 0, 0.0, width * offset_amount)
+    brick = np.floor(safe_divide(p[..., 0] + offset, width)).astype(np.int64)
+    x = p[..., 0] + offset - width * brick
+    y = p[..., 1] - row_height * row
+    seed = ((row.astype(np.int64) << 16) + (brick & 0xFFFF)) & 0xFFFFFFFF
+    tint = np.clip(brick_noise(seed) + bias, 0.0, 1.0)
+    min_dist = np.minimum(np.minimum(x, y), np.minimum(width - x, row_height - y))
+    d = 1.0 - safe_divide(min_dist, mortar_size)
+    s = np.clip(safe_divide(d, mortar_smooth), 0.0, 1.0)
+    smooth = np.where(d < mortar_smooth, s * s * (3.0 - 2.0 * s), 1.0)
+    mortar = np.where(min_dist >= mortar_size, 0.0, np.where(mortar_smooth == 0.0, 1.0, smooth))
+    return tint, mortar
+
+
+def unpremultiply(rgba):
+    """Cycles color_unpremultiply: colour over alpha where 0 < alpha < 1 (N, 4) → (N, 3)."""
+    alpha = rgba[:, 3:4]
+    partial = (alpha > 0.0) & (alpha < 1.0)
+    return np.where(partial, rgba[:, :3] / np.where(partial, alpha, 1.0), rgba[:, :3])
+
+
+def node_layer_weight(output: str, blend, cos_v):
+    """The Layer Weight node (Cycles svm_node_layer_weight) for a viewer at cos_v = n·v."""
+    from .layering import fresnel_dielectric
+    blend = np.asarray(blend, np.float64)
+    if output == 'Fresnel':
+        eta = 1.0 / np.maximum(1.0 - blend, 1e-5)
+        return fresnel_dielectric(cos_v, eta)
+    b = np.clip(blend, 0.0, 1.0 - 1e-5)
+    b = np.where(b < 0.5, 2.0 * b, 0.5 / (1.0 - b))
+    f = np.abs(cos_v)
+    return 1.0 - np.where(blend != 0.5, f ** b, f)
+
+
+# --- evaluation -------------------------------------------------------------------------------
+
+@dataclass
+class Where:
+    """The shading samples a program is evaluated at: UV (N, 2), world position and normal (N, 3,
+    the normal facing the viewer), the unit direction towards the viewer (N, 3) and the object
+    index (N,) into Scene.objects."""
+    uv: np.ndarray
+    position: np.ndarray
+    normal: np.ndarray
+    towards_viewer: np.ndarray
+    object: np.ndarray
+
+    def take(self, rows) -> Where:
+        return Where(self.uv[rows], self.position[rows], self.normal[rows],
+                     self.towards_viewer[rows], self.object[rows])
+
+    @classmethod
+    def at_uv(cls, uv) -> Where:
+        """Samples that know only their UV (world origin, +Z facing the viewer, object 0)."""
+        uv = np.asarray(uv, np.float64).reshape(-1, 2)
+        n = len(uv)
+        z = np.tile([0.0, 0.0, 1.0], (n, 1))
+        return cls(uv, np.zeros((n, 3)), z, z, np.zeros(n, np.int64))
+
+
+def object_rows(objects) -> np.ndarray:
+    """(objects, 5, 3): object_from_world's three rows of the upper 3×4 (rotation/scale and
+    translation), then Generated's scale and offset (generated = p_object · scale + offset),
+    from ObjectInfo.object_from_world and .generated (the layout objects.glsl reads)."""
+    rows = np.zeros((max(len(objects), 1), 5, 4))
+    rows[:, 0, 0] = rows[:, 1, 1] = rows[:, 2, 2] = 1.0
+    rows[:, 3, :3] = 1.0
+    for i, o in enumerate(objects):
+        m = getattr(o, "object_from_world", None)
+        if m is not None:
+            rows[i, :3] = np.asarray(m, np.float64)[:3, :4]
+        scale, offset = getattr(o, "generated", (np.ones(3), np.zeros(3)))
+        rows[i, 3, :3], rows[i, 4, :3] = scale, offset
+    return rows
+
+
+def _coordinates(kind: str, where: Where, objects) -> np.ndarray:
+    if kind == 'UV':
+        return np.concatenate([where.uv, np.zeros((len(where.uv), 1))], axis=1)
+    if kind == 'REFLECTION':
+        n, v = where.normal, where.towards_viewer
+        return 2.0 * _dot(n, v)[:, None] * n - v
+    rows = object_rows(objects)[np.asarray(where.object, np.int64)]
+    m = rows[:, :3, :3]
+    if kind == 'NORMAL':
+        # Normals go back to object space by the transpose of world_from_object = (m⁻¹)ᵀ.
+        world_from_object = np.linalg.inv(m)
+        return _normalize(np.einsum('nji,nj->ni', world_from_object, where.normal))
+    local = np.einsum('nij,nj->ni', m, where.position) + rows[:, :3, 3]
+    if kind == 'OBJECT':
+        return local
+    if kind == 'GENERATED':
+        return local * rows[:, 3, :3] + rows[:, 4, :3]
+    raise ValueError(f"unknown texture coordinate {kind!r}")
+
+
+def evaluate(program: Program, where: Where, images, objects=()) -> np.ndarray:
+    """The program's RGB (N, 3) at the samples (`images`: Scene.images, for image and ramp
+    nodes; `objects`: Scene.objects, for Object, Generated and Normal coordinates)."""
+    n = len(where.uv)
+    values: list[np.ndarray] = []
+    cos_v = _dot(where.normal, where.towards_viewer)
+
+    def arg(k):
+        return values[k]
+
+    for node in program.nodes:
+        a = [values[k] for k in node.args]
+        p = node.params
+        op = node.op
+        if op == 'value':
+            out = np.full(n, p[0])
+        elif op == 'color':
+            out = np.tile(np.asarray(p, np.float64), (n, 1))
+        elif op == 'coordinate':
+            out = _coordinates(p[0], where, objects)
+        elif op == 'broadcast':
+            out = np.repeat(a[0][:, None], 3, axis=1)
+        elif op == 'luminance':
+            out = a[0] @ LUMINANCE_WEIGHTS
+        elif op == 'average':
+            out = a[0].mean(axis=1)
+        elif op == 'component':
+            out = a[0][:, p[0]]
+        elif op == 'combine':
+            out = np.stack(a, axis=1)
+        elif op == 'to_rgb':
+            out = hsv_to_rgb(a[0]) if p[0] == 'HSV' else hsl_to_rgb(a[0]) if p[0] == 'HSL' else a[0]
+        elif op == 'from_rgb':
+            out = rgb_to_hsv(a[0]) if p[0] == 'HSV' else rgb_to_hsl(a[0]) if p[0] == 'HSL' else a[0]
+        elif op == 'math':
+            out = node_math(p[0], *a)
+            out = np.clip(out, 0.0, 1.0) if p[1] else out
+        elif op == 'vector':
+            out = node_vector_math(p[0], *a)
+        elif op == 'vector_value':
+            out = node_vector_value(p[0], *a)
+        elif op == 'one_minus':
+            out = 1.0 - a[0]
+        elif op == 'multiply':
+            out = a[0] * a[1]
+        elif op == 'add':
+            out = a[0] + a[1]
+        elif op == 'mix_float':
+            t = np.clip(a[0], 0.0, 1.0) if p[0] else a[0]
+            out = (1.0 - t) * a[1] + t * a[2]
+        elif op == 'mix_vector':
+            t = np.clip(a[0], 0.0, 1.0) if p[0] else a[0]
+            t = t if t.ndim == 2 else t[:, None]
+            out = (1.0 - t) * a[1] + t * a[2]
+        elif op == 'mix_color':
+            t = np.clip(a[0], 0.0, 1.0) if p[1] else a[0]
+            out = node_blend(p[0], t, a[1], a[2])
+            out = np.clip(out, 0.0, 1.0) if p[2] else out
+        elif op == 'invert':
+            out = (1.0 - a[0][:, None]) * a[1] + a[0][:, None] * (1.0 - a[1])
+        elif op == 'hue_saturation':
+            hue, sat, val, fac, color = a
+            hsv = rgb_to_hsv(color)
+            hsv[:, 0] = np.mod(hsv[:, 0] + hue + 0.5, 1.0)
+            hsv[:, 1] = np.clip(hsv[:, 1] * sat, 0.0, 1.0)
+            hsv[:, 2] = hsv[:, 2] * val
+            out = np.maximum(fac[:, None] * hsv_to_rgb(hsv) + (1.0 - fac[:, None]) * color, 0.0)
+        elif op == 'gamma':
+            with np.errstate(all="ignore"):
+                out = np.where(a[0] > 0.0, np.power(np.maximum(a[0], 1e-30), a[1][:, None]), a[0])
+        elif op == 'bright_contrast':
+            color, bright, contrast = a
+            out = np.maximum((1.0 + contrast[:, None]) * color + (bright - 0.5 * contrast)[:, None], 0.0)
+        elif op == 'clamp':
+            out = node_clamp(p[0], *a)
+        elif op == 'map_range':
+            out = node_map_range(p[0], *a)
+            if p[1]:
+                out = node_clamp('RANGE', out, a[3], a[4])
+        elif op == 'mapping':
+            out = node_mapping(p[0], *a)
+        elif op in ('ramp', 'ramp_alpha'):
+            rgba = ramp_lookup(images[p[0]].pixels[0], a[0], p[1])
+            out = rgba[:, :3] if op == 'ramp' else rgba[:, 3]
+        elif op in ('image', 'image_alpha'):
+            rgba = textures.image_rgba(images, np.full(n, p[0]), a[0][:, :2])
+            out = rgba[:, 3] if op == 'image_alpha' else unpremultiply(rgba) if p[1] else rgba[:, :3]
+        elif op in ('checker', 'checker_fac'):
+            f = node_checker(a[0] * a[3][:, None])
+            out = f if op == 'checker_fac' else np.where(f[:, None] == 1.0, a[1], a[2])
+        elif op == 'gradient':
+            out = node_gradient(p[0], a[0])
+        elif op in ('brick', 'brick_fac'):
+            vector, c1, c2, mortar_color, scale, size, smooth, bias, width, height = a
+            tint, mortar = node_brick(vector * scale[:, None], size, smooth, bias, width, height, *p)
+            if op == 'brick_fac':
+                out = mortar
+            else:
+                c = np.where((mortar != 1.0)[:, None], (1.0 - tint[:, None]) * c1 + tint[:, None] * c2, c1)
+                out = c * (1.0 - mortar[:, None]) + mortar_color * mortar[:, None]
+        elif op == 'fresnel':
+            from .layering import fresnel_dielectric
+            out = fresnel_dielectric(cos_v, np.maximum(a[0], 1e-5))
+        elif op == 'layer_weight':
+            out = node_layer_weight(p[0], a[0], cos_v)
+        else:
+            raise ValueError(f"unknown node operation {op!r}")
+        values.append(np.asarray(out, np.float64))
+    result = values[program.output]
+    if result.ndim == 1:
+        result = np.repeat(result[:, None], 3, axis=1)
+    return result
+
+
+# --- GLSL -------------------------------------------------------------------------------------
+
+def _literal(v) -> str:
+    text = f"{float(v):.9g}"
+    if text in ("inf", "-inf", "nan"):
+        return "0.0"
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _vec3(values) -> str:
+    return "vec3(" + ", ".join(_literal(v) for v in values) + ")"
+
+
+def _glsl_expression(node: Node, t) -> str:
+    """The GLSL of one node, t(k) naming node k's variable."""
+    a = [t(k) for k in node.args]
+    p = node.params
+    op = node.op
+    if op == 'value': return _literal(p[0])
+    if op == 'color': return _vec3(p)
+    if op == 'coordinate': return f"pattern_coordinate(PATTERN_{p[0]}, g)"
+    if op == 'broadcast': return f"vec3({a[0]})"
+    if op == 'luminance': return f"dot({a[0]}, vec3({', '.join(_literal(w) for w in LUMINANCE_WEIGHTS)}))"
+    if op == 'average': return f"(({a[0]}).x + ({a[0]}).y + ({a[0]}).z) / 3.0"
+    if op == 'component': return f"{a[0]}[{p[0]}]"
+    if op == 'combine': return f"vec3({a[0]}, {a[1]}, {a[2]})"
+    if op == 'to_rgb': return f"node_to_rgb(NODE_COLOR_{p[0]}, {a[0]})"
+    if op == 'from_rgb': return f"node_from_rgb(NODE_COLOR_{p[0]}, {a[0]})"
+    if op == 'math':
+        e = f"node_math(NODE_MATH_{p[0]}, {a[0]}, {a[1]}, {a[2]})"
+        return f"clamp({e}, 0.0, 1.0)" if p[1] else e
+    if op == 'vector': return f"node_vector_math(NODE_VECTOR_{p[0]}, {a[0]}, {a[1]}, {a[2]}, {a[3]})"
+    if op == 'vector_value': return f"node_vector_value(NODE_VECTOR_VALUE_{p[0]}, {a[0]}, {a[1]})"
+    if op == 'one_minus': return f"1.0 - {a[0]}"
+    if op == 'multiply': return f"{a[0]} * {a[1]}"
+    if op == 'add': return f"{a[0]} + {a[1]}"
+    if op in ('mix_float', 'mix_vector'):
+        fac = f"clamp({a[0]}, 0.0, 1.0)" if p[0] else a[0]
+        return f"mix({a[1]}, {a[2]}, {fac})"
+    if op == 'mix_color':
+        fac = f"clamp({a[0]}, 0.0, 1.0)" if p[1] else a[0]
+        e = f"node_blend(NODE_BLEND_{p[0]}, {fac}, {a[1]}, {a[2]})"
+        return f"clamp({e}, 0.0, 1.0)" if p[2] else e
+    if op == 'invert': return f"mix({a[1]}, vec3(1.0) - {a[1]}, {a[0]})"
+    if op == 'hue_saturation': return f"node_hue_saturation({', '.join(a)})"
+    if op == 'gamma': return f"node_gamma({a[0]}, {a[1]})"
+    if op == 'bright_contrast': return f"max((1.0 + {a[2]}) * {a[0]} + vec3({a[1]} - 0.5 * {a[2]}), vec3(0.0))"
+    if op == 'clamp': return f"node_clamp({int(p[0] == 'RANGE')}, {a[0]}, {a[1]}, {a[2]})"
+    if op == 'map_range':
+        e = f"node_map_range(NODE_MAP_RANGE_{p[0]}, {', '.join(a)})"
+        return f"node_clamp(1, {e}, {a[3]}, {a[4]})" if p[1] else e
+    if op == 'mapping': return f"node_mapping(NODE_MAPPING_{p[0]}, {', '.join(a)})"
+    if op == 'ramp': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).rgb"
+    if op == 'ramp_alpha': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).a"
+    if op == 'image':
+        e = f"image_rgba({p[0]}, ({a[0]}).xy)"
+        return f"node_unpremultiply({e})" if p[1] else f"{e}.rgb"
+    if op == 'image_alpha': return f"image_rgba({p[0]}, ({a[0]}).xy).a"
+    if op == 'checker': return f"(node_checker({a[0]} * {a[3]}) == 1.0 ? {a[1]} : {a[2]})"
+    if op == 'checker_fac': return f"node_checker({a[0]} * {a[3]})"
+    if op == 'gradient': return f"node_gradient(NODE_GRADIENT_{p[0]}, {a[0]})"
+    if op in ('brick', 'brick_fac'):
+        settings = f"{_literal(p[0])}, {int(p[1])}, {_literal(p[2])}, {int(p[3])}"
+        e = f"node_brick({a[0]} * {a[4]}, {a[5]}, {a[6]}, {a[7]}, {a[8]}, {a[9]}, {settings})"
+        if op == 'brick_fac':
+            return f"{e}.y"
+        return f"node_brick_color({e}, {a[1]}, {a[2]}, {a[3]})"
+    if op == 'fresnel': return f"node_fresnel({a[0]}, g)"
+    if op == 'layer_weight': return f"node_layer_weight({int(p[0] == 'Fresnel')}, {a[0]}, g)"
+    raise ValueError(f"unknown node operation {op!r}")
+
+
+def glsl_program(program: Program, name: str) -> str:
+    """`vec3 <name>(Sample g)`: the program as a GLSL function."""
+    lines = [f"vec3 {name}(Sample g)", "{"]
+    for i, node in enumerate(program.nodes):
+        kind = "float" if node.is_float else "vec3"
+        lines.append(f"  {kind} t{i} = {_glsl_expression(node, lambda k: f't{k}')};")
+    out = program.nodes[program.output]
+    result = f"vec3(t{program.output})" if out.is_float else f"t{program.output}"
+    lines += [f"  return {result};", "}"]
+    return "\n".join(lines) + "\n"
+
+
+def _dispatch(first: int, end: int, depth: int) -> list[str]:
+    """Programs first..end-1 chosen by p, halving the range at each test (a balanced tree of
+    ifs: Mesa's llvmpipe miscompiles a switch of some 80 cases or more)."""
+    pad = "  " * depth
+    if end - first == 1:
+        return [f"{pad}return pattern_{first}(g);"]
+    middle = (first + end) // 2
+    return ([f"{pad}if (p < {middle}) {{"] + _dispatch(first, middle, depth + 1) +
+            [f"{pad}}}"] + _dispatch(middle, end, depth))
+
+
+def glsl_programs(programs: list[Program]) -> str:
+    """Every program's function and `pattern_rgb(index, g)`, which materials.glsl reads a texture
+    index through: an image below PATTERN_BASE, program index − PATTERN_BASE above."""
+    parts = [glsl_program(p, f"pattern_{i}") for i, p in enumerate(programs)]
+    body = ["vec3 pattern_rgb(int index, Sample g)", "{",
+            "  if (index < PATTERN_BASE) {", "    return image_rgb(index, g.uv);", "  }"]
+    if programs:
+        body.append("  int p = index - PATTERN_BASE;")
+        body += _dispatch(0, len(programs), 1)
+    else:
+        body.append("  return vec3(1.0);")
+    body += ["}"]
+    return "".join(parts) + "\n".join(body) + "\n"
+
+
+# --- the scene's programs ---------------------------------------------------------------------
+
+class PatternTable:
+    """The scene's programs, each once (by its nodes): `add` gives its texture index."""
+
+    def __init__(self):
+        self.programs: list[Program] = []
+        self._index: dict = {}
+
+    def add(self, program: Program) -> int:
+        key = program.key()
+        if key not in self._index:
+            self.programs.append(program)
+            self._index[key] = len(self.programs) - 1
+        return PATTERN_BASE + self._index[key]
+
+    def program(self, index: int) -> Program:
+        return self.programs[index - PATTERN_BASE]
+
+    def _leaf(self, program: Program, index: int) -> int:
+        """Texture index `index` as a node of `program`: a program's nodes, an image at the UV
+        map, or 1 for -1."""
+        if is_pattern(index):
+            return program.include(self.program(index))
+        if index >= 0:
+            return program.add('image', program.add('coordinate', params=('UV',)), params=(index, False))
+        return program.color((1.0, 1.0, 1.0))
+
+    def weighted_sum(self, terms) -> int:
+        """The index of Σ rgb · texture over terms of (rgb, texture index): terms on different
+        textures summed exactly (what Mix and Add Shader make of textured shaders)."""
+        program = Program()
+        total = None
+        for rgb, index in terms:
+            term = program.add('multiply', program.color(rgb), self._leaf(program, index))
+            total = term if total is None else program.add('add', total, term)
+        program.output = total
+        return self.add(program)
+
+    def product(self, index: int, factor: int, invert: bool = False) -> int:
+        """The index of texture `index` × program `factor` (× 1 − factor with invert): a Mix
+        Shader's textured factor applied to one of its shaders' terms."""
+        program = Program()
+        f = program.include(self.program(factor))
+        if invert:
+            f = program.add('one_minus', f) if program.nodes[f].is_float else \
+                program.add('add', program.color((1.0, 1.0, 1.0)),
+                            program.add('multiply', program.color((-1.0, -1.0, -1.0)), f))
+        program.output = f if index == -1 else program.add('multiply', self._leaf(program, index), f)
+        return self.add(program)
+
+
+def is_pattern(index: int) -> bool:
+    return index >= PATTERN_BASE
+
+
+def texture_rgb(images, patterns, index, where: Where, objects=()) -> np.ndarray:
+    """RGB (N, 3) of texture index[i] at where[i]: an image at its UV, a program evaluated, 1
+    for -1 (the numpy twin of materials.glsl pattern_rgb). patterns: Scene.patterns."""
+    index = np.asarray(index, np.int64).reshape(-1)
+    out = np.ones((index.size, 3))
+    images_only = index < PATTERN_BASE
+    if np.any(images_only):
+        out[images_only] = textures.image_rgb(images, index[images_only], where.uv[images_only])
+    for k in np.unique(index[~images_only]):
+        sel = index == k
+        out[sel] = evaluate(patterns[int(k) - PATTERN_BASE], where.take(sel), images, objects)
+    return out
+
+
+def sample_domain(count: int = 4096) -> Where:
+    """Where a program's average is taken when no surface is at hand (the colour a constant
+    input stands in for): UV over the unit square and positions over the unit cube around the
+    origin, by the Halton sequence (bases 2, 3, 5), facing +Z, seen from +Z, object 0."""
+    from .sequences import radical_inverse
+    i = np.arange(count)
+    uv = np.stack([radical_inverse(i, 2), radical_inverse(i, 3)], axis=1)
+    position = np.stack([uv[:, 0], uv[:, 1], radical_inverse(i, 5)], axis=1) * 2.0 - 1.0
+    z = np.tile([0.0, 0.0, 1.0], (count, 1))
+    return Where(uv, position, z, z, np.zeros(count, np.int64))

@@ -1,0 +1,354 @@
+"""Shader nodes read into node programs (core/patterns.py): the bpy side of procedural textures.
+
+`ProgramReader.program(at)` follows what feeds an input socket (through reroutes, muted nodes
+and groups, `nodes.follow`) and turns the nodes on the way into a `Program`, converting values
+between float, colour and vector as Cycles converts them (a colour to a float by its luminance,
+a vector by the mean of its components, a float to a triple by repeating it). A node outside
+`SUPPORTED` makes the whole input fall back to the reader's constant (with a note naming the
+node), as it did before programs existed. Color Ramps are baked to RAMP_TABLE_SIZE entries by
+Blender's own evaluate, as Cycles bakes them, and stored as one-row images of the atlas.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core import patterns
+from ..core.closures import finite
+from ..core.color import as_rgb
+from .nodes import Socket, Source, follow, node_label
+
+# Cycles' default for an unlinked texture Vector: Generated (Image Texture: UV).
+SUPPORTED = {
+    'ShaderNodeValue': "Value", 'ShaderNodeRGB': "RGB", 'ShaderNodeTexCoord': "Texture Coordinate",
+    'ShaderNodeUVMap': "UV Map", 'ShaderNodeMapping': "Mapping", 'ShaderNodeMath': "Math",
+    'ShaderNodeVectorMath': "Vector Math", 'ShaderNodeMix': "Mix", 'ShaderNodeMixRGB': "Mix (legacy)",
+    'ShaderNodeInvert': "Invert Color", 'ShaderNodeRGBToBW': "RGB to BW",
+    'ShaderNodeSeparateXYZ': "Separate XYZ", 'ShaderNodeCombineXYZ': "Combine XYZ",
+    'ShaderNodeSeparateColor': "Separate Color", 'ShaderNodeCombineColor': "Combine Color",
+    'ShaderNodeClamp': "Clamp", 'ShaderNodeMapRange': "Map Range", 'ShaderNodeValToRGB': "Color Ramp",
+    'ShaderNodeHueSaturation': "Hue/Saturation/Value", 'ShaderNodeGamma': "Gamma",
+    'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
+    'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
+    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeFresnel': "Fresnel",
+    'ShaderNodeLayerWeight': "Layer Weight",
+}
+MAX_PROGRAM_NODES = 4096
+
+
+class Unsupported(Exception):
+    """A node (or a setting of one) that programs do not evaluate: the input keeps its constant."""
+
+
+def _output_kind(socket) -> str:
+    return 'f' if socket.type in ('VALUE', 'INT', 'BOOLEAN') else \
+        'vector' if socket.type == 'VECTOR' else 'color'
+
+
+def _by_identifier(sockets, identifier: str):
+    for s in sockets:
+        if s.identifier == identifier:
+            return s
+    raise Unsupported(f"no socket {identifier!r}")
+
+
+class ProgramReader:
+    """Builds programs for one material (or world); `images` is the scene's ImageTable (image
+    nodes and baked ramps), `note` the reader's note function."""
+
+    def __init__(self, images, note):
+        self.images = images
+        self.note = note
+        self._ramps: dict = {}
+
+    def program(self, at: Socket) -> tuple[patterns.Program | None, str]:
+        """The program of what feeds `at` as an RGB triple, or (None, why not) if a node on the
+        way is not supported."""
+        program = patterns.Program()
+        try:
+            program.output = program.as_triple(self._value(program, at, 'color'))
+        except Unsupported as why:
+            return None, str(why)
+        return program, ""
+
+    def factor_program(self, at: Socket) -> patterns.Program | None:
+        """The program of a factor clamped into [0, 1] (a Mix Shader's), as a grey triple; None
+        if a node on the way is not supported (the reader then reads it as a constant)."""
+        program = patterns.Program()
+        try:
+            value = self._value(program, at, 'f')
+        except Unsupported:
+            return None
+        program.output = program.as_triple(
+            program.add('clamp', value, program.value(0.0), program.value(1.0), params=('MINMAX',)))
+        return program
+
+    # --- values of sockets ------------------------------------------------------------------
+    def _value(self, program: patterns.Program, at: Socket, want: str, default=None) -> int:
+        """The node index of `at`'s value as `want` ('f', 'color' or 'vector'); an unlinked
+        socket is its default value, or `default` (a program node builder) if it has none."""
+        if len(program.nodes) > MAX_PROGRAM_NODES:
+            raise Unsupported(f"more than {MAX_PROGRAM_NODES} nodes")
+        src = follow(at)
+        if not src.is_linked:
+            if default is not None and (src.holder is None or getattr(src.holder, "hide_value", False)):
+                return self._convert(program, default(program), 'vector', want)
+            holder = src.holder
+            if holder is None or not hasattr(holder, "default_value"):
+                return self._constant(program, np.zeros(3), want)
+            value, _ = finite(as_rgb(holder.default_value) if np.ndim(holder.default_value)
+                              else [float(holder.default_value)] * 3)
+            if np.ndim(holder.default_value) == 0:
+                return self._constant(program, value, want, scalar=True)
+            kind = 'vector' if holder.type == 'VECTOR' else 'color'
+            node = program.color(value)
+            return self._convert(program, node, kind, want)
+        read = getattr(self, "_" + src.node.bl_idname, None)
+        if read is None:
+            raise Unsupported(f"{node_label(src.node)} is not supported")
+        node = read(program, src)
+        return self._convert(program, node, _output_kind(src.output), want)
+
+    def _constant(self, program, value, want, scalar=False) -> int:
+        if want == 'f':
+            return program.value(value[0] if scalar else
+                                 float(np.dot(value, [0.2126, 0.7152, 0.0722])))
+        return program.color(value)
+
+    def _convert(self, program, node: int, kind: str, want: str) -> int:
+        if want == 'f':
+            return program.as_float(node, vector=kind == 'vector')
+        return program.as_triple(node)
+
+    def _f(self, program, src: Source, key) -> int:
+        return self._value(program, src.input(key), 'f')
+
+    def _v(self, program, src: Source, key, default=None) -> int:
+        return self._value(program, src.input(key), 'vector', default)
+
+    def _c(self, program, src: Source, key) -> int:
+        return self._value(program, src.input(key), 'color')
+
+    def _socket(self, src: Source, identifier: str) -> Socket:
+        return Socket(_by_identifier(src.node.inputs, identifier), src.groups)
+
+    @staticmethod
+    def _generated(program) -> int:
+        return program.add('coordinate', params=('GENERATED',))
+
+    @staticmethod
+    def _uv(program) -> int:
+        return program.add('coordinate', params=('UV',))
+
+    # --- input and converter nodes --------------------------------------------------------
+    def _ShaderNodeValue(self, program, src):
+        return program.value(finite([src.output.default_value])[0][0])
+
+    def _ShaderNodeRGB(self, program, src):
+        return program.color(finite(as_rgb(src.output.default_value))[0])
+
+    def _ShaderNodeTexCoord(self, program, src):
+        name = src.output.identifier
+        if src.node.object is not None and name == 'Object':
+            raise Unsupported(f"{node_label(src.node)}: Object coordinates of another object")
+        if getattr(src.node, "from_instancer", False):
+            raise Unsupported(f"{node_label(src.node)}: From Instancer")
+        kind = {'UV': 'UV', 'Generated': 'GENERATED', 'Object': 'OBJECT', 'Normal': 'NORMAL',
+                'Reflection': 'REFLECTION'}.get(name)
+        if kind is None:
+            raise Unsupported(f"{node_label(src.node)}: its {name} output is not supported")
+        return program.add('coordinate', params=(kind,))
+
+    def _ShaderNodeUVMap(self, program, src):
+        if getattr(src.node, "from_instancer", False):
+            raise Unsupported(f"{node_label(src.node)}: From Instancer")
+        if src.node.uv_map:
+            self.note(f"{node_label(src.node)}: UV map '{src.node.uv_map}' read as the render UV map")
+        return self._uv(program)
+
+    def _ShaderNodeMapping(self, program, src):
+        v = self._v(program, src, 'Vector')
+        loc = self._v(program, src, 'Location') if 'Location' in src.node.inputs else program.color((0, 0, 0))
+        rot = self._v(program, src, 'Rotation') if 'Rotation' in src.node.inputs else program.color((0, 0, 0))
+        scale = self._v(program, src, 'Scale')
+        return program.add('mapping', v, loc, rot, scale, params=(src.node.vector_type,))
+
+    def _ShaderNodeMath(self, program, src):
+        op = src.node.operation
+        if op not in patterns.MATH_OPS:
+            raise Unsupported(f"{node_label(src.node)}: {op} is not supported")
+        a, b, c = (self._f(program, src, i) for i in range(3))
+        return program.add('math', a, b, c, params=(op, bool(src.node.use_clamp)))
+
+    def _ShaderNodeVectorMath(self, program, src):
+        op = src.node.operation
+        a, b, c = (self._v(program, src, i) for i in range(3))
+        if op in patterns.VECTOR_VALUE_OPS:
+            if src.output.identifier != 'Value':
+                return program.color((0, 0, 0))
+            return program.add('vector_value', a, b, params=(op,))
+        if op not in patterns.VECTOR_OPS:
+            raise Unsupported(f"{node_label(src.node)}: {op} is not supported")
+        if src.output.identifier == 'Value':
+            return program.value(0.0)
+        scale = self._f(program, src, 'Scale') if 'Scale' in src.node.inputs else program.value(1.0)
+        return program.add('vector', a, b, c, scale, params=(op,))
+
+    def _ShaderNodeMix(self, program, src):
+        node = src.node
+        kind = node.data_type
+        if kind == 'FLOAT':
+            fac = self._value(program, self._socket(src, 'Factor_Float'), 'f')
+            a = self._value(program, self._socket(src, 'A_Float'), 'f')
+            b = self._value(program, self._socket(src, 'B_Float'), 'f')
+            return program.add('mix_float', fac, a, b, params=(bool(node.clamp_factor),))
+        if kind == 'VECTOR':
+            uniform = node.factor_mode == 'UNIFORM'
+            fac = self._value(program, self._socket(src, 'Factor_Float' if uniform else 'Factor_Vector'),
+                              'f' if uniform else 'vector')
+            a = self._value(program, self._socket(src, 'A_Vector'), 'vector')
+            b = self._value(program, self._socket(src, 'B_Vector'), 'vector')
+            return program.add('mix_vector', fac, a, b, params=(bool(node.clamp_factor),))
+        if kind == 'RGBA':
+            if node.blend_type not in patterns.BLEND_TYPES:
+                raise Unsupported(f"{node_label(node)}: blend {node.blend_type} is not supported")
+            fac = self._value(program, self._socket(src, 'Factor_Float'), 'f')
+            a = self._value(program, self._socket(src, 'A_Color'), 'color')
+            b = self._value(program, self._socket(src, 'B_Color'), 'color')
+            return program.add('mix_color', fac, a, b, params=(
+                node.blend_type, bool(node.clamp_factor), bool(node.clamp_result)))
+        raise Unsupported(f"{node_label(node)}: {kind} mixing is not supported")
+
+    def _ShaderNodeMixRGB(self, program, src):
+        node = src.node
+        if node.blend_type not in patterns.BLEND_TYPES:
+            raise Unsupported(f"{node_label(node)}: blend {node.blend_type} is not supported")
+        fac = self._f(program, src, 'Fac')
+        a, b = self._c(program, src, 'Color1'), self._c(program, src, 'Color2')
+        # The legacy node always clamps its factor (Cycles svm_mix).
+        return program.add('mix_color', fac, a, b, params=(node.blend_type, True, bool(node.use_clamp)))
+
+    def _ShaderNodeInvert(self, program, src):
+        return program.add('invert', self._f(program, src, 'Fac'), self._c(program, src, 'Color'))
+
+    def _ShaderNodeRGBToBW(self, program, src):
+        return program.add('luminance', self._c(program, src, 'Color'))
+
+    def _ShaderNodeSeparateXYZ(self, program, src):
+        v = self._v(program, src, 'Vector')
+        return program.add('component', v, params=("XYZ".index(src.output.identifier),))
+
+    def _ShaderNodeCombineXYZ(self, program, src):
+        return program.add('combine', *(self._f(program, src, k) for k in "XYZ"))
+
+    def _ShaderNodeSeparateColor(self, program, src):
+        mode = src.node.mode
+        converted = program.add('from_rgb', self._c(program, src, 'Color'), params=(mode,))
+        return program.add('component', converted, params=(src.node.outputs[:].index(src.output),))
+
+    def _ShaderNodeCombineColor(self, program, src):
+        parts = [self._f(program, src, i) for i in range(3)]
+        return program.add('to_rgb', program.add('combine', *parts), params=(src.node.mode,))
+
+    def _ShaderNodeClamp(self, program, src):
+        return program.add('clamp', self._f(program, src, 'Value'), self._f(program, src, 'Min'),
+                           self._f(program, src, 'Max'), params=(src.node.clamp_type,))
+
+    def _ShaderNodeMapRange(self, program, src):
+        node = src.node
+        if node.data_type != 'FLOAT':
+            raise Unsupported(f"{node_label(node)}: vector mapping is not supported")
+        args = [self._value(program, self._socket(src, k), 'f')
+                for k in ('Value', 'From Min', 'From Max', 'To Min', 'To Max', 'Steps')]
+        clamp = bool(node.clamp) and node.interpolation_type in ('LINEAR', 'STEPPED')
+        return program.add('map_range', *args, params=(node.interpolation_type, clamp))
+
+    def _ShaderNodeValToRGB(self, program, src):
+        node = src.node
+        fac = self._f(program, src, 'Fac')
+        table = self._ramp_table(node)
+        interpolate = node.color_ramp.interpolation != 'CONSTANT'
+        op = 'ramp_alpha' if src.output.identifier == 'Alpha' else 'ramp'
+        return program.add(op, fac, params=(table, interpolate))
+
+    def _ShaderNodeHueSaturation(self, program, src):
+        return program.add('hue_saturation', *(self._f(program, src, k) for k in
+                                               ('Hue', 'Saturation', 'Value', 'Fac')),
+                           self._c(program, src, 'Color'))
+
+    def _ShaderNodeGamma(self, program, src):
+        return program.add('gamma', self._c(program, src, 'Color'), self._f(program, src, 'Gamma'))
+
+    def _ShaderNodeBrightContrast(self, program, src):
+        return program.add('bright_contrast', self._c(program, src, 'Color'),
+                           self._f(program, src, 'Bright'), self._f(program, src, 'Contrast'))
+
+    # --- textures -------------------------------------------------------------------------
+    def _ShaderNodeTexChecker(self, program, src):
+        args = (self._v(program, src, 'Vector', self._generated), self._c(program, src, 'Color1'),
+                self._c(program, src, 'Color2'), self._f(program, src, 'Scale'))
+        return program.add('checker_fac' if src.output.identifier == 'Fac' else 'checker', *args)
+
+    def _ShaderNodeTexGradient(self, program, src):
+        v = self._v(program, src, 'Vector', self._generated)
+        fac = program.add('gradient', v, params=(src.node.gradient_type,))
+        return fac if src.output.identifier == 'Fac' else program.as_triple(fac)
+
+    def _ShaderNodeTexBrick(self, program, src):
+        node = src.node
+        args = [self._v(program, src, 'Vector', self._generated)]
+        args += [self._c(program, src, k) for k in ('Color1', 'Color2', 'Mortar')]
+        args += [self._f(program, src, k) for k in ('Scale', 'Mortar Size', 'Mortar Smooth', 'Bias',
+                                                     'Brick Width', 'Row Height')]
+        params = (float(node.offset), int(node.offset_frequency), float(node.squash),
+                  int(node.squash_frequency))
+        return program.add('brick_fac' if src.output.identifier == 'Fac' else 'brick', *args, params=params)
+
+    def _ShaderNodeTexImage(self, program, src):
+        node = src.node
+        if node.projection != 'FLAT':
+            raise Unsupported(f"{node_label(node)}: {node.projection} projection is not supported")
+        if node.image is None:
+            self.note(f"{node_label(node)} has no image: shown magenta as Cycles does")
+            return program.color((1.0, 0.0, 1.0)) if src.output.identifier != 'Alpha' else program.value(1.0)
+        notes: list[str] = []
+        # Cycles unassociates the colour of a node whose Alpha output is used: a float image's
+        # after filtering (below), a byte image's as it is read (ImageTable._read).
+        unassociated = node.outputs['Alpha'].is_linked
+        index = self.images.index_of(node.image, notes, getattr(node, "image_user", None), unassociated)
+        divide = unassociated and node.image.is_float and node.image.alpha_mode in ('STRAIGHT', 'PREMUL')
+        for text in notes:
+            self.note(text)
+        if node.extension != 'REPEAT':
+            self.note(f"{node_label(node)}: {node.extension} extension read as Repeat")
+        if node.interpolation not in ('Linear', 'Smart'):
+            self.note(f"{node_label(node)}: {node.interpolation} interpolation read as Linear")
+        if index < 0:
+            return program.color((1.0, 0.0, 1.0)) if src.output.identifier != 'Alpha' else program.value(1.0)
+        v = self._v(program, src, 'Vector', self._uv)
+        if src.output.identifier == 'Alpha':
+            return program.add('image_alpha', v, params=(index,))
+        return program.add('image', v, params=(index, divide))
+
+    def _ShaderNodeFresnel(self, program, src):
+        self._normal_ignored(src)
+        return program.add('fresnel', self._f(program, src, 'IOR'))
+
+    def _ShaderNodeLayerWeight(self, program, src):
+        self._normal_ignored(src)
+        return program.add('layer_weight', self._f(program, src, 'Blend'), params=(src.output.identifier,))
+
+    def _normal_ignored(self, src):
+        if follow(src.input('Normal')).is_linked:
+            self.note(f"{node_label(src.node)}: linked Normal ignored (shading normal used)")
+
+    # --- baked tables ---------------------------------------------------------------------
+    def _ramp_table(self, node) -> int:
+        """The image index of the node's Color Ramp baked as Cycles bakes it
+        (RAMP_TABLE_SIZE evaluations at i / (size − 1))."""
+        ramp = node.color_ramp
+        size = patterns.RAMP_TABLE_SIZE
+        table = np.array([ramp.evaluate(i / (size - 1)) for i in range(size)], np.float32)
+        table, bad = finite(table)
+        if bad:
+            self.note(f"{node_label(node)}: NaN or infinite colours read as 0")
+        return self.images.table(f"{node.id_data.name}/{node.name} ramp", table.astype(np.float32))

@@ -1,0 +1,523 @@
+/* The shader nodes that node programs call (twin: core/patterns.py, one function each, named
+ * as there; the formulas are Cycles' SVM nodes). Generated programs (core/patterns.py
+ * glsl_programs) follow this file and define pattern_rgb(index, g). Operation codes (NODE_*)
+ * and texture coordinates (PATTERN_UV, …) come from the constants header. */
+
+/* An object's rows in object_table after its capture state (twin: core/patterns.py
+ * object_rows): object_from_world's three rows, then Generated's scale and offset. */
+vec4 pattern_object_row(int object, int row)
+{
+  return texelFetch(object_table, table_texel(object * OBJECT_TEXELS + 1 + row), 0);
+}
+
+vec3 pattern_coordinate(int kind, Sample g)
+{
+  if (kind == PATTERN_UV) {
+    return vec3(g.uv, 0.0);
+  }
+  if (kind == PATTERN_REFLECTION) {
+    return 2.0 * dot(g.n, g.v) * g.n - g.v;
+  }
+  vec4 r0 = pattern_object_row(g.object, 0);
+  vec4 r1 = pattern_object_row(g.object, 1);
+  vec4 r2 = pattern_object_row(g.object, 2);
+  mat3 object_from_world = transpose(mat3(r0.xyz, r1.xyz, r2.xyz));
+  if (kind == PATTERN_NORMAL) {
+    /* Back to object space by world_from_object's transpose. */
+    vec3 n = transpose(inverse(object_from_world)) * g.n;
+    float len = length(n);
+    return len > 0.0 ? n / len : vec3(0.0);
+  }
+  vec3 local = object_from_world * g.x + vec3(r0.w, r1.w, r2.w);
+  if (kind == PATTERN_OBJECT) {
+    return local;
+  }
+  return local * pattern_object_row(g.object, 3).xyz + pattern_object_row(g.object, 4).xyz;
+}
+
+float safe_divide(float a, float b) { return b != 0.0 ? a / b : 0.0; }
+vec3 safe_divide(vec3 a, vec3 b)
+{
+  return vec3(safe_divide(a.x, b.x), safe_divide(a.y, b.y), safe_divide(a.z, b.z));
+}
+
+/* C's fmodf (GLSL's mod floors). */
+float c_fmod(float a, float b) { return a - b * trunc(safe_divide(a, b)); }
+
+float node_wrap(float value, float high, float low)
+{
+  float span = high - low;
+  return span != 0.0 ? value - span * floor(safe_divide(value - low, span)) : low;
+}
+
+float node_safe_pow(float a, float b)
+{
+  if (b == 0.0) {
+    return 1.0;
+  }
+  if (a == 0.0) {
+    return 0.0;
+  }
+  if (a < 0.0) {
+    if (b != trunc(b)) {
+      return 0.0;
+    }
+    float magnitude = pow(-a, b);
+    return mod(abs(b), 2.0) == 1.0 ? -magnitude : magnitude;
+  }
+  return pow(a, b);
+}
+
+float node_smooth_min(float a, float b, float k)
+{
+  if (k == 0.0) {
+    return min(a, b);
+  }
+  float h = max(k - abs(a - b), 0.0) / k;
+  return min(a, b) - h * h * h * k * (1.0 / 6.0);
+}
+
+float node_math(int op, float a, float b, float c)
+{
+  switch (op) {
+    case NODE_MATH_ADD: return a + b;
+    case NODE_MATH_SUBTRACT: return a - b;
+    case NODE_MATH_MULTIPLY: return a * b;
+    case NODE_MATH_DIVIDE: return safe_divide(a, b);
+    case NODE_MATH_MULTIPLY_ADD: return a * b + c;
+    case NODE_MATH_POWER: return node_safe_pow(a, b);
+    case NODE_MATH_LOGARITHM: return (a > 0.0 && b > 0.0) ? safe_divide(log(a), log(b)) : 0.0;
+    case NODE_MATH_SQRT: return a > 0.0 ? sqrt(a) : 0.0;
+    case NODE_MATH_INVERSE_SQRT: return a > 0.0 ? inversesqrt(a) : 0.0;
+    case NODE_MATH_ABSOLUTE: return abs(a);
+    case NODE_MATH_EXPONENT: return exp(a);
+    case NODE_MATH_MINIMUM: return min(a, b);
+    case NODE_MATH_MAXIMUM: return max(a, b);
+    case NODE_MATH_LESS_THAN: return a < b ? 1.0 : 0.0;
+    case NODE_MATH_GREATER_THAN: return a > b ? 1.0 : 0.0;
+    case NODE_MATH_SIGN: return sign(a);
+    case NODE_MATH_COMPARE: return abs(a - b) <= max(c, 1.1920929e-7) ? 1.0 : 0.0;
+    case NODE_MATH_SMOOTH_MIN: return node_smooth_min(a, b, c);
+    case NODE_MATH_SMOOTH_MAX: return -node_smooth_min(-a, -b, c);
+    case NODE_MATH_ROUND: return floor(a + 0.5);
+    case NODE_MATH_FLOOR: return floor(a);
+    case NODE_MATH_CEIL: return ceil(a);
+    case NODE_MATH_TRUNC: return trunc(a);
+    case NODE_MATH_FRACT: return a - floor(a);
+    case NODE_MATH_MODULO: return b != 0.0 ? c_fmod(a, b) : 0.0;
+    case NODE_MATH_FLOORED_MODULO: return b != 0.0 ? a - floor(safe_divide(a, b)) * b : 0.0;
+    case NODE_MATH_WRAP: return node_wrap(a, b, c);
+    case NODE_MATH_SNAP: return floor(safe_divide(a, b)) * b;
+    case NODE_MATH_PINGPONG: {
+      if (b == 0.0) {
+        return 0.0;
+      }
+      float x = (a - b) / (b * 2.0);
+      return abs((x - floor(x)) * b * 2.0 - b);
+    }
+    case NODE_MATH_SINE: return sin(a);
+    case NODE_MATH_COSINE: return cos(a);
+    case NODE_MATH_TANGENT: return tan(a);
+    case NODE_MATH_ARCSINE: return asin(clamp(a, -1.0, 1.0));
+    case NODE_MATH_ARCCOSINE: return acos(clamp(a, -1.0, 1.0));
+    case NODE_MATH_ARCTANGENT: return atan(a);
+    case NODE_MATH_ARCTAN2: return atan(a, b);
+    case NODE_MATH_SINH: return sinh(a);
+    case NODE_MATH_COSH: return cosh(a);
+    case NODE_MATH_TANH: return tanh(a);
+    case NODE_MATH_RADIANS: return a * (PI / 180.0);
+    case NODE_MATH_DEGREES: return a * (180.0 / PI);
+  }
+  return 0.0;
+}
+
+vec3 node_safe_normalize(vec3 v)
+{
+  float len = length(v);
+  return len > 0.0 ? v / len : vec3(0.0);
+}
+
+vec3 node_vector_math(int op, vec3 a, vec3 b, vec3 c, float scale)
+{
+  switch (op) {
+    case NODE_VECTOR_ADD: return a + b;
+    case NODE_VECTOR_SUBTRACT: return a - b;
+    case NODE_VECTOR_MULTIPLY: return a * b;
+    case NODE_VECTOR_DIVIDE: return safe_divide(a, b);
+    case NODE_VECTOR_MULTIPLY_ADD: return a * b + c;
+    case NODE_VECTOR_CROSS_PRODUCT: return cross(a, b);
+    case NODE_VECTOR_PROJECT: {
+      float len2 = dot(b, b);
+      return len2 != 0.0 ? b * (dot(a, b) / len2) : vec3(0.0);
+    }
+    case NODE_VECTOR_REFLECT: {
+      vec3 n = node_safe_normalize(b);
+      return a - 2.0 * dot(n, a) * n;
+    }
+    case NODE_VECTOR_FACEFORWARD: return dot(c, b) < 0.0 ? a : -a;
+    case NODE_VECTOR_SCALE: return a * scale;
+    case NODE_VECTOR_NORMALIZE: return node_safe_normalize(a);
+    case NODE_VECTOR_SNAP: return floor(safe_divide(a, b)) * b;
+    case NODE_VECTOR_FLOOR: return floor(a);
+    case NODE_VECTOR_CEIL: return ceil(a);
+    case NODE_VECTOR_MODULO:
+      return vec3(b.x != 0.0 ? c_fmod(a.x, b.x) : 0.0, b.y != 0.0 ? c_fmod(a.y, b.y) : 0.0,
+                  b.z != 0.0 ? c_fmod(a.z, b.z) : 0.0);
+    case NODE_VECTOR_WRAP:
+      return vec3(node_wrap(a.x, b.x, c.x), node_wrap(a.y, b.y, c.y), node_wrap(a.z, b.z, c.z));
+    case NODE_VECTOR_FRACTION: return a - floor(a);
+    case NODE_VECTOR_ABSOLUTE: return abs(a);
+    case NODE_VECTOR_MINIMUM: return min(a, b);
+    case NODE_VECTOR_MAXIMUM: return max(a, b);
+    case NODE_VECTOR_SINE: return sin(a);
+    case NODE_VECTOR_COSINE: return cos(a);
+    case NODE_VECTOR_TANGENT: return tan(a);
+  }
+  return vec3(0.0);
+}
+
+float node_vector_value(int op, vec3 a, vec3 b)
+{
+  if (op == NODE_VECTOR_VALUE_DOT_PRODUCT) {
+    return dot(a, b);
+  }
+  if (op == NODE_VECTOR_VALUE_DISTANCE) {
+    return distance(a, b);
+  }
+  return length(a);
+}
+
+vec3 rgb_to_hsv(vec3 rgb)
+{
+  float cmax = max(rgb.r, max(rgb.g, rgb.b));
+  float cmin = min(rgb.r, min(rgb.g, rgb.b));
+  float delta = cmax - cmin;
+  float s = cmax != 0.0 ? delta / cmax : 0.0;
+  float h = 0.0;
+  if (s != 0.0) {
+    vec3 c = (vec3(cmax) - rgb) / delta;
+    if (rgb.r == cmax) { h = c.b - c.g; }
+    else if (rgb.g == cmax) { h = 2.0 + c.r - c.b; }
+    else { h = 4.0 + c.g - c.r; }
+    h /= 6.0;
+    if (h < 0.0) { h += 1.0; }
+  }
+  return vec3(h, s, cmax);
+}
+
+vec3 hsv_to_rgb(vec3 hsv)
+{
+  float h = hsv.x, s = hsv.y, v = hsv.z;
+  if (s == 0.0) {
+    return vec3(v);
+  }
+  if (h == 1.0) { h = 0.0; }
+  h *= 6.0;
+  float i = floor(h);
+  float f = h - i;
+  float p = v * (1.0 - s), q = v * (1.0 - s * f), t = v * (1.0 - s * (1.0 - f));
+  if (i == 0.0) return vec3(v, t, p);
+  if (i == 1.0) return vec3(q, v, p);
+  if (i == 2.0) return vec3(p, v, t);
+  if (i == 3.0) return vec3(p, q, v);
+  if (i == 4.0) return vec3(t, p, v);
+  return vec3(v, p, q);
+}
+
+vec3 rgb_to_hsl(vec3 rgb)
+{
+  float cmax = max(rgb.r, max(rgb.g, rgb.b));
+  float cmin = min(rgb.r, min(rgb.g, rgb.b));
+  float l = 0.5 * (cmax + cmin);
+  if (cmax == cmin) {
+    return vec3(0.0, 0.0, l);
+  }
+  float d = cmax - cmin;
+  float s = l > 0.5 ? d / (2.0 - cmax - cmin) : d / (cmax + cmin);
+  float h;
+  if (cmax == rgb.r) { h = (rgb.g - rgb.b) / d + (rgb.g < rgb.b ? 6.0 : 0.0); }
+  else if (cmax == rgb.g) { h = (rgb.b - rgb.r) / d + 2.0; }
+  else { h = (rgb.r - rgb.g) / d + 4.0; }
+  return vec3(h / 6.0, s, l);
+}
+
+float node_hue_to_rgb(float p, float q, float t)
+{
+  if (t < 0.0) { t += 1.0; }
+  if (t > 1.0) { t -= 1.0; }
+  if (t < 1.0 / 6.0) return p + (q - p) * 6.0 * t;
+  if (t < 1.0 / 2.0) return q;
+  if (t < 2.0 / 3.0) return p + (q - p) * (2.0 / 3.0 - t) * 6.0;
+  return p;
+}
+
+vec3 hsl_to_rgb(vec3 hsl)
+{
+  float h = hsl.x, s = hsl.y, l = hsl.z;
+  if (s == 0.0) {
+    return vec3(l);
+  }
+  float q = l < 0.5 ? l * (1.0 + s) : l + s - l * s;
+  float p = 2.0 * l - q;
+  return vec3(node_hue_to_rgb(p, q, h + 1.0 / 3.0), node_hue_to_rgb(p, q, h),
+              node_hue_to_rgb(p, q, h - 1.0 / 3.0));
+}
+
+vec3 node_to_rgb(int mode, vec3 c)
+{
+  return mode == NODE_COLOR_HSV ? hsv_to_rgb(c) : mode == NODE_COLOR_HSL ? hsl_to_rgb(c) : c;
+}
+
+vec3 node_from_rgb(int mode, vec3 c)
+{
+  return mode == NODE_COLOR_HSV ? rgb_to_hsv(c) : mode == NODE_COLOR_HSL ? rgb_to_hsl(c) : c;
+}
+
+vec3 node_blend(int kind, float t, vec3 c1, vec3 c2)
+{
+  float tm = 1.0 - t;
+  switch (kind) {
+    case NODE_BLEND_MIX: return tm * c1 + t * c2;
+    case NODE_BLEND_ADD: return c1 + t * c2;
+    case NODE_BLEND_MULTIPLY: return c1 * (tm + t * c2);
+    case NODE_BLEND_SUBTRACT: return c1 - t * c2;
+    case NODE_BLEND_SCREEN: return vec3(1.0) - (vec3(tm) + t * (vec3(1.0) - c2)) * (vec3(1.0) - c1);
+    case NODE_BLEND_DIVIDE: {
+      vec3 out_c = c1;
+      for (int i = 0; i < 3; i++) {
+        if (c2[i] != 0.0) { out_c[i] = tm * c1[i] + t * c1[i] / c2[i]; }
+      }
+      return out_c;
+    }
+    case NODE_BLEND_DIFFERENCE: return tm * c1 + t * abs(c1 - c2);
+    case NODE_BLEND_EXCLUSION: return max(tm * c1 + t * (c1 + c2 - 2.0 * c1 * c2), vec3(0.0));
+    case NODE_BLEND_DARKEN: return tm * c1 + t * min(c1, c2);
+    case NODE_BLEND_LIGHTEN: return tm * c1 + t * max(c1, c2);
+    case NODE_BLEND_OVERLAY: {
+      vec3 out_c;
+      for (int i = 0; i < 3; i++) {
+        out_c[i] = c1[i] < 0.5 ? c1[i] * (tm + 2.0 * t * c2[i])
+                               : 1.0 - (tm + 2.0 * t * (1.0 - c2[i])) * (1.0 - c1[i]);
+      }
+      return out_c;
+    }
+    case NODE_BLEND_DODGE: {
+      vec3 out_c = c1;
+      for (int i = 0; i < 3; i++) {
+        if (c1[i] != 0.0) {
+          float tmp = 1.0 - t * c2[i];
+          out_c[i] = tmp <= 0.0 ? 1.0 : min(c1[i] / tmp, 1.0);
+        }
+      }
+      return out_c;
+    }
+    case NODE_BLEND_BURN: {
+      vec3 out_c;
+      for (int i = 0; i < 3; i++) {
+        float tmp = tm + t * c2[i];
+        out_c[i] = tmp <= 0.0 ? 0.0 : clamp(1.0 - (1.0 - c1[i]) / tmp, 0.0, 1.0);
+      }
+      return out_c;
+    }
+    case NODE_BLEND_SOFT_LIGHT: {
+      vec3 screen = vec3(1.0) - (vec3(1.0) - c2) * (vec3(1.0) - c1);
+      return tm * c1 + t * ((vec3(1.0) - c1) * c2 * c1 + c1 * screen);
+    }
+    case NODE_BLEND_LINEAR_LIGHT: return c1 + t * (2.0 * c2 - vec3(1.0));
+  }
+  vec3 hsv = rgb_to_hsv(c1);
+  vec3 hsv2 = rgb_to_hsv(c2);
+  if (kind == NODE_BLEND_HUE) {
+    return hsv2.y != 0.0 ? tm * c1 + t * hsv_to_rgb(vec3(hsv2.x, hsv.yz)) : c1;
+  }
+  if (kind == NODE_BLEND_COLOR) {
+    return hsv2.y != 0.0 ? tm * c1 + t * hsv_to_rgb(vec3(hsv2.xy, hsv.z)) : c1;
+  }
+  if (kind == NODE_BLEND_SATURATION) {
+    return hsv.y != 0.0 ? hsv_to_rgb(vec3(hsv.x, tm * hsv.y + t * hsv2.y, hsv.z)) : c1;
+  }
+  return hsv_to_rgb(vec3(hsv.xy, tm * hsv.z + t * hsv2.z));
+}
+
+vec3 node_hue_saturation(float hue, float saturation, float value, float fac, vec3 color)
+{
+  vec3 hsv = rgb_to_hsv(color);
+  hsv.x = fract(hsv.x + hue + 0.5);
+  hsv.y = clamp(hsv.y * saturation, 0.0, 1.0);
+  hsv.z *= value;
+  return max(fac * hsv_to_rgb(hsv) + (1.0 - fac) * color, vec3(0.0));
+}
+
+vec3 node_gamma(vec3 color, float gamma)
+{
+  return vec3(color.r > 0.0 ? pow(color.r, gamma) : color.r,
+              color.g > 0.0 ? pow(color.g, gamma) : color.g,
+              color.b > 0.0 ? pow(color.b, gamma) : color.b);
+}
+
+float node_clamp(int range, float value, float low, float high)
+{
+  if (range != 0) {
+    float a = min(low, high);
+    high = max(low, high);
+    low = a;
+  }
+  return min(max(value, low), high);
+}
+
+float node_smoothstep(float edge0, float edge1, float x)
+{
+  if (x < edge0) return 0.0;
+  if (x >= edge1) return 1.0;
+  float t = clamp(safe_divide(x - edge0, edge1 - edge0), 0.0, 1.0);
+  return t * t * (3.0 - 2.0 * t);
+}
+
+float node_smootherstep(float edge0, float edge1, float x)
+{
+  float t = clamp(safe_divide(x - edge0, edge1 - edge0), 0.0, 1.0);
+  return t * t * t * (t * (t * 6.0 - 15.0) + 10.0);
+}
+
+float node_map_range(int kind, float value, float from_min, float from_max, float to_min,
+                     float to_max, float steps)
+{
+  if (from_max == from_min) {
+    return 0.0;
+  }
+  float factor = safe_divide(value - from_min, from_max - from_min);
+  if (kind == NODE_MAP_RANGE_STEPPED) {
+    factor = steps > 0.0 ? floor(factor * (steps + 1.0)) / steps : 0.0;
+  }
+  else if (kind == NODE_MAP_RANGE_SMOOTHSTEP) {
+    factor = from_min > from_max ? 1.0 - node_smoothstep(from_max, from_min, value)
+                                 : node_smoothstep(from_min, from_max, value);
+  }
+  else if (kind == NODE_MAP_RANGE_SMOOTHERSTEP) {
+    factor = from_min > from_max ? 1.0 - node_smootherstep(from_max, from_min, value)
+                                 : node_smootherstep(from_min, from_max, value);
+  }
+  return to_min + factor * (to_max - to_min);
+}
+
+mat3 node_euler(vec3 e)
+{
+  vec3 c = cos(e), s = sin(e);
+  /* Rows of Rz·Ry·Rx, written as mat3's columns transposed. */
+  return transpose(mat3(c.y * c.z, s.y * s.x * c.z - c.x * s.z, s.y * c.x * c.z + s.x * s.z,
+                        c.y * s.z, s.y * s.x * s.z + c.x * c.z, s.y * c.x * s.z - s.x * c.z,
+                        -s.y, c.y * s.x, c.y * c.x));
+}
+
+vec3 node_mapping(int kind, vec3 v, vec3 location, vec3 rotation, vec3 scale)
+{
+  mat3 m = node_euler(rotation);
+  if (kind == NODE_MAPPING_POINT) return m * (v * scale) + location;
+  if (kind == NODE_MAPPING_TEXTURE) return safe_divide(transpose(m) * (v - location), scale);
+  if (kind == NODE_MAPPING_VECTOR) return m * (v * scale);
+  return node_safe_normalize(m * safe_divide(v, scale));
+}
+
+/* A baked Color Ramp: image `table` of the atlas, one row of entries (twin: ramp_lookup). */
+vec4 node_ramp(int table, float f, int interpolate)
+{
+  vec4 rect = texelFetch(image_table, table_texel(table), 0);
+  ivec2 origin = ivec2(rect.xy + 0.5);
+  int size = max(int(rect.z + 0.5), 1);
+  float x = clamp(isnan(f) ? 0.0 : f, 0.0, 1.0) * float(size - 1);
+  int i = clamp(int(floor(x)), 0, size - 1);
+  float t = x - float(i);
+  vec4 a = texelFetch(image_atlas, origin + ivec2(i, 0), 0);
+  if (interpolate != 0 && t > 0.0) {
+    a = mix(a, texelFetch(image_atlas, origin + ivec2(min(i + 1, size - 1), 0), 0), t);
+  }
+  return a;
+}
+
+float node_checker(vec3 p)
+{
+  p = (p + 0.000001) * 0.999999;
+  ivec3 i = ivec3(abs(floor(p))) % 2;
+  return ((i.x == i.y) == (i.z == 1)) ? 1.0 : 0.0;
+}
+
+float node_gradient(int kind, vec3 p)
+{
+  float g;
+  if (kind == NODE_GRADIENT_LINEAR) { g = p.x; }
+  else if (kind == NODE_GRADIENT_QUADRATIC) { float r = max(p.x, 0.0); g = r * r; }
+  else if (kind == NODE_GRADIENT_EASING) { float r = clamp(p.x, 0.0, 1.0); g = r * r * (3.0 - 2.0 * r); }
+  else if (kind == NODE_GRADIENT_DIAGONAL) { g = (p.x + p.y) * 0.5; }
+  else if (kind == NODE_GRADIENT_RADIAL) { g = atan(p.y, p.x) / (2.0 * PI) + 0.5; }
+  else {
+    float r = max(0.999999 - length(p), 0.0);
+    g = kind == NODE_GRADIENT_QUADRATIC_SPHERE ? r * r : r;
+  }
+  return clamp(g, 0.0, 1.0);
+}
+
+float node_brick_noise(uint n)
+{
+  n = (n + 1013u) & 0x7fffffffu;
+  n = (n >> 13u) ^ n;
+  uint nn = (n * (n * n * 60493u + 19990303u) + 1376312589u) & 0x7fffffffu;
+  return 0.5 * (float(nn) / 1073741824.0);
+}
+
+/* (tint, mortar) at p = vector · scale (twin: node_brick). Row and brick numbers may be
+ * negative: a remainder's test uses |n|, as GLSL leaves % of negatives undefined. */
+vec2 node_brick(vec3 p, float mortar_size, float mortar_smooth, float bias, float brick_width,
+                float row_height, float offset_amount, int offset_frequency, float squash_amount,
+                int squash_frequency)
+{
+  int row = int(floor(safe_divide(p.y, row_height)));
+  float offset = 0.0;
+  if (offset_frequency != 0 && squash_frequency != 0) {
+    brick_width *= (abs(row) % squash_frequency) != 0 ? 1.0 : squash_amount;
+    offset = (abs(row) % offset_frequency) != 0 ? 0.0 : brick_width * offset_amount;
+  }
+  int brick = int(floor(safe_divide(p.x + offset, brick_width)));
+  float x = p.x + offset - brick_width * float(brick);
+  float y = p.y - row_height * float(row);
+  float tint = clamp(node_brick_noise(uint((row << 16) + (brick & 0xFFFF))) + bias, 0.0, 1.0);
+  float min_dist = min(min(x, y), min(brick_width - x, row_height - y));
+  float mortar;
+  if (min_dist >= mortar_size) { mortar = 0.0; }
+  else if (mortar_smooth == 0.0) { mortar = 1.0; }
+  else {
+    float d = 1.0 - min_dist / mortar_size;
+    float s = clamp(d / mortar_smooth, 0.0, 1.0);
+    mortar = d < mortar_smooth ? s * s * (3.0 - 2.0 * s) : 1.0;
+  }
+  return vec2(tint, mortar);
+}
+
+vec3 node_brick_color(vec2 tint_mortar, vec3 color1, vec3 color2, vec3 mortar)
+{
+  vec3 c = tint_mortar.y != 1.0 ? (1.0 - tint_mortar.x) * color1 + tint_mortar.x * color2 : color1;
+  return c * (1.0 - tint_mortar.y) + mortar * tint_mortar.y;
+}
+
+vec3 node_unpremultiply(vec4 c)
+{
+  return (c.a > 0.0 && c.a < 1.0) ? c.rgb / c.a : c.rgb;
+}
+
+float node_fresnel(float ior, Sample g)
+{
+  return fresnel_exact(dot(g.n, g.v), max(ior, 1e-5), 0.0);
+}
+
+float node_layer_weight(int fresnel, float blend, Sample g)
+{
+  float cos_v = dot(g.n, g.v);
+  if (fresnel != 0) {
+    return fresnel_exact(cos_v, 1.0 / max(1.0 - blend, 1e-5), 0.0);
+  }
+  float f = abs(cos_v);
+  if (blend != 0.5) {
+    float b = clamp(blend, 0.0, 1.0 - 1e-5);
+    f = pow(f, b < 0.5 ? 2.0 * b : 0.5 / (1.0 - b));
+  }
+  return 1.0 - f;
+}

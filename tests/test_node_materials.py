@@ -1,0 +1,293 @@
+"""Materials driven by node graphs, rendered by us and by Cycles: a turned, scaled plane (and a
+sphere for the view-dependent nodes) under a sun from the side, each material's Diffuse Color
+pass (the albedo the node graph computes, per pixel) against Cycles' at 32 samples, with a
+stated relMSE bound per case, and what an unsupported node leaves behind."""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from cycles_render import render_cycles
+from engine_render import render_passes
+from gi_addon import engine
+from gi_addon.core.patterns import PATTERN_BASE
+from gi_addon.export.depsgraph import export_scene
+from image_metrics import rel_mse
+
+SIZE = (96, 72)
+
+
+def _scene(shape: str = "plane"):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    if shape == "plane":
+        bpy.ops.mesh.primitive_plane_add(size=4, location=(0.3, -0.2, 0.0))
+        obj = bpy.context.object
+        obj.rotation_euler, obj.scale = (0.0, 0.0, 0.4), (1.3, 0.8, 1.0)
+        cam_location, cam_rotation = (0.5, -4.0, 5.0), (0.7, 0.0, 0.1)
+    else:
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=64, ring_count=32, location=(0.1, 0.0, 0.0))
+        obj = bpy.context.object
+        bpy.ops.object.shade_smooth()
+        cam_location, cam_rotation = (0.4, -4.5, 1.2), (1.35, 0.0, 0.08)
+    material = bpy.data.materials.new("nodes")
+    obj.data.materials.append(material)
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    scene.collection.objects.link(cam)
+    cam.location, cam.rotation_euler = cam_location, cam_rotation
+    scene.camera = cam
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
+    sun.data.energy = 3.0
+    sun.rotation_euler = (0.6, 0.3, 0.5)
+    scene.collection.objects.link(sun)
+    scene.render.resolution_x, scene.render.resolution_y = SIZE
+    return scene, material.node_tree
+
+
+def _link(tree, a, b):
+    tree.links.new(a, b)
+
+
+def _bsdf(tree):
+    return tree.nodes["Principled BSDF"]
+
+
+def checker_ramp(tree):
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.3)
+    mapping.inputs["Scale"].default_value = (1.5, 2.0, 1.0)
+    checker, gradient = tree.nodes.new("ShaderNodeTexChecker"), tree.nodes.new("ShaderNodeTexGradient")
+    checker.inputs["Scale"].default_value = 4.0
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].color = (0.8, 0.1, 0.05, 1.0)
+    ramp.color_ramp.elements[1].color = (0.1, 0.3, 0.9, 1.0)
+    ramp.color_ramp.elements[1].position = 0.7
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = 'RGBA', 'OVERLAY'
+    mix.inputs["Factor"].default_value = 0.7
+    _link(tree, coords.outputs["Generated"], mapping.inputs["Vector"])
+    _link(tree, mapping.outputs["Vector"], checker.inputs["Vector"])
+    _link(tree, mapping.outputs["Vector"], gradient.inputs["Vector"])
+    _link(tree, gradient.outputs["Fac"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], mix.inputs["A"])
+    _link(tree, checker.outputs["Color"], mix.inputs["B"])
+    _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
+
+
+def bricks(tree):
+    coords, brick = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexBrick")
+    brick.offset, brick.offset_frequency, brick.squash, brick.squash_frequency = 0.4, 2, 0.7, 3
+    brick.inputs["Scale"].default_value = 1.2
+    brick.inputs["Color1"].default_value = (0.7, 0.25, 0.1, 1.0)
+    brick.inputs["Color2"].default_value = (0.35, 0.12, 0.05, 1.0)
+    brick.inputs["Mortar"].default_value = (0.8, 0.8, 0.75, 1.0)
+    brick.inputs["Mortar Size"].default_value = 0.03
+    brick.inputs["Mortar Smooth"].default_value = 0.3
+    _link(tree, coords.outputs["Object"], brick.inputs["Vector"])
+    _link(tree, brick.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def math_chain(tree):
+    coords, split = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeSeparateXYZ")
+    sine, scale = tree.nodes.new("ShaderNodeMath"), tree.nodes.new("ShaderNodeMath")
+    scale.operation, scale.inputs[1].default_value = 'MULTIPLY', 2.5
+    sine.operation = 'SINE'
+    remap = tree.nodes.new("ShaderNodeMapRange")
+    remap.interpolation_type = 'SMOOTHSTEP'
+    remap.inputs["From Min"].default_value, remap.inputs["From Max"].default_value = -0.8, 0.9
+    wrap = tree.nodes.new("ShaderNodeMath")
+    wrap.operation, wrap.inputs[1].default_value, wrap.inputs[2].default_value = 'PINGPONG', 0.6, 0.0
+    combine = tree.nodes.new("ShaderNodeCombineColor")
+    combine.mode = 'HSV'
+    combine.inputs[1].default_value, combine.inputs[2].default_value = 0.7, 0.8
+    _link(tree, coords.outputs["Object"], split.inputs["Vector"])
+    _link(tree, split.outputs["X"], scale.inputs[0])
+    _link(tree, scale.outputs[0], sine.inputs[0])
+    _link(tree, sine.outputs[0], remap.inputs["Value"])
+    _link(tree, split.outputs["Y"], wrap.inputs[0])
+    _link(tree, remap.outputs["Result"], combine.inputs[0])
+    _link(tree, wrap.outputs[0], combine.inputs[1])
+    _link(tree, combine.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def _image():
+    image = bpy.data.images.new("stripes", 8, 6, alpha=True, float_buffer=True)
+    rng = np.random.default_rng(5)
+    pixels = np.concatenate([rng.uniform(0.05, 1.0, (6, 8, 3)), rng.uniform(0.3, 1.0, (6, 8, 1))], axis=2)
+    image.pixels.foreach_set(pixels.astype(np.float32).ravel())
+    image.pack()
+    return image
+
+
+def image_graded(tree):
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    mapping.vector_type = 'TEXTURE'
+    mapping.inputs["Location"].default_value = (0.3, 0.1, 0.0)
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.5)
+    mapping.inputs["Scale"].default_value = (0.7, 1.1, 1.0)
+    image = tree.nodes.new("ShaderNodeTexImage")
+    image.image = _image()
+    hsv, gamma = tree.nodes.new("ShaderNodeHueSaturation"), tree.nodes.new("ShaderNodeGamma")
+    hsv.inputs["Hue"].default_value, hsv.inputs["Saturation"].default_value = 0.2, 1.4
+    gamma.inputs["Gamma"].default_value = 1.6
+    invert, mix = tree.nodes.new("ShaderNodeInvert"), tree.nodes.new("ShaderNodeMix")
+    invert.inputs["Fac"].default_value = 0.3
+    mix.data_type, mix.blend_type = 'RGBA', 'MULTIPLY'
+    mix.inputs["B"].default_value = (0.9, 0.6, 0.3, 1.0)
+    _link(tree, coords.outputs["UV"], mapping.inputs["Vector"])
+    _link(tree, mapping.outputs["Vector"], image.inputs["Vector"])
+    _link(tree, image.outputs["Color"], hsv.inputs["Color"])
+    _link(tree, hsv.outputs["Color"], gamma.inputs["Color"])
+    _link(tree, gamma.outputs["Color"], invert.inputs["Color"])
+    _link(tree, invert.outputs["Color"], mix.inputs["A"])
+    _link(tree, image.outputs["Alpha"], mix.inputs["Factor"])
+    _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
+
+
+def facing(tree):
+    weight, fresnel = tree.nodes.new("ShaderNodeLayerWeight"), tree.nodes.new("ShaderNodeFresnel")
+    weight.inputs["Blend"].default_value = 0.35
+    fresnel.inputs["IOR"].default_value = 2.2
+    ramp, mix = tree.nodes.new("ShaderNodeValToRGB"), tree.nodes.new("ShaderNodeMixRGB")
+    ramp.color_ramp.interpolation = 'EASE'
+    ramp.color_ramp.elements[0].color = (0.9, 0.4, 0.1, 1.0)
+    ramp.color_ramp.elements[1].color = (0.1, 0.2, 0.8, 1.0)
+    mix.blend_type = 'SCREEN'
+    mix.inputs["Color2"].default_value = (0.2, 0.8, 0.3, 1.0)
+    _link(tree, weight.outputs["Facing"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], mix.inputs["Color1"])
+    _link(tree, fresnel.outputs["Fac"], mix.inputs["Fac"])
+    _link(tree, mix.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def mixed_shaders(tree):
+    """A Mix Shader whose factor is a checker: two diffuse shaders, one of them bricks."""
+    out, mix = tree.nodes["Material Output"], tree.nodes.new("ShaderNodeMixShader")
+    plain, bricked = tree.nodes.new("ShaderNodeBsdfDiffuse"), tree.nodes.new("ShaderNodeBsdfDiffuse")
+    plain.inputs["Color"].default_value = (0.1, 0.5, 0.2, 1.0)
+    brick, checker = tree.nodes.new("ShaderNodeTexBrick"), tree.nodes.new("ShaderNodeTexChecker")
+    brick.inputs["Scale"].default_value, checker.inputs["Scale"].default_value = 1.5, 2.0
+    _link(tree, brick.outputs["Color"], bricked.inputs["Color"])
+    _link(tree, checker.outputs["Fac"], mix.inputs["Fac"])
+    _link(tree, plain.outputs[0], mix.inputs[1])
+    _link(tree, bricked.outputs[0], mix.inputs[2])
+    _link(tree, mix.outputs[0], out.inputs["Surface"])
+
+
+def fresnel_mix(tree):
+    """Diffuse under a glossy coat by Layer Weight's Fresnel, as artists layered before the
+    Principled BSDF: the Diffuse and Glossy Color passes both follow the factor."""
+    out, mix = tree.nodes["Material Output"], tree.nodes.new("ShaderNodeMixShader")
+    diffuse, glossy = tree.nodes.new("ShaderNodeBsdfDiffuse"), tree.nodes.new("ShaderNodeBsdfAnisotropic")
+    diffuse.inputs["Color"].default_value = (0.7, 0.15, 0.1, 1.0)
+    glossy.inputs["Roughness"].default_value = 0.3
+    weight = tree.nodes.new("ShaderNodeLayerWeight")
+    weight.inputs["Blend"].default_value = 0.4
+    _link(tree, weight.outputs["Fresnel"], mix.inputs["Fac"])
+    _link(tree, diffuse.outputs[0], mix.inputs[1])
+    _link(tree, glossy.outputs[0], mix.inputs[2])
+    _link(tree, mix.outputs[0], out.inputs["Surface"])
+
+
+# (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
+# measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
+# (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
+CASES = {
+    "checker_ramp": (checker_ramp, "plane", 6e-4),
+    "bricks": (bricks, "plane", 4e-3),
+    "math_chain": (math_chain, "plane", 6e-4),
+    "image_graded": (image_graded, "plane", 5e-4),
+    "facing": (facing, "sphere", 9e-4),
+    "mixed_shaders": (mixed_shaders, "plane", 4e-3),
+    # Measured 1.0e-3 and (Glossy Color, most of it at the silhouette) 1.5e-3.
+    "fresnel_mix": (fresnel_mix, "sphere", 3e-3, ("Diffuse Color", "Glossy Color")),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_node_graph_albedo_matches_cycles(name, tmp_path):
+    build, shape, bound, *compared = CASES[name]
+    compared = compared[0] if compared else ("Diffuse Color",)
+    scene, tree = _scene(shape)
+    build(tree)
+    ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=list(compared), max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='DEFAULT')
+    assert not any("read as a constant" in w or "not supported" in w or "average" in w
+                   for w in engine.last_render.get("warnings", [])), engine.last_render.get("warnings")
+    for pass_name in compared:
+        a, b = ours[pass_name][..., :3], ref[pass_name][..., :3]
+        covered = b.max(axis=-1) > 0.0
+        assert covered.mean() > 0.3
+        error = rel_mse(a, b)
+        assert error < bound, (name, pass_name, error)
+        # The pattern is there: the albedo varies across the surface as much in ours as in Cycles'.
+        assert np.std(a[covered], axis=0).mean() == pytest.approx(np.std(b[covered], axis=0).mean(), rel=0.12)
+
+
+def test_a_mirrored_pattern_would_fail_the_bound(tmp_path):
+    """The comparison sees orientation: Cycles' checker-ramp image against ours flipped left to
+    right is far outside the bound the case holds."""
+    scene, tree = _scene()
+    checker_ramp(tree)
+    ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=["Diffuse Color"], max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='DEFAULT')
+    assert rel_mse(ours["Diffuse Color"][:, ::-1, :3], ref["Diffuse Color"][..., :3]) > 20 * CASES["checker_ramp"][2]
+
+
+def _export():
+    return export_scene(bpy.context.evaluated_depsgraph_get())
+
+
+def test_unsupported_node_keeps_the_constant_and_names_the_node():
+    scene, tree = _scene()
+    voronoi = tree.nodes.new("ShaderNodeTexVoronoi")
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    _link(tree, voronoi.outputs["Distance"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+    exported = _export()
+    material = exported.materials[1]
+    assert material.diffuse_texture == -1
+    np.testing.assert_allclose(material.diffuse_color, [0.8, 0.8, 0.8], atol=1e-6)
+    assert any("Voronoi Texture" in w and "not supported" in w and "'Base Color'" in w
+               for w in exported.warnings), exported.warnings
+
+
+def test_a_program_on_a_scalar_input_is_read_as_its_average():
+    scene, tree = _scene()
+    checker = tree.nodes.new("ShaderNodeTexChecker")
+    checker.inputs["Color1"].default_value = (0.9, 0.9, 0.9, 1.0)
+    checker.inputs["Color2"].default_value = (0.1, 0.1, 0.1, 1.0)
+    _link(tree, checker.outputs["Fac"], _bsdf(tree).inputs["Roughness"])
+    exported = _export()
+    lobe = exported.materials[1].lobes[0]
+    assert lobe.roughness == pytest.approx(0.5, abs=0.03)     # half the cells are 1
+    assert any("'Roughness'" in w and "average" in w for w in exported.warnings)
+
+
+def test_materials_with_the_same_graph_share_one_program():
+    scene, tree = _scene()
+    bricks(tree)
+    first = bpy.context.scene.objects["Plane"]
+    copy = first.copy()
+    copy.data = first.data.copy()
+    copy.data.materials[0] = first.data.materials[0].copy()
+    copy.location.x += 5.0
+    scene.collection.objects.link(copy)
+    exported = _export()
+    textures = {m.diffuse_texture for m in exported.materials[1:]}
+    assert len(exported.materials) == 3 and textures == {PATTERN_BASE}
+    assert len(exported.patterns) == 1
+
+
+def test_generated_coordinates_come_from_the_mesh_texture_space():
+    """Generated = (p − texspace location) / (2 · size) + ½ (Cycles mesh_texture_space): the
+    plane's corners at 0 and 1."""
+    scene, tree = _scene()
+    exported = _export()
+    plane = exported.objects[0]
+    scale, offset = plane.generated
+    corner = np.array([2.0, -2.0, 0.0]) * scale + offset
+    np.testing.assert_allclose(corner[:2], [1.0, 0.0], atol=1e-6)

@@ -1,0 +1,236 @@
+"""Node programs (core/patterns.py, shaders/patterns.glsl): every node operation's GLSL held to its
+numpy twin on random shading samples of three turned, scaled objects, and the twin's formulas
+checked against values worked out by hand from Cycles' SVM code where a slip would hide (the
+checker's parity, the brick hash, Mapping's rotation order, Map Range's modes)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gi_addon.core import patterns
+from gi_addon.core.patterns import PATTERN_BASE, Program, Where
+from gi_addon.core.quality import Quality
+from gi_addon.gpu.shaders import library
+from gi_addon.scene import Image, ObjectInfo, Scene, World
+from glsl_evaluate import evaluate_glsl_in_context
+from gpu_context import run_in_gpu_context
+
+RNG = np.random.default_rng(77)
+SAMPLES = 240          # shading samples per program
+
+
+def _objects():
+    out = []
+    for i, (angles, scale, offset) in enumerate((((0.3, -0.5, 1.1), (1.5, 0.7, 2.0), (0.4, -1.0, 0.2)),
+                                                 ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)),
+                                                 ((-1.2, 0.4, 2.5), (0.5, 2.5, 1.2), (2.0, 0.5, -1.0)))):
+        world_from_object = np.eye(4)
+        world_from_object[:3, :3] = patterns.euler_matrix(np.array(angles)) @ np.diag(scale)
+        world_from_object[:3, 3] = offset
+        out.append(ObjectInfo(f"o{i}", 0, 0, np.zeros(3), np.zeros(3),
+                              object_from_world=np.linalg.inv(world_from_object),
+                              generated=(np.array([0.5, 0.25, 1.0]) * (i + 1), np.array([0.5, 0.4, 0.3]))))
+    return out
+
+
+OBJECTS = _objects()
+IMAGE = Image("noise", np.concatenate([RNG.uniform(0, 3, (9, 13, 3)), RNG.uniform(0, 1, (9, 13, 1))],
+                                      axis=2).astype(np.float32))
+RAMP = Image("ramp", RNG.uniform(0, 1.5, (1, patterns.RAMP_TABLE_SIZE, 4)).astype(np.float32))
+IMAGES = [IMAGE, RAMP]
+
+
+def _base(p: Program):
+    """Varied inputs: object position P, Generated G, components of P, the UV's u."""
+    P = p.add('coordinate', params=('OBJECT',))
+    G = p.add('coordinate', params=('GENERATED',))
+    x, y, z = (p.add('component', P, params=(k,)) for k in range(3))
+    u = p.add('component', p.add('coordinate', params=('UV',)), params=(0,))
+    return P, G, x, y, z, u
+
+
+def _program(build) -> Program:
+    p = Program()
+    p.output = p.as_triple(build(p, *_base(p)))
+    return p
+
+
+def _cases() -> dict[str, Program]:
+    cases = {}
+    for op in patterns.MATH_OPS:
+        cases[f"math {op}"] = _program(lambda p, P, G, x, y, z, u, op=op: p.add('math', x, y, z, params=(op, False)))
+    cases["math clamped"] = _program(lambda p, P, G, x, y, z, u: p.add('math', x, y, z, params=('MULTIPLY', True)))
+    for op in patterns.VECTOR_OPS:
+        cases[f"vector {op}"] = _program(lambda p, P, G, x, y, z, u, op=op: p.add(
+            'vector', P, G, p.add('coordinate', params=('NORMAL',)), z, params=(op,)))
+    for op in patterns.VECTOR_VALUE_OPS:
+        cases[f"vector {op}"] = _program(lambda p, P, G, x, y, z, u, op=op: p.add('vector_value', P, G, params=(op,)))
+    for kind in patterns.BLEND_TYPES:
+        cases[f"blend {kind}"] = _program(lambda p, P, G, x, y, z, u, kind=kind: p.add(
+            'mix_color', u, p.add('vector', G, P, P, x, params=('FRACTION',)), G, params=(kind, True, False)))
+    cases["blend clamped result"] = _program(lambda p, P, G, x, y, z, u: p.add(
+        'mix_color', u, P, G, params=('ADD', False, True)))
+    for kind in patterns.MAPPING_TYPES:
+        cases[f"mapping {kind}"] = _program(lambda p, P, G, x, y, z, u, kind=kind: p.add(
+            'mapping', P, G, p.add('combine', u, y, z), p.add('combine', x, p.value(0.7), y), params=(kind,)))
+    for kind in patterns.MAP_RANGE_TYPES:
+        for clamp in (False, True):
+            cases[f"map range {kind} {clamp}"] = _program(lambda p, P, G, x, y, z, u, kind=kind, clamp=clamp: p.add(
+                'map_range', x, p.value(-0.5), y, p.value(0.2), p.value(1.5), p.value(4.0), params=(kind, clamp)))
+    cases["map range reversed"] = _program(lambda p, P, G, x, y, z, u: p.add(
+        'map_range', x, p.value(1.0), p.value(-1.0), z, p.value(1.5), p.value(3.0), params=('SMOOTHSTEP', False)))
+    for kind in ('MINMAX', 'RANGE'):
+        cases[f"clamp {kind}"] = _program(lambda p, P, G, x, y, z, u, kind=kind: p.add('clamp', x, y, z, params=(kind,)))
+    for interpolate in (False, True):
+        cases[f"ramp {interpolate}"] = _program(lambda p, P, G, x, y, z, u, i=interpolate: p.add('ramp', u, params=(1, i)))
+        cases[f"ramp alpha {interpolate}"] = _program(lambda p, P, G, x, y, z, u, i=interpolate: p.add('ramp_alpha', x, params=(1, i)))
+    cases["image"] = _program(lambda p, P, G, x, y, z, u: p.add('image', P, params=(0, False)))
+    cases["image unassociated"] = _program(lambda p, P, G, x, y, z, u: p.add('image', G, params=(0, True)))
+    cases["image alpha"] = _program(lambda p, P, G, x, y, z, u: p.add('image_alpha', G, params=(0,)))
+    cases["checker"] = _program(lambda p, P, G, x, y, z, u: p.add('checker', P, G, p.color((0.1, 0.9, 0.3)), p.value(2.5)))
+    cases["checker fac"] = _program(lambda p, P, G, x, y, z, u: p.add('checker_fac', G, G, G, p.value(3.0)))
+    for kind in patterns.GRADIENT_TYPES:
+        cases[f"gradient {kind}"] = _program(lambda p, P, G, x, y, z, u, kind=kind: p.add('gradient', P, params=(kind,)))
+    for settings in ((0.5, 2, 1.0, 2), (0.3, 3, 0.6, 2), (0.0, 1, 1.0, 1)):
+        for op in ('brick', 'brick_fac'):
+            cases[f"{op} {settings}"] = _program(lambda p, P, G, x, y, z, u, s=settings, op=op: p.add(
+                op, P, G, p.color((0.8, 0.2, 0.1)), p.color((0.2, 0.2, 0.25)), p.value(2.0),
+                p.value(0.04), p.add('clamp', u, p.value(0.0), p.value(1.0), params=('MINMAX',)),
+                y, p.value(0.5), p.value(0.25), params=s))
+    cases["hue saturation"] = _program(lambda p, P, G, x, y, z, u: p.add(
+        'hue_saturation', x, p.value(1.3), y, u, G))
+    cases["gamma"] = _program(lambda p, P, G, x, y, z, u: p.add('gamma', P, y))
+    cases["bright contrast"] = _program(lambda p, P, G, x, y, z, u: p.add('bright_contrast', G, x, y))
+    cases["invert"] = _program(lambda p, P, G, x, y, z, u: p.add('invert', u, G))
+    cases["luminance"] = _program(lambda p, P, G, x, y, z, u: p.add('luminance', P))
+    cases["average"] = _program(lambda p, P, G, x, y, z, u: p.add('average', G))
+    for mode in patterns.COLOR_MODES:
+        cases[f"to rgb {mode}"] = _program(lambda p, P, G, x, y, z, u, m=mode: p.add(
+            'to_rgb', p.add('vector', G, G, G, x, params=('FRACTION',)), params=(m,)))
+        cases[f"from rgb {mode}"] = _program(lambda p, P, G, x, y, z, u, m=mode: p.add(
+            'from_rgb', p.add('vector', G, G, G, x, params=('ABSOLUTE',)), params=(m,)))
+    cases["fresnel"] = _program(lambda p, P, G, x, y, z, u: p.add('fresnel', p.add('math', u, p.value(2.0), u, params=('ADD', False))))
+    for output in ('Fresnel', 'Facing'):
+        cases[f"layer weight {output}"] = _program(lambda p, P, G, x, y, z, u, o=output: p.add(
+            'layer_weight', p.add('math', u, p.value(0.0), u, params=('FRACT', False)), params=(o,)))
+    for kind in patterns.COORDINATES:
+        cases[f"coordinate {kind}"] = _program(lambda p, P, G, x, y, z, u, k=kind: p.add('coordinate', params=(k,)))
+    return cases
+
+
+CASES = _cases()
+NAMES = list(CASES)
+
+
+def _samples(n):
+    x = RNG.uniform(-2.0, 2.0, (n, 3))
+    normal = RNG.normal(size=(n, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    v = RNG.normal(size=(n, 3))
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    normal *= np.sign(np.sum(normal * v, axis=1, keepdims=True))
+    uv = RNG.uniform(-1.5, 2.5, (n, 2))
+    obj = RNG.integers(0, len(OBJECTS), n)
+    return Where(uv, x, normal, v, obj)
+
+
+WHERE = _samples(SAMPLES * len(CASES))
+INDEX = np.repeat(np.arange(len(CASES)), SAMPLES)
+PROGRAMS = [CASES[n] for n in NAMES]
+
+
+def _scene() -> Scene:
+    return Scene(np.zeros((0, 3, 3), np.float32), np.zeros((0, 3, 3), np.float32),
+                 np.zeros((0, 3, 2), np.float32), np.zeros(0, np.int32), np.zeros(0, np.int32),
+                 [], OBJECTS, [], World(), None, IMAGES, patterns=PROGRAMS)
+
+
+@pytest.fixture(scope="module")
+def gpu_values():
+    def run():
+        from gi_addon.gpu.resources import SceneResources
+        resources = SceneResources(_scene(), Quality())
+        textures = {k: resources.textures()[k] for k in ("object_table", "image_table", "image_atlas")}
+        source = library("common.glsl", "fresnel.glsl", "images.glsl", defines={"FRESNEL_MODEL": 0},
+                         patterns=patterns.glsl_programs(PROGRAMS))
+        body = ("Sample g; g.covered = true; g.x = x; g.n = n; g.ng = n; g.v = v; g.material = 0;"
+                " g.object = int(obj + 0.5); g.uv = uv;"
+                " return vec4(pattern_rgb(PATTERN_BASE + int(k + 0.5), g), 0.0);")
+        f32 = lambda a: np.asarray(a, np.float32)
+        return evaluate_glsl_in_context(source, body, {
+            "x": f32(WHERE.position), "n": f32(WHERE.normal), "v": f32(WHERE.towards_viewer),
+            "uv": f32(WHERE.uv), "obj": WHERE.object.astype(np.float32), "k": INDEX.astype(np.float32)},
+            textures)[:, :3]
+    return run_in_gpu_context(run)
+
+
+def _twin_inputs():
+    """The samples as the GPU sees them (float32), so both sides start from the same numbers."""
+    f = lambda a: np.asarray(a, np.float32).astype(np.float64)
+    return Where(f(WHERE.uv), f(WHERE.position), f(WHERE.normal), f(WHERE.towards_viewer), WHERE.object)
+
+
+NUMPY = patterns.texture_rgb(IMAGES, PROGRAMS, PATTERN_BASE + INDEX, _twin_inputs(), OBJECTS)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_node_glsl_matches_numpy_twin(gpu_values, name):
+    k = NAMES.index(name)
+    rows = INDEX == k
+    got, want = gpu_values[rows], NUMPY[rows]
+    finite = np.isfinite(want).all(axis=1) & (np.abs(want) < 1e6).all(axis=1)
+    assert finite.mean() > 0.9, f"{name}: the twin's values are mostly not finite"
+    close = np.all(np.abs(got - want) <= 2e-4 + 2e-4 * np.abs(want), axis=1)
+    # Floors, parity and hash inputs may fall either side of an edge in float32: a few samples.
+    assert close[finite].mean() >= 0.97, (name, close[finite].mean(), got[~close][:3], want[~close][:3])
+
+
+def test_programs_vary_over_the_samples():
+    """Not a comparison of constants: nearly every case takes many values over its samples."""
+    flat = [n for n in NAMES if np.ptp(NUMPY[INDEX == NAMES.index(n)], axis=0).max() < 1e-6]
+    assert flat == [], flat
+
+
+def test_checker_parity_and_scale_as_cycles():
+    """Cycles svm_checker: ((|⌊x⌋| mod 2) == (|⌊y⌋| mod 2)) == (|⌊z⌋| mod 2) ⇒ 1; so (0.5, 0.5,
+    0.5) is 0, one cell along x or z is 1, and cell −1 is like cell 1 (|⌊x⌋|), not a plain
+    alternation through zero."""
+    p = np.array([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [0.5, 0.5, 1.5], [-0.5, 0.5, 0.5], [-1.5, 0.5, 0.5]])
+    assert patterns.node_checker(p).tolist() == [0.0, 1.0, 1.0, 1.0, 0.0]
+
+
+def test_brick_noise_is_cycles_integer_hash():
+    """brick_noise(n) of Cycles svm_brick: worked for n = 0 and n = 65537 from its integer
+    steps ((n + 1013) & 0x7fffffff, then n ^ (n >> 13), then the cubic, masked)."""
+    def by_hand(n):
+        n = (n + 1013) & 0x7fffffff
+        n = (n >> 13) ^ n
+        nn = (n * (n * n * 60493 + 19990303) + 1376312589) & 0xffffffff & 0x7fffffff
+        return 0.5 * float(np.float32(nn) / np.float32(1073741824.0))
+    for n in (0, 65537, 123456789, (5 << 16) + 7):
+        assert patterns.brick_noise(np.array([n]))[0] == pytest.approx(by_hand(n), abs=1e-7)
+
+
+def test_mapping_rotation_is_z_after_y_after_x():
+    """Euler XYZ as Blender applies it: a 90° turn about X, then Y: (0, 1, 0) → (0, 0, 1) → (1, 0, 0)."""
+    out = patterns.node_mapping('POINT', np.array([[0.0, 1.0, 0.0]]), np.zeros(3),
+                                np.array([np.pi / 2, np.pi / 2, 0.0]), np.ones(3))
+    np.testing.assert_allclose(out[0], [1.0, 0.0, 0.0], atol=1e-12)
+    back = patterns.node_mapping('TEXTURE', out, np.zeros(3), np.array([np.pi / 2, np.pi / 2, 0.0]), np.ones(3))
+    np.testing.assert_allclose(back[0], [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_map_range_modes_by_hand():
+    v = np.array([0.25])
+    assert patterns.node_map_range('LINEAR', v, 0, 1, 2, 4, 4)[0] == pytest.approx(2.5)
+    assert patterns.node_map_range('STEPPED', v, 0, 1, 0, 1, 4)[0] == pytest.approx(0.25)  # ⌊0.25·5⌋/4
+    assert patterns.node_map_range('SMOOTHSTEP', v, 0, 1, 0, 1, 0)[0] == pytest.approx(0.15625)
+    assert patterns.node_map_range('SMOOTHERSTEP', v, 0, 1, 0, 1, 0)[0] == pytest.approx(0.103515625)
+    assert patterns.node_map_range('LINEAR', v, 1, 1, 2, 4, 4)[0] == 0.0   # empty source range
+
+
+def test_identical_programs_are_one_program():
+    table = patterns.PatternTable()
+    a, b = CASES["checker"], _cases()["checker"]
+    assert a is not b and table.add(a) == table.add(b) == PATTERN_BASE
+    assert table.add(CASES["gamma"]) == PATTERN_BASE + 1
