@@ -291,3 +291,36 @@ def test_generated_coordinates_come_from_the_mesh_texture_space():
     scale, offset = plane.generated
     corner = np.array([2.0, -2.0, 0.0]) * scale + offset
     np.testing.assert_allclose(corner[:2], [1.0, 0.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("is_float", [True, False])
+@pytest.mark.parametrize("mode", ["STRAIGHT", "CHANNEL_PACKED"])
+@pytest.mark.parametrize("alpha_used", [False, True])
+def test_image_alpha_associated_as_cycles(tmp_path, is_float, mode, alpha_used):
+    """An image of colour (0.6, 0.3, 0.2), alpha 0.5 as emission: Cycles premultiplies a float
+    image's colour (Blender stores it so) and a byte image's stored values, and divides by alpha
+    again for a node whose Alpha output is used; Channel Packed keeps the colour (Emission pass
+    at the plane's centre, within 0.2 %)."""
+    scene, tree = _scene()
+    image = bpy.data.images.new("half", 4, 4, alpha=True, float_buffer=is_float)
+    pixels = np.tile(np.array([0.6, 0.3, 0.2, 0.5], np.float32), (16, 1))
+    image.pixels.foreach_set(pixels.ravel())
+    image.pack()
+    image.alpha_mode = mode
+    node, emission = tree.nodes.new("ShaderNodeTexImage"), tree.nodes.new("ShaderNodeEmission")
+    node.image = image
+    _link(tree, node.outputs["Color"], emission.inputs["Color"])
+    _link(tree, emission.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    if alpha_used:
+        add = tree.nodes.new("ShaderNodeMath")
+        add.inputs[1].default_value = 0.5          # strength = alpha + 0.5 = 1
+        _link(tree, node.outputs["Alpha"], add.inputs[0])
+        _link(tree, add.outputs[0], emission.inputs["Strength"])
+    ref = render_cycles(scene, 4, str(tmp_path / "ref.exr"), passes=["Emission"], max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='PREVIEW')
+    y, x = SIZE[1] // 2, SIZE[0] // 2
+    np.testing.assert_allclose(ours["Emission"][y, x, :3], ref["Emission"][y, x, :3], rtol=2e-3, atol=1e-4)
+    if mode == "STRAIGHT" and not alpha_used:
+        # Premultiplied: darker than the straight colour would be.
+        assert ref["Emission"][y, x, 0] < 0.9 * (0.6 if is_float else 0.3185)
