@@ -27,9 +27,17 @@ class SpecularLobe:
     fresnel_mode: int = FRESNEL_NONE
     param_a: np.ndarray = field(default_factory=lambda: np.ones(3))   # see FRESNEL_* above
     param_b: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    texture: int = -1             # image index multiplying param_a (F0/base colour) or weight, -1 none
+    texture: int = -1             # texture index multiplying param_a (F0/base colour) or weight, -1 none
     multiscatter: np.ndarray | None = None   # Multiscatter GGX: the lobe's average Fresnel Fss
                                              # (3,) (core/layering.py); None: single-scatter GGX
+    weight_texture: int = -1      # texture index multiplying weight (a metallic or mix factor map)
+    roughness_texture: int = -1   # texture index whose value is the roughness (a roughness map;
+                                  # `roughness` is then its average, for the lobe's tables)
+
+    def copy(self) -> SpecularLobe:
+        return SpecularLobe(self.weight.copy(), self.roughness, self.fresnel_mode, self.param_a.copy(),
+                            self.param_b.copy(), self.texture, self.multiscatter,
+                            self.weight_texture, self.roughness_texture)
 
 
 @dataclass

@@ -5,7 +5,7 @@
 struct Lobe {
   vec3 weight, param_a, param_b, fit_f0, fit_q1, fit_q2, fit_q3;
   float roughness;
-  int mode, texture;
+  int mode, texture, weight_texture, roughness_texture;
 };
 
 /* Fresnel of a lobe at cos_theta with the render's Fresnel model (fresnel.glsl):

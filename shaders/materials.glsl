@@ -3,6 +3,7 @@
  *   0: diffuse.rgb, diffuse texture      1: emission.rgb, lobe count
  *   LOBE_OFFSET + LOBE_STRIDE·l + 0: weight.rgb, roughness   +1: param_a.rgb, Fresnel mode
  *                                 + 2: param_b.rgb, texture    +3..+6: fitted-Fresnel parameters
+ *                                   (+3.w the weight texture, +4.w the roughness texture)
  *                                 + LOBE_ENERGY: Fms.rgb, Multiscatter GGX (1) or not (0)
  *                                 + LOBE_ENERGY + 1..4: (1 - E) / E at cos_v = j / 15
  *   HOLDOUT_TEXEL: x = the Holdout shader's weight, y = the emission's image (-1 none; then
@@ -30,8 +31,10 @@ Lobe lobe_fetch(int material, int l, float cos_v)
   vec4 a = texelFetch(material_table, ivec2(o, material), 0);
   vec4 b = texelFetch(material_table, ivec2(o + 1, material), 0);
   vec4 c = texelFetch(material_table, ivec2(o + 2, material), 0);
-  lobe.fit_f0 = texelFetch(material_table, ivec2(o + 3, material), 0).rgb;
-  lobe.fit_q1 = texelFetch(material_table, ivec2(o + 4, material), 0).rgb;
+  vec4 d = texelFetch(material_table, ivec2(o + 3, material), 0);
+  vec4 e = texelFetch(material_table, ivec2(o + 4, material), 0);
+  lobe.fit_f0 = d.rgb; lobe.weight_texture = int(floor(d.w + 0.5));
+  lobe.fit_q1 = e.rgb; lobe.roughness_texture = int(floor(e.w + 0.5));
   lobe.fit_q2 = texelFetch(material_table, ivec2(o + 5, material), 0).rgb;
   lobe.fit_q3 = texelFetch(material_table, ivec2(o + 6, material), 0).rgb;
   lobe.weight = a.rgb; lobe.roughness = a.w;
@@ -49,14 +52,22 @@ int lobe_count(int material)
   return int(texelFetch(material_table, ivec2(1, material), 0).w + 0.5);
 }
 
-/* Texture convention of SpecularLobe.texture: F82 lobes multiply F0 (param_a), others weight;
- * the texture is an image or a node program (pattern_rgb, core/patterns.py). */
+/* A lobe's textures at the sample, each an image or a node program (pattern_rgb,
+ * core/patterns.py): SpecularLobe.texture multiplies F0 (param_a) of an F82 lobe and the
+ * weight of the others; weight_texture the weight; roughness_texture is the roughness (the
+ * lobe's multiscatter and layering tables stay at its average). */
 void lobe_apply_texture(inout Lobe lobe, Sample g)
 {
   if (lobe.texture >= 0) {
     vec3 c = pattern_rgb(lobe.texture, g);
     if (lobe.mode == FRESNEL_F82) { lobe.param_a *= c; }
     else { lobe.weight *= c; }
+  }
+  if (lobe.weight_texture >= 0) {
+    lobe.weight *= pattern_rgb(lobe.weight_texture, g);
+  }
+  if (lobe.roughness_texture >= 0) {
+    lobe.roughness = clamp(pattern_rgb(lobe.roughness_texture, g).x, 0.0, 1.0);
   }
 }
 

@@ -190,6 +190,19 @@ def fresnel_mix(tree):
     _link(tree, mix.outputs[0], out.inputs["Surface"])
 
 
+def pbr_maps(tree):
+    """A metallic map (checker) and a roughness map (a gradient mapped to 0.15..0.8)."""
+    bsdf = _bsdf(tree)
+    bsdf.inputs["Base Color"].default_value = (0.9, 0.45, 0.2, 1.0)
+    checker, gradient = tree.nodes.new("ShaderNodeTexChecker"), tree.nodes.new("ShaderNodeTexGradient")
+    checker.inputs["Scale"].default_value = 2.0
+    remap = tree.nodes.new("ShaderNodeMapRange")
+    remap.inputs["To Min"].default_value, remap.inputs["To Max"].default_value = 0.15, 0.8
+    _link(tree, checker.outputs["Fac"], bsdf.inputs["Metallic"])
+    _link(tree, gradient.outputs["Fac"], remap.inputs["Value"])
+    _link(tree, remap.outputs["Result"], bsdf.inputs["Roughness"])
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -202,6 +215,10 @@ CASES = {
     "mixed_shaders": (mixed_shaders, "plane", 4e-3),
     # Measured 1.0e-3 and (Glossy Color, most of it at the silhouette) 1.5e-3.
     "fresnel_mix": (fresnel_mix, "sphere", 3e-3, ("Diffuse Color", "Glossy Color")),
+    # Measured 5.0e-4 and 2.2e-3 (Combined: the lobes' multiscatter compensation is taken at the
+    # roughness map's average). Glossy Color is left out: for a constant metal it is 7 % above
+    # Cycles' already (issue 20's colour passes).
+    "pbr_maps": (pbr_maps, "plane", 5e-3, ("Diffuse Color", "Combined")),
 }
 
 
@@ -255,7 +272,7 @@ def test_unsupported_node_keeps_the_constant_and_names_the_node():
                for w in exported.warnings), exported.warnings
 
 
-def test_a_program_on_a_scalar_input_is_read_as_its_average():
+def test_a_roughness_map_is_kept_per_sample_with_its_average_for_the_tables():
     scene, tree = _scene()
     checker = tree.nodes.new("ShaderNodeTexChecker")
     checker.inputs["Color1"].default_value = (0.9, 0.9, 0.9, 1.0)
@@ -264,7 +281,8 @@ def test_a_program_on_a_scalar_input_is_read_as_its_average():
     exported = _export()
     lobe = exported.materials[1].lobes[0]
     assert lobe.roughness == pytest.approx(0.5, abs=0.03)     # half the cells are 1
-    assert any("'Roughness'" in w and "average" in w for w in exported.warnings)
+    assert lobe.roughness_texture >= PATTERN_BASE
+    assert not any("'Roughness'" in w for w in exported.warnings), exported.warnings
 
 
 def test_materials_with_the_same_graph_share_one_program():

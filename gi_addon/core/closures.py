@@ -98,42 +98,35 @@ class Closure:
         return Closure(
             diffuse=[(rgb * factor, tex) for rgb, tex in self.diffuse],
             layers=self.diffuse_layers(),
-            lobes=[SpecularLobe(weight=l.weight * factor, roughness=l.roughness,
-                                fresnel_mode=l.fresnel_mode, param_a=l.param_a.copy(),
-                                param_b=l.param_b.copy(), texture=l.texture,
-                                multiscatter=l.multiscatter) for l in self.lobes],
+            lobes=[_weighted(l, factor) for l in self.lobes],
             emission=[(rgb * factor, tex) for rgb, tex in self.emission],
             holdout=self.holdout * factor,
         )
 
-    def scaled_by_texture(self, factor: int, invert: bool, patterns, mean: float) -> tuple[Closure, str | None]:
-        """This closure weighted per shading sample by program `factor` (1 − factor with invert,
-        a Mix Shader's textured factor), and a note where a term could not be: an F82 lobe's
-        texture multiplies its F0, so it and the holdout are weighted by the factor's `mean`
-        (already inverted)."""
-        note = None
+    def scaled_by_texture(self, factor: int, invert: bool, patterns, mean: float) -> Closure:
+        """This closure weighted per shading sample by program `factor` (1 − factor with invert:
+        a Mix Shader's textured factor); the holdout by the factor's `mean` (already inverted)."""
         lobes = []
         for l in self.lobes:
-            lobe = SpecularLobe(weight=l.weight.copy(), roughness=l.roughness,
-                                fresnel_mode=l.fresnel_mode, param_a=l.param_a.copy(),
-                                param_b=l.param_b.copy(), texture=l.texture, multiscatter=l.multiscatter)
-            if lobe.fresnel_mode == FRESNEL_F82:
-                lobe.weight = lobe.weight * mean
-                note = ("a metallic lobe under a textured Mix Shader factor is weighted by the "
-                        f"factor's average {mean:.3g}")
-            else:
-                lobe.texture = patterns.product(lobe.texture, factor, invert)
+            lobe = l.copy()
+            lobe.weight_texture = patterns.product(lobe.weight_texture, factor, invert)
             lobes.append(lobe)
         return Closure(
             diffuse=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.diffuse],
             layers=self.diffuse_layers(), lobes=lobes,
             emission=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.emission],
-            holdout=self.holdout * mean), note
+            holdout=self.holdout * mean)
 
     def plus(self, other: Closure) -> Closure:
         return Closure(self.diffuse + other.diffuse, self.lobes + other.lobes,
                        self.emission + other.emission, self.holdout + other.holdout,
                        self.diffuse_layers() + other.diffuse_layers())
+
+
+def _weighted(lobe: SpecularLobe, factor: float) -> SpecularLobe:
+    out = lobe.copy()
+    out.weight = out.weight * factor
+    return out
 
 
 @dataclass
@@ -152,6 +145,9 @@ class PrincipledInputs:
     base_texture: int = -1
     emission_texture: int = -1
     multiscatter: bool = True     # the distribution: Multiscatter GGX (Blender's default) or GGX
+    metallic_texture: int = -1    # a program of the metallic factor (`metallic` its average)
+    roughness_texture: int = -1   # a program of the roughness (`roughness` its average)
+    patterns: object = None       # the scene's PatternTable, for products with metallic_texture
 
 
 def principled_closure(inputs: PrincipledInputs) -> Closure:
@@ -168,14 +164,20 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
     if inputs.emission_strength != 0.0 and np.any(inputs.emission_color != 0.0):
         closure.emission.append((inputs.emission_color * inputs.emission_strength,
                                  inputs.emission_texture))
-    if metallic > 0.0:
+    # A metallic map weighs the metal lobe by it and what lies under by 1 − it, per sample.
+    mapped = inputs.metallic_texture >= 0 and inputs.patterns is not None
+    metal_share, other_share = (1.0, 1.0) if mapped else (metallic, 1.0 - metallic)
+    metal_map = inputs.metallic_texture if mapped else -1
+    under_map = inputs.patterns.product(-1, inputs.metallic_texture, True) if mapped else -1
+    if metallic > 0.0 or mapped:
         # Cycles: F82-tint lobe, F0 = clamped base colour, F82 tint = min(specular tint, 1).
         f0, edge = np.minimum(base, 1.0), np.minimum(tint, 1.0)
         closure.lobes.append(SpecularLobe(
-            weight=np.full(3, metallic), roughness=roughness, fresnel_mode=FRESNEL_F82,
+            weight=np.full(3, metal_share), roughness=roughness, fresnel_mode=FRESNEL_F82,
             param_a=f0, param_b=edge, texture=inputs.base_texture,
-            multiscatter=layering.f82_fss(f0, layering.f82_b_from_tint(f0, edge)) if inputs.multiscatter else None))
-    dielectric = (1.0 - metallic) * (1.0 - transmission)
+            multiscatter=layering.f82_fss(f0, layering.f82_b_from_tint(f0, edge)) if inputs.multiscatter else None,
+            weight_texture=metal_map, roughness_texture=inputs.roughness_texture))
+    dielectric = other_share * (1.0 - transmission)
     eta = principled_specular_ior(inputs.ior, inputs.specular_ior_level)
     if dielectric > 0.0 and eta != 1.0:
         # Cycles scales F0 (not F90) by the tint; as a lobe weight the tint scales both.
@@ -183,9 +185,12 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
             weight=tint * dielectric, roughness=roughness, fresnel_mode=FRESNEL_DIELECTRIC,
             param_a=np.full(3, eta), param_b=np.zeros(3),
             multiscatter=layering.dielectric_fss(np.clip(f0_from_ior(eta) * tint, 0.0, 1.0), eta)
-            if inputs.multiscatter else None))
+            if inputs.multiscatter else None,
+            weight_texture=under_map, roughness_texture=inputs.roughness_texture))
     if dielectric > 0.0:
-        closure.diffuse.append((base * dielectric, inputs.base_texture))
+        texture = inputs.patterns.product(inputs.base_texture, inputs.metallic_texture, True) \
+            if mapped else inputs.base_texture
+        closure.diffuse.append((base * dielectric, texture))
         closure.layers.append(SpecularLayer(
             f0=np.clip(f0_from_ior(eta) * tint, 0.0, 1.0), ior=eta, roughness=roughness,
             multiscatter=inputs.multiscatter) if eta != 1.0 else None)
@@ -253,6 +258,8 @@ def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | No
             continue
         for other in merged:
             if (other.fresnel_mode == lobe.fresnel_mode and other.texture == lobe.texture
+                    and other.weight_texture == lobe.weight_texture
+                    and other.roughness_texture == lobe.roughness_texture
                     and np.allclose(other.param_a, lobe.param_a)
                     and np.allclose(other.param_b, lobe.param_b)
                     and abs(other.roughness - lobe.roughness) < 1e-6):

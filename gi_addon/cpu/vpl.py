@@ -422,8 +422,8 @@ def _trace_paths(scene, tracer, origins, directions, flux, source, bounces, rand
 
 
 def _lobes_at(scene: Scene, mat, where: patterns.Where):
-    """A material's lobes at hits: (lobe, weight (n, 3), param_a (n, 3)), its texture applied
-    as lobe_apply_texture does."""
+    """A material's lobes at hits: (lobe, weight (n, 3), param_a (n, 3)), its textures applied
+    as lobe_apply_texture does, but for a roughness map (the lobe's average roughness here)."""
     count = len(where.uv)
     out = []
     for lobe in mat.lobes:
@@ -436,6 +436,9 @@ def _lobes_at(scene: Scene, mat, where: patterns.Where):
                 a = a * c
             else:
                 w = w * c
+        if lobe.weight_texture >= 0:
+            w = w * patterns.texture_rgb(scene.images, scene.patterns, np.full(count, lobe.weight_texture),
+                                         where, scene.objects)
         out.append((lobe, w, a))
     return out
 

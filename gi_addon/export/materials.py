@@ -198,18 +198,23 @@ class MaterialReader(NodeReader):
         if factor is not None:
             # Mixed per shading sample: each shader's terms weighted by the factor's program.
             mean = float(np.clip(luminance(self.images.mean_color(factor)), 0.0, 1.0))
-            first, note_a = self.shader(src.input(1), depth + 1).scaled_by_texture(
+            first = self.shader(src.input(1), depth + 1).scaled_by_texture(
                 factor, True, self.images.patterns, 1.0 - mean)
-            second, note_b = self.shader(src.input(2), depth + 1).scaled_by_texture(
+            second = self.shader(src.input(2), depth + 1).scaled_by_texture(
                 factor, False, self.images.patterns, mean)
-            for note in (note_a, note_b):
-                if note:
-                    self.note(note)
             return first.plus(second)
         fac = self.factor(src.input(0))
         first = self.shader(src.input(1), depth + 1).scaled(1.0 - fac)
         second = self.shader(src.input(2), depth + 1).scaled(fac)
         return first.plus(second)
+
+    def _mapped_factor(self, at: Socket) -> tuple[int, float]:
+        """(texture index, average) of a factor input driven by nodes (a metallic or roughness
+        map), or (-1, its constant value)."""
+        index = self._factor_program(at)
+        if index is None:
+            return -1, self.factor(at)
+        return index, float(np.clip(luminance(self.images.mean_color(index)), 0.0, 1.0))
 
     def _factor_program(self, at: Socket) -> int | None:
         """The texture index of a factor that node programs evaluate per sample (clamped into
@@ -243,13 +248,14 @@ class MaterialReader(NodeReader):
         self._normal_ignored(src)
         # Cycles: a constant Fresnel of the colour (the texture's average for a textured one).
         colour = rgb * (self.images.mean_color(tex) if tex >= 0 else 1.0)
+        roughness_map, roughness = self._mapped_factor(src.input('Roughness'))
         return Closure(lobes=[SpecularLobe(
-            weight=rgb, roughness=self.factor(src.input('Roughness')),
+            weight=rgb, roughness=roughness, roughness_texture=roughness_map,
             fresnel_mode=FRESNEL_NONE, texture=tex,
             multiscatter=np.clip(colour, 0.0, 1.0) if multiscatter else None)])
 
     def _ShaderNodeBsdfMetallic(self, src: Source, depth) -> Closure:
-        roughness = self.factor(src.input('Roughness'))
+        roughness_map, roughness = self._mapped_factor(src.input('Roughness'))
         multiscatter = self._distribution(src)
         self._anisotropy_ignored(src, 'Anisotropy')
         self._normal_ignored(src)
@@ -260,23 +266,25 @@ class MaterialReader(NodeReader):
             n, k = np.maximum(n, 1e-5), np.maximum(k, 0.0)
             return Closure(lobes=[SpecularLobe(
                 weight=np.ones(3), roughness=roughness, fresnel_mode=FRESNEL_CONDUCTOR,
-                param_a=n, param_b=k, multiscatter=layering.conductor_fss(n, k) if multiscatter else None)])
+                roughness_texture=roughness_map, param_a=n, param_b=k, multiscatter=layering.conductor_fss(n, k) if multiscatter else None)])
         base, tex = self.color(src.input('Base Color'))
         tint, _ = self._constant_color(src.input('Edge Tint'))
         f0, edge = np.clip(base, 0, 1), np.clip(tint, 0, 1)
         mean_f0 = np.clip(f0 * (self.images.mean_color(tex) if tex >= 0 else 1.0), 0, 1)
         return Closure(lobes=[SpecularLobe(
             weight=np.ones(3), roughness=roughness, fresnel_mode=FRESNEL_F82,
-            param_a=f0, param_b=edge, texture=tex,
+            param_a=f0, param_b=edge, texture=tex, roughness_texture=roughness_map,
             multiscatter=layering.f82_fss(mean_f0, layering.f82_b_from_tint(mean_f0, edge)) if multiscatter else None)])
 
     def _ShaderNodeBsdfPrincipled(self, src: Source, depth) -> Closure:
         node = src.node
         base, base_tex = self.color(src.input('Base Color'))
+        metallic_map, metallic = self._mapped_factor(src.input('Metallic'))
+        roughness_map, roughness = self._mapped_factor(src.input('Roughness'))
         inputs = PrincipledInputs(
             base_color=base, base_texture=base_tex,
-            metallic=self.factor(src.input('Metallic')),
-            roughness=self.factor(src.input('Roughness')),
+            metallic=metallic, metallic_texture=metallic_map,
+            roughness=roughness, roughness_texture=roughness_map, patterns=self.images.patterns,
             ior=self.scalar(src.input('IOR')),
             specular_ior_level=self.scalar(src.input('Specular IOR Level')),
             specular_tint=self._constant_color(src.input('Specular Tint'))[0],

@@ -21,7 +21,8 @@ from ..core import blur as blurmath, brdf, layering, patterns
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
 LOBE_OFFSET = 2           # first lobe texel
-LOBE_STRIDE = 12          # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params,
+LOBE_STRIDE = 12          # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
+                          # (the first two's w: the weight and roughness textures),
                           # Multiscatter GGX's Fms/on, its (1 − E)/E curve (core/layering.py)
 LOBE_ENERGY = 7           # the lobe's texel of Fms and whether it is Multiscatter GGX
 HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
@@ -279,6 +280,7 @@ class SceneResources:
                 if lobe.fresnel_mode == FRESNEL_CONDUCTOR and q.fresnel_model == 'fitted':
                     params = np.asarray(fresnel.fit(lobe.param_a, lobe.param_b))  # (3, P)
                     mats[i, o + 3:o + 3 + params.shape[1], :3] = params.T
+                mats[i, o + 3, 3], mats[i, o + 4, 3] = lobe.weight_texture, lobe.roughness_texture
                 if lobe.multiscatter is not None:
                     alpha = max(lobe.roughness ** 2, brdf.MIN_ALPHA)
                     e = o + LOBE_ENERGY
