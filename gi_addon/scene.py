@@ -64,6 +64,7 @@ class Material:
     emission_factor: np.ndarray = field(default_factory=lambda: np.zeros(3))  # what multiplies it
     holdout: float = 0.0          # Holdout shader weight: the pixel's alpha is 1 − this
     diffuse_layer: SpecularLayer | None = None   # what lies over the diffuse (Principled)
+    normal_texture: int = -1      # a node program giving the shading normal (Bump, Normal Map)
     warnings: list[str] = field(default_factory=list)  # named approximations made while reading it
 
     @property

@@ -141,10 +141,16 @@ vec4 atlas_bilinear(sampler2D atlas, int y0, int s, vec3 d)
 }
 
 /* One G-buffer sample (gbuffer.glsl, or CPU-made hits): position, normals facing the viewer,
- * direction to the viewer, material, object and UV. covered is false where the world shows. */
+ * direction to the viewer, material, object and UV. covered is false where the world shows.
+ * While the G-buffer is drawn (and only then: elsewhere they are 0 and false) the position's
+ * and UV's differentials across the sample and whether the surface is seen from behind, for
+ * a material's Bump and Normal Map (patterns.glsl). */
 struct Sample {
   bool covered;
   vec3 x, n, ng, v;
   int material, object;
   vec2 uv;
+  vec3 dpdx, dpdy;
+  vec2 duvdx, duvdy;
+  bool backfacing;
 };

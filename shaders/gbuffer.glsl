@@ -4,7 +4,9 @@
  * MOTION_BLUR: each corner is rasterized where it is at the view's time within the shutter,
  * moved by shutter.x of its way to one of the two other motion steps and shutter.y of its way
  * to the other (twin: core/blur.py corners_at), and shaded where it is at the frame, its
- * normals turned as much (normals_at). */
+ * normals turned as much (normals_at).
+ * MATERIAL_NORMALS: a material with a Bump or Normal Map node program turns the shading normal
+ * by it here, so every pass shades with it. */
 #ifdef VERTEX
 void main()
 {
@@ -32,6 +34,24 @@ void main()
   float facing = dot(ng, to_eye) < 0.0 ? -1.0 : 1.0;
   vec3 ns = normalize(shading_normal) * facing;
   ng *= facing;
+#ifdef MATERIAL_NORMALS
+  /* The material's Bump or Normal Map (a node program, patterns.glsl), with the differentials
+   * Bump reads its neighbouring heights by (taken before any branch). */
+  vec3 dpdx = dFdx(world_position), dpdy = dFdy(world_position);
+  vec2 duvdx = dFdx(texcoord), duvdy = dFdy(texcoord);
+  int material = int(ids.x + 0.5);
+  int normal_program = int(floor(texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).z + 0.5));
+  if (normal_program >= 0) {
+    Sample g;
+    g.covered = true;
+    g.x = world_position; g.n = ns; g.ng = ng; g.v = to_eye;
+    g.material = material; g.object = int(ids.y + 0.5); g.uv = texcoord;
+    g.dpdx = dpdx; g.dpdy = dpdy; g.duvdx = duvdx; g.duvdy = duvdy;
+    g.backfacing = facing < 0.0;
+    vec3 n = node_safe_normalize(pattern_rgb(normal_program, g));
+    ns = n == vec3(0.0) ? ns : n;
+  }
+#endif
   /* Cycles' Depth: distance along the camera axis, for perspective and orthographic alike. */
   float view_depth = dot(world_position - eye.xyz, eye_forward.xyz);
   out_position = vec4(world_position, view_depth);

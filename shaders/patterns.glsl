@@ -15,6 +15,9 @@ vec3 pattern_coordinate(int kind, Sample g)
   if (kind == PATTERN_UV) {
     return vec3(g.uv, 0.0);
   }
+  if (kind == PATTERN_SHADING_NORMAL) {
+    return g.n;
+  }
   if (kind == PATTERN_REFLECTION) {
     return 2.0 * dot(g.n, g.v) * g.n - g.v;
   }
@@ -496,6 +499,56 @@ vec3 node_brick_color(vec2 tint_mortar, vec3 color1, vec3 color2, vec3 mortar)
 {
   vec3 c = tint_mortar.y != 1.0 ? (1.0 - tint_mortar.x) * color1 + tint_mortar.x * color2 : color1;
   return c * (1.0 - tint_mortar.y) + mortar * tint_mortar.y;
+}
+
+/* The sample moved `width` of its differential along x (axis 1) or y (2): where Bump reads
+ * the heights beside it. */
+Sample node_bump_shift(Sample g, float width, int axis)
+{
+  g.x += width * (axis == 1 ? g.dpdx : g.dpdy);
+  g.uv += width * (axis == 1 ? g.duvdx : g.duvdy);
+  return g;
+}
+
+vec3 node_bump(float strength, float distance, float filter_width, vec3 normal_in, float h_c,
+               float h_x, float h_y, Sample g, int invert)
+{
+  vec3 rx = cross(g.dpdy, normal_in);
+  vec3 ry = cross(normal_in, g.dpdx);
+  float det = dot(g.dpdx, rx);
+  vec3 surfgrad = (h_x - h_c) * rx + (h_y - h_c) * ry;
+  float scale = invert != 0 ? -distance : distance;
+  vec3 out_n = node_safe_normalize(filter_width * abs(det) * normal_in - scale * sign(det) * surfgrad);
+  if (out_n == vec3(0.0)) {
+    return normal_in;
+  }
+  strength = max(strength, 0.0);
+  return normalize(strength * out_n + (1.0 - strength) * normal_in);
+}
+
+vec3 node_normal_map(int space, float strength, vec3 color, Sample g)
+{
+  vec3 n = 2.0 * (color - 0.5);
+  if (space == NODE_NORMAL_MAP_BLENDER_OBJECT || space == NODE_NORMAL_MAP_BLENDER_WORLD) {
+    n.yz = -n.yz;
+  }
+  if (space == NODE_NORMAL_MAP_OBJECT || space == NODE_NORMAL_MAP_BLENDER_OBJECT) {
+    vec4 r0 = pattern_object_row(g.object, 0);
+    vec4 r1 = pattern_object_row(g.object, 1);
+    vec4 r2 = pattern_object_row(g.object, 2);
+    /* Object to world for normals: object_from_world transposed. */
+    n = node_safe_normalize(mat3(r0.xyz, r1.xyz, r2.xyz) * n);
+  }
+  else {
+    n = node_safe_normalize(n);
+  }
+  if (g.backfacing) {
+    n = -n;
+  }
+  if (strength != 1.0) {
+    n = node_safe_normalize(g.n + (n - g.n) * max(strength, 0.0));
+  }
+  return n == vec3(0.0) ? g.n : n;
 }
 
 vec3 node_unpremultiply(vec4 c)

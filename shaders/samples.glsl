@@ -14,5 +14,8 @@ Sample gbuffer_fetch(ivec2 pixel)
   s.material = int(gn.w - 0.5);
   s.object = int(gg.w - 0.5);
   s.uv = guv.xy;
+  s.dpdx = s.dpdy = vec3(0.0);
+  s.duvdx = s.duvdy = vec2(0.0);
+  s.backfacing = false;
   return s;
 }

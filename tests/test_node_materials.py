@@ -203,6 +203,24 @@ def pbr_maps(tree):
     _link(tree, remap.outputs["Result"], bsdf.inputs["Roughness"])
 
 
+def ridges(tree):
+    """Bump from a procedural height: sine ridges across the object's x, tilted by a Mapping,
+    the sun raking across them."""
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.0, 0.0, 0.6)
+    split, scale, sine = (tree.nodes.new(k) for k in ("ShaderNodeSeparateXYZ", "ShaderNodeMath", "ShaderNodeMath"))
+    scale.operation, scale.inputs[1].default_value, sine.operation = 'MULTIPLY', 6.0, 'SINE'
+    bump = tree.nodes.new("ShaderNodeBump")
+    bump.inputs["Distance"].default_value, bump.inputs["Strength"].default_value = 0.12, 0.9
+    _link(tree, coords.outputs["Object"], mapping.inputs["Vector"])
+    _link(tree, mapping.outputs["Vector"], split.inputs["Vector"])
+    _link(tree, split.outputs["X"], scale.inputs[0])
+    _link(tree, scale.outputs[0], sine.inputs[0])
+    _link(tree, sine.outputs[0], bump.inputs["Height"])
+    _link(tree, bump.outputs["Normal"], _bsdf(tree).inputs["Normal"])
+    _bsdf(tree).inputs["Roughness"].default_value = 0.6
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -219,6 +237,8 @@ CASES = {
     # roughness map's average). Glossy Color is left out: for a constant metal it is 7 % above
     # Cycles' already (issue 20's colour passes).
     "pbr_maps": (pbr_maps, "plane", 5e-3, ("Diffuse Color", "Combined")),
+    # Measured 3.2e-4; the flat plane would be 30 times as far (test below).
+    "ridges": (ridges, "plane", 1e-3, ("Combined",)),
 }
 
 
@@ -252,6 +272,18 @@ def test_a_mirrored_pattern_would_fail_the_bound(tmp_path):
     scene.gi_addon.indirect_light = False
     ours = render_passes(scene, preset='DEFAULT')
     assert rel_mse(ours["Diffuse Color"][:, ::-1, :3], ref["Diffuse Color"][..., :3]) > 20 * CASES["checker_ramp"][2]
+
+
+def test_bump_is_what_brings_the_ridges(tmp_path):
+    """Without its Bump (strength 0) our plane is far outside the bound the ridges case holds
+    against Cycles' bumped one: the comparison sees the normals."""
+    scene, tree = _scene()
+    ridges(tree)
+    ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
+    tree.nodes["Bump"].inputs["Strength"].default_value = 0.0
+    scene.gi_addon.indirect_light = False
+    flat = render_passes(scene, preset='DEFAULT')
+    assert rel_mse(flat["Combined"][..., :3], ref["Combined"][..., :3]) > 10 * CASES["ridges"][2]
 
 
 def _export():

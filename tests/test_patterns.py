@@ -113,13 +113,37 @@ def _cases() -> dict[str, Program]:
     for output in ('Fresnel', 'Facing'):
         cases[f"layer weight {output}"] = _program(lambda p, P, G, x, y, z, u, o=output: p.add(
             'layer_weight', p.add('math', u, p.value(0.0), u, params=('FRACT', False)), params=(o,)))
+    for invert in (False, True):
+        cases[f"bump {invert}"] = _program(lambda p, P, G, x, y, z, u, inv=invert: p.add(
+            'bump', p.value(0.8), p.value(0.3), p.value(0.5), p.add('coordinate', params=('SHADING_NORMAL',)),
+            params=(PATTERN_BASE + len(HEIGHTS) - 1, inv)))
+    for space in patterns.NORMAL_MAP_SPACES[1:]:
+        cases[f"normal map {space}"] = _program(lambda p, P, G, x, y, z, u, sp=space: p.add(
+            'normal_map', p.add('math', u, p.value(1.5), u, params=('MULTIPLY', False)),
+            p.add('vector', G, G, G, x, params=('FRACTION',)), params=(sp,)))
     for kind in patterns.COORDINATES:
         cases[f"coordinate {kind}"] = _program(lambda p, P, G, x, y, z, u, k=kind: p.add('coordinate', params=(k,)))
     return cases
 
 
+def _height() -> Program:
+    """A smooth height of the object position, for Bump (program 0 of the table)."""
+    p = Program()
+    P = p.add('coordinate', params=('OBJECT',))
+    x, y = (p.add('component', P, params=(k,)) for k in range(2))
+    p.output = p.as_triple(p.add('math', p.add('math', x, p.value(3.0), x, params=('MULTIPLY', False)),
+                                 p.value(0.0), y, params=('SINE', False)))
+    return p
+
+
+HEIGHTS = [_height()]
 CASES = _cases()
 NAMES = list(CASES)
+
+
+def _unit_rows(n):
+    v = RNG.normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def _samples(n):
@@ -131,12 +155,16 @@ def _samples(n):
     normal *= np.sign(np.sum(normal * v, axis=1, keepdims=True))
     uv = RNG.uniform(-1.5, 2.5, (n, 2))
     obj = RNG.integers(0, len(OBJECTS), n)
-    return Where(uv, x, normal, v, obj)
+    # Differentials across a sample in the surface's plane, a few hundredths long.
+    dpdx = np.cross(normal, _unit_rows(n)) * 0.03
+    dpdy = np.cross(normal, dpdx) * 1.3
+    duv = RNG.uniform(-0.02, 0.02, (n, 4))
+    return Where(uv, x, normal, v, obj, dpdx, dpdy, duv[:, :2], duv[:, 2:], RNG.random(n) < 0.3)
 
 
 WHERE = _samples(SAMPLES * len(CASES))
-INDEX = np.repeat(np.arange(len(CASES)), SAMPLES)
-PROGRAMS = [CASES[n] for n in NAMES]
+INDEX = np.repeat(np.arange(len(CASES)), SAMPLES) + len(HEIGHTS)
+PROGRAMS = HEIGHTS + [CASES[n] for n in NAMES]
 
 
 def _scene() -> Scene:
@@ -154,20 +182,25 @@ def gpu_values():
         source = library("common.glsl", "fresnel.glsl", "images.glsl", defines={"FRESNEL_MODEL": 0},
                          patterns=patterns.glsl_programs(PROGRAMS))
         body = ("Sample g; g.covered = true; g.x = x; g.n = n; g.ng = n; g.v = v; g.material = 0;"
-                " g.object = int(obj + 0.5); g.uv = uv;"
+                " g.object = int(obj + 0.5); g.uv = duv.xy; g.duvdx = duv.zw; g.duvdy = uvy.xy;"
+                " g.dpdx = dx; g.dpdy = dy; g.backfacing = uvy.z > 0.5;"
                 " return vec4(pattern_rgb(PATTERN_BASE + int(k + 0.5), g), 0.0);")
         f32 = lambda a: np.asarray(a, np.float32)
         return evaluate_glsl_in_context(source, body, {
             "x": f32(WHERE.position), "n": f32(WHERE.normal), "v": f32(WHERE.towards_viewer),
-            "uv": f32(WHERE.uv), "obj": WHERE.object.astype(np.float32), "k": INDEX.astype(np.float32)},
-            textures)[:, :3]
+            "duv": f32(np.concatenate([WHERE.uv, WHERE.duvdx], axis=1)),
+            "uvy": f32(np.concatenate([WHERE.duvdy, WHERE.backfacing[:, None]], axis=1)),
+            "dx": f32(WHERE.dpdx), "dy": f32(WHERE.dpdy),
+            "obj": WHERE.object.astype(np.float32), "k": INDEX.astype(np.float32)}, textures)[:, :3]
     return run_in_gpu_context(run)
 
 
 def _twin_inputs():
     """The samples as the GPU sees them (float32), so both sides start from the same numbers."""
     f = lambda a: np.asarray(a, np.float32).astype(np.float64)
-    return Where(f(WHERE.uv), f(WHERE.position), f(WHERE.normal), f(WHERE.towards_viewer), WHERE.object)
+    w = WHERE
+    return Where(f(w.uv), f(w.position), f(w.normal), f(w.towards_viewer), w.object, f(w.dpdx),
+                 f(w.dpdy), f(w.duvdx), f(w.duvdy), w.backfacing)
 
 
 NUMPY = patterns.texture_rgb(IMAGES, PROGRAMS, PATTERN_BASE + INDEX, _twin_inputs(), OBJECTS)
@@ -176,7 +209,7 @@ NUMPY = patterns.texture_rgb(IMAGES, PROGRAMS, PATTERN_BASE + INDEX, _twin_input
 @pytest.mark.parametrize("name", NAMES)
 def test_node_glsl_matches_numpy_twin(gpu_values, name):
     k = NAMES.index(name)
-    rows = INDEX == k
+    rows = INDEX == k + len(HEIGHTS)
     got, want = gpu_values[rows], NUMPY[rows]
     finite = np.isfinite(want).all(axis=1) & (np.abs(want) < 1e6).all(axis=1)
     assert finite.mean() > 0.9, f"{name}: the twin's values are mostly not finite"
@@ -187,7 +220,7 @@ def test_node_glsl_matches_numpy_twin(gpu_values, name):
 
 def test_programs_vary_over_the_samples():
     """Not a comparison of constants: nearly every case takes many values over its samples."""
-    flat = [n for n in NAMES if np.ptp(NUMPY[INDEX == NAMES.index(n)], axis=0).max() < 1e-6]
+    flat = [n for n in NAMES if np.ptp(NUMPY[INDEX == NAMES.index(n) + len(HEIGHTS)], axis=0).max() < 1e-6]
     assert flat == [], flat
 
 

@@ -90,6 +90,7 @@ class Closure:
     emission: list[tuple[np.ndarray, int]] = field(default_factory=list)  # (radiance rgb, texture)
     holdout: float = 0.0          # weight of Holdout closures: that much of the pixel is a hole
     layers: list = field(default_factory=list)   # per diffuse term: its SpecularLayer or None
+    normal: int = -1              # the shading normal's node program (Bump, Normal Map), -1 none
 
     def diffuse_layers(self) -> list:
         return self.layers + [None] * (len(self.diffuse) - len(self.layers))
@@ -100,7 +101,7 @@ class Closure:
             layers=self.diffuse_layers(),
             lobes=[_weighted(l, factor) for l in self.lobes],
             emission=[(rgb * factor, tex) for rgb, tex in self.emission],
-            holdout=self.holdout * factor,
+            holdout=self.holdout * factor, normal=self.normal,
         )
 
     def scaled_by_texture(self, factor: int, invert: bool, patterns, mean: float) -> Closure:
@@ -115,12 +116,14 @@ class Closure:
             diffuse=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.diffuse],
             layers=self.diffuse_layers(), lobes=lobes,
             emission=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.emission],
-            holdout=self.holdout * mean)
+            holdout=self.holdout * mean, normal=self.normal)
 
     def plus(self, other: Closure) -> Closure:
+        # One shading normal a material: the first shader's that has one.
         return Closure(self.diffuse + other.diffuse, self.lobes + other.lobes,
                        self.emission + other.emission, self.holdout + other.holdout,
-                       self.diffuse_layers() + other.diffuse_layers())
+                       self.diffuse_layers() + other.diffuse_layers(),
+                       self.normal if self.normal >= 0 else other.normal)
 
 
 def _weighted(lobe: SpecularLobe, factor: float) -> SpecularLobe:
@@ -301,6 +304,7 @@ def material_from_closure(name: str, closure: Closure, images) -> tuple[Material
     material.emission = emission
     # Cycles clamps the holdout weight to [0, 1] (a pixel is at most all hole).
     material.holdout = float(np.clip(closure.holdout, 0.0, 1.0))
+    material.normal_texture = closure.normal
     material.lobes, note = merge_lobes(closure.lobes)
     notes += [note] if note else []
     # Finite inputs can still multiply past the float32 range (colour × strength); Cycles' film

@@ -48,7 +48,8 @@ MAP_RANGE_TYPES = ('LINEAR', 'STEPPED', 'SMOOTHSTEP', 'SMOOTHERSTEP')
 GRADIENT_TYPES = ('LINEAR', 'QUADRATIC', 'EASING', 'DIAGONAL', 'RADIAL', 'QUADRATIC_SPHERE',
                   'SPHERICAL')
 COLOR_MODES = ('RGB', 'HSV', 'HSL')
-COORDINATES = ('UV', 'GENERATED', 'OBJECT', 'NORMAL', 'REFLECTION')
+COORDINATES = ('UV', 'GENERATED', 'OBJECT', 'NORMAL', 'REFLECTION', 'SHADING_NORMAL')
+NORMAL_MAP_SPACES = ('TANGENT', 'OBJECT', 'WORLD', 'BLENDER_OBJECT', 'BLENDER_WORLD')
 
 # What each operation yields: 'f' a float, 'v' a triple (colour or vector).
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
@@ -62,7 +63,8 @@ def glsl_constants() -> dict[str, int]:
     for prefix, names in (("NODE_MATH_", MATH_OPS), ("NODE_VECTOR_", VECTOR_OPS),
                           ("NODE_VECTOR_VALUE_", VECTOR_VALUE_OPS), ("NODE_BLEND_", BLEND_TYPES),
                           ("NODE_MAPPING_", MAPPING_TYPES), ("NODE_MAP_RANGE_", MAP_RANGE_TYPES),
-                          ("NODE_GRADIENT_", GRADIENT_TYPES), ("NODE_COLOR_", COLOR_MODES)):
+                          ("NODE_GRADIENT_", GRADIENT_TYPES), ("NODE_COLOR_", COLOR_MODES),
+                          ("NODE_NORMAL_MAP_", NORMAL_MAP_SPACES)):
         out.update({prefix + name: i for i, name in enumerate(names)})
     out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
     out["PATTERN_BASE"] = PATTERN_BASE
@@ -540,16 +542,35 @@ def node_layer_weight(output: str, blend, cos_v):
 class Where:
     """The shading samples a program is evaluated at: UV (N, 2), world position and normal (N, 3,
     the normal facing the viewer), the unit direction towards the viewer (N, 3) and the object
-    index (N,) into Scene.objects."""
+    index (N,) into Scene.objects; for Bump, the position's and UV's differentials across a
+    sample (None: zero, where no neighbours are known; Bump then keeps its input normal) and
+    whether the surface was seen from behind."""
     uv: np.ndarray
     position: np.ndarray
     normal: np.ndarray
     towards_viewer: np.ndarray
     object: np.ndarray
+    dpdx: np.ndarray | None = None
+    dpdy: np.ndarray | None = None
+    duvdx: np.ndarray | None = None
+    duvdy: np.ndarray | None = None
+    backfacing: np.ndarray | None = None
 
     def take(self, rows) -> Where:
+        pick = lambda a: None if a is None else a[rows]
         return Where(self.uv[rows], self.position[rows], self.normal[rows],
-                     self.towards_viewer[rows], self.object[rows])
+                     self.towards_viewer[rows], self.object[rows], pick(self.dpdx), pick(self.dpdy),
+                     pick(self.duvdx), pick(self.duvdy), pick(self.backfacing))
+
+    def shifted(self, axis: int, width) -> Where:
+        """The samples moved `width` of their differential along x (axis 1) or y (2): where
+        Bump reads its heights beside each sample (Cycles' bump offsets)."""
+        dp = self.dpdx if axis == 1 else self.dpdy
+        duv = self.duvdx if axis == 1 else self.duvdy
+        w = np.asarray(width, np.float64).reshape(-1, 1)
+        return Where(self.uv + (0.0 if duv is None else duv * w), self.position + (0.0 if dp is None else dp * w),
+                     self.normal, self.towards_viewer, self.object, self.dpdx, self.dpdy,
+                     self.duvdx, self.duvdy, self.backfacing)
 
     @classmethod
     def at_uv(cls, uv) -> Where:
@@ -577,6 +598,8 @@ def object_rows(objects) -> np.ndarray:
 
 
 def _coordinates(kind: str, where: Where, objects) -> np.ndarray:
+    if kind == 'SHADING_NORMAL':
+        return np.asarray(where.normal, np.float64)
     if kind == 'UV':
         return np.concatenate([where.uv, np.zeros((len(where.uv), 1))], axis=1)
     if kind == 'REFLECTION':
@@ -596,9 +619,49 @@ def _coordinates(kind: str, where: Where, objects) -> np.ndarray:
     raise ValueError(f"unknown texture coordinate {kind!r}")
 
 
-def evaluate(program: Program, where: Where, images, objects=()) -> np.ndarray:
+def node_bump(strength, distance, filter_width, normal_in, h_c, h_x, h_y, where: Where, invert: bool):
+    """The Bump node (Cycles svm_node_set_bump): the normal tilted by the height's differences
+    h_x − h_c, h_y − h_c read filter_width of a differential beside the sample."""
+    zero = np.zeros_like(where.position)
+    dpdx = where.dpdx if where.dpdx is not None else zero
+    dpdy = where.dpdy if where.dpdy is not None else zero
+    rx, ry = np.cross(dpdy, normal_in), np.cross(normal_in, dpdx)
+    det = _dot(dpdx, rx)
+    surfgrad = (h_x - h_c)[:, None] * rx + (h_y - h_c)[:, None] * ry
+    scale = -distance if invert else distance
+    out = _normalize(filter_width[:, None] * np.abs(det)[:, None] * normal_in
+                     - (scale * np.sign(det))[:, None] * surfgrad)
+    zero_out = ~np.any(out != 0.0, axis=1)
+    strength = np.maximum(strength, 0.0)[:, None]
+    mixed = _normalize(strength * out + (1.0 - strength) * normal_in)
+    return np.where(zero_out[:, None], normal_in, mixed)
+
+
+def node_normal_map(space: str, strength, color, where: Where, objects) -> np.ndarray:
+    """The Normal Map node in object and world space (Cycles svm_node_normal_map): colour
+    2·(c − ½) a normal (Blender's own spaces flip its y and z), into world space, reversed for
+    a surface seen from behind, mixed towards the shading normal by strength."""
+    n = 2.0 * (np.asarray(color, np.float64) - 0.5)
+    if space in ('BLENDER_OBJECT', 'BLENDER_WORLD'):
+        n = n * np.array([1.0, -1.0, -1.0])
+    if space in ('OBJECT', 'BLENDER_OBJECT'):
+        rows = object_rows(objects)[np.asarray(where.object, np.int64)]
+        # Object → world for normals: (world_from_object⁻¹)ᵀ = object_from_worldᵀ.
+        n = _normalize(np.einsum('nji,nj->ni', rows[:, :3, :3], n))
+    else:
+        n = _normalize(n)
+    if where.backfacing is not None:
+        n = np.where(where.backfacing[:, None], -n, n)
+    strength = np.asarray(strength, np.float64)
+    mixed = _normalize(where.normal + (n - where.normal) * np.maximum(strength, 0.0)[:, None])
+    n = np.where((strength != 1.0)[:, None], mixed, n)
+    return np.where(np.any(n != 0.0, axis=1)[:, None], n, where.normal)
+
+
+def evaluate(program: Program, where: Where, images, objects=(), programs=None) -> np.ndarray:
     """The program's RGB (N, 3) at the samples (`images`: Scene.images, for image and ramp
-    nodes; `objects`: Scene.objects, for Object, Generated and Normal coordinates)."""
+    nodes; `objects`: Scene.objects, for Object, Generated and Normal coordinates; `programs`:
+    Scene.patterns, for the heights a Bump node reads)."""
     n = len(where.uv)
     values: list[np.ndarray] = []
     cos_v = _dot(where.normal, where.towards_viewer)
@@ -701,6 +764,13 @@ def evaluate(program: Program, where: Where, images, objects=()) -> np.ndarray:
             out = fresnel_dielectric(cos_v, np.maximum(a[0], 1e-5))
         elif op == 'layer_weight':
             out = node_layer_weight(p[0], a[0], cos_v)
+        elif op == 'bump':
+            height = programs[p[0] - PATTERN_BASE]
+            h = [evaluate(height, w, images, objects, programs)[:, 0]
+                 for w in (where, where.shifted(1, a[2]), where.shifted(2, a[2]))]
+            out = node_bump(a[0], a[1], a[2], a[3], *h, where, p[1])
+        elif op == 'normal_map':
+            out = node_normal_map(p[0], a[0], a[1], where, objects)
         else:
             raise ValueError(f"unknown node operation {op!r}")
         values.append(np.asarray(out, np.float64))
@@ -779,6 +849,12 @@ def _glsl_expression(node: Node, t) -> str:
         return f"node_brick_color({e}, {a[1]}, {a[2]}, {a[3]})"
     if op == 'fresnel': return f"node_fresnel({a[0]}, g)"
     if op == 'layer_weight': return f"node_layer_weight({int(p[0] == 'Fresnel')}, {a[0]}, g)"
+    if op == 'bump':
+        h = f"pattern_{p[0] - PATTERN_BASE}"
+        return (f"node_bump({a[0]}, {a[1]}, {a[2]}, {a[3]}, {h}(g).x, "
+                f"{h}(node_bump_shift(g, {a[2]}, 1)).x, {h}(node_bump_shift(g, {a[2]}, 2)).x, g, "
+                f"{int(bool(p[1]))})")
+    if op == 'normal_map': return f"node_normal_map(NODE_NORMAL_MAP_{p[0]}, {a[0]}, {a[1]}, g)"
     raise ValueError(f"unknown node operation {op!r}")
 
 
@@ -886,7 +962,7 @@ def texture_rgb(images, patterns, index, where: Where, objects=()) -> np.ndarray
         out[images_only] = textures.image_rgb(images, index[images_only], where.uv[images_only])
     for k in np.unique(index[~images_only]):
         sel = index == k
-        out[sel] = evaluate(patterns[int(k) - PATTERN_BASE], where.take(sel), images, objects)
+        out[sel] = evaluate(patterns[int(k) - PATTERN_BASE], where.take(sel), images, objects, patterns)
     return out
 
 

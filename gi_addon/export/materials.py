@@ -232,8 +232,7 @@ class MaterialReader(NodeReader):
         rgb, tex = self.color(src.input('Color'))
         if self.scalar(src.input('Roughness')) > 0.0:
             self.note(f"{node_label(src.node)}: Oren-Nayar roughness ignored (Lambert)")
-        self._normal_ignored(src)
-        return Closure(diffuse=[(rgb, tex)])
+        return Closure(diffuse=[(rgb, tex)], normal=self._normal(src))
 
     def _ShaderNodeEmission(self, src: Source, depth) -> Closure:
         # A Cycles Emission shader of strength 1 has radiance equal to its colour.
@@ -245,20 +244,20 @@ class MaterialReader(NodeReader):
         rgb, tex = self.color(src.input('Color'))
         multiscatter = self._distribution(src)
         self._anisotropy_ignored(src, 'Anisotropy')
-        self._normal_ignored(src)
+        normal = self._normal(src)
         # Cycles: a constant Fresnel of the colour (the texture's average for a textured one).
         colour = rgb * (self.images.mean_color(tex) if tex >= 0 else 1.0)
         roughness_map, roughness = self._mapped_factor(src.input('Roughness'))
         return Closure(lobes=[SpecularLobe(
             weight=rgb, roughness=roughness, roughness_texture=roughness_map,
             fresnel_mode=FRESNEL_NONE, texture=tex,
-            multiscatter=np.clip(colour, 0.0, 1.0) if multiscatter else None)])
+            multiscatter=np.clip(colour, 0.0, 1.0) if multiscatter else None)], normal=normal)
 
     def _ShaderNodeBsdfMetallic(self, src: Source, depth) -> Closure:
         roughness_map, roughness = self._mapped_factor(src.input('Roughness'))
         multiscatter = self._distribution(src)
         self._anisotropy_ignored(src, 'Anisotropy')
-        self._normal_ignored(src)
+        normal = self._normal(src)
         self._thin_film_ignored(src)
         if src.node.fresnel_type == 'PHYSICAL_CONDUCTOR':
             n, _ = self._constant_color(src.input('IOR'))
@@ -266,7 +265,8 @@ class MaterialReader(NodeReader):
             n, k = np.maximum(n, 1e-5), np.maximum(k, 0.0)
             return Closure(lobes=[SpecularLobe(
                 weight=np.ones(3), roughness=roughness, fresnel_mode=FRESNEL_CONDUCTOR,
-                roughness_texture=roughness_map, param_a=n, param_b=k, multiscatter=layering.conductor_fss(n, k) if multiscatter else None)])
+                roughness_texture=roughness_map, param_a=n, param_b=k,
+                multiscatter=layering.conductor_fss(n, k) if multiscatter else None)], normal=normal)
         base, tex = self.color(src.input('Base Color'))
         tint, _ = self._constant_color(src.input('Edge Tint'))
         f0, edge = np.clip(base, 0, 1), np.clip(tint, 0, 1)
@@ -274,7 +274,8 @@ class MaterialReader(NodeReader):
         return Closure(lobes=[SpecularLobe(
             weight=np.ones(3), roughness=roughness, fresnel_mode=FRESNEL_F82,
             param_a=f0, param_b=edge, texture=tex, roughness_texture=roughness_map,
-            multiscatter=layering.f82_fss(mean_f0, layering.f82_b_from_tint(mean_f0, edge)) if multiscatter else None)])
+            multiscatter=layering.f82_fss(mean_f0, layering.f82_b_from_tint(mean_f0, edge)) if multiscatter else None)],
+            normal=normal)
 
     def _ShaderNodeBsdfPrincipled(self, src: Source, depth) -> Closure:
         node = src.node
@@ -293,7 +294,7 @@ class MaterialReader(NodeReader):
         inputs.emission_color, inputs.emission_texture = self.color(src.input('Emission Color'))
         inputs.emission_strength = self.scalar(src.input('Emission Strength'))
         self._distribution(src)
-        self._normal_ignored(src)
+        normal = self._normal(src)
         self._anisotropy_ignored(src, 'Anisotropic')
         self._thin_film_ignored(src)
         for name in ('Coat Weight', 'Sheen Weight', 'Subsurface Weight'):
@@ -304,7 +305,9 @@ class MaterialReader(NodeReader):
         if inputs.transmission > 0.0:
             self.note(f"{node_label(node)}: Transmission Weight {inputs.transmission:.3g} not "
                       "supported, its share left out")
-        return principled_closure(inputs)
+        closure = principled_closure(inputs)
+        closure.normal = normal
+        return closure
 
     def _unknown_shader(self, src: Source) -> Closure:
         node = src.node
@@ -335,11 +338,20 @@ class MaterialReader(NodeReader):
             self.note(f"{node_label(src.node)}: {distribution} distribution read as GGX")
         return distribution == 'MULTI_GGX'
 
-    def _normal_ignored(self, src: Source) -> None:
-        for name in ('Normal', 'Coat Normal', 'Tangent'):
+    def _normal(self, src: Source) -> int:
+        """The node program of a shader's linked Normal (Bump, Normal Map, …: the shading
+        normal the G-buffer takes), -1 for none; a linked Coat Normal or Tangent is noted as
+        left out."""
+        for name in ('Coat Normal', 'Tangent'):
             if name in src.node.inputs and follow(src.input(name)).is_linked:
-                self.note(f"{node_label(src.node)}: linked '{name}' ignored (geometry normal "
-                          "used)")
+                self.note(f"{node_label(src.node)}: linked '{name}' ignored")
+        if 'Normal' not in src.node.inputs or not follow(src.input('Normal')).is_linked:
+            return -1
+        program, why = self.programs.normal_program(src.input('Normal'))
+        if program is None:
+            self.note(f"{why} (feeding '{node_label(src.node)}: Normal'): the mesh's normal used")
+            return -1
+        return self.images.patterns.add(program)
 
     def _anisotropy_ignored(self, src: Source, name) -> None:
         if name in src.node.inputs and self.scalar(src.input(name)) != 0.0:

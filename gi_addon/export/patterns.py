@@ -30,7 +30,8 @@ SUPPORTED = {
     'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
     'ShaderNodeTexImage': "Image Texture", 'ShaderNodeFresnel': "Fresnel",
-    'ShaderNodeLayerWeight': "Layer Weight",
+    'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
+    'ShaderNodeNormalMap': "Normal Map (object and world space)",
 }
 MAX_PROGRAM_NODES = 4096
 
@@ -81,6 +82,20 @@ class ProgramReader:
         program.output = program.as_triple(
             program.add('clamp', value, program.value(0.0), program.value(1.0), params=('MINMAX',)))
         return program
+
+    def normal_program(self, at: Socket) -> tuple[patterns.Program | None, str]:
+        """The program of a shader's Normal input (world space, from Bump, Normal Map or any
+        vector nodes), or (None, why not)."""
+        program = patterns.Program()
+        try:
+            program.output = self._value(program, at, 'vector', self._shading_normal)
+        except Unsupported as why:
+            return None, str(why)
+        return program, ""
+
+    @staticmethod
+    def _shading_normal(program) -> int:
+        return program.add('coordinate', params=('SHADING_NORMAL',))
 
     # --- values of sockets ------------------------------------------------------------------
     def _value(self, program: patterns.Program, at: Socket, want: str, default=None) -> int:
@@ -336,6 +351,24 @@ class ProgramReader:
     def _ShaderNodeLayerWeight(self, program, src):
         self._normal_ignored(src)
         return program.add('layer_weight', self._f(program, src, 'Blend'), params=(src.output.identifier,))
+
+    def _ShaderNodeBump(self, program, src):
+        node = src.node
+        height = patterns.Program()
+        height.output = height.as_triple(self._value(height, src.input('Height'), 'f'))
+        index = self.images.patterns.add(height)
+        args = [self._f(program, src, k) for k in ('Strength', 'Distance')]
+        args.append(self._f(program, src, 'Filter Width') if 'Filter Width' in node.inputs
+                    else program.value(1.0))
+        args.append(self._v(program, src, 'Normal', self._shading_normal))
+        return program.add('bump', *args, params=(index, bool(node.invert)))
+
+    def _ShaderNodeNormalMap(self, program, src):
+        node = src.node
+        if node.space == 'TANGENT':
+            raise Unsupported(f"{node_label(node)}: tangent space is not supported")
+        return program.add('normal_map', self._f(program, src, 'Strength'),
+                           self._c(program, src, 'Color'), params=(node.space,))
 
     def _normal_ignored(self, src):
         if follow(src.input('Normal')).is_linked:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .programs import ParamBlock, PassProgram
+from .programs import NORMAL_SAMPLERS, ParamBlock, PassProgram
 from .resources import read_texture, texture
 
 GBUFFER_TARGETS = ("g_position", "g_normal", "g_geometric", "g_uv")
@@ -99,7 +99,14 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
     depth = gpu.types.GPUTexture((w, h), format='DEPTH_COMPONENT32F')
     fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=tuple(targets.values()))
     blurred = any(v.shutter != (0.0, 0.0) for v in views) and resources.scene.blur is not None
-    geometry = programs.geometry("gbuffer.glsl", blur=blurred) if resources.has_geometry else None
+    normals = any(m.normal_texture >= 0 for m in resources.scene.materials)
+    geometry = programs.geometry("gbuffer.glsl", blur=blurred, normals=normals) \
+        if resources.has_geometry else None
+    if geometry is not None and normals and programs.patterns is not None:
+        textures = resources.textures()
+        bind_samplers = lambda: [geometry.uniform_sampler(name, textures[name]) for name in NORMAL_SAMPLERS]
+    else:
+        bind_samplers = lambda: None
     batch = resources.blur_geometry() if blurred and geometry is not None else resources.geometry
     with fb.bind():
         fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
@@ -118,6 +125,7 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
                 gpu.state.depth_mask_set(True)
                 gpu.state.face_culling_set('NONE')
                 geometry.bind()
+                bind_samplers()
                 geometry.uniform_float("clip_from_world", matrix_uniform(view.clip_from_world))
                 geometry.uniform_float("eye", eye)
                 geometry.uniform_float("eye_forward", fwd)

@@ -44,6 +44,9 @@ SAMPLERS = (
     "vpl_point_position", "vpl_point_normal", "vpl_point_direct", "vpl_radiance",
 )
 
+# What the G-buffer reads where materials turn their normals (gpu/gbuffer.py rasterize).
+NORMAL_SAMPLERS = ("material_table", "image_table", "image_atlas", "object_table")
+
 # Samplers that are not plain 2D textures.
 SAMPLER_TYPES = {"shadow_maps": 'FLOAT_2D_ARRAY'}
 
@@ -215,10 +218,14 @@ class Programs:
             program.uniform_sampler(sampler, textures[sampler])
         self.fullscreen_triangle.draw(program)
 
-    def geometry(self, name: str, blur: bool = False):
+    def geometry(self, name: str, blur: bool = False, normals: bool = False):
         """The G-buffer (gbuffer.glsl), motion-vector (motion.glsl) or shadow (shadow.glsl)
-        rasterizer; blur: the G-buffer's corners moved over the shutter (MOTION_BLUR)."""
-        key = ("geometry", name, blur)
+        rasterizer; blur: the G-buffer's corners moved over the shutter (MOTION_BLUR); normals:
+        materials turn their shading normals by node programs (MATERIAL_NORMALS, reading
+        NORMAL_SAMPLERS)."""
+        normals = normals and name == "gbuffer.glsl" and self.patterns is not None
+        key = ("geometry", name, blur, self.patterns if normals else None,
+               tuple(sorted(self.defines.items())) if normals else ())
         if key in self._cache:
             return self._cache[key]
         gpu = self.gpu
@@ -246,6 +253,10 @@ class Programs:
             iface.flat('VEC2', "ids")
             for slot, out in enumerate(("out_position", "out_normal", "out_geometric", "out_uv")):
                 info.fragment_out(slot, 'VEC4', out)
+            if normals:
+                info.define("MATERIAL_NORMALS")
+                for slot, sampler in enumerate(NORMAL_SAMPLERS):
+                    info.sampler(slot, 'FLOAT_2D', sampler)
         elif name == "motion.glsl":
             info.typedef_source(MOTION_PARAMS.struct())
             info.uniform_buf(0, MOTION_PARAMS.type_name, "pass_params")
@@ -261,7 +272,11 @@ class Programs:
             info.vertex_in(0, 'VEC3', "position")
             info.fragment_out(0, 'VEC4', "out_depth")
         info.vertex_out(iface)
-        src = library("common.glsl") + load_glsl(name)
+        if normals:
+            src = library("common.glsl", "fresnel.glsl", "images.glsl", defines=self.defines,
+                          patterns=self.patterns) + load_glsl(name)
+        else:
+            src = library("common.glsl") + load_glsl(name)
         info.vertex_source("#define VERTEX\n" + src)
         info.fragment_source(src)
         program = gpu.shader.create_from_info(info)
