@@ -64,12 +64,23 @@ def scene_change(old: Scene, new: Scene, mesh_light_count: int) -> SceneChange:
     else:
         change.emitters = {i for i, (a, b) in enumerate(zip(before, after)) if repr(a) != repr(b)}
     change.world = repr(old.world) != repr(new.world)
-    change.images = len(old.images) != len(new.images) or any(
-        a.pixels.shape != b.pixels.shape or not np.array_equal(a.pixels, b.pixels)
-        for a, b in zip(old.images, new.images))
+    # The node programs' constants tables (the last images) change with a number in a node:
+    # the materials using programs are made again, with the atlas, but nothing else.
+    old_images, new_images = old.images[:len(old.images) - len(old.patterns)], \
+        new.images[:len(new.images) - len(new.patterns)]
+    change.images = _images_differ(old_images, new_images)
+    tables = _images_differ(old.images[len(old_images):], new.images[len(new_images):])
+    if tables and not change.layout:
+        change.materials = sorted(set(change.materials) | set(range(len(new.materials))))
     if old.diffuse_bounces != new.diffuse_bounces:
         change.world = True        # the light paths' length: redo everything lit
     return change
+
+
+def _images_differ(old, new) -> bool:
+    return len(old) != len(new) or any(
+        a.pixels.shape != b.pixels.shape or not np.array_equal(a.pixels, b.pixels)
+        for a, b in zip(old, new))
 
 
 def shadow_redo(change: SceneChange, emitters) -> set:

@@ -38,6 +38,14 @@ vec3 pattern_coordinate(int kind, Sample g)
   return local * pattern_object_row(g.object, 3).xyz + pattern_object_row(g.object, 4).xyz;
 }
 
+/* Entry j of a program's constants table: image `table` of the atlas, one row (twin:
+ * core/patterns.py constant_tables). */
+vec4 pattern_constant(int table, int j)
+{
+  vec4 rect = texelFetch(image_table, table_texel(table), 0);
+  return texelFetch(image_atlas, ivec2(rect.xy + 0.5) + ivec2(j, 0), 0);
+}
+
 float safe_divide(float a, float b) { return b != 0.0 ? a / b : 0.0; }
 vec3 safe_divide(vec3 a, vec3 b)
 {
@@ -175,6 +183,15 @@ vec3 node_vector_math(int op, vec3 a, vec3 b, vec3 c, float scale)
     case NODE_VECTOR_SINE: return sin(a);
     case NODE_VECTOR_COSINE: return cos(a);
     case NODE_VECTOR_TANGENT: return tan(a);
+    case NODE_VECTOR_POWER:
+      return vec3(node_safe_pow(a.x, b.x), node_safe_pow(a.y, b.y), node_safe_pow(a.z, b.z));
+    case NODE_VECTOR_SIGN: return sign(a);
+    case NODE_VECTOR_REFRACT: {
+      vec3 n = node_safe_normalize(b);
+      float d = dot(n, a);
+      float k = 1.0 - scale * scale * (1.0 - d * d);
+      return k < 0.0 ? vec3(0.0) : scale * a - (scale * d + sqrt(k)) * n;
+    }
   }
   return vec3(0.0);
 }

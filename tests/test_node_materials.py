@@ -374,3 +374,64 @@ def test_image_alpha_associated_as_cycles(tmp_path, is_float, mode, alpha_used):
     if mode == "STRAIGHT" and not alpha_used:
         # Premultiplied: darker than the straight colour would be.
         assert ref["Emission"][y, x, 0] < 0.9 * (0.6 if is_float else 0.3185)
+
+
+def test_a_material_of_500_nodes_renders_its_value():
+    """A chain of 500 Math nodes (each adding 0.001 to what comes before) into the base colour:
+    one program, compiled and evaluated, the albedo 0.5 + 0.1 as the chain sums it."""
+    scene, tree = _scene()
+    value = tree.nodes.new("ShaderNodeValue")
+    value.outputs[0].default_value = 0.1
+    last = value.outputs[0]
+    for i in range(500):
+        add = tree.nodes.new("ShaderNodeMath")
+        add.inputs[1].default_value = 0.001
+        _link(tree, last, add.inputs[0])
+        last = add.outputs[0]
+    diffuse = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    _link(tree, last, diffuse.inputs["Color"])
+    _link(tree, diffuse.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='PREVIEW')
+    albedo = ours["Diffuse Color"][SIZE[1] // 2, SIZE[0] // 2, :3]
+    np.testing.assert_allclose(albedo, 0.6, rtol=1e-3)
+    assert not engine.last_render.get("warnings")
+
+
+@pytest.mark.parametrize("strength", [0.0, 100.0])
+def test_bump_at_extreme_strengths_stays_finite(strength):
+    scene, tree = _scene()
+    ridges(tree)
+    tree.nodes["Bump"].inputs["Strength"].default_value = strength
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='PREVIEW')
+    assert np.isfinite(ours["Combined"]).all() and ours["Combined"][..., :3].max() > 0.1
+
+
+def test_a_normal_map_of_zero_vectors_keeps_the_mesh_normal():
+    """Colour (0.5, 0.5, 0.5) is the zero vector: the node falls back to the shading normal, as
+    Cycles' does, so the plane shades as it would without it."""
+    scene, tree = _scene()
+    normal_map = tree.nodes.new("ShaderNodeNormalMap")
+    normal_map.space = 'OBJECT'
+    normal_map.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    _link(tree, normal_map.outputs["Normal"], _bsdf(tree).inputs["Normal"])
+    scene.gi_addon.indirect_light = False
+    mapped = render_passes(scene, preset='PREVIEW')["Combined"][..., :3]
+    tree.links.remove(_bsdf(tree).inputs["Normal"].links[0])
+    plain = render_passes(scene, preset='PREVIEW')["Combined"][..., :3]
+    assert np.isfinite(mapped).all()
+    np.testing.assert_allclose(mapped, plain, atol=1e-4)
+
+
+def test_a_ramp_with_nan_colours_reads_them_as_zero():
+    scene, tree = _scene()
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[1].color = (float("nan"), 0.5, 0.5, 1.0)
+    gradient = tree.nodes.new("ShaderNodeTexGradient")
+    _link(tree, gradient.outputs["Fac"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+    exported = _export()
+    table = exported.images[-1].pixels
+    assert np.isfinite(table).all() and table[0, -1, 0] == 0.0
+    assert any("NaN" in w for w in exported.warnings)

@@ -170,7 +170,8 @@ PROGRAMS = HEIGHTS + [CASES[n] for n in NAMES]
 def _scene() -> Scene:
     return Scene(np.zeros((0, 3, 3), np.float32), np.zeros((0, 3, 3), np.float32),
                  np.zeros((0, 3, 2), np.float32), np.zeros(0, np.int32), np.zeros(0, np.int32),
-                 [], OBJECTS, [], World(), None, IMAGES, patterns=PROGRAMS)
+                 [], OBJECTS, [], World(), None, IMAGES + patterns.constant_tables(PROGRAMS),
+                 patterns=PROGRAMS)
 
 
 @pytest.fixture(scope="module")
@@ -180,7 +181,7 @@ def gpu_values():
         resources = SceneResources(_scene(), Quality())
         textures = {k: resources.textures()[k] for k in ("object_table", "image_table", "image_atlas")}
         source = library("common.glsl", "fresnel.glsl", "images.glsl", defines={"FRESNEL_MODEL": 0},
-                         patterns=patterns.glsl_programs(PROGRAMS))
+                         patterns=patterns.glsl_programs(PROGRAMS, len(IMAGES)))
         body = ("Sample g; g.covered = true; g.x = x; g.n = n; g.ng = n; g.v = v; g.material = 0;"
                 " g.object = int(obj + 0.5); g.uv = duv.xy; g.duvdx = duv.zw; g.duvdy = uvy.xy;"
                 " g.dpdx = dx; g.dpdy = dy; g.backfacing = uvy.z > 0.5;"
@@ -260,6 +261,17 @@ def test_map_range_modes_by_hand():
     assert patterns.node_map_range('SMOOTHSTEP', v, 0, 1, 0, 1, 0)[0] == pytest.approx(0.15625)
     assert patterns.node_map_range('SMOOTHERSTEP', v, 0, 1, 0, 1, 0)[0] == pytest.approx(0.103515625)
     assert patterns.node_map_range('LINEAR', v, 1, 1, 2, 4, 4)[0] == 0.0   # empty source range
+
+
+def test_programs_differing_in_numbers_share_one_function():
+    """Two checkers of other colours and scales: two programs, one shape, one GLSL function;
+    their numbers in their constants tables."""
+    a, b = _cases()["checker"], _cases()["checker"]
+    b.nodes[[n.op for n in b.nodes].index('color')] = patterns.Node('color', (), (0.5, 0.5, 0.5))
+    assert a.key() != b.key() and a.shape() == b.shape()
+    assert patterns.shape_ids([a, b]) == [0, 0]
+    source = patterns.glsl_programs([a, b])
+    assert source.count("vec3 pattern_shape_") == 1 and "0.1" not in source.split("pattern_rgb")[0]
 
 
 def test_identical_programs_are_one_program():

@@ -38,7 +38,8 @@ MATH_OPS = ('ADD', 'SUBTRACT', 'MULTIPLY', 'DIVIDE', 'MULTIPLY_ADD', 'POWER', 'L
             'TANH', 'RADIANS', 'DEGREES')
 VECTOR_OPS = ('ADD', 'SUBTRACT', 'MULTIPLY', 'DIVIDE', 'MULTIPLY_ADD', 'CROSS_PRODUCT', 'PROJECT',
               'REFLECT', 'FACEFORWARD', 'SCALE', 'NORMALIZE', 'SNAP', 'FLOOR', 'CEIL', 'MODULO',
-              'WRAP', 'FRACTION', 'ABSOLUTE', 'MINIMUM', 'MAXIMUM', 'SINE', 'COSINE', 'TANGENT')
+              'WRAP', 'FRACTION', 'ABSOLUTE', 'MINIMUM', 'MAXIMUM', 'SINE', 'COSINE', 'TANGENT',
+              'POWER', 'SIGN', 'REFRACT')
 VECTOR_VALUE_OPS = ('DOT_PRODUCT', 'DISTANCE', 'LENGTH')
 BLEND_TYPES = ('MIX', 'ADD', 'MULTIPLY', 'SUBTRACT', 'SCREEN', 'DIVIDE', 'DIFFERENCE', 'EXCLUSION',
                'DARKEN', 'LIGHTEN', 'OVERLAY', 'DODGE', 'BURN', 'HUE', 'SATURATION', 'VALUE',
@@ -51,6 +52,7 @@ COLOR_MODES = ('RGB', 'HSV', 'HSL')
 COORDINATES = ('UV', 'GENERATED', 'OBJECT', 'NORMAL', 'REFLECTION', 'SHADING_NORMAL')
 NORMAL_MAP_SPACES = ('TANGENT', 'OBJECT', 'WORLD', 'BLENDER_OBJECT', 'BLENDER_WORLD')
 
+_CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in GLSL
 # What each operation yields: 'f' a float, 'v' a triple (colour or vector).
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
@@ -124,6 +126,19 @@ class Program:
 
     def key(self) -> tuple:
         return (tuple(self.nodes), self.output)
+
+    def shape(self) -> tuple:
+        """What the program's GLSL depends on: its nodes without their Value and RGB numbers,
+        which the GLSL reads from the program's constants table (`constants`), so programs that
+        differ only in those share one function, and editing a number compiles nothing."""
+        return (tuple(Node(n.op, n.args, () if n.op in _CONSTANT_OPS else n.params)
+                      for n in self.nodes), self.output)
+
+    def constants(self) -> np.ndarray:
+        """(k, 4) the numbers of its Value and RGB nodes in node order (a value in x)."""
+        rows = [(tuple(n.params) + (0.0,) * 4)[:4] if n.op == 'color' else (n.params[0], 0.0, 0.0, 0.0)
+                for n in self.nodes if n.op in _CONSTANT_OPS]
+        return np.array(rows, np.float64).reshape(-1, 4)
 
     def uses(self, op: str) -> bool:
         return any(n.op == op for n in self.nodes)
@@ -259,6 +274,14 @@ def node_vector_math(op: str, a, b, c, scale):
         if op == 'SINE': return np.sin(a)
         if op == 'COSINE': return np.cos(a)
         if op == 'TANGENT': return np.tan(a)
+        if op == 'POWER': return _safe_pow(a, b)
+        if op == 'SIGN': return np.sign(a)
+        if op == 'REFRACT':
+            n = _normalize(b)
+            eta = scale
+            d = _dot(n, a)[..., None]
+            k = 1.0 - eta * eta * (1.0 - d * d)
+            return np.where(k < 0.0, 0.0, eta * a - (eta * d + np.sqrt(np.maximum(k, 0.0))) * n)
     raise ValueError(f"unknown vector operation {op!r}")
 
 
@@ -789,17 +812,14 @@ def _literal(v) -> str:
     return text if any(c in text for c in ".en") else text + ".0"
 
 
-def _vec3(values) -> str:
-    return "vec3(" + ", ".join(_literal(v) for v in values) + ")"
-
-
-def _glsl_expression(node: Node, t) -> str:
-    """The GLSL of one node, t(k) naming node k's variable."""
+def _glsl_expression(node: Node, t, slot: int = -1) -> str:
+    """The GLSL of one node, t(k) naming node k's variable; a Value or RGB node reads entry
+    `slot` of its program's constants table."""
     a = [t(k) for k in node.args]
     p = node.params
     op = node.op
-    if op == 'value': return _literal(p[0])
-    if op == 'color': return _vec3(p)
+    if op == 'value': return f"pattern_constant(table, {slot + 1}).x"
+    if op == 'color': return f"pattern_constant(table, {slot + 1}).rgb"
     if op == 'coordinate': return f"pattern_coordinate(PATTERN_{p[0]}, g)"
     if op == 'broadcast': return f"vec3({a[0]})"
     if op == 'luminance': return f"dot({a[0]}, vec3({', '.join(_literal(w) for w in LUMINANCE_WEIGHTS)}))"
@@ -850,49 +870,87 @@ def _glsl_expression(node: Node, t) -> str:
     if op == 'fresnel': return f"node_fresnel({a[0]}, g)"
     if op == 'layer_weight': return f"node_layer_weight({int(p[0] == 'Fresnel')}, {a[0]}, g)"
     if op == 'bump':
-        h = f"pattern_{p[0] - PATTERN_BASE}"
-        return (f"node_bump({a[0]}, {a[1]}, {a[2]}, {a[3]}, {h}(g).x, "
-                f"{h}(node_bump_shift(g, {a[2]}, 1)).x, {h}(node_bump_shift(g, {a[2]}, 2)).x, g, "
+        # The height's own program, called directly (GLSL allows no recursion through the
+        # dispatcher): its shape's function with its table.
+        shape, table = _SHAPE_OF[p[0]]
+        h = lambda where: f"pattern_shape_{shape}({where}, PATTERN_CONSTANTS + {table}).x"
+        return (f"node_bump({a[0]}, {a[1]}, {a[2]}, {a[3]}, {h('g')}, "
+                f"{h(f'node_bump_shift(g, {a[2]}, 1)')}, {h(f'node_bump_shift(g, {a[2]}, 2)')}, g, "
                 f"{int(bool(p[1]))})")
     if op == 'normal_map': return f"node_normal_map(NODE_NORMAL_MAP_{p[0]}, {a[0]}, {a[1]}, g)"
     raise ValueError(f"unknown node operation {op!r}")
 
 
 def glsl_program(program: Program, name: str) -> str:
-    """`vec3 <name>(Sample g)`: the program as a GLSL function."""
-    lines = [f"vec3 {name}(Sample g)", "{"]
+    """`vec3 <name>(Sample g, int table)`: the program's shape as a GLSL function, reading its
+    numbers from image `table` of the atlas (`constant_tables`)."""
+    lines = [f"vec3 {name}(Sample g, int table)", "{"]
+    slot = 0
     for i, node in enumerate(program.nodes):
         kind = "float" if node.is_float else "vec3"
-        lines.append(f"  {kind} t{i} = {_glsl_expression(node, lambda k: f't{k}')};")
+        lines.append(f"  {kind} t{i} = {_glsl_expression(node, lambda k: f't{k}', slot)};")
+        slot += node.op in _CONSTANT_OPS
     out = program.nodes[program.output]
     result = f"vec3(t{program.output})" if out.is_float else f"t{program.output}"
     lines += [f"  return {result};", "}"]
     return "\n".join(lines) + "\n"
 
 
+def shape_ids(programs: list[Program]) -> list[int]:
+    """Each program's shape number (programs of one shape share a GLSL function), in order of
+    first use."""
+    seen: dict = {}
+    return [seen.setdefault(p.shape(), len(seen)) for p in programs]
+
+
+def constant_tables(programs: list[Program]) -> list:
+    """One-row images (scene.Image), one a program, that its GLSL reads: texel 0 holds its shape
+    number, then its Value and RGB numbers. They go last in Scene.images."""
+    from ..scene import Image
+    out = []
+    for i, (program, shape) in enumerate(zip(programs, shape_ids(programs))):
+        rows = np.concatenate([[[shape, 0.0, 0.0, 0.0]], program.constants()]).astype(np.float32)
+        out.append(Image(f"node program {i} constants", rows.reshape(1, -1, 4)))
+    return out
+
+
+_SHAPE_OF: dict = {}   # texture index → (shape, table offset), while glsl_programs writes
+
+
 def _dispatch(first: int, end: int, depth: int) -> list[str]:
-    """Programs first..end-1 chosen by p, halving the range at each test (a balanced tree of
+    """Shapes first..end-1 chosen by `shape`, halving the range at each test (a balanced tree of
     ifs: Mesa's llvmpipe miscompiles a switch of some 80 cases or more)."""
     pad = "  " * depth
     if end - first == 1:
-        return [f"{pad}return pattern_{first}(g);"]
+        return [f"{pad}return pattern_shape_{first}(g, table);"]
     middle = (first + end) // 2
-    return ([f"{pad}if (p < {middle}) {{"] + _dispatch(first, middle, depth + 1) +
+    return ([f"{pad}if (shape < {middle}) {{"] + _dispatch(first, middle, depth + 1) +
             [f"{pad}}}"] + _dispatch(middle, end, depth))
 
 
-def glsl_programs(programs: list[Program]) -> str:
-    """Every program's function and `pattern_rgb(index, g)`, which materials.glsl reads a texture
-    index through: an image below PATTERN_BASE, program index − PATTERN_BASE above."""
-    parts = [glsl_program(p, f"pattern_{i}") for i, p in enumerate(programs)]
+def glsl_programs(programs: list[Program], tables_start: int = 0) -> str:
+    """One GLSL function per program shape and `pattern_rgb(index, g)`, which materials.glsl
+    reads a texture index through: an image below PATTERN_BASE; program index − PATTERN_BASE
+    above, whose constants table is image tables_start + that (`constant_tables`, the last
+    images of the scene) and names its shape."""
+    ids = shape_ids(programs)
+    _SHAPE_OF.clear()
+    _SHAPE_OF.update({PATTERN_BASE + i: (shape, i) for i, shape in enumerate(ids)})
+    first = {}
+    for i, shape in enumerate(ids):
+        first.setdefault(shape, i)
+    parts = [f"#define PATTERN_CONSTANTS {int(tables_start)}\n"] if programs else []
+    parts += [glsl_program(programs[first[k]], f"pattern_shape_{k}") for k in range(len(first))]
     body = ["vec3 pattern_rgb(int index, Sample g)", "{",
             "  if (index < PATTERN_BASE) {", "    return image_rgb(index, g.uv);", "  }"]
     if programs:
-        body.append("  int p = index - PATTERN_BASE;")
-        body += _dispatch(0, len(programs), 1)
+        body.append("  int table = PATTERN_CONSTANTS + index - PATTERN_BASE;")
+        body.append("  int shape = int(pattern_constant(table, 0).x + 0.5);")
+        body += _dispatch(0, len(first), 1)
     else:
         body.append("  return vec3(1.0);")
     body += ["}"]
+    _SHAPE_OF.clear()
     return "".join(parts) + "\n".join(body) + "\n"
 
 

@@ -16,6 +16,7 @@ from .lights import light_receivers, read_light
 from .images import ImageTable
 from .materials import MaterialTable
 from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, mesh_key, to_world_many
+from ..core.patterns import constant_tables
 from ..scene import ObjectInfo, Scene
 from .world import read_world
 
@@ -298,7 +299,9 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         positions=positions, normals=normals, uvs=uvs,
         material_index=material_index, object_index=object_index,
         materials=materials.materials, objects=builder.objects, lights=lights,
-        world=world, camera=camera, images=images.images, patterns=images.patterns.programs,
+        world=world, camera=camera, patterns=images.patterns.programs,
+        # The node programs' constants tables go last (core/patterns.py constant_tables).
+        images=images.images + constant_tables(images.patterns.programs),
         warnings=_dedupe(warnings),
         diffuse_bounces=read_diffuse_bounces(depsgraph.scene),
     )

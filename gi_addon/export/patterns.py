@@ -10,6 +10,9 @@ Blender's own evaluate, as Cycles bakes them, and stored as one-row images of th
 """
 from __future__ import annotations
 
+import contextlib
+import sys
+
 import numpy as np
 
 from ..core import patterns
@@ -36,6 +39,17 @@ SUPPORTED = {
 MAX_PROGRAM_NODES = 4096
 
 
+@contextlib.contextmanager
+def _deep_graphs():
+    """Room for a chain of MAX_PROGRAM_NODES nodes read recursively (a few frames a node)."""
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 8 * MAX_PROGRAM_NODES))
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(limit)
+
+
 class Unsupported(Exception):
     """A node (or a setting of one) that programs do not evaluate: the input keeps its constant."""
 
@@ -59,14 +73,15 @@ class ProgramReader:
     def __init__(self, images, note):
         self.images = images
         self.note = note
-        self._ramps: dict = {}
+        self._memo: dict = {}
 
     def program(self, at: Socket) -> tuple[patterns.Program | None, str]:
         """The program of what feeds `at` as an RGB triple, or (None, why not) if a node on the
         way is not supported."""
         program = patterns.Program()
         try:
-            program.output = program.as_triple(self._value(program, at, 'color'))
+            with _deep_graphs():
+                program.output = program.as_triple(self._value(program, at, 'color'))
         except Unsupported as why:
             return None, str(why)
         return program, ""
@@ -76,7 +91,8 @@ class ProgramReader:
         if a node on the way is not supported (the reader then reads it as a constant)."""
         program = patterns.Program()
         try:
-            value = self._value(program, at, 'f')
+            with _deep_graphs():
+                value = self._value(program, at, 'f')
         except Unsupported:
             return None
         program.output = program.as_triple(
@@ -88,7 +104,8 @@ class ProgramReader:
         vector nodes), or (None, why not)."""
         program = patterns.Program()
         try:
-            program.output = self._value(program, at, 'vector', self._shading_normal)
+            with _deep_graphs():
+                program.output = self._value(program, at, 'vector', self._shading_normal)
         except Unsupported as why:
             return None, str(why)
         return program, ""
@@ -100,7 +117,9 @@ class ProgramReader:
     # --- values of sockets ------------------------------------------------------------------
     def _value(self, program: patterns.Program, at: Socket, want: str, default=None) -> int:
         """The node index of `at`'s value as `want` ('f', 'color' or 'vector'); an unlinked
-        socket is its default value, or `default` (a program node builder) if it has none."""
+        socket is its default value, or `default` (a program node builder) if it has none. A
+        node output read twice is read once (`_read`), so a graph that reuses outputs stays
+        linear in its size."""
         if len(program.nodes) > MAX_PROGRAM_NODES:
             raise Unsupported(f"more than {MAX_PROGRAM_NODES} nodes")
         src = follow(at)
@@ -117,11 +136,16 @@ class ProgramReader:
             kind = 'vector' if holder.type == 'VECTOR' else 'color'
             node = program.color(value)
             return self._convert(program, node, kind, want)
-        read = getattr(self, "_" + src.node.bl_idname, None)
-        if read is None:
-            raise Unsupported(f"{node_label(src.node)} is not supported")
-        node = read(program, src)
-        return self._convert(program, node, _output_kind(src.output), want)
+        return self._convert(program, self._read(program, src), _output_kind(src.output), want)
+
+    def _read(self, program, src: Source) -> int:
+        key = (id(program), src.output.as_pointer(), tuple(g.as_pointer() for g in src.groups))
+        if key not in self._memo:
+            read = getattr(self, "_" + src.node.bl_idname, None)
+            if read is None:
+                raise Unsupported(f"{node_label(src.node)} is not supported")
+            self._memo[key] = read(program, src)
+        return self._memo[key]
 
     def _constant(self, program, value, want, scalar=False) -> int:
         if want == 'f':

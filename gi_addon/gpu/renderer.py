@@ -129,8 +129,13 @@ def scene_patterns(scene: Scene) -> str | None:
     if not scene.patterns:
         return None
     if "patterns_glsl" not in scene.derived:
-        scene.derived["patterns_glsl"] = glsl_programs(scene.patterns)
+        scene.derived["patterns_glsl"] = glsl_programs(scene.patterns, pattern_tables_start(scene))
     return scene.derived["patterns_glsl"]
+
+
+def pattern_tables_start(scene: Scene) -> int:
+    """The image index of the first node program's constants table (they go last)."""
+    return len(scene.images) - len(scene.patterns)
 
 
 class FrameRenderer:

@@ -251,9 +251,15 @@ class SceneResources:
     # --- tables -----------------------------------------------------------------------------
     def update_materials(self, scene: Scene, changed) -> None:
         """The same scene with the materials numbered `changed` edited (the viewport's): their
-        rows made again and the material table uploaded with them."""
+        rows made again and the material table uploaded with them, the atlas too where a node
+        program's numbers changed."""
         self.scene = scene
         self.material_table = texture(self.material_rows(changed))
+        uploaded = self._uploaded_images
+        if len(uploaded) != len(scene.images) or any(
+                a.pixels is not b.pixels and not np.array_equal(a.pixels, b.pixels)
+                for a, b in zip(uploaded, scene.images)):
+            self._upload_images()        # a node program's numbers (its constants table)
 
     def material_rows(self, only=None) -> np.ndarray:
         """(materials, MATERIAL_TEXELS, 4): the layout brdf.glsl's lobe_fetch reads; with `only`,
@@ -330,6 +336,7 @@ class SceneResources:
     # --- images -----------------------------------------------------------------------------
     def _upload_images(self):
         images = self.scene.images
+        self._uploaded_images = list(images)
         sizes = [(img.pixels.shape[1], img.pixels.shape[0]) for img in images]
         (width, height), corners = pack_atlas(sizes)
         rows = np.zeros((max(len(images), 1), 4), np.float32)
