@@ -917,36 +917,48 @@ def constant_tables(programs: list[Program]) -> list:
 _SHAPE_OF: dict = {}   # texture index → (shape, table offset), while glsl_programs writes
 
 
-def _dispatch(first: int, end: int, depth: int) -> list[str]:
-    """Shapes first..end-1 chosen by `shape`, halving the range at each test (a balanced tree of
+def _dispatch(shapes: list[int], depth: int) -> list[str]:
+    """The shapes (sorted) chosen by `shape`, halving the list at each test (a balanced tree of
     ifs: Mesa's llvmpipe miscompiles a switch of some 80 cases or more)."""
     pad = "  " * depth
-    if end - first == 1:
-        return [f"{pad}return pattern_shape_{first}(g, table);"]
-    middle = (first + end) // 2
-    return ([f"{pad}if (shape < {middle}) {{"] + _dispatch(first, middle, depth + 1) +
-            [f"{pad}}}"] + _dispatch(middle, end, depth))
+    if len(shapes) == 1:
+        return [f"{pad}return pattern_shape_{shapes[0]}(g, table);"]
+    half = len(shapes) // 2
+    return ([f"{pad}if (shape < {shapes[half]}) {{"] + _dispatch(shapes[:half], depth + 1) +
+            [f"{pad}}}"] + _dispatch(shapes[half:], depth))
 
 
-def glsl_programs(programs: list[Program], tables_start: int = 0) -> str:
+def glsl_programs(programs: list[Program], tables_start: int = 0, used=None) -> str:
     """One GLSL function per program shape and `pattern_rgb(index, g)`, which materials.glsl
     reads a texture index through: an image below PATTERN_BASE; program index − PATTERN_BASE
     above, whose constants table is image tables_start + that (`constant_tables`, the last
-    images of the scene) and names its shape."""
+    images of the scene) and names its shape. `used`: the texture indices this source must read
+    (the shading passes' colours, or the G-buffer's normals; None: all), so a pass compiles only
+    the shapes it can reach (and the heights their Bumps read)."""
     ids = shape_ids(programs)
     _SHAPE_OF.clear()
     _SHAPE_OF.update({PATTERN_BASE + i: (shape, i) for i, shape in enumerate(ids)})
     first = {}
     for i, shape in enumerate(ids):
         first.setdefault(shape, i)
+    wanted = range(len(programs)) if used is None else \
+        sorted({i - PATTERN_BASE for i in used if is_pattern(i)})
+    reached, stack = set(), list(wanted)
+    while stack:
+        i = stack.pop()
+        if ids[i] in reached:
+            continue
+        reached.add(ids[i])
+        stack += [n.params[0] - PATTERN_BASE for n in programs[i].nodes if n.op == 'bump']
+    dispatched = sorted({ids[i] for i in wanted})
     parts = [f"#define PATTERN_CONSTANTS {int(tables_start)}\n"] if programs else []
-    parts += [glsl_program(programs[first[k]], f"pattern_shape_{k}") for k in range(len(first))]
+    parts += [glsl_program(programs[first[k]], f"pattern_shape_{k}") for k in sorted(reached)]
     body = ["vec3 pattern_rgb(int index, Sample g)", "{",
             "  if (index < PATTERN_BASE) {", "    return image_rgb(index, g.uv);", "  }"]
-    if programs:
+    if dispatched:
         body.append("  int table = PATTERN_CONSTANTS + index - PATTERN_BASE;")
         body.append("  int shape = int(pattern_constant(table, 0).x + 0.5);")
-        body += _dispatch(0, len(first), 1)
+        body += _dispatch(dispatched, 1)
     else:
         body.append("  return vec3(1.0);")
     body += ["}"]

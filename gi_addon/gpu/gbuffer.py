@@ -102,7 +102,7 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
     normals = any(m.normal_texture >= 0 for m in resources.scene.materials)
     geometry = programs.geometry("gbuffer.glsl", blur=blurred, normals=normals) \
         if resources.has_geometry else None
-    if geometry is not None and normals and programs.patterns is not None:
+    if geometry is not None and normals and programs.normal_patterns is not None:
         textures = resources.textures()
         bind_samplers = lambda: [geometry.uniform_sampler(name, textures[name]) for name in NORMAL_SAMPLERS]
     else:

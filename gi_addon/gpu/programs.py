@@ -142,13 +142,16 @@ def used_samplers(source: str) -> tuple[str, ...]:
 class Programs:
     """Compiled programs of one renderer, by (shader, defines)."""
 
-    def __init__(self, defines: dict | None = None, patterns: str | None = None):
+    def __init__(self, defines: dict | None = None, patterns: str | None = None,
+                 normal_patterns: str | None = None):
         import gpu
         self.gpu = gpu
         self.defines = dict(defines or {})
         # The scene's node programs (core/patterns.py glsl_programs), None for none: part of what
-        # makes a program, so a scene with other programs compiles its own.
+        # makes a program, so a scene with other programs compiles its own; the G-buffer's (the
+        # shading normals') apart.
         self.patterns = patterns
+        self.normal_patterns = normal_patterns
         self._cache = _COMPILED
         self._blocks: dict = {}
         fmt = gpu.types.GPUVertFormat()
@@ -223,8 +226,8 @@ class Programs:
         rasterizer; blur: the G-buffer's corners moved over the shutter (MOTION_BLUR); normals:
         materials turn their shading normals by node programs (MATERIAL_NORMALS, reading
         NORMAL_SAMPLERS)."""
-        normals = normals and name == "gbuffer.glsl" and self.patterns is not None
-        key = ("geometry", name, blur, self.patterns if normals else None,
+        normals = normals and name == "gbuffer.glsl" and self.normal_patterns is not None
+        key = ("geometry", name, blur, self.normal_patterns if normals else None,
                tuple(sorted(self.defines.items())) if normals else ())
         if key in self._cache:
             return self._cache[key]
@@ -274,7 +277,7 @@ class Programs:
         info.vertex_out(iface)
         if normals:
             src = library("common.glsl", "fresnel.glsl", "images.glsl", defines=self.defines,
-                          patterns=self.patterns) + load_glsl(name)
+                          patterns=self.normal_patterns) + load_glsl(name)
         else:
             src = library("common.glsl") + load_glsl(name)
         info.vertex_source("#define VERTEX\n" + src)

@@ -124,13 +124,19 @@ class ViewBuffers:
         return {n: self.read(n) for n in (*BUFFERS, *self.gbuffer.textures)}
 
 
-def scene_patterns(scene: Scene) -> str | None:
-    """The GLSL of the scene's node programs (None without any), cached on the scene."""
+def scene_patterns(scene: Scene, normals: bool = False) -> str | None:
+    """The GLSL of the scene's node programs that the shading passes read (their materials'
+    colours, weights and roughnesses), or with `normals` those the G-buffer reads (the shading
+    normals); None without any. Cached on the scene."""
     if not scene.patterns:
         return None
-    if "patterns_glsl" not in scene.derived:
-        scene.derived["patterns_glsl"] = glsl_programs(scene.patterns, pattern_tables_start(scene))
-    return scene.derived["patterns_glsl"]
+    key = "normals_glsl" if normals else "patterns_glsl"
+    if key not in scene.derived:
+        used = {m.normal_texture for m in scene.materials} if normals else \
+            {i for m in scene.materials for i in (m.diffuse_texture, m.emission_texture, *(
+                t for l in m.lobes for t in (l.texture, l.weight_texture, l.roughness_texture)))}
+        scene.derived[key] = glsl_programs(scene.patterns, pattern_tables_start(scene), used)
+    return scene.derived[key]
 
 
 def pattern_tables_start(scene: Scene) -> int:
@@ -148,7 +154,7 @@ class FrameRenderer:
         self.resources = SceneResources(scene, quality)
         from ..core.quality import FRESNEL_MODELS
         self.programs = Programs({"FRESNEL_MODEL": FRESNEL_MODELS.index(quality.fresnel_model)},
-                                 scene_patterns(scene))
+                                 scene_patterns(scene), scene_patterns(scene, normals=True))
         self.shadows = ShadowMaps()
         self.capture_shadow_maps = self.shadows
         self.captures: dict = {}
@@ -179,6 +185,7 @@ class FrameRenderer:
         if len(materials):
             self.resources.update_materials(scene, list(materials))
         self.programs.patterns = scene_patterns(scene)
+        self.programs.normal_patterns = scene_patterns(scene, normals=True)
         self.vpl_stats = {"camera": vpl.VPLStats(), "captures": vpl.VPLStats()}
 
     def release(self):
