@@ -61,6 +61,9 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
                                       + max(camera_points, capture_points) * BYTES_PER_VPL_POINT)
     if scene is not None:
         parts["geometry"] = scene.triangle_count * BYTES_PER_TRIANGLE
+        if scene.tangents is not None:
+            # The tangent frames: the scene's array and the vertex buffer's copy.
+            parts["geometry"] += 2 * scene.tangents.nbytes
         if scene.blur is not None:
             parts["motion blur"] = scene.triangle_count * BYTES_PER_BLURRED_TRIANGLE
         if scene.blur is not None or (scene.camera is not None and scene.camera.lens is not None):

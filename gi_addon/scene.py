@@ -65,6 +65,7 @@ class Material:
     holdout: float = 0.0          # Holdout shader weight: the pixel's alpha is 1 − this
     diffuse_layer: SpecularLayer | None = None   # what lies over the diffuse (Principled)
     normal_texture: int = -1      # a node program giving the shading normal (Bump, Normal Map)
+    needs_tangents: bool = False  # that program reads the mesh's tangents (tangent space)
     warnings: list[str] = field(default_factory=list)  # named approximations made while reading it
 
     @property
@@ -201,6 +202,8 @@ class Scene:
     diffuse_bounces: int = 4      # the scene's Light Paths: diffuse bounces light may make
     motion: Motion | None = None  # where things were and will be, for the Vector pass
     blur: Blur | None = None      # motion blur over the shutter
+    tangents: np.ndarray | None = None  # (T, 3, 4) float32 each corner's object-space tangent
+                                  # and bitangent sign, where a tangent-space Normal Map needs them
     derived: dict = field(default_factory=dict, repr=False, compare=False)  # computed from it once
 
     @property

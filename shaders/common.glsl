@@ -153,4 +153,5 @@ struct Sample {
   vec3 dpdx, dpdy;
   vec2 duvdx, duvdy;
   bool backfacing;
+  vec4 tangent;        /* object-space tangent and bitangent sign (tangent-space Normal Map) */
 };

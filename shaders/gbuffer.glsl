@@ -15,6 +15,9 @@ void main()
   geometric_normal = face_normal;
   texcoord = uv;
   ids = index;
+#ifdef MATERIAL_TANGENTS
+  corner_tangent = tangent;
+#endif
 #ifdef MOTION_BLUR
   gl_Position = clip_from_world * vec4(position + shutter.x * shift_a + shutter.y * shift_b, 1.0);
   shading_normal = normal + shutter.x * turn_a + shutter.y * turn_b;
@@ -48,6 +51,11 @@ void main()
     g.material = material; g.object = int(ids.y + 0.5); g.uv = texcoord;
     g.dpdx = dpdx; g.dpdy = dpdy; g.duvdx = duvdx; g.duvdy = duvdy;
     g.backfacing = facing < 0.0;
+#ifdef MATERIAL_TANGENTS
+    g.tangent = corner_tangent;
+#else
+    g.tangent = vec4(0.0);
+#endif
     vec3 n = node_safe_normalize(pattern_rgb(normal_program, g));
     ns = n == vec3(0.0) ? ns : n;
   }

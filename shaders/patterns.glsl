@@ -546,6 +546,25 @@ vec3 node_bump(float strength, float distance, float filter_width, vec3 normal_i
 vec3 node_normal_map(int space, float strength, vec3 color, Sample g)
 {
   vec3 n = 2.0 * (color - 0.5);
+  if (space == NODE_NORMAL_MAP_TANGENT) {
+    if (g.tangent.xyz == vec3(0.0)) {
+      return g.n;
+    }
+    vec4 r0 = pattern_object_row(g.object, 0);
+    vec4 r1 = pattern_object_row(g.object, 1);
+    vec4 r2 = pattern_object_row(g.object, 2);
+    mat3 object_from_world = transpose(mat3(r0.xyz, r1.xyz, r2.xyz));
+    vec3 unturned = g.backfacing ? -g.n : g.n;
+    vec3 normal = node_safe_normalize(transpose(inverse(object_from_world)) * unturned);
+    vec3 b = g.tangent.w * cross(normal, g.tangent.xyz);
+    vec3 local = node_safe_normalize(n.x * g.tangent.xyz + n.y * b + n.z * normal);
+    vec3 world_n = node_safe_normalize(transpose(object_from_world) * local);
+    world_n = g.backfacing ? -world_n : world_n;
+    if (strength != 1.0) {
+      world_n = node_safe_normalize(g.n + (world_n - g.n) * max(strength, 0.0));
+    }
+    return world_n == vec3(0.0) ? g.n : world_n;
+  }
   if (space == NODE_NORMAL_MAP_BLENDER_OBJECT || space == NODE_NORMAL_MAP_BLENDER_WORLD) {
     n.yz = -n.yz;
   }

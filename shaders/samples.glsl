@@ -17,5 +17,6 @@ Sample gbuffer_fetch(ivec2 pixel)
   s.dpdx = s.dpdy = vec3(0.0);
   s.duvdx = s.duvdy = vec2(0.0);
   s.backfacing = false;
+  s.tangent = vec4(0.0);
   return s;
 }

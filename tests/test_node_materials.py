@@ -221,6 +221,29 @@ def ridges(tree):
     _bsdf(tree).inputs["Roughness"].default_value = 0.6
 
 
+def _normal_image():
+    """A tangent-space normal map of crossed waves along u and v (Non-Color)."""
+    size = 64
+    u, v = np.meshgrid((np.arange(size) + 0.5) / size, (np.arange(size) + 0.5) / size)
+    n = np.stack([-0.6 * np.cos(2 * np.pi * 3 * u), -0.35 * np.sin(2 * np.pi * 2 * v), np.ones_like(u)], axis=-1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    pixels = np.concatenate([0.5 + 0.5 * n, np.ones((size, size, 1))], axis=-1).astype(np.float32)
+    image = bpy.data.images.new("waves", size, size, alpha=False, float_buffer=True)
+    image.colorspace_settings.name = 'Non-Color'
+    image.pixels.foreach_set(pixels.ravel())
+    image.pack()
+    return image
+
+
+def normal_mapped(tree):
+    """A tangent-space Normal Map from an image, on the turned, scaled plane or the sphere."""
+    image, normal_map = tree.nodes.new("ShaderNodeTexImage"), tree.nodes.new("ShaderNodeNormalMap")
+    image.image = _normal_image()
+    _link(tree, image.outputs["Color"], normal_map.inputs["Color"])
+    _link(tree, normal_map.outputs["Normal"], _bsdf(tree).inputs["Normal"])
+    _bsdf(tree).inputs["Roughness"].default_value = 0.6
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -239,6 +262,9 @@ CASES = {
     "pbr_maps": (pbr_maps, "plane", 5e-3, ("Diffuse Color", "Combined")),
     # Measured 3.2e-4; the flat plane would be 30 times as far (test below).
     "ridges": (ridges, "plane", 1e-3, ("Combined",)),
+    # Measured 3.0e-4. On the UV sphere 2.1e-2 (1.1e-4 without the map): most pixels agree
+    # within 1 %, but a band along the terminator is lit where Cycles' is dark (issue 20's note).
+    "normal_mapped": (normal_mapped, "plane", 1e-3, ("Combined",)),
 }
 
 
@@ -284,6 +310,28 @@ def test_bump_is_what_brings_the_ridges(tmp_path):
     scene.gi_addon.indirect_light = False
     flat = render_passes(scene, preset='DEFAULT')
     assert rel_mse(flat["Combined"][..., :3], ref["Combined"][..., :3]) > 10 * CASES["ridges"][2]
+
+
+def test_the_normal_map_is_what_brings_the_waves(tmp_path):
+    scene, tree = _scene()
+    normal_mapped(tree)
+    ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
+    tree.nodes["Normal Map"].inputs["Strength"].default_value = 0.0
+    scene.gi_addon.indirect_light = False
+    flat = render_passes(scene, preset='DEFAULT')
+    assert rel_mse(flat["Combined"][..., :3], ref["Combined"][..., :3]) > 10 * CASES["normal_mapped"][2]
+
+
+def test_tangents_are_exported_only_for_tangent_space_normal_maps():
+    scene, tree = _scene()
+    assert _export().tangents is None
+    normal_mapped(tree)
+    exported = _export()
+    assert exported.tangents is not None and exported.tangents.shape == (exported.triangle_count, 3, 4)
+    assert exported.materials[1].needs_tangents
+    # The plane's MikkTSpace tangent is its UV's u direction in object space, sign +1.
+    np.testing.assert_allclose(exported.tangents[0, :, :3], [[1.0, 0.0, 0.0]] * 3, atol=1e-5)
+    np.testing.assert_allclose(exported.tangents[0, :, 3], 1.0)
 
 
 def _export():

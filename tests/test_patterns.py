@@ -117,7 +117,7 @@ def _cases() -> dict[str, Program]:
         cases[f"bump {invert}"] = _program(lambda p, P, G, x, y, z, u, inv=invert: p.add(
             'bump', p.value(0.8), p.value(0.3), p.value(0.5), p.add('coordinate', params=('SHADING_NORMAL',)),
             params=(PATTERN_BASE + len(HEIGHTS) - 1, inv)))
-    for space in patterns.NORMAL_MAP_SPACES[1:]:
+    for space in patterns.NORMAL_MAP_SPACES:
         cases[f"normal map {space}"] = _program(lambda p, P, G, x, y, z, u, sp=space: p.add(
             'normal_map', p.add('math', u, p.value(1.5), u, params=('MULTIPLY', False)),
             p.add('vector', G, G, G, x, params=('FRACTION',)), params=(sp,)))
@@ -159,7 +159,8 @@ def _samples(n):
     dpdx = np.cross(normal, _unit_rows(n)) * 0.03
     dpdy = np.cross(normal, dpdx) * 1.3
     duv = RNG.uniform(-0.02, 0.02, (n, 4))
-    return Where(uv, x, normal, v, obj, dpdx, dpdy, duv[:, :2], duv[:, 2:], RNG.random(n) < 0.3)
+    tangent = np.concatenate([np.cross(normal, _unit_rows(n)), np.where(RNG.random((n, 1)) < 0.5, -1.0, 1.0)], axis=1)
+    return Where(uv, x, normal, v, obj, dpdx, dpdy, duv[:, :2], duv[:, 2:], RNG.random(n) < 0.3, tangent)
 
 
 WHERE = _samples(SAMPLES * len(CASES))
@@ -184,14 +185,14 @@ def gpu_values():
                          patterns=patterns.glsl_programs(PROGRAMS, len(IMAGES)))
         body = ("Sample g; g.covered = true; g.x = x; g.n = n; g.ng = n; g.v = v; g.material = 0;"
                 " g.object = int(obj + 0.5); g.uv = duv.xy; g.duvdx = duv.zw; g.duvdy = uvy.xy;"
-                " g.dpdx = dx; g.dpdy = dy; g.backfacing = uvy.z > 0.5;"
+                " g.dpdx = dx; g.dpdy = dy; g.backfacing = uvy.z > 0.5; g.tangent = tan;"
                 " return vec4(pattern_rgb(PATTERN_BASE + int(k + 0.5), g), 0.0);")
         f32 = lambda a: np.asarray(a, np.float32)
         return evaluate_glsl_in_context(source, body, {
             "x": f32(WHERE.position), "n": f32(WHERE.normal), "v": f32(WHERE.towards_viewer),
             "duv": f32(np.concatenate([WHERE.uv, WHERE.duvdx], axis=1)),
             "uvy": f32(np.concatenate([WHERE.duvdy, WHERE.backfacing[:, None]], axis=1)),
-            "dx": f32(WHERE.dpdx), "dy": f32(WHERE.dpdy),
+            "dx": f32(WHERE.dpdx), "dy": f32(WHERE.dpdy), "tan": f32(WHERE.tangent),
             "obj": WHERE.object.astype(np.float32), "k": INDEX.astype(np.float32)}, textures)[:, :3]
     return run_in_gpu_context(run)
 
@@ -201,7 +202,7 @@ def _twin_inputs():
     f = lambda a: np.asarray(a, np.float32).astype(np.float64)
     w = WHERE
     return Where(f(w.uv), f(w.position), f(w.normal), f(w.towards_viewer), w.object, f(w.dpdx),
-                 f(w.dpdy), f(w.duvdx), f(w.duvdy), w.backfacing)
+                 f(w.dpdy), f(w.duvdx), f(w.duvdy), w.backfacing, f(w.tangent))
 
 
 NUMPY = patterns.texture_rgb(IMAGES, PROGRAMS, PATTERN_BASE + INDEX, _twin_inputs(), OBJECTS)

@@ -578,12 +578,13 @@ class Where:
     duvdx: np.ndarray | None = None
     duvdy: np.ndarray | None = None
     backfacing: np.ndarray | None = None
+    tangent: np.ndarray | None = None   # (N, 4) object-space tangent and bitangent sign
 
     def take(self, rows) -> Where:
         pick = lambda a: None if a is None else a[rows]
         return Where(self.uv[rows], self.position[rows], self.normal[rows],
                      self.towards_viewer[rows], self.object[rows], pick(self.dpdx), pick(self.dpdy),
-                     pick(self.duvdx), pick(self.duvdy), pick(self.backfacing))
+                     pick(self.duvdx), pick(self.duvdy), pick(self.backfacing), pick(self.tangent))
 
     def shifted(self, axis: int, width) -> Where:
         """The samples moved `width` of their differential along x (axis 1) or y (2): where
@@ -593,7 +594,7 @@ class Where:
         w = np.asarray(width, np.float64).reshape(-1, 1)
         return Where(self.uv + (0.0 if duv is None else duv * w), self.position + (0.0 if dp is None else dp * w),
                      self.normal, self.towards_viewer, self.object, self.dpdx, self.dpdy,
-                     self.duvdx, self.duvdy, self.backfacing)
+                     self.duvdx, self.duvdy, self.backfacing, self.tangent)
 
     @classmethod
     def at_uv(cls, uv) -> Where:
@@ -661,14 +662,34 @@ def node_bump(strength, distance, filter_width, normal_in, h_c, h_x, h_y, where:
 
 
 def node_normal_map(space: str, strength, color, where: Where, objects) -> np.ndarray:
-    """The Normal Map node in object and world space (Cycles svm_node_normal_map): colour
-    2·(c − ½) a normal (Blender's own spaces flip its y and z), into world space, reversed for
-    a surface seen from behind, mixed towards the shading normal by strength."""
+    """The Normal Map node (Cycles svm_node_normal_map): colour 2·(c − ½) a normal. Tangent
+    space: in the frame of the corner tangents (object space), the object-space normal and
+    their cross product by the bitangent sign, then to world space, reversed for a surface seen
+    from behind; no tangent (no UV map): the shading normal. Object and world space (Blender's
+    own flip its y and z): into world space, reversed from behind. Mixed towards the shading
+    normal by strength."""
     n = 2.0 * (np.asarray(color, np.float64) - 0.5)
+    rows = object_rows(objects)[np.asarray(where.object, np.int64)]
+    if space == 'TANGENT':
+        back = where.backfacing if where.backfacing is not None else np.zeros(len(n), bool)
+        tangent = where.tangent if where.tangent is not None else np.zeros((len(n), 4))
+        # The object-space normal of the (unturned) shading normal: world_from_objectᵀ · n.
+        world_from_object = np.linalg.inv(rows[:, :3, :3])
+        unturned = np.where(back[:, None], -where.normal, where.normal)
+        normal = _normalize(np.einsum('nji,nj->ni', world_from_object, unturned))
+        t = tangent[:, :3]
+        b = tangent[:, 3:4] * np.cross(normal, t)
+        local = _normalize(n[:, :1] * t + n[:, 1:2] * b + n[:, 2:3] * normal)
+        out = _normalize(np.einsum('nji,nj->ni', rows[:, :3, :3], local))
+        out = np.where(back[:, None], -out, out)
+        strength = np.asarray(strength, np.float64)
+        mixed = _normalize(where.normal + (out - where.normal) * np.maximum(strength, 0.0)[:, None])
+        out = np.where((strength != 1.0)[:, None], mixed, out)
+        has = np.any(t != 0.0, axis=1) & np.any(out != 0.0, axis=1)
+        return np.where(has[:, None], out, where.normal)
     if space in ('BLENDER_OBJECT', 'BLENDER_WORLD'):
         n = n * np.array([1.0, -1.0, -1.0])
     if space in ('OBJECT', 'BLENDER_OBJECT'):
-        rows = object_rows(objects)[np.asarray(where.object, np.int64)]
         # Object → world for normals: (world_from_object⁻¹)ᵀ = object_from_worldᵀ.
         n = _normalize(np.einsum('nji,nj->ni', rows[:, :3, :3], n))
     else:

@@ -111,6 +111,7 @@ class _Builder:
         self.positions: list[np.ndarray] = []
         self.normals: list[np.ndarray] = []
         self.uvs: list[np.ndarray] = []
+        self.tangents: list = []                    # per object: (T, 3, 4) or None
         self.material_index: list[np.ndarray] = []
         self.objects: list[ObjectInfo] = []
         self.triangle_total = 0
@@ -133,6 +134,9 @@ class _Builder:
         slot_materials = self._slots.get(key)
         if slot_materials is None:
             slot_materials = self._slots[key] = _slot_materials(obj, self.materials)
+        if mesh.tangents_object is None and any(
+                self.materials.materials[int(i)].needs_tangents for i in slot_materials):
+            mesh = self.cache.get(obj, tangents=True) or mesh   # a tangent-space Normal Map
         self._pending.append((mesh, world_from_object, name, slot_materials, int(obj.pass_index),
                               _reference_point(obj, world_from_object), key[0],
                               _generated_space(obj)))
@@ -189,6 +193,7 @@ class _Builder:
         self.positions.append(positions)
         self.normals.append(normals)
         self.uvs.append(placed.uvs)
+        self.tangents.append(placed.tangents)
         self.material_index.append(tri_material)
         self.triangle_total += len(positions)
 
@@ -201,6 +206,15 @@ class _Builder:
             np.full(info.triangle_count, i, np.int32) for i, info in enumerate(self.objects)])
         return (np.concatenate(self.positions), np.concatenate(self.normals),
                 np.concatenate(self.uvs), np.concatenate(self.material_index), object_index)
+
+
+def _scene_tangents(builder: _Builder) -> np.ndarray | None:
+    """(T, 3, 4) every corner's object-space tangent frame where some mesh has one (zeros for the
+    others), None where none does."""
+    if all(t is None for t in builder.tangents):
+        return None
+    return np.concatenate([t if t is not None else np.zeros((len(p), 3, 4), np.float32)
+                           for t, p in zip(builder.tangents, builder.positions)]).astype(np.float32)
 
 
 def counted(names: list[str], noun: str) -> str:
@@ -304,6 +318,7 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
         images=images.images + constant_tables(images.patterns.programs),
         warnings=_dedupe(warnings),
         diffuse_bounces=read_diffuse_bounces(depsgraph.scene),
+        tangents=_scene_tangents(builder),
     )
 
 

@@ -364,6 +364,7 @@ class MaterialReader(NodeReader):
 
     def to_material(self, name: str, closure: Closure) -> Material:
         material, notes = material_from_closure(name, closure, self.images)
+        material.needs_tangents = self.programs.uses_tangents and material.normal_texture >= 0
         for text in notes:
             self.note(text)
         return material

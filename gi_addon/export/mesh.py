@@ -36,6 +36,9 @@ class ObjectMesh:
     invalid_dropped: int = 0         # triangles with NaN, infinite or out-of-range corners
     fingerprint: tuple = ()
     vertex_positions: np.ndarray | None = None  # (V*3,) float32, to notice missed updates
+    tangents_object: np.ndarray | None = None   # (T, 3, 4) float32: each corner's tangent of
+                                     # the render UV map (object space) and bitangent sign,
+                                     # read only for a tangent-space Normal Map's meshes
 
     @property
     def triangle_count(self) -> int:
@@ -57,8 +60,41 @@ def vertex_positions(mesh: bpy.types.Mesh) -> np.ndarray:
     return _foreach(mesh.vertices, "co", len(mesh.vertices) * 3, np.float32)
 
 
-def read_mesh(mesh: bpy.types.Mesh) -> ObjectMesh:
-    """Triangulate an (evaluated) mesh into object-space arrays, without Python loops."""
+def corner_tangents(mesh: bpy.types.Mesh, uv_layer, tri_loops: np.ndarray, positions, uvs,
+                    normals) -> tuple[np.ndarray, bool]:
+    """(T, 3, 4) each triangle corner's tangent and bitangent sign, and whether they are
+    Blender's own: MikkTSpace from `Mesh.calc_tangents` (what Cycles reads), or, where Blender
+    cannot (faces of more than four corners, no UV map), each triangle's UV tangent made
+    orthogonal to the corner normals."""
+    count = len(tri_loops)
+    if uv_layer is not None:
+        try:
+            mesh.calc_tangents(uvmap=uv_layer.name)
+            tangent = _foreach(mesh.loops, "tangent", len(mesh.loops) * 3, np.float32).reshape(-1, 3)
+            sign = _foreach(mesh.loops, "bitangent_sign", len(mesh.loops), np.float32)
+            mesh.free_tangents()
+            out = np.concatenate([tangent[tri_loops], sign[tri_loops][..., None]], axis=2)
+            return np.ascontiguousarray(out, np.float32), True
+        except RuntimeError:
+            pass
+    p = positions.astype(np.float64)
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d1, d2 = (uvs[:, 1] - uvs[:, 0]).astype(np.float64), (uvs[:, 2] - uvs[:, 0]).astype(np.float64)
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    r = np.where(det != 0.0, 1.0 / np.where(det != 0.0, det, 1.0), 0.0)[:, None]
+    t = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * r
+    b = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * r
+    n = normals.astype(np.float64)
+    t3 = t[:, None] - n * np.sum(n * t[:, None], axis=2, keepdims=True)
+    t3 = _normalized(t3)
+    sign = np.where(np.sum(np.cross(n, t3) * b[:, None], axis=2) < 0.0, -1.0, 1.0)
+    out = np.concatenate([t3, sign[..., None]], axis=2).reshape(count, 3, 4)
+    return np.ascontiguousarray(out, np.float32), False
+
+
+def read_mesh(mesh: bpy.types.Mesh, tangents: bool = False) -> ObjectMesh:
+    """Triangulate an (evaluated) mesh into object-space arrays, without Python loops; with
+    `tangents`, each corner's tangent frame too (corner_tangents)."""
     co = vertex_positions(mesh)
     triangles = mesh.loop_triangles
     tri_count = len(triangles)
@@ -87,6 +123,8 @@ def read_mesh(mesh: bpy.types.Mesh) -> ObjectMesh:
     polygon_material = _foreach(mesh.polygons, "material_index", len(mesh.polygons), np.int32)
     slot_index = polygon_material[tri_polygon] if tri_count else np.zeros(0, np.int32)
 
+    frames = corner_tangents(mesh, uv_layer, tri_loops.reshape(-1, 3), positions, uvs, normals)[0] \
+        if tangents and tri_count else None
     valid = _valid_corners(positions)
     keep = valid & _nonzero_area(positions)
     invalid = int(tri_count - np.count_nonzero(valid))
@@ -94,6 +132,7 @@ def read_mesh(mesh: bpy.types.Mesh) -> ObjectMesh:
     if dropped or invalid:
         positions, normals, uvs, slot_index = (
             positions[keep], normals[keep], uvs[keep], slot_index[keep])
+        frames = frames[keep] if frames is not None else None
     return ObjectMesh(
         positions_object=np.ascontiguousarray(positions, np.float32),
         normals_object=np.ascontiguousarray(_normalized(normals), np.float32),
@@ -103,6 +142,7 @@ def read_mesh(mesh: bpy.types.Mesh) -> ObjectMesh:
         invalid_dropped=invalid,
         fingerprint=mesh_fingerprint(mesh),
         vertex_positions=co,
+        tangents_object=frames,
     )
 
 
@@ -144,6 +184,7 @@ class WorldTriangles:
     slot_index: np.ndarray       # (T,) int32
     flattened_dropped: int       # triangles the matrix flattened to no area
     bbox: tuple | None = None    # (min, max) of the positions (3,) float64, where already known
+    tangents: np.ndarray | None = None   # (T, 3, 4) float32, object space (ObjectMesh's)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         if self.bbox is None:
@@ -188,6 +229,8 @@ def to_world_many(mesh: ObjectMesh, world_from_objects: np.ndarray) -> list[Worl
     flat = positions.reshape(-1, 3, 3)
     keep = (_valid_corners(flat) & _nonzero_area(flat)).reshape(k, -1)
     mirrored_uvs = np.ascontiguousarray(mesh.uvs[:, order]) if mirrored.any() else None
+    frames = mesh.tangents_object
+    mirrored_frames = np.ascontiguousarray(frames[:, order]) if frames is not None and mirrored.any() else frames
     lo = positions.min(axis=(1, 2)).astype(np.float64)
     hi = positions.max(axis=(1, 2)).astype(np.float64)
     whole = keep.all(axis=1).tolist()
@@ -195,14 +238,17 @@ def to_world_many(mesh: ObjectMesh, world_from_objects: np.ndarray) -> list[Worl
     placed = []
     for i in range(k):
         uvs = mirrored_uvs if mirrored[i] else mesh.uvs
+        tangents = mirrored_frames if mirrored[i] else frames
         if whole[i]:
-            placed.append(WorldTriangles(positions[i], normals[i], uvs, mesh.slot_index, 0, (lo[i], hi[i])))
+            placed.append(WorldTriangles(positions[i], normals[i], uvs, mesh.slot_index, 0, (lo[i], hi[i]),
+                                         tangents))
         else:
             kept = keep[i]
             placed.append(WorldTriangles(np.ascontiguousarray(positions[i][kept]),
                                          np.ascontiguousarray(normals[i][kept]),
                                          np.ascontiguousarray(uvs[kept]), mesh.slot_index[kept],
-                                         int(len(kept) - np.count_nonzero(kept))))
+                                         int(len(kept) - np.count_nonzero(kept)),
+                                         tangents=None if tangents is None else tangents[kept]))
     return placed
 
 
@@ -255,24 +301,26 @@ class MeshCache:
         self._entries = {k: v for k, v in self._entries.items() if k in self._touched}
         self._frame_memo = {}
 
-    def get(self, obj: bpy.types.Object) -> ObjectMesh | None:
-        """The object-space mesh of an evaluated object whose data is a Mesh, read if needed."""
+    def get(self, obj: bpy.types.Object, tangents: bool = False) -> ObjectMesh | None:
+        """The object-space mesh of an evaluated object whose data is a Mesh, read if needed
+        (again where `tangents` are asked for and the mesh was read without)."""
         mesh = obj.data
         if not isinstance(mesh, bpy.types.Mesh):
             return None
         # Thousands of instances of one geometry share one evaluated mesh: read it once.
         pointer = mesh.as_pointer()
         memo = self._frame_memo.get(pointer)
-        if memo is not None:
+        if memo is not None and (memo.tangents_object is not None or not tangents):
             return memo
         key = mesh_key(obj)
         self._touched.add(key)
         entry = self._entries.get(key)
         if entry is not None and entry.fingerprint == mesh_fingerprint(mesh) \
+                and (entry.tangents_object is not None or not tangents) \
                 and np.array_equal(entry.vertex_positions, vertex_positions(mesh)):
             self._frame_memo[pointer] = entry
             return entry
-        entry = read_mesh(mesh)
+        entry = read_mesh(mesh, tangents)
         self.evaluations += 1
         self._entries[key] = entry
         self._frame_memo[pointer] = entry

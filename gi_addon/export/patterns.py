@@ -34,7 +34,7 @@ SUPPORTED = {
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
     'ShaderNodeTexImage': "Image Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
-    'ShaderNodeNormalMap': "Normal Map (object and world space)",
+    'ShaderNodeNormalMap': "Normal Map",
 }
 MAX_PROGRAM_NODES = 4096
 
@@ -74,6 +74,7 @@ class ProgramReader:
         self.images = images
         self.note = note
         self._memo: dict = {}
+        self.uses_tangents = False     # a tangent-space Normal Map was read
 
     def program(self, at: Socket) -> tuple[patterns.Program | None, str]:
         """The program of what feeds `at` as an RGB triple, or (None, why not) if a node on the
@@ -390,7 +391,9 @@ class ProgramReader:
     def _ShaderNodeNormalMap(self, program, src):
         node = src.node
         if node.space == 'TANGENT':
-            raise Unsupported(f"{node_label(node)}: tangent space is not supported")
+            self.uses_tangents = True
+            if node.uv_map:
+                self.note(f"{node_label(node)}: UV map '{node.uv_map}' read as the render UV map")
         return program.add('normal_map', self._f(program, src, 'Strength'),
                            self._c(program, src, 'Color'), params=(node.space,))
 

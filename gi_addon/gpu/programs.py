@@ -221,14 +221,15 @@ class Programs:
             program.uniform_sampler(sampler, textures[sampler])
         self.fullscreen_triangle.draw(program)
 
-    def geometry(self, name: str, blur: bool = False, normals: bool = False):
+    def geometry(self, name: str, blur: bool = False, normals: bool = False, tangents: bool = False):
         """The G-buffer (gbuffer.glsl), motion-vector (motion.glsl) or shadow (shadow.glsl)
         rasterizer; blur: the G-buffer's corners moved over the shutter (MOTION_BLUR); normals:
         materials turn their shading normals by node programs (MATERIAL_NORMALS, reading
         NORMAL_SAMPLERS)."""
         normals = normals and name == "gbuffer.glsl" and self.normal_patterns is not None
+        tangents = tangents and normals
         key = ("geometry", name, blur, self.normal_patterns if normals else None,
-               tuple(sorted(self.defines.items())) if normals else ())
+               tuple(sorted(self.defines.items())) if normals else (), tangents)
         if key in self._cache:
             return self._cache[key]
         gpu = self.gpu
@@ -244,11 +245,17 @@ class Programs:
                                                 ("face_normal", 'VEC3'), ("uv", 'VEC2'),
                                                 ("index", 'VEC2'))):
                 info.vertex_in(slot, kind, attr)
+            slot = 5
+            if tangents:
+                info.define("MATERIAL_TANGENTS")
+                info.vertex_in(slot, 'VEC4', "tangent")
+                iface.smooth('VEC4', "corner_tangent")
+                slot += 1
             if blur:
                 info.define("MOTION_BLUR")
                 info.push_constant('VEC4', "shutter")
                 for slot, attr in enumerate(("shift_a", "shift_b", "turn_a", "turn_b",
-                                             "face_turn_a", "face_turn_b"), start=5):
+                                             "face_turn_a", "face_turn_b"), start=slot):
                     info.vertex_in(slot, 'VEC3', attr)
             iface.smooth('VEC3', "shading_normal")
             iface.smooth('VEC3', "geometric_normal")

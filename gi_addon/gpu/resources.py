@@ -158,7 +158,7 @@ class SceneResources:
         if not self.has_geometry:
             return
         fmt = gpu.types.GPUVertFormat()
-        for name, n in (("position", 3), ("normal", 3), ("face_normal", 3), ("uv", 2), ("index", 2)):
+        for name, n in self._vertex_attributes():
             fmt.attr_add(id=name, comp_type='F32', len=n, fetch_mode='FLOAT')
         vbo = gpu.types.GPUVertBuf(fmt, count)
         for name, values in self._vertex_arrays().items():
@@ -174,6 +174,12 @@ class SceneResources:
                 type='TRIS', buf=vbo, elem=gpu.types.GPUIndexBuf(
                     type='TRIS', seq=(3 * unlit[:, None] + np.arange(3)).astype(np.int32)))
 
+    def _vertex_attributes(self) -> tuple:
+        """(name, components) of the G-buffer's vertex attributes: the tangent frames only where
+        a tangent-space Normal Map needs them (Scene.tangents)."""
+        out = (("position", 3), ("normal", 3), ("face_normal", 3), ("uv", 2), ("index", 2))
+        return out + ((("tangent", 4),) if self.scene.tangents is not None else ())
+
     def _vertex_arrays(self) -> dict:
         """The G-buffer's vertex attributes, a row per triangle corner (float32)."""
         s = self.scene
@@ -182,11 +188,14 @@ class SceneResources:
         fn = np.cross(e1, e2)
         fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-30)
         ids = np.stack([s.material_index, s.object_index], axis=1).astype(np.float32)
-        return {"position": s.positions.reshape(-1, 3).astype(np.float32),
-                "normal": s.normals.reshape(-1, 3).astype(np.float32),
-                "face_normal": np.repeat(fn, 3, axis=0).astype(np.float32),
-                "uv": s.uvs.reshape(-1, 2).astype(np.float32),
-                "index": np.repeat(ids, 3, axis=0)}
+        out = {"position": s.positions.reshape(-1, 3).astype(np.float32),
+               "normal": s.normals.reshape(-1, 3).astype(np.float32),
+               "face_normal": np.repeat(fn, 3, axis=0).astype(np.float32),
+               "uv": s.uvs.reshape(-1, 2).astype(np.float32),
+               "index": np.repeat(ids, 3, axis=0)}
+        if s.tangents is not None:
+            out["tangent"] = s.tangents.reshape(-1, 4).astype(np.float32)
+        return out
 
     def blur_geometry(self):
         """The G-buffer's triangles with each corner's moves to the two motion steps that are not
@@ -196,9 +205,9 @@ class SceneResources:
         if getattr(self, "_blur_of", None) is not s.blur:
             gpu = self.gpu
             fmt = gpu.types.GPUVertFormat()
-            for name, n in (("position", 3), ("normal", 3), ("face_normal", 3), ("uv", 2), ("index", 2),
-                            ("shift_a", 3), ("shift_b", 3), ("turn_a", 3), ("turn_b", 3),
-                            ("face_turn_a", 3), ("face_turn_b", 3)):
+            for name, n in self._vertex_attributes() + (
+                    ("shift_a", 3), ("shift_b", 3), ("turn_a", 3), ("turn_b", 3),
+                    ("face_turn_a", 3), ("face_turn_b", 3)):
                 fmt.attr_add(id=name, comp_type='F32', len=n, fetch_mode='FLOAT')
             count = s.triangle_count * 3
             vbo = gpu.types.GPUVertBuf(fmt, count)
