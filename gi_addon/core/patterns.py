@@ -612,12 +612,14 @@ def object_rows(objects) -> np.ndarray:
     rows = np.zeros((max(len(objects), 1), 5, 4))
     rows[:, 0, 0] = rows[:, 1, 1] = rows[:, 2, 2] = 1.0
     rows[:, 3, :3] = 1.0
-    for i, o in enumerate(objects):
-        m = getattr(o, "object_from_world", None)
-        if m is not None:
-            rows[i, :3] = np.asarray(m, np.float64)[:3, :4]
-        scale, offset = getattr(o, "generated", (np.ones(3), np.zeros(3)))
-        rows[i, 3, :3], rows[i, 4, :3] = scale, offset
+    if not objects:
+        return rows
+    identity = np.eye(4)
+    matrices = [getattr(o, "object_from_world", None) for o in objects]
+    rows[:len(objects), :3] = np.stack([identity if m is None else m for m in matrices])[:, :3, :4]
+    spaces = [getattr(o, "generated", (np.ones(3), np.zeros(3))) for o in objects]
+    rows[:len(objects), 3, :3] = np.stack([g[0] for g in spaces])
+    rows[:len(objects), 4, :3] = np.stack([g[1] for g in spaces])
     return rows
 
 

@@ -90,13 +90,13 @@ def _generated_space(obj) -> tuple[np.ndarray, np.ndarray]:
     return scale, 0.5 - location * scale
 
 
-def _inverse(world_from_object) -> np.ndarray | None:
-    if world_from_object is None:
-        return None
+def _inverses(world_from_objects: np.ndarray) -> np.ndarray:
+    """object_from_world of each matrix (k, 4, 4) at once; a singular one (a zero scale) by its
+    pseudo-inverse."""
     try:
-        return np.linalg.inv(world_from_object)
+        return np.linalg.inv(world_from_objects)
     except np.linalg.LinAlgError:
-        return np.linalg.pinv(world_from_object)
+        return np.linalg.pinv(world_from_objects)
 
 
 class _Builder:
@@ -108,6 +108,7 @@ class _Builder:
         self.materials = materials
         self._pending: list[tuple] = []             # (mesh, world_from_object, name, obj facts)
         self._slots: dict[tuple, np.ndarray] = {}   # slot materials by (object, mesh)
+        self._generated: dict[tuple, tuple] = {}    # Generated's scale and offset, the same
         self.positions: list[np.ndarray] = []
         self.normals: list[np.ndarray] = []
         self.uvs: list[np.ndarray] = []
@@ -137,9 +138,11 @@ class _Builder:
         if mesh.tangents_object is None and any(
                 self.materials.materials[int(i)].needs_tangents for i in slot_materials):
             mesh = self.cache.get(obj, tangents=True) or mesh   # a tangent-space Normal Map
+        generated = self._generated.get(key)
+        if generated is None:
+            generated = self._generated[key] = _generated_space(obj)
         self._pending.append((mesh, world_from_object, name, slot_materials, int(obj.pass_index),
-                              _reference_point(obj, world_from_object), key[0],
-                              _generated_space(obj)))
+                              _reference_point(obj, world_from_object), key[0], generated))
 
     def _place(self) -> None:
         """Every pending instance into the world, a mesh's instances at once, kept in order."""
@@ -149,14 +152,17 @@ class _Builder:
         for i, entry in enumerate(self._pending):
             by_mesh.setdefault(id(entry[0]), []).append(i)
         placed = [None] * len(self._pending)
+        inverses = [None] * len(self._pending)
         for indices in by_mesh.values():
             mesh = self._pending[indices[0]][0]
             matrices = np.stack([self._pending[i][1] for i in indices])
             for i, world in zip(indices, to_world_many(mesh, matrices)):
                 placed[i] = world
+            for i, inverse in zip(indices, _inverses(matrices)):
+                inverses[i] = inverse
         materials: dict[tuple, np.ndarray] = {}      # per (mesh, slots): each triangle's material
-        for (mesh, world_from_object, name, slot_materials, pass_index, reference_point, source,
-             generated), world in zip(self._pending, placed):
+        for (mesh, _, name, slot_materials, pass_index, reference_point, source,
+             generated), world, object_from_world in zip(self._pending, placed, inverses):
             if world.flattened_dropped:
                 tri_material = None
             else:
@@ -165,11 +171,11 @@ class _Builder:
                 if tri_material is None:
                     tri_material = materials[key] = _triangle_materials(slot_materials, world.slot_index)
             self._append(name, world, slot_materials, pass_index, reference_point, tri_material, source,
-                         world_from_object, generated)
+                         object_from_world, generated)
         self._pending = []
 
     def _append(self, name, placed, slot_materials, pass_index, reference_point, tri_material=None,
-                source: str = "", world_from_object=None, generated=None) -> None:
+                source: str = "", object_from_world=None, generated=None) -> None:
         if len(placed.positions) == 0:
             self.warnings.append(f"Object '{name}' is scaled to nothing (a zero scale on two or "
                                  "more axes): it has no area to render")
@@ -187,7 +193,7 @@ class _Builder:
             pass_index=pass_index,
             reference_point=reference_point,
             source=source,
-            object_from_world=_inverse(world_from_object),
+            object_from_world=object_from_world,
             generated=generated if generated is not None else (np.ones(3), np.zeros(3)),
         ))
         self.positions.append(positions)
