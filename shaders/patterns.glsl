@@ -587,6 +587,113 @@ vec3 node_normal_map(int space, float strength, vec3 color, Sample g)
   return n == vec3(0.0) ? g.n : n;
 }
 
+/* Perlin noise as Cycles makes it (twin: core/patterns.py perlin_3d …): the lookup3 hash of
+ * the lattice corners, improved Perlin gradients, fBm octaves. */
+uint node_rot(uint x, int k) { return (x << uint(k)) | (x >> uint(32 - k)); }
+
+uint node_hash_uint3(uint kx, uint ky, uint kz)
+{
+  uint a = 0xdeadbeefu + (3u << 2) + 13u;
+  uint b = a, c = a;
+  c += kz; b += ky; a += kx;
+  c ^= b; c -= node_rot(b, 14);
+  a ^= c; a -= node_rot(c, 11);
+  b ^= a; b -= node_rot(a, 25);
+  c ^= b; c -= node_rot(b, 16);
+  a ^= c; a -= node_rot(c, 4);
+  b ^= a; b -= node_rot(a, 14);
+  c ^= b; c -= node_rot(b, 24);
+  return c;
+}
+
+float node_grad3(uint hash, float x, float y, float z)
+{
+  uint h = hash & 15u;
+  float u = h < 8u ? x : y;
+  float vt = (h == 12u || h == 14u) ? x : z;
+  float v = h < 4u ? y : vt;
+  return ((h & 1u) != 0u ? -u : u) + ((h & 2u) != 0u ? -v : v);
+}
+
+float node_perlin_3d(vec3 p)
+{
+  vec3 cell = floor(p);
+  vec3 f = p - cell;
+  ivec3 i = ivec3(cell);
+  vec3 w = f * f * f * (f * (f * 6.0 - 15.0) + 10.0);
+  float c[8];
+  for (int k = 0; k < 8; k++) {
+    ivec3 d = ivec3(k & 1, (k >> 1) & 1, (k >> 2) & 1);
+    uvec3 corner = uvec3(i + d);
+    c[k] = node_grad3(node_hash_uint3(corner.x, corner.y, corner.z), f.x - float(d.x),
+                      f.y - float(d.y), f.z - float(d.z));
+  }
+  float bottom = mix(mix(c[0], c[1], w.x), mix(c[2], c[3], w.x), w.y);
+  float top = mix(mix(c[4], c[5], w.x), mix(c[6], c[7], w.x), w.y);
+  return mix(bottom, top, w.z);
+}
+
+float node_snoise_3d(vec3 p)
+{
+  p = vec3(c_fmod(p.x, 100000.0), c_fmod(p.y, 100000.0), c_fmod(p.z, 100000.0));
+  return 0.9820 * node_perlin_3d(p);
+}
+
+float node_noise_fbm(vec3 p, float detail, float roughness, float lacunarity, int normalize)
+{
+  float fscale = 1.0, amp = 1.0, maxamp = 0.0, sum = 0.0;
+  int octaves = int(floor(detail));
+  for (int i = 0; i <= 15; i++) {
+    if (i > octaves) {
+      break;
+    }
+    sum += node_snoise_3d(fscale * p) * amp;
+    maxamp += amp;
+    amp *= roughness;
+    fscale *= lacunarity;
+  }
+  float rmd = detail - floor(detail);
+  float plain = normalize != 0 ? 0.5 * sum / maxamp + 0.5 : sum;
+  if (rmd == 0.0) {
+    return plain;
+  }
+  float sum2 = sum + node_snoise_3d(fscale * p) * amp;
+  float more = normalize != 0 ? 0.5 * sum2 / (maxamp + amp) + 0.5 : sum2;
+  return mix(plain, more, rmd);
+}
+
+vec3 node_noise_point(vec3 v, float scale, float distortion)
+{
+  vec3 p = v * scale;
+  if (distortion != 0.0) {
+    p += distortion * vec3(
+        node_snoise_3d(p + vec3(NOISE_OFFSET_0_X, NOISE_OFFSET_0_Y, NOISE_OFFSET_0_Z)),
+        node_snoise_3d(p + vec3(NOISE_OFFSET_1_X, NOISE_OFFSET_1_Y, NOISE_OFFSET_1_Z)),
+        node_snoise_3d(p + vec3(NOISE_OFFSET_2_X, NOISE_OFFSET_2_Y, NOISE_OFFSET_2_Z)));
+  }
+  return p;
+}
+
+float node_noise_fac(vec3 v, float scale, float detail, float roughness, float lacunarity,
+                     float distortion, int normalize)
+{
+  return node_noise_fbm(node_noise_point(v, scale, distortion), clamp(detail, 0.0, 15.0),
+                        max(roughness, 0.0), lacunarity, normalize);
+}
+
+vec3 node_noise_color(vec3 v, float scale, float detail, float roughness, float lacunarity,
+                      float distortion, int normalize)
+{
+  vec3 p = node_noise_point(v, scale, distortion);
+  detail = clamp(detail, 0.0, 15.0);
+  roughness = max(roughness, 0.0);
+  return vec3(node_noise_fbm(p, detail, roughness, lacunarity, normalize),
+              node_noise_fbm(p + vec3(NOISE_OFFSET_3_X, NOISE_OFFSET_3_Y, NOISE_OFFSET_3_Z),
+                             detail, roughness, lacunarity, normalize),
+              node_noise_fbm(p + vec3(NOISE_OFFSET_4_X, NOISE_OFFSET_4_Y, NOISE_OFFSET_4_Z),
+                             detail, roughness, lacunarity, normalize));
+}
+
 vec3 node_unpremultiply(vec4 c)
 {
   return (c.a > 0.0 && c.a < 1.0) ? c.rgb / c.a : c.rgb;

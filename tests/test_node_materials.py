@@ -254,6 +254,23 @@ def emissive_checker(tree):
     _link(tree, emission.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
 
 
+def noise(tree):
+    """Noise (3D fBm, fractional detail, distortion) on Object coordinates: its Color mixed
+    with a ramp of its Factor."""
+    coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexNoise")
+    texture.inputs["Scale"].default_value, texture.inputs["Detail"].default_value = 1.5, 3.5
+    texture.inputs["Roughness"].default_value, texture.inputs["Distortion"].default_value = 0.6, 0.4
+    ramp, mix = tree.nodes.new("ShaderNodeValToRGB"), tree.nodes.new("ShaderNodeMix")
+    ramp.color_ramp.elements[0].position, ramp.color_ramp.elements[1].position = 0.35, 0.65
+    ramp.color_ramp.elements[0].color = (0.05, 0.1, 0.4, 1.0)
+    mix.data_type, mix.inputs["Factor"].default_value = 'RGBA', 0.4
+    _link(tree, coords.outputs["Object"], texture.inputs["Vector"])
+    _link(tree, texture.outputs["Fac"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], mix.inputs["A"])
+    _link(tree, texture.outputs["Color"], mix.inputs["B"])
+    _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -275,6 +292,7 @@ CASES = {
     # Measured 3.0e-4. On the UV sphere 2.1e-2 (1.1e-4 without the map): most pixels agree
     # within 1 %, but a band along the terminator is lit where Cycles' is dark (issue 20's note).
     "normal_mapped": (normal_mapped, "plane", 1e-3, ("Combined",)),
+    "noise": (noise, "plane", 1e-3, ("Diffuse Color",)),
     "emissive_checker": (emissive_checker, "plane", 2.5e-3, ("Emission",)),   # measured 1.1e-3
 }
 

@@ -97,6 +97,12 @@ def _cases() -> dict[str, Program]:
                 op, P, G, p.color((0.8, 0.2, 0.1)), p.color((0.2, 0.2, 0.25)), p.value(2.0),
                 p.value(0.04), p.add('clamp', u, p.value(0.0), p.value(1.0), params=('MINMAX',)),
                 y, p.value(0.5), p.value(0.25), params=s))
+    for normalize in (False, True):
+        for op in ('noise', 'noise_fac'):
+            cases[f"{op} {normalize}"] = _program(lambda p, P, G, x, y, z, u, n=normalize, op=op: p.add(
+                op, P, p.value(1.7), p.add('math', u, p.value(3.0), u, params=('MULTIPLY', False)),
+                p.value(0.55), p.value(2.0), p.add('math', y, p.value(0.3), y, params=('MULTIPLY', False)),
+                params=(n,)))
     cases["hue saturation"] = _program(lambda p, P, G, x, y, z, u: p.add(
         'hue_saturation', x, p.value(1.3), y, u, G))
     cases["gamma"] = _program(lambda p, P, G, x, y, z, u: p.add('gamma', P, y))
@@ -273,6 +279,24 @@ def test_programs_differing_in_numbers_share_one_function():
     assert patterns.shape_ids([a, b]) == [0, 0]
     source = patterns.glsl_programs([a, b])
     assert source.count("vec3 pattern_shape_") == 1 and "0.1" not in source.split("pattern_rgb")[0]
+
+
+def test_perlin_hash_is_lookup3():
+    """hash_uint3 of Cycles (Jenkins lookup3 final mix): values worked in plain Python integers."""
+    def by_hand(x, y, z):
+        m = 0xFFFFFFFF
+        rot = lambda v, k: ((v << k) | (v >> (32 - k))) & m
+        a = b = c = (0xdeadbeef + (3 << 2) + 13) & m
+        c, b, a = (c + z) & m, (b + y) & m, (a + x) & m
+        for one, two, k in (("c", "b", 14), ("a", "c", 11), ("b", "a", 25), ("c", "b", 16),
+                            ("a", "c", 4), ("b", "a", 14), ("c", "b", 24)):
+            v = {"a": a, "b": b, "c": c}
+            v[one] = ((v[one] ^ v[two]) - rot(v[two], k)) & m
+            a, b, c = v["a"], v["b"], v["c"]
+        return c
+    for x, y, z in ((0, 0, 0), (1, 2, 3), (-1, 5, -7), (123456, -654321, 42)):
+        assert int(patterns.hash_uint3(np.array([x]), np.array([y]), np.array([z]))[0]) == \
+            by_hand(x & 0xFFFFFFFF, y & 0xFFFFFFFF, z & 0xFFFFFFFF)
 
 
 def test_identical_programs_are_one_program():

@@ -56,7 +56,7 @@ _CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in 
 # What each operation yields: 'f' a float, 'v' a triple (colour or vector).
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
-              'image_alpha', 'fresnel', 'layer_weight', 'one_minus'}
+              'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac'}
 
 
 def glsl_constants() -> dict[str, int]:
@@ -69,6 +69,9 @@ def glsl_constants() -> dict[str, int]:
                           ("NODE_NORMAL_MAP_", NORMAL_MAP_SPACES)):
         out.update({prefix + name: i for i, name in enumerate(names)})
     out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
+    for seed in range(5):
+        for axis, value in enumerate(random_float3_offset(float(seed))):
+            out[f"NOISE_OFFSET_{seed}_{'XYZ'[axis]}"] = float(value)
     out["PATTERN_BASE"] = PATTERN_BASE
     return out
 
@@ -546,6 +549,133 @@ def unpremultiply(rgba):
     return np.where(partial, rgba[:, :3] / np.where(partial, alpha, 1.0), rgba[:, :3])
 
 
+# --- Perlin noise (Cycles kernel/svm/noise.h, fractal_noise.h, noisetex.h; util/hash.h) ---------
+
+_U32 = np.uint32
+
+
+def _rot(x, k: int):
+    return (x << _U32(k)) | (x >> _U32(32 - k))
+
+
+def _final(a, b, c):
+    """Bob Jenkins' lookup3 final mix, on uint32 arrays (wrapping as C's uint)."""
+    c = (c ^ b) - _rot(b, 14)
+    a = (a ^ c) - _rot(c, 11)
+    b = (b ^ a) - _rot(a, 25)
+    c = (c ^ b) - _rot(b, 16)
+    a = (a ^ c) - _rot(c, 4)
+    b = (b ^ a) - _rot(a, 14)
+    c = (c ^ b) - _rot(b, 24)
+    return c
+
+
+def hash_uint2(kx, ky):
+    """Cycles hash_uint2."""
+    with np.errstate(over="ignore"):
+        kx, ky = np.asarray(kx).astype(_U32), np.asarray(ky).astype(_U32)
+        a = b = c = np.full(np.broadcast(kx, ky).shape, 0xdeadbeef + (2 << 2) + 13, _U32)
+        b = b + ky
+        a = a + kx
+        return _final(a, b, c)
+
+
+def hash_uint3(kx, ky, kz):
+    """Cycles hash_uint3."""
+    with np.errstate(over="ignore"):
+        kx, ky, kz = (np.asarray(k).astype(_U32) for k in (kx, ky, kz))
+        a = b = c = np.full(np.broadcast(kx, ky, kz).shape, 0xdeadbeef + (3 << 2) + 13, _U32)
+        c = c + kz
+        b = b + ky
+        a = a + kx
+        return _final(a, b, c)
+
+
+def random_float3_offset(seed: float) -> np.ndarray:
+    """Cycles random_float3_offset: 100 + 100 · hash_float2_to_float((seed, i)), i = 0, 1, 2
+    (the float's bits hashed), the seed offsets of the noise's distortion and colour."""
+    bits = lambda v: np.frombuffer(np.float32(v).tobytes(), np.uint32)[0]
+    return np.array([100.0 + float(np.float32(hash_uint2(bits(seed), bits(float(i))))
+                                   / np.float32(0xFFFFFFFF)) * 100.0 for i in range(3)])
+
+
+def _grad3(h, x, y, z):
+    h = h & _U32(15)
+    u = np.where(h < 8, x, y)
+    vt = np.where((h == 12) | (h == 14), x, z)
+    v = np.where(h < 4, y, vt)
+    return np.where(h & _U32(1), -u, u) + np.where(h & _U32(2), -v, v)
+
+
+def perlin_3d(p):
+    """Cycles perlin_3d: improved Perlin noise with the lookup3 hash of the lattice corners."""
+    p = np.asarray(p, np.float64)
+    cell = np.floor(p)
+    f = p - cell
+    i = cell.astype(np.int64)
+    fade = f * f * f * (f * (f * 6.0 - 15.0) + 10.0)
+    corners = []
+    for dz in (0, 1):
+        for dy in (0, 1):
+            for dx in (0, 1):
+                h = hash_uint3(i[..., 0] + dx, i[..., 1] + dy, i[..., 2] + dz)
+                corners.append(_grad3(h, f[..., 0] - dx, f[..., 1] - dy, f[..., 2] - dz))
+    u, v, w = fade[..., 0], fade[..., 1], fade[..., 2]
+    lerp = lambda a, b, t: a * (1.0 - t) + b * t
+    bottom = lerp(lerp(corners[0], corners[1], u), lerp(corners[2], corners[3], u), v)
+    top = lerp(lerp(corners[4], corners[5], u), lerp(corners[6], corners[7], u), v)
+    return lerp(bottom, top, w)
+
+
+def snoise_3d(p):
+    """Cycles snoise_3d: perlin_3d repeated every 100000 on each axis, scaled into [-1, 1]."""
+    p = np.asarray(p, np.float64)
+    return 0.9820 * perlin_3d(np.fmod(p, 100000.0))
+
+
+def noise_fbm(p, detail, roughness, lacunarity, normalize: bool):
+    """Cycles noise_fbm (3D): ⌊detail⌋ + 1 octaves and a fractional one."""
+    detail = np.broadcast_to(np.asarray(detail, np.float64), p.shape[:-1])
+    roughness = np.broadcast_to(np.asarray(roughness, np.float64), p.shape[:-1])
+    lacunarity = np.broadcast_to(np.asarray(lacunarity, np.float64), p.shape[:-1])
+    octaves = np.floor(detail).astype(np.int64)
+    fscale, amp = np.ones(detail.shape), np.ones(detail.shape)
+    maxamp, total = np.zeros(detail.shape), np.zeros(detail.shape)
+    for i in range(int(octaves.max(initial=0)) + 1):
+        on = i <= octaves
+        t = snoise_3d(fscale[..., None] * p)
+        total = np.where(on, total + t * amp, total)
+        maxamp = np.where(on, maxamp + amp, maxamp)
+        amp = np.where(on, amp * roughness, amp)
+        fscale = np.where(on, fscale * lacunarity, fscale)
+    rmd = detail - np.floor(detail)
+    t = snoise_3d(fscale[..., None] * p)
+    total2 = total + t * amp
+    if normalize:
+        plain = 0.5 * total / maxamp + 0.5
+        more = 0.5 * total2 / (maxamp + amp) + 0.5
+    else:
+        plain, more = total, total2
+    return np.where(rmd != 0.0, plain * (1.0 - rmd) + more * rmd, plain)
+
+
+def node_noise(p, scale, detail, roughness, lacunarity, distortion, normalize: bool):
+    """(Fac, Color) of the Noise texture, 3D fBm (Cycles svm_node_tex_noise, noise_texture_3d):
+    the vector times scale, moved by distortion × snoise at seeded offsets; Color's green and
+    blue the same noise at two more offsets."""
+    p = np.asarray(p, np.float64) * np.asarray(scale, np.float64)[..., None]
+    detail = np.clip(detail, 0.0, 15.0)
+    roughness = np.maximum(roughness, 0.0)
+    distortion = np.asarray(distortion, np.float64)
+    if np.any(distortion != 0.0):
+        moved = np.stack([snoise_3d(p + random_float3_offset(float(k))) for k in range(3)], axis=-1)
+        p = p + moved * distortion[..., None]
+    value = noise_fbm(p, detail, roughness, lacunarity, normalize)
+    color = np.stack([value] + [noise_fbm(p + random_float3_offset(float(k)), detail, roughness,
+                                          lacunarity, normalize) for k in (3, 4)], axis=-1)
+    return value, color
+
+
 def node_layer_weight(output: str, blend, cos_v):
     """The Layer Weight node (Cycles svm_node_layer_weight) for a viewer at cos_v = n·v."""
     from .layering import fresnel_dielectric
@@ -815,6 +945,9 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
             h = [evaluate(height, w, images, objects, programs)[:, 0]
                  for w in (where, where.shifted(1, a[2]), where.shifted(2, a[2]))]
             out = node_bump(a[0], a[1], a[2], a[3], *h, where, p[1])
+        elif op in ('noise', 'noise_fac'):
+            fac, color = node_noise(*a, normalize=bool(p[0]))
+            out = fac if op == 'noise_fac' else color
         elif op == 'normal_map':
             out = node_normal_map(p[0], a[0], a[1], where, objects)
         else:
@@ -901,6 +1034,8 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
                 f"{h(f'node_bump_shift(g, {a[2]}, 1)')}, {h(f'node_bump_shift(g, {a[2]}, 2)')}, g, "
                 f"{int(bool(p[1]))})")
     if op == 'normal_map': return f"node_normal_map(NODE_NORMAL_MAP_{p[0]}, {a[0]}, {a[1]}, g)"
+    if op == 'noise': return f"node_noise_color({', '.join(a)}, {int(bool(p[0]))})"
+    if op == 'noise_fac': return f"node_noise_fac({', '.join(a)}, {int(bool(p[0]))})"
     raise ValueError(f"unknown node operation {op!r}")
 
 

@@ -32,7 +32,7 @@ SUPPORTED = {
     'ShaderNodeHueSaturation': "Hue/Saturation/Value", 'ShaderNodeGamma': "Gamma",
     'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
-    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeFresnel': "Fresnel",
+    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (3D fBm)", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
     'ShaderNodeNormalMap': "Normal Map",
 }
@@ -342,6 +342,17 @@ class ProgramReader:
         params = (float(node.offset), int(node.offset_frequency), float(node.squash),
                   int(node.squash_frequency))
         return program.add('brick_fac' if src.output.identifier == 'Fac' else 'brick', *args, params=params)
+
+    def _ShaderNodeTexNoise(self, program, src):
+        node = src.node
+        if node.noise_dimensions != '3D' or node.noise_type != 'FBM':
+            raise Unsupported(f"{node_label(node)}: {node.noise_dimensions} {node.noise_type} "
+                              "is not supported (3D fBm is)")
+        args = [self._v(program, src, 'Vector', self._generated)]
+        args += [self._f(program, src, k) for k in ('Scale', 'Detail', 'Roughness', 'Lacunarity',
+                                                     'Distortion')]
+        op = 'noise_fac' if src.output.identifier == 'Fac' else 'noise'
+        return program.add(op, *args, params=(bool(node.normalize),))
 
     def _ShaderNodeTexImage(self, program, src):
         node = src.node
