@@ -671,12 +671,12 @@ def test_missing_image_warns_and_shows_magenta(tmp_path):
 
 def test_unknown_node_gives_one_warning_naming_material_and_node():
     _, tree, node = principled_cube(**{"Base Color": (0.2, 0.3, 0.4, 1.0)})
-    noise = tree.nodes.new('ShaderNodeTexNoise')
-    tree.links.new(noise.outputs["Color"], node.inputs["Base Color"])
-    tree.links.new(noise.outputs["Fac"], node.inputs["Roughness"])
+    voronoi = tree.nodes.new('ShaderNodeTexVoronoi')
+    tree.links.new(voronoi.outputs["Color"], node.inputs["Base Color"])
+    tree.links.new(voronoi.outputs["Distance"], node.inputs["Roughness"])
     scene = export()
     assert len(scene.warnings) == 1
-    assert "Principled" in scene.warnings[0] and "Noise Texture" in scene.warnings[0]
+    assert "Principled" in scene.warnings[0] and "Voronoi Texture" in scene.warnings[0]
     np.testing.assert_allclose(only_material(scene).diffuse_color, [0.2, 0.3, 0.4], atol=1e-6)
 
 

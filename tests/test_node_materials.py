@@ -512,3 +512,24 @@ def test_a_ramp_with_nan_colours_reads_them_as_zero():
     table = exported.images[-1].pixels
     assert np.isfinite(table).all() and table[0, -1, 0] == 0.0
     assert any("NaN" in w for w in exported.warnings)
+
+
+def test_a_number_edited_in_a_node_shows_in_the_next_frame_without_compiling():
+    """The second render of the same objects reuses the first's renderer: a checker colour
+    edited in between reaches it through the program's constants table (the atlas uploaded
+    again), its shaders unchanged: the frame equals a fresh render of the edited scene."""
+    from gi_addon.gpu import programs
+    scene, tree = _scene()
+    checker_ramp(tree)
+    scene.gi_addon.indirect_light = False
+    before = render_passes(scene, preset='PREVIEW')["Diffuse Color"][..., :3]
+    compiled = len(programs._COMPILED)
+    tree.nodes["Checker Texture"].inputs["Color1"].default_value = (0.9, 0.1, 0.6, 1.0)
+    edited = render_passes(scene, preset='PREVIEW')["Diffuse Color"][..., :3]
+    assert len(programs._COMPILED) == compiled
+    # Another shadow resolution: other settings, so a new renderer, the same Diffuse Color.
+    scene.gi_addon.preset = 'CUSTOM'
+    scene.gi_addon.shadow_resolution = 512
+    fresh = render_passes(scene)["Diffuse Color"][..., :3]
+    np.testing.assert_allclose(edited, fresh, atol=1e-5)
+    assert np.abs(edited - before).max() > 0.1
