@@ -66,6 +66,8 @@ class Material:
     diffuse_layer: SpecularLayer | None = None   # what lies over the diffuse (Principled)
     normal_texture: int = -1      # a node program giving the shading normal (Bump, Normal Map)
     needs_tangents: bool = False  # that program reads the mesh's tangents (tangent space)
+    opacity_texture: int = -1     # a node program of the opacity (Alpha, Transparent BSDF),
+                                  # -1: opaque; the G-buffer and shadow maps keep a sample by it
     warnings: list[str] = field(default_factory=list)  # named approximations made while reading it
 
     @property

@@ -6,7 +6,9 @@
  * to the other (twin: core/blur.py corners_at), and shaded where it is at the frame, its
  * normals turned as much (normals_at).
  * MATERIAL_NORMALS: a material with a Bump or Normal Map node program turns the shading normal
- * by it here, so every pass shades with it. */
+ * by it here, so every pass shades with it; one with an opacity program (Alpha, Transparent
+ * BSDF) keeps a sample where its opacity is above the sample's hash (patterns.glsl
+ * alpha_hash), so the supersamples see through it in proportion. */
 #ifdef VERTEX
 void main()
 {
@@ -43,7 +45,20 @@ void main()
   vec3 dpdx = dFdx(world_position), dpdy = dFdy(world_position);
   vec2 duvdx = dFdx(texcoord), duvdy = dFdy(texcoord);
   int material = int(ids.x + 0.5);
-  int normal_program = int(floor(texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).z + 0.5));
+  vec4 programs = texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0);
+  int normal_program = int(floor(programs.z + 0.5));
+  int opacity_program = int(floor(programs.w + 0.5));
+  if (opacity_program >= 0) {
+    Sample a;
+    a.covered = true;
+    a.x = world_position; a.n = ns; a.ng = ng; a.v = to_eye;
+    a.material = material; a.object = int(ids.y + 0.5); a.uv = texcoord;
+    a.dpdx = a.dpdy = vec3(0.0); a.duvdx = a.duvdy = vec2(0.0);
+    a.backfacing = facing < 0.0; a.tangent = vec4(0.0);
+    if (pattern_rgb(opacity_program, a).x <= alpha_hash(gl_FragCoord.xy, 0u)) {
+      discard;
+    }
+  }
   if (normal_program >= 0) {
     Sample g;
     g.covered = true;

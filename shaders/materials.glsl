@@ -8,7 +8,8 @@
  *                                 + LOBE_ENERGY + 1..4: (1 - E) / E at cos_v = j / 15
  *   HOLDOUT_TEXEL: x = the Holdout shader's weight, y = the emission's image (-1 none; then
  *                  texel 1 holds the emission itself, else what multiplies its image),
- *                  z = the normal's node program (-1 none; read by gbuffer.glsl)
+ *                  z = the normal's node program, w = the opacity's (-1 none; read by
+ *                  gbuffer.glsl and shadow.glsl)
  *   LAYER_TEXEL..+3: the diffuse's layering curve at cos_v = j / 15 */
 
 /* A curve of LAYER_SAMPLES values at cos_v = j / (N - 1) in 4 texels of a material's row from

@@ -694,6 +694,14 @@ vec3 node_noise_color(vec3 v, float scale, float detail, float roughness, float 
                              detail, roughness, lacunarity, normalize));
 }
 
+/* A sample's threshold for hashed opacity: uniform in [0, 1), from the lookup3 hash of its
+ * position in its target and a salt (twin: core/patterns.py alpha_hash). */
+float alpha_hash(vec2 frag, uint salt)
+{
+  uvec2 p = uvec2(floor(frag));
+  return float(node_hash_uint3(p.x, p.y, salt) >> 8u) / 16777216.0;
+}
+
 vec3 node_unpremultiply(vec4 c)
 {
   return (c.a > 0.0 && c.a < 1.0) ? c.rgb / c.a : c.rgb;

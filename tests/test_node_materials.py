@@ -533,3 +533,51 @@ def test_a_number_edited_in_a_node_shows_in_the_next_frame_without_compiling():
     fresh = render_passes(scene)["Diffuse Color"][..., :3]
     np.testing.assert_allclose(edited, fresh, atol=1e-5)
     assert np.abs(edited - before).max() > 0.1
+
+
+def _cutout_scene(alpha_linked: bool):
+    """A checker-cut plane above a ground plane, the sun casting its holes on the ground."""
+    scene, tree = _scene()
+    ground_material = bpy.data.materials.new("ground")
+    ground_material.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.2, 0.6, 0.3, 1.0)
+    bpy.ops.mesh.primitive_plane_add(size=8, location=(0.0, 0.0, -0.6))
+    bpy.context.object.data.materials.append(ground_material)
+    bsdf = _bsdf(tree)
+    if alpha_linked:
+        checker = tree.nodes.new("ShaderNodeTexChecker")
+        checker.inputs["Scale"].default_value = 3.0
+        _link(tree, checker.outputs["Fac"], bsdf.inputs["Alpha"])
+    else:
+        bsdf.inputs["Alpha"].default_value = 0.35
+    return scene
+
+
+def test_a_cut_out_lets_the_ground_and_the_sun_through_as_in_cycles(tmp_path):
+    """Principled Alpha from a checker: the camera sees the ground through the holes and the
+    ground gets the sun through them (the G-buffer and the shadow maps drop what is cut out).
+    Combined against Cycles: measured 1.0e-3; opaque, the plane is 40 times as far."""
+    scene = _cutout_scene(True)
+    ref = render_cycles(scene, 64, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='DEFAULT')
+    assert not any("Alpha" in w for w in engine.last_render.get("warnings", []))
+    error = rel_mse(ours["Combined"][..., :3], ref["Combined"][..., :3])
+    assert error < 3e-3, error
+    tree = bpy.data.materials["nodes"].node_tree
+    tree.links.remove(_bsdf(tree).inputs["Alpha"].links[0])
+    opaque = render_passes(scene, preset='DEFAULT')
+    assert rel_mse(opaque["Combined"][..., :3], ref["Combined"][..., :3]) > 10 * error
+
+
+def test_a_blended_alpha_shows_as_much_of_the_ground_as_cycles(tmp_path):
+    """Principled Alpha 0.35: each kept sample shows the whole BSDF, 35 % of the samples are
+    kept (hashed), so the pixel averages as Cycles' mix does: the image's mean within 1 % of
+    Cycles', relMSE measured 1.5e-2 (the hash's grain over 9 supersamples). Before the opacity
+    divided the kept samples, the mean was 40 % low."""
+    scene = _cutout_scene(False)
+    ref = render_cycles(scene, 64, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='DEFAULT')
+    a, b = ours["Combined"][..., :3], ref["Combined"][..., :3]
+    np.testing.assert_allclose(a.mean(axis=(0, 1)), b.mean(axis=(0, 1)), rtol=0.01)
+    assert rel_mse(a, b) < 3e-2

@@ -91,6 +91,8 @@ class Closure:
     holdout: float = 0.0          # weight of Holdout closures: that much of the pixel is a hole
     layers: list = field(default_factory=list)   # per diffuse term: its SpecularLayer or None
     normal: int = -1              # the shading normal's node program (Bump, Normal Map), -1 none
+    transparent: list[tuple[np.ndarray, int]] = field(default_factory=list)  # Transparent BSDF
+                                  # terms (rgb, texture): what the surface lets through
 
     def diffuse_layers(self) -> list:
         return self.layers + [None] * (len(self.diffuse) - len(self.layers))
@@ -102,6 +104,7 @@ class Closure:
             lobes=[_weighted(l, factor) for l in self.lobes],
             emission=[(rgb * factor, tex) for rgb, tex in self.emission],
             holdout=self.holdout * factor, normal=self.normal,
+            transparent=[(rgb * factor, tex) for rgb, tex in self.transparent],
         )
 
     def scaled_by_texture(self, factor: int, invert: bool, patterns, mean: float) -> Closure:
@@ -116,14 +119,16 @@ class Closure:
             diffuse=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.diffuse],
             layers=self.diffuse_layers(), lobes=lobes,
             emission=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.emission],
-            holdout=self.holdout * mean, normal=self.normal)
+            holdout=self.holdout * mean, normal=self.normal,
+            transparent=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.transparent])
 
     def plus(self, other: Closure) -> Closure:
         # One shading normal a material: the first shader's that has one.
         return Closure(self.diffuse + other.diffuse, self.lobes + other.lobes,
                        self.emission + other.emission, self.holdout + other.holdout,
                        self.diffuse_layers() + other.diffuse_layers(),
-                       self.normal if self.normal >= 0 else other.normal)
+                       self.normal if self.normal >= 0 else other.normal,
+                       self.transparent + other.transparent)
 
 
 def _weighted(lobe: SpecularLobe, factor: float) -> SpecularLobe:
@@ -284,11 +289,36 @@ def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | No
     return kept, f"{len(merged)} specular lobes merged into {MAX_LOBES}"
 
 
+def _hashed_opacity(closure: Closure, patterns) -> tuple[Closure, int]:
+    """(the closure's visible terms, its opacity's program): a surface seen through as much as its
+    Transparent terms weigh (their luminance) keeps that share of its samples (hashed in the
+    G-buffer and the shadow maps), so a kept sample shows the other terms divided by the
+    opacity (a Principled BSDF of Alpha 0.35 shows its whole BSDF on 35 % of the samples)."""
+    opacity = patterns.opacity(closure.transparent)
+    visible = Closure(diffuse=closure.diffuse, lobes=closure.lobes, emission=closure.emission,
+                      holdout=closure.holdout, layers=closure.layers, normal=closure.normal,
+                      transparent=closure.transparent)
+    if all(tex < 0 for _, tex in closure.transparent):
+        seen = 1.0 - luminance(sum(rgb for rgb, _ in closure.transparent))
+        out = visible.scaled(1.0 / seen) if seen > 0.0 else visible
+        out.transparent = closure.transparent
+        return out, opacity
+    out = visible.scaled_by_texture(patterns.reciprocal(opacity), False, patterns, 1.0)
+    out.transparent = closure.transparent
+    return out, opacity
+
+
 def material_from_closure(name: str, closure: Closure, images) -> tuple[Material, list[str]]:
     """The `Material` a closure packs into, and the notes on what packing approximated
     (`images` as for `merge_terms`)."""
     notes: list[str] = []
     material = Material(name=name)
+    if closure.transparent and getattr(images, "patterns", None) is not None:
+        closure, material.opacity_texture = _hashed_opacity(closure, images.patterns)
+        if any(np.ptp(rgb) > 1e-6 for rgb, _ in closure.transparent):
+            notes.append("a coloured Transparent BSDF lets through its luminance, uncoloured")
+    elif closure.transparent:
+        notes.append("transparency left out (no node programs to carry it)")
     material.diffuse_color, material.diffuse_texture, note = merge_terms(
         closure.diffuse, images, "diffuse")
     notes += [note] if note else []

@@ -1163,6 +1163,27 @@ class PatternTable:
         program.output = total
         return self.add(program)
 
+    def opacity(self, terms) -> int:
+        """The index of a surface's opacity, 1 − luminance(Σ rgb · texture) clamped into [0, 1],
+        over its Transparent BSDF terms (rgb, texture index)."""
+        program = Program()
+        total = None
+        for rgb, index in terms:
+            term = program.add('multiply', program.color(rgb), self._leaf(program, index))
+            total = term if total is None else program.add('add', total, term)
+        seen = program.add('clamp', program.add('one_minus', program.add('luminance', total)),
+                           program.value(0.0), program.value(1.0), params=('MINMAX',))
+        program.output = program.as_triple(seen)
+        return self.add(program)
+
+    def reciprocal(self, factor: int) -> int:
+        """The index of 1 / program `factor` (0 where it is 0), as a grey triple."""
+        program = Program()
+        f = program.as_float(program.include(self.program(factor)))
+        program.output = program.as_triple(
+            program.add('math', program.value(1.0), f, f, params=('DIVIDE', False)))
+        return self.add(program)
+
     def product(self, index: int, factor: int, invert: bool = False) -> int:
         """The index of texture `index` × program `factor` (× 1 − factor with invert): a Mix
         Shader's textured factor applied to one of its shaders' terms."""

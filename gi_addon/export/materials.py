@@ -190,6 +190,10 @@ class MaterialReader(NodeReader):
             return self._unknown_shader(src)
         return read(src, depth)
 
+    def _ShaderNodeBsdfTransparent(self, src: Source, depth) -> Closure:
+        rgb, tex = self.color(src.input('Color'))
+        return Closure(transparent=[(rgb, tex)])
+
     def _ShaderNodeHoldout(self, src: Source, depth) -> Closure:
         return Closure(holdout=1.0)
 
@@ -300,13 +304,20 @@ class MaterialReader(NodeReader):
         for name in ('Coat Weight', 'Sheen Weight', 'Subsurface Weight'):
             if self.scalar(src.input(name)) > 0.0:
                 self.note(f"{node_label(node)}: {name} > 0 not supported, left out")
-        if self.scalar(src.input('Alpha')) < 1.0:
-            self.note(f"{node_label(node)}: Alpha < 1 not supported, rendered opaque")
+        alpha_map, alpha = self._mapped_factor(src.input('Alpha'))
         if inputs.transmission > 0.0:
             self.note(f"{node_label(node)}: Transmission Weight {inputs.transmission:.3g} not "
                       "supported, its share left out")
         closure = principled_closure(inputs)
         closure.normal = normal
+        # Cycles: the BSDF weighed by Alpha, a Transparent BSDF by 1 − Alpha (the opacity then
+        # divides the BSDF again: closures._hashed_opacity).
+        if alpha_map >= 0:
+            closure = closure.scaled_by_texture(alpha_map, False, self.images.patterns, alpha)
+            closure.transparent.append((np.ones(3), self.images.patterns.product(-1, alpha_map, True)))
+        elif alpha < 1.0:
+            closure = closure.scaled(alpha)
+            closure.transparent.append((np.full(3, 1.0 - alpha), -1))
         return closure
 
     def _unknown_shader(self, src: Source) -> Closure:

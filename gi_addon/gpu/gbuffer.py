@@ -99,7 +99,7 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
     depth = gpu.types.GPUTexture((w, h), format='DEPTH_COMPONENT32F')
     fb = gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=tuple(targets.values()))
     blurred = any(v.shutter != (0.0, 0.0) for v in views) and resources.scene.blur is not None
-    normals = any(m.normal_texture >= 0 for m in resources.scene.materials)
+    normals = any(m.normal_texture >= 0 or m.opacity_texture >= 0 for m in resources.scene.materials)
     geometry = programs.geometry("gbuffer.glsl", blur=blurred, normals=normals,
                                  tangents=resources.scene.tangents is not None) \
         if resources.has_geometry else None

@@ -224,9 +224,10 @@ class Programs:
     def geometry(self, name: str, blur: bool = False, normals: bool = False, tangents: bool = False):
         """The G-buffer (gbuffer.glsl), motion-vector (motion.glsl) or shadow (shadow.glsl)
         rasterizer; blur: the G-buffer's corners moved over the shutter (MOTION_BLUR); normals:
-        materials turn their shading normals by node programs (MATERIAL_NORMALS, reading
+        materials turn their shading normals and drop samples by their opacity by node programs
+        (the G-buffer's MATERIAL_NORMALS, the shadow maps' MATERIAL_OPACITY, reading
         NORMAL_SAMPLERS)."""
-        normals = normals and name == "gbuffer.glsl" and self.normal_patterns is not None
+        normals = normals and name in ("gbuffer.glsl", "shadow.glsl") and self.normal_patterns is not None
         tangents = tangents and normals
         key = ("geometry", name, blur, self.normal_patterns if normals else None,
                tuple(sorted(self.defines.items())) if normals else (), tangents)
@@ -281,6 +282,15 @@ class Programs:
             info.push_constant('VEC4', "travel")
             info.vertex_in(0, 'VEC3', "position")
             info.fragment_out(0, 'VEC4', "out_depth")
+            if normals:
+                # Shadow maps of surfaces with an opacity program (MATERIAL_OPACITY).
+                info.define("MATERIAL_OPACITY")
+                info.vertex_in(1, 'VEC2', "uv")
+                info.vertex_in(2, 'VEC2', "index")
+                iface.smooth('VEC2', "texcoord")
+                iface.flat('VEC2', "ids")
+                for slot, sampler in enumerate(NORMAL_SAMPLERS):
+                    info.sampler(slot, 'FLOAT_2D', sampler)
         info.vertex_out(iface)
         if normals:
             src = library("common.glsl", "fresnel.glsl", "images.glsl", defines=self.defines,

@@ -126,13 +126,13 @@ class ViewBuffers:
 
 def scene_patterns(scene: Scene, normals: bool = False) -> str | None:
     """The GLSL of the scene's node programs that the shading passes read (their materials'
-    colours, weights and roughnesses), or with `normals` those the G-buffer reads (the shading
-    normals); None without any. Cached on the scene."""
+    colours, weights and roughnesses), or with `normals` those the G-buffer and shadow maps
+    read (shading normals, opacities); None without any. Cached on the scene."""
     if not scene.patterns:
         return None
     key = "normals_glsl" if normals else "patterns_glsl"
     if key not in scene.derived:
-        used = {m.normal_texture for m in scene.materials} if normals else \
+        used = {i for m in scene.materials for i in (m.normal_texture, m.opacity_texture)} if normals else \
             {i for m in scene.materials for i in (m.diffuse_texture, m.emission_texture, *(
                 t for l in m.lobes for t in (l.texture, l.weight_texture, l.roughness_texture)))}
         scene.derived[key] = glsl_programs(scene.patterns, pattern_tables_start(scene), used)

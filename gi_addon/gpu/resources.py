@@ -285,7 +285,7 @@ class SceneResources:
             mats[i, 0, :3], mats[i, 0, 3] = m.diffuse_color, m.diffuse_texture
             textured = m.emission_texture >= 0
             mats[i, 1, :3], mats[i, 1, 3] = m.emission_factor if textured else m.emission, len(m.lobes[:MAX_LOBES])
-            mats[i, HOLDOUT_TEXEL, :3] = m.holdout, m.emission_texture, m.normal_texture
+            mats[i, HOLDOUT_TEXEL] = m.holdout, m.emission_texture, m.normal_texture, m.opacity_texture
             mats[i, LAYER_TEXEL:MATERIAL_TEXELS] = layering.attenuation_curve(m.diffuse_layer).reshape(-1, 4)
             for l, lobe in enumerate(m.lobes[:MAX_LOBES]):
                 o = LOBE_OFFSET + LOBE_STRIDE * l

@@ -23,6 +23,7 @@ from ..core import world as worldmath
 from .gbuffer import CUBE_FACES, matrix_uniform, look_at, perspective
 from .programs import ParamBlock, PassProgram
 from .passes import MATERIAL_LIBRARIES
+from .programs import NORMAL_SAMPLERS
 from .resources import texture
 
 VISIBILITY = PassProgram(
@@ -117,7 +118,10 @@ class ShadowRenderer:
     def __init__(self, resources, programs, size: int):
         import gpu
         self.gpu, self.resources, self.size = gpu, resources, size
-        self.program = programs.geometry("shadow.glsl")
+        # Surfaces with an opacity program cast shadows through it (MATERIAL_OPACITY).
+        self.opacity = any(m.opacity_texture >= 0 for m in resources.scene.materials) and \
+            programs.normal_patterns is not None
+        self.program = programs.geometry("shadow.glsl", normals=self.opacity)
         self._depth = {}
         self.candidate: ShadowSet | None = None   # a kept set the next set may be (build())
 
@@ -133,6 +137,10 @@ class ShadowRenderer:
         gpu.state.depth_mask_set(True)
         gpu.state.face_culling_set('NONE')
         self.program.bind()
+        if self.opacity:
+            textures = self.resources.textures()
+            for name in NORMAL_SAMPLERS:
+                self.program.uniform_sampler(name, textures[name])
 
     def cube_set(self, points: np.ndarray, fit=None, facing: np.ndarray | None = None,
                  geometry="scene") -> ShadowSet:
