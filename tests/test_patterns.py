@@ -299,6 +299,28 @@ def test_perlin_hash_is_lookup3():
             by_hand(x & 0xFFFFFFFF, y & 0xFFFFFFFF, z & 0xFFFFFFFF)
 
 
+def test_alpha_hash_glsl_matches_numpy_and_is_uniform():
+    frag = np.stack(np.meshgrid(np.arange(64) + 0.5, np.arange(48) + 0.5), axis=-1).reshape(-1, 2)
+    want = {salt: patterns.alpha_hash(frag, salt) for salt in (0, 1)}
+
+    def run():
+        from gi_addon.gpu.resources import SceneResources
+        resources = SceneResources(_scene(), Quality())
+        textures = {k: resources.textures()[k] for k in ("object_table", "image_table", "image_atlas")}
+        source = library("common.glsl", "fresnel.glsl", "images.glsl", defines={"FRESNEL_MODEL": 0},
+                         patterns=patterns.glsl_programs([]))
+        return {salt: evaluate_glsl_in_context(source, f"alpha_hash(frag, {salt}u)",
+                                               {"frag": frag.astype(np.float32)}, textures)[:, 0]
+                for salt in (0, 1)}
+    got = run_in_gpu_context(run)
+    for salt in (0, 1):
+        np.testing.assert_allclose(got[salt], want[salt], atol=1e-7)
+    # Uniform: each tenth of [0, 1) holds about a tenth of the 3072 samples; the salts differ.
+    counts = np.histogram(want[0], bins=10, range=(0.0, 1.0))[0]
+    assert counts.min() > 250 and counts.max() < 370
+    assert np.mean(np.abs(want[0] - want[1])) > 0.2
+
+
 def test_identical_programs_are_one_program():
     table = patterns.PatternTable()
     a, b = CASES["checker"], _cases()["checker"]

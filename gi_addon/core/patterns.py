@@ -591,6 +591,14 @@ def hash_uint3(kx, ky, kz):
         return _final(a, b, c)
 
 
+def alpha_hash(frag, salt: int) -> np.ndarray:
+    """The hashed-opacity threshold of samples at frag (N, 2) pixel positions: uniform in [0, 1)
+    from the lookup3 hash of the pixel and a salt (0 the G-buffer, 1 the shadow maps)."""
+    p = np.floor(np.asarray(frag, np.float64)).astype(np.int64)
+    h = hash_uint3(p[:, 0], p[:, 1], np.full(len(p), salt))
+    return (h >> _U32(8)).astype(np.float64) / 16777216.0
+
+
 def random_float3_offset(seed: float) -> np.ndarray:
     """Cycles random_float3_offset: 100 + 100 · hash_float2_to_float((seed, i)), i = 0, 1, 2
     (the float's bits hashed), the seed offsets of the noise's distortion and colour."""
