@@ -702,6 +702,35 @@ float alpha_hash(vec2 frag, uint salt)
   return float(node_hash_uint3(p.x, p.y, salt) >> 8u) / 16777216.0;
 }
 
+/* The Wave texture at p = vector · scale (twin: core/patterns.py node_wave). */
+float node_wave(int rings, int direction, int profile, vec3 p, float distortion, float detail,
+                float dscale, float droughness, float phase)
+{
+  p = (p + 0.000001) * 0.999999;
+  float n;
+  if (rings == 0) {
+    n = direction == NODE_WAVE_DIAGONAL ? (p.x + p.y + p.z) * 10.0 : p[direction] * 20.0;
+  }
+  else {
+    vec3 mask = direction == NODE_WAVE_X ? vec3(0.0, 1.0, 1.0) :
+                direction == NODE_WAVE_Y ? vec3(1.0, 0.0, 1.0) :
+                direction == NODE_WAVE_Z ? vec3(1.0, 1.0, 0.0) : vec3(1.0);
+    n = length(p * mask) * 20.0;
+  }
+  n += phase;
+  if (distortion != 0.0) {
+    n += distortion * (node_noise_fbm(p * dscale, detail, droughness, 2.0, 1) * 2.0 - 1.0);
+  }
+  if (profile == NODE_WAVE_PROFILE_SIN) {
+    return 0.5 + 0.5 * sin(n - 0.5 * PI);
+  }
+  n /= 2.0 * PI;
+  if (profile == NODE_WAVE_PROFILE_SAW) {
+    return n - floor(n);
+  }
+  return abs(n - floor(n + 0.5)) * 2.0;
+}
+
 vec3 node_unpremultiply(vec4 c)
 {
   return (c.a > 0.0 && c.a < 1.0) ? c.rgb / c.a : c.rgb;

@@ -271,6 +271,24 @@ def noise(tree):
     _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
 
 
+def waves(tree):
+    """Wave bands (diagonal, sine) distorted by its fBm, and rings (saw) mixed by Multiply."""
+    coords, bands, rings = (tree.nodes.new(k) for k in ("ShaderNodeTexCoord", "ShaderNodeTexWave", "ShaderNodeTexWave"))
+    bands.bands_direction, bands.wave_profile = 'DIAGONAL', 'SIN'
+    bands.inputs["Scale"].default_value, bands.inputs["Distortion"].default_value = 0.4, 3.0
+    rings.wave_type, rings.rings_direction, rings.wave_profile = 'RINGS', 'Z', 'SAW'
+    rings.inputs["Scale"].default_value = 0.15
+    ramp, mix = tree.nodes.new("ShaderNodeValToRGB"), tree.nodes.new("ShaderNodeMix")
+    ramp.color_ramp.elements[0].color = (0.6, 0.3, 0.1, 1.0)
+    mix.data_type, mix.blend_type, mix.inputs["Factor"].default_value = 'RGBA', 'MULTIPLY', 0.6
+    _link(tree, coords.outputs["Object"], bands.inputs["Vector"])
+    _link(tree, coords.outputs["Object"], rings.inputs["Vector"])
+    _link(tree, bands.outputs["Fac"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], mix.inputs["A"])
+    _link(tree, rings.outputs["Color"], mix.inputs["B"])
+    _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -293,6 +311,7 @@ CASES = {
     # within 1 %, but a band along the terminator is lit where Cycles' is dark (issue 20's note).
     "normal_mapped": (normal_mapped, "plane", 1e-3, ("Combined",)),
     "noise": (noise, "plane", 1e-3, ("Diffuse Color",)),
+    "waves": (waves, "plane", 1e-3, ("Diffuse Color",)),   # measured 2.5e-4
     "emissive_checker": (emissive_checker, "plane", 2.5e-3, ("Emission",)),   # measured 1.1e-3
 }
 

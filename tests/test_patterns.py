@@ -103,6 +103,12 @@ def _cases() -> dict[str, Program]:
                 op, P, p.value(1.7), p.add('math', u, p.value(3.0), u, params=('MULTIPLY', False)),
                 p.value(0.55), p.value(2.0), p.add('math', y, p.value(0.3), y, params=('MULTIPLY', False)),
                 params=(n,)))
+    for rings, direction, profile in ((False, 'X', 'SIN'), (False, 'DIAGONAL', 'SAW'), (True, 'Z', 'TRI'),
+                                      (True, 'SPHERICAL', 'SIN')):
+        cases[f"wave {rings} {direction} {profile}"] = _program(
+            lambda p, P, G, x, y, z, u, r=rings, d=direction, pr=profile: p.add(
+                'wave', P, p.value(0.3), p.add('math', u, p.value(2.0), u, params=('MULTIPLY', False)),
+                p.value(2.5), p.value(1.5), p.value(0.5), y, params=(r, d, pr)))
     cases["hue saturation"] = _program(lambda p, P, G, x, y, z, u: p.add(
         'hue_saturation', x, p.value(1.3), y, u, G))
     cases["gamma"] = _program(lambda p, P, G, x, y, z, u: p.add('gamma', P, y))

@@ -56,7 +56,7 @@ _CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in 
 # What each operation yields: 'f' a float, 'v' a triple (colour or vector).
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
-              'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac'}
+              'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac', 'wave'}
 
 
 def glsl_constants() -> dict[str, int]:
@@ -66,7 +66,8 @@ def glsl_constants() -> dict[str, int]:
                           ("NODE_VECTOR_VALUE_", VECTOR_VALUE_OPS), ("NODE_BLEND_", BLEND_TYPES),
                           ("NODE_MAPPING_", MAPPING_TYPES), ("NODE_MAP_RANGE_", MAP_RANGE_TYPES),
                           ("NODE_GRADIENT_", GRADIENT_TYPES), ("NODE_COLOR_", COLOR_MODES),
-                          ("NODE_NORMAL_MAP_", NORMAL_MAP_SPACES)):
+                          ("NODE_NORMAL_MAP_", NORMAL_MAP_SPACES), ("NODE_WAVE_", WAVE_DIRECTIONS),
+                          ("NODE_WAVE_PROFILE_", WAVE_PROFILES)):
         out.update({prefix + name: i for i, name in enumerate(names)})
     out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
     for seed in range(5):
@@ -684,6 +685,35 @@ def node_noise(p, scale, detail, roughness, lacunarity, distortion, normalize: b
     return value, color
 
 
+WAVE_DIRECTIONS = ('X', 'Y', 'Z', 'DIAGONAL', 'SPHERICAL')   # bands: X…DIAGONAL; rings: X, Y, Z, SPHERICAL
+WAVE_PROFILES = ('SIN', 'SAW', 'TRI')
+
+
+def node_wave(rings: bool, direction: str, profile: str, p, distortion, detail, dscale,
+              droughness, phase):
+    """The Wave texture (Cycles svm_wave) at p = vector · scale: bands along an axis or the
+    diagonal, or rings around one (or a point), shifted by phase and by distortion × fBm noise,
+    through a sine, saw or triangle profile."""
+    p = (np.asarray(p, np.float64) + 0.000001) * 0.999999
+    if not rings:
+        n = p[:, 0] + p[:, 1] + p[:, 2] if direction == 'DIAGONAL' else p[:, 'XYZ'.index(direction)]
+        n = n * (10.0 if direction == 'DIAGONAL' else 20.0)
+    else:
+        mask = {'X': (0, 1, 1), 'Y': (1, 0, 1), 'Z': (1, 1, 0)}.get(direction, (1, 1, 1))
+        n = np.linalg.norm(p * np.array(mask, np.float64), axis=1) * 20.0
+    n = n + phase
+    distortion = np.asarray(distortion, np.float64)
+    if np.any(distortion != 0.0):
+        n = n + distortion * (noise_fbm(p * np.asarray(dscale, np.float64).reshape(-1, 1),
+                                        detail, droughness, 2.0, True) * 2.0 - 1.0)
+    if profile == 'SIN':
+        return 0.5 + 0.5 * np.sin(n - 0.5 * np.pi)
+    n = n / (2.0 * np.pi)
+    if profile == 'SAW':
+        return n - np.floor(n)
+    return np.abs(n - np.floor(n + 0.5)) * 2.0
+
+
 def node_layer_weight(output: str, blend, cos_v):
     """The Layer Weight node (Cycles svm_node_layer_weight) for a viewer at cos_v = n·v."""
     from .layering import fresnel_dielectric
@@ -956,6 +986,9 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
         elif op in ('noise', 'noise_fac'):
             fac, color = node_noise(*a, normalize=bool(p[0]))
             out = fac if op == 'noise_fac' else color
+        elif op == 'wave':
+            vector, scale = a[0], a[1]
+            out = node_wave(p[0], p[1], p[2], vector * scale[:, None], *a[2:])
         elif op == 'normal_map':
             out = node_normal_map(p[0], a[0], a[1], where, objects)
         else:
@@ -1042,6 +1075,9 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
                 f"{h(f'node_bump_shift(g, {a[2]}, 1)')}, {h(f'node_bump_shift(g, {a[2]}, 2)')}, g, "
                 f"{int(bool(p[1]))})")
     if op == 'normal_map': return f"node_normal_map(NODE_NORMAL_MAP_{p[0]}, {a[0]}, {a[1]}, g)"
+    if op == 'wave':
+        return (f"node_wave({int(bool(p[0]))}, NODE_WAVE_{p[1]}, NODE_WAVE_PROFILE_{p[2]}, "
+                f"{a[0]} * {a[1]}, {', '.join(a[2:])})")
     if op == 'noise': return f"node_noise_color({', '.join(a)}, {int(bool(p[0]))})"
     if op == 'noise_fac': return f"node_noise_fac({', '.join(a)}, {int(bool(p[0]))})"
     raise ValueError(f"unknown node operation {op!r}")

@@ -32,7 +32,8 @@ SUPPORTED = {
     'ShaderNodeHueSaturation': "Hue/Saturation/Value", 'ShaderNodeGamma': "Gamma",
     'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
-    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (3D fBm)", 'ShaderNodeFresnel': "Fresnel",
+    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (3D fBm)",
+    'ShaderNodeTexWave': "Wave Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
     'ShaderNodeNormalMap': "Normal Map",
 }
@@ -353,6 +354,15 @@ class ProgramReader:
                                                      'Distortion')]
         op = 'noise_fac' if src.output.identifier == 'Fac' else 'noise'
         return program.add(op, *args, params=(bool(node.normalize),))
+
+    def _ShaderNodeTexWave(self, program, src):
+        node = src.node
+        rings = node.wave_type == 'RINGS'
+        direction = node.rings_direction if rings else node.bands_direction
+        args = [self._v(program, src, 'Vector', self._generated)]
+        args += [self._f(program, src, k) for k in ('Scale', 'Distortion', 'Detail', 'Detail Scale',
+                                                     'Detail Roughness', 'Phase Offset')]
+        return program.add('wave', *args, params=(rings, direction, node.wave_profile))
 
     def _ShaderNodeTexImage(self, program, src):
         node = src.node
