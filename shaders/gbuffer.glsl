@@ -48,29 +48,21 @@ void main()
   vec4 programs = texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0);
   int normal_program = int(floor(programs.z + 0.5));
   int opacity_program = int(floor(programs.w + 0.5));
-  if (opacity_program >= 0) {
-    Sample a;
-    a.covered = true;
-    a.x = world_position; a.n = ns; a.ng = ng; a.v = to_eye;
-    a.material = material; a.object = int(ids.y + 0.5); a.uv = texcoord;
-    a.dpdx = a.dpdy = vec3(0.0); a.duvdx = a.duvdy = vec2(0.0);
-    a.backfacing = facing < 0.0; a.tangent = vec4(0.0);
-    if (pattern_rgb(opacity_program, a).x <= alpha_hash(gl_FragCoord.xy, 0u)) {
-      discard;
-    }
+  Sample g;
+  g.covered = true;
+  g.x = world_position; g.n = ns; g.ng = ng; g.v = to_eye;
+  g.material = material; g.object = int(ids.y + 0.5); g.uv = texcoord;
+  g.dpdx = dpdx; g.dpdy = dpdy; g.duvdx = duvdx; g.duvdy = duvdy;
+  g.backfacing = facing < 0.0;
+#ifdef MATERIAL_TANGENTS
+  g.tangent = corner_tangent;
+#else
+  g.tangent = vec4(0.0);
+#endif
+  if (opacity_program >= 0 && pattern_rgb(opacity_program, g).x <= alpha_hash(gl_FragCoord.xy, 0u)) {
+    discard;
   }
   if (normal_program >= 0) {
-    Sample g;
-    g.covered = true;
-    g.x = world_position; g.n = ns; g.ng = ng; g.v = to_eye;
-    g.material = material; g.object = int(ids.y + 0.5); g.uv = texcoord;
-    g.dpdx = dpdx; g.dpdy = dpdy; g.duvdx = duvdx; g.duvdy = duvdy;
-    g.backfacing = facing < 0.0;
-#ifdef MATERIAL_TANGENTS
-    g.tangent = corner_tangent;
-#else
-    g.tangent = vec4(0.0);
-#endif
     vec3 n = node_safe_normalize(pattern_rgb(normal_program, g));
     ns = n == vec3(0.0) ? ns : n;
   }

@@ -10,6 +10,13 @@ vec4 pattern_object_row(int object, int row)
   return texelFetch(object_table, table_texel(object * OBJECT_TEXELS + 1 + row), 0);
 }
 
+/* An object's object_from_world, rotation and scale (the translation in the rows' w). */
+mat3 pattern_object_from_world(int object)
+{
+  return transpose(mat3(pattern_object_row(object, 0).xyz, pattern_object_row(object, 1).xyz,
+                        pattern_object_row(object, 2).xyz));
+}
+
 vec3 pattern_coordinate(int kind, Sample g)
 {
   if (kind == PATTERN_UV) {
@@ -21,17 +28,16 @@ vec3 pattern_coordinate(int kind, Sample g)
   if (kind == PATTERN_REFLECTION) {
     return 2.0 * dot(g.n, g.v) * g.n - g.v;
   }
-  vec4 r0 = pattern_object_row(g.object, 0);
-  vec4 r1 = pattern_object_row(g.object, 1);
-  vec4 r2 = pattern_object_row(g.object, 2);
-  mat3 object_from_world = transpose(mat3(r0.xyz, r1.xyz, r2.xyz));
+  mat3 object_from_world = pattern_object_from_world(g.object);
   if (kind == PATTERN_NORMAL) {
     /* Back to object space by world_from_object's transpose. */
     vec3 n = transpose(inverse(object_from_world)) * g.n;
     float len = length(n);
     return len > 0.0 ? n / len : vec3(0.0);
   }
-  vec3 local = object_from_world * g.x + vec3(r0.w, r1.w, r2.w);
+  vec3 local = object_from_world * g.x + vec3(pattern_object_row(g.object, 0).w,
+                                             pattern_object_row(g.object, 1).w,
+                                             pattern_object_row(g.object, 2).w);
   if (kind == PATTERN_OBJECT) {
     return local;
   }
@@ -550,10 +556,7 @@ vec3 node_normal_map(int space, float strength, vec3 color, Sample g)
     if (g.tangent.xyz == vec3(0.0)) {
       return g.n;
     }
-    vec4 r0 = pattern_object_row(g.object, 0);
-    vec4 r1 = pattern_object_row(g.object, 1);
-    vec4 r2 = pattern_object_row(g.object, 2);
-    mat3 object_from_world = transpose(mat3(r0.xyz, r1.xyz, r2.xyz));
+    mat3 object_from_world = pattern_object_from_world(g.object);
     vec3 unturned = g.backfacing ? -g.n : g.n;
     vec3 normal = node_safe_normalize(transpose(inverse(object_from_world)) * unturned);
     vec3 b = g.tangent.w * cross(normal, g.tangent.xyz);
@@ -569,11 +572,8 @@ vec3 node_normal_map(int space, float strength, vec3 color, Sample g)
     n.yz = -n.yz;
   }
   if (space == NODE_NORMAL_MAP_OBJECT || space == NODE_NORMAL_MAP_BLENDER_OBJECT) {
-    vec4 r0 = pattern_object_row(g.object, 0);
-    vec4 r1 = pattern_object_row(g.object, 1);
-    vec4 r2 = pattern_object_row(g.object, 2);
     /* Object to world for normals: object_from_world transposed. */
-    n = node_safe_normalize(mat3(r0.xyz, r1.xyz, r2.xyz) * n);
+    n = node_safe_normalize(transpose(pattern_object_from_world(g.object)) * n);
   }
   else {
     n = node_safe_normalize(n);

@@ -1196,25 +1196,26 @@ class PatternTable:
             return program.add('image', program.add('coordinate', params=('UV',)), params=(index, False))
         return program.color((1.0, 1.0, 1.0))
 
-    def weighted_sum(self, terms) -> int:
-        """The index of Σ rgb · texture over terms of (rgb, texture index): terms on different
-        textures summed exactly (what Mix and Add Shader make of textured shaders)."""
-        program = Program()
+    def _total(self, program: Program, terms) -> int:
+        """Σ rgb · texture over terms of (rgb, texture index), as a node of `program`."""
         total = None
         for rgb, index in terms:
             term = program.add('multiply', program.color(rgb), self._leaf(program, index))
             total = term if total is None else program.add('add', total, term)
-        program.output = total
+        return total
+
+    def weighted_sum(self, terms) -> int:
+        """The index of Σ rgb · texture over terms of (rgb, texture index): terms on different
+        textures summed exactly (what Mix and Add Shader make of textured shaders)."""
+        program = Program()
+        program.output = self._total(program, terms)
         return self.add(program)
 
     def opacity(self, terms) -> int:
         """The index of a surface's opacity, 1 − luminance(Σ rgb · texture) clamped into [0, 1],
         over its Transparent BSDF terms (rgb, texture index)."""
         program = Program()
-        total = None
-        for rgb, index in terms:
-            term = program.add('multiply', program.color(rgb), self._leaf(program, index))
-            total = term if total is None else program.add('add', total, term)
+        total = self._total(program, terms)
         seen = program.add('clamp', program.add('one_minus', program.add('luminance', total)),
                            program.value(0.0), program.value(1.0), params=('MINMAX',))
         program.output = program.as_triple(seen)

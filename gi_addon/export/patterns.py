@@ -368,9 +368,11 @@ class ProgramReader:
         node = src.node
         if node.projection != 'FLAT':
             raise Unsupported(f"{node_label(node)}: {node.projection} projection is not supported")
+        magenta = lambda: program.color((1.0, 0.0, 1.0)) if src.output.identifier != 'Alpha' \
+            else program.value(1.0)
         if node.image is None:
             self.note(f"{node_label(node)} has no image: shown magenta as Cycles does")
-            return program.color((1.0, 0.0, 1.0)) if src.output.identifier != 'Alpha' else program.value(1.0)
+            return magenta()
         notes: list[str] = []
         # Cycles unassociates the colour of a node whose Alpha output is used: a float image's
         # after filtering (below), a byte image's as it is read (ImageTable._read).
@@ -384,7 +386,7 @@ class ProgramReader:
         if node.interpolation not in ('Linear', 'Smart'):
             self.note(f"{node_label(node)}: {node.interpolation} interpolation read as Linear")
         if index < 0:
-            return program.color((1.0, 0.0, 1.0)) if src.output.identifier != 'Alpha' else program.value(1.0)
+            return magenta()
         v = self._v(program, src, 'Vector', self._uv)
         if src.output.identifier == 'Alpha':
             return program.add('image_alpha', v, params=(index,))
