@@ -16,7 +16,8 @@ FRESNEL_DIELECTRIC = 1  # Principled specular layer: param_a[0] is the IOR, weig
 FRESNEL_CONDUCTOR = 2   # Metallic BSDF, Physical Conductor: param_a = n (RGB), param_b = k (RGB).
 FRESNEL_F82 = 3         # Principled metallic / Metallic BSDF F82: param_a = F0, param_b = edge tint.
 
-MAX_LOBES = 2           # specular lobes a Material keeps (more are merged into these)
+MAX_LOBES = 3           # specular lobes a Material keeps (more are merged into these): a
+                        # Principled BSDF's coat, metal and dielectric layer
 
 
 @dataclass
@@ -33,11 +34,12 @@ class SpecularLobe:
     weight_texture: int = -1      # texture index multiplying weight (a metallic or mix factor map)
     roughness_texture: int = -1   # texture index whose value is the roughness (a roughness map;
                                   # `roughness` is then its average, for the lobe's tables)
+    coated: bool = False          # under the material's coat (Material.coat): weighted by it
 
     def copy(self) -> SpecularLobe:
         return SpecularLobe(self.weight.copy(), self.roughness, self.fresnel_mode, self.param_a.copy(),
                             self.param_b.copy(), self.texture, self.multiscatter,
-                            self.weight_texture, self.roughness_texture)
+                            self.weight_texture, self.roughness_texture, self.coated)
 
 
 @dataclass
@@ -52,8 +54,19 @@ class SpecularLayer:
 
 
 @dataclass
+class CoatLayer:
+    """The Principled BSDF's coat as what lies under it sees it (core/layering.py coat_factor):
+    its weight, IOR, roughness and tint. The coat's own reflection is one of the material's
+    lobes (FRESNEL_DIELECTRIC, not coated)."""
+    weight: float
+    ior: float
+    roughness: float
+    tint: np.ndarray = field(default_factory=lambda: np.ones(3))   # (3,)
+
+
+@dataclass
 class Material:
-    """A Blender material reduced to Lambert + up to two GGX lobes + emission."""
+    """A Blender material reduced to Lambert + up to MAX_LOBES GGX lobes + emission."""
     name: str
     diffuse_color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))  # albedo (3,)
     diffuse_texture: int = -1     # image index multiplying diffuse_color, -1 none
@@ -64,6 +77,9 @@ class Material:
     emission_factor: np.ndarray = field(default_factory=lambda: np.zeros(3))  # what multiplies it
     holdout: float = 0.0          # Holdout shader weight: the pixel's alpha is 1 − this
     diffuse_layer: SpecularLayer | None = None   # what lies over the diffuse (Principled)
+    coat: CoatLayer | None = None  # the Principled coat over the lobes marked coated, and over
+    diffuse_coated: bool = False   # the diffuse and the emission where these say so
+    emission_coated: bool = False
     normal_texture: int = -1      # a node program giving the shading normal (Bump, Normal Map)
     needs_tangents: bool = False  # that program reads the mesh's tangents (tangent space)
     opacity_texture: int = -1     # a node program of the opacity (Alpha, Transparent BSDF),

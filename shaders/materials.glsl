@@ -3,14 +3,17 @@
  *   0: diffuse.rgb, diffuse texture      1: emission.rgb, lobe count
  *   LOBE_OFFSET + LOBE_STRIDE·l + 0: weight.rgb, roughness   +1: param_a.rgb, Fresnel mode
  *                                 + 2: param_b.rgb, texture    +3..+6: fitted-Fresnel parameters
- *                                   (+3.w the weight texture, +4.w the roughness texture)
+ *                                   (+3.w the weight texture, +4.w the roughness texture,
+ *                                   +5.w whether the lobe lies under the coat)
  *                                 + LOBE_ENERGY: Fms.rgb, Multiscatter GGX (1) or not (0)
  *                                 + LOBE_ENERGY + 1..4: (1 - E) / E at cos_v = j / 15
  *   HOLDOUT_TEXEL: x = the Holdout shader's weight, y = the emission's image (-1 none; then
  *                  texel 1 holds the emission itself, else what multiplies its image),
  *                  z = the normal's node program, w = the opacity's (-1 none; read by
  *                  gbuffer.glsl and shadow.glsl)
- *   LAYER_TEXEL..+3: the diffuse's layering curve at cos_v = j / 15 */
+ *   LAYER_TEXEL..+3: the diffuse's layering curve at cos_v = j / 15
+ *   COAT_TEXEL: tint.rgb, weight   +1: IOR, diffuse coated, emission coated, has a coat
+ *           +2..+5: the coat's attenuation curve at cos_v = j / 15 */
 
 /* A curve of LAYER_SAMPLES values at cos_v = j / (N - 1) in 4 texels of a material's row from
  * `first`, read linearly (twin: core/layering.py attenuation_at). */
@@ -24,8 +27,28 @@ float material_curve(int material, int first, float cos_v)
   return mix(a[i % 4], b[(i + 1) % 4], f);
 }
 
+/* What the material's coat leaves of what lies under it towards a viewer at cos_v: its
+ * attenuation curve times its tint along the refracted path, mix(1, tint^(1 / cos_t), weight)
+ * (twin: core/layering.py coat_factor). */
+vec3 coat_factor(int material, float cos_v)
+{
+  vec4 a = texelFetch(material_table, ivec2(COAT_TEXEL, material), 0);
+  float eta = texelFetch(material_table, ivec2(COAT_TEXEL + 1, material), 0).x;
+  float c = clamp(cos_v, 0.0, 1.0);
+  float cos_t = sqrt(1.0 - (1.0 - c * c) / (eta * eta));
+  vec3 tint = vec3(1.0) + a.w * (pow(max(a.rgb, vec3(0.0)), vec3(1.0 / cos_t)) - vec3(1.0));
+  return material_curve(material, COAT_TEXEL + 2, cos_v) * tint;
+}
+
+/* Whether the coat lies over the diffuse (y) and the emission (z) of a material (0 or 1). */
+vec4 coat_flags(int material)
+{
+  return texelFetch(material_table, ivec2(COAT_TEXEL + 1, material), 0);
+}
+
 /* Lobe l of a material as a viewer at cos_v sees it: Multiscatter GGX's lobe is the single-
- * scattering one times 1 + Fms (1 - E) / E (twin: core/layering.py multiscatter_scale). */
+ * scattering one times 1 + Fms (1 - E) / E (twin: core/layering.py multiscatter_scale); a lobe
+ * under the coat is weighted by what the coat leaves (coat_factor). */
 Lobe lobe_fetch(int material, int l, float cos_v)
 {
   Lobe lobe;
@@ -37,7 +60,8 @@ Lobe lobe_fetch(int material, int l, float cos_v)
   vec4 e = texelFetch(material_table, ivec2(o + 4, material), 0);
   lobe.fit_f0 = d.rgb; lobe.weight_texture = int(floor(d.w + 0.5));
   lobe.fit_q1 = e.rgb; lobe.roughness_texture = int(floor(e.w + 0.5));
-  lobe.fit_q2 = texelFetch(material_table, ivec2(o + 5, material), 0).rgb;
+  vec4 q2 = texelFetch(material_table, ivec2(o + 5, material), 0);
+  lobe.fit_q2 = q2.rgb;
   lobe.fit_q3 = texelFetch(material_table, ivec2(o + 6, material), 0).rgb;
   lobe.weight = a.rgb; lobe.roughness = a.w;
   lobe.param_a = b.rgb; lobe.mode = int(b.w + 0.5);
@@ -45,6 +69,9 @@ Lobe lobe_fetch(int material, int l, float cos_v)
   vec4 energy = texelFetch(material_table, ivec2(o + LOBE_ENERGY, material), 0);
   if (energy.w > 0.5) {
     lobe.weight *= 1.0 + energy.rgb * material_curve(material, o + LOBE_ENERGY + 1, cos_v);
+  }
+  if (q2.w > 0.5) {
+    lobe.weight *= coat_factor(material, cos_v);
   }
   return lobe;
 }
@@ -89,18 +116,21 @@ vec3 material_base(int material, Sample g)
   return texture_index < 0 ? m0.rgb : m0.rgb * pattern_rgb(texture_index, g);
 }
 
-/* The diffuse colour seen from a viewer at cos_v: the base with its layering. */
+/* The diffuse colour seen from a viewer at cos_v: the base with its layering (and its coat's). */
 vec3 material_diffuse(int material, Sample g, float cos_v)
 {
-  return material_base(material, g) * material_layering(material, cos_v);
+  vec3 d = material_base(material, g) * material_layering(material, cos_v);
+  return coat_flags(material).y > 0.5 ? d * coat_factor(material, cos_v) : d;
 }
 
-/* The emitted radiance at the sample: the colour, times its texture for a textured emission. */
+/* The emitted radiance at the sample: the colour, times its texture for a textured emission,
+ * through the coat where it lies under one. */
 vec3 material_emission(int material, Sample g)
 {
   int texture_index = int(floor(texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).y + 0.5));
   vec3 c = texelFetch(material_table, ivec2(1, material), 0).rgb;
-  return texture_index < 0 ? c : c * pattern_rgb(texture_index, g);
+  c = texture_index < 0 ? c : c * pattern_rgb(texture_index, g);
+  return coat_flags(material).z > 0.5 ? c * coat_factor(material, max(dot(g.n, g.v), 0.0)) : c;
 }
 
 float material_holdout(int material)

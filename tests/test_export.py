@@ -17,7 +17,7 @@ from gi_addon.core.color import decode_byte_rgb, srgb_to_linear, zero_nonfinite_
 from gi_addon.export.camera import UnsupportedCameraError
 from gi_addon.export.depsgraph import export_scene
 from gi_addon.export.mesh import MeshCache
-from gi_addon.scene import (FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82,
+from gi_addon.scene import (FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82, MAX_LOBES,
                                    FRESNEL_NONE, SpecularLobe)
 
 
@@ -574,27 +574,27 @@ def test_mix_shader_splits_the_weights_by_its_factor():
     assert scene.warnings == []
 
 
-def test_more_than_two_lobes_are_merged_with_a_warning():
+def test_more_than_max_lobes_are_merged_with_a_warning():
     cube = add_cube()
-    material, tree = new_material("ThreeLobes")
+    material, tree = new_material("FourLobes")
     tree.nodes.remove(tree.nodes["Principled BSDF"])
     glossies = []
-    for roughness in (0.1, 0.4, 0.8):
+    for roughness in (0.1, 0.4, 0.6, 0.8):
         glossy = tree.nodes.new('ShaderNodeBsdfGlossy')
         glossy.inputs["Roughness"].default_value = roughness
         glossies.append(glossy)
-    add_a = tree.nodes.new('ShaderNodeAddShader')
-    add_b = tree.nodes.new('ShaderNodeAddShader')
-    tree.links.new(glossies[0].outputs[0], add_a.inputs[0])
-    tree.links.new(glossies[1].outputs[0], add_a.inputs[1])
-    tree.links.new(add_a.outputs[0], add_b.inputs[0])
-    tree.links.new(glossies[2].outputs[0], add_b.inputs[1])
-    tree.links.new(add_b.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    total = glossies[0].outputs[0]
+    for glossy in glossies[1:]:
+        add = tree.nodes.new('ShaderNodeAddShader')
+        tree.links.new(total, add.inputs[0])
+        tree.links.new(glossy.outputs[0], add.inputs[1])
+        total = add.outputs[0]
+    tree.links.new(total, tree.nodes["Material Output"].inputs["Surface"])
     assign(cube, material)
     scene = export()
     material = only_material(scene)
-    assert len(material.lobes) == 2
-    np.testing.assert_allclose(sum(l.weight for l in material.lobes), 3 * 0.8, atol=1e-6)
+    assert len(material.lobes) == MAX_LOBES == 3
+    np.testing.assert_allclose(sum(l.weight for l in material.lobes), 4 * 0.8, atol=1e-6)
     assert len(scene.warnings) == 1 and "merged" in scene.warnings[0]
 
 
@@ -902,14 +902,14 @@ def test_merge_terms_keeps_the_average_colour_when_constant_and_texture_mix():
 
 def test_merge_lobes_folds_the_weakest_into_the_same_fresnel():
     lobes = [SpecularLobe(weight=np.full(3, w), roughness=r) for w, r in
-             ((0.6, 0.1), (0.3, 0.5), (0.1, 0.9))]
+             ((0.5, 0.1), (0.3, 0.5), (0.1, 0.3), (0.1, 0.9))]
     merged, note = merge_lobes(lobes)
-    assert len(merged) == 2 and "3 specular lobes merged into 2" in note
+    assert len(merged) == 3 and "4 specular lobes merged into 3" in note
     np.testing.assert_allclose(sum(l.weight for l in merged), 1.0)
     # The 0.1-weight lobe joins the strongest kept lobe of its Fresnel mode, roughness averaged
     # by weight; the other kept lobe is untouched.
-    assert merged[0].roughness == pytest.approx((0.1 * 0.6 + 0.9 * 0.1) / 0.7)
-    assert merged[1].roughness == pytest.approx(0.5)
+    assert merged[0].roughness == pytest.approx((0.1 * 0.5 + 0.9 * 0.1) / 0.6)
+    assert merged[1].roughness == pytest.approx(0.5) and merged[2].roughness == pytest.approx(0.3)
 
 
 def test_material_from_closure_drops_what_overflows_the_float_range():

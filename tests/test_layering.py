@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gi_addon.core import closures, layering
-from gi_addon.scene import SpecularLayer
+from gi_addon.scene import FRESNEL_DIELECTRIC, FRESNEL_F82, SpecularLayer
 from gpu_context import run_in_gpu_context
 from glsl_evaluate import evaluate_glsl_in_context
 from gi_addon.gpu.shaders import library
@@ -79,7 +79,7 @@ def glsl_layering():
     layers = [None, layer(0.05), layer(0.3, f0=0.08, ior=2.0), layer(0.9, multiscatter=False)]
     rows = np.zeros((len(layers), MATERIAL_TEXELS, 4), np.float32)
     for i, l in enumerate(layers):
-        rows[i, LAYER_TEXEL:] = layering.attenuation_curve(l).reshape(-1, 4)
+        rows[i, LAYER_TEXEL:LAYER_TEXEL + layering.LAYER_SAMPLES // 4] = layering.attenuation_curve(l).reshape(-1, 4)
     m, mu, got = material_glsl(rows, "return vec4(material_layering(int(m + 0.5), mu), 0.0, 0.0, 0.0);")
     return layers, m, mu, got[:, 0]
 
@@ -144,6 +144,99 @@ def test_material_layering_glsl_reads_the_curve_as_its_twin(glsl_layering):
         assert np.abs(layering.attenuation_at(layering.attenuation_curve(l), x) - layering.attenuation(l, x)).max() < 5e-3
 
 
+# --- the coat -----------------------------------------------------------------------------------
+
+def test_the_coat_takes_its_albedo_and_tints_by_the_refracted_path():
+    """A smooth coat of IOR 1.5 and weight 1 leaves 96 % at normal incidence (its F0 is 4 %),
+    less towards grazing; weight 0.5 takes half; IOR 1 takes nothing; the tint is the coat's
+    transmittance at normal incidence and deepens along the refracted path, tint^(1/cos θ_t)."""
+    from gi_addon.scene import CoatLayer
+    clear = CoatLayer(1.0, 1.5, 0.0)
+    assert layering.coat_attenuation(clear, 1.0) == pytest.approx(0.96, abs=2e-3)
+    curve = layering.coat_attenuation_curve(clear)
+    assert np.all(np.diff(curve) >= -1e-9) and curve[1] < 0.8
+    half = CoatLayer(0.5, 1.5, 0.0)
+    mu = np.linspace(0.1, 1.0, 7)
+    np.testing.assert_allclose(1 - layering.coat_attenuation(half, mu), 0.5 * (1 - layering.coat_attenuation(clear, mu)))
+    assert np.all(layering.coat_attenuation(CoatLayer(1.0, 1.0, 0.3), mu) == 1.0)
+    tinted = CoatLayer(1.0, 1.5, 0.2, np.array([0.8, 0.5, 0.2]))
+    np.testing.assert_allclose(layering.coat_transmittance(tinted, 1.0), [0.8, 0.5, 0.2])
+    cos_t = np.sqrt(1 - 1 / 1.5 ** 2)
+    np.testing.assert_allclose(layering.coat_transmittance(tinted, 0.0), np.array([0.8, 0.5, 0.2]) ** (1 / cos_t))
+    np.testing.assert_allclose(layering.coat_transmittance(CoatLayer(0.25, 1.5, 0.2, np.zeros(3)), 0.5), 0.75)
+    assert np.all(layering.coat_factor(None, mu) == 1.0)
+
+
+def test_a_coated_principled_closure_puts_everything_under_its_coat():
+    """The coat is its own dielectric lobe (Multiscatter GGX at the coat's IOR, whatever the
+    distribution), over the metal, the specular layer, the diffuse and the emission."""
+    inputs = closures.PrincipledInputs(
+        base_color=np.array([0.8, 0.2, 0.1]), metallic=0.4, roughness=0.5, multiscatter=False,
+        emission_color=np.ones(3), emission_strength=2.0,
+        coat_weight=0.8, coat_roughness=0.1, coat_ior=1.6, coat_tint=np.array([1.0, 0.8, 0.6]))
+    c = closures.principled_closure(inputs)
+    coat, metal, dielectric = c.lobes
+    assert coat.fresnel_mode == FRESNEL_DIELECTRIC and coat.param_a[0] == 1.6 and not coat.coated
+    np.testing.assert_allclose(coat.weight, 0.8)
+    np.testing.assert_allclose(coat.multiscatter, layering.fresnel_dielectric_fss(1.6))
+    assert metal.coated and dielectric.coated and metal.multiscatter is None
+    assert c.coated == [True] and c.emission_coated == [True]
+    material, notes = closures.material_from_closure("coated", c, _NoImages())
+    assert material.coat.weight == 0.8 and material.diffuse_coated and material.emission_coated
+    assert len(material.lobes) == 3 and not notes
+    # A plain Diffuse BSDF mixed in stays outside the coat; its diffuse is the weaker term.
+    mixed = c.scaled(0.7).plus(closures.Closure(diffuse=[(np.full(3, 0.1), -1)]))
+    assert mixed.diffuse_coated() == [True, False]
+    plain = closures.principled_closure(closures.PrincipledInputs(base_color=np.ones(3)))
+    assert not plain.coats and not any(l.coated for l in plain.lobes) and plain.coated == [False]
+
+
+class _NoImages:
+    patterns = None
+
+    def mean_color(self, index):
+        return np.ones(3)
+
+    def name(self, index):
+        return str(index)
+
+
+@pytest.fixture(scope="module")
+def glsl_coats():
+    """Coated lobes and coats read by lobe_fetch and coat_factor at random cos θ_v."""
+    from gi_addon.core.quality import Quality
+    from gi_addon.gpu.resources import SceneResources
+    from gi_addon.scene import CoatLayer, Material, SpecularLobe
+    coats = [CoatLayer(1.0, 1.5, 0.05), CoatLayer(0.7, 2.2, 0.6, np.array([0.9, 0.4, 0.1])),
+             CoatLayer(1.3, 1.3, 1.0, np.array([0.2, 0.9, 0.6]))]
+    lobes = [SpecularLobe(np.array([0.8, 0.9, 1.0]), 0.4, FRESNEL_F82, np.array([0.95, 0.64, 0.54]), np.ones(3),
+                          multiscatter=layering.f82_fss(np.array([0.95, 0.64, 0.54]), np.zeros(3)), coated=True)
+             for _ in coats]
+    materials = [Material(f"m{i}", lobes=[l], coat=c) for i, (l, c) in enumerate(zip(lobes, coats))]
+
+    class Stub:
+        scene = type("S", (), {"materials": materials})()
+        quality = Quality()
+    rows = SceneResources.material_rows(Stub())
+    m, mu, factor = material_glsl(rows, "return vec4(coat_factor(int(m + 0.5), mu), 0.0);")
+    m2, mu2, weight = material_glsl(rows, "return vec4(lobe_fetch(int(m + 0.5), 0, mu).weight, 0.0);")
+    return coats, lobes, (m, mu, factor[:, :3]), (m2, mu2, weight[:, :3])
+
+
+def test_coat_factor_glsl_is_its_twin(glsl_coats):
+    coats, _, (m, mu, got), _ = glsl_coats
+    expect = np.stack([layering.coat_factor(coats[k], x) for k, x in zip(m, mu)])
+    np.testing.assert_allclose(got, expect, rtol=2e-5, atol=2e-6)
+    assert np.ptp(expect[:, 2]) > 0.3            # the tinted coats deepen towards grazing
+
+
+def test_a_coated_lobe_glsl_is_weighted_by_its_coat_as_its_twin(glsl_coats):
+    coats, lobes, _, (m, mu, got) = glsl_coats
+    expect = np.stack([lobes[k].weight * layering.multiscatter_scale(lobes[k], x) * layering.coat_factor(coats[k], x)
+                       for k, x in zip(m, mu)])
+    np.testing.assert_allclose(got, expect, rtol=2e-5, atol=2e-6)
+
+
 # --- against Cycles -----------------------------------------------------------------------------
 
 def principled_plane(roughness, level, metallic):
@@ -201,3 +294,62 @@ def test_a_principled_plane_has_cycles_diffuse_colour_and_combined(cycles_planes
     if case[1] > 0.0 and case[2] < 1.0:
         assert colour.max() - colour.min() > 0.01
     assert ours["Combined"][keep].mean() > 0.1
+
+
+# (roughness, Specular IOR Level, metallic), then the coat's (weight, roughness, IOR, tint).
+# Measured (Cycles 256 samples): Diffuse Color relMSE ≤ 5.5e-6, Combined ≤ 1.3e-4 (the sharp
+# coat's highlight of a point light, found by few of Cycles' samples), most below 1e-5.
+COAT_CASES = [
+    ((0.5, 0.5, 0.0), (1.0, 0.05, 1.5, (1.0, 1.0, 1.0))),
+    ((0.5, 0.5, 1.0), (1.0, 0.3, 1.5, (0.9, 0.5, 0.3))),
+    ((0.5, 0.5, 0.5), (0.6, 0.0, 2.0, (0.7, 0.9, 1.0))),
+    ((0.2, 0.5, 0.0), (1.0, 1.0, 1.5, (1.0, 1.0, 1.0))),
+    ((0.8, 0.5, 1.0), (0.5, 0.5, 1.3, (1.0, 0.7, 0.7))),
+    ((0.4, 0.5, 0.0), (1.0, 0.2, 1.0, (0.6, 0.8, 1.0))),     # IOR 1: a tint, no reflection
+]
+
+
+def coated_plane(base, coat):
+    import bpy
+    scene = principled_plane(*base)
+    bsdf = bpy.data.materials["Plane"].node_tree.nodes["Principled BSDF"]
+    weight, roughness, ior, tint = coat
+    bsdf.inputs["Coat Weight"].default_value = weight
+    bsdf.inputs["Coat Roughness"].default_value = roughness
+    bsdf.inputs["Coat IOR"].default_value = ior
+    bsdf.inputs["Coat Tint"].default_value = (*tint, 1.0)
+    return scene, bsdf
+
+
+@pytest.fixture(scope="module")
+def cycles_coats(tmp_path_factory):
+    """Per case: ours, Cycles', and ours with the coat's weight at 0."""
+    from engine_render import direct_light_pair, render_passes
+    from helpers import ensure_engine_registered
+    ensure_engine_registered()
+    out = {}
+    for case in COAT_CASES:
+        scene, bsdf = coated_plane(*case)
+        ours, ref = direct_light_pair(scene, tmp_path_factory.mktemp("coat") / "cycles.exr",
+                                      ["Combined", "Diffuse Color", "Object Index"])
+        bsdf.inputs["Coat Weight"].default_value = 0.0
+        out[case] = ours, ref, render_passes(scene)
+    return out
+
+
+@pytest.mark.cycles
+@pytest.mark.parametrize("case", COAT_CASES, ids=[f"base{b}-coat{c[:3]}" for b, c in COAT_CASES])
+def test_a_coated_principled_plane_has_cycles_diffuse_colour_and_combined(cycles_coats, case):
+    """The coat's lobe (Combined) and what it leaves the layers under it, tint included
+    (Diffuse Color, Combined), against Cycles; without the coat ours is far off."""
+    from image_metrics import interior, rel_mse
+    ours, ref, uncoated = cycles_coats[case]
+    index = np.rint(ref["Object Index"][..., 0])
+    keep = interior(index, 2) & (index == 1)
+    assert keep.mean() > 0.5
+    error = rel_mse(ours["Combined"][..., :3], ref["Combined"][..., :3], keep)
+    assert error < 3e-4
+    metallic = case[0][2]
+    if metallic < 1.0:
+        assert rel_mse(ours["Diffuse Color"][..., :3], ref["Diffuse Color"][..., :3], keep) < 2e-5
+    assert rel_mse(uncoated["Combined"][..., :3], ref["Combined"][..., :3], keep) > max(10 * error, 1e-3)

@@ -12,11 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import numpy as np
 
-from ..scene import FRESNEL_DIELECTRIC, FRESNEL_F82, Material, SpecularLayer, SpecularLobe
+from ..scene import (FRESNEL_DIELECTRIC, FRESNEL_F82, MAX_LOBES, CoatLayer, Material, SpecularLayer,
+                     SpecularLobe)
 from . import layering
 from .color import luminance
-
-MAX_LOBES = 2
 # The float32 limit. Blender stores an infinity typed into a field (or set from Python) as
 # ±FLT_MAX (checked in bpy 5.0.1), so a socket holding it is read as the infinity it stands for.
 FLT_MAX = float(np.finfo(np.float32).max)
@@ -93,19 +92,34 @@ class Closure:
     normal: int = -1              # the shading normal's node program (Bump, Normal Map), -1 none
     transparent: list[tuple[np.ndarray, int]] = field(default_factory=list)  # Transparent BSDF
                                   # terms (rgb, texture): what the surface lets through
+    coats: list = field(default_factory=list)    # the CoatLayers of its Principled BSDFs
+    coated: list = field(default_factory=list)   # per diffuse term: whether it lies under the coat
+    emission_coated: list = field(default_factory=list)   # the same per emission term
 
     def diffuse_layers(self) -> list:
         return self.layers + [None] * (len(self.diffuse) - len(self.layers))
 
+    def diffuse_coated(self) -> list:
+        return self.coated + [False] * (len(self.diffuse) - len(self.coated))
+
+    def emissions_coated(self) -> list:
+        return self.emission_coated + [False] * (len(self.emission) - len(self.emission_coated))
+
+    def _keeping(self, **terms) -> Closure:
+        """This closure with `terms` replaced, its layering, coats and flags kept."""
+        kept = dict(diffuse=self.diffuse, lobes=self.lobes, emission=self.emission,
+                    holdout=self.holdout, layers=self.diffuse_layers(), normal=self.normal,
+                    transparent=self.transparent, coats=list(self.coats),
+                    coated=self.diffuse_coated(), emission_coated=self.emissions_coated())
+        return Closure(**{**kept, **terms})
+
     def scaled(self, factor: float) -> Closure:
-        return Closure(
+        return self._keeping(
             diffuse=[(rgb * factor, tex) for rgb, tex in self.diffuse],
-            layers=self.diffuse_layers(),
             lobes=[_weighted(l, factor) for l in self.lobes],
             emission=[(rgb * factor, tex) for rgb, tex in self.emission],
-            holdout=self.holdout * factor, normal=self.normal,
-            transparent=[(rgb * factor, tex) for rgb, tex in self.transparent],
-        )
+            holdout=self.holdout * factor,
+            transparent=[(rgb * factor, tex) for rgb, tex in self.transparent])
 
     def scaled_by_texture(self, factor: int, invert: bool, patterns, mean: float) -> Closure:
         """This closure weighted per shading sample by program `factor` (1 − factor with invert:
@@ -115,11 +129,11 @@ class Closure:
             lobe = l.copy()
             lobe.weight_texture = patterns.product(lobe.weight_texture, factor, invert)
             lobes.append(lobe)
-        return Closure(
+        return self._keeping(
             diffuse=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.diffuse],
-            layers=self.diffuse_layers(), lobes=lobes,
+            lobes=lobes,
             emission=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.emission],
-            holdout=self.holdout * mean, normal=self.normal,
+            holdout=self.holdout * mean,
             transparent=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.transparent])
 
     def plus(self, other: Closure) -> Closure:
@@ -128,7 +142,9 @@ class Closure:
                        self.emission + other.emission, self.holdout + other.holdout,
                        self.diffuse_layers() + other.diffuse_layers(),
                        self.normal if self.normal >= 0 else other.normal,
-                       self.transparent + other.transparent)
+                       self.transparent + other.transparent, self.coats + other.coats,
+                       self.diffuse_coated() + other.diffuse_coated(),
+                       self.emissions_coated() + other.emissions_coated())
 
 
 def _weighted(lobe: SpecularLobe, factor: float) -> SpecularLobe:
@@ -156,22 +172,40 @@ class PrincipledInputs:
     metallic_texture: int = -1    # a program of the metallic factor (`metallic` its average)
     roughness_texture: int = -1   # a program of the roughness (`roughness` its average)
     patterns: object = None       # the scene's PatternTable, for products with metallic_texture
+    coat_weight: float = 0.0      # Coat Weight (≥ 0, not clamped above: Cycles does not)
+    coat_roughness: float = 0.03
+    coat_ior: float = 1.5
+    coat_tint: np.ndarray = field(default_factory=lambda: np.ones(3))
 
 
 def principled_closure(inputs: PrincipledInputs) -> Closure:
-    """Emission, metallic F82-tint lobe, dielectric specular lobe and diffuse base of a Principled
-    BSDF, weighted as Cycles weights them (metallic, then transmission, take their share first;
-    the diffuse under the specular layer, which takes its albedo towards the viewer:
-    core/layering.py)."""
+    """Coat, emission, metallic F82-tint lobe, dielectric specular lobe and diffuse base of a
+    Principled BSDF, weighted as Cycles weights them (the coat over everything else; metallic,
+    then transmission, take their share; the diffuse under the specular layer, which takes its
+    albedo towards the viewer: core/layering.py)."""
     base = np.maximum(inputs.base_color, 0.0)
     metallic = float(np.clip(inputs.metallic, 0.0, 1.0))
     roughness = float(np.clip(inputs.roughness, 0.0, 1.0))
     tint = np.maximum(inputs.specular_tint, 0.0)
     transmission = float(np.clip(inputs.transmission, 0.0, 1.0))
     closure = Closure()
+    coat_weight = max(float(inputs.coat_weight), 0.0)
+    coated = coat_weight > 0.0
+    if coated:
+        # Cycles: always energy-compensated, Fss the dielectric average at the coat's IOR.
+        coat = CoatLayer(weight=coat_weight, ior=max(float(inputs.coat_ior), 1.0),
+                         roughness=float(np.clip(inputs.coat_roughness, 0.0, 1.0)),
+                         tint=np.maximum(np.asarray(inputs.coat_tint, np.float64), 0.0))
+        closure.coats.append(coat)
+        if coat.ior > 1.0:
+            closure.lobes.append(SpecularLobe(
+                weight=np.full(3, coat_weight), roughness=coat.roughness,
+                fresnel_mode=FRESNEL_DIELECTRIC, param_a=np.full(3, coat.ior), param_b=np.zeros(3),
+                multiscatter=np.full(3, layering.fresnel_dielectric_fss(coat.ior))))
     if inputs.emission_strength != 0.0 and np.any(inputs.emission_color != 0.0):
         closure.emission.append((inputs.emission_color * inputs.emission_strength,
                                  inputs.emission_texture))
+        closure.emission_coated.append(coated)
     # A metallic map weighs the metal lobe by it and what lies under by 1 − it, per sample.
     mapped = inputs.metallic_texture >= 0 and inputs.patterns is not None
     metal_share, other_share = (1.0, 1.0) if mapped else (metallic, 1.0 - metallic)
@@ -184,7 +218,7 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
             weight=np.full(3, metal_share), roughness=roughness, fresnel_mode=FRESNEL_F82,
             param_a=f0, param_b=edge, texture=inputs.base_texture,
             multiscatter=layering.f82_fss(f0, layering.f82_b_from_tint(f0, edge)) if inputs.multiscatter else None,
-            weight_texture=metal_map, roughness_texture=inputs.roughness_texture))
+            weight_texture=metal_map, roughness_texture=inputs.roughness_texture, coated=coated))
     dielectric = other_share * (1.0 - transmission)
     eta = principled_specular_ior(inputs.ior, inputs.specular_ior_level)
     if dielectric > 0.0 and eta != 1.0:
@@ -194,11 +228,12 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
             param_a=np.full(3, eta), param_b=np.zeros(3),
             multiscatter=layering.dielectric_fss(np.clip(f0_from_ior(eta) * tint, 0.0, 1.0), eta)
             if inputs.multiscatter else None,
-            weight_texture=under_map, roughness_texture=inputs.roughness_texture))
+            weight_texture=under_map, roughness_texture=inputs.roughness_texture, coated=coated))
     if dielectric > 0.0:
         texture = inputs.patterns.product(inputs.base_texture, inputs.metallic_texture, True) \
             if mapped else inputs.base_texture
         closure.diffuse.append((base * dielectric, texture))
+        closure.coated.append(coated)
         closure.layers.append(SpecularLayer(
             f0=np.clip(f0_from_ior(eta) * tint, 0.0, 1.0), ior=eta, roughness=roughness,
             multiscatter=inputs.multiscatter) if eta != 1.0 else None)
@@ -257,6 +292,27 @@ def merge_layers(closure: Closure) -> tuple[SpecularLayer | None, str | None]:
                   "strongest term's layering kept for all")
 
 
+def merge_coats(closure: Closure) -> tuple[CoatLayer | None, bool, bool, str | None]:
+    """(the one coat a Material keeps, whether its diffuse and its emission lie under it, a
+    note): the closure's coat if its BSDFs share one, else the strongest, with a note; a merged
+    diffuse or emission lies under it if its strongest term does."""
+    def strongest_coated(terms, flags) -> bool:
+        lit = [(luminance(rgb), flag) for (rgb, _), flag in zip(terms, flags) if luminance(rgb) > 0.0]
+        return bool(max(lit, key=lambda t: t[0])[1]) if lit else False
+    if not closure.coats:
+        return None, False, False, None
+    coat = max(closure.coats, key=lambda c: c.weight)
+    note = None
+    if any(c.weight != coat.weight or c.ior != coat.ior or c.roughness != coat.roughness
+           or not np.allclose(c.tint, coat.tint) for c in closure.coats):
+        note = "Principled BSDFs of different coats mixed: the strongest coat kept for all"
+    diffuse, emission = closure.diffuse_coated(), closure.emissions_coated()
+    if len({f for (rgb, _), f in zip(closure.diffuse, diffuse) if luminance(rgb) > 0.0}) > 1 and note is None:
+        note = "coated and uncoated diffuse terms mixed: the strongest term's coat kept for all"
+    return (coat, strongest_coated(closure.diffuse, diffuse),
+            strongest_coated(closure.emission, emission), note)
+
+
 def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | None]:
     """At most MAX_LOBES lobes: equal lobes summed, then the weakest folded into the kept lobe
     most like them (same Fresnel first, roughness averaged by weight); a note if any were."""
@@ -268,6 +324,7 @@ def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | No
             if (other.fresnel_mode == lobe.fresnel_mode and other.texture == lobe.texture
                     and other.weight_texture == lobe.weight_texture
                     and other.roughness_texture == lobe.roughness_texture
+                    and other.coated == lobe.coated
                     and np.allclose(other.param_a, lobe.param_a)
                     and np.allclose(other.param_b, lobe.param_b)
                     and abs(other.roughness - lobe.roughness) < 1e-6):
@@ -295,9 +352,7 @@ def _hashed_opacity(closure: Closure, patterns) -> tuple[Closure, int]:
     G-buffer and the shadow maps), so a kept sample shows the other terms divided by the
     opacity (a Principled BSDF of Alpha 0.35 shows its whole BSDF on 35 % of the samples)."""
     opacity = patterns.opacity(closure.transparent)
-    visible = Closure(diffuse=closure.diffuse, lobes=closure.lobes, emission=closure.emission,
-                      holdout=closure.holdout, layers=closure.layers, normal=closure.normal,
-                      transparent=closure.transparent)
+    visible = closure._keeping()
     if all(tex < 0 for _, tex in closure.transparent):
         seen = 1.0 - luminance(sum(rgb for rgb, _ in closure.transparent))
         out = visible.scaled(1.0 / seen) if seen > 0.0 else visible
@@ -323,6 +378,8 @@ def material_from_closure(name: str, closure: Closure, images) -> tuple[Material
         closure.diffuse, images, "diffuse")
     notes += [note] if note else []
     material.diffuse_layer, note = merge_layers(closure)
+    notes += [note] if note else []
+    material.coat, material.diffuse_coated, material.emission_coated, note = merge_coats(closure)
     notes += [note] if note else []
     emission, emission_tex, note = merge_terms(closure.emission, images, "emission")
     notes += [note] if note else []

@@ -214,3 +214,52 @@ def dielectric_fss(f0, eta: float) -> np.ndarray:
     s_avg = np.clip((fresnel_dielectric_fss(eta) - f0_real) / max(1.0 - f0_real, 1e-12), 0.0, 1.0)
     f0 = np.asarray(f0, np.float64)
     return f0 + (1.0 - f0) * s_avg
+
+
+# --- the coat -----------------------------------------------------------------------------------
+# Cycles' coat (`svm_node_closure_bsdf`, PRINCIPLED, "Second layer: Coat"): a GGX lobe of α =
+# roughness², the real dielectric Fresnel at the coat's IOR, weight coat weight × W, always
+# energy-compensated (`bsdf_microfacet_setup_fresnel_dielectric`: Fss the dielectric average);
+# then what lies under it (emission, metal, transmission, dielectric layer, diffuse) is layered,
+# W ← W · clamp(1 − w A(cos θ_v), 0, 1), A the coat's albedo mix(F0(η), 1, s̄) × (E + Fms (1 − E)),
+# and tinted, W ← W · mix(1, tint^(1 / cos θ_t), w), θ_t the view direction refracted into the
+# coat: the tint is the coat's transmittance at normal incidence, its path 1 / cos θ_t long.
+
+def coat_lobe_albedo(coat, cos_v) -> np.ndarray:
+    """(...) the coat lobe's albedo towards the viewer over its weight (one value: a
+    dielectric's Fresnel is grey)."""
+    eta = max(float(coat.ior), 1.0)
+    f0 = ((eta - 1.0) / (eta + 1.0)) ** 2
+    return layer_albedo(np.full(3, f0), eta, coat.roughness, True, cos_v)[..., 0]
+
+
+def coat_attenuation(coat, cos_v) -> np.ndarray:
+    """clamp(1 − w A(cos θ_v), 0, 1) (...): the share of what lies under the coat it leaves."""
+    cos_v = np.maximum(np.asarray(cos_v, np.float64), 0.0)
+    if coat is None or coat.ior <= 1.0:       # Cycles: a coat of IOR 1 reflects nothing
+        return np.ones(cos_v.shape)
+    return np.clip(1.0 - coat.weight * coat_lobe_albedo(coat, cos_v), 0.0, 1.0)
+
+
+def coat_attenuation_curve(coat) -> np.ndarray:
+    """(LAYER_SAMPLES,) coat_attenuation at cos θ_v = j / (N − 1): the curve a material keeps."""
+    return coat_attenuation(coat, np.arange(LAYER_SAMPLES) / (LAYER_SAMPLES - 1.0))
+
+
+def coat_transmittance(coat, cos_v) -> np.ndarray:
+    """(..., 3) mix(1, tint^(1 / cos θ_t), w): the tint of a path through the coat towards the
+    viewer (cos θ_t = sqrt(1 − (1 − cos² θ_v) / η²); η ≥ 1, so never total reflection)."""
+    cos_v = np.clip(np.asarray(cos_v, np.float64), 0.0, 1.0)[..., None]
+    eta = max(float(coat.ior), 1.0)
+    cos_t = np.sqrt(1.0 - (1.0 - cos_v * cos_v) / (eta * eta))
+    tint = np.maximum(np.asarray(coat.tint, np.float64), 0.0)
+    return 1.0 + coat.weight * (tint ** (1.0 / cos_t) - 1.0)
+
+
+def coat_factor(coat, cos_v) -> np.ndarray:
+    """(..., 3) what the coat leaves of what lies under it towards a viewer at cos θ_v: the
+    attenuation curve read as materials.glsl reads it, times the transmittance; 1 without one."""
+    cos_v = np.asarray(cos_v, np.float64)
+    if coat is None:
+        return np.ones(cos_v.shape + (3,))
+    return attenuation_at(coat_attenuation_curve(coat), cos_v)[..., None] * coat_transmittance(coat, cos_v)

@@ -220,6 +220,17 @@ class MaterialReader(NodeReader):
             return -1, self.factor(at)
         return index, float(np.clip(luminance(self.images.mean_color(index)), 0.0, 1.0))
 
+    def _averaged_factor(self, at: Socket, clamp: bool = True) -> float:
+        """A scalar input read as one number: a driven one (a texture on Coat Weight) by its
+        average, with a note."""
+        index = self._factor_program(at)
+        if index is None:
+            return self.factor(at) if clamp else self.scalar(at)
+        mean = float(luminance(self.images.mean_color(index)))
+        mean = float(np.clip(mean, 0.0, 1.0)) if clamp else mean
+        self.note(f"nodes on '{at.name}' replaced by their average ({mean:.3g})")
+        return mean
+
     def _factor_program(self, at: Socket) -> int | None:
         """The texture index of a factor that node programs evaluate per sample (clamped into
         [0, 1] as Cycles clamps a Mix Shader's), or None for a constant or unsupported one."""
@@ -295,13 +306,18 @@ class MaterialReader(NodeReader):
             specular_tint=self._constant_color(src.input('Specular Tint'))[0],
             transmission=self.factor(src.input('Transmission Weight')),
             multiscatter=getattr(node, "distribution", 'MULTI_GGX') == 'MULTI_GGX')
+        inputs.coat_weight = max(self._averaged_factor(src.input('Coat Weight'), clamp=False), 0.0)
+        if inputs.coat_weight > 0.0:
+            inputs.coat_roughness = self._averaged_factor(src.input('Coat Roughness'))
+            inputs.coat_ior = self._averaged_factor(src.input('Coat IOR'), clamp=False)
+            inputs.coat_tint = self._constant_color(src.input('Coat Tint'))[0]
         inputs.emission_color, inputs.emission_texture = self.color(src.input('Emission Color'))
         inputs.emission_strength = self.scalar(src.input('Emission Strength'))
         self._distribution(src)
         normal = self._normal(src)
         self._anisotropy_ignored(src, 'Anisotropic')
         self._thin_film_ignored(src)
-        for name in ('Coat Weight', 'Sheen Weight', 'Subsurface Weight'):
+        for name in ('Sheen Weight', 'Subsurface Weight'):
             if self.scalar(src.input(name)) > 0.0:
                 self.note(f"{node_label(node)}: {name} > 0 not supported, left out")
         alpha_map, alpha = self._mapped_factor(src.input('Alpha'))

@@ -27,8 +27,11 @@ LOBE_STRIDE = 12          # weight/roughness, param_a/mode, param_b/texture, 4 f
 LOBE_ENERGY = 7           # the lobe's texel of Fms and whether it is Multiscatter GGX
 HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
 LAYER_TEXEL = HOLDOUT_TEXEL + 1   # 4 texels: the diffuse's layering curve (core/layering.py)
-MATERIAL_TEXELS = LAYER_TEXEL + layering.LAYER_SAMPLES // 4   # texels per material row: 0 diffuse,
-                          # 1 emission + lobe count, lobes, HOLDOUT_TEXEL, LAYER_TEXEL
+COAT_TEXEL = LAYER_TEXEL + layering.LAYER_SAMPLES // 4   # the coat: tint, weight; IOR, what lies
+                          # under it; then 4 texels of its attenuation curve (core/layering.py)
+MATERIAL_TEXELS = COAT_TEXEL + 2 + layering.LAYER_SAMPLES // 4   # texels per material row: 0
+                          # diffuse, 1 emission + lobe count, lobes, HOLDOUT_TEXEL, LAYER_TEXEL,
+                          # COAT_TEXEL
 LIGHT_TEXELS = 6          # texels per emitter row (lights.glsl emitter_fetch)
 TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_table)
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
@@ -286,7 +289,11 @@ class SceneResources:
             textured = m.emission_texture >= 0
             mats[i, 1, :3], mats[i, 1, 3] = m.emission_factor if textured else m.emission, len(m.lobes[:MAX_LOBES])
             mats[i, HOLDOUT_TEXEL] = m.holdout, m.emission_texture, m.normal_texture, m.opacity_texture
-            mats[i, LAYER_TEXEL:MATERIAL_TEXELS] = layering.attenuation_curve(m.diffuse_layer).reshape(-1, 4)
+            mats[i, LAYER_TEXEL:COAT_TEXEL] = layering.attenuation_curve(m.diffuse_layer).reshape(-1, 4)
+            if m.coat is not None:
+                mats[i, COAT_TEXEL, :3], mats[i, COAT_TEXEL, 3] = m.coat.tint, m.coat.weight
+                mats[i, COAT_TEXEL + 1] = m.coat.ior, m.diffuse_coated, m.emission_coated, 1.0
+                mats[i, COAT_TEXEL + 2:MATERIAL_TEXELS] = layering.coat_attenuation_curve(m.coat).reshape(-1, 4)
             for l, lobe in enumerate(m.lobes[:MAX_LOBES]):
                 o = LOBE_OFFSET + LOBE_STRIDE * l
                 mats[i, o, :3], mats[i, o, 3] = lobe.weight, lobe.roughness
@@ -296,6 +303,7 @@ class SceneResources:
                     params = np.asarray(fresnel.fit(lobe.param_a, lobe.param_b))  # (3, P)
                     mats[i, o + 3:o + 3 + params.shape[1], :3] = params.T
                 mats[i, o + 3, 3], mats[i, o + 4, 3] = lobe.weight_texture, lobe.roughness_texture
+                mats[i, o + 5, 3] = float(lobe.coated and m.coat is not None)
                 if lobe.multiscatter is not None:
                     alpha = max(lobe.roughness ** 2, brdf.MIN_ALPHA)
                     e = o + LOBE_ENERGY

@@ -43,6 +43,7 @@ def shared_constants() -> dict[str, int | float]:
         "LIGHT_TEXELS": resources.LIGHT_TEXELS,
         "HOLDOUT_TEXEL": resources.HOLDOUT_TEXEL,
         "LAYER_TEXEL": resources.LAYER_TEXEL,
+        "COAT_TEXEL": resources.COAT_TEXEL,
         "LAYER_SAMPLES": layering.LAYER_SAMPLES,
         "TABLE_WIDTH": resources.TABLE_WIDTH,
         "CAPTURE_NONE": resources.CAPTURE_NONE,
