@@ -12,7 +12,8 @@ import numpy as np
 
 # Fresnel modes of a specular lobe.
 FRESNEL_NONE = 0        # Glossy BSDF: the lobe colour is the reflectance at every angle.
-FRESNEL_DIELECTRIC = 1  # Principled specular layer: param_a[0] is the IOR, weight the tint.
+FRESNEL_DIELECTRIC = 1  # Principled specular layer, coat: param_a[0] is the IOR, param_b the
+                        # tinted F0 the Fresnel blends from (to 1) as the real one does from F0(η)
 FRESNEL_CONDUCTOR = 2   # Metallic BSDF, Physical Conductor: param_a = n (RGB), param_b = k (RGB).
 FRESNEL_F82 = 3         # Principled metallic / Metallic BSDF F82: param_a = F0, param_b = edge tint.
 

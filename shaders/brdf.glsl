@@ -17,7 +17,11 @@ vec3 lobe_fresnel(Lobe lobe, float cos_theta)
     return vec3(1.0);
   }
   if (lobe.mode == FRESNEL_DIELECTRIC) {
-    return fresnel_exact(cos_theta, vec3(lobe.param_a.x), vec3(0.0));
+    /* Blended from the tinted F0 (param_b) to 1 as the real Fresnel goes from F0(eta) to 1. */
+    float eta = lobe.param_a.x;
+    float f0 = (eta - 1.0) * (eta - 1.0) / ((eta + 1.0) * (eta + 1.0));
+    float s = clamp((fresnel_exact(cos_theta, vec3(eta), vec3(0.0)).x - f0) / max(1.0 - f0, 1e-12), 0.0, 1.0);
+    return lobe.param_b + (vec3(1.0) - lobe.param_b) * s;
   }
   if (lobe.mode == FRESNEL_CONDUCTOR) {
 #if FRESNEL_MODEL == FRESNEL_MODEL_SCHLICK

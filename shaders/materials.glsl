@@ -7,6 +7,7 @@
  *                                   +5.w whether the lobe lies under the coat)
  *                                 + LOBE_ENERGY: Fms.rgb, Multiscatter GGX (1) or not (0)
  *                                 + LOBE_ENERGY + 1..4: (1 - E) / E at cos_v = j / 15
+ *                                 + LOBE_BLEND..+3: the Fresnel's mean blend s at cos_v = j / 15
  *   HOLDOUT_TEXEL: x = the Holdout shader's weight, y = the emission's image (-1 none; then
  *                  texel 1 holds the emission itself, else what multiplies its image),
  *                  z = the normal's node program, w = the opacity's (-1 none; read by
@@ -138,7 +139,27 @@ float material_holdout(int material)
   return texelFetch(material_table, ivec2(HOLDOUT_TEXEL, material), 0).x;
 }
 
-/* Σ weight · F(n·v) of a material's lobes, textures applied: Cycles' Glossy Color. */
+/* Cycles' albedo estimate of lobe l (bsdf_albedo), the lobe as lobe_fetch and
+ * lobe_apply_texture give it, towards a viewer at cos_v: the Fresnel's mean over the lobe,
+ * mix(F0, 1, s) with s from the lobe's curve (the tinted F0 of a dielectric, F0 of an F82
+ * metal), the Fresnel at cos_v for a conductor, 1 for a Glossy BSDF (its weight is its colour),
+ * times Multiscatter GGX's darkened weight, E (1 + Fms (1 - E) / E) (twin: core/layering.py
+ * glossy_albedo). */
+vec3 lobe_albedo(int material, int l, Lobe lobe, float cos_v)
+{
+  int o = LOBE_OFFSET + LOBE_STRIDE * l;
+  float s = material_curve(material, o + LOBE_BLEND, cos_v);
+  vec3 r = vec3(1.0);
+  if (lobe.mode == FRESNEL_DIELECTRIC) { r = lobe.param_b + (vec3(1.0) - lobe.param_b) * s; }
+  else if (lobe.mode == FRESNEL_F82) { r = lobe.param_a + (vec3(1.0) - lobe.param_a) * s; }
+  else if (lobe.mode == FRESNEL_CONDUCTOR) { r = lobe_fresnel(lobe, clamp(cos_v, 0.0, 1.0)); }
+  if (texelFetch(material_table, ivec2(o + LOBE_ENERGY, material), 0).w > 0.5) {
+    r /= 1.0 + material_curve(material, o + LOBE_ENERGY + 1, cos_v);
+  }
+  return lobe.weight * r;
+}
+
+/* Σ of a material's lobes' albedo estimates, textures applied: Cycles' Glossy Color. */
 vec3 glossy_reflectance(int material, Sample g, float nv)
 {
   vec3 sum = vec3(0.0);
@@ -146,7 +167,7 @@ vec3 glossy_reflectance(int material, Sample g, float nv)
   for (int i = 0; i < count; i++) {
     Lobe lobe = lobe_fetch(material, i, nv);
     lobe_apply_texture(lobe, g);
-    sum += lobe.weight * lobe_fresnel(lobe, nv);
+    sum += lobe_albedo(material, i, lobe, nv);
   }
   return sum;
 }

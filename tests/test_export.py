@@ -860,7 +860,9 @@ def test_principled_closure_shares_metallic_then_transmission():
     np.testing.assert_allclose(metal.weight, 0.5)
     np.testing.assert_allclose(metal.param_a, [0.8, 0.4, 0.2])
     np.testing.assert_allclose(metal.param_b, [1.0, 0.5, 0.5])
-    np.testing.assert_allclose(dielectric.weight, [0.25, 0.125, 0.125])
+    # The tint on F0 only (Cycles): F0 = 0.04 × tint, blended to 1 at grazing.
+    np.testing.assert_allclose(dielectric.weight, 0.25)
+    np.testing.assert_allclose(dielectric.param_b, [0.04, 0.02, 0.02])
     assert dielectric.param_a[0] == pytest.approx(1.5) and dielectric.roughness == 0.2
     assert closure.emission == []
 

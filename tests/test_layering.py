@@ -237,9 +237,61 @@ def test_a_coated_lobe_glsl_is_weighted_by_its_coat_as_its_twin(glsl_coats):
     np.testing.assert_allclose(got, expect, rtol=2e-5, atol=2e-6)
 
 
+# --- the Glossy Color pass ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def glsl_albedos():
+    """Lobes of every Fresnel mode read by lobe_fetch and lobe_albedo at random cos θ_v."""
+    from gi_addon.core.quality import Quality
+    from gi_addon.gpu.resources import SceneResources
+    from gi_addon.scene import FRESNEL_CONDUCTOR, FRESNEL_NONE, Material, SpecularLobe
+    copper = np.array([0.95, 0.64, 0.54])
+    f0 = closures.f0_from_ior(1.45) * np.array([1.0, 0.4, 0.2])
+    lobes = [SpecularLobe(np.full(3, 0.7), 0.3, FRESNEL_DIELECTRIC, np.full(3, 1.45), f0,
+                          multiscatter=layering.dielectric_fss(f0, 1.45)),
+             SpecularLobe(np.ones(3), 0.8, FRESNEL_DIELECTRIC, np.full(3, 2.0), np.full(3, closures.f0_from_ior(2.0))),
+             SpecularLobe(np.ones(3), 0.5, FRESNEL_F82, copper, np.ones(3),
+                          multiscatter=layering.f82_fss(copper, np.zeros(3))),
+             SpecularLobe(np.ones(3), 0.4, FRESNEL_CONDUCTOR, np.array([0.27, 0.68, 1.32]), np.array([3.6, 2.6, 2.3]),
+                          multiscatter=layering.conductor_fss(np.array([0.27, 0.68, 1.32]), np.array([3.6, 2.6, 2.3]))),
+             SpecularLobe(np.array([0.9, 0.5, 0.2]), 0.9, FRESNEL_NONE, multiscatter=np.array([0.9, 0.5, 0.2]))]
+    materials = [Material(f"m{i}", lobes=[l]) for i, l in enumerate(lobes)]
+
+    class Stub:
+        scene = type("S", (), {"materials": materials})()
+        quality = Quality()
+    m, mu, got = material_glsl(SceneResources.material_rows(Stub()),
+                               "int k = int(m + 0.5); return vec4(lobe_albedo(k, 0, lobe_fetch(k, 0, mu), mu), 0.0);")
+    return lobes, m, mu, got[:, :3]
+
+
+def test_lobe_albedo_glsl_is_its_twin(glsl_albedos):
+    lobes, m, mu, got = glsl_albedos
+    expect = np.stack([layering.glossy_albedo(lobes[k], x) for k, x in zip(m, mu)])
+    np.testing.assert_allclose(got, expect, rtol=1e-4, atol=2e-6)
+
+
+def test_the_glossy_albedo_is_cycles_estimate():
+    """A white Multiscatter Glossy BSDF's albedo is its colour at every angle (the darkening is
+    1); a smooth dielectric's is the real Fresnel at n·v; an F82 metal's blends from F0 (at
+    normal incidence, smooth) towards 1 at grazing."""
+    from gi_addon.scene import FRESNEL_NONE, SpecularLobe
+    mu = np.linspace(0.05, 1.0, 9)
+    white = SpecularLobe(np.ones(3), 0.7, FRESNEL_NONE, multiscatter=np.ones(3))
+    np.testing.assert_allclose(layering.glossy_albedo(white, mu), 1.0, rtol=1e-9)
+    f0 = closures.f0_from_ior(1.5)
+    smooth = SpecularLobe(np.ones(3), 0.0, FRESNEL_DIELECTRIC, np.full(3, 1.5), np.full(3, f0))
+    # (within the table's linear reading between its 16 cos θ_v samples, as Cycles reads it)
+    np.testing.assert_allclose(layering.glossy_albedo(smooth, mu)[:, 0], layering.fresnel_dielectric(mu, 1.5), atol=1.5e-2)
+    copper = np.array([0.95, 0.64, 0.54])
+    metal = SpecularLobe(np.ones(3), 0.0, FRESNEL_F82, copper, np.ones(3))
+    np.testing.assert_allclose(layering.glossy_albedo(metal, 1.0), copper, atol=1e-6)
+    assert np.all(layering.glossy_albedo(metal, 0.1) > copper + 0.02)
+
+
 # --- against Cycles -----------------------------------------------------------------------------
 
-def principled_plane(roughness, level, metallic):
+def principled_plane(roughness, level, metallic, tint=(1.0, 1.0, 1.0)):
     """A Principled plane seen at grazing angles far off and steeply near, a point light from the
     left, no world (Cycles: no bounces)."""
     from helpers import load_build_module
@@ -250,6 +302,7 @@ def principled_plane(roughness, level, metallic):
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Specular IOR Level"].default_value = level
     bsdf.inputs["Metallic"].default_value = metallic
+    bsdf.inputs["Specular Tint"].default_value = (*tint, 1.0)
     build.add_quad("Plane", [(-3, -3, 0), (3, -3, 0), (3, 6, 0), (-3, 6, 0)], mat, pass_index=1)
     build.add_light("Lamp", "POINT", 300.0, (-2.0, 1.0, 1.5), shadow_soft_size=0.0)
     build.add_camera((0.5, -3.0, 1.2), (0.0, 1.5, 0.0), lens=28.0)
@@ -258,13 +311,16 @@ def principled_plane(roughness, level, metallic):
     return scene
 
 
-# (roughness, Specular IOR Level, metallic). Measured (Cycles 256 samples, 96×72, the plane two
-# pixels inside its edges): Diffuse Color relMSE 4e-8 to 4e-6 and Combined 7e-8 to 2e-5. Before
-# the layering, Diffuse Color was 10-17 % too bright at roughness 0.5-0.2 (relMSE 1e-2, 4.5e-2)
-# and Combined at relMSE 5.8e-3, 2.8e-2; before Multiscatter GGX, the metal at roughness 0.6 and
-# 1 was 14 % and 28 % too dark (Combined 9.1e-3, 5.5e-2), half metallic at 2.4e-3.
+# (roughness, Specular IOR Level, metallic[, Specular Tint]). Measured (Cycles 256 samples, 96×72,
+# the plane two pixels inside its edges): Diffuse Color relMSE 4e-8 to 4e-6, Combined 7e-8 to
+# 2e-5, Glossy Color up to 1.4e-4. Before the layering, Diffuse Color was 10-17 % too bright at
+# roughness 0.5-0.2 (relMSE 1e-2, 4.5e-2) and Combined at relMSE 5.8e-3, 2.8e-2; before
+# Multiscatter GGX, the metal at roughness 0.6 and 1 was 14 % and 28 % too dark (Combined
+# 9.1e-3, 5.5e-2), half metallic at 2.4e-3; with the tint on the whole lobe rather than on F0,
+# the tinted case's Combined was at 1.4e-2; before Cycles' albedo estimate, Glossy Color was
+# 15-70 % too bright (relMSE 3e-2 to 3e-1).
 CASES = [(0.2, 0.5, 0.0), (0.5, 1.0, 0.0), (1.0, 0.5, 0.0), (0.5, 0.5, 0.5), (0.3, 0.0, 0.0),
-         (0.6, 0.5, 1.0), (1.0, 0.5, 1.0)]
+         (0.6, 0.5, 1.0), (1.0, 0.5, 1.0), (0.3, 1.0, 0.0, (1.0, 0.4, 0.2)), (0.4, 0.5, 0.6, (0.5, 0.8, 1.0))]
 
 
 @pytest.fixture(scope="module")
@@ -273,15 +329,16 @@ def cycles_planes(tmp_path_factory):
     from helpers import ensure_engine_registered
     ensure_engine_registered()
     return {case: direct_light_pair(principled_plane(*case), tmp_path_factory.mktemp("plane") / "cycles.exr",
-                                    ["Combined", "Diffuse Color", "Diffuse Direct", "Object Index"])
+                                    ["Combined", "Diffuse Color", "Glossy Color", "Object Index"])
             for case in CASES}
 
 
 @pytest.mark.cycles
-@pytest.mark.parametrize("case", CASES, ids=[f"r{r}-level{l}-metallic{m}" for r, l, m in CASES])
+@pytest.mark.parametrize("case", CASES, ids=[f"r{c[0]}-level{c[1]}-metallic{c[2]}" + ("-tinted" if len(c) > 3 else "")
+                                              for c in CASES])
 def test_a_principled_plane_has_cycles_diffuse_colour_and_combined(cycles_planes, case):
-    """Diffuse Color (the layering) and Combined (with the Multiscatter GGX lobes) of a
-    Principled plane against Cycles."""
+    """Diffuse Color (the layering), Glossy Color (Cycles' albedo estimate) and Combined (with
+    the Multiscatter GGX lobes, Specular Tint on F0) of a Principled plane against Cycles."""
     from image_metrics import interior, rel_mse
     ours, ref = cycles_planes[case]
     index = np.rint(ref["Object Index"][..., 0])
@@ -289,6 +346,7 @@ def test_a_principled_plane_has_cycles_diffuse_colour_and_combined(cycles_planes
     assert keep.mean() > 0.5
     assert rel_mse(ours["Diffuse Color"][..., :3], ref["Diffuse Color"][..., :3], keep) < 2e-5
     assert rel_mse(ours["Combined"][..., :3], ref["Combined"][..., :3], keep) < 1e-4
+    assert rel_mse(ours["Glossy Color"][..., :3], ref["Glossy Color"][..., :3], keep) < 3e-4
     # Not trivial: the layer takes a share that varies across the plane (more far off).
     colour = ours["Diffuse Color"][keep][:, 0]
     if case[1] > 0.0 and case[2] < 1.0:
@@ -331,7 +389,7 @@ def cycles_coats(tmp_path_factory):
     for case in COAT_CASES:
         scene, bsdf = coated_plane(*case)
         ours, ref = direct_light_pair(scene, tmp_path_factory.mktemp("coat") / "cycles.exr",
-                                      ["Combined", "Diffuse Color", "Object Index"])
+                                      ["Combined", "Diffuse Color", "Glossy Color", "Object Index"])
         bsdf.inputs["Coat Weight"].default_value = 0.0
         out[case] = ours, ref, render_passes(scene)
     return out
@@ -349,6 +407,7 @@ def test_a_coated_principled_plane_has_cycles_diffuse_colour_and_combined(cycles
     assert keep.mean() > 0.5
     error = rel_mse(ours["Combined"][..., :3], ref["Combined"][..., :3], keep)
     assert error < 3e-4
+    assert rel_mse(ours["Glossy Color"][..., :3], ref["Glossy Color"][..., :3], keep) < 3e-4
     metallic = case[0][2]
     if metallic < 1.0:
         assert rel_mse(ours["Diffuse Color"][..., :3], ref["Diffuse Color"][..., :3], keep) < 2e-5

@@ -370,6 +370,11 @@ def _fresnel_case():
     a[conductor], b[conductor] = metal_n[metal[conductor]], metal_k[metal[conductor]]
     dielectric = mode == FRESNEL_DIELECTRIC
     a[dielectric, 0] = RNG.uniform(1.0, 2.5, dielectric.sum())   # the IOR; .yz must be ignored
+    # param_b: the tinted F0 (Specular Tint up to 2), untinted (F0 itself) on every other row.
+    f0 = ((a[dielectric, 0] - 1) / (a[dielectric, 0] + 1)) ** 2
+    tint = RNG.uniform(0.0, 2.0, (dielectric.sum(), 3))
+    tint[::2] = 1.0
+    b[dielectric] = f0[:, None] * tint
     fit = np.zeros((n, 3, fresnel.FIT_PARAMS))
     fit[conductor] = fresnel.fit(metal_n, metal_k)[metal[conductor]]
     return (mode, cos_theta.astype(np.float32).astype(np.float64),
@@ -921,8 +926,12 @@ def test_lobe_fresnel_glsl_matches_numpy_twin_for_every_mode(gpu_results, model)
         error = np.abs(got[sel] - expect[sel]).max()
         assert error <= 1e-5, (model, mode, error)
     assert np.all(expect[FRESNEL_MODE == FRESNEL_NONE] == 1.0)
-    dielectric = expect[FRESNEL_MODE == FRESNEL_DIELECTRIC]
-    np.testing.assert_array_equal(dielectric[:, 0], dielectric[:, 2])   # the IOR's .x only
+    # Untinted, a dielectric lobe's Fresnel is the real one at the IOR's .x; tinted, it is not.
+    sel = FRESNEL_MODE == FRESNEL_DIELECTRIC
+    untinted = sel & (np.cumsum(sel) % 2 == 1)
+    real = fresnel.exact(FRESNEL_COS[untinted, None], FRESNEL_A[untinted, :1], 0.0)
+    np.testing.assert_allclose(expect[untinted], np.broadcast_to(real, (untinted.sum(), 3)), atol=1e-7)
+    assert np.abs(expect[sel & ~untinted] - expect[sel & ~untinted][:, :1]).max() > 0.01
     # The define chose this model: every other model's conductor Fresnel is off by far more.
     sel = FRESNEL_MODE == FRESNEL_CONDUCTOR
     for other in FRESNEL_MODELS:

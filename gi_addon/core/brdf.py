@@ -90,8 +90,10 @@ def lobe_fresnel(mode, param_a, param_b, cos_theta, model='exact', fit_params=No
 
     mode (gi_addon.scene FRESNEL_*) and the lobe's parameters param_a, param_b (..., 3):
     - FRESNEL_NONE (Glossy BSDF): 1;
-    - FRESNEL_DIELECTRIC (Principled specular): fresnel.exact with n = param_a[0] on every
-      channel, k = 0;
+    - FRESNEL_DIELECTRIC (Principled specular, coat): F0' + (1 − F0') s, F0' = param_b (F0 ×
+      Specular Tint) and s = clamp((F − F0) / (1 − F0), 0, 1), F the real Fresnel
+      (fresnel.exact, n = param_a[0], k = 0) and F0 its value at normal incidence: Cycles'
+      generalized Schlick of negative exponent (the real Fresnel when param_b = F0);
     - FRESNEL_CONDUCTOR, n = param_a, k = param_b, by the render's Fresnel `model`
       (quality.FRESNEL_MODELS, fixed when the program is built): 'exact'; 'schlick' with
       F0 = exact(1, n, k); 'lazanyi'; 'lazanyi_compensated' with α = 6; 'fitted' with
@@ -107,7 +109,10 @@ def lobe_fresnel(mode, param_a, param_b, cos_theta, model='exact', fit_params=No
     if mode == FRESNEL_NONE:
         return np.ones(shape)
     if mode == FRESNEL_DIELECTRIC:
-        return np.broadcast_to(fresnel.exact(c, a[..., :1], 0.0), shape).copy()
+        eta = a[..., :1]
+        f0 = ((eta - 1.0) / (eta + 1.0)) ** 2
+        s = np.clip((fresnel.exact(c, eta, 0.0) - f0) / np.maximum(1.0 - f0, 1e-12), 0.0, 1.0)
+        return np.broadcast_to(b + (1.0 - b) * s, shape).copy()
     if mode == FRESNEL_F82:
         return fresnel.f82_tint(c, a, b)
     if mode != FRESNEL_CONDUCTOR:

@@ -200,7 +200,8 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
         if coat.ior > 1.0:
             closure.lobes.append(SpecularLobe(
                 weight=np.full(3, coat_weight), roughness=coat.roughness,
-                fresnel_mode=FRESNEL_DIELECTRIC, param_a=np.full(3, coat.ior), param_b=np.zeros(3),
+                fresnel_mode=FRESNEL_DIELECTRIC, param_a=np.full(3, coat.ior),
+                param_b=np.full(3, f0_from_ior(coat.ior)),
                 multiscatter=np.full(3, layering.fresnel_dielectric_fss(coat.ior))))
     if inputs.emission_strength != 0.0 and np.any(inputs.emission_color != 0.0):
         closure.emission.append((inputs.emission_color * inputs.emission_strength,
@@ -222,10 +223,10 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
     dielectric = other_share * (1.0 - transmission)
     eta = principled_specular_ior(inputs.ior, inputs.specular_ior_level)
     if dielectric > 0.0 and eta != 1.0:
-        # Cycles scales F0 (not F90) by the tint; as a lobe weight the tint scales both.
+        # Cycles scales F0 (not F90 = 1) by the tint: the lobe's Fresnel blends from F0 · tint.
         closure.lobes.append(SpecularLobe(
-            weight=tint * dielectric, roughness=roughness, fresnel_mode=FRESNEL_DIELECTRIC,
-            param_a=np.full(3, eta), param_b=np.zeros(3),
+            weight=np.full(3, dielectric), roughness=roughness, fresnel_mode=FRESNEL_DIELECTRIC,
+            param_a=np.full(3, eta), param_b=f0_from_ior(eta) * tint,
             multiscatter=layering.dielectric_fss(np.clip(f0_from_ior(eta) * tint, 0.0, 1.0), eta)
             if inputs.multiscatter else None,
             weight_texture=under_map, roughness_texture=inputs.roughness_texture, coated=coated))

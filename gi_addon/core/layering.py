@@ -57,14 +57,17 @@ def blend_z(eta: float) -> float:
 
 
 @functools.lru_cache(maxsize=None)
-def blend_column(i: int, k: int) -> np.ndarray:
+def blend_column(i: int, k: int, schlick: bool = False) -> np.ndarray:
     """(BLEND_SIZE,) s̄ at roughness grid point i and z grid point k, for cos θ_v at every grid
     point (each axis at j / (N − 1), clamped to [1e-4, 1], z to [1e-4, 0.99], as Cycles makes
     its table). Half vectors are drawn from D(h)(n·h) on a grid of midpoints and weighted by
-    G1(v)(v·h) / ((n·v)(n·h)), which makes their mean the visible normals'."""
+    G1(v)(v·h) / ((n·v)(n·h)), which makes their mean the visible normals'. With `schlick`, the
+    generalized Schlick table instead (Cycles' ggx_gen_schlick_s): s = (1 − v·h)^e, e = 5 (1 −
+    z) / z."""
     n = BLEND_SIZE
     rough = max(i / (n - 1.0), 1e-4)
-    eta = float(blend_ior(min(max(k / (n - 1.0), 1e-4), 0.99)))
+    z = min(max(k / (n - 1.0), 1e-4), 0.99)
+    eta = float(blend_ior(z))
     f0 = ((eta - 1.0) / (eta + 1.0)) ** 2
     alpha = max(rough * rough, 1e-8)
     g = (np.arange(BLEND_GRID) + 0.5) / BLEND_GRID
@@ -78,15 +81,19 @@ def blend_column(i: int, k: int) -> np.ndarray:
         l_z = 2.0 * vh * h[:, 2] - v[2]
         g1 = 1.0 / (1.0 + brdf.ggx_lambda(mu, alpha))
         w = np.where(vh > 0.0, g1 * vh / (mu * np.maximum(h[:, 2], 1e-12)), 0.0)
-        s = np.clip((fresnel_dielectric(vh, eta) - f0) / (1.0 - f0), 0.0, 1.0)
+        if schlick:
+            s = np.clip(1.0 - vh, 0.0, 1.0) ** (5.0 * (1.0 - z) / z)
+        else:
+            s = np.clip((fresnel_dielectric(vh, eta) - f0) / (1.0 - f0), 0.0, 1.0)
         column[j] = np.sum(np.where(l_z > 0.0, w * s, 0.0)) / max(np.sum(w), 1e-30)
     column.setflags(write=False)
     return np.clip(column, 0.0, 1.0)
 
 
-def mean_blend(roughness: float, cos_v, eta: float) -> np.ndarray:
+def mean_blend(roughness: float, cos_v, eta: float, schlick: bool = False) -> np.ndarray:
     """s̄ (...) read trilinearly between the grid points, as Cycles reads its tables (only the
-    columns a material needs are made: blend_column)."""
+    columns a material needs are made: blend_column). With `schlick`, the generalized Schlick
+    table at Cycles' exponent 5 (z = 0.5: F82 metals' albedo estimate) and `eta` unused."""
     n = BLEND_SIZE
 
     def coord(x):
@@ -94,11 +101,12 @@ def mean_blend(roughness: float, cos_v, eta: float) -> np.ndarray:
         i = np.minimum(np.floor(x).astype(int), n - 2)
         return i, x - i
 
-    (ri, rf), (mi, mf), (zi, zf) = coord(roughness), coord(cos_v), coord(blend_z(eta))
+    z = 0.5 if schlick else blend_z(eta)
+    (ri, rf), (mi, mf), (zi, zf) = coord(roughness), coord(cos_v), coord(z)
     out = 0.0
     for dz, wz in ((0, 1 - zf), (1, zf)):
         for dr, wr in ((0, 1 - rf), (1, rf)):
-            column = blend_column(int(ri) + dr, int(zi) + dz)
+            column = blend_column(int(ri) + dr, int(zi) + dz, schlick)
             out = out + wz * wr * (column[mi] * (1 - mf) + column[mi + 1] * mf)
     return out
 
@@ -263,3 +271,46 @@ def coat_factor(coat, cos_v) -> np.ndarray:
     if coat is None:
         return np.ones(cos_v.shape + (3,))
     return attenuation_at(coat_attenuation_curve(coat), cos_v)[..., None] * coat_transmittance(coat, cos_v)
+
+
+# --- the Glossy Color pass ----------------------------------------------------------------------
+# Cycles' Glossy Color is each glossy closure's albedo estimate (`bsdf_albedo`): its weight (after
+# Multiscatter GGX's darkening, E + Fms (1 − E) of the single-scattering weight) times the
+# Fresnel's mean over the lobe, mix(F0, F90, s̄) from the tables for the Principled dielectric
+# layer and the coat (the real Fresnel's s̄) and for F82 metals (Schlick's s̄ at exponent 5, the
+# B term left out as in Cycles), the Fresnel at n·v for a physical conductor, the colour for a
+# Glossy BSDF. A lobe's weight as lobe_fetch gives it is w (1 + Fms (1 − E) / E); times E it is
+# Cycles' darkened weight.
+
+def glossy_blend_curve(lobe) -> np.ndarray:
+    """(LAYER_SAMPLES,) s̄ of a lobe at cos θ_v = j / (N − 1), for its albedo estimate (zeros for
+    the Fresnel modes that need none)."""
+    from ..scene import FRESNEL_DIELECTRIC, FRESNEL_F82
+    mu = np.arange(LAYER_SAMPLES) / (LAYER_SAMPLES - 1.0)
+    if lobe.fresnel_mode == FRESNEL_DIELECTRIC and lobe.param_a[0] != 1.0:
+        return mean_blend(lobe.roughness, mu, float(lobe.param_a[0]))
+    if lobe.fresnel_mode == FRESNEL_F82:
+        return mean_blend(lobe.roughness, mu, 1.0, schlick=True)
+    return np.zeros(LAYER_SAMPLES)
+
+
+def glossy_albedo(lobe, cos_v, model='exact') -> np.ndarray:
+    """(..., 3) a constant lobe's Glossy Color towards a viewer at cos θ_v, as materials.glsl
+    lobe_albedo computes it from lobe_fetch's weight (coat and textures aside)."""
+    from ..scene import FRESNEL_CONDUCTOR, FRESNEL_DIELECTRIC, FRESNEL_F82
+    from . import brdf as _brdf
+    cos_v = np.asarray(cos_v, np.float64)
+    weight = lobe.weight * multiscatter_scale(lobe, cos_v)
+    s = attenuation_at(glossy_blend_curve(lobe), cos_v)[..., None]
+    if lobe.fresnel_mode == FRESNEL_DIELECTRIC:
+        r = lobe.param_b + (1.0 - lobe.param_b) * s
+    elif lobe.fresnel_mode == FRESNEL_F82:
+        r = lobe.param_a + (1.0 - lobe.param_a) * s
+    elif lobe.fresnel_mode == FRESNEL_CONDUCTOR:
+        r = _brdf.lobe_fresnel(FRESNEL_CONDUCTOR, lobe.param_a, lobe.param_b, np.clip(cos_v, 0.0, 1.0), model)
+    else:
+        r = np.ones(cos_v.shape + (3,))
+    if lobe.multiscatter is not None:
+        alpha = max(lobe.roughness * lobe.roughness, _brdf.MIN_ALPHA)
+        weight = weight / (1.0 + attenuation_at(missing_curve(alpha), cos_v)[..., None])
+    return weight * r

@@ -21,10 +21,12 @@ from ..core import blur as blurmath, brdf, layering, patterns
 from ..scene import FRESNEL_CONDUCTOR, MAX_LOBES, Scene
 
 LOBE_OFFSET = 2           # first lobe texel
-LOBE_STRIDE = 12          # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
+LOBE_STRIDE = 16          # weight/roughness, param_a/mode, param_b/texture, 4 fitted-Fresnel params
                           # (the first two's w: the weight and roughness textures),
-                          # Multiscatter GGX's Fms/on, its (1 − E)/E curve (core/layering.py)
+                          # Multiscatter GGX's Fms/on, its (1 − E)/E curve, its Fresnel's mean
+                          # blend s̄ for the Glossy Color (core/layering.py)
 LOBE_ENERGY = 7           # the lobe's texel of Fms and whether it is Multiscatter GGX
+LOBE_BLEND = 12           # the lobe's first texel of s̄ (layering.glossy_blend_curve)
 HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
 LAYER_TEXEL = HOLDOUT_TEXEL + 1   # 4 texels: the diffuse's layering curve (core/layering.py)
 COAT_TEXEL = LAYER_TEXEL + layering.LAYER_SAMPLES // 4   # the coat: tint, weight; IOR, what lies
@@ -304,6 +306,8 @@ class SceneResources:
                     mats[i, o + 3:o + 3 + params.shape[1], :3] = params.T
                 mats[i, o + 3, 3], mats[i, o + 4, 3] = lobe.weight_texture, lobe.roughness_texture
                 mats[i, o + 5, 3] = float(lobe.coated and m.coat is not None)
+                mats[i, o + LOBE_BLEND:o + LOBE_BLEND + layering.LAYER_SAMPLES // 4] = \
+                    layering.glossy_blend_curve(lobe).reshape(-1, 4)
                 if lobe.multiscatter is not None:
                     alpha = max(lobe.roughness ** 2, brdf.MIN_ALPHA)
                     e = o + LOBE_ENERGY

@@ -40,6 +40,7 @@ def shared_constants() -> dict[str, int | float]:
         "LOBE_OFFSET": resources.LOBE_OFFSET,
         "LOBE_STRIDE": resources.LOBE_STRIDE,
         "LOBE_ENERGY": resources.LOBE_ENERGY,
+        "LOBE_BLEND": resources.LOBE_BLEND,
         "LIGHT_TEXELS": resources.LIGHT_TEXELS,
         "HOLDOUT_TEXEL": resources.HOLDOUT_TEXEL,
         "LAYER_TEXEL": resources.LAYER_TEXEL,
