@@ -2,9 +2,10 @@
 comparison (classic environment mapping, our default search, Cycles) on the mirror box, the rough
 metals (the classic prefiltered lookup, our localized clusters, Cycles), the indirect light (none,
 the VPLs, Cycles) on the Cornell and diffuse rooms, the frame's passes beside Cycles' on the
-HDRI-lit scene, and depth of field and motion blur beside Cycles'.
-Run: .venv/bin/python docs/make_images.py [camera_effects]  (writes docs/images/*.png; with
-camera_effects, that picture alone)"""
+HDRI-lit scene, depth of field and motion blur beside Cycles', and glass (classic refraction,
+the impostors, Cycles).
+Run: .venv/bin/python docs/make_images.py [camera_effects | glass]  (writes docs/images/*.png;
+with camera_effects or glass, that picture alone)"""
 from __future__ import annotations
 
 import sys
@@ -148,11 +149,38 @@ def camera_effects() -> np.ndarray:
     return np.concatenate(columns, axis=1)
 
 
+def glass() -> np.ndarray:
+    """The glass sphere under the forest HDRI and the glass block in a room (bench/refraction.py's
+    scenes), 240×180: classic refraction, the impostor search, Cycles (512 samples, 8 bounces)."""
+    import tempfile
+    sys.path.insert(0, str(ROOT / "bench"))
+    from cycles_render import render_cycles
+    from refraction import block_room
+    from test_glass import glass_scene
+    rows = []
+    for make in (glass_scene, block_room):
+        scene = make("glass", 0.0)
+        scene.render.resolution_x, scene.render.resolution_y = 240, 180
+        images = []
+        for method, caption in (("classic", "classic refraction"), ("linear_secant", "distance impostors")):
+            scene.gi_addon.reflection_method = method
+            images.append(labelled(render_passes(scene, preset='DEFAULT')["Combined"][..., :3], caption))
+        with tempfile.TemporaryDirectory() as tmp:
+            ref = render_cycles(scene, 512, str(Path(tmp) / "glass.exr"), passes=[], max_bounces=8)
+        images.append(labelled(ref["Combined"][..., :3], "Cycles, 512 samples"))
+        rows.append(np.concatenate(images, axis=1))
+    return np.concatenate(rows, axis=0)
+
+
 def main(argv=()):
     IMAGES.mkdir(parents=True, exist_ok=True)
     if "camera_effects" in argv:         # just this one
         save_png(camera_effects(), IMAGES / "camera_effects.png")
         return
+    if "glass" in argv:                  # just this one
+        save_png(glass(), IMAGES / "glass.png")
+        return
+    save_png(glass(), IMAGES / "glass.png")
     save_png(camera_effects(), IMAGES / "camera_effects.png")
     for name in ("cornell_metals", "metal_sun_sky", "diffuse_room"):
         save_png(ours(name), IMAGES / f"{name}.png")

@@ -216,10 +216,13 @@ def print_settings() -> None:
 
 
 def _cube_maps(reflections: list[dict]) -> str:
-    """'3 cube maps (2 mirror, 1 glossy with 96 clusters)' from the plan's reflections."""
-    mirrors = sum("mirror" in r.get("reasons", ("mirror",)) for r in reflections)
-    glossy = [r for r in reflections if "mirror" not in r.get("reasons", ("mirror",))]
+    """'3 cube maps (1 mirror, 1 glass, 1 glossy with 96 clusters)' from the plan's reflections."""
+    reasons = [r.get("reasons", ("mirror",)) for r in reflections]
+    glass = sum("refraction" in why for why in reasons)
+    mirrors = sum("mirror" in why and "refraction" not in why for why in reasons)
+    glossy = [r for r, why in zip(reflections, reasons) if "mirror" not in why and "refraction" not in why]
     parts = [f"{mirrors} mirror"] if mirrors else []
+    parts += [f"{glass} glass"] if glass else []
     if glossy:
         counts = sorted({r.get("clusters", 0) for r in glossy})
         clusters = f" with {'/'.join(map(str, counts))} clusters" if any(counts) else ""

@@ -13,8 +13,8 @@ from .tiles import TILE_SAMPLES
 
 # What a frame holds, in bytes, measured on Mesa llvmpipe (GPU memory is host memory there) by
 # tests/memory_probe.py on scenes where each term dominates (tests/test_real_scenes.py):
-BYTES_PER_SAMPLE = 21 * 16       # a shaded sample: 4 G-buffer, 16 shading, 1 visibility RGBA32F
-BYTES_PER_CLUSTER_SAMPLE = 3 * 16  # and its cluster sums, in views of clustered objects
+BYTES_PER_SAMPLE = 23 * 16       # a shaded sample: 4 G-buffer, 18 shading, 1 visibility RGBA32F
+BYTES_PER_CLUSTER_SAMPLE = 4 * 16  # and its cluster sums, in views of clustered objects
 BYTES_PER_CAPTURE_TEXEL = 32     # a capture's atlas and ids (RGBA32F each)
 BYTES_PER_LEVEL_TEXEL = 64       # its box pyramid and GGX levels (two RGBA32F texels per texel)
 BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render result (33 floats)

@@ -5,7 +5,8 @@ Passes keep Cycles' names and meanings. Light passes hold light without the surf
 film filters the colour-weighted light and the colour separately and divides them, as Cycles
 divides its accumulated passes (`safe_divide_even_color`), so Diffuse Direct is zero where a
 surface has no diffuse closure. Combined = (Diffuse Direct + Indirect) × Diffuse Color +
-(Glossy Direct + Indirect) × Glossy Color + Emission + Environment. Depth and Object Index come
+(Glossy Direct + Indirect) × Glossy Color + Transmission Indirect × Transmission Color + Emission +
+Environment. Depth and Object Index come
 from the sample at the pixel centre, unfiltered, as Cycles writes them. Vector (motion vectors,
 core/motion.py) is the filtered vectors over the filtered share of samples that have one, as
 Cycles divides its samples' sum by their count; it is written only for a scene exported with its
@@ -51,6 +52,12 @@ RENDER_PASSES = (
     RenderPass("Glossy Indirect", "RGB", 'COLOR', "use_pass_glossy_indirect",
                "glossy_indirect_total", divide_by="glossy_color"),
     RenderPass("Glossy Color", "RGB", 'COLOR', "use_pass_glossy_color", "glossy_color"),
+    # Light through glass: Cycles' Transmission Indirect (what a closed glass shows has crossed
+    # two interfaces); its Transmission Direct, light from lamps through one rough interface, is
+    # not made.
+    RenderPass("Transmission Indirect", "RGB", 'COLOR', "use_pass_transmission_indirect",
+               "transmission", divide_by="transmission_color"),
+    RenderPass("Transmission Color", "RGB", 'COLOR', "use_pass_transmission_color", "transmission_color"),
     RenderPass("Emission", "RGB", 'COLOR', "use_pass_emit", "emission"),
     RenderPass("Environment", "RGB", 'COLOR', "use_pass_environment", "environment"),
 )

@@ -66,6 +66,20 @@ class CoatLayer:
 
 
 @dataclass
+class RefractionLobe:
+    """Light a glass lets through (Glass and Refraction BSDFs, Principled Transmission), traced
+    through the object by its distance impostors (core/refraction.py): its reflection is a
+    FRESNEL_DIELECTRIC lobe of the same IOR beside it."""
+    weight: np.ndarray            # (3,) the closure's weight (mix factors, the transmission share)
+    ior: float                    # η of the object's inside over the outside
+    roughness: float
+    tint: np.ndarray = field(default_factory=lambda: np.ones(3))   # per interface crossed
+    reflection_tint: np.ndarray = field(default_factory=lambda: np.ones(3))  # per internal reflection
+    f0: np.ndarray = field(default_factory=lambda: np.full(3, 0.04))   # the Fresnel's tinted F0
+    coated: bool = False          # under the material's coat
+
+
+@dataclass
 class Material:
     """A Blender material reduced to Lambert + up to MAX_LOBES GGX lobes + emission."""
     name: str
@@ -81,6 +95,7 @@ class Material:
     coat: CoatLayer | None = None  # the Principled coat over the lobes marked coated, and over
     diffuse_coated: bool = False   # the diffuse and the emission where these say so
     emission_coated: bool = False
+    refraction: RefractionLobe | None = None   # what it lets through (glass), None: opaque
     normal_texture: int = -1      # a node program giving the shading normal (Bump, Normal Map)
     needs_tangents: bool = False  # that program reads the mesh's tangents (tangent space)
     opacity_texture: int = -1     # a node program of the opacity (Alpha, Transparent BSDF),

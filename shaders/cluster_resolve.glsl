@@ -1,5 +1,5 @@
 /* The clusters' light from what clusters.glsl summed over all of one capture's clusters
- * (shaded_cluster_lobe0, shaded_cluster_lobe1, shaded_cluster_diffuse; twin: core/clusters.py
+ * (shaded_cluster_lobe0..2, shaded_cluster_diffuse; twin: core/clusters.py
  * glossy_light and diffuse_light): each lobe's sum of weight x Fresnel x integral x radiance,
  * and, normalized (pass_params.normalized), times its directional albedo (caps.glsl ggx_albedo)
  * over its integral across the caps of the clusters and the sky, so caps that overlap or leave
@@ -20,6 +20,7 @@ void main()
   vec4 sums[MAX_LOBES];
   sums[0] = texelFetch(shaded_cluster_lobe0, pixel, 0);
   sums[1] = texelFetch(shaded_cluster_lobe1, pixel, 0);
+  sums[2] = texelFetch(shaded_cluster_lobe2, pixel, 0);
   float nv = clamp(dot(g.n, g.v), 0.0, 1.0);
   vec3 glossy = vec3(0.0);
   for (int i = 0; i < count; i++) {

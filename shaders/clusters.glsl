@@ -8,7 +8,7 @@
  * the diffuse colour). Clusters of sky alone (solid angle 0) give no light: the world pass gives
  * the sky.
  * A draw takes the clusters [pass_params.first, pass_params.last) and adds, per lobe the clusters
- * shade (in material order, out_lobe0 and out_lobe1), its weight x Fresnel x integral x radiance
+ * shade (in material order, out_lobe0..2), its weight x Fresnel x integral x radiance
  * (rgb) and its integral over the caps of the clusters and of the regions' sky (a), and for the
  * diffuse lobe (out_diffuse) the caps' irradiance x radiance (rgb) and their irradiance with the
  * sky's (a); cluster_resolve.glsl makes the light of the sums. (Batches, because Mesa's llvmpipe
@@ -93,5 +93,6 @@ void main()
   }
   out_lobe0 = sums[0];
   out_lobe1 = sums[1];
+  out_lobe2 = sums[2];
   out_diffuse = light;
 }

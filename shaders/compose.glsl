@@ -1,6 +1,6 @@
 /* Every sample's outgoing radiance and the weighted light the film divides by the colours, as
  * Cycles composes its passes (twin: gi_addon/core/reflections.py shaded_radiance):
- *   combined = (DiffDir + DiffInd) · DiffCol + GlossDir + GlossInd + Emission + Environment
+ *   combined = (DiffDir + DiffInd) · DiffCol + GlossDir + GlossInd + TransInd + Emission + Environment
  * (the glossy buffers already hold their colour; what the mirror pass found adds to them, the
  * sky to Glossy Direct, surfaces to Glossy Indirect; the clusters' diffuse light adds to Diffuse
  * Indirect). Diffuse light is kept multiplied by the
@@ -17,7 +17,8 @@ void main()
   vec3 glossy_direct = texelFetch(shaded_glossy_direct, p, 0).rgb + texelFetch(shaded_mirror_direct, p, 0).rgb;
   vec3 glossy_indirect = texelFetch(shaded_glossy_indirect, p, 0).rgb +
                          texelFetch(shaded_mirror_indirect, p, 0).rgb;
-  vec3 radiance = direct + indirect + glossy_direct + glossy_indirect + texelFetch(shaded_emission, p, 0).rgb;
+  vec3 radiance = direct + indirect + glossy_direct + glossy_indirect + texelFetch(shaded_emission, p, 0).rgb +
+                  texelFetch(shaded_transmission, p, 0).rgb;
   vec3 world = texelFetch(shaded_environment, p, 0).rgb;
   bool transparent = pass_params.transparent != 0;
   float holdout = covered ? texelFetch(shaded_emission, p, 0).w : 0.0;

@@ -1,6 +1,7 @@
 /* G-buffer of one view: world position and view depth, shading and geometric normals turned
  * to face the viewer (Blender shades both sides), material and object indices, UV and the
- * direction towards the viewer (octahedral). A capture leaves out its own object.
+ * direction towards the viewer (octahedral). A capture leaves out its own object; a glass's
+ * self map (gpu/captures.py self_map) draws it alone.
  * MOTION_BLUR: each corner is rasterized where it is at the view's time within the shutter,
  * moved by shutter.x of its way to one of the two other motion steps and shutter.y of its way
  * to the other (twin: core/blur.py corners_at), and shaded where it is at the frame, its
@@ -31,7 +32,7 @@ void main()
 #else
 void main()
 {
-  if (abs(ids.y - exclude_object) < 0.5) {
+  if (abs(ids.y - exclude_object) < 0.5 || (only_object > -0.5 && abs(ids.y - only_object) > 0.5)) {
     discard;
   }
   vec3 to_eye = eye.w > 0.5 ? -eye_forward.xyz : normalize(eye.xyz - world_position);

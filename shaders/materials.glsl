@@ -14,7 +14,9 @@
  *                  gbuffer.glsl and shadow.glsl)
  *   LAYER_TEXEL..+3: the diffuse's layering curve at cos_v = j / 15
  *   COAT_TEXEL: tint.rgb, weight   +1: IOR, diffuse coated, emission coated, has a coat
- *           +2..+5: the coat's attenuation curve at cos_v = j / 15 */
+ *           +2..+5: the coat's attenuation curve at cos_v = j / 15
+ *   REFRACTION_TEXEL: weight.rgb, IOR   +1: tint.rgb, roughness   +2: reflection tint.rgb,
+ *           under the coat   +3: tinted F0.rgb, whether the material refracts (glass) */
 
 /* A curve of LAYER_SAMPLES values at cos_v = j / (N - 1) in 4 texels of a material's row from
  * `first`, read linearly (twin: core/layering.py attenuation_at). */
@@ -170,4 +172,65 @@ vec3 glossy_reflectance(int material, Sample g, float nv)
     sum += lobe_albedo(material, i, lobe, nv);
   }
   return sum;
+}
+
+/* The real dielectric Fresnel at relative IOR eta, above and below 1 (1 past the critical angle)
+ * (twin: core/layering.py fresnel_dielectric). */
+float fresnel_dielectric_real(float cos_i, float eta)
+{
+  float c = abs(cos_i);
+  float g2 = eta * eta - 1.0 + c * c;
+  if (g2 <= 0.0) {
+    return 1.0;
+  }
+  float g = sqrt(g2);
+  float a = (g - c) / max(g + c, 1e-30);
+  float b = (c * (g + c) - 1.0) / max(c * (g - c) + 1.0, 1e-30);
+  return 0.5 * a * a * (1.0 + b * b);
+}
+
+/* 1 - F of a glass interface at relative IOR eta (the IOR entering, its inverse leaving): F =
+ * F0' + (1 - F0') s, s the real Fresnel remapped from F0(eta) to 1 (twin: core/refraction.py
+ * transmission). */
+vec3 glass_transmission(float cos_i, float eta, vec3 f0_tinted)
+{
+  float f0 = (eta - 1.0) * (eta - 1.0) / ((eta + 1.0) * (eta + 1.0));
+  float s = clamp((fresnel_dielectric_real(cos_i, eta) - f0) / max(1.0 - f0, 1e-12), 0.0, 1.0);
+  return vec3(1.0) - (f0_tinted + (vec3(1.0) - f0_tinted) * s);
+}
+
+struct Refraction {
+  vec3 weight;            /* the closure's weight, the coat's share taken towards the viewer */
+  float ior;
+  vec3 tint;              /* per interface crossed */
+  float roughness;
+  vec3 reflection_tint;   /* per internal reflection */
+  vec3 f0;                /* the Fresnel's tinted F0 */
+  bool present;
+};
+
+Refraction refraction_fetch(int material, float cos_v)
+{
+  Refraction r;
+  vec4 a = texelFetch(material_table, ivec2(REFRACTION_TEXEL, material), 0);
+  vec4 b = texelFetch(material_table, ivec2(REFRACTION_TEXEL + 1, material), 0);
+  vec4 c = texelFetch(material_table, ivec2(REFRACTION_TEXEL + 2, material), 0);
+  vec4 d = texelFetch(material_table, ivec2(REFRACTION_TEXEL + 3, material), 0);
+  r.weight = a.rgb; r.ior = a.w; r.tint = b.rgb; r.roughness = b.w;
+  r.reflection_tint = c.rgb; r.f0 = d.rgb; r.present = d.w > 0.5;
+  if (c.w > 0.5) {
+    r.weight *= coat_factor(material, cos_v);
+  }
+  return r;
+}
+
+/* Cycles' Transmission Color: the weight times what the first interface lets through, (1 - F)
+ * at cos_v, times its tint (twin: core/refraction.py transmission_color). */
+vec3 material_transmission_color(int material, float cos_v)
+{
+  Refraction r = refraction_fetch(material, cos_v);
+  if (!r.present) {
+    return vec3(0.0);
+  }
+  return r.weight * r.tint * glass_transmission(clamp(cos_v, 0.0, 1.0), r.ior, r.f0);
 }

@@ -29,6 +29,9 @@ PASS_SWITCHES = {
     "Glossy Direct": "use_pass_glossy_direct",
     "Glossy Indirect": "use_pass_glossy_indirect",
     "Glossy Color": "use_pass_glossy_color",
+    "Transmission Direct": "use_pass_transmission_direct",
+    "Transmission Indirect": "use_pass_transmission_indirect",
+    "Transmission Color": "use_pass_transmission_color",
     "Emission": "use_pass_emit",
     "Environment": "use_pass_environment",
 }

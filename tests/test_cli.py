@@ -14,7 +14,8 @@ from helpers import ROOT, SAMPLE_SCENES, file_state, run_python, without_egl_noi
 pytestmark = pytest.mark.subprocess   # every test runs the CLI or Blender in a process of its own
 
 PASSES = ["Combined", "Depth", "Normal", "Object Index", "Diffuse Direct", "Diffuse Indirect", "Diffuse Color",
-          "Glossy Direct", "Glossy Indirect", "Glossy Color", "Emission", "Environment"]
+          "Glossy Direct", "Glossy Indirect", "Glossy Color", "Transmission Indirect", "Transmission Color",
+          "Emission", "Environment"]
 CHANNELS = {"Combined": "RGBA", "Depth": "Z", "Normal": "XYZ", "Object Index": "X"}
 LIGHTS_POINT = os.path.join(SAMPLE_SCENES, "lights_point.blend")   # 320×240: 10 % is 32×24
 

@@ -505,12 +505,13 @@ def test_specular_ior_level_rescales_f0_as_cycles_does():
     assert only_material(export()).lobes == []  # level 0 turns the specular layer off
 
 
-def test_transmission_is_reported_and_removed_from_diffuse():
+def test_transmission_is_glass_and_taken_from_the_diffuse():
     principled_cube(**{"Base Color": (1.0, 1.0, 1.0, 1.0), "Transmission Weight": 0.5})
     scene = export()
     material = only_material(scene)
     np.testing.assert_allclose(material.diffuse_color, 0.5)
-    assert any("Transmission" in w for w in scene.warnings)
+    np.testing.assert_allclose(material.refraction.weight, 0.5)
+    assert not any("Transmission" in w for w in scene.warnings)
 
 
 def metallic_cube(fresnel_type, **inputs):
@@ -682,15 +683,15 @@ def test_unknown_node_gives_one_warning_naming_material_and_node():
 
 def test_unknown_shader_node_is_approximated_not_fatal():
     cube = add_cube()
-    material, tree = new_material("Glass")
+    material, tree = new_material("Toon")
     tree.nodes.remove(tree.nodes["Principled BSDF"])
-    glass = tree.nodes.new('ShaderNodeBsdfGlass')
-    glass.inputs["Color"].default_value = (0.1, 0.9, 0.1, 1.0)
-    tree.links.new(glass.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
+    toon = tree.nodes.new('ShaderNodeBsdfToon')
+    toon.inputs["Color"].default_value = (0.1, 0.9, 0.1, 1.0)
+    tree.links.new(toon.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
     assign(cube, material)
     scene = export()
     np.testing.assert_allclose(only_material(scene).diffuse_color, [0.1, 0.9, 0.1], atol=1e-6)
-    assert len(scene.warnings) == 1 and "Glass" in scene.warnings[0]
+    assert len(scene.warnings) == 1 and "Toon" in scene.warnings[0]
 
 
 def test_material_without_output_uses_its_viewport_colour():
@@ -855,8 +856,15 @@ def test_principled_closure_shares_metallic_then_transmission():
     ((diffuse, texture),) = closure.diffuse
     np.testing.assert_allclose(diffuse, [0.2, 0.1, 0.05])  # (1 - 0.5)(1 - 0.5) of the base
     assert texture == -1
-    metal, dielectric = closure.lobes
-    assert (metal.fresnel_mode, dielectric.fresnel_mode) == (FRESNEL_F82, FRESNEL_DIELECTRIC)
+    metal, glass, dielectric = closure.lobes
+    assert (metal.fresnel_mode, glass.fresnel_mode, dielectric.fresnel_mode) == (
+        FRESNEL_F82, FRESNEL_DIELECTRIC, FRESNEL_DIELECTRIC)
+    # The glass takes 0.5 of what the metal leaves, reflecting as the specular layer does.
+    np.testing.assert_allclose(glass.weight, 0.25)
+    np.testing.assert_allclose(glass.param_b, [0.04, 0.02, 0.02])
+    (refracted,) = closure.refractions
+    np.testing.assert_allclose(refracted.weight, 0.25)
+    np.testing.assert_allclose(refracted.tint, np.sqrt([0.8, 0.4, 0.2]))
     np.testing.assert_allclose(metal.weight, 0.5)
     np.testing.assert_allclose(metal.param_a, [0.8, 0.4, 0.2])
     np.testing.assert_allclose(metal.param_b, [1.0, 0.5, 0.5])

@@ -411,7 +411,7 @@ ORIGIN = np.array([0.3, -0.2, 0.5])
 def _view_samples():
     names = ("diffuse_direct", "diffuse_indirect", "glossy_direct", "glossy_indirect",
              "mirror_direct", "mirror_indirect", "capture_diffuse", "diffuse_color", "glossy_color",
-             "emission", "environment")
+             "emission", "environment", "transmission")
     s = {k: RNG.uniform(0.0, 2.0, (PASS_H, PASS_W, 4)).astype(np.float32) for k in names}
     for v in s.values():
         v[..., 3] = 0.0   # what the passes leave there (compose reads emission's alpha as holdout)
@@ -959,7 +959,7 @@ def _samples(**zeroed):
 
 
 ALL = ("diffuse_direct", "diffuse_indirect", "glossy_direct", "glossy_indirect", "mirror_direct",
-       "mirror_indirect", "capture_diffuse", "emission", "environment")
+       "mirror_indirect", "capture_diffuse", "emission", "environment", "transmission")
 
 
 def _only(*keep):
@@ -987,6 +987,8 @@ def test_compose_glsl_matches_shaded_radiance(gpu_results):
     np.testing.assert_array_equal(transparent[..., 3], covered.astype(np.float32))
     # The world is a real part of Combined here, and leaving out the colour would be caught.
     assert np.abs(combined - transparent)[..., :3].mean() > 0.5
+    # So is the light through glass.
+    assert np.abs(combined[..., :3] - reflections.shaded_radiance(_samples(transmission=0))).max() > 0.1
     s = _samples()
     s["diffuse_color"] = np.ones_like(s["diffuse_color"])
     assert np.abs(combined[..., :3] - reflections.shaded_radiance(s)).max() > 0.1

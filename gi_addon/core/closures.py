@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import numpy as np
 
-from ..scene import (FRESNEL_DIELECTRIC, FRESNEL_F82, MAX_LOBES, CoatLayer, Material, SpecularLayer,
-                     SpecularLobe)
+from ..scene import (FRESNEL_DIELECTRIC, FRESNEL_F82, MAX_LOBES, CoatLayer, Material, RefractionLobe,
+                     SpecularLayer, SpecularLobe)
 from . import layering
 from .color import luminance
 # The float32 limit. Blender stores an infinity typed into a field (or set from Python) as
@@ -95,6 +95,7 @@ class Closure:
     coats: list = field(default_factory=list)    # the CoatLayers of its Principled BSDFs
     coated: list = field(default_factory=list)   # per diffuse term: whether it lies under the coat
     emission_coated: list = field(default_factory=list)   # the same per emission term
+    refractions: list = field(default_factory=list)       # RefractionLobes (glass)
 
     def diffuse_layers(self) -> list:
         return self.layers + [None] * (len(self.diffuse) - len(self.layers))
@@ -110,7 +111,8 @@ class Closure:
         kept = dict(diffuse=self.diffuse, lobes=self.lobes, emission=self.emission,
                     holdout=self.holdout, layers=self.diffuse_layers(), normal=self.normal,
                     transparent=self.transparent, coats=list(self.coats),
-                    coated=self.diffuse_coated(), emission_coated=self.emissions_coated())
+                    coated=self.diffuse_coated(), emission_coated=self.emissions_coated(),
+                    refractions=list(self.refractions))
         return Closure(**{**kept, **terms})
 
     def scaled(self, factor: float) -> Closure:
@@ -119,7 +121,8 @@ class Closure:
             lobes=[_weighted(l, factor) for l in self.lobes],
             emission=[(rgb * factor, tex) for rgb, tex in self.emission],
             holdout=self.holdout * factor,
-            transparent=[(rgb * factor, tex) for rgb, tex in self.transparent])
+            transparent=[(rgb * factor, tex) for rgb, tex in self.transparent],
+            refractions=[_refraction_weighted(r, factor) for r in self.refractions])
 
     def scaled_by_texture(self, factor: int, invert: bool, patterns, mean: float) -> Closure:
         """This closure weighted per shading sample by program `factor` (1 − factor with invert:
@@ -134,7 +137,8 @@ class Closure:
             lobes=lobes,
             emission=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.emission],
             holdout=self.holdout * mean,
-            transparent=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.transparent])
+            transparent=[(rgb, patterns.product(tex, factor, invert)) for rgb, tex in self.transparent],
+            refractions=[_refraction_weighted(r, mean) for r in self.refractions])
 
     def plus(self, other: Closure) -> Closure:
         # One shading normal a material: the first shader's that has one.
@@ -144,7 +148,30 @@ class Closure:
                        self.normal if self.normal >= 0 else other.normal,
                        self.transparent + other.transparent, self.coats + other.coats,
                        self.diffuse_coated() + other.diffuse_coated(),
-                       self.emissions_coated() + other.emissions_coated())
+                       self.emissions_coated() + other.emissions_coated(),
+                       self.refractions + other.refractions)
+
+
+def _refraction_weighted(r: RefractionLobe, factor: float) -> RefractionLobe:
+    return RefractionLobe(r.weight * factor, r.ior, r.roughness, r.tint, r.reflection_tint, r.f0, r.coated)
+
+
+def glass_closure(color: np.ndarray, ior: float, roughness: float, multiscatter: bool,
+                  reflection: bool = True) -> Closure:
+    """A Glass BSDF (or, without `reflection`, a Refraction BSDF): Cycles' generalized Schlick
+    of negative exponent at the IOR, F0 = F0(η) and F90 = 1, its colour tinting the reflection
+    and each refraction."""
+    eta = max(float(ior), 1e-5)
+    rough = float(np.clip(roughness, 0.0, 1.0))
+    color = np.maximum(np.asarray(color, np.float64), 0.0)
+    f0 = np.full(3, f0_from_ior(eta))
+    closure = Closure(refractions=[RefractionLobe(np.ones(3), eta, rough, color, color if reflection else np.zeros(3), f0)])
+    if reflection and eta != 1.0:
+        closure.lobes.append(SpecularLobe(
+            weight=color, roughness=rough, fresnel_mode=FRESNEL_DIELECTRIC, param_a=np.full(3, eta),
+            param_b=f0, multiscatter=np.clip(color * layering.fresnel_dielectric_fss(eta), 0.0, 1.0)
+            if multiscatter else None))
+    return closure
 
 
 def _weighted(lobe: SpecularLobe, factor: float) -> SpecularLobe:
@@ -220,6 +247,20 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
             param_a=f0, param_b=edge, texture=inputs.base_texture,
             multiscatter=layering.f82_fss(f0, layering.f82_b_from_tint(f0, edge)) if inputs.multiscatter else None,
             weight_texture=metal_map, roughness_texture=inputs.roughness_texture, coated=coated))
+    if transmission > 0.0:
+        # Cycles: one glass closure of weight transmission × W at the IOR itself, F0 = F0(IOR) ·
+        # tint, √(base colour) on each refraction; its reflection like the specular layer's.
+        share = other_share * transmission
+        ior = max(float(inputs.ior), 1e-5)
+        f0t = f0_from_ior(ior) * tint
+        closure.refractions.append(RefractionLobe(
+            np.full(3, share), ior, roughness, np.sqrt(np.minimum(base, 1.0)), np.ones(3), f0t, coated))
+        if ior != 1.0:
+            closure.lobes.append(SpecularLobe(
+                weight=np.full(3, share), roughness=roughness, fresnel_mode=FRESNEL_DIELECTRIC,
+                param_a=np.full(3, ior), param_b=f0t,
+                multiscatter=layering.dielectric_fss(np.clip(f0t, 0.0, 1.0), ior) if inputs.multiscatter else None,
+                weight_texture=under_map, roughness_texture=inputs.roughness_texture, coated=coated))
     dielectric = other_share * (1.0 - transmission)
     eta = principled_specular_ior(inputs.ior, inputs.specular_ior_level)
     if dielectric > 0.0 and eta != 1.0:
@@ -314,6 +355,20 @@ def merge_coats(closure: Closure) -> tuple[CoatLayer | None, bool, bool, str | N
             strongest_coated(closure.emission, emission), note)
 
 
+def merge_refractions(refractions: list) -> tuple[RefractionLobe | None, str | None]:
+    """The one refraction a Material keeps: their sum if they share IOR, roughness and tints,
+    else the strongest with the others' weight added, with a note."""
+    live = [r for r in refractions if np.any(r.weight > 0.0)]
+    if not live:
+        return None, None
+    kept = max(live, key=lambda r: luminance(r.weight))
+    total = sum(r.weight for r in live)
+    same = all(r.ior == kept.ior and r.roughness == kept.roughness and np.allclose(r.tint, kept.tint)
+               and np.allclose(r.f0, kept.f0) for r in live)
+    out = RefractionLobe(total, kept.ior, kept.roughness, kept.tint, kept.reflection_tint, kept.f0, kept.coated)
+    return out, None if same else "glass shaders of different IORs, roughnesses or colours mixed: the strongest one's kept"
+
+
 def merge_lobes(lobes: list[SpecularLobe]) -> tuple[list[SpecularLobe], str | None]:
     """At most MAX_LOBES lobes: equal lobes summed, then the weakest folded into the kept lobe
     most like them (same Fresnel first, roughness averaged by weight); a note if any were."""
@@ -393,6 +448,8 @@ def material_from_closure(name: str, closure: Closure, images) -> tuple[Material
     # Cycles clamps the holdout weight to [0, 1] (a pixel is at most all hole).
     material.holdout = float(np.clip(closure.holdout, 0.0, 1.0))
     material.normal_texture = closure.normal
+    material.refraction, note = merge_refractions(closure.refractions)
+    notes += [note] if note else []
     material.lobes, note = merge_lobes(closure.lobes)
     notes += [note] if note else []
     # Finite inputs can still multiply past the float32 range (colour × strength); Cycles' film

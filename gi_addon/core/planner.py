@@ -1,10 +1,12 @@
 """What a frame needs for its reflections: which objects get distance cube maps, where, how large.
 
-An object gets a capture for one of two reasons, both recorded:
+An object gets a capture for one of three reasons, all recorded:
 - 'mirror': one of its materials has a sharp reflective lobe (a metal, or a Glossy BSDF, up to
   the quality's mirror roughness), which the mirror pass searches the map for;
 - 'glossy': one has a rougher one (method III: the map's clusters light it; Quality.glossy_method
-  'clusters', or a comparison method that reads the map).
+  'clusters', or a comparison method that reads the map);
+- 'refraction': one lets light through (glass): the refraction pass solves the rays leaving it
+  in the map, and its capture gets a self map of the object's own surface (core/refraction.py).
 and something can see it: it is in the camera's view, or, with two or more bounces, in another
 capture. Dielectric specular layers (a clear coat, Principled specular) are not reason enough:
 their few percent of reflection keep the world's prefiltered light unless their object has a
@@ -35,7 +37,7 @@ class CaptureTarget:
     name: str
     origin: tuple                 # reference point (world)
     resolution: int               # face size
-    reasons: tuple = ("mirror",)  # 'mirror' and/or 'glossy'
+    reasons: tuple = ("mirror",)  # 'mirror', 'glossy' and/or 'refraction'
     clusters: int = 0             # K, its map's clusters (core/clusters.py); 0: not clustered
     levels: bool = False          # whether its map is filtered for rough lobes (capture_levels)
 
@@ -55,6 +57,15 @@ def is_sharp(roughness: float, mirror_roughness: float) -> bool:
 def is_mirror_material(material, mirror_roughness: float) -> bool:
     return any(is_sharp(l.roughness, mirror_roughness) and float(np.max(l.weight)) > 0.0 and
                l.fresnel_mode in REFLECTIVE_MODES for l in material.lobes)
+
+
+def refractive_objects(scene: Scene) -> frozenset:
+    """The objects with a material that lets light through (glass)."""
+    glass = np.array([m.refraction is not None and float(np.max(m.refraction.weight)) > 0.0
+                      for m in scene.materials], bool)
+    if not glass.any() or scene.triangle_count == 0:
+        return frozenset()
+    return frozenset(int(i) for i in np.unique(scene.object_index[glass[scene.material_index]]))
 
 
 def is_glossy_material(material, mirror_roughness: float) -> bool:
@@ -141,7 +152,8 @@ def capture_plan(scene: Scene, quality: Quality) -> tuple[list[CaptureTarget], l
     glossy_on = quality.glossy_method in CAPTURE_GLOSSY_METHODS
     mirror = np.array([is_mirror_material(m, quality.mirror_roughness) for m in scene.materials], bool)
     glossy = np.array([is_glossy_material(m, quality.mirror_roughness) for m in scene.materials], bool)
-    if not (mirror.any() or glossy.any()):
+    glass = refractive_objects(scene)
+    if not (mirror.any() or glossy.any() or glass):
         return [], []
     diffuse = np.array([float(np.max(m.diffuse_color)) > 0.0 for m in scene.materials], bool)
     roughest = np.array([glossy_roughness(m, quality.mirror_roughness) for m in scene.materials])
@@ -152,10 +164,15 @@ def capture_plan(scene: Scene, quality: Quality) -> tuple[list[CaptureTarget], l
         objects = np.zeros(len(scene.objects), bool)
         objects[scene.object_index[flags[scene.material_index]]] = True
         has[reason] = objects
+    has["refraction"] = np.isin(np.arange(len(scene.objects)), list(glass))
+    rough_glass = np.array([m.refraction is not None and not is_sharp(m.refraction.roughness, quality.mirror_roughness)
+                            for m in scene.materials], bool)
+    has["rough glass"] = np.zeros(len(scene.objects), bool)
+    has["rough glass"][scene.object_index[rough_glass[scene.material_index]]] = True
     targets, skipped = [], []
-    for index in np.flatnonzero(has["mirror"] | has["glossy"]):
+    for index in np.flatnonzero(has["mirror"] | has["glossy"] | has["refraction"]):
         info = scene.objects[index]
-        reasons = tuple(r for r in ("mirror", "glossy") if has[r][index])
+        reasons = tuple(r for r in ("mirror", "glossy", "refraction") if has[r][index])
         if quality.reflection_bounces < 1:
             skipped.append({"object": info.name, "why": "Mirror Bounces is 0: reflections show only the world"})
             continue
@@ -172,7 +189,7 @@ def capture_plan(scene: Scene, quality: Quality) -> tuple[list[CaptureTarget], l
             skipped.append({"object": info.name, "why": "not in the camera's view (and Mirror Bounces < 2)"})
             continue
         resolution = 0
-        if "mirror" in reasons:
+        if "mirror" in reasons or "refraction" in reasons:
             resolution = quality.cube_resolution
             if quality.cube_resolution_from_screen:
                 resolution = cube_resolution_for(max(size), quality.cube_resolution)
@@ -186,8 +203,9 @@ def capture_plan(scene: Scene, quality: Quality) -> tuple[list[CaptureTarget], l
             resolution = max(resolution, cluster_resolution(quality, count))
         targets.append(CaptureTarget(int(index), info.name,
                                      tuple(float(v) for v in np.asarray(origin, float)), resolution,
-                                     reasons if glossy_on else ("mirror",), count,
-                                     "glossy" in reasons and glossy_on and needs_levels(quality)))
+                                     reasons if glossy_on else tuple(r for r in reasons if r != "glossy"), count,
+                                     needs_levels(quality) and (("glossy" in reasons and glossy_on)
+                                                                 or bool(has["rough glass"][index]))))
     return targets, skipped
 
 

@@ -223,14 +223,15 @@ def reflected_radiance(capture: CubeCapture, x: np.ndarray, r: np.ndarray, metho
 def shaded_radiance(samples: dict) -> np.ndarray:
     """Outgoing radiance (h, w, 3) of shaded samples (a view's buffers, gpu/renderer.py), as
     compose.glsl makes it: (Diffuse Direct + Indirect + the clusters') light × Diffuse Color + Glossy Direct +
-    Glossy Indirect (with what the mirror pass found) + Emission + Environment. What a capture stores, and what the exact
-    reference shades its hits to."""
+    Glossy Indirect (with what the mirror pass found) + the light through glass + Emission + Environment. What a
+    capture stores, and what the exact reference shades its hits to."""
     diffuse = samples["diffuse_direct"][..., :3] + samples["diffuse_indirect"][..., :3]
     if "capture_diffuse" in samples:
         diffuse = diffuse + samples["capture_diffuse"][..., :3]
     glossy = sum(samples[k][..., :3] for k in ("glossy_direct", "glossy_indirect",
                                                "mirror_direct", "mirror_indirect"))
-    return (diffuse * samples["diffuse_color"][..., :3] + glossy + samples["emission"][..., :3] +
+    through = samples["transmission"][..., :3] if "transmission" in samples else 0.0
+    return (diffuse * samples["diffuse_color"][..., :3] + glossy + through + samples["emission"][..., :3] +
             samples["environment"][..., :3])
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ..core.closures import (Closure, PrincipledInputs, finite, material_from_closure,
+from ..core.closures import (Closure, PrincipledInputs, finite, glass_closure, material_from_closure,
                              principled_closure, saturate)
 from ..core import layering
 from ..core.color import as_rgb, luminance
@@ -292,6 +292,20 @@ class MaterialReader(NodeReader):
             multiscatter=layering.f82_fss(mean_f0, layering.f82_b_from_tint(mean_f0, edge)) if multiscatter else None)],
             normal=normal)
 
+    def _ShaderNodeBsdfGlass(self, src: Source, depth, reflection: bool = True) -> Closure:
+        color, _ = self._constant_color(src.input('Color'))
+        roughness = self._averaged_factor(src.input('Roughness'))
+        multiscatter = self._distribution(src)
+        normal = self._normal(src)
+        if reflection:
+            self._thin_film_ignored(src)
+        closure = glass_closure(color, self.scalar(src.input('IOR')), roughness, multiscatter, reflection)
+        closure.normal = normal
+        return closure
+
+    def _ShaderNodeBsdfRefraction(self, src: Source, depth) -> Closure:
+        return self._ShaderNodeBsdfGlass(src, depth, reflection=False)
+
     def _ShaderNodeBsdfPrincipled(self, src: Source, depth) -> Closure:
         node = src.node
         base, base_tex = self.color(src.input('Base Color'))
@@ -321,9 +335,6 @@ class MaterialReader(NodeReader):
             if self.scalar(src.input(name)) > 0.0:
                 self.note(f"{node_label(node)}: {name} > 0 not supported, left out")
         alpha_map, alpha = self._mapped_factor(src.input('Alpha'))
-        if inputs.transmission > 0.0:
-            self.note(f"{node_label(node)}: Transmission Weight {inputs.transmission:.3g} not "
-                      "supported, its share left out")
         closure = principled_closure(inputs)
         closure.normal = normal
         # Cycles: the BSDF weighed by Alpha, a Transparent BSDF by 1 − Alpha (the opacity then

@@ -17,12 +17,38 @@ from ..core import capture_levels as levelmath
 from ..core.clusters import texel_directions
 from ..core.cubemap import oct_decode, oct_encode
 from ..core.reflections import SKY_TEST, CubeCapture
-from .gbuffer import cube_views
+from .gbuffer import cube_views, rasterize
 from .programs import ParamBlock, PassProgram
 from .resources import read_texture, texture
 
 CAPTURE = PassProgram("capture.glsl", (), ("out_atlas", "out_ids"),
                       ParamBlock("CaptureParams", (("origin", "vec4"),)))
+
+
+@dataclass
+class SelfMap:
+    """A refractive object alone seen from its reference point (core/refraction.py): an atlas
+    (6S × S, RGBA32F) of its surface's outward normal and distance, on the GPU and as numpy."""
+    texture: object
+    size: int
+    max_distance: float
+    capture: CubeCapture               # the same for the numpy twin
+
+
+def self_map(renderer, object_index: int, origin: np.ndarray, size: int) -> SelfMap:
+    """The self map of one object: its faces alone rasterized from origin into six faces, each
+    texel's distance and the normal turned away from origin (the G-buffer turns it to face
+    the viewer there: the inside's)."""
+    from ..core.refraction import self_map_from_arrays
+    from ..core.reflections import SKY_DISTANCE
+    res = renderer.resources
+    far = float(np.linalg.norm(origin - res.centre) + res.radius) * 1.01 + 1e-30
+    gbuffer = rasterize(res, renderer.programs, cube_views(origin, size, far), only_object=object_index)
+    normal, position = gbuffer.read("g_normal"), gbuffer.read("g_position")
+    covered = normal[..., 3] > 0.5
+    distance = np.where(covered, np.linalg.norm(position[..., :3] - origin, axis=-1), SKY_DISTANCE)
+    made = self_map_from_arrays(distance, np.where(covered[..., None], -normal[..., :3], 0.0), origin, object_index)
+    return SelfMap(texture(made.atlas), size, made.max_distance, made)
 
 
 @dataclass
@@ -40,6 +66,7 @@ class GPUCapture:
     clusters: object = None            # its glossy clusters on the GPU (gpu/clusters.py), if made
     levels: object = None              # its filtered levels (gpu/capture_levels.py), if made
     proxy: tuple | None = None         # (lo, hi) the box of what it shows, for 'parallax' 
+    self_map: SelfMap | None = None    # a refractive object's own surface (refraction.glsl)
     _atlas: np.ndarray | None = None
 
     def numpy(self) -> CubeCapture:
@@ -74,6 +101,7 @@ class CaptureState:
     shaded: object                     # ViewBuffers
     clusters: int = 0                  # K, its clusters (Quality.clustering); 0: not clustered
     levels: bool = False               # whether it is filtered for rough lobes
+    self_map: SelfMap | None = None    # a refractive object's (made once: the object is still)
 
 
 def capture(renderer, object_index: int, origin: np.ndarray, size: int,
@@ -87,16 +115,19 @@ def capture(renderer, object_index: int, origin: np.ndarray, size: int,
     gbuffer = renderer.rasterize(cube_views(origin, size, far), object_index)
     state = CaptureState(object_index, origin, size, renderer.shade(gbuffer, shadows=shadows, role="captures"), clusters,
                          levels)
+    if object_index in res.refractive_objects:
+        state.self_map = self_map(renderer, object_index, origin, size)
     return _pack(renderer, state), state
 
 
 def recapture(renderer, state: CaptureState) -> GPUCapture:
     """The capture again with the cube maps set now: a round sees the previous round's mirrors,
     and only what its mirror pass finds changes (lights, world and colours are as before)."""
-    from .passes import compose, glossy, mirror
+    from .passes import compose, glossy, mirror, refraction
     state.shaded.clear_mirrors()
     mirror.run(renderer, state.shaded, renderer.captures)
     glossy.run(renderer, state.shaded, renderer.captures)
+    refraction.run(renderer, state.shaded, renderer.captures)
     compose.run(renderer, state.shaded)
     return _pack(renderer, state)
 
@@ -119,7 +150,7 @@ def _pack(renderer, state: CaptureState) -> GPUCapture:
     max_distance = float(back[..., 1][covered].max()) if covered.any() else 0.0
     normals = np.where(covered[..., None], oct_decode(back[..., 2:4].astype(np.float64)), 0.0).astype(np.float32)
     made = GPUCapture(atlas, origin, state.object_index, size, max_distance, object_ids, seen,
-                      ids, normals)
+                      ids, normals, self_map=state.self_map)
     q = renderer.quality
     if state.clusters:
         from . import clusters

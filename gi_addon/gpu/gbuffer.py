@@ -91,8 +91,10 @@ class GBuffer:
         return cls({k: texture(arrays[k]) for k in GBUFFER_TARGETS}, w, h)
 
 
-def rasterize(resources, programs, views: list[View], exclude_object: int = -1) -> GBuffer:
-    """One G-buffer holding the views side by side; exclude_object is left out (a capture's own)."""
+def rasterize(resources, programs, views: list[View], exclude_object: int = -1,
+              only_object: int = -1) -> GBuffer:
+    """One G-buffer holding the views side by side; exclude_object is left out (a capture's own);
+    with only_object, that object alone is drawn (a glass's self map)."""
     import gpu
     w, h = sum(v.width for v in views), views[0].height
     targets = {k: gpu.types.GPUTexture((w, h), format='RGBA32F') for k in GBUFFER_TARGETS}
@@ -131,6 +133,7 @@ def rasterize(resources, programs, views: list[View], exclude_object: int = -1) 
                 geometry.uniform_float("eye", eye)
                 geometry.uniform_float("eye_forward", fwd)
                 geometry.uniform_float("exclude_object", float(exclude_object))
+                geometry.uniform_float("only_object", float(only_object))
                 if blurred:
                     geometry.uniform_float("shutter", (*view.shutter, 0.0, 0.0))
                 batch.draw(geometry)

@@ -36,7 +36,8 @@ SAMPLERS = (
     "shaded_diffuse_direct", "shaded_diffuse_indirect",        # a view's buffers (compose.glsl)
     "shaded_diffuse_color", "shaded_glossy_direct", "shaded_glossy_indirect",
     "shaded_mirror_direct", "shaded_mirror_indirect", "shaded_capture_diffuse",
-    "shaded_cluster_lobe0", "shaded_cluster_lobe1", "shaded_cluster_diffuse",
+    "shaded_cluster_lobe0", "shaded_cluster_lobe1", "shaded_cluster_lobe2", "shaded_cluster_diffuse",
+    "shaded_transmission", "self_map",                         # glass (compose.glsl, refraction.glsl)
     "shaded_emission", "shaded_environment", "shaded_combined",
     "film_input", "film_taps",                                 # the film
     "vpl_position", "vpl_normal", "vpl_intensity", "vpl_glossy", "vpl_towards",  # VPLs
@@ -242,6 +243,7 @@ class Programs:
             info.push_constant('VEC4', "eye")
             info.push_constant('VEC4', "eye_forward")
             info.push_constant('FLOAT', "exclude_object")
+            info.push_constant('FLOAT', "only_object")
             for slot, (attr, kind) in enumerate((("position", 'VEC3'), ("normal", 'VEC3'),
                                                 ("face_normal", 'VEC3'), ("uv", 'VEC2'),
                                                 ("index", 'VEC2'))):

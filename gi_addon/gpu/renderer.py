@@ -18,7 +18,7 @@ from ..core.vpl import light_bounces
 from ..scene import Scene
 from . import captures as capture_module
 from .gbuffer import GBuffer, View, rasterize, rasterize_motion
-from .passes import compose, direct, glossy, mirror, surface, vpl, world
+from .passes import compose, direct, glossy, mirror, refraction, surface, vpl, world
 from .passes.film import Film
 from .programs import Programs
 from ..core.patterns import glsl_programs
@@ -29,13 +29,14 @@ SHADING_PASSES = frozenset(("lights", "world", "indirect", "mirrors", "surface")
 # Per-sample buffers of a shaded view (RGBA32F): light without colour (diffuse) and radiance with
 # colour (glossy) as the light passes add them, what the passes reading the captures add (the
 # mirror pass's direct and indirect radiance, the clusters' glossy radiance into the latter and
-# their diffuse light; kept apart, so a capture round can redo them alone), colours, emission,
-# the world seen, and what compose.glsl makes of them all.
+# their diffuse light, and the light the refraction pass finds through glass; kept apart, so a
+# capture round can redo them alone), colours, emission, the world seen, and what compose.glsl
+# makes of them all.
 ACCUMULATED = ("diffuse_direct", "diffuse_indirect", "glossy_direct", "glossy_indirect",
-               "mirror_direct", "mirror_indirect", "capture_diffuse")
-SURFACE = ("diffuse_color", "glossy_color", "emission", "environment")
+               "mirror_direct", "mirror_indirect", "capture_diffuse", "transmission")
+SURFACE = ("diffuse_color", "glossy_color", "emission", "environment", "transmission_color")
 # One capture's clusters summed in batches before cluster_resolve.glsl makes their light.
-CLUSTER_SUMS = ("cluster_lobe0", "cluster_lobe1", "cluster_diffuse")
+CLUSTER_SUMS = ("cluster_lobe0", "cluster_lobe1", "cluster_lobe2", "cluster_diffuse")
 COMPOSED = ("combined", "diffuse_direct_weighted", "diffuse_indirect_weighted",
             "glossy_direct_total", "glossy_indirect_total")
 BUFFERS = ACCUMULATED + SURFACE + COMPOSED
@@ -56,13 +57,15 @@ class ViewBuffers:
         self._direct_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"]))
         self._indirect_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_indirect"], t["glossy_indirect"]))
         self._mirror_fb = gpu.types.GPUFrameBuffer(color_slots=(t["mirror_direct"], t["mirror_indirect"]))
+        self._refraction_fb = gpu.types.GPUFrameBuffer(color_slots=(t["transmission"],))
         self._cluster_fb = gpu.types.GPUFrameBuffer(color_slots=(t["mirror_indirect"], t["capture_diffuse"]))
         self._sums_fb = None   # made by the first cluster_sums()
         self._world_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"],
                                                                t["mirror_direct"]))
         self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in SURFACE))
         self.compose_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in COMPOSED))
-        for fb in (self._direct_fb, self._indirect_fb, self._cluster_fb, self._mirror_fb, self.surface_fb):
+        for fb in (self._direct_fb, self._indirect_fb, self._cluster_fb, self._mirror_fb,
+                   self._refraction_fb, self.surface_fb):
             self._clear(fb)
 
     @staticmethod
@@ -74,6 +77,7 @@ class ViewBuffers:
         """Forget what the passes reading the captures added (a capture round redoing only them)."""
         self._clear(self._cluster_fb)
         self._clear(self._mirror_fb)
+        self._clear(self._refraction_fb)
 
     def _adding(self, fb):
         return adding_into(fb, self.width, self.height)
@@ -94,6 +98,10 @@ class ViewBuffers:
     def mirror_light(self):
         """Draws inside add into the mirror pass's (direct, indirect) radiance."""
         return self._adding(self._mirror_fb)
+
+    def refraction_light(self):
+        """Draws inside add into the light seen through glass (Transmission Indirect radiance)."""
+        return self._adding(self._refraction_fb)
 
     def cluster_light(self):
         """Draws inside add into (the captures' glossy indirect radiance, their diffuse light)."""
@@ -299,6 +307,7 @@ class FrameRenderer:
         if res.has_geometry and "mirrors" in passes and self.captures:
             mirror.run(self, buffers, self.captures)
             glossy.run(self, buffers, self.captures)
+            refraction.run(self, buffers, self.captures)
         if "surface" in passes:
             surface.run(self, buffers)
         compose.run(self, buffers, transparent)

@@ -31,9 +31,10 @@ HOLDOUT_TEXEL = LOBE_OFFSET + LOBE_STRIDE * MAX_LOBES   # x: the Holdout weight
 LAYER_TEXEL = HOLDOUT_TEXEL + 1   # 4 texels: the diffuse's layering curve (core/layering.py)
 COAT_TEXEL = LAYER_TEXEL + layering.LAYER_SAMPLES // 4   # the coat: tint, weight; IOR, what lies
                           # under it; then 4 texels of its attenuation curve (core/layering.py)
-MATERIAL_TEXELS = COAT_TEXEL + 2 + layering.LAYER_SAMPLES // 4   # texels per material row: 0
-                          # diffuse, 1 emission + lobe count, lobes, HOLDOUT_TEXEL, LAYER_TEXEL,
-                          # COAT_TEXEL
+REFRACTION_TEXEL = COAT_TEXEL + 2 + layering.LAYER_SAMPLES // 4   # glass: weight, IOR; tint,
+                          # roughness; reflection tint, coated; tinted F0, present (4 texels)
+MATERIAL_TEXELS = REFRACTION_TEXEL + 4   # texels per material row: 0 diffuse, 1 emission + lobe
+                          # count, lobes, HOLDOUT_TEXEL, LAYER_TEXEL, COAT_TEXEL, REFRACTION_TEXEL
 LIGHT_TEXELS = 6          # texels per emitter row (lights.glsl emitter_fetch)
 TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_table)
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
@@ -153,6 +154,13 @@ class SceneResources:
         self.empty = texture(np.zeros((1, 1, 4), np.float32))   # bound where a pass reads nothing
         # The GGX directional albedo (core/brdf.albedo_table; caps.glsl ggx_albedo), in .r.
         self.ggx_albedo_lut = texture(np.repeat(brdf.albedo_table()[..., None], 4, axis=-1))
+
+    @property
+    def refractive_objects(self) -> frozenset:
+        """The objects one of whose materials lets light through (glass): their captures get a
+        self map (gpu/captures.py)."""
+        from ..core.planner import refractive_objects
+        return refractive_objects(self.scene)
 
     # --- geometry ---------------------------------------------------------------------------
     def _upload_geometry(self):
@@ -295,7 +303,14 @@ class SceneResources:
             if m.coat is not None:
                 mats[i, COAT_TEXEL, :3], mats[i, COAT_TEXEL, 3] = m.coat.tint, m.coat.weight
                 mats[i, COAT_TEXEL + 1] = m.coat.ior, m.diffuse_coated, m.emission_coated, 1.0
-                mats[i, COAT_TEXEL + 2:MATERIAL_TEXELS] = layering.coat_attenuation_curve(m.coat).reshape(-1, 4)
+                mats[i, COAT_TEXEL + 2:REFRACTION_TEXEL] = layering.coat_attenuation_curve(m.coat).reshape(-1, 4)
+            r = m.refraction
+            if r is not None:
+                o = REFRACTION_TEXEL
+                mats[i, o, :3], mats[i, o, 3] = r.weight, r.ior
+                mats[i, o + 1, :3], mats[i, o + 1, 3] = r.tint, r.roughness
+                mats[i, o + 2, :3], mats[i, o + 2, 3] = r.reflection_tint, float(r.coated and m.coat is not None)
+                mats[i, o + 3, :3], mats[i, o + 3, 3] = r.f0, 1.0
             for l, lobe in enumerate(m.lobes[:MAX_LOBES]):
                 o = LOBE_OFFSET + LOBE_STRIDE * l
                 mats[i, o, :3], mats[i, o, 3] = lobe.weight, lobe.roughness

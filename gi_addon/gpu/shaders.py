@@ -28,7 +28,7 @@ def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
     from ..core import (brdf, capture_levels, clusters, glossy_lights, layering, lights, quality,
-                        patterns, reflections, shadow_fit, vpl_bits, vpl_compensation, world)
+                        patterns, reflections, refraction, shadow_fit, vpl_bits, vpl_compensation, world)
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -45,6 +45,7 @@ def shared_constants() -> dict[str, int | float]:
         "HOLDOUT_TEXEL": resources.HOLDOUT_TEXEL,
         "LAYER_TEXEL": resources.LAYER_TEXEL,
         "COAT_TEXEL": resources.COAT_TEXEL,
+        "REFRACTION_TEXEL": resources.REFRACTION_TEXEL,
         "LAYER_SAMPLES": layering.LAYER_SAMPLES,
         "TABLE_WIDTH": resources.TABLE_WIDTH,
         "CAPTURE_NONE": resources.CAPTURE_NONE,
@@ -79,6 +80,9 @@ def shared_constants() -> dict[str, int | float]:
         "SKY_TEST": reflections.SKY_TEST,
         "SKY_RHO": reflections.SKY_RHO,
         "MIN_START": reflections.MIN_START,
+        "REFRACTION_START": refraction.START,
+        "REFRACTION_BOUNCES": refraction.INTERNAL_BOUNCES,
+        "REFRACTION_EDGE_COS": refraction.EDGE_COS,
         "HIT_TOLERANCE": reflections.HIT_TOLERANCE,
         "BACKGROUND_DEPTH": render_passes.BACKGROUND_DEPTH,
         "WORLD_LOBE_DENSITY": world.WORLD_LOBE_DENSITY,

@@ -10,7 +10,7 @@ from . import MATERIAL_LIBRARIES
 
 LIBRARIES = MATERIAL_LIBRARIES + ("lights.glsl", "caps.glsl", "objects.glsl", "cluster_common.glsl")
 CLUSTERS = PassProgram(
-    "clusters.glsl", LIBRARIES, ("out_lobe0", "out_lobe1", "out_diffuse"),
+    "clusters.glsl", LIBRARIES, ("out_lobe0", "out_lobe1", "out_lobe2", "out_diffuse"),
     ParamBlock("ClusterParams", (("origin", "vec4"), ("object", "int"), ("first", "int"), ("last", "int"),
                                  ("diffuse", "int"), ("options", "ivec4"))))
 CLUSTER_RESOLVE = PassProgram(
@@ -41,7 +41,7 @@ def run(renderer, buffers, captures: dict):
                     "origin": (*cl.origin, 0.0), "object": obj, "first": first,
                     "last": min(first + CLUSTERS_PER_DRAW, cl.count),
                     "diffuse": int(q.cluster_diffuse and renderer.vpls is None), "options": options(q)})
-        sums = {f"shaded_{n}": buffers.textures[n] for n in ("cluster_lobe0", "cluster_lobe1", "cluster_diffuse")}
+        sums = {f"shaded_{n}": buffers.textures[n] for n in ("cluster_lobe0", "cluster_lobe1", "cluster_lobe2", "cluster_diffuse")}
         with buffers.cluster_light():
             programs.draw(CLUSTER_RESOLVE, {**textures, **sums},
                           {"object": obj, "normalized": int(q.cluster_normalized)})

@@ -6,7 +6,8 @@ from ..programs import PassProgram
 from . import MATERIAL_LIBRARIES
 
 SURFACE = PassProgram("surface.glsl", MATERIAL_LIBRARIES + ("environment.glsl",),
-                      ("out_diffuse_color", "out_glossy_color", "out_emission", "out_environment"))
+                      ("out_diffuse_color", "out_glossy_color", "out_emission", "out_environment",
+                       "out_transmission_color"))
 
 
 def run(renderer, buffers):
