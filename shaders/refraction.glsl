@@ -1,12 +1,11 @@
 /* Light through glass, for one captured refractive object (twin: gi_addon/core/refraction.py).
  * Each of its samples' camera rays, and its first partial reflection inside, is traced through
  * the object by its self map (refraction_search.glsl); each ray leaving is solved in its
- * environment capture
- * (cube_map) as a mirror ray is (mirror_search.glsl): what it finds there, or the sky, times
- * the glass's weight and what its interfaces let through, is Cycles' Transmission Indirect
- * (out_transmission, with its colour). A rough glass (above the mirror roughness) reads the
- * capture's filtered levels about the hit (capture_levels.glsl) at its roughness, and the world
- * blurred as much. pass_params.origin = o. */
+ * environment capture (cube_map) as a mirror ray is (mirror_search.glsl): what it finds there,
+ * or the sky, times the glass's weight and what its interfaces let through, is Cycles'
+ * Transmission Indirect (out_transmission, with its colour). A rough glass (above the mirror
+ * roughness) reads the capture's filtered levels about the hit (capture_levels.glsl) at its
+ * roughness, and the world blurred as much. pass_params.origin = o. */
 
 /* What a ray leaving the glass at p (relative to o) along t sees: the capture's surface the
  * search finds, or the sky; for a rough glass the capture's levels about it and the world
