@@ -299,11 +299,12 @@ CASES = {
     "image_graded": (image_graded, "plane", 5e-4),
     "facing": (facing, "sphere", 9e-4),
     "mixed_shaders": (mixed_shaders, "plane", 4e-3),
-    # Measured 1.0e-3 and (Glossy Color, most of it at the silhouette) 1.5e-3.
+    # Measured 4.3e-5 and (Glossy Color, most of it at the silhouette) 8.3e-4 (1.0e-3 and 1.5e-3
+    # before Glossy Color was Cycles' albedo estimate).
     "fresnel_mix": (fresnel_mix, "sphere", 3e-3, ("Diffuse Color", "Glossy Color")),
     # Measured 5.0e-4 and 2.2e-3 (Combined: the lobes' multiscatter compensation is taken at the
-    # roughness map's average). Glossy Color is left out: for a constant metal it is 7 % above
-    # Cycles' already (issue 20's colour passes).
+    # roughness map's average). Glossy Color is left out: 5.6e-3, its albedo estimate's tables
+    # also read at the map's average roughness.
     "pbr_maps": (pbr_maps, "plane", 5e-3, ("Diffuse Color", "Combined")),
     # Measured 3.2e-4; the flat plane would be 30 times as far (test below).
     "ridges": (ridges, "plane", 1e-3, ("Combined",)),
