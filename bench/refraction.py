@@ -30,30 +30,12 @@ import gi_addon  # noqa: E402
 from cycles_render import render_cycles  # noqa: E402
 from engine_render import render_passes  # noqa: E402
 from image_metrics import flip_ldr, rel_mse  # noqa: E402
-from test_glass import FOREST, TINT, glass_scene  # noqa: E402
+from test_glass import FOREST, glass_material, glass_scene  # noqa: E402
 
 SIZE = (160, 120)
 REFERENCE_SAMPLES = 1024
 TIMED_SAMPLES = 64
 SHADERS = (("glass", 0.0), ("principled", 0.0), ("glass", 0.3))
-
-
-def glass_material(kind: str, roughness: float):
-    material = bpy.data.materials.new(f"{kind}-{roughness}")
-    tree = material.node_tree
-    if kind == "glass":
-        tree.nodes.remove(tree.nodes["Principled BSDF"])
-        g = tree.nodes.new("ShaderNodeBsdfGlass")
-        g.inputs["IOR"].default_value = 1.45
-        g.inputs["Roughness"].default_value = roughness
-        g.inputs["Color"].default_value = (*TINT, 1.0)
-        tree.links.new(g.outputs[0], tree.nodes["Material Output"].inputs[0])
-    else:
-        b = tree.nodes["Principled BSDF"]
-        b.inputs["Transmission Weight"].default_value = 1.0
-        b.inputs["Roughness"].default_value = roughness
-        b.inputs["Base Color"].default_value = (0.9, 0.95, 0.7, 1.0)
-    return material
 
 
 def _wall(name, corners, colour):

@@ -208,6 +208,26 @@ def test_principled_transmission_shares_the_base_as_cycles_does():
 FOREST = bpy.utils.system_resource('DATAFILES') + "/studiolights/world/forest.exr"
 
 
+def glass_material(kind: str, roughness: float = 0.0):
+    """A Glass BSDF of colour TINT and IOR 1.45 ('glass'), or a Principled BSDF of Transmission 1
+    ('principled'), of the given roughness."""
+    material = bpy.data.materials.new(f"{kind} {roughness}")
+    nodes = material.node_tree
+    if kind == "glass":
+        nodes.nodes.remove(nodes.nodes["Principled BSDF"])
+        g = nodes.nodes.new("ShaderNodeBsdfGlass")
+        g.inputs["IOR"].default_value = ETA
+        g.inputs["Roughness"].default_value = roughness
+        g.inputs["Color"].default_value = (*TINT, 1.0)
+        nodes.links.new(g.outputs[0], nodes.nodes["Material Output"].inputs[0])
+    else:
+        b = nodes.nodes["Principled BSDF"]
+        b.inputs["Transmission Weight"].default_value = 1.0
+        b.inputs["Roughness"].default_value = roughness
+        b.inputs["Base Color"].default_value = (0.9, 0.95, 0.7, 1.0)
+    return material
+
+
 def glass_scene(kind: str, roughness: float = 0.0):
     """A glass sphere (pass index 1) on a checker floor under the forest HDRI, seen from above
     and to the side: the floor, the trees and the sky each show through it."""
@@ -222,21 +242,7 @@ def glass_scene(kind: str, roughness: float = 0.0):
     sphere = bpy.context.object
     bpy.ops.object.shade_smooth()
     sphere.pass_index = 1
-    material = bpy.data.materials.new("glass")
-    sphere.data.materials.append(material)
-    nodes = material.node_tree
-    if kind == "glass":
-        nodes.nodes.remove(nodes.nodes["Principled BSDF"])
-        g = nodes.nodes.new("ShaderNodeBsdfGlass")
-        g.inputs["IOR"].default_value = ETA
-        g.inputs["Roughness"].default_value = roughness
-        g.inputs["Color"].default_value = (*TINT, 1.0)
-        nodes.links.new(g.outputs[0], nodes.nodes["Material Output"].inputs[0])
-    else:
-        b = nodes.nodes["Principled BSDF"]
-        b.inputs["Transmission Weight"].default_value = 1.0
-        b.inputs["Roughness"].default_value = roughness
-        b.inputs["Base Color"].default_value = (0.9, 0.95, 0.7, 1.0)
+    sphere.data.materials.append(glass_material(kind, roughness))
     bpy.ops.mesh.primitive_plane_add(size=8)
     floor = bpy.data.materials.new("floor")
     bpy.context.object.data.materials.append(floor)
