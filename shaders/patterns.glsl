@@ -606,6 +606,81 @@ uint node_hash_uint3(uint kx, uint ky, uint kz)
   return c;
 }
 
+/* lookup3 for one, two and four words (Cycles hash_uint, hash_uint2, hash_uint4). */
+void node_hash_final(inout uint a, inout uint b, inout uint c)
+{
+  c ^= b; c -= node_rot(b, 14);
+  a ^= c; a -= node_rot(c, 11);
+  b ^= a; b -= node_rot(a, 25);
+  c ^= b; c -= node_rot(b, 16);
+  a ^= c; a -= node_rot(c, 4);
+  b ^= a; b -= node_rot(a, 14);
+  c ^= b; c -= node_rot(b, 24);
+}
+
+uint node_hash_uint(uint kx)
+{
+  uint a = 0xdeadbeefu + (1u << 2) + 13u;
+  uint b = a, c = a;
+  a += kx;
+  node_hash_final(a, b, c);
+  return c;
+}
+
+uint node_hash_uint2(uint kx, uint ky)
+{
+  uint a = 0xdeadbeefu + (2u << 2) + 13u;
+  uint b = a, c = a;
+  b += ky; a += kx;
+  node_hash_final(a, b, c);
+  return c;
+}
+
+uint node_hash_uint4(uint kx, uint ky, uint kz, uint kw)
+{
+  uint a = 0xdeadbeefu + (4u << 2) + 13u;
+  uint b = a, c = a;
+  a += kx; b += ky; c += kz;
+  a -= c; a ^= node_rot(c, 4); c += b;
+  b -= a; b ^= node_rot(a, 6); a += c;
+  c -= b; c ^= node_rot(b, 8); b += a;
+  a -= c; a ^= node_rot(c, 16); c += b;
+  b -= a; b ^= node_rot(a, 19); a += c;
+  c -= b; c ^= node_rot(b, 4); b += a;
+  a += kw;
+  node_hash_final(a, b, c);
+  return c;
+}
+
+float node_hash_unit(uint h) { return float(h) * (1.0 / 4294967295.0); }
+
+/* The White Noise texture (twin: core/patterns.py node_white_noise): the hash of the input's
+ * float bits; Color's green and blue with extra words, or in 4D the words reordered. */
+vec3 node_white_noise_color(int dimensions, vec3 v, float w)
+{
+  uint x = floatBitsToUint(v.x), y = floatBitsToUint(v.y), z = floatBitsToUint(v.z);
+  uint t = floatBitsToUint(w), one = floatBitsToUint(1.0), two = floatBitsToUint(2.0);
+  if (dimensions == 1) {
+    return vec3(node_hash_unit(node_hash_uint(t)), node_hash_unit(node_hash_uint2(t, one)),
+                node_hash_unit(node_hash_uint2(t, two)));
+  }
+  if (dimensions == 2) {
+    return vec3(node_hash_unit(node_hash_uint2(x, y)), node_hash_unit(node_hash_uint3(x, y, one)),
+                node_hash_unit(node_hash_uint3(x, y, two)));
+  }
+  if (dimensions == 3) {
+    return vec3(node_hash_unit(node_hash_uint3(x, y, z)), node_hash_unit(node_hash_uint4(x, y, z, one)),
+                node_hash_unit(node_hash_uint4(x, y, z, two)));
+  }
+  return vec3(node_hash_unit(node_hash_uint4(x, y, z, t)), node_hash_unit(node_hash_uint4(z, x, t, y)),
+              node_hash_unit(node_hash_uint4(t, z, y, x)));
+}
+
+float node_white_noise_value(int dimensions, vec3 v, float w)
+{
+  return node_white_noise_color(dimensions, v, w).x;
+}
+
 float node_grad3(uint hash, float x, float y, float z)
 {
   uint h = hash & 15u;

@@ -289,6 +289,22 @@ def waves(tree):
     _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
 
 
+def white_noise_tiles(tree):
+    """A colour per tile, as artists make it: Object coordinates scaled and snapped to whole
+    numbers, hashed by a 4D White Noise (W a constant) into the base colour."""
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    scale, snap = tree.nodes.new("ShaderNodeVectorMath"), tree.nodes.new("ShaderNodeVectorMath")
+    scale.operation, snap.operation = 'SCALE', 'FLOOR'
+    scale.inputs["Scale"].default_value = 3.0
+    noise = tree.nodes.new("ShaderNodeTexWhiteNoise")
+    noise.noise_dimensions = '4D'
+    noise.inputs["W"].default_value = 2.0
+    _link(tree, coords.outputs["Object"], scale.inputs[0])
+    _link(tree, scale.outputs["Vector"], snap.inputs[0])
+    _link(tree, snap.outputs["Vector"], noise.inputs["Vector"])
+    _link(tree, noise.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -313,6 +329,9 @@ CASES = {
     "normal_mapped": (normal_mapped, "plane", 1e-3, ("Combined",)),
     "noise": (noise, "plane", 1e-3, ("Diffuse Color",)),
     "waves": (waves, "plane", 1e-3, ("Diffuse Color",)),   # measured 2.5e-4
+    # Measured 7.6e-4: the tiles' colours are Cycles' to the bit, what is left is their edges
+    # (72 % of the pixels within 0.01; mirrored, 3.0).
+    "white_noise_tiles": (white_noise_tiles, "plane", 3e-3, ("Diffuse Color",)),
     "emissive_checker": (emissive_checker, "plane", 2.5e-3, ("Emission",)),   # measured 1.1e-3
 }
 

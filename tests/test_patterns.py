@@ -103,6 +103,18 @@ def _cases() -> dict[str, Program]:
                 op, P, p.value(1.7), p.add('math', u, p.value(3.0), u, params=('MULTIPLY', False)),
                 p.value(0.55), p.value(2.0), p.add('math', y, p.value(0.3), y, params=('MULTIPLY', False)),
                 params=(n,)))
+    # White noise hashes its input's float bits: fed integers (snapped coordinates, as artists
+    # use it for a colour per tile), float32 and float64 agree to the bit.
+    def snapped(p, P, u, z):
+        cells = p.add('vector', p.add('vector', P, p.color((4.0, 4.0, 4.0)), P, z, params=('MULTIPLY',)),
+                      P, P, z, params=('FLOOR',))
+        w = p.add('math', p.add('math', u, p.value(5.0), u, params=('MULTIPLY', False)), u, u,
+                  params=('FLOOR', False))
+        return cells, w
+    for dimensions in (1, 2, 3, 4):
+        for op in ('white_noise', 'white_noise_fac'):
+            cases[f"{op} {dimensions}D"] = _program(lambda p, P, G, x, y, z, u, d=dimensions, op=op: p.add(
+                op, *snapped(p, P, u, z), params=(d,)))
     for rings, direction, profile in ((False, 'X', 'SIN'), (False, 'DIAGONAL', 'SAW'), (True, 'Z', 'TRI'),
                                       (True, 'SPHERICAL', 'SIN')):
         cases[f"wave {rings} {direction} {profile}"] = _program(

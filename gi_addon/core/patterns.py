@@ -56,7 +56,8 @@ _CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in 
 # What each operation yields: 'f' a float, 'v' a triple (colour or vector).
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
-              'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac', 'wave'}
+              'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac', 'wave',
+              'white_noise_fac'}
 
 
 def glsl_constants() -> dict[str, int]:
@@ -571,6 +572,40 @@ def _final(a, b, c):
     return c
 
 
+def _mix(a, b, c):
+    """Bob Jenkins' lookup3 mix."""
+    a = (a - c) ^ _rot(c, 4)
+    c = c + b
+    b = (b - a) ^ _rot(a, 6)
+    a = a + c
+    c = (c - b) ^ _rot(b, 8)
+    b = b + a
+    a = (a - c) ^ _rot(c, 16)
+    c = c + b
+    b = (b - a) ^ _rot(a, 19)
+    a = a + c
+    c = (c - b) ^ _rot(b, 4)
+    b = b + a
+    return a, b, c
+
+
+def hash_uint(kx):
+    """Cycles hash_uint."""
+    with np.errstate(over="ignore"):
+        kx = np.asarray(kx).astype(_U32)
+        a = b = c = np.full(kx.shape, 0xdeadbeef + (1 << 2) + 13, _U32)
+        return _final(a + kx, b, c)
+
+
+def hash_uint4(kx, ky, kz, kw):
+    """Cycles hash_uint4."""
+    with np.errstate(over="ignore"):
+        kx, ky, kz, kw = (np.asarray(k).astype(_U32) for k in (kx, ky, kz, kw))
+        a = b = c = np.full(np.broadcast(kx, ky, kz, kw).shape, 0xdeadbeef + (4 << 2) + 13, _U32)
+        a, b, c = _mix(a + kx, b + ky, c + kz)
+        return _final(a + kw, b, c)
+
+
 def hash_uint2(kx, ky):
     """Cycles hash_uint2."""
     with np.errstate(over="ignore"):
@@ -666,6 +701,36 @@ def noise_fbm(p, detail, roughness, lacunarity, normalize: bool):
     else:
         plain, more = total, total2
     return np.where(rmd != 0.0, plain * (1.0 - rmd) + more * rmd, plain)
+
+
+def _float_bits(x) -> np.ndarray:
+    """A float's float32 bits as uint32 (Cycles __float_as_uint)."""
+    return np.ascontiguousarray(np.asarray(x, np.float64).astype(np.float32)).view(np.uint32)
+
+
+def _unit(h) -> np.ndarray:
+    """Cycles uint_to_float_incl, in float32 as Cycles and GLSL compute it."""
+    return (h.astype(np.float32) * np.float32(1.0 / 4294967295.0)).astype(np.float64)
+
+
+def node_white_noise(dimensions: int, vector, w):
+    """(Value, Color) of the White Noise texture (Cycles svm_node_tex_white_noise): the lookup3
+    hash of the input's float bits; Color's green and blue hash the input with extra words (or
+    its words reordered, in 4D), as hash_float*_to_float3."""
+    v, w = np.asarray(vector, np.float64), np.asarray(w, np.float64)
+    x, y, z, t = (_float_bits(k) for k in (v[:, 0], v[:, 1], v[:, 2], w))
+    one, two = _float_bits(np.ones_like(w)), _float_bits(np.full_like(w, 2.0))
+    if dimensions == 1:
+        keys = [(t,), (t, one), (t, two)]
+    elif dimensions == 2:
+        keys = [(x, y), (x, y, one), (x, y, two)]
+    elif dimensions == 3:
+        keys = [(x, y, z), (x, y, z, one), (x, y, z, two)]
+    else:
+        keys = [(x, y, z, t), (z, x, t, y), (t, z, y, x)]
+    hashes = {1: hash_uint, 2: hash_uint2, 3: hash_uint3, 4: hash_uint4}
+    value, g, b = (_unit(hashes[len(k)](*k)) for k in keys)
+    return value, np.stack([value, g, b], axis=-1)
 
 
 def node_noise(p, scale, detail, roughness, lacunarity, distortion, normalize: bool):
@@ -986,6 +1051,9 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
         elif op in ('noise', 'noise_fac'):
             fac, color = node_noise(*a, normalize=bool(p[0]))
             out = fac if op == 'noise_fac' else color
+        elif op in ('white_noise', 'white_noise_fac'):
+            value, color = node_white_noise(p[0], a[0], a[1])
+            out = value if op == 'white_noise_fac' else color
         elif op == 'wave':
             vector, scale = a[0], a[1]
             out = node_wave(p[0], p[1], p[2], vector * scale[:, None], *a[2:])
@@ -1080,6 +1148,8 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
                 f"{a[0]} * {a[1]}, {', '.join(a[2:])})")
     if op == 'noise': return f"node_noise_color({', '.join(a)}, {int(bool(p[0]))})"
     if op == 'noise_fac': return f"node_noise_fac({', '.join(a)}, {int(bool(p[0]))})"
+    if op == 'white_noise': return f"node_white_noise_color({int(p[0])}, {a[0]}, {a[1]})"
+    if op == 'white_noise_fac': return f"node_white_noise_value({int(p[0])}, {a[0]}, {a[1]})"
     raise ValueError(f"unknown node operation {op!r}")
 
 

@@ -33,6 +33,7 @@ SUPPORTED = {
     'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
     'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (3D fBm)",
+    'ShaderNodeTexWhiteNoise': "White Noise Texture",
     'ShaderNodeTexWave': "Wave Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
     'ShaderNodeNormalMap': "Normal Map",
@@ -354,6 +355,13 @@ class ProgramReader:
                                                      'Distortion')]
         op = 'noise_fac' if src.output.identifier == 'Fac' else 'noise'
         return program.add(op, *args, params=(bool(node.normalize),))
+
+    def _ShaderNodeTexWhiteNoise(self, program, src):
+        dimensions = int(src.node.noise_dimensions[0])
+        # Cycles: an unlinked Vector is (0, 0, 0), not a texture coordinate.
+        args = [self._v(program, src, 'Vector'), self._f(program, src, 'W')]
+        op = 'white_noise_fac' if src.output.identifier == 'Value' else 'white_noise'
+        return program.add(op, *args, params=(dimensions,))
 
     def _ShaderNodeTexWave(self, program, src):
         node = src.node
