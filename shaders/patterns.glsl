@@ -606,6 +606,41 @@ uint node_hash_uint3(uint kx, uint ky, uint kz)
   return c;
 }
 
+/* The Magic texture (twin: core/patterns.py node_magic): sines and cosines of the coordinates,
+ * each wrapped into +-2 pi first, turned into one another depth times. */
+vec3 node_magic(int depth, vec3 p, float scale, float d)
+{
+  p = vec3(mod(abs(p.x), 2.0 * PI) * sign(p.x), mod(abs(p.y), 2.0 * PI) * sign(p.y),
+           mod(abs(p.z), 2.0 * PI) * sign(p.z));
+  float k = 5.0 * scale;
+  float x = sin((p.x + p.y + p.z) * k);
+  float y = cos((-p.x + p.y - p.z) * k);
+  float z = -cos((-p.x - p.y + p.z) * k);
+  if (depth > 0) {
+    x *= d; y *= d; z *= d;
+    for (int i = 1; i <= depth && i <= 10; i++) {
+      if (i == 1) { y = -cos(x - y + z) * d; }
+      else if (i == 2) { x = cos(x - y - z) * d; }
+      else if (i == 3) { z = sin(-x - y - z) * d; }
+      else if (i == 4) { x = -cos(-x + y - z) * d; }
+      else if (i == 5) { y = -sin(-x + y + z) * d; }
+      else if (i == 6) { y = -cos(-x + y + z) * d; }
+      else if (i == 7) { x = cos(x + y + z) * d; }
+      else if (i == 8) { z = sin(x + y - z) * d; }
+      else if (i == 9) { x = -cos(-x - y + z) * d; }
+      else { y = -sin(x - y + z) * d; }
+    }
+  }
+  float s = d != 0.0 ? 2.0 * d : 1.0;
+  return vec3(0.5) - vec3(x, y, z) / s;
+}
+
+float node_magic_fac(int depth, vec3 p, float scale, float d)
+{
+  vec3 c = node_magic(depth, p, scale, d);
+  return (c.x + c.y + c.z) / 3.0;
+}
+
 /* lookup3 for one, two and four words (Cycles hash_uint, hash_uint2, hash_uint4). */
 void node_hash_final(inout uint a, inout uint b, inout uint c)
 {

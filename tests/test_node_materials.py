@@ -305,6 +305,16 @@ def white_noise_tiles(tree):
     _link(tree, noise.outputs["Color"], _bsdf(tree).inputs["Base Color"])
 
 
+def magic(tree):
+    """The Magic texture on Object coordinates, depth 3, into the base colour."""
+    coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexMagic")
+    texture.turbulence_depth = 3
+    texture.inputs["Scale"].default_value = 1.3
+    texture.inputs["Distortion"].default_value = 1.6
+    _link(tree, coords.outputs["Object"], texture.inputs["Vector"])
+    _link(tree, texture.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -332,6 +342,7 @@ CASES = {
     # Measured 7.6e-4: the tiles' colours are Cycles' to the bit, what is left is their edges
     # (72 % of the pixels within 0.01; mirrored, 3.0).
     "white_noise_tiles": (white_noise_tiles, "plane", 3e-3, ("Diffuse Color",)),
+    "magic": (magic, "plane", 2e-3, ("Diffuse Color",)),   # measured 7.5e-4 (mirrored: 5.0)
     "emissive_checker": (emissive_checker, "plane", 2.5e-3, ("Emission",)),   # measured 1.1e-3
 }
 

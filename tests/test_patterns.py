@@ -111,6 +111,12 @@ def _cases() -> dict[str, Program]:
         w = p.add('math', p.add('math', u, p.value(5.0), u, params=('MULTIPLY', False)), u, u,
                   params=('FLOOR', False))
         return cells, w
+    # (at depth 10 each turn amplifies the float32 round-off by the distortion: a mild one)
+    for depth in (0, 2, 10):
+        for op in ('magic', 'magic_fac'):
+            cases[f"{op} {depth}"] = _program(lambda p, P, G, x, y, z, u, d=depth, op=op: p.add(
+                op, P, p.value(0.8), p.add('math', u, p.value(2.0 if d < 10 else 0.6), u,
+                                           params=('MULTIPLY', False)), params=(d,)))
     for dimensions in (1, 2, 3, 4):
         for op in ('white_noise', 'white_noise_fac'):
             cases[f"{op} {dimensions}D"] = _program(lambda p, P, G, x, y, z, u, d=dimensions, op=op: p.add(

@@ -57,7 +57,7 @@ _CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in 
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
               'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac', 'wave',
-              'white_noise_fac'}
+              'white_noise_fac', 'magic_fac'}
 
 
 def glsl_constants() -> dict[str, int]:
@@ -733,6 +733,31 @@ def node_white_noise(dimensions: int, vector, w):
     return value, np.stack([value, g, b], axis=-1)
 
 
+def node_magic(depth: int, p, scale, distortion) -> np.ndarray:
+    """(N, 3) the Magic texture (Cycles svm_magic): sines and cosines of the coordinates (each
+    wrapped into ±2π first), turned into one another `depth` times, scaled by the distortion."""
+    p = np.fmod(np.asarray(p, np.float64), 2.0 * np.pi)
+    d = np.asarray(distortion, np.float64)
+    k = 5.0 * np.asarray(scale, np.float64)
+    x = np.sin((p[:, 0] + p[:, 1] + p[:, 2]) * k)
+    y = np.cos((-p[:, 0] + p[:, 1] - p[:, 2]) * k)
+    z = -np.cos((-p[:, 0] - p[:, 1] + p[:, 2]) * k)
+    if depth > 0:
+        x, y, z = x * d, y * d, z * d
+        steps = (lambda x, y, z: (x, -np.cos(x - y + z), z), lambda x, y, z: (np.cos(x - y - z), y, z),
+                 lambda x, y, z: (x, y, np.sin(-x - y - z)), lambda x, y, z: (-np.cos(-x + y - z), y, z),
+                 lambda x, y, z: (x, -np.sin(-x + y + z), z), lambda x, y, z: (x, -np.cos(-x + y + z), z),
+                 lambda x, y, z: (np.cos(x + y + z), y, z), lambda x, y, z: (x, y, np.sin(x + y - z)),
+                 lambda x, y, z: (-np.cos(-x - y + z), y, z), lambda x, y, z: (x, -np.sin(x - y + z), z))
+        changes = (1, 0, 2, 0, 1, 1, 0, 2, 0, 1)   # which component each step makes, then scales
+        for step, axis in zip(steps[:depth], changes[:depth]):
+            out = list(step(x, y, z))
+            out[axis] = out[axis] * d
+            x, y, z = out
+    scale2 = np.where(d != 0.0, 2.0 * d, 1.0)
+    return 0.5 - np.stack([x, y, z], axis=-1) / scale2[:, None]
+
+
 def node_noise(p, scale, detail, roughness, lacunarity, distortion, normalize: bool):
     """(Fac, Color) of the Noise texture, 3D fBm (Cycles svm_node_tex_noise, noise_texture_3d):
     the vector times scale, moved by distortion × snoise at seeded offsets; Color's green and
@@ -1051,6 +1076,9 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
         elif op in ('noise', 'noise_fac'):
             fac, color = node_noise(*a, normalize=bool(p[0]))
             out = fac if op == 'noise_fac' else color
+        elif op in ('magic', 'magic_fac'):
+            color = node_magic(p[0], a[0], a[1], a[2])
+            out = color.mean(axis=-1) if op == 'magic_fac' else color
         elif op in ('white_noise', 'white_noise_fac'):
             value, color = node_white_noise(p[0], a[0], a[1])
             out = value if op == 'white_noise_fac' else color
@@ -1148,6 +1176,8 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
                 f"{a[0]} * {a[1]}, {', '.join(a[2:])})")
     if op == 'noise': return f"node_noise_color({', '.join(a)}, {int(bool(p[0]))})"
     if op == 'noise_fac': return f"node_noise_fac({', '.join(a)}, {int(bool(p[0]))})"
+    if op == 'magic': return f"node_magic({int(p[0])}, {', '.join(a)})"
+    if op == 'magic_fac': return f"node_magic_fac({int(p[0])}, {', '.join(a)})"
     if op == 'white_noise': return f"node_white_noise_color({int(p[0])}, {a[0]}, {a[1]})"
     if op == 'white_noise_fac': return f"node_white_noise_value({int(p[0])}, {a[0]}, {a[1]})"
     raise ValueError(f"unknown node operation {op!r}")

@@ -33,7 +33,7 @@ SUPPORTED = {
     'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
     'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (3D fBm)",
-    'ShaderNodeTexWhiteNoise': "White Noise Texture",
+    'ShaderNodeTexWhiteNoise': "White Noise Texture", 'ShaderNodeTexMagic': "Magic Texture",
     'ShaderNodeTexWave': "Wave Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
     'ShaderNodeNormalMap': "Normal Map",
@@ -355,6 +355,12 @@ class ProgramReader:
                                                      'Distortion')]
         op = 'noise_fac' if src.output.identifier == 'Fac' else 'noise'
         return program.add(op, *args, params=(bool(node.normalize),))
+
+    def _ShaderNodeTexMagic(self, program, src):
+        args = [self._v(program, src, 'Vector', self._generated)]
+        args += [self._f(program, src, k) for k in ('Scale', 'Distortion')]
+        op = 'magic_fac' if src.output.identifier == 'Fac' else 'magic'
+        return program.add(op, *args, params=(int(src.node.turbulence_depth),))
 
     def _ShaderNodeTexWhiteNoise(self, program, src):
         dimensions = int(src.node.noise_dimensions[0])
