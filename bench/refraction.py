@@ -30,7 +30,7 @@ import gi_addon  # noqa: E402
 from cycles_render import render_cycles  # noqa: E402
 from engine_render import render_passes  # noqa: E402
 from image_metrics import flip_ldr, rel_mse  # noqa: E402
-from test_glass import FOREST, glass_material, glass_scene  # noqa: E402
+from test_glass import forest_scene, glass_material, glass_scene  # noqa: E402
 
 SIZE = (160, 120)
 REFERENCE_SAMPLES = 1024
@@ -51,13 +51,7 @@ def _wall(name, corners, colour):
 
 def block_room(kind: str, roughness: float):
     """A turned glass cube (pass index 1) in a room open towards the camera and the sun."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.world = bpy.data.worlds.new("forest")
-    tree = scene.world.node_tree
-    env = tree.nodes.new("ShaderNodeTexEnvironment")
-    env.image = bpy.data.images.load(FOREST)
-    tree.links.new(env.outputs[0], tree.nodes["Background"].inputs[0])
+    scene = forest_scene()
     _wall("floor", [(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)], (0.7, 0.7, 0.65))
     _wall("back", [(-3, 3, 0), (3, 3, 0), (3, 3, 3), (-3, 3, 3)], (0.2, 0.35, 0.7))
     _wall("left", [(-3, -3, 0), (-3, 3, 0), (-3, 3, 3), (-3, -3, 3)], (0.75, 0.15, 0.1))

@@ -591,21 +591,6 @@ vec3 node_normal_map(int space, float strength, vec3 color, Sample g)
  * the lattice corners, improved Perlin gradients, fBm octaves. */
 uint node_rot(uint x, int k) { return (x << uint(k)) | (x >> uint(32 - k)); }
 
-uint node_hash_uint3(uint kx, uint ky, uint kz)
-{
-  uint a = 0xdeadbeefu + (3u << 2) + 13u;
-  uint b = a, c = a;
-  c += kz; b += ky; a += kx;
-  c ^= b; c -= node_rot(b, 14);
-  a ^= c; a -= node_rot(c, 11);
-  b ^= a; b -= node_rot(a, 25);
-  c ^= b; c -= node_rot(b, 16);
-  a ^= c; a -= node_rot(c, 4);
-  b ^= a; b -= node_rot(a, 14);
-  c ^= b; c -= node_rot(b, 24);
-  return c;
-}
-
 /* The Magic texture (twin: core/patterns.py node_magic): sines and cosines of the coordinates,
  * each wrapped into +-2 pi first, turned into one another depth times. */
 vec3 node_magic(int depth, vec3 p, float scale, float d)
@@ -683,6 +668,15 @@ uint node_hash_uint4(uint kx, uint ky, uint kz, uint kw)
   b -= a; b ^= node_rot(a, 19); a += c;
   c -= b; c ^= node_rot(b, 4); b += a;
   a += kw;
+  node_hash_final(a, b, c);
+  return c;
+}
+
+uint node_hash_uint3(uint kx, uint ky, uint kz)
+{
+  uint a = 0xdeadbeefu + (3u << 2) + 13u;
+  uint b = a, c = a;
+  c += kz; b += ky; a += kx;
   node_hash_final(a, b, c);
   return c;
 }

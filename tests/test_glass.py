@@ -228,9 +228,8 @@ def glass_material(kind: str, roughness: float = 0.0):
     return material
 
 
-def glass_scene(kind: str, roughness: float = 0.0):
-    """A glass sphere (pass index 1) on a checker floor under the forest HDRI, seen from above
-    and to the side: the floor, the trees and the sky each show through it."""
+def forest_scene():
+    """An empty scene lit by Blender's forest HDRI."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.world = bpy.data.worlds.new("forest")
@@ -238,6 +237,13 @@ def glass_scene(kind: str, roughness: float = 0.0):
     env = tree.nodes.new("ShaderNodeTexEnvironment")
     env.image = bpy.data.images.load(FOREST)
     tree.links.new(env.outputs[0], tree.nodes["Background"].inputs[0])
+    return scene
+
+
+def glass_scene(kind: str, roughness: float = 0.0):
+    """A glass sphere (pass index 1) on a checker floor under the forest HDRI, seen from above
+    and to the side: the floor, the trees and the sky each show through it."""
+    scene = forest_scene()
     bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=64, ring_count=32, location=(0.0, 0.0, 1.0))
     sphere = bpy.context.object
     bpy.ops.object.shade_smooth()

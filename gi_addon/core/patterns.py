@@ -589,42 +589,35 @@ def _mix(a, b, c):
     return a, b, c
 
 
+def _lookup3(*keys):
+    """Cycles hash_uint … hash_uint4: lookup3 of one to four uint32 words (arrays), the first
+    three added to a, b, c (and mixed, before a fourth), then the final mix."""
+    with np.errstate(over="ignore"):
+        k = [np.asarray(key).astype(_U32) for key in keys]
+        a = b = c = np.full(np.broadcast(*k).shape, 0xdeadbeef + (len(k) << 2) + 13, _U32)
+        a = a + k[0]
+        b = b + k[1] if len(k) > 1 else b
+        c = c + k[2] if len(k) > 2 else c
+        if len(k) == 4:
+            a, b, c = _mix(a, b, c)
+            a = a + k[3]
+        return _final(a, b, c)
+
+
 def hash_uint(kx):
-    """Cycles hash_uint."""
-    with np.errstate(over="ignore"):
-        kx = np.asarray(kx).astype(_U32)
-        a = b = c = np.full(kx.shape, 0xdeadbeef + (1 << 2) + 13, _U32)
-        return _final(a + kx, b, c)
-
-
-def hash_uint4(kx, ky, kz, kw):
-    """Cycles hash_uint4."""
-    with np.errstate(over="ignore"):
-        kx, ky, kz, kw = (np.asarray(k).astype(_U32) for k in (kx, ky, kz, kw))
-        a = b = c = np.full(np.broadcast(kx, ky, kz, kw).shape, 0xdeadbeef + (4 << 2) + 13, _U32)
-        a, b, c = _mix(a + kx, b + ky, c + kz)
-        return _final(a + kw, b, c)
+    return _lookup3(kx)
 
 
 def hash_uint2(kx, ky):
-    """Cycles hash_uint2."""
-    with np.errstate(over="ignore"):
-        kx, ky = np.asarray(kx).astype(_U32), np.asarray(ky).astype(_U32)
-        a = b = c = np.full(np.broadcast(kx, ky).shape, 0xdeadbeef + (2 << 2) + 13, _U32)
-        b = b + ky
-        a = a + kx
-        return _final(a, b, c)
+    return _lookup3(kx, ky)
 
 
 def hash_uint3(kx, ky, kz):
-    """Cycles hash_uint3."""
-    with np.errstate(over="ignore"):
-        kx, ky, kz = (np.asarray(k).astype(_U32) for k in (kx, ky, kz))
-        a = b = c = np.full(np.broadcast(kx, ky, kz).shape, 0xdeadbeef + (3 << 2) + 13, _U32)
-        c = c + kz
-        b = b + ky
-        a = a + kx
-        return _final(a, b, c)
+    return _lookup3(kx, ky, kz)
+
+
+def hash_uint4(kx, ky, kz, kw):
+    return _lookup3(kx, ky, kz, kw)
 
 
 def alpha_hash(frag, salt: int) -> np.ndarray:

@@ -28,11 +28,10 @@ CAPTURE = PassProgram("capture.glsl", (), ("out_atlas", "out_ids"),
 @dataclass
 class SelfMap:
     """A refractive object alone seen from its reference point (core/refraction.py): an atlas
-    (6S × S, RGBA32F) of its surface's outward normal and distance, on the GPU and as numpy."""
+    (6S × S, RGBA32F) of its surface's outward normal and distance, on the GPU."""
     texture: object
     size: int
     max_distance: float
-    capture: CubeCapture               # the same for the numpy twin
 
 
 def self_map(renderer, object_index: int, origin: np.ndarray, size: int) -> SelfMap:
@@ -48,7 +47,7 @@ def self_map(renderer, object_index: int, origin: np.ndarray, size: int) -> Self
     covered = normal[..., 3] > 0.5
     distance = np.where(covered, np.linalg.norm(position[..., :3] - origin, axis=-1), SKY_DISTANCE)
     made = self_map_from_arrays(distance, np.where(covered[..., None], -normal[..., :3], 0.0), origin, object_index)
-    return SelfMap(texture(made.atlas), size, made.max_distance, made)
+    return SelfMap(texture(made.atlas), size, made.max_distance)
 
 
 @dataclass
