@@ -250,6 +250,15 @@ def _indirect(indirect: dict) -> str:
             f"{camera.get('shadow_rays', 0) + indirect.get('captures', {}).get('shadow_rays', 0)} shadow rays)")
 
 
+def _shading_rate(plan: dict) -> str:
+    """', lit adaptively (3.1 % of pixels at every sample, 13 % of the samples)' or nothing."""
+    r = plan.get("shading_rate")
+    if not r:
+        return ""
+    return (f", lit adaptively ({100 * r['edge'] / max(r['pixels'], 1):.1f} % of pixels at every sample, "
+            f"{100 * r['slots'] / max(r['samples'], 1):.0f} % of the samples)")
+
+
 def main(argv=None) -> int:
     from .core.quality import SettingError
     args = build_parser().parse_args(argv)
@@ -452,7 +461,7 @@ def _render_frame(args, scene, frame, many, targets, written) -> int | None:
           f"world light {'on' if plan.get('world_light') else 'off'}, "
           f"{_cube_maps(plan.get('reflections', []))}"
           f"{' (reused)' if plan.get('captures_reused') else ''}, "
-          f"{_indirect(plan.get('indirect', {}))} → "
+          f"{_indirect(plan.get('indirect', {}))}{_shading_rate(plan)} → "
           f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
     print(f"  stages: {engine.stage_summary(timings)}")
     if plan.get("reuse"):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from .core.planner import plan_captures
 from .core.quality import Quality
+from .core.shading_rate import MAX_SHARE
 from .frame import RenderError, RenderSettings
 from .gpu.resources import MAX_TEXTURE_SIZE
 from .scene import Scene
@@ -15,6 +16,9 @@ from .tiles import TILE_SAMPLES
 # tests/memory_probe.py on scenes where each term dominates (tests/test_real_scenes.py):
 BYTES_PER_SAMPLE = 23 * 16       # a shaded sample: 4 G-buffer, 18 shading, 1 visibility RGBA32F
 BYTES_PER_CLUSTER_SAMPLE = 4 * 16  # and its cluster sums, in views of clustered objects
+BYTES_PER_RATE_SLOT = 13 * 16   # adaptive shading's compact view, at most MAX_SHARE of the tile's
+                                 # samples: 4 G-buffer, 8 light, 1 visibility RGBA32F and the
+                                 # layout's textures (estimated from the buffers, not probed)
 BYTES_PER_CAPTURE_TEXEL = 32     # a capture's atlas and ids (RGBA32F each)
 BYTES_PER_LEVEL_TEXEL = 64       # its box pyramid and GGX levels (two RGBA32F texels per texel)
 BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render result (33 floats)
@@ -42,8 +46,10 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
     pixels = settings.width * settings.height
     tile = min(pixels * q.supersampling ** 2, TILE_SAMPLES)
     clustered = targets is not None and any(t.clusters for t in targets)
-    parts = {"camera tile": tile * (BYTES_PER_SAMPLE + (BYTES_PER_CLUSTER_SAMPLE if clustered else 0)),
-             "film and result": pixels * BYTES_PER_PIXEL}
+    per_sample = BYTES_PER_SAMPLE + (BYTES_PER_CLUSTER_SAMPLE if clustered else 0)
+    if q.adaptive_shading and q.supersampling > 1:
+        per_sample += MAX_SHARE * (BYTES_PER_RATE_SLOT + (BYTES_PER_CLUSTER_SAMPLE if clustered else 0))
+    parts = {"camera tile": int(tile * per_sample), "film and result": pixels * BYTES_PER_PIXEL}
     if scene is not None:
         from .core import mesh_lights
         emitters = mesh_lights.scene_emitters(scene, q.mesh_lights)

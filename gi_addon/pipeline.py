@@ -180,6 +180,14 @@ def vpl_summary(renderer, plan: dict) -> None:
             indirect[role] = stats.as_dict()
 
 
+def rate_summary(renderer, plan: dict) -> None:
+    """Adaptive shading's pixels and slots over the frame's views into plan["shading_rate"]
+    (gpu/shading_rate.py Layout.stats summed; absent where it did not run)."""
+    if renderer.rate_stats:
+        keys = renderer.rate_stats[0].keys()
+        plan["shading_rate"] = {k: sum(s[k] for s in renderer.rate_stats) for k in keys}
+
+
 def capture_rounds(renderer, targets, bounces: int, test_break=None, progress=None) -> list[dict] | None:
     """Distance cube maps in rounds: round k is captured seeing round k−1's mirrors (its faces
     shaded once, in the first round; later rounds redo only their mirror pass). Rounds stop
@@ -410,7 +418,8 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
             n = max(quality.vpl_interleave, 1)
             origin = (tile.samples[0] + k % n, tile.samples[1] + (k // n) % n)
             shaded = renderer.render_view(view, transparent=settings.film_transparent, origin=origin,
-                                          vpl_stride=seen_quality.vpl_stride)
+                                          vpl_stride=seen_quality.vpl_stride,
+                                          grid=(ss, tile.samples[:2]))
             renderer.motion(shaded, view)
             shaded.wait()
             timings["shading"] += time.perf_counter() - t
@@ -437,4 +446,5 @@ def _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0
             on_tile(tile, passes)
     timings["total"] = time.perf_counter() - t0
     vpl_summary(renderer, plan)
+    rate_summary(renderer, plan)
     return FrameResult(gathered or {}, timings, plan, list(scene.warnings))

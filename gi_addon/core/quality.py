@@ -158,6 +158,11 @@ class Quality:
     supersampling: int = knob(
         3, "Supersampling", "Shading samples per pixel along each axis (ss × ss a pixel), filtered "
         "with Cycles' pixel filter", 'sampling', min=1, max=8)
+    adaptive_shading: bool = knob(
+        True, "Adaptive Shading", "Light a pixel once where all its supersamples see one surface "
+        "(one object and material, normals within 6°, one glossy colour, what it reflects within "
+        "its sharpest lobe's width) and every supersample only at edges and on mirrors; colours "
+        "and textures keep every supersample", 'sampling', every_preset=True)
     lens_samples: int = knob(
         32, "Lens Samples", "Points of the camera's aperture a frame with depth of field is seen "
         "from, each a shading pass averaged by the film, the pixel's supersamples shared between "

@@ -39,6 +39,7 @@ SAMPLERS = (
     "shaded_cluster_lobe0", "shaded_cluster_lobe1", "shaded_cluster_lobe2", "shaded_cluster_diffuse",
     "shaded_transmission", "self_map",                         # glass (compose.glsl, refraction.glsl)
     "shaded_emission", "shaded_environment", "shaded_combined",
+    "shaded_glossy_color", "shaded_transmission_color", "rate_slots", "rate_samples",  # adaptive shading
     "film_input", "film_taps",                                 # the film
     "vpl_position", "vpl_normal", "vpl_intensity", "vpl_glossy", "vpl_towards",  # VPLs
     "vpl_total", "vpl_bits", "vpl_sum0", "vpl_sum1", "vpl_sum2", "vpl_sum3", "vpl_sum4", "vpl_sum5",

@@ -16,7 +16,8 @@ import numpy as np
 from .. import render_passes
 from ..core.vpl import light_bounces
 from ..scene import Scene
-from . import captures as capture_module
+from ..core.shading_rate import MAX_SHARE
+from . import captures as capture_module, shading_rate
 from .gbuffer import GBuffer, View, rasterize, rasterize_motion
 from .passes import compose, direct, glossy, mirror, refraction, surface, vpl, world
 from .passes.film import Film
@@ -45,12 +46,15 @@ BUFFERS = ACCUMULATED + SURFACE + COMPOSED
 class ViewBuffers:
     """The shading buffers of one G-buffer, and the framebuffers the passes draw into."""
 
-    def __init__(self, gbuffer: GBuffer):
+    def __init__(self, gbuffer: GBuffer, lighting_only: bool = False):
+        """lighting_only: the light passes' buffers alone (ACCUMULATED), for samples whose
+        colours and composition are another view's (adaptive shading's compact view)."""
         import gpu
         self.gpu = gpu
         self.gbuffer = gbuffer
         self.width, self.height = w, h = gbuffer.width, gbuffer.height
-        self.textures = {n: gpu.types.GPUTexture((w, h), format='RGBA32F') for n in BUFFERS}
+        self.textures = {n: gpu.types.GPUTexture((w, h), format='RGBA32F')
+                         for n in (ACCUMULATED if lighting_only else BUFFERS)}
         t = self.textures
         self.visibility = gpu.types.GPUTexture((w, h), format='RGBA32F')
         self.visibility_fb = gpu.types.GPUFrameBuffer(color_slots=(self.visibility,))
@@ -62,11 +66,14 @@ class ViewBuffers:
         self._sums_fb = None   # made by the first cluster_sums()
         self._world_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"],
                                                                t["mirror_direct"]))
-        self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in SURFACE))
-        self.compose_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in COMPOSED))
+        self.surface_fb = self.compose_fb = None
+        if not lighting_only:
+            self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in SURFACE))
+            self.compose_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in COMPOSED))
         for fb in (self._direct_fb, self._indirect_fb, self._cluster_fb, self._mirror_fb,
                    self._refraction_fb, self.surface_fb):
-            self._clear(fb)
+            if fb is not None:
+                self._clear(fb)
 
     @staticmethod
     def _clear(fb):
@@ -119,7 +126,7 @@ class ViewBuffers:
 
     def wait(self):
         """Block until the shading is done (stage timings)."""
-        wait_for(self.textures["combined"])
+        wait_for(self.textures["combined" if "combined" in self.textures else "diffuse_direct"])
 
     def read(self, name: str) -> np.ndarray:
         """One buffer (or G-buffer target) as (h, w, 4) float32."""
@@ -169,6 +176,7 @@ class FrameRenderer:
         self.vpls: vpl.GPUVPLs | None = None   # set by set_vpls, once a frame
         self.capture_vpls: vpl.GPUVPLs | None = None   # the fewer the captures shade with
         self.vpl_stats = {"camera": vpl.VPLStats(), "captures": vpl.VPLStats()}
+        self.rate_stats: list[dict] = []     # adaptive shading's layouts (Layout.stats), a view each
 
     def set_vpls(self, vpls, tracer, clamp_distance: float):
         """The frame's virtual point lights (core/vpl.py VPLs, None: no indirect light) and the
@@ -195,6 +203,7 @@ class FrameRenderer:
         self.programs.patterns = scene_patterns(scene)
         self.programs.normal_patterns = scene_patterns(scene, normals=True)
         self.vpl_stats = {"camera": vpl.VPLStats(), "captures": vpl.VPLStats()}
+        self.rate_stats = []
 
     def release(self):
         """Keep only the shadow maps (for a renderer of the next frame to keep): the ray
@@ -274,7 +283,7 @@ class FrameRenderer:
 
     def shade(self, gbuffer: GBuffer, passes=SHADING_PASSES, shadows: ShadowMaps | None = None,
               transparent: bool = False, role: str = "camera", origin=(0, 0),
-              vpl_stride: int | None = None) -> ViewBuffers:
+              vpl_stride: int | None = None, grid: tuple | None = None) -> ViewBuffers:
         """Every shading pass over a G-buffer, then compose: the view's buffers, on the GPU.
 
         passes: which of SHADING_PASSES run (the benchmark times and compares them apart);
@@ -282,15 +291,36 @@ class FrameRenderer:
         'captures' (a cube map's texels: the VPLs' light with Quality.vpl_capture_visibility
         and the captures' VPLs and stride) or 'samples' (samples that are no image, each its own
         point: as captures, at stride 1); origin: the view's first sample in the image (a
-        tile's: its VPL points are the image's)."""
+        tile's: its VPL points are the image's); grid: (ss, first sample) of a camera view whose
+        pixels are ss × ss samples from that image sample on, which with
+        Quality.adaptive_shading lights each pixel once where its samples see one surface
+        (core/shading_rate.py; the surface pass first, then the light passes over the compact
+        view, written back before the VPLs' light)."""
         shadows = shadows or self.shadows
         buffers = ViewBuffers(gbuffer)
         res = self.resources
+        lit = buffers         # the samples the light passes shade
+        adaptive = (grid is not None and grid[0] > 1 and self.quality.adaptive_shading and
+                    role == "camera" and res.has_geometry and "surface" in passes)
+        if adaptive:
+            surface.run(self, buffers)
+            plan = shading_rate.layout(shading_rate.classify(self, buffers, *grid), grid[0],
+                                       gbuffer.width, gbuffer.height, grid[1])
+            self.rate_stats.append(plan.stats())
+            if plan.share <= MAX_SHARE:
+                lit = ViewBuffers(shading_rate.compact(self, gbuffer, plan), lighting_only=True)
         if res.has_geometry and "lights" in passes:
-            if not direct.run(self, buffers, shadows, self.test_break):
+            if not direct.run(self, lit, shadows, self.test_break):
                 return buffers
         if res.has_geometry and "world" in passes and not res.world_black:
-            world.run(self, buffers, shadows)
+            world.run(self, lit, shadows)
+        if res.has_geometry and "mirrors" in passes and self.captures:
+            mirror.run(self, lit, self.captures)
+            glossy.run(self, lit, self.captures)
+            refraction.run(self, lit, self.captures)
+        if lit is not buffers:
+            shading_rate.scatter(self, lit, buffers, plan)
+            del lit
         if res.has_geometry and "indirect" in passes and self.vpls is not None:
             q = self.quality
             camera = role == "camera"
@@ -304,23 +334,19 @@ class FrameRenderer:
                                                     self.vpl_stats["camera" if camera else "captures"],
                                                     origin, compensation, light_bounces(self.scene, q)):
                 return buffers
-        if res.has_geometry and "mirrors" in passes and self.captures:
-            mirror.run(self, buffers, self.captures)
-            glossy.run(self, buffers, self.captures)
-            refraction.run(self, buffers, self.captures)
-        if "surface" in passes:
+        if "surface" in passes and not adaptive:
             surface.run(self, buffers)
         compose.run(self, buffers, transparent)
         return buffers
 
     def render_view(self, view: View, passes=SHADING_PASSES, transparent: bool = False,
-                    origin=(0, 0), vpl_stride: int | None = None) -> ViewBuffers:
+                    origin=(0, 0), vpl_stride: int | None = None, grid: tuple | None = None) -> ViewBuffers:
         """Rasterize and shade one view with all of the frame's shadow samples; origin: its first
         sample in the image (a tile's); vpl_stride: the samples between the view's VPL points,
         where it is not Quality's (a view at other supersampling, one of many views of a frame:
-        pipeline.view_quality)."""
+        pipeline.view_quality); grid: (ss, first image sample) for adaptive shading (shade)."""
         return self.shade(self.rasterize([view]), passes, transparent=transparent, origin=origin,
-                          vpl_stride=vpl_stride)
+                          vpl_stride=vpl_stride, grid=grid)
 
     def motion(self, buffers: ViewBuffers, view: View) -> None:
         """The Vector pass's samples of a shaded camera view, into its buffers ("motion" and

@@ -28,7 +28,8 @@ def shared_constants() -> dict[str, int | float]:
     """Name -> value of every constant the shaders share with Python, from where Python keeps it."""
     from .. import render_passes, scene
     from ..core import (brdf, capture_levels, clusters, glossy_lights, layering, lights, quality,
-                        patterns, reflections, refraction, shadow_fit, vpl_bits, vpl_compensation, world)
+                        patterns, reflections, refraction, shading_rate, shadow_fit, vpl_bits,
+                        vpl_compensation, world)
     from . import resources
     values: dict[str, int | float] = {
         "FRESNEL_NONE": scene.FRESNEL_NONE,
@@ -101,6 +102,14 @@ def shared_constants() -> dict[str, int | float]:
         "GOLDEN": vpl_compensation.GOLDEN,
         "VPL_WORD_BITS": vpl_bits.VPL_WORD_BITS,
         "VPL_BATCH_WORDS": vpl_bits.VPL_BATCH_WORDS,
+        "RATE_EMPTY": shading_rate.EMPTY,
+        "RATE_COHERENT": shading_rate.COHERENT,
+        "RATE_EDGE": shading_rate.EDGE,
+        "RATE_NORMAL_COS": shading_rate.NORMAL_COS,
+        "RATE_PLANE_TOL": shading_rate.PLANE_TOL,
+        "RATE_COLOR_TOL": shading_rate.COLOR_TOL,
+        "RATE_LOBE_SPREAD": shading_rate.LOBE_SPREAD,
+        "RATE_NO_LOBE": shading_rate.NO_LOBE,
     }
     values.update(patterns.glsl_constants())
     values["OBJECT_TEXELS"] = resources.OBJECT_TEXELS
