@@ -7,7 +7,8 @@
  * RATE_PLANE_TOL, with its glossy and transmission colours within RATE_COLOR_TOL and its
  * mirrored view direction within RATE_LOBE_SPREAD · α of the representative's (α the material's
  * sharpest lobe's, sharpest_alpha);
- * RATE_EDGE: the rest, and pixels the view cuts. */
+ * RATE_EDGE: the rest, and pixels the view cuts. Written: (kind, the object all samples that
+ * see a surface see or -1 for several or none, 0, 1) (twin: pixel_objects). */
 /* The sharpest GGX α of a material's lobes of some weight and its refraction (RATE_NO_LOBE
  * without any; twin: sharpest_alpha). */
 float sharpest_alpha(int material)
@@ -41,12 +42,15 @@ void main()
   ivec2 size = pass_params.size.xy;
   ivec2 rep = base + ivec2(ss / 2);
   bool whole = all(greaterThanEqual(base, ivec2(0))) && all(lessThanEqual(base + ivec2(ss), size));
+  bool rep_inside = all(greaterThanEqual(rep, ivec2(0))) && all(lessThan(rep, size));
   vec4 rn = vec4(0.0), rg = vec4(0.0), rx = vec4(0.0);
   vec3 rc = vec3(0.0), rt = vec3(0.0), rr = vec3(0.0);
   float limit = -2.0;
-  if (whole) {
+  if (rep_inside) {
     rn = texelFetch(g_normal, rep, 0);
     rg = texelFetch(g_geometric, rep, 0);
+  }
+  if (whole) {
     rx = texelFetch(g_position, rep, 0);
     rc = texelFetch(shaded_glossy_color, rep, 0).rgb;
     rt = texelFetch(shaded_transmission_color, rep, 0).rgb;
@@ -57,7 +61,8 @@ void main()
     }
   }
   float scale = RATE_COLOR_TOL * (max(max(max(rc.r, rc.g), max(rc.b, rt.r)), max(rt.g, rt.b)) + 0.01);
-  bool any_covered = false, all_covered = true, same = true;
+  bool any_covered = false, all_covered = true, same = true, one_object = true;
+  float object = -1.0;
   for (int sy = 0; sy < ss; sy++) {
     for (int sx = 0; sx < ss; sx++) {
       ivec2 p = base + ivec2(sx, sy);
@@ -68,10 +73,16 @@ void main()
       bool covered = n.w > 0.5;
       any_covered = any_covered || covered;
       all_covered = all_covered && covered;
-      if (!whole || !covered) {
+      if (!covered) {
         continue;
       }
       vec4 ng = texelFetch(g_geometric, p, 0);
+      float id = floor(ng.w - 0.5);
+      one_object = one_object && (object < 0.0 || id == object);
+      object = id;
+      if (!whole) {
+        continue;
+      }
       vec3 d = texelFetch(g_position, p, 0).xyz - rx.xyz;
       vec3 c = texelFetch(shaded_glossy_color, p, 0).rgb;
       vec3 t = texelFetch(shaded_transmission_color, p, 0).rgb;
@@ -83,5 +94,5 @@ void main()
     }
   }
   int kind = !any_covered ? RATE_EMPTY : (whole && all_covered && same ? RATE_COHERENT : RATE_EDGE);
-  out_kind = vec4(float(kind), 0.0, 0.0, 1.0);
+  out_kind = vec4(float(kind), one_object ? object : -1.0, 0.0, 1.0);
 }

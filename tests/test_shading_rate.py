@@ -114,8 +114,30 @@ def test_the_layout_writes_every_sample_its_own_or_its_pixels_light(origin):
     h, w = 23, 29
     cols, rows, ox, oy = rate.pixel_grid(w, h, SS, origin)
     kinds = rng.choice([rate.EMPTY, rate.COHERENT, rate.EDGE], size=(rows, cols))
-    slots, samples, count = rate.compact_layout(kinds, SS, w, h, origin, slots_width=17)
+    objects = rng.integers(-1, 4, size=(rows, cols))      # -1: a pixel seeing several
+    objects[kinds == rate.COHERENT] = np.abs(objects[kinds == rate.COHERENT])
+    slots, samples, count, ranges = rate.compact_layout(kinds, SS, w, h, origin, slots_width=17,
+                                                        objects=objects)
     assert count == (kinds == rate.COHERENT).sum() + SS * SS * (kinds == rate.EDGE).sum()
+    # Coherent pixels grouped by object, edges after them: a pass for one object draws its
+    # rows and the edges'.
+    first, kind = slots[..., 0].astype(int), slots[..., 1].astype(int)
+    size = np.where(kind == rate.EDGE, SS * SS, np.where(kind == rate.COHERENT, 1, 0))
+    mixed = (kind == rate.EDGE) & (objects < 0)
+    for o in range(-1, 4):
+        mine = (kind != rate.EMPTY) & (objects == o)
+        slots_of = {f + k for f, n in zip(first[mine], size[mine]) for k in range(n)}
+        if o >= 0:     # one object's slots are one run
+            assert ranges[o] == (min(slots_of), max(slots_of) + 1) and len(slots_of) == max(slots_of) + 1 - min(slots_of)
+            assert (first[mine & (kind == rate.COHERENT)].max() < first[mine & (kind == rate.EDGE)].min())
+        rows_drawn = []
+        for y0, y1 in rate.row_spans(ranges, 17, o):
+            rows_drawn += range(y0, y1)
+        assert len(rows_drawn) == len(set(rows_drawn))        # each row once: the passes add
+        rows_drawn = set(rows_drawn)
+        assert {f // 17 for f in slots_of} <= rows_drawn
+        assert {(f + k) // 17 for f in first[mixed] for k in range(SS * SS)} <= rows_drawn
+    assert ranges[rate.EDGES] == (count - SS * SS * mixed.sum(), count)
     assert samples.shape[1] == 17 and samples.shape[0] * 17 >= count
     # A value per view sample, gathered into the slots as the gather pass does, scattered back.
     values = rng.random((h, w, 4)).astype(np.float32)
@@ -160,8 +182,8 @@ def cornell_tile():
             gbuffer = renderer.rasterize([camera_view(scene, SS, samples)])
             buffers = ViewBuffers(gbuffer)
             surface.run(renderer, buffers)
-            kinds = gpu_rate.classify(renderer, buffers, SS, origin)
-            plan = gpu_rate.layout(kinds, SS, gbuffer.width, gbuffer.height, origin)
+            kinds, objects = gpu_rate.classify(renderer, buffers, SS, origin)
+            plan = gpu_rate.layout((kinds, objects), SS, gbuffer.width, gbuffer.height, origin)
             compact = gpu_rate.compact(renderer, gbuffer, plan)
             lit = ViewBuffers(compact, lighting_only=True)
             rng = np.random.default_rng(1)
@@ -169,7 +191,7 @@ def cornell_tile():
                            for n in gpu_rate.LIGHTING}
             lit.textures.update({n: texture(v) for n, v in slot_values.items()})
             gpu_rate.scatter(renderer, lit, buffers, plan)
-            return {"kinds": kinds, "plan": plan, "slot_values": slot_values,
+            return {"kinds": kinds, "objects": objects, "plan": plan, "slot_values": slot_values,
                     "alphas": rate.sharpest_alpha(scene.materials),
                     **{n: gbuffer.read(n) for n in GBUFFER_TARGETS},
                     **{f"compact_{n}": compact.read(n) for n in GBUFFER_TARGETS},
@@ -188,6 +210,7 @@ def test_the_classification_glsl_is_its_twin(cornell_tile):
     assert twin.shape == out["kinds"].shape
     agree = (twin == out["kinds"]).mean()
     assert agree >= 0.999, agree        # float32 against float64 at a threshold, a pixel or two
+    assert np.array_equal(out["objects"], rate.pixel_objects(out["g_normal"], out["g_geometric"], SS, origin))
     kinds = out["kinds"]
     # Measured: 1.5 % edges on the room at 64 × 48 (its silhouettes, the metals' rims).
     assert 0.005 < (kinds == rate.EDGE).mean() < 0.25

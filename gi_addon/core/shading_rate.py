@@ -106,19 +106,56 @@ def classify(g_position, g_normal, g_geometric, g_uv, glossy_color, transmission
     return kinds
 
 
-def compact_layout(kinds: np.ndarray, ss: int, width: int, height: int, origin=(0, 0),
-                   slots_width: int | None = None):
-    """Where each pixel's light is shaded in the compact G-buffer: (slots, samples, count).
+def pixel_objects(g_normal, g_geometric, ss: int, origin=(0, 0)) -> np.ndarray:
+    """The object index all of a pixel's samples that see a surface see, -1 where they see
+    several or none (rows, columns) int (what shading_rate.glsl writes beside the kind)."""
+    h, w = g_normal.shape[:2]
+    cols, rows, ox, oy = pixel_grid(w, h, ss, origin)
+    pad = ((oy, rows * ss - h - oy), (ox, cols * ss - w - ox))
+    ids = np.where(g_normal[..., 3] > 0.5, np.rint(g_geometric[..., 3] - 1.0), np.nan)
+    ids = np.pad(ids, pad, constant_values=np.nan)
+    blocks = ids.reshape(rows, ss, cols, ss).transpose(0, 2, 1, 3).reshape(rows, cols, ss * ss)
+    high = np.where(np.isnan(blocks), -np.inf, blocks).max(-1)
+    low = np.where(np.isnan(blocks), np.inf, blocks).min(-1)
+    one = np.isfinite(high) & (high == low)
+    first = np.where(one, high, -1.0)
+    return np.where(one, first, -1).astype(np.int32)
 
-    slots (rows, columns, 4) float32: (first slot, kind, 0, 0) per pixel (an edge pixel's
-    sample (sx, sy) inside it at first + sy·ss + sx); samples (slot rows, slots_width, 4)
-    float32: the view sample (x, y) each slot shades, (-1, -1) for slots past the last and for
-    an edge pixel's samples outside the view; count: the slots used."""
+
+EDGES = "edges"     # compact_layout's range of the slots of edges that see several objects
+
+
+def compact_layout(kinds: np.ndarray, ss: int, width: int, height: int, origin=(0, 0),
+                   slots_width: int | None = None, objects: np.ndarray | None = None):
+    """Where each pixel's light is shaded in the compact G-buffer: (slots, samples, count,
+    ranges).
+
+    Pixels whose samples see one object (`objects`, pixel_objects; None: all one) come first,
+    by object, its coherent pixels before its edges, then the edges that see several, so that a
+    pass for one object draws only its rows and the mixed edges' (ranges). slots (rows, columns, 4)
+    float32: (first slot, kind, 0, 0) per pixel (an edge pixel's sample (sx, sy) inside it at
+    first + sy·ss + sx); samples (slot rows, slots_width, 4) float32: the view sample (x, y)
+    each slot shades, (-1, -1) for slots past the last and for an edge pixel's samples outside
+    the view; count: the slots used; ranges: {object: (first, end) slot} of its pixels, and
+    EDGES: (first, end) of the edges that see several objects."""
     cols, rows, ox, oy = pixel_grid(width, height, ss, origin)
     flat = kinds.ravel()
+    obj = np.zeros(flat.size, np.int64) if objects is None else objects.ravel().astype(np.int64)
+    # Slot order: each object's coherent pixels then its edges, then the mixed edges (EMPTY
+    # pixels take no slot).
+    single = (flat != EMPTY) & (obj >= 0)
+    group = np.where(single, 2 * obj + (flat == EDGE), np.iinfo(np.int64).max)
+    order = np.argsort(group, kind="stable")
     size = np.where(flat == COHERENT, 1, np.where(flat == EDGE, ss * ss, 0))
-    first = np.cumsum(size) - size
+    first = np.empty(flat.size, np.int64)
+    first[order] = np.cumsum(size[order]) - size[order]
     count = int(size.sum())
+    ranges = {}
+    ends = first + size
+    for o in np.unique(obj[single]):
+        mine = single & (obj == o)
+        ranges[int(o)] = (int(first[mine].min()), int(ends[mine].max()))
+    ranges[EDGES] = (int(size[single].sum()), count)
     slots = np.zeros((rows, cols, 4), np.float32)
     slots[..., 0] = first.reshape(rows, cols)
     slots[..., 1] = kinds
@@ -139,7 +176,26 @@ def compact_layout(kinds: np.ndarray, ss: int, width: int, height: int, origin=(
         at = first[edge, None] + sub
         samples[at[ok], 0] = sx[ok]
         samples[at[ok], 1] = sy[ok]
-    return slots, samples.reshape(-1, sw, 4), count
+    return slots, samples.reshape(-1, sw, 4), count, ranges
+
+
+def row_spans(ranges: dict, slots_width: int, obj: int) -> list[tuple[int, int]]:
+    """The compact view's rows (y0, y1) a pass for object `obj` draws: its coherent pixels'
+    and the edges', each row once (a pass adds into its buffers: a row drawn twice would
+    count twice)."""
+    spans = []
+    for key in (obj, EDGES):
+        a, b = ranges.get(key, (0, 0))
+        if b > a:
+            spans.append((a // slots_width, (b - 1) // slots_width + 1))
+    spans.sort()
+    merged = []
+    for y0, y1 in spans:
+        if merged and y0 <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], y1))
+        else:
+            merged.append((y0, y1))
+    return merged
 
 
 def scatter(slot_values: np.ndarray, slots: np.ndarray, ss: int, width: int, height: int,

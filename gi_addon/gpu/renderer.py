@@ -66,6 +66,9 @@ class ViewBuffers:
         self._sums_fb = None   # made by the first cluster_sums()
         self._world_fb = gpu.types.GPUFrameBuffer(color_slots=(t["diffuse_direct"], t["glossy_direct"],
                                                                t["mirror_direct"]))
+        # The rows a pass for one object draws (object -> [(y0, y1)]): all of them, but in an
+        # adaptive compact view (gpu/shading_rate.py Layout.spans).
+        self.spans = lambda obj: [(0, h)]
         self.surface_fb = self.compose_fb = None
         if not lighting_only:
             self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in SURFACE))
@@ -123,6 +126,14 @@ class ViewBuffers:
             self._sums_fb = self.gpu.types.GPUFrameBuffer(color_slots=tuple(self.textures[n] for n in CLUSTER_SUMS))
         self._clear(self._sums_fb)
         return self._adding(self._sums_fb)
+
+    def over(self, obj: int):
+        """Iterate once per row span a pass drawing object `obj` needs, the viewport set to it
+        (inside one of the drawing contexts above); the whole view's viewport after."""
+        for y0, y1 in self.spans(obj):
+            self.gpu.state.viewport_set(0, y0, self.width, y1 - y0)
+            yield
+        self.gpu.state.viewport_set(0, 0, self.width, self.height)
 
     def wait(self):
         """Block until the shading is done (stage timings)."""
@@ -309,6 +320,7 @@ class FrameRenderer:
             self.rate_stats.append(plan.stats())
             if plan.share <= MAX_SHARE:
                 lit = ViewBuffers(shading_rate.compact(self, gbuffer, plan), lighting_only=True)
+                lit.spans = plan.spans
         if res.has_geometry and "lights" in passes:
             if not direct.run(self, lit, shadows, self.test_break):
                 return buffers

@@ -35,6 +35,11 @@ class Layout:
     slots: np.ndarray        # (rows, columns, 4): first slot, kind
     samples: np.ndarray      # (slot rows, slots width, 4): the view sample each slot shades
     count: int               # slots used
+    ranges: dict             # object -> (first, end) slot of its coherent pixels; EDGES: the edges'
+
+    def spans(self, obj: int) -> list[tuple[int, int]]:
+        """The compact view's rows a pass for object `obj` draws."""
+        return rate.row_spans(self.ranges, self.samples.shape[1], obj)
 
     @property
     def share(self) -> float:
@@ -48,9 +53,9 @@ class Layout:
                 "slots": self.count, "samples": int(k.size * self.ss * self.ss)}
 
 
-def classify(renderer, buffers, ss: int, origin=(0, 0)) -> np.ndarray:
+def classify(renderer, buffers, ss: int, origin=(0, 0)) -> tuple[np.ndarray, np.ndarray]:
     """The kinds (rows, columns) of a view's pixels, from its G-buffer and its surface pass's
-    colours (surface.run first)."""
+    colours (surface.run first), and the object each pixel's representative sees (-1 none)."""
     import gpu
     g = buffers.gbuffer
     cols, rows, ox, oy = rate.pixel_grid(g.width, g.height, ss, origin)
@@ -62,12 +67,15 @@ def classify(renderer, buffers, ss: int, origin=(0, 0)) -> np.ndarray:
                                           "shaded_glossy_color": buffers.textures["glossy_color"],
                                           "shaded_transmission_color": buffers.textures["transmission_color"]},
                                {"grid": (ss, ox, oy, 0), "size": (g.width, g.height, 0, 0)})
-    return np.rint(read_texture(target, cols, rows)[..., 0]).astype(np.int32)
+    out = np.rint(read_texture(target, cols, rows)).astype(np.int32)
+    return out[..., 0], out[..., 1]
 
 
-def layout(kinds: np.ndarray, ss: int, width: int, height: int, origin=(0, 0)) -> Layout:
-    slots, samples, count = rate.compact_layout(kinds, ss, width, height, origin)
-    return Layout(ss, tuple(origin), kinds, slots, samples, count)
+def layout(classified: tuple, ss: int, width: int, height: int, origin=(0, 0)) -> Layout:
+    """The compact view of classify's (kinds, objects)."""
+    kinds, objects = classified
+    slots, samples, count, ranges = rate.compact_layout(kinds, ss, width, height, origin, objects=objects)
+    return Layout(ss, tuple(origin), kinds, slots, samples, count, ranges)
 
 
 def compact(renderer, gbuffer: GBuffer, plan: Layout) -> GBuffer:

@@ -37,11 +37,13 @@ def run(renderer, buffers, captures: dict):
         cl = capture.clusters
         with buffers.cluster_sums():
             for first in range(0, cl.count, CLUSTERS_PER_DRAW):
-                programs.draw(CLUSTERS, {**textures, **cl.textures()}, {
-                    "origin": (*cl.origin, 0.0), "object": obj, "first": first,
-                    "last": min(first + CLUSTERS_PER_DRAW, cl.count),
-                    "diffuse": int(q.cluster_diffuse and renderer.vpls is None), "options": options(q)})
+                for _ in buffers.over(obj):
+                    programs.draw(CLUSTERS, {**textures, **cl.textures()}, {
+                        "origin": (*cl.origin, 0.0), "object": obj, "first": first,
+                        "last": min(first + CLUSTERS_PER_DRAW, cl.count),
+                        "diffuse": int(q.cluster_diffuse and renderer.vpls is None), "options": options(q)})
         sums = {f"shaded_{n}": buffers.textures[n] for n in ("cluster_lobe0", "cluster_lobe1", "cluster_lobe2", "cluster_diffuse")}
         with buffers.cluster_light():
-            programs.draw(CLUSTER_RESOLVE, {**textures, **sums},
-                          {"object": obj, "normalized": int(q.cluster_normalized)})
+            for _ in buffers.over(obj):
+                programs.draw(CLUSTER_RESOLVE, {**textures, **sums},
+                              {"object": obj, "normalized": int(q.cluster_normalized)})

@@ -42,10 +42,11 @@ def _probe(renderer, buffers, captures, parallax: bool):
             if capture.levels is None:
                 continue
             lo, hi = capture.proxy if capture.proxy is not None else (capture.origin, capture.origin)
-            programs.draw(PROBE, {**textures, **capture.levels.textures()}, {
-                "origin": (*capture.origin, 0.0), "box_lo": (*lo, 0.0), "box_hi": (*hi, 0.0),
-                "object": obj, "face_size": capture.size, "parallax": int(parallax),
-                "mirror_roughness": q.mirror_roughness})
+            for _ in buffers.over(obj):
+                programs.draw(PROBE, {**textures, **capture.levels.textures()}, {
+                    "origin": (*capture.origin, 0.0), "box_lo": (*lo, 0.0), "box_hi": (*hi, 0.0),
+                    "object": obj, "face_size": capture.size, "parallax": int(parallax),
+                    "mirror_roughness": q.mirror_roughness})
 
 
 def _monte_carlo(renderer, buffers, captures):
@@ -55,10 +56,11 @@ def _monte_carlo(renderer, buffers, captures):
     with buffers.cluster_light():
         for obj, capture in captures.items():
             for first in range(0, total, MC_SAMPLES_PER_DRAW):
-                programs.draw(MONTE_CARLO, {**textures, "cube_map": capture.texture}, {
-                    "origin": (*capture.origin, 0.0), "face_size": capture.size,
-                    "max_distance": capture.max_distance, "object": obj,
-                    "diffuse": int(q.cluster_diffuse), "search": search_params(q),
-                    "samples": (first, min(MC_SAMPLES_PER_DRAW, total - first), total, 0)})
+                for _ in buffers.over(obj):
+                    programs.draw(MONTE_CARLO, {**textures, "cube_map": capture.texture}, {
+                        "origin": (*capture.origin, 0.0), "face_size": capture.size,
+                        "max_distance": capture.max_distance, "object": obj,
+                        "diffuse": int(q.cluster_diffuse), "search": search_params(q),
+                        "samples": (first, min(MC_SAMPLES_PER_DRAW, total - first), total, 0)})
                 if renderer.test_break():
                     return

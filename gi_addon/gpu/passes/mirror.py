@@ -29,9 +29,10 @@ def run(renderer, buffers, captures: dict):
     with buffers.mirror_light():
         for obj, capture in captures.items():
             levels = capture.levels.levels if capture.levels is not None else res.empty
-            programs.draw(MIRROR, {**textures, "cube_map": capture.texture, "capture_levels": levels}, {
-                "origin": (*capture.origin, 0.0), "face_size": capture.size,
-                "max_distance": capture.max_distance, "object": obj,
-                "search": search_params(q), "mirror_roughness": q.mirror_roughness,
-                "levels": int(capture.levels is not None)},
-                world=res.world_params)
+            for _ in buffers.over(obj):
+                programs.draw(MIRROR, {**textures, "cube_map": capture.texture, "capture_levels": levels}, {
+                    "origin": (*capture.origin, 0.0), "face_size": capture.size,
+                    "max_distance": capture.max_distance, "object": obj,
+                    "search": search_params(q), "mirror_roughness": q.mirror_roughness,
+                    "levels": int(capture.levels is not None)},
+                    world=res.world_params)

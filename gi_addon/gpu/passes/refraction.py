@@ -26,11 +26,12 @@ def run(renderer, buffers, captures: dict):
             if capture.self_map is None:
                 continue
             levels = capture.levels.levels if capture.levels is not None else res.empty
-            programs.draw(REFRACTION, {**textures, "cube_map": capture.texture, "capture_levels": levels,
-                                       "self_map": capture.self_map.texture}, {
-                "origin": (*capture.origin, 0.0), "face_size": capture.size,
-                "max_distance": capture.max_distance, "object": obj,
-                "search": search_params(q), "mirror_roughness": q.mirror_roughness,
-                "levels": int(capture.levels is not None), "self_size": capture.self_map.size,
-                "self_max_distance": capture.self_map.max_distance},
-                world=res.world_params)
+            for _ in buffers.over(obj):
+                programs.draw(REFRACTION, {**textures, "cube_map": capture.texture, "capture_levels": levels,
+                                           "self_map": capture.self_map.texture}, {
+                    "origin": (*capture.origin, 0.0), "face_size": capture.size,
+                    "max_distance": capture.max_distance, "object": obj,
+                    "search": search_params(q), "mirror_roughness": q.mirror_roughness,
+                    "levels": int(capture.levels is not None), "self_size": capture.self_map.size,
+                    "self_max_distance": capture.self_map.max_distance},
+                    world=res.world_params)
