@@ -28,7 +28,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import gi_addon  # noqa: E402

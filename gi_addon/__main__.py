@@ -154,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
             off = f"; {q.CLI_OFF}: {q.KNOBS[k.cli_off].label} off" if k.cli_off else ""
             r.add_argument(f"--{k.cli}", choices=choices, default=None, dest=f"knob_{name}",
                            help=f"{k.label}: {k.description.lower()}{off} (--set {name}=…)")
+    r.add_argument("--compare-cycles", type=int, default=None, metavar="SAMPLES",
+                   help="after each frame, render it with Cycles at SAMPLES a pixel (and ours "
+                        "again) at --compare-size and write their relMSE and FLIP per pass "
+                        "beside the output (<output>.cycles.json, <output>.flip.png)")
+    r.add_argument("--compare-size", type=int, default=50, metavar="PERCENT",
+                   help="the size of --compare-cycles' renders, in percent of the frame's (default 50)")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
                    help="any quality setting (repeat for several); one that is not a method "
                         "switches the file to Custom, starting from its preset (or --preset's). "
@@ -355,6 +361,14 @@ def _render(args, written: list[str]) -> int:
         return 2
     if note:
         print(f"note: {note}")
+    if args.compare_cycles is not None and args.compare_cycles < 1:
+        print(f"error: --compare-cycles takes Cycles' samples a pixel, at least 1 (not {args.compare_cycles}); "
+              "nothing rendered", file=sys.stderr)
+        return 2
+    if not 1 <= args.compare_size <= 100:
+        print(f"error: --compare-size takes a percentage from 1 to 100 (not {args.compare_size}); "
+              "nothing rendered", file=sys.stderr)
+        return 2
     if args.resolution is not None:
         scene.render.resolution_percentage = args.resolution
     if args.overwrite is not None:
@@ -469,6 +483,27 @@ def _render_frame(args, scene, frame, many, targets, written) -> int | None:
     for warning in engine.last_render.get("warnings", []):
         print(f"  warning: {warning}")
     written.extend(map(str, targets))
+    if args.compare_cycles is not None:
+        return _compare(args, scene, frame, targets, written)
+    return None
+
+
+def _compare(args, scene, frame, targets, written) -> int | None:
+    """--compare-cycles: the frame again with ours and with Cycles at --compare-size, the
+    numbers printed and written beside the first output."""
+    from . import compare
+    try:
+        comparison = compare.compare_with_cycles(scene, args.compare_cycles, args.compare_size)
+    except (RuntimeError, ValueError) as exc:
+        print(f"error: frame {frame}: the comparison with Cycles failed: {exc}", file=sys.stderr)
+        return 1
+    files = compare.write_beside(targets[0], comparison)
+    w, h = comparison.size
+    print(f"  against Cycles ({comparison.samples} spp, {w}×{h}; ours {comparison.seconds['ours']:.2f} s, "
+          f"Cycles {comparison.seconds['cycles']:.2f} s): {comparison.summary()} → {', '.join(files)}")
+    if comparison.note:
+        print(f"  note: {comparison.note}")
+    written.extend(files)
     return None
 
 

@@ -64,6 +64,10 @@ class GI_PT_quality(_EnginePanel, bpy.types.Panel):
         if settings.preset == CUSTOM:
             for problem in settings_problems(settings):
                 layout.label(text=problem, icon='ERROR')
+        from . import operators
+        layout.operator(operators.GI_OT_compare_cycles.bl_idname, icon='IMAGE_REFERENCE')
+        for line in operators.last_comparison:
+            layout.label(text=line)
 
 
 def settings_problems(settings) -> list[str]:
