@@ -16,9 +16,10 @@ from .tiles import TILE_SAMPLES
 # tests/memory_probe.py on scenes where each term dominates (tests/test_real_scenes.py):
 BYTES_PER_SAMPLE = 23 * 16       # a shaded sample: 4 G-buffer, 18 shading, 1 visibility RGBA32F
 BYTES_PER_CLUSTER_SAMPLE = 4 * 16  # and its cluster sums, in views of clustered objects
-BYTES_PER_RATE_SLOT = 13 * 16   # adaptive shading's compact view, at most MAX_SHARE of the tile's
-                                 # samples: 4 G-buffer, 8 light, 1 visibility RGBA32F and the
-                                 # layout's textures (estimated from the buffers, not probed)
+BYTES_PER_RATE_SLOT = 13 * 16   # adaptive shading's compact view: 4 G-buffer, 8 light, 1
+                                 # visibility RGBA32F and the layout's textures, at most MAX_SHARE
+                                 # of a camera tile's samples and at most a capture's texels
+                                 # (estimated from the buffers, not probed)
 BYTES_PER_CAPTURE_TEXEL = 32     # a capture's atlas and ids (RGBA32F each)
 BYTES_PER_LEVEL_TEXEL = 64       # its box pyramid and GGX levels (two RGBA32F texels per texel)
 BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render result (33 floats)
@@ -57,6 +58,8 @@ def memory_parts(settings: RenderSettings, quality: Quality, scene: Scene | None
         emitters = None
     parts["shadow maps"] = shadow_map_bytes(q, emitters, scene, captures=targets is None or bool(targets))
     per_texel = BYTES_PER_SAMPLE + BYTES_PER_CAPTURE_TEXEL
+    if q.adaptive_shading:    # each capture's compact view, kept for its later rounds
+        per_texel += BYTES_PER_RATE_SLOT
     parts["captures"] = (sum(6 * t.resolution ** 2 * (per_texel + (BYTES_PER_CLUSTER_SAMPLE if t.clusters else 0)
                                                       + (BYTES_PER_LEVEL_TEXEL if t.levels else 0))
                              for t in (targets or ())) if q.reflection_bounces else 0)

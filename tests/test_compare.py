@@ -63,6 +63,7 @@ def _state(scene):
             layer.use_pass_diffuse_direct, layer.use_pass_glossy_color, layer.use_pass_emit)
 
 
+@pytest.mark.cycles
 def test_the_comparison_reports_the_metrics_of_its_two_images():
     """The Cornell room at 20 % (64 × 48) against Cycles at 16 samples: every number the
     comparison reports is the project's metric (tests/image_metrics.py) of the two images it
@@ -105,6 +106,7 @@ def test_a_failed_render_is_said_and_changes_nothing():
 
 
 @pytest.mark.subprocess
+@pytest.mark.cycles
 def test_the_cli_writes_the_comparison_beside_the_output(tmp_path):
     out = tmp_path / "frame.png"
     blend = os.path.join(SAMPLE_SCENES, "lights_point.blend")

@@ -101,6 +101,9 @@ class _Layout:
     def label(self, text="", icon='NONE'):
         self.drawn.append(("label", text))
 
+    def operator(self, idname, text=None, icon='NONE'):
+        self.drawn.append(("operator", idname))
+
 
 def _drawn(scene):
     drawn = []
@@ -117,8 +120,9 @@ def test_the_panels_show_every_knob_once_and_only_the_methods_are_editable_under
     scene = bpy.data.scenes.new("panel test")
     try:
         drawn = _drawn(scene)
-        names = [name for name, _ in drawn if name != "label"]
+        names = [name for name, _ in drawn if name not in ("label", "operator")]
         assert sorted(names) == sorted(["preset", *q.FIELDS, *q.VIEWPORT_FIELDS])
+        assert ("operator", "gi_addon.compare_cycles") in drawn     # the error on this scene
         editable = {name for name, enabled in drawn if enabled is True}
         assert editable == {"preset", *q.EVERY_PRESET, *q.VIEWPORT_FIELDS}
         scene.gi_addon.preset = CUSTOM

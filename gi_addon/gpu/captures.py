@@ -101,6 +101,7 @@ class CaptureState:
     clusters: int = 0                  # K, its clusters (Quality.clustering); 0: not clustered
     levels: bool = False               # whether it is filtered for rough lobes
     self_map: SelfMap | None = None    # a refractive object's (made once: the object is still)
+    first: GPUCapture | None = None    # the first round's map: its ids, distances and normals hold
 
 
 def capture(renderer, object_index: int, origin: np.ndarray, size: int,
@@ -116,22 +117,31 @@ def capture(renderer, object_index: int, origin: np.ndarray, size: int,
                          levels)
     if object_index in res.refractive_objects:
         state.self_map = self_map(renderer, object_index, origin, size)
-    return _pack(renderer, state), state
+    state.first = _pack(renderer, state)
+    return state.first, state
 
 
 def recapture(renderer, state: CaptureState) -> GPUCapture:
     """The capture again with the cube maps set now: a round sees the previous round's mirrors,
     and only what its mirror pass finds changes (lights, world and colours are as before)."""
     from .passes import compose, glossy, mirror, refraction
-    state.shaded.clear_mirrors()
-    mirror.run(renderer, state.shaded, renderer.captures)
-    glossy.run(renderer, state.shaded, renderer.captures)
-    refraction.run(renderer, state.shaded, renderer.captures)
-    compose.run(renderer, state.shaded)
-    return _pack(renderer, state)
+    from . import shading_rate
+    shaded = state.shaded
+    lit = shaded.lit if shaded.lit is not None else shaded    # its compact view, if it had one
+    lit.clear_mirrors()
+    mirror.run(renderer, lit, renderer.captures)
+    glossy.run(renderer, lit, renderer.captures)
+    refraction.run(renderer, lit, renderer.captures)
+    if lit is not shaded:
+        shading_rate.scatter(renderer, lit, shaded, shaded.rate_plan)
+    compose.run(renderer, shaded)
+    return _pack(renderer, state, state.first)
 
 
-def _pack(renderer, state: CaptureState) -> GPUCapture:
+def _pack(renderer, state: CaptureState, first: GPUCapture | None = None) -> GPUCapture:
+    """The capture's atlas (its radiance and distances) made from its shaded faces; its ids,
+    distances' range and normals read back, or, for a later round, the first round's (`first`:
+    the geometry is the same, only the radiance changed)."""
     import gpu
     gbuffer, shaded, size, origin = state.shaded.gbuffer, state.shaded, state.size, state.origin
     w, h = 6 * size, size
@@ -142,6 +152,11 @@ def _pack(renderer, state: CaptureState) -> GPUCapture:
         gpu.state.viewport_set(0, 0, w, h)
         renderer.programs.draw(CAPTURE, {**gbuffer.textures, "shaded_combined": shaded.textures["combined"]},
                                {"origin": (*origin, 0.0)})
+    if first is not None:
+        made = GPUCapture(atlas, origin, state.object_index, size, first.max_distance, first.ids,
+                          first.seen, first.ids_texture, first.normals, self_map=state.self_map)
+        made.proxy = first.proxy
+        return _finish(renderer, state, made)
     back = read_texture(ids, w, h)
     object_ids = np.rint(back[..., 0]).astype(np.int32)
     covered = object_ids > 0
@@ -150,6 +165,13 @@ def _pack(renderer, state: CaptureState) -> GPUCapture:
     normals = np.where(covered[..., None], oct_decode(back[..., 2:4].astype(np.float64)), 0.0).astype(np.float32)
     made = GPUCapture(atlas, origin, state.object_index, size, max_distance, object_ids, seen,
                       ids, normals, self_map=state.self_map)
+    if renderer.quality.glossy_method == "parallax":
+        made.proxy = levelmath.proxy_of(origin, size, back[..., 1], covered)
+    return _finish(renderer, state, made)
+
+
+def _finish(renderer, state: CaptureState, made: GPUCapture) -> GPUCapture:
+    """A packed capture's clusters and filtered levels, where it has them."""
     q = renderer.quality
     if state.clusters:
         from . import clusters
@@ -157,6 +179,4 @@ def _pack(renderer, state: CaptureState) -> GPUCapture:
     if state.levels:
         from . import capture_levels
         made.levels = capture_levels.build(renderer.programs, made, q.mirror_roughness)
-    if q.glossy_method == "parallax":
-        made.proxy = levelmath.proxy_of(origin, size, back[..., 1], covered)
     return made

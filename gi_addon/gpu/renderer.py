@@ -69,6 +69,7 @@ class ViewBuffers:
         # The rows a pass for one object draws (object -> [(y0, y1)]): all of them, but in an
         # adaptive compact view (gpu/shading_rate.py Layout.spans).
         self.spans = lambda obj: [(0, h)]
+        self.lit = self.rate_plan = None   # a capture's compact view and its layout (shade)
         self.surface_fb = self.compose_fb = None
         if not lighting_only:
             self.surface_fb = gpu.types.GPUFrameBuffer(color_slots=tuple(t[n] for n in SURFACE))
@@ -311,14 +312,19 @@ class FrameRenderer:
         buffers = ViewBuffers(gbuffer)
         res = self.resources
         lit = buffers         # the samples the light passes shade
-        adaptive = (grid is not None and grid[0] > 1 and self.quality.adaptive_shading and
-                    role == "camera" and res.has_geometry and "surface" in passes)
+        if grid is None and role == "captures":
+            grid = (1, (0, 0))    # a cube map's texels: each its own pixel, the sky's skipped
+        adaptive = (grid is not None and self.quality.adaptive_shading and role in ("camera", "captures")
+                    and res.has_geometry and "surface" in passes)
         if adaptive:
             surface.run(self, buffers)
             plan = shading_rate.layout(shading_rate.classify(self, buffers, *grid), grid[0],
                                        gbuffer.width, gbuffer.height, grid[1])
-            self.rate_stats.append(plan.stats())
-            if plan.share <= MAX_SHARE:
+            if role == "camera":
+                self.rate_stats.append(plan.stats())
+            # At one sample a pixel the compact view is never larger than the view (and sorts
+            # the texels by object); at more, more than MAX_SHARE of them is no saving.
+            if plan.share <= (MAX_SHARE if grid[0] > 1 else 1.0):
                 lit = ViewBuffers(shading_rate.compact(self, gbuffer, plan), lighting_only=True)
                 lit.spans = plan.spans
         if res.has_geometry and "lights" in passes:
@@ -332,6 +338,8 @@ class FrameRenderer:
             refraction.run(self, lit, self.captures)
         if lit is not buffers:
             shading_rate.scatter(self, lit, buffers, plan)
+            if role == "captures":     # a later capture round redoes its mirror passes there
+                buffers.lit, buffers.rate_plan = lit, plan
             del lit
         if res.has_geometry and "indirect" in passes and self.vpls is not None:
             q = self.quality
