@@ -1,6 +1,6 @@
 /* Adaptive shading, step 3: every view sample takes the light its pixel's slot was shaded with
  * (a coherent pixel's one slot for all of its samples, an edge pixel's own slot per sample,
- * nothing on an empty pixel; twin: gi_addon/core/shading_rate.py scatter). pass_params.grid =
+ * nothing on an empty pixel, and a pixel a second pass keeps untouched; twin: gi_addon/core/shading_rate.py scatter). pass_params.grid =
  * (ss, ox, oy, slots_width). */
 void main()
 {
@@ -13,6 +13,9 @@ void main()
   if (kind == RATE_EDGE) {
     ivec2 sub = q - (q / ss) * ss;
     slot += sub.y * ss + sub.x;
+  }
+  if (kind == RATE_KEEP) {
+    discard;         /* a second pass leaves the pixel's first light */
   }
   if (kind == RATE_EMPTY) {
     out_diffuse_direct = out_glossy_direct = out_mirror_direct = out_mirror_indirect = vec4(0.0);

@@ -20,6 +20,9 @@ reach:
   exact integral instead, and Combined only where no lobe is (Glossy Color 0 over the footprint).
 - A sun's shadow directions stand for cones of it, each a soft shadow (issue 21): rendered with
   the cones closed (each direction one sharp shadow), as that commit rendered them.
+- Adaptive shading (issue 23) lights a pixel whose supersamples see one surface once: rendered
+  with it off, every supersample lit, as that commit lit them (tests/test_shading_rate.py holds
+  it against Cycles).
 """
 from __future__ import annotations
 
@@ -55,7 +58,8 @@ def _render(name: str, preset_name: str) -> dict:
                                         capture_shadow_resolution=0, world_samples_by_share=False,
                                         glossy_world_occlusion=False, shadow_cascades=0,
                                         world_cascades=0, fit_shadow_range=False,
-                                        glossy_method="world", indirect_light=False)
+                                        glossy_method="world", indirect_light=False,
+                                        adaptive_shading=False)
     settings = RenderSettings(32, 24, float(scene.render.filter_size),
                               bool(scene.render.film_transparent))
     frame = run_in_gpu_context(pipeline.render_frame, exported, quality, settings)

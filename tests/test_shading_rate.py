@@ -191,11 +191,22 @@ def cornell_tile():
                            for n in gpu_rate.LIGHTING}
             lit.textures.update({n: texture(v) for n, v in slot_values.items()})
             gpu_rate.scatter(renderer, lit, buffers, plan)
+            first = {n: buffers.read(n) for n in gpu_rate.LIGHTING}
+            refined = gpu_rate.refine(renderer, buffers, plan)
+            # A second pass over the refined pixels, the rest kept.
+            again = gpu_rate.refined_layout(plan, refined, gbuffer.width, gbuffer.height)
+            lit2 = ViewBuffers(gpu_rate.compact(renderer, gbuffer, again), lighting_only=True)
+            again_values = {n: rng.random((lit2.height, lit2.width, 4)).astype(np.float32)
+                            for n in gpu_rate.LIGHTING}
+            lit2.textures.update({n: texture(v) for n, v in again_values.items()})
+            gpu_rate.scatter(renderer, lit2, buffers, again)
             return {"kinds": kinds, "objects": objects, "plan": plan, "slot_values": slot_values,
+                    "first": first, "refined": refined, "again": again, "again_values": again_values,
+                    **{f"again_{n}": buffers.read(n) for n in gpu_rate.LIGHTING},
                     "alphas": rate.sharpest_alpha(scene.materials),
                     **{n: gbuffer.read(n) for n in GBUFFER_TARGETS},
                     **{f"compact_{n}": compact.read(n) for n in GBUFFER_TARGETS},
-                    **{f"out_{n}": buffers.read(n) for n in gpu_rate.LIGHTING},
+
                     "glossy_color": buffers.read("glossy_color"),
                     "transmission_color": buffers.read("transmission_color")}
         finally:
@@ -241,17 +252,54 @@ def test_the_compact_gbuffer_and_the_write_back_are_their_twins(cornell_tile):
         assert (compact[~ok] == 0).all()
     h, w = out["g_normal"].shape[:2]
     for name, values in out["slot_values"].items():
-        assert np.array_equal(out[f"out_{name}"], rate.scatter(values, plan.slots, SS, w, h, origin)), name
+        assert np.array_equal(out["first"][name], rate.scatter(values, plan.slots, SS, w, h, origin)), name
+    again = out["again"]
+    assert again.count == SS * SS * out["refined"].sum()
+    for name, values in out["again_values"].items():
+        expected = rate.scatter(values, again.slots, SS, w, h, origin, base=out["first"][name])
+        assert np.array_equal(out[f"again_{name}"], expected), name
+
+
+def test_the_refinement_glsl_is_its_twin(cornell_tile):
+    """Random light written back into the room's tile: the pixels shading_rate_refine.glsl
+    picks are those the twin picks from the light at the representatives."""
+    out, origin = cornell_tile
+    plan = out["plan"]
+    h, w = out["g_normal"].shape[:2]
+    cols, rows, ox, oy = rate.pixel_grid(w, h, SS, origin)
+    y = np.clip(np.arange(rows) * SS - oy + SS // 2, 0, h - 1)
+    x = np.clip(np.arange(cols) * SS - ox + SS // 2, 0, w - 1)
+    total = sum(out["first"][n][..., :3].astype(np.float64) for n in out["first"])
+    light = (total @ np.array([0.2126, 0.7152, 0.0722]))[y[:, None], x[None, :]]
+    twin = rate.refine(light, out["kinds"], out["objects"])
+    assert twin.sum() > 50
+    assert (twin == out["refined"]).mean() >= 0.999
+
+
+def test_light_that_bends_or_steps_across_a_pixel_refines_it_and_a_gradient_does_not():
+    kinds = np.full((6, 8), rate.COHERENT)
+    objects = np.zeros((6, 8), np.int32)
+    y, x = np.mgrid[0:6, 0:8].astype(float)
+    assert not rate.refine(1.0 + 0.3 * x + 0.2 * y, kinds, objects).any()        # linear: exact
+    step = np.where(x < 3.5, 1.0, 0.2)                                           # a shadow's edge
+    refined = rate.refine(step, kinds, objects)
+    assert refined[:, 3:5].all() and not refined[:, :2].any() and not refined[:, 6:].any()
+    bump = 1.0 / (1.0 + (x - 4) ** 2 + (y - 3) ** 2)                             # a lamp close by
+    assert rate.refine(bump, kinds, objects)[3, 4]
+    other = objects.copy()
+    other[:, 4:] = 1                                  # the step at an object's border: not refined
+    assert not rate.refine(step, kinds, other)[:, 3].any()
+    assert not rate.refine(np.full((6, 8), 1e-9) * (x % 2), kinds, objects).any()   # dark noise
 
 
 def test_adaptive_shading_costs_no_accuracy_against_cycles():
     """The Cornell room (three metals, two mirrors, an area light; full global illumination)
     against Cycles' 1024-sample reference (tests/references/gi_cornell_metals.exr, 128 × 96), every
-    supersample lit and adaptively. Measured (2026-12-24): relMSE of Combined 5.45e-3 / 5.44e-3, of
+    supersample lit and adaptively. Measured (2026-12-24): relMSE of Combined 5.45e-3 / 5.46e-3, of
     Glossy Direct + Indirect 0.0429 / 0.0429; 13 % of the pixels lit at every sample (at this
-    small size the metals' and mirrors' pixels are mostly edges), 20.7 % of the samples lit.
-    Bound: adaptive within 3 % of full on both, and the light passes' samples at most 25 % of
-    the grid."""
+    small size the metals' and mirrors' pixels are mostly edges) and 5 % refined, 25.9 % of the
+    samples lit. Bound: adaptive within 3 % of full on both, and the light passes' samples at
+    most 30 % of the grid."""
     from gpu_context import run_in_gpu_context
     from exr_io import read_multilayer_exr
     from helpers import ROOT
@@ -273,6 +321,6 @@ def test_adaptive_shading_costs_no_accuracy_against_cycles():
         plans[adaptive] = frame.plan
     assert "shading_rate" not in plans[False]
     r = plans[True]["shading_rate"]
-    assert r["slots"] <= 0.25 * r["samples"], r
+    assert r["slots"] <= 0.3 * r["samples"] and r["refined"] > 0, r
     for full, fast in zip(errors[False], errors[True]):
         assert fast <= 1.03 * full + 1e-5, errors

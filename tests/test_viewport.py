@@ -287,7 +287,10 @@ def test_a_band_by_band_sample_is_the_whole_view_and_refined_samples_keep_its_me
             whole = renderer.render_view(camera_view(exported, 1)).read("combined")
         finally:
             renderer.close()
-        frame = pipeline.render_frame(exported, q.with_(supersampling=3), RenderSettings(*SIZE, 1.0))
+        # Every supersample lit, as the viewport's jittered samples are (adaptive shading lights
+        # a pixel seeing one surface once: tests/test_shading_rate.py).
+        frame = pipeline.render_frame(exported, q.with_(supersampling=3, adaptive_shading=False),
+                                      RenderSettings(*SIZE, 1.0))
         return images, whole, frame.passes["Combined"]
 
     (small, large, four), whole, frame = run_in_gpu_context(go)

@@ -15,8 +15,12 @@ every sample. So (gpu/shading_rate.py, shaders/shading_rate.glsl):
 2. the lighting passes (direct light, the world, mirrors, clusters, glass) shade a compact
    G-buffer (`compact_layout`): one slot for a coherent pixel's representative, ss² for an edge
    pixel's samples;
-3. the slots' light is written back to every sample (a coherent pixel's to all of its samples),
-   and the VPLs' light, compose and the film run on the full grid as before.
+3. the slots' light is written back to every sample (a coherent pixel's to all of its samples);
+4. a coherent pixel whose light bends or steps across it (`refine`: the second difference of
+   its and its neighbours' light, along either axis, above `LIGHT_TOL` of their mean: a shadow's
+   or a spot cone's edge, a highlight, a lamp's fall-off close by) is lit again at every sample
+   in a second compact view, written back over its first light;
+then the VPLs' light, compose and the film run on the full grid as before.
 The diffuse colour multiplies the light per sample in compose, so textures keep their detail;
 what a coherent pixel loses is the variation of its light inside it (a shadow's or highlight's
 edge narrower than a pixel). A pixel's representative is its sample (ss // 2, ss // 2), the
@@ -26,13 +30,15 @@ from __future__ import annotations
 
 import numpy as np
 
-EMPTY, COHERENT, EDGE = 0, 1, 2
+EMPTY, COHERENT, EDGE, KEEP = 0, 1, 2, 3     # KEEP: a second pass leaves the pixel as it is
 NORMAL_COS = 0.995      # normals within ~5.7° of the representative's
 PLANE_TOL = 0.1         # |(x − x_rep) · n_g| ≤ PLANE_TOL · |x − x_rep|: on the representative's plane
 COLOR_TOL = 0.05        # glossy / transmission colour within 5 % (of the representative's largest + 0.01)
 LOBE_SPREAD = 1.0       # mirrored view directions within α (radians, half the lobe's width) of the representative's
 NO_LOBE = 1e30          # a material's sharpest α without any lobe
 MAX_SHARE = 0.5         # more slots than this share of the samples: shade the full grid instead
+LIGHT_TOL = 0.05        # a coherent pixel's light's second difference above 5 % of the mean: refined
+LIGHT_FLOOR = 1e-4      # … of the mean plus this (darkness is not refined for its noise)
 
 
 def pixel_grid(width: int, height: int, ss: int, origin: tuple) -> tuple[int, int, int, int]:
@@ -133,7 +139,7 @@ def compact_layout(kinds: np.ndarray, ss: int, width: int, height: int, origin=(
     Pixels whose samples see one object (`objects`, pixel_objects; None: all one) come first,
     by object, its coherent pixels before its edges, then the edges that see several, so that a
     pass for one object draws only its rows and the mixed edges' (ranges). slots (rows, columns, 4)
-    float32: (first slot, kind, 0, 0) per pixel (an edge pixel's sample (sx, sy) inside it at
+    float32: (first slot, kind, object, 0) per pixel (an edge pixel's sample (sx, sy) inside it at
     first + sy·ss + sx); samples (slot rows, slots_width, 4) float32: the view sample (x, y)
     each slot shades, (-1, -1) for slots past the last and for an edge pixel's samples outside
     the view; count: the slots used; ranges: {object: (first, end) slot} of its pixels, and
@@ -143,10 +149,10 @@ def compact_layout(kinds: np.ndarray, ss: int, width: int, height: int, origin=(
     obj = np.zeros(flat.size, np.int64) if objects is None else objects.ravel().astype(np.int64)
     # Slot order: each object's coherent pixels then its edges, then the mixed edges (EMPTY
     # pixels take no slot).
-    single = (flat != EMPTY) & (obj >= 0)
+    size = np.where(flat == COHERENT, 1, np.where(flat == EDGE, ss * ss, 0))
+    single = (size > 0) & (obj >= 0)
     group = np.where(single, 2 * obj + (flat == EDGE), np.iinfo(np.int64).max)
     order = np.argsort(group, kind="stable")
-    size = np.where(flat == COHERENT, 1, np.where(flat == EDGE, ss * ss, 0))
     first = np.empty(flat.size, np.int64)
     first[order] = np.cumsum(size[order]) - size[order]
     count = int(size.sum())
@@ -159,6 +165,7 @@ def compact_layout(kinds: np.ndarray, ss: int, width: int, height: int, origin=(
     slots = np.zeros((rows, cols, 4), np.float32)
     slots[..., 0] = first.reshape(rows, cols)
     slots[..., 1] = kinds
+    slots[..., 2] = obj.reshape(rows, cols)
     sw = slots_width or max(1, min(width, 4096))
     samples = np.full((max(1, -(-count // sw)) * sw, 4), -1.0, np.float32)
     j, i = np.divmod(np.arange(rows * cols), cols)
@@ -198,10 +205,38 @@ def row_spans(ranges: dict, slots_width: int, obj: int) -> list[tuple[int, int]]
     return merged
 
 
+def refine(light: np.ndarray, kinds: np.ndarray, objects: np.ndarray) -> np.ndarray:
+    """The coherent pixels to light again at every sample (rows, columns) bool, from each
+    pixel's light (rows, columns: the luminance of what the light passes gave its
+    representative): along x or y, |L(a) − 2 L(p) + L(b)| > LIGHT_TOL · (mean + LIGHT_FLOOR)
+    with both neighbours a, b coherent pixels of p's object (what shaders/shading_rate_refine.glsl
+    computes)."""
+    light = np.asarray(light, np.float64)
+    ok = kinds == COHERENT
+    out = np.zeros(kinds.shape, bool)
+    for axis in (0, 1):
+        def shifted(a, k, fill):
+            b = np.full_like(a, fill)
+            src, dst = [slice(None)] * 2, [slice(None)] * 2
+            if k > 0:
+                src[axis], dst[axis] = slice(0, -k), slice(k, None)
+            else:
+                src[axis], dst[axis] = slice(-k, None), slice(0, k)
+            b[tuple(dst)] = a[tuple(src)]
+            return b
+        la, lb = shifted(light, 1, 0.0), shifted(light, -1, 0.0)
+        same = ok & shifted(ok, 1, False) & shifted(ok, -1, False) & \
+            (shifted(objects, 1, -2) == objects) & (shifted(objects, -1, -2) == objects)
+        mean = (la + light + lb) / 3.0
+        out |= same & (np.abs(la - 2.0 * light + lb) > LIGHT_TOL * (mean + LIGHT_FLOOR))
+    return out
+
+
 def scatter(slot_values: np.ndarray, slots: np.ndarray, ss: int, width: int, height: int,
-            origin=(0, 0)) -> np.ndarray:
+            origin=(0, 0), base: np.ndarray | None = None) -> np.ndarray:
     """The view's (h, w, C) samples from the slots' values (slot rows, slots_width, C): what
-    shaders/shading_rate_scatter.glsl writes (EMPTY pixels 0)."""
+    shaders/shading_rate_scatter.glsl writes (EMPTY pixels 0; KEEP pixels `base`'s, as they
+    were)."""
     cols, rows, ox, oy = pixel_grid(width, height, ss, origin)
     flat = slot_values.reshape(-1, slot_values.shape[-1])
     y, x = np.mgrid[0:height, 0:width]
@@ -210,4 +245,6 @@ def scatter(slot_values: np.ndarray, slots: np.ndarray, ss: int, width: int, hei
     slot = np.where(kind == EDGE, first + ((y + oy) % ss) * ss + (x + ox) % ss, first)
     out = flat[np.clip(slot, 0, len(flat) - 1)]
     out[kind == EMPTY] = 0.0
+    if base is not None:
+        out[kind == KEEP] = base[kind == KEEP]
     return out

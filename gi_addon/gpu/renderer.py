@@ -84,6 +84,11 @@ class ViewBuffers:
         with fb.bind():
             fb.clear(color=(0.0, 0.0, 0.0, 0.0))
 
+    def clear_lighting(self):
+        """Forget what every light pass but the VPLs' added."""
+        for fb in (self._world_fb, self._cluster_fb, self._refraction_fb):
+            self._clear(fb)
+
     def clear_mirrors(self):
         """Forget what the passes reading the captures added (a capture round redoing only them)."""
         self._clear(self._cluster_fb)
@@ -314,33 +319,46 @@ class FrameRenderer:
         lit = buffers         # the samples the light passes shade
         if grid is None and role == "captures":
             grid = (1, (0, 0))    # a cube map's texels: each its own pixel, the sky's skipped
-        adaptive = (grid is not None and self.quality.adaptive_shading and role in ("camera", "captures")
-                    and res.has_geometry and "surface" in passes)
+        # A camera view at one sample a pixel has nothing to share (memory.py counts the compact
+        # view of one at more).
+        adaptive = (grid is not None and self.quality.adaptive_shading and res.has_geometry and
+                    "surface" in passes and (role == "captures" or (role == "camera" and grid[0] > 1)))
         if adaptive:
             surface.run(self, buffers)
             plan = shading_rate.layout(shading_rate.classify(self, buffers, *grid), grid[0],
                                        gbuffer.width, gbuffer.height, grid[1])
-            if role == "camera":
-                self.rate_stats.append(plan.stats())
-            # At one sample a pixel the compact view is never larger than the view (and sorts
-            # the texels by object); at more, more than MAX_SHARE of them is no saving.
-            if plan.share <= (MAX_SHARE if grid[0] > 1 else 1.0):
+            # A capture's compact view is never larger than it (one slot a texel, sorted by
+            # object); a camera's holds at most MAX_SHARE of its samples (more is no saving,
+            # and memory.py counts that much).
+            if plan.share <= (MAX_SHARE if role == "camera" else 1.0):
                 lit = ViewBuffers(shading_rate.compact(self, gbuffer, plan), lighting_only=True)
                 lit.spans = plan.spans
-        if res.has_geometry and "lights" in passes:
-            if not direct.run(self, lit, shadows, self.test_break):
-                return buffers
-        if res.has_geometry and "world" in passes and not res.world_black:
-            world.run(self, lit, shadows)
-        if res.has_geometry and "mirrors" in passes and self.captures:
-            mirror.run(self, lit, self.captures)
-            glossy.run(self, lit, self.captures)
-            refraction.run(self, lit, self.captures)
+        if not self._light(lit, passes, shadows):
+            return buffers
         if lit is not buffers:
             shading_rate.scatter(self, lit, buffers, plan)
             if role == "captures":     # a later capture round redoes its mirror passes there
                 buffers.lit, buffers.rate_plan = lit, plan
+            elif grid[0] > 1:          # coherent pixels whose light varies across them, again
+                refined = shading_rate.refine(self, buffers, plan)
+                if refined.any():
+                    del lit
+                    again = shading_rate.refined_layout(plan, refined, gbuffer.width, gbuffer.height)
+                    plan.refined = int(refined.sum())
+                    if again.share <= MAX_SHARE:
+                        lit = ViewBuffers(shading_rate.compact(self, gbuffer, again), lighting_only=True)
+                        lit.spans = again.spans
+                        if not self._light(lit, passes, shadows):
+                            return buffers
+                        shading_rate.scatter(self, lit, buffers, again)
+                    else:              # most of the view: every sample lit after all
+                        lit = buffers
+                        buffers.clear_lighting()
+                        if not self._light(buffers, passes, shadows):
+                            return buffers
             del lit
+        if adaptive and role == "camera":
+            self.rate_stats.append(plan.stats())
         if res.has_geometry and "indirect" in passes and self.vpls is not None:
             q = self.quality
             camera = role == "camera"
@@ -358,6 +376,21 @@ class FrameRenderer:
             surface.run(self, buffers)
         compose.run(self, buffers, transparent)
         return buffers
+
+    def _light(self, lit: ViewBuffers, passes, shadows) -> bool:
+        """The light passes (direct light, the world, mirrors, clusters, glass) over `lit`;
+        False if cancelled."""
+        res = self.resources
+        if res.has_geometry and "lights" in passes:
+            if not direct.run(self, lit, shadows, self.test_break):
+                return False
+        if res.has_geometry and "world" in passes and not res.world_black:
+            world.run(self, lit, shadows)
+        if res.has_geometry and "mirrors" in passes and self.captures:
+            mirror.run(self, lit, self.captures)
+            glossy.run(self, lit, self.captures)
+            refraction.run(self, lit, self.captures)
+        return True
 
     def render_view(self, view: View, passes=SHADING_PASSES, transparent: bool = False,
                     origin=(0, 0), vpl_stride: int | None = None, grid: tuple | None = None) -> ViewBuffers:

@@ -24,6 +24,8 @@ LIGHTING = ("diffuse_direct", "glossy_direct", "mirror_direct", "mirror_indirect
             "transmission")
 SCATTER = PassProgram("shading_rate_scatter.glsl", (), tuple(f"out_{n}" for n in LIGHTING),
                       ParamBlock("ScatterParams", (("grid", "ivec4"),)))
+REFINE = PassProgram("shading_rate_refine.glsl", (), ("out_refine",),
+                     ParamBlock("RefineParams", (("grid", "ivec4"),)))
 
 
 @dataclass
@@ -36,6 +38,7 @@ class Layout:
     samples: np.ndarray      # (slot rows, slots width, 4): the view sample each slot shades
     count: int               # slots used
     ranges: dict             # object -> (first, end) slot of its coherent pixels; EDGES: the edges'
+    refined: int = 0         # coherent pixels lit again at every sample (refine)
 
     def spans(self, obj: int) -> list[tuple[int, int]]:
         """The compact view's rows a pass for object `obj` draws."""
@@ -50,7 +53,8 @@ class Layout:
         k = self.kinds
         return {"pixels": int(k.size), "empty": int((k == rate.EMPTY).sum()),
                 "coherent": int((k == rate.COHERENT).sum()), "edge": int((k == rate.EDGE).sum()),
-                "slots": self.count, "samples": int(k.size * self.ss * self.ss)}
+                "refined": self.refined, "slots": self.count + self.refined * self.ss * self.ss,
+                "samples": int(k.size * self.ss * self.ss)}
 
 
 def classify(renderer, buffers, ss: int, origin=(0, 0)) -> tuple[np.ndarray, np.ndarray]:
@@ -101,3 +105,26 @@ def scatter(renderer, compact_buffers, buffers, plan: Layout) -> None:
             "rate_slots": texture(plan.slots),
             **{f"shaded_{n}": compact_buffers.textures[n] for n in LIGHTING}},
             {"grid": (plan.ss, ox, oy, compact_buffers.width)})
+
+
+def refine(renderer, buffers, plan: Layout) -> np.ndarray:
+    """The coherent pixels (rows, columns) bool whose first light bends or steps across them
+    (shading_rate_refine.glsl, twin core/shading_rate.py refine), from the view's buffers the
+    first compact view was written back into."""
+    import gpu
+    rows, cols = plan.kinds.shape
+    ox, oy = plan.origin[0] % plan.ss, plan.origin[1] % plan.ss
+    target = gpu.types.GPUTexture((cols, rows), format='RGBA32F')
+    fb = gpu.types.GPUFrameBuffer(color_slots=(target,))
+    with fb.bind():
+        gpu.state.viewport_set(0, 0, cols, rows)
+        renderer.programs.draw(REFINE, {"rate_slots": texture(plan.slots),
+                                        **{f"shaded_{n}": buffers.textures[n] for n in LIGHTING}},
+                               {"grid": (plan.ss, ox, oy, 0)})
+    return read_texture(target, cols, rows)[..., 0] > 0.5
+
+
+def refined_layout(plan: Layout, refined: np.ndarray, width: int, height: int) -> Layout:
+    """The second compact view: the refined pixels at every sample, the rest kept."""
+    objects = np.rint(plan.slots[..., 2]).astype(np.int32)
+    return layout((np.where(refined, rate.EDGE, rate.KEEP), objects), plan.ss, width, height, plan.origin)
