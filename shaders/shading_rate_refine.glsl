@@ -1,6 +1,6 @@
 /* Adaptive shading, step 4: which coherent pixels to light again at every sample (twin:
  * gi_addon/core/shading_rate.py refine). One fragment a pixel of the view's pixel grid;
- * pass_params.grid = (ss, ox, oy, 0), pass_params.size = the view's samples (w, h); rate_slots
+ * pass_params.grid = (ss, ox, oy, 0); rate_slots
  * holds (first slot, kind, object, 0) a pixel. A pixel's light is the luminance of what the
  * light passes wrote at its representative sample; a coherent pixel is refined where, along x or
  * y with both neighbours coherent pixels of its object, |L(a) − 2 L(p) + L(b)| exceeds
