@@ -54,7 +54,10 @@ def _render(name: str, preset_name: str) -> dict:
     scene.render.resolution_x, scene.render.resolution_y = 32, 24
     scene.render.resolution_percentage = 100
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
-    quality = preset(preset_name).with_(capture_light_samples=0, capture_world_samples=0,
+    # The high preset as it was when the baseline was made (since redrawn: core/quality.py).
+    base = preset(preset_name) if preset_name != "high" else \
+        preset("high").with_(light_samples=36, cube_resolution=256, clusters=384)
+    quality = base.with_(capture_light_samples=0, capture_world_samples=0,
                                         capture_shadow_resolution=0, world_samples_by_share=False,
                                         glossy_world_occlusion=False, shadow_cascades=0,
                                         world_cascades=0, fit_shadow_range=False,

@@ -470,12 +470,15 @@ PRESETS = {
                        capture_world_samples=8, capture_shadow_resolution=128,
                        clusters=24, glossy_cube_resolution=32, vpl_count=256, vpl_interleave=4),
     'default': Quality(),
-    'high': Quality(supersampling=4, lens_samples=64, shutter_samples=32, shadow_resolution=1024, light_samples=36, sun_samples=9, mesh_lights=32,
+    # Redrawn from bench/results/tradeoff.md: its light samples (36), cube resolution (256) and
+    # clusters (384) bought at most 0.0006 of FLIP on any of six scenes; without them it is
+    # 1.2-3.9x faster at its FLIP (+0.0008 at most). Its VPL count is what pays.
+    'high': Quality(supersampling=4, lens_samples=64, shutter_samples=32, shadow_resolution=1024, sun_samples=9, mesh_lights=32,
                     world_samples=144, world_cascades=1, shadow_cascades=4,
-                    reflection_bounces=3, cube_resolution=256,
+                    reflection_bounces=3,
                     search_steps=36, secant_steps=6, capture_light_samples=16,
                     capture_world_samples=64, capture_shadow_resolution=512,
-                    clusters=384, glossy_cube_resolution=128, vpl_count=9216),
+                    glossy_cube_resolution=128, vpl_count=9216),
 }
 
 
