@@ -257,12 +257,15 @@ def _indirect(indirect: dict) -> str:
 
 
 def _shading_rate(plan: dict) -> str:
-    """', lit adaptively (3.1 % of pixels at every sample, 13 % of the samples)' or nothing."""
+    """', lit adaptively (10.9 % of pixels edges, 3.1 % refined, 22 % of the samples lit)' or
+    nothing."""
     r = plan.get("shading_rate")
     if not r:
         return ""
-    return (f", lit adaptively ({100 * r['edge'] / max(r['pixels'], 1):.1f} % of pixels at every sample, "
-            f"{100 * r['slots'] / max(r['samples'], 1):.0f} % of the samples)")
+    pixels = max(r['pixels'], 1)
+    return (f", lit adaptively ({100 * r['edge'] / pixels:.1f} % of pixels edges, "
+            f"{100 * r.get('refined', 0) / pixels:.1f} % refined, "
+            f"{100 * r['slots'] / max(r['samples'], 1):.0f} % of the samples lit)")
 
 
 def main(argv=None) -> int:
