@@ -294,7 +294,7 @@ def test_light_that_bends_or_steps_across_a_pixel_refines_it_and_a_gradient_does
 
 def test_adaptive_shading_costs_no_accuracy_against_cycles():
     """The Cornell room (three metals, two mirrors, an area light; full global illumination)
-    against Cycles' 1024-sample reference (tests/references/gi_cornell_metals.exr, 128 × 96), every
+    against Cycles' 4096-sample reference (tests/references/gi_cornell_metals.exr, 128 × 96), every
     supersample lit and adaptively. Measured (2026-12-24): relMSE of Combined 5.45e-3 / 5.46e-3, of
     Glossy Direct + Indirect 0.0429 / 0.0429; 13 % of the pixels lit at every sample (at this
     small size the metals' and mirrors' pixels are mostly edges) and 5 % refined, 25.9 % of the
