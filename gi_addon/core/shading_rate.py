@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .cubemap import oct_decode
+
 EMPTY, COHERENT, EDGE, KEEP = 0, 1, 2, 3     # KEEP: a second pass leaves the pixel as it is
 NORMAL_COS = 0.995      # normals within ~5.7° of the representative's
 PLANE_TOL = 0.1         # |(x − x_rep) · n_g| ≤ PLANE_TOL · |x − x_rep|: on the representative's plane
@@ -62,11 +64,6 @@ def sharpest_alpha(materials) -> np.ndarray:
     return out
 
 
-def _oct_decode(p):
-    from .cubemap import oct_decode
-    return oct_decode(p)
-
-
 def classify(g_position, g_normal, g_geometric, g_uv, glossy_color, transmission_color,
              alphas, ss: int, origin=(0, 0)) -> np.ndarray:
     """Each pixel's kind (EMPTY, COHERENT, EDGE), (rows, columns) int, from the view's G-buffer
@@ -85,7 +82,7 @@ def classify(g_position, g_normal, g_geometric, g_uv, glossy_color, transmission
 
     inside = inside.reshape(rows, ss, cols, ss).transpose(0, 2, 1, 3).reshape(rows, cols, ss * ss)
     n, ng, x = blocks(g_normal), blocks(g_geometric), blocks(g_position)
-    v = blocks(_oct_decode(np.asarray(g_uv, np.float64)[..., 2:4].reshape(-1, 2)).reshape(h, w, 3))
+    v = blocks(oct_decode(np.asarray(g_uv, np.float64)[..., 2:4].reshape(-1, 2)).reshape(h, w, 3))
     colours = np.concatenate([blocks(glossy_color)[..., :3], blocks(transmission_color)[..., :3]], -1)
     covered = (n[..., 3] > 0.5) & inside
     rep = (ss // 2) * ss + ss // 2
@@ -205,6 +202,15 @@ def row_spans(ranges: dict, slots_width: int, obj: int) -> list[tuple[int, int]]
     return merged
 
 
+def _shifted(a: np.ndarray, k: int, axis: int, fill) -> np.ndarray:
+    """`a` moved by k (±1) along axis, what comes in `fill`: element i holds a[i − k]."""
+    out = np.full_like(a, fill)
+    src, dst = [slice(None)] * 2, [slice(None)] * 2
+    src[axis], dst[axis] = (slice(0, -k), slice(k, None)) if k > 0 else (slice(-k, None), slice(0, k))
+    out[tuple(dst)] = a[tuple(src)]
+    return out
+
+
 def refine(light: np.ndarray, kinds: np.ndarray, objects: np.ndarray) -> np.ndarray:
     """The coherent pixels to light again at every sample (rows, columns) bool, from each
     pixel's light (rows, columns: the luminance of what the light passes gave its
@@ -215,18 +221,10 @@ def refine(light: np.ndarray, kinds: np.ndarray, objects: np.ndarray) -> np.ndar
     ok = kinds == COHERENT
     out = np.zeros(kinds.shape, bool)
     for axis in (0, 1):
-        def shifted(a, k, fill):
-            b = np.full_like(a, fill)
-            src, dst = [slice(None)] * 2, [slice(None)] * 2
-            if k > 0:
-                src[axis], dst[axis] = slice(0, -k), slice(k, None)
-            else:
-                src[axis], dst[axis] = slice(-k, None), slice(0, k)
-            b[tuple(dst)] = a[tuple(src)]
-            return b
-        la, lb = shifted(light, 1, 0.0), shifted(light, -1, 0.0)
-        same = ok & shifted(ok, 1, False) & shifted(ok, -1, False) & \
-            (shifted(objects, 1, -2) == objects) & (shifted(objects, -1, -2) == objects)
+        shift = lambda a, k, fill: _shifted(a, k, axis, fill)
+        la, lb = shift(light, 1, 0.0), shift(light, -1, 0.0)
+        same = ok & shift(ok, 1, False) & shift(ok, -1, False) & \
+            (shift(objects, 1, -2) == objects) & (shift(objects, -1, -2) == objects)
         mean = (la + light + lb) / 3.0
         out |= same & (np.abs(la - 2.0 * light + lb) > LIGHT_TOL * (mean + LIGHT_FLOOR))
     return out

@@ -39,6 +39,13 @@ class Layout:
     count: int               # slots used
     ranges: dict             # object -> (first, end) slot of its coherent pixels; EDGES: the edges'
     refined: int = 0         # coherent pixels lit again at every sample (refine)
+    _slots_texture: object = None
+
+    def slots_texture(self):
+        """`slots` on the GPU, uploaded once for the scatter and the refinement."""
+        if self._slots_texture is None:
+            self._slots_texture = texture(self.slots)
+        return self._slots_texture
 
     def spans(self, obj: int) -> list[tuple[int, int]]:
         """The compact view's rows a pass for object `obj` draws."""
@@ -102,7 +109,7 @@ def scatter(renderer, compact_buffers, buffers, plan: Layout) -> None:
     with fb.bind():
         gpu.state.viewport_set(0, 0, buffers.width, buffers.height)
         renderer.programs.draw(SCATTER, {
-            "rate_slots": texture(plan.slots),
+            "rate_slots": plan.slots_texture(),
             **{f"shaded_{n}": compact_buffers.textures[n] for n in LIGHTING}},
             {"grid": (plan.ss, ox, oy, compact_buffers.width)})
 
@@ -118,7 +125,7 @@ def refine(renderer, buffers, plan: Layout) -> np.ndarray:
     fb = gpu.types.GPUFrameBuffer(color_slots=(target,))
     with fb.bind():
         gpu.state.viewport_set(0, 0, cols, rows)
-        renderer.programs.draw(REFINE, {"rate_slots": texture(plan.slots),
+        renderer.programs.draw(REFINE, {"rate_slots": plan.slots_texture(),
                                         **{f"shaded_{n}": buffers.textures[n] for n in LIGHTING}},
                                {"grid": (plan.ss, ox, oy, 0)})
     return read_texture(target, cols, rows)[..., 0] > 0.5
