@@ -435,10 +435,15 @@ def count_triangles(depsgraph) -> int:
     """Triangles the scene will export, counted before anything is read: each mesh instance's
     loops minus twice its faces (a face of n corners makes n − 2 triangles)."""
     total = 0
+    counts: dict[int, int] = {}     # by mesh: the instances of one mesh are counted once
     for instance in depsgraph.object_instances:
         data = instance.object.data
         if isinstance(data, bpy.types.Mesh) and instance.show_self:
-            total += max(len(data.loops) - 2 * len(data.polygons), 0)
+            pointer = data.as_pointer()
+            count = counts.get(pointer)
+            if count is None:
+                count = counts[pointer] = max(len(data.loops) - 2 * len(data.polygons), 0)
+            total += count
     return total
 
 

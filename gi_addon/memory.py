@@ -25,8 +25,10 @@ BYTES_PER_LEVEL_TEXEL = 64       # its box pyramid and GGX levels (two RGBA32F t
 BYTES_PER_PIXEL = 200            # the film's read-backs, Blender's render result (33 floats)
 BYTES_PER_TRIANGLE = 880         # Blender's triangulation, scene arrays, mesh cache, vertex buffer
 BYTES_PER_IMAGE_TEXEL = 68       # Blender's buffers, our pixels and atlas, the upload, the texture
-BYTES_PER_TRACED_TRIANGLE = 600  # a BVHTree of the triangles, built once before the workers fork
-                                 # (they share its pages: cpu/raytrace.py)
+BYTES_PER_TRACED_TRIANGLE = 230  # a BVHTree of the triangles, built once before the workers fork
+                                 # (they share its pages: cpu/raytrace.py), at its build's peak
+                                 # (the input lists of the distinct vertices: 1.2 M triangles
+                                 # +274 MB while built, +162 MB after)
 BYTES_PER_BLURRED_TRIANGLE = 870  # motion blur: the shutter's two other exports, the moved
                                   # corners and normals and their vertex buffer (estimated from
                                   # the arrays, not probed)

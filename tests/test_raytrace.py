@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from gi_addon.cpu import reflections
-from gi_addon.cpu.raytrace import RayTracer, build_tree
+from gi_addon.bulk import collector_paused
+from gi_addon.cpu.raytrace import RayTracer, build_tree, shared_vertices
 from gi_addon.scene import Material, ObjectInfo, Scene, World
 from helpers import run_python
 
@@ -223,6 +224,57 @@ def test_batched_hits_equal_one_ray_cast_per_ray():
     assert hits.triangle.tolist() == want_triangle
     np.testing.assert_array_equal(hits.distance, want_distance)
     assert hits.hit.mean() > 0.9
+
+
+def test_shared_vertices_are_the_corners_bit_for_bit():
+    rng = np.random.default_rng(11)
+    grid = rng.integers(0, 40, size=(30000, 3)).astype(np.float32) * np.float32(0.37)
+    grid[::7, 0] = -0.0       # -0.0 and 0.0 are different bits: kept apart
+    grid[1::7, 0] = 0.0
+    corners = grid[rng.integers(0, len(grid), size=90000)]
+    vertices, row = shared_vertices(corners)
+    np.testing.assert_array_equal(vertices[row].view(np.uint32), corners.view(np.uint32))
+    distinct = np.unique(np.ascontiguousarray(corners).view(np.dtype((np.void, 12))))
+    assert len(vertices) == len(distinct) < len(corners) / 2
+    signs = np.signbit(vertices[:, 0]) & (vertices[:, 0] == 0)
+    assert signs.any() and ((vertices[:, 0] == 0) & ~signs).any()
+    empty, none = shared_vertices(np.zeros((0, 3), np.float32))
+    assert empty.shape == (0, 3) and none.shape == (0,)
+
+
+def test_shared_vertices_keep_every_corner_when_two_rows_share_a_hash():
+    # Two different rows of the same 64-bit key (xy·K1 ^ z·K2 mod 2⁶⁴, K1 odd so invertible):
+    # merging them would move a corner, so nothing is merged.
+    k1, k2, mask = 0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, (1 << 64) - 1
+    xy_a, z_a, z_b = 0x3F8000003F000000, 0x40000000, 0x40400000
+    key = (xy_a * k1 & mask) ^ (z_a * k2 & mask)
+    xy_b = ((key ^ (z_b * k2 & mask)) * pow(k1, -1, 1 << 64)) & mask
+    rows = np.zeros((4, 3), np.uint32)
+    for i, (xy, z) in enumerate([(xy_a, z_a), (xy_b, z_b), (xy_a, z_a), (xy_b, z_b)]):
+        rows[i] = (xy & 0xFFFFFFFF, xy >> 32, z)      # little-endian: x is the low word
+    corners = rows.view(np.float32)
+    vertices, row = shared_vertices(corners)
+    np.testing.assert_array_equal(vertices.view(np.uint32), rows)
+    np.testing.assert_array_equal(row, np.arange(4))
+
+
+def test_the_collector_is_paused_in_the_block_and_back_after_it_however_it_ends():
+    import gc
+    assert gc.isenabled()
+    with collector_paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with pytest.raises(KeyError):
+        with collector_paused():
+            raise KeyError("the block fails")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with collector_paused():
+            pass
+        assert not gc.isenabled()    # the caller's choice stands
+    finally:
+        gc.enable()
 
 
 def test_empty_scene_misses_everything():

@@ -822,7 +822,8 @@ def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
     """The estimate against the process's peak (tests/memory_probe.py: the kernel's high-water
     mark, which no short peak escapes; sampled every 5 ms, the geometry case once measured 0.53×
     and passed alone). Measured (2026-12-22): film 1.02, lights 1.02, geometry 0.96, images 0.94,
-    captures 1.34."""
+    captures 1.34; geometry 0.90 (2026-12-24) after the tree's input shrank to the distinct
+    vertices (cpu/raytrace.py build_tree) and its constant with it."""
     import json
     from helpers import ROOT
     blend = (f"{SAMPLE_SCENES}/cornell_metals.blend" if name == "film"
@@ -836,7 +837,7 @@ def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
     estimate = sum(r["estimate"].values())
     measured = r["peak"] - r["before"]
     assert max(r["estimate"], key=r["estimate"].get) in (dominant if isinstance(dominant, tuple) else (dominant,)), r["estimate"]
-    assert 1 / 1.5 <= measured / estimate <= 1.5, (measured / 2**20, r["estimate"])
+    assert 1 / 1.5 <= measured / estimate <= 1.5, (measured / 2**20, measured / estimate, r["estimate"])
 
 
 def test_an_image_wider_than_a_texture_renders_in_tiles(tmp_path):

@@ -18,6 +18,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..bulk import collector_paused
 from ..scene import Scene
 from .workers import CANCEL_POLL_S, FORK_AVAILABLE, Workers, default_workers
 
@@ -64,11 +65,52 @@ def build_tree(positions: np.ndarray, object_index: np.ndarray, exclude_object: 
     positions = np.asarray(positions, np.float32).reshape(-1, 3, 3)
     finite = np.isfinite(positions).all(axis=(1, 2))
     keep = np.flatnonzero(finite & (np.asarray(object_index) != exclude_object))
-    # Python lists: FromPolygons reads a numpy array element by element, about 2x slower.
-    vertices = positions[keep].reshape(-1, 3).tolist()
-    polygons = np.arange(3 * keep.size).reshape(-1, 3).tolist()
-    tree = BVHTree.FromPolygons(vertices, polygons, all_triangles=True, epsilon=0.0)
+    # In a fixed random order: Blender's build splits by quickselect on median-of-three pivots,
+    # and on a depsgraph's triangles, which come in spatial runs (a grid of instances, a mesh's
+    # rows), it took 5.3 s for 1.2 M triangles where the same triangles shuffled take 1.9 s and
+    # trace as fast (bench/scale.py's instances).
+    keep = keep[np.random.default_rng(0).permutation(keep.size)]
+    vertices, corners = shared_vertices(positions[keep].reshape(-1, 3))
+    # Python lists: FromPolygons reads a numpy array element by element, about 2x slower. Millions
+    # of small lists: made with the collector paused (bulk.py).
+    with collector_paused():
+        vertex_lists = vertices.tolist()
+        polygons = corners.reshape(-1, 3).tolist()
+        tree = BVHTree.FromPolygons(vertex_lists, polygons, all_triangles=True, epsilon=0.0)
+        del vertex_lists, polygons
     return tree, keep
+
+
+def shared_vertices(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of float32 corners (N, 3), bit for bit, and each corner's row in them.
+
+    A triangle soup repeats each vertex about six times (once per triangle around it); the tree's
+    input lists are most of a frame's peak memory at a million triangles, so they are made from
+    the distinct vertices. Rows are grouped by a 64-bit hash of their bits (one sort), and the
+    grouping is checked against the corners: if two different rows ever shared a hash, every
+    corner stays its own vertex."""
+    corners = np.ascontiguousarray(corners, np.float32).reshape(-1, 3)
+    n = len(corners)
+    if n == 0:
+        return corners, np.zeros(0, np.int64)
+    # Each row's bits as x|y (8 bytes, unaligned) and z (4), read in place.
+    xy = np.ndarray((n,), np.uint64, buffer=corners, strides=(12,))
+    z = np.ndarray((n,), np.uint32, buffer=corners, offset=8, strides=(12,))
+    key = xy * np.uint64(0x9E3779B97F4A7C15)
+    key ^= z.astype(np.uint64) * np.uint64(0xC2B2AE3D27D4EB4F)
+    order = np.argsort(key)
+    sorted_key = key[order]
+    first = np.empty(n, bool)
+    first[0] = True
+    np.not_equal(sorted_key[1:], sorted_key[:-1], out=first[1:])
+    group = np.cumsum(first)
+    group -= 1
+    row = np.empty(n, np.int64)
+    row[order] = group
+    vertices = corners[order[first]]
+    if not np.array_equal(vertices[row].view(np.uint32), corners.view(np.uint32)):
+        return corners, np.arange(n)
+    return vertices, row
 
 
 # --- rays, a chunk at a time -----------------------------------------------------------------------

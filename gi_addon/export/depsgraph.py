@@ -16,6 +16,7 @@ from .lights import light_receivers, read_light
 from .images import ImageTable
 from .materials import MaterialTable
 from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, mesh_key, to_world_many
+from ..bulk import collector_paused
 from ..core.patterns import constant_tables
 from ..scene import ObjectInfo, Scene
 from .world import read_world
@@ -48,6 +49,14 @@ def _slot_materials(obj, materials: MaterialTable) -> np.ndarray:
 def _triangle_materials(slot_materials: np.ndarray, slot_index: np.ndarray) -> np.ndarray:
     """Each triangle's scene material (int32): Blender clamps a face's index to the last slot."""
     return slot_materials[np.clip(slot_index, 0, len(slot_materials) - 1)].astype(np.int32)
+
+
+def _has_reference_point(obj) -> bool:
+    """Whether the object sets its own cube-map reference point (see _reference_point)."""
+    original = obj.original if obj.original is not None else obj
+    settings = getattr(original, "gi_addon", None)
+    return bool(settings is not None and settings.use_reference_point) or \
+        original.get(REFERENCE_POINT_PROPERTY) is not None
 
 
 def _reference_point(obj, world_from_instance: np.ndarray) -> np.ndarray | None:
@@ -107,8 +116,9 @@ class _Builder:
         self.cache = cache
         self.materials = materials
         self._pending: list[tuple] = []             # (mesh, world_from_object, name, obj facts)
-        self._slots: dict[tuple, np.ndarray] = {}   # slot materials by (object, mesh)
-        self._generated: dict[tuple, tuple] = {}    # Generated's scale and offset, the same
+        self._facts: dict[tuple, tuple] = {}        # by (object, mesh): slot materials, whether
+                                                    # they need tangents, Generated's space,
+                                                    # pass index, a reference point set
         self.positions: list[np.ndarray] = []
         self.normals: list[np.ndarray] = []
         self.uvs: list[np.ndarray] = []
@@ -121,7 +131,6 @@ class _Builder:
         self.invalid: dict[str, int] = {}
 
     def add(self, instance, obj, mesh: ObjectMesh | None) -> None:
-        name = _instance_name(instance, obj)
         if mesh is None:
             return
         if mesh.zero_area_dropped:
@@ -130,19 +139,24 @@ class _Builder:
             self.invalid[obj.name] = mesh.invalid_dropped
         if mesh.triangle_count == 0:
             return  # an empty mesh (or only degenerate faces): nothing to draw or to capture
+        name = _instance_name(instance, obj)
         world_from_object = np.array(instance.matrix_world, np.float64)
+        # What every instance of one object and mesh shares, read once (10⁵ instances of a
+        # geometry-nodes scatter are one object).
         key = (obj.original.name if obj.original is not None else obj.name, mesh_key(obj))
-        slot_materials = self._slots.get(key)
-        if slot_materials is None:
-            slot_materials = self._slots[key] = _slot_materials(obj, self.materials)
-        if mesh.tangents_object is None and any(
-                self.materials.materials[int(i)].needs_tangents for i in slot_materials):
+        facts = self._facts.get(key)
+        if facts is None:
+            slot_materials = _slot_materials(obj, self.materials)
+            facts = self._facts[key] = (
+                slot_materials,
+                any(self.materials.materials[int(i)].needs_tangents for i in slot_materials),
+                _generated_space(obj), int(obj.pass_index), _has_reference_point(obj))
+        slot_materials, needs_tangents, generated, pass_index, has_reference = facts
+        if needs_tangents and mesh.tangents_object is None:
             mesh = self.cache.get(obj, tangents=True) or mesh   # a tangent-space Normal Map
-        generated = self._generated.get(key)
-        if generated is None:
-            generated = self._generated[key] = _generated_space(obj)
-        self._pending.append((mesh, world_from_object, name, slot_materials, int(obj.pass_index),
-                              _reference_point(obj, world_from_object), key[0], generated))
+        reference = _reference_point(obj, world_from_object) if has_reference else None
+        self._pending.append((mesh, world_from_object, name, slot_materials, pass_index,
+                              reference, key[0], generated))
 
     def _place(self) -> None:
         """Every pending instance into the world, a mesh's instances at once, kept in order."""
@@ -208,8 +222,8 @@ class _Builder:
         if not self.positions:
             return (np.zeros((0, 3, 3), np.float32), np.zeros((0, 3, 3), np.float32),
                     np.zeros((0, 3, 2), np.float32), np.zeros(0, np.int32), np.zeros(0, np.int32))
-        object_index = np.concatenate([
-            np.full(info.triangle_count, i, np.int32) for i, info in enumerate(self.objects)])
+        object_index = np.repeat(np.arange(len(self.objects), dtype=np.int32),
+                                 [info.triangle_count for info in self.objects])
         return (np.concatenate(self.positions), np.concatenate(self.normals),
                 np.concatenate(self.uvs), np.concatenate(self.material_index), object_index)
 
@@ -246,7 +260,15 @@ def export_scene(depsgraph: bpy.types.Depsgraph, mesh_cache: MeshCache | None = 
     that meshes whose geometry did not change are not read again. camera=False: the scene's
     camera is not read (the viewport looks through its own view; a panoramic scene camera,
     which a frame refuses, does not stop it).
+
+    A hundred thousand instances make a few objects each: the walk runs with the cyclic garbage
+    collector paused (bulk.py).
     """
+    with collector_paused():
+        return _export(depsgraph, mesh_cache, camera)
+
+
+def _export(depsgraph, mesh_cache: MeshCache | None, camera: bool) -> Scene:
     cache = mesh_cache if mesh_cache is not None else MeshCache()
     cache.begin_export(depsgraph)
     images = ImageTable(cache.images, depsgraph.scene.frame_current)

@@ -152,17 +152,27 @@ MAX_COORDINATE = 1e18
 
 
 def _valid_corners(positions: np.ndarray) -> np.ndarray:
-    """(T,) triangles whose corners are finite and within ±MAX_COORDINATE."""
-    with np.errstate(invalid="ignore"):
-        return np.all(np.isfinite(positions), axis=(1, 2)) & \
-            np.all(np.abs(np.nan_to_num(positions, nan=np.inf)) < MAX_COORDINATE, axis=(1, 2))
+    """(T,) triangles whose corners are finite and within ±MAX_COORDINATE (the largest magnitude
+    of the nine: NaN propagates through np.maximum and compares False, as inf does)."""
+    magnitude = np.abs(positions.reshape(len(positions), 9))
+    largest = magnitude[:, 0].copy()
+    for j in range(1, 9):
+        np.maximum(largest, magnitude[:, j], out=largest)
+    return largest < MAX_COORDINATE
+
+
+def _lengths(vectors: np.ndarray) -> np.ndarray:
+    """Lengths over the last axis (3), as np.linalg.norm sums them, without its reduction's
+    per-row cost."""
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    return np.sqrt(x * x + y * y + z * z)
 
 
 def _nonzero_area(positions: np.ndarray) -> np.ndarray:
     e1 = positions[:, 1] - positions[:, 0]
     e2 = positions[:, 2] - positions[:, 0]
     e3 = e2 - e1
-    twice_area = np.linalg.norm(np.cross(e1, e2), axis=1)
+    twice_area = _lengths(np.cross(e1, e2))
     longest_sq = np.maximum(np.maximum(np.einsum('ij,ij->i', e1, e1),
                                        np.einsum('ij,ij->i', e2, e2)),
                             np.einsum('ij,ij->i', e3, e3))
@@ -170,9 +180,23 @@ def _nonzero_area(positions: np.ndarray) -> np.ndarray:
 
 
 def _normalized(vectors: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    length = _lengths(vectors)[..., None]
     # A zero corner normal (possible with broken custom normals) stays zero instead of NaN.
     return np.divide(vectors, length, out=np.zeros_like(vectors), where=length > 0)
+
+
+def _corner_bounds(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(k, 3) float64 least and greatest corner of each of k placed meshes (k, n, 3): a running
+    minimum over a small mesh's corners (numpy's reduction over a short axis costs per row),
+    numpy's reduction over a large one's."""
+    k, n = positions.shape[:2]
+    if n > 64:
+        return positions.min(axis=1).astype(np.float64), positions.max(axis=1).astype(np.float64)
+    lo, hi = positions[:, 0].copy(), positions[:, 0].copy()
+    for j in range(1, n):
+        np.minimum(lo, positions[:, j], out=lo)
+        np.maximum(hi, positions[:, j], out=hi)
+    return lo.astype(np.float64), hi.astype(np.float64)
 
 
 @dataclass
@@ -231,8 +255,7 @@ def to_world_many(mesh: ObjectMesh, world_from_objects: np.ndarray) -> list[Worl
     mirrored_uvs = np.ascontiguousarray(mesh.uvs[:, order]) if mirrored.any() else None
     frames = mesh.tangents_object
     mirrored_frames = np.ascontiguousarray(frames[:, order]) if frames is not None and mirrored.any() else frames
-    lo = positions.min(axis=(1, 2)).astype(np.float64)
-    hi = positions.max(axis=(1, 2)).astype(np.float64)
+    lo, hi = _corner_bounds(positions.reshape(k, -1, 3))
     whole = keep.all(axis=1).tolist()
     mirrored = mirrored.tolist()
     placed = []
