@@ -460,6 +460,49 @@ vec4 node_ramp(int table, float f, int interpolate)
   return a;
 }
 
+/* A baked curve's entry k (the Curves nodes' tables, laid out as a Color Ramp's). */
+vec4 node_curve_entry(int table, int k)
+{
+  vec4 rect = texelFetch(image_table, table_texel(table), 0);
+  return texelFetch(image_atlas, ivec2(rect.xy + 0.5) + ivec2(k, 0), 0);
+}
+
+/* A baked curve at relative position f (twin: curve_lookup): interpolated inside [0, 1]; outside,
+ * with extrapolate, the end entry continued along its last step's slope (Cycles
+ * rgb_ramp_lookup). */
+vec4 node_curve_lookup(int table, float f, int extrapolate)
+{
+  int size = max(int(texelFetch(image_table, table_texel(table), 0).z + 0.5), 1);
+  if (extrapolate != 0 && size > 1 && (f < 0.0 || f > 1.0)) {
+    if (f < 0.0) {
+      vec4 t0 = node_curve_entry(table, 0);
+      return t0 + (t0 - node_curve_entry(table, 1)) * (-f) * float(size - 1);
+    }
+    vec4 t0 = node_curve_entry(table, size - 1);
+    return t0 + (t0 - node_curve_entry(table, size - 2)) * (f - 1.0) * float(size - 1);
+  }
+  return node_ramp(table, f, 1);
+}
+
+/* RGB Curves and Vector Curves (twin: node_curves, Cycles svm_node_curves). */
+vec3 node_curves(int table, float fac, vec3 color, float min_x, float max_x, int extrapolate)
+{
+  float span = max_x - min_x;
+  vec3 rel = span != 0.0 ? (color - vec3(min_x)) / span : vec3(0.0);
+  vec3 curved = vec3(node_curve_lookup(table, rel.x, extrapolate).x,
+                     node_curve_lookup(table, rel.y, extrapolate).y,
+                     node_curve_lookup(table, rel.z, extrapolate).z);
+  return (1.0 - fac) * color + fac * curved;
+}
+
+/* Float Curve (twin: node_float_curve, Cycles svm_node_curve). */
+float node_float_curve(int table, float fac, float v, float min_x, float max_x, int extrapolate)
+{
+  float span = max_x - min_x;
+  float rel = span != 0.0 ? (v - min_x) / span : 0.0;
+  return (1.0 - fac) * v + fac * node_curve_lookup(table, rel, extrapolate).x;
+}
+
 float node_checker(vec3 p)
 {
   p = (p + 0.000001) * 0.999999;

@@ -315,6 +315,68 @@ def magic(tree):
     _link(tree, texture.outputs["Color"], _bsdf(tree).inputs["Base Color"])
 
 
+def _curve(curve, points):
+    """Set a CurveMap's points to `points` [(x, y), ...] (it keeps at least two)."""
+    while len(curve.points) > 2:
+        curve.points.remove(curve.points[-1])
+    curve.points[0].location, curve.points[1].location = points[0], points[-1]
+    for x, y in points[1:-1]:
+        curve.points.new(x, y)
+
+
+def rgb_curves(tree):
+    """Object coordinates scaled into [-0.1, 1.1] through RGB Curves: an S on the combined curve
+    (C), red lifted, blue inverted, extrapolated past the ends, at Factor 0.85."""
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (0.3, 0.22, 0.3)
+    mapping.inputs["Location"].default_value = (0.5, 0.45, 0.6)
+    curves = tree.nodes.new("ShaderNodeRGBCurve")
+    curves.inputs["Fac"].default_value = 0.85
+    m = curves.mapping
+    _curve(m.curves[3], [(0.0, 0.0), (0.3, 0.12), (0.7, 0.86), (1.0, 1.0)])
+    _curve(m.curves[0], [(0.0, 0.2), (0.5, 0.7), (1.0, 0.9)])
+    _curve(m.curves[2], [(0.0, 0.95), (1.0, 0.05)])
+    m.update()
+    _link(tree, coords.outputs["Object"], mapping.inputs["Vector"])
+    _link(tree, mapping.outputs["Vector"], curves.inputs["Color"])
+    _link(tree, curves.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def float_curve(tree):
+    """The object's y scaled into [-0.2, 1.2] through a Float Curve held flat past its ends
+    (Extend: Horizontal), into the red and blue of the base colour."""
+    coords, separate = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeSeparateXYZ")
+    scale = tree.nodes.new("ShaderNodeMath")
+    scale.operation = 'MULTIPLY_ADD'
+    scale.inputs[1].default_value, scale.inputs[2].default_value = 0.35, 0.5
+    curve = tree.nodes.new("ShaderNodeFloatCurve")
+    _curve(curve.mapping.curves[0], [(0.0, 0.85), (0.35, 0.15), (1.0, 0.6)])
+    curve.mapping.extend = 'HORIZONTAL'
+    curve.mapping.update()
+    combine = tree.nodes.new("ShaderNodeCombineColor")
+    combine.inputs["Green"].default_value = 0.35
+    _link(tree, coords.outputs["Object"], separate.inputs["Vector"])
+    _link(tree, separate.outputs["Y"], scale.inputs[0])
+    _link(tree, scale.outputs["Value"], curve.inputs["Value"])
+    _link(tree, curve.outputs["Value"], combine.inputs["Red"])
+    _link(tree, curve.outputs["Value"], combine.inputs["Blue"])
+    _link(tree, combine.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def vector_curves(tree):
+    """Object coordinates through Vector Curves (x bent up, y bent down, z as it is)."""
+    coords, mapping = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Scale"].default_value = (0.2, 0.2, 0.2)
+    mapping.inputs["Location"].default_value = (0.4, 0.5, 0.3)
+    curves = tree.nodes.new("ShaderNodeVectorCurve")
+    _curve(curves.mapping.curves[0], [(-1.0, -1.0), (0.5, 0.9), (1.0, 1.0)])
+    _curve(curves.mapping.curves[1], [(-1.0, -1.0), (0.3, 0.05), (1.0, 1.0)])
+    curves.mapping.update()
+    _link(tree, coords.outputs["Object"], mapping.inputs["Vector"])
+    _link(tree, mapping.outputs["Vector"], curves.inputs["Vector"])
+    _link(tree, curves.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -344,6 +406,11 @@ CASES = {
     "white_noise_tiles": (white_noise_tiles, "plane", 3e-3, ("Diffuse Color",)),
     "magic": (magic, "plane", 2e-3, ("Diffuse Color",)),   # measured 7.5e-4 (mirrored: 5.0)
     "emissive_checker": (emissive_checker, "plane", 2.5e-3, ("Emission",)),   # measured 1.1e-3
+    # Measured 3.1e-4, 2.6e-4, 3.1e-4 (the last 1.96e-2 before the base colour was clamped at 0
+    # as Cycles clamps it: its curve dips below 0).
+    "rgb_curves": (rgb_curves, "plane", 1e-3, ("Diffuse Color",)),
+    "float_curve": (float_curve, "plane", 1e-3, ("Diffuse Color",)),
+    "vector_curves": (vector_curves, "plane", 1e-3, ("Diffuse Color",)),
 }
 
 
@@ -442,6 +509,66 @@ def test_a_roughness_map_is_kept_per_sample_with_its_average_for_the_tables():
     assert lobe.roughness == pytest.approx(0.5, abs=0.03)     # half the cells are 1
     assert lobe.roughness_texture >= PATTERN_BASE
     assert not any("'Roughness'" in w for w in exported.warnings), exported.warnings
+
+
+def test_a_constant_ramps_step_falls_on_the_pixel_cycles_puts_it(tmp_path):
+    """Cycles bakes a Color Ramp into 257 entries at i/256: a Constant ramp stepping at 0.3, read
+    across a gradient of 0.29…0.31 over 96 pixels, steps at f = 77/256, 5 pixels before where a
+    256-entry table at i/255 would put it (77/255)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    bpy.ops.mesh.primitive_plane_add(size=2)
+    material = bpy.data.materials.new("ramp")
+    bpy.context.object.data.materials.append(material)
+    tree = material.node_tree
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    scene.collection.objects.link(cam)
+    cam.location, cam.data.type, cam.data.ortho_scale = (0.0, 0.0, 3.0), 'ORTHO', 2.0
+    scene.camera = cam
+    scene.collection.objects.link(bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN')))
+    scene.render.resolution_x, scene.render.resolution_y = 96, 8
+    coords, separate = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeSeparateXYZ")
+    math, ramp = tree.nodes.new("ShaderNodeMath"), tree.nodes.new("ShaderNodeValToRGB")
+    math.operation = 'MULTIPLY_ADD'
+    math.inputs[1].default_value, math.inputs[2].default_value = 0.01, 0.3
+    ramp.color_ramp.interpolation = 'CONSTANT'
+    ramp.color_ramp.elements[0].color, ramp.color_ramp.elements[1].color = (0.1, 0.1, 0.1, 1.0), (0.9, 0.9, 0.9, 1.0)
+    ramp.color_ramp.elements[1].position = 0.3
+    _link(tree, coords.outputs["Object"], separate.inputs["Vector"])
+    _link(tree, separate.outputs["X"], math.inputs[0])
+    _link(tree, math.outputs["Value"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+    ref = render_cycles(scene, 16, str(tmp_path / "ref.exr"), passes=["Diffuse Color"], max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='DEFAULT')
+    step = lambda passes: int(np.argmax(passes["Diffuse Color"][4, :, 0] > 0.5))
+    assert step(ours) == step(ref) == 52
+
+
+def test_the_base_colour_is_clamped_as_cycles_clamps_it():
+    """Cycles takes max(base colour, 0) for the diffuse and min(that, 1) for a metal's F0 (svm
+    closure.h): a node-driven base colour from -0.6 to 2.4 is clamped likewise, per sample (the
+    vector_curves case, whose curve dips below 0, was 1.96e-2 against Cycles without it)."""
+    from gi_addon.core import patterns
+    scene, tree = _scene()
+    coords, math = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeVectorMath")
+    math.operation = 'MULTIPLY_ADD'
+    math.inputs[1].default_value, math.inputs[2].default_value = (0.75,) * 3, (0.9,) * 3
+    _link(tree, coords.outputs["Object"], math.inputs[0])
+    _link(tree, math.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
+    _bsdf(tree).inputs["Metallic"].default_value = 0.5
+    exported = _export()
+    material = exported.materials[1]
+    metal = next(lobe for lobe in material.lobes if lobe.texture >= PATTERN_BASE)
+    rng = np.random.default_rng(3)
+    n = 4000
+    where = patterns.Where(rng.uniform(0, 1, (n, 2)), rng.uniform(-2, 2, (n, 3)), np.tile([0.0, 0.0, 1.0], (n, 1)),
+                           np.tile([0.0, 0.0, 1.0], (n, 1)), np.zeros(n, np.int64))
+    value = lambda index: patterns.texture_rgb(exported.images, exported.patterns, np.full(n, index),
+                                               where, exported.objects)
+    diffuse, f0 = value(material.diffuse_texture), value(metal.texture)
+    assert diffuse.min() == 0.0 and diffuse.max() > 1.5 and f0.min() == 0.0 and f0.max() == 1.0
+    assert (diffuse == 0.0).mean() > 0.05 and (f0 == 1.0).mean() > 0.2
 
 
 def test_materials_with_the_same_graph_share_one_program():

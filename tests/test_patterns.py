@@ -37,7 +37,11 @@ OBJECTS = _objects()
 IMAGE = Image("noise", np.concatenate([RNG.uniform(0, 3, (9, 13, 3)), RNG.uniform(0, 1, (9, 13, 1))],
                                       axis=2).astype(np.float32))
 RAMP = Image("ramp", RNG.uniform(0, 1.5, (1, patterns.RAMP_TABLE_SIZE, 4)).astype(np.float32))
-IMAGES = [IMAGE, RAMP]
+# A Curves node's table (RAMP_TABLE_SIZE + 1 entries, as Cycles bakes curves), image 2; its own
+# generator, so the samples below stay what they were.
+CURVE = Image("curve", np.cumsum(np.random.default_rng(7).uniform(-0.01, 0.03, (1, patterns.RAMP_TABLE_SIZE + 1, 4)),
+                                 axis=1).astype(np.float32))
+IMAGES = [IMAGE, RAMP, CURVE]
 
 
 def _base(p: Program):
@@ -84,6 +88,13 @@ def _cases() -> dict[str, Program]:
     for interpolate in (False, True):
         cases[f"ramp {interpolate}"] = _program(lambda p, P, G, x, y, z, u, i=interpolate: p.add('ramp', u, params=(1, i)))
         cases[f"ramp alpha {interpolate}"] = _program(lambda p, P, G, x, y, z, u, i=interpolate: p.add('ramp_alpha', x, params=(1, i)))
+    for extrapolate in (False, True):
+        cases[f"rgb curves {extrapolate}"] = _program(lambda p, P, G, x, y, z, u, e=extrapolate: p.add(
+            'curves', u, P, params=(2, -0.5, 1.5, e)))
+        cases[f"float curve {extrapolate}"] = _program(lambda p, P, G, x, y, z, u, e=extrapolate: p.add(
+            'float_curve', p.add('clamp', u, p.value(0.0), p.value(1.0), params=('MINMAX',)), x,
+            params=(2, -1.0, 0.8, e)))
+    cases["curves of one x"] = _program(lambda p, P, G, x, y, z, u: p.add('curves', p.value(0.6), G, params=(2, 0.3, 0.3, True)))
     cases["image"] = _program(lambda p, P, G, x, y, z, u: p.add('image', P, params=(0, False)))
     cases["image unassociated"] = _program(lambda p, P, G, x, y, z, u: p.add('image', G, params=(0, True)))
     cases["image alpha"] = _program(lambda p, P, G, x, y, z, u: p.add('image_alpha', G, params=(0,)))

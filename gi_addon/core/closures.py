@@ -198,6 +198,8 @@ class PrincipledInputs:
     multiscatter: bool = True     # the distribution: Multiscatter GGX (Blender's default) or GGX
     metallic_texture: int = -1    # a program of the metallic factor (`metallic` its average)
     roughness_texture: int = -1   # a program of the roughness (`roughness` its average)
+    base_texture_f0: int | None = None  # the base colour's texture clamped into [0, 1], for a
+                                  # metal's F0 (None: base_texture)
     patterns: object = None       # the scene's PatternTable, for products with metallic_texture
     coat_weight: float = 0.0      # Coat Weight (≥ 0, not clamped above: Cycles does not)
     coat_roughness: float = 0.03
@@ -244,7 +246,8 @@ def principled_closure(inputs: PrincipledInputs) -> Closure:
         f0, edge = np.minimum(base, 1.0), np.minimum(tint, 1.0)
         closure.lobes.append(SpecularLobe(
             weight=np.full(3, metal_share), roughness=roughness, fresnel_mode=FRESNEL_F82,
-            param_a=f0, param_b=edge, texture=inputs.base_texture,
+            param_a=f0, param_b=edge,
+            texture=inputs.base_texture if inputs.base_texture_f0 is None else inputs.base_texture_f0,
             multiscatter=layering.f82_fss(f0, layering.f82_b_from_tint(f0, edge)) if inputs.multiscatter else None,
             weight_texture=metal_map, roughness_texture=inputs.roughness_texture, coated=coated))
     if transmission > 0.0:

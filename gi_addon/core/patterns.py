@@ -28,7 +28,8 @@ from . import textures
 
 PATTERN_BASE = 1 << 16       # texture indices from here on are programs, below are images
 FLT_EPSILON = float(np.finfo(np.float32).eps)
-RAMP_TABLE_SIZE = 256        # Cycles bakes a Color Ramp into this many entries (RAMP_TABLE_SIZE)
+RAMP_TABLE_SIZE = 256        # Cycles bakes a Color Ramp or a curve into RAMP_TABLE_SIZE + 1 entries
+                             # at i / RAMP_TABLE_SIZE (blender/util.h colorramp_to_array)
 
 MATH_OPS = ('ADD', 'SUBTRACT', 'MULTIPLY', 'DIVIDE', 'MULTIPLY_ADD', 'POWER', 'LOGARITHM', 'SQRT',
             'INVERSE_SQRT', 'ABSOLUTE', 'EXPONENT', 'MINIMUM', 'MAXIMUM', 'LESS_THAN',
@@ -57,7 +58,7 @@ _CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in 
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
               'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac', 'wave',
-              'white_noise_fac', 'magic_fac'}
+              'white_noise_fac', 'magic_fac', 'float_curve'}
 
 
 def glsl_constants() -> dict[str, int]:
@@ -121,6 +122,18 @@ class Program:
 
     def as_triple(self, i: int) -> int:
         return self.add('broadcast', i) if self.nodes[i].is_float else i
+
+    def clamped(self, low: float, high: float | None = None) -> 'Program':
+        """This program with its colour clamped to [low, high] (high None: only below), as
+        Cycles clamps the Principled base colour (at 0 for the diffuse, at 1 for a metal's F0)."""
+        program = Program()
+        out = program.as_triple(program.include(self))
+        scale = program.value(1.0)
+        for op, bound in (('MAXIMUM', low), ('MINIMUM', high)):
+            if bound is not None:
+                out = program.add('vector', out, program.color((bound,) * 3), out, scale, params=(op,))
+        program.output = out
+        return program
 
     def include(self, other: Program) -> int:
         """Another program's nodes appended (shared ones once): the index of its output here."""
@@ -471,7 +484,7 @@ def node_clamp(kind: str, value, low, high):
 
 
 def ramp_lookup(table, f, interpolate: bool):
-    """A baked Color Ramp (RAMP_TABLE_SIZE × 4) at factor f (Cycles rgb_ramp_lookup without
+    """A baked Color Ramp ((RAMP_TABLE_SIZE + 1) × 4) at factor f (Cycles rgb_ramp_lookup without
     extrapolation): f clamped to [0, 1], entries mixed linearly unless Constant."""
     table = np.asarray(table, np.float64)
     n = table.shape[0]
@@ -483,6 +496,50 @@ def ramp_lookup(table, f, interpolate: bool):
         return a
     b = table[np.minimum(i + 1, n - 1)]
     return np.where(t > 0.0, (1.0 - t) * a + t * b, a)
+
+
+def curve_lookup(table, f, extrapolate: bool):
+    """A baked curve (entries × 4) at relative position f (Cycles rgb_ramp_lookup and
+    float_ramp_lookup with interpolation): f in [0, 1] as ramp_lookup reads it; outside, with
+    `extrapolate` (the curve's Extend: Extrapolated), the end entry continued along the slope of
+    its last step, else the end entry."""
+    table = np.asarray(table, np.float64)
+    f = np.asarray(f, np.float64)
+    out = ramp_lookup(table, f, True)
+    if not extrapolate or len(table) < 2:
+        return out
+    steps = len(table) - 1
+    with np.errstate(invalid="ignore"):
+        below, above = (f < 0.0)[..., None], (f > 1.0)[..., None]
+    low = table[0] + (table[0] - table[1]) * (-f)[..., None] * steps
+    high = table[-1] + (table[-1] - table[-2]) * (f - 1.0)[..., None] * steps
+    return np.where(below, low, np.where(above, high, out))
+
+
+def curve_position(value, min_x: float, max_x: float):
+    """Where a value falls on a curve baked over [min_x, max_x] (Cycles svm_node_curves'
+    relpos); a curve whose points share one x reads everything at 0."""
+    span = max_x - min_x
+    value = np.asarray(value, np.float64)
+    return (value - min_x) / span if span != 0.0 else np.zeros_like(value)
+
+
+def node_curves(table, fac, color, min_x: float, max_x: float, extrapolate: bool):
+    """RGB Curves and Vector Curves (Cycles svm_node_curves): each channel through its own
+    column of the baked table, mixed with the input by fac."""
+    color = np.asarray(color, np.float64)
+    position = curve_position(color, min_x, max_x)
+    curved = np.stack([curve_lookup(table, position[..., c], extrapolate)[..., c] for c in range(3)], -1)
+    fac = np.asarray(fac, np.float64)[..., None]
+    return (1.0 - fac) * color + fac * curved
+
+
+def node_float_curve(table, fac, value, min_x: float, max_x: float, extrapolate: bool):
+    """Float Curve (Cycles svm_node_curve): the value through the baked curve (its first
+    column), mixed with the input by fac."""
+    value = np.asarray(value, np.float64)
+    curved = curve_lookup(table, curve_position(value, min_x, max_x), extrapolate)[..., 0]
+    return (1.0 - fac) * value + fac * curved
 
 
 def node_checker(p):
@@ -1040,6 +1097,10 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
         elif op in ('ramp', 'ramp_alpha'):
             rgba = ramp_lookup(images[p[0]].pixels[0], a[0], p[1])
             out = rgba[:, :3] if op == 'ramp' else rgba[:, 3]
+        elif op == 'curves':
+            out = node_curves(images[p[0]].pixels[0], a[0], a[1], p[1], p[2], p[3])
+        elif op == 'float_curve':
+            out = node_float_curve(images[p[0]].pixels[0], a[0], a[1], p[1], p[2], p[3])
         elif op in ('image', 'image_alpha'):
             rgba = textures.image_rgba(images, np.full(n, p[0]), a[0][:, :2])
             out = rgba[:, 3] if op == 'image_alpha' else unpremultiply(rgba) if p[1] else rgba[:, :3]
@@ -1140,6 +1201,9 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
     if op == 'mapping': return f"node_mapping(NODE_MAPPING_{p[0]}, {', '.join(a)})"
     if op == 'ramp': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).rgb"
     if op == 'ramp_alpha': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).a"
+    if op in ('curves', 'float_curve'):
+        curve = f"{p[0]}, {a[0]}, {a[1]}, {_literal(p[1])}, {_literal(p[2])}, {int(bool(p[3]))}"
+        return f"node_curves({curve})" if op == 'curves' else f"node_float_curve({curve})"
     if op == 'image':
         e = f"image_rgba({p[0]}, ({a[0]}).xy)"
         return f"node_unpremultiply({e})" if p[1] else f"{e}.rgb"

@@ -20,6 +20,7 @@ import numpy as np
 from ..core.closures import (Closure, PrincipledInputs, finite, glass_closure, material_from_closure,
                              principled_closure, saturate)
 from ..core import layering
+from ..core.patterns import is_pattern
 from ..core.color import as_rgb, luminance
 from ..scene import FRESNEL_CONDUCTOR, FRESNEL_F82, FRESNEL_NONE, Material, SpecularLobe
 from .images import MISSING_TEXTURE_COLOR, ImageTable
@@ -47,9 +48,10 @@ class NodeReader:
         if text and text not in self.notes:
             self.notes.append(text)
 
-    def color(self, at: Socket) -> tuple[np.ndarray, int]:
+    def color(self, at: Socket, low: float | None = None, high: float | None = None) -> tuple[np.ndarray, int]:
         """(rgb, texture index): the socket's colour is rgb × texture (-1: constant), the
-        texture an image or a node program (core/patterns.py)."""
+        texture an image or a node program (core/patterns.py); a program's colour clamped to
+        [low, high] where they are given (an image's is read as it is)."""
         src = follow(at)
         if not src.is_linked:
             return self.unlinked_value(src), -1
@@ -64,6 +66,8 @@ class NodeReader:
             return np.ones(3), index
         program, why = self.programs.program(at)
         if program is not None:
+            if low is not None or high is not None:
+                program = program.clamped(low, high)
             return np.ones(3), self.images.patterns.add(program)
         if kind == 'ShaderNodeTexImage' and src.output.identifier != 'Alpha':
             self.note(why)
@@ -308,11 +312,14 @@ class MaterialReader(NodeReader):
 
     def _ShaderNodeBsdfPrincipled(self, src: Source, depth) -> Closure:
         node = src.node
-        base, base_tex = self.color(src.input('Base Color'))
+        # Cycles clamps the base colour: at 0, and at 1 for a metal's F0 (svm closure.h).
+        base, base_tex = self.color(src.input('Base Color'), low=0.0)
         metallic_map, metallic = self._mapped_factor(src.input('Metallic'))
+        base_f0 = self.color(src.input('Base Color'), low=0.0, high=1.0)[1] \
+            if is_pattern(base_tex) and (metallic > 0.0 or metallic_map >= 0) else None
         roughness_map, roughness = self._mapped_factor(src.input('Roughness'))
         inputs = PrincipledInputs(
-            base_color=base, base_texture=base_tex,
+            base_color=base, base_texture=base_tex, base_texture_f0=base_f0,
             metallic=metallic, metallic_texture=metallic_map,
             roughness=roughness, roughness_texture=roughness_map, patterns=self.images.patterns,
             ior=self.scalar(src.input('IOR')),

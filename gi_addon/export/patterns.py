@@ -5,7 +5,7 @@ and groups, `nodes.follow`) and turns the nodes on the way into a `Program`, con
 between float, colour and vector as Cycles converts them (a colour to a float by its luminance,
 a vector by the mean of its components, a float to a triple by repeating it). A node outside
 `SUPPORTED` makes the whole input fall back to the reader's constant (with a note naming the
-node), as it did before programs existed. Color Ramps are baked to RAMP_TABLE_SIZE entries by
+node), as it did before programs existed. Color Ramps are baked to RAMP_TABLE_SIZE + 1 entries by
 Blender's own evaluate, as Cycles bakes them, and stored as one-row images of the atlas.
 """
 from __future__ import annotations
@@ -36,7 +36,8 @@ SUPPORTED = {
     'ShaderNodeTexWhiteNoise': "White Noise Texture", 'ShaderNodeTexMagic': "Magic Texture",
     'ShaderNodeTexWave': "Wave Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
-    'ShaderNodeNormalMap': "Normal Map",
+    'ShaderNodeNormalMap': "Normal Map", 'ShaderNodeRGBCurve': "RGB Curves",
+    'ShaderNodeVectorCurve': "Vector Curves", 'ShaderNodeFloatCurve': "Float Curve",
 }
 MAX_PROGRAM_NODES = 4096
 
@@ -312,6 +313,21 @@ class ProgramReader:
         op = 'ramp_alpha' if src.output.identifier == 'Alpha' else 'ramp'
         return program.add(op, fac, params=(table, interpolate))
 
+    def _ShaderNodeRGBCurve(self, program, src):
+        table, low, high, extrapolate = self._curve_table(src.node, 4)
+        return program.add('curves', self._f(program, src, 'Fac'), self._c(program, src, 'Color'),
+                           params=(table, low, high, extrapolate))
+
+    def _ShaderNodeVectorCurve(self, program, src):
+        table, low, high, extrapolate = self._curve_table(src.node, 3)
+        return program.add('curves', self._f(program, src, 'Fac'), self._v(program, src, 'Vector'),
+                           params=(table, low, high, extrapolate))
+
+    def _ShaderNodeFloatCurve(self, program, src):
+        table, low, high, extrapolate = self._curve_table(src.node, 1)
+        return program.add('float_curve', self._f(program, src, 'Factor'),
+                           self._f(program, src, 'Value'), params=(table, low, high, extrapolate))
+
     def _ShaderNodeHueSaturation(self, program, src):
         return program.add('hue_saturation', *(self._f(program, src, k) for k in
                                                ('Hue', 'Saturation', 'Value', 'Fac')),
@@ -439,12 +455,39 @@ class ProgramReader:
             self.note(f"{node_label(src.node)}: linked Normal ignored (shading normal used)")
 
     # --- baked tables ---------------------------------------------------------------------
+    def _curve_table(self, node, curves: int) -> tuple[int, float, float, bool]:
+        """A Curves node's mapping baked as Cycles bakes it (blender/util.h
+        curvemapping_color_to_array, curvemapping_float_to_array): RAMP_TABLE_SIZE + 1 entries
+        over [min_x, max_x], the least first and greatest last point x of its curves; RGB Curves'
+        channels each through the combined curve (C) first. Its image index, min_x, max_x and
+        whether the curve extrapolates."""
+        mapping = node.mapping
+        maps = list(mapping.curves)[:curves]
+        low = min(c.points[0].location[0] for c in maps)
+        high = max(c.points[len(c.points) - 1].location[0] for c in maps)
+        mapping.initialize()
+        size = patterns.RAMP_TABLE_SIZE
+        table = np.zeros((size + 1, 4), np.float64)
+        for i in range(size + 1):
+            t = low + i / size * (high - low)
+            if curves == 4:
+                combined = mapping.evaluate(maps[3], t)
+                table[i, :3] = [mapping.evaluate(maps[c], combined) for c in range(3)]
+            else:
+                table[i, :curves] = [mapping.evaluate(maps[c], t) for c in range(curves)]
+        table, bad = finite(table.astype(np.float32))
+        if bad:
+            self.note(f"{node_label(node)}: NaN or infinite curve values read as 0")
+        index = self.images.table(f"{node.id_data.name}/{node.name} curves", table)
+        return index, float(low), float(high), mapping.extend == 'EXTRAPOLATED'
+
     def _ramp_table(self, node) -> int:
         """The image index of the node's Color Ramp baked as Cycles bakes it
-        (RAMP_TABLE_SIZE evaluations at i / (size − 1))."""
+        (RAMP_TABLE_SIZE + 1 evaluations at i / RAMP_TABLE_SIZE: a Constant ramp's step at 0.3
+        falls at 77/256 in Cycles 5.0.1, measured; 256 at i / 255 put it at 77/255)."""
         ramp = node.color_ramp
         size = patterns.RAMP_TABLE_SIZE
-        table = np.array([ramp.evaluate(i / (size - 1)) for i in range(size)], np.float32)
+        table = np.array([ramp.evaluate(i / size) for i in range(size + 1)], np.float32)
         table, bad = finite(table)
         if bad:
             self.note(f"{node_label(node)}: NaN or infinite colours read as 0")
