@@ -669,6 +669,336 @@ float node_magic_fac(int depth, vec3 p, float scale, float d)
   return (c.x + c.y + c.z) / 3.0;
 }
 
+/* --- The Voronoi texture, 2D and 3D (twin: core/patterns.py node_voronoi; Cycles svm/voronoi.h,
+ * PCG hashes of the integer cells from util/hash.h). A 2D cell is (x, y, 0) with its own hash. */
+
+ivec2 hash_pcg2d_i(ivec2 v)
+{
+  v = v * 1664525 + 1013904223;
+  v.x += v.y * 1664525;
+  v.y += v.x * 1664525;
+  v = v ^ (v >> 16);
+  v.x += v.y * 1664525;
+  v.y += v.x * 1664525;
+  return v & ivec2(0x7FFFFFFF);
+}
+
+ivec3 hash_pcg3d_i(ivec3 v)
+{
+  v = v * 1664525 + 1013904223;
+  v.x += v.y * v.z;
+  v.y += v.z * v.x;
+  v.z += v.x * v.y;
+  v = v ^ (v >> 16);
+  v.x += v.y * v.z;
+  v.y += v.z * v.x;
+  v.z += v.x * v.y;
+  return v & ivec3(0x7FFFFFFF);
+}
+
+vec3 voronoi_point_hash(int dims, ivec3 cell)
+{
+  if (dims == 2) {
+    return vec3(vec2(hash_pcg2d_i(cell.xy)) * (1.0 / 2147483648.0), 0.0);
+  }
+  return vec3(hash_pcg3d_i(cell)) * (1.0 / 2147483648.0);
+}
+
+vec3 voronoi_cell_color(int dims, ivec3 cell)
+{
+  return vec3(hash_pcg3d_i(dims == 2 ? ivec3(cell.xy, 0) : cell)) * (1.0 / 2147483648.0);
+}
+
+float voronoi_distance(vec3 a, vec3 b, int metric, float e, bool bound)
+{
+  vec3 d = abs(a - b);
+  if (metric == NODE_VORONOI_EUCLIDEAN) {
+    float squared = dot(d, d);
+    return bound ? squared : sqrt(squared);
+  }
+  if (metric == NODE_VORONOI_MANHATTAN) {
+    return d.x + d.y + d.z;
+  }
+  if (metric == NODE_VORONOI_CHEBYCHEV) {
+    return max(max(d.x, d.y), d.z);
+  }
+  float total = pow(d.x, e) + pow(d.y, e) + pow(d.z, e);
+  return bound ? total : pow(total, 1.0 / e);
+}
+
+struct VoronoiOut {
+  float distance;
+  vec3 color;
+  vec3 position;
+  float radius;
+  float w;
+};
+
+/* One octave: F1, F2 or Smooth F1 (voronoi_f1, voronoi_f2, voronoi_smooth_f1). */
+VoronoiOut voronoi_octave(int dims, int feature, int metric, float e, float rand, float s, vec3 coord)
+{
+  vec3 cell_f = floor(coord);
+  vec3 local = coord - cell_f;
+  ivec3 cell = ivec3(cell_f);
+  int reach_z = dims == 3 ? 1 : 0;
+  VoronoiOut o;
+  o.radius = 0.0;
+  o.w = 0.0;
+  if (feature == NODE_VORONOI_SMOOTH_F1) {
+    float dist = 0.0;
+    vec3 color = vec3(0.0), pos = vec3(0.0);
+    float h = -1.0;
+    for (int k = -2 * reach_z; k <= 2 * reach_z; k++) {
+      for (int j = -2; j <= 2; j++) {
+        for (int i = -2; i <= 2; i++) {
+          ivec3 off = ivec3(i, j, k);
+          vec3 point = vec3(off) + voronoi_point_hash(dims, cell + off) * rand;
+          float dp = voronoi_distance(point, local, metric, e, false);
+          if (h == -1.0) {
+            h = 1.0;
+          }
+          else {
+            float x = 0.5 + 0.5 * (dist - dp) / s;
+            float t = clamp(x, 0.0, 1.0);
+            h = x < 0.0 ? 0.0 : (x >= 1.0 ? 1.0 : (3.0 - 2.0 * t) * t * t);
+          }
+          float correction = s * h * (1.0 - h);
+          dist = dist + (dp - dist) * h - correction;
+          correction /= 1.0 + 3.0 * s;
+          color = color + (voronoi_cell_color(dims, cell + off) - color) * h - correction;
+          pos = pos + (point - pos) * h - correction;
+        }
+      }
+    }
+    o.distance = dist;
+    o.color = color;
+    o.position = cell_f + pos;
+    if (dims == 2) {
+      o.position.z = 0.0;
+    }
+    return o;
+  }
+  bool f2 = feature == NODE_VORONOI_F2;
+  float best = 3.4e38, second = 3.4e38;
+  ivec3 best_off = ivec3(0), second_off = ivec3(0);
+  vec3 best_pos = vec3(0.0), second_pos = vec3(0.0);
+  for (int k = -reach_z; k <= reach_z; k++) {
+    for (int j = -1; j <= 1; j++) {
+      for (int i = -1; i <= 1; i++) {
+        ivec3 off = ivec3(i, j, k);
+        vec3 point = vec3(off) + voronoi_point_hash(dims, cell + off) * rand;
+        float dp = voronoi_distance(point, local, metric, e, !f2);
+        if (dp < best) {
+          second = best;
+          second_off = best_off;
+          second_pos = best_pos;
+          best = dp;
+          best_off = off;
+          best_pos = point;
+        }
+        else if (dp < second) {
+          second = dp;
+          second_off = off;
+          second_pos = point;
+        }
+      }
+    }
+  }
+  if (f2) {
+    o.distance = second;
+    o.color = voronoi_cell_color(dims, cell + second_off);
+    o.position = second_pos + cell_f;
+  }
+  else {
+    o.distance = voronoi_distance(best_pos, local, metric, e, false);
+    o.color = voronoi_cell_color(dims, cell + best_off);
+    o.position = best_pos + cell_f;
+  }
+  if (dims == 2) {
+    o.position.z = 0.0;
+  }
+  return o;
+}
+
+/* voronoi_distance_to_edge */
+float voronoi_edge(int dims, float rand, vec3 coord)
+{
+  vec3 cell_f = floor(coord);
+  vec3 local = coord - cell_f;
+  ivec3 cell = ivec3(cell_f);
+  int reach_z = dims == 3 ? 1 : 0;
+  vec3 closest = vec3(0.0);
+  float best = 3.4e38;
+  for (int k = -reach_z; k <= reach_z; k++) {
+    for (int j = -1; j <= 1; j++) {
+      for (int i = -1; i <= 1; i++) {
+        ivec3 off = ivec3(i, j, k);
+        vec3 v = vec3(off) + voronoi_point_hash(dims, cell + off) * rand - local;
+        float dp = dot(v, v);
+        if (dp < best) {
+          best = dp;
+          closest = v;
+        }
+      }
+    }
+  }
+  float edge = 3.4e38;
+  for (int k = -reach_z; k <= reach_z; k++) {
+    for (int j = -1; j <= 1; j++) {
+      for (int i = -1; i <= 1; i++) {
+        ivec3 off = ivec3(i, j, k);
+        vec3 v = vec3(off) + voronoi_point_hash(dims, cell + off) * rand - local;
+        vec3 perpendicular = v - closest;
+        if (dot(perpendicular, perpendicular) > 0.0001) {
+          edge = min(edge, dot((closest + v) / 2.0, normalize(perpendicular)));
+        }
+      }
+    }
+  }
+  return edge;
+}
+
+/* voronoi_n_sphere_radius */
+float voronoi_radius(int dims, float rand, vec3 coord)
+{
+  vec3 cell_f = floor(coord);
+  vec3 local = coord - cell_f;
+  ivec3 cell = ivec3(cell_f);
+  int reach_z = dims == 3 ? 1 : 0;
+  vec3 closest = vec3(0.0);
+  ivec3 closest_off = ivec3(0);
+  float best = 3.4e38;
+  for (int k = -reach_z; k <= reach_z; k++) {
+    for (int j = -1; j <= 1; j++) {
+      for (int i = -1; i <= 1; i++) {
+        ivec3 off = ivec3(i, j, k);
+        vec3 point = vec3(off) + voronoi_point_hash(dims, cell + off) * rand;
+        vec3 d = point - local;
+        if (dot(d, d) < best) {
+          best = dot(d, d);
+          closest = point;
+          closest_off = off;
+        }
+      }
+    }
+  }
+  best = 3.4e38;
+  vec3 neighbour = vec3(0.0);
+  for (int k = -reach_z; k <= reach_z; k++) {
+    for (int j = -1; j <= 1; j++) {
+      for (int i = -1; i <= 1; i++) {
+        if (i == 0 && j == 0 && k == 0) {
+          continue;
+        }
+        ivec3 off = ivec3(i, j, k) + closest_off;
+        vec3 point = vec3(off) + voronoi_point_hash(dims, cell + off) * rand;
+        vec3 d = closest - point;
+        if (dot(d, d) < best) {
+          best = dot(d, d);
+          neighbour = point;
+        }
+      }
+    }
+  }
+  return distance(neighbour, closest) / 2.0;
+}
+
+/* The node: its inputs clamped as Cycles clamps them, octaves added as fractal_voronoi_x_fx and
+ * fractal_voronoi_distance_to_edge add them. */
+VoronoiOut node_voronoi(int dims, int feature, int metric, int normalize, vec3 vector, float w,
+                        float scale, float detail, float roughness, float lacunarity,
+                        float smoothness, float e, float rand)
+{
+  detail = clamp(isnan(detail) ? 0.0 : detail, 0.0, 15.0);
+  roughness = clamp(roughness, 0.0, 1.0);
+  rand = clamp(rand, 0.0, 1.0);
+  float s = clamp(smoothness / 2.0, 0.0, 0.5);
+  vec3 coord = vector * scale;
+  if (dims == 2) {
+    coord.z = 0.0;
+  }
+  VoronoiOut o;
+  o.distance = 0.0;
+  o.color = vec3(0.0);
+  o.position = vec3(0.0);
+  o.radius = 0.0;
+  o.w = 0.0;
+  if (feature == NODE_VORONOI_N_SPHERE_RADIUS) {
+    o.radius = voronoi_radius(dims, rand, coord);
+    return o;
+  }
+  float half_cell = 0.5 + 0.5 * rand;
+  bool zero_input = detail == 0.0 || roughness == 0.0;
+  float remainder = detail - floor(detail);
+  float amplitude = 1.0, octave_scale = 1.0;
+  if (feature == NODE_VORONOI_DISTANCE_TO_EDGE) {
+    float max_amplitude = half_cell, dist = 8.0;
+    for (int i = 0; i <= 16; i++) {
+      if (float(i) > ceil(detail)) {
+        break;
+      }
+      float d = voronoi_edge(dims, rand, coord * octave_scale);
+      if (zero_input) {
+        dist = d;
+        break;
+      }
+      float lerp_amplitude = max_amplitude + (half_cell / octave_scale - max_amplitude) * amplitude;
+      float lerp_distance = dist + (min(dist, d / octave_scale) - dist) * amplitude;
+      if (float(i) <= detail) {
+        max_amplitude = lerp_amplitude;
+        dist = lerp_distance;
+        octave_scale *= lacunarity;
+        amplitude *= roughness;
+      }
+      else if (remainder != 0.0) {
+        max_amplitude = max_amplitude + (lerp_amplitude - max_amplitude) * remainder;
+        dist = dist + (min(dist, lerp_distance) - dist) * remainder;
+      }
+    }
+    o.distance = normalize != 0 ? dist / max_amplitude : dist;
+    return o;
+  }
+  int chosen = (feature == NODE_VORONOI_SMOOTH_F1 && s == 0.0) ? NODE_VORONOI_F1 : feature;
+  vec3 corner = dims == 2 ? vec3(half_cell, half_cell, 0.0) : vec3(half_cell);
+  float max_distance = voronoi_distance(vec3(0.0), corner, metric, e, false) *
+                       (feature == NODE_VORONOI_F2 ? 2.0 : 1.0);
+  float max_amplitude = 0.0;
+  for (int i = 0; i <= 16; i++) {
+    if (float(i) > ceil(detail)) {
+      break;
+    }
+    VoronoiOut octave = voronoi_octave(dims, chosen, metric, e, rand, s, coord * octave_scale);
+    if (zero_input) {
+      max_amplitude = 1.0;
+      o = octave;
+      break;
+    }
+    vec3 toward = o.position + (octave.position / octave_scale - o.position) * amplitude;
+    if (float(i) <= detail) {
+      max_amplitude += amplitude;
+      o.distance += octave.distance * amplitude;
+      o.color += octave.color * amplitude;
+      o.position = toward;
+      octave_scale *= lacunarity;
+      amplitude *= roughness;
+    }
+    else if (remainder != 0.0) {
+      max_amplitude += amplitude * remainder;
+      o.distance += octave.distance * amplitude * remainder;
+      o.color += octave.color * amplitude * remainder;
+      o.position = o.position + (toward - o.position) * remainder;
+    }
+  }
+  if (normalize != 0) {
+    o.distance /= max_amplitude * max_distance;
+    o.color /= max_amplitude;
+  }
+  o.position = vec3(scale != 0.0 ? o.position / scale : vec3(0.0));
+  o.radius = 0.0;
+  o.w = 0.0;
+  return o;
+}
+
 /* lookup3 for one, two and four words (Cycles hash_uint, hash_uint2, hash_uint4). */
 void node_hash_final(inout uint a, inout uint b, inout uint c)
 {

@@ -377,6 +377,48 @@ def vector_curves(tree):
     _link(tree, curves.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
 
 
+def voronoi_cells(tree):
+    """3D Voronoi F1 on Object coordinates: each cell's colour."""
+    coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexVoronoi")
+    texture.inputs["Scale"].default_value = 2.5
+    texture.inputs["Randomness"].default_value = 0.85
+    _link(tree, coords.outputs["Object"], texture.inputs["Vector"])
+    _link(tree, texture.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def voronoi_smooth(tree):
+    """3D Smooth F1 over 1.5 octaves, normalized, its Distance through a ramp, on Generated
+    coordinates (the texture's default)."""
+    texture, ramp = tree.nodes.new("ShaderNodeTexVoronoi"), tree.nodes.new("ShaderNodeValToRGB")
+    texture.feature, texture.normalize = 'SMOOTH_F1', True
+    texture.inputs["Scale"].default_value, texture.inputs["Detail"].default_value = 3.0, 1.5
+    texture.inputs["Smoothness"].default_value = 0.7
+    ramp.color_ramp.elements[0].color = (0.6, 0.15, 0.05, 1.0)
+    ramp.color_ramp.elements[1].color = (0.1, 0.5, 0.8, 1.0)
+    _link(tree, texture.outputs["Distance"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def voronoi_edges(tree):
+    """2D Voronoi Distance to Edge under a Manhattan F2's colour: cracks between tiles."""
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    edges, tiles = tree.nodes.new("ShaderNodeTexVoronoi"), tree.nodes.new("ShaderNodeTexVoronoi")
+    edges.voronoi_dimensions, edges.feature = '2D', 'DISTANCE_TO_EDGE'
+    tiles.voronoi_dimensions, tiles.feature, tiles.distance = '2D', 'F2', 'MANHATTAN'
+    for t in (edges, tiles):
+        t.inputs["Scale"].default_value = 1.8
+    ramp, mix = tree.nodes.new("ShaderNodeValToRGB"), tree.nodes.new("ShaderNodeMix")
+    ramp.color_ramp.elements[0].position, ramp.color_ramp.elements[1].position = 0.0, 0.12
+    mix.data_type, mix.blend_type = 'RGBA', 'MULTIPLY'
+    mix.inputs["Factor"].default_value = 1.0
+    for t in (edges, tiles):
+        _link(tree, coords.outputs["UV"], t.inputs["Vector"])
+    _link(tree, edges.outputs["Distance"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], mix.inputs["A"])
+    _link(tree, tiles.outputs["Color"], mix.inputs["B"])
+    _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
+
+
 # (graph, shape, relMSE bound of Diffuse Color at the DEFAULT preset), about twice what was
 # measured (3.1e-4, 2.1e-3, 3.1e-4, 2.5e-4, 4.6e-4): what is left is the edges' antialiasing
 # (bricks: the mortar lines, a pixel wide) and Cycles' 32 samples.
@@ -408,6 +450,10 @@ CASES = {
     "emissive_checker": (emissive_checker, "plane", 2.5e-3, ("Emission",)),   # measured 1.1e-3
     # Measured 3.1e-4, 2.6e-4, 3.1e-4 (the last 1.96e-2 before the base colour was clamped at 0
     # as Cycles clamps it: its curve dips below 0).
+    # Measured 1.1e-3 (the cells' colours Cycles' to the bit; their edges antialiased), 1.4e-4, 5.4e-4.
+    "voronoi_cells": (voronoi_cells, "plane", 3e-3, ("Diffuse Color",)),
+    "voronoi_smooth": (voronoi_smooth, "plane", 1e-3, ("Diffuse Color",)),
+    "voronoi_edges": (voronoi_edges, "plane", 3e-3, ("Diffuse Color",)),
     "rgb_curves": (rgb_curves, "plane", 1e-3, ("Diffuse Color",)),
     "float_curve": (float_curve, "plane", 1e-3, ("Diffuse Color",)),
     "vector_curves": (vector_curves, "plane", 1e-3, ("Diffuse Color",)),
@@ -486,15 +532,15 @@ def _export():
 
 def test_unsupported_node_keeps_the_constant_and_names_the_node():
     scene, tree = _scene()
-    voronoi = tree.nodes.new("ShaderNodeTexVoronoi")
+    gabor = tree.nodes.new("ShaderNodeTexGabor")
     ramp = tree.nodes.new("ShaderNodeValToRGB")
-    _link(tree, voronoi.outputs["Distance"], ramp.inputs["Fac"])
+    _link(tree, gabor.outputs["Value"], ramp.inputs["Fac"])
     _link(tree, ramp.outputs["Color"], _bsdf(tree).inputs["Base Color"])
     exported = _export()
     material = exported.materials[1]
     assert material.diffuse_texture == -1
     np.testing.assert_allclose(material.diffuse_color, [0.8, 0.8, 0.8], atol=1e-6)
-    assert any("Voronoi Texture" in w and "not supported" in w and "'Base Color'" in w
+    assert any("Gabor Texture" in w and "not supported" in w and "'Base Color'" in w
                for w in exported.warnings), exported.warnings
 
 
@@ -543,6 +589,16 @@ def test_a_constant_ramps_step_falls_on_the_pixel_cycles_puts_it(tmp_path):
     ours = render_passes(scene, preset='DEFAULT')
     step = lambda passes: int(np.argmax(passes["Diffuse Color"][4, :, 0] > 0.5))
     assert step(ours) == step(ref) == 52
+
+
+def test_a_4d_voronoi_is_named_as_not_supported_and_keeps_the_constant():
+    scene, tree = _scene()
+    voronoi = tree.nodes.new("ShaderNodeTexVoronoi")
+    voronoi.voronoi_dimensions = '4D'
+    _link(tree, voronoi.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+    exported = _export()
+    assert exported.materials[1].diffuse_texture == -1
+    assert any("Voronoi Texture" in w and "4D is not supported" in w for w in exported.warnings), exported.warnings
 
 
 def test_the_base_colour_is_clamped_as_cycles_clamps_it():

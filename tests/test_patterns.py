@@ -95,6 +95,28 @@ def _cases() -> dict[str, Program]:
             'float_curve', p.add('clamp', u, p.value(0.0), p.value(1.0), params=('MINMAX',)), x,
             params=(2, -1.0, 0.8, e)))
     cases["curves of one x"] = _program(lambda p, P, G, x, y, z, u: p.add('curves', p.value(0.6), G, params=(2, 0.3, 0.3, True)))
+    # Voronoi: (dimensions, feature, metric, normalize, output), detail, smoothness, exponent.
+    for settings, detail, smooth, exponent in (
+            ((3, 'F1', 'EUCLIDEAN', False, 'Distance'), 0.0, 1.0, 0.5),
+            ((3, 'F1', 'EUCLIDEAN', False, 'Color'), 0.0, 1.0, 0.5),
+            ((3, 'F1', 'MANHATTAN', True, 'Position'), 2.5, 1.0, 0.5),
+            ((3, 'F1', 'CHEBYCHEV', False, 'Distance'), 1.0, 1.0, 0.5),
+            ((3, 'F1', 'MINKOWSKI', True, 'Distance'), 0.0, 1.0, 1.7),
+            ((3, 'F2', 'EUCLIDEAN', True, 'Distance'), 1.5, 1.0, 0.5),
+            ((3, 'F2', 'EUCLIDEAN', False, 'Color'), 0.0, 1.0, 0.5),
+            ((3, 'SMOOTH_F1', 'EUCLIDEAN', True, 'Distance'), 0.0, 0.6, 0.5),
+            ((3, 'SMOOTH_F1', 'EUCLIDEAN', False, 'Color'), 1.3, 1.0, 0.5),
+            ((3, 'DISTANCE_TO_EDGE', 'EUCLIDEAN', True, 'Distance'), 2.4, 1.0, 0.5),
+            ((3, 'N_SPHERE_RADIUS', 'EUCLIDEAN', False, 'Radius'), 0.0, 1.0, 0.5),
+            ((2, 'F1', 'EUCLIDEAN', False, 'Color'), 0.0, 1.0, 0.5),
+            ((2, 'F2', 'MANHATTAN', True, 'Position'), 1.0, 1.0, 0.5),
+            ((2, 'SMOOTH_F1', 'EUCLIDEAN', False, 'Distance'), 0.0, 0.8, 0.5),
+            ((2, 'DISTANCE_TO_EDGE', 'EUCLIDEAN', False, 'Distance'), 0.0, 1.0, 0.5),
+            ((2, 'N_SPHERE_RADIUS', 'EUCLIDEAN', False, 'Radius'), 0.0, 1.0, 0.5)):
+        op = 'voronoi' if settings[4] in ('Color', 'Position') else 'voronoi_fac'
+        cases[f"voronoi {settings} {detail}"] = _program(lambda p, P, G, x, y, z, u, s=settings, d=detail, sm=smooth, e=exponent, op=op: p.add(
+            op, P, p.value(0.0), p.value(1.7), p.value(d), p.value(0.6), p.value(2.1), p.value(sm),
+            p.value(e), p.add('clamp', u, p.value(0.0), p.value(1.0), params=('MINMAX',)), params=s))
     cases["image"] = _program(lambda p, P, G, x, y, z, u: p.add('image', P, params=(0, False)))
     cases["image unassociated"] = _program(lambda p, P, G, x, y, z, u: p.add('image', G, params=(0, True)))
     cases["image alpha"] = _program(lambda p, P, G, x, y, z, u: p.add('image_alpha', G, params=(0,)))

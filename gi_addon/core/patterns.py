@@ -58,7 +58,7 @@ _CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in 
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
               'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac', 'wave',
-              'white_noise_fac', 'magic_fac', 'float_curve'}
+              'white_noise_fac', 'magic_fac', 'float_curve', 'voronoi_fac'}
 
 
 def glsl_constants() -> dict[str, int]:
@@ -69,6 +69,7 @@ def glsl_constants() -> dict[str, int]:
                           ("NODE_MAPPING_", MAPPING_TYPES), ("NODE_MAP_RANGE_", MAP_RANGE_TYPES),
                           ("NODE_GRADIENT_", GRADIENT_TYPES), ("NODE_COLOR_", COLOR_MODES),
                           ("NODE_NORMAL_MAP_", NORMAL_MAP_SPACES), ("NODE_WAVE_", WAVE_DIRECTIONS),
+                          ("NODE_VORONOI_", VORONOI_FEATURES), ("NODE_VORONOI_", VORONOI_METRICS),
                           ("NODE_WAVE_PROFILE_", WAVE_PROFILES)):
         out.update({prefix + name: i for i, name in enumerate(names)})
     out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
@@ -825,6 +826,274 @@ def node_noise(p, scale, detail, roughness, lacunarity, distortion, normalize: b
     return value, color
 
 
+VORONOI_FEATURES = ('F1', 'F2', 'SMOOTH_F1', 'DISTANCE_TO_EDGE', 'N_SPHERE_RADIUS')
+VORONOI_METRICS = ('EUCLIDEAN', 'MANHATTAN', 'CHEBYCHEV', 'MINKOWSKI')
+
+
+def hash_pcg(cells: list) -> list:
+    """Cycles hash_pcg2d_i / hash_pcg3d_i (PCG, Jarzynski and Olano 2020, in signed 32-bit
+    integers that wrap) of integer cells: 2 or 3 int32 arrays, each result in [0, 2³¹)."""
+    with np.errstate(over="ignore"):
+        v = [np.asarray(c).astype(np.int32) * np.int32(1664525) + np.int32(1013904223) for c in cells]
+        if len(v) == 2:
+            x, y = v
+            x = x + y * np.int32(1664525)
+            y = y + x * np.int32(1664525)
+            x, y = x ^ (x >> 16), y ^ (y >> 16)
+            x = x + y * np.int32(1664525)
+            y = y + x * np.int32(1664525)
+            return [x & np.int32(0x7FFFFFFF), y & np.int32(0x7FFFFFFF)]
+        x, y, z = v
+        x = x + y * z
+        y = y + z * x
+        z = z + x * y
+        x, y, z = x ^ (x >> 16), y ^ (y >> 16), z ^ (z >> 16)
+        x = x + y * z
+        y = y + z * x
+        z = z + x * y
+        return [x & np.int32(0x7FFFFFFF), y & np.int32(0x7FFFFFFF), z & np.int32(0x7FFFFFFF)]
+
+
+def hash_int_to_float(cells: list) -> np.ndarray:
+    """(N, d) Cycles hash_int2_to_float2 / hash_int3_to_float3: each PCG word as float32 × 2⁻³¹."""
+    return np.stack([h.astype(np.float32) * np.float32(2.0 ** -31) for h in hash_pcg(cells)], -1).astype(np.float64)
+
+
+def _voronoi_color(cells: list) -> np.ndarray:
+    """A cell's colour: hash_int3_to_float3 (a 2D cell's with z = 0, hash_int2_to_float3)."""
+    return hash_int_to_float(cells if len(cells) == 3 else [cells[0], cells[1], np.zeros_like(cells[0])])
+
+
+def _voronoi_offsets(d: int, reach: int):
+    """Cell offsets in Cycles' loop order (x innermost), each a tuple of d ints."""
+    import itertools
+    return [tuple(reversed(o)) for o in itertools.product(range(-reach, reach + 1), repeat=d)]
+
+
+def voronoi_distance(a, b, metric: str, exponent, bound: bool = False):
+    """Cycles voronoi_distance (and voronoi_distance_bound: the same order of distances, cheaper)
+    between rows of (N, d)."""
+    diff = np.abs(np.asarray(a) - np.asarray(b))
+    if metric == 'EUCLIDEAN':
+        squared = np.sum(diff * diff, axis=-1)
+        return squared if bound else np.sqrt(squared)
+    if metric == 'MANHATTAN':
+        return np.sum(diff, axis=-1)
+    if metric == 'CHEBYCHEV':
+        return np.max(diff, axis=-1)
+    e = np.asarray(exponent, np.float64)
+    with np.errstate(all="ignore"):
+        total = np.sum(np.power(diff, e[..., None]), axis=-1)
+        return total if bound else np.power(total, 1.0 / e)
+
+
+def _voronoi_octave(feature: str, metric: str, coord, exponent, randomness, smoothness):
+    """One octave of Cycles' voronoi_f1 / voronoi_smooth_f1 / voronoi_f2 at coord (N, d):
+    (distance, colour (N, 3), position (N, d))."""
+    n, d = coord.shape
+    cell_f = np.floor(coord)
+    local = coord - cell_f
+    cell = [cell_f[:, i].astype(np.int64).astype(np.int32) for i in range(d)]
+    rand = randomness[:, None]
+    at = lambda off: [c + np.int32(o) for c, o in zip(cell, off)]
+    if feature == 'SMOOTH_F1':
+        s = smoothness
+        dist, color, pos = np.zeros(n), np.zeros((n, 3)), np.zeros((n, d))
+        first = True
+        for off in _voronoi_offsets(d, 2):
+            point = np.array(off, np.float64) + hash_int_to_float(at(off)) * rand
+            dp = voronoi_distance(point, local, metric, exponent)
+            if first:
+                h = np.ones(n)
+                first = False
+            else:
+                with np.errstate(all="ignore"):
+                    x = 0.5 + 0.5 * (dist - dp) / s
+                t = np.clip(x, 0.0, 1.0)
+                h = np.where(x < 0.0, 0.0, np.where(x >= 1.0, 1.0, (3.0 - 2.0 * t) * t * t))
+            correction = s * h * (1.0 - h)
+            dist = dist + (dp - dist) * h - correction
+            correction = correction / (1.0 + 3.0 * s)
+            color = color + (_voronoi_color(at(off)) - color) * h[:, None] - correction[:, None]
+            pos = pos + (point - pos) * h[:, None] - correction[:, None]
+        return dist, color, cell_f + pos
+    best = np.full(n, np.inf)
+    second = np.full(n, np.inf)
+    best_off, second_off = np.zeros((n, d), np.int64), np.zeros((n, d), np.int64)
+    best_pos, second_pos = np.zeros((n, d)), np.zeros((n, d))
+    for off in _voronoi_offsets(d, 1):
+        point = np.array(off, np.float64) + hash_int_to_float(at(off)) * rand
+        dp = voronoi_distance(point, local, metric, exponent, bound=(feature == 'F1'))
+        closer = dp < best
+        if feature == 'F2':
+            runner = ~closer & (dp < second)
+            second = np.where(closer, best, np.where(runner, dp, second))
+            second_off = np.where(closer[:, None], best_off, np.where(runner[:, None], off, second_off))
+            second_pos = np.where(closer[:, None], best_pos, np.where(runner[:, None], point, second_pos))
+        best = np.where(closer, dp, best)
+        best_off = np.where(closer[:, None], off, best_off)
+        best_pos = np.where(closer[:, None], point, best_pos)
+    if feature == 'F2':
+        best, best_off, best_pos = second, second_off, second_pos
+    else:
+        best = voronoi_distance(best_pos, local, metric, exponent)
+    color = _voronoi_color([c + o.astype(np.int32) for c, o in zip(cell, best_off.T)])
+    return best, color, best_pos + cell_f
+
+
+def _voronoi_edge(coord, randomness):
+    """Cycles voronoi_distance_to_edge at coord (N, d)."""
+    n, d = coord.shape
+    cell_f = np.floor(coord)
+    local = coord - cell_f
+    cell = [cell_f[:, i].astype(np.int64).astype(np.int32) for i in range(d)]
+    rand = randomness[:, None]
+    offsets = _voronoi_offsets(d, 1)
+    to_point = [np.array(off, np.float64) + hash_int_to_float([c + np.int32(o) for c, o in zip(cell, off)]) * rand
+                - local for off in offsets]
+    best, closest = np.full(n, np.inf), np.zeros((n, d))
+    for v in to_point:
+        dp = np.sum(v * v, axis=-1)
+        closer = dp < best
+        best = np.where(closer, dp, best)
+        closest = np.where(closer[:, None], v, closest)
+    edge = np.full(n, np.inf)
+    for v in to_point:
+        perpendicular = v - closest
+        length_sq = np.sum(perpendicular * perpendicular, axis=-1)
+        far = length_sq > 0.0001
+        with np.errstate(all="ignore"):
+            unit = perpendicular / np.sqrt(length_sq)[:, None]
+            along = np.sum((closest + v) / 2.0 * unit, axis=-1)
+        edge = np.where(far, np.minimum(edge, along), edge)
+    return edge
+
+
+def _voronoi_radius(coord, randomness):
+    """Cycles voronoi_n_sphere_radius at coord (N, d)."""
+    n, d = coord.shape
+    cell_f = np.floor(coord)
+    local = coord - cell_f
+    cell = [cell_f[:, i].astype(np.int64).astype(np.int32) for i in range(d)]
+    rand = randomness[:, None]
+    point_at = lambda off: off + hash_int_to_float([c + o.astype(np.int32) for c, o in zip(cell, off.T)]) * rand
+    best, closest, closest_off = np.full(n, np.inf), np.zeros((n, d)), np.zeros((n, d), np.int64)
+    for off in _voronoi_offsets(d, 1):
+        o = np.tile(np.array(off, np.int64), (n, 1))
+        point = point_at(o)
+        dp = np.sum((point - local) ** 2, axis=-1)
+        closer = dp < best
+        best = np.where(closer, dp, best)
+        closest = np.where(closer[:, None], point, closest)
+        closest_off = np.where(closer[:, None], o, closest_off)
+    best, neighbour = np.full(n, np.inf), np.zeros((n, d))
+    for off in _voronoi_offsets(d, 1):
+        if not any(off):
+            continue
+        point = point_at(closest_off + np.array(off, np.int64))
+        dp = np.sum((closest - point) ** 2, axis=-1)
+        closer = dp < best
+        best = np.where(closer, dp, best)
+        neighbour = np.where(closer[:, None], point, neighbour)
+    return np.sqrt(np.sum((neighbour - closest) ** 2, axis=-1)) / 2.0
+
+
+def node_voronoi(dimensions: int, feature: str, metric: str, normalize: bool, vector, w, scale,
+                 detail, roughness, lacunarity, smoothness, exponent, randomness) -> dict:
+    """The Voronoi texture (Cycles svm_node_tex_voronoi, 2D and 3D) at vector (N, 3): its
+    Distance, Color, Position and Radius, fractal over Detail octaves as fractal_voronoi_x_fx and
+    fractal_voronoi_distance_to_edge add them."""
+    vector = np.asarray(vector, np.float64)
+    n = len(vector)
+    arr = lambda v: np.broadcast_to(np.asarray(v, np.float64), (n,)).copy()
+    scale, detail, roughness, lacunarity = arr(scale), arr(detail), arr(roughness), arr(lacunarity)
+    smoothness, exponent, randomness = arr(smoothness), arr(exponent), arr(randomness)
+    detail = np.clip(np.nan_to_num(detail), 0.0, 15.0)
+    roughness = np.clip(roughness, 0.0, 1.0)
+    randomness = np.clip(randomness, 0.0, 1.0)
+    smoothness = np.clip(smoothness / 2.0, 0.0, 0.5)
+    coord = (vector * scale[:, None])[:, :dimensions]
+    out = {"Distance": np.zeros(n), "Color": np.zeros((n, 3)), "Position": np.zeros((n, 3)),
+           "Radius": np.zeros(n), "W": np.zeros(n)}
+    if feature == 'N_SPHERE_RADIUS':
+        out["Radius"] = _voronoi_radius(coord, randomness)
+        return out
+    half = 0.5 + 0.5 * randomness
+    zero_input = (detail == 0.0) | (roughness == 0.0)
+    octaves = int(np.ceil(detail.max())) if n else 0
+    remainder = detail - np.floor(detail)
+    amplitude, octave_scale = np.ones(n), np.ones(n)
+    if feature == 'DISTANCE_TO_EDGE':
+        max_distance = half
+        max_amplitude, distance = max_distance.copy(), np.full(n, 8.0)
+        done = np.zeros(n, bool)
+        for i in range(octaves + 1):
+            live = ~done & (i <= np.ceil(detail))
+            d = _voronoi_edge(coord * octave_scale[:, None], randomness)
+            first = live & zero_input
+            distance = np.where(first, d, distance)
+            done |= first
+            live &= ~zero_input
+            full = live & (i <= detail)
+            nearer = np.minimum(distance, d / octave_scale)
+            lerp_amplitude = max_amplitude + (max_distance / octave_scale - max_amplitude) * amplitude
+            lerp_distance = distance + (nearer - distance) * amplitude
+            part = live & ~full & (remainder != 0.0)
+            max_amplitude = np.where(full, lerp_amplitude,
+                                     np.where(part, max_amplitude + (lerp_amplitude - max_amplitude) * remainder, max_amplitude))
+            distance = np.where(full, lerp_distance,
+                                np.where(part, distance + (np.minimum(distance, lerp_distance) - distance) * remainder, distance))
+            octave_scale = np.where(full, octave_scale * lacunarity, octave_scale)
+            amplitude = np.where(full, amplitude * roughness, amplitude)
+        out["Distance"] = distance / max_amplitude if normalize else distance
+        return out
+    corner = np.tile(half[:, None], (1, dimensions))
+    max_distance = voronoi_distance(np.zeros((n, dimensions)), corner, metric, exponent) * (2.0 if feature == 'F2' else 1.0)
+    if feature == 'SMOOTH_F1':
+        chosen = np.where(smoothness != 0.0, 'SMOOTH_F1', 'F1')   # Cycles: smoothness 0 is F1
+    max_amplitude = np.zeros(n)
+    distance, color, position = np.zeros(n), np.zeros((n, 3)), np.zeros((n, dimensions))
+    done = np.zeros(n, bool)
+    for i in range(octaves + 1):
+        live = ~done & (i <= np.ceil(detail))
+        c = coord * octave_scale[:, None]
+        if feature == 'SMOOTH_F1':
+            smooth = _voronoi_octave('SMOOTH_F1', metric, c, exponent, randomness, smoothness)
+            plain = _voronoi_octave('F1', metric, c, exponent, randomness, smoothness)
+            pick = chosen == 'SMOOTH_F1'
+            d, col, pos = (np.where(pick, smooth[0], plain[0]), np.where(pick[:, None], smooth[1], plain[1]),
+                           np.where(pick[:, None], smooth[2], plain[2]))
+        else:
+            d, col, pos = _voronoi_octave(feature, metric, c, exponent, randomness, smoothness)
+        first = live & zero_input
+        max_amplitude = np.where(first, 1.0, max_amplitude)
+        distance = np.where(first, d, distance)
+        color = np.where(first[:, None], col, color)
+        position = np.where(first[:, None], pos, position)
+        done |= first
+        live &= ~zero_input
+        full = live & (i <= detail)
+        part = live & ~full & (remainder != 0.0)
+        a, r = amplitude, remainder
+        scaled = pos / octave_scale[:, None]
+        toward = position + (scaled - position) * a[:, None]
+        max_amplitude = np.where(full, max_amplitude + a, np.where(part, max_amplitude + a * r, max_amplitude))
+        distance = np.where(full, distance + d * a, np.where(part, distance + d * a * r, distance))
+        color = np.where(full[:, None], color + col * a[:, None],
+                         np.where(part[:, None], color + col * (a * r)[:, None], color))
+        position = np.where(full[:, None], toward,
+                            np.where(part[:, None], position + (toward - position) * r[:, None], position))
+        octave_scale = np.where(full, octave_scale * lacunarity, octave_scale)
+        amplitude = np.where(full, amplitude * roughness, amplitude)
+    if normalize:
+        with np.errstate(all="ignore"):
+            distance = distance / (max_amplitude * max_distance)
+            color = color / max_amplitude[:, None]
+    out["Distance"], out["Color"] = distance, color
+    out["Position"][:, :dimensions] = safe_divide(position, scale[:, None])
+    return out
+
+
 WAVE_DIRECTIONS = ('X', 'Y', 'Z', 'DIAGONAL', 'SPHERICAL')   # bands: X…DIAGONAL; rings: X, Y, Z, SPHERICAL
 WAVE_PROFILES = ('SIN', 'SAW', 'TRI')
 
@@ -1097,6 +1366,8 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
         elif op in ('ramp', 'ramp_alpha'):
             rgba = ramp_lookup(images[p[0]].pixels[0], a[0], p[1])
             out = rgba[:, :3] if op == 'ramp' else rgba[:, 3]
+        elif op in ('voronoi', 'voronoi_fac'):
+            out = node_voronoi(*p[:4], *a)[p[4]]
         elif op == 'curves':
             out = node_curves(images[p[0]].pixels[0], a[0], a[1], p[1], p[2], p[3])
         elif op == 'float_curve':
@@ -1201,6 +1472,10 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
     if op == 'mapping': return f"node_mapping(NODE_MAPPING_{p[0]}, {', '.join(a)})"
     if op == 'ramp': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).rgb"
     if op == 'ramp_alpha': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).a"
+    if op in ('voronoi', 'voronoi_fac'):
+        field = {'Distance': 'distance', 'Color': 'color', 'Position': 'position', 'Radius': 'radius', 'W': 'w'}[p[4]]
+        return (f"node_voronoi({int(p[0])}, NODE_VORONOI_{p[1]}, NODE_VORONOI_{p[2]}, {int(bool(p[3]))}, "
+                f"{', '.join(a)}).{field}")
     if op in ('curves', 'float_curve'):
         curve = f"{p[0]}, {a[0]}, {a[1]}, {_literal(p[1])}, {_literal(p[2])}, {int(bool(p[3]))}"
         return f"node_curves({curve})" if op == 'curves' else f"node_float_curve({curve})"

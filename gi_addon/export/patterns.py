@@ -36,7 +36,8 @@ SUPPORTED = {
     'ShaderNodeTexWhiteNoise': "White Noise Texture", 'ShaderNodeTexMagic': "Magic Texture",
     'ShaderNodeTexWave': "Wave Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
-    'ShaderNodeNormalMap': "Normal Map", 'ShaderNodeRGBCurve': "RGB Curves",
+    'ShaderNodeNormalMap': "Normal Map", 'ShaderNodeTexVoronoi': "Voronoi Texture (2D, 3D)",
+    'ShaderNodeRGBCurve': "RGB Curves",
     'ShaderNodeVectorCurve': "Vector Curves", 'ShaderNodeFloatCurve': "Float Curve",
 }
 MAX_PROGRAM_NODES = 4096
@@ -371,6 +372,27 @@ class ProgramReader:
                                                      'Distortion')]
         op = 'noise_fac' if src.output.identifier == 'Fac' else 'noise'
         return program.add(op, *args, params=(bool(node.normalize),))
+
+    def _ShaderNodeTexVoronoi(self, program, src):
+        node = src.node
+        dimensions = int(node.voronoi_dimensions[0])
+        if dimensions not in (2, 3):
+            raise Unsupported(f"{node_label(node)}: {node.voronoi_dimensions} is not supported "
+                              "(2D and 3D are)")
+        output = src.output.identifier
+        if output == 'W':
+            return program.value(0.0)         # Cycles: 0 in 2D and 3D
+        # W is read in 1D and 4D only (not available in 2D and 3D); Smoothness and Exponent are
+        # available only with their feature and metric: their defaults serve otherwise.
+        args = [self._v(program, src, 'Vector', self._generated), program.value(0.0)]
+        args += [self._f(program, src, k) for k in ('Scale', 'Detail', 'Roughness', 'Lacunarity')]
+        available = {socket.identifier for socket in node.inputs if not socket.is_unavailable}
+        args += [self._f(program, src, k) if k in available else program.value(d)
+                 for k, d in (('Smoothness', 1.0), ('Exponent', 0.5))]
+        args.append(self._f(program, src, 'Randomness'))
+        params = (dimensions, node.feature, node.distance, bool(node.normalize), output)
+        return program.add('voronoi' if output in ('Color', 'Position') else 'voronoi_fac', *args,
+                           params=params)
 
     def _ShaderNodeTexMagic(self, program, src):
         args = [self._v(program, src, 'Vector', self._generated)]
