@@ -1110,65 +1110,163 @@ float node_perlin_3d(vec3 p)
   return mix(bottom, top, w.z);
 }
 
+float node_grad2(uint h, float x, float y)
+{
+  h &= 7u;
+  float u = h < 4u ? x : y;
+  float v = 2.0 * (h < 4u ? y : x);
+  return ((h & 1u) != 0u ? -u : u) + ((h & 2u) != 0u ? -v : v);
+}
+
+float node_perlin_2d(vec2 p)
+{
+  vec2 cell = floor(p);
+  vec2 f = p - cell;
+  ivec2 i = ivec2(cell);
+  vec2 w = f * f * f * (f * (f * 6.0 - 15.0) + 10.0);
+  float c[4];
+  for (int k = 0; k < 4; k++) {
+    ivec2 d = ivec2(k & 1, (k >> 1) & 1);
+    uvec2 corner = uvec2(i + d);
+    c[k] = node_grad2(node_hash_uint2(corner.x, corner.y), f.x - float(d.x), f.y - float(d.y));
+  }
+  return (1.0 - w.y) * (c[0] * (1.0 - w.x) + c[1] * w.x) + w.y * (c[2] * (1.0 - w.x) + c[3] * w.x);
+}
+
+/* Cycles snoise_2d / snoise_3d (twin: snoise): repeated every 100000, half a cell further from
+ * 10⁶ on (its precision correction). A 2D point is p.xy. */
+float node_snoise(int dims, vec3 p)
+{
+  vec3 correction = 0.5 * vec3(greaterThanEqual(abs(p), vec3(1000000.0)));
+  p = vec3(c_fmod(p.x, 100000.0), c_fmod(p.y, 100000.0), c_fmod(p.z, 100000.0)) + correction;
+  return dims == 2 ? 0.6616 * node_perlin_2d(p.xy) : 0.9820 * node_perlin_3d(p);
+}
+
 float node_snoise_3d(vec3 p)
 {
-  p = vec3(c_fmod(p.x, 100000.0), c_fmod(p.y, 100000.0), c_fmod(p.z, 100000.0));
-  return 0.9820 * node_perlin_3d(p);
+  return node_snoise(3, p);
+}
+
+/* Cycles' fractal noises (twin: noise_fractal). */
+float node_noise_fractal(int dims, int type, vec3 p, float detail, float roughness,
+                         float lacunarity, float offset, float gain, int normalize)
+{
+  int octaves = int(floor(detail));
+  float rmd = detail - floor(detail);
+  if (type == NODE_NOISE_FBM) {
+    float fscale = 1.0, amp = 1.0, maxamp = 0.0, sum = 0.0;
+    for (int i = 0; i <= 15; i++) {
+      if (i > octaves) {
+        break;
+      }
+      sum += node_snoise(dims, fscale * p) * amp;
+      maxamp += amp;
+      amp *= roughness;
+      fscale *= lacunarity;
+    }
+    float plain = normalize != 0 ? 0.5 * sum / maxamp + 0.5 : sum;
+    if (rmd == 0.0) {
+      return plain;
+    }
+    float sum2 = sum + node_snoise(dims, fscale * p) * amp;
+    float more = normalize != 0 ? 0.5 * sum2 / (maxamp + amp) + 0.5 : sum2;
+    return mix(plain, more, rmd);
+  }
+  if (type == NODE_NOISE_MULTIFRACTAL) {
+    float value = 1.0, pwr = 1.0;
+    for (int i = 0; i <= 15; i++) {
+      if (i > octaves) {
+        break;
+      }
+      value *= pwr * node_snoise(dims, p) + 1.0;
+      pwr *= roughness;
+      p *= lacunarity;
+    }
+    return rmd != 0.0 ? value * (rmd * pwr * node_snoise(dims, p) + 1.0) : value;
+  }
+  if (type == NODE_NOISE_HETERO_TERRAIN) {
+    float pwr = roughness;
+    float value = offset + node_snoise(dims, p);
+    p *= lacunarity;
+    for (int i = 1; i <= 15; i++) {
+      if (i > octaves) {
+        break;
+      }
+      value += (node_snoise(dims, p) + offset) * pwr * value;
+      pwr *= roughness;
+      p *= lacunarity;
+    }
+    return rmd != 0.0 ? value + rmd * (node_snoise(dims, p) + offset) * pwr * value : value;
+  }
+  if (type == NODE_NOISE_HYBRID_MULTIFRACTAL) {
+    float pwr = 1.0, value = 0.0, weight = 1.0;
+    for (int i = 0; i <= 15; i++) {
+      if (!(weight > 0.001) || i > octaves) {
+        break;
+      }
+      weight = min(weight, 1.0);
+      float signal = (node_snoise(dims, p) + offset) * pwr;
+      pwr *= roughness;
+      value += weight * signal;
+      weight *= gain * signal;
+      p *= lacunarity;
+    }
+    if (rmd != 0.0 && weight > 0.001) {
+      value += rmd * min(weight, 1.0) * (node_snoise(dims, p) + offset) * pwr;
+    }
+    return value;
+  }
+  /* NODE_NOISE_RIDGED_MULTIFRACTAL */
+  float pwr = roughness;
+  float signal = offset - abs(node_snoise(dims, p));
+  signal *= signal;
+  float value = signal;
+  for (int i = 1; i <= 15; i++) {
+    if (i > octaves) {
+      break;
+    }
+    p *= lacunarity;
+    float weight = clamp(signal * gain, 0.0, 1.0);
+    signal = offset - abs(node_snoise(dims, p));
+    signal *= signal * weight;
+    value += signal * pwr;
+    pwr *= roughness;
+  }
+  return value;
 }
 
 float node_noise_fbm(vec3 p, float detail, float roughness, float lacunarity, int normalize)
 {
-  float fscale = 1.0, amp = 1.0, maxamp = 0.0, sum = 0.0;
-  int octaves = int(floor(detail));
-  for (int i = 0; i <= 15; i++) {
-    if (i > octaves) {
-      break;
-    }
-    sum += node_snoise_3d(fscale * p) * amp;
-    maxamp += amp;
-    amp *= roughness;
-    fscale *= lacunarity;
-  }
-  float rmd = detail - floor(detail);
-  float plain = normalize != 0 ? 0.5 * sum / maxamp + 0.5 : sum;
-  if (rmd == 0.0) {
-    return plain;
-  }
-  float sum2 = sum + node_snoise_3d(fscale * p) * amp;
-  float more = normalize != 0 ? 0.5 * sum2 / (maxamp + amp) + 0.5 : sum2;
-  return mix(plain, more, rmd);
+  return node_noise_fractal(3, NODE_NOISE_FBM, p, detail, roughness, lacunarity, 0.0, 1.0, normalize);
 }
 
-vec3 node_noise_point(vec3 v, float scale, float distortion)
+/* The Noise texture (twin: node_noise): (Fac, Color) as one vec4. */
+vec4 node_noise(int dims, int type, vec3 v, float scale, float detail, float roughness,
+                float lacunarity, float offset, float gain, float distortion, int normalize)
 {
   vec3 p = v * scale;
-  if (distortion != 0.0) {
-    p += distortion * vec3(
-        node_snoise_3d(p + vec3(NOISE_OFFSET_0_X, NOISE_OFFSET_0_Y, NOISE_OFFSET_0_Z)),
-        node_snoise_3d(p + vec3(NOISE_OFFSET_1_X, NOISE_OFFSET_1_Y, NOISE_OFFSET_1_Z)),
-        node_snoise_3d(p + vec3(NOISE_OFFSET_2_X, NOISE_OFFSET_2_Y, NOISE_OFFSET_2_Z)));
+  vec3 o0 = vec3(NOISE_OFFSET_0_X, NOISE_OFFSET_0_Y, NOISE_OFFSET_0_Z);
+  vec3 o1 = vec3(NOISE_OFFSET_1_X, NOISE_OFFSET_1_Y, NOISE_OFFSET_1_Z);
+  vec3 o2 = vec3(NOISE_OFFSET_2_X, NOISE_OFFSET_2_Y, NOISE_OFFSET_2_Z);
+  vec3 o3 = vec3(NOISE_OFFSET_3_X, NOISE_OFFSET_3_Y, NOISE_OFFSET_3_Z);
+  vec3 o4 = vec3(NOISE_OFFSET_4_X, NOISE_OFFSET_4_Y, NOISE_OFFSET_4_Z);
+  if (dims == 2) {
+    p.z = 0.0;
+    if (distortion != 0.0) {
+      p.xy += distortion * vec2(node_snoise(2, p + o0), node_snoise(2, p + o1));
+    }
   }
-  return p;
-}
-
-float node_noise_fac(vec3 v, float scale, float detail, float roughness, float lacunarity,
-                     float distortion, int normalize)
-{
-  return node_noise_fbm(node_noise_point(v, scale, distortion), clamp(detail, 0.0, 15.0),
-                        max(roughness, 0.0), lacunarity, normalize);
-}
-
-vec3 node_noise_color(vec3 v, float scale, float detail, float roughness, float lacunarity,
-                      float distortion, int normalize)
-{
-  vec3 p = node_noise_point(v, scale, distortion);
+  else if (distortion != 0.0) {
+    p += distortion * vec3(node_snoise(3, p + o0), node_snoise(3, p + o1), node_snoise(3, p + o2));
+  }
   detail = clamp(detail, 0.0, 15.0);
   roughness = max(roughness, 0.0);
-  return vec3(node_noise_fbm(p, detail, roughness, lacunarity, normalize),
-              node_noise_fbm(p + vec3(NOISE_OFFSET_3_X, NOISE_OFFSET_3_Y, NOISE_OFFSET_3_Z),
-                             detail, roughness, lacunarity, normalize),
-              node_noise_fbm(p + vec3(NOISE_OFFSET_4_X, NOISE_OFFSET_4_Y, NOISE_OFFSET_4_Z),
-                             detail, roughness, lacunarity, normalize));
+  vec3 g_offset = dims == 2 ? o2 : o3;
+  vec3 b_offset = dims == 2 ? o3 : o4;
+  float value = node_noise_fractal(dims, type, p, detail, roughness, lacunarity, offset, gain, normalize);
+  return vec4(value, value,
+              node_noise_fractal(dims, type, p + g_offset, detail, roughness, lacunarity, offset, gain, normalize),
+              node_noise_fractal(dims, type, p + b_offset, detail, roughness, lacunarity, offset, gain, normalize));
 }
 
 /* A sample's threshold for hashed opacity: uniform in [0, 1), from the lookup3 hash of its

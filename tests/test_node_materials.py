@@ -377,6 +377,50 @@ def vector_curves(tree):
     _link(tree, curves.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
 
 
+def noise_ridged_2d(tree):
+    """2D ridged multifractal Noise on UV (4 octaves, offset 1, gain 2) through a ramp."""
+    coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexNoise")
+    texture.noise_dimensions, texture.noise_type = '2D', 'RIDGED_MULTIFRACTAL'
+    texture.inputs["Scale"].default_value, texture.inputs["Detail"].default_value = 3.0, 4.0
+    texture.inputs["Offset"].default_value, texture.inputs["Gain"].default_value = 1.0, 2.0
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[1].position = 0.9
+    ramp.color_ramp.elements[0].color = (0.05, 0.2, 0.1, 1.0)
+    _link(tree, coords.outputs["UV"], texture.inputs["Vector"])
+    _link(tree, texture.outputs["Fac"], ramp.inputs["Fac"])
+    _link(tree, ramp.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def noise_terrain(tree):
+    """3D hetero terrain Noise on Object coordinates, distorted, 2.5 octaves, its Fac scaled down
+    into the base colour's green and blue."""
+    coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexNoise")
+    texture.noise_type = 'HETERO_TERRAIN'
+    texture.inputs["Scale"].default_value, texture.inputs["Detail"].default_value = 1.2, 2.5
+    texture.inputs["Offset"].default_value, texture.inputs["Distortion"].default_value = 0.4, 0.3
+    scale, combine = tree.nodes.new("ShaderNodeMath"), tree.nodes.new("ShaderNodeCombineColor")
+    scale.operation, scale.inputs[1].default_value = 'MULTIPLY', 0.35
+    combine.inputs["Red"].default_value = 0.3
+    _link(tree, coords.outputs["Object"], texture.inputs["Vector"])
+    _link(tree, texture.outputs["Fac"], scale.inputs[0])
+    _link(tree, scale.outputs["Value"], combine.inputs["Green"])
+    _link(tree, scale.outputs["Value"], combine.inputs["Blue"])
+    _link(tree, combine.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def noise_hybrid(tree):
+    """3D hybrid multifractal Noise's Color (seeded channels) on Generated coordinates."""
+    texture = tree.nodes.new("ShaderNodeTexNoise")
+    texture.noise_type = 'HYBRID_MULTIFRACTAL'
+    texture.inputs["Scale"].default_value, texture.inputs["Detail"].default_value = 2.0, 3.3
+    texture.inputs["Offset"].default_value, texture.inputs["Gain"].default_value = 0.3, 1.5
+    scale = tree.nodes.new("ShaderNodeVectorMath")
+    scale.operation = 'SCALE'
+    scale.inputs["Scale"].default_value = 0.5
+    _link(tree, texture.outputs["Color"], scale.inputs[0])
+    _link(tree, scale.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
+
+
 def voronoi_cells(tree):
     """3D Voronoi F1 on Object coordinates: each cell's colour."""
     coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexVoronoi")
@@ -450,6 +494,10 @@ CASES = {
     "emissive_checker": (emissive_checker, "plane", 2.5e-3, ("Emission",)),   # measured 1.1e-3
     # Measured 3.1e-4, 2.6e-4, 3.1e-4 (the last 1.96e-2 before the base colour was clamped at 0
     # as Cycles clamps it: its curve dips below 0).
+    # Measured 5.0e-4, 1.0e-4, 6.0e-5.
+    "noise_ridged_2d": (noise_ridged_2d, "plane", 1e-3, ("Diffuse Color",)),
+    "noise_terrain": (noise_terrain, "plane", 1e-3, ("Diffuse Color",)),
+    "noise_hybrid": (noise_hybrid, "plane", 1e-3, ("Diffuse Color",)),
     # Measured 1.1e-3 (the cells' colours Cycles' to the bit; their edges antialiased), 1.4e-4, 5.4e-4.
     "voronoi_cells": (voronoi_cells, "plane", 3e-3, ("Diffuse Color",)),
     "voronoi_smooth": (voronoi_smooth, "plane", 1e-3, ("Diffuse Color",)),

@@ -130,12 +130,15 @@ def _cases() -> dict[str, Program]:
                 op, P, G, p.color((0.8, 0.2, 0.1)), p.color((0.2, 0.2, 0.25)), p.value(2.0),
                 p.value(0.04), p.add('clamp', u, p.value(0.0), p.value(1.0), params=('MINMAX',)),
                 y, p.value(0.5), p.value(0.25), params=s))
-    for normalize in (False, True):
+    for normalize, dims, kind in ((False, 3, 'FBM'), (True, 3, 'FBM'), (True, 2, 'FBM'), (False, 3, 'MULTIFRACTAL'),
+                                  (False, 2, 'HYBRID_MULTIFRACTAL'), (False, 3, 'HYBRID_MULTIFRACTAL'),
+                                  (False, 3, 'RIDGED_MULTIFRACTAL'), (False, 2, 'HETERO_TERRAIN'),
+                                  (False, 3, 'HETERO_TERRAIN')):
         for op in ('noise', 'noise_fac'):
-            cases[f"{op} {normalize}"] = _program(lambda p, P, G, x, y, z, u, n=normalize, op=op: p.add(
+            cases[f"{op} {normalize} {dims}D {kind}"] = _program(lambda p, P, G, x, y, z, u, n=normalize, op=op, d=dims, k=kind: p.add(
                 op, P, p.value(1.7), p.add('math', u, p.value(3.0), u, params=('MULTIPLY', False)),
-                p.value(0.55), p.value(2.0), p.add('math', y, p.value(0.3), y, params=('MULTIPLY', False)),
-                params=(n,)))
+                p.value(0.55), p.value(2.0), p.value(0.7), p.value(1.3),
+                p.add('math', y, p.value(0.3), y, params=('MULTIPLY', False)), params=(n, d, k)))
     # White noise hashes its input's float bits: fed integers (snapped coordinates, as artists
     # use it for a colour per tile), float32 and float64 agree to the bit.
     def snapped(p, P, u, z):

@@ -70,6 +70,7 @@ def glsl_constants() -> dict[str, int]:
                           ("NODE_GRADIENT_", GRADIENT_TYPES), ("NODE_COLOR_", COLOR_MODES),
                           ("NODE_NORMAL_MAP_", NORMAL_MAP_SPACES), ("NODE_WAVE_", WAVE_DIRECTIONS),
                           ("NODE_VORONOI_", VORONOI_FEATURES), ("NODE_VORONOI_", VORONOI_METRICS),
+                          ("NODE_NOISE_", NOISE_TYPES),
                           ("NODE_WAVE_PROFILE_", WAVE_PROFILES)):
         out.update({prefix + name: i for i, name in enumerate(names)})
     out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
@@ -722,36 +723,126 @@ def perlin_3d(p):
     return lerp(bottom, top, w)
 
 
-def snoise_3d(p):
-    """Cycles snoise_3d: perlin_3d repeated every 100000 on each axis, scaled into [-1, 1]."""
+def _grad2(h, x, y):
+    h = h & _U32(7)
+    u = np.where(h < 4, x, y)
+    v = 2.0 * np.where(h < 4, y, x)
+    return np.where(h & _U32(1), -u, u) + np.where(h & _U32(2), -v, v)
+
+
+def perlin_2d(p):
+    """Cycles perlin_2d: improved Perlin noise with the lookup3 hash of the lattice corners."""
     p = np.asarray(p, np.float64)
-    return 0.9820 * perlin_3d(np.fmod(p, 100000.0))
+    cell = np.floor(p)
+    f = p - cell
+    i = cell.astype(np.int64)
+    fade = f * f * f * (f * (f * 6.0 - 15.0) + 10.0)
+    c = [_grad2(hash_uint2(i[..., 0] + dx, i[..., 1] + dy), f[..., 0] - dx, f[..., 1] - dy)
+         for dy in (0, 1) for dx in (0, 1)]
+    u, v = fade[..., 0], fade[..., 1]
+    return (1.0 - v) * (c[0] * (1.0 - u) + c[1] * u) + v * (c[2] * (1.0 - u) + c[3] * u)
+
+
+def snoise(p):
+    """Cycles snoise_2d / snoise_3d by the last axis's size: Perlin noise repeated every 100000
+    on each axis (half a cell further from 10⁶ on, Cycles' precision correction), scaled into
+    [-1, 1]."""
+    p = np.asarray(p, np.float64)
+    p = np.fmod(p, 100000.0) + 0.5 * (np.abs(p) >= 1000000.0)
+    return 0.6616 * perlin_2d(p) if p.shape[-1] == 2 else 0.9820 * perlin_3d(p)
+
+
+def snoise_3d(p):
+    """Cycles snoise_3d (snoise of a 3D point)."""
+    return snoise(np.asarray(p, np.float64))
+
+
+NOISE_TYPES = ('FBM', 'MULTIFRACTAL', 'HYBRID_MULTIFRACTAL', 'RIDGED_MULTIFRACTAL', 'HETERO_TERRAIN')
+
+
+def noise_fractal(kind: str, p, detail, roughness, lacunarity, offset=0.0, gain=1.0,
+                  normalize: bool = False):
+    """Cycles' fractal noises (fractal_noise.h, 2D or 3D by p's last axis): fBm, multifractal,
+    hybrid and ridged multifractal, hetero terrain; ⌊detail⌋ + 1 octaves and the fractional one
+    (none for ridged), every input per sample."""
+    shape = p.shape[:-1]
+    arr = lambda v: np.broadcast_to(np.asarray(v, np.float64), shape)
+    detail, roughness, lacunarity, offset, gain = map(arr, (detail, roughness, lacunarity, offset, gain))
+    octaves = np.floor(detail).astype(np.int64)
+    top = int(octaves.max(initial=0))
+    rmd = detail - np.floor(detail)
+    fractional = rmd != 0.0
+    lac = lacunarity[..., None]
+    if kind == 'FBM':
+        fscale, amp = np.ones(shape), np.ones(shape)
+        maxamp, total = np.zeros(shape), np.zeros(shape)
+        for i in range(top + 1):
+            on = i <= octaves
+            t = snoise(fscale[..., None] * p)
+            total = np.where(on, total + t * amp, total)
+            maxamp = np.where(on, maxamp + amp, maxamp)
+            amp = np.where(on, amp * roughness, amp)
+            fscale = np.where(on, fscale * lacunarity, fscale)
+        total2 = total + snoise(fscale[..., None] * p) * amp
+        if normalize:
+            plain = 0.5 * total / maxamp + 0.5
+            more = 0.5 * total2 / (maxamp + amp) + 0.5
+        else:
+            plain, more = total, total2
+        return np.where(fractional, plain * (1.0 - rmd) + more * rmd, plain)
+    q = np.array(p, np.float64)
+    if kind == 'MULTIFRACTAL':
+        value, pwr = np.ones(shape), np.ones(shape)
+        for i in range(top + 1):
+            on = i <= octaves
+            value = np.where(on, value * (pwr * snoise(q) + 1.0), value)
+            pwr = np.where(on, pwr * roughness, pwr)
+            q = np.where(on[..., None], q * lac, q)
+        return np.where(fractional, value * (rmd * pwr * snoise(q) + 1.0), value)
+    if kind == 'HETERO_TERRAIN':
+        pwr = roughness.copy()
+        value = offset + snoise(q)
+        q = q * lac
+        for i in range(1, top + 1):
+            on = i <= octaves
+            value = np.where(on, value + (snoise(q) + offset) * pwr * value, value)
+            pwr = np.where(on, pwr * roughness, pwr)
+            q = np.where(on[..., None], q * lac, q)
+        return np.where(fractional, value + rmd * (snoise(q) + offset) * pwr * value, value)
+    if kind == 'HYBRID_MULTIFRACTAL':
+        pwr, value, weight = np.ones(shape), np.zeros(shape), np.ones(shape)
+        alive = np.ones(shape, bool)
+        for i in range(top + 1):
+            alive &= (weight > 0.001) & (i <= octaves)
+            w = np.minimum(weight, 1.0)
+            signal = (snoise(q) + offset) * pwr
+            value = np.where(alive, value + w * signal, value)
+            weight = np.where(alive, w * gain * signal, weight)
+            pwr = np.where(alive, pwr * roughness, pwr)
+            q = np.where(alive[..., None], q * lac, q)
+        last = fractional & (weight > 0.001)
+        signal = (snoise(q) + offset) * pwr
+        return np.where(last, value + rmd * np.minimum(weight, 1.0) * signal, value)
+    # RIDGED_MULTIFRACTAL
+    pwr = roughness.copy()
+    signal = offset - np.abs(snoise(q))
+    signal = signal * signal
+    value = signal.copy()
+    for i in range(1, top + 1):
+        on = i <= octaves
+        q = np.where(on[..., None], q * lac, q)
+        weight = np.clip(signal * gain, 0.0, 1.0)
+        s2 = offset - np.abs(snoise(q))
+        s2 = s2 * s2 * weight
+        signal = np.where(on, s2, signal)
+        value = np.where(on, value + s2 * pwr, value)
+        pwr = np.where(on, pwr * roughness, pwr)
+    return value
 
 
 def noise_fbm(p, detail, roughness, lacunarity, normalize: bool):
-    """Cycles noise_fbm (3D): ⌊detail⌋ + 1 octaves and a fractional one."""
-    detail = np.broadcast_to(np.asarray(detail, np.float64), p.shape[:-1])
-    roughness = np.broadcast_to(np.asarray(roughness, np.float64), p.shape[:-1])
-    lacunarity = np.broadcast_to(np.asarray(lacunarity, np.float64), p.shape[:-1])
-    octaves = np.floor(detail).astype(np.int64)
-    fscale, amp = np.ones(detail.shape), np.ones(detail.shape)
-    maxamp, total = np.zeros(detail.shape), np.zeros(detail.shape)
-    for i in range(int(octaves.max(initial=0)) + 1):
-        on = i <= octaves
-        t = snoise_3d(fscale[..., None] * p)
-        total = np.where(on, total + t * amp, total)
-        maxamp = np.where(on, maxamp + amp, maxamp)
-        amp = np.where(on, amp * roughness, amp)
-        fscale = np.where(on, fscale * lacunarity, fscale)
-    rmd = detail - np.floor(detail)
-    t = snoise_3d(fscale[..., None] * p)
-    total2 = total + t * amp
-    if normalize:
-        plain = 0.5 * total / maxamp + 0.5
-        more = 0.5 * total2 / (maxamp + amp) + 0.5
-    else:
-        plain, more = total, total2
-    return np.where(rmd != 0.0, plain * (1.0 - rmd) + more * rmd, plain)
+    """Cycles noise_fbm (2D or 3D by p's last axis)."""
+    return noise_fractal('FBM', p, detail, roughness, lacunarity, normalize=normalize)
 
 
 def _float_bits(x) -> np.ndarray:
@@ -809,20 +900,22 @@ def node_magic(depth: int, p, scale, distortion) -> np.ndarray:
     return 0.5 - np.stack([x, y, z], axis=-1) / scale2[:, None]
 
 
-def node_noise(p, scale, detail, roughness, lacunarity, distortion, normalize: bool):
-    """(Fac, Color) of the Noise texture, 3D fBm (Cycles svm_node_tex_noise, noise_texture_3d):
-    the vector times scale, moved by distortion × snoise at seeded offsets; Color's green and
-    blue the same noise at two more offsets."""
-    p = np.asarray(p, np.float64) * np.asarray(scale, np.float64)[..., None]
+def node_noise(p, scale, detail, roughness, lacunarity, offset, gain, distortion, normalize: bool,
+               dimensions: int = 3, kind: str = 'FBM'):
+    """(Fac, Color) of the Noise texture, 2D or 3D, any type (Cycles svm_node_tex_noise,
+    noise_texture_2d / _3d): the vector times scale, each axis moved by distortion × snoise at
+    its seeded offset; Color's green and blue the same noise at the next two offsets."""
+    p = (np.asarray(p, np.float64) * np.asarray(scale, np.float64)[..., None])[..., :dimensions]
     detail = np.clip(detail, 0.0, 15.0)
     roughness = np.maximum(roughness, 0.0)
     distortion = np.asarray(distortion, np.float64)
+    offsets = [random_float3_offset(float(k))[:dimensions] for k in range(dimensions + 2)]
     if np.any(distortion != 0.0):
-        moved = np.stack([snoise_3d(p + random_float3_offset(float(k))) for k in range(3)], axis=-1)
+        moved = np.stack([snoise(p + offsets[k]) for k in range(dimensions)], axis=-1)
         p = p + moved * distortion[..., None]
-    value = noise_fbm(p, detail, roughness, lacunarity, normalize)
-    color = np.stack([value] + [noise_fbm(p + random_float3_offset(float(k)), detail, roughness,
-                                          lacunarity, normalize) for k in (3, 4)], axis=-1)
+    select = lambda q: noise_fractal(kind, q, detail, roughness, lacunarity, offset, gain, normalize)
+    value = select(p)
+    color = np.stack([value, select(p + offsets[dimensions]), select(p + offsets[dimensions + 1])], axis=-1)
     return value, color
 
 
@@ -1399,7 +1492,7 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
                  for w in (where, where.shifted(1, a[2]), where.shifted(2, a[2]))]
             out = node_bump(a[0], a[1], a[2], a[3], *h, where, p[1])
         elif op in ('noise', 'noise_fac'):
-            fac, color = node_noise(*a, normalize=bool(p[0]))
+            fac, color = node_noise(*a, normalize=bool(p[0]), dimensions=int(p[1]), kind=p[2])
             out = fac if op == 'noise_fac' else color
         elif op in ('magic', 'magic_fac'):
             color = node_magic(p[0], a[0], a[1], a[2])
@@ -1506,8 +1599,9 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
     if op == 'wave':
         return (f"node_wave({int(bool(p[0]))}, NODE_WAVE_{p[1]}, NODE_WAVE_PROFILE_{p[2]}, "
                 f"{a[0]} * {a[1]}, {', '.join(a[2:])})")
-    if op == 'noise': return f"node_noise_color({', '.join(a)}, {int(bool(p[0]))})"
-    if op == 'noise_fac': return f"node_noise_fac({', '.join(a)}, {int(bool(p[0]))})"
+    if op in ('noise', 'noise_fac'):
+        call = f"node_noise({int(p[1])}, NODE_NOISE_{p[2]}, {', '.join(a)}, {int(bool(p[0]))})"
+        return f"{call}.x" if op == 'noise_fac' else f"{call}.yzw"
     if op == 'magic': return f"node_magic({int(p[0])}, {', '.join(a)})"
     if op == 'magic_fac': return f"node_magic_fac({int(p[0])}, {', '.join(a)})"
     if op == 'white_noise': return f"node_white_noise_color({int(p[0])}, {a[0]}, {a[1]})"

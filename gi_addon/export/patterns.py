@@ -32,7 +32,7 @@ SUPPORTED = {
     'ShaderNodeHueSaturation': "Hue/Saturation/Value", 'ShaderNodeGamma': "Gamma",
     'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
-    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (3D fBm)",
+    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (2D, 3D)",
     'ShaderNodeTexWhiteNoise': "White Noise Texture", 'ShaderNodeTexMagic': "Magic Texture",
     'ShaderNodeTexWave': "Wave Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
@@ -364,14 +364,18 @@ class ProgramReader:
 
     def _ShaderNodeTexNoise(self, program, src):
         node = src.node
-        if node.noise_dimensions != '3D' or node.noise_type != 'FBM':
-            raise Unsupported(f"{node_label(node)}: {node.noise_dimensions} {node.noise_type} "
-                              "is not supported (3D fBm is)")
+        if node.noise_dimensions not in ('2D', '3D'):
+            raise Unsupported(f"{node_label(node)}: {node.noise_dimensions} is not supported (2D and 3D are)")
+        # Offset and Gain are available only with the types that read them; Normalize with fBm.
+        available = {socket.identifier for socket in node.inputs if not socket.is_unavailable}
         args = [self._v(program, src, 'Vector', self._generated)]
-        args += [self._f(program, src, k) for k in ('Scale', 'Detail', 'Roughness', 'Lacunarity',
-                                                     'Distortion')]
+        args += [self._f(program, src, k) for k in ('Scale', 'Detail', 'Roughness', 'Lacunarity')]
+        args += [self._f(program, src, k) if k in available else program.value(d)
+                 for k, d in (('Offset', 0.0), ('Gain', 1.0))]
+        args.append(self._f(program, src, 'Distortion'))
         op = 'noise_fac' if src.output.identifier == 'Fac' else 'noise'
-        return program.add(op, *args, params=(bool(node.normalize),))
+        normalize = bool(node.normalize) and node.noise_type == 'FBM'
+        return program.add(op, *args, params=(normalize, int(node.noise_dimensions[0]), node.noise_type))
 
     def _ShaderNodeTexVoronoi(self, program, src):
         node = src.node
