@@ -179,6 +179,9 @@ class ObjectInfo:
     object_from_world: np.ndarray | None = None  # (4, 4) for Object, Generated and Normal
                                    # texture coordinates (None: the identity)
     generated: tuple = (np.ones(3), np.zeros(3))  # Generated = object position · [0] + [1]
+    random: float = 0.0            # Object Info's Random (Cycles' object random number)
+    color: tuple = (1.0, 1.0, 1.0, 1.0)   # the object's Color (Object Info's Color and Alpha)
+    location: np.ndarray | None = None    # its origin in the world (Object Info's Location)
 
 
 @dataclass

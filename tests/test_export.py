@@ -672,12 +672,12 @@ def test_missing_image_warns_and_shows_magenta(tmp_path):
 
 def test_unknown_node_gives_one_warning_naming_material_and_node():
     _, tree, node = principled_cube(**{"Base Color": (0.2, 0.3, 0.4, 1.0)})
-    voronoi = tree.nodes.new('ShaderNodeTexVoronoi')
-    tree.links.new(voronoi.outputs["Color"], node.inputs["Base Color"])
-    tree.links.new(voronoi.outputs["Distance"], node.inputs["Roughness"])
+    gabor = tree.nodes.new('ShaderNodeTexGabor')
+    tree.links.new(gabor.outputs["Value"], node.inputs["Base Color"])
+    tree.links.new(gabor.outputs["Intensity"], node.inputs["Roughness"])
     scene = export()
     assert len(scene.warnings) == 1
-    assert "Principled" in scene.warnings[0] and "Voronoi Texture" in scene.warnings[0]
+    assert "Principled" in scene.warnings[0] and "Gabor Texture" in scene.warnings[0]
     np.testing.assert_allclose(only_material(scene).diffuse_color, [0.2, 0.3, 0.4], atol=1e-6)
 
 

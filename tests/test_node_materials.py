@@ -649,6 +649,90 @@ def test_a_4d_voronoi_is_named_as_not_supported_and_keeps_the_constant():
     assert any("Voronoi Texture" in w and "4D is not supported" in w for w in exported.warnings), exported.warnings
 
 
+def _object_info_scene(output: str):
+    """Three named planes (pass indices 3–5, colours and alphas of their own) and a row of five
+    geometry-node instances of a small plane, each lit by Emission = Object Info's `output`
+    (a float output in red, Random also scaled into green), seen from above."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    material = bpy.data.materials.new("info")
+    material.pass_index = 7
+    tree = material.node_tree
+    for node in list(tree.nodes):
+        tree.nodes.remove(node)
+    info, emission = tree.nodes.new("ShaderNodeObjectInfo"), tree.nodes.new("ShaderNodeEmission")
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    if info.outputs[output].type == 'VALUE':
+        combine = tree.nodes.new("ShaderNodeCombineColor")
+        _link(tree, info.outputs[output], combine.inputs["Red"])
+        _link(tree, info.outputs["Material Index"], combine.inputs["Blue"])
+        _link(tree, combine.outputs["Color"], emission.inputs["Color"])
+    else:
+        _link(tree, info.outputs[output], emission.inputs["Color"])
+    _link(tree, emission.outputs["Emission"], out.inputs["Surface"])
+    quad = [(-0.3, -0.3, 0.0), (0.3, -0.3, 0.0), (0.3, 0.3, 0.0), (-0.3, 0.3, 0.0)]
+    for i, name in enumerate(("Alpha", "Beta", "Gamma")):
+        mesh = bpy.data.meshes.new(name)
+        mesh.from_pydata(quad, [], [(0, 1, 2, 3)])
+        mesh.materials.append(material)
+        obj = bpy.data.objects.new(name, mesh)
+        scene.collection.objects.link(obj)
+        obj.location, obj.pass_index = (i - 1.0, 0.5, 0.2 * i), i + 3
+        obj.color = (0.2 + 0.3 * i, 0.9 - 0.25 * i, 0.4, 0.25 * (i + 1))
+    tile = bpy.data.meshes.new("tile")
+    tile.from_pydata([(x * 0.5, y * 0.5, z) for x, y, z in quad], [], [(0, 1, 2, 3)])
+    tile.materials.append(material)
+    holder = bpy.data.objects.new("Holder", bpy.data.meshes.new("Holder"))
+    scene.collection.objects.link(holder)
+    source = bpy.data.objects.new("Tile", tile)
+    source.pass_index = 9
+    nodes = bpy.data.node_groups.new("Scatter", "GeometryNodeTree")
+    nodes.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    line = nodes.nodes.new("GeometryNodeMeshLine")
+    line.inputs["Count"].default_value = 5
+    line.inputs["Start Location"].default_value = (-1.2, -0.6, 0.0)
+    line.inputs["Offset"].default_value = (0.6, 0.0, 0.0)
+    tile_info = nodes.nodes.new("GeometryNodeObjectInfo")
+    tile_info.inputs["Object"].default_value = source
+    scatter = nodes.nodes.new("GeometryNodeInstanceOnPoints")
+    group_out = nodes.nodes.new("NodeGroupOutput")
+    nodes.links.new(line.outputs["Mesh"], scatter.inputs["Points"])
+    nodes.links.new(tile_info.outputs["Geometry"], scatter.inputs["Instance"])
+    nodes.links.new(scatter.outputs["Instances"], group_out.inputs["Geometry"])
+    holder.modifiers.new("Scatter", "NODES").node_group = nodes
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    scene.collection.objects.link(cam)
+    cam.location, cam.data.type, cam.data.ortho_scale = (0.0, 0.0, 3.0), 'ORTHO', 3.4
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y = 136, 80
+    return scene
+
+
+@pytest.mark.parametrize("output", ["Random", "Color", "Location", "Object Index", "Alpha"])
+def test_object_info_gives_each_object_and_instance_cycles_value(output, tmp_path):
+    """Object Info of three planes and five geometry-node instances, their Emission against
+    Cycles': Random is Cycles' hash of a real object's name and an instance's random id,
+    Color and Alpha the object's colour, Location its origin, Object Index its pass index and
+    Material Index the material's."""
+    scene = _object_info_scene(output)
+    ref = render_cycles(scene, 4, str(tmp_path / "ref.exr"), passes=["Emission"], max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='PREVIEW')
+    a, b = ours["Emission"][..., :3], ref["Emission"][..., :3]
+    # Pixels well inside a plane or a tile: both images constant over the pixels two either side
+    # (edges are antialiased differently: Cycles' 4 samples, our filter).
+    inside = np.zeros(b.shape[:2], bool)
+    inside[3:-3, 3:-3] = True
+    for image in (a, b):
+        for dy in range(-2, 3):
+            for dx in range(-2, 3):
+                inside &= np.all(np.abs(np.roll(image, (dy, dx), axis=(0, 1)) - image) <= 1e-6 + 1e-5 * np.abs(image), axis=-1)
+    assert inside.sum() > 400
+    values = {tuple(v) for v in np.round(b[inside], 4)}
+    assert len(values) >= (8 if output in ("Random", "Location") else 3), values
+    np.testing.assert_allclose(a[inside], b[inside], rtol=1e-5, atol=1e-6)
+
+
 def test_the_base_colour_is_clamped_as_cycles_clamps_it():
     """Cycles takes max(base colour, 0) for the diffuse and min(that, 1) for a metal's F0 (svm
     closure.h): a node-driven base colour from -0.6 to 2.4 is clamped likewise, per sample (the

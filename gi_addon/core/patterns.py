@@ -58,7 +58,7 @@ _CONSTANT_OPS = ('value', 'color')   # read from a program's constants table in 
 _FLOAT_OPS = {'value', 'math', 'mix_float', 'vector_value', 'luminance', 'average', 'component',
               'clamp', 'map_range', 'ramp_alpha', 'gradient', 'checker_fac', 'brick_fac',
               'image_alpha', 'fresnel', 'layer_weight', 'one_minus', 'noise_fac', 'wave',
-              'white_noise_fac', 'magic_fac', 'float_curve', 'voronoi_fac'}
+              'white_noise_fac', 'magic_fac', 'float_curve', 'voronoi_fac', 'object_info_value'}
 
 
 def glsl_constants() -> dict[str, int]:
@@ -1275,22 +1275,44 @@ class Where:
         return cls(uv, np.zeros((n, 3)), z, z, np.zeros(n, np.int64))
 
 
+OBJECT_ROWS = 7    # object_rows' rows an object (objects.glsl reads them after its capture texel)
+
+
 def object_rows(objects) -> np.ndarray:
-    """(objects, 5, 3): object_from_world's three rows of the upper 3×4 (rotation/scale and
-    translation), then Generated's scale and offset (generated = p_object · scale + offset),
-    from ObjectInfo.object_from_world and .generated (the layout objects.glsl reads)."""
-    rows = np.zeros((max(len(objects), 1), 5, 4))
+    """(objects, OBJECT_ROWS, 4): object_from_world's three rows of the upper 3×4 (rotation/scale
+    and translation), Generated's scale (w: the pass index) and offset, then Object Info's
+    location (w: random) and colour (w: alpha), from ObjectInfo (the layout patterns.glsl
+    reads)."""
+    rows = np.zeros((max(len(objects), 1), OBJECT_ROWS, 4))
     rows[:, 0, 0] = rows[:, 1, 1] = rows[:, 2, 2] = 1.0
     rows[:, 3, :3] = 1.0
+    rows[:, 6] = 1.0
     if not objects:
         return rows
+    n = len(objects)
     identity = np.eye(4)
     matrices = [getattr(o, "object_from_world", None) for o in objects]
-    rows[:len(objects), :3] = np.stack([identity if m is None else m for m in matrices])[:, :3, :4]
+    rows[:n, :3] = np.array([identity if m is None else m for m in matrices])[:, :3, :4]
     spaces = [getattr(o, "generated", (np.ones(3), np.zeros(3))) for o in objects]
-    rows[:len(objects), 3, :3] = np.stack([g[0] for g in spaces])
-    rows[:len(objects), 4, :3] = np.stack([g[1] for g in spaces])
+    rows[:n, 3, :3] = np.array([g[0] for g in spaces])
+    rows[:n, 4, :3] = np.array([g[1] for g in spaces])
+    rows[:n, 3, 3] = [float(getattr(o, "pass_index", 0)) for o in objects]
+    locations = [getattr(o, "location", None) for o in objects]
+    rows[:n, 5, :3] = np.array([np.zeros(3) if v is None else v for v in locations])
+    rows[:n, 5, 3] = [float(getattr(o, "random", 0.0)) for o in objects]
+    rows[:n, 6] = np.array([tuple(getattr(o, "color", (1.0, 1.0, 1.0, 1.0))) for o in objects])
     return rows
+
+
+OBJECT_INFO = ('Location', 'Color', 'Alpha', 'Object Index', 'Random')
+
+
+def node_object_info(output: str, where: Where, objects) -> np.ndarray:
+    """Object Info (Cycles svm_node_object_info) of each sample's object: Location and Color
+    (N, 3), Alpha, Object Index (the pass index) and Random (N,)."""
+    rows = object_rows(objects)[np.asarray(where.object, np.int64)]
+    return {'Location': rows[:, 5, :3], 'Color': rows[:, 6, :3], 'Alpha': rows[:, 6, 3],
+            'Object Index': rows[:, 3, 3], 'Random': rows[:, 5, 3]}[output]
 
 
 def _coordinates(kind: str, where: Where, objects) -> np.ndarray:
@@ -1395,6 +1417,8 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
             out = np.tile(np.asarray(p, np.float64), (n, 1))
         elif op == 'coordinate':
             out = _coordinates(p[0], where, objects)
+        elif op in ('object_info', 'object_info_value'):
+            out = node_object_info(p[0], where, objects)
         elif op == 'broadcast':
             out = np.repeat(a[0][:, None], 3, axis=1)
         elif op == 'luminance':
@@ -1532,6 +1556,11 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
     if op == 'value': return f"pattern_constant(table, {slot + 1}).x"
     if op == 'color': return f"pattern_constant(table, {slot + 1}).rgb"
     if op == 'coordinate': return f"pattern_coordinate(PATTERN_{p[0]}, g)"
+    if op == 'object_info':
+        return f"pattern_object_row(g.object, {5 if p[0] == 'Location' else 6}).xyz"
+    if op == 'object_info_value':
+        row, k = {'Alpha': (6, 'w'), 'Object Index': (3, 'w'), 'Random': (5, 'w')}[p[0]]
+        return f"pattern_object_row(g.object, {row}).{k}"
     if op == 'broadcast': return f"vec3({a[0]})"
     if op == 'luminance': return f"dot({a[0]}, vec3({', '.join(_literal(w) for w in LUMINANCE_WEIGHTS)}))"
     if op == 'average': return f"(({a[0]}).x + ({a[0]}).y + ({a[0]}).z) / 3.0"

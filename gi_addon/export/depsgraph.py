@@ -17,7 +17,7 @@ from .images import ImageTable
 from .materials import MaterialTable
 from .mesh import CURVE_LIKE_TYPES, MeshCache, ObjectMesh, mesh_key, to_world_many
 from ..bulk import collector_paused
-from ..core.patterns import constant_tables
+from ..core.patterns import constant_tables, hash_uint2
 from ..scene import ObjectInfo, Scene
 from .world import read_world
 
@@ -33,6 +33,25 @@ def _instance_name(instance, obj) -> str:
     path = "-".join(str(i) for i in instance.persistent_id if i != _UNUSED_PERSISTENT_ID)
     parent = instance.parent.name if instance.parent is not None else "?"
     return f"{parent}/{obj.name}[{path}]"
+
+
+def _cycles_string_hash(text: str) -> int:
+    """Cycles hash_string: i = i · 37 + each byte, in 32 bits."""
+    h = 0
+    for byte in text.encode("utf-8"):
+        h = (h * 37 + byte) & 0xFFFFFFFF
+    return h
+
+
+def object_random(instance, obj) -> float:
+    """Object Info's Random as Cycles 5.0.1 gives it: an instance's random_id from the
+    depsgraph, a real object's hash_uint2(hash_string(name), 0) (measured: three named planes
+    render Cycles' values to the bit), as a float32 of id / (2³² − 1)."""
+    if instance.is_instance:
+        key = int(instance.random_id) & 0xFFFFFFFF
+    else:
+        key = int(hash_uint2(np.uint32(_cycles_string_hash(obj.name)), np.uint32(0)))
+    return float(np.float32(key) * np.float32(1.0 / 4294967295.0))
 
 
 def _slot_materials(obj, materials: MaterialTable) -> np.ndarray:
@@ -155,8 +174,9 @@ class _Builder:
         if needs_tangents and mesh.tangents_object is None:
             mesh = self.cache.get(obj, tangents=True) or mesh   # a tangent-space Normal Map
         reference = _reference_point(obj, world_from_object) if has_reference else None
+        info = (object_random(instance, obj), tuple(obj.color))
         self._pending.append((mesh, world_from_object, name, slot_materials, pass_index,
-                              reference, key[0], generated))
+                              reference, key[0], generated, info))
 
     def _place(self) -> None:
         """Every pending instance into the world, a mesh's instances at once, kept in order."""
@@ -175,8 +195,8 @@ class _Builder:
             for i, inverse in zip(indices, _inverses(matrices)):
                 inverses[i] = inverse
         materials: dict[tuple, np.ndarray] = {}      # per (mesh, slots): each triangle's material
-        for (mesh, _, name, slot_materials, pass_index, reference_point, source,
-             generated), world, object_from_world in zip(self._pending, placed, inverses):
+        for (mesh, world_from_object, name, slot_materials, pass_index, reference_point, source,
+             generated, info), world, object_from_world in zip(self._pending, placed, inverses):
             if world.flattened_dropped:
                 tri_material = None
             else:
@@ -185,11 +205,12 @@ class _Builder:
                 if tri_material is None:
                     tri_material = materials[key] = _triangle_materials(slot_materials, world.slot_index)
             self._append(name, world, slot_materials, pass_index, reference_point, tri_material, source,
-                         object_from_world, generated)
+                         object_from_world, generated, info, world_from_object[:3, 3])
         self._pending = []
 
     def _append(self, name, placed, slot_materials, pass_index, reference_point, tri_material=None,
-                source: str = "", object_from_world=None, generated=None) -> None:
+                source: str = "", object_from_world=None, generated=None, info=(0.0, (1.0, 1.0, 1.0, 1.0)),
+                location=None) -> None:
         if len(placed.positions) == 0:
             self.warnings.append(f"Object '{name}' is scaled to nothing (a zero scale on two or "
                                  "more axes): it has no area to render")
@@ -209,6 +230,7 @@ class _Builder:
             source=source,
             object_from_world=object_from_world,
             generated=generated if generated is not None else (np.ones(3), np.zeros(3)),
+            random=info[0], color=info[1], location=location,
         ))
         self.positions.append(positions)
         self.normals.append(normals)

@@ -442,6 +442,7 @@ def read_material(material: bpy.types.Material, images: ImageTable) -> Material:
     """The renderer's description of a Blender material (notes in `Material.warnings`, one
     combined warning per material)."""
     reader = MaterialReader(material.name, images)
+    reader.programs.material_index = int(material.pass_index)
     tree = material.node_tree if uses_nodes(material) else None
     output = active_output(tree, 'ShaderNodeOutputMaterial') if tree is not None else None
     surface = Socket(output.inputs['Surface']) if output is not None else None

@@ -39,6 +39,7 @@ SUPPORTED = {
     'ShaderNodeNormalMap': "Normal Map", 'ShaderNodeTexVoronoi': "Voronoi Texture (2D, 3D)",
     'ShaderNodeRGBCurve': "RGB Curves",
     'ShaderNodeVectorCurve': "Vector Curves", 'ShaderNodeFloatCurve': "Float Curve",
+    'ShaderNodeObjectInfo': "Object Info",
 }
 MAX_PROGRAM_NODES = 4096
 
@@ -79,6 +80,7 @@ class ProgramReader:
         self.note = note
         self._memo: dict = {}
         self.uses_tangents = False     # a tangent-space Normal Map was read
+        self.material_index = 0        # Object Info's Material Index: the material's pass index
 
     def program(self, at: Socket) -> tuple[patterns.Program | None, str]:
         """The program of what feeds `at` as an RGB triple, or (None, why not) if a node on the
@@ -201,6 +203,15 @@ class ProgramReader:
         if kind is None:
             raise Unsupported(f"{node_label(src.node)}: its {name} output is not supported")
         return program.add('coordinate', params=(kind,))
+
+    def _ShaderNodeObjectInfo(self, program, src):
+        output = src.output.identifier
+        if output == 'Material Index':
+            return program.value(float(self.material_index))
+        if output not in patterns.OBJECT_INFO:
+            raise Unsupported(f"{node_label(src.node)}: its {output} output is not supported")
+        return program.add('object_info' if output in ('Location', 'Color') else 'object_info_value',
+                           params=(output,))
 
     def _ShaderNodeUVMap(self, program, src):
         if getattr(src.node, "from_instancer", False):

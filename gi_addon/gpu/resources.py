@@ -40,8 +40,9 @@ TABLE_WIDTH = 4096        # rows of one-texel tables wrap at this width (object_
 MAX_TEXTURE_SIZE = 16384  # the largest texture side OpenGL 4.5 drivers commonly allow (llvmpipe)
 # An object's distance cube map, as objects.glsl reads the object table.
 CAPTURE_NONE, CAPTURE_READY, CAPTURE_PENDING = 0, 1, 2
-OBJECT_TEXELS = 6         # texels per object in object_table: its capture (objects.glsl), then
-                          # what texture coordinates need (patterns.glsl, core/patterns.py object_rows)
+OBJECT_TEXELS = 1 + patterns.OBJECT_ROWS   # texels per object in object_table: its capture
+                          # (objects.glsl), then what texture coordinates and Object Info read
+                          # (patterns.glsl, core/patterns.py object_rows)
 
 
 def texture(array: np.ndarray, fmt: str = 'RGBA32F'):
