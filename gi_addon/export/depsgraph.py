@@ -43,15 +43,18 @@ def _cycles_string_hash(text: str) -> int:
     return h
 
 
-def object_random(instance, obj) -> float:
-    """Object Info's Random as Cycles 5.0.1 gives it: an instance's random_id from the
-    depsgraph, a real object's hash_uint2(hash_string(name), 0) (measured: three named planes
-    render Cycles' values to the bit), as a float32 of id / (2³² − 1)."""
+def random_key(instance, obj) -> int:
+    """The 32-bit key of Object Info's Random as Cycles 5.0.1 makes it: an instance's random_id
+    from the depsgraph, a real object's hash_uint2(hash_string(name), 0) (measured: three named
+    planes render Cycles' values to the bit). random_numbers turns keys into the numbers."""
     if instance.is_instance:
-        key = int(instance.random_id) & 0xFFFFFFFF
-    else:
-        key = int(hash_uint2(np.uint32(_cycles_string_hash(obj.name)), np.uint32(0)))
-    return float(np.float32(key) * np.float32(1.0 / 4294967295.0))
+        return int(instance.random_id) & 0xFFFFFFFF
+    return int(hash_uint2(np.uint32(_cycles_string_hash(obj.name)), np.uint32(0)))
+
+
+def random_numbers(keys) -> list[float]:
+    """Cycles' object random numbers of keys: float32(key) / (2³² − 1), in float32."""
+    return (np.asarray(keys, np.uint32).astype(np.float32) * np.float32(1.0 / 4294967295.0)).tolist()
 
 
 def _slot_materials(obj, materials: MaterialTable) -> np.ndarray:
@@ -169,12 +172,13 @@ class _Builder:
             facts = self._facts[key] = (
                 slot_materials,
                 any(self.materials.materials[int(i)].needs_tangents for i in slot_materials),
-                _generated_space(obj), int(obj.pass_index), _has_reference_point(obj))
-        slot_materials, needs_tangents, generated, pass_index, has_reference = facts
+                _generated_space(obj), int(obj.pass_index), _has_reference_point(obj),
+                tuple(obj.color), None if instance.is_instance else random_key(instance, obj))
+        slot_materials, needs_tangents, generated, pass_index, has_reference, color, named = facts
         if needs_tangents and mesh.tangents_object is None:
             mesh = self.cache.get(obj, tangents=True) or mesh   # a tangent-space Normal Map
         reference = _reference_point(obj, world_from_object) if has_reference else None
-        info = (object_random(instance, obj), tuple(obj.color))
+        info = (named if named is not None and not instance.is_instance else random_key(instance, obj), color)
         self._pending.append((mesh, world_from_object, name, slot_materials, pass_index,
                               reference, key[0], generated, info))
 
@@ -195,8 +199,11 @@ class _Builder:
             for i, inverse in zip(indices, _inverses(matrices)):
                 inverses[i] = inverse
         materials: dict[tuple, np.ndarray] = {}      # per (mesh, slots): each triangle's material
+        randoms = random_numbers([entry[8][0] for entry in self._pending])
         for (mesh, world_from_object, name, slot_materials, pass_index, reference_point, source,
-             generated, info), world, object_from_world in zip(self._pending, placed, inverses):
+             generated, (_, color)), world, object_from_world, random in zip(
+                self._pending, placed, inverses, randoms):
+            info = (random, color)
             if world.flattened_dropped:
                 tri_material = None
             else:
