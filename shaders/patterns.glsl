@@ -426,6 +426,26 @@ float node_map_range(int kind, float value, float from_min, float from_max, floa
   return to_min + factor * (to_max - to_min);
 }
 
+/* The Map Range node on vectors (twin: node_map_range_vector). */
+vec3 node_map_range_vector(int kind, int clamped, vec3 value, vec3 from_min, vec3 from_max,
+                           vec3 to_min, vec3 to_max, vec3 steps)
+{
+  vec3 factor = safe_divide(value - from_min, from_max - from_min);
+  if (kind == NODE_MAP_RANGE_STEPPED) {
+    factor = vec3(steps.x > 0.0 ? floor(factor.x * (steps.x + 1.0)) / steps.x : 0.0,
+                  steps.y > 0.0 ? floor(factor.y * (steps.y + 1.0)) / steps.y : 0.0,
+                  steps.z > 0.0 ? floor(factor.z * (steps.z + 1.0)) / steps.z : 0.0);
+  }
+  else if (kind == NODE_MAP_RANGE_SMOOTHSTEP || kind == NODE_MAP_RANGE_SMOOTHERSTEP) {
+    vec3 f = clamp(factor, 0.0, 1.0);
+    factor = kind == NODE_MAP_RANGE_SMOOTHSTEP ? (3.0 - 2.0 * f) * f * f
+                                               : f * f * f * (f * (f * 6.0 - 15.0) + 10.0);
+    clamped = 0;
+  }
+  vec3 result = to_min + factor * (to_max - to_min);
+  return clamped != 0 ? clamp(result, min(to_min, to_max), max(to_min, to_max)) : result;
+}
+
 mat3 node_euler(vec3 e)
 {
   vec3 c = cos(e), s = sin(e);
@@ -433,6 +453,30 @@ mat3 node_euler(vec3 e)
   return transpose(mat3(c.y * c.z, s.y * s.x * c.z - c.x * s.z, s.y * c.x * c.z + s.x * s.z,
                         c.y * s.z, s.y * s.x * s.z + c.x * c.z, s.y * c.x * s.z - s.x * c.z,
                         -s.y, c.y * s.x, c.y * c.x));
+}
+
+/* The Vector Rotate node (twin: node_vector_rotate; Cycles rotate_around_axis). */
+vec3 node_vector_rotate(int kind, int invert, vec3 v, vec3 center, vec3 axis, vec3 rotation,
+                        float angle)
+{
+  vec3 p = v - center;
+  if (kind == NODE_ROTATE_EULER_XYZ) {
+    mat3 m = node_euler(rotation);
+    return (invert != 0 ? transpose(m) * p : m * p) + center;
+  }
+  if (kind == NODE_ROTATE_X_AXIS) axis = vec3(1.0, 0.0, 0.0);
+  else if (kind == NODE_ROTATE_Y_AXIS) axis = vec3(0.0, 1.0, 0.0);
+  else if (kind == NODE_ROTATE_Z_AXIS) axis = vec3(0.0, 0.0, 1.0);
+  float len = length(axis);
+  if (len == 0.0) {
+    return v;
+  }
+  vec3 u = axis / len;
+  float t = invert != 0 ? -angle : angle;
+  float ct = cos(t), st = sin(t), k = 1.0 - ct;
+  return vec3((ct + k * u.x * u.x) * p.x + (k * u.x * u.y - u.z * st) * p.y + (k * u.x * u.z + u.y * st) * p.z,
+              (k * u.x * u.y + u.z * st) * p.x + (ct + k * u.y * u.y) * p.y + (k * u.y * u.z - u.x * st) * p.z,
+              (k * u.x * u.z - u.y * st) * p.x + (k * u.y * u.z + u.x * st) * p.y + (ct + k * u.z * u.z) * p.z) + center;
 }
 
 vec3 node_mapping(int kind, vec3 v, vec3 location, vec3 rotation, vec3 scale)

@@ -421,6 +421,73 @@ def noise_hybrid(tree):
     _link(tree, scale.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
 
 
+def _half_plus_half(tree, vector):
+    """0.5 · vector + 0.5, the Vector Math node's output."""
+    math = tree.nodes.new("ShaderNodeVectorMath")
+    math.operation = 'MULTIPLY_ADD'
+    math.inputs[1].default_value, math.inputs[2].default_value = (0.5,) * 3, (0.5,) * 3
+    _link(tree, vector, math.inputs[0])
+    return math.outputs["Vector"]
+
+
+def geometry_normal(tree):
+    """Geometry's Normal (smooth, world space) as a colour on the sphere."""
+    geometry = tree.nodes.new("ShaderNodeNewGeometry")
+    _link(tree, _half_plus_half(tree, geometry.outputs["Normal"]), _bsdf(tree).inputs["Base Color"])
+
+
+def geometry_incoming(tree):
+    """Geometry's Incoming (towards the viewer) and True Normal, multiplied, as a colour."""
+    geometry, mix = tree.nodes.new("ShaderNodeNewGeometry"), tree.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type, mix.inputs["Factor"].default_value = 'RGBA', 'MULTIPLY', 1.0
+    _link(tree, _half_plus_half(tree, geometry.outputs["Incoming"]), mix.inputs["A"])
+    _link(tree, _half_plus_half(tree, geometry.outputs["True Normal"]), mix.inputs["B"])
+    _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
+
+
+def geometry_position(tree):
+    """Geometry's Position (world) through sines: bands that do not turn with the plane."""
+    geometry, scale = tree.nodes.new("ShaderNodeNewGeometry"), tree.nodes.new("ShaderNodeVectorMath")
+    scale.operation, scale.inputs[1].default_value = 'MULTIPLY', (1.5, 2.2, 1.0)
+    sine = tree.nodes.new("ShaderNodeVectorMath")
+    sine.operation = 'SINE'
+    _link(tree, geometry.outputs["Position"], scale.inputs[0])
+    _link(tree, scale.outputs["Vector"], sine.inputs[0])
+    _link(tree, _half_plus_half(tree, sine.outputs["Vector"]), _bsdf(tree).inputs["Base Color"])
+
+
+def rotated_checker(tree):
+    """A checker on Object coordinates turned by Vector Rotate (an axis and angle about a
+    centre), inverted, then by an XYZ Euler."""
+    coords, first, second = (tree.nodes.new(k) for k in ("ShaderNodeTexCoord", "ShaderNodeVectorRotate",
+                                                         "ShaderNodeVectorRotate"))
+    first.invert = True
+    first.inputs["Axis"].default_value = (0.3, 0.5, 1.0)
+    first.inputs["Angle"].default_value = 0.7
+    first.inputs["Center"].default_value = (0.4, -0.2, 0.0)
+    second.rotation_type = 'EULER_XYZ'
+    second.inputs["Rotation"].default_value = (0.2, -0.3, 0.5)
+    checker = tree.nodes.new("ShaderNodeTexChecker")
+    checker.inputs["Scale"].default_value = 1.6
+    _link(tree, coords.outputs["Object"], first.inputs["Vector"])
+    _link(tree, first.outputs["Vector"], second.inputs["Vector"])
+    _link(tree, second.outputs["Vector"], checker.inputs["Vector"])
+    _link(tree, checker.outputs["Color"], _bsdf(tree).inputs["Base Color"])
+
+
+def vector_map_range(tree):
+    """Map Range on vectors, Smoother Step, Object coordinates into a colour range."""
+    coords, remap = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeMapRange")
+    remap.data_type, remap.interpolation_type = 'FLOAT_VECTOR', 'SMOOTHERSTEP'
+    sockets = {s.identifier: s for s in remap.inputs}
+    sockets["From_Min_FLOAT3"].default_value = (-1.5, -1.0, -1.0)
+    sockets["From_Max_FLOAT3"].default_value = (1.5, 1.2, 1.0)
+    sockets["To_Min_FLOAT3"].default_value = (0.9, 0.1, 0.3)
+    sockets["To_Max_FLOAT3"].default_value = (0.1, 0.8, 0.3)
+    _link(tree, coords.outputs["Object"], sockets["Vector"])
+    _link(tree, remap.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
+
+
 def voronoi_cells(tree):
     """3D Voronoi F1 on Object coordinates: each cell's colour."""
     coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexVoronoi")
@@ -495,6 +562,12 @@ CASES = {
     # Measured 3.1e-4, 2.6e-4, 3.1e-4 (the last 1.96e-2 before the base colour was clamped at 0
     # as Cycles clamps it: its curve dips below 0).
     # Measured 5.0e-4, 1.0e-4, 6.0e-5.
+    # Measured 8.7e-4 (the checker's edges), 2.2e-4, 3.0e-4, 1.0e-4, 2.5e-4.
+    "rotated_checker": (rotated_checker, "plane", 4e-3, ("Diffuse Color",)),
+    "vector_map_range": (vector_map_range, "plane", 1e-3, ("Diffuse Color",)),
+    "geometry_normal": (geometry_normal, "sphere", 1e-3, ("Diffuse Color",)),
+    "geometry_incoming": (geometry_incoming, "sphere", 1e-3, ("Diffuse Color",)),
+    "geometry_position": (geometry_position, "plane", 1e-3, ("Diffuse Color",)),
     "noise_ridged_2d": (noise_ridged_2d, "plane", 1e-3, ("Diffuse Color",)),
     "noise_terrain": (noise_terrain, "plane", 1e-3, ("Diffuse Color",)),
     "noise_hybrid": (noise_hybrid, "plane", 1e-3, ("Diffuse Color",)),

@@ -117,6 +117,19 @@ def _cases() -> dict[str, Program]:
         cases[f"voronoi {settings} {detail}"] = _program(lambda p, P, G, x, y, z, u, s=settings, d=detail, sm=smooth, e=exponent, op=op: p.add(
             op, P, p.value(0.0), p.value(1.7), p.value(d), p.value(0.6), p.value(2.1), p.value(sm),
             p.value(e), p.add('clamp', u, p.value(0.0), p.value(1.0), params=('MINMAX',)), params=s))
+    for kind in patterns.MAP_RANGE_TYPES:
+        for clamp in (False, True):
+            cases[f"map range vector {kind} {clamp}"] = _program(lambda p, P, G, x, y, z, u, kind=kind, clamp=clamp: p.add(
+                'map_range_vector', P, p.color((-0.5, 0.2, 0.0)), G, p.color((0.2, 1.0, -0.3)),
+                p.color((1.5, -0.4, 2.0)), p.color((4.0, 0.0, 2.0)), params=(kind, clamp)))
+    for kind in patterns.ROTATE_TYPES:
+        for invert in (False, True):
+            cases[f"vector rotate {kind} {invert}"] = _program(lambda p, P, G, x, y, z, u, kind=kind, inv=invert: p.add(
+                'vector_rotate', P, p.color((0.3, -0.2, 0.1)), G, p.add('combine', u, y, z), x, params=(kind, inv)))
+    cases["vector rotate zero axis"] = _program(lambda p, P, G, x, y, z, u: p.add(
+        'vector_rotate', P, G, p.color((0.0, 0.0, 0.0)), G, x, params=('AXIS_ANGLE', False)))
+    for output in ('Position', 'Normal', 'True Normal', 'Incoming'):
+        cases[f"geometry {output}"] = _program(lambda p, P, G, x, y, z, u, o=output: p.add('geometry', params=(o,)))
     cases["image"] = _program(lambda p, P, G, x, y, z, u: p.add('image', P, params=(0, False)))
     cases["image unassociated"] = _program(lambda p, P, G, x, y, z, u: p.add('image', G, params=(0, True)))
     cases["image alpha"] = _program(lambda p, P, G, x, y, z, u: p.add('image_alpha', G, params=(0,)))

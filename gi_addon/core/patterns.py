@@ -70,7 +70,7 @@ def glsl_constants() -> dict[str, int]:
                           ("NODE_GRADIENT_", GRADIENT_TYPES), ("NODE_COLOR_", COLOR_MODES),
                           ("NODE_NORMAL_MAP_", NORMAL_MAP_SPACES), ("NODE_WAVE_", WAVE_DIRECTIONS),
                           ("NODE_VORONOI_", VORONOI_FEATURES), ("NODE_VORONOI_", VORONOI_METRICS),
-                          ("NODE_NOISE_", NOISE_TYPES),
+                          ("NODE_NOISE_", NOISE_TYPES), ("NODE_ROTATE_", ROTATE_TYPES),
                           ("NODE_WAVE_PROFILE_", WAVE_PROFILES)):
         out.update({prefix + name: i for i, name in enumerate(names)})
     out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
@@ -475,6 +475,53 @@ def node_map_range(kind: str, value, from_min, from_max, to_min, to_max, steps):
     else:
         raise ValueError(f"unknown map range type {kind!r}")
     return np.where(from_max != from_min, to_min + factor * (to_max - to_min), 0.0)
+
+
+def node_map_range_vector(kind: str, clamp: bool, value, from_min, from_max, to_min, to_max, steps):
+    """The Map Range node on vectors (Cycles svm_node_vector_map_range): per component, the
+    smooth steps from the clamped linear factor, the result clamped to the target range (in
+    either order) with Clamp, which the smooth steps ignore."""
+    value, from_min, from_max, to_min, to_max, steps = (
+        np.asarray(x, np.float64) for x in (value, from_min, from_max, to_min, to_max, steps))
+    factor = safe_divide(value - from_min, from_max - from_min)
+    if kind == 'STEPPED':
+        factor = np.where(steps > 0.0, np.floor(factor * (steps + 1.0)) / np.where(steps > 0.0, steps, 1.0), 0.0)
+    elif kind in ('SMOOTHSTEP', 'SMOOTHERSTEP'):
+        f = np.clip(factor, 0.0, 1.0)
+        factor = (3.0 - 2.0 * f) * f * f if kind == 'SMOOTHSTEP' else f * f * f * (f * (f * 6.0 - 15.0) + 10.0)
+        clamp = False
+    result = to_min + factor * (to_max - to_min)
+    if clamp:
+        result = np.clip(result, np.minimum(to_min, to_max), np.maximum(to_min, to_max))
+    return result
+
+
+ROTATE_TYPES = ('AXIS_ANGLE', 'X_AXIS', 'Y_AXIS', 'Z_AXIS', 'EULER_XYZ')
+
+
+def node_vector_rotate(kind: str, invert: bool, vector, center, axis, rotation, angle):
+    """The Vector Rotate node (Cycles svm_node_vector_rotate): about an axis through center by
+    angle (rotate_around_axis, a zero axis keeping the vector), or by an XYZ Euler rotation;
+    inverted, the other way."""
+    v, c = np.asarray(vector, np.float64), np.asarray(center, np.float64)
+    if kind == 'EULER_XYZ':
+        m = euler_matrix(rotation)
+        op = '...ji,...j->...i' if invert else '...ij,...j->...i'
+        return np.einsum(op, m, v - c) + c
+    a = {'X_AXIS': (1.0, 0.0, 0.0), 'Y_AXIS': (0.0, 1.0, 0.0), 'Z_AXIS': (0.0, 0.0, 1.0)}.get(kind)
+    a = np.broadcast_to(np.asarray(axis if a is None else a, np.float64), v.shape)
+    length = np.sqrt(np.sum(a * a, axis=-1))
+    unit = a / np.where(length != 0.0, length, 1.0)[..., None]
+    t = -np.asarray(angle, np.float64) if invert else np.asarray(angle, np.float64)
+    ct, st = np.cos(t), np.sin(t)
+    p = v - c
+    x, y, z = unit[..., 0], unit[..., 1], unit[..., 2]
+    px, py, pz = p[..., 0], p[..., 1], p[..., 2]
+    k = 1.0 - ct
+    r = np.stack([(ct + k * x * x) * px + (k * x * y - z * st) * py + (k * x * z + y * st) * pz,
+                  (k * x * y + z * st) * px + (ct + k * y * y) * py + (k * y * z - x * st) * pz,
+                  (k * x * z - y * st) * px + (k * y * z + x * st) * py + (ct + k * z * z) * pz], -1)
+    return np.where((length != 0.0)[..., None], r + c, v)
 
 
 def node_clamp(kind: str, value, low, high):
@@ -1249,12 +1296,15 @@ class Where:
     duvdy: np.ndarray | None = None
     backfacing: np.ndarray | None = None
     tangent: np.ndarray | None = None   # (N, 4) object-space tangent and bitangent sign
+    true_normal: np.ndarray | None = None   # (N, 3) the triangle's normal facing the viewer
+                                            # (None: the shading normal)
 
     def take(self, rows) -> Where:
         pick = lambda a: None if a is None else a[rows]
         return Where(self.uv[rows], self.position[rows], self.normal[rows],
                      self.towards_viewer[rows], self.object[rows], pick(self.dpdx), pick(self.dpdy),
-                     pick(self.duvdx), pick(self.duvdy), pick(self.backfacing), pick(self.tangent))
+                     pick(self.duvdx), pick(self.duvdy), pick(self.backfacing), pick(self.tangent),
+                     pick(self.true_normal))
 
     def shifted(self, axis: int, width) -> Where:
         """The samples moved `width` of their differential along x (axis 1) or y (2): where
@@ -1264,7 +1314,7 @@ class Where:
         w = np.asarray(width, np.float64).reshape(-1, 1)
         return Where(self.uv + (0.0 if duv is None else duv * w), self.position + (0.0 if dp is None else dp * w),
                      self.normal, self.towards_viewer, self.object, self.dpdx, self.dpdy,
-                     self.duvdx, self.duvdy, self.backfacing, self.tangent)
+                     self.duvdx, self.duvdy, self.backfacing, self.tangent, self.true_normal)
 
     @classmethod
     def at_uv(cls, uv) -> Where:
@@ -1417,6 +1467,10 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
             out = np.tile(np.asarray(p, np.float64), (n, 1))
         elif op == 'coordinate':
             out = _coordinates(p[0], where, objects)
+        elif op == 'geometry':
+            out = {'Position': where.position, 'Normal': where.normal, 'Incoming': where.towards_viewer,
+                   'True Normal': where.normal if where.true_normal is None else where.true_normal}[p[0]]
+            out = np.asarray(out, np.float64)
         elif op in ('object_info', 'object_info_value'):
             out = node_object_info(p[0], where, objects)
         elif op == 'broadcast':
@@ -1480,6 +1534,10 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
                 out = node_clamp('RANGE', out, a[3], a[4])
         elif op == 'mapping':
             out = node_mapping(p[0], *a)
+        elif op == 'map_range_vector':
+            out = node_map_range_vector(p[0], bool(p[1]), *a)
+        elif op == 'vector_rotate':
+            out = node_vector_rotate(p[0], bool(p[1]), *a)
         elif op in ('ramp', 'ramp_alpha'):
             rgba = ramp_lookup(images[p[0]].pixels[0], a[0], p[1])
             out = rgba[:, :3] if op == 'ramp' else rgba[:, 3]
@@ -1556,6 +1614,8 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
     if op == 'value': return f"pattern_constant(table, {slot + 1}).x"
     if op == 'color': return f"pattern_constant(table, {slot + 1}).rgb"
     if op == 'coordinate': return f"pattern_coordinate(PATTERN_{p[0]}, g)"
+    if op == 'geometry':
+        return {'Position': "g.x", 'Normal': "g.n", 'Incoming': "g.v", 'True Normal': "g.ng"}[p[0]]
     if op == 'object_info':
         return f"pattern_object_row(g.object, {5 if p[0] == 'Location' else 6}).xyz"
     if op == 'object_info_value':
@@ -1592,6 +1652,10 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
         e = f"node_map_range(NODE_MAP_RANGE_{p[0]}, {', '.join(a)})"
         return f"node_clamp(1, {e}, {a[3]}, {a[4]})" if p[1] else e
     if op == 'mapping': return f"node_mapping(NODE_MAPPING_{p[0]}, {', '.join(a)})"
+    if op == 'map_range_vector':
+        return f"node_map_range_vector(NODE_MAP_RANGE_{p[0]}, {int(bool(p[1]))}, {', '.join(a)})"
+    if op == 'vector_rotate':
+        return f"node_vector_rotate(NODE_ROTATE_{p[0]}, {int(bool(p[1]))}, {', '.join(a)})"
     if op == 'ramp': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).rgb"
     if op == 'ramp_alpha': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).a"
     if op in ('voronoi', 'voronoi_fac'):

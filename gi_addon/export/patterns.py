@@ -39,7 +39,8 @@ SUPPORTED = {
     'ShaderNodeNormalMap': "Normal Map", 'ShaderNodeTexVoronoi': "Voronoi Texture (2D, 3D)",
     'ShaderNodeRGBCurve': "RGB Curves",
     'ShaderNodeVectorCurve': "Vector Curves", 'ShaderNodeFloatCurve': "Float Curve",
-    'ShaderNodeObjectInfo': "Object Info",
+    'ShaderNodeObjectInfo': "Object Info", 'ShaderNodeNewGeometry': "Geometry",
+    'ShaderNodeVectorRotate': "Vector Rotate",
 }
 MAX_PROGRAM_NODES = 4096
 
@@ -204,6 +205,12 @@ class ProgramReader:
             raise Unsupported(f"{node_label(src.node)}: its {name} output is not supported")
         return program.add('coordinate', params=(kind,))
 
+    def _ShaderNodeNewGeometry(self, program, src):
+        output = src.output.identifier
+        if output not in ('Position', 'Normal', 'True Normal', 'Incoming'):
+            raise Unsupported(f"{node_label(src.node)}: its {output} output is not supported")
+        return program.add('geometry', params=(output,))
+
     def _ShaderNodeObjectInfo(self, program, src):
         output = src.output.identifier
         if output == 'Material Index':
@@ -310,12 +317,24 @@ class ProgramReader:
 
     def _ShaderNodeMapRange(self, program, src):
         node = src.node
+        clamp = bool(node.clamp) and node.interpolation_type in ('LINEAR', 'STEPPED')
+        if node.data_type == 'FLOAT_VECTOR':
+            args = [self._value(program, self._socket(src, k), 'v')
+                    for k in ('Vector', 'From_Min_FLOAT3', 'From_Max_FLOAT3', 'To_Min_FLOAT3',
+                              'To_Max_FLOAT3', 'Steps_FLOAT3')]
+            return program.add('map_range_vector', *args, params=(node.interpolation_type, clamp))
         if node.data_type != 'FLOAT':
-            raise Unsupported(f"{node_label(node)}: vector mapping is not supported")
+            raise Unsupported(f"{node_label(node)}: {node.data_type} mapping is not supported")
         args = [self._value(program, self._socket(src, k), 'f')
                 for k in ('Value', 'From Min', 'From Max', 'To Min', 'To Max', 'Steps')]
-        clamp = bool(node.clamp) and node.interpolation_type in ('LINEAR', 'STEPPED')
         return program.add('map_range', *args, params=(node.interpolation_type, clamp))
+
+    def _ShaderNodeVectorRotate(self, program, src):
+        node = src.node
+        args = [self._socket(src, k) for k in ('Vector', 'Center', 'Axis', 'Rotation')]
+        args = [self._value(program, a, 'v') for a in args] + \
+            [self._value(program, self._socket(src, 'Angle'), 'f')]
+        return program.add('vector_rotate', *args, params=(node.rotation_type, bool(node.invert)))
 
     def _ShaderNodeValToRGB(self, program, src):
         node = src.node
