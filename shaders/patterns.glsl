@@ -547,6 +547,14 @@ float node_float_curve(int table, float fac, float v, float min_x, float max_x, 
   return (1.0 - fac) * v + fac * node_curve_lookup(table, rel, extrapolate).x;
 }
 
+/* Blackbody (twin: blackbody_table, blackbody_position): the baked colours, even in 1/T. */
+vec3 node_blackbody(int table, float temperature, float inverse_low, float inverse_high)
+{
+  float t = clamp(isnan(temperature) ? 1.0 / inverse_low : temperature, 1.0 / inverse_low,
+                  1.0 / inverse_high);
+  return node_ramp(table, (1.0 / t - inverse_low) / (inverse_high - inverse_low), 1).rgb;
+}
+
 float node_checker(vec3 p)
 {
   p = (p + 0.000001) * 0.999999;

@@ -806,6 +806,46 @@ def test_object_info_gives_each_object_and_instance_cycles_value(output, tmp_pat
     np.testing.assert_allclose(a[inside], b[inside], rtol=1e-5, atol=1e-6)
 
 
+def test_blackbody_colours_are_cycles_within_a_percent_from_3000_to_11000_kelvin(tmp_path):
+    """Emission coloured by Blackbody at eleven temperatures, against Cycles (which evaluates a
+    fit of the same curve): each channel within 1 % of the colour's largest from 3000 K to
+    11000 K, 2 % at 2000 K, within 7 % at 1000-1500 K (a deep red glow); past 12000 K both hold the 12000 K colour; below
+    800 K Cycles returns a constant red of its own (5.41), ours the 800 K colour (4.86)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    temperatures = [600, 1000, 1500, 2000, 3000, 4000, 5000, 6500, 8000, 11000, 15000]
+    quad = [(-0.45, -0.45, 0.0), (0.45, -0.45, 0.0), (0.45, 0.45, 0.0), (-0.45, 0.45, 0.0)]
+    for i, kelvin in enumerate(temperatures):
+        material = bpy.data.materials.new(f"{kelvin} K")
+        tree = material.node_tree
+        for node in list(tree.nodes):
+            tree.nodes.remove(node)
+        blackbody, emission = tree.nodes.new("ShaderNodeBlackbody"), tree.nodes.new("ShaderNodeEmission")
+        out = tree.nodes.new("ShaderNodeOutputMaterial")
+        blackbody.inputs["Temperature"].default_value = kelvin
+        _link(tree, blackbody.outputs["Color"], emission.inputs["Color"])
+        _link(tree, emission.outputs["Emission"], out.inputs["Surface"])
+        mesh = bpy.data.meshes.new(f"{kelvin}")
+        mesh.from_pydata(quad, [], [(0, 1, 2, 3)])
+        mesh.materials.append(material)
+        obj = bpy.data.objects.new(f"{kelvin}", mesh)
+        obj.location = (i - 5.0, 0.0, 0.0)
+        scene.collection.objects.link(obj)
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    scene.collection.objects.link(cam)
+    cam.location, cam.data.type, cam.data.ortho_scale = (0.0, 0.0, 3.0), 'ORTHO', 11.0
+    scene.camera = cam
+    scene.render.resolution_x, scene.render.resolution_y = 110, 10
+    ref = render_cycles(scene, 1, str(tmp_path / "ref.exr"), passes=["Emission"], max_bounces=0)
+    scene.gi_addon.indirect_light = False
+    ours = render_passes(scene, preset='PREVIEW')
+    for i, kelvin in enumerate(temperatures):
+        a, b = ours["Emission"][5, 5 + 10 * i, :3], ref["Emission"][5, 5 + 10 * i, :3]
+        tolerance = 0.01 if 3000 <= kelvin <= 11000 else 0.02 if 2000 <= kelvin <= 11000 else \
+            0.07 if kelvin >= 800 else 0.12
+        assert np.abs(a - b).max() <= tolerance * b.max(), (kelvin, a, b)
+
+
 def test_the_base_colour_is_clamped_as_cycles_clamps_it():
     """Cycles takes max(base colour, 0) for the diffuse and min(that, 1) for a metal's F0 (svm
     closure.h): a node-driven base colour from -0.6 to 2.4 is clamped likewise, per sample (the

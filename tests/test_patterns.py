@@ -41,7 +41,7 @@ RAMP = Image("ramp", RNG.uniform(0, 1.5, (1, patterns.RAMP_TABLE_SIZE, 4)).astyp
 # generator, so the samples below stay what they were.
 CURVE = Image("curve", np.cumsum(np.random.default_rng(7).uniform(-0.01, 0.03, (1, patterns.RAMP_TABLE_SIZE + 1, 4)),
                                  axis=1).astype(np.float32))
-IMAGES = [IMAGE, RAMP, CURVE]
+IMAGES = [IMAGE, RAMP, CURVE, Image("blackbody", patterns.blackbody_table().astype(np.float32).reshape(1, -1, 4))]
 
 
 def _base(p: Program):
@@ -128,6 +128,8 @@ def _cases() -> dict[str, Program]:
                 'vector_rotate', P, p.color((0.3, -0.2, 0.1)), G, p.add('combine', u, y, z), x, params=(kind, inv)))
     cases["vector rotate zero axis"] = _program(lambda p, P, G, x, y, z, u: p.add(
         'vector_rotate', P, G, p.color((0.0, 0.0, 0.0)), G, x, params=('AXIS_ANGLE', False)))
+    cases["blackbody"] = _program(lambda p, P, G, x, y, z, u: p.add(
+        'blackbody', p.add('math', x, p.value(3500.0), p.value(5000.0), params=('MULTIPLY_ADD', False)), params=(3,)))
     for output in ('Position', 'Normal', 'True Normal', 'Incoming'):
         cases[f"geometry {output}"] = _program(lambda p, P, G, x, y, z, u, o=output: p.add('geometry', params=(o,)))
     cases["image"] = _program(lambda p, P, G, x, y, z, u: p.add('image', P, params=(0, False)))

@@ -19,6 +19,7 @@ material copied a hundred times compiles once.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -496,6 +497,38 @@ def node_map_range_vector(kind: str, clamp: bool, value, from_min, from_max, to_
     return result
 
 
+BLACKBODY_RANGE = (800.0, 12000.0)   # K: Cycles' Blackbody is constant below and above
+
+
+@functools.lru_cache(maxsize=1)
+def blackbody_table() -> np.ndarray:
+    """(RAMP_TABLE_SIZE + 1, 4) linear Rec.709 colours of a black body, evenly spaced in 1/T over
+    BLACKBODY_RANGE: Planck's law integrated against the CIE 1931 colour matching functions
+    (core/spectral.py), scaled to a luminance of 1 and clamped at 0, as Cycles' Blackbody node
+    returns them (it evaluates a fit of the same; measured: within 1 % of the colour's largest
+    channel from 3000 K to 11000 K, 1.7 % at 2000 K, 6 % in red at 1000 K, where the light is
+    all red; below 800 K Cycles holds a red of its own, 11 % above our 800 K colour)."""
+    from . import spectral
+    low, high = BLACKBODY_RANGE
+    inverse = np.linspace(1.0 / low, 1.0 / high, RAMP_TABLE_SIZE + 1)
+    wavelength = spectral.WAVELENGTH_NM[None, :] * 1e-9
+    h, c, k = 6.62607015e-34, 2.99792458e8, 1.380649e-23
+    with np.errstate(over="ignore"):
+        radiance = 1.0 / (wavelength ** 5 * np.expm1(h * c * inverse[:, None] / (wavelength * k)))
+    xyz = radiance @ spectral.cie1931_xyz(spectral.WAVELENGTH_NM)
+    rgb = xyz @ spectral.XYZ_TO_REC709.T / xyz[:, 1:2]
+    table = np.ones((RAMP_TABLE_SIZE + 1, 4))
+    table[:, :3] = np.maximum(rgb, 0.0)
+    return table
+
+
+def blackbody_position(temperature):
+    """Where a temperature falls in blackbody_table (0 at 800 K, 1 at 12000 K, in 1/T)."""
+    low, high = BLACKBODY_RANGE
+    t = np.clip(np.nan_to_num(np.asarray(temperature, np.float64), nan=low), low, high)
+    return (1.0 / t - 1.0 / low) / (1.0 / high - 1.0 / low)
+
+
 ROTATE_TYPES = ('AXIS_ANGLE', 'X_AXIS', 'Y_AXIS', 'Z_AXIS', 'EULER_XYZ')
 
 
@@ -797,11 +830,6 @@ def snoise(p):
     p = np.asarray(p, np.float64)
     p = np.fmod(p, 100000.0) + 0.5 * (np.abs(p) >= 1000000.0)
     return 0.6616 * perlin_2d(p) if p.shape[-1] == 2 else 0.9820 * perlin_3d(p)
-
-
-def snoise_3d(p):
-    """Cycles snoise_3d (snoise of a 3D point)."""
-    return snoise(np.asarray(p, np.float64))
 
 
 NOISE_TYPES = ('FBM', 'MULTIFRACTAL', 'HYBRID_MULTIFRACTAL', 'RIDGED_MULTIFRACTAL', 'HETERO_TERRAIN')
@@ -1538,6 +1566,8 @@ def evaluate(program: Program, where: Where, images, objects=(), programs=None) 
             out = node_map_range_vector(p[0], bool(p[1]), *a)
         elif op == 'vector_rotate':
             out = node_vector_rotate(p[0], bool(p[1]), *a)
+        elif op == 'blackbody':
+            out = ramp_lookup(images[p[0]].pixels[0], blackbody_position(a[0]), True)[:, :3]
         elif op in ('ramp', 'ramp_alpha'):
             rgba = ramp_lookup(images[p[0]].pixels[0], a[0], p[1])
             out = rgba[:, :3] if op == 'ramp' else rgba[:, 3]
@@ -1654,6 +1684,9 @@ def _glsl_expression(node: Node, t, slot: int = -1) -> str:
     if op == 'mapping': return f"node_mapping(NODE_MAPPING_{p[0]}, {', '.join(a)})"
     if op == 'map_range_vector':
         return f"node_map_range_vector(NODE_MAP_RANGE_{p[0]}, {int(bool(p[1]))}, {', '.join(a)})"
+    if op == 'blackbody':
+        low, high = BLACKBODY_RANGE
+        return f"node_blackbody({p[0]}, {a[0]}, {_literal(1.0 / low)}, {_literal(1.0 / high)})"
     if op == 'vector_rotate':
         return f"node_vector_rotate(NODE_ROTATE_{p[0]}, {int(bool(p[1]))}, {', '.join(a)})"
     if op == 'ramp': return f"node_ramp({p[0]}, {a[0]}, {int(bool(p[1]))}).rgb"

@@ -40,7 +40,7 @@ SUPPORTED = {
     'ShaderNodeRGBCurve': "RGB Curves",
     'ShaderNodeVectorCurve': "Vector Curves", 'ShaderNodeFloatCurve': "Float Curve",
     'ShaderNodeObjectInfo': "Object Info", 'ShaderNodeNewGeometry': "Geometry",
-    'ShaderNodeVectorRotate': "Vector Rotate",
+    'ShaderNodeVectorRotate': "Vector Rotate", 'ShaderNodeBlackbody': "Blackbody",
 }
 MAX_PROGRAM_NODES = 4096
 
@@ -328,6 +328,10 @@ class ProgramReader:
         args = [self._value(program, self._socket(src, k), 'f')
                 for k in ('Value', 'From Min', 'From Max', 'To Min', 'To Max', 'Steps')]
         return program.add('map_range', *args, params=(node.interpolation_type, clamp))
+
+    def _ShaderNodeBlackbody(self, program, src):
+        table = self.images.table("blackbody", patterns.blackbody_table().astype(np.float32))
+        return program.add('blackbody', self._f(program, src, 'Temperature'), params=(table,))
 
     def _ShaderNodeVectorRotate(self, program, src):
         node = src.node
