@@ -1185,22 +1185,79 @@ float node_perlin_2d(vec2 p)
   return (1.0 - w.y) * (c[0] * (1.0 - w.x) + c[1] * w.x) + w.y * (c[2] * (1.0 - w.x) + c[3] * w.x);
 }
 
-/* Cycles snoise_2d / snoise_3d (twin: snoise): repeated every 100000, half a cell further from
- * 10⁶ on (its precision correction). A 2D point is p.xy. */
-float node_snoise(int dims, vec3 p)
+float node_grad1(uint h, float x)
 {
-  vec3 correction = 0.5 * vec3(greaterThanEqual(abs(p), vec3(1000000.0)));
-  p = vec3(c_fmod(p.x, 100000.0), c_fmod(p.y, 100000.0), c_fmod(p.z, 100000.0)) + correction;
-  return dims == 2 ? 0.6616 * node_perlin_2d(p.xy) : 0.9820 * node_perlin_3d(p);
+  h &= 15u;
+  float g = 1.0 + float(h & 7u);
+  return ((h & 8u) != 0u ? -g : g) * x;
+}
+
+float node_grad4(uint h, float x, float y, float z, float w)
+{
+  h &= 31u;
+  float u = h < 24u ? x : y;
+  float v = h < 16u ? y : z;
+  float s = h < 8u ? z : w;
+  return ((h & 1u) != 0u ? -u : u) + ((h & 2u) != 0u ? -v : v) + ((h & 4u) != 0u ? -s : s);
+}
+
+float node_perlin_1d(float x)
+{
+  float cell = floor(x);
+  float f = x - cell;
+  uint i = uint(int(cell));
+  float t = f * f * f * (f * (f * 6.0 - 15.0) + 10.0);
+  return mix(node_grad1(node_hash_uint(i), f), node_grad1(node_hash_uint(i + 1u), f - 1.0), t);
+}
+
+float node_perlin_4d(vec4 p)
+{
+  vec4 cell = floor(p);
+  vec4 f = p - cell;
+  ivec4 i = ivec4(cell);
+  vec4 w = f * f * f * (f * (f * 6.0 - 15.0) + 10.0);
+  float c[16];
+  for (int k = 0; k < 16; k++) {
+    ivec4 d = ivec4(k & 1, (k >> 1) & 1, (k >> 2) & 1, (k >> 3) & 1);
+    uvec4 corner = uvec4(i + d);
+    c[k] = node_grad4(node_hash_uint4(corner.x, corner.y, corner.z, corner.w), f.x - float(d.x),
+                      f.y - float(d.y), f.z - float(d.z), f.w - float(d.w));
+  }
+  for (int k = 0; k < 8; k++) {
+    c[k] = mix(c[2 * k], c[2 * k + 1], w.x);
+  }
+  for (int k = 0; k < 4; k++) {
+    c[k] = mix(c[2 * k], c[2 * k + 1], w.y);
+  }
+  for (int k = 0; k < 2; k++) {
+    c[k] = mix(c[2 * k], c[2 * k + 1], w.z);
+  }
+  return mix(c[0], c[1], w.w);
+}
+
+/* Cycles snoise_1d … snoise_4d (twin: snoise): repeated every 100000, half a cell further from
+ * 10⁶ on (its precision correction). A 1D point is p.x, a 2D one p.xy, a 3D one p.xyz. */
+float node_snoise(int dims, vec4 p)
+{
+  vec4 correction = 0.5 * vec4(greaterThanEqual(abs(p), vec4(1000000.0)));
+  p = vec4(c_fmod(p.x, 100000.0), c_fmod(p.y, 100000.0), c_fmod(p.z, 100000.0),
+           c_fmod(p.w, 100000.0)) + correction;
+  if (dims == 1) {
+    return 0.2500 * node_perlin_1d(p.x);
+  }
+  if (dims == 2) {
+    return 0.6616 * node_perlin_2d(p.xy);
+  }
+  return dims == 4 ? 0.8344 * node_perlin_4d(p) : 0.9820 * node_perlin_3d(p.xyz);
 }
 
 float node_snoise_3d(vec3 p)
 {
-  return node_snoise(3, p);
+  return node_snoise(3, vec4(p, 0.0));
 }
 
 /* Cycles' fractal noises (twin: noise_fractal). */
-float node_noise_fractal(int dims, int type, vec3 p, float detail, float roughness,
+float node_noise_fractal(int dims, int type, vec4 p, float detail, float roughness,
                          float lacunarity, float offset, float gain, int normalize)
 {
   int octaves = int(floor(detail));
@@ -1289,36 +1346,52 @@ float node_noise_fractal(int dims, int type, vec3 p, float detail, float roughne
 
 float node_noise_fbm(vec3 p, float detail, float roughness, float lacunarity, int normalize)
 {
-  return node_noise_fractal(3, NODE_NOISE_FBM, p, detail, roughness, lacunarity, 0.0, 1.0, normalize);
+  return node_noise_fractal(3, NODE_NOISE_FBM, vec4(p, 0.0), detail, roughness, lacunarity, 0.0,
+                            1.0, normalize);
 }
 
-/* The Noise texture (twin: node_noise): (Fac, Color) as one vec4. */
-vec4 node_noise(int dims, int type, vec3 v, float scale, float detail, float roughness,
+/* Noise offset `seed` (Cycles random_float_offset and random_float2/3/4_offset). */
+vec4 node_noise_offset(int dims, int seed)
+{
+  if (dims == 1) {
+    return vec4(seed == 0 ? NOISE_OFFSET1D_0 : seed == 1 ? NOISE_OFFSET1D_1 : NOISE_OFFSET1D_2,
+                0.0, 0.0, 0.0);
+  }
+  if (seed == 0) return vec4(NOISE_OFFSET_0_X, NOISE_OFFSET_0_Y, NOISE_OFFSET_0_Z, NOISE_OFFSET_0_W);
+  if (seed == 1) return vec4(NOISE_OFFSET_1_X, NOISE_OFFSET_1_Y, NOISE_OFFSET_1_Z, NOISE_OFFSET_1_W);
+  if (seed == 2) return vec4(NOISE_OFFSET_2_X, NOISE_OFFSET_2_Y, NOISE_OFFSET_2_Z, NOISE_OFFSET_2_W);
+  if (seed == 3) return vec4(NOISE_OFFSET_3_X, NOISE_OFFSET_3_Y, NOISE_OFFSET_3_Z, NOISE_OFFSET_3_W);
+  if (seed == 4) return vec4(NOISE_OFFSET_4_X, NOISE_OFFSET_4_Y, NOISE_OFFSET_4_Z, NOISE_OFFSET_4_W);
+  return vec4(NOISE_OFFSET_5_X, NOISE_OFFSET_5_Y, NOISE_OFFSET_5_Z, NOISE_OFFSET_5_W);
+}
+
+/* The Noise texture (twin: node_noise): (Fac, Color) as one vec4. Its point: W (1D), the
+ * vector's x, y (2D), x, y, z (3D), or all four with W (4D), times scale. */
+vec4 node_noise(int dims, int type, vec3 v, float w, float scale, float detail, float roughness,
                 float lacunarity, float offset, float gain, float distortion, int normalize)
 {
-  vec3 p = v * scale;
-  vec3 o0 = vec3(NOISE_OFFSET_0_X, NOISE_OFFSET_0_Y, NOISE_OFFSET_0_Z);
-  vec3 o1 = vec3(NOISE_OFFSET_1_X, NOISE_OFFSET_1_Y, NOISE_OFFSET_1_Z);
-  vec3 o2 = vec3(NOISE_OFFSET_2_X, NOISE_OFFSET_2_Y, NOISE_OFFSET_2_Z);
-  vec3 o3 = vec3(NOISE_OFFSET_3_X, NOISE_OFFSET_3_Y, NOISE_OFFSET_3_Z);
-  vec3 o4 = vec3(NOISE_OFFSET_4_X, NOISE_OFFSET_4_Y, NOISE_OFFSET_4_Z);
+  vec4 p = dims == 1 ? vec4(w, 0.0, 0.0, 0.0) : vec4(v, dims == 4 ? w : 0.0);
+  p *= scale;
   if (dims == 2) {
     p.z = 0.0;
-    if (distortion != 0.0) {
-      p.xy += distortion * vec2(node_snoise(2, p + o0), node_snoise(2, p + o1));
-    }
   }
-  else if (distortion != 0.0) {
-    p += distortion * vec3(node_snoise(3, p + o0), node_snoise(3, p + o1), node_snoise(3, p + o2));
+  if (distortion != 0.0) {
+    vec4 moved = vec4(0.0);
+    for (int k = 0; k < 4; k++) {
+      if (k < dims) {
+        moved[k] = node_snoise(dims, p + node_noise_offset(dims, k));
+      }
+    }
+    p += distortion * moved;
   }
   detail = clamp(detail, 0.0, 15.0);
   roughness = max(roughness, 0.0);
-  vec3 g_offset = dims == 2 ? o2 : o3;
-  vec3 b_offset = dims == 2 ? o3 : o4;
   float value = node_noise_fractal(dims, type, p, detail, roughness, lacunarity, offset, gain, normalize);
   return vec4(value, value,
-              node_noise_fractal(dims, type, p + g_offset, detail, roughness, lacunarity, offset, gain, normalize),
-              node_noise_fractal(dims, type, p + b_offset, detail, roughness, lacunarity, offset, gain, normalize));
+              node_noise_fractal(dims, type, p + node_noise_offset(dims, dims), detail, roughness,
+                                 lacunarity, offset, gain, normalize),
+              node_noise_fractal(dims, type, p + node_noise_offset(dims, dims + 1), detail, roughness,
+                                 lacunarity, offset, gain, normalize));
 }
 
 /* A sample's threshold for hashed opacity: uniform in [0, 1), from the lookup3 hash of its

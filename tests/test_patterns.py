@@ -148,10 +148,12 @@ def _cases() -> dict[str, Program]:
     for normalize, dims, kind in ((False, 3, 'FBM'), (True, 3, 'FBM'), (True, 2, 'FBM'), (False, 3, 'MULTIFRACTAL'),
                                   (False, 2, 'HYBRID_MULTIFRACTAL'), (False, 3, 'HYBRID_MULTIFRACTAL'),
                                   (False, 3, 'RIDGED_MULTIFRACTAL'), (False, 2, 'HETERO_TERRAIN'),
-                                  (False, 3, 'HETERO_TERRAIN')):
+                                  (False, 3, 'HETERO_TERRAIN'), (True, 1, 'FBM'), (False, 1, 'RIDGED_MULTIFRACTAL'),
+                                  (True, 4, 'FBM'), (False, 4, 'HYBRID_MULTIFRACTAL')):
         for op in ('noise', 'noise_fac'):
             cases[f"{op} {normalize} {dims}D {kind}"] = _program(lambda p, P, G, x, y, z, u, n=normalize, op=op, d=dims, k=kind: p.add(
-                op, P, p.value(1.7), p.add('math', u, p.value(3.0), u, params=('MULTIPLY', False)),
+                op, P, p.add('math', y, p.value(2.3), z, params=('MULTIPLY_ADD', False)), p.value(1.7),
+                p.add('math', u, p.value(3.0), u, params=('MULTIPLY', False)),
                 p.value(0.55), p.value(2.0), p.value(0.7), p.value(1.3),
                 p.add('math', y, p.value(0.3), y, params=('MULTIPLY', False)), params=(n, d, k)))
     # White noise hashes its input's float bits: fed integers (snapped coordinates, as artists

@@ -75,9 +75,11 @@ def glsl_constants() -> dict[str, int]:
                           ("NODE_WAVE_PROFILE_", WAVE_PROFILES)):
         out.update({prefix + name: i for i, name in enumerate(names)})
     out.update({"PATTERN_" + name: i for i, name in enumerate(COORDINATES)})
-    for seed in range(5):
-        for axis, value in enumerate(random_float3_offset(float(seed))):
-            out[f"NOISE_OFFSET_{seed}_{'XYZ'[axis]}"] = float(value)
+    for seed in range(6):
+        for axis, value in enumerate(random_float_offsets(float(seed), 4)):
+            out[f"NOISE_OFFSET_{seed}_{'XYZW'[axis]}"] = float(value)
+    for seed in range(3):
+        out[f"NOISE_OFFSET1D_{seed}"] = float(random_float_offset(float(seed)))
     out["PATTERN_BASE"] = PATTERN_BASE
     return out
 
@@ -767,12 +769,62 @@ def alpha_hash(frag, salt: int) -> np.ndarray:
     return (h >> _U32(8)).astype(np.float64) / 16777216.0
 
 
-def random_float3_offset(seed: float) -> np.ndarray:
-    """Cycles random_float3_offset: 100 + 100 · hash_float2_to_float((seed, i)), i = 0, 1, 2
-    (the float's bits hashed), the seed offsets of the noise's distortion and colour."""
+def random_float_offsets(seed: float, count: int = 3) -> np.ndarray:
+    """Cycles random_float2/3/4_offset: 100 + 100 · hash_float2_to_float((seed, i)), i < count
+    (the floats' bits hashed), the seed offsets of the noise's distortion and colour."""
     bits = lambda v: np.frombuffer(np.float32(v).tobytes(), np.uint32)[0]
     return np.array([100.0 + float(np.float32(hash_uint2(bits(seed), bits(float(i))))
-                                   / np.float32(0xFFFFFFFF)) * 100.0 for i in range(3)])
+                                   / np.float32(0xFFFFFFFF)) * 100.0 for i in range(count)])
+
+
+def random_float_offset(seed: float) -> float:
+    """Cycles random_float_offset (1D noise): 100 + 100 · hash_float_to_float(seed)."""
+    bits = np.frombuffer(np.float32(seed).tobytes(), np.uint32)[0]
+    return 100.0 + float(np.float32(hash_uint(bits)) / np.float32(0xFFFFFFFF)) * 100.0
+
+
+def _grad1(h, x):
+    h = h & _U32(15)
+    g = 1.0 + (h & _U32(7)).astype(np.float64)
+    return np.where(h & _U32(8), -g, g) * x
+
+
+def _grad4(h, x, y, z, w):
+    h = h & _U32(31)
+    u = np.where(h < 24, x, y)
+    v = np.where(h < 16, y, z)
+    s = np.where(h < 8, z, w)
+    return np.where(h & _U32(1), -u, u) + np.where(h & _U32(2), -v, v) + np.where(h & _U32(4), -s, s)
+
+
+def _perlin(p, hashes, grad):
+    """Perlin noise of any dimension d = p's last axis: the lattice corners (x fastest) hashed
+    by `hashes`, their gradients by `grad`, mixed along x, then y, … by the faded fractions."""
+    p = np.asarray(p, np.float64)
+    d = p.shape[-1]
+    cell = np.floor(p)
+    f = p - cell
+    i = cell.astype(np.int64)
+    fade = f * f * f * (f * (f * 6.0 - 15.0) + 10.0)
+    values = []
+    for corner in range(1 << d):
+        o = [(corner >> a) & 1 for a in range(d)]
+        h = hashes(*(i[..., a] + o[a] for a in range(d)))
+        values.append(grad(h, *(f[..., a] - o[a] for a in range(d))))
+    for a in range(d):
+        t = fade[..., a]
+        values = [values[k] * (1.0 - t) + values[k + 1] * t for k in range(0, len(values), 2)]
+    return values[0]
+
+
+def perlin_1d(p):
+    """Cycles perlin_1d (p (..., 1))."""
+    return _perlin(p, hash_uint, _grad1)
+
+
+def perlin_4d(p):
+    """Cycles perlin_4d (p (..., 4))."""
+    return _perlin(p, hash_uint4, _grad4)
 
 
 def _grad3(h, x, y, z):
@@ -824,12 +876,17 @@ def perlin_2d(p):
 
 
 def snoise(p):
-    """Cycles snoise_2d / snoise_3d by the last axis's size: Perlin noise repeated every 100000
+    """Cycles snoise_1d … snoise_4d by the last axis's size: Perlin noise repeated every 100000
     on each axis (half a cell further from 10⁶ on, Cycles' precision correction), scaled into
     [-1, 1]."""
     p = np.asarray(p, np.float64)
     p = np.fmod(p, 100000.0) + 0.5 * (np.abs(p) >= 1000000.0)
-    return 0.6616 * perlin_2d(p) if p.shape[-1] == 2 else 0.9820 * perlin_3d(p)
+    d = p.shape[-1]
+    if d == 1:
+        return 0.2500 * perlin_1d(p)
+    if d == 4:
+        return 0.8344 * perlin_4d(p)
+    return 0.6616 * perlin_2d(p) if d == 2 else 0.9820 * perlin_3d(p)
 
 
 NOISE_TYPES = ('FBM', 'MULTIFRACTAL', 'HYBRID_MULTIFRACTAL', 'RIDGED_MULTIFRACTAL', 'HETERO_TERRAIN')
@@ -975,16 +1032,20 @@ def node_magic(depth: int, p, scale, distortion) -> np.ndarray:
     return 0.5 - np.stack([x, y, z], axis=-1) / scale2[:, None]
 
 
-def node_noise(p, scale, detail, roughness, lacunarity, offset, gain, distortion, normalize: bool,
+def node_noise(p, w, scale, detail, roughness, lacunarity, offset, gain, distortion, normalize: bool,
                dimensions: int = 3, kind: str = 'FBM'):
-    """(Fac, Color) of the Noise texture, 2D or 3D, any type (Cycles svm_node_tex_noise,
-    noise_texture_2d / _3d): the vector times scale, each axis moved by distortion × snoise at
-    its seeded offset; Color's green and blue the same noise at the next two offsets."""
-    p = (np.asarray(p, np.float64) * np.asarray(scale, np.float64)[..., None])[..., :dimensions]
+    """(Fac, Color) of the Noise texture, 1D to 4D, any type (Cycles svm_node_tex_noise,
+    noise_texture_1d … _4d): the vector (and W) times scale, each axis moved by distortion ×
+    snoise at its seeded offset; Color's green and blue the same noise at the next two offsets."""
+    vector = np.asarray(p, np.float64)
+    w = np.broadcast_to(np.asarray(w, np.float64), vector.shape[:-1])
+    full = np.concatenate([vector, w[..., None]], axis=-1) * np.asarray(scale, np.float64)[..., None]
+    p = full[..., 3:4] if dimensions == 1 else full if dimensions == 4 else full[..., :dimensions]
     detail = np.clip(detail, 0.0, 15.0)
     roughness = np.maximum(roughness, 0.0)
     distortion = np.asarray(distortion, np.float64)
-    offsets = [random_float3_offset(float(k))[:dimensions] for k in range(dimensions + 2)]
+    offsets = [np.array([random_float_offset(float(k))]) if dimensions == 1 else
+               random_float_offsets(float(k), dimensions) for k in range(dimensions + 2)]
     if np.any(distortion != 0.0):
         moved = np.stack([snoise(p + offsets[k]) for k in range(dimensions)], axis=-1)
         p = p + moved * distortion[..., None]

@@ -32,7 +32,7 @@ SUPPORTED = {
     'ShaderNodeHueSaturation': "Hue/Saturation/Value", 'ShaderNodeGamma': "Gamma",
     'ShaderNodeBrightContrast': "Brightness/Contrast", 'ShaderNodeTexChecker': "Checker Texture",
     'ShaderNodeTexGradient': "Gradient Texture", 'ShaderNodeTexBrick': "Brick Texture",
-    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture (2D, 3D)",
+    'ShaderNodeTexImage': "Image Texture", 'ShaderNodeTexNoise': "Noise Texture",
     'ShaderNodeTexWhiteNoise': "White Noise Texture", 'ShaderNodeTexMagic': "Magic Texture",
     'ShaderNodeTexWave': "Wave Texture", 'ShaderNodeFresnel': "Fresnel",
     'ShaderNodeLayerWeight': "Layer Weight", 'ShaderNodeBump': "Bump",
@@ -398,11 +398,11 @@ class ProgramReader:
 
     def _ShaderNodeTexNoise(self, program, src):
         node = src.node
-        if node.noise_dimensions not in ('2D', '3D'):
-            raise Unsupported(f"{node_label(node)}: {node.noise_dimensions} is not supported (2D and 3D are)")
-        # Offset and Gain are available only with the types that read them; Normalize with fBm.
+        # W is available in 1D and 4D, Offset and Gain only with the types that read them, and
+        # Normalize matters with fBm only.
         available = {socket.identifier for socket in node.inputs if not socket.is_unavailable}
-        args = [self._v(program, src, 'Vector', self._generated)]
+        args = [self._v(program, src, 'Vector', self._generated),
+                self._f(program, src, 'W') if 'W' in available else program.value(0.0)]
         args += [self._f(program, src, k) for k in ('Scale', 'Detail', 'Roughness', 'Lacunarity')]
         args += [self._f(program, src, k) if k in available else program.value(d)
                  for k, d in (('Offset', 0.0), ('Gain', 1.0))]
