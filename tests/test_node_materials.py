@@ -488,6 +488,27 @@ def vector_map_range(tree):
     _link(tree, remap.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
 
 
+def noise_4d(tree):
+    """4D fBm Noise (W 1.7) on Object coordinates, its Color, and a 1D ridged Noise of the UV's u
+    (through W) multiplying it."""
+    coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexNoise")
+    texture.noise_dimensions = '4D'
+    texture.inputs["W"].default_value, texture.inputs["Scale"].default_value = 1.7, 1.4
+    texture.inputs["Detail"].default_value = 2.5
+    line, separate = tree.nodes.new("ShaderNodeTexNoise"), tree.nodes.new("ShaderNodeSeparateXYZ")
+    line.noise_dimensions, line.noise_type = '1D', 'RIDGED_MULTIFRACTAL'
+    line.inputs["Scale"].default_value, line.inputs["Detail"].default_value = 4.0, 3.0
+    line.inputs["Offset"].default_value = 1.0
+    mix = tree.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type, mix.inputs["Factor"].default_value = 'RGBA', 'MULTIPLY', 0.6
+    _link(tree, coords.outputs["Object"], texture.inputs["Vector"])
+    _link(tree, coords.outputs["UV"], separate.inputs["Vector"])
+    _link(tree, separate.outputs["X"], line.inputs["W"])
+    _link(tree, texture.outputs["Color"], mix.inputs["A"])
+    _link(tree, line.outputs["Color"], mix.inputs["B"])
+    _link(tree, mix.outputs["Result"], _bsdf(tree).inputs["Base Color"])
+
+
 def voronoi_cells(tree):
     """3D Voronoi F1 on Object coordinates: each cell's colour."""
     coords, texture = tree.nodes.new("ShaderNodeTexCoord"), tree.nodes.new("ShaderNodeTexVoronoi")
@@ -568,6 +589,8 @@ CASES = {
     "geometry_normal": (geometry_normal, "sphere", 1e-3, ("Diffuse Color",)),
     "geometry_incoming": (geometry_incoming, "sphere", 1e-3, ("Diffuse Color",)),
     "geometry_position": (geometry_position, "plane", 1e-3, ("Diffuse Color",)),
+    # Measured 4D fBm alone 5.7e-4, 1D fBm of the UV's u alone 5.8e-4.
+    "noise_4d": (noise_4d, "plane", 1e-3, ("Diffuse Color",)),
     "noise_ridged_2d": (noise_ridged_2d, "plane", 1e-3, ("Diffuse Color",)),
     "noise_terrain": (noise_terrain, "plane", 1e-3, ("Diffuse Color",)),
     "noise_hybrid": (noise_hybrid, "plane", 1e-3, ("Diffuse Color",)),

@@ -401,7 +401,8 @@ class ProgramReader:
         # W is available in 1D and 4D, Offset and Gain only with the types that read them, and
         # Normalize matters with fBm only.
         available = {socket.identifier for socket in node.inputs if not socket.is_unavailable}
-        args = [self._v(program, src, 'Vector', self._generated),
+        args = [self._v(program, src, 'Vector', self._generated) if 'Vector' in available
+                else program.color((0.0, 0.0, 0.0)),
                 self._f(program, src, 'W') if 'W' in available else program.value(0.0)]
         args += [self._f(program, src, k) for k in ('Scale', 'Detail', 'Roughness', 'Lacunarity')]
         args += [self._f(program, src, k) if k in available else program.value(d)
