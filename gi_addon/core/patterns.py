@@ -1099,6 +1099,13 @@ def _voronoi_offsets(d: int, reach: int):
     return [tuple(reversed(o)) for o in itertools.product(range(-reach, reach + 1), repeat=d)]
 
 
+def _voronoi_cell(coord):
+    """The cell of each point (N, d): its corner (float), the point within it, and the integer
+    cell as d int32 arrays (Cycles' make_int of the floor)."""
+    cell_f = np.floor(coord)
+    return cell_f, coord - cell_f, [cell_f[:, i].astype(np.int64).astype(np.int32) for i in range(coord.shape[1])]
+
+
 def voronoi_distance(a, b, metric: str, exponent, bound: bool = False):
     """Cycles voronoi_distance (and voronoi_distance_bound: the same order of distances, cheaper)
     between rows of (N, d)."""
@@ -1120,9 +1127,7 @@ def _voronoi_octave(feature: str, metric: str, coord, exponent, randomness, smoo
     """One octave of Cycles' voronoi_f1 / voronoi_smooth_f1 / voronoi_f2 at coord (N, d):
     (distance, colour (N, 3), position (N, d))."""
     n, d = coord.shape
-    cell_f = np.floor(coord)
-    local = coord - cell_f
-    cell = [cell_f[:, i].astype(np.int64).astype(np.int32) for i in range(d)]
+    cell_f, local, cell = _voronoi_cell(coord)
     rand = randomness[:, None]
     at = lambda off: [c + np.int32(o) for c, o in zip(cell, off)]
     if feature == 'SMOOTH_F1':
@@ -1173,9 +1178,7 @@ def _voronoi_octave(feature: str, metric: str, coord, exponent, randomness, smoo
 def _voronoi_edge(coord, randomness):
     """Cycles voronoi_distance_to_edge at coord (N, d)."""
     n, d = coord.shape
-    cell_f = np.floor(coord)
-    local = coord - cell_f
-    cell = [cell_f[:, i].astype(np.int64).astype(np.int32) for i in range(d)]
+    cell_f, local, cell = _voronoi_cell(coord)
     rand = randomness[:, None]
     offsets = _voronoi_offsets(d, 1)
     to_point = [np.array(off, np.float64) + hash_int_to_float([c + np.int32(o) for c, o in zip(cell, off)]) * rand
@@ -1201,9 +1204,7 @@ def _voronoi_edge(coord, randomness):
 def _voronoi_radius(coord, randomness):
     """Cycles voronoi_n_sphere_radius at coord (N, d)."""
     n, d = coord.shape
-    cell_f = np.floor(coord)
-    local = coord - cell_f
-    cell = [cell_f[:, i].astype(np.int64).astype(np.int32) for i in range(d)]
+    cell_f, local, cell = _voronoi_cell(coord)
     rand = randomness[:, None]
     point_at = lambda off: off + hash_int_to_float([c + o.astype(np.int32) for c, o in zip(cell, off.T)]) * rand
     best, closest, closest_off = np.full(n, np.inf), np.zeros((n, d)), np.zeros((n, d), np.int64)
