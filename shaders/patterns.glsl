@@ -872,6 +872,31 @@ VoronoiOut voronoi_octave(int dims, int feature, int metric, float e, float rand
   return o;
 }
 
+/* The feature point nearest the point `local` of `cell` (squared distance), and its cell offset:
+ * where Distance to Edge and N-Sphere Radius start. */
+vec3 voronoi_closest(int dims, float rand, ivec3 cell, vec3 local, out ivec3 closest_off)
+{
+  int reach_z = dims == 3 ? 1 : 0;
+  vec3 closest = vec3(0.0);
+  closest_off = ivec3(0);
+  float best = 3.4e38;
+  for (int k = -reach_z; k <= reach_z; k++) {
+    for (int j = -1; j <= 1; j++) {
+      for (int i = -1; i <= 1; i++) {
+        ivec3 off = ivec3(i, j, k);
+        vec3 point = vec3(off) + voronoi_point_hash(dims, cell + off) * rand;
+        vec3 d = point - local;
+        if (dot(d, d) < best) {
+          best = dot(d, d);
+          closest = point;
+          closest_off = off;
+        }
+      }
+    }
+  }
+  return closest;
+}
+
 /* voronoi_distance_to_edge */
 float voronoi_edge(int dims, float rand, vec3 coord)
 {
@@ -879,21 +904,8 @@ float voronoi_edge(int dims, float rand, vec3 coord)
   vec3 local = coord - cell_f;
   ivec3 cell = ivec3(cell_f);
   int reach_z = dims == 3 ? 1 : 0;
-  vec3 closest = vec3(0.0);
-  float best = 3.4e38;
-  for (int k = -reach_z; k <= reach_z; k++) {
-    for (int j = -1; j <= 1; j++) {
-      for (int i = -1; i <= 1; i++) {
-        ivec3 off = ivec3(i, j, k);
-        vec3 v = vec3(off) + voronoi_point_hash(dims, cell + off) * rand - local;
-        float dp = dot(v, v);
-        if (dp < best) {
-          best = dp;
-          closest = v;
-        }
-      }
-    }
-  }
+  ivec3 unused;
+  vec3 closest = voronoi_closest(dims, rand, cell, local, unused) - local;
   float edge = 3.4e38;
   for (int k = -reach_z; k <= reach_z; k++) {
     for (int j = -1; j <= 1; j++) {
@@ -917,24 +929,9 @@ float voronoi_radius(int dims, float rand, vec3 coord)
   vec3 local = coord - cell_f;
   ivec3 cell = ivec3(cell_f);
   int reach_z = dims == 3 ? 1 : 0;
-  vec3 closest = vec3(0.0);
-  ivec3 closest_off = ivec3(0);
+  ivec3 closest_off;
+  vec3 closest = voronoi_closest(dims, rand, cell, local, closest_off);
   float best = 3.4e38;
-  for (int k = -reach_z; k <= reach_z; k++) {
-    for (int j = -1; j <= 1; j++) {
-      for (int i = -1; i <= 1; i++) {
-        ivec3 off = ivec3(i, j, k);
-        vec3 point = vec3(off) + voronoi_point_hash(dims, cell + off) * rand;
-        vec3 d = point - local;
-        if (dot(d, d) < best) {
-          best = dot(d, d);
-          closest = point;
-          closest_off = off;
-        }
-      }
-    }
-  }
-  best = 3.4e38;
   vec3 neighbour = vec3(0.0);
   for (int k = -reach_z; k <= reach_z; k++) {
     for (int j = -1; j <= 1; j++) {

@@ -1175,22 +1175,30 @@ def _voronoi_octave(feature: str, metric: str, coord, exponent, randomness, smoo
     return best, color, best_pos + cell_f
 
 
+def _voronoi_closest(cell, local, rand):
+    """The feature point nearest each point `local` of its `cell` (squared distance) and its cell
+    offset: where Distance to Edge and N-Sphere Radius start."""
+    n, d = local.shape
+    best, closest, closest_off = np.full(n, np.inf), np.zeros((n, d)), np.zeros((n, d), np.int64)
+    for off in _voronoi_offsets(d, 1):
+        point = np.array(off, np.float64) + hash_int_to_float([c + np.int32(o) for c, o in zip(cell, off)]) * rand
+        dp = np.sum((point - local) ** 2, axis=-1)
+        closer = dp < best
+        best = np.where(closer, dp, best)
+        closest = np.where(closer[:, None], point, closest)
+        closest_off = np.where(closer[:, None], np.array(off, np.int64), closest_off)
+    return closest, closest_off
+
+
 def _voronoi_edge(coord, randomness):
     """Cycles voronoi_distance_to_edge at coord (N, d)."""
     n, d = coord.shape
     cell_f, local, cell = _voronoi_cell(coord)
     rand = randomness[:, None]
-    offsets = _voronoi_offsets(d, 1)
-    to_point = [np.array(off, np.float64) + hash_int_to_float([c + np.int32(o) for c, o in zip(cell, off)]) * rand
-                - local for off in offsets]
-    best, closest = np.full(n, np.inf), np.zeros((n, d))
-    for v in to_point:
-        dp = np.sum(v * v, axis=-1)
-        closer = dp < best
-        best = np.where(closer, dp, best)
-        closest = np.where(closer[:, None], v, closest)
+    closest = _voronoi_closest(cell, local, rand)[0] - local
     edge = np.full(n, np.inf)
-    for v in to_point:
+    for off in _voronoi_offsets(d, 1):
+        v = np.array(off, np.float64) + hash_int_to_float([c + np.int32(o) for c, o in zip(cell, off)]) * rand - local
         perpendicular = v - closest
         length_sq = np.sum(perpendicular * perpendicular, axis=-1)
         far = length_sq > 0.0001
@@ -1206,21 +1214,13 @@ def _voronoi_radius(coord, randomness):
     n, d = coord.shape
     cell_f, local, cell = _voronoi_cell(coord)
     rand = randomness[:, None]
-    point_at = lambda off: off + hash_int_to_float([c + o.astype(np.int32) for c, o in zip(cell, off.T)]) * rand
-    best, closest, closest_off = np.full(n, np.inf), np.zeros((n, d)), np.zeros((n, d), np.int64)
-    for off in _voronoi_offsets(d, 1):
-        o = np.tile(np.array(off, np.int64), (n, 1))
-        point = point_at(o)
-        dp = np.sum((point - local) ** 2, axis=-1)
-        closer = dp < best
-        best = np.where(closer, dp, best)
-        closest = np.where(closer[:, None], point, closest)
-        closest_off = np.where(closer[:, None], o, closest_off)
+    closest, closest_off = _voronoi_closest(cell, local, rand)
     best, neighbour = np.full(n, np.inf), np.zeros((n, d))
     for off in _voronoi_offsets(d, 1):
         if not any(off):
             continue
-        point = point_at(closest_off + np.array(off, np.int64))
+        o = closest_off + np.array(off, np.int64)
+        point = o + hash_int_to_float([c + k.astype(np.int32) for c, k in zip(cell, o.T)]) * rand
         dp = np.sum((closest - point) ** 2, axis=-1)
         closer = dp < best
         best = np.where(closer, dp, best)
