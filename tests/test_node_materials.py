@@ -882,8 +882,10 @@ def test_the_base_colour_is_clamped_as_cycles_clamps_it():
     _link(tree, math.outputs["Vector"], _bsdf(tree).inputs["Base Color"])
     _bsdf(tree).inputs["Metallic"].default_value = 0.5
     exported = _export()
-    material = exported.materials[1]
-    metal = next(lobe for lobe in material.lobes if lobe.texture >= PATTERN_BASE)
+    material = next(m for m in exported.materials if m.name == "nodes")
+    metal = [lobe for lobe in material.lobes if lobe.texture >= PATTERN_BASE]
+    assert len(metal) == 1, ([m.name for m in exported.materials], material.lobes, exported.warnings)
+    metal = metal[0]
     rng = np.random.default_rng(3)
     n = 4000
     where = patterns.Where(rng.uniform(0, 1, (n, 2)), rng.uniform(-2, 2, (n, 3)), np.tile([0.0, 0.0, 1.0], (n, 1)),
