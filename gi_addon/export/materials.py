@@ -315,7 +315,9 @@ class MaterialReader(NodeReader):
         # Cycles clamps the base colour: at 0, and at 1 for a metal's F0 (svm closure.h).
         base, base_tex = self.color(src.input('Base Color'), low=0.0)
         metallic_map, metallic = self._mapped_factor(src.input('Metallic'))
-        base_f0 = self.color(src.input('Base Color'), low=0.0, high=1.0)[1] \
+        # From the program already read (reading the socket again reused the reader's memo of
+        # node indices from the first program: an IndexError, depending on object ids).
+        base_f0 = self.images.patterns.add(self.images.patterns.program(base_tex).clamped(0.0, 1.0)) \
             if is_pattern(base_tex) and (metallic > 0.0 or metallic_map >= 0) else None
         roughness_map, roughness = self._mapped_factor(src.input('Roughness'))
         inputs = PrincipledInputs(
