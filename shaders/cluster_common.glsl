@@ -10,7 +10,11 @@ float localized_solid_angle(float area, float distance_from_x, bool disc)
   if (!disc) {
     return min(a / r2, 2.0 * PI);
   }
-  return 2.0 * PI * (1.0 - inversesqrt(1.0 + a / (PI * r2)));
+  /* 1 - 1/s as x / (s (1 + s)), s = sqrt(1 + x): 1 - inversesqrt(1 + x) is 0 below x ~ 1e-7 in
+   * float32; x capped at 1e12 (the hemisphere to 1e-6; never inf / inf). */
+  float x = min(a / (PI * r2), 1e12);
+  float s = sqrt(1.0 + x);
+  return 2.0 * PI * x / (s * (1.0 + s));
 }
 
 /* The lobes the clusters shade at a sample, their share folded into their weight (the same

@@ -38,7 +38,7 @@ vec3 coat_factor(int material, float cos_v)
   vec4 a = texelFetch(material_table, ivec2(COAT_TEXEL, material), 0);
   float eta = texelFetch(material_table, ivec2(COAT_TEXEL + 1, material), 0).x;
   float c = clamp(cos_v, 0.0, 1.0);
-  float cos_t = sqrt(1.0 - (1.0 - c * c) / (eta * eta));
+  float cos_t = max(sqrt(max(1.0 - (1.0 - c * c) / (eta * eta), 0.0)), 1e-6);
   vec3 tint = vec3(1.0) + a.w * (pow(max(a.rgb, vec3(0.0)), vec3(1.0 / cos_t)) - vec3(1.0));
   return material_curve(material, COAT_TEXEL + 2, cos_v) * tint;
 }

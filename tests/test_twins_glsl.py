@@ -519,12 +519,26 @@ def _gpu_mirror_share():
             for limit, end in SHARE_LIMITS}
 
 
+# Clusters' areas and distances over 18 decades each, every pair (cluster_common.glsl).
+SOLID_AREA, SOLID_DISTANCE = (a.ravel() for a in np.meshgrid(10.0 ** np.linspace(-9, 9, 37),
+                                                             10.0 ** np.linspace(-9, 9, 37)))
+
+
+def _gpu_solid_angle():
+    text = load_glsl("cluster_common.glsl")
+    start = text.index("float localized_solid_angle(")
+    function = "#define PI 3.14159265358979\n" + text[start:text.index("\n}\n", start) + 3]
+    inputs = {"area": SOLID_AREA, "dist": SOLID_DISTANCE}
+    return {form: evaluate_glsl_in_context(function, f"localized_solid_angle(area, dist, {str(form == 'disc').lower()})",
+                                           inputs)[:, 0] for form in ("disc", "point")}
+
+
 @pytest.fixture(scope="module")
 def gpu_results():
     def run():
         return {"lights": _gpu_lights(), "shadow": _gpu_shadow(), "world": _gpu_world(CITY),
                 "images": _gpu_images(), "fresnel": _gpu_fresnel(), "passes": _gpu_passes(),
-                "mirror_share": _gpu_mirror_share()}
+                "mirror_share": _gpu_mirror_share(), "solid_angle": _gpu_solid_angle()}
 
     return run_in_gpu_context(run)
 
@@ -1068,3 +1082,22 @@ def test_mirror_share_glsl_matches_numpy_twin(gpu_results, limit, end):
     assert np.all(expect[SHARE_ROUGHNESS <= limit] == 1.0) and np.all(expect[SHARE_ROUGHNESS >= max(end, limit + 1e-9)] == 0.0)
     between = (SHARE_ROUGHNESS > limit) & (SHARE_ROUGHNESS < end)
     assert (end <= limit) or (0.0 < expect[between].min() and expect[between].max() < 1.0)
+
+
+@pytest.mark.parametrize("form", ["disc", "point"])
+def test_localized_solid_angle_glsl_matches_numpy_over_eighteen_decades(gpu_results, form):
+    """A cluster's solid angle in float32, from clusters a nanometre² to 10⁹ m² seen from 1 nm to
+    10⁹ m: within 1e-5 of the twin (relative) where the twin is a normal float32; the
+    cancelling form 1 − 1/sqrt(1 + x) it replaced, in float32, gave 0 for the far clusters."""
+    from gi_addon.core import clusters
+    got = gpu_results["solid_angle"][form]
+    expect = clusters.localized_solid_angle(SOLID_AREA, SOLID_DISTANCE, form)
+    assert np.all(np.isfinite(got))
+    normal = expect > 1e-30
+    np.testing.assert_allclose(got[normal], expect[normal], rtol=1e-5)
+    assert np.all(got[~normal] <= 1e-30)
+    if form == "disc":
+        x = (SOLID_AREA / (np.pi * SOLID_DISTANCE ** 2)).astype(np.float32)
+        old = 2.0 * np.pi * (np.float32(1.0) - np.float32(1.0) / np.sqrt(np.float32(1.0) + x))
+        far = normal & (x < 1e-8)
+        assert far.sum() > 50 and np.all(old[far] == 0.0) and np.all(got[far] > 0.0)

@@ -239,16 +239,25 @@ def cluster(capture: CubeCapture, clustering: str, count: int) -> Clusters:
     return clusters_of_regions(capture, regions(capture, clustering, count))
 
 
+SOLID_ANGLE_MIN_R2 = 1e-30     # squared distance floor (float32's range, as the shader has it)
+SOLID_ANGLE_MAX_X = 1e12       # area / (π r²) beyond which a disc's solid angle is 2π to 1e-6
+
+
 def localized_solid_angle(area, distance_from_x, form: str = "disc") -> np.ndarray:
     """Δω* (...) in [0, 2π] of clusters showing a projected `area` seen from points at r*
     (module docstring): 'point' area / r*² (clamped to 2π), 'disc' that of a disc of the same
     area facing the point, bounded however close it is."""
     a = np.maximum(np.asarray(area, np.float64), 0.0)
-    r2 = np.maximum(np.asarray(distance_from_x, np.float64) ** 2, 1e-300)
+    r2 = np.maximum(np.asarray(distance_from_x, np.float64) ** 2, SOLID_ANGLE_MIN_R2)
     if form == "point":
         return np.minimum(a / r2, 2.0 * np.pi)
     if form == "disc":
-        return 2.0 * np.pi * (1.0 - 1.0 / np.sqrt(1.0 + a / (np.pi * r2)))
+        # 1 − 1/s = x / (s (1 + s)), s = sqrt(1 + x): no cancellation for small x (a far
+        # cluster's 1 − 1/sqrt(1 + x) is 0 in float32 below x ≈ 1e-7); x capped where the cap
+        # is the hemisphere to 1e-6 (and never inf / inf).
+        x = np.minimum(a / (np.pi * r2), SOLID_ANGLE_MAX_X)
+        s = np.sqrt(1.0 + x)
+        return 2.0 * np.pi * x / (s * (1.0 + s))
     raise ValueError(f"unknown solid-angle form {form!r}; choose one of {', '.join(CLUSTER_SOLID_ANGLES)}")
 
 

@@ -259,7 +259,8 @@ def coat_transmittance(coat, cos_v) -> np.ndarray:
     viewer (cos θ_t = sqrt(1 − (1 − cos² θ_v) / η²); η ≥ 1, so never total reflection)."""
     cos_v = np.clip(np.asarray(cos_v, np.float64), 0.0, 1.0)[..., None]
     eta = max(float(coat.ior), 1.0)
-    cos_t = np.sqrt(1.0 - (1.0 - cos_v * cos_v) / (eta * eta))
+    # At η = 1 and grazing the path is infinitely long: floored, tint^(1e6) (0 for a tint < 1).
+    cos_t = np.maximum(np.sqrt(1.0 - (1.0 - cos_v * cos_v) / (eta * eta)), 1e-6)
     tint = np.maximum(np.asarray(coat.tint, np.float64), 0.0)
     return 1.0 + coat.weight * (tint ** (1.0 / cos_t) - 1.0)
 

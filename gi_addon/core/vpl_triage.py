@@ -89,7 +89,7 @@ def rest_visibility(potential, radiance, significant, sampled, visible, rate: fl
     has = weight > 0.0
     out[has] = (np.where(significant, p * v, 0.0).sum(axis=1)[has] / weight[has])[:, None]
     pi = inclusion(p, rate)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):   # the unsampled pairs' π may be 0
         r = np.where(np.asarray(sampled)[..., None], np.asarray(radiance, np.float64) / pi[..., None], 0.0)
     weight = r.sum(axis=1)
     seen = (r * v[..., None]).sum(axis=1)
