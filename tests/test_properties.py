@@ -293,6 +293,41 @@ def test_a_disc_light_as_a_polygon_converges_to_the_disc(distance, radius):
     assert errors[-1] <= 0.01 * exact
 
 
+# --- mirrors ----------------------------------------------------------------------------------
+
+@settings(max_examples=40)
+@given(scale=spread(1e-3, 1e3), aspect=st.lists(spread(0.1, 1.0), min_size=3, max_size=3),
+       where=st.lists(st.floats(0.02, 0.98), min_size=3, max_size=3), seed=st.integers(0, 2**16))
+def test_the_mirror_search_finds_what_a_ray_hits_in_any_box(scale, aspect, where, seed):
+    """Linear + secant search (the default, 24 and 4 steps) in the distance cube map of a box
+    room of any size and proportions (sides 10:1 at most), seen from anywhere inside it: rays
+    from points inside the room find the wall they hit within 2 texels for 95 % of them (the
+    worst drawn, a reference point 2 % from two walls of a cube, 96.9 %; 98 % the worst of 60
+    random rooms), and every lookup is a finite direction."""
+    from test_reflections import angle, box_capture, box_hit
+    size = 64
+    hi = np.asarray(aspect) * scale
+    lo = np.zeros(3)
+    origin = lo + (hi - lo) * np.asarray(where)
+    capture = box_capture(lo, hi, origin, size=size)
+    rng = np.random.default_rng(seed)
+    p = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=(256, 3))
+    r = rng.normal(size=(256, 3))
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    dist, _ = box_hit(lo, hi, p, r)
+    want = p + r * dist[:, None] - origin
+    got, sky = refl_search(capture, p - origin, r)
+    assert finite(got) and not sky.any()
+    assert np.mean(angle(got, want) < 2.0 * 2.0 / size) >= 0.95
+
+
+def refl_search(capture, x, r):
+    from gi_addon.core import reflections
+    default = q.Quality()
+    return reflections.search(capture, x, r, default.reflection_method, default.search_steps,
+                              default.secant_steps)
+
+
 # --- cube maps and directions -----------------------------------------------------------------
 
 @given(d=unit_vectors())
