@@ -74,34 +74,39 @@ float lambert_edge_z(vec3 p, vec3 q)
   return s > 1e-12 ? atan(s, dot(p, q)) * c.z / s : 0.0;
 }
 
-float ggx_cap_mass(float alpha, vec3 n, vec3 v, vec3 c, float cos_s, float sin_s)
+/* The most vertices of a polygon whose GGX mass is taken (a cap's, a light's rectangle). */
+#define MASS_VERTICES CAP_VERTICES
+
+/* The GGX mass of the half vectors reflecting v into a convex spherical polygon (k unit
+ * vertices, either winding, about c), n.l > 0, each edge mapped in `subdivisions` pieces
+ * (twin: core/brdf.py ggx_polygon_mass). */
+float ggx_polygon_mass(float alpha, vec3 n, vec3 v, vec3 poly[MASS_VERTICES], int k, vec3 c,
+                       int subdivisions)
 {
-  /* The cap's polygon, its tangent-plane radius scaled so it keeps the disc's area. */
-  float scale = sqrt(2.0 * PI / (float(CAP_VERTICES) * sin(2.0 * PI / float(CAP_VERTICES))));
-  float norm = inversesqrt(max(cos_s * cos_s + scale * scale * sin_s * sin_s, 1e-30));
-  float cos_sp = cos_s * norm, sin_sp = scale * sin_s * norm;
-  vec3 u, w;
-  orthonormal_basis(c, u, w);
-  vec3 poly[CAP_VERTICES];
-  for (int i = 0; i < CAP_VERTICES; i++) {
-    float phi = 2.0 * PI * float(i) / float(CAP_VERTICES);
-    poly[i] = cos_sp * c + sin_sp * (cos(phi) * u + sin(phi) * w);
+  /* Clipped at the horizon; where it leaves the upper side, the middle of the horizon's arc
+   * inside it follows (the short way to where it comes back; the horizon point nearest c where
+   * the two are opposite), so the closing horizon edge is two arcs of less than 90 degrees. */
+  vec3 ends = vec3(0.0);
+  for (int i = 0; i < k; i++) {
+    vec3 a = poly[i];
+    vec3 b = poly[(i + 1) % k];
+    float ha = dot(a, n) + HORIZON_EPS, hb = dot(b, n) + HORIZON_EPS;
+    if ((ha >= 0.0) != (hb >= 0.0)) { ends += a + (b - a) * (ha / (ha - hb)); }
   }
-  /* Clipped at the horizon; where it leaves the upper side, the horizon's middle point of the
-   * cap follows, so the closing horizon edge is two arcs of less than 180 degrees. */
-  vec3 mid = horizon_middle(n, c);
-  vec3 clipped[CAP_VERTICES + 3];
+  ends -= n * dot(ends, n);
+  vec3 mid = length(ends) > 1e-6 ? ends / length(ends) : horizon_middle(n, c);
+  vec3 clipped[MASS_VERTICES + 3];
   int m = 0;
   bool kept = false;
-  for (int i = 0; i < CAP_VERTICES; i++) {
+  for (int i = 0; i < k; i++) {
     vec3 a = poly[i];
-    vec3 b = poly[(i + 1) % CAP_VERTICES];
+    vec3 b = poly[(i + 1) % k];
     /* A vertex on the horizon up to rounding (a hemisphere's) counts as above it. */
     float ha = dot(a, n) + HORIZON_EPS, hb = dot(b, n) + HORIZON_EPS;
-    if (ha >= 0.0 && m < CAP_VERTICES + 3) { clipped[m++] = a; kept = true; }
+    if (ha >= 0.0 && m < MASS_VERTICES + 3) { clipped[m++] = a; kept = true; }
     if ((ha >= 0.0) != (hb >= 0.0)) {
-      if (m < CAP_VERTICES + 3) { clipped[m++] = a + (b - a) * (ha / (ha - hb)); }
-      if (ha >= 0.0 && m < CAP_VERTICES + 3) { clipped[m++] = mid; }
+      if (m < MASS_VERTICES + 3) { clipped[m++] = a + (b - a) * (ha / (ha - hb)); }
+      if (ha >= 0.0 && m < MASS_VERTICES + 3) { clipped[m++] = mid; }
     }
   }
   if (!kept) {
@@ -114,17 +119,71 @@ float ggx_cap_mass(float alpha, vec3 n, vec3 v, vec3 c, float cos_s, float sin_s
   for (int i = 0; i < m; i++) {
     vec3 a = clipped[i];
     vec3 b = clipped[(i + 1) % m];
-    for (int k = 0; k < CAP_SUBDIVISIONS; k++) {
-      float f = float(k) / float(CAP_SUBDIVISIONS);
+    for (int j = 0; j < subdivisions; j++) {
+      float f = float(j) / float(subdivisions);
       vec3 h = normalize(v + normalize(mix(a, b, f)));
       vec3 q = normalize(vec3(dot(h, t) / alpha, dot(h, bt) / alpha, dot(h, n)));
-      if (i == 0 && k == 0) { first = q; }
+      if (i == 0 && j == 0) { first = q; }
       else { e += lambert_edge_z(prev, q); }
       prev = q;
     }
   }
   e += lambert_edge_z(prev, first);
   return clamp(abs(0.5 * e) * INV_PI, 0.0, 1.0);
+}
+
+float ggx_cap_mass(float alpha, vec3 n, vec3 v, vec3 c, float cos_s, float sin_s)
+{
+  /* The cap's polygon, its tangent-plane radius scaled so it keeps the disc's area. */
+  float scale = sqrt(2.0 * PI / (float(CAP_VERTICES) * sin(2.0 * PI / float(CAP_VERTICES))));
+  float norm = inversesqrt(max(cos_s * cos_s + scale * scale * sin_s * sin_s, 1e-30));
+  float cos_sp = cos_s * norm, sin_sp = scale * sin_s * norm;
+  vec3 u, w;
+  orthonormal_basis(c, u, w);
+  vec3 poly[MASS_VERTICES];
+  for (int i = 0; i < CAP_VERTICES; i++) {
+    float phi = 2.0 * PI * float(i) / float(CAP_VERTICES);
+    poly[i] = cos_sp * c + sin_sp * (cos(phi) * u + sin(phi) * w);
+  }
+  return ggx_polygon_mass(alpha, n, v, poly, CAP_VERTICES, c, CAP_SUBDIVISIONS);
+}
+
+/* The point of the great-circle arc from a to b nearest r (all unit). */
+vec3 arc_nearest(vec3 a, vec3 b, vec3 r)
+{
+  vec3 w = cross(a, b);
+  w = w / max(length(w), 1e-30);
+  vec3 p = r - w * dot(r, w);
+  p = p / max(length(p), 1e-30);
+  bool on_arc = dot(cross(a, p), w) >= 0.0 && dot(cross(p, b), w) >= 0.0;
+  return on_arc ? p : (dot(a, r) >= dot(b, r) ? a : b);
+}
+
+/* Whether the unit direction l lies inside a convex spherical polygon (either winding). */
+bool polygon_holds(vec3 poly[MASS_VERTICES], int k, vec3 l)
+{
+  bool positive = true, negative = true;
+  for (int i = 0; i < k; i++) {
+    float side = dot(cross(poly[i], poly[(i + 1) % k]), l);
+    positive = positive && side >= 0.0;
+    negative = negative && side <= 0.0;
+  }
+  return positive || negative;
+}
+
+/* The point of a convex spherical polygon nearest the unit direction r. */
+vec3 polygon_nearest(vec3 poly[MASS_VERTICES], int k, vec3 r)
+{
+  if (polygon_holds(poly, k, r)) {
+    return r;
+  }
+  vec3 best = poly[0];
+  float closest = -2.0;
+  for (int i = 0; i < k; i++) {
+    vec3 p = arc_nearest(poly[i], poly[(i + 1) % k], r);
+    if (dot(p, r) > closest) { closest = dot(p, r); best = p; }
+  }
+  return best;
 }
 
 /* The lobe's LOBE_SAMPLES fixed samples at a shaded point: directions l and their B (0 below
@@ -196,4 +255,57 @@ float ggx_cap_integral(float alpha, vec3 n, vec3 v, vec3 c, float sin2_s, bool p
   }
   float mean = held + weight_near > 0.0 ? (held_sum + weight_near * near) / (held + weight_near) : 0.0;
   return mean > 0.0 ? ggx_cap_mass(alpha, n, v, c, cos_s, sin_s) * mean : 0.0;
+}
+
+/* Integral over a quadrilateral (its corners in order, relative to the shaded point: a light's
+ * rectangle) of D G2 / (4 n.v) dl, without Fresnel, and the direction to take the Fresnel at:
+ * its GGX mass times B's mean from the lobe samples inside it and a POLYGON_GRID² grid over it
+ * (twin: core/brdf.py ggx_polygon_integral). */
+float ggx_polygon_integral(float alpha, vec3 n, vec3 v, vec3 rel[POLYGON_VERTICES],
+                           LobeSamples samples, out vec3 rep)
+{
+  vec3 poly[MASS_VERTICES];
+  vec3 c = vec3(0.0);
+  for (int i = 0; i < 4; i++) {
+    poly[i] = rel[i] / max(length(rel[i]), 1e-30);
+    c += poly[i];
+  }
+  c = c / max(length(c), 1e-30);
+  vec3 r = reflect(-v, n);
+  rep = polygon_nearest(poly, 4, r);
+  /* Beyond the lobe's reach the polygon holds none of it (core/brdf.py lobe_reach). */
+  if (acos(clamp(dot(rep, r), -1.0, 1.0)) > 2.0 * atan(LOBE_REACH * alpha)) {
+    return 0.0;
+  }
+  /* The grid: cell centres of the quadrilateral's bilinear map, weighted by the lobe's density
+   * and their solid angle. */
+  vec3 facing = cross(rel[1] - rel[0], rel[3] - rel[0]);
+  facing = facing / max(length(facing), 1e-30);
+  float total = 0.0, sum = 0.0, squares = 0.0;
+  for (int i = 0; i < POLYGON_GRID; i++) {
+    for (int j = 0; j < POLYGON_GRID; j++) {
+      float s = (float(i) + 0.5) / float(POLYGON_GRID), t = (float(j) + 0.5) / float(POLYGON_GRID);
+      vec3 p = (1.0 - s) * (1.0 - t) * rel[0] + s * (1.0 - t) * rel[1] + s * t * rel[2] + (1.0 - s) * t * rel[3];
+      float dist2 = max(dot(p, p), 1e-30);
+      vec3 l = p * inversesqrt(dist2);
+      float w = ggx_lobe_density(alpha, n, v, l) * abs(dot(l, facing)) / dist2;
+      total += w;
+      squares += w * w;
+      sum += w * ggx_bracket(alpha, n, v, l);
+    }
+  }
+  float mass = ggx_polygon_mass(alpha, n, v, poly, 4, c, POLYGON_SUBDIVISIONS);
+  float grid_mean = total > 0.0 ? sum / total : 0.0;
+  /* Its effective number of points, times the share of the lobe's mass it found. */
+  float found = clamp(total / max(mass, 1e-30), 0.0, 1.0);
+  float grid_count = total > 0.0 ? total * total / max(squares, 1e-30) * found : 0.0;
+  float held = 0.0, held_sum = 0.0;
+  for (int i = 0; i < LOBE_SAMPLES; i++) {
+    if (polygon_holds(poly, 4, samples.l[i]) && samples.b[i] > 0.0) {
+      held += 1.0;
+      held_sum += samples.b[i];
+    }
+  }
+  float mean = held + grid_count > 0.0 ? (held_sum + grid_count * grid_mean) / (held + grid_count) : 0.0;
+  return mass * mean;
 }

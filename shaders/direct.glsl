@@ -7,6 +7,35 @@
  * the light's radiance where the reflected ray meets it. A mesh light (core/mesh_lights.py)
  * lights the lobes of objects without a distance cube map only. */
 
+/* A convex polygon (vertices relative to the viewer) as the cap of its solid angle about the
+ * mean direction of its solid angle: sin²σ, and the direction up to its sign (twin:
+ * core/glossy_lights.py polygon_cap). */
+float polygon_cap(vec3 rel[POLYGON_VERTICES], int k, out vec3 mean)
+{
+  vec3 o = rel[0] / max(length(rel[0]), 1e-30);
+  float omega = 0.0;
+  for (int i = 1; i + 1 < k; i++) {
+    vec3 a = rel[i] / max(length(rel[i]), 1e-30);
+    vec3 b = rel[i + 1] / max(length(rel[i + 1]), 1e-30);
+    float triple = dot(o, cross(a, b));
+    float denom = 1.0 + dot(o, a) + dot(a, b) + dot(b, o);
+    omega += (triple == 0.0 && denom == 0.0) ? 0.0 : 2.0 * atan(triple, denom);
+  }
+  omega = min(abs(omega), 2.0 * PI);
+  vec3 f = vec3(0.0);
+  for (int i = 0; i < k; i++) {
+    vec3 a = rel[i] / max(length(rel[i]), 1e-30);
+    vec3 b = rel[(i + 1) % k] / max(length(rel[(i + 1) % k]), 1e-30);
+    vec3 cr = cross(a, b);
+    float sn = length(cr);
+    if (sn > 1e-12) { f += atan(sn, dot(a, b)) / sn * cr; }
+  }
+  float len = length(f);
+  mean = f / max(len, 1e-30);
+  float t = omega / (2.0 * PI);
+  return len > 1e-12 ? clamp(t * (2.0 - t), 0.0, 1.0) : 0.0;
+}
+
 /* An extended emitter as a cap of the sky seen from x: its centre direction, sin²σ and the
  * radiance inside it (twin: core/glossy_lights.py emitter_cap). */
 vec3 emitter_cap(Emitter e, vec3 x, out float sin2_s, out vec3 radiance)
@@ -20,49 +49,45 @@ vec3 emitter_cap(Emitter e, vec3 x, out float sin2_s, out vec3 radiance)
   vec3 d = e.position - x;
   float dist2 = max(dot(d, d), 1e-30);
   vec3 c = d * inversesqrt(dist2);
-  float rho2 = e.radius * e.radius;
   if (e.kind == KIND_POLYGON) {
-    float area = 4.0 * length(e.axis_u) * length(e.axis_v) * (e.ellipse ? 0.25 * PI : 1.0);
-    rho2 = area / PI * abs(dot(c, e.direction));
+    vec3 rel[POLYGON_VERTICES];
+    int k = emitter_polygon(e, x, rel);
+    vec3 mean;
+    sin2_s = polygon_cap(rel, k, mean);
+    if (sin2_s > 0.0) {
+      c = dot(mean, d) > 0.0 ? mean : -mean;
+    }
   }
-  sin2_s = rho2 / (dist2 + rho2);
+  else {
+    sin2_s = e.radius * e.radius / (dist2 + e.radius * e.radius);
+  }
   radiance = spot_attenuation(e, -c) * e.emission;
   return c;
 }
 
 /* The lobe integrated over an extended emitter, without Fresnel, and the direction to take the
- * Fresnel at (twin: core/glossy_lights.py emitter_glossy). */
+ * Fresnel at: a rectangle over its polygon, other lights over their cap, a narrow cap as the
+ * lobe at its centre (twin: core/glossy_lights.py emitter_glossy, is_point_cap). */
 vec3 emitter_glossy(Emitter e, vec3 x, vec3 n, vec3 v, float alpha, out vec3 rep)
 {
-  /* An elongated rectangle in pieces about as long as wide (core/glossy_lights.py cap_pieces). */
-  int count = 1;
-  vec3 step = vec3(0.0);
-  if (e.kind == KIND_POLYGON && !e.ellipse) {
-    float lu = length(e.axis_u), lv = length(e.axis_v);
-    count = int(clamp(floor(max(lu, lv) / max(min(lu, lv), 1e-30) + 0.5), 1.0, float(MAX_CAP_PIECES)));
-    if (count > 1) {
-      bool along_u = lu >= lv;
-      step = (along_u ? e.axis_u : e.axis_v) / float(count);
-      if (along_u) { e.axis_u = step; } else { e.axis_v = step; }
-    }
+  float s2;
+  vec3 radiance;
+  vec3 c = emitter_cap(e, x, s2, radiance);
+  float sigma = sqrt(s2);
+  bool rectangle = e.kind == KIND_POLYGON && !e.ellipse;
+  if (sigma < TINY_CAP || (!rectangle && sigma < POINT_CAP * alpha)) {
+    rep = c;
+    float nc = dot(n, c);
+    return ggx_lobe_density(alpha, n, v, c) * ggx_bracket(alpha, n, v, c) / max(nc, 1e-4) *
+           cap_irradiance(nc, s2) * radiance;
   }
   LobeSamples samples = lobe_samples(alpha, n, v);
-  vec3 centre = e.position, total = vec3(0.0);
-  float best = -1.0;
-  rep = n;
-  for (int i = 0; i < count; i++) {
-    e.position = centre + float(2 * i + 1 - count) * step;
-    float s2;
-    vec3 radiance;
-    vec3 c = emitter_cap(e, x, s2, radiance);
-    bool point = sqrt(s2) < POINT_CAP * alpha;
-    vec3 piece_rep;
-    float value = ggx_cap_integral(alpha, n, v, c, s2, point, samples, piece_rep);
-    if (point) { piece_rep = c; }
-    if (value > best) { best = value; rep = piece_rep; }
-    total += value * radiance;
+  if (rectangle) {
+    vec3 rel[POLYGON_VERTICES];
+    emitter_polygon(e, x, rel);
+    return ggx_polygon_integral(alpha, n, v, rel, samples, rep) * radiance;
   }
-  return total;
+  return ggx_cap_integral(alpha, n, v, c, s2, false, samples, rep) * radiance;
 }
 
 /* Radiance seen along the ray x + t·r if it hits the emitter, else 0 (mirror lobes). */

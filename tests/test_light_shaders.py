@@ -241,6 +241,50 @@ def brute_force_glossy(e, x, n, v, alpha, k=160):
     return float((f * d_omega).sum() * radiance)
 
 
+def _rectangle(position, size_u, size_v, tilt=0.0):
+    """A one-sided rectangle of unit radiance shining down (tilted about x by `tilt`)."""
+    d = np.array([0.0, np.sin(tilt), -np.cos(tilt)])
+    u = np.array([0.5 * size_u, 0.0, 0.0])
+    v = np.cross(d, u)
+    v = v / np.linalg.norm(v) * 0.5 * size_v
+    return lights.Emitter("rect", lights.KIND_POLYGON, np.ones(3), np.asarray(position, float), d,
+                          axis_u=u, axis_v=v)
+
+
+NEAR_LIGHTS = {      # seen from the origin of a floor z = 0
+    "large_near": _rectangle((0.0, 2.0, 0.6), 6.0, 3.0),      # a 6 × 3 m panel 0.6 m up, in front
+    "strip_overhead": _rectangle((0.0, 1.5, 1.0), 0.3, 4.0),  # a 4 m strip passing overhead
+    "small_far": _rectangle((0.0, 4.0, 2.0), 2.0, 1.0),
+}
+
+
+@pytest.mark.parametrize("name, bound", [("large_near", 0.45), ("strip_overhead", 0.10),
+                                         ("small_far", 0.05)])
+def test_glossy_light_of_a_rectangle_holds_near_it_and_at_grazing_views(name, bound):
+    """A rectangle's highlight on a floor integrated over the rectangle itself, for roughness 0.1
+    to 0.7 and views from n·v 0.9 down to 0.1, against a dense sum over the light: each within
+    `bound` of the brightest of its light and roughness. Measured, the worst: 0.41 (large_near,
+    roughness 0.7 at n·v 0.1: B's mean from the 16 lobe samples and a 4 × 4 grid over a panel
+    that spans most of the sky; 0.07 or less at n·v ≥ 0.5), 0.04 (strip_overhead), 0.012
+    (small_far). The round caps it replaced (the light's area foreshortened about its centre, a
+    row of them along a long light) were off by 1.00, 0.995 and 0.96 of the brightest (at
+    roughness 0.1, where the narrow lobe met the light off its centre: 0.000, 0.74 and 0.05 of
+    the sum there)."""
+    e = NEAR_LIGHTS[name]
+    x, n = np.zeros(3), np.array([0.0, 0.0, 1.0])
+    for roughness in (0.1, 0.3, 0.5, 0.7):
+        alpha = roughness ** 2
+        ours, exact = [], []
+        for cos_v in (0.9, 0.7, 0.5, 0.3, 0.2, 0.1):
+            v = np.array([0.0, -np.sqrt(1.0 - cos_v ** 2), cos_v])
+            value, _ = glossy_lights.emitter_glossy(e, x[None], n[None], v[None], np.array([alpha]))
+            ours.append(value[0, 0])
+            exact.append(brute_force_glossy(e, x, n, v, alpha, k=400))
+        ours, exact = np.array(ours), np.array(exact)
+        assert np.all(np.isfinite(ours)) and exact.max() > 0
+        assert np.abs(ours - exact).max() < bound * exact.max(), (roughness, ours, exact)
+
+
 @pytest.mark.parametrize("name, roughness, bound", [
     ("area_rectangle", 0.3, 0.10), ("area_rectangle", 0.6, 0.05), ("area_ellipse", 0.4, 0.08),
     ("point_sized", 0.3, 0.08), ("point_sized", 0.7, 0.03), ("sun_wide", 0.5, 0.05),
@@ -248,10 +292,11 @@ def brute_force_glossy(e, x, n, v, alpha, k=160):
 def test_glossy_light_of_a_sized_light_is_the_lobe_integrated_over_it(name, roughness, bound):
     """emitter_glossy against a dense sum over the light, for viewers whose mirror direction
     meets the light (near its centre, at its edge, beside it): the summed highlight within
-    `bound` and no case off by more than 3 × that. Measured, in the order of the cases: 0.98,
-    1.00, 1.02, 1.00, 1.01, 1.00, 0.96 of the sum, the worst case 8, 2, 13, 0.3, 3, 8, 11 % of
-    the brightest; the representative point it replaced (Karis 2013) gave 0.15, 0.36, 0.25,
-    0.19, 0.48, 0.02 of the sum (the mesh panel, two-sided, did not exist)."""
+    `bound` and no case off by more than 3 × that. Measured, in the order of the cases: 0.999,
+    1.001, 1.006, 0.997, 1.007, 0.997, 0.999 of the sum, the worst case 0.3, 0.8, 9.0, 0.3,
+    3.5, 8.1, 0.5 % of the brightest (before rectangles were integrated over their polygon:
+    0.98, 1.00, 1.02, 1.00, 1.01, 1.00, 0.96 and 8, 2, 13, 0.3, 3, 8, 11 %); the representative
+    point it replaced (Karis 2013) gave 0.15, 0.36, 0.25, 0.19, 0.48, 0.02 of the sum."""
     e = EMITTERS[name]
     alpha = roughness ** 2
     rng = np.random.default_rng(5)

@@ -425,7 +425,10 @@ def test_tiles_filter_seamlessly_every_pass_as_one_image():
             around |= np.roll(np.roll(edge, dy, axis=0), dx, axis=1)
     assert edge.mean() < 0.005
     for name, image in whole.passes.items():
-        differs = np.abs(tiled.passes[name] - image).max(axis=-1) > 1e-4
+        # 1e-4 of the value where it is above 1: a metal's Glossy Indirect at one pixel moves by
+        # 7e-5 of itself (1.7e-4 at 2.6; 7.5e-5 before rectangles were integrated over their
+        # polygon) with the narrowed frustum's rounding of the sample positions.
+        differs = (np.abs(tiled.passes[name] - image) > 1e-4 * np.maximum(np.abs(image), 1.0)).any(axis=-1)
         assert differs.mean() < 0.005, name
         ys, xs = np.nonzero(differs & ~around)
         near_border = [(x, y) for x, y in zip(xs, ys)

@@ -45,6 +45,8 @@ MIN_ALPHA = 1e-3
 # A spherical cap as the lobe integral sees it (ggx_cap_integral).
 CAP_VERTICES = 8
 CAP_SUBDIVISIONS = 3
+POLYGON_SUBDIVISIONS = 8   # a light's polygon edge, which may span most of the sky, in pieces
+POLYGON_GRID = 4           # points a side of the grid over a light's quadrilateral (B's mean)
 CAP_RING = 6
 CAP_RING_RADIUS = 0.6
 CAP_INTEGRATIONS = ("lobe", "point")
@@ -180,11 +182,15 @@ def cap_polygon(c, cos_s, sin_s):
 
 
 def _clip_horizon(poly, n, middle):
-    """A polygon (..., k, 3) clipped at the plane ⟂ n: (..., 3k, 3) slots and which hold a
-    vertex. Where the polygon leaves the upper side, the point `middle` (..., 3) of the horizon
+    """A convex polygon (..., k, 3) clipped at the plane ⟂ n: (..., 3k, 3) slots and which hold
+    a vertex. Where the polygon leaves the upper side, the middle of the horizon's arc inside it
     follows the crossing, so the horizon edge that closes the clipped polygon runs through it in
-    two arcs of less than 180° each. Empty slots are filled with the vertex before them
-    (cyclically), so every edge between slots is an edge of the clipped polygon or has length 0."""
+    two arcs of less than 90° each: the short way from where it leaves to where it comes back
+    (a convex polygon in a hemisphere meets the horizon in an arc under 180°; the other way
+    round, through the horizon point nearest its centre, took a large light's outside for its
+    inside), or through `middle` (..., 3) where the two are opposite (a hemisphere's cap).
+    Empty slots are filled with the vertex before them (cyclically), so every edge between
+    slots is an edge of the clipped polygon or has length 0."""
     a = poly
     b = np.roll(poly, -1, axis=-2)
     # A vertex on the horizon up to rounding (a hemisphere's) counts as above it.
@@ -193,6 +199,10 @@ def _clip_horizon(poly, n, middle):
     cross = keep != (hb >= 0.0)
     t = (ha / np.where(cross, ha - hb, 1.0))[..., None]
     crossing = a + (b - a) * t
+    ends = np.where(cross[..., None], crossing, 0.0).sum(axis=-2)
+    ends = ends - n * _dot(ends, n)[..., None]
+    length = np.linalg.norm(ends, axis=-1, keepdims=True)
+    middle = np.where(length > 1e-6, ends / np.maximum(length, 1e-30), middle)
     mid = np.broadcast_to(middle[..., None, :], a.shape)
     k = poly.shape[-2]
     slots = np.stack([a, crossing, mid], axis=-2).reshape(poly.shape[:-2] + (3 * k, 3))
@@ -213,10 +223,17 @@ def horizon_middle(n, c):
 def ggx_cap_mass(alpha, n, v, c, cos_s, sin_s):
     """P (...): the GGX mass of the half vectors reflecting v into the cap, n·l > 0 (module
     docstring)."""
-    slots, valid = _clip_horizon(cap_polygon(c, cos_s, sin_s), n, horizon_middle(n, c))
+    return ggx_polygon_mass(alpha, n, v, cap_polygon(c, cos_s, sin_s), c, CAP_SUBDIVISIONS)
+
+
+def ggx_polygon_mass(alpha, n, v, poly, c, subdivisions: int):
+    """P (...): the GGX mass of the half vectors reflecting v into a convex spherical polygon
+    (unit vertices poly (..., k, 3), either winding, about the direction c), n·l > 0, each of
+    its edges mapped to half vectors in `subdivisions` pieces."""
+    slots, valid = _clip_horizon(poly, n, horizon_middle(n, c))
     a = slots
     b = np.roll(slots, -1, axis=-2)
-    f = (np.arange(CAP_SUBDIVISIONS) / CAP_SUBDIVISIONS)[:, None]
+    f = (np.arange(subdivisions) / subdivisions)[:, None]
     pts = _unit(a[..., :, None, :] * (1.0 - f) + b[..., :, None, :] * f)
     pts = pts.reshape(slots.shape[:-2] + (-1, 3))
     h = _unit(v[..., None, :] + pts)
@@ -231,6 +248,85 @@ def ggx_cap_mass(alpha, n, v, c, cos_s, sin_s):
     e = np.where(s > 1e-12, theta * cr[..., 2] / np.maximum(s, 1e-30), 0.0).sum(axis=-1)
     mass = np.abs(0.5 * e) / np.pi
     return np.where(valid[..., 0::3].any(axis=-1), np.clip(mass, 0.0, 1.0), 0.0)
+
+
+def _arc_nearest(a, b, r):
+    """The point (..., 3) of the great-circle arc from unit a to unit b (..., 3) nearest unit r."""
+    w = np.cross(a, b)
+    w = w / np.maximum(np.linalg.norm(w, axis=-1, keepdims=True), 1e-30)
+    p = r - w * _dot(r, w)[..., None]
+    p = p / np.maximum(np.linalg.norm(p, axis=-1, keepdims=True), 1e-30)
+    on_arc = (_dot(np.cross(a, p), w) >= 0.0) & (_dot(np.cross(p, b), w) >= 0.0)
+    ends = np.where((_dot(a, r) >= _dot(b, r))[..., None], a, b)
+    return np.where(on_arc[..., None], p, ends)
+
+
+def polygon_nearest(poly, inside_r, r):
+    """The point (..., 3) of a convex spherical polygon (unit vertices (..., k, 3)) nearest the
+    unit direction r (..., 3): r itself where it lies inside (inside_r), else the nearest point
+    of its edges."""
+    nxt = np.roll(poly, -1, axis=-2)
+    near = _arc_nearest(poly, nxt, r[..., None, :])                    # (..., k, 3)
+    best = np.argmax(_dot(near, r[..., None, :]), axis=-1)
+    edge = np.take_along_axis(near, best[..., None, None], axis=-2)[..., 0, :]
+    return np.where(inside_r[..., None], r, edge)
+
+
+def polygon_holds(poly, l):
+    """Whether unit directions l (..., M, 3) lie inside a convex spherical polygon (unit
+    vertices (..., k, 3), either winding): on one side of every edge's plane."""
+    nxt = np.roll(poly, -1, axis=-2)
+    w = np.cross(poly, nxt)                                              # (..., k, 3)
+    side = np.einsum('...kc,...mc->...mk', w, l)
+    return np.all(side >= 0.0, axis=-1) | np.all(side <= 0.0, axis=-1)
+
+
+def ggx_polygon_integral(alpha, n, v, rel, samples=None):
+    """∫ D G2 / (4 n·v) dl (...) of a GGX lobe over a quadrilateral seen from the shaded point
+    (its corners rel (..., 4, 3) relative to it, in order: an area light), without Fresnel, and
+    the direction (..., 3) to take the Fresnel at (the quadrilateral's point nearest the mirror
+    direction). As the cap integral (module docstring) with the polygon itself for the cap: its
+    GGX mass mapped to half vectors, exact up to the edges' subdivision (POLYGON_SUBDIVISIONS),
+    times B's mean over the lobe's mass in it, from the lobe samples inside it and a
+    POLYGON_GRID² grid of points over the quadrilateral weighted by the lobe's density and their
+    solid angle, counted as the grid's effective number of points, (Σw)² / Σw² (one point where
+    a narrow lobe falls near one, all of them where a wide lobe spans the light). A cap of the
+    polygon's solid angle loses the lobe where it falls near the polygon's edge, as on a floor
+    just under a large light."""
+    n, v = np.asarray(n, np.float64), np.asarray(v, np.float64)
+    alpha = np.asarray(alpha, np.float64)
+    rel = np.asarray(rel, np.float64)
+    poly = _unit(rel)
+    c = _unit(poly.sum(axis=-2))
+    r = 2.0 * _dot(n, v)[..., None] * n - v
+    rep = polygon_nearest(poly, polygon_holds(poly, r[..., None, :])[..., 0], r)
+    beyond = np.arccos(np.clip(_dot(rep, r), -1.0, 1.0)) > lobe_reach(alpha)
+    # The grid: cell centres of the quadrilateral's bilinear map, each of the same area.
+    g = (np.arange(POLYGON_GRID) + 0.5) / POLYGON_GRID
+    s_, t_ = (a.ravel()[:, None] for a in np.meshgrid(g, g, indexing="ij"))
+    p0, p1, p2, p3 = (rel[..., i, None, :] for i in range(4))
+    pts = (1 - s_) * (1 - t_) * p0 + s_ * (1 - t_) * p1 + s_ * t_ * p2 + (1 - s_) * t_ * p3
+    facing = _unit(np.cross(rel[..., 1, :] - rel[..., 0, :], rel[..., 3, :] - rel[..., 0, :]))
+    dist2 = np.maximum(_dot(pts, pts), 1e-30)
+    l = pts / np.sqrt(dist2)[..., None]
+    nb, vb = n[..., None, :], v[..., None, :]
+    w = (ggx_lobe_density(alpha[..., None], nb, vb, l) * np.abs(_dot(l, facing[..., None, :])) / dist2)
+    bracket = ggx_bracket(alpha[..., None], nb, vb, l)
+    total = w.sum(axis=-1)
+    grid_mean = np.where(total > 0.0, (w * bracket).sum(axis=-1) / np.maximum(total, 1e-300), 0.0)
+    mass = ggx_polygon_mass(alpha, n, v, poly, c, POLYGON_SUBDIVISIONS)
+    # The grid's effective number of points, times the share of the lobe's mass in the polygon
+    # that it found (a lobe narrower than the grid's spacing falls between its points, which
+    # then see only its tail).
+    found = np.clip(total / np.maximum(mass, 1e-30), 0.0, 1.0)
+    grid_count = np.where(total > 0.0, total * total / np.maximum((w * w).sum(axis=-1), 1e-300), 0.0) * found
+    ls, bs = samples if samples is not None else lobe_samples(alpha, n, v)
+    inside = polygon_holds(poly, ls) & (bs > 0.0)
+    held = inside.sum(axis=-1)
+    mean = np.where(held + grid_count > 0.0,
+                    (np.where(inside, bs, 0.0).sum(axis=-1) + grid_count * grid_mean)
+                    / np.maximum(held + grid_count, 1e-30), 0.0)
+    return np.where(beyond, 0.0, mass * mean), rep
 
 
 def hammersley(count: int) -> np.ndarray:

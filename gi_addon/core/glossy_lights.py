@@ -1,12 +1,15 @@
 """What a glossy lobe reflects of a light with extent (twin of direct.glsl's emitter_cap and
 emitter_glossy, same names).
 
-A lobe sees an area light, a sized point or spot light, or a sun as the cap of the sky the light
-subtends from the shaded point (`emitter_cap`), and the lobe is integrated over that cap with the
-cap integral the clusters use (core/brdf.py ggx_cap_integral); a rectangle longer than it is
-wide is a row of such caps (`cap_pieces`). Against a dense sum over the light, the highlight is
-within 4 % from roughness 0.3 to 0.7 (tests/test_light_shaders.py); the representative point it
-replaced (Karis 2013, the lobe widened by the light's size at the point nearest the mirror
+A lobe sees a rectangle as its own polygon and integrates itself over it
+(core/brdf.py ggx_polygon_integral); it sees a sized point or spot light, a sun or an ellipse as
+the cap of the sky the light subtends from the shaded point (`emitter_cap`) and integrates
+itself over that cap with the cap integral the clusters use (core/brdf.py ggx_cap_integral).
+Against a dense sum over the light, the highlight is within 4 % from roughness 0.3 to 0.7 for
+lights beside the viewer's mirror direction, and within 0.07 of the brightest for a 6 × 3 m
+panel 0.6 m above the floor at views down to n·v 0.5 (0.41 at 0.1; tests/test_light_shaders.py),
+where the round cap of a rectangle's area it replaced lost 80-99 % of it; the representative point before
+that (Karis 2013, the lobe widened by the light's size at the point nearest the mirror
 direction) gave 2-48 % of it.
 """
 from __future__ import annotations
@@ -14,42 +17,35 @@ from __future__ import annotations
 import numpy as np
 
 from . import lights as lightmath
-from .brdf import ggx_cap_integral
+from .brdf import ggx_cap_integral, ggx_polygon_integral
 
 POINT_CAP = 0.5   # a light's cap narrower than this share of the lobe's α is taken as its centre
-MAX_CAP_PIECES = 4  # an elongated area light is seen as up to this many caps along its length
+TINY_CAP = 1e-3   # and one narrower than this (radians) always, a rectangle too (float32's limit)
 
 
-def cap_pieces(emitter: lightmath.Emitter) -> list[lightmath.Emitter]:
-    """A rectangle cut along its long axis into pieces about as long as they are wide (at most
-    MAX_CAP_PIECES), so each looks like the round cap that stands for it; other lights whole (an
-    ellipse of aspect 3 is nearer Cycles whole, 2 % against 6 % off, as the round cap of its area)."""
-    if emitter.kind != lightmath.KIND_POLYGON or emitter.ellipse:
-        return [emitter]
-    lu, lv = np.linalg.norm(emitter.axis_u), np.linalg.norm(emitter.axis_v)
-    count = int(np.clip(np.rint(max(lu, lv) / max(min(lu, lv), 1e-30)), 1, MAX_CAP_PIECES))
-    if count == 1:
-        return [emitter]
-    long_axis, other = ("axis_u", "axis_v") if lu >= lv else ("axis_v", "axis_u")
-    half = getattr(emitter, long_axis) / count
-    pieces = []
-    for i in range(count):
-        centre = emitter.position + (2 * i + 1 - count) * half
-        piece = lightmath.Emitter(emitter.name, lightmath.KIND_POLYGON, emitter.emission, centre, emitter.direction,
-                        ellipse=False, two_sided=emitter.two_sided, mesh=emitter.mesh)
-        setattr(piece, long_axis, half)
-        setattr(piece, other, getattr(emitter, other))
-        pieces.append(piece)
-    return pieces
+def is_point_cap(s2, alpha, rectangle: bool):
+    """Whether a light's cap (sin²σ) is narrow enough to be taken as the lobe at its centre times
+    its irradiance: σ < POINT_CAP α for a cap, σ < TINY_CAP for a rectangle (integrated over
+    itself, it needs no shortcut but where its polygon is too small for float32: taken as its
+    centre, a 2 × 1 m light 4.5 m away at n·v 0.3 and roughness 0.5 was 1.65 × too bright, the
+    lobe varying across it at grazing views)."""
+    sigma = np.sqrt(np.asarray(s2, np.float64))
+    if rectangle:
+        return sigma < TINY_CAP
+    return (sigma < POINT_CAP * np.asarray(alpha, np.float64)) | (sigma < TINY_CAP)
 
 
 def emitter_cap(emitter: lightmath.Emitter, x: np.ndarray):
     """An extended emitter as a cap of the sky seen from each receiver x (P, 3): its centre
     direction (P, 3), sin²σ (P,) and the radiance inside it (P, 3) (direct.glsl emitter_cap).
     A sun is its own cap (σ its angular radius, radiance E / (π sin²σ)); a disc of radius ρ at
-    distance d is the cap sin²σ = ρ² / (d² + ρ²) it subtends; an area light is the disc of its
-    area foreshortened by the angle it is seen at, ρ² = A |cos θ| / π. The spot cone is taken at
-    the centre."""
+    distance d is the cap sin²σ = ρ² / (d² + ρ²) it subtends; an area light (its polygon, the
+    equal-area one of an ellipse) is the cap of its solid angle Ω, 1 − cos σ = Ω / 2π, about
+    the mean direction of its solid angle, ∫ l dω = ½ Σ θ_i normalize(l̂_i × l̂_{i+1}) over
+    its edges (Lambert's vector irradiance, `polygon_cap`): far away that is the disc of its
+    foreshortened area about its centre, and a large light close by keeps the sky it covers
+    (the foreshortened disc about its centre lost 80-99 % of a rough floor's highlight under a
+    6 × 3 m light 0.6 m above it). The spot cone is taken at the centre."""
     x = np.asarray(x, np.float64)
     if emitter.kind == lightmath.KIND_DISTANT:
         s2 = np.sin(min(max(emitter.radius, 1e-6), 0.5 * np.pi)) ** 2
@@ -59,31 +55,56 @@ def emitter_cap(emitter: lightmath.Emitter, x: np.ndarray):
     dist2 = np.maximum(np.einsum('pc,pc->p', d, d), 1e-30)
     c = d / np.sqrt(dist2)[:, None]
     if emitter.kind == lightmath.KIND_POLYGON:
-        area = 4.0 * np.linalg.norm(emitter.axis_u) * np.linalg.norm(emitter.axis_v) * (0.25 * np.pi if emitter.ellipse else 1.0)
-        rho2 = area / np.pi * np.abs(c @ emitter.direction)
+        mean, s2 = polygon_cap(lightmath.emitter_polygon(emitter, x) - x[:, None, :])
+        c = np.where((np.einsum('pc,pc->p', mean, d) > 0.0)[:, None], mean, -mean)
+        c = np.where((s2 > 0.0)[:, None], c, d / np.sqrt(dist2)[:, None])
     else:
-        rho2 = np.full(len(x), emitter.radius ** 2)
+        s2 = emitter.radius ** 2 / (dist2 + emitter.radius ** 2)
     radiance = lightmath.spot_attenuation(emitter, -c)[:, None] * emitter.emission
-    return c, rho2 / (dist2 + rho2), radiance
+    return c, s2, radiance
+
+
+def polygon_cap(rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cap (unit mean direction (P, 3), sin²σ (P,)) of the same solid angle as a convex
+    polygon with vertices rel (P, V, 3) relative to the viewer: Ω from the fan of triangles
+    (l̂_0, l̂_i, l̂_{i+1}), each tan(Ω_i / 2) = |l̂_0 · (l̂_i × l̂_{i+1})| / (1 + l̂_0·l̂_i +
+    l̂_i·l̂_{i+1} + l̂_{i+1}·l̂_0) (Van Oosterom & Strackee 1983), sin²σ = 1 − (1 − Ω/2π)²; the
+    direction ½ Σ θ_i normalize(l̂_i × l̂_{i+1}), up to its sign (the caller's). A viewer in
+    the polygon's plane sees it as nothing (sin²σ 0)."""
+    u = rel / np.maximum(np.linalg.norm(rel, axis=-1, keepdims=True), 1e-30)
+    a, b = u[:, 1:-1], u[:, 2:]
+    o = np.broadcast_to(u[:, :1], a.shape)
+    triple = np.einsum('pvc,pvc->pv', o, np.cross(a, b))
+    denom = 1.0 + np.einsum('pvc,pvc->pv', o, a) + np.einsum('pvc,pvc->pv', a, b) + np.einsum('pvc,pvc->pv', b, o)
+    omega = np.minimum(np.abs((2.0 * np.arctan2(triple, denom)).sum(axis=1)), 2.0 * np.pi)
+    nxt = np.roll(u, -1, axis=1)
+    cr = np.cross(u, nxt)
+    sn = np.linalg.norm(cr, axis=-1)
+    theta = np.arctan2(sn, np.einsum('pvc,pvc->pv', u, nxt))
+    f = (np.where(sn > 1e-12, theta / np.maximum(sn, 1e-30), 0.0)[..., None] * cr).sum(axis=1)
+    length = np.linalg.norm(f, axis=-1)
+    mean = f / np.maximum(length, 1e-30)[:, None]
+    t = omega / (2.0 * np.pi)
+    s2 = np.where(length > 1e-12, np.clip(t * (2.0 - t), 0.0, 1.0), 0.0)
+    return mean, s2
 
 
 def emitter_glossy(emitter: lightmath.Emitter, x: np.ndarray, n: np.ndarray, v: np.ndarray, alpha: np.ndarray):
     """The GGX lobe (α (P,)) integrated over an extended emitter, without Fresnel: L × ∫ D G2 /
-    (4 n·v) dl over its cap (emitter_cap; brdf.ggx_cap_integral, the lobe integration, or the
-    lobe at the centre times the cap's irradiance where the cap is narrower than POINT_CAP·α),
-    summed over its pieces (cap_pieces), (P, 3), and the direction (P, 3) to take the Fresnel
-    at: direct.glsl emitter_glossy."""
-    total, direction, best = 0.0, None, None
-    for piece in cap_pieces(emitter):
-        c, s2, radiance = emitter_cap(piece, x)
-        a = np.broadcast_to(np.asarray(alpha, np.float64), s2.shape)
-        point = np.sqrt(s2) < POINT_CAP * a
+    (4 n·v) dl over it, (P, 3), and the direction (P, 3) to take the Fresnel at (direct.glsl
+    emitter_glossy). A rectangle is integrated over its own polygon (brdf.ggx_polygon_integral);
+    other lights over their cap (emitter_cap; brdf.ggx_cap_integral, the lobe integration); a
+    light whose cap is narrow (is_point_cap) is the lobe at the cap's centre times the cap's
+    irradiance."""
+    c, s2, radiance = emitter_cap(emitter, x)
+    a = np.broadcast_to(np.asarray(alpha, np.float64), s2.shape)
+    rectangle = emitter.kind == lightmath.KIND_POLYGON and not emitter.ellipse
+    point = is_point_cap(s2, a, rectangle)
+    at_centre, _ = ggx_cap_integral(a, n, v, c, s2, integration="point")
+    if rectangle:
+        x = np.asarray(x, np.float64)
+        lobe, rep = ggx_polygon_integral(a, n, v, lightmath.emitter_polygon(emitter, x) - x[:, None, :])
+    else:
         lobe, rep = ggx_cap_integral(a, n, v, c, s2, integration="lobe")
-        at_centre, _ = ggx_cap_integral(a, n, v, c, s2, integration="point")
-        value = np.where(point, at_centre, lobe)
-        rep = np.where(point[:, None], c, rep)
-        # The Fresnel is taken at the direction of the piece that holds the most of the lobe.
-        direction = rep if direction is None else np.where((value > best)[:, None], rep, direction)
-        best = value if best is None else np.maximum(best, value)
-        total = total + value[:, None] * radiance
-    return total, direction
+    value = np.where(point, at_centre, lobe)
+    return value[:, None] * radiance, np.where(point[:, None], c, rep)
