@@ -2,8 +2,8 @@
 
 A floor of Glossy BSDF (GGX, white) under one light from the side, seen where it mirrors the
 light: a 2:1 area light of 0.25 or 1.0 m, a 4 × 2 m panel 0.8 m above the floor close to
-what it lights, the 1 m light seen from 0.3 m above the floor (grazing views), and a sphere
-light of radius 0.1 or 0.4 m, at roughness 0.1 to 1. Cycles renders Glossy Direct at 1024 samples with no bounces (the
+what it lights, the 1 m light seen from 0.3 m above the floor (grazing views), a disk of 1 m,
+and a sphere light of radius 0.1 or 0.4 m, at roughness 0.1 to 1. Cycles renders Glossy Direct at 1024 samples with no bounces (the
 reference, timed in this run); our engine renders it at the default preset. Per case: relMSE
 and FLIP of Glossy Direct on the floor, and the ratio of its mean to Cycles'.
 
@@ -34,8 +34,10 @@ CYCLES_SAMPLES = 1024
 ROUGHNESS = (0.1, 0.2, 0.3, 0.5, 0.7, 1.0)
 # (kind, size): 'area' a 2:1 rectangle from the side; 'panel' a 2:1 rectangle 4 m wide, 0.8 m
 # above the floor and close to what it lights; 'grazing' the 1 m rectangle seen by a camera
-# 0.3 m above the floor (views down to n·v 0.1); 'sphere' a sphere light of that radius.
-LIGHTS = (("area", 0.25), ("area", 1.0), ("panel", 4.0), ("grazing", 1.0), ("sphere", 0.1), ("sphere", 0.4))
+# 0.3 m above the floor (views down to n·v 0.1); 'disk' a disk of that diameter from the side;
+# 'sphere' a sphere light of that radius.
+LIGHTS = (("area", 0.25), ("area", 1.0), ("panel", 4.0), ("grazing", 1.0), ("disk", 1.0), ("sphere", 0.1),
+          ("sphere", 0.4))
 
 
 def build(kind: str, size: float, roughness: float):
@@ -57,6 +59,8 @@ def build(kind: str, size: float, roughness: float):
     if kind in ("area", "grazing"):
         build.add_light("Light", "AREA", 60.0 * size, (1.1, 2.2, 1.3), target, shape='RECTANGLE',
                         size=size, size_y=0.5 * size)
+    elif kind == "disk":
+        build.add_light("Light", "AREA", 60.0 * size, (1.1, 2.2, 1.3), target, shape='DISK', size=size)
     elif kind == "panel":
         build.add_light("Light", "AREA", 60.0 * size, (0.5, 1.9, 0.8), target, shape='RECTANGLE',
                         size=size, size_y=0.5 * size)

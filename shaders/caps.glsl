@@ -257,51 +257,45 @@ float ggx_cap_integral(float alpha, vec3 n, vec3 v, vec3 c, float sin2_s, bool p
   return mean > 0.0 ? ggx_cap_mass(alpha, n, v, c, cos_s, sin_s) * mean : 0.0;
 }
 
-/* Integral over a quadrilateral (its corners in order, relative to the shaded point: a light's
- * rectangle) of D G2 / (4 n.v) dl, without Fresnel, and the direction to take the Fresnel at:
- * its GGX mass times B's mean from the lobe samples inside it and a POLYGON_GRID² grid over it
+/* Integral over a convex planar light seen from the shaded point of D G2 / (4 n.v) dl, without
+ * Fresnel, and the direction to take the Fresnel at: its polygon (k <= MASS_VERTICES vertices
+ * relative to the point), POLYGON_GRID² points of it of equal area (relative too) and its
+ * plane's normal; its GGX mass times B's mean from the lobe samples inside it and the points
  * (twin: core/brdf.py ggx_polygon_integral). */
-float ggx_polygon_integral(float alpha, vec3 n, vec3 v, vec3 rel[POLYGON_VERTICES],
+float ggx_polygon_integral(float alpha, vec3 n, vec3 v, vec3 rel[MASS_VERTICES], int k,
+                           vec3 grid[POLYGON_GRID * POLYGON_GRID], vec3 facing,
                            LobeSamples samples, out vec3 rep)
 {
   vec3 poly[MASS_VERTICES];
   vec3 c = vec3(0.0);
-  for (int i = 0; i < 4; i++) {
+  for (int i = 0; i < k; i++) {
     poly[i] = rel[i] / max(length(rel[i]), 1e-30);
     c += poly[i];
   }
   c = c / max(length(c), 1e-30);
   vec3 r = reflect(-v, n);
-  rep = polygon_nearest(poly, 4, r);
+  rep = polygon_nearest(poly, k, r);
   /* Beyond the lobe's reach the polygon holds none of it (core/brdf.py lobe_reach). */
   if (acos(clamp(dot(rep, r), -1.0, 1.0)) > 2.0 * atan(LOBE_REACH * alpha)) {
     return 0.0;
   }
-  /* The grid: cell centres of the quadrilateral's bilinear map, weighted by the lobe's density
-   * and their solid angle. */
-  vec3 facing = cross(rel[1] - rel[0], rel[3] - rel[0]);
-  facing = facing / max(length(facing), 1e-30);
   float total = 0.0, sum = 0.0, squares = 0.0;
-  for (int i = 0; i < POLYGON_GRID; i++) {
-    for (int j = 0; j < POLYGON_GRID; j++) {
-      float s = (float(i) + 0.5) / float(POLYGON_GRID), t = (float(j) + 0.5) / float(POLYGON_GRID);
-      vec3 p = (1.0 - s) * (1.0 - t) * rel[0] + s * (1.0 - t) * rel[1] + s * t * rel[2] + (1.0 - s) * t * rel[3];
-      float dist2 = max(dot(p, p), 1e-30);
-      vec3 l = p * inversesqrt(dist2);
-      float w = ggx_lobe_density(alpha, n, v, l) * abs(dot(l, facing)) / dist2;
-      total += w;
-      squares += w * w;
-      sum += w * ggx_bracket(alpha, n, v, l);
-    }
+  for (int i = 0; i < POLYGON_GRID * POLYGON_GRID; i++) {
+    float dist2 = max(dot(grid[i], grid[i]), 1e-30);
+    vec3 l = grid[i] * inversesqrt(dist2);
+    float w = ggx_lobe_density(alpha, n, v, l) * abs(dot(l, facing)) / dist2;
+    total += w;
+    squares += w * w;
+    sum += w * ggx_bracket(alpha, n, v, l);
   }
-  float mass = ggx_polygon_mass(alpha, n, v, poly, 4, c, POLYGON_SUBDIVISIONS);
+  float mass = ggx_polygon_mass(alpha, n, v, poly, k, c, POLYGON_SUBDIVISIONS);
   float grid_mean = total > 0.0 ? sum / total : 0.0;
-  /* Its effective number of points, times the share of the lobe's mass it found. */
+  /* The grid's effective number of points, times the share of the lobe's mass it found. */
   float found = clamp(total / max(mass, 1e-30), 0.0, 1.0);
   float grid_count = total > 0.0 ? total * total / max(squares, 1e-30) * found : 0.0;
   float held = 0.0, held_sum = 0.0;
   for (int i = 0; i < LOBE_SAMPLES; i++) {
-    if (polygon_holds(poly, 4, samples.l[i]) && samples.b[i] > 0.0) {
+    if (polygon_holds(poly, k, samples.l[i]) && samples.b[i] > 0.0) {
       held += 1.0;
       held_sum += samples.b[i];
     }

@@ -65,27 +65,72 @@ vec3 emitter_cap(Emitter e, vec3 x, out float sin2_s, out vec3 radiance)
   return c;
 }
 
+/* An area light as the lobe integrates over it, from x: its polygon relative to x (a rectangle's
+ * corners, an ellipse's ELLIPSE_VERTICES-gon of its area; the count returned), POLYGON_GRID²
+ * points of it of equal area, relative to x, and its plane's normal (twin:
+ * core/glossy_lights.py light_shape). */
+int light_shape(Emitter e, vec3 x, out vec3 rel[MASS_VERTICES], out vec3 grid[POLYGON_GRID * POLYGON_GRID],
+                out vec3 facing)
+{
+  vec3 centre = e.position - x;
+  int k = 4;
+  if (e.ellipse) {
+    k = ELLIPSE_VERTICES;
+    float scale = sqrt(2.0 * PI / (float(k) * sin(2.0 * PI / float(k))));
+    for (int i = 0; i < ELLIPSE_VERTICES; i++) {
+      float phi = 2.0 * PI * float(i) / float(k);
+      rel[i] = centre + scale * (cos(phi) * e.axis_u + sin(phi) * e.axis_v);
+    }
+  }
+  else {
+    rel[0] = centre - e.axis_u - e.axis_v;
+    rel[1] = centre + e.axis_u - e.axis_v;
+    rel[2] = centre + e.axis_u + e.axis_v;
+    rel[3] = centre - e.axis_u + e.axis_v;
+  }
+  for (int i = 0; i < POLYGON_GRID; i++) {
+    for (int j = 0; j < POLYGON_GRID; j++) {
+      vec3 spot;
+      if (e.ellipse) {
+        float radius = sqrt((float(i) + 0.5) / float(POLYGON_GRID));
+        float theta = 2.0 * PI * (float(j) + 0.5 * float(i % 2) + 0.5) / float(POLYGON_GRID);
+        spot = radius * (cos(theta) * e.axis_u + sin(theta) * e.axis_v);
+      }
+      else {
+        spot = (2.0 * (float(i) + 0.5) / float(POLYGON_GRID) - 1.0) * e.axis_u +
+               (2.0 * (float(j) + 0.5) / float(POLYGON_GRID) - 1.0) * e.axis_v;
+      }
+      grid[i * POLYGON_GRID + j] = centre + spot;
+    }
+  }
+  facing = cross(e.axis_u, e.axis_v);
+  facing = facing / max(length(facing), 1e-30);
+  return k;
+}
+
 /* The lobe integrated over an extended emitter, without Fresnel, and the direction to take the
- * Fresnel at: a rectangle over its polygon, other lights over their cap, a narrow cap as the
- * lobe at its centre (twin: core/glossy_lights.py emitter_glossy, is_point_cap). */
+ * Fresnel at: an area light over its shape, spheres and suns over their cap, a narrow cap as
+ * the lobe at its centre (twin: core/glossy_lights.py emitter_glossy, is_point_cap). */
 vec3 emitter_glossy(Emitter e, vec3 x, vec3 n, vec3 v, float alpha, out vec3 rep)
 {
   float s2;
   vec3 radiance;
   vec3 c = emitter_cap(e, x, s2, radiance);
   float sigma = sqrt(s2);
-  bool rectangle = e.kind == KIND_POLYGON && !e.ellipse;
-  if (sigma < TINY_CAP || (!rectangle && sigma < POINT_CAP * alpha)) {
+  bool area = e.kind == KIND_POLYGON;
+  if (sigma < TINY_CAP || (!area && sigma < POINT_CAP * alpha)) {
     rep = c;
     float nc = dot(n, c);
     return ggx_lobe_density(alpha, n, v, c) * ggx_bracket(alpha, n, v, c) / max(nc, 1e-4) *
            cap_irradiance(nc, s2) * radiance;
   }
   LobeSamples samples = lobe_samples(alpha, n, v);
-  if (rectangle) {
-    vec3 rel[POLYGON_VERTICES];
-    emitter_polygon(e, x, rel);
-    return ggx_polygon_integral(alpha, n, v, rel, samples, rep) * radiance;
+  if (area) {
+    vec3 rel[MASS_VERTICES];
+    vec3 grid[POLYGON_GRID * POLYGON_GRID];
+    vec3 facing;
+    int k = light_shape(e, x, rel, grid, facing);
+    return ggx_polygon_integral(alpha, n, v, rel, k, grid, facing, samples, rep) * radiance;
   }
   return ggx_cap_integral(alpha, n, v, c, s2, false, samples, rep) * radiance;
 }

@@ -251,25 +251,38 @@ def _rectangle(position, size_u, size_v, tilt=0.0):
                           axis_u=u, axis_v=v)
 
 
+def _disk(position, radius_u, radius_v):
+    """A one-sided ellipse (a disk where the radii agree) of unit radiance shining down."""
+    return lights.Emitter("disk", lights.KIND_POLYGON, np.ones(3), np.asarray(position, float),
+                          np.array([0.0, 0.0, -1.0]), axis_u=np.array([radius_u, 0.0, 0.0]),
+                          axis_v=np.array([0.0, radius_v, 0.0]), ellipse=True)
+
+
 NEAR_LIGHTS = {      # seen from the origin of a floor z = 0
     "large_near": _rectangle((0.0, 2.0, 0.6), 6.0, 3.0),      # a 6 × 3 m panel 0.6 m up, in front
     "strip_overhead": _rectangle((0.0, 1.5, 1.0), 0.3, 4.0),  # a 4 m strip passing overhead
     "small_far": _rectangle((0.0, 4.0, 2.0), 2.0, 1.0),
+    "disk_near": _disk((0.0, 1.5, 0.6), 2.0, 2.0),            # a disk of 2 m radius 0.6 m up
+    "disk_far": _disk((0.0, 4.0, 2.0), 0.5, 0.5),
+    "ellipse_near": _disk((0.0, 1.5, 0.8), 0.6, 2.0),
 }
 
 
 @pytest.mark.parametrize("name, bound", [("large_near", 0.45), ("strip_overhead", 0.10),
-                                         ("small_far", 0.05)])
+                                         ("small_far", 0.05), ("disk_near", 0.25), ("disk_far", 0.25),
+                                         ("ellipse_near", 0.15)])
 def test_glossy_light_of_a_rectangle_holds_near_it_and_at_grazing_views(name, bound):
-    """A rectangle's highlight on a floor integrated over the rectangle itself, for roughness 0.1
+    """An area light's highlight on a floor integrated over the light itself, for roughness 0.1
     to 0.7 and views from n·v 0.9 down to 0.1, against a dense sum over the light: each within
     `bound` of the brightest of its light and roughness. Measured, the worst: 0.41 (large_near,
     roughness 0.7 at n·v 0.1: B's mean from the 16 lobe samples and a 4 × 4 grid over a panel
     that spans most of the sky; 0.07 or less at n·v ≥ 0.5), 0.04 (strip_overhead), 0.012
-    (small_far). The round caps it replaced (the light's area foreshortened about its centre, a
-    row of them along a long light) were off by 1.00, 0.995 and 0.96 of the brightest (at
-    roughness 0.1, where the narrow lobe met the light off its centre: 0.000, 0.74 and 0.05 of
-    the sum there)."""
+    (small_far), 0.16 (disk_near), 0.14 (disk_far, roughness 0.1: the disk's octagon of its area
+    beside a narrow lobe at its rim), 0.08 (ellipse_near). The round caps it replaced (the
+    light's area foreshortened about its centre, a row of them along a long rectangle; a disk's
+    foreshortened area too) were off by 1.00, 0.995, 0.96, 0.99, 1.13 and 1.00 of the brightest
+    (at roughness 0.1, where the narrow lobe met the light off its centre: 0.000, 0.74 and 0.05
+    of the sum there for the rectangles)."""
     e = NEAR_LIGHTS[name]
     x, n = np.zeros(3), np.array([0.0, 0.0, 1.0])
     for roughness in (0.1, 0.3, 0.5, 0.7):
@@ -293,8 +306,8 @@ def test_glossy_light_of_a_sized_light_is_the_lobe_integrated_over_it(name, roug
     """emitter_glossy against a dense sum over the light, for viewers whose mirror direction
     meets the light (near its centre, at its edge, beside it): the summed highlight within
     `bound` and no case off by more than 3 × that. Measured, in the order of the cases: 0.999,
-    1.001, 1.006, 0.997, 1.007, 0.997, 0.999 of the sum, the worst case 0.3, 0.8, 9.0, 0.3,
-    3.5, 8.1, 0.5 % of the brightest (before rectangles were integrated over their polygon:
+    1.001, 1.000, 0.997, 1.007, 0.997, 0.999 of the sum, the worst case 0.3, 0.8, 0.3, 0.3,
+    3.5, 8.1, 0.5 % of the brightest (before area lights were integrated over their shape:
     0.98, 1.00, 1.02, 1.00, 1.01, 1.00, 0.96 and 8, 2, 13, 0.3, 3, 8, 11 %); the representative
     point it replaced (Karis 2013) gave 0.15, 0.36, 0.25, 0.19, 0.48, 0.02 of the sum."""
     e = EMITTERS[name]

@@ -46,7 +46,8 @@ MIN_ALPHA = 1e-3
 CAP_VERTICES = 8
 CAP_SUBDIVISIONS = 3
 POLYGON_SUBDIVISIONS = 8   # a light's polygon edge, which may span most of the sky, in pieces
-POLYGON_GRID = 4           # points a side of the grid over a light's quadrilateral (B's mean)
+POLYGON_GRID = 4           # the grid over a light (B's mean): POLYGON_GRID² points
+ELLIPSE_VERTICES = 8       # an ellipse's polygon, of its area, for its GGX mass
 CAP_RING = 6
 CAP_RING_RADIUS = 0.6
 CAP_INTEGRATIONS = ("lobe", "point")
@@ -281,32 +282,29 @@ def polygon_holds(poly, l):
     return np.all(side >= 0.0, axis=-1) | np.all(side <= 0.0, axis=-1)
 
 
-def ggx_polygon_integral(alpha, n, v, rel, samples=None):
-    """∫ D G2 / (4 n·v) dl (...) of a GGX lobe over a quadrilateral seen from the shaded point
-    (its corners rel (..., 4, 3) relative to it, in order: an area light), without Fresnel, and
-    the direction (..., 3) to take the Fresnel at (the quadrilateral's point nearest the mirror
-    direction). As the cap integral (module docstring) with the polygon itself for the cap: its
-    GGX mass mapped to half vectors, exact up to the edges' subdivision (POLYGON_SUBDIVISIONS),
-    times B's mean over the lobe's mass in it, from the lobe samples inside it and a
-    POLYGON_GRID² grid of points over the quadrilateral weighted by the lobe's density and their
-    solid angle, counted as the grid's effective number of points, (Σw)² / Σw² (one point where
-    a narrow lobe falls near one, all of them where a wide lobe spans the light). A cap of the
-    polygon's solid angle loses the lobe where it falls near the polygon's edge, as on a floor
-    just under a large light."""
+def ggx_polygon_integral(alpha, n, v, rel, grid, facing, samples=None):
+    """∫ D G2 / (4 n·v) dl (...) of a GGX lobe over a convex planar light seen from the shaded
+    point, without Fresnel, and the direction (..., 3) to take the Fresnel at (the light's point
+    nearest the mirror direction). The light: its polygon rel (..., k, 3) (vertices relative to
+    the point, in order; at most MASS_VERTICES), points of it that each stand for the same area
+    grid (..., G, 3) (relative too) and its plane's normal facing (..., 3). As the cap integral
+    (module docstring) with the polygon for the cap: its GGX mass mapped to half vectors, exact
+    up to the edges' subdivision (POLYGON_SUBDIVISIONS), times B's mean over the lobe's mass in
+    it, from the lobe samples inside it and the grid's points weighted by the lobe's density and
+    their solid angle, counted as the grid's effective number of points, (Σw)² / Σw², times the
+    share of the lobe's mass the grid found (one point where a narrow lobe falls near one, none
+    where it falls between them, all where a wide lobe spans the light). A cap of the light's
+    solid angle loses the lobe where it falls near the light's edge, as on a floor just under a
+    large light."""
     n, v = np.asarray(n, np.float64), np.asarray(v, np.float64)
     alpha = np.asarray(alpha, np.float64)
-    rel = np.asarray(rel, np.float64)
-    poly = _unit(rel)
+    poly = _unit(np.asarray(rel, np.float64))
     c = _unit(poly.sum(axis=-2))
     r = 2.0 * _dot(n, v)[..., None] * n - v
     rep = polygon_nearest(poly, polygon_holds(poly, r[..., None, :])[..., 0], r)
     beyond = np.arccos(np.clip(_dot(rep, r), -1.0, 1.0)) > lobe_reach(alpha)
-    # The grid: cell centres of the quadrilateral's bilinear map, each of the same area.
-    g = (np.arange(POLYGON_GRID) + 0.5) / POLYGON_GRID
-    s_, t_ = (a.ravel()[:, None] for a in np.meshgrid(g, g, indexing="ij"))
-    p0, p1, p2, p3 = (rel[..., i, None, :] for i in range(4))
-    pts = (1 - s_) * (1 - t_) * p0 + s_ * (1 - t_) * p1 + s_ * t_ * p2 + (1 - s_) * t_ * p3
-    facing = _unit(np.cross(rel[..., 1, :] - rel[..., 0, :], rel[..., 3, :] - rel[..., 0, :]))
+    pts = np.asarray(grid, np.float64)
+    facing = np.broadcast_to(np.asarray(facing, np.float64), pts.shape[:-2] + (3,))
     dist2 = np.maximum(_dot(pts, pts), 1e-30)
     l = pts / np.sqrt(dist2)[..., None]
     nb, vb = n[..., None, :], v[..., None, :]
@@ -315,9 +313,6 @@ def ggx_polygon_integral(alpha, n, v, rel, samples=None):
     total = w.sum(axis=-1)
     grid_mean = np.where(total > 0.0, (w * bracket).sum(axis=-1) / np.maximum(total, 1e-300), 0.0)
     mass = ggx_polygon_mass(alpha, n, v, poly, c, POLYGON_SUBDIVISIONS)
-    # The grid's effective number of points, times the share of the lobe's mass in the polygon
-    # that it found (a lobe narrower than the grid's spacing falls between its points, which
-    # then see only its tail).
     found = np.clip(total / np.maximum(mass, 1e-30), 0.0, 1.0)
     grid_count = np.where(total > 0.0, total * total / np.maximum((w * w).sum(axis=-1), 1e-300), 0.0) * found
     ls, bs = samples if samples is not None else lobe_samples(alpha, n, v)

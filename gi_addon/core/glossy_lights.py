@@ -1,36 +1,37 @@
-"""What a glossy lobe reflects of a light with extent (twin of direct.glsl's emitter_cap and
-emitter_glossy, same names).
+"""What a glossy lobe reflects of a light with extent (twin of direct.glsl's emitter_cap,
+light_shape and emitter_glossy, same names).
 
-A lobe sees a rectangle as its own polygon and integrates itself over it
-(core/brdf.py ggx_polygon_integral); it sees a sized point or spot light, a sun or an ellipse as
-the cap of the sky the light subtends from the shaded point (`emitter_cap`) and integrates
-itself over that cap with the cap integral the clusters use (core/brdf.py ggx_cap_integral).
-Against a dense sum over the light, the highlight is within 4 % from roughness 0.3 to 0.7 for
-lights beside the viewer's mirror direction, and within 0.07 of the brightest for a 6 × 3 m
-panel 0.6 m above the floor at views down to n·v 0.5 (0.41 at 0.1; tests/test_light_shaders.py),
-where the round cap of a rectangle's area it replaced lost 80-99 % of it; the representative point before
-that (Karis 2013, the lobe widened by the light's size at the point nearest the mirror
-direction) gave 2-48 % of it.
+A lobe sees an area light (rectangle, disk, ellipse) as its own shape (`light_shape`) and
+integrates itself over it (core/brdf.py ggx_polygon_integral); it sees a sized point or spot
+light or a sun as the cap of the sky the light subtends from the shaded point (`emitter_cap`)
+and integrates itself over that cap with the cap integral the clusters use (core/brdf.py
+ggx_cap_integral). Against a dense sum over the light, the highlight is within 4 % from
+roughness 0.3 to 0.7 for lights beside the viewer's mirror direction, and within 0.07 of the
+brightest for a 6 × 3 m panel 0.6 m above the floor at views down to n·v 0.5 (0.41 at 0.1;
+tests/test_light_shaders.py), where the round cap of an area light's area it replaced lost
+80-99 % of it; the representative point before that (Karis 2013, the lobe widened by the
+light's size at the point nearest the mirror direction) gave 2-48 % of it.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from . import lights as lightmath
+from . import brdf
 from .brdf import ggx_cap_integral, ggx_polygon_integral
 
 POINT_CAP = 0.5   # a light's cap narrower than this share of the lobe's α is taken as its centre
 TINY_CAP = 1e-3   # and one narrower than this (radians) always, a rectangle too (float32's limit)
 
 
-def is_point_cap(s2, alpha, rectangle: bool):
+def is_point_cap(s2, alpha, area: bool):
     """Whether a light's cap (sin²σ) is narrow enough to be taken as the lobe at its centre times
-    its irradiance: σ < POINT_CAP α for a cap, σ < TINY_CAP for a rectangle (integrated over
+    its irradiance: σ < POINT_CAP α for a cap, σ < TINY_CAP for an area light (integrated over
     itself, it needs no shortcut but where its polygon is too small for float32: taken as its
     centre, a 2 × 1 m light 4.5 m away at n·v 0.3 and roughness 0.5 was 1.65 × too bright, the
     lobe varying across it at grazing views)."""
     sigma = np.sqrt(np.asarray(s2, np.float64))
-    if rectangle:
+    if area:
         return sigma < TINY_CAP
     return (sigma < POINT_CAP * np.asarray(alpha, np.float64)) | (sigma < TINY_CAP)
 
@@ -89,21 +90,48 @@ def polygon_cap(rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, s2
 
 
+def light_shape(emitter: lightmath.Emitter, x: np.ndarray):
+    """An area light as the lobe integrates over it, from receivers x (P, 3): its polygon (P, k,
+    3) relative to them (a rectangle's corners; an ellipse's ELLIPSE_VERTICES-gon of its area),
+    POLYGON_GRID² points of it relative to them that each stand for the same area (a rectangle's
+    cell centres; an ellipse's on rings of equal area, each ring turned by half a step) and its
+    plane's normal (3,) (direct.glsl light_shape)."""
+    x = np.asarray(x, np.float64)
+    u, v, centre = emitter.axis_u, emitter.axis_v, emitter.position - x
+    m = brdf.POLYGON_GRID
+    i, j = (a.ravel() for a in np.meshgrid(np.arange(m), np.arange(m), indexing="ij"))
+    if emitter.ellipse:
+        k = brdf.ELLIPSE_VERTICES
+        phi = 2.0 * np.pi * np.arange(k) / k
+        scale = np.sqrt(2.0 * np.pi / (k * np.sin(2.0 * np.pi / k)))
+        ring = scale * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        radius = np.sqrt((i + 0.5) / m)
+        theta = 2.0 * np.pi * (j + 0.5 * (i % 2) + 0.5) / m
+        spots = radius[:, None] * (np.cos(theta)[:, None] * u + np.sin(theta)[:, None] * v)
+    else:
+        ring = np.array([-u - v, u - v, u + v, -u + v])
+        s_, t_ = (2.0 * (i + 0.5) / m - 1.0), (2.0 * (j + 0.5) / m - 1.0)
+        spots = s_[:, None] * u + t_[:, None] * v
+    facing = np.cross(u, v)
+    facing = facing / max(float(np.linalg.norm(facing)), 1e-30)
+    return centre[:, None, :] + ring[None], centre[:, None, :] + spots[None], facing
+
+
 def emitter_glossy(emitter: lightmath.Emitter, x: np.ndarray, n: np.ndarray, v: np.ndarray, alpha: np.ndarray):
     """The GGX lobe (α (P,)) integrated over an extended emitter, without Fresnel: L × ∫ D G2 /
     (4 n·v) dl over it, (P, 3), and the direction (P, 3) to take the Fresnel at (direct.glsl
-    emitter_glossy). A rectangle is integrated over its own polygon (brdf.ggx_polygon_integral);
-    other lights over their cap (emitter_cap; brdf.ggx_cap_integral, the lobe integration); a
-    light whose cap is narrow (is_point_cap) is the lobe at the cap's centre times the cap's
-    irradiance."""
+    emitter_glossy). An area light (rectangle, ellipse) is integrated over its own shape
+    (light_shape, brdf.ggx_polygon_integral); a sphere or a sun over its cap (emitter_cap;
+    brdf.ggx_cap_integral, the lobe integration); a light whose cap is narrow (is_point_cap) is
+    the lobe at the cap's centre times the cap's irradiance."""
     c, s2, radiance = emitter_cap(emitter, x)
     a = np.broadcast_to(np.asarray(alpha, np.float64), s2.shape)
-    rectangle = emitter.kind == lightmath.KIND_POLYGON and not emitter.ellipse
-    point = is_point_cap(s2, a, rectangle)
+    area = emitter.kind == lightmath.KIND_POLYGON
+    point = is_point_cap(s2, a, area)
     at_centre, _ = ggx_cap_integral(a, n, v, c, s2, integration="point")
-    if rectangle:
-        x = np.asarray(x, np.float64)
-        lobe, rep = ggx_polygon_integral(a, n, v, lightmath.emitter_polygon(emitter, x) - x[:, None, :])
+    if area:
+        rel, grid, facing = light_shape(emitter, x)
+        lobe, rep = ggx_polygon_integral(a, n, v, rel, grid, facing)
     else:
         lobe, rep = ggx_cap_integral(a, n, v, c, s2, integration="lobe")
     value = np.where(point, at_centre, lobe)

@@ -70,6 +70,7 @@ def shared_constants() -> dict[str, int | float]:
         "CAP_VERTICES": brdf.CAP_VERTICES,
         "POLYGON_SUBDIVISIONS": brdf.POLYGON_SUBDIVISIONS,
         "POLYGON_GRID": brdf.POLYGON_GRID,
+        "ELLIPSE_VERTICES": brdf.ELLIPSE_VERTICES,
         "CAP_SUBDIVISIONS": brdf.CAP_SUBDIVISIONS,
         "CAP_RING": brdf.CAP_RING,
         "CAP_RING_RADIUS": brdf.CAP_RING_RADIUS,

@@ -1,9 +1,10 @@
-"""A rectangle light's glossy highlight (core/glossy_lights.py emitter_glossy, the twin of
-direct.glsl's) against its exact value, over random rectangles, places, lobes and views.
+"""An area light's glossy highlight (core/glossy_lights.py emitter_glossy, the twin of
+direct.glsl's) against its exact value, over random rectangles and ellipses, places, lobes and
+views.
 
-300 cases drawn with a fixed seed: rectangles 0.1 to 6.3 m a side at 0.2 to 5 m above a floor
-point, 4 m around it, facing it at random tilts; roughness 0.1 to 1; views from n·v 0.05 to 1 at
-any azimuth. The exact value, L ∫ D G2 / (4 n·v) dl over the light, is estimated from 300 000
+300 cases drawn with a fixed seed: rectangles and ellipses (one in two) 0.1 to 6.3 m across at
+0.2 to 5 m above a floor point, 4 m around it, facing it at random tilts; roughness 0.1 to 1;
+views from n·v 0.05 to 1 at any azimuth. The exact value, L ∫ D G2 / (4 n·v) dl over the light, is estimated from 300 000
 lobe samples (half vectors drawn from D(h)(n·h), each direction looked up on the light: B where
 it hits), 1e-3 of the albedo or better. Per engine: the error's median and 90th percentile
 relative to the exact value (cases whose value is above 0.01), and its largest share of the lobe's
@@ -12,7 +13,7 @@ albedo; for all cases, those at n·v < 0.3, and the others.
     .venv/bin/python bench/rectangle_lights.py [--before PATH]
 
 `--before PATH`: the same cases with an older checkout's twins (its gi_addon, in a second process).
-Writes bench/results/rectangle_lights.{md,json}.
+Writes bench/results/area_lights.{md,json}.
 """
 from __future__ import annotations
 
@@ -48,11 +49,12 @@ def errors(engine_root: Path) -> list[dict]:
         u /= np.linalg.norm(u)
         w = np.cross(facing, u)
         roughness = float(rng.choice([0.1, 0.2, 0.3, 0.5, 0.7, 1.0]))
+        ellipse = bool(rng.integers(2))
         cos_v, phi = rng.uniform(0.05, 1.0), rng.uniform(0.0, 2.0 * np.pi)
         if float(-position @ facing) <= 0.0:
             continue                          # the floor point behind the light: nothing to see
-        e = lights.Emitter("rect", lights.KIND_POLYGON, np.ones(3), position, facing,
-                           axis_u=0.5 * size_u * u, axis_v=0.5 * size_v * w)
+        e = lights.Emitter("area", lights.KIND_POLYGON, np.ones(3), position, facing,
+                           axis_u=0.5 * size_u * u, axis_v=0.5 * size_v * w, ellipse=ellipse)
         alpha = roughness ** 2
         sin_v = np.sqrt(1.0 - cos_v ** 2)
         v = np.array([sin_v * np.cos(phi), sin_v * np.sin(phi), cos_v])
@@ -61,7 +63,7 @@ def errors(engine_root: Path) -> list[dict]:
         radiance = lights.emitter_radiance_along(e, np.zeros_like(l), l)[:, 0]
         exact = float((brdf.ggx_bracket(alpha, z, v, l) * radiance * (l[:, 2] > 0)).mean())
         ours = float(glossy_lights.emitter_glossy(e, np.zeros((1, 3)), z[None], v[None], np.array([alpha]))[0][0, 0])
-        out.append({"roughness": roughness, "cos_v": float(cos_v), "exact": exact, "ours": ours,
+        out.append({"ellipse": ellipse, "roughness": roughness, "cos_v": float(cos_v), "exact": exact, "ours": ours,
                     "albedo": float(brdf.ggx_albedo(alpha, cos_v))})
     return out
 
@@ -69,7 +71,8 @@ def errors(engine_root: Path) -> list[dict]:
 def summary(cases: list[dict]) -> dict:
     import numpy as np
     out = {}
-    for label, keep in (("all", lambda c: True), ("n·v < 0.3", lambda c: c["cos_v"] < 0.3),
+    for label, keep in (("all", lambda c: True), ("rectangles", lambda c: not c["ellipse"]),
+                        ("ellipses", lambda c: c["ellipse"]), ("n·v < 0.3", lambda c: c["cos_v"] < 0.3),
                         ("n·v ≥ 0.3", lambda c: c["cos_v"] >= 0.3)):
         chosen = [c for c in cases if keep(c)]
         rel = [abs(c["ours"] - c["exact"]) / c["exact"] for c in chosen if c["exact"] > 0.01]
@@ -94,17 +97,17 @@ def main(argv) -> None:
         result["before"] = summary(json.loads(line[0][len("RESULT "):]))
     result["after"] = summary(errors(ROOT))
     out = ROOT / "bench" / "results"
-    (out / "rectangle_lights.json").write_text(json.dumps(result, indent=1))
-    lines = ["# A rectangle light's glossy highlight against its exact value", "",
-             f"{CASES} random rectangles, places, lobes and views (seed {SEED}); the error relative to the "
+    (out / "area_lights.json").write_text(json.dumps(result, indent=1))
+    lines = ["# An area light's glossy highlight against its exact value", "",
+             f"{CASES} random rectangles and ellipses, places, lobes and views (seed {SEED}); the error relative to the "
              "exact value (cases above 0.01) and its largest share of the lobe's albedo. "
-             "Written by bench/rectangle_lights.py" + (", `before` an older checkout." if "before" in result else "."),
-             "", "| engine | views | cases | median | 90th percentile | worst ÷ albedo |", "|---|---|---|---|---|---|"]
+             "Written by bench/area_lights.py" + (", `before` an older checkout." if "before" in result else "."),
+             "", "| engine | cases of | count | median | 90th percentile | worst ÷ albedo |", "|---|---|---|---|---|---|"]
     for engine, rows in result.items():
-        for views, r in rows.items():
-            lines.append(f"| {engine} | {views} | {r['cases']} | {100 * r['median']:.1f} % | "
+        for label, r in rows.items():
+            lines.append(f"| {engine} | {label} | {r['cases']} | {100 * r['median']:.1f} % | "
                          f"{100 * r['p90']:.1f} % | {r['worst_of_albedo']:.3f} |")
-    (out / "rectangle_lights.md").write_text("\n".join(lines) + "\n")
+    (out / "area_lights.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
