@@ -330,13 +330,14 @@ def refl_search(capture, x, r):
 
 @settings(max_examples=80)
 @given(centre=points(), size_u=spread(1e-3, 1e3), size_v=spread(1e-3, 1e3), facing=unit_vectors(),
-       alpha=spread(brdf.MIN_ALPHA, 1.0), v=unit_vectors(upper=True), corner=st.booleans())
-def test_a_rectangles_highlight_is_finite_and_at_most_the_lobes_albedo(centre, size_u, size_v, facing,
-                                                                      alpha, v, corner):
-    """Any rectangle light anywhere that reaches the receiver (in front of it, as the shader
-    asks before it integrates; the receiver a hair in front of one of its corners too), any lobe
-    and view: its glossy highlight of unit radiance is finite, not negative and at most what the
-    whole lobe reflects (its albedo, 5 % over it allowed for the integral's estimate)."""
+       alpha=spread(brdf.MIN_ALPHA, 1.0), v=unit_vectors(upper=True), corner=st.booleans(),
+       ellipse=st.booleans())
+def test_an_area_lights_highlight_is_finite_and_at_most_the_lobes_albedo(centre, size_u, size_v, facing,
+                                                                        alpha, v, corner, ellipse):
+    """Any rectangle or ellipse light anywhere that reaches the receiver (in front of it, as the
+    shader asks before it integrates; the receiver a hair in front of its bounding corner too),
+    any lobe and view: its glossy highlight of unit radiance is finite, not negative and at most
+    what the whole lobe reflects (its albedo, 5 % over it allowed for the integral's estimate)."""
     from gi_addon.core import glossy_lights
     assume(v[2] > 1e-3)
     if not corner and float(-centre @ facing) < 0.0:
@@ -344,7 +345,7 @@ def test_a_rectangles_highlight_is_finite_and_at_most_the_lobes_albedo(centre, s
     u = np.cross(facing, [0.3, 0.8, 0.1])
     assume(np.linalg.norm(u) > 1e-3)
     u = u / np.linalg.norm(u)
-    e = lights.Emitter("r", lights.KIND_POLYGON, np.ones(3), centre, facing,
+    e = lights.Emitter("r", lights.KIND_POLYGON, np.ones(3), centre, facing, ellipse=ellipse,
                        axis_u=0.5 * size_u * u, axis_v=0.5 * size_v * np.cross(facing, u))
     reach = lights.IN_PLANE * (np.linalg.norm(e.axis_u) + np.linalg.norm(e.axis_v))
     x = (centre + e.axis_u + e.axis_v + 2.0 * reach * facing)[None] if corner else np.zeros((1, 3))
