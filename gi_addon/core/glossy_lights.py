@@ -21,7 +21,7 @@ from . import brdf
 from .brdf import ggx_cap_integral, ggx_polygon_integral
 
 POINT_CAP = 0.5   # a light's cap narrower than this share of the lobe's α is taken as its centre
-TINY_CAP = 1e-3   # and one narrower than this (radians) always, a rectangle too (float32's limit)
+TINY_CAP = 1e-3   # and one narrower than this (radians) always, an area light's too (float32's limit)
 
 
 def is_point_cap(s2, alpha, area: bool):
@@ -44,9 +44,9 @@ def emitter_cap(emitter: lightmath.Emitter, x: np.ndarray):
     equal-area one of an ellipse) is the cap of its solid angle Ω, 1 − cos σ = Ω / 2π, about
     the mean direction of its solid angle, ∫ l dω = ½ Σ θ_i normalize(l̂_i × l̂_{i+1}) over
     its edges (Lambert's vector irradiance, `polygon_cap`): far away that is the disc of its
-    foreshortened area about its centre, and a large light close by keeps the sky it covers
-    (the foreshortened disc about its centre lost 80-99 % of a rough floor's highlight under a
-    6 × 3 m light 0.6 m above it). The spot cone is taken at the centre."""
+    foreshortened area about its centre. An area light's lobe is integrated over its shape
+    (emitter_glossy); its cap stands for it only where it is tiny (is_point_cap). The spot cone
+    is taken at the centre."""
     x = np.asarray(x, np.float64)
     if emitter.kind == lightmath.KIND_DISTANT:
         s2 = np.sin(min(max(emitter.radius, 1e-6), 0.5 * np.pi)) ** 2
