@@ -66,12 +66,20 @@ vec3 horizon_middle(vec3 n, vec3 c)
   return t;
 }
 
-/* One edge's share of Lambert's formula, towards z. */
-float lambert_edge_z(vec3 p, vec3 q)
+/* One edge's term of Lambert's formula, the angle from p to q times normalize(p x q): half
+ * their sum over a polygon's edges is the integral of l over it (twin: core/brdf.py
+ * lambert_edges). */
+vec3 lambert_edge(vec3 p, vec3 q)
 {
   vec3 c = cross(p, q);
   float s = length(c);
-  return s > 1e-12 ? atan(s, dot(p, q)) * c.z / s : 0.0;
+  return s > 1e-12 ? atan(s, dot(p, q)) / s * c : vec3(0.0);
+}
+
+/* Its share towards z. */
+float lambert_edge_z(vec3 p, vec3 q)
+{
+  return lambert_edge(p, q).z;
 }
 
 /* The most vertices of a polygon whose GGX mass is taken (a cap's, a light's rectangle). */

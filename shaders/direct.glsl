@@ -10,7 +10,7 @@
 /* A convex polygon (vertices relative to the viewer) as the cap of its solid angle about the
  * mean direction of its solid angle: sin²σ, and the direction up to its sign (twin:
  * core/glossy_lights.py polygon_cap). */
-float polygon_cap(vec3 rel[POLYGON_VERTICES], int k, out vec3 mean)
+float polygon_cap(vec3 rel[MASS_VERTICES], int k, out vec3 mean)
 {
   vec3 o = rel[0] / max(length(rel[0]), 1e-30);
   float omega = 0.0;
@@ -24,11 +24,8 @@ float polygon_cap(vec3 rel[POLYGON_VERTICES], int k, out vec3 mean)
   omega = min(abs(omega), 2.0 * PI);
   vec3 f = vec3(0.0);
   for (int i = 0; i < k; i++) {
-    vec3 a = rel[i] / max(length(rel[i]), 1e-30);
-    vec3 b = rel[(i + 1) % k] / max(length(rel[(i + 1) % k]), 1e-30);
-    vec3 cr = cross(a, b);
-    float sn = length(cr);
-    if (sn > 1e-12) { f += atan(sn, dot(a, b)) / sn * cr; }
+    f += lambert_edge(rel[i] / max(length(rel[i]), 1e-30),
+                      rel[(i + 1) % k] / max(length(rel[(i + 1) % k]), 1e-30));
   }
   float len = length(f);
   mean = f / max(len, 1e-30);
@@ -36,8 +33,19 @@ float polygon_cap(vec3 rel[POLYGON_VERTICES], int k, out vec3 mean)
   return len > 1e-12 ? clamp(t * (2.0 - t), 0.0, 1.0) : 0.0;
 }
 
-/* An extended emitter as a cap of the sky seen from x: its centre direction, sin²σ and the
- * radiance inside it (twin: core/glossy_lights.py emitter_cap). */
+/* An area light's cap from its polygon (light_shape's, relative to the receiver): its
+ * direction, towards the light's centre d (the centre's direction for a receiver in the
+ * light's plane), and sin²σ (twin: core/glossy_lights.py area_cap). */
+vec3 area_cap(vec3 rel[MASS_VERTICES], int k, vec3 d, out float sin2_s)
+{
+  vec3 mean;
+  sin2_s = polygon_cap(rel, k, mean);
+  return sin2_s > 0.0 ? (dot(mean, d) > 0.0 ? mean : -mean) : d / max(length(d), 1e-15);
+}
+
+/* A sun's or a sized point or spot light's cap of the sky seen from x: its centre direction,
+ * sin²σ and the radiance inside it (twin: core/glossy_lights.py emitter_cap; an area light's
+ * is area_cap's). */
 vec3 emitter_cap(Emitter e, vec3 x, out float sin2_s, out vec3 radiance)
 {
   if (e.kind == KIND_DISTANT) {
@@ -49,18 +57,7 @@ vec3 emitter_cap(Emitter e, vec3 x, out float sin2_s, out vec3 radiance)
   vec3 d = e.position - x;
   float dist2 = max(dot(d, d), 1e-30);
   vec3 c = d * inversesqrt(dist2);
-  if (e.kind == KIND_POLYGON) {
-    vec3 rel[POLYGON_VERTICES];
-    int k = emitter_polygon(e, x, rel);
-    vec3 mean;
-    sin2_s = polygon_cap(rel, k, mean);
-    if (sin2_s > 0.0) {
-      c = dot(mean, d) > 0.0 ? mean : -mean;
-    }
-  }
-  else {
-    sin2_s = e.radius * e.radius / (dist2 + e.radius * e.radius);
-  }
+  sin2_s = e.radius * e.radius / (dist2 + e.radius * e.radius);
   radiance = spot_attenuation(e, -c) * e.emission;
   return c;
 }
@@ -114,10 +111,21 @@ int light_shape(Emitter e, vec3 x, out vec3 rel[MASS_VERTICES], out vec3 grid[PO
 vec3 emitter_glossy(Emitter e, vec3 x, vec3 n, vec3 v, float alpha, out vec3 rep)
 {
   float s2;
-  vec3 radiance;
-  vec3 c = emitter_cap(e, x, s2, radiance);
-  float sigma = sqrt(s2);
+  vec3 radiance, c;
   bool area = e.kind == KIND_POLYGON;
+  vec3 rel[MASS_VERTICES];
+  vec3 grid[POLYGON_GRID * POLYGON_GRID];
+  vec3 facing;
+  int k = 0;
+  if (area) {      /* the polygon once, for its cap and its integral */
+    k = light_shape(e, x, rel, grid, facing);
+    c = area_cap(rel, k, e.position - x, s2);
+    radiance = spot_attenuation(e, -c) * e.emission;
+  }
+  else {
+    c = emitter_cap(e, x, s2, radiance);
+  }
+  float sigma = sqrt(s2);
   if (sigma < TINY_CAP || (!area && sigma < POINT_CAP * alpha)) {
     rep = c;
     float nc = dot(n, c);
@@ -126,10 +134,6 @@ vec3 emitter_glossy(Emitter e, vec3 x, vec3 n, vec3 v, float alpha, out vec3 rep
   }
   LobeSamples samples = lobe_samples(alpha, n, v);
   if (area) {
-    vec3 rel[MASS_VERTICES];
-    vec3 grid[POLYGON_GRID * POLYGON_GRID];
-    vec3 facing;
-    int k = light_shape(e, x, rel, grid, facing);
     return ggx_polygon_integral(alpha, n, v, rel, k, grid, facing, samples, rep) * radiance;
   }
   return ggx_cap_integral(alpha, n, v, c, s2, false, samples, rep) * radiance;

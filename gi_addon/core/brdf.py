@@ -242,13 +242,19 @@ def ggx_polygon_mass(alpha, n, v, poly, c, subdivisions: int):
     al = np.asarray(alpha, np.float64)[..., None]
     stretched = _unit(np.stack([_dot(h, t[..., None, :]) / al, _dot(h, bt[..., None, :]) / al,
                                 _dot(h, n[..., None, :])], axis=-1))
-    p, q = stretched, np.roll(stretched, -1, axis=-2)
+    e = lambert_edges(stretched, np.roll(stretched, -1, axis=-2))[..., 2].sum(axis=-1)
+    mass = np.abs(0.5 * e) / np.pi
+    return np.where(valid[..., 0::3].any(axis=-1), np.clip(mass, 0.0, 1.0), 0.0)
+
+
+def lambert_edges(p, q):
+    """Each edge's term (..., 3) of Lambert's formula, θ normalize(p × q) for unit p, q (...,
+    3), θ the angle between them (0 for an edge of no length): half their sum over a polygon's
+    edges is ∫ l dω over it (lambert_edge in caps.glsl)."""
     cr = np.cross(p, q)
     s = np.linalg.norm(cr, axis=-1)
     theta = np.arctan2(s, _dot(p, q))
-    e = np.where(s > 1e-12, theta * cr[..., 2] / np.maximum(s, 1e-30), 0.0).sum(axis=-1)
-    mass = np.abs(0.5 * e) / np.pi
-    return np.where(valid[..., 0::3].any(axis=-1), np.clip(mass, 0.0, 1.0), 0.0)
+    return np.where((s > 1e-12)[..., None], (theta / np.maximum(s, 1e-30))[..., None] * cr, 0.0)
 
 
 def _arc_nearest(a, b, r):

@@ -1,4 +1,4 @@
-"""What a glossy lobe reflects of a light with extent (twin of direct.glsl's emitter_cap,
+"""What a glossy lobe reflects of a light with extent (twin of direct.glsl's emitter_cap, area_cap,
 light_shape and emitter_glossy, same names).
 
 A lobe sees an area light (rectangle, disk, ellipse) as its own shape (`light_shape`) and
@@ -41,7 +41,7 @@ def emitter_cap(emitter: lightmath.Emitter, x: np.ndarray):
     direction (P, 3), sin²σ (P,) and the radiance inside it (P, 3) (direct.glsl emitter_cap).
     A sun is its own cap (σ its angular radius, radiance E / (π sin²σ)); a disc of radius ρ at
     distance d is the cap sin²σ = ρ² / (d² + ρ²) it subtends; an area light (its polygon, the
-    equal-area one of an ellipse) is the cap of its solid angle Ω, 1 − cos σ = Ω / 2π, about
+    octagon of an ellipse, light_shape's) is the cap of its solid angle Ω, 1 − cos σ = Ω / 2π, about
     the mean direction of its solid angle, ∫ l dω = ½ Σ θ_i normalize(l̂_i × l̂_{i+1}) over
     its edges (Lambert's vector irradiance, `polygon_cap`): far away that is the disc of its
     foreshortened area about its centre. An area light's lobe is integrated over its shape
@@ -56,13 +56,21 @@ def emitter_cap(emitter: lightmath.Emitter, x: np.ndarray):
     dist2 = np.maximum(np.einsum('pc,pc->p', d, d), 1e-30)
     c = d / np.sqrt(dist2)[:, None]
     if emitter.kind == lightmath.KIND_POLYGON:
-        mean, s2 = polygon_cap(lightmath.emitter_polygon(emitter, x) - x[:, None, :])
-        c = np.where((np.einsum('pc,pc->p', mean, d) > 0.0)[:, None], mean, -mean)
-        c = np.where((s2 > 0.0)[:, None], c, d / np.sqrt(dist2)[:, None])
+        c, s2 = area_cap(light_shape(emitter, x)[0], d)
     else:
         s2 = emitter.radius ** 2 / (dist2 + emitter.radius ** 2)
     radiance = lightmath.spot_attenuation(emitter, -c)[:, None] * emitter.emission
     return c, s2, radiance
+
+
+def area_cap(rel: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An area light's cap from its polygon rel (P, k, 3) relative to the receivers: its
+    direction (P, 3), towards the light's centre d (P, 3) (the centre's direction where the
+    receiver lies in the light's plane), and sin²σ (P,) (direct.glsl area_cap)."""
+    mean, s2 = polygon_cap(rel)
+    c = np.where((np.einsum('pc,pc->p', mean, d) > 0.0)[:, None], mean, -mean)
+    centre = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-15)
+    return np.where((s2 > 0.0)[:, None], c, centre), s2
 
 
 def polygon_cap(rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -78,11 +86,7 @@ def polygon_cap(rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     triple = np.einsum('pvc,pvc->pv', o, np.cross(a, b))
     denom = 1.0 + np.einsum('pvc,pvc->pv', o, a) + np.einsum('pvc,pvc->pv', a, b) + np.einsum('pvc,pvc->pv', b, o)
     omega = np.minimum(np.abs((2.0 * np.arctan2(triple, denom)).sum(axis=1)), 2.0 * np.pi)
-    nxt = np.roll(u, -1, axis=1)
-    cr = np.cross(u, nxt)
-    sn = np.linalg.norm(cr, axis=-1)
-    theta = np.arctan2(sn, np.einsum('pvc,pvc->pv', u, nxt))
-    f = (np.where(sn > 1e-12, theta / np.maximum(sn, 1e-30), 0.0)[..., None] * cr).sum(axis=1)
+    f = brdf.lambert_edges(u, np.roll(u, -1, axis=1)).sum(axis=1)
     length = np.linalg.norm(f, axis=-1)
     mean = f / np.maximum(length, 1e-30)[:, None]
     t = omega / (2.0 * np.pi)
@@ -124,13 +128,17 @@ def emitter_glossy(emitter: lightmath.Emitter, x: np.ndarray, n: np.ndarray, v: 
     (light_shape, brdf.ggx_polygon_integral); a sphere or a sun over its cap (emitter_cap;
     brdf.ggx_cap_integral, the lobe integration); a light whose cap is narrow (is_point_cap) is
     the lobe at the cap's centre times the cap's irradiance."""
-    c, s2, radiance = emitter_cap(emitter, x)
-    a = np.broadcast_to(np.asarray(alpha, np.float64), s2.shape)
     area = emitter.kind == lightmath.KIND_POLYGON
+    if area:      # the polygon once, for its cap and its integral (as the shader makes it)
+        rel, grid, facing = light_shape(emitter, x)
+        c, s2 = area_cap(rel, emitter.position - np.asarray(x, np.float64))
+        radiance = lightmath.spot_attenuation(emitter, -c)[:, None] * emitter.emission
+    else:
+        c, s2, radiance = emitter_cap(emitter, x)
+    a = np.broadcast_to(np.asarray(alpha, np.float64), s2.shape)
     point = is_point_cap(s2, a, area)
     at_centre, _ = ggx_cap_integral(a, n, v, c, s2, integration="point")
     if area:
-        rel, grid, facing = light_shape(emitter, x)
         lobe, rep = ggx_polygon_integral(a, n, v, rel, grid, facing)
     else:
         lobe, rep = ggx_cap_integral(a, n, v, c, s2, integration="lobe")
