@@ -19,7 +19,7 @@ reference's own noise, whose fixed seed keeps most of it out of Δ). Also each f
 (relMSE against the converged frame), averaged.
 
 Writes bench/results/animation.{md,json}. Run: .venv/bin/python bench/animation.py [--quick]
-(--quick: 256 reference samples and the Default preset alone, for a look).
+(--quick: 256 reference samples and the Preview preset alone, for a look).
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ import numpy as np  # noqa: E402
 SIZE = (128, 96)
 FRAMES = range(1, 9)
 PARTS = {"sphere moving": (1, 2, 3), "light moving": (4, 5, 6), "repeated": (7,)}   # pair k: k → k + 1
-PRESETS = ("PREVIEW", "DEFAULT", "HIGH")
+PRESETS = ("DRAFT", "PREVIEW", "FINAL")
 REFERENCE_SAMPLES = 2048
 DENOISED_SAMPLES = (1, 2, 4, 8, 16, 32, 64, 128, 256)
 
@@ -119,7 +119,7 @@ def main(argv) -> int:
     import gi_addon
     gi_addon.register()
     quick = "--quick" in argv
-    presets = ("DEFAULT",) if quick else PRESETS
+    presets = ("PREVIEW",) if quick else PRESETS
     started = time.perf_counter()
     reference = cycles(256 if quick else REFERENCE_SAMPLES, False)
     result = {"size": SIZE, "frames": list(FRAMES), "reference_samples": 256 if quick else REFERENCE_SAMPLES,
@@ -183,7 +183,7 @@ def markdown(r: dict) -> str:
                      f"{o['all pairs']:.4f} against {c['all pairs']:.4f}; frames bit-identical to each "
                      f"rendered alone: {'yes' if o['identical_to_alone'] else 'NO'}.")
     lines += ["", "What each frame kept of the one before (Default):", ""]
-    reuse = r["ours"].get("DEFAULT", next(iter(r["ours"].values())))["reuse"]
+    reuse = r["ours"].get("PREVIEW", next(iter(r["ours"].values())))["reuse"]
     for frame, u in zip(r["frames"], reuse):
         lines.append(f"- frame {frame} ({u['why']}): {kept_words(u)}")
     return "\n".join(lines) + "\n"

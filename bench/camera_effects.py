@@ -9,7 +9,7 @@ in this run:
   about 8 pixels and the backdrop over about 5;
 - motion blur: a shutter of 1 frame at frame 2 of `build.animate_camera_scene` (the sphere
   crossing a third of the frame, the near box turning).
-Ours at the default preset with Lens Samples or Shutter Samples 1…64, the effect off, and Cycles
+Ours at the preview preset with Lens Samples or Shutter Samples 1…64, the effect off, and Cycles
 with its denoiser at a few sample counts. Writes bench/results/camera_effects.md and .json.
 Run: .venv/bin/python bench/camera_effects.py
 """
@@ -76,7 +76,7 @@ def cycles(make, samples: int, denoise: bool, on: bool = True):
 
 
 def ours(make, knob: str, count: int | None):
-    """(Combined, seconds) at the default preset with `knob` = `count` (None: the effect off),
+    """(Combined, seconds) at the preview preset with `knob` = `count` (None: the effect off),
     after a warm-up render."""
     def once():
         scene = sized(make(count is not None))
@@ -121,7 +121,7 @@ def main():
     (out / "camera_effects.json").write_text(json.dumps(
         {"size": SIZE, "reference_samples": REFERENCE_SAMPLES, "effects": results}, indent=1))
     lines = [f"# Depth of field and motion blur against Cycles ({REFERENCE_SAMPLES} spp), {SIZE[0]}×{SIZE[1]}",
-             "", "camera_perspective, Combined of direct light (no bounces), default preset; this machine "
+             "", "camera_perspective, Combined of direct light (no bounces), preview preset; this machine "
              "(2 cores, Mesa llvmpipe), times in the same run.", ""]
     for name, r in results.items():
         lines += [f"## {name.capitalize()}: {r['what']}", "",

@@ -27,7 +27,7 @@ from image_metrics import flip_ldr, rel_mse  # noqa: E402
 
 SCENES = ("point", "point_sized", "spot", "sun", "area_square", "area_rectangle", "area_disk",
           "area_ellipse")
-PRESETS = ("PREVIEW", "DEFAULT", "HIGH")
+PRESETS = ("DRAFT", "PREVIEW", "FINAL")
 SIZE = (96, 72)
 
 

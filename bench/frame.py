@@ -1,7 +1,7 @@
 """Where a frame's time goes, before and after the frame was rebuilt (issue 8), in one run.
 
 For the Cornell room (area light, three metals, two mirrors) and world_hdri (a real HDRI and a
-point light), at the default and high presets, it renders a frame with this checkout and with
+point light), at the default and final presets, it renders a frame with this checkout and with
 an older commit (default: b0b81f5, the last before the rebuild), checked out into a temporary
 git worktree beside this one, each in its own process of this same Python with the bpy module.
 Every frame is a first frame: the capture cache is cleared, and both commits compile their
@@ -31,7 +31,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "bench" / "results"
 SCENES = ("cornell_metals", "world_hdri")
-PRESETS = ("default", "high")
+PRESETS = ("preview", "final")
 DEFAULT_OLD = "b0b81f54eaf3d08efe4a48221fe2d6e07e2e976d"
 STAGES = ("upload", "shadows", "captures", "shading", "film", "write")
 

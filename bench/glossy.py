@@ -4,7 +4,7 @@ Carlo reference over the same captures and against Cycles, with their time per f
 On rough_metals (copper 0.2, silver 0.4 and gold 0.7 near red, blue and green walls under an
 area light) and rough_metals_hdri (the same room open to the city HDRI), at the references' size
 (192×144), one reflection bounce (the references: Cycles, 4096 samples, max bounces 1), every
-other knob the default preset's:
+other knob the preview preset's:
  - the clusters for K = 6 to 1536 (K as given: "More for Narrow Lobes" off), uniform and
    adaptive, point and disc solid angles, localized or not, oriented and normalized; then the
    default (96 uniform, disc, localized, oriented, normalized, more clusters for narrow lobes:
@@ -77,7 +77,7 @@ def measure_scene(name: str, quick: bool) -> dict:
     scene = open_scene(name)
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     ref = read_multilayer_exr(str(REPO / "tests" / "references" / f"passes_{name}.exr"))
-    base = preset("default").with_(reflection_bounces=1)
+    base = preset("preview").with_(reflection_bounces=1)
     repeats = 1 if quick else REPEATS
     render(exported, base, 1)   # compile the shaders, build the albedo table
     mc, mc_time = render(exported, base.with_(glossy_method="monte_carlo", monte_carlo_samples=MC_SAMPLES), 1)

@@ -4,7 +4,7 @@ A floor of Glossy BSDF (GGX, white) under one light from the side, seen where it
 light: a 2:1 area light of 0.25 or 1.0 m, a 4 × 2 m panel 0.8 m above the floor close to
 what it lights, the 1 m light seen from 0.3 m above the floor (grazing views), a disk of 1 m,
 and a sphere light of radius 0.1 or 0.4 m, at roughness 0.1 to 1. Cycles renders Glossy Direct at 1024 samples with no bounces (the
-reference, timed in this run); our engine renders it at the default preset. Per case: relMSE
+reference, timed in this run); our engine renders it at the preview preset. Per case: relMSE
 and FLIP of Glossy Direct on the floor, and the ratio of its mean to Cycles'.
 
 With `--before PATH` (a checkout of an older commit, its own shaders beside its gi_addon), the
@@ -139,7 +139,7 @@ def table(rows) -> str:
     lines = ["# Glossy highlights of lights with extent against Cycles", "",
              f"A Glossy BSDF floor (GGX) under one light, {SIZE[0]}×{SIZE[1]}, Glossy Direct on the floor "
              f"(two pixels inside its edges) against Cycles at {CYCLES_SAMPLES} samples with no bounces; "
-             "default preset. Written by bench/glossy_lights.py"
+             "preview preset. Written by bench/glossy_lights.py"
              + (", `before` an older checkout in the same run." if before else "."), "",
              "| light | roughness | Cycles mean | relMSE before → after | FLIP before → after | mean / Cycles' before → after |"
              if before else "| light | roughness | Cycles mean | relMSE | FLIP | mean / Cycles' |",

@@ -1,7 +1,7 @@
 """Node-graph materials: what shading a procedural material per sample costs, what compiling
 many of them costs, and how close the result is to Cycles.
 
-1. Shading cost. A plane and a sphere under a sun from the side, 160×120, the default preset
+1. Shading cost. A plane and a sphere under a sun from the side, 160×120, the preview preset
    (indirect light on): once with a plain Principled BSDF of constant colour and roughness, once
    with a 21-node procedural one (Object coordinates through a Mapping into a Brick texture and
    a Checker, a Color Ramp on a Gradient, Overlay and Multiply mixes, a Math chain driving the
@@ -127,12 +127,12 @@ def shading_scene(kind: str):
 
 
 def ours_twice(make):
-    """(Combined, first render s, second render s) at the default preset."""
+    """(Combined, first render s, second render s) at the preview preset."""
     times, image = [], None
     for _ in range(2):
         scene = make()
         start = time.perf_counter()
-        image = render_passes(scene, preset='DEFAULT')["Combined"][..., :3]
+        image = render_passes(scene, preset='PREVIEW')["Combined"][..., :3]
         times.append(time.perf_counter() - start)
     return image, times[0], times[1]
 
@@ -209,7 +209,7 @@ def main():
         {"size": SIZE, "reference_samples": REFERENCE_SAMPLES, "shading": shading,
          "compiling": compiling, "objects": OBJECTS}, indent=1))
     p, q = shading["plain"], shading["procedural"]
-    lines = [f"# Node-graph materials, {SIZE[0]}×{SIZE[1]}, default preset",
+    lines = [f"# Node-graph materials, {SIZE[0]}×{SIZE[1]}, preview preset",
              "", "This machine (2 cores, Mesa llvmpipe), times in the same run.", "",
              "## Shading cost: a plane and a sphere, sun from the side, indirect light on", "",
              "| material | nodes | ours (s) | relMSE vs Cycles | FLIP | Cycles "

@@ -1,4 +1,4 @@
-"""Peak memory and time of a frame at 960×540, 1920×1080 and 3840×2160 (default preset, Cornell
+"""Peak memory and time of a frame at 960×540, 1920×1080 and 3840×2160 (preview preset, Cornell
 room), before and after the frame was tiled (issue 11), in one run; and the memory estimate's
 terms against what each one alone measures.
 

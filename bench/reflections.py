@@ -11,7 +11,7 @@ linear + secant with (MAX linear, secant) = (6, 1), (12, 2), (24, 4) the default
   of the mirror term reflectance × radiance on the reflective samples. A second measurement
   per setting captures the cube maps with that setting (so the second round sees the first
   round's mirrors through it): ms per capture, and the same relMSE against its own exact;
-* against Cycles: our full Combined (default preset with that search: preset CUSTOM) against
+* against Cycles: our full Combined (preview preset with that search: preset CUSTOM) against
   Cycles' Combined at CYCLES_SAMPLES spp, relMSE and FLIP over the pixels whose Cycles Object
   Index is 1 or 2 (gold and silver spheres; the copper cube is rough and gets no cube map);
 * cost: the engine's frame time (timings["total"], best of FRAME_REPEATS after a warm-up, the
@@ -119,7 +119,7 @@ def cycles_reference():
 
 
 def _configure(scene, setting: Setting | None):
-    """Preset CUSTOM (its knobs default to the default preset's) with one search setting;
+    """Preset CUSTOM (its knobs default to the preview preset's) with one search setting;
     None: no mirror bounces (no cube maps)."""
     g = scene.gi_addon
     g.preset = 'CUSTOM'
@@ -141,7 +141,7 @@ def render_frames(reference, direct_diffuse, mask):
     custom = scene.gi_addon.quality()
     # mirror_roughness comes back through a float32 property (0.1 → 0.10000000149).
     assert custom.with_(mirror_roughness=round(custom.mirror_roughness, 6)) == Quality(), \
-        f"preset CUSTOM with the default search should equal the default preset: {custom}"
+        f"preset CUSTOM with the default search should equal the preview preset: {custom}"
     render_passes(scene, *SIZE)                     # warm-up: shader compilation
     ref = reference["Combined"][..., :3]
     ref_direct = direct_diffuse["Combined"][..., :3]
@@ -449,7 +449,7 @@ def markdown(result, wall_s) -> str:
         "  shaded by the same GPU shading; every search on the same cube maps (captured with the default",
         "  search, "
         f"{result['capture_rounds']} rounds). FLIP: images zero off the mirrors, FLIP map averaged over them.",
-        f"* **vs Cycles**: our full Combined (default preset with that search) against Cycles CPU at {cs} spp",
+        f"* **vs Cycles**: our full Combined (preview preset with that search) against Cycles CPU at {cs} spp",
         f"  ({result['cycles_seconds']:.1f} s), over the {result['reflective_pixels_cycles']} pixels whose "
         "Object Index is 1 or 2 (gold, silver).",
         f"  Cycles' own noise there: {result['cycles_check_samples']} spp against {cs} spp gives relMSE "

@@ -1,6 +1,6 @@
 """Glass through distance impostors against classic refraction and Cycles.
 
-Two scenes, 160×120, the default preset: a glass sphere on a checker floor under the forest HDRI
+Two scenes, 160×120, the preview preset: a glass sphere on a checker floor under the forest HDRI
 (the trees, the sky and the floor each show through it), and a glass block (a turned cube) in a
 room of coloured walls lit by a sun through its open side and the same HDRI. Each with a Glass
 BSDF (colour (1, 0.8, 0.6), IOR 1.45), a Principled BSDF of Transmission 1, and a rough Glass BSDF
@@ -84,9 +84,9 @@ def measure(make, kind, roughness, tmp: Path) -> dict:
            "cycles_64_rel_mse": rel_mse(timed["Combined"][..., :3], ref, mask)}
     for method in ("linear_secant", "classic"):
         scene.gi_addon.reflection_method = method
-        render_passes(scene, preset='DEFAULT')
+        render_passes(scene, preset='PREVIEW')
         start = time.perf_counter()
-        image = render_passes(scene, preset='DEFAULT')["Combined"][..., :3]
+        image = render_passes(scene, preset='PREVIEW')["Combined"][..., :3]
         row[method] = {"seconds": time.perf_counter() - start, "rel_mse": rel_mse(image, ref, mask),
                        "flip_glass": flip_ldr(image, ref, mask), "flip_image": flip_ldr(image, ref)}
     return row
@@ -105,7 +105,7 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     (out / "refraction.json").write_text(json.dumps(
         {"size": SIZE, "reference_samples": REFERENCE_SAMPLES, "rows": rows}, indent=1))
-    lines = [f"# Glass: distance impostors against classic refraction, {SIZE[0]}×{SIZE[1]}, default preset",
+    lines = [f"# Glass: distance impostors against classic refraction, {SIZE[0]}×{SIZE[1]}, preview preset",
              "", f"Cycles at {REFERENCE_SAMPLES} samples, 8 bounces, is the truth; this machine (2 cores, "
              "Mesa llvmpipe), times in the same run. relMSE and FLIP over the glass object's pixels; "
              "FLIP of the whole image beside them.", "",

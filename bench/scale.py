@@ -5,7 +5,7 @@
 - images: one packed image of 1k², 4k² and 8k² texels on every surface's colour;
 all on the lights_point sample scene at 320×240.
 
-For each case: our export alone (export_scene), our F12 render with the preview preset (its
+For each case: our export alone (export_scene), our F12 render with the draft preset (its
 stage timings, export included) and its peak memory above the process's before it
 (tests/memory_probe.py's high-water mark), then Cycles at 16 samples (CPU) in a process of its
 own, its time and peak memory measured the same way.
@@ -94,7 +94,7 @@ if engine_name == "ours":
     result["triangles"] = exported.triangle_count
     del exported
     scene.render.engine = engine.ENGINE_ID
-    scene.gi_addon.preset = "PREVIEW"
+    scene.gi_addon.preset = "DRAFT"
     memory_probe._warm_up(bpy, engine)
 else:
     scene.render.engine = "CYCLES"
@@ -152,7 +152,7 @@ def main(argv=None) -> int:
     lines = [f"# Scale against Cycles: instances, triangles and images ({machine})", "",
              "Written by `bench/scale.py` (see its docstring). lights_point at 320×240 with geometry-node "
              "instances of a 12-triangle cube, one mesh of many triangles, or one packed image on every "
-             "surface; ours: the preview preset; Cycles: 16 samples, CPU. Memory: the render's peak "
+             "surface; ours: the draft preset; Cycles: 16 samples, CPU. Memory: the render's peak "
              "above the process's memory before it (kernel high-water mark).", "",
              "| case | triangles | ours: export (s) | ours: frame (s) | ours: memory (MiB) | "
              "Cycles (s) | Cycles memory (MiB) | time ratio | memory ratio | ours: stages |",

@@ -1,7 +1,7 @@
 """Adaptive shading: what lighting each pixel once where its supersamples see one surface buys
 and costs, on every sample scene, in one run.
 
-For each sample scene (sample_scenes/*.blend, at --size, default preset, full global
+For each sample scene (sample_scenes/*.blend, at --size, preview preset, full global
 illumination): our frame with Adaptive Shading off (every supersample lit, as before it existed)
 and on, each timed as a first frame (programs compiled, nothing kept: the frame cache cleared)
 after a warm-up render of that mode, and compared with Cycles' converged render (--samples,
@@ -46,7 +46,7 @@ def ours(name: str, size, adaptive: bool):
         scene.gi_addon.adaptive_shading = adaptive
         engine._FRAME_CACHE.clear()
         start = time.perf_counter()
-        passes = render_passes(scene, preset="DEFAULT")
+        passes = render_passes(scene, preset="PREVIEW")
         seconds = time.perf_counter() - start
     return passes["Combined"][..., :3], seconds, dict(engine.last_render.get("plan", {}))
 
@@ -88,7 +88,7 @@ def write(rows, size, samples):
     RESULTS.mkdir(parents=True, exist_ok=True)
     meta = {"size": list(size), "reference_samples": samples, "machine": f"{platform.machine()}, Mesa llvmpipe"}
     (RESULTS / "shading_rate.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
-    lines = [f"# Adaptive shading on every sample scene ({size[0]}×{size[1]}, default preset; "
+    lines = [f"# Adaptive shading on every sample scene ({size[0]}×{size[1]}, preview preset; "
              f"{meta['machine']})", "",
              f"Error: Combined against Cycles {samples} spp at the same size. Time: a first frame "
              "with compiled programs (nothing kept between frames). Edges: pixels lit at every "

@@ -4,7 +4,7 @@ same scenes, in one run, and each scene's Pareto front of time against error.
 For each scene (default: the sample scenes with full global illumination, --scenes for others
 or `all`), at --size (default 200×150):
 - truth: Cycles at --truth samples (default 1024), the scene's own bounces, no denoising;
-- ours: each preset, and the default preset with one knob moved at a time (KNOBS), each timed
+- ours: each preset, and the preview preset with one knob moved at a time (KNOBS), each timed
   as a frame with nothing kept from the one before (programs compiled, the frame cache
   cleared), the time the front is drawn by, and again (the same frame once more in the same
   process, which keeps what did not change: pipeline.FrameCache);
@@ -45,7 +45,7 @@ from image_metrics import flip_ldr, rel_mse  # noqa: E402
 RESULTS = ROOT / "bench" / "results"
 SCENES = ("cornell_metals", "diffuse_room", "world_hdri", "rough_metals_hdri", "mirror_box_open",
           "metal_sun_sky")
-# The default preset with one knob moved: (label, {knob: value}).
+# The preview preset with one knob moved: (label, {knob: value}).
 KNOBS = (
     ("supersampling 2", {"supersampling": 2}),
     ("supersampling 4", {"supersampling": 4}),
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
                                "flip": flip_ldr(image, truth), "rel_mse": rel_mse(image, truth)})
                 print(name, json.dumps(points[-1]), flush=True)
 
-            for preset in ("preview", "default", "high"):
+            for preset in ("draft", "preview", "final"):
                 image, first, warm = _ours(name, size, preset, None)
                 add("ours", preset, image, first, warm)
             for label, knobs in KNOBS:
@@ -176,7 +176,7 @@ def plot(results: dict) -> str:
             c = COLOURS[p["engine"]]
             parts.append(f'<circle cx="{x(tv):.1f}" cy="{y(fv):.1f}" r="{4 if p["front"] else 2.5}" fill="{c}">'
                          f'<title>{p["engine"]} {p["label"]}: {p["seconds"]:.2f} s, FLIP {p["flip"]:.4f}</title></circle>')
-            if p["engine"] == "ours" and p["label"] in ("preview", "default", "high"):
+            if p["engine"] == "ours" and p["label"] in ("draft", "preview", "final"):
                 parts.append(f'<text x="{x(tv) + 5:.1f}" y="{y(fv) - 4:.1f}" font-size="9">{p["label"]}</text>')
         for v in range(int(np.floor(t0)), int(np.ceil(t1)) + 1):
             if t0 <= v <= t1:

@@ -6,7 +6,7 @@ again until the session is done, the seconds inside each draw recorded (median, 
 percentile, maximum), and the time to the first image and to full quality; then the same after
 a view move (a 5° turn), after a moved object (its first reflective object, else its first
 mesh, 0.1 m) and after a material edit (that object's first material, its colour), each with
-what the session redid. In the same process: the Preview preset's whole frame
+what the session redid. In the same process: the Draft preset's whole frame
 (pipeline.render_frame) at the same size, the figure the issue holds a redraw to (no redraw
 longer than a tenth of it). The scenes' edits are exported
 before the session runs (view_update's work, timed apart: it is the main thread's too).
@@ -52,7 +52,7 @@ def edits(name):
 
     first, seconds = export()
     out = [("start", first, [], seconds)]
-    targets = plan_captures(first, preset('preview'))
+    targets = plan_captures(first, preset('draft'))
     meshes = [o for o in bpy.context.scene.objects if o.type == 'MESH']
     obj = next((o for o in meshes if targets and o.name == targets[0].name), None) or meshes[-1]
     obj.location.x += 0.1
@@ -80,7 +80,7 @@ def run(name):
     from gpu_context import run_in_gpu_context
     steps = edits(name)
     settings = Viewport()
-    quality = viewport_quality(settings.viewport_quality, preset('default'))
+    quality = viewport_quality(settings.viewport_quality, preset('preview'))
     cam = steps[0][1].camera
     view = ViewState.of(np.linalg.inv(cam.world_from_camera), cam.projection, *SIZE, cam.ortho)
     c, s = math.cos(math.radians(5.0)), math.sin(math.radians(5.0))

@@ -4,7 +4,7 @@ the triage against brute force, the unshadowed sum and Cycles.
 On the diffuse room (a closed room of coloured walls and boxes under a ceiling light) and the
 Cornell room with its three metals, at the references' size (128×96), full global illumination
 (the references: tests/references/gi_<scene>.exr, Cycles at 4096 samples with the scenes' own
-bounces, 8; ours: the default preset, whose light paths take the scenes' 8 diffuse bounces too),
+bounces, 8; ours: the preview preset, whose light paths take the scenes' 8 diffuse bounces too),
 for VPL counts 16 to 4096 (at least: whole paths), each seen by every point (interleave 1) and
 interleaved 6 × 6 (each point of a 6 × 6 block sees a 36th; the default), one round of bias
 compensation (the default) in all of them:
@@ -142,7 +142,7 @@ def measure_scene(name: str, quick: bool) -> dict:
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     ref = read_multilayer_exr(str(REPO / "tests" / "references" / f"gi_{name}.exr"))
     ref_di = ref["Diffuse Indirect"][..., :3]
-    base = preset("default")
+    base = preset("preview")
     render(exported, base.with_(vpl_count=16))          # compile the shaders
     passes, _, _ = render(exported, base.with_(indirect_light=False))
     mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)

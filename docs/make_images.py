@@ -164,7 +164,7 @@ def glass() -> np.ndarray:
         images = []
         for method, caption in (("classic", "classic refraction"), ("linear_secant", "distance impostors")):
             scene.gi_addon.reflection_method = method
-            images.append(labelled(render_passes(scene, preset='DEFAULT')["Combined"][..., :3], caption))
+            images.append(labelled(render_passes(scene, preset='PREVIEW')["Combined"][..., :3], caption))
         with tempfile.TemporaryDirectory() as tmp:
             ref = render_cycles(scene, 512, str(Path(tmp) / "glass.exr"), passes=[], max_bounces=8)
         images.append(labelled(ref["Combined"][..., :3], "Cycles, 512 samples"))

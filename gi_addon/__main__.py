@@ -137,7 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scene", type=Path, help="the .blend file")
     r.add_argument("-o", "--output", type=Path, required=True, action="append",
                    help="OUT.exr, OUT.png or OUT.jpg (repeat for several files of one render)")
-    r.add_argument("--preset", choices=sorted(q.PRESETS), default=None, help="quality preset")
+    r.add_argument("--preset", choices=[*q.PRESETS, *q.FORMER_PRESETS], default=None, metavar="NAME",
+                   help=f"quality preset: {', '.join(q.PRESETS)} (default: the file's; "
+                        + ", ".join(f"'{old}' is now '{new}'" for old, new in q.FORMER_PRESETS.items()) + ")")
     r.add_argument("--frames", type=parse_frames, default=None, help="A or A-B, negative frames as --frames=-10--1 (default: the current frame)")
     r.add_argument("--resolution", type=int, default=None, metavar="PERCENT",
                    help="resolution percentage (default: the file's)")
@@ -152,8 +154,11 @@ def build_parser() -> argparse.ArgumentParser:
         if k.cli:
             choices = k.ids + ((q.CLI_OFF,) if k.cli_off else ())
             off = f"; {q.CLI_OFF}: {q.KNOBS[k.cli_off].label} off" if k.cli_off else ""
-            r.add_argument(f"--{k.cli}", choices=choices, default=None, dest=f"knob_{name}",
-                           help=f"{k.label}: {k.description.lower()}{off} (--set {name}=…)")
+            unit = f" ({k.unit})" if k.unit else ""
+            r.add_argument(f"--{k.cli}", choices=choices or None, default=None, dest=f"knob_{name}",
+                           metavar=None if choices else "VALUE",
+                           help=f"{k.label}{unit}: {k.description[0].lower()}{k.description[1:]}{off} "
+                                f"(--set {name}=…)")
     r.add_argument("--compare-cycles", type=int, default=None, metavar="SAMPLES",
                    help="after each frame, render it with Cycles at SAMPLES a pixel (and ours "
                         "again) at --compare-size and write their relMSE and FLIP per pass "
@@ -181,7 +186,7 @@ def knob_values(args) -> dict:
             values[k.cli_off] = chosen != q.CLI_OFF
             if chosen == q.CLI_OFF:
                 continue
-        values[name] = chosen
+        values[name] = chosen if k.choices else q.parse_value(name, chosen)
     for setting in args.settings:
         name, sep, text = setting.partition("=")
         if not sep:
@@ -197,7 +202,7 @@ def apply_settings(settings, preset: str | None, values: dict) -> str | None:
     from .core import quality as q
     from .properties import CUSTOM
     if preset:
-        settings.preset = preset.upper()
+        settings.preset = q.FORMER_PRESETS.get(preset, preset).upper()
     custom = sorted(name for name in values if name not in q.EVERY_PRESET)
     note = None
     if custom and settings.preset != CUSTOM:
@@ -481,6 +486,13 @@ def _render_frame(args, scene, frame, many, targets, written) -> int | None:
           f"{_indirect(plan.get('indirect', {}))}{_shading_rate(plan)} → "
           f"{', '.join(map(str, targets))} ({seconds:.2f} s)")
     print(f"  stages: {engine.stage_summary(timings)}")
+    if plan.get("time_limit"):
+        from .cost import measured_stages
+        spent = sum(measured_stages(timings).values())
+        print(f"  time limit: took {spent:.2f} s (export, writing and compiling programs not counted)")
+    from .plan import plan_lines
+    for line in plan_lines(plan):
+        print(f"  plan: {line}")
     if plan.get("reuse"):
         print(f"  {reuse_summary(plan)}")
     for warning in engine.last_render.get("warnings", []):

@@ -17,10 +17,11 @@ import warnings
 import bpy
 import numpy as np
 
-from . import pipeline
+from . import cost, pipeline
 from .frame import RenderError, RenderSettings
+from .properties import CUSTOM
 from .memory import BYTES_PER_TRIANGLE, check_renderable, fit_shadow_memory
-from .plan import plan_frame
+from .plan import plan_frame, time_limit_words
 from .export.camera import UnsupportedCameraError, render_size
 from .core.quality import MATERIAL_PREVIEW, SettingError
 from .render_passes import RENDER_PASSES
@@ -151,6 +152,14 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 if not previewing and depsgraph.view_layer.use_pass_vector:
                     self._export_motion(depsgraph, exported)
             export_seconds = time.perf_counter() - exporting
+            region = render_region(scene.render, width, height)
+            limited = None
+            if quality.time_limit > 0.0 and not previewing:
+                chosen = scene.gi_addon.preset
+                size = (region[2] - region[0], region[3] - region[1])
+                quality, limited = cost.choose(exported, quality, *size,
+                                               None if chosen == CUSTOM else chosen.lower())
+                self._report({'INFO'}, time_limit_words(limited))
             quality, shadow_note = fit_shadow_memory(exported, quality, memory_limit())
             if shadow_note:
                 exported.warnings.append(shadow_note)
@@ -176,7 +185,6 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 self.update_progress(fraction)
                 self.update_stats("Localized GI", stage)
 
-            region = render_region(scene.render, width, height)
             layer_name = depsgraph.view_layer.name
             writing = {"seconds": 0.0}
 
@@ -192,6 +200,10 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
                 return self._cancel(width, height)
             frame.timings["write"] = writing["seconds"]
             frame.timings["export"] = export_seconds
+            if limited is not None:
+                frame.plan["time_limit"] = limited
+                cost.observe(cost.features(exported, quality, *size), frame.timings,
+                             cost.redone_stages(frame.plan))
             last_render = {"status": "FINISHED", "message": "", "timings": frame.timings,
                            "plan": frame.plan, "warnings": frame.warnings + engine_warnings,
                            "quality": quality, "preview": previewing}
@@ -472,8 +484,12 @@ STAGES = ("export", "upload", "light paths", "shadows", "captures", "shading", "
 
 
 def stage_summary(timings: dict) -> str:
-    """'upload 0.01 s · shadows 0.20 s · …' for the stages a frame ran, in order."""
-    return " · ".join(f"{name} {timings[name]:.2f} s" for name in STAGES if name in timings)
+    """'upload 0.01 s · shadows 0.20 s · …' for the stages a frame ran, in order, and the part
+    of them spent compiling programs (a process's first frames)."""
+    line = " · ".join(f"{name} {timings[name]:.2f} s" for name in STAGES if name in timings)
+    if timings.get("compile", 0.0) >= 0.005:
+        line += f" (compiling programs {timings['compile']:.2f} s of it)"
+    return line
 
 
 classes = (LocalizedGIEngine,)

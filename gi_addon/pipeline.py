@@ -253,7 +253,7 @@ def prepare_frame(renderer, scene: Scene, quality: Quality, plan: dict, targets,
     timings["shadows"] = time.perf_counter() - t
     names = [e.name for e in renderer.resources.emitters] + ["world"]
     rendered = {len(names) - 1 if k == "world" else k for k in renderer.shadows.rendered}
-    plan["reuse"] = {"why": reuse.why, "upload": reuse.kept is not renderer,
+    plan["reuse"] = {"why": reuse.why, "upload": reuse.kept is not renderer, "kept": reuse.kept is not None,
                      "light_paths": not reuse.light_paths,
                      "shadow_maps": [names[k] for k in sorted(rendered)]}
     if test_break():
@@ -293,11 +293,13 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
     (x0, y0, x1, y1) to render (Render Region), default all; gathered passes then hold the
     region only. cache: what the frame before made (FrameCache: an animation's frames in one
     process), kept where it still holds; plan["reuse"] says what was redone."""
+    from .gpu.programs import compile_seconds
     from .gpu.renderer import FrameRenderer
     test_break = test_break or (lambda: False)
     progress = progress or (lambda fraction, stage: None)
     timings = {}
     t0 = time.perf_counter()
+    compiled = compile_seconds()
     targets = plan_captures(scene, quality)
     plan = plan_frame(scene, quality, targets)
     if cache is not None:
@@ -310,6 +312,8 @@ def render_frame(scene: Scene, quality: Quality, settings: RenderSettings,
         frame = _render_tiles(renderer, scene, quality, settings, plan, targets, timings, t0,
                               test_break, progress, cache.captures if cache is not None else None,
                               on_tile, region, reuse)
+        # Programs compiled on the way (inside the stages; the first frame in a process).
+        timings["compile"] = compile_seconds() - compiled
         return frame
     finally:
         if reuse.kept is not None and reuse.kept is not renderer:

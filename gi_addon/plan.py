@@ -73,3 +73,56 @@ def plan_frame(scene: Scene, quality: Quality, targets=None) -> dict:
                                    if scene.camera is not None else RenderSettings(1, 1),
                                    quality, scene, targets),
             "quality": quality.as_dict()}
+
+
+def plan_lines(plan: dict, limit: int = 12) -> list[str]:
+    """What a rendered frame's plan chose, object by object, in lines for the panel and the CLI:
+    the time limit's choice, each object given a cube map (its size, why, its clusters), each
+    reflective object left without one and why, the indirect light's VPLs or why there were
+    none. At most `limit` object lines, then how many more."""
+    lines = []
+    if plan.get("time_limit"):
+        lines.append(time_limit_words(plan["time_limit"]))
+    objects = []
+    for r in plan.get("reflections", []):
+        clusters = f", {r['clusters']} clusters" if r.get("clusters") else ""
+        objects.append(f"{r['object']}: cube map {r['resolution']}² for {', '.join(r['reasons'])}{clusters}")
+    for r in plan.get("no_reflections", []):
+        objects.append(f"{r['object']}: no cube map ({r['why']})")
+    lines += objects[:limit]
+    if len(objects) > limit:
+        lines.append(f"… and {len(objects) - limit} more objects")
+    if "lights" in plan:
+        lines.append(f"lights: {plan['lights']}, {plan.get('shadow_maps', 0)} shadow maps"
+                     + (f", world: {plan.get('world_shadow_maps', 0)} shadow directions" if plan.get("world_light") else ""))
+    indirect = plan.get("indirect") or {}
+    if indirect:
+        lines.append(f"indirect light: {indirect.get('made', indirect.get('vpls'))} VPLs, "
+                     f"{indirect.get('bounces')} bounces" if indirect.get("enabled")
+                     else f"indirect light: none ({indirect.get('reason', '')})")
+    return lines
+
+
+def object_plan(plan: dict, name: str) -> str | None:
+    """What a rendered frame's plan did for one object, in words; None if it had nothing to plan
+    for it (no reflective lobe, no glass)."""
+    for r in plan.get("reflections", []):
+        if r["object"] == name:
+            clusters = f", {r['clusters']} clusters" if r.get("clusters") else ""
+            return f"cube map {r['resolution']}² for {', '.join(r['reasons'])}{clusters}"
+    for r in plan.get("no_reflections", []):
+        if r["object"] == name:
+            return f"no cube map: {r['why']}"
+    return None
+
+
+def time_limit_words(record: dict) -> str:
+    """The time limit's choice (cost.choose's record) in words, for the render's report and the
+    CLI."""
+    limit, chose, predicted = record["limit"], record["chose"], record["predicted"]
+    held = record.get("margin", 1.0)
+    upto = f", up to {predicted * held:.1f} s with the model's margin" if held > 1.0 else ""
+    if not record["fits"]:
+        return (f"Time limit {limit:g} s: even the fastest settings ('{chose}') are predicted to take "
+                f"{predicted:.1f} s{upto}; rendering with those")
+    return f"Time limit {limit:g} s: rendering at '{chose}' (predicted {predicted:.1f} s{upto})"

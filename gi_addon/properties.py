@@ -19,7 +19,7 @@ _PRESET_ITEMS = [(name.upper(), name.title(), f"The '{name}' point of the qualit
                   "every setting below as this preset has it")
                  for name in q.PRESETS] + [(CUSTOM, "Custom", "The settings below, starting from "
                                                               "the preset chosen before")]
-_DEFAULT_PRESET = PRESET_IDS.index('DEFAULT')
+_DEFAULT_PRESET = PRESET_IDS.index(q.DEFAULT_PRESET.upper())
 
 
 def _property(name: str):
@@ -75,7 +75,7 @@ def _viewport_quality(self) -> q.Quality:
 
 def _scene_settings_class():
     annotations = {"preset": EnumProperty(
-        name="Quality", items=_PRESET_ITEMS, default='DEFAULT', get=_preset_get, set=_preset_set,
+        name="Quality", items=_PRESET_ITEMS, default=q.DEFAULT_PRESET.upper(), get=_preset_get, set=_preset_set,
         description="Named quality preset; Custom uses the settings below, starting from the "
                     "preset chosen before")}
     annotations.update({name: _property(name) for name in (*q.FIELDS, *q.VIEWPORT_FIELDS)})

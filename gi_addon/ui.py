@@ -136,6 +136,21 @@ class GI_PT_viewport(_EnginePanel, bpy.types.Panel):
             layout.prop(settings, name)
 
 
+class GI_PT_plan(_EnginePanel, bpy.types.Panel):
+    """What the last render chose (plan.plan_lines): the time limit's point, each object's cube
+    map or why it has none, the lights' shadow maps, the VPLs."""
+    bl_parent_id = "GI_PT_quality"
+    bl_label = "Last Render's Plan"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        from . import engine
+        from .plan import plan_lines
+        lines = plan_lines(engine.last_render.get("plan") or {})
+        for line in lines or ["Render a frame (F12) to see what it planned"]:
+            self.layout.label(text=line)
+
+
 class GI_PT_object(_EnginePanel, bpy.types.Panel):
     bl_context = "object"
 
@@ -144,6 +159,8 @@ class GI_PT_object(_EnginePanel, bpy.types.Panel):
         return super().poll(context) and context.object is not None
 
     def draw(self, context):
+        from . import engine
+        from .plan import object_plan
         settings = context.object.gi_addon
         layout = self.layout
         layout.use_property_split = True
@@ -151,9 +168,12 @@ class GI_PT_object(_EnginePanel, bpy.types.Panel):
         row = layout.row()
         row.enabled = settings.use_reference_point
         row.prop(settings, "reference_point")
+        planned = object_plan(engine.last_render.get("plan") or {}, context.object.name)
+        if planned:
+            layout.label(text=f"Last render: {planned}")
 
 
-classes = (GI_PT_quality, *KNOB_PANELS, GI_PT_viewport, GI_PT_object)
+classes = (GI_PT_quality, *KNOB_PANELS, GI_PT_viewport, GI_PT_plan, GI_PT_object)
 _added_to: list = []
 
 

@@ -55,7 +55,7 @@ def band_margins(quality: Quality) -> tuple[int, int]:
     """(fewest, most) rows above and below a band that it shades and does not keep, so that its
     VPL light is the whole view's. The most is what the frame's tiles take (tiles.vpl_margin:
     the points a pixel's light is upsampled from, those whose rest visibility it shares, the
-    interleaving filter's and bias compensation's reach; 32 rows in the preview preset); a band
+    interleaving filter's and bias compensation's reach; 32 rows in the draft preset); a band
     takes as many as its own rows, at least the interleaving filter's reach. Measured against the
     whole view at once: bands of 4 rows (the fewest) differ by a relMSE of 1e-4, bands of 32 or
     more by none (tests/test_viewport.py); each sample's bands meet at other rows, so no seam

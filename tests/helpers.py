@@ -61,7 +61,7 @@ def ensure_engine_registered() -> bool:
     return True
 
 
-def prepare_scene(scene, width=32, height=24, percentage=100, preset='PREVIEW'):
+def prepare_scene(scene, width=32, height=24, percentage=100, preset='DRAFT'):
     """Render `scene` with Localized GI at a small size, every pass it writes enabled."""
     from gi_addon import engine
     scene.render.engine = ENGINE_ID

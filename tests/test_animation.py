@@ -99,7 +99,7 @@ def test_the_motion_pass_matches_its_twin():
     scene.motion = Motion(corners["pre"], corners["post"], scene.camera, camera_post)
 
     def run():
-        renderer = FrameRenderer(scene, preset("preview"))
+        renderer = FrameRenderer(scene, preset("draft"))
         try:
             view = camera_view(scene, 1)
             gbuffer = renderer.rasterize([view])
@@ -151,7 +151,7 @@ def test_the_vector_pass_matches_cycles():
     keys(camera, "rotation_euler", {1: cr, 2: (cr[0], cr[1], cr[2] + 0.02), 3: (cr[0] + 0.01, cr[1], cr[2] + 0.05)})
     scene.frame_set(2)
     scene.view_layers[0].use_pass_vector = True
-    ours = render_passes(scene, 64, 48, preset="PREVIEW")["Vector"]
+    ours = render_passes(scene, 64, 48, preset="DRAFT")["Vector"]
     assert scene.frame_current == 2                            # the frame is set back
     switches = dict(PASS_SWITCHES, Vector="use_pass_vector")
     import cycles_render

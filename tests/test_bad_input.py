@@ -35,7 +35,7 @@ def empty_file():
     yield
 
 
-def lights_point_scene(width=32, height=24, percentage=100, preset='PREVIEW'):
+def lights_point_scene(width=32, height=24, percentage=100, preset='DRAFT'):
     """The point-light sample scene (Floor, BackWall, Box: 16 triangles of white 0.8 diffuse)."""
     return prepare_scene(build.build_lights_point(), width, height, percentage, preset)
 
@@ -220,7 +220,7 @@ def test_one_pixel_render_finishes_with_one_finite_pixel(tmp_path):
 
 
 def test_16000_square_render_fails_fast_on_memory_and_next_render_works(tmp_path):
-    scene = lights_point_scene(16000, 16000, preset='DEFAULT')
+    scene = lights_point_scene(16000, 16000, preset='PREVIEW')
     need = memory_estimate(RenderSettings(16000, 16000), scene.gi_addon.quality())
     if need <= engine.memory_limit():
         pytest.skip("this machine has memory enough for a 16000×16000 frame")

@@ -16,7 +16,7 @@ def test_depth_and_silhouettes_match_cycles_within_one_pixel(kind):
     ref = reference(f"camera_{kind}")["Depth"][..., 0]
     h, w = ref.shape
     scene = open_sample(f"camera_{kind}")
-    ours = render_passes(scene, w, h, preset='PREVIEW')["Depth"][..., 0]
+    ours = render_passes(scene, w, h, preset='DRAFT')["Depth"][..., 0]
     assert ours.shape == ref.shape
     result = edge_mismatch(ours, ref, rel_tol=0.01)
     assert result.within(1), f"{result.count} pixels off, up to {result.max_distance_px} px"
@@ -30,7 +30,7 @@ def test_depth_and_silhouettes_match_cycles_within_one_pixel(kind):
 def test_object_index_matches_cycles_away_from_edges(kind):
     ref = reference(f"camera_{kind}")
     h, w = ref["Depth"].shape[:2]
-    ours = render_passes(open_sample(f"camera_{kind}"), w, h, preset='PREVIEW')
+    ours = render_passes(open_sample(f"camera_{kind}"), w, h, preset='DRAFT')
     index, ref_index = ours["Object Index"][..., 0], ref["Object Index"][..., 0]
     assert set(np.unique(ref_index)) >= {0.0, 1.0, 2.0}
     # Same rays through the same pixel centres: the same object, except where a silhouette

@@ -121,7 +121,7 @@ def image_size(path) -> tuple[int, int]:
 @pytest.fixture(scope="module")
 def exr_render(tmp_path_factory):
     out = tmp_path_factory.mktemp("exr") / "lights_point.exr"
-    proc, seconds = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10")
+    proc, seconds = cli_render(LIGHTS_POINT, out, "--preset", "draft", "--resolution", "10")
     return proc, out
 
 
@@ -185,7 +185,7 @@ def test_a_render_with_mirrors_leaves_nothing_unfreed_at_exit(tmp_path):
     """The cube maps kept for the next frame are GPU textures: held to the end, Blender's exit
     reported 'Error: Not freed memory blocks: 24, total unfreed memory 0.011169 MB'."""
     proc, _ = cli_render(os.path.join(SAMPLE_SCENES, "cornell_metals.blend"), tmp_path / "cm.png",
-                         "--preset", "preview", "--resolution", "5")
+                         "--preset", "draft", "--resolution", "5")
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
     assert "cube maps (2 mirror" in proc.stdout, proc.stdout
     assert "Not freed memory" not in proc.stdout + proc.stderr, without_egl_noise(proc.stderr)[-3000:]
@@ -194,7 +194,7 @@ def test_a_render_with_mirrors_leaves_nothing_unfreed_at_exit(tmp_path):
 @pytest.mark.slow
 def test_png_output_is_32_by_24_and_lit(tmp_path):
     out = tmp_path / "frame.png"
-    proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10")
+    proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "draft", "--resolution", "10")
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
     with open(out, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
@@ -207,7 +207,7 @@ def test_png_output_is_32_by_24_and_lit(tmp_path):
 @pytest.mark.slow
 def test_frame_range_writes_one_numbered_file_per_frame(tmp_path):
     out = tmp_path / "frame_####.png"
-    proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "preview", "--resolution", "10",
+    proc, _ = cli_render(LIGHTS_POINT, out, "--preset", "draft", "--resolution", "10",
                          "--frames", "1-2")
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
     assert sorted(os.listdir(tmp_path)) == ["frame_0001.png", "frame_0002.png"]
@@ -222,8 +222,8 @@ def test_frame_range_writes_one_numbered_file_per_frame(tmp_path):
 @pytest.mark.slow
 def test_resolution_50_percent_halves_the_image(blends, tmp_path):
     full, half = tmp_path / "full.png", tmp_path / "half.png"
-    proc_full, _ = cli_render(blends["small"], full, "--preset", "preview")
-    proc_half, _ = cli_render(blends["small"], half, "--preset", "preview", "--resolution", "50")
+    proc_full, _ = cli_render(blends["small"], full, "--preset", "draft")
+    proc_half, _ = cli_render(blends["small"], half, "--preset", "draft", "--resolution", "50")
     assert proc_full.returncode == 0 and proc_half.returncode == 0, \
         without_egl_noise(proc_full.stderr + proc_half.stderr)[-3000:]
     assert image_size(full) == (64, 48)
@@ -255,13 +255,13 @@ def test_unknown_output_extension_fails_before_rendering(tmp_path):
 
 
 def test_scene_without_camera_fails_naming_the_camera(blends, tmp_path):
-    proc, _ = cli_render(blends["no_camera"], tmp_path / "x.exr", "--preset", "preview")
+    proc, _ = cli_render(blends["no_camera"], tmp_path / "x.exr", "--preset", "draft")
     assert_failed_without_output(proc, tmp_path, "camera", "wrote nothing")
 
 
 def test_each_error_is_printed_once(blends, tmp_path):
     """Blender reported the missing camera and the unreadable file itself, and the CLI again."""
-    proc, _ = cli_render(blends["no_camera"], tmp_path / "x.exr", "--preset", "preview")
+    proc, _ = cli_render(blends["no_camera"], tmp_path / "x.exr", "--preset", "draft")
     said = (proc.stdout + proc.stderr).lower()
     assert proc.returncode == 1 and said.count("no camera") == 1, said
     broken = tmp_path / "broken.blend"
@@ -280,7 +280,7 @@ def test_the_same_output_twice_is_refused_before_rendering(blends, tmp_path, sec
     real.mkdir()
     (tmp_path / "link").symlink_to(real)
     other = real / "a.png" if second == "same" else tmp_path / "link" / "a.png"
-    proc, _ = cli_render(blends["small"], real / "a.png", "-o", str(other), "--preset", "preview")
+    proc, _ = cli_render(blends["small"], real / "a.png", "-o", str(other), "--preset", "draft")
     assert proc.returncode == 2, proc.stderr
     assert "same file" in proc.stderr or "given twice" in proc.stderr
     assert "nothing rendered" in proc.stderr and "frame" not in proc.stdout
@@ -291,7 +291,7 @@ def test_a_filter_size_of_0_renders_without_a_numpy_warning(blends, tmp_path):
     """Blender allows a pixel filter of 0 px: it is the nearest sample; the film's weights were
     0/0 and numpy's RuntimeWarnings reached the console."""
     out = tmp_path / "f.exr"
-    proc, _ = cli_render(blends["no_filter"], out, "--preset", "preview")
+    proc, _ = cli_render(blends["no_filter"], out, "--preset", "draft")
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
     assert "Warning" not in proc.stderr, proc.stderr
     from exr_io import read_multilayer_exr
@@ -307,7 +307,7 @@ def test_ctrl_c_says_interrupted_exits_130_and_leaves_only_whole_frames(tmp_path
     import subprocess
     import sys
     proc = subprocess.Popen([sys.executable, "-m", "gi_addon", "render", LIGHTS_POINT, "-o",
-                             str(tmp_path / "f_####.png"), "--frames", "1-40", "--preset", "preview",
+                             str(tmp_path / "f_####.png"), "--frames", "1-40", "--preset", "draft",
                              "--resolution", "25"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
@@ -326,7 +326,7 @@ def test_ctrl_c_says_interrupted_exits_130_and_leaves_only_whole_frames(tmp_path
 
 
 def test_panoramic_camera_refused_by_exporter_fails_without_output(blends, tmp_path):
-    proc, _ = cli_render(blends["panoramic"], tmp_path / "x.exr", "--preset", "preview")
+    proc, _ = cli_render(blends["panoramic"], tmp_path / "x.exr", "--preset", "draft")
     assert_failed_without_output(proc, tmp_path, "panoramic", "wrote nothing")
 
 
@@ -335,7 +335,7 @@ def test_render_too_large_for_memory_fails_fast_with_gib_message(blends, tmp_pat
     from gi_addon.frame import RenderSettings
     from gi_addon.memory import memory_estimate
     from gi_addon.core.quality import preset
-    need = memory_estimate(RenderSettings(16000, 16000), preset("default"))
+    need = memory_estimate(RenderSettings(16000, 16000), preset("preview"))
     if need <= engine.memory_limit():
         pytest.skip("this machine has memory enough for a 16000×16000 frame")
     proc, seconds = cli_render(blends["huge"], tmp_path / "x.exr")

@@ -239,7 +239,7 @@ def scene_light():
         out = {}
         for name, knobs in CASES.items():
             # Blend Roughness = Mirror Roughness: the clusters shade the rough lobes whole.
-            q = preset("default").with_(supersampling=1, reflection_bounces=1, glossy_blend_roughness=0.1,
+            q = preset("preview").with_(supersampling=1, reflection_bounces=1, glossy_blend_roughness=0.1,
                                         **knobs)
             renderer = FrameRenderer(scene, q)
             targets = plan_captures(scene, q)

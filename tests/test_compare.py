@@ -31,7 +31,7 @@ def _render_to(scene, path, codec):
 def test_the_exr_reader_reads_what_openimageio_reads(tmp_path):
     scene = open_sample("lights_point", (40, 30))
     scene.render.engine = engine.ENGINE_ID
-    scene.gi_addon.preset = 'PREVIEW'
+    scene.gi_addon.preset = 'DRAFT'
     engine.enable_all_passes(scene.view_layers[0])
     _render_to(scene, tmp_path / "none.exr", 'NONE')
     ours = exr.read_passes(tmp_path / "none.exr")
@@ -46,7 +46,7 @@ def test_the_exr_reader_reads_what_openimageio_reads(tmp_path):
 def test_a_compressed_exr_is_refused_with_the_reason(tmp_path):
     scene = open_sample("lights_point", (16, 12))
     scene.render.engine = engine.ENGINE_ID
-    scene.gi_addon.preset = 'PREVIEW'
+    scene.gi_addon.preset = 'DRAFT'
     _render_to(scene, tmp_path / "zip.exr", 'ZIP')
     with pytest.raises(exr.ExrError, match="compressed"):
         exr.read_passes(tmp_path / "zip.exr")
@@ -70,7 +70,7 @@ def test_the_comparison_reports_the_metrics_of_its_two_images():
     rendered, and the scene's settings are those it had."""
     scene = open_sample("cornell_metals")
     scene.render.engine = engine.ENGINE_ID
-    scene.gi_addon.preset = 'PREVIEW'
+    scene.gi_addon.preset = 'DRAFT'
     scene.render.resolution_percentage = 40
     scene.view_layers[0].use_pass_glossy_color = False
     scene.cycles.samples = 333
@@ -110,7 +110,7 @@ def test_a_failed_render_is_said_and_changes_nothing():
 def test_the_cli_writes_the_comparison_beside_the_output(tmp_path):
     out = tmp_path / "frame.png"
     blend = os.path.join(SAMPLE_SCENES, "lights_point.blend")
-    proc, _ = run_python(["-m", "gi_addon", "render", blend, "-o", str(out), "--preset", "preview",
+    proc, _ = run_python(["-m", "gi_addon", "render", blend, "-o", str(out), "--preset", "draft",
                           "--resolution", "20", "--compare-cycles", "8", "--compare-size", "50"])
     assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
     report = json.loads((tmp_path / "frame.cycles.json").read_text())

@@ -131,7 +131,7 @@ def _lit(passes):
 
 
 def _ours_and_cycles(scene, tmp_path, samples=512):
-    prepare_scene(scene, W, H, preset="DEFAULT")
+    prepare_scene(scene, W, H, preset="PREVIEW")
     result, error, _ = render_in_process()
     assert error is None and result["status"] == "FINISHED", (error, result)
     ours = render_result_passes(tmp_path / "ours.exr")
@@ -144,7 +144,7 @@ def _ours_and_cycles(scene, tmp_path, samples=512):
 
 def _pinhole(scene, tmp_path):
     scene.camera.data.dof.use_dof = False
-    prepare_scene(scene, W, H, preset="DEFAULT")
+    prepare_scene(scene, W, H, preset="PREVIEW")
     result, error, _ = render_in_process()
     assert error is None, error
     scene.camera.data.dof.use_dof = True
@@ -167,7 +167,7 @@ def test_depth_of_field_blurs_as_cycles_does(kind, fstop, blades, rotation, rati
                                              bound, tmp_path):
     scene = _dof_scene(kind, fstop, blades, rotation, ratio, focus_object)
     ours, ref, result = _ours_and_cycles(scene, tmp_path)
-    assert result["plan"]["lens_samples"] == 32          # the default preset's Lens Samples
+    assert result["plan"]["lens_samples"] == 32          # the preview preset's Lens Samples
     error = rel_mse(_lit(ours), _lit(ref))
     assert error < bound
     # The blur is real: the pinhole's image is far from Cycles' blurred one.
@@ -181,10 +181,10 @@ def test_depth_of_field_at_its_extremes_renders_a_finite_image(focus, fstop, tmp
     1.75 km): no NaN or Inf in any pass, and the lit scene still shows."""
     scene = _dof_scene("perspective", fstop, focus_object=False)
     scene.camera.data.dof.focus_distance = focus
-    prepare_scene(scene, 32, 24, preset="PREVIEW")
+    prepare_scene(scene, 32, 24, preset="DRAFT")
     result, error, _ = render_in_process()
     assert error is None and result["status"] == "FINISHED", (error, result)
-    assert result["plan"]["lens_samples"] == 8              # the preview preset's
+    assert result["plan"]["lens_samples"] == 8              # the draft preset's
     passes = render_result_passes(tmp_path / "extreme.exr")
     for name, image in passes.items():
         assert np.all(np.isfinite(image)), name
@@ -194,7 +194,7 @@ def test_depth_of_field_at_its_extremes_renders_a_finite_image(focus, fstop, tmp
 def test_a_camera_without_depth_of_field_renders_once_from_its_pinhole(tmp_path):
     scene = _dof_scene("perspective", 0.5)
     scene.camera.data.dof.use_dof = False
-    prepare_scene(scene, 32, 24, preset="PREVIEW")
+    prepare_scene(scene, 32, 24, preset="DRAFT")
     result, error, _ = render_in_process()
     assert error is None and result["plan"]["lens_samples"] == 0
 
@@ -218,7 +218,7 @@ def test_the_viewport_through_the_camera_refines_its_depth_of_field_sample_by_sa
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     cam = exported.camera
     assert cam.lens is not None
-    quality = with_(preset('preview'), indirect_light=False)
+    quality = with_(preset('draft'), indirect_light=False)
 
     def refine(lens):
         view = ViewState.of(np.linalg.inv(cam.world_from_camera), cam.projection, W, H, cam.ortho, lens)
@@ -256,7 +256,7 @@ def test_depth_and_object_index_are_seen_from_near_the_lenss_centre(tmp_path):
     """Depth and Object Index are not averaged: they are the samples of the lens point nearest the
     aperture's centre, so they stay the pinhole's away from the silhouettes."""
     scene = _dof_scene("perspective", 0.1)
-    prepare_scene(scene, W, H, preset="DEFAULT")
+    prepare_scene(scene, W, H, preset="PREVIEW")
     assert render_in_process()[1] is None
     blurred = render_result_passes(tmp_path / "dof.exr")
     pinhole = _pinhole(scene, tmp_path)
@@ -273,11 +273,11 @@ def test_the_views_of_one_frame_share_its_samples_and_its_vpl_points():
     VPL points about √(K / ss²) pixels apart, within the Indirect Stride's range."""
     from gi_addon.core.quality import preset
     from gi_addon.pipeline import view_quality
-    default, high = preset('default'), preset('high')            # supersampling 3 and 4
+    default, high = preset('preview'), preset('final')            # supersampling 3 and 4
     assert view_quality(default, 1) is default
     for quality, views, ss, stride in ((default, 32, 1, 2), (default, 16, 1, 1), (default, 8, 2, 2),
                                        (default, 4, 2, 2), (high, 64, 1, 2), (high, 4, 2, 2)):
         seen = view_quality(quality, views)
         assert (seen.supersampling, seen.vpl_stride) == (ss, stride), (views, seen.supersampling, seen.vpl_stride)
         assert views * seen.supersampling ** 2 >= quality.supersampling ** 2
-    assert view_quality(preset('preview'), 1024).vpl_stride == 16   # the knob's limit
+    assert view_quality(preset('draft'), 1024).vpl_stride == 16   # the knob's limit

@@ -9,7 +9,7 @@ import pytest
 from engine_render import open_sample, reference, render_passes
 from image_metrics import flip_ldr, rel_mse
 
-# Bounds hold every light type with margin; measured (default preset, 96×72): relMSE 4.5e-5 to
+# Bounds hold every light type with margin; measured (preview preset, 96×72): relMSE 4.5e-5 to
 # 3.4e-4 and FLIP 0.0023 to 0.0052, mostly the reference's own noise and penumbra estimates.
 REL_MSE_BOUND = 1.0e-3
 FLIP_BOUND = 0.012

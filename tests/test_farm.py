@@ -91,7 +91,7 @@ def test_the_same_frame_from_two_processes_is_bit_identical(tmp_path):
     timing (a farm's frames of one shot come from many processes)."""
     for name in ("a", "b"):
         proc = _cli(os.path.join(SAMPLE_SCENES, "cornell_metals.blend"), "-o", str(tmp_path / f"{name}.exr"),
-                    "--preset", "preview", "--resolution", "20")
+                    "--preset", "draft", "--resolution", "20")
         assert proc.returncode == 0, without_egl_noise(proc.stderr)[-3000:]
     a, b = read_multilayer_exr(str(tmp_path / "a.exr")), read_multilayer_exr(str(tmp_path / "b.exr"))
     assert a.keys() == b.keys() and len(a) >= 10
@@ -105,7 +105,7 @@ def test_an_interrupted_range_given_again_renders_only_what_it_is_missing(tmp_pa
     frames leaves the first frame and no placeholder; the same command again skips the first
     and renders the other five; a third run renders nothing."""
     out = tmp_path / "f_####.png"
-    args = [LIGHTS_POINT, "-o", str(out), "--frames", "1-6", "--preset", "preview", "--resolution", "10",
+    args = [LIGHTS_POINT, "-o", str(out), "--frames", "1-6", "--preset", "draft", "--resolution", "10",
             "--overwrite", "off", "--placeholders", "on"]
     proc = subprocess.Popen([sys.executable, "-m", "gi_addon", "render", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)

@@ -54,9 +54,9 @@ def _render(name: str, preset_name: str) -> dict:
     scene.render.resolution_x, scene.render.resolution_y = 32, 24
     scene.render.resolution_percentage = 100
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
-    # The high preset as it was when the baseline was made (since redrawn: core/quality.py).
-    base = preset(preset_name) if preset_name != "high" else \
-        preset("high").with_(light_samples=36, cube_resolution=256, clusters=384)
+    # The final preset as it was when the baseline was made (since redrawn: core/quality.py).
+    base = preset(preset_name) if preset_name != "final" else \
+        preset("final").with_(light_samples=36, cube_resolution=256, clusters=384)
     quality = base.with_(capture_light_samples=0, capture_world_samples=0,
                                         capture_shadow_resolution=0, world_samples_by_share=False,
                                         glossy_world_occlusion=False, shadow_cascades=0,
@@ -84,8 +84,10 @@ def _constant_over_footprint(image: np.ndarray) -> np.ndarray:
     return out
 
 
-# The preview preset of every scene is in the quick tier; the others are slow (up to 9 s each).
-@pytest.mark.parametrize("path", [pytest.param(p, marks=() if p.stem.endswith("-preview") else pytest.mark.slow)
+# The draft preset of every scene is in the quick tier; the others are slow (up to 9 s each).
+# The files are named by the presets as they are named now (at that commit: preview, default,
+# high), with the values they had then.
+@pytest.mark.parametrize("path", [pytest.param(p, marks=() if p.stem.endswith("-draft") else pytest.mark.slow)
                                   for p in FILES], ids=[p.stem for p in FILES])
 def test_renders_as_before_the_frame_was_rebuilt(path, monkeypatch):
     monkeypatch.setattr(lights, "cone_spread", lambda emitter, count: 0.0)
@@ -120,6 +122,6 @@ def test_renders_as_before_the_frame_was_rebuilt(path, monkeypatch):
 def test_the_baseline_covers_every_scene_of_that_commit_at_every_preset():
     stems = {p.stem for p in FILES}
     assert len(stems) == 17 * 3
-    assert {s.rsplit("-", 1)[1] for s in stems} == {"preview", "default", "high"}
+    assert {s.rsplit("-", 1)[1] for s in stems} == {"draft", "preview", "final"}
     commits = {str(np.load(p)["commit"]) for p in FILES}
     assert commits == {"b0b81f54eaf3d08efe4a48221fe2d6e07e2e976d"}

@@ -178,7 +178,7 @@ def test_the_film_makes_only_the_passes_the_view_layer_has_on(tmp_path):
     FrameRenderer.film_sources = counting
     try:
         scene = open_sample("lights_point")
-        every = render_passes(scene, 48, 36, preset="PREVIEW")
+        every = render_passes(scene, 48, 36, preset="DRAFT")
         layer = scene.view_layers[0]
         for p in table.RENDER_PASSES:
             if p.view_layer_property and p.name != "Depth":

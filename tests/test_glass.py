@@ -264,7 +264,7 @@ def glass_scene(kind: str, roughness: float = 0.0):
 
 
 # (shader, roughness) → (Combined bound over the sphere, classic's at least this many times worse).
-# Measured (Cycles 256 samples, 8 bounces; default preset): Glass BSDF 1.4e-2 (classic 2.2e-1),
+# Measured (Cycles 256 samples, 8 bounces; preview preset): Glass BSDF 1.4e-2 (classic 2.2e-1),
 # Principled Transmission 1.5e-2 (2.4e-1); Transmission Color 1.4e-5. Without the partial
 # reflection inside, the sphere was 8.2e-2: the second path sees the sun. What is left: the
 # floor under the sphere, lit in Cycles through the glass (caustics, issue 24), and the paths
@@ -283,7 +283,7 @@ def glass_renders(tmp_path_factory):
         scene = glass_scene(kind, roughness)
         ref = render_cycles(scene, 256, str(tmp_path_factory.mktemp("glass") / "cycles.exr"),
                             passes=["Transmission Indirect", "Transmission Color", "Object Index"], max_bounces=8)
-        ours = {method: render_passes(scene, preset='DEFAULT')
+        ours = {method: render_passes(scene, preset='PREVIEW')
                 for method in ("linear_secant", "classic")
                 if not setattr(scene.gi_addon, "reflection_method", method)}
         out[kind, roughness] = ours, ref

@@ -87,7 +87,7 @@ report["engine_file"] = engine.__file__ if engine else None
 bpy.ops.wm.open_mainfile(filepath=blend_path, load_ui=False)
 scene = bpy.context.scene
 scene.render.engine = "LOCALIZED_GI"
-scene.gi_addon.preset = "PREVIEW"
+scene.gi_addon.preset = "DRAFT"
 scene.render.resolution_x, scene.render.resolution_y = 32, 24
 scene.render.resolution_percentage = 100
 settings = scene.render.image_settings

@@ -201,7 +201,7 @@ def renders(tmp_path_factory):
             for kind in ("panel", "globe", "tiles", "screen")}
 
 
-# Measured (default preset, 96×72, Cycles 256 samples, two pixels off every silhouette, where a
+# Measured (preview preset, 96×72, Cycles 256 samples, two pixels off every silhouette, where a
 # light pass is a ratio of filtered sums in both): Combined relMSE 3e-5 / 5.8e-4 / 2.3e-3 and
 # Diffuse Direct 5e-5 / 9.8e-4 / 1.7e-4 (panel / globe / tiles), the means within 0.6 %, in
 # 0.6-0.9 s against Cycles' 1.6-3.4 s. Before, emissive surfaces lit nothing directly.

@@ -16,7 +16,7 @@ from gi_addon.core import metals
 from image_metrics import combined_from_passes, rel_mse
 from sample_scenes.metal_spheres import build_metal_sphere
 
-# Measured with the default preset (64×64): every metal passes the relMSE bound with the exact
+# Measured with the preview preset (64×64): every metal passes the relMSE bound with the exact
 # model. Mean |error| on grazing pixels (cos θ < 0.55) against Cycles, exact / Schlick / fitted:
 # iron 0.00034 / 0.088 / 0.00039, chromium 0.00036 / 0.096 / 0.00066,
 # aluminium 0.00034 / 0.048 / 0.0010.

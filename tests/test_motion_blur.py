@@ -121,7 +121,7 @@ def test_the_gbuffer_rasterizes_each_corner_where_its_numpy_twin_puts_it():
     view = replace(camera_view(exported, 1), shutter=blurmath.weights(exported.blur, t))
 
     def covered():
-        renderer = FrameRenderer(exported, preset('preview'))
+        renderer = FrameRenderer(exported, preset('draft'))
         try:
             return renderer.rasterize([view]).read("g_geometric"), \
                 renderer.rasterize([replace(view, shutter=(0.0, 0.0))]).read("g_geometric")[..., 3]
@@ -180,7 +180,7 @@ def _moving_scene(case, blurred=True, position='CENTER', object_blur=True):
 
 
 def _ours(scene, tmp_path, name="ours.exr"):
-    prepare_scene(scene, W, H, preset="DEFAULT")
+    prepare_scene(scene, W, H, preset="PREVIEW")
     scene.gi_addon.preset = 'CUSTOM'
     scene.gi_addon.indirect_light = False        # Cycles with no bounces
     result, error, _ = render_in_process()
@@ -196,7 +196,7 @@ def _cycles(scene, tmp_path, samples=256):
 
 
 # A sphere crossing a third of the frame and a box turning 0.8 rad over the shutter (1 frame),
-# or the camera turning 0.15 rad; Combined of direct light at the default preset (16 shutter
+# or the camera turning 0.15 rad; Combined of direct light at the preview preset (16 shutter
 # times, each seen at one jittered sample a pixel) against Cycles at 256 samples. Measured:
 # 5.0e-4, 2.7e-4, and 2.5e-4 with the shutter starting at the frame (with the normals kept at
 # the middle's: 9.5e-4, 3.0e-4, 4.7e-4; our still frames against Cycles' blurred ones: 8.3e-3,
@@ -271,10 +271,10 @@ def test_the_memory_estimate_counts_the_shutters_geometry_and_the_averaged_views
     build._build_camera("perspective")
     exported = export_scene(bpy.context.evaluated_depsgraph_get())
     settings = RenderSettings(96, 72)
-    plain = memory_parts(settings, preset('default'), exported)
+    plain = memory_parts(settings, preset('preview'), exported)
     assert "motion blur" not in plain and "views averaged" not in plain
     exported.blur = Blur((-0.5, 0.0, 0.5), (exported.positions,) * 3, (None, None, None))
-    blurred = memory_parts(settings, preset('default'), exported)
+    blurred = memory_parts(settings, preset('preview'), exported)
     assert blurred["motion blur"] == exported.triangle_count * BYTES_PER_BLURRED_TRIANGLE
     assert blurred["views averaged"] > 0
 

@@ -612,7 +612,7 @@ def test_node_graph_albedo_matches_cycles(name, tmp_path):
     build(tree)
     ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=list(compared), max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='DEFAULT')
+    ours = render_passes(scene, preset='PREVIEW')
     assert not any("read as a constant" in w or "not supported" in w or "average " in w and "used" in w
                    for w in engine.last_render.get("warnings", [])), engine.last_render.get("warnings")
     for pass_name in compared:
@@ -632,7 +632,7 @@ def test_a_mirrored_pattern_would_fail_the_bound(tmp_path):
     checker_ramp(tree)
     ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=["Diffuse Color"], max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='DEFAULT')
+    ours = render_passes(scene, preset='PREVIEW')
     assert rel_mse(ours["Diffuse Color"][:, ::-1, :3], ref["Diffuse Color"][..., :3]) > 20 * CASES["checker_ramp"][2]
 
 
@@ -644,7 +644,7 @@ def test_bump_is_what_brings_the_ridges(tmp_path):
     ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
     tree.nodes["Bump"].inputs["Strength"].default_value = 0.0
     scene.gi_addon.indirect_light = False
-    flat = render_passes(scene, preset='DEFAULT')
+    flat = render_passes(scene, preset='PREVIEW')
     assert rel_mse(flat["Combined"][..., :3], ref["Combined"][..., :3]) > 10 * CASES["ridges"][2]
 
 
@@ -654,7 +654,7 @@ def test_the_normal_map_is_what_brings_the_waves(tmp_path):
     ref = render_cycles(scene, 32, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
     tree.nodes["Normal Map"].inputs["Strength"].default_value = 0.0
     scene.gi_addon.indirect_light = False
-    flat = render_passes(scene, preset='DEFAULT')
+    flat = render_passes(scene, preset='PREVIEW')
     assert rel_mse(flat["Combined"][..., :3], ref["Combined"][..., :3]) > 10 * CASES["normal_mapped"][2]
 
 
@@ -730,7 +730,7 @@ def test_a_constant_ramps_step_falls_on_the_pixel_cycles_puts_it(tmp_path):
     _link(tree, ramp.outputs["Color"], _bsdf(tree).inputs["Base Color"])
     ref = render_cycles(scene, 16, str(tmp_path / "ref.exr"), passes=["Diffuse Color"], max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='DEFAULT')
+    ours = render_passes(scene, preset='PREVIEW')
     step = lambda passes: int(np.argmax(passes["Diffuse Color"][4, :, 0] > 0.5))
     assert step(ours) == step(ref) == 52
 
@@ -813,7 +813,7 @@ def test_object_info_gives_each_object_and_instance_cycles_value(output, tmp_pat
     scene = _object_info_scene(output)
     ref = render_cycles(scene, 4, str(tmp_path / "ref.exr"), passes=["Emission"], max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='PREVIEW')
+    ours = render_passes(scene, preset='DRAFT')
     a, b = ours["Emission"][..., :3], ref["Emission"][..., :3]
     # Pixels well inside a plane or a tile: both images constant over the pixels two either side
     # (edges are antialiased differently: Cycles' 4 samples, our filter).
@@ -861,7 +861,7 @@ def test_blackbody_colours_are_cycles_within_a_percent_from_3000_to_11000_kelvin
     scene.render.resolution_x, scene.render.resolution_y = 110, 10
     ref = render_cycles(scene, 1, str(tmp_path / "ref.exr"), passes=["Emission"], max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='PREVIEW')
+    ours = render_passes(scene, preset='DRAFT')
     for i, kelvin in enumerate(temperatures):
         a, b = ours["Emission"][5, 5 + 10 * i, :3], ref["Emission"][5, 5 + 10 * i, :3]
         tolerance = 0.01 if 3000 <= kelvin <= 11000 else 0.02 if 2000 <= kelvin <= 11000 else \
@@ -948,7 +948,7 @@ def test_image_alpha_associated_as_cycles(tmp_path, is_float, mode, alpha_used):
         _link(tree, add.outputs[0], emission.inputs["Strength"])
     ref = render_cycles(scene, 4, str(tmp_path / "ref.exr"), passes=["Emission"], max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='PREVIEW')
+    ours = render_passes(scene, preset='DRAFT')
     y, x = SIZE[1] // 2, SIZE[0] // 2
     np.testing.assert_allclose(ours["Emission"][y, x, :3], ref["Emission"][y, x, :3], rtol=2e-3, atol=1e-4)
     if mode == "STRAIGHT" and not alpha_used:
@@ -972,7 +972,7 @@ def test_a_material_of_500_nodes_renders_its_value():
     _link(tree, last, diffuse.inputs["Color"])
     _link(tree, diffuse.outputs[0], tree.nodes["Material Output"].inputs["Surface"])
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='PREVIEW')
+    ours = render_passes(scene, preset='DRAFT')
     albedo = ours["Diffuse Color"][SIZE[1] // 2, SIZE[0] // 2, :3]
     np.testing.assert_allclose(albedo, 0.6, rtol=1e-3)
     assert not engine.last_render.get("warnings")
@@ -984,7 +984,7 @@ def test_bump_at_extreme_strengths_stays_finite(strength):
     ridges(tree)
     tree.nodes["Bump"].inputs["Strength"].default_value = strength
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='PREVIEW')
+    ours = render_passes(scene, preset='DRAFT')
     assert np.isfinite(ours["Combined"]).all() and ours["Combined"][..., :3].max() > 0.1
 
 
@@ -997,9 +997,9 @@ def test_a_normal_map_of_zero_vectors_keeps_the_mesh_normal():
     normal_map.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
     _link(tree, normal_map.outputs["Normal"], _bsdf(tree).inputs["Normal"])
     scene.gi_addon.indirect_light = False
-    mapped = render_passes(scene, preset='PREVIEW')["Combined"][..., :3]
+    mapped = render_passes(scene, preset='DRAFT')["Combined"][..., :3]
     tree.links.remove(_bsdf(tree).inputs["Normal"].links[0])
-    plain = render_passes(scene, preset='PREVIEW')["Combined"][..., :3]
+    plain = render_passes(scene, preset='DRAFT')["Combined"][..., :3]
     assert np.isfinite(mapped).all()
     np.testing.assert_allclose(mapped, plain, atol=1e-4)
 
@@ -1025,10 +1025,10 @@ def test_a_number_edited_in_a_node_shows_in_the_next_frame_without_compiling():
     scene, tree = _scene()
     checker_ramp(tree)
     scene.gi_addon.indirect_light = False
-    before = render_passes(scene, preset='PREVIEW')["Diffuse Color"][..., :3]
+    before = render_passes(scene, preset='DRAFT')["Diffuse Color"][..., :3]
     compiled = len(programs._COMPILED)
     tree.nodes["Checker Texture"].inputs["Color1"].default_value = (0.9, 0.1, 0.6, 1.0)
-    edited = render_passes(scene, preset='PREVIEW')["Diffuse Color"][..., :3]
+    edited = render_passes(scene, preset='DRAFT')["Diffuse Color"][..., :3]
     assert len(programs._COMPILED) == compiled
     # Another shadow resolution: other settings, so a new renderer, the same Diffuse Color.
     scene.gi_addon.preset = 'CUSTOM'
@@ -1062,13 +1062,13 @@ def test_a_cut_out_lets_the_ground_and_the_sun_through_as_in_cycles(tmp_path):
     scene = _cutout_scene(True)
     ref = render_cycles(scene, 64, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='DEFAULT')
+    ours = render_passes(scene, preset='PREVIEW')
     assert not any("Alpha" in w for w in engine.last_render.get("warnings", []))
     error = rel_mse(ours["Combined"][..., :3], ref["Combined"][..., :3])
     assert error < 3e-3, error
     tree = bpy.data.materials["nodes"].node_tree
     tree.links.remove(_bsdf(tree).inputs["Alpha"].links[0])
-    opaque = render_passes(scene, preset='DEFAULT')
+    opaque = render_passes(scene, preset='PREVIEW')
     assert rel_mse(opaque["Combined"][..., :3], ref["Combined"][..., :3]) > 10 * error
 
 
@@ -1080,7 +1080,7 @@ def test_a_blended_alpha_shows_as_much_of_the_ground_as_cycles(tmp_path):
     scene = _cutout_scene(False)
     ref = render_cycles(scene, 64, str(tmp_path / "ref.exr"), passes=[], max_bounces=0)
     scene.gi_addon.indirect_light = False
-    ours = render_passes(scene, preset='DEFAULT')
+    ours = render_passes(scene, preset='PREVIEW')
     a, b = ours["Combined"][..., :3], ref["Combined"][..., :3]
     np.testing.assert_allclose(a.mean(axis=(0, 1)), b.mean(axis=(0, 1)), rtol=0.01)
     assert rel_mse(a, b) < 3e-2

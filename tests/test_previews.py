@@ -51,7 +51,7 @@ def previewed():
     ensure_engine_registered()
     scene = bpy.context.scene
     scene.render.engine = engine.ENGINE_ID
-    scene.gi_addon.preset = 'HIGH'            # a preview keeps to its own quality, whatever this says
+    scene.gi_addon.preset = 'FINAL'            # a preview keeps to its own quality, whatever this says
     material = bpy.data.materials.new("Previewed Red")
     bsdf = material.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0.8, 0.1, 0.05, 1.0)
@@ -91,7 +91,7 @@ def test_a_preview_renders_with_the_engine_at_its_own_cheap_quality(previewed, k
 
 
 def test_the_preview_setting_is_cheaper_than_the_cheapest_preset():
-    cheap, low = MATERIAL_PREVIEW, preset('preview')
+    cheap, low = MATERIAL_PREVIEW, preset('draft')
     assert cheap.supersampling <= low.supersampling
     assert cheap.vpl_count < low.vpl_count and cheap.shadow_resolution < low.shadow_resolution
     assert cheap.world_samples < low.world_samples and cheap.cube_resolution < low.cube_resolution

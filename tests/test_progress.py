@@ -19,7 +19,7 @@ def cornell():
 
 def test_every_step_reports_itself_in_order(cornell):
     said = []
-    frame = run_in_gpu_context(pipeline.render_frame, cornell, preset("preview"), RenderSettings(40, 30),
+    frame = run_in_gpu_context(pipeline.render_frame, cornell, preset("draft"), RenderSettings(40, 30),
                                None, lambda fraction, words: said.append((fraction, words)))
     assert frame is not None
     fractions = [f for f, _ in said]
@@ -58,11 +58,11 @@ def test_a_frame_stopped_at_any_step_returns_nothing_and_keeps_nothing(cornell, 
     def stopped():
         return any(w.startswith(step) for w in said)
 
-    frame = run_in_gpu_context(pipeline.render_frame, cornell, preset("preview"), RenderSettings(40, 30),
+    frame = run_in_gpu_context(pipeline.render_frame, cornell, preset("draft"), RenderSettings(40, 30),
                                stopped, progress, cache)
     assert frame is None and cache.renderer is None and cache.captures.key is None
     assert not any(w.startswith("Shading tile") for w in said)
-    frame = run_in_gpu_context(pipeline.render_frame, cornell, preset("preview"), RenderSettings(40, 30),
+    frame = run_in_gpu_context(pipeline.render_frame, cornell, preset("draft"), RenderSettings(40, 30),
                                None, None, cache)
     assert frame is not None and frame.plan["reuse"]["why"] == "a first frame"
     cache.clear()

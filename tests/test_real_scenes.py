@@ -19,7 +19,7 @@ build = load_build_module()
 W, H = 48, 36
 
 
-def _ours(scene, tmp_path, name="ours.exr", preset="DEFAULT"):
+def _ours(scene, tmp_path, name="ours.exr", preset="PREVIEW"):
     prepare_scene(scene, W, H, preset=preset)
     result, error, _ = render_in_process()
     assert error is None and result["status"] == "FINISHED", (error, result)
@@ -111,7 +111,7 @@ def blend_copy(tmp_path):
 
 def _cli(blend, *args, cwd=None):
     from helpers import ROOT
-    proc, _ = run_python(["-m", "gi_addon", "render", str(blend), "--preset", "preview",
+    proc, _ = run_python(["-m", "gi_addon", "render", str(blend), "--preset", "draft",
                           "--resolution", "10", *args], cwd=cwd or ROOT, env={"PYTHONPATH": ROOT})
     return proc
 
@@ -215,7 +215,7 @@ def test_each_view_layer_renders_its_own_collections_as_in_cycles(tmp_path):
     scene.view_layers[0].name = "WithBox"
     no_box = scene.view_layers.new("NoBox")
     no_box.layer_collection.children["Props"].exclude = True
-    prepare_scene(scene, W, H, preset="DEFAULT")
+    prepare_scene(scene, W, H, preset="PREVIEW")
     result, error, _ = render_in_process()
     assert error is None and result["status"] == "FINISHED", (error, result)
     ours = render_result_passes(tmp_path / "layers.exr")
@@ -273,7 +273,7 @@ def test_more_than_eight_image_textures_each_show_their_own_image(tmp_path):
         materials.append(_textured_material(f"Tex{i}", bpy.data.images.load(str(tmp_path / f"tex{i}.png")))[0])
     _strips(scene, materials)
     scene.render.resolution_x, scene.render.resolution_y = 160, 60
-    prepare_scene(scene, 160, 60, preset="PREVIEW")
+    prepare_scene(scene, 160, 60, preset="DRAFT")
     scene.camera.location = (0.0, -3.6, 1.25)
     scene.camera.rotation_euler = (math.radians(90), 0.0, 0.0)
     result, error, _ = render_in_process()
@@ -377,7 +377,7 @@ def test_a_holdout_makes_its_share_of_the_pixel_a_hole_as_in_cycles(transparent,
 
 # --- memory and size --------------------------------------------------------------------------
 
-def _frame(name, size, tile_samples=None, region=None, preset_name="default"):
+def _frame(name, size, tile_samples=None, region=None, preset_name="preview"):
     from gi_addon import pipeline
     from gi_addon.frame import RenderSettings
     from gi_addon import tiles
@@ -411,7 +411,7 @@ def test_tiles_filter_seamlessly_every_pass_as_one_image():
     tiled = _frame("cornell_metals", (96, 72), tile_samples=60 * 60)
     assert whole.plan["tiles"] == 1 and tiled.plan["tiles"] >= 30
     from gi_addon.core.quality import preset
-    tiles = plan_tiles((0, 0, 96, 72), 96, 72, 3, 1.5, 60 * 60, vpl_margin(preset("default")))
+    tiles = plan_tiles((0, 0, 96, 72), 96, 72, 3, 1.5, 60 * 60, vpl_margin(preset("preview")))
     borders_x = {t.x0 for t in tiles} - {0}
     borders_y = {t.y0 for t in tiles} - {0}
     # Samples a narrowed frustum gives to the neighbour triangle: where the geometry itself differs
@@ -482,13 +482,13 @@ def _binned(image):
 @pytest.mark.parametrize("angle, bound", [(30.0, 1e-4), (90.0, 4e-4), (180.0, 8.2e-4)])
 def test_a_wide_suns_shadow_is_one_soft_shadow_as_in_cycles(angle, bound, tmp_path):
     """A sun's K shadow directions cast K hard copies of a shadow (4 at 30°, 32 at 180° in the
-    default preset) where Cycles casts one soft one; each direction now stands for its cone of
+    preview preset) where Cycles casts one soft one; each direction now stands for its cone of
     the sun and casts that cone's soft shadow. The box's shadow against Cycles at 256 samples
     (relMSE of 2 × 2 means, 96 × 72): 30° 1.6e-4 → 5e-5, 90° 5.1e-4 → 2.8e-4, 180° 9.4e-4 →
     7.1e-4."""
     scene = build.build_lights_sun()
     bpy.data.objects["Light"].data.angle = math.radians(angle)
-    prepare_scene(scene, 96, 72, preset="DEFAULT")
+    prepare_scene(scene, 96, 72, preset="PREVIEW")
     result, error, _ = render_in_process()
     assert error is None and result["status"] == "FINISHED", (error, result)
     ours = render_result_passes(tmp_path / "ours.exr")
@@ -652,7 +652,7 @@ def test_shadow_maps_past_their_memory_share_are_rendered_smaller_and_the_plan_s
     base = scene.lights[0]
     scene.lights = [Light(f"L{i}", 'AREA', base.color, base.world_from_light, size_x=0.5, size_y=0.5)
                     for i in range(20)]
-    high = preset("high")
+    high = preset("final")
     need = shadow_map_bytes(high, None, None)
     limit = 2 * 2**30
     fitted, note = fit_shadow_memory(scene, high, limit)
@@ -711,7 +711,7 @@ def test_more_than_16384_instances_all_render_as_in_cycles(tmp_path):
     holder.rotation_euler = (math.radians(70), 0.0, 0.0)   # a screen of cubes facing the camera
     scene.collection.objects.link(holder)
     holder.modifiers.new("Scatter", 'NODES').node_group = tree
-    ours, result = _ours(scene, tmp_path, preset="PREVIEW")
+    ours, result = _ours(scene, tmp_path, preset="DRAFT")
     assert result["plan"]["objects"] > 18000
     scene.render.engine = "CYCLES"
     scene.cycles.device, scene.cycles.samples, scene.cycles.max_bounces = "CPU", 1, 0
@@ -846,7 +846,7 @@ def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
 def test_an_image_wider_than_a_texture_renders_in_tiles(tmp_path):
     """6000×8 at 3× supersampling is 18000 samples wide: it failed with 'unknown error'."""
     scene = build.build_lights_point()
-    prepare_scene(scene, 6000, 8, preset="DEFAULT")
+    prepare_scene(scene, 6000, 8, preset="PREVIEW")
     result, error, _ = render_in_process()
     assert result["status"] == "FINISHED", (error, result)
     assert result["plan"]["tiles"] > 1
@@ -892,7 +892,7 @@ def test_a_tiled_render_reports_progress_per_tile_and_stops_at_the_tile_it_is_ca
     old = tiles.TILE_SAMPLES
     tiles.TILE_SAMPLES = 80 * 80
     try:
-        result = run_in_gpu_context(pipeline.render_frame, exported, preset("default"),
+        result = run_in_gpu_context(pipeline.render_frame, exported, preset("preview"),
                                     RenderSettings(96, 72), lambda: state["cancel"],
                                     progress, None, lambda tile, passes: written.append(tile))
     finally:

@@ -158,21 +158,21 @@ def test_every_knob_is_set_by_the_cli_and_reaches_the_frames_quality(name, setti
     assert getattr(quality, name) == (pytest.approx(value) if isinstance(value, float) else value)
     # Everything else is the preset's: a method on top of it, any other knob through Custom.
     if name in q.EVERY_PRESET:
-        assert note is None and settings.preset == 'DEFAULT'
+        assert note is None and settings.preset == 'PREVIEW'
     else:
-        assert settings.preset == CUSTOM and name in note and "'default' preset" in note
-    assert quality.with_(**{name: q.FIELDS[name].default}) == q.PRESETS['default']
+        assert settings.preset == CUSTOM and name in note and "'preview' preset" in note
+    assert quality.with_(**{name: q.FIELDS[name].default}) == q.PRESETS['preview']
 
 
 def test_the_named_flags_are_the_methods_and_indirect_off_turns_indirect_light_off(settings):
     args = build_parser().parse_args(["render", "s.blend", "-o", "o.exr", "--fresnel", "schlick",
                                       "--mirror-search", "classic", "--glossy", "world",
-                                      "--indirect", "brute_force", "--preset", "preview"])
+                                      "--indirect", "brute_force", "--preset", "draft"])
     values = knob_values(args)
     assert values == {"fresnel_model": "schlick", "reflection_method": "classic",
                       "glossy_method": "world", "vpl_visibility": "brute_force", "indirect_light": True}
     assert apply_settings(settings, args.preset, values) is None
-    assert settings.quality() == q.PRESETS['preview'].with_(**values)
+    assert settings.quality() == q.PRESETS['draft'].with_(**values)
     off = knob_values(build_parser().parse_args(["render", "s.blend", "-o", "o.exr", "--indirect", "off"]))
     assert off == {"indirect_light": False}
 
@@ -195,8 +195,8 @@ def test_custom_starts_from_the_preset_it_leaves(preset, settings):
 
 def test_choosing_a_preset_keeps_the_methods_chosen_on_top_of_it(settings):
     settings.fresnel_model = 'lazanyi'
-    settings.preset = 'HIGH'
-    assert settings.quality() == q.PRESETS['high'].with_(fresnel_model='lazanyi')
+    settings.preset = 'FINAL'
+    assert settings.quality() == q.PRESETS['final'].with_(fresnel_model='lazanyi')
 
 
 @pytest.mark.parametrize("setting, words", [
@@ -247,9 +247,9 @@ def test_the_viewport_refines_up_to_a_preset_with_the_methods_chosen_on_top_of_i
     """Viewport Quality: a preset keeps the render settings' methods; 'render' is the render's
     own quality, Custom knobs and all."""
     settings.fresnel_model = 'schlick'
-    settings.viewport_quality = 'PREVIEW'.lower()
+    settings.viewport_quality = 'DRAFT'.lower()
     viewport = settings.viewport()
     assert viewport.fresnel_model == 'schlick'
-    assert viewport.vpl_count == q.preset('preview').vpl_count != settings.quality().vpl_count
+    assert viewport.vpl_count == q.preset('draft').vpl_count != settings.quality().vpl_count
     settings.viewport_quality = 'render'
     assert settings.viewport() == settings.quality()

@@ -177,7 +177,7 @@ def cornell_tile():
     samples = (origin[0], origin[1], origin[0] + 160, origin[1] + 119)
 
     def run():
-        renderer = FrameRenderer(scene, preset("default"))
+        renderer = FrameRenderer(scene, preset("preview"))
         try:
             gbuffer = renderer.rasterize([camera_view(scene, SS, samples)])
             buffers = ViewBuffers(gbuffer)
@@ -312,7 +312,7 @@ def test_adaptive_shading_costs_no_accuracy_against_cycles():
     scene = export_sample("cornell_metals", 128, 96)
     errors, plans = {}, {}
     for adaptive in (False, True):
-        frame = run_in_gpu_context(pipeline.render_frame, scene, preset("default").with_(adaptive_shading=adaptive),
+        frame = run_in_gpu_context(pipeline.render_frame, scene, preset("preview").with_(adaptive_shading=adaptive),
                                    RenderSettings(128, 96))
         p = {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}
         errors[adaptive] = (rel_mse(p["Combined"], ref["Combined"][..., :3]),

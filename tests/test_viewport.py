@@ -88,7 +88,7 @@ def _refine(session, view, limit_s=120.0):
 
 
 def _fresh_image(exported, view, quality=None):
-    session = ViewportSession(quality or preset('preview'), SAMPLES, WHOLE)
+    session = ViewportSession(quality or preset('draft'), SAMPLES, WHOLE)
     try:
         session.update(exported)
         _refine(session, view)
@@ -123,7 +123,7 @@ def scenes(build):
 def _session_run(exported, view, steps, quality=None):
     """A session refined on `exported`, then each (scene, updates) of `steps` given to it and
     refined again: what each update redid, the images, and what a fresh session makes of each."""
-    quality = quality or preset('preview')
+    quality = quality or preset('draft')
 
     def go():
         session = ViewportSession(quality, SAMPLES, WHOLE)
@@ -148,7 +148,7 @@ def test_moving_one_of_three_mirrors_recaptures_it_alone_and_redoes_the_lamps_th
     kept captures hold the indirect light of the VPLs before the move (the light paths, traced
     again, all change when one object moves): a relMSE of 4e-6 in the other mirrors."""
     view = _view(scenes["start"])
-    quality = preset('preview').with_(indirect_light=indirect)
+    quality = preset('draft').with_(indirect_light=indirect)
     [moved] = _session_run(scenes["start"], view, [(scenes["moved"], [SceneUpdate("MirrorB", "Object", transform=True)])],
                            quality)
     r = moved["redone"]
@@ -192,7 +192,7 @@ def test_a_view_move_keeps_every_capture_and_shadow_map_and_the_first_image_come
     moved_view = ViewState.of(turned, view.clip_from_view, view.width, view.height)
 
     def go():
-        session = ViewportSession(preset('preview'), SAMPLES, WHOLE)
+        session = ViewportSession(preset('draft'), SAMPLES, WHOLE)
         try:
             session.update(exported)
             first = None
@@ -223,7 +223,7 @@ def test_a_view_move_between_the_upload_and_the_shadow_maps_loses_nothing(scenes
     """An edit, one redraw (the new upload, its shadow maps still to come), then a view move:
     the work starts again with the half-made renderer closed and the maps of the one before
     still lent. Without indirect light, exactly what a fresh session makes."""
-    quality = preset('preview').with_(indirect_light=False)
+    quality = preset('draft').with_(indirect_light=False)
     view = _view(scenes["start"])
     turned = ViewState.of(np.array(view.view_from_world) @ _rotation_z(math.radians(4.0)),
                           view.clip_from_view, view.width, view.height)
@@ -266,7 +266,7 @@ def test_a_band_by_band_sample_is_the_whole_view_and_refined_samples_keep_its_me
     from gi_addon.plan import plan_frame
     exported = scenes["start"]
     view = _view(exported)
-    q = preset('preview')
+    q = preset('draft')
 
     def go():
         images = []
@@ -304,7 +304,7 @@ def test_closing_stops_the_ray_tracers_workers_and_an_edit_during_the_light_path
     view = _view(scenes["start"])
 
     def go():
-        session = ViewportSession(preset('preview'), 1)
+        session = ViewportSession(preset('draft'), 1)
         session.update(scenes["start"])
         session.draw(view)                 # the light paths are on their thread now
         session.update(scenes["moved"], [SceneUpdate("MirrorB", "Object", transform=True)])
@@ -382,7 +382,7 @@ def test_an_empty_scene_a_one_pixel_region_and_a_huge_one(build):
     def go():
         out = []
         for size in ((48, 32), (1, 1)):
-            session = ViewportSession(preset('preview'), 2)
+            session = ViewportSession(preset('draft'), 2)
             try:
                 session.update(empty)
                 _refine(session, _view(empty, size))
@@ -390,7 +390,7 @@ def test_an_empty_scene_a_one_pixel_region_and_a_huge_one(build):
             finally:
                 session.close()
         huge = ViewState.of(np.array(_view(empty).view_from_world), _view(empty).clip_from_view, 8000, 8000)
-        session = ViewportSession(preset('preview'), 1)
+        session = ViewportSession(preset('draft'), 1)
         try:
             session.update(empty)
             while session.image is None:      # upload, shadow maps, then the first image

@@ -150,7 +150,7 @@ def test_the_rest_keeps_the_colour_of_the_vpls_a_point_sees():
 
 def _paths(count: int, seed: int):
     """Light paths' settings: `count` VPLs from `seed`, started at random points."""
-    return preset("default").with_(vpl_count=count, vpl_seed=seed, vpl_sampling="random")
+    return preset("preview").with_(vpl_count=count, vpl_seed=seed, vpl_sampling="random")
 
 
 def closed_box(albedo=0.5, size=2.0, power=100.0):
@@ -281,7 +281,7 @@ def test_a_moved_object_changes_only_the_light_paths_that_meet_it_and_a_moved_li
     positions = scene.positions.copy()
     positions[part] += shift
     moved = dataclasses.replace(scene, positions=positions)
-    quality = preset("default").with_(vpl_count=2000)
+    quality = preset("preview").with_(vpl_count=2000)
     with RayTracer(scene, workers=0) as tracer:
         before = cpuvpl.generate(scene, tracer, quality, 3)
     with RayTracer(moved, workers=0) as tracer:
@@ -384,7 +384,7 @@ def test_gpu_potentials_match_their_numpy_twin(cornell):
     core/vpl.py sample_pairs on the same G-buffer samples and VPLs (glossy VPLs on the copper
     included; no captures, so the rough copper's own lobe takes the VPLs' light too): 99 % of
     samples within 0.5 %."""
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=96, vpl_interleave=1)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=0, vpl_count=96, vpl_interleave=1)
     s, stats, totals, vpls, captured, d_clamp = render_view(cornell, q)
     assert vpls.count >= 96 and (vpls.glossy[:, 3] > 0).any()
     x, n, v, material, obj, uv = samples_of(s)
@@ -409,7 +409,7 @@ def test_interleaved_points_see_their_subset_and_the_filter_matches_its_twin(cor
     deinterleave on random light within 1e-5."""
     from gi_addon.gpu.passes import vpl as vplpass
     from gi_addon.gpu.resources import read_texture, texture
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=96, vpl_interleave=2)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=0, vpl_count=96, vpl_interleave=2)
     rng = np.random.default_rng(3)
 
     def run(renderer, vp, points):
@@ -464,7 +464,7 @@ def test_interleaving_buys_four_times_the_vpls_for_fewer_shadow_rays():
         for key, knobs in (("plain", dict(vpl_count=256, vpl_interleave=1)),
                            ("interleaved", dict(vpl_count=1024, vpl_interleave=4))):
             frame = run_in_gpu_context(pipeline.render_frame, scene,
-                                       preset("default").with_(vpl_seed=seed, **knobs), settings)
+                                       preset("preview").with_(vpl_seed=seed, **knobs), settings)
             passes = {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}
             mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)
             assert mask.sum() > 5000
@@ -482,7 +482,7 @@ def test_the_upsampling_to_every_sample_matches_its_twin(cornell, origin):
     weights within float rounding of the 1e-6 fallback)."""
     from gi_addon.gpu.passes import vpl as vplpass
     from gi_addon.gpu.resources import adding_into, cleared_targets, read_texture, texture
-    q = preset("default").with_(reflection_bounces=0, vpl_count=16)
+    q = preset("preview").with_(reflection_bounces=0, vpl_count=16)
     rng = np.random.default_rng(4)
 
     def run(renderer, vp, _):
@@ -515,7 +515,7 @@ def test_the_shadow_mapped_light_matches_its_twin(cornell):
     some of the light and not all."""
     from gi_addon.gpu.passes import vpl as vplpass
     from gi_addon.gpu.resources import adding_into, cleared_targets, read_texture
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=64, vpl_interleave=2)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=0, vpl_count=64, vpl_interleave=2)
     size, count = 8, 12
     maps = np.random.default_rng(6).uniform(0.0, 1.2 * np.linalg.norm(np.subtract(*cornell.bounds())),
                                               (6 * count, size, size)).astype(np.float32)
@@ -553,7 +553,7 @@ def test_the_shadow_mapped_light_matches_its_twin(cornell):
 @pytest.mark.slow
 @pytest.mark.parametrize("interleave", [1, 2])
 def test_threshold_zero_equals_brute_force_exactly(cornell, interleave):
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64 * interleave ** 2,
+    q = preset("preview").with_(supersampling=1, reflection_bounces=1, vpl_count=64 * interleave ** 2,
                                 vpl_interleave=interleave)
     brute, b_stats, *_ = render_view(cornell, q.with_(vpl_visibility="brute_force"))
     zero, z_stats, *_ = render_view(cornell, q.with_(vpl_threshold=0.0))
@@ -581,7 +581,7 @@ def test_brute_force_on_the_gpu_equals_the_twins_sum_of_every_traced_pair(cornel
     2^24; with bits 23 and 0 set it is odd and at least 2^23, where floats lie a whole number
     apart: the gather once read it as uint(word + 0.5), which rounds to the even word above, and
     left some of those pairs untraced (estimated instead)."""
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1,
+    q = preset("preview").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1,
                                 vpl_compensation=0, vpl_visibility="brute_force")
     out, stats, _, vpls, captured, d_clamp = render_view(cornell, q)
     x, n, v, material, obj, uv = samples_of(out)
@@ -608,7 +608,7 @@ def test_the_triage_on_the_gpu_equals_its_twin_sum_with_the_sampled_rest(cornell
     samples' Hájek ratio per channel (weights 1/π). Diffuse Indirect and Glossy Indirect within
     float rounding at all but the points whose bits differ (a potential within float rounding of
     the threshold or of π); 48 VPLs seen by every point, a quarter of the rest sampled."""
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1,
+    q = preset("preview").with_(supersampling=1, reflection_bounces=0, vpl_count=48, vpl_interleave=1,
                                 vpl_compensation=0, vpl_rest_rate=0.25, vpl_rest_radius=0)
     out, stats, _, vpls, captured, d_clamp = render_view(cornell, q)
     x, n, v, material, obj, uv = samples_of(out)
@@ -641,7 +641,7 @@ def test_the_triage_on_the_gpu_equals_its_twin_sum_with_the_sampled_rest(cornell
 ])
 @pytest.mark.slow
 def test_the_default_triage_traces_few_rays_and_stays_close_to_brute_force(cornell, knobs, fewer):
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, **knobs)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=1, **knobs)
     brute, b_stats, *_ = render_view(cornell, q.with_(vpl_visibility="brute_force"))
     triage, t_stats, *_ = render_view(cornell, q)
     assert t_stats.pairs == b_stats.pairs
@@ -684,7 +684,7 @@ def test_a_fully_occluded_vpl_contributes_nothing():
     scene = export_sample("diffuse_room", 32, 24)
     lo, hi = scene.bounds()
     outside = one_vpl((0.0, hi[1] + 0.5, 1.2), (0, -1, 0), (50.0, 50.0, 50.0))
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_compensation=0)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=1, vpl_compensation=0)
     free, *_ = render_view(scene, q.with_(vpl_visibility="unshadowed"), outside)
     assert free["diffuse_indirect"][..., :3].mean() > 0.05
     for visibility in ("brute_force", "triage"):
@@ -700,7 +700,7 @@ def test_a_vpl_on_the_shaded_surface_stays_bounded_by_the_clamp():
     scene = export_sample("diffuse_room", 32, 24)
     lo, hi = scene.bounds()
     I = np.array([5.0, 5.0, 5.0])
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_visibility="unshadowed")
+    q = preset("preview").with_(supersampling=1, reflection_bounces=1, vpl_visibility="unshadowed")
     # A floor point the camera sees, the one nearest the image's bottom centre.
     probe, *_ = render_view(scene, q.with_(indirect_light=False))
     on_floor = np.abs(probe["g_position"][..., 2] - lo[2]) < 1e-4
@@ -723,7 +723,7 @@ def test_a_scene_without_a_diffuse_surface_skips_the_pass_and_says_so(cornell):
     scene = copy.deepcopy(cornell)
     for m in scene.materials:
         m.diffuse_color = np.zeros(3)
-    q = preset("default").with_(supersampling=1, reflection_bounces=1)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=1)
     plan = plan_frame(scene, q)
     assert plan["indirect"]["enabled"] is False and "no surface has a diffuse colour" in plan["indirect"]["reason"]
     s, stats, totals, vpls, *_ = render_view(scene, q)
@@ -735,11 +735,11 @@ def test_a_light_of_zero_power_makes_no_vpls_and_the_frame_says_why(cornell):
     scene = copy.deepcopy(cornell)
     for light in scene.lights:
         light.color = np.zeros(3)
-    plan = plan_frame(scene, preset("default"))
+    plan = plan_frame(scene, preset("preview"))
     assert plan["indirect"] == {"enabled": False, "reason": "nothing emits light"}
     half = copy.deepcopy(cornell)
     half.lights.append(Light("Dark", "POINT", np.zeros(3), np.eye(4)))
-    plan = plan_frame(half, preset("default"))
+    plan = plan_frame(half, preset("preview"))
     assert plan["indirect"]["sources"] == [cornell.lights[0].name]
 
 
@@ -770,7 +770,7 @@ def test_a_hundred_thousand_vpls_keep_memory_bounded_and_can_be_cancelled():
     assert many - few < 150 * 2**20, (few / 2**20, many / 2**20)
 
     scene = export_sample("diffuse_room", 16, 12)
-    q = preset("default").with_(supersampling=1, vpl_count=100_000, vpl_bounces=1)
+    q = preset("preview").with_(supersampling=1, vpl_count=100_000, vpl_bounces=1)
     settings = RenderSettings(16, 12)
     stages = []
 
@@ -804,7 +804,7 @@ def _scaled(scale):
 def test_the_scene_at_a_hundredth_and_a_hundred_times_its_size_renders_the_same():
     """The diffuse room at 0.01× and 100× (the lamp's power × scale²): its Diffuse Indirect
     within relMSE 1e-4 of 1×."""
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=128)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=1, vpl_count=128)
     base, *_ = render_view(_scaled(1.0), q)
     covered = base["g_normal"][..., 3] > 0.5
     assert base["diffuse_indirect"][..., :3][covered].mean() > 0.02
@@ -820,7 +820,7 @@ def test_shadow_mapped_vpls_agree_with_brute_force():
     much: relMSE 0.064, the unshadowed sum 0.087: bench/vpl.py measures it against Cycles.)"""
     from mirror_measure import export_sample
     scene = export_sample("diffuse_room", *SIZE)
-    q = preset("default").with_(supersampling=1, reflection_bounces=1, vpl_count=64)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=1, vpl_count=64)
     brute, b_stats, *_ = render_view(scene, q.with_(vpl_visibility="brute_force"))
     mapped, stats, *_ = render_view(scene, q.with_(vpl_visibility="shadow_maps"))
     free, *_ = render_view(scene, q.with_(vpl_visibility="unshadowed"))
@@ -841,15 +841,15 @@ def test_light_paths_take_as_many_bounces_as_the_scenes_light_paths_allow():
     from engine_render import open_sample
     from gi_addon.export.depsgraph import export_scene
     scene = open_sample("cornell_metals")
-    assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
+    assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("preview"))[
         "indirect"]["bounces"] == 8                      # the sample scenes': 8 and 8
     scene.cycles.diffuse_bounces = 2
-    assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))[
+    assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("preview"))[
         "indirect"]["bounces"] == 2
     assert plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()),
-                      preset("default").with_(vpl_bounces=5))["indirect"]["bounces"] == 5
+                      preset("preview").with_(vpl_bounces=5))["indirect"]["bounces"] == 5
     scene.cycles.max_bounces = 0
-    plan = plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("default"))
+    plan = plan_frame(export_scene(bpy.context.evaluated_depsgraph_get()), preset("preview"))
     assert plan["indirect"]["enabled"] is False and "Light Paths" in plan["indirect"]["reason"]
 
 
@@ -864,7 +864,7 @@ def test_the_triage_and_the_rest_estimate_on_the_gpu_match_their_numpy_twins(cor
     from gi_addon.gpu.passes import vpl as vplpass
     from gi_addon.gpu.passes.vpl_triage import VPL_MASK
     from gi_addon.gpu.resources import cleared_targets, read_texture, texture
-    q = preset("default").with_(supersampling=1, reflection_bounces=0, vpl_count=120, vpl_interleave=1)
+    q = preset("preview").with_(supersampling=1, reflection_bounces=0, vpl_count=120, vpl_interleave=1)
     rng = np.random.default_rng(2)
 
     def run(renderer, vp, points):
@@ -982,7 +982,7 @@ def test_bias_compensation_taps_cover_the_disc_its_reach_spans():
         assert max(np.hypot(i, j) for i, j, _ in taps) <= max(reach, vpl_compensation.COMPENSATION_CORE) + 0.71
     assert vpl_compensation.compensation_reach(np.array([1e-9, 0.0]), 1.0).tolist() == [vpl_compensation.COMPENSATION_REACH, 0.0]
     with pytest.raises(ValueError, match="vpl_compensation"):
-        preset("default").with_(vpl_compensation=5)
+        preset("preview").with_(vpl_compensation=5)
 
 
 @pytest.mark.parametrize("stride, rounds", [(1, 1), (3, 2)])
@@ -994,7 +994,7 @@ def test_the_bias_compensation_on_the_gpu_matches_its_twin(cornell, stride, roun
     mirroring the rings' taps about the diagonal leaves 99.4 %)."""
     from gi_addon.gpu.passes import vpl as vplpass
     from gi_addon.gpu.resources import read_texture, texture
-    q = preset("default").with_(reflection_bounces=0, vpl_count=16, supersampling=stride)
+    q = preset("preview").with_(reflection_bounces=0, vpl_count=16, supersampling=stride)
     rng = np.random.default_rng(5)
 
     def run(renderer, vp, _):
@@ -1042,7 +1042,7 @@ def test_bias_compensation_brings_the_diffuse_rooms_corners_closer_to_cycles():
     for seed in (0, 1):
         for rounds in (0, 1):
             frame = run_in_gpu_context(pipeline.render_frame, scene,
-                                       preset("default").with_(vpl_seed=seed, vpl_compensation=rounds), settings)
+                                       preset("preview").with_(vpl_seed=seed, vpl_compensation=rounds), settings)
             assert frame.plan["indirect"]["compensation"] == rounds
             passes = {k: np.flipud(v)[..., :3] for k, v in frame.passes.items()}
             mask = (ref["Diffuse Color"][..., :3].max(-1) > 0.02) & (passes["Diffuse Color"].max(-1) > 0.02)

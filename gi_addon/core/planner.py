@@ -115,7 +115,7 @@ def cluster_resolution(quality: Quality, count: int | None = None) -> int:
     return int(max(MIN_CUBE_RESOLUTION, 2 ** math.ceil(math.log2(max(want, 1.0)))))
 
 
-def _screen_box(scene: Scene, lo: np.ndarray, hi: np.ndarray):
+def screen_box(scene: Scene, lo: np.ndarray, hi: np.ndarray):
     """Pixel extent (width, height) of a box on screen, and whether any of it is in view."""
     cam = scene.camera
     corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
@@ -182,7 +182,7 @@ def capture_plan(scene: Scene, quality: Quality) -> tuple[list[CaptureTarget], l
             continue
         lo, hi = np.asarray(info.bbox_min, float), np.asarray(info.bbox_max, float)
         origin = info.reference_point if info.reference_point is not None else 0.5 * (lo + hi)
-        size, in_view = (_screen_box(scene, lo, hi) if scene.camera is not None
+        size, in_view = (screen_box(scene, lo, hi) if scene.camera is not None
                          else ((0.0, 0.0), False))
         if not in_view and quality.reflection_bounces < 2:
             # Nobody sees it: the camera does not, and no capture shows reflective objects.
@@ -201,6 +201,11 @@ def capture_plan(scene: Scene, quality: Quality) -> tuple[list[CaptureTarget], l
         count = cluster_count(quality, float(narrowest[index])) if clustered else 0
         if clustered:
             resolution = max(resolution, cluster_resolution(quality, count))
+            if quality.clustering == "uniform":
+                # Each face's side splits into whole clusters (54 clusters on a 64² face: 66²).
+                from .clusters import uniform_side
+                side = uniform_side(count)
+                resolution = side * math.ceil(resolution / side)
         targets.append(CaptureTarget(int(index), info.name,
                                      tuple(float(v) for v in np.asarray(origin, float)), resolution,
                                      reasons if glossy_on else tuple(r for r in reasons if r != "glossy"), count,
@@ -218,8 +223,9 @@ def capture_key(scene: Scene, quality: Quality, targets: list[CaptureTarget]) ->
     for image in scene.images:
         h.update(np.ascontiguousarray(image.pixels).tobytes())
     h.update(repr((scene.materials, scene.lights, scene.world, scene.diffuse_bounces)).encode())
-    # Every knob but the camera's own sampling shapes what a capture holds.
-    knobs = {k: v for k, v in quality.as_dict().items() if k != "supersampling"}
+    # Every knob but the camera's own sampling (and the time limit, already spent choosing the
+    # others) shapes what a capture holds.
+    knobs = {k: v for k, v in quality.as_dict().items() if k not in ("supersampling", "time_limit")}
     h.update(repr((sorted(knobs.items()), targets)).encode())
     return h.hexdigest()
 

@@ -10,6 +10,7 @@ allows is a `SettingError` naming the knob and what it allows.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import NamedTuple
 
@@ -173,6 +174,12 @@ class Quality:
         "where Motion Blur is on; with depth of field too, the larger of the two counts, each "
         "pass another lens point and time)",
         'sampling', min=1, max=1024)
+    time_limit: float = knob(
+        0.0, "Time Limit", "Seconds a frame may take, at most (0: no limit): the frame renders at "
+        "the best point of the quality ladder (draft, preview, final and the points between, up "
+        "to the settings chosen) that the cost model predicts to fit, and says which it chose; "
+        "exporting the scene and compiling programs are not counted, as Cycles counts its own",
+        'sampling', min=0.0, max=86400.0, every_preset=True, cli='time-limit', unit="s")
     # --- lights and shadows ---
     shadows: bool = knob(True, "Shadows", "Lights and the world cast shadows (off: every light "
                          "reaches every surface it faces)", 'shadows')
@@ -462,24 +469,29 @@ def knobs_of(group: str) -> list[str]:
     return [name for name, k in KNOBS.items() if k.group == group]
 
 
+# The presets, cheapest first: points on the measured front of time against error
+# (bench/results/tradeoff.md). `preview`, the render settings' default, is Quality()'s values.
 PRESETS = {
-    'preview': Quality(supersampling=1, lens_samples=8, shutter_samples=8, shadow_resolution=256, light_samples=4, sun_samples=1, mesh_lights=8,
-                       shadow_cascades=2, world_cascades=1,
-                       world_samples=16, reflection_bounces=1, cube_resolution=64,
-                       search_steps=12, secant_steps=2, capture_light_samples=4,
-                       capture_world_samples=8, capture_shadow_resolution=128,
-                       clusters=24, glossy_cube_resolution=32, vpl_count=256, vpl_interleave=4),
-    'default': Quality(),
+    'draft': Quality(supersampling=1, lens_samples=8, shutter_samples=8, shadow_resolution=256, light_samples=4, sun_samples=1, mesh_lights=8,
+                     shadow_cascades=2, world_cascades=1,
+                     world_samples=16, reflection_bounces=1, cube_resolution=64,
+                     search_steps=12, secant_steps=2, capture_light_samples=4,
+                     capture_world_samples=8, capture_shadow_resolution=128,
+                     clusters=24, glossy_cube_resolution=32, vpl_count=256, vpl_interleave=4),
+    'preview': Quality(),
     # Redrawn from bench/results/tradeoff.md: its light samples (36), cube resolution (256) and
     # clusters (384) bought at most 0.0006 of FLIP on any of six scenes; without them it is
     # 1.2-3.9x faster at its FLIP (+0.0008 at most). Its VPL count is what pays.
-    'high': Quality(supersampling=4, lens_samples=64, shutter_samples=32, shadow_resolution=1024, sun_samples=9, mesh_lights=32,
-                    world_samples=144, world_cascades=1, shadow_cascades=4,
-                    reflection_bounces=3,
-                    search_steps=36, secant_steps=6, capture_light_samples=16,
-                    capture_world_samples=64, capture_shadow_resolution=512,
-                    glossy_cube_resolution=128, vpl_count=9216),
+    'final': Quality(supersampling=4, lens_samples=64, shutter_samples=32, shadow_resolution=1024, sun_samples=9, mesh_lights=32,
+                     world_samples=144, world_cascades=1, shadow_cascades=4,
+                     reflection_bounces=3,
+                     search_steps=36, secant_steps=6, capture_light_samples=16,
+                     capture_world_samples=64, capture_shadow_resolution=512,
+                     glossy_cube_resolution=128, vpl_count=9216),
 }
+DEFAULT_PRESET = 'preview'
+# Names the presets had before draft, preview and final (scripts and farm jobs written then).
+FORMER_PRESETS = {'default': 'preview', 'high': 'final'}
 
 
 # Blender's material, world and light previews (the engine's bl_use_preview): small images made
@@ -496,9 +508,63 @@ MATERIAL_PREVIEW = Quality(supersampling=1, lens_samples=4, shutter_samples=4, s
 
 def preset(name: str) -> Quality:
     try:
-        return PRESETS[name]
+        return PRESETS[FORMER_PRESETS.get(name, name)]
     except KeyError:
         raise SettingError(f"unknown quality preset {name!r}; choose one of {', '.join(PRESETS)}") from None
+
+
+# Points of the ladder a time limit chooses from, between two presets (or between draft and
+# custom settings), besides the two.
+LADDER_BETWEEN = 3
+
+
+def between(low: Quality, high: Quality, t: float, methods: Quality | None = None) -> Quality:
+    """The point a fraction t of the way from `low` to `high`: whole-number knobs geometrically
+    (4 → 16 at ½ is 8), others linearly, Uniform cluster counts to the nearest 6·m²; switches
+    and choices, and the knobs on top of every preset, as `methods` (default `high`) has them."""
+    methods = methods or high
+    changes = {}
+    for name, f in FIELDS.items():
+        a, b = getattr(low, name), getattr(high, name)
+        if KNOBS[name].every_preset or isinstance(b, (bool, str)):
+            changes[name] = getattr(methods, name)
+        elif a == b:
+            changes[name] = b
+        elif isinstance(b, int):
+            value = a ** (1.0 - t) * b ** t if a > 0 and b > 0 else a + (b - a) * t
+            if KNOBS[name].subtype == 'PIXEL' and _power_of_two(a) and _power_of_two(b):
+                value = 2.0 ** round(math.log2(value))      # texture sizes stay powers of two
+            changes[name] = int(round(value))
+        else:
+            changes[name] = float(f"{a + (b - a) * t:.7g}")
+    if changes["clustering"] == "uniform":
+        changes["clusters"] = min(UNIFORM_CLUSTER_COUNTS,
+                                  key=lambda k: abs(math.log(k / max(changes["clusters"], 1))))
+    return Quality(**changes)
+
+
+def _power_of_two(v) -> bool:
+    return v > 0 and (v & (v - 1)) == 0
+
+
+def ladder(top: Quality, top_name: str | None = None) -> list[tuple[str, Quality]]:
+    """The points a time limit chooses from, cheapest first, ending at `top`: the presets from
+    draft up to `top_name` (a preset's name) and LADDER_BETWEEN points between each two, or for
+    custom settings (top_name None) draft and the points between it and them. Every point keeps
+    `top`'s switches, choices and knobs on top of every preset."""
+    names = list(PRESETS)
+    name = FORMER_PRESETS.get(top_name, top_name)
+    stops = names[:names.index(name) + 1] if name in PRESETS else [names[0]]
+    points = [(n, between(PRESETS[n], PRESETS[n], 1.0, methods=top)) for n in stops]
+    if name not in PRESETS:
+        points.append(("custom", top))
+    out = [points[0]]
+    for (la, qa), (lb, qb) in zip(points, points[1:]):
+        for k in range(1, LADDER_BETWEEN + 1):
+            t = k / (LADDER_BETWEEN + 1)
+            out.append((f"{la} → {lb} {round(100 * t)}%", between(qa, qb, t)))
+        out.append((lb, qb))
+    return out
 
 
 VIEWPORT_QUALITY_CHOICES = tuple(
@@ -512,7 +578,7 @@ class Viewport:
     approximation but how much of the viewport's time it may take. Declared as the knobs are,
     shown in their panel and table; the CLI renders frames and does not read them."""
     viewport_quality: str = knob(
-        'preview', "Viewport Quality", "The quality the viewport refines up to", 'viewport',
+        'draft', "Viewport Quality", "The quality the viewport refines up to", 'viewport',
         choices=VIEWPORT_QUALITY_CHOICES)
     viewport_samples: int = knob(
         16, "Viewport Samples", "Samples a pixel the viewport refines up to, each at another place "
@@ -539,9 +605,9 @@ def viewport_quality(viewport_choice: str, render_quality: Quality) -> Quality:
 
 def settings_table() -> str:
     """The README's table of every knob, grouped as the panel groups them (Markdown)."""
-    lines = ["| group | setting | `--set` name | default | preview / high | allowed | what it does |",
+    lines = ["| group | setting | `--set` name | preview (default) | draft / final | allowed | what it does |",
              "|---|---|---|---|---|---|---|"]
-    default, previews, highs = PRESETS['default'], PRESETS['preview'], PRESETS['high']
+    default, previews, highs = PRESETS['preview'], PRESETS['draft'], PRESETS['final']
 
     def shown(value):
         if isinstance(value, bool):

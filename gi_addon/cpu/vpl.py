@@ -188,13 +188,18 @@ def _world_source(scene: Scene, centre, R) -> Source:
             return _through_disc(w, u, centre, R, worldmath.world_radiance(world, images, w)[..., :3]
                                  * (4.0 * np.pi * disc_area / n))
         return Source("World", power, sample)
-    lum, dirs, sa = worldmath.luminance_distribution(world, images)
+    # The world's tables, made once a scene (every plan of a frame and a time limit's candidates
+    # ask for them).
+    if "world_source" not in scene.derived:
+        lum, dirs, sa = worldmath.luminance_distribution(world, images)
+        img = worldmath.downsample_equirect(images[world.texture].pixels[..., :3].astype(np.float64)
+                                             * world.strength, worldmath.SHADOW_MAP_WIDTH)
+        scene.derived["world_source"] = (lum, dirs, sa, img)
+    lum, dirs, sa, img = scene.derived["world_source"]
     energy = (lum * sa).reshape(-1)
     total = energy.sum()
     h, w_ = lum.shape
     cdf = np.cumsum(energy) / max(total, 1e-300)
-    img = worldmath.downsample_equirect(images[world.texture].pixels[..., :3].astype(np.float64)
-                                         * world.strength, worldmath.SHADOW_MAP_WIDTH)
     power = (img * sa[..., None]).reshape(-1, 3).sum(axis=0) * disc_area
 
     def sample(n, rng):

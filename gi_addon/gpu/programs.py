@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import atexit
 import re
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,6 +55,22 @@ SAMPLER_TYPES = {"shadow_maps": 'FLOAT_2D_ARRAY'}
 
 # Compiled shaders of this session, by (kind, name, defines); see the module docstring.
 _COMPILED: dict = {}
+# Seconds this session spent compiling them: a frame's time limit leaves them out (the first
+# frame in a process compiles what later frames reuse), and its stage line shows them apart.
+_COMPILING = {"seconds": 0.0, "programs": 0}
+
+
+def compile_seconds() -> float:
+    """Seconds spent compiling programs in this session so far."""
+    return _COMPILING["seconds"]
+
+
+def _create(gpu, info):
+    start = time.perf_counter()
+    program = gpu.shader.create_from_info(info)
+    _COMPILING["seconds"] += time.perf_counter() - start
+    _COMPILING["programs"] += 1
+    return program
 
 
 def clear_compiled():
@@ -191,7 +208,7 @@ class Programs:
             info.fragment_out(slot, 'VEC4', out)
         info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
         info.fragment_source(source)
-        program = (gpu.shader.create_from_info(info), samplers, tuple(blocks))
+        program = (_create(gpu, info), samplers, tuple(blocks))
         self._cache[key] = program
         return program
 
@@ -302,6 +319,6 @@ class Programs:
             src = library("common.glsl") + load_glsl(name)
         info.vertex_source("#define VERTEX\n" + src)
         info.fragment_source(src)
-        program = gpu.shader.create_from_info(info)
+        program = _create(gpu, info)
         self._cache[key] = program
         return program

@@ -23,7 +23,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 OUT = os.path.join(HERE, "frame_baseline")
 SIZE = (32, 24)
-PRESETS = ("PREVIEW", "DEFAULT", "HIGH")
+PRESETS = ("DRAFT", "PREVIEW", "FINAL")
 
 
 def main(argv):
