@@ -56,7 +56,7 @@ def main(argv=None) -> int:
         try:
             for size in SIZES:
                 for label, repo in variants:
-                    r = probe(repo, SCENE, "default", size)
+                    r = probe(repo, SCENE, "preview", size)   # a checkout from before 2026-12-24 calls it default
                     r.update(size=list(size), variant=label)
                     rows.append(r)
                     print(f"{size[0]}×{size[1]} {label}: {r['status']}, {_gib(_frame_bytes(r))} GiB, "
@@ -66,7 +66,7 @@ def main(argv=None) -> int:
                 subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(old)],
                                capture_output=True)
     result = {"machine": f"{os.cpu_count()} cores, {platform.machine()}, Mesa llvmpipe",
-              "scene": SCENE.name, "preset": "default", "runs": rows}
+              "scene": SCENE.name, "preset": "preview", "runs": rows}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "memory.json").write_text(json.dumps(result, indent=1) + "\n")
     (RESULTS / "memory.md").write_text(markdown(result))

@@ -131,7 +131,7 @@ def main(argv=None) -> int:
                 image, first, warm = _ours(name, size, preset, None)
                 add("ours", preset, image, first, warm)
             for label, knobs in KNOBS:
-                image, first, warm = _ours(name, size, "default", knobs)
+                image, first, warm = _ours(name, size, "preview", knobs)
                 add("ours", label, image, first, warm)
             for spp in CYCLES:
                 out = render_cycles(open_sample(name, size), spp, f"{tmp}/{name}_{spp}.exr")

@@ -182,7 +182,9 @@ def main(argv):
     bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
     scene = bpy.context.scene
     scene.render.engine = engine.ENGINE_ID
-    scene.gi_addon.preset = preset.upper()
+    from gi_addon.core import quality
+    former = getattr(quality, "FORMER_PRESETS", {})     # (a checkout from before the renaming has none)
+    scene.gi_addon.preset = former.get(preset, preset).upper()
     scene.render.resolution_x, scene.render.resolution_y = int(width), int(height)
     scene.render.resolution_percentage = 100
     for key, text in settings.items():

@@ -79,7 +79,7 @@ def previewed():
 def test_a_preview_renders_with_the_engine_at_its_own_cheap_quality(previewed, kind):
     pixels, result = previewed[kind]
     assert result.get("status") == "FINISHED", result.get("message")
-    assert result["preview"] and result["quality"] == MATERIAL_PREVIEW    # not HIGH
+    assert result["preview"] and result["quality"] == MATERIAL_PREVIEW    # not FINAL
     assert pixels.shape[:2] == (128, 128) and np.isfinite(pixels).all()
     centre = pixels[54:74, 54:74, :3].reshape(-1, 3).mean(axis=0)
     assert centre.mean() > 0.3, f"the {kind} preview's centre is dark: {centre}"

@@ -813,11 +813,11 @@ def memory_scenes(tmp_path_factory):
     # other work off.
     ("film", "custom", (1800, 1350), "film and result",
      ("supersampling=1", "indirect_light=false", "reflection_bounces=0")),
-    ("lights", "default", (64, 48), "shadow maps", ()),
+    ("lights", "preview", (64, 48), "shadow maps", ()),
     # The dense mesh's triangles: the frame's, and the ray tracer's tree (built once, its pages
     # shared with the workers through fork).
-    ("geometry", "preview", (64, 48), ("geometry", "ray tracer"), ()),
-    ("images", "preview", (64, 48), "images", ()),
+    ("geometry", "draft", (64, 48), ("geometry", "ray tracer"), ()),
+    ("images", "draft", (64, 48), "images", ()),
     ("captures", "custom", (64, 48), "captures", ()),
 ])
 def test_the_memory_estimate_is_within_one_and_a_half_times_the_measured_peak(
