@@ -82,6 +82,14 @@ float lambert_edge_z(vec3 p, vec3 q)
   return lambert_edge(p, q).z;
 }
 
+/* The lobe's stretched half vector of the point a fraction f along the chord a -> b, projected
+ * onto the sphere (ggx_polygon_mass). */
+vec3 mass_point(vec3 a, vec3 b, float f, vec3 v, vec3 t, vec3 bt, vec3 n, float alpha)
+{
+  vec3 h = normalize(v + normalize(mix(a, b, f)));
+  return normalize(vec3(dot(h, t) / alpha, dot(h, bt) / alpha, dot(h, n)));
+}
+
 /* The most vertices of a polygon whose GGX mass is taken (a cap's, a light's rectangle). */
 #define MASS_VERTICES CAP_VERTICES
 
@@ -122,21 +130,30 @@ float ggx_polygon_mass(float alpha, vec3 n, vec3 v, vec3 poly[MASS_VERTICES], in
   }
   vec3 t, bt;
   orthonormal_basis(n, t, bt);
-  vec3 first = vec3(0.0), prev = vec3(0.0);
   float e = 0.0;
+  int whole = 1 << MASS_REFINE_ROUNDS;
+  int fine = subdivisions * whole;
   for (int i = 0; i < m; i++) {
     vec3 a = clipped[i];
     vec3 b = clipped[(i + 1) % m];
-    for (int j = 0; j < subdivisions; j++) {
-      float f = float(j) / float(subdivisions);
-      vec3 h = normalize(v + normalize(mix(a, b, f)));
-      vec3 q = normalize(vec3(dot(h, t) / alpha, dot(h, bt) / alpha, dot(h, n)));
-      if (i == 0 && j == 0) { first = q; }
-      else { e += lambert_edge_z(prev, q); }
-      prev = q;
+    /* Depth first over the edge's pieces, in fine steps: a piece whose ends lie further apart
+     * than MASS_REFINE_ANGLE is halved, at most MASS_REFINE_ROUNDS times. */
+    vec3 p0 = mass_point(a, b, 0.0, v, t, bt, n, alpha);
+    int at = 0, len = whole;
+    while (at < fine) {
+      vec3 p1 = mass_point(a, b, float(at + len) / float(fine), v, t, bt, n, alpha);
+      if (len > 1 && dot(p0, p1) < MASS_REFINE_COS) {
+        len /= 2;
+        continue;
+      }
+      e += lambert_edge_z(p0, p1);
+      p0 = p1;
+      at += len;
+      while (len < whole && at % (2 * len) == 0) {
+        len *= 2;
+      }
     }
   }
-  e += lambert_edge_z(prev, first);
   return clamp(abs(0.5 * e) * INV_PI, 0.0, 1.0);
 }
 

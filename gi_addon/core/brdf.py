@@ -46,6 +46,11 @@ MIN_ALPHA = 1e-3
 CAP_VERTICES = 8
 CAP_SUBDIVISIONS = 3
 POLYGON_SUBDIVISIONS = 8   # a light's polygon edge, which may span most of the sky, in pieces
+# A mass edge's piece is halved, at most this many times, while its ends' stretched half vectors
+# are more than MASS_REFINE_ANGLE radians apart (ggx_polygon_mass).
+MASS_REFINE_ROUNDS = 4
+MASS_REFINE_ANGLE = 0.5
+MASS_REFINE_COS = float(np.cos(MASS_REFINE_ANGLE))
 POLYGON_GRID = 4           # the grid over a light (B's mean): POLYGON_GRID² points
 ELLIPSE_VERTICES = 8       # an ellipse's polygon, of its area, for its GGX mass
 CAP_RING = 6
@@ -229,21 +234,48 @@ def ggx_cap_mass(alpha, n, v, c, cos_s, sin_s):
 
 def ggx_polygon_mass(alpha, n, v, poly, c, subdivisions: int):
     """P (...): the GGX mass of the half vectors reflecting v into a convex spherical polygon
-    (unit vertices poly (..., k, 3), either winding, about the direction c), n·l > 0, each of
-    its edges mapped to half vectors in `subdivisions` pieces."""
+    (unit vertices poly (..., k, 3), either winding, about the direction c), n·l > 0: each of
+    its edges mapped to the lobe's stretched half vectors in `subdivisions` pieces, a piece
+    halved (at most MASS_REFINE_ROUNDS times) while its ends lie more than MASS_REFINE_ANGLE
+    apart there. Near a narrow lobe's reflected direction the image turns fast: a cap holding
+    it at a grazing view lost up to 0.92 of its mass with the pieces of equal length."""
     slots, valid = _clip_horizon(poly, n, horizon_middle(n, c))
-    a = slots
-    b = np.roll(slots, -1, axis=-2)
-    f = (np.arange(subdivisions) / subdivisions)[:, None]
-    pts = _unit(a[..., :, None, :] * (1.0 - f) + b[..., :, None, :] * f)
-    pts = pts.reshape(slots.shape[:-2] + (-1, 3))
-    h = _unit(v[..., None, :] + pts)
-    t, bt = orthonormal_basis(n)
-    al = np.asarray(alpha, np.float64)[..., None]
-    stretched = _unit(np.stack([_dot(h, t[..., None, :]) / al, _dot(h, bt[..., None, :]) / al,
-                                _dot(h, n[..., None, :])], axis=-1))
-    e = lambert_edges(stretched, np.roll(stretched, -1, axis=-2))[..., 2].sum(axis=-1)
-    mass = np.abs(0.5 * e) / np.pi
+    shape, k = slots.shape[:-2], slots.shape[-2]
+    count = int(np.prod(shape, dtype=np.int64))
+    a = slots.reshape(count, k, 3)
+    b = np.roll(slots, -1, axis=-2).reshape(count, k, 3)
+    t, bt = orthonormal_basis(np.broadcast_to(n, shape + (3,)))
+    frame = np.stack([t, bt, np.broadcast_to(n, shape + (3,))], axis=-2).reshape(count, 3, 3)
+    vs = np.broadcast_to(v, shape + (3,)).reshape(count, 3)
+    scale = np.stack([1.0 / np.broadcast_to(np.asarray(alpha, np.float64), shape).reshape(count)] * 2
+                     + [np.ones(count)], axis=-1)
+    fine = subdivisions << MASS_REFINE_ROUNDS          # a piece's ends, in fine steps of an edge
+
+    def stretched(e, j, i):
+        """The stretched half vector of edge j of element e at fine step i."""
+        f = (i / fine)[:, None]
+        h = _unit(vs[e] + _unit(a[e, j] * (1.0 - f) + b[e, j] * f))
+        return _unit(np.einsum("mij,mj->mi", frame[e], h) * scale[e])
+
+    e, j = (x.reshape(-1) for x in np.meshgrid(np.arange(count), np.arange(k), indexing="ij"))
+    e, j = np.repeat(e, subdivisions), np.repeat(j, subdivisions)
+    i0 = np.tile(np.arange(subdivisions) << MASS_REFINE_ROUNDS, count * k)
+    i1 = i0 + (1 << MASS_REFINE_ROUNDS)
+    p0, p1 = stretched(e, j, i0), stretched(e, j, i1)
+    total = np.zeros(count)
+    for level in range(MASS_REFINE_ROUNDS + 1):
+        done = (_dot(p0, p1) >= MASS_REFINE_COS) | (level == MASS_REFINE_ROUNDS)
+        total += np.bincount(e[done], lambert_edges(p0[done], p1[done])[..., 2], minlength=count)
+        split = ~done
+        if not split.any():
+            break
+        e, j, i0, i1, p0, p1 = (x[split] for x in (e, j, i0, i1, p0, p1))
+        im = (i0 + i1) // 2
+        pm = stretched(e, j, im)
+        e, j = np.concatenate([e, e]), np.concatenate([j, j])
+        i0, i1 = np.concatenate([i0, im]), np.concatenate([im, i1])
+        p0, p1 = np.concatenate([p0, pm]), np.concatenate([pm, p1])
+    mass = (np.abs(0.5 * total) / np.pi).reshape(shape)
     return np.where(valid[..., 0::3].any(axis=-1), np.clip(mass, 0.0, 1.0), 0.0)
 
 

@@ -72,6 +72,8 @@ def shared_constants() -> dict[str, int | float]:
         "POLYGON_GRID": brdf.POLYGON_GRID,
         "ELLIPSE_VERTICES": brdf.ELLIPSE_VERTICES,
         "CAP_SUBDIVISIONS": brdf.CAP_SUBDIVISIONS,
+        "MASS_REFINE_ROUNDS": brdf.MASS_REFINE_ROUNDS,
+        "MASS_REFINE_COS": brdf.MASS_REFINE_COS,
         "CAP_RING": brdf.CAP_RING,
         "CAP_RING_RADIUS": brdf.CAP_RING_RADIUS,
         "HORIZON_EPS": brdf.HORIZON_EPS,
