@@ -177,9 +177,9 @@ def test_a_larger_cap_holds_at_least_as_much_of_the_lobe(alpha, v, c, small, gro
     holds the lobe's albedo, for views at least 30° above the horizon, within 0.18: the cap
     integral's own error on the largest cap there is (at most 0.16 over 3000 random α 0.01–1
     and views; clusters' caps are small and normalized, a light's can be this large). Nearer
-    grazing a cap whose edge passes near −v loses the lobe's mass (the half-vector image of its
-    edge is long there; 24 points do not follow it): up to 0.97 of the albedo at cos v < 0.2
-    for a hemisphere; not asserted, noted on the issue."""
+    grazing, where a narrow lobe's cap once lost its whole mass (its half vectors turn faster
+    than the edge's pieces followed; they are halved there now), tests/test_clusters.py holds
+    random caps within 0.35 of the albedo against Monte Carlo."""
     z = np.array([0.0, 0.0, 1.0])
     assume(v[2] > 0.05)
     s2_small, s2_large = small * small, small * small + grow * (1.0 - small * small)
