@@ -121,8 +121,8 @@ def time_limit_words(record: dict) -> str:
     CLI."""
     limit, chose, predicted = record["limit"], record["chose"], record["predicted"]
     held = record.get("margin", 1.0)
-    upto = f", up to {predicted * held:.1f} s with the model's margin" if held > 1.0 else ""
+    upto = f", up to {predicted * held:.2g} s with the model's margin" if held > 1.0 else ""
     if not record["fits"]:
         return (f"Time limit {limit:g} s: even the fastest settings ('{chose}') are predicted to take "
-                f"{predicted:.1f} s{upto}; rendering with those")
-    return f"Time limit {limit:g} s: rendering at '{chose}' (predicted {predicted:.1f} s{upto})"
+                f"{predicted:.2g} s{upto}; rendering with those")
+    return f"Time limit {limit:g} s: rendering at '{chose}' (predicted {predicted:.2g} s{upto})"
