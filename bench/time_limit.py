@@ -47,6 +47,7 @@ def _render(name, size, limit, forget):
     engine._FRAME_CACHE.clear()
     if forget:
         cost.forget()
+        engine._LIMITED.clear()
     passes = render_passes(scene)
     r = engine.last_render
     return passes["Combined"][..., :3], sum(cost.measured_stages(r["timings"]).values()), r["plan"]["time_limit"]
@@ -54,7 +55,8 @@ def _render(name, size, limit, forget):
 
 def _limited(name, size, limit):
     """[(Combined, seconds, the choice)] of a first frame, chosen by the shipped model alone,
-    and of a second frame in the same process, chosen with what the first taught it."""
+    and of a second frame in the same process, chosen with what the first taught it (and kept
+    at the first's point unless a better one fits with room to spare: cost.STICK)."""
     _render(name, size, limit, True)        # compiles what the chosen point needs
     first = _render(name, size, limit, True)
     return [first, _render(name, size, limit, False)]
@@ -78,7 +80,7 @@ def main(argv=None) -> int:
             for limit in limits:
                 for k, (image, seconds, chosen) in enumerate(_limited(name, size, limit)):
                     rows.append({"limit": limit, "frame": k + 1, "seconds": seconds, "chose": chosen["chose"],
-                                 "predicted": chosen["predicted"], "margin": chosen["margin"],
+                                 "predicted": chosen["predicted"], "margin": chosen["margin"], "kept": chosen.get("kept", False),
                                  "fits": chosen["fits"], "flip": flip_ldr(image, truth),
                                  "rel_mse": rel_mse(image, truth)})
                     print(name, json.dumps(rows[-1]), flush=True)

@@ -262,13 +262,22 @@ class Choice:
     seconds: float          # predicted
 
 
-def choose(scene: Scene, quality: Quality, width: int, height: int, top_name: str | None = None):
+# A frame that follows one chosen under the same limit keeps its point unless a better one fits
+# with this much to spare (or its own no longer fits): an animation's frames do not switch
+# between points, and so between images, on a prediction's noise.
+STICK = 1.25
+
+
+def choose(scene: Scene, quality: Quality, width: int, height: int, top_name: str | None = None,
+           previous: str | None = None):
     """The quality a frame renders at under quality.time_limit, and what was chosen: (Quality,
-    {"limit", "chose", "predicted", "fits", "candidates": [[label, seconds], ...]}). The
-    candidates are the ladder's points up to the settings chosen (`top_name`, the preset's name,
-    or None for custom settings); those predicted to cost more than the chosen settings are left
-    out; the last one predicted to fit, its prediction × `margin()` within the limit, is taken,
-    else the cheapest."""
+    {"limit", "chose", "predicted", "margin", "fits", "kept", "candidates": [[label, seconds],
+    ...]}). The candidates are the ladder's points up to the settings chosen (`top_name`, the
+    preset's name, or None for custom settings); those predicted to cost more than the chosen
+    settings are left out; the last one predicted to fit, its prediction × `margin()` within
+    the limit, is taken, else the cheapest. `previous`: the point the frame before chose under
+    the same limit, kept while it fits, unless a better one fits with STICK to spare (then the
+    best such)."""
     limit = quality.time_limit
     candidates = [Choice(label, q, sum(predict(features(scene, q, width, height)).values()))
                   for label, q in ladder(quality, top_name)]
@@ -277,8 +286,14 @@ def choose(scene: Scene, quality: Quality, width: int, height: int, top_name: st
     held = margin()
     fitting = [c for c in candidates if c.seconds * held <= limit]
     chosen = fitting[-1] if fitting else min(candidates, key=lambda c: c.seconds)
+    kept = next((c for c in fitting if c.label == previous), None)
+    if kept is not None:
+        # The best point with room to spare if it is above the previous one, else the previous.
+        spare = [c for c in fitting if c.seconds * held * STICK <= limit]
+        above = spare and candidates.index(spare[-1]) > candidates.index(kept)
+        chosen = spare[-1] if above else kept
     record = {"limit": limit, "chose": chosen.label, "predicted": round(chosen.seconds, 3),
-              "margin": round(held, 3), "fits": bool(fitting),
+              "margin": round(held, 3), "fits": bool(fitting), "kept": chosen is kept,
               "candidates": [[c.label, round(c.seconds, 3)] for c in candidates]}
     return replace(chosen.quality, time_limit=limit), record
 

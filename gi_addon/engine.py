@@ -68,6 +68,9 @@ def request_interrupt() -> None:
 caller_prints_reports = False
 
 # The outcome of the last render() call, for the CLI and tests:
+# The ladder point the last frame rendered under a time limit chose, by (scene, preset, limit,
+# size): the next frame under the same keeps it while it fits (cost.choose's `previous`).
+_LIMITED: dict = {}
 # {"status": "FINISHED" | "CANCELLED" | "FAILED", "message": str, "timings": {...}, "plan": {...}}
 # and, once finished, "quality" (the Quality rendered with) and "preview" (a preview's render)
 last_render: dict = {}
@@ -157,8 +160,12 @@ class LocalizedGIEngine(bpy.types.RenderEngine):
             if quality.time_limit > 0.0 and not previewing:
                 chosen = scene.gi_addon.preset
                 size = (region[2] - region[0], region[3] - region[1])
-                quality, limited = cost.choose(exported, quality, *size,
-                                               None if chosen == CUSTOM else chosen.lower())
+                top = None if chosen == CUSTOM else chosen.lower()
+                key = (scene.name, top, quality.time_limit, size)
+                quality, limited = cost.choose(exported, quality, *size, top,
+                                               previous=_LIMITED.get(key))
+                _LIMITED.clear()
+                _LIMITED[key] = limited["chose"]
                 self._report({'INFO'}, time_limit_words(limited))
             quality, shadow_note = fit_shadow_memory(exported, quality, memory_limit())
             if shadow_note:

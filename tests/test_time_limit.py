@@ -173,6 +173,22 @@ def test_a_longer_limit_never_chooses_a_cheaper_point(priced):
     assert predicted == sorted(predicted) and len(set(predicted)) == 3 + 2 * q.LADDER_BETWEEN
 
 
+def test_the_next_frame_keeps_its_point_unless_a_better_one_fits_with_room_to_spare(priced):
+    top = q.PRESETS["final"]
+    seconds = dict(cost.choose(_Scene(), top.with_(time_limit=1.0), 100, 100, "final")[1]["candidates"])
+    labels = list(seconds)
+    low, high = labels[3], labels[4]
+    choose = lambda limit, previous: cost.choose(_Scene(), top.with_(time_limit=limit), 100, 100, "final",
+                                                 previous=previous)[1]
+    just = seconds[high] * 1.1               # the better point fits, without STICK to spare
+    assert choose(just, None)["chose"] == high
+    kept = choose(just, low)
+    assert kept["chose"] == low and kept["kept"]
+    assert choose(seconds[high] * cost.STICK * 1.01, low)["chose"] == high
+    assert choose(seconds[low] * 0.9, high)["chose"] == labels[2]     # it no longer fits: down
+    assert choose(just, labels[0])["chose"] == low    # far below: up to the best with room to spare
+
+
 def test_custom_points_dearer_than_the_custom_settings_are_left_out(priced):
     cheap = q.Quality(vpl_count=16, supersampling=1, time_limit=1e4)
     chosen, record = cost.choose(_Scene(), cheap, 100, 100, None)
