@@ -5,7 +5,6 @@ not here)."""
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import fields
 from pathlib import Path
 
