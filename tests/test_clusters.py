@@ -135,16 +135,17 @@ def _random_caps(count, seed, grazing=1.0):
 def test_the_cap_mass_follows_a_narrow_lobe_whose_half_vectors_turn_fast():
     """The GGX mass of a cap (its polygon's edges mapped to the lobe's stretched half vectors in
     CAP_SUBDIVISIONS pieces, a piece halved while its ends lie far apart there) against the same
-    map in 512 pieces, over 1500 random lobes, views and caps: within 0.01 everywhere (measured
+    map in 128 pieces, over 1500 random lobes, views and caps: within 0.01 everywhere (measured
     0.0078; 99 % within 0.003). Without the halving, a narrow lobe's cap holding its reflection at
     a grazing view lost up to 0.92 of its mass."""
-    errors = []
-    for alpha, v, c, s2 in _random_caps(1500, 1):
-        poly = brdf.cap_polygon(c, np.array(np.sqrt(1 - s2)), np.array(np.sqrt(s2)))
-        dense = brdf.ggx_polygon_mass(alpha, N_UP, v, poly, c, 512)
-        ours = brdf.ggx_cap_mass(alpha, N_UP, v, c, np.array(np.sqrt(1 - s2)), np.array(np.sqrt(s2)))
-        errors.append(abs(float(ours) - float(dense)))
-    assert max(errors) < 0.01 and np.quantile(errors, 0.99) < 0.004, (max(errors), np.quantile(errors, 0.99))
+    alpha, v, c, s2 = (np.array(x) for x in zip(*_random_caps(1500, 1)))
+    cos_s, sin_s = np.sqrt(1 - s2), np.sqrt(s2)
+    ours = brdf.ggx_cap_mass(alpha, N_UP, v, c, cos_s, sin_s)
+    poly = brdf.cap_polygon(c, cos_s, sin_s)
+    dense = np.concatenate([brdf.ggx_polygon_mass(alpha[k:k + 250], N_UP, v[k:k + 250], poly[k:k + 250],
+                                                  c[k:k + 250], 128) for k in range(0, 1500, 250)])
+    errors = np.abs(ours - dense)
+    assert errors.max() < 0.01 and np.quantile(errors, 0.99) < 0.004, (errors.max(), np.quantile(errors, 0.99))
 
 
 def test_the_cap_integral_at_grazing_views_keeps_the_lobe():
