@@ -256,7 +256,7 @@ def forget() -> None:
 
 
 @dataclass(frozen=True)
-class Choice:
+class Candidate:
     label: str
     quality: Quality
     seconds: float          # predicted
@@ -279,7 +279,7 @@ def choose(scene: Scene, quality: Quality, width: int, height: int, top_name: st
     the same limit, kept while it fits, unless a better one fits with STICK to spare (then the
     best such)."""
     limit = quality.time_limit
-    candidates = [Choice(label, q, sum(predict(features(scene, q, width, height)).values()))
+    candidates = [Candidate(label, q, sum(predict(features(scene, q, width, height)).values()))
                   for label, q in ladder(quality, top_name)]
     top = candidates[-1]
     candidates = [c for c in candidates if c.seconds <= top.seconds] or [top]

@@ -524,7 +524,7 @@ def between(low: Quality, high: Quality, t: float, methods: Quality | None = Non
     and choices, and the knobs on top of every preset, as `methods` (default `high`) has them."""
     methods = methods or high
     changes = {}
-    for name, f in FIELDS.items():
+    for name in FIELDS:
         a, b = getattr(low, name), getattr(high, name)
         if KNOBS[name].every_preset or isinstance(b, (bool, str)):
             changes[name] = getattr(methods, name)
